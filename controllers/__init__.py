@@ -1,0 +1,1 @@
+"""Controllers of wwtp-bench, all behind the ``Controller`` interface of ``controllers.base``."""

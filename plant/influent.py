@@ -1,0 +1,181 @@
+"""Influent time series: the reader for the BSM1 ascii format and the ``Influent`` container.
+
+Two file layouts are read (whitespace separated, no header):
+- 10 columns: t [d], S_S, X_BH, X_S, X_I, S_NH, S_I, S_ND, X_ND [g/m3], Q [m3/d] (the BSM1
+  dry/rain/storm files); X_BA = X_P = S_O = S_NO = 0 and S_ALK = 7 mol/m3;
+- 16 columns: t, S_I, S_S, X_I, X_S, X_BH, X_BA, X_P, S_O, S_NO, S_NH, S_ND, X_ND, S_ALK, TSS, Q
+  (the full Matlab order, e.g. constinfluent.ascii; the TSS column is not used).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .components import COMPONENTS, IDX, INFLUENT_FIELDS, N_COMP, N_INFLUENT, TSS_COMPONENTS, X_TO_TSS
+
+SAMPLE_INTERVAL_D = 1.0 / 96.0  # 15 min
+_TEN_COLUMN_ORDER = ("S_S", "X_BH", "X_S", "X_I", "S_NH", "S_I", "S_ND", "X_ND")
+S_ALK_DEFAULT = 7.0  # mol HCO3-/m3
+
+
+class InfluentFileError(ValueError):
+    """A malformed influent file; the message names the file, the line and what was expected."""
+
+
+@dataclass(frozen=True)
+class Influent:
+    """An influent time series sampled on a uniform grid.
+
+    t_d: sample times [d], shape (n,); data: shape (n, 14), the 13 ASM1 concentrations
+    (g/m3; S_ALK mol/m3) and Q [m3/d] in ``INFLUENT_FIELDS`` order; weather: optional label per
+    sample ('dry', 'rain', 'storm'); source: where it came from.
+    """
+
+    t_d: np.ndarray
+    data: np.ndarray
+    weather: tuple | None = None
+    source: str = "unnamed"
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        t, data = np.asarray(self.t_d, float), np.asarray(self.data, float)
+        if t.ndim != 1 or data.shape != (t.size, N_INFLUENT):
+            raise ValueError(f"Influent {self.source}: data must have shape (n, {N_INFLUENT}) "
+                             f"matching t_d (n={t.size}), got {data.shape}")
+        if t.size < 1:
+            raise ValueError(f"Influent {self.source}: no samples")
+        if self.weather is not None and len(self.weather) != t.size:
+            raise ValueError(f"Influent {self.source}: weather has {len(self.weather)} labels "
+                             f"for {t.size} samples")
+        object.__setattr__(self, "t_d", t)
+        object.__setattr__(self, "data", data)
+
+    def __len__(self) -> int:
+        return self.t_d.size
+
+    @property
+    def Q(self) -> np.ndarray:
+        """Influent flow [m3/d]."""
+        return self.data[:, N_COMP]
+
+    def column(self, name: str) -> np.ndarray:
+        """One column by name (a component, 'Q', or 'TSS' [g SS/m3])."""
+        if name == "TSS":
+            return X_TO_TSS * sum(self.data[:, IDX[c]] for c in TSS_COMPONENTS)
+        return self.data[:, INFLUENT_FIELDS.index(name)]
+
+    @property
+    def dt_d(self) -> float:
+        """Sample interval [d]; raises if the grid is not uniform (to 1e-6 d)."""
+        if self.t_d.size < 2:
+            return SAMPLE_INTERVAL_D
+        steps = np.diff(self.t_d)
+        dt = float(np.median(steps))
+        bad = np.flatnonzero(np.abs(steps - dt) > 1e-6)
+        if bad.size:
+            raise ValueError(f"Influent {self.source}: samples not uniformly spaced: step "
+                             f"{steps[bad[0]]:.9g} d after t = {self.t_d[bad[0]]:.9g} d, "
+                             f"expected {dt:.9g} d")
+        return dt
+
+    def shifted(self, t0_d: float) -> "Influent":
+        """The same series with its first sample at ``t0_d`` [d]."""
+        return Influent(self.t_d - self.t_d[0] + t0_d, self.data, self.weather, self.source, self.meta)
+
+    def slice(self, start: int, stop: int) -> "Influent":
+        w = None if self.weather is None else self.weather[start:stop]
+        return Influent(self.t_d[start:stop], self.data[start:stop], w, self.source, self.meta)
+
+    @staticmethod
+    def concatenate(parts: list["Influent"], source: str | None = None) -> "Influent":
+        """Join series end to end on one uniform time axis starting at the first part's t0."""
+        if not parts:
+            raise ValueError("Influent.concatenate: no parts")
+        dt = parts[0].dt_d
+        data = np.vstack([p.data for p in parts])
+        t = parts[0].t_d[0] + dt * np.arange(data.shape[0])
+        weather = None
+        if all(p.weather is not None for p in parts):
+            weather = tuple(w for p in parts for w in p.weather)
+        return Influent(t, data, weather, source or "+".join(p.source for p in parts))
+
+    @staticmethod
+    def constant(values: dict, t_end_d: float = 1.0, dt_d: float = SAMPLE_INTERVAL_D,
+                 source: str = "constant") -> "Influent":
+        """A constant influent from a dict of the 13 components and Q."""
+        missing = [f for f in INFLUENT_FIELDS if f not in values]
+        if missing:
+            raise ValueError(f"Influent.constant: missing fields {missing}")
+        n = int(round(t_end_d / dt_d)) + 1
+        row = np.array([float(values[f]) for f in INFLUENT_FIELDS])
+        return Influent(dt_d * np.arange(n), np.tile(row, (n, 1)), source=source)
+
+
+def _parse_line(path: Path, lineno: int, line: str, ncols_expected):
+    fields = line.split()
+    if ncols_expected is not None and len(fields) != ncols_expected:
+        raise InfluentFileError(f"{path}:{lineno}: expected {ncols_expected} columns like the "
+                                f"lines before, got {len(fields)}")
+    if len(fields) not in (10, 16):
+        raise InfluentFileError(f"{path}:{lineno}: expected 10 columns (t, S_S, X_BH, X_S, X_I, "
+                                f"S_NH, S_I, S_ND, X_ND, Q) or 16 columns (full Matlab order), "
+                                f"got {len(fields)}")
+    values = []
+    for col, text in enumerate(fields, start=1):
+        try:
+            v = float(text)
+        except ValueError:
+            raise InfluentFileError(f"{path}:{lineno}: column {col} is not a number: {text!r}") from None
+        if not np.isfinite(v):
+            raise InfluentFileError(f"{path}:{lineno}: column {col} is not finite: {text!r}")
+        values.append(v)
+    return values
+
+
+def read_influent(path, weather: str | None = None) -> Influent:
+    """Read a BSM1 influent file (10- or 16-column layout, see the module docstring).
+
+    Raises InfluentFileError naming the file and line for: an empty file, a wrong or changing
+    column count, a non-numeric field, a negative concentration or flow, non-increasing time.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InfluentFileError(f"{path}: cannot read influent file: {exc.strerror}") from None
+    rows, ncols, prev_t = [], None, None
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip() or line.lstrip().startswith(("#", "%")):
+            continue
+        values = _parse_line(path, lineno, line, ncols)
+        ncols = len(values)
+        t = values[0]
+        if prev_t is not None and not t > prev_t:
+            raise InfluentFileError(f"{path}:{lineno}: time {t!r} d does not increase "
+                                    f"(previous line has t = {prev_t!r} d)")
+        names = ("t",) + (_TEN_COLUMN_ORDER + ("Q",) if ncols == 10 else
+                          COMPONENTS + ("TSS", "Q"))
+        for name, v in zip(names[1:], values[1:]):
+            if v < 0:
+                what = "flow Q [m3/d]" if name == "Q" else f"concentration {name}"
+                raise InfluentFileError(f"{path}:{lineno}: negative {what}: {v!r}; expected >= 0")
+        prev_t = t
+        rows.append((names, values))
+    if not rows:
+        raise InfluentFileError(f"{path}: empty influent file; expected rows of 10 or 16 columns")
+    n = len(rows)
+    t = np.empty(n)
+    data = np.zeros((n, N_INFLUENT))
+    for i, (names, values) in enumerate(rows):
+        t[i] = values[0]
+        rec = dict(zip(names, values))
+        for k, c in enumerate(COMPONENTS):
+            data[i, k] = rec.get(c, S_ALK_DEFAULT if c == "S_ALK" else 0.0)
+        data[i, N_COMP] = rec["Q"]
+    labels = None if weather is None else (weather,) * n
+    return Influent(t, data, labels, source=path.name)
+
+
+__all__ = ["Influent", "InfluentFileError", "read_influent", "SAMPLE_INTERVAL_D"]

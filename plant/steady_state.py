@@ -1,0 +1,38 @@
+"""Steady state of the integrated BSM1 system for a constant influent."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .components import N_PLANT_STATES
+from .system import N_SYSTEM_STATES, Operation, PlantError, Simulator, initial_guess_state
+
+
+def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
+                 t_integrate_d: float = 200.0, tol: float = 1e-9) -> np.ndarray:
+    """Steady state (plant and loop integrals) for constant influent and operation.
+
+    Integrates ``t_integrate_d`` days from ``x0`` (default: a rough BSM1-sized guess), then polishes
+    with Newton's method on the right-hand side. The integrals of loops that are off keep their
+    value. Raises PlantError if Newton does not reach ``tol`` (max |dx/dt|, units/d).
+    """
+    d = np.asarray(influent_row, float).ravel()
+    op = operation.vector()
+    x = initial_guess_state() if x0 is None else np.asarray(x0, float).copy()
+    n_chunks = max(1, int(np.ceil(t_integrate_d / 50.0)))
+    for i in range(n_chunks):
+        x = sim.step(x, op, d, d, t_integrate_d / n_chunks, t_d=i * t_integrate_d / n_chunks)
+    loop_on = np.concatenate([op[12:15], op[15:16]])
+    xs = ca.SX.sym("xs", N_SYSTEM_STATES)
+    res = sim.f(xs, op, d)
+    # Loops that are off have a zero integral derivative: pin their integral instead.
+    pinned = [res[N_PLANT_STATES + j] if loop_on[j] else xs[N_PLANT_STATES + j] - x[N_PLANT_STATES + j]
+              for j in range(4)]
+    g = ca.Function("ss_residual", [xs], [ca.vertcat(res[:N_PLANT_STATES], *pinned)])
+    newton = ca.rootfinder("ss_newton", "newton", g, {"abstol": tol, "max_iter": 50,
+                                                       "error_on_fail": False})
+    xr = np.asarray(newton(x)).ravel()
+    resid = np.abs(np.asarray(g(xr)).ravel()).max()
+    if not np.all(np.isfinite(xr)) or resid > tol * 10:
+        raise PlantError(f"steady state not found: max |dx/dt| = {resid:.3g} after Newton", t_integrate_d, x)
+    return xr

@@ -1,0 +1,244 @@
+"""The integrated plant system: the BSM1 plant with its local PI loops, and its CasADi integrator.
+
+State of the integrated system (149): the 145 plant states followed by the integral states of the
+DO loops of tanks 3, 4, 5 and of the nitrate loop of tank 2 (manipulated-variable units).
+``Operation`` says, for one decision interval, which loops run and at what set-points; where a
+loop is off its manipulated variable takes the manual value.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+import tempfile
+import warnings
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from controllers.pi import LocalLoops, pi_law
+from .components import IDX, N_COMP, N_INFLUENT, N_PLANT_STATES, state_names
+from .components import reactor_index
+from .model import PlantModel, build_plant_model
+from .parameters import PlantParameters
+
+N_LOOP_STATES = 4
+N_SYSTEM_STATES = N_PLANT_STATES + N_LOOP_STATES
+N_OPERATION = 16
+DO_TANKS = (3, 4, 5)
+
+
+class PlantError(RuntimeError):
+    """The integrator failed; carries the time [d] and the state at which it happened."""
+
+    def __init__(self, message: str, t_d: float, state: np.ndarray | None = None):
+        self.t_d = t_d
+        self.state = state
+        super().__init__(message)
+
+
+@dataclass(frozen=True)
+class Operation:
+    """What the plant's local loops do during one decision interval.
+
+    KLa_d: manual KLa of tanks 1-5 [1/d], used where that tank's DO loop is off.
+    Q_a_m3_d: manual internal recycle [m3/d], used where the nitrate loop is off.
+    Q_r_m3_d, Q_w_m3_d: return and waste sludge flows [m3/d].
+    DO_setpoints_g_m3: DO set-points of tanks 3, 4, 5 [g O2/m3]; None switches that loop off.
+    NO_setpoint_g_m3: nitrate set-point of tank 2 [g N/m3]; None switches the loop off.
+    """
+
+    KLa_d: tuple = (0.0, 0.0, 240.0, 240.0, 84.0)
+    Q_a_m3_d: float = 55338.0
+    Q_r_m3_d: float = 18446.0
+    Q_w_m3_d: float = 385.0
+    DO_setpoints_g_m3: tuple = (None, None, None)
+    NO_setpoint_g_m3: float | None = None
+
+    def __post_init__(self):
+        if len(self.KLa_d) != 5 or any(not (float(k) >= 0) for k in self.KLa_d):
+            raise ValueError(f"Operation.KLa_d must be 5 values >= 0 1/d, got {self.KLa_d!r}")
+        for name in ("Q_a_m3_d", "Q_r_m3_d", "Q_w_m3_d"):
+            if not float(getattr(self, name)) >= 0:
+                raise ValueError(f"Operation.{name} must be >= 0 m3/d, got {getattr(self, name)!r}")
+        if len(self.DO_setpoints_g_m3) != 3:
+            raise ValueError("Operation.DO_setpoints_g_m3 must have 3 entries (tanks 3, 4, 5), "
+                             f"got {self.DO_setpoints_g_m3!r}")
+        for sp in self.DO_setpoints_g_m3:
+            if sp is not None and not (0 <= float(sp) <= 8):
+                raise ValueError(f"Operation.DO_setpoints_g_m3 entries must be None or in "
+                                 f"[0, 8] g O2/m3, got {sp!r}")
+        if self.NO_setpoint_g_m3 is not None and not float(self.NO_setpoint_g_m3) >= 0:
+            raise ValueError(f"Operation.NO_setpoint_g_m3 must be None or >= 0 g N/m3, "
+                             f"got {self.NO_setpoint_g_m3!r}")
+
+    def with_do_setpoint(self, setpoint_g_m3: float, tank: int = 5) -> "Operation":
+        """A copy with the DO loop of ``tank`` (3, 4 or 5) on at ``setpoint_g_m3``."""
+        sps = list(self.DO_setpoints_g_m3)
+        sps[DO_TANKS.index(tank)] = float(setpoint_g_m3)
+        return dataclasses.replace(self, DO_setpoints_g_m3=tuple(sps))
+
+    def vector(self) -> np.ndarray:
+        """The 16-entry numeric operation vector the integrated system takes."""
+        do_on = [0.0 if sp is None else 1.0 for sp in self.DO_setpoints_g_m3]
+        do_sp = [0.0 if sp is None else float(sp) for sp in self.DO_setpoints_g_m3]
+        no_on = 0.0 if self.NO_setpoint_g_m3 is None else 1.0
+        no_sp = 0.0 if self.NO_setpoint_g_m3 is None else float(self.NO_setpoint_g_m3)
+        return np.array([*map(float, self.KLa_d), float(self.Q_a_m3_d), float(self.Q_r_m3_d),
+                         float(self.Q_w_m3_d), *do_sp, no_sp, *do_on, no_on])
+
+
+OPEN_LOOP = Operation()
+"""BSM1 open loop: Q_a = 55338 m3/d, KLa = 0, 0, 240, 240, 84 1/d."""
+
+DEFAULT_CLOSED_LOOP = Operation(DO_setpoints_g_m3=(None, None, 2.0), NO_setpoint_g_m3=1.0)
+"""BSM1 default control: DO of tank 5 at 2 g/m3 by KLa5, S_NO of tank 2 at 1 g N/m3 by Q_a."""
+
+
+def build_system_functions(model: PlantModel, loops: LocalLoops):
+    """CasADi Functions of the integrated system.
+
+    f(xs[149], op[16], d[14]) -> dxs: right-hand side [units/d];
+    mv(xs, op, d) -> u[8]: the plant inputs applied (Q_a, Q_r, Q_w, KLa1..5).
+    """
+    xs = ca.SX.sym("xs", N_SYSTEM_STATES)
+    op = ca.SX.sym("op", N_OPERATION)
+    d = ca.SX.sym("d", N_INFLUENT)
+    x = xs[:N_PLANT_STATES]
+    integ = xs[N_PLANT_STATES:]
+    KLa = [op[k] for k in range(5)]
+    d_integ = []
+    for j, (tank, pip) in enumerate(zip(DO_TANKS, loops.do_loops)):
+        on = op[12 + j]
+        u_pi, di = pi_law(op[8 + j], x[reactor_index(tank, "S_O")], integ[j], pip)
+        KLa[tank - 1] = on * u_pi + (1 - on) * op[tank - 1]
+        d_integ.append(on * di)
+    on_no = op[15]
+    qa_pi, di = pi_law(op[11], x[reactor_index(2, "S_NO")], integ[3], loops.nitrate_tank2)
+    Q_a = on_no * qa_pi + (1 - on_no) * op[5]
+    d_integ.append(on_no * di)
+    u = ca.vertcat(Q_a, op[6], op[7], *KLa)
+    dxs = ca.vertcat(model.rhs(x, u, d), *d_integ)
+    f = ca.Function("bsm1_system", [xs, op, d], [dxs], ["xs", "op", "d"], ["dxs"])
+    mv = ca.Function("bsm1_mv", [xs, op, d], [u], ["xs", "op", "d"], ["u"])
+    return f, mv
+
+
+_JIT_WARNED = False
+
+
+def _jit_options() -> dict | None:
+    """CasADi JIT options if a C compiler is available, else None (with one warning)."""
+    global _JIT_WARNED
+    compiler = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+    if compiler is None:
+        if not _JIT_WARNED:
+            warnings.warn("no C compiler found: the plant right-hand side is not JIT-compiled "
+                          "(simulation is slower, results are the same)", RuntimeWarning)
+            _JIT_WARNED = True
+        return None
+    return {"jit": True, "compiler": "shell",
+            "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False,
+                            "directory": tempfile.gettempdir()},
+            "jit_temp_suffix": True}
+
+
+class Simulator:
+    """Integrates the BSM1 system over one interval at a time with CVODES.
+
+    The influent over an interval is linear between its end samples (``interpolation='linear'``,
+    as Simulink's From Workspace block reads the files) or held at the first
+    (``interpolation='zoh'``). The integrator runs on a normalised time tau in [0, 1] with the
+    interval length dt [d] as a parameter, so one integrator serves any interval.
+    """
+
+    def __init__(self, params: PlantParameters | None = None, loops: LocalLoops | None = None, *,
+                 interpolation: str = "linear", rtol: float = 1e-7, atol: float = 1e-7,
+                 jit: bool = True):
+        if interpolation not in ("linear", "zoh"):
+            raise ValueError(f"Simulator: interpolation must be 'linear' or 'zoh', got {interpolation!r}")
+        if not (0 < rtol < 1 and 0 < atol):
+            raise ValueError(f"Simulator: rtol must be in (0, 1) and atol > 0, got {rtol}, {atol}")
+        self.params = params or PlantParameters()
+        self.loops = loops or LocalLoops()
+        self.interpolation = interpolation
+        self.model = build_plant_model(self.params)
+        self.f, self.mv = build_system_functions(self.model, self.loops)
+        self.rtol, self.atol = rtol, atol
+        self.jit_used = False
+        self._integrator = self._build_integrator(jit)
+        self.state_names = state_names() + [f"loop.I_DO{t}" for t in DO_TANKS] + ["loop.I_NO2"]
+
+    def _build_integrator(self, jit: bool):
+        xs = ca.SX.sym("xs", N_SYSTEM_STATES)
+        op = ca.SX.sym("op", N_OPERATION)
+        d0 = ca.SX.sym("d0", N_INFLUENT)
+        d1 = ca.SX.sym("d1", N_INFLUENT)
+        dt = ca.SX.sym("dt")
+        tau = ca.SX.sym("tau")
+        d = d0 + tau * (d1 - d0) if self.interpolation == "linear" else d0
+        dae = {"x": xs, "p": ca.vertcat(op, d0, d1, dt), "t": tau, "ode": dt * self.f(xs, op, d)}
+        opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": 20000,
+                "linear_solver": "csparse", "newton_scheme": "direct"}
+        if jit:
+            jo = _jit_options()
+            if jo is not None:
+                try:
+                    integ = ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, {**opts, **jo})
+                    self.jit_used = True
+                    return integ
+                except RuntimeError as exc:  # compiler present but unusable
+                    warnings.warn(f"JIT compilation of the plant failed ({str(exc).splitlines()[0]}); "
+                                  "using the interpreted right-hand side", RuntimeWarning)
+        return ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, opts)
+
+    def step(self, xs: np.ndarray, op: np.ndarray, d0: np.ndarray, d1: np.ndarray,
+             dt_d: float, t_d: float = float("nan")) -> np.ndarray:
+        """Integrate the system state ``xs`` over ``dt_d`` days; raises PlantError on failure."""
+        p = np.concatenate([op, d0, d1, [dt_d]])
+        try:
+            xf = self._integrator(x0=xs, p=p)["xf"]
+        except RuntimeError as exc:
+            raise PlantError(self._failure_message(f"integrator failed: {str(exc).splitlines()[-1]}",
+                                                   t_d, xs), t_d, np.array(xs)) from None
+        xf = np.asarray(xf).ravel()
+        if not np.all(np.isfinite(xf)):
+            raise PlantError(self._failure_message("integrator returned non-finite states", t_d, xs),
+                             t_d, np.array(xs))
+        return xf
+
+    def _failure_message(self, what: str, t_d: float, xs) -> str:
+        xs = np.asarray(xs, float).ravel()
+        order = np.argsort(np.where(np.isfinite(xs), xs, -np.inf))[:3]
+        worst = ", ".join(f"{self.state_names[i]} = {xs[i]:.4g}" for i in order)
+        return f"{what} at t = {t_d:.6f} d starting from the state with the lowest values {worst}"
+
+    def applied_inputs(self, xs: np.ndarray, ops: np.ndarray, ds: np.ndarray) -> np.ndarray:
+        """Plant inputs u (Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]) for rows of states/operations."""
+        xs, ops, ds = np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds)
+        n = xs.shape[0]
+        return np.asarray(self.mv.map(n)(xs.T, ops.T, ds.T)).T
+
+    def system_rhs(self, xs, op, d) -> np.ndarray:
+        return np.asarray(self.f(xs, op, d)).ravel()
+
+
+def initial_guess_state() -> np.ndarray:
+    """A rough plant state of typical BSM1 magnitudes, the start of the steady-state search."""
+    from .components import SOLUBLES, settler_soluble_index, settler_tss_index
+    guess = dict(S_I=30, S_S=5, X_I=1000, X_S=100, X_BH=2500, X_BA=150, X_P=450, S_O=1, S_NO=5,
+                 S_NH=5, S_ND=1, X_ND=5, S_ALK=5)
+    x = np.zeros(N_SYSTEM_STATES)
+    for tank in range(1, 6):
+        for c, v in guess.items():
+            x[reactor_index(tank, c)] = v
+    for j in range(10):
+        x[settler_tss_index(j)] = 20 + 600 * j
+        for c in SOLUBLES:
+            x[settler_soluble_index(j, c)] = guess[c]
+    return x
+
+
+__all__ = ["Simulator", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP", "PlantError",
+           "N_SYSTEM_STATES", "initial_guess_state", "build_system_functions"]
