@@ -154,8 +154,8 @@ class Simulator:
     """
 
     def __init__(self, params: PlantParameters | None = None, loops: LocalLoops | None = None, *,
-                 interpolation: str = "linear", rtol: float = 1e-7, atol: float = 1e-7,
-                 jit: bool = True):
+                 interpolation: str = "linear", rtol: float = 1e-5, atol: float = 1e-6,
+                 jit: bool = True, linear_solver: str = "qr"):
         if interpolation not in ("linear", "zoh"):
             raise ValueError(f"Simulator: interpolation must be 'linear' or 'zoh', got {interpolation!r}")
         if not (0 < rtol < 1 and 0 < atol):
@@ -166,6 +166,7 @@ class Simulator:
         self.model = build_plant_model(self.params)
         self.f, self.mv = build_system_functions(self.model, self.loops)
         self.rtol, self.atol = rtol, atol
+        self.linear_solver = linear_solver
         self.jit_used = False
         self._integrator = self._build_integrator(jit)
         self.state_names = state_names() + [f"loop.I_DO{t}" for t in DO_TANKS] + ["loop.I_NO2"]
@@ -180,7 +181,7 @@ class Simulator:
         d = d0 + tau * (d1 - d0) if self.interpolation == "linear" else d0
         dae = {"x": xs, "p": ca.vertcat(op, d0, d1, dt), "t": tau, "ode": dt * self.f(xs, op, d)}
         opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": 20000,
-                "linear_solver": "csparse", "newton_scheme": "direct"}
+                "linear_solver": self.linear_solver, "newton_scheme": "direct"}
         if jit:
             jo = _jit_options()
             if jo is not None:

@@ -1,0 +1,220 @@
+"""Validate the plant against the published BSM1 results.
+
+    python -m experiments.bsm1_validation [--refs ../shared/refs] [--data ../shared/data/bsm1]
+
+1. open-loop steady state (constant influent);
+2. open-loop dynamic dry, rain, storm (Q_a = 55338 m3/d, KLa5 = 84 1/d);
+3. closed-loop dynamic dry, rain, storm with the default PI loops and ideal sensors.
+The benchmark protocol: steady state on the constant influent, 14 days of the dry file, then the
+14-day weather file (dry again, rain or storm), evaluated over its days 7-14.
+Writes ``reports/data/bsm1_validation.json`` (each leaf {value, reference, rel_err}) and
+``reports/figures/bsm1_validation.png``; ``plot()`` only reads the JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from controllers.base import FixedOperation
+from plant.components import COMPONENTS, reactor_index, settler_tss_index
+from plant.influent import read_influent
+from plant.simulate import evaluate, simulate, stream_samples
+from plant.steady_state import steady_state
+from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA_JSON = ROOT / "reports" / "data" / "bsm1_validation.json"
+FIGURE = ROOT / "reports" / "figures" / "bsm1_validation.png"
+DEFAULT_REFS = ROOT.parent / "shared" / "refs"
+DEFAULT_DATA = ROOT.parent / "shared" / "data" / "bsm1"
+WEATHERS = ("dry", "rain", "storm")
+METRICS = ("EQI_kgPU_d", "IQI_kgPU_d", "SP_sludge_for_disposal_kg_d", "AE_kWh_d", "PE_kWh_d",
+           "ME_kWh_d", "OCI")
+EFFLUENT_KEYS = ("S_NH", "S_NO", "N_tot", "TKN", "COD_tot", "BOD5", "TSS", "Q")
+
+
+def leaf(value, reference):
+    value = float(value)
+    if reference is None:
+        return {"value": value, "reference": None, "rel_err": None}
+    reference = float(reference)
+    rel = abs(value - reference) / abs(reference) if reference != 0 else abs(value - reference)
+    return {"value": value, "reference": reference, "rel_err": rel}
+
+
+def _ref_value(node):
+    return node["value"] if isinstance(node, dict) else node
+
+
+def steady_state_section(sim, x, ref) -> dict:
+    """Tank, effluent, underflow and settler-profile values of the open-loop steady state."""
+    ss_ref = ref["steady_state_open_loop"]
+    out = {}
+    for tank in range(1, 6):
+        r = ss_ref["reactors_full_precision"][f"tank{tank}"]
+        out[f"tank{tank}"] = {c: leaf(x[reactor_index(tank, c)], r[c]) for c in COMPONENTS}
+    from plant.simulate import SimulationResult
+    op = OPEN_LOOP.vector()
+    u = sim.applied_inputs(x, op, np.zeros(14))
+    fake = SimulationResult(np.array([0.0, 1.0]), np.vstack([x, x]), np.vstack([op, op]),
+                            np.zeros((2, 14)), np.vstack([u, u]))
+    const = read_influent(DEFAULT_DATA / "constinfluent.ascii")
+    fake.influent[:] = const.data[0]
+    eff, und = stream_samples(sim, fake, 0, 1)
+    for name, arr, key in (("settler_effluent", eff[0], "settler_effluent"),
+                           ("settler_underflow", und[0], "settler_underflow")):
+        r = ss_ref[key]
+        out[name] = {c: leaf(arr[i], r[c]) for i, c in enumerate(COMPONENTS) if c in r}
+    profile = ss_ref["settler_TSS_layers_top_to_bottom_gSS_m3"]["values"]
+    out["settler_TSS_layers_top_to_bottom"] = [leaf(x[settler_tss_index(j)], profile[j])
+                                               for j in range(10)]
+    return out
+
+
+def performance_section(result_eval: dict, ref_case: dict) -> dict:
+    out = {m: leaf(result_eval[m], _ref_value(ref_case[m])) for m in METRICS}
+    out["effluent_avg"] = {k: leaf(result_eval["effluent_avg"][k], _ref_value(ref_case["effluent_avg"][k]))
+                           for k in EFFLUENT_KEYS}
+    out["violations"] = {}
+    for k, v in result_eval["violations"].items():
+        rv = ref_case["violations"][k]
+        out["violations"][k] = {
+            "percent_of_time": leaf(v["percent_of_time"], _ref_value(rv["percent_of_time"])),
+            "occurrences": leaf(v["occurrences"], _ref_value(rv["occurrences"]))}
+    out["percentile95"] = {k: leaf(v, _ref_value(ref_case["percentile95"][k]))
+                           for k, v in result_eval["percentile95"].items()}
+    return out
+
+
+def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str):
+    """Steady state -> 14 d dry -> 14 d of ``weather``; returns (evaluation, result)."""
+    controller = FixedOperation(operation)
+    dry = read_influent(data_dir / "dryinfluent.ascii")
+    pre = simulate(sim, controller, dry, x_ss)
+    test = read_influent(data_dir / f"{weather}influent.ascii")
+    res = simulate(sim, controller, test, pre.final_state)
+    return evaluate(sim, res, 7.0, 14.0), res
+
+
+def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None) -> dict:
+    """Compute every validation case and write the JSON; returns its content."""
+    refs_dir, data_dir = Path(refs_dir), Path(data_dir)
+    ref = json.loads((refs_dir / "bsm1_reference.json").read_text())
+    sim = sim or Simulator()
+    const = read_influent(data_dir / "constinfluent.ascii")
+    x_ol = steady_state(sim, OPEN_LOOP, const.data[0])
+    x_cl = steady_state(sim, DEFAULT_CLOSED_LOOP, const.data[0])
+    out = {"meta": {"interpolation": sim.interpolation, "rtol": sim.rtol, "atol": sim.atol,
+                    "protocol": "steady state on the constant influent, 14 d dry, then the 14-d "
+                                "weather file, evaluated over its days 7-14 (15-min samples)"},
+           "steady_state_open_loop": steady_state_section(sim, x_ol, ref),
+           "open_loop_performance": {}, "closed_loop_performance": {}}
+    traces = {}
+    for key, op, x0 in (("open_loop_performance", OPEN_LOOP, x_ol),
+                        ("closed_loop_performance", DEFAULT_CLOSED_LOOP, x_cl)):
+        for w in WEATHERS:
+            ev, res = run_dynamic(sim, op, x0, data_dir, w)
+            ref_case = ref[key][w]
+            if key == "closed_loop_performance":
+                ref_case = ref_case["ideal_sensors_no_noise"]
+            section = performance_section(ev, ref_case)
+            if key == "closed_loop_performance":
+                ctl = ref_case["controllers"]
+                section["Q_a_mean_m3_d"] = leaf(ev["Q_a_mean_m3_d"], _ref_value(ctl["NO3_tank2"]["Qa_mean"]))
+                section["KLa5_mean_d"] = leaf(ev["KLa5_mean_d"], _ref_value(ctl["DO_tank5"]["KLa5_mean"]))
+            out[key][w] = section
+            eff, _ = stream_samples(sim, res, 0, len(res.t_d) - 1)
+            traces[f"{key}.{w}"] = {"t_d": res.t_d[:-1].tolist(),
+                                    "S_NH_e": eff[:, COMPONENTS.index("S_NH")].tolist(),
+                                    "S_O5": res.states[:-1, reactor_index(5, "S_O")].tolist(),
+                                    "KLa5": res.inputs[:-1, 7].tolist(),
+                                    "Q_in": res.influent[:-1, 13].tolist()}
+    out["traces"] = traces
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(out, indent=1))
+    return out
+
+
+def worst_errors(data: dict) -> dict:
+    """Largest relative error per section (for the summary line)."""
+    def walk(node, acc):
+        if isinstance(node, dict) and "rel_err" in node:
+            if node["rel_err"] is not None:
+                acc.append(node["rel_err"])
+        elif isinstance(node, dict):
+            for v in node.values():
+                walk(v, acc)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v, acc)
+        return acc
+    return {k: max(walk(data[k], []) or [0.0]) for k in ("steady_state_open_loop",)}
+
+
+def plot(in_path=DATA_JSON, out_path=FIGURE) -> Path:
+    """Figure: simulated vs reference EQI/OCI per case, and the closed-loop traces."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = json.loads(Path(in_path).read_text())
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    cases = [(k, w) for k in ("open_loop_performance", "closed_loop_performance") for w in WEATHERS]
+    labels = [f"{'OL' if k.startswith('open') else 'CL'} {w}" for k, w in cases]
+    for ax, metric, unit in ((axes[0, 0], "EQI_kgPU_d", "kg PU/d"), (axes[0, 1], "OCI", "-")):
+        sim_v = [data[k][w][metric]["value"] for k, w in cases]
+        ref_v = [data[k][w][metric]["reference"] for k, w in cases]
+        pos = np.arange(len(cases))
+        ax.bar(pos - 0.2, ref_v, 0.4, label="BSM1 reference (Matlab)")
+        ax.bar(pos + 0.2, sim_v, 0.4, label="wwtp-bench")
+        for p, s, r in zip(pos, sim_v, ref_v):
+            ax.text(p, max(s, r) * 1.01, f"{100 * (s / r - 1):+.2f}%", ha="center", fontsize=8)
+        ax.set_xticks(pos, labels)
+        ax.set_ylabel(f"{metric.split('_')[0]} [{unit}]")
+        ax.set_title(f"{metric.split('_')[0]}: days 7-14, simulated vs reference")
+        ax.legend(loc="lower right", fontsize=8)
+        ax.set_ylim(0, max(ref_v) * 1.12)
+    for w in WEATHERS:
+        tr = data["traces"][f"closed_loop_performance.{w}"]
+        axes[1, 0].plot(tr["t_d"], tr["S_NH_e"], lw=0.8, label=w)
+        axes[1, 1].plot(tr["t_d"], tr["Q_in"], lw=0.8, label=w)
+    axes[1, 0].axhline(4.0, color="k", ls="--", lw=0.8, label="limit 4 g N/m3")
+    axes[1, 0].set(xlabel="time in weather file [d]", ylabel="effluent S_NH [g N/m3]",
+                   title="Closed loop (default PI): effluent ammonium")
+    axes[1, 1].set(xlabel="time in weather file [d]", ylabel="influent Q [m3/d]",
+                   title="Official influent flow of the three weather files")
+    for ax in axes[1]:
+        ax.axvspan(7, 14, color="0.9", zorder=0)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+    return out_path
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--refs", default=str(DEFAULT_REFS), help="folder with bsm1_reference.json")
+    ap.add_argument("--data", default=str(DEFAULT_DATA), help="folder with the BSM1 influent files")
+    args = ap.parse_args(argv)
+    data = run(args.refs, args.data)
+    fig = plot()
+    ss = worst_errors(data)["steady_state_open_loop"]
+    print(f"open-loop steady state: worst relative error {ss:.2e}")
+    for key in ("open_loop_performance", "closed_loop_performance"):
+        for w in WEATHERS:
+            c = data[key][w]
+            print(f"{key:24s} {w:5s}  EQI {c['EQI_kgPU_d']['value']:9.2f} ({100 * c['EQI_kgPU_d']['rel_err']:.3f} %)"
+                  f"  OCI {c['OCI']['value']:9.2f} ({100 * c['OCI']['rel_err']:.3f} %)"
+                  f"  SP {c['SP_sludge_for_disposal_kg_d']['value']:8.2f} ({100 * c['SP_sludge_for_disposal_kg_d']['rel_err']:.3f} %)")
+    print(f"wrote {DATA_JSON.relative_to(ROOT)} and {fig.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
