@@ -1,0 +1,48 @@
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+BSM1_DATA = SHARED / "data" / "bsm1"
+REFS = SHARED / "refs"
+
+
+def _need(path: Path) -> Path:
+    if not path.exists():
+        pytest.skip(f"reference data {path} not available")
+    return path
+
+
+@pytest.fixture(scope="session")
+def bsm1_data() -> Path:
+    return _need(BSM1_DATA)
+
+
+@pytest.fixture(scope="session")
+def reference() -> dict:
+    return json.loads(_need(REFS / "bsm1_reference.json").read_text())
+
+
+@pytest.fixture(scope="session")
+def sim():
+    from plant.system import Simulator
+    return Simulator()
+
+
+@pytest.fixture(scope="session")
+def closed_loop_ss(sim, bsm1_data):
+    from plant.influent import read_influent
+    from plant.steady_state import steady_state
+    from plant.system import DEFAULT_CLOSED_LOOP
+    const = read_influent(bsm1_data / "constinfluent.ascii")
+    return steady_state(sim, DEFAULT_CLOSED_LOOP, const.data[0])
+
+
+@pytest.fixture(scope="session")
+def validation(tmp_path_factory, bsm1_data, sim):
+    """The full validation experiment, run once per test session (about 10 s)."""
+    from experiments import bsm1_validation
+    out = tmp_path_factory.mktemp("validation") / "bsm1_validation.json"
+    return bsm1_validation.run(REFS, bsm1_data, out, sim=sim)

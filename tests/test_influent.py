@@ -1,0 +1,119 @@
+"""Influent reader (format and bad input) and the calibration of the built-in influent."""
+import numpy as np
+import pytest
+
+from plant.builtin_influent import WeatherEvents, builtin_influent
+from plant.components import IDX, N_COMP
+from plant.evaluation import influent_statistics
+from plant.influent import InfluentFileError, read_influent
+
+GOOD = "0\t63.6\t31.4\t224.3\t58.4\t30.2\t30\t6.3\t11.8\t21477\n" \
+       "0.0104166\t61.6\t31.4\t224.3\t58.4\t30.2\t30\t6.1\t11.8\t21474\n"
+
+
+def test_reads_ten_column_file(bsm1_data):
+    dry = read_influent(bsm1_data / "dryinfluent.ascii")
+    assert len(dry) == 1344
+    assert dry.dt_d == pytest.approx(1 / 96, abs=1e-8)
+    assert dry.data[0, IDX["S_S"]] == pytest.approx(63.63455)
+    assert dry.data[0, IDX["S_I"]] == 30
+    assert np.all(dry.data[:, IDX["S_ALK"]] == 7.0)
+    assert np.all(dry.data[:, IDX["X_BA"]] == 0.0)
+    assert dry.Q[0] == 21477
+
+
+def test_reads_sixteen_column_file(bsm1_data, reference):
+    const = read_influent(bsm1_data / "constinfluent.ascii")
+    ic = reference["influent_constant"]
+    assert const.data[0, IDX["X_S"]] == pytest.approx(ic["X_S"])
+    assert const.Q[0] == ic["Q"]
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("", "empty influent file"),
+    (GOOD + "0.02\t1\t2\t3\n", ":3: expected 10 columns"),
+    ("0 1 2 3 4\n", ":1: expected 10 columns"),
+    (GOOD.replace("224.3", "abc", 1), ":1: column 4 is not a number: 'abc'"),
+    (GOOD.replace("21474", "-5"), ":2: negative flow Q [m3/d]"),
+    (GOOD.replace("0.0104166", "0"), ":2: time 0.0 d does not increase"),
+    (GOOD.replace("58.4", "-1", 1), ":1: negative concentration X_I"),
+])
+def test_malformed_file_names_file_line_and_expectation(tmp_path, text, expected):
+    path = tmp_path / "bad.ascii"
+    path.write_text(text)
+    with pytest.raises(InfluentFileError) as info:
+        read_influent(path)
+    assert str(path) in str(info.value)
+    assert expected in str(info.value)
+
+
+def test_missing_file_is_a_clear_error(tmp_path):
+    with pytest.raises(InfluentFileError, match="cannot read influent file"):
+        read_influent(tmp_path / "nope.ascii")
+
+
+def _week_stats(influent, start):
+    sl = slice(start, start + 672)
+    return influent_statistics(influent.data[sl, :N_COMP], influent.Q[sl])
+
+
+def test_builtin_dry_week_matches_official_dry_file(bsm1_data):
+    official = _week_stats(read_influent(bsm1_data / "dryinfluent.ascii"), 672)
+    built = _week_stats(builtin_influent(["dry"] * 7), 0)
+    for name in ("S_I", "S_S", "X_I", "X_S", "X_BH", "S_NH", "S_ND", "X_ND", "TSS", "COD", "TKN"):
+        assert built[name] == pytest.approx(official[name], rel=0.02), name
+    for name in ("Q_mean", "Q_min", "Q_max"):
+        assert built[name] == pytest.approx(official[name], rel=0.05), name
+
+
+def test_builtin_dry_week_keeps_the_diurnal_and_weekly_pattern(bsm1_data):
+    official = read_influent(bsm1_data / "dryinfluent.ascii").Q[:672].reshape(7, 96)
+    built = builtin_influent(["dry"] * 7).Q.reshape(7, 96)
+    # the weekend (days 5, 6) carries less flow, and the daily cycles correlate strongly
+    assert built[5:].mean() < 0.9 * built[:5].mean()
+    assert built.mean(axis=1) == pytest.approx(official.mean(axis=1), rel=0.01)
+    for day in range(7):
+        assert np.corrcoef(built[day], official[day])[0, 1] > 0.9
+
+
+def test_builtin_rain_day_comparable_to_rain_file(bsm1_data):
+    rain_file = read_influent(bsm1_data / "raininfluent.ascii")
+    dry_file = read_influent(bsm1_data / "dryinfluent.ascii")
+    days = ["dry", "rain", "rain", "dry", "dry", "dry", "dry"]
+    b = builtin_influent(days)
+    dry = builtin_influent(["dry"] * 7)
+    rain_peak = rain_file.Q[672:].max()
+    assert b.Q.max() == pytest.approx(rain_peak, rel=0.1)
+    # dilution: the loads of a rain day are those of the dry day
+    for c in ("S_NH", "X_S", "S_S"):
+        assert (b.column(c) * b.Q)[96:288].sum() == pytest.approx((dry.column(c) * dry.Q)[96:288].sum(), rel=1e-9)
+    # extra volume per rain day like the file's plateau (20000 m3/d)
+    extra_per_day = (b.Q - dry.Q)[96:288].sum() / 96 / 2
+    file_extra = (rain_file.Q - dry_file.Q)[864:960].sum() / 96  # day 9 of the file: all rain
+    assert extra_per_day == pytest.approx(file_extra, rel=0.1)
+    assert b.weather[100] == "rain" and b.weather[0] == "dry"
+
+
+def test_builtin_storm_day_comparable_to_first_storm_event(bsm1_data):
+    storm_file = read_influent(bsm1_data / "storminfluent.ascii")
+    dry_file = read_influent(bsm1_data / "dryinfluent.ascii")
+    b = builtin_influent(["dry", "storm"])
+    dry = builtin_influent(["dry", "dry"])
+    ev = slice(840, 900)  # the first storm event of the file (t = 8.75 .. 9.375 d)
+    assert b.Q.max() == pytest.approx(storm_file.Q[ev].max(), rel=0.1)
+    for c in ("X_I", "X_S", "X_BH"):
+        built_extra = ((b.column(c) - dry.column(c) * dry.Q / b.Q) * b.Q).sum() / 96
+        file_extra = ((storm_file.column(c) * storm_file.Q - dry_file.column(c) * dry_file.Q)[ev]).sum() / 96
+        assert built_extra == pytest.approx(file_extra, rel=0.05), c
+    extra_volume = (b.Q - dry.Q).sum() / 96
+    file_volume = (storm_file.Q - dry_file.Q)[ev].sum() / 96
+    assert extra_volume == pytest.approx(file_volume, rel=0.15)
+
+
+def test_builtin_rejects_bad_settings():
+    with pytest.raises(ValueError, match="day 1 has unknown weather 'snow'"):
+        builtin_influent(["dry", "snow"])
+    with pytest.raises(ValueError, match="storm_taper"):
+        WeatherEvents(storm_taper=2.0)
+    with pytest.raises(ValueError, match="start_weekday"):
+        builtin_influent(["dry"], start_weekday=9)
