@@ -1,0 +1,106 @@
+"""Speed benchmark: simulated days per wall-clock second of the 14-day closed-loop dry run.
+
+    python -m experiments.benchmark [--repeat 3]
+
+Runs the BSM1 default PI control (DO 2 g/m3 in tank 5, nitrate 1 g N/m3 in tank 2) over 14 dry
+days of the built-in influent, one 15-min interval per integrator call (the way supervisory
+controllers drive it), pinned to one core where the OS allows, with the right-hand side
+JIT-compiled and interpreted. Prints the speed and where the time goes (CVODES statistics).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import numpy as np
+
+from controllers.base import FixedOperation
+from plant.builtin_influent import builtin_influent
+from plant.simulate import simulate
+from plant.steady_state import steady_state
+from plant.system import DEFAULT_CLOSED_LOOP, Simulator
+
+
+def _pin_one_core() -> str:
+    if hasattr(os, "sched_setaffinity"):
+        try:
+            os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+            return "pinned to one core"
+        except OSError:
+            pass
+    return "not pinned"
+
+
+def _profile(sim: Simulator, influent, x0, n: int = 200) -> dict:
+    """CVODES counters and the time spent in the right-hand side and its Jacobian per interval."""
+    op = DEFAULT_CLOSED_LOOP.vector()
+    keys = ("nsteps", "nfevals", "n_call_jacF", "nlinsetups", "nniters", "t_wall_daeF", "t_wall_jacF")
+    acc = dict.fromkeys(keys, 0.0)
+    x = x0
+    t0 = time.perf_counter()
+    for k in range(n):
+        x = sim.step(x, op, influent.data[k], influent.data[k + 1], influent.dt_d)
+        st = sim._integrator.stats()
+        for key in keys:
+            acc[key] += st[key]
+    wall = time.perf_counter() - t0
+    out = {k: v / n for k, v in acc.items()}
+    out["wall_per_interval_s"] = wall / n
+    return out
+
+
+def run(repeat: int = 3, influent_file=None) -> dict:
+    pin = _pin_one_core()
+    if influent_file is None:
+        influent = builtin_influent(["dry"] * 14)
+    else:
+        from plant.influent import read_influent
+        influent = read_influent(influent_file)
+    results = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}",
+               "influent": influent.source}
+    for jit in (True, False):
+        sim = Simulator(jit=jit)
+        label = "JIT-compiled" if sim.jit_used else "interpreted"
+        x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data.mean(axis=0))
+        controller = FixedOperation(DEFAULT_CLOSED_LOOP)
+        walls = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            simulate(sim, controller, influent, x0)
+            walls.append(time.perf_counter() - t0)
+        best = min(walls)
+        prof = _profile(sim, influent, x0)
+        results[label] = {"days_per_s": 14.0 / best, "wall_s": best, "median_wall_s": float(np.median(walls)),
+                          "profile": prof}
+        if not sim.jit_used and jit:
+            break
+    return results
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--influent", default=None,
+                    help="a 14-day BSM1 influent file (e.g. ../shared/data/bsm1/dryinfluent.ascii); "
+                         "default: 14 dry days of the built-in influent")
+    args = ap.parse_args(argv)
+    res = run(args.repeat, args.influent)
+    print(f"machine: {res['machine']}; influent: {res['influent']}")
+    for label, r in res.items():
+        if label in ("machine", "influent"):
+            continue
+        p = r["profile"]
+        rhs_ms = 1e3 * (p["t_wall_daeF"] + p["t_wall_jacF"])
+        wall_ms = 1e3 * p["wall_per_interval_s"]
+        print(f"{label:13s}: 14-day closed-loop dry run in {r['wall_s']:.2f} s = "
+              f"{r['days_per_s']:.1f} simulated days/s (best of {args.repeat})")
+        print(f"{'':15s}per 15-min interval: {wall_ms:.2f} ms, {p['nsteps']:.0f} BDF steps, "
+              f"{p['nfevals']:.0f} RHS and {p['n_call_jacF']:.0f} Jacobian evaluations "
+              f"({rhs_ms:.2f} ms = {100 * rhs_ms / wall_ms:.0f} %); the rest is CVODES' Newton "
+              f"iterations and linear solves ({p['nniters']:.0f} per interval) and call overhead")
+
+
+if __name__ == "__main__":
+    main()
