@@ -133,10 +133,48 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
                                     "KLa5": res.inputs[:-1, 7].tolist(),
                                     "Q_in": res.influent[:-1, 13].tolist()}
     out["traces"] = traces
+    out["influent_overlay"] = influent_overlay(data_dir)
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(out, indent=1))
     return out
+
+
+def influent_overlay(data_dir: Path) -> dict:
+    """Built-in and official influent of one week each: dry, rain (rain event) and storm days."""
+    from plant.builtin_influent import builtin_influent
+    days = ["dry", "rain", "rain", "dry", "storm", "dry", "dry"]
+    built = builtin_influent(days)
+    out = {"built_in_days": days, "t_d": built.t_d.tolist(), "built_in_Q": built.Q.tolist(),
+           "built_in_X_S": built.column("X_S").tolist(), "built_in_S_NH": built.column("S_NH").tolist()}
+    for w in WEATHERS:
+        f = read_influent(data_dir / f"{w}influent.ascii").slice(672, 1344)
+        out[f"official_{w}_Q"] = f.Q.tolist()
+        out[f"official_{w}_X_S"] = f.column("X_S").tolist()
+        out[f"official_{w}_S_NH"] = f.column("S_NH").tolist()
+    return out
+
+
+def plot_influent(data: dict, out_path: Path) -> Path:
+    import matplotlib.pyplot as plt
+    ov = data["influent_overlay"]
+    t = np.asarray(ov["t_d"])
+    fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=True)
+    for ax, key, ylabel in ((axes[0], "Q", "Q [m3/d]"), (axes[1], "S_NH", "S_NH [g N/m3]"),
+                            (axes[2], "X_S", "X_S [g COD/m3]")):
+        for w, color in zip(WEATHERS, ("0.5", "tab:blue", "tab:red")):
+            ax.plot(t, ov[f"official_{w}_{key}"], color=color, lw=0.7,
+                    label=f"official {w} file, days 7-14")
+        ax.plot(t, ov[f"built_in_{key}"], color="k", lw=1.4, label="built-in: " + ", ".join(ov["built_in_days"]))
+        ax.set_ylabel(ylabel)
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[0].set_title("Built-in influent (no files) against the official BSM1 influent files")
+    axes[2].set_xlabel("time [d] (day 0 = first weekday; days 5-6 weekend)")
+    fig.tight_layout()
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+    return out_path
 
 
 def worst_errors(data: dict) -> dict:
@@ -195,6 +233,7 @@ def plot(in_path=DATA_JSON, out_path=FIGURE) -> Path:
     out_path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_path, dpi=120)
     plt.close(fig)
+    plot_influent(data, out_path.with_name("builtin_influent.png"))
     return out_path
 
 
@@ -213,7 +252,8 @@ def main(argv=None):
             print(f"{key:24s} {w:5s}  EQI {c['EQI_kgPU_d']['value']:9.2f} ({100 * c['EQI_kgPU_d']['rel_err']:.3f} %)"
                   f"  OCI {c['OCI']['value']:9.2f} ({100 * c['OCI']['rel_err']:.3f} %)"
                   f"  SP {c['SP_sludge_for_disposal_kg_d']['value']:8.2f} ({100 * c['SP_sludge_for_disposal_kg_d']['rel_err']:.3f} %)")
-    print(f"wrote {DATA_JSON.relative_to(ROOT)} and {fig.relative_to(ROOT)}")
+    print(f"wrote {DATA_JSON.relative_to(ROOT)}, {fig.relative_to(ROOT)} and "
+          f"{fig.with_name('builtin_influent.png').relative_to(ROOT)}")
 
 
 if __name__ == "__main__":
