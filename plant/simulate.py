@@ -151,7 +151,7 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
             op_vec = operation.vector()
             info = dict(info, decision_time_s=elapsed)
             for key, val in info.items():
-                if isinstance(val, (int, float, bool, np.integer, np.floating)):
+                if isinstance(val, (int, float, bool, np.integer, np.floating, np.bool_)):
                     infos.setdefault(key, np.full(n, np.nan))[k] = float(val)
         OPS[k] = op_vec
         try:

@@ -1,0 +1,157 @@
+"""The ITPI agent (Hernandez-del-Olmo et al.): off-policy Q-learning with a polynomial Q.
+
+State s = (NH4, O2) in one tank (default tank 5), actions a in {1.20, 1.50, 1.85} g O2/m3 (the DO
+set-point handed to the tank-5 PI loop for the next 15 min), per-step cost r in EUR.
+
+    Q(s, a) = sum_{i, j <= 2} alpha_ij[a] (NH4 / nh4_scale)^i (O2 / o2_scale)^j
+
+Q estimates the discounted operation cost, so the greedy action minimises it, and the update
+is the off-policy Q-learning target (the paper's eqs 2-3, Algorithm 2):
+
+    delta = r + gamma * min_a' Q(s', a') - Q(s, a),   alpha[a] += step * delta * phi(s) / |phi(s)|^2
+
+During the instruction time the operator (who sees the weather) drives the plant and the agent
+learns from its actions; afterwards the agent acts itself and keeps learning. With instruction
+time 0 this is the paper's Algorithm 1.
+
+Choices the paper leaves open, made here:
+- features are scaled (nh4_scale 10 g N/m3, o2_scale 2 g O2/m3) so that all 9 are of order 1;
+- the step is normalised by |phi|^2 (normalised LMS), which keeps the update stable for any
+  feature magnitude; default step 0.05;
+- exploration: epsilon-greedy with epsilon 0.05 after the instruction (seeded);
+- the weights start at zero (no prior), ties are broken towards the lowest set-point;
+- divergence guard: any non-finite weight or |weight| above ``max_weight`` raises
+  QDivergenceError with the time and the weights, never a silent nonsense policy.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant.system import DEFAULT_CLOSED_LOOP, Operation
+
+from .base import Observation
+from .operator import Operator
+
+ACTIONS_G_M3 = (1.20, 1.50, 1.85)
+
+
+class QDivergenceError(RuntimeError):
+    """The Q-function weights diverged."""
+
+
+@dataclass(frozen=True)
+class ITPISettings:
+    """instruction_time_d: days during which the operator acts, d.  gamma: discount, -
+    (0.92105 = 0.01^(1/56)).  step: normalised learning step, -.  epsilon: exploration rate after
+    the instruction, -.  nh4_scale_g_m3, o2_scale_g_m3: feature scales, g/m3.  tank: where NH4
+    and O2 are measured (1..5).  actions_g_m3: the DO set-points, g O2/m3.  max_weight: divergence
+    threshold, EUR."""
+
+    instruction_time_d: float = 0.0
+    gamma: float = 0.92105
+    step: float = 0.05
+    epsilon: float = 0.05
+    nh4_scale_g_m3: float = 10.0
+    o2_scale_g_m3: float = 2.0
+    tank: int = 5
+    actions_g_m3: tuple = ACTIONS_G_M3
+    max_weight: float = 1e7
+
+    def __post_init__(self):
+        checks = [
+            ("instruction_time_d", self.instruction_time_d >= 0, "a number of days >= 0"),
+            ("gamma", 0 <= self.gamma < 1, "in [0, 1)"),
+            ("step", 0 < self.step <= 1, "in (0, 1]"),
+            ("epsilon", 0 <= self.epsilon <= 1, "in [0, 1]"),
+            ("nh4_scale_g_m3", self.nh4_scale_g_m3 > 0, "> 0"),
+            ("o2_scale_g_m3", self.o2_scale_g_m3 > 0, "> 0"),
+            ("tank", self.tank in (1, 2, 3, 4, 5), "a tank number 1..5"),
+            ("actions_g_m3", len(self.actions_g_m3) >= 2 and all(0 < a <= 8 for a in self.actions_g_m3),
+             "at least 2 set-points in (0, 8] g O2/m3"),
+            ("max_weight", self.max_weight > 0, "> 0"),
+        ]
+        for name, ok, expected in checks:
+            if not ok:
+                raise ValueError(f"ITPISettings.{name} must be {expected}, got {getattr(self, name)!r}")
+
+
+def features(nh4_g_m3: float, o2_g_m3: float, settings: ITPISettings) -> np.ndarray:
+    """The 9 polynomial features NH4^i O2^j (i, j = 0..2) of the scaled state."""
+    n = nh4_g_m3 / settings.nh4_scale_g_m3
+    o = o2_g_m3 / settings.o2_scale_g_m3
+    pn = np.array([1.0, n, n * n])
+    po = np.array([1.0, o, o * o])
+    return np.outer(pn, po).ravel()
+
+
+class ITPIAgent:
+    """The ITPI agent behind the Controller interface."""
+
+    def __init__(self, settings: ITPISettings | None = None, operator: Operator | None = None,
+                 base: Operation = DEFAULT_CLOSED_LOOP, name: str | None = None):
+        self.settings = settings or ITPISettings()
+        self.operator = operator or Operator(base=base)
+        self.base = base
+        self.name = name or f"ITPI {self.settings.instruction_time_d:g} d"
+        self._ops = [base.with_do_setpoint(a) for a in self.settings.actions_g_m3]
+        self.reset()
+
+    def reset(self, *, seed: int | None = None) -> None:
+        self.weights = np.zeros((len(self.settings.actions_g_m3), 9))
+        self.rng = np.random.default_rng(seed)
+        self._prev: tuple | None = None  # (features, action index)
+        self.n_updates = 0
+
+    def q_values(self, phi: np.ndarray) -> np.ndarray:
+        return self.weights @ phi
+
+    def greedy(self, phi: np.ndarray) -> int:
+        return int(np.argmin(self.q_values(phi)))  # argmin breaks ties towards the first action
+
+    def update(self, phi: np.ndarray, action: int, cost: float, phi_next: np.ndarray,
+               t_d: float = float("nan")) -> float:
+        """One off-policy Q-learning update; returns the TD error [EUR]."""
+        s = self.settings
+        target = cost + s.gamma * float(np.min(self.q_values(phi_next)))
+        delta = target - float(self.weights[action] @ phi)
+        self.weights[action] += s.step * delta * phi / float(phi @ phi)
+        self.n_updates += 1
+        if not np.all(np.isfinite(self.weights)) or np.abs(self.weights).max() > s.max_weight:
+            raise QDivergenceError(
+                f"{self.name}: Q weights diverged at t = {t_d:.4f} d after {self.n_updates} updates "
+                f"(max |weight| {np.nanmax(np.abs(self.weights)):.3g} > {s.max_weight:g}); "
+                f"last TD error {delta:.3g} EUR, weights per action: {self.weights.round(3).tolist()}")
+        return delta
+
+    def _action_index_of(self, setpoint: float) -> int:
+        acts = np.asarray(self.settings.actions_g_m3)
+        i = int(np.argmin(np.abs(acts - setpoint)))
+        if abs(acts[i] - setpoint) > 1e-9:
+            raise ValueError(f"{self.name}: the operator's set-point {setpoint} g O2/m3 is not one "
+                             f"of the agent's actions {tuple(acts)}")
+        return i
+
+    def act(self, obs: Observation) -> tuple[Operation, dict]:
+        s = self.settings
+        phi = features(obs.get(f"tank{s.tank}.S_NH"), obs.get(f"tank{s.tank}.S_O"), s)
+        info: dict = {}
+        if self._prev is not None:
+            if obs.last_step is None or "cost_EUR" not in obs.last_step:
+                raise ValueError(f"{self.name}: the observation has no last_step['cost_EUR']; run "
+                                 "simulate(..., step_summary=plant.cost.StepCost())")
+            info["td_error_EUR"] = self.update(*self._prev[:2], obs.last_step["cost_EUR"], phi, obs.t_d)
+        instructed = obs.t_d < s.instruction_time_d
+        if instructed:
+            a = self._action_index_of(self.operator.setpoint_for(obs.weather))
+        elif s.epsilon > 0 and self.rng.random() < s.epsilon:
+            a = int(self.rng.integers(len(s.actions_g_m3)))
+        else:
+            a = self.greedy(phi)
+        self._prev = (phi, a)
+        info.update(action_index=a, DO_setpoint_g_m3=s.actions_g_m3[a], instructed=instructed)
+        return self._ops[a], info
+
+
+__all__ = ["ITPIAgent", "ITPISettings", "QDivergenceError", "features", "ACTIONS_G_M3"]
