@@ -102,7 +102,7 @@ def test_agent_learns_on_a_short_plant_run(sim, closed_loop_ss):
     assert np.all(np.isfinite(td))
     # during the instruction (dry day: the operator always picks 1.20) the TD error of that
     # action shrinks as Q learns the cost scale (about 15 EUR per step)
-    assert td[47:95].mean() < 0.6 * td[:47].mean()
+    assert td[83:95].mean() < 0.25 * td[:12].mean()  # last 3 h of the day vs its first 3 h
     # afterwards the never-tried actions still have Q = 0, optimistic for a cost: it tries them
     actions = res.infos["action_index"]
     assert set(actions[:96]) == {0.0} and len(set(actions[96:])) > 1
