@@ -53,7 +53,7 @@ class WeatherEvents:
         _check_fields(self, positive=("rain_ramp_h", "storm_duration_h", "first_flush_decay_h"),
                       nonnegative=("rain_extra_Q_m3_d", "storm_peak_extra_Q_m3_d"),
                       fraction=("storm_taper",))
-        if not 0 <= self.storm_start_h and self.storm_start_h + self.storm_duration_h <= 24:
+        if not (0 <= self.storm_start_h and self.storm_start_h + self.storm_duration_h <= 24):
             raise ValueError("WeatherEvents.storm_start_h + storm_duration_h must lie within the "
                              f"day (0-24 h), got {self.storm_start_h} + {self.storm_duration_h}")
         for name, mass in self.first_flush_kg:

@@ -115,5 +115,7 @@ def test_builtin_rejects_bad_settings():
         builtin_influent(["dry", "snow"])
     with pytest.raises(ValueError, match="storm_taper"):
         WeatherEvents(storm_taper=2.0)
+    with pytest.raises(ValueError, match="storm_start_h"):
+        WeatherEvents(storm_start_h=23.0)
     with pytest.raises(ValueError, match="start_weekday"):
         builtin_influent(["dry"], start_weekday=9)
