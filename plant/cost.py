@@ -105,27 +105,75 @@ def cost_rates(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameter
 __all__ = ["CostParameters", "Fine", "cost_rates", "fine_rate"]
 
 
+def _fine_expr(C, Q_e, fine: Fine):
+    import casadi as ca
+    per_m3 = ca.if_else(C <= fine.limit, fine.da * C,
+                        fine.da * fine.limit + fine.b0 + fine.db * (C - fine.limit))
+    return Q_e / 1000.0 * per_m3
+
+
+def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationParameters | None = None):
+    """CasADi Function (xs, op, d) -> [energy, sludge, fines, total] cost rates [EUR/d] of the
+    integrated system ``sim``: the same terms as ``cost_rates``, built from the one plant model."""
+    import casadi as ca
+    from .components import N_COMP, N_PLANT_STATES
+    from .model import tss_of
+    cost = cost or CostParameters()
+    ev = ev or EvaluationParameters()
+    plant = sim.params
+    xs = ca.SX.sym("xs", sim.f.size1_in(0))
+    op = ca.SX.sym("op", sim.f.size1_in(1))
+    d = ca.SX.sym("d", sim.f.size1_in(2))
+    u = sim.mv(xs, op, d)
+    eff, und, _, _ = sim.model.streams(xs[:N_PLANT_STATES], u, d)
+    Q_a, Q_r, Q_w, KLa = u[0], u[1], u[2], [u[3 + k] for k in range(5)]
+    Q_e = eff[N_COMP]
+    V = plant.volumes_m3
+    pf = dict(ev.pump_kWh_m3)
+    aeration = plant.S_O_sat / 1800.0 * sum(V[k] * KLa[k] for k in range(5))
+    pumping = pf["Q_a"] * Q_a + pf["Q_r"] * Q_r + pf["Q_w"] * Q_w
+    mixing = 24.0 * ev.mixing_kW_m3 * sum(ca.if_else(KLa[k] < ev.mixing_KLa_threshold_d, V[k], 0)
+                                          for k in range(5))
+    tss_w, tss_e = tss_of(und), tss_of(eff)
+    sludge_kg_d = (tss_w * Q_w + tss_e * Q_e) / 1000.0 if cost.form == "consistent" else tss_w + tss_e
+    a = plant.asm1
+    c = eff
+    tkn = (c[IDX["S_NH"]] + c[IDX["S_ND"]] + c[IDX["X_ND"]] + a.i_XB * (c[IDX["X_BH"]] + c[IDX["X_BA"]])
+           + a.i_XP * (c[IDX["X_P"]] + c[IDX["X_I"]]))
+    fines = _fine_expr(c[IDX["S_NH"]], Q_e, cost.fine_S_NH) + _fine_expr(tkn + c[IDX["S_NO"]], Q_e,
+                                                                         cost.fine_N_tot)
+    if cost.form == "authors":
+        fines = fines / 10.0
+    energy = cost.price_energy_EUR_kWh * (aeration + pumping + mixing)
+    sludge = cost.price_sludge_EUR_kg * sludge_kg_d
+    return ca.Function("cost_rates", [xs, op, d], [ca.vertcat(energy, sludge, fines, energy + sludge + fines)],
+                       ["xs", "op", "d"], ["rates_EUR_d"])
+
+
 class StepCost:
     """Operation cost of one simulation step, for ``simulate(..., step_summary=StepCost())``.
 
     The step's cost [EUR] is the trapezoid of the cost rates at its start and end states, both
     with the operation in effect during the step (so an action is charged with what it causes).
+    The rates come from one CasADi Function per simulator (``cost_rate_function``).
     """
+
+    TERMS = ("energy_EUR", "sludge_EUR", "fines_EUR", "cost_EUR")
 
     def __init__(self, cost: CostParameters | None = None):
         self.cost = cost or CostParameters()
+        self._fn = {}
 
-    def rates(self, sim, x, op, d) -> dict:
-        from .components import N_COMP, N_PLANT_STATES
-        u = sim.applied_inputs(x, op, d)[0]
-        eff, und, _, _ = sim.model.streams(x[:N_PLANT_STATES], u, d)
-        eff, und = np.asarray(eff).ravel(), np.asarray(und).ravel()
-        r = cost_rates(eff[None, :N_COMP], eff[N_COMP], und[None, :N_COMP], u[2], u[0], u[1],
-                       u[None, 3:8], self.cost, sim.params)
-        return {k: float(np.asarray(v).ravel()[0]) for k, v in r.items()}
+    def _function(self, sim):
+        fn = self._fn.get(id(sim))
+        if fn is None:
+            fn = self._fn[id(sim)] = cost_rate_function(sim, self.cost)
+        return fn
+
+    def rates(self, sim, x, op, d) -> np.ndarray:
+        """[energy, sludge, fines, total] cost rates [EUR/d] at system state x."""
+        return np.asarray(self._function(sim)(x, op, d)).ravel()
 
     def __call__(self, sim, x_prev, x_next, op, d0, d1, dt) -> dict:
-        a, b = self.rates(sim, x_prev, op, d0), self.rates(sim, x_next, op, d1)
-        out = {k.replace("_EUR_d", "_EUR"): 0.5 * (a[k] + b[k]) * dt for k in a if k.endswith("_EUR_d")}
-        out["cost_EUR"] = out.pop("total_EUR")
-        return out
+        r = 0.5 * (self.rates(sim, x_prev, op, d0) + self.rates(sim, x_next, op, d1)) * dt
+        return dict(zip(self.TERMS, r.tolist()))

@@ -105,8 +105,19 @@ def test_step_cost_of_a_plant_step(sim, closed_loop_ss, bsm1_data):
     op = DEFAULT_CLOSED_LOOP.vector()
     out = sc(sim, closed_loop_ss, closed_loop_ss, op, d, d, 1 / 96)
     rate = sc.rates(sim, closed_loop_ss, op, d)
-    assert out["cost_EUR"] == pytest.approx(rate["total_EUR_d"] / 96)
+    assert out["cost_EUR"] == pytest.approx(rate[3] / 96)
     assert out["energy_EUR"] > 0 and out["fines_EUR"] > 0 and out["sludge_EUR"] > 0
+    # the symbolic rates equal the numpy terms of cost_rates on the same samples
+    from plant.components import N_COMP, N_PLANT_STATES
+    for form in (CostParameters(), CostParameters.authors()):
+        u = sim.applied_inputs(closed_loop_ss, op, d)[0]
+        eff, und, _, _ = sim.model.streams(closed_loop_ss[:N_PLANT_STATES], u, d)
+        eff, und = np.asarray(eff).ravel(), np.asarray(und).ravel()
+        ref = cost_rates(eff[None, :N_COMP], eff[N_COMP], und[None, :N_COMP], u[2], u[0], u[1],
+                         u[None, 3:8], form)
+        sym = StepCost(form).rates(sim, closed_loop_ss, op, d)
+        for i, key in enumerate(("energy_EUR_d", "sludge_EUR_d", "fines_EUR_d", "total_EUR_d")):
+            assert sym[i] == pytest.approx(ref[key][0], rel=1e-12), key
 
 
 def _obs(weather):
