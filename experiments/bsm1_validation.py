@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.base import FixedOperation
-from plant.components import COMPONENTS, reactor_index, settler_tss_index
+from plant.components import COMPONENTS, N_PLANT_STATES, reactor_index, settler_tss_index
 from plant.influent import read_influent
 from plant.simulate import evaluate, simulate, stream_samples
 from plant.steady_state import steady_state
@@ -49,21 +49,16 @@ def _ref_value(node):
     return node["value"] if isinstance(node, dict) else node
 
 
-def steady_state_section(sim, x, ref) -> dict:
+def steady_state_section(sim, x, influent_row, ref) -> dict:
     """Tank, effluent, underflow and settler-profile values of the open-loop steady state."""
     ss_ref = ref["steady_state_open_loop"]
     out = {}
     for tank in range(1, 6):
         r = ss_ref["reactors_full_precision"][f"tank{tank}"]
         out[f"tank{tank}"] = {c: leaf(x[reactor_index(tank, c)], r[c]) for c in COMPONENTS}
-    from plant.simulate import SimulationResult
-    op = OPEN_LOOP.vector()
-    u = sim.applied_inputs(x, op, np.zeros(14))
-    fake = SimulationResult(np.array([0.0, 1.0]), np.vstack([x, x]), np.vstack([op, op]),
-                            np.zeros((2, 14)), np.vstack([u, u]))
-    const = read_influent(DEFAULT_DATA / "constinfluent.ascii")
-    fake.influent[:] = const.data[0]
-    eff, und = stream_samples(sim, fake, 0, 1)
+    u = sim.applied_inputs(x, OPEN_LOOP.vector(), influent_row)[0]
+    streams = sim.model.streams(x[:N_PLANT_STATES], u, influent_row)
+    eff, und = (np.asarray(streams[i]).T for i in (0, 1))
     for name, arr, key in (("settler_effluent", eff[0], "settler_effluent"),
                            ("settler_underflow", und[0], "settler_underflow")):
         r = ss_ref[key]
@@ -110,7 +105,7 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
     out = {"meta": {"interpolation": sim.interpolation, "rtol": sim.rtol, "atol": sim.atol,
                     "protocol": "steady state on the constant influent, 14 d dry, then the 14-d "
                                 "weather file, evaluated over its days 7-14 (15-min samples)"},
-           "steady_state_open_loop": steady_state_section(sim, x_ol, ref),
+           "steady_state_open_loop": steady_state_section(sim, x_ol, const.data[0], ref),
            "open_loop_performance": {}, "closed_loop_performance": {}}
     traces = {}
     for key, op, x0 in (("open_loop_performance", OPEN_LOOP, x_ol),

@@ -162,13 +162,12 @@ class StepCost:
 
     def __init__(self, cost: CostParameters | None = None):
         self.cost = cost or CostParameters()
-        self._fn = {}
+        self._sim, self._fn = None, None
 
     def _function(self, sim):
-        fn = self._fn.get(id(sim))
-        if fn is None:
-            fn = self._fn[id(sim)] = cost_rate_function(sim, self.cost)
-        return fn
+        if sim is not self._sim:  # built once per simulator
+            self._sim, self._fn = sim, cost_rate_function(sim, self.cost)
+        return self._fn
 
     def rates(self, sim, x, op, d) -> np.ndarray:
         """[energy, sludge, fines, total] cost rates [EUR/d] at system state x."""
