@@ -172,20 +172,16 @@ def plot_influent(data: dict, out_path: Path) -> Path:
     return out_path
 
 
-def worst_errors(data: dict) -> dict:
-    """Largest relative error per section (for the summary line)."""
-    def walk(node, acc):
-        if isinstance(node, dict) and "rel_err" in node:
-            if node["rel_err"] is not None:
-                acc.append(node["rel_err"])
-        elif isinstance(node, dict):
-            for v in node.values():
-                walk(v, acc)
-        elif isinstance(node, list):
-            for v in node:
-                walk(v, acc)
-        return acc
-    return {k: max(walk(data[k], []) or [0.0]) for k in ("steady_state_open_loop",)}
+def leaves(node, path=""):
+    """(path, leaf) for every {value, reference, rel_err} leaf below ``node``."""
+    if isinstance(node, dict) and "rel_err" in node:
+        yield path, node
+    elif isinstance(node, dict):
+        for k, v in node.items():
+            yield from leaves(v, f"{path}.{k}" if path else k)
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from leaves(v, f"{path}[{i}]")
 
 
 def plot(in_path=DATA_JSON, out_path=FIGURE) -> Path:
@@ -239,7 +235,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     data = run(args.refs, args.data)
     fig = plot()
-    ss = worst_errors(data)["steady_state_open_loop"]
+    ss = max(n["rel_err"] for _, n in leaves(data["steady_state_open_loop"]))
     print(f"open-loop steady state: worst relative error {ss:.2e}")
     for key in ("open_loop_performance", "closed_loop_performance"):
         for w in WEATHERS:

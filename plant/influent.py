@@ -80,10 +80,6 @@ class Influent:
                              f"expected {dt:.9g} d")
         return dt
 
-    def shifted(self, t0_d: float) -> "Influent":
-        """The same series with its first sample at ``t0_d`` [d]."""
-        return Influent(self.t_d - self.t_d[0] + t0_d, self.data, self.weather, self.source, self.meta)
-
     def slice(self, start: int, stop: int) -> "Influent":
         w = None if self.weather is None else self.weather[start:stop]
         return Influent(self.t_d[start:stop], self.data[start:stop], w, self.source, self.meta)

@@ -215,13 +215,5 @@ def build_plant_model(params: PlantParameters | None = None) -> PlantModel:
     return PlantModel(params=params, rhs=rhs, streams=streams, x=x, u=u, d=d, dx=dx)
 
 
-def plant_inputs(Q_a: float, Q_r: float, Q_w: float, KLa) -> list[float]:
-    """The plant input vector u from flows [m3/d] and the 5 KLa values [1/d]."""
-    KLa = list(KLa)
-    if len(KLa) != N_TANKS:
-        raise ValueError(f"KLa must have {N_TANKS} values (1/d), got {len(KLa)}")
-    return [float(Q_a), float(Q_r), float(Q_w)] + [float(k) for k in KLa]
-
-
-__all__ = ["PlantModel", "build_plant_model", "plant_inputs", "INPUT_NAMES", "COMPONENTS",
+__all__ = ["PlantModel", "build_plant_model", "INPUT_NAMES", "COMPONENTS",
            "asm1_process_rates", "asm1_stoichiometry", "tss_of", "settling_velocity"]

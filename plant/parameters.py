@@ -5,7 +5,6 @@ the offending one in the error.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -170,7 +169,3 @@ class EvaluationParameters:
             raise ValueError(
                 f"EvaluationParameters.t_end_d ({self.t_end_d}) must be > t_start_d ({self.t_start_d})")
 
-
-def replace(obj, **changes):
-    """``dataclasses.replace`` re-exported so that callers need one import."""
-    return dataclasses.replace(obj, **changes)

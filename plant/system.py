@@ -221,9 +221,6 @@ class Simulator:
         n = xs.shape[0]
         return np.asarray(self.mv.map(n)(xs.T, ops.T, ds.T)).T
 
-    def system_rhs(self, xs, op, d) -> np.ndarray:
-        return np.asarray(self.f(xs, op, d)).ravel()
-
 
 def initial_guess_state() -> np.ndarray:
     """A rough plant state of typical BSM1 magnitudes, the start of the steady-state search."""

@@ -1,18 +1,7 @@
 """Agreement with the published BSM1 results (tolerances from the platform spread, refs README)."""
 import pytest
 
-from experiments.bsm1_validation import WEATHERS
-
-
-def _leaves(node, path=""):
-    if isinstance(node, dict) and "rel_err" in node:
-        yield path, node
-    elif isinstance(node, dict):
-        for k, v in node.items():
-            yield from _leaves(v, f"{path}.{k}" if path else k)
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            yield from _leaves(v, f"{path}[{i}]")
+from experiments.bsm1_validation import WEATHERS, leaves as _leaves
 
 
 def test_open_loop_steady_state_every_state_within_rtol_1e3(validation):
