@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .components import IDX
-from .evaluation import quality_variables, tss
+from .evaluation import quality_variables, tkn, tss
 from .parameters import EvaluationParameters, PlantParameters, _check_fields
 
 
@@ -136,12 +136,9 @@ def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationPa
                                           for k in range(5))
     tss_w, tss_e = tss_of(und), tss_of(eff)
     sludge_kg_d = (tss_w * Q_w + tss_e * Q_e) / 1000.0 if cost.form == "consistent" else tss_w + tss_e
-    a = plant.asm1
-    c = eff
-    tkn = (c[IDX["S_NH"]] + c[IDX["S_ND"]] + c[IDX["X_ND"]] + a.i_XB * (c[IDX["X_BH"]] + c[IDX["X_BA"]])
-           + a.i_XP * (c[IDX["X_P"]] + c[IDX["X_I"]]))
-    fines = _fine_expr(c[IDX["S_NH"]], Q_e, cost.fine_S_NH) + _fine_expr(tkn + c[IDX["S_NO"]], Q_e,
-                                                                         cost.fine_N_tot)
+    c = eff[:N_COMP]
+    n_tot = tkn(c, plant.asm1) + c[IDX["S_NO"]]
+    fines = _fine_expr(c[IDX["S_NH"]], Q_e, cost.fine_S_NH) + _fine_expr(n_tot, Q_e, cost.fine_N_tot)
     if cost.form == "authors":
         fines = fines / 10.0
     energy = cost.price_energy_EUR_kWh * (aeration + pumping + mixing)

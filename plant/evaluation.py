@@ -15,21 +15,27 @@ from .components import IDX, N_COMP, TSS_COMPONENTS, X_TO_TSS
 from .parameters import EvaluationParameters, PlantParameters
 
 
+def _get(c, name):
+    """Component ``name`` of numpy rows (last axis) or of a CasADi column vector."""
+    i = IDX[name]
+    return c[..., i] if isinstance(c, np.ndarray) else c[i]
+
+
 def tss(c: np.ndarray) -> np.ndarray:
     """TSS [g SS/m3] of rows of 13-component concentrations."""
-    return X_TO_TSS * sum(c[..., IDX[n]] for n in TSS_COMPONENTS)
+    return X_TO_TSS * sum(_get(c, n) for n in TSS_COMPONENTS)
 
 
 def cod(c):
     """Total COD [g COD/m3]."""
-    return sum(c[..., IDX[n]] for n in ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P"))
+    return sum(_get(c, n) for n in ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P"))
 
 
 def tkn(c, asm1):
-    """Kjeldahl nitrogen [g N/m3]."""
-    return (c[..., IDX["S_NH"]] + c[..., IDX["S_ND"]] + c[..., IDX["X_ND"]]
-            + asm1.i_XB * (c[..., IDX["X_BH"]] + c[..., IDX["X_BA"]])
-            + asm1.i_XP * (c[..., IDX["X_P"]] + c[..., IDX["X_I"]]))
+    """Kjeldahl nitrogen [g N/m3] (numpy rows or a CasADi vector)."""
+    return (_get(c, "S_NH") + _get(c, "S_ND") + _get(c, "X_ND")
+            + asm1.i_XB * (_get(c, "X_BH") + _get(c, "X_BA"))
+            + asm1.i_XP * (_get(c, "X_P") + _get(c, "X_I")))
 
 
 def bod5(c, asm1, factor):
