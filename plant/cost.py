@@ -10,8 +10,7 @@ AE, PE, ME are the BSM1 energy rates [kWh/d] (KLa formula for aeration). Two for
   limit 18 g N/m3 (BSM1); fines as in Stare et al.;
 - ``authors``: as the ITPI authors' Modelica model: SP = TSS_w + TSS_e (concentrations taken as
   kg/d), N_tot limit 12 g N/m3, EF divided by 10.
-A 15-min step's cost is the rate at the start of the step times the step length (zero-order hold,
-as the BSM1 evaluation samples).
+A 15-min step's cost (``StepCost``) is the trapezoid of the cost rates at its start and end.
 """
 from __future__ import annotations
 

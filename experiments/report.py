@@ -1,0 +1,105 @@
+"""Helpers shared by the experiment reports: PDF pages of text, tables and figures (matplotlib only)."""
+from __future__ import annotations
+
+import subprocess
+import textwrap
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
+
+A4_PORTRAIT_IN = (8.27, 11.69)
+A4_LANDSCAPE_IN = (11.69, 8.27)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def git_commit(root: Path = ROOT) -> str:
+    """The commit the working tree is at, marked if it has uncommitted changes."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not a git checkout)"
+    return f"{rev} (with uncommitted changes)" if dirty else rev
+
+
+def save_figure(fig, fig_dir: Path, name: str) -> list[Path]:
+    """Write ``name``.png (150 dpi) and the vector ``name``.pdf; returns both paths."""
+    fig_dir = Path(fig_dir)
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    paths = [fig_dir / f"{name}.png", fig_dir / f"{name}.pdf"]
+    fig.savefig(paths[0], dpi=150)
+    fig.savefig(paths[1])
+    return paths
+
+
+def text_page(pdf: PdfPages, title: str, sections: list[tuple[str, str | list[str]]],
+              width_chars: int = 95, fontsize: float = 9.5) -> None:
+    """One A4 page: a title, then sections (heading, paragraph or list of bullet points).
+
+    Text that does not fit goes on a continuation page, so nothing is cut off.
+    """
+    lines: list[tuple[str, str]] = []  # (kind, text)
+    for heading, body in sections:
+        if heading:
+            for w in textwrap.wrap(heading, int(width_chars * 0.85)):
+                lines.append(("heading", w))
+        items = body if isinstance(body, list) else [body]
+        for item in items:
+            bullet = isinstance(body, list)
+            wrapped = textwrap.wrap(item, width_chars - (3 if bullet else 0)) or [""]
+            for k, w in enumerate(wrapped):
+                prefix = ("-  " if k == 0 else "   ") if bullet else ""
+                lines.append(("body", prefix + w))
+        lines.append(("gap", ""))
+    per_page = int((11.69 - 1.8) * 72 / (fontsize * 1.45))
+    pages = [lines[i:i + per_page] for i in range(0, len(lines), per_page)] or [[]]
+    for p, chunk in enumerate(pages):
+        fig = plt.figure(figsize=A4_PORTRAIT_IN)
+        fig.text(0.08, 0.955, title + (" (continued)" if p else ""), fontsize=14, weight="bold", va="top")
+        y = 0.915
+        step = fontsize * 1.45 / 72 / 11.69
+        for kind, text in chunk:
+            if kind == "heading":
+                fig.text(0.08, y, text, fontsize=fontsize + 1.5, weight="bold", va="top")
+            elif kind == "body":
+                fig.text(0.08, y, text, fontsize=fontsize, va="top", family="DejaVu Sans Mono"
+                         if text.startswith("  |") else None)
+            y -= step
+        pdf.savefig(fig)
+        plt.close(fig)
+
+
+def table_page(pdf: PdfPages, title: str, columns: list[str], rows: list[list[str]],
+               notes: list[str] = (), landscape: bool = True, fontsize: float = 8.0,
+               first_col_width: float = 0.12) -> None:
+    """One page with a table (strings already formatted) and notes under it."""
+    fig = plt.figure(figsize=A4_LANDSCAPE_IN if landscape else A4_PORTRAIT_IN)
+    fig.text(0.05, 0.95, title, fontsize=14, weight="bold", va="top")
+    ax = fig.add_axes([0.04, 0.35, 0.92, 0.55])
+    ax.axis("off")
+    rest = (1.0 - first_col_width) / max(len(columns) - 1, 1)
+    tab = ax.table(cellText=rows, colLabels=columns, loc="upper center", cellLoc="center",
+                   colWidths=[first_col_width] + [rest] * (len(columns) - 1))
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(fontsize)
+    tab.scale(1.0, 1.6)
+    for (r, _), cell in tab.get_celld().items():
+        if r == 0:
+            cell.set_text_props(weight="bold")
+            cell.set_height(cell.get_height() * 1.8)
+    y = 0.3
+    for note in notes:
+        for k, w in enumerate(textwrap.wrap(note, 150)):
+            fig.text(0.05, y, ("-  " if k == 0 else "   ") + w, fontsize=8.5, va="top")
+            y -= 0.022
+    pdf.savefig(fig)
+    plt.close(fig)
+
+
+__all__ = ["PdfPages", "git_commit", "save_figure", "text_page", "table_page", "plt"]
