@@ -77,15 +77,21 @@ def text_page(pdf: PdfPages, title: str, sections: list[tuple[str, str | list[st
 
 def table_page(pdf: PdfPages, title: str, columns: list[str], rows: list[list[str]],
                notes: list[str] = (), landscape: bool = True, fontsize: float = 8.0,
-               first_col_width: float = 0.12) -> None:
-    """One page with a table (strings already formatted) and notes under it."""
+               first_col_width: float = 0.12, col_widths: list[float] | None = None) -> None:
+    """One page with a table (strings already formatted) and notes under it.
+
+    Column widths (fractions of the page width): ``col_widths``, or ``first_col_width`` for the
+    first and the rest shared equally.
+    """
     fig = plt.figure(figsize=A4_LANDSCAPE_IN if landscape else A4_PORTRAIT_IN)
     fig.text(0.05, 0.95, title, fontsize=14, weight="bold", va="top")
     ax = fig.add_axes([0.04, 0.35, 0.92, 0.55])
     ax.axis("off")
-    rest = (1.0 - first_col_width) / max(len(columns) - 1, 1)
+    if col_widths is None:
+        rest = (1.0 - first_col_width) / max(len(columns) - 1, 1)
+        col_widths = [first_col_width] + [rest] * (len(columns) - 1)
     tab = ax.table(cellText=rows, colLabels=columns, loc="upper center", cellLoc="center",
-                   colWidths=[first_col_width] + [rest] * (len(columns) - 1))
+                   colWidths=col_widths)
     tab.auto_set_font_size(False)
     tab.set_fontsize(fontsize)
     tab.scale(1.0, 1.6)
