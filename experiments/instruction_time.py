@@ -388,16 +388,21 @@ def findings(study: dict, days: int) -> list[dict]:
         res = {}
         for s in late:
             k = int(round(instruction_days_of(s) * STEPS_PER_DAY))
-            extra = (study[s]["cost_EUR"][:, k:k + after].sum(axis=-1)
-                     - study["operator"]["cost_EUR"][:, k:k + after].sum(axis=-1))
-            res[s] = (float(extra.mean()), int(np.sum(extra > 0)))
+            diff = study[s]["cost_EUR"][:, k:] - study["operator"]["cost_EUR"][:, k:]
+            first = diff[:, :after].sum(axis=-1)
+            n_later = (diff.shape[-1] - after) // after
+            later = (diff[:, after:after + n_later * after].sum(axis=-1) / n_later) if n_later else np.full_like(first, np.nan)
+            res[s] = (float(first.mean()), int(np.sum(first > 0)), float(np.mean(later)))
         worse = [s for s in late if res[s][0] > 0]
+        brief = [s for s in worse if not res[s][2] >= res[s][0]]
         out.append(dict(
             paper="Just after the instruction ends, the more-instructed agents briefly do worse than the operator.",
-            status="reproduced" if len(worse) == len(late) else "partly" if worse else "not reproduced",
+            status="reproduced" if len(brief) == len(late) else "partly" if worse else "not reproduced",
             ours=f"Extra cost over the operator in the {after / STEPS_PER_DAY:g} days after the instruction "
-                 "ends: " + "; ".join(
-                f"{label_of(s)}: {res[s][0]:+.0f} EUR (worse in {res[s][1]}/{n_seeds} seeds)" for s in late) + "."))
+                 "ends, and in an average later period of the same length: " + "; ".join(
+                f"{label_of(s)}: {res[s][0]:+.0f} EUR (worse in {res[s][1]}/{n_seeds} seeds), later "
+                f"{res[s][2]:+.0f} EUR" for s in late) + ". 'Briefly' holds where the first period is "
+                 "worse than the later ones; otherwise the agent simply stays worse ('partly')."))
 
     # 5. headline: do the agents save against the operator at all?
     if agents:
@@ -447,8 +452,10 @@ def _style(setting: str) -> dict:
     d = instruction_days_of(setting)
     if setting == "operator":
         return dict(color="black", lw=1.6, ls="--", label=label_of(setting), zorder=5)
-    if d is None:
-        return dict(color="0.55", lw=1.0, ls=":", label=label_of(setting), zorder=1)
+    if d is None:  # constant set-point baselines: grey dotted (low) to brown dash-dot (high)
+        high = setting.startswith("fixed_") and float(setting[6:]) >= 1.5
+        return dict(color="#8c564b" if high else "0.5", lw=1.1, ls="-." if high else ":",
+                    label=label_of(setting), zorder=1)
     return dict(color=plt.cm.viridis(0.9 * d / 365), lw=0.8 + 2.6 * d / 365, ls="-",
                 label=label_of(setting), zorder=2)
 
@@ -585,7 +592,7 @@ def plot(days: int = 730, seeds=None, settings=SETTINGS, cache_dir: Path = CACHE
     study = load_study(days, list(seeds), settings, cache_dir, cost_form)
     suffix = "" if cost_form == "consistent" else f"_{cost_form}"
     rows = summary_table(study)
-    table_path = cache_dir / cost_form / "table.csv"
+    table_path = Path(cache_dir) / cost_form / "table.csv"
     write_table_csv(rows, table_path)
     outputs = {"table": table_path}
     figs = {}
@@ -699,6 +706,11 @@ def write_report(pdf, study: dict, rows: list[dict], figs: dict, days: int, seed
             "but not in every seed, or only part of the stated order holds."])], fontsize=9.0, width_chars=100)
 
 
+def _shown(path) -> str:
+    path = Path(path).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--days", type=int, default=730, help="simulated days per run (default 730)")
@@ -706,12 +718,18 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=None, help="parallel processes (default: cores)")
     ap.add_argument("--cost", choices=COST_FORMS, default="consistent",
                     help="operation-cost form (default: consistent; 'authors' as the ITPI authors' model)")
+    ap.add_argument("--cache-dir", type=Path, default=CACHE_DIR,
+                    help="where the runs are cached (default reports/data/instruction_time)")
     args = ap.parse_args(argv)
-    run(args.days, args.seeds, workers=args.workers, cost_form=args.cost)
-    out = plot(args.days, list(range(args.seeds)), cost_form=args.cost)
+    try:
+        validate_cost_form(args.cost)
+        run(args.days, args.seeds, workers=args.workers, cost_form=args.cost, cache_dir=args.cache_dir)
+    except ValueError as exc:
+        ap.error(str(exc))
+    out = plot(args.days, list(range(args.seeds)), cost_form=args.cost, cache_dir=args.cache_dir)
     for name, path in out.items():
         for p in (path if isinstance(path, list) else [path]):
-            print(f"{name}: {Path(p).relative_to(ROOT)}")
+            print(f"{name}: {_shown(p)}")
 
 
 if __name__ == "__main__":

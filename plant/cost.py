@@ -101,30 +101,33 @@ def cost_rates(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameter
             "pumping_kWh_d": pumping, "mixing_kWh_d": mixing, "sludge_kg_d": sludge_kg_d}
 
 
-__all__ = ["CostParameters", "Fine", "cost_rates", "fine_rate"]
 
 
-def _fine_expr(C, Q_e, fine: Fine):
+def _fine_expr(C, Q_e, fine: Fine, smooth_width: float | None = None):
+    """Fine rate [EUR/d] as a CasADi expression; with ``smooth_width`` [g/m3] the kink and the jump
+    at the limit are smoothed (softplus and logistic over that width) for gradient-based optimisers."""
     import casadi as ca
-    per_m3 = ca.if_else(C <= fine.limit, fine.da * C,
-                        fine.da * fine.limit + fine.b0 + fine.db * (C - fine.limit))
+    if smooth_width is None:
+        per_m3 = ca.if_else(C <= fine.limit, fine.da * C,
+                            fine.da * fine.limit + fine.b0 + fine.db * (C - fine.limit))
+    else:
+        z = (C - fine.limit) / smooth_width
+        softplus = smooth_width * (ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z))))
+        per_m3 = fine.da * C + (fine.db - fine.da) * softplus + fine.b0 / (1 + ca.exp(-z))
     return Q_e / 1000.0 * per_m3
 
 
-def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationParameters | None = None):
-    """CasADi Function (xs, op, d) -> [energy, sludge, fines, total] cost rates [EUR/d] of the
-    integrated system ``sim``: the same terms as ``cost_rates``, built from the one plant model."""
+def plant_cost_rates(model, x, u, d, cost: CostParameters | None = None,
+                     ev: EvaluationParameters | None = None, smooth_width: float | None = None):
+    """[energy, sludge, fines] cost rates [EUR/d] as CasADi expressions of the plant state x (145),
+    inputs u (8) and influent d (14), from the one plant model's streams."""
     import casadi as ca
-    from .components import N_COMP, N_PLANT_STATES
+    from .components import N_COMP
     from .model import tss_of
     cost = cost or CostParameters()
     ev = ev or EvaluationParameters()
-    plant = sim.params
-    xs = ca.SX.sym("xs", sim.f.size1_in(0))
-    op = ca.SX.sym("op", sim.f.size1_in(1))
-    d = ca.SX.sym("d", sim.f.size1_in(2))
-    u = sim.mv(xs, op, d)
-    eff, und, _, _ = sim.model.streams(xs[:N_PLANT_STATES], u, d)
+    plant = model.params
+    eff, und, _, _ = model.streams(x, u, d)
     Q_a, Q_r, Q_w, KLa = u[0], u[1], u[2], [u[3 + k] for k in range(5)]
     Q_e = eff[N_COMP]
     V = plant.volumes_m3
@@ -137,11 +140,24 @@ def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationPa
     sludge_kg_d = (tss_w * Q_w + tss_e * Q_e) / 1000.0 if cost.form == "consistent" else tss_w + tss_e
     c = eff[:N_COMP]
     n_tot = tkn(c, plant.asm1) + c[IDX["S_NO"]]
-    fines = _fine_expr(c[IDX["S_NH"]], Q_e, cost.fine_S_NH) + _fine_expr(n_tot, Q_e, cost.fine_N_tot)
+    fines = (_fine_expr(c[IDX["S_NH"]], Q_e, cost.fine_S_NH, smooth_width)
+             + _fine_expr(n_tot, Q_e, cost.fine_N_tot, smooth_width))
     if cost.form == "authors":
         fines = fines / 10.0
     energy = cost.price_energy_EUR_kWh * (aeration + pumping + mixing)
     sludge = cost.price_sludge_EUR_kg * sludge_kg_d
+    return energy, sludge, fines
+
+
+def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationParameters | None = None):
+    """CasADi Function (xs, op, d) -> [energy, sludge, fines, total] cost rates [EUR/d] of the
+    integrated system ``sim``: the same terms as ``cost_rates``, built from the one plant model."""
+    import casadi as ca
+    from .components import N_PLANT_STATES
+    xs = ca.SX.sym("xs", sim.f.size1_in(0))
+    op = ca.SX.sym("op", sim.f.size1_in(1))
+    d = ca.SX.sym("d", sim.f.size1_in(2))
+    energy, sludge, fines = plant_cost_rates(sim.model, xs[:N_PLANT_STATES], sim.mv(xs, op, d), d, cost, ev)
     return ca.Function("cost_rates", [xs, op, d], [ca.vertcat(energy, sludge, fines, energy + sludge + fines)],
                        ["xs", "op", "d"], ["rates_EUR_d"])
 
@@ -172,3 +188,7 @@ class StepCost:
     def __call__(self, sim, x_prev, x_next, op, d0, d1, dt) -> dict:
         r = 0.5 * (self.rates(sim, x_prev, op, d0) + self.rates(sim, x_next, op, d1)) * dt
         return dict(zip(self.TERMS, r.tolist()))
+
+
+__all__ = ["CostParameters", "Fine", "cost_rates", "fine_rate", "cost_rate_function", "plant_cost_rates",
+           "StepCost"]

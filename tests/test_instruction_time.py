@@ -79,6 +79,13 @@ def test_findings_follow_the_numbers():
     assert status[4] == "reproduced"                                     # every agent saves
     assert status[3] == "not reproduced"                                 # nobody worse after instruction
 
+    bumped = dict(paper_like)
+    for s, base in (("itpi_180d", 96), ("itpi_270d", 96.2), ("itpi_365d", 96.1)):
+        end = int(s[5:-1])
+        bumped[s] = lambda k, end=end, base=base: 110 if end <= k < end + 14 else base
+    fnd = it.findings(_fake_study(bumped, days), days)
+    assert [f["status"] for f in fnd] == ["reproduced"] * 5               # a brief transient after instruction
+
     opposite = {s: 100 for s in paper_like}
     opposite.update(itpi_0d=103, itpi_365d=lambda k: 100 if k < 365 else 101)
     fnd = it.findings(_fake_study(opposite, days), days)
