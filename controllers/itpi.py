@@ -96,13 +96,25 @@ class ITPIAgent:
         self.base = base
         self.name = name or f"ITPI {self.settings.instruction_time_d:g} d"
         self._ops = [base.with_do_setpoint(a) for a in self.settings.actions_g_m3]
+        self.learning = True
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
-        self.weights = np.zeros((len(self.settings.actions_g_m3), 9))
+        """A new episode: a learning agent starts from zero weights, a frozen one keeps its Q."""
+        if self.learning:
+            self.weights = np.zeros((len(self.settings.actions_g_m3), 9))
         self.rng = np.random.default_rng(seed)
         self._prev: tuple | None = None  # (features, action index)
         self.n_updates = 0
+
+    def frozen(self, name: str | None = None) -> "ITPIAgent":
+        """A copy that acts greedily on the learned Q and no longer learns or explores."""
+        import dataclasses
+        agent = ITPIAgent(dataclasses.replace(self.settings, instruction_time_d=0.0, epsilon=0.0),
+                          self.operator, self.base, name or f"{self.name} (frozen)")
+        agent.weights = self.weights.copy()
+        agent.learning = False
+        return agent
 
     def q_values(self, phi: np.ndarray) -> np.ndarray:
         return self.weights @ phi
@@ -137,7 +149,7 @@ class ITPIAgent:
         s = self.settings
         phi = features(obs.get(f"tank{s.tank}.S_NH"), obs.get(f"tank{s.tank}.S_O"), s)
         info: dict = {}
-        if self._prev is not None:
+        if self._prev is not None and self.learning:
             if obs.last_step is None or "cost_EUR" not in obs.last_step:
                 raise ValueError(f"{self.name}: the observation has no last_step['cost_EUR']; run "
                                  "simulate(..., step_summary=plant.cost.StepCost())")

@@ -6,14 +6,16 @@ previous solution shifted by one decision.
 
 Prediction model: a reduction of the BSM1 model, derived symbolically from ``model.rhs`` and
 ``model.streams`` (no second copy of the kinetics):
-- the 34 reactor solubles are the states, except S_O,5, which the fast DO loop holds at the
+- the reactor solubles are states, except S_O,5, which the fast DO loop holds at the
   set-point; KLa5 is the value that keeps dS_O,5/dt = 0 (exact, the O2 balance is affine in KLa5),
   bounded to the actuator range;
 - particulates of the reactors and the settler TSS are frozen at the measured state (they move
   over days);
-- the settler is a splitter for solubles (every layer carries the tank-5 solubles), so the
-  effluent and the return sludge take tank-5 solubles at once;
-- Q_a and the other inputs are held at their current values.
+- in the settler only S_NO, S_NH and S_ND of the feed layer and the clarification zone above it
+  are transported layer by layer (the effluent's N fines see them, and the clarifier delays the
+  effluent by hours); everything else passes it as a splitter (tank-5 values);
+- Q_a and the other inputs are held at their current values (or, with ``predict_nitrate_loop``,
+  Q_a follows the plant's own nitrate PI law with its integral as a state).
 Transcription: Radau IIA collocation (stiffly accurate, L-stable; default degree 2, one element
 per hour), so the stiff oxygen dynamics of tanks 3-4 are handled implicitly.
 
@@ -35,15 +37,22 @@ from plant.components import IDX, N_COMP, N_LAYERS, N_PLANT_STATES, N_TANKS, SOL
 from plant.cost import CostParameters, plant_cost_rates
 from plant.evaluation import tkn
 from plant.influent import Influent
+from plant.parameters import SettlerParameters
 from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
 from .base import Observation
 
 FORECAST_MODES = ("perfect", "diurnal", "persistence")
 _DO5 = reactor_index(5, "S_O")
-STATE_INDICES = tuple(reactor_index(t, c) for t in range(1, N_TANKS + 1) for c in SOLUBLES
-                      if not (t == 5 and c == "S_O"))
-"""Plant-state indices of the prediction model's 34 states."""
+SETTLER_KEPT = ("S_NO", "S_NH", "S_ND")
+"""Settler solubles kept dynamic: the ones the effluent fines see (N_tot = S_NO + TKN)."""
+SETTLER_KEPT_LAYERS = tuple(range(SettlerParameters().feed_index_top + 1))
+"""Layers (from the top) kept dynamic: the feed layer and the clarification zone above it. Solubles
+only advect, so these do not depend on the layers below; the return sludge takes tank-5 solubles."""
+STATE_INDICES = tuple([reactor_index(t, c) for t in range(1, N_TANKS + 1) for c in SOLUBLES
+                       if not (t == 5 and c == "S_O")]
+                      + [settler_soluble_index(j, c) for j in SETTLER_KEPT_LAYERS for c in SETTLER_KEPT])
+"""Plant-state indices of the prediction model's 49 states."""
 
 
 @dataclass(frozen=True)
@@ -55,7 +64,8 @@ class NMPCSettings:
     fine_smoothing_g_m3: width of the smoothed fine, g/m3.  slack_weight: soft-constraint weight
     relative to the above-limit fine slope, -.  move_penalty_EUR: cost per (g/m3)^2 of set-point
     change between moves, EUR.  max_cpu_s: solver time limit per decision (then fallback), s.
-    forecast: 'perfect', 'diurnal' or 'persistence'."""
+    forecast: 'perfect', 'diurnal' or 'persistence'.  predict_nitrate_loop: model Q_a by the plant's
+    nitrate PI loop instead of holding it (measured: hardly better predictions, 3x slower solves)."""
 
     horizon_d: float = 1.0
     move_d: float = 1 / 24
@@ -70,6 +80,7 @@ class NMPCSettings:
     move_penalty_EUR: float = 1.0
     max_cpu_s: float = 10.0
     forecast: str = "perfect"
+    predict_nitrate_loop: bool = False
 
     def __post_init__(self):
         checks = [
@@ -173,10 +184,15 @@ def _frozen_indices() -> list[int]:
 FROZEN_INDICES = tuple(_frozen_indices())
 
 
-def reduced_model(model, cost: CostParameters, smoothing: float, kla_max: float):
-    """CasADi Function (z[34], sp, p_frozen[40], u[8], d[14]) -> (dz/dt, cost rate [EUR/d],
-    effluent S_NH, N_tot [g/m3], KLa5 [1/d]) of the reduced prediction model."""
-    z = ca.SX.sym("z", len(STATE_INDICES))
+def reduced_model(model, cost: CostParameters, smoothing: float, kla_max: float, nitrate_loop=None):
+    """CasADi Function (z[50], sp, p_frozen[40], u[8], d[14]) -> (dz/dt, cost rate [EUR/d],
+    effluent S_NH, N_tot [g/m3], Q_e [m3/d], KLa5 [1/d]) of the reduced prediction model.
+
+    z = the 49 plant states of STATE_INDICES and the integral of the nitrate PI loop, which sets
+    Q_a as in the plant (``nitrate_loop``: its PIParameters and set-point; None holds u's Q_a).
+    """
+    from controllers.pi import pi_law
+    z = ca.SX.sym("z", len(STATE_INDICES) + 1)
     sp = ca.SX.sym("sp")
     pf = ca.SX.sym("p", len(FROZEN_INDICES))
     u = ca.SX.sym("u", 8)
@@ -187,14 +203,20 @@ def reduced_model(model, cost: CostParameters, smoothing: float, kla_max: float)
     x[_DO5] = sp
     for k, i in enumerate(FROZEN_INDICES):
         x[i] = pf[k]
-    for j in range(N_LAYERS):  # settler as a splitter for solubles
+    for j in range(N_LAYERS):  # settler as a splitter for the solubles not kept
         for c in SOLUBLES:
-            x[settler_soluble_index(j, c)] = x[reactor_index(5, c)]
-    u0 = ca.vertcat(u[:7], 0)
+            if c not in SETTLER_KEPT or j not in SETTLER_KEPT_LAYERS:
+                x[settler_soluble_index(j, c)] = x[reactor_index(5, c)]
+    if nitrate_loop is not None:
+        pi, no_sp = nitrate_loop
+        q_a, d_int = pi_law(no_sp, x[reactor_index(2, "S_NO")], z[-1], pi)
+    else:
+        q_a, d_int = u[0], 0
+    u0 = ca.vertcat(q_a, u[1:7], 0)
     f0 = model.rhs(x, u0, d)[_DO5]
     kla5 = -f0 / (model.params.S_O_sat - sp)  # holds dS_O5/dt = 0
-    uk = ca.vertcat(u[:7], kla5)
-    dz = model.rhs(x, uk, d)[list(STATE_INDICES)]
+    uk = ca.vertcat(q_a, u[1:7], kla5)
+    dz = ca.vertcat(model.rhs(x, uk, d)[list(STATE_INDICES)], d_int)
     energy, sludge, fines = plant_cost_rates(model, x, uk, d, cost, smooth_width=smoothing)
     eff = model.streams(x, uk, d)[0]
     n_tot = tkn(eff[:N_COMP], model.params.asm1) + eff[IDX["S_NO"]]
@@ -237,10 +259,16 @@ class EconomicNMPC:
         if self.forecast.mode != s.forecast:
             raise ValueError(f"EconomicNMPC: settings.forecast is {s.forecast!r} but the forecast given is "
                              f"{self.forecast.mode!r}")
+        if model.params.settler.feed_index_top != SettlerParameters().feed_index_top:
+            raise ValueError("EconomicNMPC: the prediction model assumes the BSM1 settler feed layer "
+                             f"(layer {SettlerParameters().feed_layer} from the bottom)")
         self.base = base
         self.model = model
         self.name = name or f"NMPC ({s.forecast} forecast)"
-        self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, s.kla_max_d)
+        from controllers.pi import bsm1_nitrate_pi
+        loop = ((bsm1_nitrate_pi(), base.NO_setpoint_g_m3)
+                if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
+        self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, s.kla_max_d, loop)
         self.jit_used = False
         self._build(ipopt_options or {}, jit)
         self.reset()
@@ -248,7 +276,7 @@ class EconomicNMPC:
     # -- NLP
     def _build(self, ipopt_options: dict, jit: bool) -> None:
         s = self.settings
-        nz, deg, N = len(STATE_INDICES), s.degree, s.n_elements
+        nz, deg, N = len(STATE_INDICES) + 1, s.degree, s.n_elements
         tau, D, b = _radau(deg)
         self._tau = tau
         h = s.element_d
@@ -309,7 +337,8 @@ class EconomicNMPC:
         self._warm_solver = ca.nlpsol("nmpc_warm", "ipopt", nlp, warm_opts)
         n_z = nz * deg * N
         self._n = dict(z=n_z, sp=s.n_moves, sl=2 * N, g=nz * deg * N, path=3 * deg * N)
-        lbx = np.r_[np.zeros(n_z), np.full(s.n_moves, s.setpoint_min_g_m3), np.zeros(2 * N)]
+        z_lb = np.r_[np.zeros(nz - 1), -np.inf]  # concentrations >= 0; the loop integral is free
+        lbx = np.r_[np.tile(z_lb, deg * N), np.full(s.n_moves, s.setpoint_min_g_m3), np.zeros(2 * N)]
         ubx = np.r_[np.full(n_z, np.inf), np.full(s.n_moves, s.setpoint_max_g_m3), np.full(2 * N, np.inf)]
         path_lb = np.tile([-np.inf, -np.inf, 0.0], deg * N)
         path_ub = np.tile([0.0, 0.0, s.kla_max_d], deg * N)
@@ -347,7 +376,7 @@ class EconomicNMPC:
         """Solve the NLP at the observation; returns the plan and solver information."""
         s = self.settings
         x = np.asarray(obs.state, float)[:N_PLANT_STATES]
-        z0 = np.maximum(x[list(STATE_INDICES)], 0.0)
+        z0 = np.r_[np.maximum(x[list(STATE_INDICES)], 0.0), float(obs.state[N_PLANT_STATES + 3])]
         pf = x[list(FROZEN_INDICES)]
         u = self._inputs_of(obs)
         D = self.forecast(obs.t_d, obs.influent, obs.t_d + self._times)

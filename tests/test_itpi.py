@@ -106,3 +106,14 @@ def test_agent_learns_on_a_short_plant_run(sim, closed_loop_ss):
     # afterwards the never-tried actions still have Q = 0, optimistic for a cost: it tries them
     actions = res.infos["action_index"]
     assert set(actions[:96]) == {0.0} and len(set(actions[96:])) > 1
+
+
+def test_a_frozen_agent_keeps_its_q_and_acts_greedily():
+    agent = ITPIAgent(ITPISettings(epsilon=0.5))
+    agent.weights[:, 0] = [5.0, 1.0, 3.0]
+    frozen = agent.frozen()
+    frozen.reset(seed=1)                               # as simulate() does: the weights stay
+    for k in range(20):
+        _, info = frozen.act(_obs(k / 96, 2.0, 1.0, cost=None if k == 0 else 10.0))
+        assert info["action_index"] == 1 and "td_error_EUR" not in info
+    assert np.array_equal(frozen.weights, agent.weights) and frozen.n_updates == 0

@@ -13,7 +13,7 @@ from plant.simulate import simulate
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP
 
-SHORT = NMPCSettings(horizon_d=0.25, forecast="perfect")  # 6 h, 1-h moves: quick to solve
+SHORT = NMPCSettings(horizon_d=0.5, forecast="perfect")  # 12 h, 1-h moves: quick to solve
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +32,10 @@ def test_reduced_model_is_at_rest_at_a_steady_state_of_the_full_plant(sim, scena
     inf, xs = scenario
     d = inf.data.mean(axis=0)
     u = sim.applied_inputs(xs, DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5).vector(), d)[0]
-    fn = reduced_model(sim.model, CostParameters(), 0.1, 360.0)
-    dz, rate, snh, ntot, qe, kla = fn(xs[list(STATE_INDICES)], 1.5, xs[list(FROZEN_INDICES)], u, d)
+    from controllers.pi import bsm1_nitrate_pi
+    fn = reduced_model(sim.model, CostParameters(), 0.1, 360.0, (bsm1_nitrate_pi(), 1.0))
+    z = np.r_[xs[list(STATE_INDICES)], xs[145 + 3]]          # with the nitrate loop's integral
+    dz, rate, snh, ntot, qe, kla = fn(z, 1.5, xs[list(FROZEN_INDICES)], u, d)
     assert np.abs(np.asarray(dz)).max() < 1e-5
     assert float(kla) == pytest.approx(u[7], rel=1e-6)      # the KLa5 the DO loop settled at
 
@@ -44,7 +46,7 @@ def test_plan_is_feasible_and_within_bounds(sim, scenario):
     res = ctrl.plan(_obs(inf, xs))
     assert res["success"], res["status"]
     sp = res["setpoints_g_m3"]
-    assert sp.size == 6 and np.all(sp >= SHORT.setpoint_min_g_m3 - 1e-8) and np.all(sp <= SHORT.setpoint_max_g_m3 + 1e-8)
+    assert sp.size == 12 and np.all(sp >= SHORT.setpoint_min_g_m3 - 1e-8) and np.all(sp <= SHORT.setpoint_max_g_m3 + 1e-8)
     pred = ctrl.predicted(_obs(inf, xs), res)
     assert np.all(pred["KLa5"] >= -1e-6) and np.all(pred["KLa5"] <= 360 + 1e-6)
     assert np.all(pred["cost_rate"] > 0)
@@ -85,7 +87,7 @@ def _day_cost(sim, ctrl, inf, xs):
 
 def test_beats_the_fixed_bsm1_setpoint_on_a_day_with_perfect_forecast(sim, scenario):
     inf, xs = scenario
-    nmpc = EconomicNMPC(sim.model, dataclasses.replace(SHORT, horizon_d=0.5), forecast=PerfectForecast(inf))
+    nmpc = EconomicNMPC(sim.model, SHORT, forecast=PerfectForecast(inf))
     cost_nmpc, res = _day_cost(sim, nmpc, inf, xs)
     cost_fixed, _ = _day_cost(sim, FixedOperation(DEFAULT_CLOSED_LOOP), inf, xs)
     assert nmpc.n_fallbacks == 0
