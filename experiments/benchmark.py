@@ -1,11 +1,13 @@
 """Speed benchmark: simulated days per wall-clock second of the 14-day closed-loop dry run.
 
-    python -m experiments.benchmark [--repeat 3]
+    python -m experiments.benchmark [--repeat 3] [--nmpc]
 
 Runs the BSM1 default PI control (DO 2 g/m3 in tank 5, nitrate 1 g N/m3 in tank 2) over 14 dry
 days of the built-in influent, one 15-min interval per integrator call (the way supervisory
 controllers drive it), pinned to one core where the OS allows, with the right-hand side
 JIT-compiled and interpreted. Prints the speed and where the time goes (CVODES statistics).
+With ``--nmpc``: the economic NMPC's solve times over one closed-loop built-in dry day (96
+decisions, perfect forecast), median and 95th percentile, with the NLP JIT-compiled and not.
 """
 from __future__ import annotations
 
@@ -79,13 +81,44 @@ def run(repeat: int = 3, influent_file=None) -> dict:
     return results
 
 
+def run_nmpc(days: int = 1) -> dict:
+    """Solve times of the NMPC over ``days`` closed-loop built-in dry days, per JIT setting."""
+    from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
+    from plant.cost import StepCost
+    pin = _pin_one_core()
+    influent = builtin_influent(["dry"] * (days + 1))
+    out = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}"}
+    sim = Simulator()
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data[:96].mean(axis=0))
+    for jit in (False, True):
+        t0 = time.perf_counter()
+        ctrl = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(influent), jit=jit)
+        build = time.perf_counter() - t0
+        res = simulate(sim, ctrl, influent, x0, n_steps=96 * days, step_summary=StepCost())
+        st = res.infos["solve_time_s"]
+        out["JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"] = {
+            "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
+            "max_s": float(np.max(st)), "median_iterations": float(np.median(res.infos["iterations"])),
+            "fallbacks": ctrl.n_fallbacks, "decisions": len(st)}
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--influent", default=None,
                     help="a 14-day BSM1 influent file (e.g. ../shared/data/bsm1/dryinfluent.ascii); "
                          "default: 14 dry days of the built-in influent")
+    ap.add_argument("--nmpc", action="store_true", help="benchmark the NMPC solve times instead")
     args = ap.parse_args(argv)
+    if args.nmpc:
+        res = run_nmpc()
+        print(f"machine: {res.pop('machine')}; NMPC, 24-h horizon, 1-h moves, one built-in dry day")
+        for label, r in res.items():
+            print(f"{label:17s}: median {r['median_s']:.3f} s, 95th percentile {r['p95_s']:.3f} s, max "
+                  f"{r['max_s']:.3f} s per solve ({r['median_iterations']:.0f} IPOPT iterations median, "
+                  f"{r['fallbacks']} fallbacks in {r['decisions']} decisions; set-up {r['build_s']:.1f} s)")
+        return
     res = run(args.repeat, args.influent)
     print(f"machine: {res['machine']}; influent: {res['influent']}")
     for label, r in res.items():

@@ -144,17 +144,10 @@ def run_one(scenario: str, controller: str, data_dir: str | None, cache: Path = 
     x0 = _start_state(sim, scenario, inf, t0)
     window = inf.slice(int(t0 * STEPS_PER_DAY), int(t1 * STEPS_PER_DAY) + 1)
     ctrl = make_controller(controller, sim, window if controller == "nmpc_perfect" else inf, cache)
-    sc = StepCost()
-    costs = []
-
-    def summary(*a):
-        out = sc(*a)
-        costs.append([out[k] for k in sc.TERMS])
-        return out
-
-    res = simulate(sim, ctrl, window, x0, step_summary=summary, seed=0, n_steps=int((t1 - t0) * STEPS_PER_DAY))
+    sc = StepCost(record=True)
+    res = simulate(sim, ctrl, window, x0, step_summary=sc, seed=0, n_steps=int((t1 - t0) * STEPS_PER_DAY))
     ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
-    c = np.asarray(costs)
+    c = sc.recorded()
     infos = res.infos
     meta = {"version": VERSION, "data": data_dir or "built-in", "scenario": scenario, "controller": controller,
             "label": label_of(controller), "t0_d": t0, "t1_d": t1, "influent": window.source,
@@ -256,15 +249,10 @@ def prediction_check(sim, times_d=(7.25, 8.0, 9.5, 10.75), scenario: str = "rain
         plan = nmpc.plan(obs)
         pred = nmpc.predicted(obs, plan)
         sps = np.repeat(plan["setpoints_g_m3"], int(round(nmpc.settings.move_d * STEPS_PER_DAY)))[:STEPS_PER_DAY]
-        sc = StepCost()
-        costs = []
-
-        def summary(*a):
-            out = sc(*a)
-            costs.append(out["cost_EUR"])
-            return out
+        sc = StepCost(record=True)
         window = inf.slice(k0 + k, k0 + k + STEPS_PER_DAY + 1)
-        res = simulate(sim, _Schedule(DEFAULT_CLOSED_LOOP, sps), window, xs, step_summary=summary)
+        res = simulate(sim, _Schedule(DEFAULT_CLOSED_LOOP, sps), window, xs, step_summary=sc)
+        costs = sc.recorded()[:, 3]
         eff, _ = stream_samples(sim, res, 0, len(res.t_d))
         snh = eff[:, IDX["S_NH"]]
         ntot = tkn(eff[:, :N_COMP], sim.params.asm1) + eff[:, IDX["S_NO"]]
@@ -391,7 +379,7 @@ def findings(rows, pred) -> list[str]:
 
 
 def plot(cache: Path = CACHE, fig_dir: Path = FIG_DIR, report_path: Path = REPORT, data_source: str = "built-in") -> dict:
-    from .report import PdfPages, git_commit, plt, save_figure, table_page, text_page
+    from .report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
     from . import setpoint_sweep
     runs = load_all(cache, data_source)
     rows = summary_rows(runs)
@@ -434,10 +422,7 @@ def plot(cache: Path = CACHE, fig_dir: Path = FIG_DIR, report_path: Path = REPOR
                    col_widths=[0.07, 0.13] + [0.0657] * 12,
                    notes=["Costs are means per day over the evaluated window; OCI, EQI and violations as BSM1 over the window.",
                           "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision."])
-        for f in figs.values():
-            pdf.savefig(f)
-    for f in figs.values():
-        plt.close(f)
+        add_figure_pages(pdf, figs)
     outputs["report"] = report_path
     return outputs
 

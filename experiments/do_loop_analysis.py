@@ -281,9 +281,8 @@ def figure_frequency(summary, curves):
     for name in summary["tunings"]:
         pi = _pi_of(summary, name)
         for k, pt in enumerate(summary["points"]):
-            L = np.asarray(loop_response(curves[f"P{k}_jw"], pi, w).frdata
-                           if hasattr(loop_response(curves[f"P{k}_jw"], pi, w), "frdata") else
-                           loop_response(curves[f"P{k}_jw"], pi, w).fresp).ravel()
+            frd = loop_response(curves[f"P{k}_jw"], pi, w)
+            L = np.asarray(frd.frdata if hasattr(frd, "frdata") else frd.fresp).ravel()
             st = dict(color=POINT_COLORS[k], ls=TUNING_STYLES[name], lw=1.4)
             axes[0].loglog(wm, np.abs(L), **st, label=f"{pt['name']}, {name}")
             axes[1].semilogx(wm, np.unwrap(np.angle(L)) * 180 / np.pi, **st)
@@ -507,7 +506,7 @@ def findings(summary) -> list[str]:
 
 
 def plot(fig_dir: Path = FIG_DIR, report_path: Path = REPORT) -> dict:
-    from .report import PdfPages, git_commit, plt, save_figure, table_page, text_page
+    from .report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
     summary, curves = load()
     figs = {name: make(summary, curves) for name, make in FIGURES.items()}
     outputs = {name: save_figure(f, fig_dir, name) for name, f in figs.items()}
@@ -534,10 +533,7 @@ def plot(fig_dir: Path = FIG_DIR, report_path: Path = REPORT) -> dict:
                    notes=["Linear loop with the sensor and actuator lags; '> 120' settling: not within 2 % in 2 h.",
                           f"Targets of the issue: Ms < {TARGET_MS} and settling within {TARGET_SETTLING_MIN:g} min at every point."],
                    col_widths=[0.13, 0.12] + [0.075] * 9)
-        for f in figs.values():
-            pdf.savefig(f)
-    for f in figs.values():
-        plt.close(f)
+        add_figure_pages(pdf, figs)
     outputs["report"] = report_path
     return outputs
 

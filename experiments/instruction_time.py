@@ -120,18 +120,16 @@ def run_one(setting: str, seed: int, days: int, cache_dir: Path = CACHE_DIR, cos
     sim = Simulator()
     influent = weather_influent(days, seed=seed)
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP.with_do_setpoint(1.2), influent.data[:96 * 7].mean(axis=0))
-    step_cost = StepCost(CostParameters() if cost_form == "consistent" else CostParameters.authors())
-    costs = []
+    step_cost = StepCost(CostParameters() if cost_form == "consistent" else CostParameters.authors(), record=True)
 
-    def summary(sim_, x_prev, x_next, op, d0, d1, dt):
-        out = step_cost(sim_, x_prev, x_next, op, d0, d1, dt)
-        costs.append([out[k] for k in StepCost.TERMS])
-        if progress_queue is not None and len(costs) % (10 * STEPS_PER_DAY) == 0:
-            progress_queue.put(((setting, seed), len(costs)))
+    def summary(*args):
+        out = step_cost(*args)
+        if progress_queue is not None and len(step_cost) % (10 * STEPS_PER_DAY) == 0:
+            progress_queue.put(((setting, seed), len(step_cost)))
         return out
 
     res = simulate(sim, make_controller(setting), influent, x0, step_summary=summary, seed=seed)
-    c = np.asarray(costs)
+    c = step_cost.recorded()
     ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
     path = cache_path(cache_dir, setting, seed, cost_form)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -584,7 +582,7 @@ FIGURES = {"instruction_time_weather": figure_weather,
 def plot(days: int = 730, seeds=None, settings=SETTINGS, cache_dir: Path = CACHE_DIR,
          fig_dir: Path = FIG_DIR, cost_form: str = "consistent", report_path: Path | None = None) -> dict:
     """Figures (PNG + PDF), the table (CSV) and the PDF report from the cached runs only."""
-    from .report import PdfPages, plt, save_figure
+    from .report import PdfPages, save_figure
     if seeds is None:
         seeds = available_seeds(days, settings, cache_dir, cost_form)
         if not seeds:
@@ -602,8 +600,6 @@ def plot(days: int = 730, seeds=None, settings=SETTINGS, cache_dir: Path = CACHE
     report_path = report_path or ROOT / "reports" / f"instruction_time{suffix}.pdf"
     with PdfPages(report_path) as pdf:
         write_report(pdf, study, rows, figs, days, list(seeds), cost_form)
-    for f in figs.values():
-        plt.close(f)
     outputs["report"] = report_path
     return outputs
 
@@ -678,11 +674,10 @@ def _setup_sections(days: int, seeds: list, cost_form: str) -> list:
 
 
 def write_report(pdf, study: dict, rows: list[dict], figs: dict, days: int, seeds: list, cost_form: str) -> None:
-    from .report import table_page, text_page
+    from .report import add_figure_pages, table_page, text_page
     text_page(pdf, "ITPI study: instruction time of an RL aeration agent",
               _setup_sections(days, seeds, cost_form), fontsize=9.0, width_chars=100)
-    for fig in figs.values():
-        pdf.savefig(fig)
+    add_figure_pages(pdf, figs)
     columns = ["setting", "2-year cost\n[kEUR]", "saving\n[kEUR]", "saving\n[%]",
                "saving in\nyear 2 [kEUR]", "energy\n[kEUR]", "sludge\n[kEUR]", "fines\n[kEUR]",
                "EQI\n[kg PU/d]", "S_NH > 4\n[% time]", "N_tot > 18\n[% time]", "mean DO s.p.\n[g/m3]"]

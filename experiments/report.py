@@ -38,6 +38,13 @@ def save_figure(fig, fig_dir: Path, name: str) -> list[Path]:
     return paths
 
 
+def add_figure_pages(pdf: PdfPages, figs) -> None:
+    """One page per figure (vector), then close the figures."""
+    for fig in (figs.values() if isinstance(figs, dict) else figs):
+        pdf.savefig(fig)
+        plt.close(fig)
+
+
 def text_page(pdf: PdfPages, title: str, sections: list[tuple[str, str | list[str]]],
               width_chars: int = 95, fontsize: float = 9.5) -> None:
     """One A4 page: a title, then sections (heading, paragraph or list of bullet points).
@@ -108,4 +115,4 @@ def table_page(pdf: PdfPages, title: str, columns: list[str], rows: list[list[st
     plt.close(fig)
 
 
-__all__ = ["PdfPages", "git_commit", "save_figure", "text_page", "table_page", "plt"]
+__all__ = ["PdfPages", "add_figure_pages", "git_commit", "save_figure", "text_page", "table_page", "plt"]

@@ -35,21 +35,16 @@ def sweep_one(sim, weather: str, setpoint: float) -> dict:
     op = DEFAULT_CLOSED_LOOP.with_do_setpoint(setpoint)
     inf = builtin_influent(["dry"] * 7 + [weather] * 7)
     x0 = steady_state(sim, op, inf.data[:7 * 96].mean(axis=0))
-    meters = {f: StepCost(CostParameters() if f == "consistent" else CostParameters.authors()) for f in FORMS}
-    rows = {f: [] for f in FORMS}
+    meters = {f: StepCost(CostParameters() if f == "consistent" else CostParameters.authors(), record=True)
+              for f in FORMS}
 
     def summary(*a):
-        out = {}
-        for f, m in meters.items():
-            o = m(*a)
-            rows[f].append([o[k] for k in m.TERMS])
-            out = o if f == "consistent" else out
-        return out
+        return [m(*a) for m in meters.values()][0]
 
     simulate(sim, FixedOperation(op), inf, x0, step_summary=summary)
     res = {}
     for f in FORMS:
-        c = np.asarray(rows[f])[7 * 96:].sum(axis=0) / 7.0
+        c = meters[f].recorded()[7 * 96:].sum(axis=0) / 7.0
         res[f] = dict(zip(("energy_EUR_d", "sludge_EUR_d", "fines_EUR_d", "total_EUR_d"), map(float, c)))
     return res
 
