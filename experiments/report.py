@@ -51,20 +51,28 @@ def text_page(pdf: PdfPages, title: str, sections: list[tuple[str, str | list[st
 
     Text that does not fit goes on a continuation page, so nothing is cut off.
     """
-    lines: list[tuple[str, str]] = []  # (kind, text)
-    for heading, body in sections:
-        if heading:
-            for w in textwrap.wrap(heading, int(width_chars * 0.85)):
-                lines.append(("heading", w))
-        items = body if isinstance(body, list) else [body]
-        for item in items:
-            bullet = isinstance(body, list)
-            wrapped = textwrap.wrap(item, width_chars - (3 if bullet else 0)) or [""]
-            for k, w in enumerate(wrapped):
-                prefix = ("-  " if k == 0 else "   ") if bullet else ""
-                lines.append(("body", prefix + w))
-        lines.append(("gap", ""))
-    per_page = int((11.69 - 1.8) * 72 / (fontsize * 1.45))
+    def layout(fs, width):
+        lines: list[tuple[str, str]] = []  # (kind, text)
+        for heading, body in sections:
+            if heading:
+                for w in textwrap.wrap(heading, int(width * 0.85)):
+                    lines.append(("heading", w))
+            items = body if isinstance(body, list) else [body]
+            for item in items:
+                bullet = isinstance(body, list)
+                wrapped = textwrap.wrap(item, width - (3 if bullet else 0)) or [""]
+                for k, w in enumerate(wrapped):
+                    prefix = ("-  " if k == 0 else "   ") if bullet else ""
+                    lines.append(("body", prefix + w))
+            lines.append(("gap", ""))
+        return lines, int((11.69 - 1.8) * 72 / (fs * 1.45))
+
+    lines, per_page = layout(fontsize, width_chars)
+    base_fs, base_width = fontsize, width_chars
+    while per_page < len(lines) <= 1.2 * per_page and fontsize > 0.85 * base_fs:
+        fontsize -= 0.2  # a little smaller rather than a page with a few orphan lines
+        width_chars = int(base_width * base_fs / fontsize)
+        lines, per_page = layout(fontsize, width_chars)
     pages = [lines[i:i + per_page] for i in range(0, len(lines), per_page)] or [[]]
     for p, chunk in enumerate(pages):
         fig = plt.figure(figsize=A4_PORTRAIT_IN)
