@@ -19,9 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import warnings
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -134,7 +131,7 @@ def load_run(path: Path, data_source: str) -> dict | None:
     return out
 
 
-def run_one(scenario: str, controller: str, data_dir: str | None, cache: Path = CACHE) -> Path:
+def run_one(scenario: str, controller: str, data_dir: str | None, cache: Path = CACHE, progress_queue=None) -> Path:
     from plant.components import reactor_index
     from plant.cost import StepCost
     from plant.simulate import evaluate, simulate
@@ -145,7 +142,14 @@ def run_one(scenario: str, controller: str, data_dir: str | None, cache: Path = 
     window = inf.slice(int(t0 * STEPS_PER_DAY), int(t1 * STEPS_PER_DAY) + 1)
     ctrl = make_controller(controller, sim, window if controller == "nmpc_perfect" else inf, cache)
     sc = StepCost(record=True)
-    res = simulate(sim, ctrl, window, x0, step_summary=sc, seed=0, n_steps=int((t1 - t0) * STEPS_PER_DAY))
+
+    def summary(*a):
+        out = sc(*a)
+        if progress_queue is not None and len(sc) % STEPS_PER_DAY == 0:
+            progress_queue.put(((scenario, controller), len(sc)))
+        return out
+
+    res = simulate(sim, ctrl, window, x0, step_summary=summary, seed=0, n_steps=int((t1 - t0) * STEPS_PER_DAY))
     ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
     c = sc.recorded()
     infos = res.infos
@@ -171,8 +175,9 @@ def run_one(scenario: str, controller: str, data_dir: str | None, cache: Path = 
 
 def run(scenarios=SCENARIOS, controllers=CONTROLLERS, data_dir: str | None = None, cache: Path = CACHE,
         workers: int | None = None, progress: bool = True) -> dict:
-    from plant.simulate import ProgressBar
     from plant.system import Simulator
+
+    from .parallel import run_jobs
     for s in scenarios:
         if s not in SCENARIOS:
             raise ValueError(f"controller_comparison: unknown scenario {s!r}; expected one of {SCENARIOS}")
@@ -185,26 +190,22 @@ def run(scenarios=SCENARIOS, controllers=CONTROLLERS, data_dir: str | None = Non
     source = data_dir or "built-in"
     done = {j: cache_path(cache, *j) for j in jobs if load_run(cache_path(cache, *j), source) is not None}
     todo = sorted((j for j in jobs if j not in done), key=lambda j: (not j[1].startswith("nmpc"), j[0] != "random"))
-    bar = ProgressBar(len(todo), f"controller_comparison: {len(todo)} runs ({len(done)} cached)", progress)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    n = max(1, min(workers or cores, len(todo)))
-    if n == 1 and len(todo) > 1 and workers is None:
-        warnings.warn("one core available: the runs go one after another", RuntimeWarning)
-    if n == 1:
-        for k, j in enumerate(todo):
-            done[j] = run_one(*j, data_dir, cache)
-            bar.update(k + 1)
-        return done
-    with ProcessPoolExecutor(max_workers=n) as pool:
-        futures = {pool.submit(run_one, *j, data_dir, cache): j for j in todo}
-        pending, k = set(futures), 0
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in finished:
-                done[futures[f]] = f.result()
-                k += 1
-                bar.update(k)
+    days = {s: (RANDOM_WINDOW_D[1] - RANDOM_WINDOW_D[0]) if s == "random" else (WEEK_EVAL_D[1] - WEEK_EVAL_D[0])
+            for s in SCENARIOS}
+    # the NMPC decides ~100x slower than the others: weigh its steps so that the ETA means something
+    steps = {j: days[j[0]] * STEPS_PER_DAY for j in todo}
+    weights = {j: 100.0 if j[1].startswith("nmpc") else 1.0 for j in todo}
+    done.update(run_jobs(_RunOne(data_dir, cache), todo, steps, workers=workers, progress=progress,
+                         weights=weights, label=f"controller_comparison: {len(todo)} runs ({len(done)} cached)"))
     return done
+
+
+class _RunOne:
+    def __init__(self, data_dir, cache):
+        self.data_dir, self.cache = data_dir, cache
+
+    def __call__(self, scenario, controller, progress_queue=None):
+        return run_one(scenario, controller, self.data_dir, self.cache, progress_queue)
 
 
 # ----------------------------------------------------------------------------- prediction check

@@ -18,16 +18,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import os
-import warnings
 import zipfile
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
 
-from plant.simulate import ProgressBar
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE_DIR = ROOT / "reports" / "data" / "instruction_time"
@@ -146,31 +141,10 @@ def run_one(setting: str, seed: int, days: int, cache_dir: Path = CACHE_DIR, cos
     return path
 
 
-def _workers(requested: int | None, n_jobs: int) -> int:
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    n = min(requested or cores, n_jobs)
-    if n <= 1 and n_jobs > 1 and requested is None:
-        warnings.warn("one core available: the runs go one after another", RuntimeWarning)
-    return max(1, n)
-
-
-class _StudyProgress:
-    """One bar over all simulated steps of the runs still to do, with an ETA."""
-
-    def __init__(self, todo, steps_per_run, n_cached, enabled):
-        self.done_steps = {j: 0 for j in todo}
-        self.bar = ProgressBar(len(todo) * steps_per_run,
-                               f"instruction_time: {len(todo)} runs ({n_cached} cached)", enabled)
-
-    def put(self, item):
-        job, steps = item
-        self.done_steps[job] = steps
-        self.bar.update(sum(self.done_steps.values()))
-
-
 def run(days: int = 730, seeds: int = 5, settings=SETTINGS, cache_dir: Path = CACHE_DIR,
         workers: int | None = None, progress: bool = True, cost_form: str = "consistent") -> dict:
     """Run every (setting, seed) not yet cached; returns {(setting, seed): cache path}."""
+    from .parallel import run_jobs
     validate(days, [int(s[5:-1]) for s in settings if s.startswith("itpi_")], seeds)
     validate_cost_form(cost_form)
     for s in settings:
@@ -179,26 +153,21 @@ def run(days: int = 730, seeds: int = 5, settings=SETTINGS, cache_dir: Path = CA
     done = {j: cache_path(cache_dir, *j, cost_form) for j in jobs
             if load_run(cache_path(cache_dir, *j, cost_form), j[0], j[1], days, cost_form)}
     todo = [j for j in jobs if j not in done]
-    n_steps = days * STEPS_PER_DAY
-    bar = _StudyProgress(todo, n_steps, len(done), progress)
-    n = _workers(workers, len(todo))
-    if n == 1:
-        for j in todo:
-            done[j] = run_one(*j, days, cache_dir, cost_form, progress_queue=bar)
-            bar.put((j, n_steps))
-        return done
-    with multiprocessing.Manager() as manager, ProcessPoolExecutor(max_workers=n) as pool:
-        queue = manager.Queue()
-        futures = {pool.submit(run_one, *j, days, cache_dir, cost_form, queue): j for j in todo}
-        pending = set(futures)
-        while pending:
-            finished, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
-            while not queue.empty():
-                bar.put(queue.get())
-            for f in finished:
-                done[futures[f]] = f.result()
-                bar.put((futures[f], n_steps))
+
+    done.update(run_jobs(_RunOne(days, cache_dir, cost_form), todo, {j: days * STEPS_PER_DAY for j in todo},
+                         workers=workers, label=f"instruction_time: {len(todo)} runs ({len(done)} cached)",
+                         progress=progress))
     return done
+
+
+class _RunOne:
+    """run_one with the study's fixed arguments, picklable for the worker processes."""
+
+    def __init__(self, days, cache_dir, cost_form):
+        self.days, self.cache_dir, self.cost_form = days, cache_dir, cost_form
+
+    def __call__(self, setting, seed, progress_queue=None):
+        return run_one(setting, seed, self.days, self.cache_dir, self.cost_form, progress_queue)
 
 
 # ----------------------------------------------------------------------------- analysis
