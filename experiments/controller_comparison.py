@@ -418,11 +418,14 @@ def plot(cache: Path = CACHE, fig_dir: Path = FIG_DIR, report_path: Path = REPOR
         body = [[r["scenario"], r["label"], f"{r['cost_EUR_d']:.0f}", f"{r['energy_EUR_d']:.0f}", f"{r['fines_EUR_d']:.0f}",
                  f"{r['OCI']:.0f}", f"{r['EQI_kgPU_d']:.0f}", f"{r['S_NH_violation_percent']:.1f}",
                  f"{r['N_tot_violation_percent']:.1f}", f"{r['mean_KLa5_1_d']:.0f}", f"{r['mean_S_O5_g_m3']:.2f}",
-                 f"{r['median_decision_ms']:.1f}", f"{r['p95_decision_ms']:.1f}", str(r["fallbacks"])] for r in rows]
-        table_page(pdf, "Per scenario: cost, quality, computation", cols, body, fontsize=6.8,
-                   col_widths=[0.07, 0.13] + [0.0657] * 12,
-                   notes=["Costs are means per day over the evaluated window; OCI, EQI and violations as BSM1 over the window.",
-                          "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision."])
+                 f"{r['median_decision_ms']:.3g}", f"{r['p95_decision_ms']:.3g}", str(r["fallbacks"])] for r in rows]
+        per_page = 2 * len(CONTROLLERS)
+        for k in range(0, len(body), per_page):
+            table_page(pdf, "Per scenario: cost, quality, computation", cols, body[k:k + per_page], fontsize=7.2,
+                       col_widths=[0.07, 0.13] + [0.0657] * 12,
+                       notes=["Costs are means per day over the evaluated window; OCI, EQI and violations as BSM1 "
+                              "over the window.",
+                              "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision."])
         add_figure_pages(pdf, figs)
     outputs["report"] = report_path
     return outputs
