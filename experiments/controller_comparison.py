@@ -359,7 +359,6 @@ def findings(rows, pred) -> list[str]:
             for r in rs) + ".")
     for c in ("nmpc_perfect", "nmpc_diurnal", "nmpc_persistence"):
         rs = [r for r in rows if r["controller"] == c]
-        eqi = [r for r in rows if r["controller"] == c]
         out.append(f"{label_of(c)}: decision time median {np.median([r['median_decision_ms'] for r in rs]):.0f} ms, "
                    f"worst 95th percentile {max(r['p95_decision_ms'] for r in rs):.0f} ms, fallbacks "
                    f"{sum(r['fallbacks'] for r in rs)} over {sum(int(r['days'] * STEPS_PER_DAY) for r in rs)} decisions.")

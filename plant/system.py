@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 
 from controllers.pi import LocalLoops, pi_law
-from .components import IDX, N_COMP, N_INFLUENT, N_PLANT_STATES, state_names
+from .components import N_INFLUENT, N_PLANT_STATES, state_names
 from .components import reactor_index
 from .model import PlantModel, build_plant_model
 from .parameters import PlantParameters
