@@ -65,7 +65,8 @@ class NMPCSettings:
     relative to the above-limit fine slope, -.  move_penalty_EUR: cost per (g/m3)^2 of set-point
     change between moves, EUR.  max_cpu_s: solver time limit per decision (then fallback), s.
     forecast: 'perfect', 'diurnal' or 'persistence'.  predict_nitrate_loop: model Q_a by the plant's
-    nitrate PI loop instead of holding it (measured: hardly better predictions, 3x slower solves)."""
+    nitrate PI loop instead of holding it (measured on four 24-h rain-week plans: no better cost
+    prediction, so off by default)."""
 
     horizon_d: float = 1.0
     move_d: float = 1 / 24

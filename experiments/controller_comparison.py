@@ -341,11 +341,11 @@ def figure_setpoints(runs, scenario="rain", days=(8.0, 10.0)):
     ax1.set_ylabel("DO set-point, tank 5 [g O2/m3]")
     ax2.set_ylabel("NH4 (S_NH), tank 5 [g N/m3]")
     ax2.set_xlabel("time [d]")
-    ax1.legend(fontsize=8, ncol=3)
+    ax1.legend(fontsize=8, ncol=6, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
     fig.suptitle(f"DO set-points of all controllers over two days of the {scenario} week")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     return fig
 
 
