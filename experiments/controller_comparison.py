@@ -110,7 +110,7 @@ def make_controller(name: str, sim, inf, cache: Path = CACHE):
         return trained_itpi(sim, cache)
     if name.startswith("nmpc_"):
         mode = name[5:]
-        return EconomicNMPC(sim.model, NMPCSettings(forecast=mode), forecast=make_forecast(mode, inf), jit=True)
+        return EconomicNMPC(sim.model, NMPCSettings(forecast=mode), forecast=make_forecast(mode, inf))
     raise ValueError(f"controller_comparison: unknown controller {name!r}; expected one of {CONTROLLERS}")
 
 
