@@ -367,6 +367,10 @@ def findings(rows, pred) -> list[str]:
         best_eqi = min(rs.values(), key=lambda r: r["EQI_kgPU_d"])
         out.append(f"{s}: best effluent quality (EQI) {best_eqi['label']} {best_eqi['EQI_kgPU_d']:.0f} kg PU/d; "
                    f"NMPC perfect {rs['nmpc_perfect']['EQI_kgPU_d']:.0f}, operator {rs['operator']['EQI_kgPU_d']:.0f}.")
+    oci = {s: {r["controller"]: r["OCI"] for r in rows if r["scenario"] == s} for s in SCENARIOS}
+    out.append("Where the NMPC loses: the BSM1 OCI (energy and sludge, no fines) against the operator: " + ", ".join(
+        f"{s} {100 * (oci[s]['nmpc_perfect'] / oci[s]['operator'] - 1):+.1f} %" for s in SCENARIOS)
+        + " (NMPC perfect): it buys its lower fines with aeration energy.")
     if pred:
         r = pred["rows"]
         out.append("NMPC prediction model against the full plant (24-h plans, perfect forecast, "
