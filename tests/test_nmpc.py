@@ -120,3 +120,16 @@ def test_negative_prices_and_limits_are_rejected():
 def test_perfect_forecast_needs_the_influent(sim):
     with pytest.raises(ValueError, match="perfect"):
         EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"))
+
+
+@pytest.mark.slow
+def test_default_nmpc_beats_the_best_fixed_setpoints_over_a_day(sim):
+    """The 24-h-horizon default, one built-in dry day from the BSM1 default steady state (~1 min)."""
+    inf = builtin_influent(["dry", "dry"])
+    xs = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data[:96].mean(axis=0))
+    nmpc = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(inf))
+    cost_nmpc, res = _day_cost(sim, nmpc, inf, xs)
+    for sp in (1.2, 1.85, 2.0):
+        cost_fixed, _ = _day_cost(sim, FixedOperation(DEFAULT_CLOSED_LOOP.with_do_setpoint(sp)), inf, xs)
+        assert cost_nmpc < cost_fixed - 20.0, sp
+    assert nmpc.n_fallbacks == 0 and np.all(np.isfinite(res.infos["solve_time_s"]))
