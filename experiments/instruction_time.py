@@ -642,6 +642,16 @@ def _setup_sections(days: int, seeds: list, cost_form: str) -> list:
     ]
 
 
+def _noise_line(rows: list[dict]) -> str:
+    sds = [r["saving_kEUR"][1] * 1e3 for r in rows if instruction_days_of(r["setting"]) is not None]
+    means = [abs(r["saving_kEUR"][0]) * 1e3 for r in rows if instruction_days_of(r["setting"]) is not None]
+    if not sds or max(sds) == 0:
+        return "One seed: no seed spread to judge the differences by."
+    return (f"Seed spread: the agents' two-year saving against the operator varies by {min(sds):.0f}-{max(sds):.0f} "
+            f"EUR (sd over seeds) for mean savings of {min(means):.0f}-{max(means):.0f} EUR in size; differences "
+            "of that order are noise, whatever status the rule gives them.")
+
+
 def write_report(pdf, study: dict, rows: list[dict], figs: dict, days: int, seeds: list, cost_form: str) -> None:
     from .report import add_figure_pages, table_page, text_page
     text_page(pdf, "ITPI study: instruction time of an RL aeration agent",
@@ -667,7 +677,8 @@ def write_report(pdf, study: dict, rows: list[dict], figs: dict, days: int, seed
         ("How to read these", [
             "Reproduced / partly / not reproduced is decided by the code from the numbers shown, with the rule "
             "in experiments/instruction_time.py (findings); 'partly' means the direction holds on the mean "
-            "but not in every seed, or only part of the stated order holds."])], fontsize=9.0, width_chars=100)
+            "but not in every seed, or only part of the stated order holds.",
+            _noise_line(rows)])], fontsize=9.0, width_chars=100)
 
 
 def _shown(path) -> str:
