@@ -279,7 +279,6 @@ class EconomicNMPC:
         s = self.settings
         nz, deg, N = len(STATE_INDICES) + 1, s.degree, s.n_elements
         tau, D, b = _radau(deg)
-        self._tau = tau
         h = s.element_d
         Zc = ca.SX.sym("Zc", nz, deg)
         z0 = ca.SX.sym("z0", nz)

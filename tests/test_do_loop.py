@@ -110,3 +110,14 @@ def test_anti_windup_prevents_overshoot_after_saturation(sim, points):
         excess[aw] = np.mean(np.abs(r["S_O"][after] - 1.5))             # g/m3
     assert stuck[True] < 0.5 and stuck[False] > 3.0                     # the wound-up integral holds it
     assert excess[False] > 1.3 * excess[True]
+
+
+def test_loop_as_a_state_space_model_matches_its_frequency_response(sim, points):
+    from controllers.do_loop import loop_response, loop_transfer
+    P = linearize(sim.model, points[0])
+    w = np.logspace(0, 4, 7)
+    L_ss = loop_transfer(P, bsm1_do_pi())                       # an LTI object for python-control's tools
+    frd = loop_response(P, bsm1_do_pi(), w)
+    direct = np.array([(L_ss.C @ np.linalg.solve(1j * wk * np.eye(L_ss.nstates) - L_ss.A, L_ss.B)).item()
+                       + L_ss.D.item() for wk in w])
+    assert np.allclose(direct, np.asarray(frd.frdata if hasattr(frd, "frdata") else frd.fresp).ravel(), rtol=1e-6)
