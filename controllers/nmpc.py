@@ -185,7 +185,7 @@ def _frozen_indices() -> list[int]:
 FROZEN_INDICES = tuple(_frozen_indices())
 
 
-def reduced_model(model, cost: CostParameters, smoothing: float, kla_max: float, nitrate_loop=None):
+def reduced_model(model, cost: CostParameters, smoothing: float, nitrate_loop=None):
     """CasADi Function (z[50], sp, p_frozen[40], u[8], d[14]) -> (dz/dt, cost rate [EUR/d],
     effluent S_NH, N_tot [g/m3], Q_e [m3/d], KLa5 [1/d]) of the reduced prediction model.
 
@@ -269,7 +269,7 @@ class EconomicNMPC:
         from controllers.pi import bsm1_nitrate_pi
         loop = ((bsm1_nitrate_pi(), base.NO_setpoint_g_m3)
                 if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
-        self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, s.kla_max_d, loop)
+        self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, loop)
         self.jit_used = False
         self._build(ipopt_options or {}, jit)
         self.reset()
@@ -395,6 +395,7 @@ class EconomicNMPC:
         if stats["success"]:
             self._lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         return {"w": w, "setpoints_g_m3": w[n["z"]:n["z"] + n["sp"]], "status": stats["return_status"],
+                "influent_forecast": D, "inputs": u,
                 "success": bool(stats["success"]), "iterations": int(stats["iter_count"]),
                 "solve_time_s": elapsed, "predicted_cost_EUR": float(sol["f"])}
 
@@ -405,8 +406,7 @@ class EconomicNMPC:
         n = self._n
         x = np.asarray(obs.state, float)[:N_PLANT_STATES]
         Z = res["w"][:n["z"]].reshape(s.degree * s.n_elements, -1)
-        D = self.forecast(obs.t_d, obs.influent, obs.t_d + self._times)
-        u = self._inputs_of(obs)
+        D, u = res["influent_forecast"], res["inputs"]  # as the plan saw them
         pf = x[list(FROZEN_INDICES)]
         sps = res["setpoints_g_m3"][(np.arange(len(self._times)) // s.degree) // s.elements_per_move]
         out = {k: [] for k in ("S_NH_e", "N_tot_e", "cost_rate", "KLa5")}
@@ -430,13 +430,12 @@ class EconomicNMPC:
 
     def _inputs_of(self, obs: Observation) -> np.ndarray:
         """The plant inputs at the observation (Q_a from the nitrate loop's current output)."""
-        from controllers.pi import bsm1_nitrate_pi
-        p = bsm1_nitrate_pi()
+        from controllers.pi import bsm1_nitrate_pi, pi_law
         x = np.asarray(obs.state, float)
         op = self.base
         if op.NO_setpoint_g_m3 is not None:
-            e = op.NO_setpoint_g_m3 - x[reactor_index(2, "S_NO")]
-            q_a = float(np.clip(p.offset + p.K * e + x[N_PLANT_STATES + 3], p.u_min, p.u_max))
+            q_a = float(pi_law(op.NO_setpoint_g_m3, x[reactor_index(2, "S_NO")], x[N_PLANT_STATES + 3],
+                               bsm1_nitrate_pi())[0])
         else:
             q_a = op.Q_a_m3_d
         kla = list(op.KLa_d)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -62,8 +63,24 @@ def scenario_influent(scenario: str, data_dir: Path | None):
     return inf, *WEEK_EVAL_D
 
 
-def _start_state(sim, scenario, inf, t0):
-    """The plant state at the start of the evaluation window (same for every controller)."""
+def _start_state(sim, scenario, inf, t0, cache: Path | None = None):
+    """The plant state at the start of the evaluation window (same for every controller); cached
+    per scenario and influent source under ``cache`` so that each scenario's pre-run is done once."""
+    path = None if cache is None else Path(cache) / f"start_{scenario}_{inf.source.replace(' ', '_')}.npy"
+    if path is not None and path.exists():
+        x = np.load(path)
+        if x.shape == (sim.f.size1_in(0),) and np.all(np.isfinite(x)):
+            return x
+    x = _pre_run(sim, scenario, inf, t0)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npy")
+        np.save(tmp, x)
+        tmp.replace(path)
+    return x
+
+
+def _pre_run(sim, scenario, inf, t0):
     from controllers.base import FixedOperation
     from controllers.operator import Operator
     from plant.simulate import simulate
@@ -138,7 +155,7 @@ def run_one(scenario: str, controller: str, data_dir: str | None, cache: Path = 
     from plant.system import Simulator
     sim = Simulator()
     inf, t0, t1 = scenario_influent(scenario, Path(data_dir) if data_dir else None)
-    x0 = _start_state(sim, scenario, inf, t0)
+    x0 = _start_state(sim, scenario, inf, t0, cache)
     window = inf.slice(int(t0 * STEPS_PER_DAY), int(t1 * STEPS_PER_DAY) + 1)
     ctrl = make_controller(controller, sim, window if controller == "nmpc_perfect" else inf, cache)
     sc = StepCost(record=True)

@@ -37,22 +37,29 @@ def _minutes(x_d):
     return np.asarray(x_d) * 1440.0
 
 
+def _kla5_step_runs(loop, point, steps_1_d, horizon_d):
+    """An unstepped open-loop run and one run per manual KLa5 step [1/d] from the point."""
+    n = int(round(horizon_d / STEP_DT_D))
+    z0 = loop.initial_state(point.x, point.u, 1.5)
+    base = loop.run(z0, point.u, point.d, np.full(n, 1.5), STEP_DT_D)
+    return base, [loop.run(z0, point.u, point.d, np.full(n, 1.5), STEP_DT_D, manual_kla5=point.u[7] + du)
+                  for du in steps_1_d]
+
+
 def linear_vs_nonlinear_kla_step(sim, point, rel=KLA_STEP_REL, horizon_d=1 / 24):
     """+-rel KLa5 steps on the nonlinear plant (deviation from an unstepped run) and on the linear model."""
     import control
     from controllers.do_loop import DOLoopSimulator
     from plant.linearize import linearize
     P = linearize(sim.model, point)
-    n = int(round(horizon_d / STEP_DT_D))
     loop = DOLoopSimulator(sim.model, sensor=None, actuator=None, open_loop=True)
-    z0 = loop.initial_state(point.x, point.u, 1.5)
-    base = loop.run(z0, point.u, point.d, np.full(n, 1.5), STEP_DT_D)
+    steps = [sign * rel * point.u[7] for sign in (+1, -1)]
+    base, stepped_runs = _kla5_step_runs(loop, point, steps, horizon_d)
     t = base["t_d"]
     lin_unit = control.step_response(P, T=t).outputs.ravel()
     out = {"t_d": t}
-    for sign in (+1, -1):
-        du = sign * rel * point.u[7]
-        stepped = loop.run(z0, point.u, point.d, np.full(n, 1.5), STEP_DT_D, manual_kla5=point.u[7] + du)
+    for du, stepped in zip(steps, stepped_runs):
+        sign = 1 if du > 0 else -1
         nl = stepped["S_O"] - base["S_O"]
         out[f"nonlinear_{'+' if sign > 0 else '-'}"] = nl
         out[f"linear_{'+' if sign > 0 else '-'}"] = lin_unit * du
@@ -64,12 +71,8 @@ def linear_vs_nonlinear_kla_step(sim, point, rel=KLA_STEP_REL, horizon_d=1 / 24)
 def step_test_fopdt(sim, point, rel=KLA_STEP_REL, horizon_d=1 / 24):
     """Nonlinear step test (KLa5 command +rel, through actuator and sensor) and its FOPDT fit."""
     from controllers.do_loop import DOLoopSimulator, fit_fopdt
-    n = int(round(horizon_d / STEP_DT_D))
-    loop = DOLoopSimulator(sim.model, open_loop=True)
-    z0 = loop.initial_state(point.x, point.u, 1.5)
-    base = loop.run(z0, point.u, point.d, np.full(n, 1.5), STEP_DT_D)
     du = rel * point.u[7]
-    stepped = loop.run(z0, point.u, point.d, np.full(n, 1.5), STEP_DT_D, manual_kla5=point.u[7] + du)
+    base, (stepped,) = _kla5_step_runs(DOLoopSimulator(sim.model, open_loop=True), point, [du], horizon_d)
     y = stepped["measured"] - base["measured"]
     return base["t_d"], y, du, fit_fopdt(base["t_d"], y, du)
 
