@@ -1,68 +1,7 @@
-"""The one interface every controller implements, in the spirit of Gymnasium's ``Env``.
-
-Every ``decision_interval_d`` the simulation loop hands the controller an ``Observation`` and gets
-back the ``Operation`` for the next interval (set-points of the local PI loops, manual values)
-and an ``info`` dict (solver status, solve time [s], ...).
-"""
+"""The controller interface (re-exported from ``plant.control``, where the plant's simulation loop
+and every controller can import it downward)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from plant.control import Controller, FixedOperation, Observation
 
-import numpy as np
-
-from plant.components import state_names
-from plant.system import Operation
-
-_STATE_INDEX = {name: i for i, name in enumerate(state_names())}
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What a controller sees at a decision time.
-
-    t_d: time [d]; state: the integrated system state (plant 145 + loop integrals 4);
-    influent: the current influent sample (13 concentrations [g/m3], Q [m3/d]);
-    weather: the weather label of the current sample ('dry', 'rain', 'storm') or None;
-    last_step: summary of the interval just finished (e.g. its cost), or None at the start.
-    """
-
-    t_d: float
-    state: np.ndarray
-    influent: np.ndarray
-    weather: str | None = None
-    last_step: dict | None = None
-
-    def get(self, name: str) -> float:
-        """A plant state by name, e.g. ``obs.get('tank5.S_NH')`` [g N/m3]."""
-        try:
-            return float(self.state[_STATE_INDEX[name]])
-        except KeyError:
-            raise KeyError(f"unknown state name {name!r}; expected e.g. 'tank5.S_O'") from None
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """A supervisory controller."""
-
-    name: str
-
-    def reset(self, *, seed: int | None = None) -> None:
-        """Start a new episode (clear internal state; seed any randomness)."""
-
-    def act(self, obs: Observation) -> tuple[Operation, dict]:
-        """The operation for the next decision interval and an info dict."""
-
-
-class FixedOperation:
-    """A controller that always returns the same operation (open loop, BSM1 default PI, ...)."""
-
-    def __init__(self, operation: Operation, name: str = "fixed"):
-        self.operation = operation
-        self.name = name
-
-    def reset(self, *, seed: int | None = None) -> None:
-        pass
-
-    def act(self, obs: Observation) -> tuple[Operation, dict]:
-        return self.operation, {}
+__all__ = ["Controller", "FixedOperation", "Observation"]

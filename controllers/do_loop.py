@@ -21,7 +21,7 @@ from plant.components import N_PLANT_STATES, reactor_index
 from plant.model import N_INFLUENT, N_INPUTS
 from plant.system import PlantError
 
-from .pi import PIParameters, bsm1_do_pi
+from plant.loops import PIParameters, bsm1_do_pi
 
 MINUTE_D = 1.0 / 1440.0
 KLA5_INPUT = 7  # index of KLa5 in the plant inputs u

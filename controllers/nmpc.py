@@ -192,7 +192,7 @@ def reduced_model(model, cost: CostParameters, smoothing: float, nitrate_loop=No
     z = the 49 plant states of STATE_INDICES and the integral of the nitrate PI loop, which sets
     Q_a as in the plant (``nitrate_loop``: its PIParameters and set-point; None holds u's Q_a).
     """
-    from controllers.pi import pi_law
+    from plant.loops import pi_law
     z = ca.SX.sym("z", len(STATE_INDICES) + 1)
     sp = ca.SX.sym("sp")
     pf = ca.SX.sym("p", len(FROZEN_INDICES))
@@ -266,7 +266,7 @@ class EconomicNMPC:
         self.base = base
         self.model = model
         self.name = name or f"NMPC ({s.forecast} forecast)"
-        from controllers.pi import bsm1_nitrate_pi
+        from plant.loops import bsm1_nitrate_pi
         loop = ((bsm1_nitrate_pi(), base.NO_setpoint_g_m3)
                 if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
         self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, loop)
@@ -430,7 +430,7 @@ class EconomicNMPC:
 
     def _inputs_of(self, obs: Observation) -> np.ndarray:
         """The plant inputs at the observation (Q_a from the nitrate loop's current output)."""
-        from controllers.pi import bsm1_nitrate_pi, pi_law
+        from plant.loops import bsm1_nitrate_pi, pi_law
         x = np.asarray(obs.state, float)
         op = self.base
         if op.NO_setpoint_g_m3 is not None:

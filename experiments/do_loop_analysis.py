@@ -152,7 +152,7 @@ def anti_windup_storm(sim, pi, setpoint=2.0, u_max=240.0):
 def run() -> dict:
     """Compute the analysis and cache it; returns the scalar results."""
     from controllers.do_loop import DEFAULT_W_RAD_D, frequency_response, simc_pi
-    from controllers.pi import bsm1_do_pi
+    from plant.loops import bsm1_do_pi
     from plant.linearize import linearize, operating_points
     from plant.system import Simulator
 
@@ -270,7 +270,7 @@ def load() -> tuple[dict, dict]:
 
 
 def _pi_of(summary, name):
-    from controllers.pi import bsm1_do_pi
+    from plant.loops import bsm1_do_pi
     t = summary["tunings"][name]
     return dataclasses.replace(bsm1_do_pi(), K=t["K"], Ti_d=t["Ti_min"] / 1440, Tt_d=t["Tt_min"] / 1440)
 

@@ -584,7 +584,7 @@ def _fmt(ms, digits=1, signed=False) -> str:
 def _setup_sections(days: int, seeds: list, cost_form: str) -> list:
     from controllers.itpi import ITPISettings
     from controllers.operator import PAPER_SETPOINTS_G_M3
-    from controllers.pi import bsm1_do_pi, bsm1_nitrate_pi
+    from plant.loops import bsm1_do_pi, bsm1_nitrate_pi
     from plant.cost import CostParameters
     from plant.weather import WeatherSettings
     from .report import git_commit

@@ -131,7 +131,7 @@ def operating_points(sim, setpoint_g_m3: float = 1.5) -> list[OperatingPoint]:
     from .simulate import simulate
     from .steady_state import steady_state
     from .system import DEFAULT_CLOSED_LOOP
-    from controllers.base import FixedOperation
+    from .control import FixedOperation
 
     op = DEFAULT_CLOSED_LOOP.with_do_setpoint(setpoint_g_m3)
     week = builtin_influent(["dry"] * 7)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .components import N_COMP, N_PLANT_STATES
+from .control import Observation
 from .evaluation import EvaluationInput, assess
 from .influent import Influent
 from .system import Operation, PlantError, Simulator
@@ -117,8 +118,6 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     controller as ``obs.last_step`` (e.g. the step's operation cost). The influent's last sample
     is held beyond its end; ``n_steps`` defaults to the number of influent samples.
     """
-    from controllers.base import Observation  # deferred: controllers import plant
-
     if decision_every < 1:
         raise ValueError(f"simulate: decision_every must be >= 1, got {decision_every}")
     x0 = np.asarray(x0, float).ravel()

@@ -5,7 +5,7 @@ import casadi as ca
 import numpy as np
 
 from .components import N_PLANT_STATES
-from .system import N_SYSTEM_STATES, Operation, PlantError, Simulator, initial_guess_state
+from .system import DO_TANKS, N_SYSTEM_STATES, OP, Operation, PlantError, Simulator, initial_guess_state
 
 
 def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
@@ -22,7 +22,7 @@ def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
     n_chunks = max(1, int(np.ceil(t_integrate_d / 50.0)))
     for i in range(n_chunks):
         x = sim.step(x, op, d, d, t_integrate_d / n_chunks, t_d=i * t_integrate_d / n_chunks)
-    loop_on = np.concatenate([op[12:15], op[15:16]])
+    loop_on = [op[OP[f"DO{t}_loop_on"]] for t in DO_TANKS] + [op[OP["NO2_loop_on"]]]  # loop-state order
     xs = ca.SX.sym("xs", N_SYSTEM_STATES)
     res = sim.f(xs, op, d)
     # Loops that are off have a zero integral derivative: pin their integral instead.

@@ -17,16 +17,30 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from controllers.pi import LocalLoops, pi_law
+from .loops import LocalLoops, pi_law
 from .components import N_INFLUENT, N_PLANT_STATES, state_names
 from .components import reactor_index
 from .model import PlantModel, build_plant_model
 from .parameters import PlantParameters
 
-N_LOOP_STATES = 4
-N_SYSTEM_STATES = N_PLANT_STATES + N_LOOP_STATES
-N_OPERATION = 16
 DO_TANKS = (3, 4, 5)
+LOOP_STATE_NAMES = tuple(f"loop.I_DO{t}" for t in DO_TANKS) + ("loop.I_NO2",)
+"""Integral states of the local PI loops (manipulated-variable units: 1/d for DO, m3/d for nitrate)."""
+N_LOOP_STATES = len(LOOP_STATE_NAMES)
+N_SYSTEM_STATES = N_PLANT_STATES + N_LOOP_STATES
+SYSTEM_STATE_NAMES = tuple(state_names()) + LOOP_STATE_NAMES
+SYSTEM_STATE_INDEX = {name: i for i, name in enumerate(SYSTEM_STATE_NAMES)}
+
+OPERATION_SLOTS = (
+    *(f"KLa{k}_manual_d" for k in range(1, 6)),           # manual KLa [1/d] where a DO loop is off
+    "Q_a_manual_m3_d", "Q_r_m3_d", "Q_w_m3_d",             # flows [m3/d]
+    *(f"DO{t}_setpoint_g_m3" for t in DO_TANKS),          # DO set-points [g O2/m3]
+    "NO2_setpoint_g_m3",                                   # nitrate set-point of tank 2 [g N/m3]
+    *(f"DO{t}_loop_on" for t in DO_TANKS), "NO2_loop_on",  # 1 = loop on, 0 = manual
+)
+"""Named slots of the numeric operation vector (``Operation.vector()``); index with ``OP``."""
+OP = {name: i for i, name in enumerate(OPERATION_SLOTS)}
+N_OPERATION = len(OPERATION_SLOTS)
 
 
 class PlantError(RuntimeError):
@@ -85,8 +99,10 @@ class Operation:
         do_sp = [0.0 if sp is None else float(sp) for sp in self.DO_setpoints_g_m3]
         no_on = 0.0 if self.NO_setpoint_g_m3 is None else 1.0
         no_sp = 0.0 if self.NO_setpoint_g_m3 is None else float(self.NO_setpoint_g_m3)
-        return np.array([*map(float, self.KLa_d), float(self.Q_a_m3_d), float(self.Q_r_m3_d),
-                         float(self.Q_w_m3_d), *do_sp, no_sp, *do_on, no_on])
+        v = np.array([*map(float, self.KLa_d), float(self.Q_a_m3_d), float(self.Q_r_m3_d),
+                      float(self.Q_w_m3_d), *do_sp, no_sp, *do_on, no_on])
+        assert v.size == N_OPERATION  # the order above is the order of OPERATION_SLOTS
+        return v
 
 
 OPEN_LOOP = Operation()
@@ -107,18 +123,19 @@ def build_system_functions(model: PlantModel, loops: LocalLoops):
     d = ca.SX.sym("d", N_INFLUENT)
     x = xs[:N_PLANT_STATES]
     integ = xs[N_PLANT_STATES:]
-    KLa = [op[k] for k in range(5)]
+    KLa = [op[OP[f"KLa{k}_manual_d"]] for k in range(1, 6)]
     d_integ = []
     for j, (tank, pip) in enumerate(zip(DO_TANKS, loops.do_loops)):
-        on = op[12 + j]
-        u_pi, di = pi_law(op[8 + j], x[reactor_index(tank, "S_O")], integ[j], pip)
-        KLa[tank - 1] = on * u_pi + (1 - on) * op[tank - 1]
+        on = op[OP[f"DO{tank}_loop_on"]]
+        u_pi, di = pi_law(op[OP[f"DO{tank}_setpoint_g_m3"]], x[reactor_index(tank, "S_O")], integ[j], pip)
+        KLa[tank - 1] = on * u_pi + (1 - on) * KLa[tank - 1]
         d_integ.append(on * di)
-    on_no = op[15]
-    qa_pi, di = pi_law(op[11], x[reactor_index(2, "S_NO")], integ[3], loops.nitrate_tank2)
-    Q_a = on_no * qa_pi + (1 - on_no) * op[5]
+    on_no = op[OP["NO2_loop_on"]]
+    qa_pi, di = pi_law(op[OP["NO2_setpoint_g_m3"]], x[reactor_index(2, "S_NO")], integ[3],
+                       loops.nitrate_tank2)
+    Q_a = on_no * qa_pi + (1 - on_no) * op[OP["Q_a_manual_m3_d"]]
     d_integ.append(on_no * di)
-    u = ca.vertcat(Q_a, op[6], op[7], *KLa)
+    u = ca.vertcat(Q_a, op[OP["Q_r_m3_d"]], op[OP["Q_w_m3_d"]], *KLa)  # order of model.INPUT_NAMES
     dxs = ca.vertcat(model.rhs(x, u, d), *d_integ)
     f = ca.Function("bsm1_system", [xs, op, d], [dxs], ["xs", "op", "d"], ["dxs"])
     mv = ca.Function("bsm1_mv", [xs, op, d], [u], ["xs", "op", "d"], ["u"])
@@ -169,7 +186,7 @@ class Simulator:
         self.linear_solver = linear_solver
         self.jit_used = False
         self._integrator = self._build_integrator(jit)
-        self.state_names = state_names() + [f"loop.I_DO{t}" for t in DO_TANKS] + ["loop.I_NO2"]
+        self.state_names = list(SYSTEM_STATE_NAMES)
 
     def _build_integrator(self, jit: bool):
         xs = ca.SX.sym("xs", N_SYSTEM_STATES)
@@ -238,5 +255,6 @@ def initial_guess_state() -> np.ndarray:
     return x
 
 
-__all__ = ["Simulator", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP", "PlantError",
-           "N_SYSTEM_STATES", "initial_guess_state", "build_system_functions"]
+__all__ = ["Simulator", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP", "PlantError", "N_SYSTEM_STATES",
+           "SYSTEM_STATE_NAMES", "SYSTEM_STATE_INDEX", "OPERATION_SLOTS", "OP", "N_OPERATION",
+           "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions"]

@@ -5,7 +5,7 @@ import pytest
 
 from controllers.do_loop import (DOLoopSimulator, FOPDT, LagChain, fit_fopdt, frequency_response,
                                  loop_metrics, simc_pi, step_metrics)
-from controllers.pi import bsm1_do_pi
+from plant.loops import bsm1_do_pi
 from plant.components import reactor_index
 from plant.linearize import frozen_steady_state, linearize, operating_points
 

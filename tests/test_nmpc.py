@@ -32,7 +32,7 @@ def test_reduced_model_is_at_rest_at_a_steady_state_of_the_full_plant(sim, scena
     inf, xs = scenario
     d = inf.data.mean(axis=0)
     u = sim.applied_inputs(xs, DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5).vector(), d)[0]
-    from controllers.pi import bsm1_nitrate_pi
+    from plant.loops import bsm1_nitrate_pi
     fn = reduced_model(sim.model, CostParameters(), 0.1, (bsm1_nitrate_pi(), 1.0))
     z = np.r_[xs[list(STATE_INDICES)], xs[145 + 3]]          # with the nitrate loop's integral
     dz, rate, snh, ntot, qe, kla = fn(z, 1.5, xs[list(FROZEN_INDICES)], u, d)

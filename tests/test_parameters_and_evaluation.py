@@ -4,7 +4,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.pi import PIParameters, bsm1_do_pi, pi_law
+from plant.loops import PIParameters, bsm1_do_pi, pi_law
 from plant.evaluation import EvaluationInput, assess, violations
 from plant.parameters import ASM1Parameters, PlantParameters, SettlerParameters
 from plant.system import OPEN_LOOP, Operation

@@ -1,4 +1,5 @@
-"""The BSM1 default PI loops (DO in the aerated tanks by KLa, nitrate in tank 2 by Q_a).
+"""The BSM1 local PI loops (DO in the aerated tanks by KLa, nitrate in tank 2 by Q_a): the plant's
+regulatory layer, embedded in the integrated system.
 
 The loops are continuous PI controllers with back-calculation anti-windup, as in the official BSM1
 (reginit.m): they are embedded in the integrated plant system, so they act at the plant's time
@@ -14,7 +15,9 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from plant.parameters import _check_fields
+import numpy as np
+
+from .parameters import _check_fields
 
 
 @dataclass(frozen=True)
@@ -64,9 +67,16 @@ class LocalLoops:
 
 
 def pi_law(setpoint, measurement, integral, p: PIParameters):
-    """Symbolic PI law: returns (u [saturated], dI/dt)."""
+    """The PI law, symbolic (CasADi) or numeric (floats, numpy arrays): returns (u [saturated], dI/dt).
+
+    The one place the BSM1 PI formula is written; the plant system, the NMPC's prediction model and
+    the DO-loop analysis all call it.
+    """
     e = setpoint - measurement
     u_raw = p.offset + p.K * e + integral
-    u = ca.fmin(p.u_max, ca.fmax(p.u_min, u_raw))
+    if isinstance(u_raw, (ca.SX, ca.MX, ca.DM)):
+        u = ca.fmin(p.u_max, ca.fmax(p.u_min, u_raw))
+    else:
+        u = np.clip(u_raw, p.u_min, p.u_max)
     d_integral = p.K / p.Ti_d * e + (u - u_raw) / p.Tt_d
     return u, d_integral

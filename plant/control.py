@@ -1,0 +1,77 @@
+"""The contract between the plant and any supervisory controller, in the spirit of Gymnasium's ``Env``.
+
+Every decision interval the simulation loop (``plant.simulate.simulate``) hands the controller an
+``Observation`` and gets back the ``Operation`` for the next interval (set-points of the local PI
+loops, manual values) and an ``info`` dict of numbers (solver status, solve time [s], ...).
+
+It lives in ``plant/`` so that the plant's simulation loop and every controller import it downward;
+``controllers.base`` re-exports it for controller authors.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .system import SYSTEM_STATE_INDEX, Operation
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a controller sees at a decision time.
+
+    t_d: time [d]; state: the integrated system state (plant 145 + loop integrals 4);
+    influent: the current influent sample (13 concentrations [g/m3], Q [m3/d]);
+    weather: the weather label of the current sample ('dry', 'rain', 'storm') or None;
+    last_step: summary of the interval just finished (e.g. its cost), or None at the start.
+    """
+
+    t_d: float
+    state: np.ndarray
+    influent: np.ndarray
+    weather: str | None = None
+    last_step: dict | None = None
+
+    def get(self, name: str) -> float:
+        """A system state by name, e.g. ``obs.get('tank5.S_NH')`` [g N/m3] or ``'loop.I_NO2'``."""
+        try:
+            return float(self.state[SYSTEM_STATE_INDEX[name]])
+        except KeyError:
+            raise KeyError(f"unknown state name {name!r}; expected e.g. 'tank5.S_O', "
+                           "'settler.layer1.TSS' or 'loop.I_NO2'") from None
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A supervisory controller.
+
+    ``reset`` starts an episode (a run); what a learning controller has learned survives it.
+    Controllers that learn also offer ``get_state() -> dict`` and ``set_state(dict)`` (plain
+    JSON-able data) so that a trained controller can be stored and restored.
+    """
+
+    name: str
+
+    def reset(self, *, seed: int | None = None) -> None:
+        """Start a new episode (clear episode state; seed any randomness)."""
+
+    def act(self, obs: Observation) -> tuple[Operation, dict]:
+        """The operation for the next decision interval and an info dict of numbers."""
+
+
+class FixedOperation:
+    """A controller that always returns the same operation (open loop, BSM1 default PI, ...)."""
+
+    def __init__(self, operation: Operation, name: str = "fixed"):
+        self.operation = operation
+        self.name = name
+
+    def reset(self, *, seed: int | None = None) -> None:
+        pass
+
+    def act(self, obs: Observation) -> tuple[Operation, dict]:
+        return self.operation, {}
+
+
+__all__ = ["Observation", "Controller", "FixedOperation"]
