@@ -21,18 +21,22 @@ Choices the paper leaves open, made here:
 - exploration: epsilon-greedy with epsilon 0.05 after the instruction (seeded);
 - the weights start at zero (no prior), ties are broken towards the lowest set-point;
 - divergence guard: any non-finite weight or |weight| above ``max_weight`` raises
-  QDivergenceError with the time and the weights, never a silent nonsense policy.
+  QDivergenceError with the time and the weights, never a silent nonsense policy;
+- ``reset`` starts an episode and keeps what was learned (the Q weights); a new agent starts from
+  zero. ``get_state``/``set_state`` store and restore the weights; ``learning=False`` with
+  ``epsilon=0`` and no instruction is the frozen greedy agent.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
+from plant.control import Observation
 from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
-from .base import Observation
-from .operator import Operator
+from .operator import Operator, OperatorSettings
 
 ACTIONS_G_M3 = (1.20, 1.50, 1.85)
 
@@ -47,7 +51,8 @@ class ITPISettings:
     (0.92105 = 0.01^(1/56)).  step: normalised learning step, -.  epsilon: exploration rate after
     the instruction, -.  nh4_scale_g_m3, o2_scale_g_m3: feature scales, g/m3.  tank: where NH4
     and O2 are measured (1..5).  actions_g_m3: the DO set-points, g O2/m3.  max_weight: divergence
-    threshold, EUR."""
+    threshold, EUR.  learning: whether the agent updates Q (False: a frozen agent).
+    operator: the set-points of the instructing operator (``OperatorSettings``)."""
 
     instruction_time_d: float = 0.0
     gamma: float = 0.92105
@@ -58,8 +63,14 @@ class ITPISettings:
     tank: int = 5
     actions_g_m3: tuple = ACTIONS_G_M3
     max_weight: float = 1e7
+    learning: bool = True
+    operator: OperatorSettings = OperatorSettings()
 
     def __post_init__(self):
+        if isinstance(self.operator, dict):  # from JSON / the registry
+            object.__setattr__(self, "operator", OperatorSettings(**self.operator))
+        if isinstance(self.actions_g_m3, list):
+            object.__setattr__(self, "actions_g_m3", tuple(self.actions_g_m3))
         checks = [
             ("instruction_time_d", self.instruction_time_d >= 0, "a number of days >= 0"),
             ("gamma", 0 <= self.gamma < 1, "in [0, 1)"),
@@ -89,31 +100,48 @@ def features(nh4_g_m3: float, o2_g_m3: float, settings: ITPISettings) -> np.ndar
 class ITPIAgent:
     """The ITPI agent behind the Controller interface."""
 
-    def __init__(self, settings: ITPISettings | None = None, operator: Operator | None = None,
-                 base: Operation = DEFAULT_CLOSED_LOOP, name: str | None = None):
+    def __init__(self, settings: ITPISettings | None = None, base: Operation = DEFAULT_CLOSED_LOOP,
+                 name: str | None = None):
         self.settings = settings or ITPISettings()
-        self.operator = operator or Operator(base=base)
+        self.operator = Operator(self.settings.operator, base=base)
         self.base = base
-        self.name = name or f"ITPI {self.settings.instruction_time_d:g} d"
-        self._ops = [base.with_do_setpoint(a) for a in self.settings.actions_g_m3]
-        self.learning = True
+        s = self.settings
+        self.name = name or (f"ITPI {s.instruction_time_d:g} d" if s.learning else "ITPI (frozen)")
+        self._ops = [base.with_do_setpoint(a) for a in s.actions_g_m3]
+        self.weights = np.zeros((len(s.actions_g_m3), 9))
+        self.n_updates = 0
         self.reset()
 
+    @property
+    def learning(self) -> bool:
+        return self.settings.learning
+
     def reset(self, *, seed: int | None = None) -> None:
-        """A new episode: a learning agent starts from zero weights, a frozen one keeps its Q."""
-        if self.learning:
-            self.weights = np.zeros((len(self.settings.actions_g_m3), 9))
+        """A new episode: the learned Q weights stay, the exploration is reseeded."""
         self.rng = np.random.default_rng(seed)
         self._prev: tuple | None = None  # (features, action index)
-        self.n_updates = 0
+
+    def get_state(self) -> dict:
+        """What the agent has learned, as plain data: Q weights [EUR] per action and update count."""
+        return {"weights_EUR": self.weights.tolist(), "n_updates": int(self.n_updates),
+                "actions_g_m3": list(self.settings.actions_g_m3)}
+
+    def set_state(self, state: dict) -> None:
+        w = np.asarray(state["weights_EUR"], float)
+        if w.shape != self.weights.shape or not np.all(np.isfinite(w)):
+            raise ValueError(f"{self.name}: stored Q weights of shape {w.shape} do not fit this agent's "
+                             f"{self.weights.shape} (actions {self.settings.actions_g_m3}) or are not finite")
+        if tuple(state.get("actions_g_m3", self.settings.actions_g_m3)) != tuple(self.settings.actions_g_m3):
+            raise ValueError(f"{self.name}: stored weights are for actions {state['actions_g_m3']}, this agent "
+                             f"has {self.settings.actions_g_m3}")
+        self.weights = w.copy()
+        self.n_updates = int(state.get("n_updates", 0))
 
     def frozen(self, name: str | None = None) -> "ITPIAgent":
         """A copy that acts greedily on the learned Q and no longer learns or explores."""
-        import dataclasses
-        agent = ITPIAgent(dataclasses.replace(self.settings, instruction_time_d=0.0, epsilon=0.0),
-                          self.operator, self.base, name or f"{self.name} (frozen)")
-        agent.weights = self.weights.copy()
-        agent.learning = False
+        agent = ITPIAgent(dataclasses.replace(self.settings, instruction_time_d=0.0, epsilon=0.0, learning=False),
+                          self.base, name or f"{self.name} (frozen)")
+        agent.set_state(dict(self.get_state(), n_updates=0))
         return agent
 
     def q_values(self, phi: np.ndarray) -> np.ndarray:

@@ -1,31 +1,61 @@
 """The rule-based operator of the ITPI paper: a DO set-point per weather, nothing else."""
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
 
+from plant.control import Observation
 from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
-from .base import Observation
+WEATHERS = ("dry", "rain", "storm")
 
-PAPER_SETPOINTS_G_M3 = (("dry", 1.20), ("rain", 1.85), ("storm", 1.50))
-"""The paper's 'optimal' DO set-points of tank 5 per weather, g O2/m3."""
+
+@dataclass(frozen=True)
+class OperatorSettings:
+    """The DO set-point of tank 5 per weather [g O2/m3]; defaults are the paper's 'optimal' ones
+    (dry 1.20, rain 1.85, storm 1.50)."""
+
+    dry_g_m3: float = 1.20
+    rain_g_m3: float = 1.85
+    storm_g_m3: float = 1.50
+
+    def __post_init__(self):
+        for w in WEATHERS:
+            sp = getattr(self, f"{w}_g_m3")
+            if not (isinstance(sp, (int, float)) and 0 < sp <= 8):
+                raise ValueError(f"OperatorSettings.{w}_g_m3 must be in (0, 8] g O2/m3, got {sp!r}")
+
+    def setpoint(self, weather: str) -> float:
+        if weather not in WEATHERS:
+            raise ValueError(f"Operator: unknown weather {weather!r}; expected one of {list(WEATHERS)}")
+        return float(getattr(self, f"{weather}_g_m3"))
+
+    @property
+    def setpoints_g_m3(self) -> dict:
+        return {w: self.setpoint(w) for w in WEATHERS}
+
+
+PAPER_SETPOINTS = OperatorSettings()
+"""The paper's set-points."""
 
 
 class Operator:
     """Sets the DO set-point of tank 5 from the current weather (the only controller that sees it).
 
-    setpoints_g_m3: (weather, set-point [g O2/m3]) pairs; base: the operation whose DO set-point
-    is replaced (default: BSM1 default control, nitrate loop at 1 g N/m3).
+    settings: ``OperatorSettings`` (or a {weather: set-point [g O2/m3]} dict with all three weathers);
+    base: the operation whose DO set-point is replaced (default: BSM1 default control, nitrate loop
+    at 1 g N/m3).
     """
 
-    def __init__(self, setpoints_g_m3=PAPER_SETPOINTS_G_M3, base: Operation = DEFAULT_CLOSED_LOOP,
+    def __init__(self, settings: OperatorSettings | dict | None = None, base: Operation = DEFAULT_CLOSED_LOOP,
                  name: str = "operator"):
-        self.setpoints = dict(setpoints_g_m3)
-        missing = {"dry", "rain", "storm"} - set(self.setpoints)
-        if missing:
-            raise ValueError(f"Operator: set-points missing for weather {sorted(missing)}")
-        for w, sp in self.setpoints.items():
-            if not 0 < float(sp) <= 8:
-                raise ValueError(f"Operator: set-point for {w!r} must be in (0, 8] g O2/m3, got {sp!r}")
+        if isinstance(settings, dict):
+            missing = set(WEATHERS) - set(settings)
+            if missing:
+                raise ValueError(f"Operator: set-points missing for weather {sorted(missing)}")
+            settings = OperatorSettings(**{f"{w}_g_m3": float(settings[w]) for w in WEATHERS})
+        self.settings = settings or OperatorSettings()
+        self.setpoints = self.settings.setpoints_g_m3
         self.base = base
         self.name = name
         self._ops = {w: base.with_do_setpoint(sp) for w, sp in self.setpoints.items()}
@@ -34,23 +64,20 @@ class Operator:
         pass
 
     def setpoint_for(self, weather: str) -> float:
-        try:
-            return self.setpoints[weather]
-        except KeyError:
-            raise ValueError(f"Operator: unknown weather {weather!r}; expected one of "
-                             f"{sorted(self.setpoints)}") from None
+        return self.settings.setpoint(weather)
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         if obs.weather is None:
             raise ValueError("Operator: the observation carries no weather; give simulate() an "
                              "influent with weather labels (e.g. plant.weather.weather_influent)")
-        self.setpoint_for(obs.weather)
-        return self._ops[obs.weather], {"DO_setpoint_g_m3": self.setpoints[obs.weather]}
+        sp = self.setpoint_for(obs.weather)
+        return self._ops[obs.weather], {"DO_setpoint_g_m3": sp}
 
 
 def with_setpoints(operator: Operator, **setpoints) -> Operator:
     """A copy of ``operator`` with some weather set-points replaced (e.g. dry=1.0)."""
-    return Operator(dict(operator.setpoints, **setpoints), operator.base, operator.name)
+    changes = {f"{w}_g_m3": float(v) for w, v in setpoints.items()}
+    return Operator(dataclasses.replace(operator.settings, **changes), operator.base, operator.name)
 
 
-__all__ = ["Operator", "PAPER_SETPOINTS_G_M3", "with_setpoints"]
+__all__ = ["Operator", "OperatorSettings", "PAPER_SETPOINTS", "WEATHERS", "with_setpoints"]

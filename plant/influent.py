@@ -15,7 +15,9 @@ import numpy as np
 
 from .components import COMPONENTS, IDX, INFLUENT_FIELDS, N_COMP, N_INFLUENT, TSS_COMPONENTS, X_TO_TSS
 
-SAMPLE_INTERVAL_D = 1.0 / 96.0  # 15 min
+STEPS_PER_DAY = 96
+"""Samples (simulation steps) per day of the BSM1 influent files and the built-in influent."""
+SAMPLE_INTERVAL_D = 1.0 / STEPS_PER_DAY  # 15 min
 _TEN_COLUMN_ORDER = ("S_S", "X_BH", "X_S", "X_I", "S_NH", "S_I", "S_ND", "X_ND")
 S_ALK_DEFAULT = 7.0  # mol HCO3-/m3
 

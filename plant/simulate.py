@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import json
-import sys
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,31 +13,8 @@ from .components import N_COMP, N_PLANT_STATES
 from .control import Observation
 from .evaluation import EvaluationInput, assess
 from .influent import Influent
-from .system import Operation, PlantError, Simulator
-
-
-class ProgressBar:
-    """A one-line text progress bar with an ETA, written to stderr."""
-
-    def __init__(self, total: int, label: str = "", enabled: bool = True, every_s: float = 0.5):
-        self.total, self.label, self.enabled, self.every_s = max(total, 1), label, enabled, every_s
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-
-    def update(self, done: int) -> None:
-        now = time.perf_counter()
-        if not self.enabled or (now - self._last < self.every_s and done < self.total):
-            return
-        self._last = now
-        frac = done / self.total
-        elapsed = now - self.t0
-        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  "
-                         f"elapsed {elapsed:6.0f} s  ETA {eta:6.0f} s")
-        if done >= self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+from .model import INPUT_NAMES
+from .system import N_OPERATION, OP, SYSTEM_STATE_INDEX, Operation, PlantError, Simulator
 
 
 @dataclass
@@ -45,19 +22,34 @@ class SimulationResult:
     """Samples of a simulation at t_k = t_0 + k dt, k = 0..n.
 
     t_d (n+1,) [d]; states (n+1, 149) system states; operations (n+1, 16) operation vectors in
-    effect from t_k; influent (n+1, 14); inputs (n+1, 8) plant inputs applied at t_k (Q_a, Q_r,
-    Q_w [m3/d], KLa1..5 [1/d]); weather: labels per sample or None; infos: per-decision numeric
-    info (e.g. solve_time_s), each an array of length n; meta: free-form description.
+    effect from t_k (slots ``plant.system.OPERATION_SLOTS``); influent (n+1, 14); inputs (n+1, 8)
+    plant inputs applied at t_k (``plant.model.INPUT_NAMES``: Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]);
+    weather: labels per sample or None; infos: per-decision numeric info (e.g. solve_time_s), each an
+    array of length n; steps: per-step values of the step summary (e.g. cost_EUR), each of length n;
+    traces: named series kept by ``compact`` (length n+1 for samples, n for steps); meta: JSON-able
+    description (settings, evaluation, controller state).
+
+    A compact result (``compact``) drops the full arrays (states etc. are None) and keeps the named
+    traces and the final state; ``trace(name)`` reads either kind by name.
     """
 
     t_d: np.ndarray
-    states: np.ndarray
-    operations: np.ndarray
-    influent: np.ndarray
-    inputs: np.ndarray
+    states: np.ndarray | None
+    operations: np.ndarray | None
+    influent: np.ndarray | None
+    inputs: np.ndarray | None
     weather: tuple | None = None
     infos: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    steps: dict = field(default_factory=dict)
+    traces: dict = field(default_factory=dict)
+    end_state: np.ndarray | None = None
+
+    ARRAYS = ("t_d", "states", "operations", "influent", "inputs", "end_state")
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.t_d.size - 1)
 
     @property
     def dt_d(self) -> float:
@@ -65,6 +57,9 @@ class SimulationResult:
 
     @property
     def final_state(self) -> np.ndarray:
+        """The system state at the last sample (149,)."""
+        if self.end_state is not None:
+            return np.array(self.end_state, float)
         return self.states[-1].copy()
 
     def index_of(self, t_d: float) -> int:
@@ -75,48 +70,93 @@ class SimulationResult:
                              f"[{self.t_d[0]}, {self.t_d[-1]}] d")
         return k
 
+    def trace(self, name: str) -> np.ndarray:
+        """A named series: a kept trace, a step value ('cost_EUR'), a decision info, a system state
+        ('tank5.S_NH'), an operation slot ('DO5_setpoint_g_m3') or a plant input ('KLa5')."""
+        if name in self.traces:
+            return self.traces[name]
+        if name in self.steps:
+            return self.steps[name]
+        if name in self.infos:
+            return self.infos[name]
+        if self.states is not None and name in SYSTEM_STATE_INDEX:
+            return self.states[:, SYSTEM_STATE_INDEX[name]]
+        if self.operations is not None and name in OP:
+            return self.operations[:, OP[name]]
+        if self.inputs is not None and name in INPUT_NAMES:
+            return self.inputs[:, INPUT_NAMES.index(name)]
+        avail = sorted(self.traces) + sorted(self.steps) + sorted(self.infos)
+        if self.states is not None:
+            avail += ["<system state name, e.g. tank5.S_NH>", "<operation slot, e.g. DO5_setpoint_g_m3>",
+                      "<input, e.g. KLa5>"]
+        raise KeyError(f"no trace {name!r} in this result; available: {avail}")
+
+    def compact(self, names=()) -> "SimulationResult":
+        """A result without the full arrays: the step values, infos, the named traces and the final state."""
+        traces = {n: np.asarray(self.trace(n)) for n in names}
+        return SimulationResult(self.t_d.copy(), None, None, None, None, self.weather, dict(self.infos),
+                                dict(self.meta), dict(self.steps), traces, self.final_state)
+
     def save(self, path) -> None:
+        """Write one compressed .npz atomically (a temporary file, then a rename)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = dict(t_d=self.t_d, states=self.states, operations=self.operations,
-                      influent=self.influent, inputs=self.inputs)
+        arrays = {k: getattr(self, k) for k in self.ARRAYS if getattr(self, k) is not None}
         arrays.update({f"info__{k}": v for k, v in self.infos.items()})
+        arrays.update({f"step__{k}": v for k, v in self.steps.items()})
+        arrays.update({f"trace__{k}": v for k, v in self.traces.items()})
         meta = dict(self.meta, weather=list(self.weather) if self.weather is not None else None)
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
-        tmp.replace(path)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
+        try:
+            np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
+            tmp.replace(path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
 
     @classmethod
     def load(cls, path) -> "SimulationResult":
+        """Read a saved result; any unreadable, truncated or inconsistent file raises ValueError naming it."""
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))
-                infos = {k[len("info__"):]: z[k] for k in z.files if k.startswith("info__")}
-                res = cls(z["t_d"], z["states"], z["operations"], z["influent"], z["inputs"],
-                          None, infos, meta)
-        except (OSError, KeyError, ValueError) as exc:
-            raise ValueError(f"{path}: not a readable simulation result ({exc})") from None
-        w = res.meta.pop("weather", None)
-        res.weather = tuple(w) if w is not None else None
+                parts = {pre: {k[len(pre):]: z[k] for k in z.files if k.startswith(pre)}
+                         for pre in ("info__", "step__", "trace__")}
+                arrays = {k: (z[k] if k in z.files else None) for k in cls.ARRAYS}
+        except Exception as exc:  # zipfile, zlib, OSError, JSON, missing keys: all mean "not readable"
+            raise ValueError(f"{path}: not a readable simulation result ({type(exc).__name__}: {exc})") from None
+        if arrays["t_d"] is None:
+            raise ValueError(f"{path}: not a simulation result (no t_d)")
+        w = meta.pop("weather", None)
+        res = cls(arrays["t_d"], arrays["states"], arrays["operations"], arrays["influent"], arrays["inputs"],
+                  tuple(w) if w is not None else None, parts["info__"], meta, parts["step__"], parts["trace__"],
+                  arrays["end_state"])
         n = res.t_d.size
         for name in ("states", "operations", "influent", "inputs"):
-            if getattr(res, name).shape[0] != n:
-                raise ValueError(f"{path}: field {name} has {getattr(res, name).shape[0]} rows, "
-                                 f"expected {n}")
+            a = getattr(res, name)
+            if a is not None and a.shape[0] != n:
+                raise ValueError(f"{path}: field {name} has {a.shape[0]} rows, expected {n}")
+        for kind, group in (("info", res.infos), ("step", res.steps)):
+            for k, v in group.items():
+                if v.shape[0] != n - 1:
+                    raise ValueError(f"{path}: {kind} {k!r} has {v.shape[0]} values, expected {n - 1}")
+        if res.weather is not None and len(res.weather) != n:
+            raise ValueError(f"{path}: {len(res.weather)} weather labels for {n} samples")
         return res
 
 
 def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
              n_steps: int | None = None, decision_every: int = 1, seed: int | None = None,
-             progress: bool = False, label: str = "", step_summary=None) -> SimulationResult:
+             step_summary=None, on_step=None) -> SimulationResult:
     """Run ``controller`` on the plant over ``influent`` from system state ``x0``.
 
     One step is one influent sample interval (15 min for BSM1 files). Every ``decision_every``
     steps the controller gets an Observation and returns the Operation for the next steps.
-    ``step_summary(sim, x_prev, x_next, op, d0, d1, dt)``, if given, returns a dict passed to the
-    controller as ``obs.last_step`` (e.g. the step's operation cost). The influent's last sample
-    is held beyond its end; ``n_steps`` defaults to the number of influent samples.
+    ``step_summary(sim, x_prev, x_next, op, d0, d1, dt)``, if given, returns a dict of numbers passed
+    to the controller as ``obs.last_step`` (e.g. the step's operation cost) and recorded per step in
+    ``result.steps``. ``on_step(k_done, n)`` is called after every step (progress). The influent's
+    last sample is held beyond its end; ``n_steps`` defaults to the number of influent samples.
     """
     if decision_every < 1:
         raise ValueError(f"simulate: decision_every must be >= 1, got {decision_every}")
@@ -132,11 +172,11 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     weather = None if influent.weather is None else tuple(influent.weather[i] for i in idx)
     t = influent.t_d[0] + dt * np.arange(n + 1)
     X = np.empty((n + 1, x0.size))
-    OPS = np.empty((n + 1, 16))
+    OPS = np.empty((n + 1, N_OPERATION))
     X[0] = x0
     infos: dict = {}
+    steps: dict = {}
     controller.reset(seed=seed)
-    bar = ProgressBar(n, label or getattr(controller, "name", ""), enabled=progress)
     op_vec, last = None, None
     for k in range(n):
         if k % decision_every == 0:
@@ -145,8 +185,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
             operation, info = controller.act(obs)
             elapsed = time.perf_counter() - t0
             if not isinstance(operation, Operation):
-                raise TypeError(f"controller {controller.name!r} returned {type(operation).__name__}, "
-                                "expected an Operation")
+                raise TypeError(f"controller {getattr(controller, 'name', controller)!r} returned "
+                                f"{type(operation).__name__}, expected an Operation")
             op_vec = operation.vector()
             info = dict(info, decision_time_s=elapsed)
             for key, val in info.items():
@@ -157,21 +197,25 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
             X[k + 1] = sim.step(X[k], op_vec, D[k], D[k + 1], dt, t_d=t[k])
         except PlantError as exc:
             exc.partial = _result(sim, t[:k + 1], X[:k + 1], OPS[:k + 1], D[:k + 1],
-                                  None if weather is None else weather[:k + 1], infos, {})
+                                  None if weather is None else weather[:k + 1], infos,
+                                  {key: v[:k] for key, v in steps.items()}, {})
             raise
         if step_summary is not None:
             last = step_summary(sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], dt)
-        bar.update(k + 1)
+            for key, val in last.items():
+                steps.setdefault(key, np.full(n, np.nan))[k] = float(val)
+        if on_step is not None:
+            on_step(k + 1, n)
     OPS[n] = op_vec
     meta = {"controller": getattr(controller, "name", type(controller).__name__),
             "influent": influent.source, "interpolation": sim.interpolation,
             "rtol": sim.rtol, "atol": sim.atol}
-    return _result(sim, t, X, OPS, D, weather, infos, meta)
+    return _result(sim, t, X, OPS, D, weather, infos, steps, meta)
 
 
-def _result(sim, t, X, OPS, D, weather, infos, meta) -> SimulationResult:
+def _result(sim, t, X, OPS, D, weather, infos, steps, meta) -> SimulationResult:
     U = sim.applied_inputs(X, OPS, D)
-    return SimulationResult(t, X, OPS, D, U, weather, infos, meta)
+    return SimulationResult(t, X, OPS, D, U, weather, infos, meta, steps)
 
 
 def stream_samples(sim: Simulator, result: SimulationResult, k0: int, k1: int):
@@ -202,11 +246,12 @@ def evaluate(sim: Simulator, result: SimulationResult, t_start_d: float, t_end_d
     U = result.inputs[k0:k1]
     inp = EvaluationInput(
         effluent=eff[:, :N_COMP], underflow=und[:, :N_COMP], Q_e=eff[:, N_COMP],
-        Q_w=U[:, 2], Q_r=U[:, 1], Q_a=U[:, 0], KLa=U[:, 3:8], influent=result.influent[k0:k1],
+        Q_w=U[:, INPUT_NAMES.index("Q_w")], Q_r=U[:, INPUT_NAMES.index("Q_r")],
+        Q_a=U[:, INPUT_NAMES.index("Q_a")], KLa=U[:, [INPUT_NAMES.index(f"KLa{j}") for j in range(1, 6)]],
+        influent=result.influent[k0:k1],
         tss_inventory_start_kg=tss_inventory_kg(sim, result.states[k0]),
         tss_inventory_end_kg=tss_inventory_kg(sim, result.states[k1]), dt=result.dt_d)
     return assess(inp, sim.params)
 
 
-__all__ = ["simulate", "SimulationResult", "evaluate", "stream_samples", "tss_inventory_kg",
-           "ProgressBar"]
+__all__ = ["simulate", "SimulationResult", "evaluate", "stream_samples", "tss_inventory_kg"]

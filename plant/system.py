@@ -161,6 +161,40 @@ def _jit_options() -> dict | None:
             "jit_temp_suffix": True}
 
 
+@dataclass(frozen=True)
+class SolverSettings:
+    """How the system is integrated. interpolation: the influent between its samples, 'linear' (as
+    Simulink's From Workspace block) or 'zoh'.  rtol, atol: CVODES relative and absolute tolerances
+    (-, state units).  linear_solver: CVODES' linear solver ('qr', 'csparse', ...). JIT compilation is
+    not a setting: it changes the time a run takes, not its numbers."""
+
+    interpolation: str = "linear"
+    rtol: float = 1e-5
+    atol: float = 1e-6
+    linear_solver: str = "qr"
+
+    def __post_init__(self):
+        if self.interpolation not in ("linear", "zoh"):
+            raise ValueError(f"SolverSettings.interpolation must be 'linear' or 'zoh', got {self.interpolation!r}")
+        if not (isinstance(self.rtol, (int, float)) and 0 < self.rtol < 1):
+            raise ValueError(f"SolverSettings.rtol must be in (0, 1), got {self.rtol!r}")
+        if not (isinstance(self.atol, (int, float)) and self.atol > 0):
+            raise ValueError(f"SolverSettings.atol must be > 0, got {self.atol!r}")
+
+
+@dataclass(frozen=True)
+class PlantSetup:
+    """Everything that defines the simulated plant: its parameters, the tunings of its local loops
+    and the integrator settings. ``simulator()`` builds (once per process) the matching Simulator."""
+
+    params: PlantParameters = PlantParameters()
+    loops: LocalLoops = LocalLoops()
+    solver: SolverSettings = SolverSettings()
+
+    def simulator(self) -> "Simulator":
+        return _simulator_for(self)
+
+
 class Simulator:
     """Integrates the BSM1 system over one interval at a time with CVODES.
 
@@ -184,6 +218,7 @@ class Simulator:
         self.f, self.mv = build_system_functions(self.model, self.loops)
         self.rtol, self.atol = rtol, atol
         self.linear_solver = linear_solver
+        self.setup = PlantSetup(self.params, self.loops, SolverSettings(interpolation, rtol, atol, linear_solver))
         self.jit_used = False
         self._integrator = self._build_integrator(jit)
         self.state_names = list(SYSTEM_STATE_NAMES)
@@ -236,7 +271,27 @@ class Simulator:
         """Plant inputs u (Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]) for rows of states/operations."""
         xs, ops, ds = np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds)
         n = xs.shape[0]
-        return np.asarray(self.mv.map(n)(xs.T, ops.T, ds.T)).T
+        chunk = min(n, 4096)  # a map over a two-year run at once needs about 1 GB of work memory
+        mapped = self.mv.map(chunk)
+        out = np.empty((n, self.mv.size1_out(0)))
+        for a in range(0, n, chunk):
+            b = min(n, a + chunk)
+            if b - a < chunk:
+                mapped = self.mv.map(b - a)
+            out[a:b] = np.asarray(mapped(xs[a:b].T, ops[a:b].T, ds[a:b].T)).T
+        return out
+
+
+_SIMULATORS: dict = {}
+
+
+def _simulator_for(setup: PlantSetup) -> Simulator:
+    """One Simulator per plant set-up and process (building one takes about a second with JIT)."""
+    if setup not in _SIMULATORS:
+        s = setup.solver
+        _SIMULATORS[setup] = Simulator(setup.params, setup.loops, interpolation=s.interpolation, rtol=s.rtol,
+                                       atol=s.atol, linear_solver=s.linear_solver)
+    return _SIMULATORS[setup]
 
 
 def initial_guess_state() -> np.ndarray:
@@ -255,6 +310,6 @@ def initial_guess_state() -> np.ndarray:
     return x
 
 
-__all__ = ["Simulator", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP", "PlantError", "N_SYSTEM_STATES",
+__all__ = ["Simulator", "SolverSettings", "PlantSetup", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP", "PlantError", "N_SYSTEM_STATES",
            "SYSTEM_STATE_NAMES", "SYSTEM_STATE_INDEX", "OPERATION_SLOTS", "OP", "N_OPERATION",
            "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions"]

@@ -1,0 +1,273 @@
+"""Controllers by name: ``make("itpi", instruction_time_d=90)``, ``make("operator")``,
+``make("nmpc", forecast="perfect")``, ``make("fixed", do_setpoint_g_m3=1.2)``.
+
+A ``ControllerSpec`` is the data that names a controller (registry name or import path, and its
+settings); studies store it in their settings, so it is part of every stored run's key. A user's own
+controller joins any study by import path, ``make("mypkg.mine:MyController", gain=2)``: the object at
+that path is called with the settings as keyword arguments (and ``context=`` if it accepts one) and
+must follow ``plant.control.Controller``. The key of such a spec includes a hash of the source file
+that defines it, so editing the controller recomputes the runs that used it.
+
+Choices made here:
+- settings are given and stored as plain keyword values (numbers, strings, booleans, None, lists);
+  lists become tuples, so that a spec is hashable and its JSON is canonical;
+- controllers that need the plant or the influent (the NMPC: its prediction model and forecast) get
+  them from a ``ControllerContext``; without one they build the default BSM1 model.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import inspect
+import json
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from plant.control import Controller, FixedOperation
+from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+
+from .itpi import ITPIAgent, ITPISettings
+from .nmpc import EconomicNMPC, NMPCSettings, make_forecast
+from .operator import Operator, OperatorSettings
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a controller may need of the run it joins: the plant model (``plant.model.PlantModel``),
+    the influent the plant will see (for a perfect forecast) and the operation-cost parameters."""
+
+    model: Any = None
+    influent: Any = None
+    cost: Any = None
+
+    def plant_model(self):
+        if self.model is not None:
+            return self.model
+        from plant.model import build_plant_model
+        return build_plant_model()
+
+
+@dataclass(frozen=True)
+class FixedSettings:
+    """do_setpoint_g_m3: constant DO set-point of tank 5 [g O2/m3] with the BSM1 default nitrate loop
+    (1 g N/m3 in tank 2); None is the BSM1 open loop (manual KLa, Q_a)."""
+
+    do_setpoint_g_m3: float | None = 2.0
+
+    def __post_init__(self):
+        sp = self.do_setpoint_g_m3
+        if sp is not None and not (isinstance(sp, (int, float)) and 0 < sp <= 8):
+            raise ValueError(f"FixedSettings.do_setpoint_g_m3 must be None (open loop) or in (0, 8] g O2/m3, "
+                             f"got {sp!r}")
+
+
+def _fixed(settings: FixedSettings, context: ControllerContext):
+    sp = settings.do_setpoint_g_m3
+    if sp is None:
+        return FixedOperation(OPEN_LOOP, name="open loop")
+    return FixedOperation(DEFAULT_CLOSED_LOOP.with_do_setpoint(sp), name=f"fixed DO {sp:.2f} g/m3")
+
+
+def _operator(settings: OperatorSettings, context: ControllerContext):
+    return Operator(settings)
+
+
+def _itpi(settings: ITPISettings, context: ControllerContext):
+    return ITPIAgent(settings)
+
+
+def _nmpc(settings: NMPCSettings, context: ControllerContext):
+    forecast = make_forecast(settings.forecast, context.influent)
+    return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast)
+
+
+@dataclass(frozen=True)
+class _Entry:
+    factory: Callable
+    settings_cls: type
+    doc: str
+
+
+_REGISTRY: dict[str, _Entry] = {}
+
+
+def register(name: str, factory: Callable, settings_cls: type, doc: str = "") -> None:
+    """Register ``factory(settings, context) -> Controller`` under ``name``; ``settings_cls`` is the
+    frozen dataclass of its settings (its fields are the keyword arguments ``make`` accepts)."""
+    if ":" in name or not name:
+        raise ValueError(f"register: a controller name must be non-empty and without ':', got {name!r}")
+    if not (dataclasses.is_dataclass(settings_cls) and isinstance(settings_cls, type)):
+        raise TypeError(f"register: settings_cls of {name!r} must be a dataclass type, got {settings_cls!r}")
+    _REGISTRY[name] = _Entry(factory, settings_cls, doc)
+
+
+register("fixed", _fixed, FixedSettings, "a constant DO set-point in tank 5, or the open loop")
+register("operator", _operator, OperatorSettings, "the rule-based operator: DO set-point from the weather")
+register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
+register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point")
+
+
+def available() -> dict[str, str]:
+    """{registered name: one-line description}."""
+    return {k: e.doc for k, e in sorted(_REGISTRY.items())}
+
+
+def _normalise(value):
+    if isinstance(value, (list, tuple)):
+        return tuple(_normalise(v) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((str(k), _normalise(v)) for k, v in value.items()))
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _normalise(dataclasses.asdict(value))
+    if hasattr(value, "item") and callable(value.item):  # numpy scalar
+        return value.item()
+    raise TypeError(f"controller setting value {value!r} ({type(value).__name__}) is not plain data "
+                    "(number, string, boolean, None or a list of them)")
+
+
+def _entry(name: str) -> _Entry:
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; registered: {', '.join(sorted(_REGISTRY))}, "
+                         "or an import path 'package.module:Object'") from None
+
+
+def _settings_object(name: str, settings: dict):
+    entry = _entry(name)
+    fields = {f.name for f in dataclasses.fields(entry.settings_cls)}
+    unknown = sorted(set(settings) - fields)
+    if unknown:
+        raise ValueError(f"controller {name!r}: unknown setting(s) {unknown}; valid: {sorted(fields)}")
+    return entry.settings_cls(**settings)
+
+
+def _import(path: str):
+    module_name, _, attr = path.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"controller import path {path!r} must look like 'package.module:Object'")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"controller {path!r}: cannot import module {module_name!r} ({exc})") from None
+    obj = module
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise ValueError(f"controller {path!r}: module {module_name!r} has no {attr!r}") from None
+    return obj
+
+
+def _source_hash(path: str) -> str:
+    obj = _import(path)
+    try:
+        source = inspect.getsourcefile(obj) or inspect.getfile(obj)
+        with open(source, "rb") as f:
+            return hashlib.sha256(f.read()).hexdigest()[:16]
+    except (TypeError, OSError):
+        return "unknown"
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A controller as data: ``name`` (registered name or 'package.module:Object') and ``settings``
+    (sorted (key, value) pairs of plain values). ``code`` is the hash of a user controller's source
+    file (empty for registered ones), so that editing it changes every key that includes the spec."""
+
+    name: str
+    settings: tuple = ()
+    code: str = ""
+
+    @property
+    def kwargs(self) -> dict:
+        return {k: (dict(v) if _is_pairs(v) else v) for k, v in self.settings}
+
+    def build(self, context: ControllerContext | None = None) -> Controller:
+        return make(self.name, context=context, **self.kwargs)
+
+    def with_settings(self, **changes) -> "ControllerSpec":
+        return spec(self.name, **dict(self.kwargs, **changes))
+
+    def describe(self) -> str:
+        """'itpi(instruction_time_d=90.0)' -- the spec as a user would type it."""
+        return self.name + "(" + ", ".join(f"{k}={json.dumps(v)}" for k, v in self.kwargs.items()) + ")"
+
+    def settings_object(self):
+        """The settings dataclass of a registered controller, with this spec's values (else None)."""
+        return None if ":" in self.name else _settings_object(self.name, self.kwargs)
+
+
+def _is_pairs(v) -> bool:
+    return isinstance(v, tuple) and bool(v) and all(isinstance(p, tuple) and len(p) == 2
+                                                    and isinstance(p[0], str) for p in v)
+
+
+def spec(name: str, **settings) -> ControllerSpec:
+    """A validated ControllerSpec: the settings are checked now (unknown or invalid ones raise
+    ValueError naming them), not when a worker builds the controller."""
+    settings = {k: _normalise(v) for k, v in settings.items()}
+    if ":" in name:
+        _import(name)
+        return ControllerSpec(name, tuple(sorted(settings.items())), _source_hash(name))
+    obj = _settings_object(name, {k: (dict(v) if _is_pairs(v) else v) for k, v in settings.items()})
+    # canonical: every field, defaults included, so make("itpi") and make("itpi", gamma=<default>) match
+    full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    return ControllerSpec(name, tuple(sorted(full.items())))
+
+
+def make(name: str, *, context: ControllerContext | None = None, **settings) -> Controller:
+    """A controller by registered name or import path, with its settings as keyword arguments."""
+    context = context or ControllerContext()
+    if ":" in name:
+        obj = _import(name)
+        try:
+            params = inspect.signature(obj).parameters
+        except (TypeError, ValueError):
+            params = {}
+        kwargs = dict(settings)
+        if "context" in params:
+            kwargs["context"] = context
+        try:
+            ctrl = obj(**kwargs)
+        except TypeError as exc:
+            raise ValueError(f"controller {name!r} does not take the settings {sorted(settings)}: {exc}") from None
+    else:
+        entry = _entry(name)
+        ctrl = entry.factory(_settings_object(name, settings), context)
+    missing = [m for m in ("reset", "act") if not callable(getattr(ctrl, m, None))]
+    if missing or not isinstance(getattr(ctrl, "name", None), str):
+        raise TypeError(f"controller {name!r} does not follow the Controller protocol (needs a str 'name', "
+                        f"reset(*, seed) and act(obs)); missing: {missing or ['name']}")
+    return ctrl
+
+
+def parse_settings(items: list[str]) -> dict:
+    """CLI settings: one JSON object, or key=value items with JSON values (bare words are strings)."""
+    out: dict = {}
+    for item in items:
+        item = item.strip()
+        if item.startswith("{"):
+            try:
+                obj = json.loads(item)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"controller settings {item!r} are not valid JSON: {exc}") from None
+            if not isinstance(obj, dict):
+                raise ValueError(f"controller settings {item!r} must be a JSON object")
+            out.update(obj)
+            continue
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"controller setting {item!r} must look like key=value (or be a JSON object)")
+        try:
+            out[key.strip()] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key.strip()] = raw
+    return out
+
+
+__all__ = ["ControllerContext", "ControllerSpec", "FixedSettings", "available", "make", "parse_settings",
+           "register", "spec"]

@@ -1,0 +1,129 @@
+"""One closed-loop run as data (``RunSettings``) and the one function that makes it (``execute``).
+
+Every study describes each of its runs by a ``RunSettings``: the plant (parameters, loop tunings,
+integrator), the influent scenario, the controller (a ``ControllerSpec``), the operation cost, the
+start state and what to keep. The store key of a run is the hash of that whole object, so a run is
+reused for exactly the settings that made it. Runs can build on other runs: a start state taken
+from the end of another run (``FromRun``), a controller that starts from what another run taught it
+(``RunSettings.trained_by``); those runs are part of the settings, and so of the key.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers.registry import ControllerContext, ControllerSpec
+from plant.cost import CostParameters, StepCost
+from plant.influent import STEPS_PER_DAY
+from plant.scenarios import RandomWeather, WeatherWeek, Window
+from plant.simulate import SimulationResult, evaluate, simulate
+from plant.steady_state import steady_state
+from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
+
+DEFAULT_TRACES = ("DO5_setpoint_g_m3", "tank5.S_NH", "tank5.S_O", "KLa5")
+
+
+@dataclass(frozen=True)
+class SteadyStart:
+    """Start from the steady state with the tank-5 DO loop at ``do_setpoint_g_m3`` [g O2/m3] (and the
+    BSM1 nitrate loop) on the mean influent of the run's first ``mean_days`` [d]."""
+
+    do_setpoint_g_m3: float = 2.0
+    mean_days: float = 7.0
+
+
+@dataclass(frozen=True)
+class FromRun:
+    """Start from the final state of another run."""
+
+    run: "RunSettings"
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """One closed-loop run. plant: ``PlantSetup``; scenario: the influent; controller: a
+    ``ControllerSpec``; cost: ``CostParameters`` of the per-step cost (the reward of a learning
+    controller); start: ``SteadyStart`` or ``FromRun``; seed: the controller's seed; days: run length
+    [d] (None: the whole scenario); decision_every: steps per decision; trained_by: a run whose
+    final controller state this run's controller starts from; traces: named series kept in the
+    store; label: a readable name for files and bars (not part of the key)."""
+
+    plant: PlantSetup
+    scenario: RandomWeather | WeatherWeek | Window
+    controller: ControllerSpec
+    cost: CostParameters = CostParameters()
+    start: SteadyStart | FromRun = SteadyStart()
+    seed: int = 0
+    days: float | None = None
+    decision_every: int = 1
+    trained_by: "RunSettings | None" = None
+    traces: tuple = DEFAULT_TRACES
+    label: str = field(default="", metadata={"store_key": False})
+
+    def __post_init__(self):
+        if not (isinstance(self.decision_every, int) and self.decision_every >= 1):
+            raise ValueError(f"RunSettings.decision_every must be an integer >= 1, got {self.decision_every!r}")
+        if self.days is not None and not self.days > 0:
+            raise ValueError(f"RunSettings.days must be None or > 0 d, got {self.days!r}")
+
+    def n_steps(self, influent) -> int:
+        return len(influent) if self.days is None else int(round(self.days * STEPS_PER_DAY))
+
+
+def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
+    if isinstance(rs.start, FromRun):
+        prior = rs.start.run
+        res = store.get_or_run(prior, execute, store=store) if store is not None else execute(prior)
+        return res.final_state
+    op = DEFAULT_CLOSED_LOOP.with_do_setpoint(rs.start.do_setpoint_g_m3)
+    n = max(1, int(round(rs.start.mean_days * STEPS_PER_DAY)))
+    return steady_state(sim, op, influent.data[:n].mean(axis=0))
+
+
+def controller_for(rs: RunSettings, sim, influent, store=None):
+    ctrl = rs.controller.build(ControllerContext(model=sim.model, influent=influent, cost=rs.cost))
+    if rs.trained_by is not None:
+        teacher = (store.get_or_run(rs.trained_by, execute, store=store) if store is not None
+                   else execute(rs.trained_by))
+        state = teacher.meta.get("controller_state")
+        if state is None or not callable(getattr(ctrl, "set_state", None)):
+            raise ValueError(f"run {rs.label or rs.controller.describe()}: trained_by names a run whose controller "
+                             "left no state, or this controller cannot take one (needs set_state)")
+        ctrl.set_state(state)
+    return ctrl
+
+
+def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
+    """Make the run: a compact ``SimulationResult`` with the per-step cost terms (``steps``), the
+    decision infos, the named ``traces``, the BSM1 evaluation over the whole run
+    (``meta['evaluation']``) and the controller's final state (``meta['controller_state']``)."""
+    sim = rs.plant.simulator()
+    influent = rs.scenario.influent()
+    n = rs.n_steps(influent)
+    x0 = start_state(rs, sim, influent, store)
+    ctrl = controller_for(rs, sim, influent, store)
+    res = simulate(sim, ctrl, influent, x0, n_steps=n, decision_every=rs.decision_every, seed=rs.seed,
+                   step_summary=StepCost(rs.cost), on_step=on_step)
+    ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
+    out = res.compact(rs.traces)
+    out.meta.update(evaluation=_plain(ev), controller_name=ctrl.name,
+                    controller_state=ctrl.get_state() if callable(getattr(ctrl, "get_state", None)) else None,
+                    n_fallbacks=int(getattr(ctrl, "n_fallbacks", 0)),
+                    failures=[list(map(str, f)) for f in getattr(ctrl, "failures", [])][:50])
+    return out
+
+
+def _plain(obj):
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.integer, np.floating, np.bool_)):
+        return obj.item()
+    return obj
+
+
+__all__ = ["RunSettings", "SteadyStart", "FromRun", "execute", "DEFAULT_TRACES"]

@@ -1,0 +1,149 @@
+"""One store for the runs of every study: each run under a key that hashes its whole settings.
+
+A run's settings are a frozen dataclass (nested dataclasses, tuples, numbers, strings). The key is
+the SHA-256 of their canonical JSON together with ``FORMAT_VERSION`` (of the stored files) and
+``MODEL_VERSION`` (of the plant and controllers: bump it when a change to the code changes numbers),
+so that:
+- changing any setting, at any depth, gives another key and the run is recomputed;
+- changing it back finds the stored run again;
+- a stored run is only reused for exactly the settings that made it (the settings are stored in
+  plain JSON inside the file, ``meta['settings']``, and compared on loading, not only the hash).
+
+Files are ``SimulationResult.save`` archives (one format, written atomically) named
+``<prefix>-<key>.npz``, with the settings also written beside them as ``<prefix>-<key>.json`` for a
+reader (the archive's copy is the one that counts). An unreadable, truncated or mismatching file is
+named in a warning and recomputed, never trusted.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from plant.simulate import SimulationResult
+
+FORMAT_VERSION = 2
+MODEL_VERSION = "2026.12-1"
+
+
+class StoreError(RuntimeError):
+    """The store folder cannot be used (not a folder, not writable)."""
+
+
+def to_jsonable(obj):
+    """Canonical plain-JSON form of settings: dataclasses become {"__type__": name, field: ...}, numbers
+    floats (90 and 90.0 are one setting); fields with ``metadata={"store_key": False}`` are left out."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out = {"__type__": type(obj).__name__}
+        for f in dataclasses.fields(obj):
+            if f.metadata.get("store_key", True):  # e.g. a file's location, where its content hash counts
+                out[f.name] = to_jsonable(getattr(obj, f.name))
+        return out
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, (np.integer, np.floating, np.bool_)):
+        obj = obj.item()
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if isinstance(obj, (int, float)):  # 90 and 90.0 are the same setting
+        return float(obj) if math.isfinite(obj) else repr(float(obj))
+    raise TypeError(f"setting {obj!r} of type {type(obj).__name__} cannot be part of a store key "
+                    "(use numbers, strings, tuples or frozen dataclasses)")
+
+
+def canonical_json(settings) -> str:
+    return json.dumps(to_jsonable(settings), sort_keys=True, separators=(",", ":"))
+
+
+def settings_key(settings) -> str:
+    """The store key of ``settings`` (20 hex digits of a SHA-256)."""
+    payload = json.dumps({"format": FORMAT_VERSION, "model": MODEL_VERSION,
+                          "settings": to_jsonable(settings)}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(payload.encode()).hexdigest()[:20]
+
+
+class Store:
+    """A folder of stored runs. ``Store(path)`` checks at once that the folder can be written."""
+
+    def __init__(self, root, *, check: bool = True):
+        self.root = Path(root)
+        if check:
+            self.check_writable()
+
+    def check_writable(self) -> None:
+        """Raise StoreError, naming the folder and the remedy, unless a file can be written there."""
+        if self.root.exists() and not self.root.is_dir():
+            raise StoreError(f"store {self.root} exists and is not a folder; choose another store folder")
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+            fd, probe = tempfile.mkstemp(prefix=".probe-", dir=self.root)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as exc:
+            raise StoreError(f"store {self.root} is not writable ({exc.strerror or exc}); choose a writable "
+                             "store folder") from None
+
+    @staticmethod
+    def _prefix(settings) -> str:
+        label = getattr(settings, "label", None)
+        label = label() if callable(label) else label
+        text = str(label or type(settings).__name__)
+        return "".join(c if c.isalnum() or c in "._" else "_" for c in text)[:60]
+
+    def path(self, settings) -> Path:
+        return self.root / f"{self._prefix(settings)}-{settings_key(settings)}.npz"
+
+    def load(self, settings) -> SimulationResult | None:
+        """The stored run of exactly these settings, or None (missing; unreadable or mismatching: warned)."""
+        path = self.path(settings)
+        if not path.exists():
+            return None
+        try:
+            res = SimulationResult.load(path)
+        except ValueError as exc:
+            warnings.warn(f"store: {exc}; it will be recomputed", RuntimeWarning, stacklevel=2)
+            return None
+        want = json.loads(canonical_json(settings))
+        if res.meta.get("settings") != want or res.meta.get("key") != settings_key(settings):
+            warnings.warn(f"store: {path} was made with other settings than its name says; it will be recomputed",
+                          RuntimeWarning, stacklevel=2)
+            return None
+        return res
+
+    def has(self, settings) -> bool:
+        return self.load(settings) is not None
+
+    def save(self, settings, result: SimulationResult) -> Path:
+        """Store ``result`` under the key of ``settings`` (the settings go into ``result.meta``)."""
+        path = self.path(settings)
+        result.meta.update(settings=json.loads(canonical_json(settings)), key=settings_key(settings),
+                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION)
+        result.save(path)
+        side = path.with_suffix(".json")
+        tmp = side.with_name(f".{side.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(result.meta["settings"], indent=1, sort_keys=True) + "\n")
+        tmp.replace(side)
+        return path
+
+    def get_or_run(self, settings, run, **kwargs) -> SimulationResult:
+        """The stored run, or ``run(settings, **kwargs)`` stored now."""
+        res = self.load(settings)
+        if res is None:
+            res = run(settings, **kwargs)
+            self.save(settings, res)
+        return res
+
+
+__all__ = ["FORMAT_VERSION", "MODEL_VERSION", "Store", "StoreError", "canonical_json", "settings_key",
+           "to_jsonable"]

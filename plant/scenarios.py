@@ -1,0 +1,130 @@
+"""Influent scenarios as data: frozen settings that build an ``Influent`` and can be part of a
+store key.
+
+- ``RandomWeather``: ``days`` of seeded random weather (``plant.weather``), on the built-in
+  influent or, with ``official_dir``, whole official BSM1 files as 14-day blocks;
+- ``WeatherWeek``: the BSM1 protocol week of one weather (7 dry days, then days 7-14 of the dry,
+  rain or storm file), built in or from the official files;
+- ``Window``: the samples of another scenario between two times.
+
+Where a scenario reads files, the SHA-256 of their contents is part of its settings
+(``data_hash``) and the folder's location is not: the same files elsewhere are the same scenario,
+an edited file is another one.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .builtin_influent import WEATHER_TYPES, builtin_influent
+from .influent import STEPS_PER_DAY, Influent, read_influent
+from .weather import WeatherSettings, weather_influent
+
+OFFICIAL_FILES = {w: f"{w}influent.ascii" for w in WEATHER_TYPES}
+
+
+def files_hash(folder, names) -> str:
+    """SHA-256 (16 hex digits) of the contents of ``names`` in ``folder``; a missing file is an error
+    naming it."""
+    h = hashlib.sha256()
+    for name in sorted(names):
+        path = Path(folder) / name
+        if not path.is_file():
+            raise FileNotFoundError(f"influent file {path} not found (expected the official BSM1 file {name} "
+                                    f"in {folder})")
+        h.update(name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _hash_official(obj, names) -> None:
+    if obj.official_dir is not None and not obj.data_hash:
+        object.__setattr__(obj, "data_hash", files_hash(obj.official_dir, names))
+
+
+@dataclass(frozen=True)
+class RandomWeather:
+    """``days`` [d] of random weather drawn with ``seed``; ``weather`` the block probabilities and
+    length; ``official_dir`` a folder of the official files (None: the built-in influent)."""
+
+    days: int
+    seed: int
+    weather: WeatherSettings = WeatherSettings()
+    official_dir: str | None = field(default=None, metadata={"store_key": False})
+    data_hash: str = ""
+
+    def __post_init__(self):
+        if not (isinstance(self.days, int) and self.days >= 1):
+            raise ValueError(f"RandomWeather.days must be an integer >= 1, got {self.days!r}")
+        if not isinstance(self.seed, int):
+            raise ValueError(f"RandomWeather.seed must be an integer, got {self.seed!r}")
+        _hash_official(self, OFFICIAL_FILES.values())
+
+    def influent(self) -> Influent:
+        return weather_influent(self.days, self.weather, seed=self.seed, official_dir=self.official_dir)
+
+    def describe(self) -> str:
+        w = self.weather
+        src = "official BSM1 files" if self.official_dir else "built-in influent"
+        return (f"{self.days} d of random weather (seed {self.seed}; {w.block_days}-day blocks, dry {w.p_dry:.0%}, "
+                f"rain {w.p_rain:.0%}, storm {w.p_storm:.0%}; {src})")
+
+
+@dataclass(frozen=True)
+class WeatherWeek:
+    """The BSM1 protocol of one ``weather``: 7 dry days, then days 7-14 of that weather's file."""
+
+    weather: str
+    official_dir: str | None = field(default=None, metadata={"store_key": False})
+    data_hash: str = ""
+
+    def __post_init__(self):
+        if self.weather not in WEATHER_TYPES:
+            raise ValueError(f"WeatherWeek.weather must be one of {WEATHER_TYPES}, got {self.weather!r}")
+        _hash_official(self, {OFFICIAL_FILES["dry"], OFFICIAL_FILES[self.weather]})
+
+    def influent(self) -> Influent:
+        if self.official_dir is None:
+            inf = builtin_influent(["dry"] * 7 + [self.weather] * 7)
+            labels = tuple("dry" if t < 7 else self.weather for t in inf.t_d)
+            return Influent(inf.t_d, inf.data, labels, source=f"built-in {self.weather} week")
+        folder = Path(self.official_dir)
+        dry = read_influent(folder / OFFICIAL_FILES["dry"], weather="dry")
+        week = read_influent(folder / OFFICIAL_FILES[self.weather], weather=self.weather)
+        return Influent.concatenate([dry.slice(0, 7 * STEPS_PER_DAY),
+                                     week.slice(7 * STEPS_PER_DAY, 14 * STEPS_PER_DAY + 1)],
+                                    source=f"official BSM1 {self.weather} week")
+
+    def describe(self) -> str:
+        src = "official BSM1 files" if self.official_dir else "built-in influent"
+        return f"BSM1 {self.weather} week (7 dry days, then days 7-14 of the {self.weather} file; {src})"
+
+
+@dataclass(frozen=True)
+class Window:
+    """The samples of ``source`` with t in [t0_d, t1_d] [d]."""
+
+    source: RandomWeather | WeatherWeek
+    t0_d: float
+    t1_d: float
+
+    def __post_init__(self):
+        if not (0 <= self.t0_d < self.t1_d):
+            raise ValueError(f"Window: need 0 <= t0_d < t1_d, got {self.t0_d}, {self.t1_d} d")
+
+    def influent(self) -> Influent:
+        inf = self.source.influent()
+        a, b = int(round(self.t0_d * STEPS_PER_DAY)), int(round(self.t1_d * STEPS_PER_DAY)) + 1
+        if b > len(inf):
+            raise ValueError(f"Window: {self.source.describe()} has {len(inf)} samples "
+                             f"({(len(inf) - 1) / STEPS_PER_DAY:g} d); the window needs up to t = {self.t1_d} d")
+        return inf.slice(a, b)
+
+    def describe(self) -> str:
+        return f"days {self.t0_d:g}-{self.t1_d:g} of {self.source.describe()}"
+
+
+Scenario = RandomWeather | WeatherWeek | Window
+
+__all__ = ["RandomWeather", "WeatherWeek", "Window", "Scenario", "files_hash", "OFFICIAL_FILES"]
