@@ -1,0 +1,18 @@
+"""The ITPI study: the agent after 0, 30, 90, 180, 270 or 365 days of instruction, the operator and
+two constant set-points, over two simulated years and several seeds.
+
+    python -m experiments.instruction_time [--days 730] [--seeds 5] [--settings a,b] [--workers N]
+        [--cost consistent|authors] [--itpi key=value ...] [--operator key=value ...]
+        [--cost-set key=value ...] [--solver key=value ...] [--controller PATH --set key=value]
+        [--store DIR] [--out DIR] [--plot-only]
+
+Files by role: ``settings`` (``StudySettings``: everything that changes a number), ``run`` (makes the
+runs into the store, reads them back), ``analysis`` (pure functions: totals, findings), ``figures``,
+``report`` (figures, table and PDF from the store only), ``cli`` (the command line).
+"""
+from .analysis import findings, summary_table
+from .report import plot
+from .run import load_study, run
+from .settings import DEFAULT_ARMS, StudySettings, arm_specs
+
+__all__ = ["StudySettings", "arm_specs", "DEFAULT_ARMS", "run", "load_study", "plot", "findings", "summary_table"]

@@ -1,0 +1,227 @@
+"""The study's analysis: pure functions of the loaded study (no files, no plotting).
+
+``findings`` checks each of the paper's findings (``../shared/refs/operation_cost.md`` section 3) on
+our runs by a stated rule; ``summary_table`` gives the two-year totals per arm.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from plant.influent import STEPS_PER_DAY
+
+from .settings import PAPER_ARMS
+
+YEAR_D = 365
+
+
+def windows_d(days: int) -> tuple:
+    """The three windows of the moving-average figure: first half, around the middle, the end [d]."""
+    h, w = days / 2, days / 24
+    return ((0, round(h), "first year"), (round(h - w), round(h + w), "around one year"),
+            (round(days - 2 * w), days, "near two years"))
+
+
+def instruction_days_of(setting: str) -> float | None:
+    return float(setting[5:-1]) if setting.startswith("itpi_") else None
+
+
+def label_of(setting: str) -> str:
+    if setting == "operator":
+        return "operator"
+    if setting.startswith("fixed_"):
+        return f"fixed DO {setting[6:]}"
+    if setting.startswith("user_"):
+        return setting[5:]
+    d = instruction_days_of(setting)
+    return "no instruction" if d == 0 else f"{d:g} d instruction"
+
+
+def daily(x: np.ndarray) -> np.ndarray:
+    """Per-step values (..., days*96) summed per day (..., days)."""
+    return x.reshape(*x.shape[:-1], -1, STEPS_PER_DAY).sum(axis=-1)
+
+
+def yearly_moving_average(daily_cost: np.ndarray) -> np.ndarray:
+    """Mean daily cost over the last 365 days (fewer at the start), EUR/d, at the end of each day."""
+    c = np.cumsum(daily_cost, axis=-1)
+    n = daily_cost.shape[-1]
+    k = np.arange(n)
+    start = k - YEAR_D
+    prev = np.where(start >= 0, np.take(c, np.maximum(start, 0), axis=-1), 0.0)
+    return (c - prev) / np.minimum(k + 1, YEAR_D)
+
+
+def saving_vs_operator(study: dict, setting: str) -> np.ndarray:
+    """Cumulative cost saved against the operator [EUR] at the end of each day, per seed."""
+    return np.cumsum(daily(study["operator"]["cost_EUR"]) - daily(study[setting]["cost_EUR"]), axis=-1)
+
+
+def _mean_sd(x) -> tuple[float, float]:
+    x = np.asarray(x, float)
+    return float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else 0.0
+
+
+def summary_table(study: dict) -> list[dict]:
+    """Per setting: two-year totals and quality, each as (mean, sd) over seeds."""
+    op_total = study["operator"]["cost_EUR"].sum(axis=-1)
+    rows = []
+    for s, d in study.items():
+        total = d["cost_EUR"].sum(axis=-1)
+        half = d["cost_EUR"].shape[-1] // 2
+        op_y2 = study["operator"]["cost_EUR"][:, half:].sum(axis=-1)
+        rows.append({
+            "setting": s, "label": label_of(s), "n_seeds": int(total.size),
+            "total_cost_kEUR": _mean_sd(total / 1e3),
+            "saving_kEUR": _mean_sd((op_total - total) / 1e3),
+            "saving_percent": _mean_sd(100 * (op_total - total) / op_total),
+            "saving_year2_kEUR": _mean_sd((op_y2 - d["cost_EUR"][:, half:].sum(axis=-1)) / 1e3),
+            "energy_kEUR": _mean_sd(d["energy_EUR"].sum(axis=-1) / 1e3),
+            "sludge_kEUR": _mean_sd(d["sludge_EUR"].sum(axis=-1) / 1e3),
+            "fines_kEUR": _mean_sd(d["fines_EUR"].sum(axis=-1) / 1e3),
+            "EQI_kgPU_d": _mean_sd([m["EQI_kgPU_d"] for m in d["summary"]]),
+            "S_NH_violation_percent": _mean_sd([m["violations_percent"]["S_NH"] for m in d["summary"]]),
+            "N_tot_violation_percent": _mean_sd([m["violations_percent"]["N_tot"] for m in d["summary"]]),
+            "mean_DO_setpoint_g_m3": _mean_sd(d["DO_setpoint"].mean(axis=-1)),
+        })
+    return rows
+
+
+TABLE_FIELDS = ("total_cost_kEUR", "saving_kEUR", "saving_percent", "saving_year2_kEUR", "energy_kEUR",
+                "sludge_kEUR", "fines_kEUR", "EQI_kgPU_d", "S_NH_violation_percent",
+                "N_tot_violation_percent", "mean_DO_setpoint_g_m3")
+
+
+def write_table_csv(rows: list[dict], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    head = ["setting", "n_seeds"] + [f"{f}_{m}" for f in TABLE_FIELDS for m in ("mean", "sd")]
+    lines = [",".join(head)]
+    for r in rows:
+        vals = [r["setting"], str(r["n_seeds"])] + [f"{v:.6g}" for f in TABLE_FIELDS for v in r[f]]
+        lines.append(",".join(vals))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def findings(study: dict, days: int) -> list[dict]:
+    """The paper's findings (operation_cost.md section 3) checked on our runs."""
+    agents = [s for s in study if instruction_days_of(s) is not None]
+    instructed = [s for s in agents if instruction_days_of(s) > 0]
+    total = {s: study[s]["cost_EUR"].sum(axis=-1) for s in study}
+    n_seeds = len(total["operator"])
+    out = []
+
+    # 1. every instructed agent ends ahead of the non-instructed one
+    if "itpi_0d" in study and instructed:
+        ahead = {s: int(np.sum(total[s] < total["itpi_0d"])) for s in instructed}
+        diff = {s: float(np.mean(total["itpi_0d"] - total[s])) for s in instructed}
+        all_ahead = all(v == n_seeds for v in ahead.values())
+        mean_ahead = all(v > 0 for v in diff.values())
+        half = study["operator"]["cost_EUR"].shape[-1] // 2
+        y2 = {s: float(np.mean(study["itpi_0d"]["cost_EUR"][:, half:].sum(axis=-1)
+                               - study[s]["cost_EUR"][:, half:].sum(axis=-1))) for s in instructed}
+        out.append(dict(
+            paper="Every instructed agent ends the two years ahead of the non-instructed one.",
+            status="reproduced" if all_ahead else "partly" if mean_ahead else "not reproduced",
+            ours="Two-year cost below the non-instructed agent's by " + "; ".join(
+                f"{label_of(s)}: {diff[s]:+.0f} EUR ({ahead[s]}/{n_seeds} seeds)" for s in instructed)
+                 + ". Of that, the second year, when every agent acts itself, contributes " + ", ".join(
+                f"{y2[s]:+.0f}" for s in instructed) + " EUR in the same order: the lead is mostly the "
+                 "days spent copying the operator."))
+
+    # 2. order at almost two years (yearly moving average at the end)
+    paper_groups = [{"itpi_180d", "itpi_270d", "itpi_365d"}, {"itpi_90d", "itpi_30d"}, {"itpi_0d", "operator"}]
+    ranked_settings = [s for s in PAPER_ARMS if s in study]
+    end_avg = {s: float(yearly_moving_average(daily(study[s]["cost_EUR"]))[:, -1].mean()) for s in ranked_settings}
+    order = sorted(ranked_settings, key=end_avg.get)
+    groups = [set(order[:3]), set(order[3:5]), set(order[5:])]
+    if len(order) == 7:
+        status = ("reproduced" if groups == paper_groups else
+                  "partly" if set(order[:5]) == paper_groups[0] | paper_groups[1] else "not reproduced")
+        out.append(dict(
+            paper="At almost two years the order is 180/270/365 d best, then 90 and 30 d, then no "
+                  "instruction and the operator (yearly moving average of the cost).",
+            status=status,
+            ours="Order of the yearly moving average at day %d, lowest first (EUR/d, mean over seeds): " % days
+                 + ", ".join(f"{label_of(s)} {end_avg[s]:.1f}" for s in order) + "."))
+
+    # 3. the non-instructed agent loses part of its first-year savings in the second year
+    if "itpi_0d" in study:
+        sav = saving_vs_operator(study, "itpi_0d")
+        y1, y2 = sav[:, days // 2 - 1], sav[:, -1]
+        m1, m2 = float(y1.mean()), float(y2.mean())
+        status = ("reproduced" if m1 > 0 and m2 < m1 and m2 > 0 else
+                  "partly" if m1 > 0 and m2 < m1 else "not reproduced")
+        why = "" if m1 > 0 else " It saved nothing in the first year, so there were no savings to lose."
+        out.append(dict(
+            paper="The non-instructed agent loses part of its first-year savings in the second year.",
+            status=status,
+            ours=f"Cumulative saving of the non-instructed agent against the operator: {m1:+.0f} EUR after "
+                 f"one year, {m2:+.0f} EUR after two (mean over seeds; per seed "
+                 f"{', '.join(f'{a:+.0f}/{b:+.0f}' for a, b in zip(y1, y2))})." + why))
+
+    # 4. just after the instruction ends the more-instructed agents briefly do worse than the operator
+    after = max(1, min(14 * STEPS_PER_DAY, days * STEPS_PER_DAY // 50))  # 14 d of a two-year run
+    late = [s for s in instructed if instruction_days_of(s) >= days * 180 / 730  # the paper: 180 d of 730
+            and instruction_days_of(s) * STEPS_PER_DAY + after <= days * STEPS_PER_DAY]
+    if late:
+        res = {}
+        for s in late:
+            k = int(round(instruction_days_of(s) * STEPS_PER_DAY))
+            diff = study[s]["cost_EUR"][:, k:] - study["operator"]["cost_EUR"][:, k:]
+            first = diff[:, :after].sum(axis=-1)
+            n_later = (diff.shape[-1] - after) // after
+            later = (diff[:, after:after + n_later * after].sum(axis=-1) / n_later) if n_later else np.full_like(first, np.nan)
+            res[s] = (float(first.mean()), int(np.sum(first > 0)), float(np.mean(later)))
+        worse = [s for s in late if res[s][0] > 0]
+        brief = [s for s in worse if not res[s][2] >= res[s][0]]
+        out.append(dict(
+            paper="Just after the instruction ends, the more-instructed agents briefly do worse than the operator.",
+            status="reproduced" if len(brief) == len(late) else "partly" if worse else "not reproduced",
+            ours=f"Extra cost over the operator in the {after / STEPS_PER_DAY:g} days after the instruction "
+                 "ends, and in an average later period of the same length: " + "; ".join(
+                f"{label_of(s)}: {res[s][0]:+.0f} EUR (worse in {res[s][1]}/{n_seeds} seeds), later "
+                f"{res[s][2]:+.0f} EUR" for s in late) + ". 'Briefly' holds where the first period is "
+                 "worse than the later ones; otherwise the agent simply stays worse ('partly')."))
+
+    # 5. headline: do the agents save against the operator at all?
+    if agents:
+        pct = {s: 100 * float(np.mean((total["operator"] - total[s]) / total["operator"])) for s in agents}
+        saving = [s for s in agents if pct[s] > 0]
+        out.append(dict(
+            paper="The agents save operation cost against the operator over two years (the paper's Fig. 10).",
+            status="reproduced" if len(saving) == len(agents) else "partly" if saving else "not reproduced",
+            ours="Two-year saving against the operator: " + ", ".join(
+                f"{label_of(s)} {pct[s]:+.2f} %" for s in agents) + "."))
+    return out
+
+
+def behaviour(study: dict, days: int, actions_g_m3: tuple) -> list[str]:
+    """How often each controller used each of ``actions_g_m3`` (the agent's set-points) in the second
+    year, dry versus wet weather."""
+    ACTIONS_G_M3 = tuple(actions_g_m3)
+    half = (days // 2) * STEPS_PER_DAY
+    lines = [f"Share of the second year's time at the set-points {'/'.join(f'{a:.2f}' for a in ACTIONS_G_M3)} "
+             "g/m3, on dry days and on rain or storm days (all seeds pooled):"]
+    for s in study:
+        if instruction_days_of(s) is None and s != "operator":
+            continue
+        sp, w = study[s]["DO_setpoint"][:, half:], study[s]["weather"][:, half:]
+        parts = []
+        for name, mask in (("dry", w == 0), ("wet", w != 0)):
+            if not mask.any():
+                parts.append(f"{name}: no such days")
+                continue
+            share = [100 * np.mean(np.isclose(sp[mask], a)) for a in ACTIONS_G_M3]
+            parts.append(f"{name} " + "/".join(f"{x:.0f}" for x in share) + " %")
+        lines.append(f"{label_of(s)}: " + ", ".join(parts))
+    if "fixed_1.20" in study and "fixed_1.85" in study:
+        c12 = study["fixed_1.20"]["cost_EUR"].sum(axis=-1)
+        c185 = study["fixed_1.85"]["cost_EUR"].sum(axis=-1)
+        op = study["operator"]["cost_EUR"].sum(axis=-1)
+        lines.append(f"Constant set-points: 1.85 g/m3 costs {np.mean(c185 - c12) / 1e3:+.1f} kEUR against 1.20 "
+                     f"over the run ({100 * np.mean((c185 - c12) / c12):+.2f} %); the operator "
+                     f"{np.mean(op - c12) / 1e3:+.1f} kEUR against 1.20. The whole range the agents' choice of "
+                     "set-point can move is of this order.")
+    return lines
+

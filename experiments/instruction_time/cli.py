@@ -1,0 +1,120 @@
+"""The study's command line: builds the ``StudySettings``, checks everything before any work, runs
+what the store lacks, then writes the outputs from the store."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import shlex
+import sys
+from pathlib import Path
+
+from controllers.itpi import ITPISettings
+from controllers.operator import OperatorSettings
+from controllers.registry import parse_settings, spec
+from plant.system import PlantSetup, SolverSettings
+
+from ..parallel import check_workers
+from ..paths import DATA, REPORTS, shown
+from ..store import Store, StoreError, settings_key
+from .report import plot
+from .run import MissingRunError, run
+from .settings import COST_FORMS, DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
+
+DEFAULT_STORE = DATA / "instruction_time" / "store"
+
+
+def _replace(obj, items: list[str], what: str):
+    """``obj`` with fields set from key=value items; unknown fields name the valid ones."""
+    if not items:
+        return obj
+    changes = parse_settings(items)
+    fields = {f.name for f in dataclasses.fields(obj)}
+    unknown = sorted(set(changes) - fields)
+    if unknown:
+        raise ValueError(f"{what}: unknown setting(s) {unknown}; valid: {sorted(fields)}")
+    return dataclasses.replace(obj, **changes)
+
+
+def build_settings(args) -> StudySettings:
+    agent = _replace(ITPISettings(), args.itpi, "--itpi")
+    operator = _replace(OperatorSettings(), args.operator, "--operator")
+    user = []
+    for k, path in enumerate(args.controller or []):
+        sets = (args.set or [])[k] if args.set and k < len(args.set) else []
+        name = path.rsplit(":", 1)[-1]
+        user.append((name, spec(path, **parse_settings(sets))))
+    arms = tuple(a.strip() for a in args.settings.split(",") if a.strip()) if args.settings else DEFAULT_ARMS
+    if "operator" not in arms:
+        arms = arms + ("operator",)  # every saving is measured against the operator
+    cost = _replace(cost_of_form(args.cost), args.cost_set, "--cost-set")
+    solver = _replace(SolverSettings(), args.solver, "--solver")
+    return StudySettings(days=args.days, seeds=args.seeds, arms=arm_specs(arms, agent, operator, tuple(user)),
+                         plant=PlantSetup(solver=solver), cost=cost)
+
+
+def default_out(settings: StudySettings, store_dir: Path) -> Path:
+    """Where the outputs go by default: ``reports/`` for the main job (default settings and store);
+    for anything else a folder beside the store named by the study's key, so that a scaled-down or
+    varied study never overwrites the main report."""
+    if settings == StudySettings() and Path(store_dir).resolve() == DEFAULT_STORE.resolve():
+        return REPORTS
+    return Path(store_dir).parent / f"report-{settings_key(settings)[:8]}"
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m experiments.instruction_time",
+                                 description="The ITPI instruction-time study and its PDF report.")
+    ap.add_argument("--days", type=int, default=730, help="simulated days per run (default 730)")
+    ap.add_argument("--seeds", type=int, default=5, help="number of seeds 0..N-1 (default 5)")
+    ap.add_argument("--settings", default=None,
+                    help=f"comma-separated arms (default {','.join(DEFAULT_ARMS)}; the operator is always added)")
+    ap.add_argument("--workers", type=int, default=None, help="parallel processes, 1..cores (default: cores)")
+    ap.add_argument("--cost", choices=COST_FORMS, default="consistent",
+                    help="operation-cost form (default consistent; 'authors' as the ITPI authors' model)")
+    ap.add_argument("--cost-set", nargs="+", metavar="KEY=VALUE", default=[],
+                    help="cost parameters, e.g. price_energy_EUR_kWh=0.2")
+    ap.add_argument("--itpi", nargs="+", metavar="KEY=VALUE", default=[], help="ITPI agent settings, e.g. step=0.1")
+    ap.add_argument("--operator", nargs="+", metavar="KEY=VALUE", default=[],
+                    help="operator set-points, e.g. rain_g_m3=2.0")
+    ap.add_argument("--solver", nargs="+", metavar="KEY=VALUE", default=[], help="integrator settings, e.g. rtol=1e-6")
+    ap.add_argument("--controller", action="append", metavar="MODULE:OBJECT",
+                    help="add a user controller as an arm (import path); repeatable")
+    ap.add_argument("--set", action="append", nargs="+", metavar="KEY=VALUE",
+                    help="settings of the preceding --controller (key=value items or one JSON object)")
+    ap.add_argument("--store", "--cache-dir", dest="store", type=Path, default=DEFAULT_STORE,
+                    help=f"where the runs are stored (default {shown(DEFAULT_STORE)})")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where the report, figures and table go (default reports/ for the main job, "
+                         "else beside the store)")
+    ap.add_argument("--plot-only", action="store_true", help="only write the outputs from the stored runs")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return ap
+
+
+def main(argv=None) -> dict:
+    ap = parser()
+    args = ap.parse_args(argv)
+    try:
+        settings = build_settings(args)
+        check_workers(args.workers)
+        store = Store(args.store)
+        out = args.out or default_out(settings, args.store)
+        Store(out)  # the output folder must be writable too, before any work
+    except (ValueError, TypeError, StoreError) as exc:
+        ap.error(str(exc))
+    command = "python -m experiments.instruction_time " + " ".join(
+        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    if not args.plot_only:
+        try:
+            run(settings, store, workers=args.workers, progress=not args.no_progress)
+        except KeyboardInterrupt:
+            sys.exit(f"\ninterrupted: the finished runs are stored in {shown(store.root)}; run the same command "
+                     "again to go on")
+    try:
+        outputs = plot(settings, store, out, command=command.strip())
+    except MissingRunError as exc:
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
+    for name, path in outputs.items():
+        for p in (path if isinstance(path, list) else [path]):
+            print(f"{name}: {shown(p)}")
+    return outputs

@@ -1,0 +1,178 @@
+"""The study's outputs from the store: figures (PNG + PDF), the table (CSV) and the PDF report.
+
+Every set-up line of the report is generated from the settings of the runs it shows (the store
+returns a run only for exactly the settings asked for), never from defaults.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from plant.model import INPUT_NAMES
+from plant.weather import WeatherSettings
+
+from ..paths import shown
+from ..report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
+from ..store import Store, settings_key
+from .analysis import behaviour, findings, instruction_days_of, summary_table, write_table_csv
+from .figures import FIGURES
+from .run import load_study, stored_seeds
+from .settings import StudySettings
+
+
+def plot(settings: StudySettings, store: Store, out_dir: Path, seeds=None, command: str = "") -> dict:
+    """Figures, table and report of the study from the store only; returns {name: path(s)}."""
+    if seeds is None:
+        seeds = stored_seeds(settings, store) or [0]  # [0]: load_study names what is missing
+    study = load_study(settings, store, seeds)
+    out_dir = Path(out_dir)
+    rows = summary_table(study)
+    table_path = out_dir / "data" / "instruction_time" / "table.csv"
+    write_table_csv(rows, table_path)
+    outputs = {"table": table_path}
+    figs = {}
+    for name, make in FIGURES.items():
+        figs[name] = make(study, settings)
+        outputs[name] = save_figure(figs[name], out_dir / "figures", name)
+    report_path = out_dir / "instruction_time.pdf"
+    with PdfPages(report_path) as pdf:
+        write_report(pdf, study, rows, figs, settings, list(seeds), store, table_path, command)
+    outputs["report"] = report_path
+    return outputs
+
+
+def _fmt(ms, digits=1, signed=False) -> str:
+    m, sd = ms
+    f = f"{{:{'+' if signed else ''}.{digits}f}}"
+    return f.format(m) + (f" ± {sd:.{digits}f}" if sd else "")
+
+
+def _pi_line(name: str, p, mv: str, unit: str) -> str:
+    return (f"{name}: K = {p.K:g} {unit}, Ti = {p.Ti_d:g} d ({p.Ti_d * 1440:.2f} min), Tt = {p.Tt_d:g} d, "
+            f"offset {p.offset:g}, {mv} limited to [{p.u_min:g}, {p.u_max:g}]")
+
+
+def _changed(obj, default) -> str:
+    """The fields of ``obj`` that differ from ``default`` (one line), or 'the BSM1 defaults'."""
+    diffs = [f"{f.name} = {getattr(obj, f.name)!r}" for f in dataclasses.fields(obj)
+             if getattr(obj, f.name) != getattr(default, f.name)]
+    return "; ".join(diffs) if diffs else "the BSM1 defaults"
+
+
+def setup_sections(settings: StudySettings, seeds: list, store: Store, command: str = "") -> list:
+    """The report's first page, from the settings that ran."""
+    from plant.parameters import PlantParameters
+    plant = settings.plant
+    loops, solver = plant.loops, plant.solver
+    cost = settings.cost
+    ws: WeatherSettings = settings.weather
+    agent = settings.agent_settings()
+    op = settings.operator_settings()
+    fines = [f"{n}: {f.da:g} EUR/kg below the limit, at the limit a jump of {f.b0:g} EUR per 1000 m3, "
+             f"{f.db:g} EUR/kg above it; limit {f.limit:g} g N/m3" for n, f in
+             (("S_NH", cost.fine_S_NH), ("N_tot", cost.fine_N_tot))]
+    block = ("one draw per day" if ws.block_days == 1 else f"one draw per {ws.block_days}-day block")
+    arms = []
+    for name, s in settings.arms:
+        d = instruction_days_of(name)
+        if name == "operator" or d is not None:
+            continue
+        arms.append(f"{name}: {s.describe()}")
+    sections = [
+        ("What this is", "A reproduction, on the wwtp-bench BSM1 plant, of the study of Hernandez-del-Olmo, "
+         "Gaudioso, Dormido and Duro, 'Tackling the start-up of a reinforcement learning agent for the "
+         "control of wastewater treatment plants': an ITPI Q-learning agent that first learns from a "
+         "rule-based operator for an instruction time and then acts itself, against the operator alone. "
+         f"Arms: {', '.join(settings.arm_names)}; {settings.days} simulated days each."),
+        ("Plant", [
+            f"IWA BSM1: five ASM1 reactors ({', '.join(f'{v:g}' for v in plant.params.volumes_m3)} m3), "
+            f"{plant.params.settler.n_layers}-layer Takacs settler, CasADi model integrated with CVODES "
+            f"(rtol {solver.rtol:g}, atol {solver.atol:g}, {solver.interpolation} influent between samples, "
+            f"linear solver {solver.linear_solver}). Plant parameters: "
+            f"{_changed(plant.params, PlantParameters())}.",
+            _pi_line("DO loop of tank 5 (KLa5 from S_O,5)", loops.do_tank5, "KLa5", "(1/d)/(g/m3)") + ".",
+            _pi_line("Nitrate loop of tank 2 (Q_a from S_NO,2)", loops.nitrate_tank2, "Q_a", "(m3/d)/(g/m3)")
+            + ", set-point 1 g N/m3.",
+            f"The controllers set the DO set-point of tank 5 every 15 min (plant inputs {', '.join(INPUT_NAMES)}).",
+            f"Initial state: the steady state with DO set-point {settings.start_do_setpoint_g_m3:g} g/m3 on the mean "
+            f"influent of the first {settings.start_mean_days:g} days, the same for every arm of a seed."]),
+        ("Influent and weather", [
+            f"Built-in BSM1-calibrated influent (no files needed), {settings.days} days in 15-min steps; {block}: "
+            f"dry {ws.p_dry:.0%}, rain {ws.p_rain:.0%}, storm {ws.p_storm:.0%}.",
+            f"Seeds {', '.join(map(str, seeds))}: the seed sets the weather and the agents' exploration; every "
+            "arm of a seed sees the same weather and influent."]),
+        (f"Operation cost (the agent's reward), form: {cost.form}", [
+            f"Energy (BSM1 aeration, pumping and mixing energy) at {cost.price_energy_EUR_kWh:g} EUR/kWh, sludge "
+            f"at {cost.price_sludge_EUR_kg:g} EUR/kg SS, effluent fines:"] + fines + [
+            ("Sludge from mass flows (TSS_w Q_w + TSS_e Q_e)." if cost.form == "consistent" else
+             "The authors' form: fines / 10, sludge from concentrations.")
+            + " Each 15-min step is charged the trapezoid of its start and end cost rates."]),
+        ("Operator and agent", [
+            "Operator: DO set-point " + ", ".join(f"{v:.2f} g/m3 in {w}" for w, v in op.setpoints_g_m3.items())
+            + " weather; the only controller that sees the weather."]
+         + ([f"ITPI agent: state (NH4, O2) of tank {agent.tank}, actions {agent.actions_g_m3} g/m3, "
+             f"Q(s, a) = sum_(i,j<=2) alpha_ij[a] (NH4/{agent.nh4_scale_g_m3:g})^i (O2/{agent.o2_scale_g_m3:g})^j "
+             f"(9 weights per action, start at 0), off-policy Q-learning with gamma = {agent.gamma}, normalised "
+             f"LMS step {agent.step:g}, epsilon-greedy exploration {agent.epsilon:g} after the instruction, "
+             f"divergence guard at |weight| > {agent.max_weight:g} EUR; instructed by an operator with "
+             + ", ".join(f"{v:.2f}" for v in agent.operator.setpoints_g_m3.values()) + " g/m3."]
+            if agent is not None else [])
+         + [f"Beyond the paper: {a}." for a in arms]),
+        ("Provenance", [f"Built from commit {git_commit()}" + (f"; {command}" if command else "") + ".",
+                        f"Every number in this report is computed from the stored runs in {shown(store.root)} "
+                        f"(study key {settings_key(settings)[:12]}; each run stored under the hash of its whole "
+                        "settings)."]),
+    ]
+    return sections
+
+
+def _noise_line(rows: list[dict]) -> str:
+    sds = [r["saving_kEUR"][1] * 1e3 for r in rows if instruction_days_of(r["setting"]) is not None]
+    means = [abs(r["saving_kEUR"][0]) * 1e3 for r in rows if instruction_days_of(r["setting"]) is not None]
+    if not sds or max(sds) == 0:
+        return "One seed: no seed spread to judge the differences by."
+    return (f"Seed spread: the agents' saving against the operator varies by {min(sds):.0f}-{max(sds):.0f} "
+            f"EUR (sd over seeds) for mean savings of {min(means):.0f}-{max(means):.0f} EUR in size; differences "
+            "of that order are noise, whatever status the rule gives them.")
+
+
+def table_rows(rows: list[dict]) -> tuple[list, list]:
+    """(columns, body) of the report's table: the strings it shows, from ``summary_table`` rows."""
+    columns = ["arm", "total cost\n[kEUR]", "saving\n[kEUR]", "saving\n[%]",
+               "saving in\n2nd half [kEUR]", "energy\n[kEUR]", "sludge\n[kEUR]", "fines\n[kEUR]",
+               "EQI\n[kg PU/d]", "S_NH > 4\n[% time]", "N_tot > limit\n[% time]", "mean DO s.p.\n[g/m3]"]
+    body = [[r["label"], _fmt(r["total_cost_kEUR"]), _fmt(r["saving_kEUR"], 1, True),
+             _fmt(r["saving_percent"], 2, True), _fmt(r["saving_year2_kEUR"], 1, True),
+             _fmt(r["energy_kEUR"]), _fmt(r["sludge_kEUR"]), _fmt(r["fines_kEUR"]), _fmt(r["EQI_kgPU_d"], 0),
+             _fmt(r["S_NH_violation_percent"], 1), _fmt(r["N_tot_violation_percent"], 1),
+             _fmt(r["mean_DO_setpoint_g_m3"], 2)] for r in rows]
+    return columns, body
+
+
+def write_report(pdf, study: dict, rows: list[dict], figs: dict, settings: StudySettings, seeds: list,
+                 store: Store, table_path: Path, command: str = "") -> None:
+    days = settings.days
+    text_page(pdf, "ITPI study: instruction time of an RL aeration agent",
+              setup_sections(settings, seeds, store, command), fontsize=9.0, width_chars=100)
+    add_figure_pages(pdf, figs)
+    columns, body = table_rows(rows)
+    n = len(seeds)
+    table_page(pdf, f"Totals over {days} days per arm (mean ± sd over {n} seed(s))", columns, body, notes=[
+        "Saving: operator's cost minus the arm's (positive = cheaper than the operator), per seed, then "
+        f"averaged. EQI and violation times are BSM1 criteria over the whole {days} days (15-min samples); the "
+        f"N_tot limit of the violation column is the BSM1 one.",
+        f"Cost form: {settings.cost.form}. The same data as {shown(table_path)}."])
+    agent = settings.agent_settings()
+    fnd = findings(study, days)
+    learned = behaviour(study, days, agent.actions_g_m3) if agent is not None else []
+    text_page(pdf, "Our findings beside the paper's", [
+        (f"{k + 1}. {f['status'].upper()}", [f"Paper: {f['paper']}", f"Ours: {f['ours']}"])
+        for k, f in enumerate(fnd)] + [("What the agents learned (beyond the paper)", learned)] + [
+        ("How to read these", [
+            "Reproduced / partly / not reproduced is decided by the code from the numbers shown, with the rule "
+            "in experiments/instruction_time/analysis.py (findings); 'partly' means the direction holds on the "
+            "mean but not in every seed, or only part of the stated order holds.",
+            _noise_line(rows)])], fontsize=9.0, width_chars=100)
+
+
+__all__ = ["plot", "setup_sections", "table_rows", "write_report"]

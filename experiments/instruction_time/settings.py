@@ -1,0 +1,142 @@
+"""The settings of the ITPI study, as one frozen dataclass that the CLI builds and everything
+downstream reads.
+
+A study has *arms* (the paper calls them settings): ``itpi_<d>d`` (the agent with d days of
+instruction), ``operator``, and beyond the paper ``fixed_<set-point>`` (a constant DO set-point in
+tank 5) and any user controller (``user_<name>``). Each arm is a ``ControllerSpec``; each (arm, seed)
+is one ``RunSettings``, stored under the hash of all of it.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from controllers.itpi import ITPISettings
+from controllers.operator import OperatorSettings
+from controllers.registry import ControllerSpec, spec
+from plant.cost import CostParameters
+from plant.scenarios import RandomWeather
+from plant.system import PlantSetup
+from plant.weather import WeatherSettings
+
+from ..runs import RunSettings, SteadyStart
+
+INSTRUCTION_DAYS = (0, 30, 90, 180, 270, 365)
+PAPER_ARMS = tuple(f"itpi_{d}d" for d in INSTRUCTION_DAYS) + ("operator",)
+BASELINE_SETPOINTS_G_M3 = (1.20, 1.85)  # beyond the paper: what the agents' choices are worth
+BASELINE_ARMS = tuple(f"fixed_{sp:.2f}" for sp in BASELINE_SETPOINTS_G_M3)
+DEFAULT_ARMS = PAPER_ARMS + BASELINE_ARMS
+COST_FORMS = ("consistent", "authors")
+
+
+def cost_of_form(form: str) -> CostParameters:
+    if form not in COST_FORMS:
+        raise ValueError(f"instruction_time: cost form {form!r} unknown; expected one of {list(COST_FORMS)}")
+    return CostParameters() if form == "consistent" else CostParameters.authors()
+
+
+def itpi_arm(days: float) -> str:
+    return f"itpi_{days:g}d"
+
+
+def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings = ITPISettings(),
+              operator: OperatorSettings = OperatorSettings(), user: tuple = ()) -> tuple:
+    """((arm, ControllerSpec), ...) for arm names 'itpi_<d>d', 'operator', 'fixed_<sp>' and the
+    user's ((name, ControllerSpec), ...) as 'user_<name>'."""
+    base_agent = {k: v for k, v in dataclasses.asdict(agent).items() if k not in ("instruction_time_d", "operator")}
+    ops = dataclasses.asdict(operator)
+    out = []
+    for arm in arms:
+        if arm == "operator":
+            out.append((arm, spec("operator", **ops)))
+        elif arm.startswith("itpi_") and arm.endswith("d"):
+            try:
+                d = float(arm[5:-1])
+            except ValueError:
+                raise ValueError(f"instruction_time: arm {arm!r} must be itpi_<days>d, e.g. itpi_90d") from None
+            out.append((arm, spec("itpi", **base_agent, instruction_time_d=d, operator=ops)))
+        elif arm.startswith("fixed_"):
+            try:
+                sp = float(arm[6:])
+            except ValueError:
+                raise ValueError(f"instruction_time: arm {arm!r} must be fixed_<DO set-point g/m3>, "
+                                 "e.g. fixed_1.20") from None
+            out.append((arm, spec("fixed", do_setpoint_g_m3=sp)))
+        else:
+            raise ValueError(f"instruction_time: unknown arm {arm!r}; expected itpi_<days>d, operator or "
+                             f"fixed_<set-point> (default {', '.join(DEFAULT_ARMS)})")
+    for name, s in user:
+        out.append((f"user_{name}", s))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """days: simulated days per run [d].  seeds: number of seeds 0..seeds-1 (each sets the weather and
+    the controllers' randomness).  arms: ((name, ControllerSpec), ...).  plant: ``PlantSetup``
+    (parameters, loop tunings, integrator).  cost: ``CostParameters`` (the agent's reward and the
+    cost reported).  weather: ``WeatherSettings`` of the random weather.  start_do_setpoint_g_m3:
+    the DO set-point of the steady state every run starts from [g O2/m3], on the mean influent of
+    the first ``start_mean_days`` [d]."""
+
+    days: int = 730
+    seeds: int = 5
+    arms: tuple = arm_specs()
+    plant: PlantSetup = PlantSetup()
+    cost: CostParameters = CostParameters()
+    weather: WeatherSettings = WeatherSettings()
+    start_do_setpoint_g_m3: float = 1.2
+    start_mean_days: float = 7.0
+
+    def __post_init__(self):
+        if not (isinstance(self.days, int) and self.days >= 1):
+            raise ValueError(f"StudySettings.days must be an integer >= 1, got {self.days!r}")
+        if not (isinstance(self.seeds, int) and self.seeds >= 1):
+            raise ValueError(f"StudySettings.seeds must be an integer >= 1, got {self.seeds!r}")
+        names = [a for a, _ in self.arms]
+        if len(set(names)) != len(names):
+            raise ValueError(f"StudySettings.arms: arm names must be unique, got {names}")
+        if "operator" not in names:
+            raise ValueError("StudySettings.arms must include 'operator' (every saving is measured against it)")
+        for name, s in self.arms:
+            if not isinstance(s, ControllerSpec):
+                raise ValueError(f"StudySettings.arms: {name!r} must map to a ControllerSpec, got {type(s).__name__}")
+            obj = s.settings_object()
+            if isinstance(obj, ITPISettings) and obj.instruction_time_d > self.days:
+                raise ValueError(
+                    f"instruction_time: arm {name!r} instructs for {obj.instruction_time_d:g} d, longer than the "
+                    f"run ({self.days} d); choose --days >= {obj.instruction_time_d:g} or leave that arm out "
+                    "with --settings")
+
+    @property
+    def arm_names(self) -> tuple:
+        return tuple(a for a, _ in self.arms)
+
+    def spec_of(self, arm: str) -> ControllerSpec:
+        return dict(self.arms)[arm]
+
+    def scenario(self, seed: int) -> RandomWeather:
+        return RandomWeather(self.days, seed, self.weather)
+
+    def run_settings(self, arm: str, seed: int) -> RunSettings:
+        return RunSettings(self.plant, self.scenario(seed), self.spec_of(arm), self.cost,
+                           SteadyStart(self.start_do_setpoint_g_m3, self.start_mean_days), seed=seed,
+                           label=f"{arm}_seed{seed}")
+
+    def all_runs(self) -> list:
+        return [self.run_settings(a, s) for s in range(self.seeds) for a in self.arm_names]
+
+    def agent_settings(self) -> ITPISettings | None:
+        """The ITPI settings of the agents (the first agent arm's, instruction time aside)."""
+        for _, s in self.arms:
+            obj = s.settings_object()
+            if isinstance(obj, ITPISettings):
+                return obj
+        return None
+
+    def operator_settings(self) -> OperatorSettings:
+        return self.spec_of("operator").settings_object()
+
+
+__all__ = ["StudySettings", "arm_specs", "cost_of_form", "itpi_arm", "INSTRUCTION_DAYS", "PAPER_ARMS",
+           "BASELINE_ARMS", "DEFAULT_ARMS", "COST_FORMS"]
