@@ -463,10 +463,10 @@ class EconomicNMPC:
                 sp = float(self._plan["setpoints_g_m3"][min(k, len(self._plan["setpoints_g_m3"]) - 1)])
             else:
                 sp = float(np.clip(self.base.DO_setpoints_g_m3[2] or 2.0, s.setpoint_min_g_m3, s.setpoint_max_g_m3))
-        info = {"status": res["status"], "solver_success": bool(res["success"]), "iterations": res["iterations"],
+        # numbers only (the Controller contract); a failed solve's status is in self.failures
+        info = {"solver_success": bool(res["success"]), "iterations": res["iterations"],
                 "solve_time_s": res["solve_time_s"], "fallback": not ok, "n_fallbacks": self.n_fallbacks,
-                "predicted_cost_EUR": res["predicted_cost_EUR"], "DO_setpoint_g_m3": sp,
-                "forecast": self.forecast.mode}
+                "predicted_cost_EUR": res["predicted_cost_EUR"], "DO_setpoint_g_m3": sp}
         return self.base.with_do_setpoint(sp), info
 
 

@@ -1,59 +1,103 @@
-"""The ITPI study runner, scaled down to two simulated days: cache, resume, corruption, bad input."""
+"""The ITPI study, scaled down to a few simulated days: store, resume, corruption, bad input, report."""
+import dataclasses
+
 import numpy as np
 import pytest
 
-from experiments import instruction_time as it
+from controllers.itpi import ITPISettings
+from experiments.instruction_time import analysis as an
+from experiments.instruction_time import cli
+from experiments.instruction_time.figures import FIGURES, weather_change_day
+from experiments.instruction_time.report import plot, setup_sections, table_rows
+from experiments.instruction_time.run import MissingRunError, load_study, run
+from experiments.instruction_time.settings import StudySettings, arm_specs
+from experiments.store import Store
+from plant.influent import STEPS_PER_DAY
 
 
-def test_runs_cache_resume_and_recompute_corrupted(tmp_path):
-    settings = ("itpi_1d", "operator")
-    done = it.run(days=2, seeds=1, settings=settings, cache_dir=tmp_path, workers=1, progress=False)
-    assert set(done) == {("itpi_1d", 0), ("operator", 0)}
-    runs = {s: it.load_run(it.cache_path(tmp_path, s, 0), s, 0, 2) for s in settings}
-    for s, r in runs.items():
-        assert r["cost_EUR"].shape == (192,) and np.all(r["cost_EUR"] > 0), s
-        assert r["meta"]["summary"]["EQI_kgPU_d"] > 0
-    # during its 1-day instruction the agent applied exactly the operator's set-points
-    assert np.array_equal(runs["itpi_1d"]["DO_setpoint"][:96], runs["operator"]["DO_setpoint"][:96])
-    assert np.allclose(runs["itpi_1d"]["cost_EUR"][:96], runs["operator"]["cost_EUR"][:96])
+def _settings(days=2, arms=("itpi_1d", "operator"), **kw) -> StudySettings:
+    return StudySettings(days=days, seeds=1, arms=arm_specs(arms, **kw))
 
-    op_path = it.cache_path(tmp_path, "operator", 0)
-    agent_path = it.cache_path(tmp_path, "itpi_1d", 0)
+
+def test_runs_store_resume_and_recompute_corrupted(tmp_path):
+    settings = _settings()
+    store = Store(tmp_path)
+    run(settings, store, workers=1, progress=False)
+    study = load_study(settings, store)
+    for arm in ("itpi_1d", "operator"):
+        assert study[arm]["cost_EUR"].shape == (1, 2 * STEPS_PER_DAY) and np.all(study[arm]["cost_EUR"] > 0)
+        assert study[arm]["summary"][0]["EQI_kgPU_d"] > 0
+    # during its 1-day instruction the agent applied exactly the operator's set-points, at the same cost
+    a, o = study["itpi_1d"], study["operator"]
+    assert np.array_equal(a["DO_setpoint"][0, :96], o["DO_setpoint"][0, :96])
+    assert np.allclose(a["cost_EUR"][0, :96], o["cost_EUR"][0, :96], rtol=1e-12)
+    # after it the agent acts itself: its set-points are its actions, no longer the operator's
+    assert not np.array_equal(a["DO_setpoint"][0, 96:], o["DO_setpoint"][0, 96:])
+
+    op_path = store.path(settings.run_settings("operator", 0))
+    agent_path = store.path(settings.run_settings("itpi_1d", 0))
     stamp = agent_path.stat().st_mtime_ns
-    op_path.write_bytes(b"corrupted")
-    it.run(days=2, seeds=1, settings=settings, cache_dir=tmp_path, workers=1, progress=False)
-    assert agent_path.stat().st_mtime_ns == stamp          # finished work kept
-    again = it.load_run(op_path, "operator", 0, 2)          # corrupted cache recomputed
-    assert again is not None and np.allclose(again["cost_EUR"], runs["operator"]["cost_EUR"])
-    assert it.load_run(op_path, "operator", 0, 3) is None   # other settings: not trusted
+    op_path.write_bytes(op_path.read_bytes()[:200])                      # truncated
+    with pytest.warns(RuntimeWarning, match=str(op_path.name)):
+        run(settings, store, workers=1, progress=False)
+    assert agent_path.stat().st_mtime_ns == stamp                        # finished work kept
+    again = load_study(settings, store)["operator"]                      # the truncated run recomputed
+    assert np.array_equal(again["cost_EUR"], o["cost_EUR"])
+    # other settings (3 days instead of 2) are another key: not taken from the store
+    assert store.load(_settings(days=3).run_settings("operator", 0)) is None
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(days=10, settings=("itpi_30d",)), "longer than the run"),
-    (dict(days=10, settings=("itpi_-1d",)), "negative"),
-    (dict(days=0), "days must be"),
-    (dict(days=10, seeds=0), "seeds must be"),
+@pytest.mark.parametrize("make, message", [
+    (lambda: _settings(days=10, arms=("itpi_30d", "operator")), "longer than the run"),
+    (lambda: _settings(days=10, arms=("itpi_-1d", "operator")), "instruction_time_d must be"),
+    (lambda: StudySettings(days=0), "days must be"),
+    (lambda: StudySettings(days=10, seeds=0), "seeds must be"),
+    (lambda: _settings(arms=("pid",)), "unknown arm 'pid'"),
+    (lambda: StudySettings(arms=arm_specs(("itpi_0d",))), "must include 'operator'"),
 ])
-def test_invalid_settings_are_rejected(tmp_path, kwargs, message):
+def test_invalid_settings_are_rejected(make, message):
     with pytest.raises(ValueError, match=message):
-        it.run(cache_dir=tmp_path, progress=False, **kwargs)
+        make()
 
 
-def test_unknown_setting_is_rejected():
-    with pytest.raises(ValueError, match="unknown setting"):
-        it.make_controller("pid")
+@pytest.mark.parametrize("argv, message", [
+    (["--settings", "operator", "--workers", "0"], "workers must be an integer from 1 to"),
+    (["--settings", "operator", "--workers", "1000"], "workers must be an integer from 1 to"),
+    (["--settings", "operator", "--itpi", "stepsize=0.1"], "unknown setting"),
+    (["--settings", "operator,pid"], "unknown arm"),
+])
+def test_cli_rejects_bad_input_before_any_work(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit):
+        cli.main(["--days", "2", "--seeds", "1", "--store", str(tmp_path / "s")] + argv)
+    assert message in capsys.readouterr().err
+    assert not list((tmp_path / "s").glob("*.npz"))
+
+
+def test_cli_refuses_an_unwritable_store_before_any_work(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(SystemExit):
+        cli.main(["--days", "2", "--seeds", "1", "--settings", "operator", "--store", str(blocker)])
+    assert "is not a folder" in capsys.readouterr().err
+
+
+def test_scaled_down_runs_do_not_overwrite_the_main_report(tmp_path):
+    small = _settings()
+    assert cli.default_out(StudySettings(), cli.DEFAULT_STORE) == cli.REPORTS
+    assert cli.default_out(small, cli.DEFAULT_STORE) != cli.REPORTS
+    assert cli.default_out(StudySettings(), tmp_path / "s") != cli.REPORTS
 
 
 # ---------------------------------------------------------------- analysis rules on synthetic studies
 
 def _fake_study(costs_per_day: dict, days: int, seeds: int = 2) -> dict:
-    """A study whose settings cost the given EUR/d (a constant or a function of the day index)."""
+    """A study whose arms cost the given EUR/d (a constant or a function of the day index)."""
     study = {}
-    weather = np.zeros((seeds, days * it.STEPS_PER_DAY), dtype=np.int8)
-    weather[:, 3 * it.STEPS_PER_DAY:4 * it.STEPS_PER_DAY] = 1
+    weather = np.zeros((seeds, days * STEPS_PER_DAY), dtype=np.int8)
+    weather[:, 3 * STEPS_PER_DAY:4 * STEPS_PER_DAY] = 1
     for s, c in costs_per_day.items():
         per_day = np.array([c(k) if callable(c) else c for k in range(days)], float)
-        cost = np.repeat(per_day / it.STEPS_PER_DAY, it.STEPS_PER_DAY)[None].repeat(seeds, axis=0)
+        cost = np.repeat(per_day / STEPS_PER_DAY, STEPS_PER_DAY)[None].repeat(seeds, axis=0)
         study[s] = dict(cost_EUR=cost, energy_EUR=0.2 * cost, sludge_EUR=0.5 * cost, fines_EUR=0.3 * cost,
                         DO_setpoint=np.full_like(cost, 1.2), S_NH5=np.ones_like(cost), S_O5=np.ones_like(cost),
                         weather=weather,
@@ -63,7 +107,7 @@ def _fake_study(costs_per_day: dict, days: int, seeds: int = 2) -> dict:
 
 def test_yearly_moving_average_is_the_trailing_mean():
     x = np.arange(1.0, 801.0)
-    avg = it.yearly_moving_average(x)
+    avg = an.yearly_moving_average(x)
     assert avg[0] == 1.0 and avg[9] == pytest.approx(5.5)              # fewer than 365 days: all so far
     assert avg[364] == pytest.approx(183.0)                              # mean of 1..365
     assert avg[799] == pytest.approx(np.mean(x[800 - 365:]))             # last 365 days only
@@ -73,7 +117,7 @@ def test_findings_follow_the_numbers():
     days = 730
     paper_like = {"itpi_0d": lambda k: 95 if k < 365 else 100.5, "operator": 100, "itpi_30d": 97,
                   "itpi_90d": 96.8, "itpi_180d": 96, "itpi_270d": 96.2, "itpi_365d": 96.1}
-    fnd = it.findings(_fake_study(paper_like, days), days)
+    fnd = an.findings(_fake_study(paper_like, days), days)
     status = [f["status"] for f in fnd]
     assert status[:3] == ["reproduced"] * 3
     assert status[4] == "reproduced"                                     # every agent saves
@@ -83,50 +127,62 @@ def test_findings_follow_the_numbers():
     for s, base in (("itpi_180d", 96), ("itpi_270d", 96.2), ("itpi_365d", 96.1)):
         end = int(s[5:-1])
         bumped[s] = lambda k, end=end, base=base: 110 if end <= k < end + 14 else base
-    fnd = it.findings(_fake_study(bumped, days), days)
+    fnd = an.findings(_fake_study(bumped, days), days)
     assert [f["status"] for f in fnd] == ["reproduced"] * 5               # a brief transient after instruction
 
     opposite = {s: 100 for s in paper_like}
     opposite.update(itpi_0d=103, itpi_365d=lambda k: 100 if k < 365 else 101)
-    fnd = it.findings(_fake_study(opposite, days), days)
+    fnd = an.findings(_fake_study(opposite, days), days)
     assert [f["status"] for f in fnd] == ["reproduced", "not reproduced", "not reproduced", "partly",
                                           "not reproduced"]
     assert "no savings to lose" in fnd[2]["ours"]
 
 
-def test_summary_table_and_csv(tmp_path):
+def test_summary_table_csv_and_report_cells(tmp_path):
     study = _fake_study({"operator": 100, "itpi_0d": 90, "fixed_1.20": 110}, days=10)
-    rows = {r["setting"]: r for r in it.summary_table(study)}
+    rows = {r["setting"]: r for r in an.summary_table(study)}
     assert rows["itpi_0d"]["saving_kEUR"][0] == pytest.approx(0.1)       # 10 EUR/d over 10 d
     assert rows["itpi_0d"]["saving_percent"][0] == pytest.approx(10.0)
+    assert rows["fixed_1.20"]["energy_kEUR"][0] == pytest.approx(0.22)   # 20 % of 110 EUR/d over 10 d
+    assert rows["fixed_1.20"]["sludge_kEUR"][0] == pytest.approx(0.55)
     assert rows["fixed_1.20"]["fines_kEUR"][0] == pytest.approx(0.33)
-    it.write_table_csv(list(rows.values()), tmp_path / "t.csv")
+    an.write_table_csv(list(rows.values()), tmp_path / "t.csv")
     lines = (tmp_path / "t.csv").read_text().splitlines()
     assert lines[0].startswith("setting,n_seeds,total_cost_kEUR_mean") and len(lines) == 4
+    columns, body = table_rows(list(rows.values()))
+    cell = {c.replace("\n", " "): v for c, v in zip(columns, body[[r[0] for r in body].index("fixed DO 1.20")])}
+    assert (cell["energy [kEUR]"], cell["sludge [kEUR]"], cell["fines [kEUR]"]) == ("0.2", "0.6", "0.3")
+    assert cell["total cost [kEUR]"] == "1.1" and cell["saving [kEUR]"] == "-0.1" and cell["saving [%]"] == "-10.00"
 
 
 def test_weather_change_day():
     w = np.array([0, 0, 1, 0, 0, 0, 2, 2, 0])
-    assert it.weather_change_day(w, after_d=3) == 6
-    assert it.weather_change_day(np.array([1, 1, 0, 0]), after_d=1) == 2   # no dry-to-wet: any change
+    assert weather_change_day(w, after_d=3) == 6
+    assert weather_change_day(np.array([1, 1, 0, 0]), after_d=1) == 2   # no dry-to-wet: any change
 
 
-def test_plot_writes_figures_table_and_report(tmp_path):
-    """A scaled-down study end to end: runs, then plot() reads only the cache."""
-    settings = ("itpi_0d", "itpi_2d", "operator", "fixed_1.85")
-    it.run(days=4, seeds=1, settings=settings, cache_dir=tmp_path, workers=1, progress=False)
-    out = it.plot(days=4, seeds=None, settings=settings, cache_dir=tmp_path, fig_dir=tmp_path / "fig",
-                  report_path=tmp_path / "r.pdf")
-    for name in it.FIGURES:
+def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_path):
+    """A scaled-down study end to end with a non-default agent and price: the report says so."""
+    agent = dataclasses.replace(ITPISettings(), step=0.07)
+    settings = dataclasses.replace(_settings(days=4, arms=("itpi_0d", "itpi_2d", "operator", "fixed_1.85"),
+                                             agent=agent), cost=dataclasses.replace(StudySettings().cost,
+                                                                                    price_energy_EUR_kWh=0.13))
+    store = Store(tmp_path / "store")
+    run(settings, store, workers=1, progress=False)
+    out = plot(settings, store, tmp_path / "out")
+    for name in FIGURES:
         png, pdf = out[name]
         assert png.stat().st_size > 10_000 and pdf.read_bytes().startswith(b"%PDF")
     report = out["report"].read_bytes()
     assert report.startswith(b"%PDF") and report.count(b"/Type /Page\n") + report.count(b"/Type /Page ") >= 7
     rows = {line.split(",")[0]: line.split(",") for line in out["table"].read_text().splitlines()[1:]}
-    cached = it.load_run(it.cache_path(tmp_path, "fixed_1.85", 0), "fixed_1.85", 0, 4)
-    assert float(rows["fixed_1.85"][2]) == pytest.approx(cached["cost_EUR"].sum() / 1e3, rel=1e-5)
+    stored = store.load(settings.run_settings("fixed_1.85", 0))
+    assert float(rows["fixed_1.85"][2]) == pytest.approx(stored.steps["cost_EUR"].sum() / 1e3, rel=1e-5)
+    text = " ".join(" ".join(b if isinstance(b, list) else [b]) for _, b in setup_sections(settings, [0], store))
+    assert "LMS step 0.07" in text and "at 0.13 EUR/kWh" in text and "4 days" in text
+    assert "19.5-h" not in text
 
 
 def test_plot_names_the_missing_runs(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no valid cached run for setting 'itpi_0d'"):
-        it.plot(days=4, settings=("itpi_0d", "operator"), cache_dir=tmp_path, fig_dir=tmp_path)
+    with pytest.raises(MissingRunError, match="no run of arm 'itpi_0d', seed 0"):
+        plot(_settings(days=4, arms=("itpi_0d", "operator")), Store(tmp_path), tmp_path)

@@ -1,25 +1,118 @@
-"""The job runner: results per job, progress reports, serial and process-pool paths."""
+"""The job runner: runs stored as they finish, Ctrl-C and errors stop a study fast, bad workers refused."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
 import pytest
 
-from experiments.parallel import JobsProgress, run_jobs
+from controllers.registry import spec
+from experiments.parallel import Progress, available_cores, check_workers, run_all
+from experiments.runs import RunSettings, SteadyStart
+from experiments.store import Store
+from plant.scenarios import RandomWeather
+from plant.system import PlantSetup
 
 
-def _square(x, tag, progress_queue=None):
-    for k in range(1, 4):
-        if progress_queue is not None:
-            progress_queue.put(((x, tag), k))
-    return x * x
+def _runs(n, days, controller=None):
+    return [RunSettings(PlantSetup(), RandomWeather(days, s), controller or spec("fixed", do_setpoint_g_m3=1.5),
+                        start=SteadyStart(1.5), seed=s, label=f"fixed_seed{s}") for s in range(n)]
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_every_job_runs_once_with_its_result(workers):
-    jobs = [(k, "a") for k in range(5)]
-    out = run_jobs(_square, jobs, {j: 3 for j in jobs}, workers=workers, progress=False)
-    assert out == {(k, "a"): k * k for k in range(5)}
+@pytest.mark.parametrize("bad", [0, -1, 1000, 2.5, "2"])
+def test_workers_outside_1_to_cores_are_refused(bad):
+    with pytest.raises(ValueError, match=f"from 1 to {available_cores()}"):
+        check_workers(bad)
 
 
-def test_progress_is_weighted_and_capped():
-    p = JobsProgress({"a": 10, "b": 10}, "", enabled=False, weights={"a": 1.0, "b": 9.0})
-    p.put(("b", 5))
-    p.put(("a", 50))  # more than its total: capped
-    assert p.done == {"a": 10.0, "b": 45.0} and p.bar.total == 100
+def test_runs_are_stored_once_and_reused(tmp_path):
+    store = Store(tmp_path)
+    runs = _runs(2, 1)
+    out = run_all(store, runs + runs[:1], workers=1, progress=False)       # a duplicate runs once
+    assert set(out) == set(runs) and all(p.exists() for p in out.values())
+    stamps = {p: p.stat().st_mtime_ns for p in out.values()}
+    run_all(store, runs, workers=1, progress=False)
+    assert {p: p.stat().st_mtime_ns for p in out.values()} == stamps        # nothing recomputed
+
+
+def test_the_pool_gives_the_same_numbers_as_one_process(tmp_path):
+    runs = _runs(2, 1)
+    one, two = Store(tmp_path / "one"), Store(tmp_path / "two")
+    run_all(one, runs, workers=1, progress=False)
+    run_all(two, runs, workers=2, progress=False)
+    for rs in runs:
+        assert (one.load(rs).steps["cost_EUR"] == two.load(rs).steps["cost_EUR"]).all()
+
+
+FAILING = '''
+from plant.system import DEFAULT_CLOSED_LOOP
+
+class FailsLater:
+    name = "fails later"
+    def __init__(self, after_d=0.05):
+        self.after_d = after_d
+    def reset(self, *, seed=None):
+        pass
+    def act(self, obs):
+        if obs.t_d > self.after_d:
+            raise RuntimeError("deliberate failure in a controller")
+        return DEFAULT_CLOSED_LOOP, {}
+'''
+
+
+def test_an_error_in_one_run_stops_the_study_and_keeps_the_finished_runs(tmp_path, monkeypatch):
+    (tmp_path / "failing_ctrl.py").write_text(FAILING)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    store = Store(tmp_path / "store")
+    good = _runs(1, 1)
+    bad = _runs(6, 30, spec("failing_ctrl:FailsLater"))
+    t0 = time.monotonic()
+    run_all(store, good, workers=1, progress=False)
+    with pytest.raises(RuntimeError, match="deliberate failure"):
+        run_all(store, bad, workers=2, progress=False)
+    assert time.monotonic() - t0 < 60                                        # not 6 x 30 days
+    assert store.has(good[0]) and not any(store.has(rs) for rs in bad)
+
+
+def test_ctrl_c_stops_a_study_within_seconds_and_keeps_finished_runs(tmp_path):
+    """SIGINT to the process group of a running 2-worker study: it exits quickly, no worker survives."""
+    script = tmp_path / "study.py"
+    script.write_text(textwrap.dedent(f'''
+        import sys
+        sys.path.insert(0, {str(os.getcwd())!r})
+        from tests.test_parallel import _runs
+        from experiments.parallel import run_all
+        from experiments.store import Store
+        store = Store({str(tmp_path / "store")!r})
+        run_all(store, _runs(1, 1), workers=1, progress=False)
+        print("first stored", flush=True)
+        run_all(store, _runs(6, 60)[1:], workers=2, progress=False)
+    '''))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        assert proc.stdout.readline().strip() == "first stored"
+        time.sleep(3.0)                                                      # the pool is busy now
+        t0 = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=20)
+        assert time.monotonic() - t0 < 10
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode != 0 and "KeyboardInterrupt" in proc.stderr.read()
+    left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert left == []                                                        # no worker left behind
+    store = Store(tmp_path / "store")
+    assert store.has(_runs(1, 1)[0])                                         # the finished run kept
+
+
+def test_progress_bar_counts_weighted_steps(capsys):
+    bar = Progress(100.0, "label", enabled=True)
+    bar.report("a", 30.0)
+    bar.report("a", 20.0)                                                    # never goes back
+    bar.report("b", 50.0)
+    assert bar.bar.n == pytest.approx(80.0)
+    bar.close()

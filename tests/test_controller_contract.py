@@ -1,0 +1,133 @@
+"""One contract over every registered controller, and the registry's ways in (names, import paths)."""
+import textwrap
+
+import numpy as np
+import pytest
+
+from controllers import registry
+from controllers.registry import ControllerContext, make, parse_settings, spec
+from plant.builtin_influent import builtin_influent
+from plant.control import Observation
+from plant.cost import StepCost
+from plant.simulate import simulate
+from plant.system import Operation
+
+N_STEPS = 8  # two hours: enough decisions to see a learning or exploring controller act
+SETTINGS = {"fixed": {}, "operator": {}, "itpi": {"instruction_time_d": 0.0, "epsilon": 0.5},
+            "nmpc": {"forecast": "diurnal", "horizon_d": 0.25}}
+
+
+@pytest.fixture(scope="module")
+def day(sim):
+    return builtin_influent(["rain"])
+
+
+@pytest.fixture(scope="module")
+def start(sim, day):
+    from plant.steady_state import steady_state
+    from plant.system import DEFAULT_CLOSED_LOOP
+    return steady_state(sim, DEFAULT_CLOSED_LOOP, day.data.mean(axis=0))
+
+
+def _run(sim, ctrl, day, start, seed):
+    return simulate(sim, ctrl, day, start, n_steps=N_STEPS, seed=seed, step_summary=StepCost())
+
+
+def test_every_registered_controller_is_covered():
+    assert set(registry.available()) == set(SETTINGS)
+
+
+@pytest.mark.parametrize("name", sorted(SETTINGS))
+def test_controller_contract(sim, day, start, name):
+    ctx = ControllerContext(model=sim.model, influent=day)
+    ctrl = make(name, context=ctx, **SETTINGS[name])
+    assert isinstance(ctrl.name, str) and ctrl.name
+    ctrl.reset(seed=3)
+    op, info = ctrl.act(Observation(0.0, start, day.data[0], "rain", None))
+    assert isinstance(op, Operation)
+    assert isinstance(info, dict) and all(isinstance(v, (int, float, bool, np.number)) for v in info.values())
+
+    a = _run(sim, make(name, context=ctx, **SETTINGS[name]), day, start, seed=7)
+    b = _run(sim, make(name, context=ctx, **SETTINGS[name]), day, start, seed=7)
+    assert np.array_equal(a.operations, b.operations)                  # same seed, same decisions
+    assert np.array_equal(a.steps["cost_EUR"], b.steps["cost_EUR"])
+
+    if callable(getattr(ctrl, "get_state", None)):                       # a learned controller
+        learner = make(name, context=ctx, **SETTINGS[name])
+        _run(sim, learner, day, start, seed=1)
+        state = learner.get_state()
+        restored = make(name, context=ctx, **SETTINGS[name])
+        restored.set_state(state)
+        assert restored.get_state() == state
+        learner.reset(seed=11)                                           # reset keeps what was learned
+        assert learner.get_state() == state
+        x = _run(sim, learner, day, start, seed=11)
+        y = _run(sim, restored, day, start, seed=11)
+        assert np.array_equal(x.operations, y.operations)
+
+
+def test_itpi_reset_keeps_the_learned_weights_and_a_new_agent_starts_from_zero(sim, day, start):
+    agent = make("itpi", instruction_time_d=0.0)
+    _run(sim, agent, day, start, seed=0)
+    learned = np.array(agent.get_state()["weights_EUR"])
+    assert np.abs(learned).sum() > 0
+    agent.reset(seed=0)
+    assert np.array_equal(np.array(agent.get_state()["weights_EUR"]), learned)
+    assert np.abs(np.array(make("itpi").get_state()["weights_EUR"])).sum() == 0
+
+
+def test_spec_is_canonical_and_validated():
+    assert spec("itpi") == spec("itpi", gamma=0.92105) == spec("itpi", instruction_time_d=0)
+    assert spec("itpi", instruction_time_d=90) != spec("itpi", instruction_time_d=30)
+    assert spec("nmpc", horizon_d=0.5).settings_object().horizon_d == 0.5
+    with pytest.raises(ValueError, match=r"unknown setting\(s\) \['horizon'\]; valid: .*horizon_d"):
+        spec("nmpc", horizon=0.5)
+    with pytest.raises(ValueError, match="unknown controller 'pid'; registered: fixed, itpi, nmpc, operator"):
+        spec("pid")
+    with pytest.raises(ValueError, match="step must be in"):
+        spec("itpi", step=2.0)
+
+
+def test_parse_settings_takes_key_value_and_json():
+    assert parse_settings(["horizon_d=0.5", "forecast=perfect", '{"jit": false}']) == \
+        {"horizon_d": 0.5, "forecast": "perfect", "jit": False}
+    with pytest.raises(ValueError, match="must look like key=value"):
+        parse_settings(["horizon_d"])
+
+
+USER_CONTROLLER = '''
+from plant.control import FixedOperation
+from plant.system import DEFAULT_CLOSED_LOOP
+
+class Bang:
+    """Switches the DO set-point between low and high with the tank-5 ammonium."""
+    def __init__(self, low=1.0, high=2.5, threshold_g_m3=3.0):
+        self.low, self.high, self.threshold = low, high, threshold_g_m3
+        self.name = f"bang {low}/{high}"
+    def reset(self, *, seed=None):
+        pass
+    def act(self, obs):
+        sp = self.high if obs.get("tank5.S_NH") > self.threshold else self.low
+        return DEFAULT_CLOSED_LOOP.with_do_setpoint(sp), {"DO_setpoint_g_m3": sp}
+'''
+
+
+def test_a_user_controller_joins_by_import_path_and_its_code_is_in_the_key(tmp_path, monkeypatch, sim, day, start):
+    from experiments.store import settings_key
+    mod = tmp_path / "my_ctrl.py"
+    mod.write_text(USER_CONTROLLER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    s = spec("my_ctrl:Bang", high=3.0)
+    ctrl = s.build()
+    assert ctrl.name == "bang 1.0/3.0"
+    res = _run(sim, ctrl, day, start, seed=0)
+    assert set(np.unique(res.trace("DO5_setpoint_g_m3"))) <= {1.0, 3.0}
+    key = settings_key(s)
+    mod.write_text(USER_CONTROLLER.replace("threshold_g_m3=3.0", "threshold_g_m3=2.0"))
+    assert settings_key(spec("my_ctrl:Bang", high=3.0)) != key           # edited code: another key
+    with pytest.raises(ValueError, match="does not take the settings"):
+        make("my_ctrl:Bang", gain=2)
+    with pytest.raises(ValueError, match="cannot import module 'no_such_module'"):
+        spec("no_such_module:X")
+    with pytest.raises(ValueError, match="has no 'Nope'"):
+        spec("my_ctrl:Nope")

@@ -1,0 +1,134 @@
+"""The store: a run is reused for exactly the settings that made it, and never trusted when damaged."""
+import dataclasses
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from controllers.registry import spec
+from experiments.runs import RunSettings, SteadyStart
+from experiments.store import Store, StoreError, settings_key
+from plant.cost import CostParameters
+from plant.loops import LocalLoops
+from plant.parameters import ASM1Parameters, PlantParameters
+from plant.scenarios import RandomWeather, WeatherWeek
+from plant.simulate import SimulationResult
+from plant.system import PlantSetup, SolverSettings
+from plant.weather import WeatherSettings
+
+BASE = RunSettings(PlantSetup(), RandomWeather(2, 0), spec("itpi", instruction_time_d=1.0), CostParameters(),
+                   SteadyStart(1.2), seed=0)
+NMPC = dataclasses.replace(BASE, controller=spec("nmpc", forecast="diurnal"))
+R = dataclasses.replace
+
+
+def _changes():
+    """(what, changed settings, the same settings built again from scratch) for every kind of setting."""
+    p, loops = BASE.plant, BASE.plant.loops
+    return [
+        ("plant parameter", R(BASE, plant=R(p, params=R(p.params, asm1=R(p.params.asm1, mu_A=0.55)))),
+         R(BASE, plant=PlantSetup(PlantParameters(asm1=ASM1Parameters()), LocalLoops(), SolverSettings()))),
+        ("PI tuning", R(BASE, plant=R(p, loops=R(loops, do_tank5=R(loops.do_tank5, K=10.0)))),
+         R(BASE, plant=R(p, loops=LocalLoops()))),
+        ("ITPI setting", R(BASE, controller=spec("itpi", instruction_time_d=1.0, step=0.1)),
+         R(BASE, controller=spec("itpi", instruction_time_d=1))),
+        ("NMPC setting", R(NMPC, controller=spec("nmpc", forecast="diurnal", horizon_d=0.5)),
+         R(NMPC, controller=spec("nmpc", forecast="diurnal", horizon_d=1.0))),
+        ("price", R(BASE, cost=R(BASE.cost, price_energy_EUR_kWh=0.2)), R(BASE, cost=CostParameters())),
+        ("weather", R(BASE, scenario=RandomWeather(2, 0, WeatherSettings(p_dry=0.6, p_rain=0.3))),
+         R(BASE, scenario=RandomWeather(2, 0, WeatherSettings()))),
+        ("weather seed", R(BASE, scenario=RandomWeather(2, 1)), R(BASE, scenario=RandomWeather(2, 0))),
+        ("integrator tolerance", R(BASE, plant=R(p, solver=R(p.solver, rtol=1e-6))),
+         R(BASE, plant=R(p, solver=SolverSettings(rtol=1e-5)))),
+        ("controller seed", R(BASE, seed=1), R(BASE, seed=0)),
+        ("start state", R(BASE, start=SteadyStart(2.0)), R(BASE, start=SteadyStart(1.2, 7.0))),
+    ]
+
+
+def _fake_result(value: float) -> SimulationResult:
+    t = np.arange(3) / 96
+    return SimulationResult(t, None, None, None, None, ("dry",) * 3, {}, {}, {"cost_EUR": np.full(2, value)},
+                            {}, np.zeros(149))
+
+
+@pytest.mark.parametrize("what, changed, rebuilt", _changes(), ids=[c[0] for c in _changes()])
+def test_changing_a_setting_misses_the_store_and_changing_it_back_hits(tmp_path, what, changed, rebuilt):
+    store = Store(tmp_path)
+    base = NMPC if what == "NMPC setting" else BASE
+    store.save(base, _fake_result(1.0))
+    assert changed != base and settings_key(changed) != settings_key(base)
+    assert store.load(changed) is None                                   # changed: recompute
+    assert rebuilt == base and settings_key(rebuilt) == settings_key(base)
+    hit = store.load(rebuilt)                                            # back: the stored run
+    assert hit is not None and hit.steps["cost_EUR"][0] == 1.0
+
+
+def test_the_label_is_not_part_of_the_key_but_the_model_version_is(monkeypatch):
+    assert settings_key(R(BASE, label="other name")) == settings_key(BASE)
+    key = settings_key(BASE)
+    monkeypatch.setattr("experiments.store.MODEL_VERSION", "another")
+    assert settings_key(BASE) != key
+
+
+def test_official_files_are_keyed_by_content_not_location(tmp_path, bsm1_data):
+    for name in ("dryinfluent.ascii", "raininfluent.ascii"):
+        (tmp_path / name).write_bytes((bsm1_data / name).read_bytes())
+    here, there = WeatherWeek("rain", str(bsm1_data)), WeatherWeek("rain", str(tmp_path))
+    assert settings_key(here) == settings_key(there) != settings_key(WeatherWeek("rain"))
+    (tmp_path / "raininfluent.ascii").write_bytes((bsm1_data / "raininfluent.ascii").read_bytes() + b"\n0 0\n")
+    assert settings_key(WeatherWeek("rain", str(tmp_path))) != settings_key(here)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "bitflip", "garbage", "empty"])
+def test_a_damaged_file_is_named_and_not_trusted(tmp_path, damage):
+    store = Store(tmp_path)
+    path = store.save(BASE, _fake_result(2.0))
+    data = bytearray(path.read_bytes())
+    if damage == "truncate":
+        data = data[: len(data) // 2]
+    elif damage == "bitflip":
+        data[len(data) // 2] ^= 0xFF
+    elif damage == "garbage":
+        data = bytearray(b"corrupted")
+    else:
+        data = bytearray()
+    path.write_bytes(bytes(data))
+    with pytest.warns(RuntimeWarning, match=path.name):
+        assert store.load(BASE) is None
+
+
+def test_a_file_with_other_settings_under_this_key_is_not_trusted(tmp_path):
+    store = Store(tmp_path)
+    other = R(BASE, seed=5)
+    store.save(other, _fake_result(3.0))
+    store.path(other).rename(store.path(BASE))
+    with pytest.warns(RuntimeWarning, match="other settings"):
+        assert store.load(BASE) is None
+
+
+def test_stored_settings_are_readable_json(tmp_path):
+    store = Store(tmp_path)
+    path = store.save(BASE, _fake_result(1.0))
+    side = json.loads(path.with_suffix(".json").read_text())
+    assert side["controller"]["name"] == "itpi" and side["plant"]["loops"]["do_tank5"]["K"] == 25.0
+    assert SimulationResult.load(path).meta["settings"] == side
+
+
+def test_save_is_atomic_and_leaves_no_temporary_files(tmp_path):
+    store = Store(tmp_path)
+    store.save(BASE, _fake_result(1.0))
+    store.save(BASE, _fake_result(4.0))
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".json", ".npz"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert store.load(BASE).steps["cost_EUR"][0] == 4.0
+
+
+def test_an_unusable_store_folder_fails_at_once(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(StoreError, match="is not a folder"):
+        Store(blocker)
+    with pytest.raises(StoreError, match="not writable"):
+        Store(blocker / "sub")                       # a folder below a file cannot be made
