@@ -36,14 +36,16 @@ from plant.components import IDX, N_COMP, N_LAYERS, N_PLANT_STATES, N_TANKS, SOL
     settler_soluble_index, settler_tss_index
 from plant.cost import CostParameters, plant_cost_rates
 from plant.evaluation import tkn
+from plant.control import Observation
 from plant.influent import Influent
+from plant.loops import LocalLoops, pi_law
+from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
 from plant.parameters import SettlerParameters
 from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
-from .base import Observation
-
 FORECAST_MODES = ("perfect", "diurnal", "persistence")
 _DO5 = reactor_index(5, "S_O")
+_U = {name: i for i, name in enumerate(INPUT_NAMES)}
 SETTLER_KEPT = ("S_NO", "S_NH", "S_ND")
 """Settler solubles kept dynamic: the ones the effluent fines see (N_tot = S_NO + TKN)."""
 SETTLER_KEPT_LAYERS = tuple(range(SettlerParameters().feed_index_top + 1))
@@ -192,12 +194,11 @@ def reduced_model(model, cost: CostParameters, smoothing: float, nitrate_loop=No
     z = the 49 plant states of STATE_INDICES and the integral of the nitrate PI loop, which sets
     Q_a as in the plant (``nitrate_loop``: its PIParameters and set-point; None holds u's Q_a).
     """
-    from plant.loops import pi_law
     z = ca.SX.sym("z", len(STATE_INDICES) + 1)
     sp = ca.SX.sym("sp")
     pf = ca.SX.sym("p", len(FROZEN_INDICES))
-    u = ca.SX.sym("u", 8)
-    d = ca.SX.sym("d", 14)
+    u = ca.SX.sym("u", N_INPUTS)
+    d = ca.SX.sym("d", N_INFLUENT)
     x = ca.SX.zeros(N_PLANT_STATES)
     for k, i in enumerate(STATE_INDICES):
         x[i] = z[k]
@@ -212,11 +213,14 @@ def reduced_model(model, cost: CostParameters, smoothing: float, nitrate_loop=No
         pi, no_sp = nitrate_loop
         q_a, d_int = pi_law(no_sp, x[reactor_index(2, "S_NO")], z[-1], pi)
     else:
-        q_a, d_int = u[0], 0
-    u0 = ca.vertcat(q_a, u[1:7], 0)
-    f0 = model.rhs(x, u0, d)[_DO5]
+        q_a, d_int = u[_U["Q_a"]], 0
+
+    def inputs(kla5):  # u with Q_a from the loop and KLa5 replaced
+        return ca.vertcat(*[q_a if n == "Q_a" else kla5 if n == "KLa5" else u[_U[n]] for n in INPUT_NAMES])
+
+    f0 = model.rhs(x, inputs(0), d)[_DO5]
     kla5 = -f0 / (model.params.S_O_sat - sp)  # holds dS_O5/dt = 0
-    uk = ca.vertcat(q_a, u[1:7], kla5)
+    uk = inputs(kla5)
     dz = ca.vertcat(model.rhs(x, uk, d)[list(STATE_INDICES)], d_int)
     energy, sludge, fines = plant_cost_rates(model, x, uk, d, cost, smooth_width=smoothing)
     eff = model.streams(x, uk, d)[0]
@@ -249,7 +253,8 @@ class EconomicNMPC:
 
     def __init__(self, model, settings: NMPCSettings | None = None, cost: CostParameters | None = None,
                  forecast: Forecast | None = None, base: Operation = DEFAULT_CLOSED_LOOP,
-                 name: str | None = None, ipopt_options: dict | None = None, jit: bool = False):
+                 name: str | None = None, ipopt_options: dict | None = None, jit: bool = False,
+                 loops: LocalLoops | None = None):
         self.settings = s = settings or NMPCSettings()
         self.cost = cost or CostParameters()
         if forecast is None:
@@ -266,8 +271,8 @@ class EconomicNMPC:
         self.base = base
         self.model = model
         self.name = name or f"NMPC ({s.forecast} forecast)"
-        from plant.loops import bsm1_nitrate_pi
-        loop = ((bsm1_nitrate_pi(), base.NO_setpoint_g_m3)
+        self.nitrate_pi = (loops or LocalLoops()).nitrate_tank2  # the plant's own nitrate loop
+        loop = ((self.nitrate_pi, base.NO_setpoint_g_m3)
                 if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
         self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, loop)
         self.jit_used = False
@@ -376,7 +381,7 @@ class EconomicNMPC:
         """Solve the NLP at the observation; returns the plan and solver information."""
         s = self.settings
         x = np.asarray(obs.state, float)[:N_PLANT_STATES]
-        z0 = np.r_[np.maximum(x[list(STATE_INDICES)], 0.0), float(obs.state[N_PLANT_STATES + 3])]
+        z0 = np.r_[np.maximum(x[list(STATE_INDICES)], 0.0), obs.get("loop.I_NO2")]
         pf = x[list(FROZEN_INDICES)]
         u = self._inputs_of(obs)
         D = self.forecast(obs.t_d, obs.influent, obs.t_d + self._times)
@@ -430,16 +435,14 @@ class EconomicNMPC:
 
     def _inputs_of(self, obs: Observation) -> np.ndarray:
         """The plant inputs at the observation (Q_a from the nitrate loop's current output)."""
-        from plant.loops import bsm1_nitrate_pi, pi_law
-        x = np.asarray(obs.state, float)
         op = self.base
         if op.NO_setpoint_g_m3 is not None:
-            q_a = float(pi_law(op.NO_setpoint_g_m3, x[reactor_index(2, "S_NO")], x[N_PLANT_STATES + 3],
-                               bsm1_nitrate_pi())[0])
+            q_a = float(pi_law(op.NO_setpoint_g_m3, obs.get("tank2.S_NO"), obs.get("loop.I_NO2"), self.nitrate_pi)[0])
         else:
             q_a = op.Q_a_m3_d
-        kla = list(op.KLa_d)
-        return np.array([q_a, op.Q_r_m3_d, op.Q_w_m3_d, *kla])
+        values = {"Q_a": q_a, "Q_r": op.Q_r_m3_d, "Q_w": op.Q_w_m3_d,
+                  **{f"KLa{k + 1}": v for k, v in enumerate(op.KLa_d)}}
+        return np.array([values[n] for n in INPUT_NAMES], float)
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         s = self.settings

@@ -35,11 +35,13 @@ from .operator import Operator, OperatorSettings
 @dataclass(frozen=True)
 class ControllerContext:
     """What a controller may need of the run it joins: the plant model (``plant.model.PlantModel``),
-    the influent the plant will see (for a perfect forecast) and the operation-cost parameters."""
+    the influent the plant will see (for a perfect forecast), the operation-cost parameters and the
+    tunings of the plant's local loops (``plant.loops.LocalLoops``)."""
 
     model: Any = None
     influent: Any = None
     cost: Any = None
+    loops: Any = None
 
     def plant_model(self):
         if self.model is not None:
@@ -79,7 +81,7 @@ def _itpi(settings: ITPISettings, context: ControllerContext):
 
 def _nmpc(settings: NMPCSettings, context: ControllerContext):
     forecast = make_forecast(settings.forecast, context.influent)
-    return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast)
+    return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast, loops=context.loops)
 
 
 @dataclass(frozen=True)

@@ -82,7 +82,7 @@ def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
 
 
 def controller_for(rs: RunSettings, sim, influent, store=None):
-    ctrl = rs.controller.build(ControllerContext(model=sim.model, influent=influent, cost=rs.cost))
+    ctrl = rs.controller.build(ControllerContext(model=sim.model, influent=influent, cost=rs.cost, loops=sim.loops))
     if rs.trained_by is not None:
         teacher = (store.get_or_run(rs.trained_by, execute, store=store) if store is not None
                    else execute(rs.trained_by))

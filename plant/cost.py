@@ -16,10 +16,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
-from .components import IDX
-from .evaluation import quality_variables, tkn, tss
+from .components import N_COMP, N_PLANT_STATES
+from .evaluation import _get, energy_rates_kWh_d, tkn, tss
+from .model import INPUT_NAMES
 from .parameters import EvaluationParameters, PlantParameters, _check_fields
 
 
@@ -40,19 +42,17 @@ class Fine:
 @dataclass(frozen=True)
 class CostParameters:
     """Prices and fines. price_energy_EUR_kWh (Stare et al. 2007: 0.1), price_sludge_EUR_kg
-    (0.5 EUR/kg SS), price_carbon_EUR_kg (EUR/kg COD, unused in BSM1 default), fine_S_NH,
+    (0.5 EUR/kg SS), fine_S_NH,
     fine_N_tot (``Fine``), form: 'consistent' or 'authors'."""
 
     price_energy_EUR_kWh: float = 0.1
     price_sludge_EUR_kg: float = 0.5
-    price_carbon_EUR_kg: float = 0.0
     fine_S_NH: Fine = Fine(da=4.0, b0=2.7, db=12.0, limit=4.0)
     fine_N_tot: Fine = Fine(da=2.7, b0=1.4, db=8.1, limit=18.0)
     form: str = "consistent"
 
     def __post_init__(self):
-        _check_fields(self, nonnegative=("price_energy_EUR_kWh", "price_sludge_EUR_kg",
-                                         "price_carbon_EUR_kg"))
+        _check_fields(self, nonnegative=("price_energy_EUR_kWh", "price_sludge_EUR_kg"))
         if self.form not in ("consistent", "authors"):
             raise ValueError(f"CostParameters.form must be 'consistent' or 'authors', got {self.form!r}")
 
@@ -62,36 +62,48 @@ class CostParameters:
         return cls(fine_N_tot=Fine(da=2.7, b0=1.4, db=8.1, limit=12.0), form="authors")
 
 
-def fine_rate(C: np.ndarray, Q_e: np.ndarray, fine: Fine) -> np.ndarray:
-    """Fine [EUR/d] for effluent concentration C [g/m3] at effluent flow Q_e [m3/d]."""
-    C = np.asarray(C, float)
-    per_m3 = np.where(C <= fine.limit, fine.da * C,
-                      fine.da * fine.limit + fine.b0 + fine.db * (C - fine.limit))
-    return np.asarray(Q_e, float) / 1000.0 * per_m3
+class _Numeric:
+    """The operations the cost terms need, for numbers (numpy)."""
+    where, fmax, log1p, exp, fabs = np.where, np.maximum, np.log1p, np.exp, np.abs
 
 
-def cost_rates(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameters | None = None,
-               plant: PlantParameters | None = None, ev: EvaluationParameters | None = None) -> dict:
-    """Operation-cost terms [EUR/d] of rows of samples (effluent, underflow: (n, 13) g/m3;
-    flows (n,) m3/d; KLa (n, 5) 1/d). Returns energy, sludge, fines and total."""
-    cost = cost or CostParameters()
-    plant = plant or PlantParameters()
-    ev = ev or EvaluationParameters()
-    effluent, underflow = np.atleast_2d(effluent), np.atleast_2d(underflow)
-    KLa = np.atleast_2d(KLa)
-    V = np.asarray(plant.volumes_m3)
-    pf = dict(ev.pump_kWh_m3)
-    aeration = plant.S_O_sat / 1800.0 * (KLa @ V)                                # kWh/d
-    pumping = pf["Q_a"] * Q_a + pf["Q_r"] * Q_r + pf["Q_w"] * Q_w                # kWh/d
-    mixing = 24.0 * ev.mixing_kW_m3 * ((KLa < ev.mixing_KLa_threshold_d) @ V)   # kWh/d
+class _Symbolic:
+    """The same operations for CasADi expressions."""
+    where, fmax, log1p, exp, fabs = ca.if_else, ca.fmax, ca.log1p, ca.exp, ca.fabs
+
+
+def fine_rate(C, Q_e, fine: Fine, smooth_width: float | None = None, xp=_Numeric):
+    """Fine [EUR/d] for effluent concentration C [g/m3] at effluent flow Q_e [m3/d].
+
+    With ``smooth_width`` [g/m3] the kink and the jump at the limit are smoothed (softplus and
+    logistic over that width) for gradient-based optimisers. ``xp``: ``_Numeric`` or ``_Symbolic``.
+    """
+    if smooth_width is None:
+        per_m3 = xp.where(C <= fine.limit, fine.da * C, fine.da * fine.limit + fine.b0 + fine.db * (C - fine.limit))
+    else:
+        z = (C - fine.limit) / smooth_width
+        softplus = smooth_width * (xp.fmax(z, 0) + xp.log1p(xp.exp(-xp.fabs(z))))
+        per_m3 = fine.da * C + (fine.db - fine.da) * softplus + fine.b0 / (1 + xp.exp(-z))
+    return Q_e / 1000.0 * per_m3
+
+
+def cost_terms(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameters, plant: PlantParameters,
+               ev: EvaluationParameters, smooth_width: float | None = None, xp=_Numeric) -> dict:
+    """The operation-cost terms [EUR/d] -- the one place their formulas are, for numbers and symbols.
+
+    effluent, underflow: 13-component concentrations [g/m3] (numpy rows or CasADi vectors); flows
+    [m3/d]; KLa: the five tanks' KLa [1/d] indexable by tank. Returns energy, sludge, fines, total
+    [EUR/d] and the physical rates (aeration, pumping, mixing [kWh/d], sludge [kg SS/d]).
+    """
+    aeration, pumping, mixing = energy_rates_kWh_d(KLa, Q_a, Q_r, Q_w, plant, ev, where=xp.where)
     tss_w, tss_e = tss(underflow), tss(effluent)
     if cost.form == "consistent":
         sludge_kg_d = (tss_w * Q_w + tss_e * Q_e) / 1000.0
     else:
         sludge_kg_d = tss_w + tss_e
-    qv = quality_variables(effluent, plant.asm1, ev.f_BOD_effluent)
-    fines = fine_rate(effluent[:, IDX["S_NH"]], Q_e, cost.fine_S_NH) + \
-        fine_rate(qv["N_tot"], Q_e, cost.fine_N_tot)
+    n_tot = tkn(effluent, plant.asm1) + _get(effluent, "S_NO")
+    fines = (fine_rate(_get(effluent, "S_NH"), Q_e, cost.fine_S_NH, smooth_width, xp)
+             + fine_rate(n_tot, Q_e, cost.fine_N_tot, smooth_width, xp))
     if cost.form == "authors":
         fines = fines / 10.0
     energy = cost.price_energy_EUR_kWh * (aeration + pumping + mixing)
@@ -101,59 +113,32 @@ def cost_rates(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameter
             "pumping_kWh_d": pumping, "mixing_kWh_d": mixing, "sludge_kg_d": sludge_kg_d}
 
 
-
-
-def _fine_expr(C, Q_e, fine: Fine, smooth_width: float | None = None):
-    """Fine rate [EUR/d] as a CasADi expression; with ``smooth_width`` [g/m3] the kink and the jump
-    at the limit are smoothed (softplus and logistic over that width) for gradient-based optimisers."""
-    import casadi as ca
-    if smooth_width is None:
-        per_m3 = ca.if_else(C <= fine.limit, fine.da * C,
-                            fine.da * fine.limit + fine.b0 + fine.db * (C - fine.limit))
-    else:
-        z = (C - fine.limit) / smooth_width
-        softplus = smooth_width * (ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z))))
-        per_m3 = fine.da * C + (fine.db - fine.da) * softplus + fine.b0 / (1 + ca.exp(-z))
-    return Q_e / 1000.0 * per_m3
+def cost_rates(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameters | None = None,
+               plant: PlantParameters | None = None, ev: EvaluationParameters | None = None) -> dict:
+    """Operation-cost terms [EUR/d] of rows of samples (effluent, underflow: (n, 13) g/m3;
+    flows (n,) m3/d; KLa (n, 5) 1/d). Returns energy, sludge, fines and total (see ``cost_terms``)."""
+    effluent, underflow = np.atleast_2d(np.asarray(effluent, float)), np.atleast_2d(np.asarray(underflow, float))
+    KLa = np.atleast_2d(np.asarray(KLa, float))
+    flows = [np.asarray(q, float) for q in (Q_e, Q_w, Q_a, Q_r)]
+    return cost_terms(effluent, flows[0], underflow, flows[1], flows[2], flows[3], KLa.T,
+                      cost or CostParameters(), plant or PlantParameters(), ev or EvaluationParameters())
 
 
 def plant_cost_rates(model, x, u, d, cost: CostParameters | None = None,
                      ev: EvaluationParameters | None = None, smooth_width: float | None = None):
     """[energy, sludge, fines] cost rates [EUR/d] as CasADi expressions of the plant state x (145),
-    inputs u (8) and influent d (14), from the one plant model's streams."""
-    import casadi as ca
-    from .components import N_COMP
-    from .model import tss_of
-    cost = cost or CostParameters()
-    ev = ev or EvaluationParameters()
-    plant = model.params
+    inputs u (8, ``plant.model.INPUT_NAMES``) and influent d (14), from the one plant model's streams."""
     eff, und, _, _ = model.streams(x, u, d)
-    Q_a, Q_r, Q_w, KLa = u[0], u[1], u[2], [u[3 + k] for k in range(5)]
-    Q_e = eff[N_COMP]
-    V = plant.volumes_m3
-    pf = dict(ev.pump_kWh_m3)
-    aeration = plant.S_O_sat / 1800.0 * sum(V[k] * KLa[k] for k in range(5))
-    pumping = pf["Q_a"] * Q_a + pf["Q_r"] * Q_r + pf["Q_w"] * Q_w
-    mixing = 24.0 * ev.mixing_kW_m3 * sum(ca.if_else(KLa[k] < ev.mixing_KLa_threshold_d, V[k], 0)
-                                          for k in range(5))
-    tss_w, tss_e = tss_of(und), tss_of(eff)
-    sludge_kg_d = (tss_w * Q_w + tss_e * Q_e) / 1000.0 if cost.form == "consistent" else tss_w + tss_e
-    c = eff[:N_COMP]
-    n_tot = tkn(c, plant.asm1) + c[IDX["S_NO"]]
-    fines = (_fine_expr(c[IDX["S_NH"]], Q_e, cost.fine_S_NH, smooth_width)
-             + _fine_expr(n_tot, Q_e, cost.fine_N_tot, smooth_width))
-    if cost.form == "authors":
-        fines = fines / 10.0
-    energy = cost.price_energy_EUR_kWh * (aeration + pumping + mixing)
-    sludge = cost.price_sludge_EUR_kg * sludge_kg_d
-    return energy, sludge, fines
+    inp = {name: u[i] for i, name in enumerate(INPUT_NAMES)}
+    terms = cost_terms(eff[:N_COMP], eff[N_COMP], und[:N_COMP], inp["Q_w"], inp["Q_a"], inp["Q_r"],
+                       [inp[f"KLa{k}"] for k in range(1, 6)], cost or CostParameters(), model.params,
+                       ev or EvaluationParameters(), smooth_width, _Symbolic)
+    return terms["energy_EUR_d"], terms["sludge_EUR_d"], terms["fines_EUR_d"]
 
 
 def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationParameters | None = None):
     """CasADi Function (xs, op, d) -> [energy, sludge, fines, total] cost rates [EUR/d] of the
     integrated system ``sim``: the same terms as ``cost_rates``, built from the one plant model."""
-    import casadi as ca
-    from .components import N_PLANT_STATES
     xs = ca.SX.sym("xs", sim.f.size1_in(0))
     op = ca.SX.sym("op", sim.f.size1_in(1))
     d = ca.SX.sym("d", sim.f.size1_in(2))
@@ -205,5 +190,5 @@ class StepCost:
         return dict(zip(self.TERMS, r.tolist()))
 
 
-__all__ = ["CostParameters", "Fine", "cost_rates", "fine_rate", "cost_rate_function", "plant_cost_rates",
-           "StepCost"]
+__all__ = ["CostParameters", "Fine", "cost_rates", "cost_terms", "fine_rate", "cost_rate_function",
+           "plant_cost_rates", "StepCost"]

@@ -51,6 +51,22 @@ def quality_variables(c: np.ndarray, asm1, bod_factor: float) -> dict:
             "BOD5": bod5(c, asm1, bod_factor), "S_NH": c[..., IDX["S_NH"]], "S_NO": c[..., IDX["S_NO"]]}
 
 
+def energy_rates_kWh_d(KLa, Q_a, Q_r, Q_w, plant: PlantParameters, ev: EvaluationParameters,
+                       where=np.where) -> tuple:
+    """(aeration, pumping, mixing) energy rates [kWh/d] (BSM1 2008): the one place these formulas are.
+
+    KLa: the five tanks' KLa [1/d], indexable by tank (k = 0..4) -- columns of numpy rows or CasADi
+    scalars; Q_a, Q_r, Q_w [m3/d]; ``where``: ``np.where`` for numbers, ``casadi.if_else`` for symbols.
+    """
+    V = plant.volumes_m3
+    aeration = plant.S_O_sat / 1800.0 * sum(V[k] * KLa[k] for k in range(len(V)))   # S_O_sat/(1.8*1000) * V KLa
+    pf = dict(ev.pump_kWh_m3)
+    pumping = pf["Q_a"] * Q_a + pf["Q_r"] * Q_r + pf["Q_w"] * Q_w
+    mixing = 24.0 * ev.mixing_kW_m3 * sum(where(KLa[k] < ev.mixing_KLa_threshold_d, V[k], 0.0)
+                                          for k in range(len(V)))
+    return aeration, pumping, mixing
+
+
 def quality_index(c, Q, dt, asm1, ev: EvaluationParameters, bod_factor) -> float:
     """EQI or IQI [kg PU/d]: weighted pollution load averaged over the window."""
     qv = quality_variables(c, asm1, bod_factor)
@@ -98,7 +114,6 @@ def assess(inp: EvaluationInput, plant: PlantParameters | None = None,
     ev = ev or EvaluationParameters()
     asm1, dt = plant.asm1, inp.dt
     T = dt * inp.Q_e.size
-    V = np.asarray(plant.volumes_m3)
     c_in, Q_in = inp.influent[:, :N_COMP], inp.influent[:, N_COMP]
     out: dict = {}
 
@@ -129,12 +144,10 @@ def assess(inp: EvaluationInput, plant: PlantParameters | None = None,
     out["sludge_to_effluent_kg_d"] = to_eff
     out["SP_total_kg_d"] = sp + to_eff
 
-    out["AE_kWh_d"] = float(plant.S_O_sat / (1.8 * 1000.0 * T) * np.sum(inp.KLa @ V) * dt)
-    pf = dict(ev.pump_kWh_m3)
-    out["PE_kWh_d"] = float(np.sum(pf["Q_a"] * inp.Q_a + pf["Q_r"] * inp.Q_r + pf["Q_w"] * inp.Q_w)
-                            * dt / T)
-    unaerated = inp.KLa < ev.mixing_KLa_threshold_d
-    out["ME_kWh_d"] = float(24.0 * ev.mixing_kW_m3 * np.sum(unaerated @ V) * dt / T)
+    aeration, pumping, mixing = energy_rates_kWh_d(inp.KLa.T, inp.Q_a, inp.Q_r, inp.Q_w, plant, ev)
+    out["AE_kWh_d"] = float(np.sum(aeration) * dt / T)
+    out["PE_kWh_d"] = float(np.sum(pumping) * dt / T)
+    out["ME_kWh_d"] = float(np.sum(mixing) * dt / T)
     out["EC_kgCOD_d"] = 0.0
     out["OCI"] = (out["AE_kWh_d"] + out["PE_kWh_d"] + ev.oci_sludge_weight * sp
                   + ev.oci_carbon_weight * out["EC_kgCOD_d"] + out["ME_kWh_d"])
@@ -165,5 +178,5 @@ def influent_statistics(c_in: np.ndarray, Q_in: np.ndarray) -> dict:
     return stats
 
 
-__all__ = ["assess", "EvaluationInput", "quality_variables", "tss", "cod", "tkn", "bod5",
+__all__ = ["assess", "EvaluationInput", "quality_variables", "tss", "cod", "tkn", "bod5", "energy_rates_kWh_d",
            "violations", "influent_statistics"]

@@ -12,8 +12,13 @@ import casadi as ca
 import control
 import numpy as np
 
+from .builtin_influent import builtin_influent
 from .components import N_LAYERS, N_PLANT_STATES, N_TANKS, SOLUBLES, reactor_index, settler_soluble_index, state_names
+from .control import FixedOperation
 from .model import N_INFLUENT, N_INPUTS
+from .simulate import simulate
+from .steady_state import steady_state
+from .system import DEFAULT_CLOSED_LOOP
 
 INPUT_NAMES = ("Q_a", "Q_r", "Q_w", "KLa1", "KLa2", "KLa3", "KLa4", "KLa5")
 _STATE_INDEX = {n: i for i, n in enumerate(state_names())}
@@ -55,12 +60,6 @@ def _jacobian_function(model) -> ca.Function:
                                               [f, ca.jacobian(f, x), ca.jacobian(f, u)],
                                               ["x", "u", "d"], ["f", "A", "B"]))
     return _JACOBIANS[key][1]
-
-
-def residual(model, point: OperatingPoint) -> float:
-    """max |dx/dt| of the plant at the point [state units/d]."""
-    f, _, _ = _jacobian_function(model)(point.x, point.u, point.d)
-    return float(np.abs(np.asarray(f)).max())
 
 
 def linearize(model, point: OperatingPoint, inputs=("KLa5",), outputs=("tank5.S_O",),
@@ -127,12 +126,6 @@ def operating_points(sim, setpoint_g_m3: float = 1.5) -> list[OperatingPoint]:
     - 'dry low load' / 'dry high load': the plant on the second built-in dry day at the samples of
       lowest and highest KLa5 (the oxygen demand the DO loop sees), with that sample's influent.
     """
-    from .builtin_influent import builtin_influent
-    from .simulate import simulate
-    from .steady_state import steady_state
-    from .system import DEFAULT_CLOSED_LOOP
-    from .control import FixedOperation
-
     op = DEFAULT_CLOSED_LOOP.with_do_setpoint(setpoint_g_m3)
     week = builtin_influent(["dry"] * 7)
     d_mean = week.data.mean(axis=0)
@@ -143,12 +136,12 @@ def operating_points(sim, setpoint_g_m3: float = 1.5) -> list[OperatingPoint]:
     days = builtin_influent(["dry"] * 2)
     res = simulate(sim, FixedOperation(op), days, xs)
     k0 = len(days) // 2
-    kla5 = res.inputs[k0:-1, 7]
+    kla5 = res.trace("KLa5")[k0:-1]
     for name, k in (("dry low load", k0 + int(np.argmin(kla5))), ("dry high load", k0 + int(np.argmax(kla5)))):
         points.append(OperatingPoint(name, res.states[k, :N_PLANT_STATES], res.inputs[k], res.influent[k], False,
-                                     f"dry day at t = {res.t_d[k]:.3f} d, KLa5 = {res.inputs[k, 7]:.0f} 1/d"))
+                                     f"dry day at t = {res.t_d[k]:.3f} d, KLa5 = {kla5[k - k0]:.0f} 1/d"))
     return points
 
 
-__all__ = ["OperatingPoint", "linearize", "operating_points", "residual", "frozen_steady_state",
+__all__ = ["OperatingPoint", "linearize", "operating_points", "frozen_steady_state",
            "soluble_state_indices", "INPUT_NAMES"]

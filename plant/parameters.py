@@ -160,12 +160,7 @@ class EvaluationParameters:
     oci_carbon_weight: float = 3.0
     f_BOD_effluent: float = 0.25
     f_BOD_influent: float = 0.65
-    t_start_d: float = 7.0
-    t_end_d: float = 14.0
 
     def __post_init__(self):
         _check_fields(self, nonnegative=("mixing_kW_m3", "mixing_KLa_threshold_d"))
-        if not self.t_end_d > self.t_start_d:
-            raise ValueError(
-                f"EvaluationParameters.t_end_d ({self.t_end_d}) must be > t_start_d ({self.t_start_d})")
 
