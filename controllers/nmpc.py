@@ -41,7 +41,7 @@ from plant.influent import Influent
 from plant.loops import LocalLoops, pi_law
 from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
 from plant.parameters import SettlerParameters
-from plant.system import DEFAULT_CLOSED_LOOP, Operation
+from plant.system import DEFAULT_CLOSED_LOOP, Operation, _jit_options, jit_build_dir
 
 FORECAST_MODES = ("perfect", "diurnal", "persistence")
 _DO5 = reactor_index(5, "S_O")
@@ -328,13 +328,13 @@ class EconomicNMPC:
                 "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"}
         opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v for k, v in ipopt_options.items()})
         if jit:
-            from plant.system import _jit_options
             jo = _jit_options()
             if jo is not None:
                 opts.update(jo)
                 self.jit_used = True
         nlp = {"x": w, "p": p, "f": J, "g": g_all}
-        self._solver = ca.nlpsol("nmpc", "ipopt", nlp, opts)
+        with jit_build_dir():
+            self._solver = ca.nlpsol("nmpc", "ipopt", nlp, opts)
         # warm start with the previous multipliers and a small barrier parameter
         warm_opts = dict(opts, **{"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,
                                   "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,

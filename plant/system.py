@@ -7,6 +7,7 @@ loop is off its manipulated variable takes the manual value.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import shutil
@@ -156,9 +157,24 @@ def _jit_options() -> dict | None:
             _JIT_WARNED = True
         return None
     return {"jit": True, "compiler": "shell",
-            "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False,
-                            "directory": tempfile.gettempdir()},
-            "jit_temp_suffix": True}
+            "jit_options": {"compiler": compiler, "flags": ["-O2"], "verbose": False},
+            "jit_name": "wwtp_bench_jit", "jit_temp_suffix": True}
+
+
+@contextlib.contextmanager
+def jit_build_dir():
+    """Build JIT code in the temporary folder ``<tmp>/wwtp_bench_jit``: CasADi writes the generated C
+    file and the library into the current folder (its ``jit_name`` is relative to it), which must not
+    be the user's. File names carry random suffixes, so processes can share the folder; CasADi removes
+    its files when the function is freed."""
+    here = os.getcwd()
+    build = os.path.join(tempfile.gettempdir(), "wwtp_bench_jit")
+    os.makedirs(build, exist_ok=True)
+    os.chdir(build)
+    try:
+        yield build
+    finally:
+        os.chdir(here)
 
 
 @dataclass(frozen=True)
@@ -238,7 +254,8 @@ class Simulator:
             jo = _jit_options()
             if jo is not None:
                 try:
-                    integ = ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, {**opts, **jo})
+                    with jit_build_dir():
+                        integ = ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, {**opts, **jo})
                     self.jit_used = True
                     return integ
                 except RuntimeError as exc:  # compiler present but unusable
