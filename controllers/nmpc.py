@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from plant.builtin_influent import builtin_influent
-from plant.components import IDX, N_COMP, N_LAYERS, N_PLANT_STATES, N_TANKS, SOLUBLES, reactor_index, \
+from plant.components import IDX, N_COMP, N_LAYERS, N_PLANT_STATES, N_TANKS, PARTICULATES, SOLUBLES, reactor_index, \
     settler_soluble_index, settler_tss_index
 from plant.cost import CostParameters, plant_cost_rates
 from plant.evaluation import tkn
@@ -179,7 +179,6 @@ def make_forecast(mode: str, influent: Influent | None = None) -> Forecast:
 # ----------------------------------------------------------------------------- prediction model
 
 def _frozen_indices() -> list[int]:
-    from plant.components import PARTICULATES
     idx = [reactor_index(t, c) for t in range(1, N_TANKS + 1) for c in PARTICULATES]
     return idx + [settler_tss_index(j) for j in range(N_LAYERS)]
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from plant.control import Controller, FixedOperation
+from plant.model import build_plant_model
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 
 from .itpi import ITPIAgent, ITPISettings
@@ -46,7 +47,6 @@ class ControllerContext:
     def plant_model(self):
         if self.model is not None:
             return self.model
-        from plant.model import build_plant_model
         return build_plant_model()
 
 

@@ -24,6 +24,8 @@ from queue import Empty
 
 from tqdm import tqdm
 
+from plant.influent import STEPS_PER_DAY
+
 from .runs import execute
 
 PROGRESS_EVERY_STEPS = 96 * 5  # a worker reports every 5 simulated days
@@ -98,7 +100,6 @@ class _Job:
 
 
 def _steps(rs) -> int:
-    from plant.influent import STEPS_PER_DAY
     if rs.days is not None:
         return int(round(rs.days * STEPS_PER_DAY))
     sc = rs.scenario

@@ -11,7 +11,7 @@ import numpy as np
 
 from .components import N_COMP, N_PLANT_STATES
 from .control import Observation
-from .evaluation import EvaluationInput, assess
+from .evaluation import EvaluationInput, assess, tss
 from .influent import Influent
 from .model import INPUT_NAMES
 from .system import N_OPERATION, OP, SYSTEM_STATE_INDEX, Operation, PlantError, Simulator
@@ -228,7 +228,6 @@ def stream_samples(sim: Simulator, result: SimulationResult, k0: int, k1: int):
 
 def tss_inventory_kg(sim: Simulator, x: np.ndarray) -> float:
     """TSS mass [kg SS] in the reactors and the settler for plant/system state ``x``."""
-    from .evaluation import tss
     p = sim.params
     c = x[:5 * N_COMP].reshape(5, N_COMP)
     reactors = float(np.sum(tss(c) * np.asarray(p.volumes_m3)))

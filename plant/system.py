@@ -19,8 +19,8 @@ import casadi as ca
 import numpy as np
 
 from .loops import LocalLoops, pi_law
-from .components import N_INFLUENT, N_PLANT_STATES, state_names
-from .components import reactor_index
+from .components import (N_INFLUENT, N_PLANT_STATES, SOLUBLES, reactor_index, settler_soluble_index,
+                         settler_tss_index, state_names)
 from .model import PlantModel, build_plant_model
 from .parameters import PlantParameters
 
@@ -313,7 +313,6 @@ def _simulator_for(setup: PlantSetup) -> Simulator:
 
 def initial_guess_state() -> np.ndarray:
     """A rough plant state of typical BSM1 magnitudes, the start of the steady-state search."""
-    from .components import SOLUBLES, settler_soluble_index, settler_tss_index
     guess = dict(S_I=30, S_S=5, X_I=1000, X_S=100, X_BH=2500, X_BA=150, X_P=450, S_O=1, S_NO=5,
                  S_NH=5, S_ND=1, X_ND=5, S_ALK=5)
     x = np.zeros(N_SYSTEM_STATES)

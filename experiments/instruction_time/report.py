@@ -9,6 +9,7 @@ import dataclasses
 from pathlib import Path
 
 from plant.model import INPUT_NAMES
+from plant.parameters import PlantParameters
 from plant.weather import WeatherSettings
 
 from ..paths import shown
@@ -61,7 +62,6 @@ def _changed(obj, default) -> str:
 
 def setup_sections(settings: StudySettings, seeds: list, store: Store, command: str = "") -> list:
     """The report's first page, from the settings that ran."""
-    from plant.parameters import PlantParameters
     plant = settings.plant
     loops, solver = plant.loops, plant.solver
     cost = settings.cost
