@@ -41,6 +41,8 @@ OPERATION_SLOTS = (
 )
 """Named slots of the numeric operation vector (``Operation.vector()``); index with ``OP``."""
 OP = {name: i for i, name in enumerate(OPERATION_SLOTS)}
+MAP_CHUNK = 4096
+"""Samples per call of a mapped CasADi function: mapping a two-year run at once needs about 1 GB."""
 N_OPERATION = len(OPERATION_SLOTS)
 
 
@@ -288,7 +290,7 @@ class Simulator:
         """Plant inputs u (Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]) for rows of states/operations."""
         xs, ops, ds = np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds)
         n = xs.shape[0]
-        chunk = min(n, 4096)  # a map over a two-year run at once needs about 1 GB of work memory
+        chunk = min(n, MAP_CHUNK)
         mapped = self.mv.map(chunk)
         out = np.empty((n, self.mv.size1_out(0)))
         for a in range(0, n, chunk):
