@@ -18,13 +18,12 @@ from scipy.optimize import least_squares
 from scipy.special import gammaincinv
 
 from plant.components import N_PLANT_STATES, reactor_index
-from plant.model import N_INFLUENT, N_INPUTS
+from plant.loops import PIParameters, bsm1_do_pi, pi_law
+from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
 from plant.system import PlantError
 
-from plant.loops import PIParameters, bsm1_do_pi
-
 MINUTE_D = 1.0 / 1440.0
-KLA5_INPUT = 7  # index of KLa5 in the plant inputs u
+KLA5_INPUT = INPUT_NAMES.index("KLa5")  # where KLa5 sits in the plant inputs u
 
 
 @dataclass(frozen=True)
@@ -237,11 +236,12 @@ class DOLoopSimulator:
         x, a, s, integral = self._split(z)
         so = x[reactor_index(5, "S_O")]
         measured = s[-1] if self.n_sen else so
-        e = sp - measured
-        u_raw = p.offset + p.K * e + integral
-        u_pi = ca.fmin(p.u_max, ca.fmax(p.u_min, u_raw))
+        u_pi, d_int = pi_law(sp, measured, integral, p)
+        if not self.anti_windup:
+            # Without anti-windup the integrator does not see the actuator's range: its derivative
+            # is that of the same PI with an unbounded output (u = u_raw, no back-calculation term).
+            _, d_int = pi_law(sp, measured, integral, dataclasses.replace(p, u_min=-np.inf, u_max=np.inf))
         command = u_man if self.open_loop else u_pi
-        d_int = p.K / p.Ti_d * e + ((u_pi - u_raw) / p.Tt_d if self.anti_windup else 0)
         kla5 = a[-1] if self.n_act else command
         da = []
         if self.n_act:
@@ -251,8 +251,9 @@ class DOLoopSimulator:
         if self.n_sen:
             Ts = self.sensor.time_constant_d
             ds = [(so - s[0]) / Ts] + [(s[k - 1] - s[k]) / Ts for k in range(1, self.n_sen)]
-        u = ca.vertcat(u_fixed[:KLA5_INPUT], kla5)
-        dz = ca.vertcat(self.model.rhs(x, u, d), *da, *ds, 0 if self.open_loop else d_int)
+        u = [u_fixed[i] for i in range(N_INPUTS)]
+        u[KLA5_INPUT] = kla5  # the other inputs are held at the values given to run()
+        dz = ca.vertcat(self.model.rhs(x, ca.vertcat(*u), d), *da, *ds, 0 if self.open_loop else d_int)
         par = ca.vertcat(sp, u_man, u_fixed, d, dt)
         self._outputs = ca.Function("do_loop_outputs", [z, par], [ca.vertcat(so, measured, kla5, command)])
         dae = {"x": z, "p": par, "ode": dt * dz}
@@ -260,7 +261,8 @@ class DOLoopSimulator:
                              {"abstol": atol, "reltol": rtol, "max_num_steps": 100000})
 
     def initial_state(self, x: np.ndarray, u: np.ndarray, setpoint_g_m3: float) -> np.ndarray:
-        """Loop states consistent with plant state x and inputs u: lags settled, PI output = u[KLa5]."""
+        """Loop states consistent with plant state x and inputs u: lags settled, PI output = u[KLa5]
+        (the integral that makes ``pi_law``'s unsaturated output equal to that KLa5)."""
         so = float(x[reactor_index(5, "S_O")])
         kla = float(u[KLA5_INPUT])
         integral = kla - self.pi.offset - self.pi.K * (setpoint_g_m3 - so)
@@ -298,4 +300,5 @@ class DOLoopSimulator:
 
 
 __all__ = ["LagChain", "DO_SENSOR", "KLA_ACTUATOR", "FOPDT", "fit_fopdt", "simc_pi", "pi_tf", "loop_transfer",
-           "loop_response", "frequency_response", "DEFAULT_W_RAD_D", "loop_metrics", "step_metrics", "closed_loop_tracking", "DOLoopSimulator", "MINUTE_D"]
+           "loop_response", "frequency_response", "DEFAULT_W_RAD_D", "loop_metrics", "step_metrics",
+           "closed_loop_tracking", "DOLoopSimulator", "MINUTE_D"]

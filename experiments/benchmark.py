@@ -19,7 +19,10 @@ import time
 import numpy as np
 
 from controllers.base import FixedOperation
+from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
 from plant.builtin_influent import builtin_influent
+from plant.cost import StepCost
+from plant.influent import STEPS_PER_DAY, read_influent
 from plant.simulate import simulate
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, Simulator
@@ -58,7 +61,6 @@ def run(repeat: int = 3, influent_file=None) -> dict:
     if influent_file is None:
         influent = builtin_influent(["dry"] * 14)
     else:
-        from plant.influent import read_influent
         influent = read_influent(influent_file)
     results = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}",
                "influent": influent.source}
@@ -83,22 +85,20 @@ def run(repeat: int = 3, influent_file=None) -> dict:
 
 def run_nmpc(days: int = 1) -> dict:
     """Solve times of the NMPC over ``days`` closed-loop built-in dry days, per JIT setting."""
-    from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
-    from plant.cost import StepCost
     pin = _pin_one_core()
     influent = builtin_influent(["dry"] * (days + 1))
     out = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}"}
     sim = Simulator()
-    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data[:96].mean(axis=0))
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data[:STEPS_PER_DAY].mean(axis=0))
     for jit in (False, True):
         t0 = time.perf_counter()
         ctrl = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(influent), jit=jit)
         build = time.perf_counter() - t0
-        res = simulate(sim, ctrl, influent, x0, n_steps=96 * days, step_summary=StepCost())
-        st = res.infos["solve_time_s"]
+        res = simulate(sim, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost())
+        st = res.trace("solve_time_s")
         out["JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"] = {
             "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
-            "max_s": float(np.max(st)), "median_iterations": float(np.median(res.infos["iterations"])),
+            "max_s": float(np.max(st)), "median_iterations": float(np.median(res.trace("iterations"))),
             "fallbacks": ctrl.n_fallbacks, "decisions": len(st)}
     return out
 

@@ -19,15 +19,17 @@ from pathlib import Path
 import numpy as np
 
 from controllers.base import FixedOperation
-from plant.components import COMPONENTS, N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.influent import read_influent
+from experiments.paths import DATA, FIGURES, ROOT, shown
+from experiments.report import plt  # matplotlib with the file backend
+from plant.builtin_influent import builtin_influent
+from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
+from plant.influent import STEPS_PER_DAY, read_influent
 from plant.simulate import evaluate, simulate, stream_samples
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA_JSON = ROOT / "reports" / "data" / "bsm1_validation.json"
-FIGURE = ROOT / "reports" / "figures" / "bsm1_validation.png"
+DATA_JSON = DATA / "bsm1_validation.json"
+FIGURE = FIGURES / "bsm1_validation.png"
 DEFAULT_REFS = ROOT.parent / "shared" / "refs"
 DEFAULT_DATA = ROOT.parent / "shared" / "data" / "bsm1"
 WEATHERS = ("dry", "rain", "storm")
@@ -124,9 +126,9 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
             eff, _ = stream_samples(sim, res, 0, len(res.t_d) - 1)
             traces[f"{key}.{w}"] = {"t_d": res.t_d[:-1].tolist(),
                                     "S_NH_e": eff[:, COMPONENTS.index("S_NH")].tolist(),
-                                    "S_O5": res.states[:-1, reactor_index(5, "S_O")].tolist(),
-                                    "KLa5": res.inputs[:-1, 7].tolist(),
-                                    "Q_in": res.influent[:-1, 13].tolist()}
+                                    "S_O5": res.trace("tank5.S_O")[:-1].tolist(),
+                                    "KLa5": res.trace("KLa5")[:-1].tolist(),
+                                    "Q_in": res.influent[:-1, INFLUENT_FIELDS.index("Q")].tolist()}
     out["traces"] = traces
     out["influent_overlay"] = influent_overlay(data_dir)
     out_path = Path(out_path)
@@ -137,13 +139,12 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
 
 def influent_overlay(data_dir: Path) -> dict:
     """Built-in and official influent of one week each: dry, rain (rain event) and storm days."""
-    from plant.builtin_influent import builtin_influent
     days = ["dry", "rain", "rain", "dry", "storm", "dry", "dry"]
     built = builtin_influent(days)
     out = {"built_in_days": days, "t_d": built.t_d.tolist(), "built_in_Q": built.Q.tolist(),
            "built_in_X_S": built.column("X_S").tolist(), "built_in_S_NH": built.column("S_NH").tolist()}
     for w in WEATHERS:
-        f = read_influent(data_dir / f"{w}influent.ascii").slice(672, 1344)
+        f = read_influent(data_dir / f"{w}influent.ascii").slice(7 * STEPS_PER_DAY, 14 * STEPS_PER_DAY)
         out[f"official_{w}_Q"] = f.Q.tolist()
         out[f"official_{w}_X_S"] = f.column("X_S").tolist()
         out[f"official_{w}_S_NH"] = f.column("S_NH").tolist()
@@ -151,13 +152,12 @@ def influent_overlay(data_dir: Path) -> dict:
 
 
 def plot_influent(data: dict, out_path: Path) -> Path:
-    import matplotlib.pyplot as plt
     ov = data["influent_overlay"]
     t = np.asarray(ov["t_d"])
     fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=True)
     for ax, key, ylabel in ((axes[0], "Q", "Q [m3/d]"), (axes[1], "S_NH", "S_NH [g N/m3]"),
                             (axes[2], "X_S", "X_S [g COD/m3]")):
-        for w, color in zip(WEATHERS, ("0.5", "tab:blue", "tab:red")):
+        for w, color in zip(WEATHERS, ("0.5", "tab:blue", "tab:red"), strict=True):
             ax.plot(t, ov[f"official_{w}_{key}"], color=color, lw=0.7,
                     label=f"official {w} file, days 7-14")
         ax.plot(t, ov[f"built_in_{key}"], color="k", lw=1.4, label="built-in: " + ", ".join(ov["built_in_days"]))
@@ -186,10 +186,6 @@ def leaves(node, path=""):
 
 def plot(in_path=DATA_JSON, out_path=FIGURE) -> Path:
     """Figure: simulated vs reference EQI/OCI per case, and the closed-loop traces."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     data = json.loads(Path(in_path).read_text())
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
     cases = [(k, w) for k in ("open_loop_performance", "closed_loop_performance") for w in WEATHERS]
@@ -200,7 +196,7 @@ def plot(in_path=DATA_JSON, out_path=FIGURE) -> Path:
         pos = np.arange(len(cases))
         ax.bar(pos - 0.2, ref_v, 0.4, label="BSM1 reference (Matlab)")
         ax.bar(pos + 0.2, sim_v, 0.4, label="wwtp-bench")
-        for p, s, r in zip(pos, sim_v, ref_v):
+        for p, s, r in zip(pos, sim_v, ref_v, strict=True):
             ax.text(p, max(s, r) * 1.01, f"{100 * (s / r - 1):+.2f}%", ha="center", fontsize=8)
         ax.set_xticks(pos, labels)
         ax.set_ylabel(f"{metric.split('_')[0]} [{unit}]")
@@ -242,9 +238,9 @@ def main(argv=None):
             c = data[key][w]
             print(f"{key:24s} {w:5s}  EQI {c['EQI_kgPU_d']['value']:9.2f} ({100 * c['EQI_kgPU_d']['rel_err']:.3f} %)"
                   f"  OCI {c['OCI']['value']:9.2f} ({100 * c['OCI']['rel_err']:.3f} %)"
-                  f"  SP {c['SP_sludge_for_disposal_kg_d']['value']:8.2f} ({100 * c['SP_sludge_for_disposal_kg_d']['rel_err']:.3f} %)")
-    print(f"wrote {DATA_JSON.relative_to(ROOT)}, {fig.relative_to(ROOT)} and "
-          f"{fig.with_name('builtin_influent.png').relative_to(ROOT)}")
+                  f"  SP {c['SP_sludge_for_disposal_kg_d']['value']:8.2f} "
+                  f"({100 * c['SP_sludge_for_disposal_kg_d']['rel_err']:.3f} %)")
+    print(f"wrote {shown(DATA_JSON)}, {shown(fig)} and {shown(fig.with_name('builtin_influent.png'))}")
 
 
 if __name__ == "__main__":

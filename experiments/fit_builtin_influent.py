@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.builtin_influent import DRY_COLUMNS, N_HARMONICS, MODEL_FILE
-from plant.influent import read_influent
+from plant.builtin_influent import DRY_COLUMNS, MODEL_FILE, N_HARMONICS
+from plant.influent import STEPS_PER_DAY, read_influent
 
 
 def fit_column(t_d: np.ndarray, y: np.ndarray, n_harmonics: int) -> dict:
@@ -37,7 +37,7 @@ def main(argv=None) -> None:
     if len(argv) != 1:
         raise SystemExit("usage: python -m experiments.fit_builtin_influent PATH/TO/dryinfluent.ascii")
     dry = read_influent(argv[0])
-    week = slice(0, 672)
+    week = slice(0, 7 * STEPS_PER_DAY)
     t = dry.t_d[week]
     model = {"source": f"fitted to {Path(argv[0]).name} (days 0-7) by experiments/fit_builtin_influent.py",
              "n_harmonics": N_HARMONICS, "columns": {}}

@@ -1,13 +1,40 @@
-"""DO-loop analysis: linear models against the nonlinear plant, FOPDT fit, SIMC, margins, anti-windup."""
+"""DO-loop analysis: linear models against the nonlinear plant, FOPDT fit, SIMC, margins, anti-windup;
+the analysis' settings, its cache keyed by them and the report text generated from them."""
+import argparse
+import dataclasses
+import json
+import re
+import shutil
+import subprocess
+
 import control
 import numpy as np
 import pytest
 
-from controllers.do_loop import (DOLoopSimulator, FOPDT, LagChain, fit_fopdt, frequency_response,
-                                 loop_metrics, simc_pi, step_metrics)
-from plant.loops import bsm1_do_pi
-from plant.components import reactor_index
+from controllers.do_loop import (
+    FOPDT,
+    DOLoopSimulator,
+    LagChain,
+    fit_fopdt,
+    frequency_response,
+    loop_metrics,
+    loop_response,
+    loop_transfer,
+    simc_pi,
+    step_metrics,
+)
+from experiments import do_loop_analysis as dla
+from experiments.do_loop_analysis import AntiWindupCase, DOLoopSettings, analysis, linear_vs_nonlinear_kla_step
+from experiments.do_loop_analysis.report import findings, metrics_rows, setup_lines, table_notes
+from experiments.do_loop_analysis.run import cache_paths, load_cached
+from experiments.do_loop_analysis.settings import add_arguments, settings_from_args
+from experiments.store import settings_key
 from plant.linearize import frozen_steady_state, linearize, operating_points
+from plant.loops import bsm1_do_pi
+from plant.model import INPUT_NAMES
+from plant.system import SYSTEM_STATE_INDEX
+
+KLA5 = INPUT_NAMES.index("KLa5")
 
 
 @pytest.fixture(scope="module")
@@ -19,17 +46,16 @@ def test_dc_gain_matches_finite_difference_of_the_nonlinear_plant(sim, points):
     p = points[0]
     assert p.equilibrium
     P = linearize(sim.model, p)
-    i = reactor_index(5, "S_O")
+    i = SYSTEM_STATE_INDEX["tank5.S_O"]
     up, dn = p.u.copy(), p.u.copy()
-    up[7] *= 1.001
-    dn[7] *= 0.999
-    fd = (frozen_steady_state(sim.model, p, up)[i] - frozen_steady_state(sim.model, p, dn)[i]) / (up[7] - dn[7])
+    up[KLA5] *= 1.001
+    dn[KLA5] *= 0.999
+    fd = (frozen_steady_state(sim.model, p, up)[i] - frozen_steady_state(sim.model, p, dn)[i]) / (up[KLA5] - dn[KLA5])
     assert P.dcgain() == pytest.approx(fd, rel=1e-4)
     assert 0.01 < fd < 0.1  # g/m3 per 1/d: +10 1/d of KLa5 raise S_O,5 by a few tenths
 
 
 def test_linear_model_predicts_small_kla_steps_of_the_nonlinear_plant(sim, points):
-    from experiments.do_loop_analysis import linear_vs_nonlinear_kla_step
     curves, err = linear_vs_nonlinear_kla_step(sim, points[0])
     assert err < 0.02                      # within 2 % of the response over the first hour
     assert curves["nonlinear_+"][-1] > 0.1  # and the response is not trivially small [g/m3]
@@ -95,7 +121,6 @@ def test_step_metrics_of_a_first_order_response():
 
 def test_anti_windup_prevents_overshoot_after_saturation(sim, points):
     """Set-point 2.5 g/m3 for 40 min with KLa5 limited to 130 1/d (saturates), then back to 1.5."""
-    import dataclasses
     p = points[0]
     limited = dataclasses.replace(bsm1_do_pi(), u_max=130.0)
     dt = 10 / 86400
@@ -113,7 +138,6 @@ def test_anti_windup_prevents_overshoot_after_saturation(sim, points):
 
 
 def test_loop_as_a_state_space_model_matches_its_frequency_response(sim, points):
-    from controllers.do_loop import loop_response, loop_transfer
     P = linearize(sim.model, points[0])
     w = np.logspace(0, 4, 7)
     L_ss = loop_transfer(P, bsm1_do_pi())                       # an LTI object for python-control's tools
@@ -121,3 +145,145 @@ def test_loop_as_a_state_space_model_matches_its_frequency_response(sim, points)
     direct = np.array([(L_ss.C @ np.linalg.solve(1j * wk * np.eye(L_ss.nstates) - L_ss.A, L_ss.B)).item()
                        + L_ss.D.item() for wk in w])
     assert np.allclose(direct, np.asarray(frd.frdata if hasattr(frd, "frdata") else frd.fresp).ravel(), rtol=1e-6)
+
+
+# ----------------------------------------------------------------------------- settings, cache, report
+
+def small_settings(**reference_pi) -> DOLoopSettings:
+    """A scaled-down analysis (coarse steps, short tests, few frequencies, one storm day): about 6 s."""
+    s = dataclasses.replace(DOLoopSettings(), step_dt_s=60.0, step_test_min=30.0, linear_step_samples=601,
+                            sequence_end_min=45.0, setpoint_sequence=((0.0, 1.2), (5.0, 1.85), (25.0, 1.5)),
+                            tau_c_sweep_min=(1.0, 4.0), frequency_points=1500,
+                            anti_windup=AntiWindupCase(days=("storm",), dt_min=15.0))
+    return s.with_reference_pi(**reference_pi)
+
+
+def test_command_line_builds_the_settings():
+    ap = add_arguments(argparse.ArgumentParser())
+    assert settings_from_args(ap.parse_args([])) == DOLoopSettings()
+    # the BSM1 tuning given explicitly is the default analysis (same cache key)
+    explicit = settings_from_args(ap.parse_args(["--K", "25", "--Ti-min", "2.88"]))
+    assert settings_key(explicit) == settings_key(DOLoopSettings())
+    s = settings_from_args(ap.parse_args(["--K", "20", "--Ti-min", "3.5", "--target-ms", "1.4"]))
+    assert (s.reference_pi.K, s.reference_pi.Ti_d * 1440, s.target_ms) == (20.0, 3.5, 1.4)
+    assert s.plant.loops.do_tank5 == s.reference_pi and s.plant.loops.do_tank3 == bsm1_do_pi()
+    assert settings_key(s) != settings_key(DOLoopSettings())
+
+
+def test_settings_reject_bad_values():
+    with pytest.raises(ValueError, match="setpoint_sequence"):
+        dataclasses.replace(DOLoopSettings(), setpoint_sequence=((0.0, 1.2), (5.0, 1.5), (3.0, 1.0)))
+    with pytest.raises(ValueError, match="target_ms"):
+        dataclasses.replace(DOLoopSettings(), target_ms=0.0)
+    with pytest.raises(ValueError, match="dt_min"):
+        AntiWindupCase(dt_min=7.0)
+
+
+@pytest.fixture
+def counted_compute(monkeypatch):
+    """Replace the computation by a fast stand-in that records the settings it ran with."""
+    calls = []
+
+    def fake(settings):
+        calls.append(settings)
+        return {"K": settings.reference_pi.K, "inf": float("inf")}, {"y": np.arange(4.0) * settings.reference_pi.K}
+
+    monkeypatch.setattr(analysis, "compute", fake)
+    return calls
+
+
+def test_changing_the_pi_gain_misses_the_cache_and_changing_it_back_hits_it(tmp_path, counted_compute):
+    s25, s30 = DOLoopSettings(), DOLoopSettings().with_reference_pi(K=30.0)
+    assert dla.run(s25, tmp_path)["K"] == 25.0 and len(counted_compute) == 1
+    assert dla.run(s30, tmp_path)["K"] == 30.0 and len(counted_compute) == 2   # another K: recomputed
+    assert dla.run(s25, tmp_path)["K"] == 25.0 and len(counted_compute) == 2   # back to 25: reused
+    assert dla.run(s30, tmp_path)["K"] == 30.0 and len(counted_compute) == 2
+    summary, curves = load_cached(s30, tmp_path)
+    assert np.array_equal(curves["y"], np.arange(4.0) * 30) and summary["inf"] == float("inf")
+    jpath, npath = cache_paths(s30, tmp_path)
+    assert settings_key(s30) in jpath.name and npath.exists()
+    doc = json.loads(jpath.read_text())                                    # the settings in plain JSON
+    assert doc["settings"]["plant"]["loops"]["do_tank5"]["K"] == 30.0 and doc["key"] == settings_key(s30)
+
+
+@pytest.mark.parametrize("which, damage", [("json", "truncate"), ("npz", "truncate"), ("json", "garbage"),
+                                           ("npz", "garbage"), ("npz", "missing")])
+def test_a_corrupt_cache_file_is_named_in_a_warning_and_recomputed(tmp_path, counted_compute, which, damage):
+    s = DOLoopSettings()
+    dla.run(s, tmp_path)
+    path = cache_paths(s, tmp_path)[0 if which == "json" else 1]
+    if damage == "truncate":
+        path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    elif damage == "garbage":
+        path.write_bytes(b"not a cache file \x00\xff")
+    else:
+        path.unlink()
+    with pytest.warns(RuntimeWarning, match=re.escape(str(path))):
+        assert dla.run(s, tmp_path)["K"] == 25.0
+    assert len(counted_compute) == 2
+    assert load_cached(s, tmp_path) is not None                             # rewritten whole
+    dla.run(s, tmp_path)
+    assert len(counted_compute) == 2
+
+
+def test_a_cache_file_of_other_settings_is_not_trusted(tmp_path, counted_compute):
+    s, other = DOLoopSettings(), DOLoopSettings().with_reference_pi(K=30.0)
+    dla.run(other, tmp_path)
+    for src, dst in zip(cache_paths(other, tmp_path), cache_paths(s, tmp_path), strict=True):
+        shutil.copy(src, dst)                                              # renamed to the default key
+    with pytest.warns(RuntimeWarning, match="other settings"):
+        assert dla.run(s, tmp_path)["K"] == 25.0
+
+
+def test_plot_reads_only_the_cache(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no cached results"):
+        dla.plot(small_settings(), tmp_path / "out", tmp_path / "store")
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """The scaled-down analysis with a non-BSM1 reference tuning, computed, cached and plotted."""
+    root = tmp_path_factory.mktemp("do_loop")
+    s = small_settings(K=20.0, Ti_min=3.5)
+    summary = dla.run(s, root / "store")
+    outputs = dla.plot(s, root / "out", root / "store")
+    return s, summary, outputs
+
+
+def test_the_analysis_runs_the_tuning_of_its_settings(small_run):
+    s, summary, _ = small_run
+    ref = summary["tunings"]["reference"]
+    assert (ref["K"], ref["Ti_min"], ref["label"]) == (20.0, 3.5, "reference PI")
+    simc = summary["tunings"]["simc"]
+    assert simc["Tt_min"] == pytest.approx(simc["Ti_min"] / 2)
+    assert len(summary["tradeoff"]) == 2 and len(summary["points"]) == 3
+    assert summary["anti_windup"]["u_max_1_d"] == 240.0
+    assert load_cached(s, small_run[2]["report"].parent.parent / "store")[0] == summary
+
+
+def test_report_set_up_text_carries_the_tuning_and_targets_that_ran(small_run):
+    s, summary, _ = small_run
+    text = " ".join(setup_lines(s, summary) + findings(s, summary) + table_notes(s))
+    assert "K 20 (1/d)/(g/m3), Ti 3.5 min" in text
+    assert "K 25" not in text and "2.88" not in text
+    assert "Targets set for this analysis: Ms < 1.6 and 2 % settling within 15 min" in text
+    assert "issue" not in text.lower()
+    assert "1.85 g/m3 at 5 min, 1.50 g/m3 at 25 min, until 45 min" in text
+    assert "steps of 60 s" in text and "storm" in text
+    assert {r[0] for r in metrics_rows(s, summary)} == {"reference PI", "SIMC (tau_c = theta)", "SIMC scheduled"}
+    assert all(r[2] == "20.0" and r[3] == "3.50" for r in metrics_rows(s, summary) if r[0] == "reference PI")
+    default = " ".join(setup_lines(DOLoopSettings(), summary))
+    assert "K 25 (1/d)/(g/m3), Ti 2.88 min" in default
+
+
+def test_report_pdf_carries_the_tuning_that_ran(small_run):
+    _, _, outputs = small_run
+    pdf = outputs["report"]
+    assert pdf.exists() and pdf.stat().st_size > 10000
+    assert all(p.exists() for name, ps in outputs.items() if name != "report" for p in ps)
+    if shutil.which("pdftotext") is None:
+        pytest.skip("pdftotext not installed: the report's text is checked on the generated strings above")
+    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True, text=True, check=True).stdout
+    flat = " ".join(text.split())
+    assert "K 20 (1/d)/(g/m3), Ti 3.5 min" in flat and "Targets set for this analysis" in flat
+    assert "K 25" not in flat and "of the issue" not in flat

@@ -3,9 +3,28 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from plant.components import COMPONENTS, IDX, N_COMP, N_PLANT_STATES, SOLUBLES, SOLUBLE_IDX
-from plant.influent import read_influent
-from plant.system import DEFAULT_CLOSED_LOOP, N_SYSTEM_STATES, PlantError, Simulator
+from controllers.base import FixedOperation
+from plant.components import (
+    COMPONENTS,
+    IDX,
+    INFLUENT_FIELDS,
+    N_COMP,
+    N_INFLUENT,
+    N_LAYERS,
+    N_PLANT_STATES,
+    N_TANKS,
+    SOLUBLE_IDX,
+    SOLUBLES,
+    TSS_COMPONENTS,
+    X_TO_TSS,
+    reactor_index,
+    settler_soluble_index,
+    settler_tss_index,
+)
+from plant.influent import Influent, read_influent
+from plant.model import INPUT_NAMES, asm1_stoichiometry
+from plant.simulate import simulate
+from plant.system import DEFAULT_CLOSED_LOOP, N_OPERATION, N_SYSTEM_STATES, PlantError, Simulator
 
 COD_COMPONENTS = ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P")
 
@@ -13,12 +32,12 @@ COD_COMPONENTS = ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P")
 def _balance_integrator(sim: Simulator):
     """Integrator of the system with quadratures of every flow and of V * rho per tank."""
     xs = ca.SX.sym("xs", N_SYSTEM_STATES)
-    op, d0, d1 = ca.SX.sym("op", 16), ca.SX.sym("d0", 14), ca.SX.sym("d1", 14)
+    op, d0, d1 = ca.SX.sym("op", N_OPERATION), ca.SX.sym("d0", N_INFLUENT), ca.SX.sym("d1", N_INFLUENT)
     dt, tau = ca.SX.sym("dt"), ca.SX.sym("tau")
     d = d0 + tau * (d1 - d0)
     u = sim.mv(xs, op, d)
     eff, und, feed, rho = sim.model.streams(xs[:N_PLANT_STATES], u, d)
-    Q_in, Q_r, Q_w = d[N_COMP], u[1], u[2]
+    Q_in, Q_r, Q_w = d[INFLUENT_FIELDS.index("Q")], u[INPUT_NAMES.index("Q_r")], u[INPUT_NAMES.index("Q_w")]
     V = sim.params.volumes_m3
     quad = ca.vertcat(Q_in * d[:N_COMP], Q_r * und[:N_COMP], feed[N_COMP] * feed[:N_COMP],
                       eff[N_COMP] * eff[:N_COMP], (Q_r + Q_w) * und[:N_COMP],
@@ -52,7 +71,8 @@ def balance_run(closed_loop_ss, bsm1_data):
 
 def _reactor_mass(sim, x):
     V = np.asarray(sim.params.volumes_m3)
-    return (x[:5 * N_COMP].reshape(5, N_COMP) * V[:, None]).sum(axis=0)  # g per component
+    c = np.array([[x[reactor_index(t, name)] for name in COMPONENTS] for t in range(1, N_TANKS + 1)])
+    return (c * V[:, None]).sum(axis=0)  # g per component
 
 
 def _weights_cod():
@@ -104,17 +124,16 @@ def test_settler_tss_and_soluble_balances(balance_run):
     st = sim.params.settler
     layer_vol = st.area_m2 * st.layer_height_m
     tss_w = np.zeros(N_COMP)
-    for c in ("X_I", "X_S", "X_BH", "X_BA", "X_P"):
-        tss_w[IDX[c]] = 0.75
-    base = 5 * N_COMP
-    acc_tss = (x1[base:base + 10] - x0[base:base + 10]).sum() * layer_vol
+    for c in TSS_COMPONENTS:
+        tss_w[IDX[c]] = X_TO_TSS
+    tss = [settler_tss_index(j) for j in range(N_LAYERS)]
+    acc_tss = (x1[tss] - x0[tss]).sum() * layer_vol
     tss_in = tss_w @ q["to_settler"]
     tss_out = tss_w @ (q["effluent"] + q["underflow"])
     assert abs(tss_in - tss_out - acc_tss) / tss_in < 1e-6
-    sol = x1[base + 10:N_PLANT_STATES].reshape(10, len(SOLUBLES)) - \
-        x0[base + 10:N_PLANT_STATES].reshape(10, len(SOLUBLES))
-    for s, k in enumerate(SOLUBLE_IDX):
-        acc = sol[:, s].sum() * layer_vol
+    for c, k in zip(SOLUBLES, SOLUBLE_IDX, strict=True):
+        layers = [settler_soluble_index(j, c) for j in range(N_LAYERS)]
+        acc = (x1[layers] - x0[layers]).sum() * layer_vol
         inflow = q["to_settler"][k]
         if inflow > 1.0:
             assert abs(inflow - q["effluent"][k] - q["underflow"][k] - acc) / inflow < 1e-6, COMPONENTS[k]
@@ -128,7 +147,6 @@ def test_no_negative_concentrations(balance_run):
 def test_stoichiometry_conserves_cod_and_n_per_process(sim):
     """Each ASM1 process conserves COD (S_O counted as negative COD, nitrate as -2.86 g COD/g N
     relative to N2, ammonia and organic N as +1.71) and nitrogen apart from denitrification."""
-    from plant.model import asm1_stoichiometry
     asm = sim.params.asm1
     nu = np.asarray(asm1_stoichiometry(asm))
     electron = _weights_cod()
@@ -143,7 +161,7 @@ def test_stoichiometry_conserves_cod_and_n_per_process(sim):
 
 
 def test_integrator_failure_raises_plant_error_with_time_and_state(sim, closed_loop_ss):
-    d = np.full(14, np.nan)
+    d = np.full(N_INFLUENT, np.nan)
     with pytest.raises(PlantError) as info:
         sim.step(closed_loop_ss, DEFAULT_CLOSED_LOOP.vector(), d, d, 1 / 96, t_d=3.25)
     assert info.value.t_d == 3.25
@@ -152,12 +170,9 @@ def test_integrator_failure_raises_plant_error_with_time_and_state(sim, closed_l
 
 
 def test_simulate_keeps_the_partial_result_on_failure(sim, closed_loop_ss, bsm1_data):
-    from controllers.base import FixedOperation
-    from plant.influent import Influent
-    from plant.simulate import simulate
     dry = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 20)
     data = dry.data.copy()
-    data[10:, 1] = np.nan  # S_S breaks down from sample 10 on
+    data[10:, INFLUENT_FIELDS.index("S_S")] = np.nan  # S_S breaks down from sample 10 on
     bad = Influent(dry.t_d, data, source="broken")
     with pytest.raises(PlantError) as info:
         simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), bad, closed_loop_ss)

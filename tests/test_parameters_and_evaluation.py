@@ -4,10 +4,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from plant.loops import PIParameters, bsm1_do_pi, pi_law
+from plant.components import IDX, reactor_index
 from plant.evaluation import EvaluationInput, assess, violations
+from plant.influent import read_influent
+from plant.loops import PIParameters, bsm1_do_pi, pi_law
+from plant.model import INPUT_NAMES
 from plant.parameters import ASM1Parameters, PlantParameters, SettlerParameters
-from plant.system import OPEN_LOOP, Operation
+from plant.steady_state import steady_state
+from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
 
 
 @pytest.mark.parametrize("factory, field, value", [
@@ -35,7 +39,7 @@ def test_operation_rejects_bad_values():
 
 def _constant_input(n=672, KLa=(0, 0, 240, 240, 84), Qa=55338.0):
     eff = np.zeros((n, 13))
-    eff[:, 9] = 2.0  # S_NH
+    eff[:, IDX["S_NH"]] = 2.0
     return EvaluationInput(effluent=eff, underflow=np.zeros((n, 13)), Q_e=np.full(n, 18061.0),
                            Q_w=np.full(n, 385.0), Q_r=np.full(n, 18446.0), Q_a=np.full(n, Qa),
                            KLa=np.tile(KLa, (n, 1)).astype(float), influent=np.zeros((n, 14)),
@@ -73,14 +77,10 @@ def test_pi_law_proportional_integral_and_antiwindup():
 
 
 def test_do_and_nitrate_loops_hold_their_setpoints_at_steady_state(sim, bsm1_data):
-    from plant.components import reactor_index
-    from plant.influent import read_influent
-    from plant.steady_state import steady_state
-    from plant.system import DEFAULT_CLOSED_LOOP
     const = read_influent(bsm1_data / "constinfluent.ascii")
     op = DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5)
     x = steady_state(sim, op, const.data[0])
     assert x[reactor_index(5, "S_O")] == pytest.approx(1.5, abs=1e-8)
     assert x[reactor_index(2, "S_NO")] == pytest.approx(1.0, abs=1e-8)
-    u = sim.applied_inputs(x, op.vector(), const.data[0])[0]
-    assert 0 < u[7] < 360 and 0 < u[0] < 92230  # neither loop saturated
+    u = dict(zip(INPUT_NAMES, sim.applied_inputs(x, op.vector(), const.data[0])[0], strict=True))
+    assert 0 < u["KLa5"] < 360 and 0 < u["Q_a"] < 92230  # neither loop saturated

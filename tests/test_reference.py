@@ -1,7 +1,8 @@
 """Agreement with the published BSM1 results (tolerances from the platform spread, refs README)."""
 import pytest
 
-from experiments.bsm1_validation import WEATHERS, leaves as _leaves
+from experiments.bsm1_validation import WEATHERS
+from experiments.bsm1_validation import leaves as _leaves
 
 
 def test_open_loop_steady_state_every_state_within_rtol_1e3(validation):
