@@ -137,7 +137,7 @@ class ITPIAgent:
         self.weights = w.copy()
         self.n_updates = int(state.get("n_updates", 0))
 
-    def frozen(self, name: str | None = None) -> "ITPIAgent":
+    def frozen(self, name: str | None = None) -> ITPIAgent:
         """A copy that acts greedily on the learned Q and no longer learns or explores."""
         agent = ITPIAgent(dataclasses.replace(self.settings, instruction_time_d=0.0, epsilon=0.0, learning=False),
                           self.base, name or f"{self.name} (frozen)")

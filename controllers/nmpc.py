@@ -32,11 +32,21 @@ import casadi as ca
 import numpy as np
 
 from plant.builtin_influent import builtin_influent
-from plant.components import IDX, N_COMP, N_LAYERS, N_PLANT_STATES, N_TANKS, PARTICULATES, SOLUBLES, reactor_index, \
-    settler_soluble_index, settler_tss_index
+from plant.components import (
+    IDX,
+    N_COMP,
+    N_LAYERS,
+    N_PLANT_STATES,
+    N_TANKS,
+    PARTICULATES,
+    SOLUBLES,
+    reactor_index,
+    settler_soluble_index,
+    settler_tss_index,
+)
+from plant.control import Observation
 from plant.cost import CostParameters, plant_cost_rates
 from plant.evaluation import tkn
-from plant.control import Observation
 from plant.influent import Influent
 from plant.loops import LocalLoops, pi_law
 from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
@@ -416,7 +426,7 @@ class EconomicNMPC:
         out = {k: [] for k in ("S_NH_e", "N_tot_e", "cost_rate", "KLa5")}
         for k in range(len(self._times)):
             _, rate, snh, ntot, _, kla = self._fn(Z[k], sps[k], pf, u, D[k])
-            for key, v in zip(("cost_rate", "S_NH_e", "N_tot_e", "KLa5"), (rate, snh, ntot, kla)):
+            for key, v in zip(("cost_rate", "S_NH_e", "N_tot_e", "KLa5"), (rate, snh, ntot, kla), strict=True):
                 out[key].append(float(v))
         return {"t_d": obs.t_d + self._times, "setpoint_g_m3": sps, **{k: np.array(v) for k, v in out.items()}}
 

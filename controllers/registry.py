@@ -21,8 +21,9 @@ import hashlib
 import importlib
 import inspect
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from plant.control import Controller, FixedOperation
 from plant.model import build_plant_model
@@ -191,7 +192,7 @@ class ControllerSpec:
     def build(self, context: ControllerContext | None = None) -> Controller:
         return make(self.name, context=context, **self.kwargs)
 
-    def with_settings(self, **changes) -> "ControllerSpec":
+    def with_settings(self, **changes) -> ControllerSpec:
         return spec(self.name, **dict(self.kwargs, **changes))
 
     def describe(self) -> str:

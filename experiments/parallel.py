@@ -124,7 +124,7 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
         return out
     w = [float((weights or {}).get(rs, 1.0)) for rs in todo]
     steps = [_steps(rs) for rs in todo]
-    bar = Progress(sum(s * x for s, x in zip(steps, w)), f"{label}: {len(todo)} to run, "
+    bar = Progress(sum(s * x for s, x in zip(steps, w, strict=True)), f"{label}: {len(todo)} to run, "
                    f"{len(unique) - len(todo)} stored", progress)
     try:
         if executor is None and (n_workers == 1 or len(todo) == 1):

@@ -7,13 +7,14 @@ from pathlib import Path
 
 import matplotlib
 
+from .paths import ROOT
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
 
 A4_PORTRAIT_IN = (8.27, 11.69)
 A4_LANDSCAPE_IN = (11.69, 8.27)
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def git_commit(root: Path = ROOT) -> str:

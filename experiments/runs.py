@@ -37,7 +37,7 @@ class SteadyStart:
 class FromRun:
     """Start from the final state of another run."""
 
-    run: "RunSettings"
+    run: RunSettings
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class RunSettings:
     seed: int = 0
     days: float | None = None
     decision_every: int = 1
-    trained_by: "RunSettings | None" = None
+    trained_by: RunSettings | None = None
     traces: tuple = DEFAULT_TRACES
     label: str = field(default="", metadata={"store_key": False})
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .components import IDX, N_COMP, N_INFLUENT
-from .influent import SAMPLE_INTERVAL_D, S_ALK_DEFAULT, Influent
+from .influent import S_ALK_DEFAULT, SAMPLE_INTERVAL_D, Influent
 from .parameters import _check_fields
 
 DRY_COLUMNS = ("S_S", "X_BH", "X_S", "X_I", "S_NH", "S_I", "S_ND", "X_ND")
@@ -77,7 +77,7 @@ def _dry_model() -> dict:
 def _dry_column(name: str, t_d: np.ndarray, weekday: np.ndarray) -> np.ndarray:
     col = _dry_model()["columns"][name]
     shape = np.full_like(t_d, col["offset"])
-    for h, (a, b) in enumerate(zip(col["cos"], col["sin"]), start=1):
+    for h, (a, b) in enumerate(zip(col["cos"], col["sin"], strict=True), start=1):
         shape += a * np.cos(2 * np.pi * h * t_d) + b * np.sin(2 * np.pi * h * t_d)
     return col["mean"] * np.asarray(col["day_factor"])[weekday] * shape
 

@@ -57,7 +57,7 @@ class CostParameters:
             raise ValueError(f"CostParameters.form must be 'consistent' or 'authors', got {self.form!r}")
 
     @classmethod
-    def authors(cls) -> "CostParameters":
+    def authors(cls) -> CostParameters:
         """The ITPI authors' form: N_tot limit 12 g N/m3, EF / 10, SP from concentrations."""
         return cls(fine_N_tot=Fine(da=2.7, b0=1.4, db=8.1, limit=12.0), form="authors")
 
@@ -187,7 +187,7 @@ class StepCost:
         r = 0.5 * (self.rates(sim, x_prev, op, d0) + self.rates(sim, x_next, op, d1)) * dt
         if self.record:
             self._rows.append(r)
-        return dict(zip(self.TERMS, r.tolist()))
+        return dict(zip(self.TERMS, r.tolist(), strict=True))
 
 
 __all__ = ["CostParameters", "Fine", "cost_rates", "cost_terms", "fine_rate", "cost_rate_function",

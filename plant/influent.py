@@ -82,12 +82,12 @@ class Influent:
                              f"expected {dt:.9g} d")
         return dt
 
-    def slice(self, start: int, stop: int) -> "Influent":
+    def slice(self, start: int, stop: int) -> Influent:
         w = None if self.weather is None else self.weather[start:stop]
         return Influent(self.t_d[start:stop], self.data[start:stop], w, self.source, self.meta)
 
     @staticmethod
-    def concatenate(parts: list["Influent"], source: str | None = None) -> "Influent":
+    def concatenate(parts: list[Influent], source: str | None = None) -> Influent:
         """Join series end to end on one uniform time axis starting at the first part's t0."""
         if not parts:
             raise ValueError("Influent.concatenate: no parts")
@@ -101,7 +101,7 @@ class Influent:
 
     @staticmethod
     def constant(values: dict, t_end_d: float = 1.0, dt_d: float = SAMPLE_INTERVAL_D,
-                 source: str = "constant") -> "Influent":
+                 source: str = "constant") -> Influent:
         """A constant influent from a dict of the 13 components and Q."""
         missing = [f for f in INFLUENT_FIELDS if f not in values]
         if missing:
@@ -155,7 +155,7 @@ def read_influent(path, weather: str | None = None) -> Influent:
                                     f"(previous line has t = {prev_t!r} d)")
         names = ("t",) + (_TEN_COLUMN_ORDER + ("Q",) if ncols == 10 else
                           COMPONENTS + ("TSS", "Q"))
-        for name, v in zip(names[1:], values[1:]):
+        for name, v in zip(names[1:], values[1:], strict=True):
             if v < 0:
                 what = "flow Q [m3/d]" if name == "Q" else f"concentration {name}"
                 raise InfluentFileError(f"{path}:{lineno}: negative {what}: {v!r}; expected >= 0")
@@ -168,7 +168,7 @@ def read_influent(path, weather: str | None = None) -> Influent:
     data = np.zeros((n, N_INFLUENT))
     for i, (names, values) in enumerate(rows):
         t[i] = values[0]
-        rec = dict(zip(names, values))
+        rec = dict(zip(names, values, strict=True))
         for k, c in enumerate(COMPONENTS):
             data[i, k] = rec.get(c, S_ALK_DEFAULT if c == "S_ALK" else 0.0)
         data[i, N_COMP] = rec["Q"]

@@ -15,12 +15,11 @@ import numpy as np
 from .builtin_influent import builtin_influent
 from .components import N_LAYERS, N_PLANT_STATES, N_TANKS, SOLUBLES, reactor_index, settler_soluble_index, state_names
 from .control import FixedOperation
-from .model import N_INFLUENT, N_INPUTS
+from .model import INPUT_NAMES, N_INFLUENT, N_INPUTS
 from .simulate import simulate
 from .steady_state import steady_state
 from .system import DEFAULT_CLOSED_LOOP
 
-INPUT_NAMES = ("Q_a", "Q_r", "Q_w", "KLa1", "KLa2", "KLa3", "KLa4", "KLa5")
 _STATE_INDEX = {n: i for i, n in enumerate(state_names())}
 
 

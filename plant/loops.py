@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import casadi as ca
-
 import numpy as np
 
 from .parameters import _check_fields

@@ -17,8 +17,19 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .components import (
-    COMPONENTS, IDX, N_COMP, N_INFLUENT, N_LAYERS, N_PLANT_STATES, N_REACTOR_STATES, N_TANKS,
-    PARTICULATE_IDX, SOLUBLE_IDX, SOLUBLES, TSS_COMPONENTS, X_TO_TSS,
+    COMPONENTS,
+    IDX,
+    N_COMP,
+    N_INFLUENT,
+    N_LAYERS,
+    N_PLANT_STATES,
+    N_REACTOR_STATES,
+    N_TANKS,
+    PARTICULATE_IDX,
+    SOLUBLE_IDX,
+    SOLUBLES,
+    TSS_COMPONENTS,
+    X_TO_TSS,
 )
 from .parameters import ASM1Parameters, PlantParameters, SettlerParameters
 

@@ -91,7 +91,7 @@ class SimulationResult:
                       "<input, e.g. KLa5>"]
         raise KeyError(f"no trace {name!r} in this result; available: {avail}")
 
-    def compact(self, names=()) -> "SimulationResult":
+    def compact(self, names=()) -> SimulationResult:
         """A result without the full arrays: the step values, infos, the named traces and the final state."""
         traces = {n: np.asarray(self.trace(n)) for n in names}
         return SimulationResult(self.t_d.copy(), None, None, None, None, self.weather, dict(self.infos),
@@ -115,7 +115,7 @@ class SimulationResult:
                 tmp.unlink()
 
     @classmethod
-    def load(cls, path) -> "SimulationResult":
+    def load(cls, path) -> SimulationResult:
         """Read a saved result; any unreadable, truncated or inconsistent file raises ValueError naming it."""
         path = Path(path)
         try:

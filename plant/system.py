@@ -18,9 +18,16 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .components import (
+    N_INFLUENT,
+    N_PLANT_STATES,
+    SOLUBLES,
+    reactor_index,
+    settler_soluble_index,
+    settler_tss_index,
+    state_names,
+)
 from .loops import LocalLoops, pi_law
-from .components import (N_INFLUENT, N_PLANT_STATES, SOLUBLES, reactor_index, settler_soluble_index,
-                         settler_tss_index, state_names)
 from .model import PlantModel, build_plant_model
 from .parameters import PlantParameters
 
@@ -90,7 +97,7 @@ class Operation:
             raise ValueError(f"Operation.NO_setpoint_g_m3 must be None or >= 0 g N/m3, "
                              f"got {self.NO_setpoint_g_m3!r}")
 
-    def with_do_setpoint(self, setpoint_g_m3: float, tank: int = 5) -> "Operation":
+    def with_do_setpoint(self, setpoint_g_m3: float, tank: int = 5) -> Operation:
         """A copy with the DO loop of ``tank`` (3, 4 or 5) on at ``setpoint_g_m3``."""
         sps = list(self.DO_setpoints_g_m3)
         sps[DO_TANKS.index(tank)] = float(setpoint_g_m3)
@@ -128,7 +135,7 @@ def build_system_functions(model: PlantModel, loops: LocalLoops):
     integ = xs[N_PLANT_STATES:]
     KLa = [op[OP[f"KLa{k}_manual_d"]] for k in range(1, 6)]
     d_integ = []
-    for j, (tank, pip) in enumerate(zip(DO_TANKS, loops.do_loops)):
+    for j, (tank, pip) in enumerate(zip(DO_TANKS, loops.do_loops, strict=True)):
         on = op[OP[f"DO{tank}_loop_on"]]
         u_pi, di = pi_law(op[OP[f"DO{tank}_setpoint_g_m3"]], x[reactor_index(tank, "S_O")], integ[j], pip)
         KLa[tank - 1] = on * u_pi + (1 - on) * KLa[tank - 1]
@@ -155,7 +162,7 @@ def _jit_options() -> dict | None:
     if compiler is None:
         if not _JIT_WARNED:
             warnings.warn("no C compiler found: the plant right-hand side is not JIT-compiled "
-                          "(simulation is slower, results are the same)", RuntimeWarning)
+                          "(simulation is slower, results are the same)", RuntimeWarning, stacklevel=2)
             _JIT_WARNED = True
         return None
     return {"jit": True, "compiler": "shell",
@@ -209,7 +216,7 @@ class PlantSetup:
     loops: LocalLoops = LocalLoops()
     solver: SolverSettings = SolverSettings()
 
-    def simulator(self) -> "Simulator":
+    def simulator(self) -> Simulator:
         return _simulator_for(self)
 
 
@@ -262,7 +269,7 @@ class Simulator:
                     return integ
                 except RuntimeError as exc:  # compiler present but unusable
                     warnings.warn(f"JIT compilation of the plant failed ({str(exc).splitlines()[0]}); "
-                                  "using the interpreted right-hand side", RuntimeWarning)
+                                  "using the interpreted right-hand side", RuntimeWarning, stacklevel=2)
         return ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, opts)
 
     def step(self, xs: np.ndarray, op: np.ndarray, d0: np.ndarray, d1: np.ndarray,
@@ -328,6 +335,7 @@ def initial_guess_state() -> np.ndarray:
     return x
 
 
-__all__ = ["Simulator", "SolverSettings", "PlantSetup", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP", "PlantError", "N_SYSTEM_STATES",
+__all__ = ["Simulator", "SolverSettings", "PlantSetup", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP",
+           "PlantError", "N_SYSTEM_STATES",
            "SYSTEM_STATE_NAMES", "SYSTEM_STATE_INDEX", "OPERATION_SLOTS", "OP", "N_OPERATION",
            "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions"]

@@ -1,5 +1,4 @@
 """One contract over every registered controller, and the registry's ways in (names, import paths)."""
-import textwrap
 
 import numpy as np
 import pytest

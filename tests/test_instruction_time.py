@@ -150,7 +150,8 @@ def test_summary_table_csv_and_report_cells(tmp_path):
     lines = (tmp_path / "t.csv").read_text().splitlines()
     assert lines[0].startswith("setting,n_seeds,total_cost_kEUR_mean") and len(lines) == 4
     columns, body = table_rows(list(rows.values()))
-    cell = {c.replace("\n", " "): v for c, v in zip(columns, body[[r[0] for r in body].index("fixed DO 1.20")])}
+    fixed_row = body[[r[0] for r in body].index("fixed DO 1.20")]
+    cell = {c.replace("\n", " "): v for c, v in zip(columns, fixed_row, strict=True)}
     assert (cell["energy [kEUR]"], cell["sludge [kEUR]"], cell["fines [kEUR]"]) == ("0.2", "0.6", "0.3")
     assert cell["total cost [kEUR]"] == "1.1" and cell["saving [kEUR]"] == "-0.1" and cell["saving [%]"] == "-10.00"
 

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from controllers.base import FixedOperation, Observation
-from controllers.nmpc import (EconomicNMPC, FROZEN_INDICES, NMPCSettings, PerfectForecast, STATE_INDICES,
-                              reduced_model)
+from controllers.nmpc import FROZEN_INDICES, STATE_INDICES, EconomicNMPC, NMPCSettings, PerfectForecast, reduced_model
 from plant.builtin_influent import builtin_influent
 from plant.cost import CostParameters, Fine, StepCost
 from plant.simulate import simulate
@@ -46,7 +45,8 @@ def test_plan_is_feasible_and_within_bounds(sim, scenario):
     res = ctrl.plan(_obs(inf, xs))
     assert res["success"], res["status"]
     sp = res["setpoints_g_m3"]
-    assert sp.size == 12 and np.all(sp >= SHORT.setpoint_min_g_m3 - 1e-8) and np.all(sp <= SHORT.setpoint_max_g_m3 + 1e-8)
+    assert sp.size == 12
+    assert np.all(sp >= SHORT.setpoint_min_g_m3 - 1e-8) and np.all(sp <= SHORT.setpoint_max_g_m3 + 1e-8)
     pred = ctrl.predicted(_obs(inf, xs), res)
     assert np.all(pred["KLa5"] >= -1e-6) and np.all(pred["KLa5"] <= 360 + 1e-6)
     assert np.all(pred["cost_rate"] > 0)

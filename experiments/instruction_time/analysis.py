@@ -142,7 +142,7 @@ def findings(study: dict, days: int) -> list[dict]:
             paper="At almost two years the order is 180/270/365 d best, then 90 and 30 d, then no "
                   "instruction and the operator (yearly moving average of the cost).",
             status=status,
-            ours="Order of the yearly moving average at day %d, lowest first (EUR/d, mean over seeds): " % days
+            ours=f"Order of the yearly moving average at day {days}, lowest first (EUR/d, mean over seeds): "
                  + ", ".join(f"{label_of(s)} {end_avg[s]:.1f}" for s in order) + "."))
 
     # 3. the non-instructed agent loses part of its first-year savings in the second year
@@ -158,7 +158,7 @@ def findings(study: dict, days: int) -> list[dict]:
             status=status,
             ours=f"Cumulative saving of the non-instructed agent against the operator: {m1:+.0f} EUR after "
                  f"one year, {m2:+.0f} EUR after two (mean over seeds; per seed "
-                 f"{', '.join(f'{a:+.0f}/{b:+.0f}' for a, b in zip(y1, y2))})." + why))
+                 f"{', '.join(f'{a:+.0f}/{b:+.0f}' for a, b in zip(y1, y2, strict=True))})." + why))
 
     # 4. just after the instruction ends the more-instructed agents briefly do worse than the operator
     after = max(1, min(14 * STEPS_PER_DAY, days * STEPS_PER_DAY // 50))  # 14 d of a two-year run
@@ -171,7 +171,8 @@ def findings(study: dict, days: int) -> list[dict]:
             diff = study[s]["cost_EUR"][:, k:] - study["operator"]["cost_EUR"][:, k:]
             first = diff[:, :after].sum(axis=-1)
             n_later = (diff.shape[-1] - after) // after
-            later = (diff[:, after:after + n_later * after].sum(axis=-1) / n_later) if n_later else np.full_like(first, np.nan)
+            later = (diff[:, after:after + n_later * after].sum(axis=-1) / n_later if n_later
+                     else np.full_like(first, np.nan))
             res[s] = (float(first.mean()), int(np.sum(first > 0)), float(np.mean(later)))
         worse = [s for s in late if res[s][0] > 0]
         brief = [s for s in worse if not res[s][2] >= res[s][0]]

@@ -6,8 +6,8 @@ import numpy as np
 
 from plant.influent import STEPS_PER_DAY
 
-from .analysis import YEAR_D, daily, instruction_days_of, label_of, saving_vs_operator, windows_d, \
-    yearly_moving_average
+from .analysis import YEAR_D, daily, instruction_days_of, label_of, saving_vs_operator, windows_d, yearly_moving_average
+
 
 def _style(setting: str) -> dict:
     d = instruction_days_of(setting)
@@ -52,7 +52,7 @@ def figure_moving_average(study: dict, settings):
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.8))
     t = np.arange(1, days + 1)
     avg = {s: yearly_moving_average(daily(d["cost_EUR"])).mean(axis=0) for s, d in study.items()}
-    for ax, (a, b, title) in zip(axes, windows_d(days)):
+    for ax, (a, b, title) in zip(axes, windows_d(days), strict=True):
         a = max(a, min(7, days // 10))  # the first days' average is mostly the initial transient
         m = (t > a) & (t <= b)
         for s in study:

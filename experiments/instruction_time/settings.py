@@ -39,10 +39,11 @@ def itpi_arm(days: float) -> str:
     return f"itpi_{days:g}d"
 
 
-def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings = ITPISettings(),
-              operator: OperatorSettings = OperatorSettings(), user: tuple = ()) -> tuple:
+def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: OperatorSettings | None = None,
+              user: tuple = ()) -> tuple:
     """((arm, ControllerSpec), ...) for arm names 'itpi_<d>d', 'operator', 'fixed_<sp>' and the
     user's ((name, ControllerSpec), ...) as 'user_<name>'."""
+    agent, operator = agent or ITPISettings(), operator or OperatorSettings()
     base_agent = {k: v for k, v in dataclasses.asdict(agent).items() if k not in ("instruction_time_d", "operator")}
     ops = dataclasses.asdict(operator)
     out = []
