@@ -46,6 +46,21 @@ def check_workers(workers: int | None) -> int:
     return workers
 
 
+class _LineWriter:
+    """tqdm's output for a log: each refresh as one plain line (tqdm redraws with carriage returns)."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text: str) -> None:
+        text = text.replace("\r", "").strip()
+        if text:
+            self.stream.write(text + "\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
 class Progress:
     """One bar over the weighted steps of all runs (tqdm; sparse plain lines when not on a terminal)."""
 
@@ -54,6 +69,7 @@ class Progress:
         tty = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
         self.bar = tqdm(total=max(total, 1.0), desc=label, unit="step", unit_scale=True, dynamic_ncols=True,
                         disable=not enabled, mininterval=0.5 if tty else log_every_s,
+                        file=sys.stderr if tty else _LineWriter(sys.stderr),
                         maxinterval=1e9 if not tty else 10.0, ascii=not tty,
                         bar_format="{desc}: {percentage:5.1f}% |{bar:30}| elapsed {elapsed}, ETA {remaining}")
         self.done: dict = {}
