@@ -1,68 +1,308 @@
-"""Set-point sweep and controller comparison: the pieces that do not need hours of NMPC."""
+"""Set-point sweep and controller comparison, scaled down: one scenario, a 1-day window, a few
+controllers (one a user's, by import path), a short NMPC; store keys, report text, bad input."""
+import dataclasses
 import json
+import shutil
+import subprocess
 
-import casadi as ca
 import numpy as np
 import pytest
 
-from experiments import controller_comparison as cc
+from controllers.nmpc import NMPCSettings
+from controllers.registry import spec
 from experiments import setpoint_sweep as sw
-from plant.cost import Fine, _fine_expr, fine_rate
+from experiments.controller_comparison import (
+    CONTROLLER_KEYS,
+    SCENARIO_KEYS,
+    ComparisonSettings,
+    MissingRunError,
+    PredictionCheck,
+    Training,
+    comparison_settings,
+    load_results,
+    missing_runs,
+    plot,
+    run,
+    setup_sections,
+)
+from experiments.controller_comparison.__main__ import build_settings, main, parser
+from experiments.controller_comparison.analysis import summary_rows
+from experiments.controller_comparison.run import check_path, load_prediction_check
+from experiments.controller_comparison.settings import STORE, default_out, scenario_windows, week
+from experiments.paths import REPORTS
+from experiments.store import Store
+from plant.control import Observation
+from plant.cost import CostParameters, Fine, fine_rate
+from plant.influent import STEPS_PER_DAY
+from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
+
+class Toy:
+    """A user's controller: a high DO set-point while NH4 in tank 5 is above a threshold, else a low one."""
+
+    def __init__(self, high_g_m3: float = 2.5, low_g_m3: float = 1.0, nh4_g_m3: float = 3.0):
+        self.high, self.low, self.nh4 = high_g_m3, low_g_m3, nh4_g_m3
+        self.name = "toy"
+
+    def reset(self, *, seed=None) -> None:
+        pass
+
+    def act(self, obs: Observation) -> tuple[Operation, dict]:
+        sp = self.high if obs.get("tank5.S_NH") > self.nh4 else self.low
+        return DEFAULT_CLOSED_LOOP.with_do_setpoint(sp), {"DO_setpoint_g_m3": sp}
+
+
+TOY = f"{__name__}:Toy"  # importable however pytest named this module (also in worker processes)
+SMALL_NMPC = NMPCSettings(horizon_d=0.125, decision_d=1 / 24)  # a 3-h horizon, hourly decisions
+
+
+def small_settings(nmpc: NMPCSettings = SMALL_NMPC, cost: CostParameters | None = None) -> ComparisonSettings:
+    """The rain week's day 7-8: fixed, operator, ITPI (trained 3 d), NMPC perfect and a user controller."""
+    cost = cost or CostParameters()
+    cs = comparison_settings(scenarios=("rain",), controllers=("fixed_2.0", "operator", "itpi", "nmpc_perfect"),
+                             extra=(("toy", spec(TOY, high_g_m3=2.2)),), nmpc=nmpc, cost=cost, days=1.0,
+                             training=Training(spec("itpi", instruction_time_d=1.0), days=3))
+    return dataclasses.replace(cs, sweep=sw.sweep_settings(None, ("rain",), setpoints=(1.0, 2.0), cost=cost),
+                               prediction=PredictionCheck(week("rain"), (7.25,)))
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The scaled-down comparison, made once into a fresh store (a few seconds)."""
+    cs = small_settings()
+    store = Store(tmp_path_factory.mktemp("comparison") / "store")
+    run(cs, store, workers=1, progress=False)
+    return cs, store
+
+
+# ----------------------------------------------------------------------------- cost and sweep
 
 def test_smoothed_fine_equals_the_exact_one_away_from_the_limit():
     fine = Fine(da=4.0, b0=2.7, db=12.0, limit=4.0)
-    C = ca.SX.sym("C")
-    smooth = ca.Function("f", [C], [_fine_expr(C, 20000.0, fine, smooth_width=0.1)])
-    for c in (1.0, 3.0, 5.0, 8.0):                   # 10 widths or more from the limit
-        exact = float(fine_rate(np.array([c]), np.array([20000.0]), fine)[0])
-        assert float(smooth(c)) == pytest.approx(exact, rel=1e-4)
-    values = [float(smooth(c)) for c in np.linspace(3.5, 4.5, 101)]
+    c = np.array([1.0, 3.0, 5.0, 8.0])                # 10 widths or more from the limit
+    assert fine_rate(c, 20000.0, fine, smooth_width=0.1) == pytest.approx(fine_rate(c, 20000.0, fine), rel=1e-4)
+    values = fine_rate(np.linspace(3.5, 4.5, 101), 20000.0, fine, smooth_width=0.1)
     jump = fine.b0 * 20000.0 / 1000.0                 # the exact fine jumps by 54 EUR/d at the limit
     assert np.all(np.diff(values) > 0)                # increasing
     assert max(np.diff(values)) < 0.1 * jump          # spread over more than ten 0.01-g/m3 steps
 
 
-def test_sweep_one_gives_consistent_terms(sim):
-    res = sw.sweep_one(sim, "dry", 1.5)
-    for form in sw.FORMS:
-        r = res[form]
-        assert r["total_EUR_d"] == pytest.approx(r["energy_EUR_d"] + r["sludge_EUR_d"] + r["fines_EUR_d"])
-    assert res["authors"]["fines_EUR_d"] < res["consistent"]["fines_EUR_d"]   # fines / 10 in that form
+def test_sweep_terms_add_up_and_missing_runs_name_the_command(small, tmp_path):
+    cs, store = small
+    data = sw.load(cs.sweep, store)
+    assert data["eval_d"] == (7.0, 14.0) and data["forms"] == ["consistent", "authors"]
+    for row in data["results"]["rain"]:
+        for form in sw.FORMS:
+            r = row[form]
+            assert r["total_EUR_d"] == pytest.approx(r["energy_EUR_d"] + r["sludge_EUR_d"] + r["fines_EUR_d"])
+        assert row["authors"]["fines_EUR_d"] < row["consistent"]["fines_EUR_d"]   # fines / 10 in that form
+    assert set(sw.optimal_setpoints("consistent", data)) == {"rain"}
+    with pytest.raises(FileNotFoundError, match="python -m experiments.setpoint_sweep"):
+        sw.load(cs.sweep, Store(tmp_path / "empty"))
 
 
-def test_optimal_setpoints_reads_the_sweep(tmp_path):
-    data = {"setpoints_g_m3": [1.0, 2.0], "results": {
+def test_optimal_setpoints_reads_the_sweep():
+    data = {"setpoints_g_m3": [1.0, 2.0], "forms": list(sw.FORMS), "results": {
         w: [{f: {"total_EUR_d": t} for f in sw.FORMS} for t in totals]
         for w, totals in (("dry", (5, 6)), ("rain", (7, 3)), ("storm", (2, 2)))}}
-    path = tmp_path / "s.json"
-    path.write_text(json.dumps(data))
-    assert sw.optimal_setpoints("consistent", path) == {"dry": 1.0, "rain": 2.0, "storm": 1.0}
+    assert sw.optimal_setpoints("consistent", data) == {"dry": 1.0, "rain": 2.0, "storm": 1.0}
     with pytest.raises(ValueError, match="cost form"):
-        sw.optimal_setpoints("cheap", path)
-    with pytest.raises(FileNotFoundError, match="setpoint_sweep"):
-        sw.load(tmp_path / "none.json")
+        sw.optimal_setpoints("cheap", data)
 
 
-def test_scenarios_have_the_evaluation_window():
-    for s in ("dry", "storm", "random"):
-        inf, t0, t1 = cc.scenario_influent(s, None)
-        assert inf.t_d[0] == 0.0 and inf.t_d[-1] > t1 - 1.5 / 96 and t1 > t0
-    assert set(cc.scenario_influent("rain", None)[0].weather[7 * 96:]) == {"rain"}
+# ----------------------------------------------------------------------------- settings and keys
+
+def test_scenarios_are_windows_of_their_sources():
+    scen = dict(scenario_windows())
+    assert tuple(scen) == SCENARIO_KEYS
+    for key in ("dry", "rain", "storm"):
+        inf = scen[key].window().influent()
+        assert (scen[key].t0_d, scen[key].t1_d) == (7.0, 14.0) and inf.t_d[0] == 7.0
+        assert set(inf.weather) == {key}
+    rnd = scen["random"]
+    assert (rnd.t0_d, rnd.t1_d) == (400.0, 428.0) and rnd.source.days == 428 and rnd.source.seed == 0
+    assert rnd.pre_controller.name == "operator" and rnd.pre_start.do_setpoint_g_m3 == 1.2
+    cs = ComparisonSettings()
+    assert cs.run_settings("rain", "operator").n_steps(scen["rain"].window().influent()) == 7 * STEPS_PER_DAY
     with pytest.raises(ValueError, match="unknown scenario"):
-        cc.scenario_influent("snow", None)
+        scenario_windows(("snow",))
 
 
-def test_official_weeks_are_read_when_given(bsm1_data):
-    inf, t0, t1 = cc.scenario_influent("storm", bsm1_data)
-    assert len(inf) >= 14 * 96 and inf.source.startswith("official")
-    assert set(inf.weather[7 * 96:]) == {"storm"} and set(inf.weather[:7 * 96]) == {"dry"}
+def test_official_weeks_are_other_store_entries(bsm1_data):
+    builtin = comparison_settings(scenarios=("rain",), controllers=("operator",), sweep=False)
+    official = comparison_settings(data=bsm1_data, scenarios=("rain",), controllers=("operator",), sweep=False)
+    src = official.scenario("rain").source
+    assert src.data_hash and src.influent().source.startswith("official")
+    store = Store(bsm1_data.parent / "unused", check=False)
+    for a, b in ((builtin.run_settings("rain", "operator"), official.run_settings("rain", "operator")),
+                 (builtin.pre_run("rain"), official.pre_run("rain"))):
+        assert store.path(a) != store.path(b)
 
 
-def test_comparison_rejects_unknown_names_and_missing_runs(tmp_path, sim):
-    with pytest.raises(ValueError, match="unknown controller"):
-        cc.run(controllers=("pid",), cache=tmp_path, progress=False)
-    with pytest.raises(ValueError, match="unknown controller"):
-        cc.make_controller("pid", sim, None, tmp_path)
-    with pytest.raises(FileNotFoundError, match="no valid cached run"):
-        cc.load_all(tmp_path)
+def test_main_job_settings_are_the_issue_s():
+    cs = ComparisonSettings()
+    assert cs.controller_keys == CONTROLLER_KEYS and cs.scenario_keys == SCENARIO_KEYS
+    assert cs.controller("fixed_2.0") == spec("fixed", do_setpoint_g_m3=2.0)
+    assert cs.controller("itpi") == spec("itpi", instruction_time_d=0.0, epsilon=0.0, learning=False)
+    trained = cs.run_settings("rain", "itpi").trained_by
+    assert trained.controller == spec("itpi", instruction_time_d=90.0)
+    assert (trained.scenario.days, trained.scenario.seed, trained.start.do_setpoint_g_m3) == (365, 0, 1.2)
+    assert [cs.controller(f"nmpc_{m}").kwargs["forecast"] for m in ("perfect", "diurnal", "persistence")] == \
+        ["perfect", "diurnal", "persistence"]
+    pre = cs.run_settings("storm", "nmpc_diurnal").start.run
+    assert pre == cs.run_settings("storm", "operator").start.run          # one pre-run per scenario
+    assert pre.days == 7.0 and pre.controller == spec("fixed", do_setpoint_g_m3=2.0)
+    assert cs.run_settings("random", "itpi").start.run.days == 400.0
+    assert default_out(cs, STORE) == REPORTS
+    assert default_out(small_settings(), STORE) != REPORTS             # a scaled-down one never overwrites it
+
+
+def test_keys_change_with_nmpc_settings_and_prices_only_where_they_act():
+    a, b = small_settings(), small_settings(nmpc=dataclasses.replace(SMALL_NMPC, horizon_d=0.25))
+    c = small_settings(cost=CostParameters(price_energy_EUR_kWh=0.2))
+    ra, rb, rc = a.runs(), b.runs(), c.runs()
+    for k in ra:
+        assert (ra[k] == rb[k]) == (k[1] != "nmpc_perfect")          # the horizon: only the NMPC's runs
+        assert ra[k] != rc[k]                                        # a price: every evaluated run
+        assert ra[k].start == rc[k].start                            # ... but not the start state
+    assert a.training_run("itpi") != c.training_run("itpi")          # the agent's reward is the cost
+    assert small_settings().runs() == ra                             # and back: the same keys
+
+
+# ----------------------------------------------------------------------------- the scaled-down comparison
+
+def test_runs_are_stored_and_found_again_only_for_the_same_settings(small):
+    cs, store = small
+    assert missing_runs(cs, store) == []
+    results = load_results(cs, store)
+    stamps = {k: store.path(rs).stat().st_mtime_ns for k, rs in cs.runs().items()}
+    run(cs, store, workers=1, progress=False)                       # nothing to do: nothing rewritten
+    assert stamps == {k: store.path(rs).stat().st_mtime_ns for k, rs in cs.runs().items()}
+    other_nmpc = small_settings(nmpc=dataclasses.replace(SMALL_NMPC, horizon_d=0.25))
+    assert missing_runs(other_nmpc, store) == [("rain", "nmpc_perfect")]
+    assert load_prediction_check(other_nmpc, store) is None
+    other_price = small_settings(cost=CostParameters(price_energy_EUR_kWh=0.2))
+    assert set(missing_runs(other_price, store)) == set(cs.runs())
+    assert missing_runs(small_settings(), store) == []              # changed back: found again
+    assert load_prediction_check(small_settings(), store) is not None
+    # every controller starts from the same state, the pre-run's end
+    first = {k: r.trace("tank5.S_NH")[0] for k, r in results.items()}
+    assert len(set(first.values())) == 1
+    rows = {r["controller"]: r for r in summary_rows(cs, results)}
+    assert all(r["days"] == 1.0 and r["cost_EUR_d"] > 0 for r in rows.values())
+    assert rows["nmpc_perfect"]["decisions"] == 24                     # decision_d = 1 h
+    assert rows["toy"]["mean_DO_setpoint_g_m3"] != rows["operator"]["mean_DO_setpoint_g_m3"]
+
+
+def test_frozen_itpi_acts_on_the_trained_weights(small):
+    cs, store = small
+    trained = store.load(cs.training_run("itpi")).meta["controller_state"]
+    res = store.load(cs.run_settings("rain", "itpi"))
+    assert np.abs(trained["weights_EUR"]).max() > 0
+    assert res.meta["controller_state"]["weights_EUR"] == trained["weights_EUR"]   # frozen: not learning
+
+
+def test_report_says_what_ran(small, tmp_path):
+    cs, store = small
+    out = plot(cs, store, tmp_path / "out", command="the test's command")
+    assert out["report"].exists() and all(p.exists() for p in out["setpoint_sweep"])
+    assert json.loads(out["table"].read_text())[0]["scenario"] == "rain"
+    if shutil.which("pdftotext"):
+        text = subprocess.run(["pdftotext", str(out["report"]), "-"], capture_output=True, text=True,
+                              check=True).stdout
+    else:
+        text = json.dumps(setup_sections(cs, cs.runs(), sw.load(cs.sweep, store), load_prediction_check(cs, store),
+                                         store, load_results(cs, store)))
+    flat = " ".join(text.split())
+    assert "3 h horizon" in flat and "24 h" not in flat                # the NMPC horizon that ran
+    assert "a decision every 60 min" in flat
+    assert "0.1 EUR/kWh" in flat and "K = 25" in flat                  # prices and tunings that ran
+    assert "1 d of instruction" in flat and "3 d of random weather" in flat
+    assert f"{TOY}(high_g_m3=2.2)" in flat and "days 7-8 of BSM1 rain week" in flat
+    assert "the test's command" in flat
+    # the same store under other settings: a clear error naming what is missing and how to make it
+    with pytest.raises(MissingRunError, match=r"rain/nmpc_perfect.*make them with the command"):
+        plot(small_settings(nmpc=dataclasses.replace(SMALL_NMPC, horizon_d=0.25)), store, tmp_path / "o2",
+             command="the command")
+
+
+def test_prediction_check_is_stored_under_its_settings(small):
+    cs, store = small
+    data = load_prediction_check(cs, store)
+    assert check_path(cs, store).exists() and data["horizon_d"] == SMALL_NMPC.horizon_d
+    (row,) = data["rows"]
+    assert row["t_d"] == 7.25 and 0 <= row["rmse_S_NH_g_m3"] < 2 and abs(row["cost_rel_err"]) < 0.2
+
+
+# ----------------------------------------------------------------------------- the command line
+
+def test_cli_builds_the_settings_it_is_given():
+    args = parser().parse_args(["--scenarios", "rain", "--controllers", "fixed_2.0,nmpc_diurnal", "--days", "1",
+                                "--nmpc", "horizon_d=0.5", "decision_d=1/48", "--cost", "price_energy_EUR_kWh=0.2",
+                                "fine_N_tot.limit=12", "--controller", TOY, "--set", "low_g_m3=0.8",
+                                "--controller", "mine=fixed", "--set", '{"do_setpoint_g_m3": 1.5}'])
+    cs = build_settings(args)
+    assert cs.scenario_keys == ("rain",) and cs.controller_keys == ("fixed_2.0", "nmpc_diurnal", "Toy", "mine")
+    s = cs.controller("nmpc_diurnal").settings_object()
+    assert (s.horizon_d, s.decision_d, s.forecast) == (0.5, 1 / 48, "diurnal")
+    assert cs.decision_every("nmpc_diurnal") == 2
+    assert cs.cost.price_energy_EUR_kWh == 0.2 and cs.cost.fine_N_tot.limit == 12 and cs.cost.fine_N_tot.da == 2.7
+    assert cs.controller("Toy").kwargs == {"low_g_m3": 0.8} and cs.label("mine") == "fixed DO 1.5"
+    assert cs.scenario("rain").t1_d == 8.0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--data", "/nonexistent"], "--data: /nonexistent is not a folder"),
+    (["--scenarios", "dry,snow"], "--scenarios: unknown scenario(s) ['snow']; expected some of dry,rain,storm,random"),
+    (["--controllers", "pid"], "--controllers: unknown controller(s) ['pid']"),
+    (["--nmpc", "horizn_d=1"], "--nmpc: unknown setting(s) ['horizn_d']; valid: decision_d"),
+    (["--nmpc", "horizon_d=abc"], "--nmpc horizon_d: expected a number"),
+    (["--nmpc", "decision_d=1/100"], "whole number of 15-min steps"),
+    (["--nmpc", "forecast=diurnal"], "--nmpc: the forecast is one per NMPC controller"),
+    (["--cost", "price_energy_EUR_kWh=-1"], "--cost: CostParameters.price_energy_EUR_kWh must be"),
+    (["--workers", "0"], "--workers: workers must be an integer from 1 to"),
+    (["--days", "0"], "--days: days must be at least one 15-min step"),
+    (["--controller", "nope.mod:X"], "--controller nope.mod:X: controller 'nope.mod:X': cannot import"),
+    (["--controller", TOY, "--set", "gain=2"], "building it failed"),
+    (["--set", "a=1"], "--set: give the controller first"),
+])
+def test_bad_input_is_one_line_naming_the_option_before_any_work(argv, message, tmp_path, capsys):
+    store = tmp_path / "store"
+    with pytest.raises(SystemExit) as exc:
+        main(argv + ["--store", str(store), "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert message in err and err.startswith("python -m experiments.controller_comparison: error:")
+    assert not store.exists()                                         # nothing made, not even the store
+
+
+def test_missing_official_file_is_named_before_any_work(tmp_path, bsm1_data, capsys):
+    data = tmp_path / "data"
+    data.mkdir()
+    shutil.copy(bsm1_data / "dryinfluent.ascii", data)
+    with pytest.raises(SystemExit):
+        main(["--data", str(data), "--store", str(tmp_path / "store")])
+    assert "raininfluent.ascii not found" in capsys.readouterr().err and not (tmp_path / "store").exists()
+
+
+def test_plot_only_without_runs_names_the_command(tmp_path, capsys):
+    argv = ["--scenarios", "dry", "--controllers", "fixed_2.0,operator", "--days", "0.5", "--store",
+            str(tmp_path / "store"), "--plot-only"]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "dry/fixed_2.0" in err
+    assert "make them with python -m experiments.controller_comparison --scenarios dry" in err
+    assert "--plot-only" not in err.split("make them with")[1]
+
+
+@pytest.mark.slow
+def test_cli_end_to_end(tmp_path):
+    """The command line on a scaled-down comparison (the dry sweep makes this ~1 min)."""
+    argv = ["--scenarios", "dry", "--controllers", "fixed_2.0,operator,nmpc_persistence", "--days", "0.5",
+            "--nmpc", "horizon_d=0.125", "decision_d=1/24", "--controller", TOY, "--store", str(tmp_path / "store"),
+            "--workers", "1", "--no-progress"]
+    out = main(argv)
+    assert out["report"].exists() and out["report"].parent.parent == tmp_path
+    again = main(argv + ["--plot-only"])
+    assert again["report"] == out["report"]

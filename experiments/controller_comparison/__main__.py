@@ -1,0 +1,240 @@
+"""The comparison's command line: builds the ``ComparisonSettings``, checks every input before any
+work (one-line errors naming the option and what it expects), makes what the store lacks, then
+writes the outputs from the store only.
+
+    python -m experiments.controller_comparison --help
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import re
+import shlex
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+from controllers.nmpc import NMPCSettings
+from controllers.registry import ControllerContext, parse_settings, spec
+from plant.cost import CostParameters
+from plant.scenarios import OFFICIAL_FILES
+
+from ..parallel import check_workers
+from ..paths import shown
+from ..store import Store, StoreError
+from .report import plot
+from .run import MissingRunError, run
+from .settings import CONTROLLER_KEYS, NMPC_KEYS, SCENARIO_KEYS, STORE, comparison_settings, default_out
+
+PROG = "python -m experiments.controller_comparison"
+_FRACTION = re.compile(r"^\s*-?\d+(\.\d*)?\s*/\s*\d+(\.\d*)?\s*$")
+
+
+class _Controller(argparse.Action):
+    """--controller [KEY=]NAME_OR_IMPORT_PATH: a new user controller (its --set items follow it)."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        items = list(getattr(namespace, self.dest) or [])
+        items.append([value, []])
+        setattr(namespace, self.dest, items)
+
+
+class _Set(argparse.Action):
+    """--set KEY=VALUE ...: settings of the preceding --controller."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = namespace.controller or []
+        if not items:
+            parser.error("--set: give the controller first, e.g. --controller mypkg.mod:MyController --set gain=2")
+        items[-1][1].extend(values)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog=PROG, description="Fixed DO, the operator, the trained ITPI agent and the economic NMPC (three "
+        "forecasts) on the BSM1 weeks and a random-weather window, and the PDF report.")
+    ap.add_argument("--data", default=None, metavar="DIR",
+                    help="folder of the official BSM1 weeks (" + ", ".join(OFFICIAL_FILES.values())
+                    + "); default: the built-in influent. The random window always uses the built-in influent.")
+    ap.add_argument("--scenarios", default=",".join(SCENARIO_KEYS),
+                    help=f"comma-separated scenarios (default {','.join(SCENARIO_KEYS)})")
+    ap.add_argument("--controllers", default=",".join(CONTROLLER_KEYS),
+                    help=f"comma-separated controllers of the comparison (default {','.join(CONTROLLER_KEYS)})")
+    ap.add_argument("--controller", action=_Controller, metavar="[KEY=]NAME_OR_IMPORT_PATH",
+                    help="add a controller: a registered name (fixed, operator, itpi, nmpc) or an import path "
+                         "'package.module:Object'; repeatable")
+    ap.add_argument("--set", action=_Set, nargs="+", metavar="KEY=VALUE",
+                    help="settings of the preceding --controller (key=value items with JSON values, or a JSON object)")
+    ap.add_argument("--nmpc", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="settings of the NMPC (controllers.nmpc.NMPCSettings), e.g. horizon_d=0.5 decision_d=1/48")
+    ap.add_argument("--cost", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="cost parameters (plant.cost.CostParameters), e.g. price_energy_EUR_kWh=0.2 "
+                         "fine_N_tot.limit=12 form=authors")
+    ap.add_argument("--days", type=float, default=None,
+                    help="evaluate only the first DAYS of each window (a scaled-down comparison)")
+    ap.add_argument("--workers", type=int, default=None, help="parallel processes, 1..cores (default: all cores)")
+    ap.add_argument("--store", type=Path, default=STORE, help=f"where the runs are stored (default {shown(STORE)})")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="folder of the PDF, figures and table (default: reports/ for the main job in the default "
+                         "store; otherwise a folder beside the store named by the settings)")
+    ap.add_argument("--plot-only", action="store_true", help="only write the outputs from the stored runs")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return ap
+
+
+def _value(v):
+    """A CLI value: fractions such as 1/96 become numbers."""
+    if isinstance(v, str) and _FRACTION.match(v):
+        return float(Fraction(v.replace(" ", "")))
+    return v
+
+
+def _replaced(obj, items: list[str], option: str):
+    """``obj`` (a frozen dataclass) with the KEY=VALUE items set; nested fields as 'a.b=...' or a JSON
+    object. Unknown fields and invalid values raise ValueError naming the option, the field and the
+    valid fields."""
+    if not items:
+        return obj
+    try:
+        parsed = parse_settings(items)
+    except ValueError as exc:
+        raise ValueError(f"{option}: {exc}") from None
+    changes = {}
+    for k, v in parsed.items():
+        head, _, rest = k.partition(".")
+        changes.setdefault(head, {})
+        if rest:
+            changes[head][rest] = v
+        else:
+            changes[head] = v
+    return _apply(obj, changes, option)
+
+
+def _apply(obj, changes: dict, option: str):
+    fields = {f.name: f for f in dataclasses.fields(obj)}
+    unknown = sorted(set(changes) - set(fields))
+    if unknown:
+        raise ValueError(f"{option}: unknown setting(s) {unknown}; valid: {', '.join(sorted(fields))}")
+    values = {}
+    for k, v in changes.items():
+        old = getattr(obj, k)
+        if dataclasses.is_dataclass(old) and isinstance(v, dict):
+            values[k] = _apply(old, {a.partition(".")[0]: b for a, b in v.items()}, f"{option} {k}")
+        else:
+            v = _value(v)
+            if isinstance(old, (int, float)) and not isinstance(old, bool) and not (
+                    isinstance(v, (int, float)) and not isinstance(v, bool)):
+                raise ValueError(f"{option} {k}: expected a number, got {v!r}")
+            values[k] = v
+    try:
+        return dataclasses.replace(obj, **values)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{option}: {exc}") from None
+
+
+def _split(text: str) -> tuple:
+    return tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+def user_controllers(args, taken: set) -> tuple:
+    """((key, ControllerSpec), ...) of the --controller options (settings checked now)."""
+    out = []
+    for item, sets in args.controller or []:
+        key, sep, name = item.partition("=")
+        if not sep:
+            key, name = "", item
+        try:
+            s = spec(name.strip(), **{k: _value(v) for k, v in parse_settings(sets).items()})
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"--controller {item}: {exc}") from None
+        key = key.strip() or name.strip().rsplit(":", 1)[-1].rsplit(".", 1)[-1]
+        base, n = key, 2
+        while key in taken:
+            key, n = f"{base}_{n}", n + 1
+        taken.add(key)
+        out.append((key, s))
+    return tuple(out)
+
+
+def build_settings(args):
+    """ComparisonSettings from the parsed options (ValueError/FileNotFoundError naming the option)."""
+    if args.data is not None:
+        if not Path(args.data).is_dir():
+            raise ValueError(f"--data: {args.data} is not a folder; expected the folder of the official BSM1 files "
+                             f"({', '.join(OFFICIAL_FILES.values())})")
+    nmpc = _replaced(NMPCSettings(), [i for i in args.nmpc if not i.strip().startswith("forecast=")], "--nmpc")
+    if any(i.strip().startswith("forecast=") for i in args.nmpc):
+        raise ValueError(f"--nmpc: the forecast is one per NMPC controller ({', '.join(NMPC_KEYS)}); choose them "
+                         "with --controllers")
+    cost = _replaced(CostParameters(), args.cost, "--cost")
+    controllers = _split(args.controllers)
+    extra = user_controllers(args, set(controllers))
+    try:
+        return comparison_settings(data=args.data, scenarios=_split(args.scenarios), controllers=controllers,
+                                   extra=extra, nmpc=nmpc, cost=cost, days=args.days)
+    except FileNotFoundError as exc:
+        raise ValueError(f"--data: {exc}") from None
+    except ValueError as exc:
+        msg = str(exc)
+        option = ("--scenarios" if "scenario" in msg else "--days" if msg.startswith("days")
+                  else "--nmpc" if "NMPC" in msg else "--controllers")
+        raise ValueError(f"{option}: {msg}") from None
+
+
+def check_user_controllers(settings) -> None:
+    """Build each user controller given by import path once (cheap), so that a constructor that refuses
+    its settings fails now, not in a worker after hours."""
+    first = settings.scenario(settings.scenario_keys[0]).window().influent()
+    for _, s in settings.controllers:
+        if ":" in s.name:
+            try:
+                s.build(ControllerContext(influent=first, cost=settings.cost))
+            except Exception as exc:  # whatever the user's code raises is a bad input here
+                raise ValueError(f"--controller {s.name}: building it failed: {type(exc).__name__}: {exc}") from None
+
+
+def check_writable(folder: Path) -> None:
+    """StoreError unless ``folder``, or the nearest folder above it that exists, can be written."""
+    folder = Path(folder).resolve()
+    existing = next(p for p in (folder, *folder.parents) if p.exists())
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise StoreError(f"--out: {folder} cannot be written ({existing} is not a writable folder); choose "
+                         "another output folder")
+
+
+def main(argv=None) -> dict:
+    ap = parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = ap.parse_args(argv)
+    try:
+        check_workers(args.workers)
+    except ValueError as exc:
+        ap.error(f"--workers: {exc}")
+    try:
+        settings = build_settings(args)
+        check_user_controllers(settings)
+        store = Store(args.store)
+        out = args.out or default_out(settings, args.store)
+        check_writable(out)  # the output folder too, before any work (made when the outputs are written)
+    except (ValueError, TypeError, StoreError) as exc:
+        ap.error(str(exc).splitlines()[0])
+    command = f"{PROG} " + shlex.join(a for a in argv if a != "--plot-only")
+    if not args.plot_only:
+        try:
+            run(settings, store, workers=args.workers, progress=not args.no_progress)
+        except KeyboardInterrupt:
+            sys.exit(f"\ninterrupted: the finished runs are stored in {shown(store.root)}; run the same command "
+                     "again to go on")
+    try:
+        outputs = plot(settings, store, out, command=command.strip())
+    except (MissingRunError, FileNotFoundError) as exc:
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
+    for name, path in outputs.items():
+        for p in (path if isinstance(path, list) else [path]):
+            print(f"{name}: {shown(p)}")
+    return outputs
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,325 @@
+"""The comparison's outputs from the store only: figures (PNG + PDF), the table (JSON) and the PDF.
+
+Every set-up line of the report is generated from the settings of the runs it shows: the
+``RunSettings`` of each loaded run (the store returns a run only when its stored settings equal
+them), its pre-run and training run, the sweep's and the prediction check's stored settings; never
+from literals or defaults.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from controllers.operator import PAPER_SETPOINTS
+from controllers.registry import spec
+from plant.influent import STEPS_PER_DAY
+from plant.parameters import PlantParameters
+from plant.system import DEFAULT_CLOSED_LOOP
+
+from .. import setpoint_sweep
+from ..paths import shown
+from ..report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
+from ..runs import FromRun, RunSettings
+from ..store import MODEL_VERSION, Store, canonical_json
+from .analysis import findings, scenario_title, summary_rows
+from .figures import figure_cost_eqi, figure_setpoints
+from .run import MissingRunError, check_settings, load_prediction_check, load_results, make_command
+from .settings import ComparisonSettings
+
+FORECAST_TEXT = {"perfect": "perfect (the true future influent)",
+                 "diurnal": "diurnal (the built-in dry-weather day at the same time of day)",
+                 "persistence": "persistence (the current influent sample held)"}
+
+
+KIND = {"fixed": "fixed", "operator": "operator", "itpi": "ITPI", "nmpc": "economic NMPC"}
+
+
+def _h(d: float) -> str:
+    return f"{d * 24:g} h"
+
+
+def _min(d: float) -> str:
+    return f"{d * 1440:g} min"
+
+
+def _pi_line(name: str, p, mv: str, unit: str) -> str:
+    return (f"{name}: K = {p.K:g} {unit}, Ti = {p.Ti_d:g} d, Tt = {p.Tt_d:g} d, offset {p.offset:g}, "
+            f"{mv} limited to [{p.u_min:g}, {p.u_max:g}]")
+
+
+def _changed(obj, default) -> str:
+    diffs = [f.name for f in dataclasses.fields(obj) if getattr(obj, f.name) != getattr(default, f.name)]
+    return "the BSM1 defaults" if not diffs else "changed from the BSM1 defaults: " + ", ".join(diffs)
+
+
+def _unique(items: list, what: str):
+    """The one value all shown runs share (they do by construction); else say that they differ."""
+    keys = list(dict.fromkeys(canonical_json(x) for x in items))
+    if len(keys) != 1:
+        raise ValueError(f"controller_comparison: the runs shown differ in their {what}; report them separately")
+    return items[0]
+
+
+def _fixed_text(sp) -> str:
+    if sp is None:
+        return "the BSM1 open loop"
+    return (f"a constant DO set-point of {float(sp):g} g O2/m3 in tank 5 (nitrate loop at "
+            f"{DEFAULT_CLOSED_LOOP.NO_setpoint_g_m3:g} g N/m3 in tank 2)")
+
+
+def operator_text(obj) -> str:
+    return "DO set-point by the weather it sees: " + ", ".join(f"{w} {v:g}" for w, v in obj.setpoints_g_m3.items()) \
+        + " g O2/m3"
+
+
+def controller_text(spec) -> str:
+    """What a (pre-)controller does, from its spec."""
+    obj = spec.settings_object()
+    if spec.name == "fixed":
+        return _fixed_text(obj.do_setpoint_g_m3)
+    if spec.name == "operator":
+        return f"the operator ({operator_text(obj)})"
+    return spec.describe()
+
+
+def _start_text(rs: RunSettings) -> str:
+    st = rs.start
+    return (f"the steady state with the DO set-point {st.do_setpoint_g_m3:g} g O2/m3 on the mean influent of "
+            f"the first {st.mean_days:g} d")
+
+
+def scenario_lines(settings: ComparisonSettings, runs: dict) -> list[str]:
+    out = []
+    for s in settings.scenario_keys:
+        rs = runs[(s, settings.controller_keys[0])]
+        pre = rs.start.run if isinstance(rs.start, FromRun) else None
+        w = rs.scenario
+        text = (f"{scenario_title(settings.scenario(s))}: days {w.t0_d:g}-{w.t0_d + rs.days:g} of "
+                f"{w.source.describe()} "
+                f"evaluated ({round(rs.days * STEPS_PER_DAY)} steps of 15 min).")
+        if pre is not None:
+            text += (f" Every controller starts from the same state: the end of a pre-run of {pre.days:g} d of "
+                     f"{pre.scenario.describe()} under {controller_text(pre.controller)}, from {_start_text(pre)}.")
+        out.append(text)
+    return out
+
+
+def plant_lines(runs: dict) -> list[str]:
+    plant = _unique([rs.plant for rs in runs.values()], "plant set-up")
+    p, loops, solver = plant.params, plant.loops, plant.solver
+    return [
+        f"IWA BSM1: five ASM1 reactors ({', '.join(f'{v:g}' for v in p.volumes_m3)} m3), {p.settler.n_layers}-layer "
+        f"settler; CasADi model integrated with CVODES (rtol {solver.rtol:g}, atol {solver.atol:g}, influent "
+        f"{solver.interpolation} between its samples, linear solver {solver.linear_solver}). Plant parameters: "
+        f"{_changed(p, PlantParameters())}.",
+        _pi_line("DO loop of tank 5 (KLa5 from S_O,5)", loops.do_tank5, "KLa5", "(1/d)/(g O2/m3)") + ".",
+        _pi_line("Nitrate loop of tank 2 (Q_a from S_NO,2)", loops.nitrate_tank2, "Q_a", "(m3/d)/(g N/m3)") + ".",
+    ]
+
+
+def cost_lines(runs: dict) -> list[str]:
+    cost = _unique([rs.cost for rs in runs.values()], "operation cost")
+    fines = "; ".join(f"{n}: {f.da:g} EUR/kg below the limit {f.limit:g} g N/m3, a jump of {f.b0:g} EUR per 1000 m3 "
+                      f"at it, {f.db:g} EUR/kg above"
+                      for n, f in (("S_NH", cost.fine_S_NH), ("N_tot", cost.fine_N_tot)))
+    form = ("sludge from the mass flows (TSS_w Q_w + TSS_e Q_e)" if cost.form == "consistent" else
+            "the ITPI authors' form: sludge from concentrations, fines / 10")
+    return [f"Form {cost.form} ({form}): energy (aeration, pumping, mixing) at {cost.price_energy_EUR_kWh:g} EUR/kWh, "
+            f"sludge at {cost.price_sludge_EUR_kg:g} EUR/kg SS; effluent fines {fines}. Each 15-min step is charged "
+            "the trapezoid of its start and end cost rates; the table shows means per day over the window."]
+
+
+def _nmpc_line(labels: list[str], rs: RunSettings, forecasts: list[str]) -> str:
+    s = rs.controller.settings_object()
+    return (f"{' / '.join(labels)}: economic NMPC with a {_h(s.horizon_d)} horizon, {_h(s.move_d)} set-point moves "
+            f"in [{s.setpoint_min_g_m3:g}, {s.setpoint_max_g_m3:g}] g O2/m3, a decision every {_min(s.decision_d)} "
+            f"({rs.decision_every} plant step(s)); reduced prediction model (controllers/nmpc.py), Radau collocation "
+            f"of degree {s.degree} on {_h(s.element_d)} elements, IPOPT warm-started, at most {s.max_cpu_s:g} s per "
+            f"decision (else the previous plan); KLa5 at most {s.kla_max_d:g} 1/d; fines smoothed over "
+            f"{s.fine_smoothing_g_m3:g} g/m3, soft effluent limits weighted {s.slack_weight:g} x the fine slope, "
+            f"move penalty {s.move_penalty_EUR:g} EUR/(g/m3)^2; Q_a "
+            f"{'by the nitrate PI law' if s.predict_nitrate_loop else 'held at its current value'}; state from the "
+            "plant (oracle). Forecasts: " + ", ".join(FORECAST_TEXT.get(f, f) for f in forecasts) + ".")
+
+
+def _itpi_line(label: str, rs: RunSettings) -> str:
+    run = rs.controller.settings_object()
+    tr = rs.trained_by
+    if tr is None:
+        return f"{label}: {rs.controller.describe()} (not trained)"
+    a = tr.controller.settings_object()
+    return (f"{label}: the ITPI Q-learning agent (state NH4, O2 of tank {a.tank}; actions "
+            f"{', '.join(f'{x:g}' for x in a.actions_g_m3)} g O2/m3), trained on "
+            f"{tr.scenario.describe()}{'' if tr.days is None else f' (the first {tr.days:g} d)'} from "
+            f"{_start_text(tr)}: {a.instruction_time_d:g} d of instruction by "
+            f"{controller_text(_operator_spec(a))}, then its own learning (epsilon-greedy {a.epsilon:g}, step "
+            f"{a.step:g}, gamma {a.gamma:g}). Then frozen: it starts every window from the trained Q weights and acts "
+            f"{'greedily' if run.epsilon == 0 else f'epsilon-greedily ({run.epsilon:g})'}, "
+            f"{'without learning' if not run.learning else 'still learning'}"
+            f"{'' if run.instruction_time_d == 0 else f', instructed for {run.instruction_time_d:g} d'}; it does not "
+            "see the weather.")
+
+
+def _operator_spec(agent_settings):
+    return spec("operator", **dataclasses.asdict(agent_settings.operator))
+
+
+def controller_lines(settings: ComparisonSettings, runs: dict) -> list[str]:
+    out = []
+    by_key = {}
+    for c in settings.controller_keys:
+        these = [runs[(s, c)] for s in settings.scenario_keys]
+        _unique([rs.controller for rs in these], f"controller {c}")
+        by_key[c] = these[0]
+    nmpc_groups: dict = {}
+    for c, rs in by_key.items():
+        if rs.controller.name == "nmpc":
+            common = {k: v for k, v in rs.controller.kwargs.items() if k != "forecast"}
+            nmpc_groups.setdefault(json.dumps(common, sort_keys=True, default=str), []).append(c)
+    done = set()
+    for c, rs in by_key.items():
+        label = settings.label(c)
+        if rs.controller.name == "nmpc":
+            if c in done:
+                continue
+            group = next(g for g in nmpc_groups.values() if c in g)
+            done.update(group)
+            out.append(_nmpc_line([settings.label(g) for g in group], rs,
+                                  [by_key[g].controller.kwargs["forecast"] for g in group]))
+        elif rs.controller.name == "itpi":
+            out.append(_itpi_line(label, rs))
+        elif rs.controller.name == "operator":
+            out.append(f"{label}: {operator_text(rs.controller.settings_object())}.")
+        elif rs.controller.name == "fixed":
+            out.append(f"{label}: {controller_text(rs.controller)}.")
+        else:
+            code = f"; source file hash {rs.controller.code}" if rs.controller.code else ""
+            out.append(f"{label}: user controller {rs.controller.describe()}{code}.")
+    return out
+
+
+def sweep_lines(settings: ComparisonSettings, sweep: dict | None) -> list[str]:
+    if sweep is None:
+        return ["No set-point sweep in these settings."]
+    sw = settings.sweep
+    runs = sweep["run_settings"]
+    one = next(iter(runs.values()))
+    sps = sw.setpoints_g_m3
+    forms = []
+    for name, _ in sw.costs:
+        c = next(rs.cost for (w, sp, f), rs in runs.items() if f == name)
+        forms.append(f"{name} (energy {c.price_energy_EUR_kWh:g} EUR/kWh, sludge {c.price_sludge_EUR_kg:g} EUR/kg SS, "
+                     f"N_tot limit {c.fine_N_tot.limit:g} g N/m3)")
+    a, b = sweep["eval_d"]
+    lines = [f"Sweep: {len(sps)} constant DO set-points {min(sps):g}-{max(sps):g} g O2/m3 on "
+             + "; ".join(w.describe() for w in sw.weeks) + "; each from the steady state at its own set-point on "
+             f"the mean influent of the first {one.start.mean_days:g} d; "
+             f"cost over days {a:g}-{b:g} in the forms " + ", ".join(forms) + "."]
+    paper = PAPER_SETPOINTS.setpoints_g_m3
+    op = next((settings.controller(c) for c in settings.controller_keys
+               if settings.controller(c).name == "operator"), None)
+    for f in sw.forms:
+        opt = setpoint_sweep.optimal_setpoints(f, sweep)
+        text = (f"Cheapest constant set-point per weather ({f} cost): "
+                + ", ".join(f"{w} {v:.3g} g/m3" for w, v in opt.items())
+                + " (the paper's: " + ", ".join(f"{w} {paper[w]:.2f}" for w in opt) + ")")
+        if op is not None and op.settings_object().setpoints_g_m3 != paper:
+            text += "; this comparison's operator: " + ", ".join(
+                f"{w} {op.settings_object().setpoints_g_m3[w]:.2f}" for w in opt)
+        lines.append(text + ".")
+    return lines
+
+
+def prediction_lines(settings: ComparisonSettings, pred: dict | None) -> list[str]:
+    if settings.prediction is None or pred is None:
+        return []
+    key = check_settings(settings)  # the stored check's settings are these (compared on loading)
+    pc, s = key.check, key.nmpc.settings_object()
+    return [f"Prediction check: the NMPC above with the {s.forecast} forecast plans at days "
+            + ", ".join(f"{t:g}" for t in pc.times_d) + f" of the {pc.scenario.source.describe()}, reached from day "
+            f"{pc.scenario.t0_d:g} under {controller_text(pc.scenario.pre_controller)}; the full plant then follows "
+            f"each plan over the {_h(s.horizon_d)} horizon with its DO loop."]
+
+
+def setup_sections(settings: ComparisonSettings, runs: dict, sweep: dict | None, pred: dict | None,
+                   store: Store, results: dict, command: str = "") -> list:
+    """The report's first page, from the settings of the runs shown."""
+    mv = sorted({r.meta.get("model_version", "?") for r in results.values()})
+    return [
+        ("Scenarios", scenario_lines(settings, runs)),
+        ("Plant", plant_lines(runs)),
+        ("Operation cost", cost_lines(runs)),
+        ("Controllers", controller_lines(settings, runs) + prediction_lines(settings, pred)),
+        ("Set-point check", sweep_lines(settings, sweep)),
+        ("Provenance", [f"Built from commit {git_commit()}" + (f"; {command}" if command else "") + ".",
+                        f"Every number is computed from the {len(results)} evaluated runs (and the runs they start "
+                        f"from) stored in {shown(store.root)} "
+                        f"(model version {', '.join(mv)}; this code: {MODEL_VERSION}), each stored under the hash "
+                        "of its whole settings."]),
+    ]
+
+
+def table_rows(rows: list[dict]) -> tuple[list, list]:
+    """(columns, body) of the comparison table (strings), from ``summary_rows``."""
+    nh, nt = rows[0]["S_NH_limit_g_m3"], rows[0]["N_tot_limit_g_m3"]
+    cols = ["scenario", "controller", "cost\n[EUR/d]", "energy\n[EUR/d]", "fines\n[EUR/d]", "OCI", "EQI\n[kg PU/d]",
+            f"S_NH > {nh:g}\n[% time]", f"N_tot > {nt:g}\n[% time]", "KLa5\n[1/d]", "S_O,5\n[g/m3]",
+            "decision\nmedian [ms]", "decision\np95 [ms]", "fall-\nbacks"]
+    body = [[r["scenario_title"], r["label"], f"{r['cost_EUR_d']:.0f}", f"{r['energy_EUR_d']:.0f}",
+             f"{r['fines_EUR_d']:.0f}", f"{r['OCI']:.0f}", f"{r['EQI_kgPU_d']:.0f}",
+             f"{r['S_NH_violation_percent']:.1f}",
+             f"{r['N_tot_violation_percent']:.1f}", f"{r['mean_KLa5_1_d']:.0f}", f"{r['mean_S_O5_g_m3']:.2f}",
+             f"{r['median_decision_ms']:.3g}", f"{r['p95_decision_ms']:.3g}", str(r["fallbacks"])] for r in rows]
+    return cols, body
+
+
+def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str = "") -> dict:
+    """Figures, table and report from the store only; returns {name: path(s)}. A missing run raises
+    MissingRunError (or FileNotFoundError for the sweep) naming the command that makes it."""
+    results = load_results(settings, store, command)
+    runs = settings.runs()
+    sweep = setpoint_sweep.load(settings.sweep, store, command) if settings.sweep is not None else None
+    pred = None
+    if settings.prediction is not None:
+        pred = load_prediction_check(settings, store)
+        if pred is None:
+            raise MissingRunError(f"controller_comparison: the prediction check is not in the store "
+                                  f"{shown(store.root)}; make it with {make_command(command)}")
+    out_dir = Path(out_dir)
+    rows = summary_rows(settings, results)
+    table = out_dir / "data" / "controller_comparison" / "table.json"
+    table.parent.mkdir(parents=True, exist_ok=True)
+    table.write_text(json.dumps(rows, indent=1) + "\n")
+    figs = {"controller_comparison_cost_eqi": figure_cost_eqi(settings, rows),
+            "controller_comparison_setpoints": figure_setpoints(settings, results, rows)}
+    if sweep is not None:
+        figs["setpoint_sweep"] = setpoint_sweep.figure(sweep)
+    outputs = {n: save_figure(f, out_dir / "figures", n) for n, f in figs.items()}
+    outputs["table"] = table
+    report_path = out_dir / "controller_comparison.pdf"
+    kinds = ", ".join(dict.fromkeys(KIND.get(settings.controller(c).name, "user") for c in settings.controller_keys))
+    with PdfPages(report_path) as pdf:
+        text_page(pdf, f"Controller comparison: {kinds}" if len(kinds) < 48 else "Controller comparison",
+                  setup_sections(settings, runs, sweep, pred, store, results, command), fontsize=8.8, width_chars=104)
+        text_page(pdf, "Controller comparison: findings",
+                  [("Where each controller wins and loses", findings(settings, rows, pred))], fontsize=9.0,
+                  width_chars=100)
+        cols, body = table_rows(rows)
+        per_page = 2 * len(settings.controller_keys) if len(settings.controller_keys) <= 9 else 18
+        days = sorted({f"{r['days']:g}" for r in rows})
+        for k in range(0, len(body), per_page):
+            table_page(pdf, "Per scenario: cost, quality, computation", cols, body[k:k + per_page], fontsize=7.2,
+                       col_widths=[0.08, 0.13] + [0.0649] * 12,
+                       notes=[f"Costs are means per day over the evaluated window ({' / '.join(days)} d of "
+                              f"{STEPS_PER_DAY} steps); OCI, EQI and violation times as BSM1 over the window.",
+                              "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision; "
+                              "fallbacks: decisions where the NMPC kept its previous plan.",
+                              f"The same data as {shown(table)}."])
+        add_figure_pages(pdf, figs)
+    outputs["report"] = report_path
+    return outputs
+
+
+__all__ = ["plot", "setup_sections", "table_rows", "controller_lines", "scenario_lines", "plant_lines",
+           "cost_lines", "sweep_lines", "prediction_lines", "controller_text"]
