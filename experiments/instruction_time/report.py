@@ -9,6 +9,7 @@ import dataclasses
 from pathlib import Path
 
 from plant.model import INPUT_NAMES
+from plant.parameters import EvaluationParameters
 from plant.parameters import PlantParameters
 from plant.weather import WeatherSettings
 
@@ -19,6 +20,9 @@ from .analysis import behaviour, findings, instruction_days_of, summary_table, w
 from .figures import FIGURES
 from .run import load_study, stored_seeds
 from .settings import StudySettings
+
+
+_LIMITS = dict(EvaluationParameters().limits_g_m3)  # the limits the BSM1 evaluation of every run used
 
 
 def plot(settings: StudySettings, store: Store, out_dir: Path, seeds=None, command: str = "") -> dict:
@@ -139,8 +143,9 @@ def _noise_line(rows: list[dict]) -> str:
 def table_rows(rows: list[dict]) -> tuple[list, list]:
     """(columns, body) of the report's table: the strings it shows, from ``summary_table`` rows."""
     columns = ["arm", "total cost\n[kEUR]", "saving\n[kEUR]", "saving\n[%]",
-               "saving in\n2nd half [kEUR]", "energy\n[kEUR]", "sludge\n[kEUR]", "fines\n[kEUR]",
-               "EQI\n[kg PU/d]", "S_NH > 4\n[% time]", "N_tot > limit\n[% time]", "mean DO s.p.\n[g/m3]"]
+               "saving,\n2nd half\n[kEUR]", "energy\n[kEUR]", "sludge\n[kEUR]", "fines\n[kEUR]",
+               "EQI\n[kg PU/d]", f"S_NH > {_LIMITS['S_NH']:g}\n[% time]", f"N_tot > {_LIMITS['N_tot']:g}\n[% time]",
+               "mean DO s.p.\n[g/m3]"]
     body = [[r["label"], _fmt(r["total_cost_kEUR"]), _fmt(r["saving_kEUR"], 1, True),
              _fmt(r["saving_percent"], 2, True), _fmt(r["saving_year2_kEUR"], 1, True),
              _fmt(r["energy_kEUR"]), _fmt(r["sludge_kEUR"]), _fmt(r["fines_kEUR"]), _fmt(r["EQI_kgPU_d"], 0),
@@ -159,8 +164,8 @@ def write_report(pdf, study: dict, rows: list[dict], figs: dict, settings: Study
     n = len(seeds)
     table_page(pdf, f"Totals over {days} days per arm (mean ± sd over {n} seed(s))", columns, body, notes=[
         "Saving: operator's cost minus the arm's (positive = cheaper than the operator), per seed, then "
-        f"averaged. EQI and violation times are BSM1 criteria over the whole {days} days (15-min samples); the "
-        f"N_tot limit of the violation column is the BSM1 one.",
+        f"averaged. EQI and violation times are BSM1 criteria over the whole {days} days (15-min samples), with "
+        "the BSM1 effluent limits.",
         f"Cost form: {settings.cost.form}. The same data as {shown(table_path)}."])
     agent = settings.agent_settings()
     fnd = findings(study, days)
