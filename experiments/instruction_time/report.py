@@ -9,8 +9,7 @@ import dataclasses
 from pathlib import Path
 
 from plant.model import INPUT_NAMES
-from plant.parameters import EvaluationParameters
-from plant.parameters import PlantParameters
+from plant.parameters import EvaluationParameters, PlantParameters
 from plant.weather import WeatherSettings
 
 from ..paths import shown
@@ -20,7 +19,6 @@ from .analysis import behaviour, findings, instruction_days_of, summary_table, w
 from .figures import FIGURES
 from .run import load_study, stored_seeds
 from .settings import StudySettings
-
 
 _LIMITS = dict(EvaluationParameters().limits_g_m3)  # the limits the BSM1 evaluation of every run used
 
