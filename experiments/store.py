@@ -107,8 +107,11 @@ class Store:
     def load(self, settings) -> SimulationResult | None:
         """The stored run of exactly these settings, or None (missing; unreadable or mismatching: warned)."""
         path = self.path(settings)
-        if not path.exists():
-            return None
+        if not path.exists():  # the same settings stored under another label
+            found = sorted(self.root.glob(f"*-{settings_key(settings)}.npz"))
+            if not found:
+                return None
+            path = found[0]
         try:
             res = SimulationResult.load(path)
         except ValueError as exc:

@@ -64,8 +64,11 @@ def test_changing_a_setting_misses_the_store_and_changing_it_back_hits(tmp_path,
     assert hit is not None and hit.steps["cost_EUR"][0] == 1.0
 
 
-def test_the_label_is_not_part_of_the_key_but_the_model_version_is(monkeypatch):
+def test_the_label_is_not_part_of_the_key_but_the_model_version_is(tmp_path, monkeypatch):
     assert settings_key(R(BASE, label="other name")) == settings_key(BASE)
+    store = Store(tmp_path)
+    store.save(R(BASE, label="first"), _fake_result(5.0))
+    assert store.load(R(BASE, label="second")).steps["cost_EUR"][0] == 5.0   # found under its first name
     key = settings_key(BASE)
     monkeypatch.setattr("experiments.store.MODEL_VERSION", "another")
     assert settings_key(BASE) != key
