@@ -1,6 +1,6 @@
 """Validate the plant against the published BSM1 results.
 
-    python -m experiments.bsm1_validation [--refs ../shared/refs] [--data ../shared/data/bsm1]
+    python -m experiments.bsm1_validation [--refs DIR] [--data DIR]
 
 1. open-loop steady state (constant influent);
 2. open-loop dynamic dry, rain, storm (Q_a = 55338 m3/d, KLa5 = 84 1/d);
@@ -23,15 +23,15 @@ from experiments.paths import DATA, FIGURES, ROOT, shown
 from experiments.report import plt  # matplotlib with the file backend
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.influent import STEPS_PER_DAY, read_influent
+from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, read_influent
 from plant.simulate import evaluate, simulate, stream_samples
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
 
 DATA_JSON = DATA / "bsm1_validation.json"
 FIGURE = FIGURES / "bsm1_validation.png"
-DEFAULT_REFS = ROOT.parent / "shared" / "refs"
-DEFAULT_DATA = ROOT.parent / "shared" / "data" / "bsm1"
+DEFAULT_REFS = Path(__file__).resolve().parent / "data"  # the shipped copy of the reference numbers
+DEFAULT_DATA = OFFICIAL_DATA_DIR
 WEATHERS = ("dry", "rain", "storm")
 METRICS = ("EQI_kgPU_d", "IQI_kgPU_d", "SP_sludge_for_disposal_kg_d", "AE_kWh_d", "PE_kWh_d",
            "ME_kWh_d", "OCI")

@@ -28,7 +28,7 @@ from plant.influent import STEPS_PER_DAY
 
 from .runs import execute
 
-PROGRESS_EVERY_STEPS = 96 * 5  # a worker reports every 5 simulated days
+PROGRESS_EVERY_STEPS = STEPS_PER_DAY * 5  # a worker reports every 5 simulated days
 
 
 def available_cores() -> int:

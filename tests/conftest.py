@@ -3,15 +3,16 @@ from pathlib import Path
 
 import pytest
 
+from plant.influent import OFFICIAL_DATA_DIR
+
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
-BSM1_DATA = SHARED / "data" / "bsm1"
-REFS = SHARED / "refs"
+BSM1_DATA = OFFICIAL_DATA_DIR             # the official influent files, shipped with the package
+REFS = ROOT / "experiments" / "data"      # the BSM1 reference numbers, shipped with the experiments
 
 
 def _need(path: Path) -> Path:
-    if not path.exists():
-        pytest.skip(f"reference data {path} not available")
+    if not path.exists():  # shipped data: missing means a broken checkout, an error, never a skip
+        raise FileNotFoundError(f"reference data {path} is missing from this checkout")
     return path
 
 
@@ -46,3 +47,13 @@ def validation(tmp_path_factory, bsm1_data, sim):
     from experiments import bsm1_validation
     out = tmp_path_factory.mktemp("validation") / "bsm1_validation.json"
     return bsm1_validation.run(REFS, bsm1_data, out, sim=sim)
+
+
+@pytest.fixture(scope="session")
+def pdf_text():
+    """The text of a PDF report (pypdf), whitespace collapsed: what a reader of the pages sees."""
+    from pypdf import PdfReader
+
+    def read(path) -> str:
+        return " ".join(" ".join(page.extract_text() or "" for page in PdfReader(path).pages).split())
+    return read

@@ -3,7 +3,6 @@ controllers (one a user's, by import path), a short NMPC; store keys, report tex
 import dataclasses
 import json
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -23,7 +22,6 @@ from experiments.controller_comparison import (
     missing_runs,
     plot,
     run,
-    setup_sections,
 )
 from experiments.controller_comparison.__main__ import build_settings, main, parser
 from experiments.controller_comparison.analysis import summary_rows
@@ -202,18 +200,12 @@ def test_frozen_itpi_acts_on_the_trained_weights(small):
     assert res.meta["controller_state"]["weights_EUR"] == trained["weights_EUR"]   # frozen: not learning
 
 
-def test_report_says_what_ran(small, tmp_path):
+def test_report_says_what_ran(small, tmp_path, pdf_text):
     cs, store = small
     out = plot(cs, store, tmp_path / "out", command="the test's command")
     assert out["report"].exists() and all(p.exists() for p in out["setpoint_sweep"])
     assert json.loads(out["table"].read_text())[0]["scenario"] == "rain"
-    if shutil.which("pdftotext"):
-        text = subprocess.run(["pdftotext", str(out["report"]), "-"], capture_output=True, text=True,
-                              check=True).stdout
-    else:
-        text = json.dumps(setup_sections(cs, cs.runs(), sw.load(cs.sweep, store), load_prediction_check(cs, store),
-                                         store, load_results(cs, store)))
-    flat = " ".join(text.split())
+    flat = pdf_text(out["report"])
     assert "3 h horizon" in flat and "24 h" not in flat                # the NMPC horizon that ran
     assert "a decision every 60 min" in flat
     assert "0.1 EUR/kWh" in flat and "K = 25" in flat                  # prices and tunings that ran

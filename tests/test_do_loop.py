@@ -5,7 +5,6 @@ import dataclasses
 import json
 import re
 import shutil
-import subprocess
 
 import control
 import numpy as np
@@ -276,14 +275,11 @@ def test_report_set_up_text_carries_the_tuning_and_targets_that_ran(small_run):
     assert "K 25 (1/d)/(g/m3), Ti 2.88 min" in default
 
 
-def test_report_pdf_carries_the_tuning_that_ran(small_run):
+def test_report_pdf_carries_the_tuning_that_ran(small_run, pdf_text):
     _, _, outputs = small_run
     pdf = outputs["report"]
     assert pdf.exists() and pdf.stat().st_size > 10000
     assert all(p.exists() for name, ps in outputs.items() if name != "report" for p in ps)
-    if shutil.which("pdftotext") is None:
-        pytest.skip("pdftotext not installed: the report's text is checked on the generated strings above")
-    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True, text=True, check=True).stdout
-    flat = " ".join(text.split())
+    flat = pdf_text(pdf)
     assert "K 20 (1/d)/(g/m3), Ti 3.5 min" in flat and "Targets set for this analysis" in flat
     assert "K 25" not in flat and "of the issue" not in flat

@@ -1,4 +1,7 @@
 """Influent reader (format and bad input) and the calibration of the built-in influent."""
+import hashlib
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -119,3 +122,21 @@ def test_builtin_rejects_bad_settings():
         WeatherEvents(storm_start_h=23.0)
     with pytest.raises(ValueError, match="start_weekday"):
         builtin_influent(["dry"], start_weekday=9)
+
+
+SHIPPED_SHA256 = {
+    "constinfluent.ascii": "02ba474dcb43b8e3c7b7de44abfac1418c808c8b0397008c09cc04b612121c93",
+    "dryinfluent.ascii": "ab2e191c56109aa18989abcdc1dc96d612c821af84786209bdc6622a42a94e0b",
+    "raininfluent.ascii": "071898f43a533dd121d616c3e43d0aebcdf125667361bdf9f0319117e7a7bd8c",
+    "storminfluent.ascii": "68b6b69ef6416cf0ae4b8ef081b16e2b5e57a7bb066e16e30647fca81660b3f2",
+}
+
+
+def test_shipped_data_are_the_official_files(bsm1_data):
+    """The shipped influent files and reference numbers are byte for byte the ones whose provenance
+    their README.md records."""
+    refs = Path(__file__).resolve().parents[1] / "experiments" / "data"
+    for name, digest in SHIPPED_SHA256.items():
+        assert hashlib.sha256((bsm1_data / name).read_bytes()).hexdigest() == digest, name
+    ref = hashlib.sha256((refs / "bsm1_reference.json").read_bytes()).hexdigest()
+    assert ref == "cb70b11ec352c67475d1f58380af77ca5a1f2c1e6c127d6b8f68c7b71a86ae1b"

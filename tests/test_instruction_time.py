@@ -162,7 +162,7 @@ def test_weather_change_day():
     assert weather_change_day(np.array([1, 1, 0, 0]), after_d=1) == 2   # no dry-to-wet: any change
 
 
-def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_path):
+def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_path, pdf_text):
     """A scaled-down study end to end with a non-default agent and price: the report says so."""
     agent = dataclasses.replace(ITPISettings(), step=0.07)
     settings = dataclasses.replace(_settings(days=4, arms=("itpi_0d", "itpi_2d", "operator", "fixed_1.85"),
@@ -182,6 +182,14 @@ def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_pat
     text = " ".join(" ".join(b if isinstance(b, list) else [b]) for _, b in setup_sections(settings, [0], store))
     assert "LMS step 0.07" in text and "at 0.13 EUR/kWh" in text and "4 days" in text
     assert "19.5-h" not in text
+    pages = pdf_text(out["report"])                                      # what the reader sees
+    assert "LMS step 0.07" in pages and "at 0.13 EUR/kWh" in pages
+    study = load_study(settings, store)
+    _, body = table_rows(an.summary_table(study))
+    for row in body:                                                     # every table cell, in row order
+        assert " ".join(row) in pages, row
+    for k, f in enumerate(an.findings(study, settings.days)):
+        assert f"{k + 1}. {f['status'].upper()}" in pages
 
 
 def test_plot_names_the_missing_runs(tmp_path):
