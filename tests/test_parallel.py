@@ -74,6 +74,24 @@ def test_an_error_in_one_run_stops_the_study_and_keeps_the_finished_runs(tmp_pat
         run_all(store, bad, workers=2, progress=False)
     assert time.monotonic() - t0 < 60                                        # not 6 x 30 days
     assert store.has(good[0]) and not any(store.has(rs) for rs in bad)
+    # resume after the failure: with the cause fixed, the study completes and keeps what was done
+    fixed = _runs(6, 1, spec("failing_ctrl:FailsLater", after_d=100.0))
+    stamp = store.path(good[0]).stat().st_mtime_ns
+    run_all(store, good + fixed, workers=2, progress=False)
+    assert all(store.has(rs) for rs in fixed) and store.path(good[0]).stat().st_mtime_ns == stamp
+
+
+def test_a_leftover_temporary_file_neither_counts_nor_blocks(tmp_path):
+    """A save interrupted between writing and renaming leaves a temporary file: it is not a stored run,
+    and the run is made and stored normally."""
+    store = Store(tmp_path)
+    (rs,) = _runs(1, 1)
+    final = store.path(rs)
+    leftover = final.with_name(f".{final.name}.12345.tmp.npz")
+    leftover.write_bytes(b"half written")
+    assert not store.has(rs)
+    run_all(store, [rs], workers=1, progress=False)
+    assert store.has(rs) and final.exists()
 
 
 def test_ctrl_c_stops_a_study_within_seconds_and_keeps_finished_runs(tmp_path):
