@@ -19,6 +19,7 @@ from controllers.do_loop import (
     loop_metrics,
     loop_response,
     loop_transfer,
+    pi_tf,
     simc_pi,
     step_metrics,
 )
@@ -29,7 +30,7 @@ from experiments.do_loop_analysis.run import cache_paths, load_cached
 from experiments.do_loop_analysis.settings import add_arguments, settings_from_args
 from experiments.store import settings_key
 from plant.linearize import frozen_steady_state, linearize, operating_points
-from plant.loops import bsm1_do_pi
+from plant.loops import bsm1_do_pi, pi_law
 from plant.model import INPUT_NAMES
 from plant.system import SYSTEM_STATE_INDEX
 
@@ -283,3 +284,22 @@ def test_report_pdf_carries_the_tuning_that_ran(small_run, pdf_text):
     flat = pdf_text(pdf)
     assert "K 20 (1/d)/(g/m3), Ti 3.5 min" in flat and "Targets set for this analysis" in flat
     assert "K 25" not in flat and "of the issue" not in flat
+
+
+def test_pi_transfer_function_is_k_times_one_plus_one_over_ti_s():
+    """pi_tf against the textbook PI, K (1 + 1/(Ti s)), evaluated by hand at a few frequencies."""
+    p = bsm1_do_pi()
+    for w in (10.0, 300.0, 5000.0):  # rad/d
+        expected = p.K * (1.0 + 1.0 / (p.Ti_d * 1j * w))
+        assert complex(pi_tf(p)(1j * w)) == pytest.approx(expected, rel=1e-12)
+
+
+def test_pi_transfer_function_and_the_plants_pi_law_give_the_same_step_response():
+    """A unit error step: the PI law in the plant (dI/dt = K/Ti e, u = offset + K e + I, unsaturated)
+    gives u - offset = K (1 + t/Ti); the transfer function's step response must be the same ramp."""
+    p = dataclasses.replace(bsm1_do_pi(), u_min=-1e9, u_max=1e9)
+    t = np.linspace(0.0, 0.01, 11)  # d
+    _, y = control.step_response(pi_tf(p) * control.tf([1.0], [1e-9, 1.0]), T=t)  # proper: a 1e-9 d lag
+    integral = p.K / p.Ti_d * t                # dI/dt = K/Ti * e with e = 1
+    u, _ = pi_law(1.0, 0.0, integral, p)       # e = setpoint - measurement = 1
+    assert np.asarray(y).ravel()[1:] == pytest.approx(np.asarray(u)[1:] - p.offset, rel=1e-6)
