@@ -1,0 +1,155 @@
+"""A mutation check of the modules whose numbers users rely on: named, deliberate breaks of the code,
+each of which the test suite must detect.
+
+    python tests/mutation_check.py [--only NAME ...] [--list]
+
+Each mutation replaces one exact snippet in one file of a scratch copy of the repository and runs the
+tests that cover that module there (``python -m pytest -x -q -p no:cacheprovider <tests>``). A mutation
+is *killed* when the tests fail, *survives* when they pass. The repository itself is never touched.
+A mutation whose snippet is not found is reported as stale (the code moved on; update the list).
+It is not part of the default test run (it runs the suite once per mutation: about 20-40 min).
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple
+
+
+MUTATIONS = (
+    # the four that once left the whole suite green
+    Mutation("BSM1 DO-loop gain 25 -> 10", "plant/loops.py",
+             "PIParameters(K=25.0, Ti_d=0.002", "PIParameters(K=10.0, Ti_d=0.002",
+             ("tests/test_reference.py", "tests/test_parameters_and_evaluation.py")),
+    Mutation("step charged its start cost only", "plant/cost.py",
+             "r = 0.5 * (self.rates(sim, x_prev, op, d0) + self.rates(sim, x_next, op, d1)) * dt",
+             "r = self.rates(sim, x_prev, op, d0) * dt",
+             ("tests/test_weather_cost_operator.py",)),
+    Mutation("PI transfer function: integral action doubled", "controllers/do_loop.py",
+             "control.tf([p.K * p.Ti_d, p.K], [p.Ti_d, 0.0])", "control.tf([p.K * p.Ti_d, 2 * p.K], [p.Ti_d, 0.0])",
+             ("tests/test_do_loop.py",)),
+    Mutation("diurnal forecast shifted by 12 h", "controllers/nmpc.py",
+             "phase = np.mod(np.asarray(times_d, float), 1.0)", "phase = np.mod(np.asarray(times_d, float) + 0.5, 1.0)",
+             ("tests/test_nmpc.py",)),
+    # others the issue named
+    Mutation("ITPI reads features(0, 0) instead of its tank", "controllers/itpi.py",
+             'phi = features(obs.get(f"tank{s.tank}.S_NH"), obs.get(f"tank{s.tank}.S_O"), s)',
+             "phi = features(0.0, 0.0, s)", ("tests/test_itpi.py",)),
+    Mutation("ITPI exploration removed", "controllers/itpi.py",
+             "elif s.epsilon > 0 and self.rng.random() < s.epsilon:", "elif False:", ("tests/test_itpi.py",)),
+    Mutation("weather probabilities hard-coded", "plant/weather.py",
+             "p=settings.probabilities", "p=(0.7, 0.2, 0.1)", ("tests/test_weather_cost_operator.py",)),
+    Mutation("the dry file for every 14-day block", "plant/weather.py",
+             "parts = [files[w] for w in blocks]", 'parts = [files["dry"] for w in blocks]',
+             ("tests/test_weather_cost_operator.py",)),
+    Mutation("energy and sludge columns swapped in the study's PDF table", "experiments/instruction_time/report.py",
+             '_fmt(r["energy_kEUR"]), _fmt(r["sludge_kEUR"])', '_fmt(r["sludge_kEUR"]), _fmt(r["energy_kEUR"])',
+             ("tests/test_instruction_time.py",)),
+    # the cost, the evaluation, the PI law, the ITPI update, the store, the operator
+    Mutation("fine: no jump at the limit", "plant/cost.py",
+             "fine.da * fine.limit + fine.b0 + fine.db * (C - fine.limit))",
+             "fine.da * fine.limit + fine.db * (C - fine.limit))", ("tests/test_weather_cost_operator.py",)),
+    Mutation("authors' form: fines not divided by 10", "plant/cost.py",
+             "        fines = fines / 10.0\n", "        fines = fines / 1.0\n", ("tests/test_weather_cost_operator.py",)),
+    Mutation("consistent sludge from concentrations", "plant/cost.py",
+             "sludge_kg_d = (tss_w * Q_w + tss_e * Q_e) / 1000.0", "sludge_kg_d = tss_w + tss_e",
+             ("tests/test_weather_cost_operator.py",)),
+    Mutation("aeration energy with the wrong saturation factor", "plant/evaluation.py",
+             "aeration = plant.S_O_sat / 1800.0 *", "aeration = plant.S_O_sat / 1000.0 *",
+             ("tests/test_reference.py",)),
+    Mutation("EQI without nitrate", "plant/evaluation.py",
+             'load = sum(w[k] * qv[k] for k in ("TSS", "COD", "TKN", "S_NO", "BOD5"))',
+             'load = sum(w[k] * qv[k] for k in ("TSS", "COD", "TKN", "BOD5"))', ("tests/test_reference.py",)),
+    Mutation("PI law without anti-windup", "plant/loops.py",
+             "d_integral = p.K / p.Ti_d * e + (u - u_raw) / p.Tt_d", "d_integral = p.K / p.Ti_d * e",
+             ("tests/test_parameters_and_evaluation.py", "tests/test_do_loop.py")),
+    Mutation("ITPI target with max instead of min", "controllers/itpi.py",
+             "target = cost + s.gamma * float(np.min(self.q_values(phi_next)))",
+             "target = cost + s.gamma * float(np.max(self.q_values(phi_next)))", ("tests/test_itpi.py",)),
+    Mutation("ITPI reset forgets what it learned", "controllers/itpi.py",
+             "        self.rng = np.random.default_rng(seed)\n",
+             "        self.rng = np.random.default_rng(seed)\n        self.weights = 0 * self.weights\n",
+             ("tests/test_controller_contract.py", "tests/test_itpi.py")),
+    Mutation("operator: rain and storm set-points swapped", "controllers/operator.py",
+             'return float(getattr(self, f"{weather}_g_m3"))',
+             'return float(getattr(self, f"{ {"rain": "storm", "storm": "rain"}.get(weather, weather)}_g_m3"))',
+             ("tests/test_weather_cost_operator.py",)),
+    Mutation("store key ignores the settings", "experiments/store.py",
+             '"settings": to_jsonable(settings)}', '"settings": type(settings).__name__}', ("tests/test_store.py",)),
+    Mutation("store trusts a file of other settings", "experiments/store.py",
+             'if res.meta.get("settings") != want or res.meta.get("key") != settings_key(settings):', "if False:",
+             ("tests/test_store.py",)),
+    Mutation("NMPC without soft-constraint price", "controllers/nmpc.py",
+             "h * b[i - 1] * s.slack_weight *", "h * b[i - 1] * 0.0 *", ("tests/test_nmpc.py",)),
+)
+
+
+def _copy(dst: Path) -> None:
+    ignore = shutil.ignore_patterns(".git", "reports", "__pycache__", "*.egg-info", ".pytest_cache", ".ruff_cache")
+    shutil.copytree(ROOT, dst, ignore=ignore)
+
+
+def run(mutations, verbose: bool = False) -> list[tuple[str, str, float]]:
+    out = []
+    with tempfile.TemporaryDirectory(prefix="wwtp_mutants_") as tmp:
+        base = Path(tmp) / "clean"
+        _copy(base)
+        for m in mutations:
+            work = Path(tmp) / "mutant"
+            if work.exists():
+                shutil.rmtree(work)
+            shutil.copytree(base, work)
+            target = work / m.path
+            text = target.read_text()
+            if text.count(m.old) != 1:
+                out.append((m.name, f"stale (snippet found {text.count(m.old)} times in {m.path})", 0.0))
+                print(f"{'STALE':8s} {m.name}", flush=True)
+                continue
+            target.write_text(text.replace(m.old, m.new))
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *m.tests],
+                                  cwd=work, capture_output=True, text=True)
+            dt = time.perf_counter() - t0
+            status = "killed" if proc.returncode != 0 else "SURVIVED"
+            out.append((m.name, status, dt))
+            print(f"{status:8s} {m.name}  ({dt:.0f} s; {' '.join(m.tests)})", flush=True)
+            if verbose or status == "SURVIVED":
+                print("   " + "\n   ".join(proc.stdout.strip().splitlines()[-3:]), flush=True)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="+", help="run only mutations whose name contains one of these words")
+    ap.add_argument("--list", action="store_true", help="list the mutations and exit")
+    ap.add_argument("--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    chosen = [m for m in MUTATIONS if not args.only or any(w.lower() in m.name.lower() for w in args.only)]
+    if args.list:
+        for m in chosen:
+            print(f"{m.name}: {m.path} -> {' '.join(m.tests)}")
+        return 0
+    results = run(chosen, args.verbose)
+    survived = [r for r in results if r[1] != "killed"]
+    print(f"\n{len(results) - len(survived)} of {len(results)} mutations killed")
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
