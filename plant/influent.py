@@ -8,6 +8,7 @@ Two file layouts are read (whitespace separated, no header):
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,19 +136,53 @@ def _parse_line(path: Path, lineno: int, line: str, ncols_expected):
     return values
 
 
+MAX_LINE_CHARS = 1000
+"""Longest line the reader takes (a BSM1 line has about 100 characters): a longer one is not an
+influent file, and reading it whole could take any amount of memory."""
+BSM1_WASTE_FLOW_M3_D = 385.0
+"""The BSM1 waste-sludge flow [m3/d]: an influent below it would give a negative effluent flow."""
+GRID_TOLERANCE_D = 1e-6
+"""How far a time step may differ from the file's step [d] (the official files round their times)."""
+
+
+def _lines(path: Path):
+    """(line number, text) of a text file, each line read with a bounded length; binary content and
+    over-long lines raise InfluentFileError naming the file and the line."""
+    try:
+        f = path.open("rb")
+    except OSError as exc:
+        raise InfluentFileError(f"{path}: cannot read influent file: {exc.strerror}") from None
+    with f:
+        lineno = 0
+        while True:
+            raw = f.readline(MAX_LINE_CHARS + 2)
+            if not raw:
+                return
+            lineno += 1
+            if len(raw.rstrip(b"\r\n")) > MAX_LINE_CHARS:
+                raise InfluentFileError(f"{path}:{lineno}: line longer than {MAX_LINE_CHARS} characters; expected "
+                                        "rows of 10 or 16 numbers (is this an influent file?)")
+            if b"\x00" in raw:
+                raise InfluentFileError(f"{path}:{lineno}: binary content (a NUL byte); expected a text file of "
+                                        "rows of 10 or 16 numbers")
+            try:
+                yield lineno, raw.decode("ascii")
+            except UnicodeDecodeError as exc:
+                raise InfluentFileError(f"{path}:{lineno}: byte {exc.object[exc.start]:#04x} at column {exc.start + 1} "
+                                        "is not plain text; expected rows of 10 or 16 numbers") from None
+
+
 def read_influent(path, weather: str | None = None) -> Influent:
     """Read a BSM1 influent file (10- or 16-column layout, see the module docstring).
 
-    Raises InfluentFileError naming the file and line for: an empty file, a wrong or changing
-    column count, a non-numeric field, a negative concentration or flow, non-increasing time.
+    Raises InfluentFileError naming the file and line for: binary content, an over-long line, an
+    empty file, a wrong or changing column count, a non-numeric field, a negative concentration or
+    flow, non-increasing time, a time grid that is not uniform. Warns (file and line) where the flow
+    drops below the BSM1 waste flow.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InfluentFileError(f"{path}: cannot read influent file: {exc.strerror}") from None
-    rows, ncols, prev_t = [], None, None
-    for lineno, line in enumerate(text.splitlines(), start=1):
+    rows, linenos, ncols, prev_t = [], [], None, None
+    for lineno, line in _lines(path):
         if not line.strip() or line.lstrip().startswith(("#", "%")):
             continue
         values = _parse_line(path, lineno, line, ncols)
@@ -164,6 +199,7 @@ def read_influent(path, weather: str | None = None) -> Influent:
                 raise InfluentFileError(f"{path}:{lineno}: negative {what}: {v!r}; expected >= 0")
         prev_t = t
         rows.append((names, values))
+        linenos.append(lineno)
     if not rows:
         raise InfluentFileError(f"{path}: empty influent file; expected rows of 10 or 16 columns")
     n = len(rows)
@@ -175,6 +211,21 @@ def read_influent(path, weather: str | None = None) -> Influent:
         for k, c in enumerate(COMPONENTS):
             data[i, k] = rec.get(c, S_ALK_DEFAULT if c == "S_ALK" else 0.0)
         data[i, N_COMP] = rec["Q"]
+    if n > 2:
+        steps = np.diff(t)
+        dt = float(np.median(steps))
+        bad = np.flatnonzero(np.abs(steps - dt) > GRID_TOLERANCE_D)
+        if bad.size:
+            k = int(bad[0]) + 1
+            raise InfluentFileError(
+                f"{path}:{linenos[k]}: time step {steps[k - 1]:.9g} d from the previous row (t = {t[k - 1]:.9g} d) "
+                f"differs from the file's step {dt:.9g} d; expected a uniform time grid ({bad.size} such rows)")
+    low = np.flatnonzero(data[:, N_COMP] < BSM1_WASTE_FLOW_M3_D)
+    if low.size:
+        k = int(low[0])
+        warnings.warn(f"{path}:{linenos[k]}: influent flow Q = {data[k, N_COMP]:g} m3/d is below the BSM1 waste "
+                      f"flow {BSM1_WASTE_FLOW_M3_D:g} m3/d ({low.size} rows): the plant will refuse to run there, "
+                      "since the effluent flow Q - Q_w would be negative", RuntimeWarning, stacklevel=2)
     labels = None if weather is None else (weather,) * n
     return Influent(t, data, labels, source=path.name)
 

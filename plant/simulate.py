@@ -156,7 +156,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     ``step_summary(sim, x_prev, x_next, op, d0, d1, dt)``, if given, returns a dict of numbers passed
     to the controller as ``obs.last_step`` (e.g. the step's operation cost) and recorded per step in
     ``result.steps``. ``on_step(k_done, n)`` is called after every step (progress). The influent's
-    last sample is held beyond its end; ``n_steps`` defaults to the number of influent samples.
+    last sample is held over the last step; ``n_steps`` (default: the number of influent samples) may
+    not exceed the samples.
     """
     if decision_every < 1:
         raise ValueError(f"simulate: decision_every must be >= 1, got {decision_every}")
@@ -167,6 +168,10 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     n = len(influent) if n_steps is None else int(n_steps)
     if n < 1:
         raise ValueError(f"simulate: n_steps must be >= 1, got {n}")
+    if n > len(influent):  # the last sample may be held over the last step, no further
+        raise ValueError(f"simulate: the influent {influent.source!r} has {len(influent)} samples "
+                         f"({(len(influent) - 1) * dt:g} d from t = {influent.t_d[0]:g} d); the run needs {n} steps "
+                         f"({n * dt:g} d): give a longer influent or fewer steps")
     idx = np.minimum(np.arange(n + 1), len(influent) - 1)
     D = influent.data[idx]
     weather = None if influent.weather is None else tuple(influent.weather[i] for i in idx)

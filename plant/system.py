@@ -48,6 +48,10 @@ OPERATION_SLOTS = (
 )
 """Named slots of the numeric operation vector (``Operation.vector()``); index with ``OP``."""
 OP = {name: i for i, name in enumerate(OPERATION_SLOTS)}
+NEGATIVE_STATE_TOLERANCE = 1e-3
+"""How far below zero a plant state (a concentration [g/m3] or a settler TSS [g SS/m3]) may go before
+the simulator refuses it; CVODES' error at the default tolerances is below 1e-5, and the BSM1 runs'
+smallest state is +1e-5 g O2/m3 (anoxic S_O)."""
 MAP_CHUNK = 4096
 """Samples per call of a mapped CasADi function: mapping a two-year run at once needs about 1 GB."""
 N_OPERATION = len(OPERATION_SLOTS)
@@ -274,7 +278,16 @@ class Simulator:
 
     def step(self, xs: np.ndarray, op: np.ndarray, d0: np.ndarray, d1: np.ndarray,
              dt_d: float, t_d: float = float("nan")) -> np.ndarray:
-        """Integrate the system state ``xs`` over ``dt_d`` days; raises PlantError on failure."""
+        """Integrate the system state ``xs`` over ``dt_d`` days; raises PlantError on failure and where
+        the plant leaves its physical bounds (see ``check_bounds``)."""
+        q_w = float(op[OP["Q_w_m3_d"]])
+        for when, d in (("start", d0), ("end", d1)):
+            q = float(d[N_INFLUENT - 1])
+            if q < q_w:
+                raise PlantError(
+                    f"at t = {t_d:.6f} d (interval {when}) the influent flow Q = {q:.6g} m3/d is below the waste flow "
+                    f"Q_w = {q_w:.6g} m3/d: the effluent flow Q - Q_w would be negative ({q - q_w:.6g} m3/d); check "
+                    "the influent (a gap? a unit error?) or lower Q_w", t_d, np.array(xs))
         p = np.concatenate([op, d0, d1, [dt_d]])
         try:
             xf = self._integrator(x0=xs, p=p)["xf"]
@@ -285,6 +298,12 @@ class Simulator:
         if not np.all(np.isfinite(xf)):
             raise PlantError(self._failure_message("integrator returned non-finite states", t_d, xs),
                              t_d, np.array(xs))
+        low = np.flatnonzero(xf[:N_PLANT_STATES] < -NEGATIVE_STATE_TOLERANCE)
+        if low.size:
+            worst = ", ".join(f"{self.state_names[i]} = {xf[i]:.4g}" for i in low[np.argsort(xf[low])][:3])
+            raise PlantError(f"the plant left its physical bounds in the interval from t = {t_d:.6f} d: {low.size} "
+                             f"state(s) below -{NEGATIVE_STATE_TOLERANCE:g} (state units), e.g. {worst}",
+                             t_d + dt_d, xf)
         return xf
 
     def _failure_message(self, what: str, t_d: float, xs) -> str:

@@ -140,3 +140,69 @@ def test_shipped_data_are_the_official_files(bsm1_data):
         assert hashlib.sha256((bsm1_data / name).read_bytes()).hexdigest() == digest, name
     ref = hashlib.sha256((refs / "bsm1_reference.json").read_bytes()).hexdigest()
     assert ref == "cb70b11ec352c67475d1f58380af77ca5a1f2c1e6c127d6b8f68c7b71a86ae1b"
+
+
+def _official_lines(bsm1_data, name="dryinfluent.ascii") -> list[str]:
+    return (bsm1_data / name).read_text().splitlines()
+
+
+def test_binary_content_names_the_file_and_line(tmp_path, bsm1_data):
+    path = tmp_path / "influent.bin"
+    path.write_bytes(("\n".join(_official_lines(bsm1_data)[:3]) + "\n").encode() + bytes(range(256)))
+    with pytest.raises(InfluentFileError, match=r"influent\.bin:4: binary content"):
+        read_influent(path)
+    path.write_bytes(b"0 1 2 3 4 5 6 7 8 \xe9\n")
+    with pytest.raises(InfluentFileError, match=r"influent\.bin:1: byte 0xe9 at column 19 is not plain text"):
+        read_influent(path)
+
+
+def test_an_overlong_line_is_refused_without_reading_it_whole(tmp_path):
+    import tracemalloc
+    path = tmp_path / "one_line.ascii"
+    path.write_bytes(b"1 " * 25_000_000)                                 # a 50 MB single line
+    tracemalloc.start()
+    with pytest.raises(InfluentFileError, match=r"one_line\.ascii:1: line longer than 1000 characters"):
+        read_influent(path)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 1_000_000                                              # bytes: the line is never read whole
+
+
+def test_a_time_grid_with_a_gap_or_jitter_is_refused_where_it_happens(tmp_path, bsm1_data):
+    lines = _official_lines(bsm1_data)
+    gap = lines[:100] + lines[101:]                                      # one 15-min sample missing
+    path = tmp_path / "gap.ascii"
+    path.write_text("\n".join(gap) + "\n")
+    with pytest.raises(InfluentFileError, match=r"gap\.ascii:101: time step 0\.0208.* d .*differs from the "
+                                                r"file's step 0\.0104.*expected a uniform time grid"):
+        read_influent(path)
+    jitter = list(lines)
+    fields = jitter[500].split()
+    fields[0] = f"{float(fields[0]) + 0.002:.7f}"                        # 3 min late
+    jitter[500] = "\t".join(fields)
+    path.write_text("\n".join(jitter) + "\n")
+    with pytest.raises(InfluentFileError, match=r"gap\.ascii:501: time step"):
+        read_influent(path)
+
+
+def test_a_flow_below_the_waste_flow_is_warned_with_file_and_line(tmp_path, bsm1_data):
+    lines = _official_lines(bsm1_data)
+    for k in range(200, 392):                                            # two days without inflow
+        f = lines[k].split()
+        f[-1] = "0"
+        lines[k] = "\t".join(f)
+    path = tmp_path / "outage.ascii"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(RuntimeWarning, match=r"outage\.ascii:201: influent flow Q = 0 m3/d is below the BSM1 "
+                                            r"waste flow 385 m3/d \(192 rows\)"):
+        read_influent(path)
+
+
+def test_a_run_longer_than_its_influent_says_how_long_each_is(sim, bsm1_data):
+    from plant.control import FixedOperation
+    from plant.simulate import simulate
+    from plant.system import DEFAULT_CLOSED_LOOP
+    short = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 96)
+    with pytest.raises(ValueError, match=r"influent 'dryinfluent\.ascii' has 96 samples \(0\.989583 d from t = 0 d\); "
+                                         r"the run needs 192 steps \(2 d\)"):
+        simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), short, np.zeros(149), n_steps=192)

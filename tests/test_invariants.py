@@ -179,3 +179,24 @@ def test_simulate_keeps_the_partial_result_on_failure(sim, closed_loop_ss, bsm1_
     partial = info.value.partial
     assert partial.t_d.size == 10 and np.all(np.isfinite(partial.states))
     assert info.value.t_d == pytest.approx(dry.t_d[9])
+
+
+def test_an_influent_below_the_waste_flow_stops_the_plant_with_time_and_partial_result(sim, closed_loop_ss, bsm1_data):
+    """A two-day gap in the inflow (Q = 0) would give a negative effluent flow: a PlantError at its start."""
+    dry = read_influent(bsm1_data / "dryinfluent.ascii")
+    data = dry.data.copy()
+    data[200:392, -1] = 0.0
+    outage = Influent(dry.t_d, data, source="dry file with an outage")
+    with pytest.raises(PlantError, match=r"at t = 2\.07291\d d \(interval end\) the influent flow Q = 0 m3/d is "
+                                         r"below the waste flow Q_w = 385 m3/d") as info:
+        simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), outage, closed_loop_ss)
+    assert info.value.t_d == pytest.approx(dry.t_d[199]) and info.value.state is not None
+    assert info.value.partial.t_d[-1] == pytest.approx(dry.t_d[199])    # what was simulated is kept
+
+
+def test_a_state_below_zero_stops_the_plant_naming_it(sim, closed_loop_ss, bsm1_data):
+    x = closed_loop_ss.copy()
+    x[settler_tss_index(9)] = -50.0                                      # bottom layer: negative solids
+    d = read_influent(bsm1_data / "constinfluent.ascii").data[0]
+    with pytest.raises(PlantError, match=r"left its physical bounds .* below -0\.001 .*settler\.layer10\.TSS"):
+        sim.step(x, DEFAULT_CLOSED_LOOP.vector(), d, d, 1e-6, t_d=3.0)  # a step too short to recover
