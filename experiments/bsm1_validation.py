@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.base import FixedOperation
-from experiments.paths import DATA, FIGURES, ROOT, shown
+from experiments.paths import DATA, FIGURES, shown
 from experiments.report import plt  # matplotlib with the file backend
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
@@ -229,6 +229,18 @@ def main(argv=None):
     ap.add_argument("--refs", default=str(DEFAULT_REFS), help="folder with bsm1_reference.json")
     ap.add_argument("--data", default=str(DEFAULT_DATA), help="folder with the BSM1 influent files")
     args = ap.parse_args(argv)
+    needed = [Path(args.refs) / "bsm1_reference.json"] + [Path(args.data) / f"{w}influent.ascii"
+                                                          for w in ("const", *WEATHERS)]
+    missing = [str(f) for f in needed if not f.is_file()]
+    if missing:  # checked before any simulation
+        ap.error(f"missing input file(s): {', '.join(missing)}; --refs must hold bsm1_reference.json and --data the "
+                 "official BSM1 influent files (default: the copies shipped with the package)")
+    try:
+        json.loads(needed[0].read_text())
+        for f in needed[1:]:
+            read_influent(f)
+    except (ValueError, OSError) as exc:
+        ap.error(str(exc))
     data = run(args.refs, args.data)
     fig = plot()
     ss = max(n["rel_err"] for _, n in leaves(data["steady_state_open_loop"]))

@@ -93,3 +93,10 @@ def test_zero_order_hold_influent_fails_the_checks(tmp_path, bsm1_data):
                               sim=Simulator(interpolation="zoh"))
     keys = {f[0][-1] for f in failures(zoh)}
     assert {"OCI", "SP_sludge_for_disposal_kg_d"} <= keys
+
+
+def test_validation_cli_checks_its_input_folders_before_any_work(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        bsm1_validation.main(["--data", str(tmp_path / "nowhere")])
+    err = capsys.readouterr().err
+    assert "missing input file(s)" in err and "nowhere/dryinfluent.ascii" in err
