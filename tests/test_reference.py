@@ -4,6 +4,8 @@ stated margin of about 2x the measured worst case), far below the ring-test plat
 +0.05 %, must fail these checks (the last test)."""
 import math
 
+import pytest
+
 from experiments import bsm1_validation
 from experiments.bsm1_validation import WEATHERS
 from experiments.bsm1_validation import leaves as _leaves
