@@ -51,11 +51,13 @@ class _LineWriter:
 
     def __init__(self, stream):
         self.stream = stream
+        self.last = ""
 
     def write(self, text: str) -> None:
         text = text.replace("\r", "").strip()
-        if text:
+        if text and text != self.last:  # closing redraws the last line: write it once
             self.stream.write(text + "\n")
+            self.last = text
 
     def flush(self) -> None:
         self.stream.flush()
@@ -137,6 +139,8 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
     todo = [rs for rs in unique if not store.has(rs)]
     out = {rs: store.path(rs) for rs in unique}
     if not todo:
+        if progress:
+            sys.stderr.write(f"{label}: all {len(unique)} runs are stored in {store.root}; nothing to run\n")
         return out
     w = [float((weights or {}).get(rs, 1.0)) for rs in todo]
     steps = [_steps(rs) for rs in todo]

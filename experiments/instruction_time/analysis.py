@@ -16,11 +16,23 @@ from .settings import PAPER_ARMS
 YEAR_D = 365
 
 
+def periods(days: int) -> dict:
+    """Names of the study's halves and whole: the paper's years for a two-year run, else halves."""
+    if days == 2 * YEAR_D:
+        return {"first": "the first year", "second": "the second year", "whole": "two-year",
+                "whole_span": "two years", "mid": "one year"}
+    return {"first": "the first half", "second": "the second half", "whole": f"{days}-day",
+            "whole_span": f"{days} days", "mid": f"{days // 2} days"}
+
+
 def windows_d(days: int) -> tuple:
     """The three windows of the moving-average figure: first half, around the middle, the end [d]."""
     h, w = days / 2, days / 24
-    return ((0, round(h), "first year"), (round(h - w), round(h + w), "around one year"),
-            (round(days - 2 * w), days, "near two years"))
+    if days == 2 * YEAR_D:
+        names = ("first year", "around one year", "near two years")
+    else:
+        names = ("first half", "around the middle", "near the end")
+    return ((0, round(h), names[0]), (round(h - w), round(h + w), names[1]), (round(days - 2 * w), days, names[2]))
 
 
 def instruction_days_of(setting: str) -> float | None:
@@ -105,6 +117,7 @@ def write_table_csv(rows: list[dict], path: Path) -> None:
 
 def findings(study: dict, days: int) -> list[dict]:
     """The paper's findings (operation_cost.md section 3) checked on our runs."""
+    pn = periods(days)
     agents = [s for s in study if instruction_days_of(s) is not None]
     instructed = [s for s in agents if instruction_days_of(s) > 0]
     total = {s: study[s]["cost_EUR"].sum(axis=-1) for s in study}
@@ -123,9 +136,9 @@ def findings(study: dict, days: int) -> list[dict]:
         out.append(dict(
             paper="Every instructed agent ends the two years ahead of the non-instructed one.",
             status="reproduced" if all_ahead else "partly" if mean_ahead else "not reproduced",
-            ours="Two-year cost below the non-instructed agent's by " + "; ".join(
+            ours=f"{pn['whole'].capitalize()} cost below the non-instructed agent's by " + "; ".join(
                 f"{label_of(s)}: {diff[s]:+.0f} EUR ({ahead[s]}/{n_seeds} seeds)" for s in instructed)
-                 + ". Of that, the second year, when every agent acts itself, contributes " + ", ".join(
+                 + f". Of that, {pn['second']}, when every agent acts itself, contributes " + ", ".join(
                 f"{y2[s]:+.0f}" for s in instructed) + " EUR in the same order: the lead is mostly the "
                  "days spent copying the operator."))
 
@@ -152,12 +165,12 @@ def findings(study: dict, days: int) -> list[dict]:
         m1, m2 = float(y1.mean()), float(y2.mean())
         status = ("reproduced" if m1 > 0 and m2 < m1 and m2 > 0 else
                   "partly" if m1 > 0 and m2 < m1 else "not reproduced")
-        why = "" if m1 > 0 else " It saved nothing in the first year, so there were no savings to lose."
+        why = "" if m1 > 0 else f" It saved nothing in {pn['first']}, so there were no savings to lose."
         out.append(dict(
             paper="The non-instructed agent loses part of its first-year savings in the second year.",
             status=status,
             ours=f"Cumulative saving of the non-instructed agent against the operator: {m1:+.0f} EUR after "
-                 f"one year, {m2:+.0f} EUR after two (mean over seeds; per seed "
+                 f"{pn['mid']}, {m2:+.0f} EUR after {pn['whole_span']} (mean over seeds; per seed "
                  f"{', '.join(f'{a:+.0f}/{b:+.0f}' for a, b in zip(y1, y2, strict=True))})." + why))
 
     # 4. just after the instruction ends the more-instructed agents briefly do worse than the operator
@@ -179,7 +192,7 @@ def findings(study: dict, days: int) -> list[dict]:
         out.append(dict(
             paper="Just after the instruction ends, the more-instructed agents briefly do worse than the operator.",
             status="reproduced" if len(brief) == len(late) else "partly" if worse else "not reproduced",
-            ours=f"Extra cost over the operator in the {after / STEPS_PER_DAY:g} days after the instruction "
+            ours=f"Extra cost over the operator in the {after / STEPS_PER_DAY:.3g} days after the instruction "
                  "ends, and in an average later period of the same length: " + "; ".join(
                 f"{label_of(s)}: {res[s][0]:+.0f} EUR (worse in {res[s][1]}/{n_seeds} seeds), later "
                 f"{res[s][2]:+.0f} EUR" for s in late) + ". 'Briefly' holds where the first period is "
@@ -192,7 +205,7 @@ def findings(study: dict, days: int) -> list[dict]:
         out.append(dict(
             paper="The agents save operation cost against the operator over two years (the paper's Fig. 10).",
             status="reproduced" if len(saving) == len(agents) else "partly" if saving else "not reproduced",
-            ours="Two-year saving against the operator: " + ", ".join(
+            ours=f"{pn['whole'].capitalize()} saving against the operator: " + ", ".join(
                 f"{label_of(s)} {pct[s]:+.2f} %" for s in agents) + "."))
     return out
 
@@ -202,8 +215,9 @@ def behaviour(study: dict, days: int, actions_g_m3: tuple) -> list[str]:
     year, dry versus wet weather."""
     ACTIONS_G_M3 = tuple(actions_g_m3)
     half = (days // 2) * STEPS_PER_DAY
-    lines = [f"Share of the second year's time at the set-points {'/'.join(f'{a:.2f}' for a in ACTIONS_G_M3)} "
-             "g/m3, on dry days and on rain or storm days (all seeds pooled):"]
+    sps = "/".join(f"{a:.2f}" for a in ACTIONS_G_M3)
+    lines = [f"Share of {periods(days)['second']}'s time at the set-points {sps} g/m3, on dry days and on rain or "
+             "storm days (all seeds pooled):"]
     for s in study:
         if instruction_days_of(s) is None and s != "operator":
             continue

@@ -32,6 +32,11 @@ def _replace(obj, items: list[str], what: str):
     unknown = sorted(set(changes) - fields)
     if unknown:
         raise ValueError(f"{what}: unknown setting(s) {unknown}; valid: {sorted(fields)}")
+    for name, value in changes.items():
+        default = getattr(obj, name)
+        number = isinstance(default, (int, float)) and not isinstance(default, bool)
+        if number and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ValueError(f"{what}: {name} must be a number (default {default!r}), got {value!r}")
     return dataclasses.replace(obj, **changes)
 
 
@@ -39,10 +44,14 @@ def build_settings(args) -> StudySettings:
     agent = _replace(ITPISettings(), args.itpi, "--itpi")
     operator = _replace(OperatorSettings(), args.operator, "--operator")
     user = []
+    if len(args.set or []) > len(args.controller or []):
+        raise ValueError("--set gives the settings of the --controller before it; there is a --set without one")
     for k, path in enumerate(args.controller or []):
         sets = (args.set or [])[k] if args.set and k < len(args.set) else []
         name = path.rsplit(":", 1)[-1]
-        user.append((name, spec(path, **parse_settings(sets))))
+        s = spec(path, **parse_settings(sets))
+        s.build()  # a user controller that does not take these settings fails here, before any work
+        user.append((name, s))
     arms = tuple(a.strip() for a in args.settings.split(",") if a.strip()) if args.settings else DEFAULT_ARMS
     if "operator" not in arms:
         arms = arms + ("operator",)  # every saving is measured against the operator

@@ -6,7 +6,16 @@ import numpy as np
 
 from plant.influent import STEPS_PER_DAY
 
-from .analysis import YEAR_D, daily, instruction_days_of, label_of, saving_vs_operator, windows_d, yearly_moving_average
+from .analysis import (
+    YEAR_D,
+    daily,
+    instruction_days_of,
+    label_of,
+    periods,
+    saving_vs_operator,
+    windows_d,
+    yearly_moving_average,
+)
 
 
 def _style(setting: str) -> dict:
@@ -17,7 +26,7 @@ def _style(setting: str) -> dict:
         high = setting.startswith("fixed_") and float(setting[6:]) >= 1.5
         return dict(color="#8c564b" if high else "0.5", lw=1.1, ls="-." if high else ":",
                     label=label_of(setting), zorder=1)
-    return dict(color=plt.cm.viridis(0.9 * d / 365), lw=0.8 + 2.6 * d / 365, ls="-",
+    return dict(color=plt.cm.viridis(0.9 * (d / 365) ** 0.5), lw=0.8 + 2.6 * d / 365, ls="-",  # sqrt: 0 and 30 d apart
                 label=label_of(setting), zorder=2)
 
 
@@ -33,7 +42,7 @@ def figure_weather(study: dict, settings):
         ax.scatter(k + 0.5, w[k], c=colors[w[k]], s=7, marker="s", lw=0)
         ax.set_yticks([0, 1, 2], ["dry", "rain", "storm"])
         ax.set_ylim(-0.5, 2.5)
-        ax.set_xlim(y * YEAR_D, (y + 1) * YEAR_D)
+        ax.set_xlim(y * YEAR_D, min(days, (y + 1) * YEAR_D))
         share = [100 * np.mean(w[k] == i) for i in range(3)]
         ax.set_title(f"year {y + 1}: dry {share[0]:.0f} %, rain {share[1]:.0f} %, storm {share[2]:.0f} % of days",
                      fontsize=9, loc="left")
@@ -106,7 +115,7 @@ def figure_weather_change(study: dict, settings, agents=("itpi_0d", "itpi_180d")
     ax2.set_ylabel("NH4 (S_NH), tank 5 [g N/m3]")
     ax2.set_xlabel("time [d]")
     ax1.legend(loc="upper left", fontsize=8.5, ncol=3)
-    fig.suptitle(f"Around a weather change in the second year (seed 0, days {a // STEPS_PER_DAY}-"
+    fig.suptitle(f"Around a weather change in {periods(days)['second']} (seed 0, days {a // STEPS_PER_DAY}-"
                  f"{b // STEPS_PER_DAY}; shaded: rain or storm)")
     fig.tight_layout()
     return fig
