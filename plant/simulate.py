@@ -153,9 +153,10 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
 
     One step is one influent sample interval (15 min for BSM1 files). Every ``decision_every``
     steps the controller gets an Observation and returns the Operation for the next steps.
-    ``step_summary(sim, x_prev, x_next, op, d0, d1, dt)``, if given, returns a dict of numbers passed
-    to the controller as ``obs.last_step`` (e.g. the step's operation cost) and recorded per step in
-    ``result.steps``. ``on_step(k_done, n)`` is called after every step (progress). The influent's
+    ``step_summary(sim, x_prev, x_next, op, d0, d1, dt)``, if given, returns a dict of numbers,
+    recorded per step in ``result.steps`` and summed over each decision interval for the controller's
+    next ``obs.last_step`` (e.g. the operation cost of the interval, EUR). ``on_step(k_done, n)`` is
+    called after every step (progress). The influent's
     last sample is held over the last step; ``n_steps`` (default: the number of influent samples) may
     not exceed the samples.
     """
@@ -182,9 +183,10 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     infos: dict = {}
     steps: dict = {}
     controller.reset(seed=seed)
-    op_vec, last = None, None
+    op_vec, last, interval = None, None, None
     for k in range(n):
         if k % decision_every == 0:
+            last, interval = interval, None  # the summary of the decision interval just finished
             obs = Observation(t[k], X[k], D[k], None if weather is None else weather[k], last)
             t0 = time.perf_counter()
             operation, info = controller.act(obs)
@@ -202,13 +204,17 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
             X[k + 1] = sim.step(X[k], op_vec, D[k], D[k + 1], dt, t_d=t[k])
         except PlantError as exc:
             exc.partial = _result(sim, t[:k + 1], X[:k + 1], OPS[:k + 1], D[:k + 1],
-                                  None if weather is None else weather[:k + 1], infos,
+                                  None if weather is None else weather[:k + 1],
+                                  {key: v[:k] for key, v in infos.items()},
                                   {key: v[:k] for key, v in steps.items()}, {})
             raise
         if step_summary is not None:
-            last = step_summary(sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], dt)
-            for key, val in last.items():
+            summary = step_summary(sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], dt)
+            for key, val in summary.items():
                 steps.setdefault(key, np.full(n, np.nan))[k] = float(val)
+            # over a decision interval of several steps the controller sees the sum (e.g. its cost)
+            interval = dict(summary) if interval is None else {key: interval[key] + float(val)
+                                                                for key, val in summary.items()}
         if on_step is not None:
             on_step(k + 1, n)
     OPS[n] = op_vec

@@ -1,16 +1,24 @@
-"""Behaviour of the ITPI agent: update, greedy choice, instruction, convergence, divergence guard."""
+"""Behaviour of the ITPI agent: update, greedy choice, instruction, exploration, the measuring tank,
+learning a state-dependent policy, stored state, convergence, divergence guard."""
+import json
+
 import numpy as np
 import pytest
 
 from controllers.base import Observation
 from controllers.itpi import ITPIAgent, ITPISettings, QDivergenceError, features
+from controllers.registry import make
 from plant.components import reactor_index
 
 
-def _obs(t, nh4, o2, weather="dry", cost=None):
+def _obs(t, nh4, o2, weather="dry", cost=None, tank=5, others=None):
+    """An observation with NH4 and O2 in ``tank``; ``others``: (nh4, o2) in every other tank."""
     x = np.zeros(149)
-    x[reactor_index(5, "S_NH")] = nh4
-    x[reactor_index(5, "S_O")] = o2
+    if others is not None:
+        for k in range(1, 6):
+            x[reactor_index(k, "S_NH")], x[reactor_index(k, "S_O")] = others
+    x[reactor_index(tank, "S_NH")] = nh4
+    x[reactor_index(tank, "S_O")] = o2
     return Observation(t, x, np.zeros(14), weather, None if cost is None else {"cost_EUR": cost})
 
 
@@ -52,6 +60,126 @@ def test_during_instruction_it_acts_as_the_operator_while_learning():
     assert agent.n_updates == 3 and np.abs(agent.weights).sum() > 0
     _, info = agent.act(_obs(1.5, 3.0, 1.0, "rain", cost=12.0))  # after the instruction: itself
     assert not info["instructed"]
+
+
+def test_before_the_instruction_time_every_action_is_the_operators_for_the_weather():
+    """Even when the agent would explore on every decision and its operator is not the paper's."""
+    ops = {"dry_g_m3": 1.85, "rain_g_m3": 1.20, "storm_g_m3": 1.50}
+    agent = make("itpi", instruction_time_d=2.0, epsilon=1.0, operator=ops)
+    agent.reset(seed=0)
+    rng = np.random.default_rng(4)
+    weathers = rng.choice(["dry", "rain", "storm"], size=400)
+    times = 2.0 + (np.arange(400) - 200) / 96  # 200 decisions before t = 2 d, 200 from exactly t = 2 d on
+    assert times[200] == 2.0
+    own = []
+    for k, (t, w) in enumerate(zip(times, weathers, strict=True)):
+        op, info = agent.act(_obs(t, 1.0 + rng.random() * 8, 0.5 + rng.random() * 2, w, cost=None if k == 0 else 10.0))
+        operator_sp = ops[f"{w}_g_m3"]
+        if t < 2.0:
+            assert info["instructed"] and op.DO_setpoints_g_m3[2] == operator_sp, (k, t, w)
+        else:
+            assert not info["instructed"], (k, t)
+            own.append(op.DO_setpoints_g_m3[2] == operator_sp)
+    assert agent.n_updates == 399  # it learned from the operator's actions too
+    assert np.mean(own) < 0.5  # afterwards it explores: about 1/3 of its actions match the operator's
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.05, 0.3, 1.0])
+def test_after_the_instruction_a_share_epsilon_times_2_of_3_of_actions_is_not_greedy(epsilon):
+    """Exploration draws any of the 3 actions, the greedy one included: P(non-greedy) = e (n - 1) / n."""
+    s = ITPISettings(instruction_time_d=1.0, epsilon=epsilon, learning=False)
+    agent = ITPIAgent(s)
+    agent.weights[:, 0] = [5.0, 1.0, 3.0]  # greedy: action 1 everywhere
+    agent.reset(seed=11)
+    n = 20000
+    actions = np.array([agent.act(_obs(1.0 + k / 96, 2.0, 1.0))[1]["action_index"] for k in range(n)])
+    p = epsilon * 2 / 3
+    share = np.mean(actions != 1)
+    assert abs(share - p) <= 4.5 * np.sqrt(p * (1 - p) / n) + 1e-12
+    if epsilon > 0:  # the non-greedy share splits evenly between the two other actions
+        for a in (0, 2):
+            q = epsilon / 3
+            assert abs(np.mean(actions == a) - q) <= 4.5 * np.sqrt(q * (1 - q) / n)
+        agent.reset(seed=11)
+        again = [agent.act(_obs(1.0 + k / 96, 2.0, 1.0))[1]["action_index"] for k in range(500)]
+        assert np.array_equal(again, actions[:500])  # the seed fixes the exploration
+        agent.reset(seed=12)
+        other = [agent.act(_obs(1.0 + k / 96, 2.0, 1.0))[1]["action_index"] for k in range(500)]
+        assert not np.array_equal(other, actions[:500])
+
+
+def test_the_tank_setting_chooses_where_nh4_and_o2_are_read():
+    # Q0 = NH4/10 (feature n), Q1 = 0.5, Q2 = 1: greedy 0 below 5 g N/m3 of NH4, 1 above
+    by_nh4 = np.zeros((3, 9))
+    by_nh4[0, 3], by_nh4[1, 0], by_nh4[2, 0] = 1.0, 0.5, 1.0
+    # Q0 = O2/2 (feature o): greedy 0 below 1 g O2/m3 of O2, 1 above
+    by_o2 = by_nh4.copy()
+    by_o2[0, 3], by_o2[0, 1] = 0.0, 1.0
+    nh4_obs = _obs(0.0, 2.0, 1.0, tank=3, others=(8.0, 1.0))  # tank 3: NH4 2, every other tank: NH4 8
+    o2_obs = _obs(0.0, 4.0, 0.4, tank=3, others=(4.0, 1.6))   # tank 3: O2 0.4, every other tank: O2 1.6
+    for tank, expected in ((3, 0), (5, 1)):
+        for weights, obs in ((by_nh4, nh4_obs), (by_o2, o2_obs)):
+            agent = make("itpi", tank=tank, epsilon=0.0)
+            agent.weights = weights.copy()
+            _, info = agent.act(obs)
+            assert info["action_index"] == expected, (tank, weights is by_o2)
+    # what it learns is about the state of tank 3: the update moves the weights along phi(tank 3)
+    agent = make("itpi", tank=3, epsilon=0.0)
+    agent.act(_obs(0.0, 3.0, 0.6, tank=3, others=(9.0, 1.8)))
+    agent.act(_obs(0.01, 1.0, 1.0, tank=3, others=(9.0, 1.8), cost=5.0))
+    assert np.allclose(agent.weights[0] / agent.weights[0, 0], features(3.0, 0.6, agent.settings))
+
+
+def _two_state_run(agent, n, seed):
+    """States low NH4 (1 g N/m3) and high NH4 (8 g N/m3), drawn at random whatever the action; the cost
+    of an action depends on the state: low NH4 -> (1, 2, 3) EUR, high NH4 -> (3, 2, 1) EUR."""
+    states = {"low": (1.0, 1.5), "high": (8.0, 1.5)}
+    costs = {"low": (1.0, 2.0, 3.0), "high": (3.0, 2.0, 1.0)}
+    rng = np.random.default_rng(seed)
+    s, cost = "low", None
+    for k in range(n):
+        _, info = agent.act(_obs(k / 96, *states[s], cost=cost))
+        cost = costs[s][info["action_index"]]
+        s = ("low", "high")[int(rng.integers(2))]
+    return {name: features(*x, agent.settings) for name, x in states.items()}, costs
+
+
+def test_the_agent_learns_a_state_dependent_policy_on_a_two_state_problem():
+    agent = ITPIAgent(ITPISettings(epsilon=0.3))
+    agent.reset(seed=0)
+    phis, costs = _two_state_run(agent, 3000, seed=2)
+    assert agent.greedy(phis["low"]) == 0   # the lowest set-point is cheap at low NH4
+    assert agent.greedy(phis["high"]) == 2  # the highest at high NH4
+    # and Q is close to the true Q: c(s, a) + gamma * V with V = min cost / (1 - gamma) = 1 / (1 - gamma)
+    gamma = agent.settings.gamma
+    for name in ("low", "high"):
+        q_true = np.array(costs[name]) + gamma / (1 - gamma)
+        assert agent.q_values(phis[name]) == pytest.approx(q_true, rel=0.06)
+
+
+def test_an_agent_restored_from_get_state_acts_and_learns_identically():
+    s = ITPISettings(epsilon=0.2)
+    trained = ITPIAgent(s)
+    trained.reset(seed=1)
+    _two_state_run(trained, 500, seed=3)
+    stored = json.loads(json.dumps(trained.get_state()))  # as plain JSON data
+    restored = ITPIAgent(s)
+    restored.set_state(stored)
+    assert restored.n_updates == trained.n_updates == 499
+    fresh = ITPIAgent(s)
+    runs = []
+    for agent in (trained, restored, fresh):
+        agent.reset(seed=7)
+        acts, tds = [], []
+        for k in range(300):
+            _, info = agent.act(_obs(10 + k / 96, 1.0 + (k * 37 % 8), 0.5 + (k * 11 % 4) * 0.4,
+                                     cost=None if k == 0 else 2.0 + (k % 3)))
+            acts.append(info["action_index"])
+            tds.append(info.get("td_error_EUR", 0.0))
+        runs.append((acts, tds, agent.weights.copy()))
+    (a1, t1, w1), (a2, t2, w2), (a3, _, _) = runs
+    assert a1 == a2 and t1 == t2 and np.array_equal(w1, w2)
+    assert a3 != a1  # a fresh agent (no stored state) acts otherwise: the restore matters
 
 
 def test_learning_converges_to_the_true_q_of_a_known_mdp():

@@ -4,25 +4,57 @@ import pytest
 
 from controllers.base import Observation
 from controllers.operator import Operator, with_setpoints
+from plant.builtin_influent import builtin_influent
+from plant.components import IDX, N_COMP, N_PLANT_STATES
 from plant.cost import CostParameters, Fine, StepCost, cost_rates, fine_rate
+from plant.influent import OFFICIAL_DATA_DIR, read_influent
+from plant.system import SYSTEM_STATE_INDEX
 from plant.weather import WeatherSettings, daily_weather, weather_blocks, weather_influent
 
+WEATHERS = ("dry", "rain", "storm")
 
-def test_weather_is_seeded_and_has_the_right_frequencies():
+
+def _within_binomial(count, n, p, z=4.5):
+    """count of n draws is within z standard deviations of n p (a 4.5-sigma miss: about 1 in 150000)."""
+    return abs(count / n - p) <= z * np.sqrt(p * (1 - p) / n) + 1e-12
+
+
+def test_default_weather_is_70_20_10_and_the_seed_fixes_the_sequence():
     a = weather_blocks(5000, seed=3)
     assert a == weather_blocks(5000, seed=3)
     assert a != weather_blocks(5000, seed=4)
-    freq = {w: a.count(w) / len(a) for w in ("dry", "rain", "storm")}
-    assert freq["dry"] == pytest.approx(0.7, abs=0.03)
-    assert freq["rain"] == pytest.approx(0.2, abs=0.03)
-    assert freq["storm"] == pytest.approx(0.1, abs=0.02)
+    for w, p in zip(WEATHERS, (0.7, 0.2, 0.1), strict=True):
+        assert _within_binomial(a.count(w), len(a), p), w
 
 
-def test_weather_blocks_of_14_days():
-    days = daily_weather(60, WeatherSettings(block_days=14), seed=1)
-    assert len(days) == 60
-    for start in range(0, 56, 14):
-        assert len(set(days[start:start + 14])) == 1
+@pytest.mark.parametrize("block_days", [1, 3])
+def test_block_frequencies_follow_non_default_probabilities(block_days):
+    settings = WeatherSettings(p_dry=0.2, p_rain=0.5, p_storm=0.3, block_days=block_days)
+    n_days = 20000 * block_days - (block_days - 1)  # the last block only partly covered
+    blocks = weather_blocks(n_days, settings, seed=5)
+    assert len(blocks) == 20000  # ceil(n_days / block_days)
+    for w, p in zip(WEATHERS, (0.2, 0.5, 0.3), strict=True):
+        assert _within_binomial(blocks.count(w), len(blocks), p), w
+
+
+def test_blocks_are_independent_draws():
+    """Whatever the previous block, the next one is rain with p_rain (and so on): no persistence."""
+    settings = WeatherSettings(p_dry=0.2, p_rain=0.5, p_storm=0.3)
+    blocks = weather_blocks(30000, settings, seed=6)
+    for prev in WEATHERS:
+        after = [b for a, b in zip(blocks[:-1], blocks[1:], strict=True) if a == prev]
+        assert len(after) > 4000
+        for w, p in zip(WEATHERS, settings.probabilities, strict=True):
+            assert _within_binomial(after.count(w), len(after), p), (prev, w)
+
+
+def test_daily_weather_repeats_each_block_for_its_days():
+    settings = WeatherSettings(block_days=14)
+    blocks = weather_blocks(60, settings, seed=1)
+    days = daily_weather(60, settings, seed=1)
+    assert len(blocks) == 5 and len(days) == 60
+    assert days == [blocks[d // 14] for d in range(60)]
+    assert len(set(blocks)) > 1  # the check above is not about a constant sequence
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -34,22 +66,85 @@ def test_bad_weather_settings_are_rejected(kwargs, field):
         WeatherSettings(**kwargs)
 
 
-def test_weather_influent_labels_every_sample():
+def test_one_day_blocks_label_every_sample_and_only_wet_days_carry_extra_flow():
     inf = weather_influent(10, seed=2)
     days = daily_weather(10, seed=2)
     assert len(inf) == 960
-    assert [inf.weather[96 * d] for d in range(10)] == days
-    rainy = [d for d, w in enumerate(days) if w == "rain"]
-    dry = [d for d, w in enumerate(days) if w == "dry"]
-    if rainy and dry:
-        assert inf.Q[96 * rainy[0]:96 * rainy[0] + 96].mean() > inf.Q[96 * dry[0]:96 * dry[0] + 96].mean()
+    assert list(inf.weather) == [d for d in days for _ in range(96)]
+    assert "rain" in days and "dry" in days
+    extra = inf.Q - builtin_influent(["dry"] * 10).Q  # the same days, all dry
+    for d, w in enumerate(days):
+        mean = extra[96 * d:96 * d + 96].mean()
+        if w == "rain":
+            assert mean > 15000, d  # the 20000 m3/d plateau, ramps at its ends
+        else:
+            assert mean < 1000, d   # at most a ramp sample spilling over from a rain day
 
 
-def test_weather_influent_from_official_files(bsm1_data):
-    inf = weather_influent(28, WeatherSettings(block_days=14), seed=5, official_dir=bsm1_data)
-    assert len(inf) == 28 * 96
+def _official(weather):
+    return read_influent(OFFICIAL_DATA_DIR / f"{weather}influent.ascii", weather=weather)
+
+
+def _days(extra, rule):
+    """0-based days of a 14-day series of extra flow [m3/d] that satisfy ``rule(wet samples of the day)``."""
+    wet = extra > 1000.0
+    return {d for d in range(14) if rule(wet[96 * d:96 * d + 96], wet[96 * d - 1] if d else False)}
+
+
+def _mostly_wet(day, before):
+    return day.mean() > 0.5
+
+
+def _event_starts(day, before):
+    return bool(np.any(day[1:] & ~day[:-1]) or (day[0] and not before))
+
+
+def _dry_all_day(extra, days):
+    return all(np.all(np.abs(extra[96 * d:96 * d + 96]) < 1.0) for d in days)
+
+
+def test_14_day_built_in_blocks_follow_the_day_pattern_of_the_official_files():
+    settings = WeatherSettings(block_days=14)
+    inf = weather_influent(70, settings, seed=8)
+    blocks = inf.meta["weather_blocks"]
+    assert blocks == ["dry", "storm", "dry", "rain", "rain"]  # seed 8: every weather
+    extra = inf.Q - builtin_influent(["dry"] * 70).Q
+    dry_file = _official("dry")
+    official_extra = {w: _official(w).Q - dry_file.Q for w in ("rain", "storm")}
+    # the official files: rain mostly on days 8 and 9 (t = 8.375-10.427 d), storms starting on days 8, 10
+    assert _days(official_extra["rain"], _mostly_wet) == {8, 9}
+    assert _days(official_extra["storm"], _event_starts) == {8, 10}
+    week1, rain_tail, storm_tail = range(7), (11, 12, 13), (12, 13)
+    assert _dry_all_day(official_extra["rain"], [*week1, *rain_tail])
+    assert _dry_all_day(official_extra["storm"], [*week1, 7, 9, *storm_tail])
+    for b, w in enumerate(blocks):
+        part = slice(1344 * b, 1344 * (b + 1))
+        e = extra[part]
+        assert set(inf.weather[part]) == {w}  # every sample labelled with its block's weather
+        if w == "dry":
+            assert _dry_all_day(e, range(14)), b
+        elif w == "rain":
+            assert _days(e, _mostly_wet) == _days(official_extra["rain"], _mostly_wet), b
+            assert _dry_all_day(e, [*week1, *rain_tail]), b
+            assert e.sum() / 96 == pytest.approx(official_extra["rain"].sum() / 96, rel=0.02)  # rain volume, m3
+        else:
+            assert _days(e, _event_starts) == _days(official_extra["storm"], _event_starts), b
+            assert _dry_all_day(e, [*week1, 7, 9, *storm_tail]), b
+
+
+def test_14_day_blocks_from_the_official_files_are_those_files_sample_for_sample():
+    settings = WeatherSettings(block_days=14)
+    inf = weather_influent(56, settings, seed=8, official_dir=OFFICIAL_DATA_DIR)
+    blocks = weather_blocks(56, settings, seed=8)
+    assert blocks == ["dry", "storm", "dry", "rain"]
+    assert len(inf) == 56 * 96
+    np.testing.assert_allclose(np.diff(inf.t_d), 1 / 96, atol=1e-9)
+    for b, w in enumerate(blocks):
+        part = slice(1344 * b, 1344 * (b + 1))
+        np.testing.assert_array_equal(inf.data[part], _official(w).data, err_msg=f"block {b} ({w})")
+        assert set(inf.weather[part]) == {w}
     with pytest.raises(ValueError, match="block_days = 14"):
-        weather_influent(28, WeatherSettings(block_days=1), official_dir=bsm1_data)
+        weather_influent(28, WeatherSettings(block_days=1), official_dir=OFFICIAL_DATA_DIR)
 
 
 def test_fine_on_both_sides_of_the_limit():
@@ -61,63 +156,122 @@ def test_fine_on_both_sides_of_the_limit():
     assert fine_rate(3.0, 2 * Q, f) == pytest.approx(24.0)
 
 
-def _sample(S_NH=2.0, S_NO=10.0, TSS_factor=1.0):
-    eff = np.zeros((1, 13))
-    eff[0, 9] = S_NH
-    eff[0, 8] = S_NO
-    eff[0, 2] = 10.0 * TSS_factor     # X_I -> TSS 7.5 g/m3
-    und = np.zeros((1, 13))
-    und[0, 2] = 8000.0                 # X_I -> TSS 6000 g/m3
-    return eff, und
+def _stream(**conc):
+    c = np.zeros((1, 13))
+    for name, v in conc.items():
+        c[0, IDX[name]] = v
+    return c
 
 
-def test_cost_terms_against_hand_computation():
-    eff, und = _sample()
-    KLa = np.array([[0, 0, 240, 240, 84.0]])
-    r = cost_rates(eff, 18000.0, und, 385.0, 55338.0, 18446.0, KLa)
-    energy_kWh = 8 / 1800 * 1333 * 564 + (0.004 * 55338 + 0.008 * 18446 + 0.05 * 385) + 24 * 0.005 * 2000
-    assert r["energy_EUR_d"][0] == pytest.approx(0.1 * energy_kWh)
-    assert r["sludge_EUR_d"][0] == pytest.approx(0.5 * (6000 * 385 + 7.5 * 18000) / 1000)
-    # S_NH 2 and N_tot = 2 + 10 + 0.06*10 = 12.6 both below their limits (4, 18)
-    assert r["fines_EUR_d"][0] == pytest.approx(18.0 * (4 * 2.0 + 2.7 * 12.6))
-    assert r["total_EUR_d"][0] == pytest.approx(r["energy_EUR_d"][0] + r["sludge_EUR_d"][0] + r["fines_EUR_d"][0])
+# effluent: TSS = 0.75 (X_I + X_BH) = 11.25 g/m3; N_tot = S_NH + S_ND + X_ND + 0.08 X_BH + 0.06 X_I + S_NO
+#                                                       = S_NH + 0.5 + 0.4 + 0.4 + 0.6 + S_NO
+# underflow: TSS = 0.75 (8000 + 400) = 6300 g/m3
+UNDERFLOW = _stream(X_I=8000.0, X_S=400.0)
+FLOWS = dict(Q_w=385.0, Q_a=55338.0, Q_r=18446.0)  # m3/d
 
 
-def test_authors_form_differs_where_documented():
-    eff, und = _sample()
-    KLa = np.array([[0, 0, 240, 240, 84.0]])
-    a = cost_rates(eff, 18000.0, und, 385.0, 55338.0, 18446.0, KLa, CostParameters.authors())
-    assert a["sludge_kg_d"][0] == pytest.approx(6000 + 7.5)   # concentrations, not mass flows
-    # N_tot 12.6 is above the authors' 12 g N/m3 limit: jump and steeper slope, all / 10
-    n_tot = 2.7 * 12 + 1.4 + 8.1 * 0.6
-    assert a["fines_EUR_d"][0] == pytest.approx(18.0 * (4 * 2.0 + n_tot) / 10)
+def _effluent(S_NH, S_NO):
+    return _stream(S_NH=S_NH, S_NO=S_NO, S_ND=0.5, X_ND=0.4, X_I=10.0, X_BH=5.0)
+
+
+def _v(rates, key):
+    """The one value of a cost_rates term (an array of one sample, or a scalar for flow-only terms)."""
+    return float(np.asarray(rates[key]).ravel()[0])
+
+
+def _rates(eff, Q_e, KLa, cost=None):
+    return cost_rates(eff, Q_e, UNDERFLOW, FLOWS["Q_w"], FLOWS["Q_a"], FLOWS["Q_r"], np.array([KLa]), cost)
+
+
+PUMPING_kWh_d = 0.004 * 55338 + 0.008 * 18446 + 0.05 * 385   # = 388.17
+
+
+@pytest.mark.parametrize("case", ["below_both_limits", "above_both_limits_KLa_at_the_mixing_threshold"])
+def test_cost_terms_against_hand_computation(case):
+    if case == "below_both_limits":
+        S_NH, S_NO, Q_e, KLa = 2.0, 10.0, 18000.0, (0, 0, 240, 240, 84)
+        aeration = 8 / 1800 * 1333 * (240 + 240 + 84)               # S_O_sat / 1800 * sum V_k KLa_k, kWh/d
+        mixing = 24 * 0.005 * (1000 + 1000)                         # tanks 1, 2 below KLa 20 1/d
+        n_tot = 2 + 0.5 + 0.4 + 0.4 + 0.6 + 10                      # 13.9 < 18
+        fines = 18.0 * (4 * 2.0 + 2.7 * n_tot)                      # Q_e/1000 * (da C) for both
+    else:
+        S_NH, S_NO, Q_e, KLa = 6.0, 15.0, 20000.0, (0, 30, 19.9, 20, 84)
+        aeration = 8 / 1800 * (1000 * 30 + 1333 * (19.9 + 20 + 84))
+        mixing = 24 * 0.005 * (1000 + 1333)                         # tanks 1 (0) and 3 (19.9), not 4 (20)
+        n_tot = 6 + 0.5 + 0.4 + 0.4 + 0.6 + 15                      # 22.9 > 18
+        fines = 20.0 * ((4 * 4 + 2.7 + 12 * (6 - 4))                # da L + b0 + db (C - L)
+                        + (2.7 * 18 + 1.4 + 8.1 * (n_tot - 18)))
+    energy = 0.1 * (aeration + PUMPING_kWh_d + mixing)
+    sludge_kg_d = (6300 * 385 + 11.25 * Q_e) / 1000                 # (TSS_w Q_w + TSS_e Q_e) / 1000
+    sludge = 0.5 * sludge_kg_d
+    r = _rates(_effluent(S_NH, S_NO), Q_e, KLa)
+    assert _v(r, "aeration_kWh_d") == pytest.approx(aeration)
+    assert _v(r, "pumping_kWh_d") == pytest.approx(388.17)
+    assert _v(r, "mixing_kWh_d") == pytest.approx(mixing)
+    assert _v(r, "energy_EUR_d") == pytest.approx(energy)
+    assert _v(r, "sludge_kg_d") == pytest.approx(sludge_kg_d)
+    assert _v(r, "sludge_EUR_d") == pytest.approx(sludge)
+    assert _v(r, "fines_EUR_d") == pytest.approx(fines)
+    assert _v(r, "total_EUR_d") == pytest.approx(energy + sludge + fines)
+
+
+def test_authors_form_fines_are_a_tenth_with_the_n_tot_limit_at_12():
+    a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.authors())
+    # N_tot 13.9 is above the authors' 12 g N/m3 (not above BSM1's 18): jump and steeper slope, all / 10
+    n_tot_fine = 2.7 * 12 + 1.4 + 8.1 * (13.9 - 12)
+    assert _v(a, "fines_EUR_d") == pytest.approx(18.0 * (4 * 2.0 + n_tot_fine) / 10)
+    energy = 0.1 * (8 / 1800 * 1333 * 564 + PUMPING_kWh_d + 240)
+    assert _v(a, "energy_EUR_d") == pytest.approx(energy)  # energy is the same in both forms
     with pytest.raises(ValueError, match="form"):
         CostParameters(form="other")
     with pytest.raises(ValueError, match="price_energy_EUR_kWh"):
         CostParameters(price_energy_EUR_kWh=-0.1)
 
 
-def test_step_cost_of_a_plant_step(sim, closed_loop_ss, bsm1_data):
-    from plant.influent import read_influent
+def test_authors_form_sludge_today_is_tss_w_plus_tss_e_1000_times_the_authors_model():
+    """Pins today's behaviour: SP = TSS_w + TSS_e [g SS/m3 read as kg/d]. The authors' model divides this
+    by 1000 (``../shared/refs/operation_cost.md`` section 2), so today's term is 1000 times too large;
+    update this test (expect 6.31125 kg/d) when the form is fixed."""
+    a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.authors())
+    assert _v(a, "sludge_kg_d") == pytest.approx(6300 + 11.25)          # authors' model: (6300 + 11.25) / 1000
+    assert _v(a, "sludge_EUR_d") == pytest.approx(0.5 * (6300 + 11.25))
+    energy = 0.1 * (8 / 1800 * 1333 * 564 + PUMPING_kWh_d + 240)
+    fines = 18.0 * (4 * 2.0 + 2.7 * 12 + 1.4 + 8.1 * (13.9 - 12)) / 10
+    assert _v(a, "total_EUR_d") == pytest.approx(energy + 0.5 * (6300 + 11.25) + fines)
+
+
+def _numpy_rates(sim, x, op, d, cost):
+    """Cost rates [EUR/d] of system state x from the plant's streams, by ``cost_rates`` (numpy)."""
+    u = sim.applied_inputs(x, op, d)[0]
+    eff, und, _, _ = sim.model.streams(x[:N_PLANT_STATES], u, d)
+    eff, und = np.asarray(eff).ravel(), np.asarray(und).ravel()
+    r = cost_rates(eff[None, :N_COMP], eff[N_COMP], und[None, :N_COMP], u[2], u[0], u[1], u[None, 3:8], cost)
+    return np.array([r[k][0] for k in ("energy_EUR_d", "sludge_EUR_d", "fines_EUR_d", "total_EUR_d")])
+
+
+@pytest.mark.parametrize("cost", [CostParameters(), CostParameters.authors()], ids=["consistent", "authors"])
+def test_step_cost_is_the_trapezoid_of_the_rates_at_start_and_end(sim, closed_loop_ss, bsm1_data, cost):
     from plant.system import DEFAULT_CLOSED_LOOP
-    d = read_influent(bsm1_data / "constinfluent.ascii").data[0]
-    sc = StepCost()
+    d0 = read_influent(bsm1_data / "constinfluent.ascii").data[0]
+    d1 = d0.copy()
+    d1[N_COMP] *= 1.5                                        # more flow at the end of the step
+    x0 = closed_loop_ss
+    x1 = x0.copy()
+    x1[SYSTEM_STATE_INDEX["settler.layer1.S_NH"]] += 6.0      # effluent NH4 above its limit
+    x1[SYSTEM_STATE_INDEX["loop.I_DO5"]] += 60.0              # KLa5 60 1/d higher
     op = DEFAULT_CLOSED_LOOP.vector()
-    out = sc(sim, closed_loop_ss, closed_loop_ss, op, d, d, 1 / 96)
-    rate = sc.rates(sim, closed_loop_ss, op, d)
-    assert out["cost_EUR"] == pytest.approx(rate[3] / 96)
-    assert out["energy_EUR"] > 0 and out["fines_EUR"] > 0 and out["sludge_EUR"] > 0
+    dt = 1 / 96
+    r0, r1 = _numpy_rates(sim, x0, op, d0, cost), _numpy_rates(sim, x1, op, d1, cost)
+    assert np.all(np.abs(r1[[0, 2]] - r0[[0, 2]]) > 0.05 * np.abs(r0[[0, 2]]))  # energy and fines differ
+    sc = StepCost(cost, record=True)
+    out = sc(sim, x0, x1, op, d0, d1, dt)
+    expected = 0.5 * (r0 + r1) * dt
+    for i, key in enumerate(StepCost.TERMS):
+        assert out[key] == pytest.approx(expected[i], rel=1e-9), key
+    assert len(sc) == 1 and sc.recorded() == pytest.approx(expected[None, :], rel=1e-9)
     # the symbolic rates equal the numpy terms of cost_rates on the same samples
-    from plant.components import N_COMP, N_PLANT_STATES
-    for form in (CostParameters(), CostParameters.authors()):
-        u = sim.applied_inputs(closed_loop_ss, op, d)[0]
-        eff, und, _, _ = sim.model.streams(closed_loop_ss[:N_PLANT_STATES], u, d)
-        eff, und = np.asarray(eff).ravel(), np.asarray(und).ravel()
-        ref = cost_rates(eff[None, :N_COMP], eff[N_COMP], und[None, :N_COMP], u[2], u[0], u[1],
-                         u[None, 3:8], form)
-        sym = StepCost(form).rates(sim, closed_loop_ss, op, d)
-        for i, key in enumerate(("energy_EUR_d", "sludge_EUR_d", "fines_EUR_d", "total_EUR_d")):
-            assert sym[i] == pytest.approx(ref[key][0], rel=1e-12), key
+    assert sc.rates(sim, x1, op, d1) == pytest.approx(r1, rel=1e-12)
+    assert out["energy_EUR"] > 0 and out["fines_EUR"] > 0 and out["sludge_EUR"] > 0
 
 
 def _obs(weather):
