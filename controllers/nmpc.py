@@ -364,6 +364,7 @@ class EconomicNMPC:
         self._w = None
         self._lam = None
         self._plan = None
+        self._applied = None  # the set-point the plant was last given [g O2/m3]
         self.n_fallbacks = 0
         self.n_solves = 0
         self.failures: list = []  # (t_d, solver status, active constraints) of every fallback
@@ -394,7 +395,8 @@ class EconomicNMPC:
         pf = x[list(FROZEN_INDICES)]
         u = self._inputs_of(obs)
         D = self.forecast(obs.t_d, obs.influent, obs.t_d + self._times)
-        prev = self._plan["setpoints_g_m3"][0] if self._plan is not None else float(
+        # moves are penalised from the set-point the plant has now (after a fallback: the replayed one)
+        prev = self._applied if self._applied is not None else float(
             np.clip(x[_DO5], s.setpoint_min_g_m3, s.setpoint_max_g_m3))
         p = np.r_[z0, pf, u, D.ravel(), prev]  # D rows are times: row-major = CasADi's column-major vec
         w0 = self._initial_guess(z0)
@@ -475,6 +477,8 @@ class EconomicNMPC:
                 sp = float(self._plan["setpoints_g_m3"][min(k, len(self._plan["setpoints_g_m3"]) - 1)])
             else:
                 sp = float(np.clip(self.base.DO_setpoints_g_m3[2] or 2.0, s.setpoint_min_g_m3, s.setpoint_max_g_m3))
+        sp = float(np.clip(sp, s.setpoint_min_g_m3, s.setpoint_max_g_m3))  # IPOPT may relax a bound by ~1e-8
+        self._applied = sp
         # numbers only (the Controller contract); a failed solve's status is in self.failures
         info = {"solver_success": bool(res["success"]), "iterations": res["iterations"],
                 "solve_time_s": res["solve_time_s"], "fallback": not ok, "n_fallbacks": self.n_fallbacks,

@@ -90,25 +90,29 @@ class _Entry:
     factory: Callable
     settings_cls: type
     doc: str
+    version: int
 
 
 _REGISTRY: dict[str, _Entry] = {}
 
 
-def register(name: str, factory: Callable, settings_cls: type, doc: str = "") -> None:
+def register(name: str, factory: Callable, settings_cls: type, doc: str = "", version: int = 1) -> None:
     """Register ``factory(settings, context) -> Controller`` under ``name``; ``settings_cls`` is the
-    frozen dataclass of its settings (its fields are the keyword arguments ``make`` accepts)."""
+    frozen dataclass of its settings (its fields are the keyword arguments ``make`` accepts).
+    ``version``: raise it when a change to the controller's code changes its decisions, so that the
+    stored runs it made are recomputed (it is part of every key of a spec naming it)."""
     if ":" in name or not name:
         raise ValueError(f"register: a controller name must be non-empty and without ':', got {name!r}")
     if not (dataclasses.is_dataclass(settings_cls) and isinstance(settings_cls, type)):
         raise TypeError(f"register: settings_cls of {name!r} must be a dataclass type, got {settings_cls!r}")
-    _REGISTRY[name] = _Entry(factory, settings_cls, doc)
+    _REGISTRY[name] = _Entry(factory, settings_cls, doc, int(version))
 
 
 register("fixed", _fixed, FixedSettings, "a constant DO set-point in tank 5, or the open loop")
 register("operator", _operator, OperatorSettings, "the rule-based operator: DO set-point from the weather")
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
-register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point")
+register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
+         version=2)  # 2: moves counted from the set-point applied after a fallback; set-points clipped to bounds
 
 
 def available() -> dict[str, str]:
@@ -179,7 +183,8 @@ def _source_hash(path: str) -> str:
 class ControllerSpec:
     """A controller as data: ``name`` (registered name or 'package.module:Object') and ``settings``
     (sorted (key, value) pairs of plain values). ``code`` is the hash of a user controller's source
-    file (empty for registered ones), so that editing it changes every key that includes the spec."""
+    file, or a registered controller's code version beyond the first ('v2', ...), so that a change of
+    the code changes every key that includes the spec."""
 
     name: str
     settings: tuple = ()
@@ -219,7 +224,8 @@ def spec(name: str, **settings) -> ControllerSpec:
     obj = _settings_object(name, {k: (dict(v) if _is_pairs(v) else v) for k, v in settings.items()})
     # canonical: every field, defaults included, so make("itpi") and make("itpi", gamma=<default>) match
     full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    return ControllerSpec(name, tuple(sorted(full.items())))
+    version = _entry(name).version
+    return ControllerSpec(name, tuple(sorted(full.items())), "" if version == 1 else f"v{version}")
 
 
 def make(name: str, *, context: ControllerContext | None = None, **settings) -> Controller:

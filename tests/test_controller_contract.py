@@ -130,3 +130,15 @@ def test_a_user_controller_joins_by_import_path_and_its_code_is_in_the_key(tmp_p
         spec("no_such_module:X")
     with pytest.raises(ValueError, match="has no 'Nope'"):
         spec("my_ctrl:Nope")
+
+
+def test_a_registered_controllers_code_version_is_in_its_key():
+    from experiments.store import settings_key
+    registry.register("probe", registry._fixed, registry.FixedSettings, "test", version=1)
+    try:
+        v1 = settings_key(spec("probe"))
+        registry.register("probe", registry._fixed, registry.FixedSettings, "test", version=2)
+        assert settings_key(spec("probe")) != v1 and spec("probe").code == "v2"
+    finally:
+        registry._REGISTRY.pop("probe")
+    assert spec("fixed").code == "" and spec("nmpc").code == "v2"

@@ -1,12 +1,23 @@
-"""Economic NMPC: the reduced model, feasible plans, economic sensitivity, closed loop, bad input."""
+"""Economic NMPC: the reduced model, feasible plans, economic sensitivity, soft constraints, forecasts,
+fallback, warm start, the 24-h default, closed loop, bad input."""
 import dataclasses
 
 import numpy as np
 import pytest
 
 from controllers.base import FixedOperation, Observation
-from controllers.nmpc import FROZEN_INDICES, STATE_INDICES, EconomicNMPC, NMPCSettings, PerfectForecast, reduced_model
+from controllers.nmpc import (
+    FROZEN_INDICES,
+    STATE_INDICES,
+    EconomicNMPC,
+    NMPCSettings,
+    PerfectForecast,
+    make_forecast,
+    reduced_model,
+)
+from controllers.registry import ControllerContext, make
 from plant.builtin_influent import builtin_influent
+from plant.components import N_COMP, N_LAYERS, N_TANKS, reactor_index, settler_soluble_index
 from plant.cost import CostParameters, Fine, StepCost
 from plant.simulate import simulate
 from plant.steady_state import steady_state
@@ -133,3 +144,258 @@ def test_default_nmpc_beats_the_best_fixed_setpoints_over_a_day(sim):
         cost_fixed, _ = _day_cost(sim, FixedOperation(DEFAULT_CLOSED_LOOP.with_do_setpoint(sp)), inf, xs)
         assert cost_nmpc < cost_fixed - 20.0, sp
     assert nmpc.n_fallbacks == 0 and np.all(np.isfinite(res.infos["solve_time_s"]))
+
+
+# ----------------------------------------------------------------------------- soft constraints
+
+def _ammonia_peak(xs, extra_g_m3):
+    """The dry-day steady state with ``extra_g_m3`` more ammonia in every reactor and settler layer (as
+    after a load peak): with the morning load arriving at 10:00, the effluent S_NH passes 4 g/m3 within
+    hours even with the plan at full aeration."""
+    x = np.array(xs, float)
+    x[[reactor_index(t, "S_NH") for t in range(1, N_TANKS + 1)]] += extra_g_m3
+    x[[settler_soluble_index(j, "S_NH") for j in range(N_LAYERS)]] += extra_g_m3
+    return x
+
+
+def _slacks(settings, res):
+    """The plan's slacks per collocation element, columns (S_NH, N_tot) [g/m3]: the last 2 * n_elements
+    entries of the decision vector."""
+    n = settings.n_elements
+    return res["w"][-2 * n:].reshape(n, 2)
+
+
+def test_soft_constraint_slacks_equal_the_predicted_excess_over_the_effluent_limits(sim, scenario):
+    """Per element the slack is the largest predicted excess over the limit at its collocation points
+    (0 where the prediction stays below it): the slack is neither dropped, nor free, nor on the wrong limit."""
+    inf, xs = scenario
+    s = NMPCSettings(horizon_d=0.25, forecast="perfect")
+    ctrl = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf))
+    obs = Observation(inf.t_d[40], _ammonia_peak(xs, 2.0), inf.data[40], "dry", None)   # 10:00
+    res = ctrl.plan(obs)
+    assert res["success"], res["status"]
+    pred = ctrl.predicted(obs, res)
+    sl = _slacks(s, res)
+    cost = CostParameters()
+    for col, key, limit in ((0, "S_NH_e", cost.fine_S_NH.limit), (1, "N_tot_e", cost.fine_N_tot.limit)):
+        excess = np.maximum(0.0, pred[key].reshape(s.n_elements, s.degree).max(axis=1) - limit)
+        assert excess.max() > 1.0 and np.any(excess == 0.0), key   # the peak and the time before it
+        np.testing.assert_allclose(sl[:, col], excess, atol=1e-4, err_msg=key)
+
+
+def test_a_dearer_ammonia_slack_buys_more_aeration_at_the_peak(sim, scenario):
+    """slack_weight at its minimum (1) vs 20: the price of the soft constraints changes the plan."""
+    inf, xs = scenario
+    obs = Observation(inf.t_d[40], _ammonia_peak(xs, 3.0), inf.data[40], "dry", None)
+    out = {}
+    for weight in (1.0, 20.0):
+        s = NMPCSettings(horizon_d=0.125, forecast="perfect", slack_weight=weight)
+        ctrl = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf))
+        res = ctrl.plan(obs)
+        assert res["success"], res["status"]
+        out[weight] = res["setpoints_g_m3"], ctrl.predicted(obs, res)["KLa5"].mean(), _slacks(s, res)[:, 0].sum()
+    (sp_cheap, kla_cheap, nh_cheap), (sp_dear, kla_dear, nh_dear) = out[1.0], out[20.0]
+    assert np.abs(sp_dear - sp_cheap).max() > 0.5                  # g/m3: a different plan
+    assert kla_dear > 1.2 * kla_cheap                               # more aeration ...
+    assert nh_dear < 0.8 * nh_cheap                                 # ... for less ammonia above the limit
+
+
+# ----------------------------------------------------------------------------- forecasts
+
+def test_diurnal_forecast_is_the_builtin_dry_day_at_the_same_time_of_day():
+    dry = builtin_influent(["dry"])
+    fc = make_forecast("diurnal")
+    junk = np.full(dry.data.shape[1], -1.0)                         # the current sample plays no part
+    k = np.array([0, 24, 40, 72, 95])                               # 00:00, 06:00, 10:00, 18:00, 23:45
+    for days in (0.0, 1.0, 3.0):                                    # the same time of day on later days
+        np.testing.assert_allclose(fc(5.3, junk, dry.t_d[k] + days), dry.data[k], rtol=1e-12, err_msg=days)
+    six, eighteen = fc(0.0, junk, np.array([0.25, 1.25]))[:, N_COMP], dry.data[72, N_COMP]
+    assert np.all(np.abs(six - eighteen) > 0.05 * eighteen)          # 12 h off is another time of day
+    mid = fc(0.0, junk, dry.t_d[[40, 95]] + 2 + dry.dt_d / 2)       # between samples: linear, and periodic
+    np.testing.assert_allclose(mid, (dry.data[[40, 95]] + dry.data[[41, 0]]) / 2, rtol=1e-12)
+
+
+def test_persistence_forecast_holds_the_current_sample():
+    inf = builtin_influent(["dry"])
+    out = make_forecast("persistence")(0.5, inf.data[48], 0.5 + np.linspace(0, 1, 7))
+    assert out.shape == (7, inf.data.shape[1])
+    np.testing.assert_array_equal(out, np.tile(inf.data[48], (7, 1)))
+
+
+def test_perfect_forecast_is_the_influent_itself_held_beyond_its_end():
+    inf = builtin_influent(["dry", "rain"])
+    fc = make_forecast("perfect", inf)
+    now, current = inf.t_d[20], inf.data[20]                        # forecast times are absolute
+    k = np.array([0, 30, 130, len(inf) - 1])
+    np.testing.assert_allclose(fc(now, current, inf.t_d[k]), inf.data[k], rtol=1e-12)
+    held = fc(now, current, inf.t_d[-1] + np.array([0.01, 0.5, 3.0]))
+    np.testing.assert_array_equal(held, np.tile(inf.data[-1], (3, 1)))
+    np.testing.assert_array_equal(fc(now, current, np.array([-0.5]))[0], inf.data[0])
+
+
+def test_the_plan_sees_the_forecast_at_its_own_future_times(sim, scenario):
+    """At 06:00 on day 2 the diurnal plan sees the dry day from 06:00 on (absolute times, not offsets)."""
+    inf, xs = scenario
+    s = NMPCSettings(horizon_d=0.125, forecast="diurnal")
+    ctrl = EconomicNMPC(sim.model, s)
+    obs = Observation(inf.t_d[120], xs, inf.data[120], "dry", None)                     # t = 1.25 d
+    res = ctrl.plan(obs)
+    t = ctrl.predicted(obs, res)["t_d"]
+    assert t[0] > obs.t_d and t[-1] == pytest.approx(obs.t_d + s.horizon_d)
+    dry = builtin_influent(["dry"])
+    expected = np.column_stack([np.interp(t - 1.0, dry.t_d, dry.data[:, j], period=1.0)
+                                for j in range(dry.data.shape[1])])
+    np.testing.assert_allclose(res["influent_forecast"], expected, rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------- fallback and warm start
+
+def _casadi_error(obs):
+    raise RuntimeError("Error in Function::call for 'nmpc'\nInvalid_Number_Detected")
+
+
+class _FailingSolver:
+    """Wraps an IPOPT solver: it solves, but reports a failure (as a solve that ran out of time)."""
+
+    def __init__(self, solver):
+        self.solver = solver
+
+    def __call__(self, **kwargs):
+        return self.solver(**kwargs)
+
+    def stats(self):
+        return {**self.solver.stats(), "success": False, "return_status": "Maximum_CpuTime_Exceeded"}
+
+
+def _recording_plans(ctrl):
+    """Make ``ctrl.plan`` keep every result it returns (the list returned)."""
+    plans, plan = [], ctrl.plan
+
+    def recording(obs):
+        plans.append(plan(obs))
+        return plans[-1]
+    ctrl.plan = recording
+    return plans
+
+
+def test_a_failed_solve_replays_the_previous_plan_at_the_current_time(sim, scenario, monkeypatch):
+    inf, xs = scenario
+    s = NMPCSettings(horizon_d=0.25, forecast="perfect")           # six 1-h moves
+    ctrl = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf))
+    plans = _recording_plans(ctrl)
+    t0 = 36                                                         # the plan is made at 09:00
+    op, info = ctrl.act(_obs(inf, xs, t0))
+    assert not info["fallback"]
+    moves = plans[0]["setpoints_g_m3"].copy()
+    assert np.abs(np.diff(moves)).max() > 0.1                       # the moves differ: the index matters
+    monkeypatch.setattr(ctrl, "_solver", _FailingSolver(ctrl._solver))
+    monkeypatch.setattr(ctrl, "_warm_solver", _FailingSolver(ctrl._warm_solver))
+    # 1 h later (the move boundary, in floating point 0.9999999999999991 moves), 2.25 h, 8 h (past the plan)
+    for n, (k, move) in enumerate([(t0 + 4, 1), (t0 + 9, 2), (t0 + 32, 5)], start=1):
+        op, info = ctrl.act(_obs(inf, xs, k))
+        assert info["fallback"] and not info["solver_success"]
+        assert info["DO_setpoint_g_m3"] == op.DO_setpoints_g_m3[2] == pytest.approx(moves[move]), k
+        assert ctrl.n_fallbacks == info["n_fallbacks"] == n
+        assert ctrl.failures[-1][:2] == (inf.t_d[k], "Maximum_CpuTime_Exceeded")
+    # a CasADi evaluation error is a failure too, and still replays the first plan, not a failed one
+    monkeypatch.setattr(ctrl, "plan", _casadi_error)
+    op, info = ctrl.act(_obs(inf, xs, t0 + 6))
+    assert info["DO_setpoint_g_m3"] == pytest.approx(moves[1]) and ctrl.n_fallbacks == 4
+    assert ctrl.failures[-1][:2] == (inf.t_d[t0 + 6], "error: Invalid_Number_Detected")
+
+
+def test_after_a_fallback_the_next_plan_counts_its_moves_from_the_setpoint_applied(sim, scenario):
+    inf, xs = scenario
+    s = NMPCSettings(horizon_d=0.25, forecast="perfect")
+    ctrl = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf))
+    ctrl.act(_obs(inf, xs, 36))
+    solve = ctrl.plan
+    ctrl.plan = _casadi_error
+    _, failed = ctrl.act(_obs(inf, xs, 44))                         # 2 h on: replays the plan's third move
+    ctrl.plan = solve
+    _, info = ctrl.act(_obs(inf, xs, 45))
+    assert not info["fallback"]
+    # the same problem from the set-point applied: a new controller starts its moves from the state's DO
+    x1 = np.array(xs, float)
+    x1[reactor_index(5, "S_O")] = failed["DO_setpoint_g_m3"]
+    cold = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf)).plan(_obs(inf, x1, 45))
+    assert info["DO_setpoint_g_m3"] == pytest.approx(cold["setpoints_g_m3"][0], abs=1e-3)
+
+
+@pytest.mark.parametrize("base_setpoint, bounds, expected", [
+    (0.2, (0.5, 3.0), 0.5),         # below the set-point range: raised to its lower bound
+    (2.0, (0.5, 1.5), 1.5),         # above it: lowered to its upper bound
+    (1.2, (0.5, 3.0), 1.2),
+])
+def test_a_failed_first_solve_falls_back_to_the_clipped_base_setpoint(sim, scenario, base_setpoint, bounds,
+                                                                      expected):
+    inf, xs = scenario
+    s = NMPCSettings(horizon_d=0.125, forecast="perfect", setpoint_min_g_m3=bounds[0], setpoint_max_g_m3=bounds[1])
+    ctrl = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf),
+                        base=DEFAULT_CLOSED_LOOP.with_do_setpoint(base_setpoint))
+    ctrl.plan = _casadi_error
+    op, info = ctrl.act(_obs(inf, xs))
+    assert info["fallback"] and ctrl.n_fallbacks == 1
+    assert op.DO_setpoints_g_m3[2] == info["DO_setpoint_g_m3"] == pytest.approx(expected)
+
+
+class _CountingSolver:
+    def __init__(self, solver):
+        self.solver, self.calls = solver, 0
+
+    def __call__(self, **kwargs):
+        self.calls += 1
+        return self.solver(**kwargs)
+
+    def stats(self):
+        return self.solver.stats()
+
+
+def test_the_next_decision_is_warm_started_and_needs_fewer_iterations_than_a_cold_solve(sim, scenario):
+    """The second decision (15 min later) goes to the warm solver, from the previous solution and
+    multipliers, and finds the cold solve's plan in at most 70 % of its IPOPT iterations (at 05:00 the
+    shifted guess matters most, at 15:00 the multipliers; measured: 9 vs 20 and 6 vs 10 iterations)."""
+    inf, xs = scenario
+    s = NMPCSettings(horizon_d=0.25, forecast="perfect")
+    for k in (20, 60):
+        ctrl = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf))
+        cold_solver, warm_solver = _CountingSolver(ctrl._solver), _CountingSolver(ctrl._warm_solver)
+        ctrl._solver, ctrl._warm_solver = cold_solver, warm_solver
+        plans = _recording_plans(ctrl)
+        ctrl.act(_obs(inf, xs, k))
+        assert (cold_solver.calls, warm_solver.calls) == (1, 0)
+        _, info = ctrl.act(_obs(inf, xs, k + 1))
+        assert (cold_solver.calls, warm_solver.calls) == (1, 1) and not info["fallback"]
+        # the same problem solved cold: a new controller (its move penalty starts from the state's DO,
+        # so give that the first plan's set-point, which the warm problem starts from)
+        x1 = np.array(xs, float)
+        x1[reactor_index(5, "S_O")] = plans[0]["setpoints_g_m3"][0]
+        cold = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf)).plan(_obs(inf, x1, k + 1))
+        assert cold["success"], cold["status"]
+        np.testing.assert_allclose(plans[1]["setpoints_g_m3"], cold["setpoints_g_m3"], atol=1e-4)
+        assert info["iterations"] <= 0.7 * cold["iterations"], (k, info["iterations"], cold["iterations"])
+    ctrl.reset()                                                    # a new episode starts cold again
+    ctrl.act(_obs(inf, xs, k))
+    assert (cold_solver.calls, warm_solver.calls) == (2, 1)
+
+
+# ----------------------------------------------------------------------------- the default configuration
+
+def test_the_default_24h_nmpc_makes_a_feasible_decision_within_bounds(sim, scenario):
+    """NMPCSettings() as the registry builds it (24-h horizon, 1-h moves), one decision (~1-2 s)."""
+    inf, xs = scenario
+    ctrl = make("nmpc", context=ControllerContext(model=sim.model, influent=inf))
+    s = ctrl.settings
+    assert s == NMPCSettings() and (s.horizon_d, s.n_moves) == (1.0, 24)
+    plans = _recording_plans(ctrl)
+    obs = _obs(inf, xs, 40)
+    op, info = ctrl.act(obs)
+    assert info["solver_success"] and not info["fallback"] and info["solve_time_s"] <= s.max_cpu_s
+    sp = plans[0]["setpoints_g_m3"]
+    tol = 1e-6                      # IPOPT relaxes bounds by 1e-8 relative (bound_relax_factor): 3.00000003
+    assert sp.size == 24 and np.all(sp >= s.setpoint_min_g_m3 - tol) and np.all(sp <= s.setpoint_max_g_m3 + tol)
+    assert op.DO_setpoints_g_m3[2] == pytest.approx(sp[0])
+    pred = ctrl.predicted(obs, plans[0])
+    assert pred["t_d"][-1] == pytest.approx(obs.t_d + 1.0)
+    assert np.all(pred["KLa5"] >= -1e-6) and np.all(pred["KLa5"] <= s.kla_max_d + 1e-6)
+    assert np.all(pred["cost_rate"] > 0) and np.isfinite(info["predicted_cost_EUR"])
