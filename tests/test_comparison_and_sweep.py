@@ -212,6 +212,11 @@ def test_report_says_what_ran(small, tmp_path, pdf_text):
     assert "1 d of instruction" in flat and "3 d of random weather" in flat
     assert f"{TOY}(high_g_m3=2.2)" in flat and "days 7-8 of BSM1 rain week" in flat
     assert "the test's command" in flat
+    from experiments.controller_comparison.analysis import summary_rows
+    from experiments.controller_comparison.report import table_rows
+    _, body = table_rows(summary_rows(cs, load_results(cs, store)))
+    for row in body:                                                    # every table cell the analysis made
+        assert " ".join(row[2:]) in flat, row
     # the same store under other settings: a clear error naming what is missing and how to make it
     with pytest.raises(MissingRunError, match=r"rain/nmpc_perfect.*make them with the command"):
         plot(small_settings(nmpc=dataclasses.replace(SMALL_NMPC, horizon_d=0.25)), store, tmp_path / "o2",

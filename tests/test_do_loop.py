@@ -284,6 +284,9 @@ def test_report_pdf_carries_the_tuning_that_ran(small_run, pdf_text):
     flat = pdf_text(pdf)
     assert "K 20 (1/d)/(g/m3), Ti 3.5 min" in flat and "Targets set for this analysis" in flat
     assert "K 25" not in flat and "of the issue" not in flat
+    s, summary, _ = small_run
+    for row in metrics_rows(s, summary):                                # the table's cells as computed
+        assert " ".join(row[1:]) in flat, row
 
 
 def test_pi_transfer_function_is_k_times_one_plus_one_over_ti_s():
