@@ -4,6 +4,7 @@ beside the runs as JSON under the key of everything it depends on)."""
 from __future__ import annotations
 
 import json
+import warnings
 import os
 from dataclasses import dataclass
 
@@ -115,9 +116,13 @@ def check_path(settings: ComparisonSettings, store: Store):
 def load_prediction_check(settings: ComparisonSettings, store: Store) -> dict | None:
     """The stored check of exactly these settings, or None."""
     path = check_path(settings, store)
+    if not path.exists():
+        return None
     try:
         data = json.loads(path.read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError) as exc:
+        warnings.warn(f"store: {path} is not readable ({type(exc).__name__}: {exc}); it will be recomputed",
+                      RuntimeWarning, stacklevel=2)
         return None
     if data.get("settings") != json.loads(canonical_json(check_settings(settings))):
         return None
