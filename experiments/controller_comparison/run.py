@@ -4,8 +4,8 @@ beside the runs as JSON under the key of everything it depends on)."""
 from __future__ import annotations
 
 import json
-import warnings
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
