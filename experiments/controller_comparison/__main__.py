@@ -23,6 +23,7 @@ from plant.scenarios import OFFICIAL_FILES
 from ..parallel import check_workers
 from ..paths import shown
 from ..store import Store, StoreError
+from ..study_cli import run_then_report
 from .report import plot
 from .run import MissingRunError, run
 from .settings import CONTROLLER_KEYS, NMPC_KEYS, SCENARIO_KEYS, STORE, comparison_settings, default_out
@@ -220,19 +221,10 @@ def main(argv=None) -> dict:
     except (ValueError, TypeError, StoreError) as exc:
         ap.error(str(exc).splitlines()[0])
     command = f"{PROG} " + shlex.join(a for a in argv if a != "--plot-only")
-    if not args.plot_only:
-        try:
-            run(settings, store, workers=args.workers, progress=not args.no_progress)
-        except KeyboardInterrupt:
-            sys.exit(f"\ninterrupted: the finished runs are stored in {shown(store.root)}; run the same command "
-                     "again to go on")
-    try:
-        outputs = plot(settings, store, out, command=command.strip())
-    except (MissingRunError, FileNotFoundError) as exc:
-        ap.exit(2, f"{ap.prog}: error: {exc}\n")
-    for name, path in outputs.items():
-        for p in (path if isinstance(path, list) else [path]):
-            print(f"{name}: {shown(p)}")
+    outputs = run_then_report(
+        ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress),
+        plot=lambda: plot(settings, store, out, command=command.strip()), store=store, plot_only=args.plot_only,
+        missing=(MissingRunError, FileNotFoundError))
     return outputs
 
 

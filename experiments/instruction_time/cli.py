@@ -16,6 +16,7 @@ from plant.system import PlantSetup, SolverSettings
 from ..parallel import check_workers
 from ..paths import DATA, REPORTS, shown
 from ..store import Store, StoreError, settings_key
+from ..study_cli import run_then_report
 from .report import plot
 from .run import MissingRunError, run
 from .settings import COST_FORMS, DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
@@ -113,17 +114,8 @@ def main(argv=None) -> dict:
         ap.error(str(exc))
     command = "python -m experiments.instruction_time " + " ".join(
         shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-    if not args.plot_only:
-        try:
-            run(settings, store, workers=args.workers, progress=not args.no_progress)
-        except KeyboardInterrupt:
-            sys.exit(f"\ninterrupted: the finished runs are stored in {shown(store.root)}; run the same command "
-                     "again to go on")
-    try:
-        outputs = plot(settings, store, out, command=command.strip())
-    except MissingRunError as exc:
-        ap.exit(2, f"{ap.prog}: error: {exc}\n")
-    for name, path in outputs.items():
-        for p in (path if isinstance(path, list) else [path]):
-            print(f"{name}: {shown(p)}")
+    outputs = run_then_report(
+        ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress),
+        plot=lambda: plot(settings, store, out, command=command.strip()), store=store, plot_only=args.plot_only,
+        missing=(MissingRunError,))
     return outputs
