@@ -259,6 +259,7 @@ def test_cli_builds_the_settings_it_is_given():
     (["--cost", "price_energy_EUR_kWh=-1"], "--cost: CostParameters.price_energy_EUR_kWh must be"),
     (["--workers", "0"], "--workers: workers must be an integer from 1 to"),
     (["--days", "0"], "--days: days must be at least one 15-min step"),
+    (["--days", "100"], "--days: days: 100 d is longer than the evaluated window"),
     (["--controller", "nope.mod:X"], "--controller nope.mod:X: controller 'nope.mod:X': cannot import"),
     (["--controller", TOY, "--set", "gain=2"], "building it failed"),
     (["--set", "a=1"], "--set: give the controller first"),

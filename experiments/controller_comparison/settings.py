@@ -144,13 +144,21 @@ def week(weather: str, data: str | Path | None = None, days: float | None = None
     """The BSM1 week of ``weather`` (built in, or the official files in ``data``), days 7-14 (or the
     first ``days`` of them) evaluated, from the BSM1 default control's state at day 7."""
     src = WeatherWeek(weather, None if data is None else str(data))
-    return ScenarioWindow(src, 7.0, 7.0 + min(7.0, days) if days else 14.0)
+    _check_days(days, 7.0, f"the {weather} week")
+    return ScenarioWindow(src, 7.0, 7.0 + days if days else 14.0)
+
+
+def _check_days(days, longest_d: float, what: str) -> None:
+    if days is not None and days > longest_d:
+        raise ValueError(f"days: {days:g} d is longer than the evaluated window of {what} ({longest_d:g} d); "
+                         f"choose --days <= {longest_d:g} (or leave it out for the whole window)")
 
 
 def random_window(days: float | None = None) -> ScenarioWindow:
     """Days 400-428 (or the first ``days`` of them) of the ITPI study's random weather (seed 0, built-in
     influent), from the operator's state at day 400 (after a steady start at DO 1.2 g/m3)."""
-    return ScenarioWindow(RandomWeather(428, 0), 400.0, 400.0 + min(28.0, days) if days else 428.0,
+    _check_days(days, 28.0, "the random-weather window")
+    return ScenarioWindow(RandomWeather(428, 0), 400.0, 400.0 + days if days else 428.0,
                           spec("operator"), SteadyStart(1.2))
 
 
