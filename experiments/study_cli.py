@@ -1,10 +1,109 @@
-"""The part every study's command line shares: run what the store lacks (Ctrl-C keeps the finished
-runs), then write the outputs from the store and print where they are."""
+"""What every study's command line shares: the store and output options, settings given as
+KEY=VALUE items, where the outputs go by default, the output folder's check, and the run-then-report
+tail (run what the store lacks, Ctrl-C keeping the finished runs; then write the outputs from the
+store and print where they are)."""
 from __future__ import annotations
 
+import dataclasses
+import os
+import re
 import sys
+import tempfile
+from fractions import Fraction
+from pathlib import Path
 
-from .paths import shown
+from controllers.registry import parse_settings
+
+from .paths import REPORTS, shown
+from .store import StoreError, settings_key
+
+_FRACTION = re.compile(r"^\s*-?\d+(\.\d*)?\s*/\s*\d+(\.\d*)?\s*$")
+
+
+def add_store_options(ap, default_store: Path) -> None:
+    """--workers, --store, --out, --plot-only and --no-progress, as every study takes them."""
+    ap.add_argument("--workers", type=int, default=None, help="parallel processes, 1..cores (default: all cores)")
+    ap.add_argument("--store", "--cache-dir", dest="store", type=Path, default=default_store,
+                    help=f"where the runs are stored (default {shown(default_store)})")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="folder of the PDF, figures and table (default: reports/ for the main job in the default "
+                         "store; otherwise a folder beside the store named by the settings)")
+    ap.add_argument("--plot-only", action="store_true", help="only write the outputs from the stored runs")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cli_value(v):
+    """A CLI value: fractions such as 1/96 become numbers."""
+    if isinstance(v, str) and _FRACTION.match(v):
+        return float(Fraction(v.replace(" ", "")))
+    return v
+
+
+def replaced(obj, items: list[str], option: str):
+    """``obj`` (a frozen dataclass) with the KEY=VALUE items set; nested fields as 'a.b=...' or a JSON
+    object. Unknown fields and invalid values raise ValueError naming the option, the field and the
+    valid fields."""
+    if not items:
+        return obj
+    try:
+        parsed = parse_settings(items)
+    except ValueError as exc:
+        raise ValueError(f"{option}: {exc}") from None
+    changes = {}
+    for k, v in parsed.items():
+        head, _, rest = k.partition(".")
+        changes.setdefault(head, {})
+        if rest:
+            changes[head][rest] = v
+        else:
+            changes[head] = v
+    return _apply(obj, changes, option)
+
+
+def _apply(obj, changes: dict, option: str):
+    fields = {f.name: f for f in dataclasses.fields(obj)}
+    unknown = sorted(set(changes) - set(fields))
+    if unknown:
+        raise ValueError(f"{option}: unknown setting(s) {unknown}; valid: {', '.join(sorted(fields))}")
+    values = {}
+    for k, v in changes.items():
+        old = getattr(obj, k)
+        if dataclasses.is_dataclass(old) and isinstance(v, dict):
+            values[k] = _apply(old, {a.partition(".")[0]: b for a, b in v.items()}, f"{option} {k}")
+        else:
+            v = cli_value(v)
+            if isinstance(old, (int, float)) and not isinstance(old, bool) and not (
+                    isinstance(v, (int, float)) and not isinstance(v, bool)):
+                raise ValueError(f"{option} {k}: expected a number, got {v!r}")
+            values[k] = v
+    try:
+        return dataclasses.replace(obj, **values)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{option}: {exc}") from None
+
+
+def default_out(settings, main_settings, store_dir: Path, main_store: Path) -> Path:
+    """Where the outputs go by default: ``reports/`` for the main job (its settings in its store); for
+    anything else a folder beside the store named by the settings' key, so that a scaled-down or
+    varied study never overwrites the main report."""
+    if settings == main_settings and Path(store_dir).resolve() == Path(main_store).resolve():
+        return REPORTS
+    return Path(store_dir).parent / f"report-{settings_key(settings)[:8]}"
+
+
+def check_writable(folder: Path) -> None:
+    """StoreError unless a file can be written in ``folder`` or, where it does not exist yet, in the
+    nearest folder above it (nothing is created)."""
+    folder = Path(folder).resolve()
+    existing = next(p for p in (folder, *folder.parents) if p.exists())
+    try:
+        if not existing.is_dir():
+            raise NotADirectoryError(f"{existing} is not a folder")
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=existing)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise StoreError(f"--out: {folder} cannot be written ({exc}); choose another output folder") from None
 
 
 def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) -> dict:
@@ -26,4 +125,4 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
     return outputs
 
 
-__all__ = ["run_then_report"]
+__all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "replaced", "run_then_report"]

@@ -11,6 +11,7 @@ from experiments.instruction_time.figures import FIGURES, weather_change_day
 from experiments.instruction_time.report import plot, setup_sections, table_rows
 from experiments.instruction_time.run import MissingRunError, load_study, run
 from experiments.instruction_time.settings import StudySettings, arm_specs
+from experiments.paths import REPORTS
 from experiments.store import Store
 from plant.influent import STEPS_PER_DAY
 
@@ -83,9 +84,9 @@ def test_cli_refuses_an_unwritable_store_before_any_work(tmp_path, capsys):
 
 def test_scaled_down_runs_do_not_overwrite_the_main_report(tmp_path):
     small = _settings()
-    assert cli.default_out(StudySettings(), cli.DEFAULT_STORE) == cli.REPORTS
-    assert cli.default_out(small, cli.DEFAULT_STORE) != cli.REPORTS
-    assert cli.default_out(StudySettings(), tmp_path / "s") != cli.REPORTS
+    assert cli.default_out(StudySettings(), cli.DEFAULT_STORE) == REPORTS
+    assert cli.default_out(small, cli.DEFAULT_STORE) != REPORTS
+    assert cli.default_out(StudySettings(), tmp_path / "s") != REPORTS
 
 
 # ---------------------------------------------------------------- analysis rules on synthetic studies

@@ -7,12 +7,8 @@ writes the outputs from the store only.
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import os
-import re
 import shlex
 import sys
-from fractions import Fraction
 from pathlib import Path
 
 from controllers.nmpc import NMPCSettings
@@ -21,15 +17,13 @@ from plant.cost import CostParameters
 from plant.scenarios import OFFICIAL_FILES
 
 from ..parallel import check_workers
-from ..paths import shown
 from ..store import Store, StoreError
-from ..study_cli import run_then_report
+from ..study_cli import add_store_options, check_writable, cli_value, replaced, run_then_report
 from .report import plot
 from .run import MissingRunError, run
 from .settings import CONTROLLER_KEYS, NMPC_KEYS, SCENARIO_KEYS, STORE, comparison_settings, default_out
 
 PROG = "python -m experiments.controller_comparison"
-_FRACTION = re.compile(r"^\s*-?\d+(\.\d*)?\s*/\s*\d+(\.\d*)?\s*$")
 
 
 class _Controller(argparse.Action):
@@ -74,64 +68,8 @@ def parser() -> argparse.ArgumentParser:
                          "fine_N_tot.limit=12 form=authors")
     ap.add_argument("--days", type=float, default=None,
                     help="evaluate only the first DAYS of each window (a scaled-down comparison)")
-    ap.add_argument("--workers", type=int, default=None, help="parallel processes, 1..cores (default: all cores)")
-    ap.add_argument("--store", type=Path, default=STORE, help=f"where the runs are stored (default {shown(STORE)})")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="folder of the PDF, figures and table (default: reports/ for the main job in the default "
-                         "store; otherwise a folder beside the store named by the settings)")
-    ap.add_argument("--plot-only", action="store_true", help="only write the outputs from the stored runs")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_store_options(ap, STORE)
     return ap
-
-
-def _value(v):
-    """A CLI value: fractions such as 1/96 become numbers."""
-    if isinstance(v, str) and _FRACTION.match(v):
-        return float(Fraction(v.replace(" ", "")))
-    return v
-
-
-def _replaced(obj, items: list[str], option: str):
-    """``obj`` (a frozen dataclass) with the KEY=VALUE items set; nested fields as 'a.b=...' or a JSON
-    object. Unknown fields and invalid values raise ValueError naming the option, the field and the
-    valid fields."""
-    if not items:
-        return obj
-    try:
-        parsed = parse_settings(items)
-    except ValueError as exc:
-        raise ValueError(f"{option}: {exc}") from None
-    changes = {}
-    for k, v in parsed.items():
-        head, _, rest = k.partition(".")
-        changes.setdefault(head, {})
-        if rest:
-            changes[head][rest] = v
-        else:
-            changes[head] = v
-    return _apply(obj, changes, option)
-
-
-def _apply(obj, changes: dict, option: str):
-    fields = {f.name: f for f in dataclasses.fields(obj)}
-    unknown = sorted(set(changes) - set(fields))
-    if unknown:
-        raise ValueError(f"{option}: unknown setting(s) {unknown}; valid: {', '.join(sorted(fields))}")
-    values = {}
-    for k, v in changes.items():
-        old = getattr(obj, k)
-        if dataclasses.is_dataclass(old) and isinstance(v, dict):
-            values[k] = _apply(old, {a.partition(".")[0]: b for a, b in v.items()}, f"{option} {k}")
-        else:
-            v = _value(v)
-            if isinstance(old, (int, float)) and not isinstance(old, bool) and not (
-                    isinstance(v, (int, float)) and not isinstance(v, bool)):
-                raise ValueError(f"{option} {k}: expected a number, got {v!r}")
-            values[k] = v
-    try:
-        return dataclasses.replace(obj, **values)
-    except (ValueError, TypeError) as exc:
-        raise ValueError(f"{option}: {exc}") from None
 
 
 def _split(text: str) -> tuple:
@@ -146,7 +84,7 @@ def user_controllers(args, taken: set) -> tuple:
         if not sep:
             key, name = "", item
         try:
-            s = spec(name.strip(), **{k: _value(v) for k, v in parse_settings(sets).items()})
+            s = spec(name.strip(), **{k: cli_value(v) for k, v in parse_settings(sets).items()})
         except (ValueError, TypeError) as exc:
             raise ValueError(f"--controller {item}: {exc}") from None
         key = key.strip() or name.strip().rsplit(":", 1)[-1].rsplit(".", 1)[-1]
@@ -164,11 +102,11 @@ def build_settings(args):
         if not Path(args.data).is_dir():
             raise ValueError(f"--data: {args.data} is not a folder; expected the folder of the official BSM1 files "
                              f"({', '.join(OFFICIAL_FILES.values())})")
-    nmpc = _replaced(NMPCSettings(), [i for i in args.nmpc if not i.strip().startswith("forecast=")], "--nmpc")
+    nmpc = replaced(NMPCSettings(), [i for i in args.nmpc if not i.strip().startswith("forecast=")], "--nmpc")
     if any(i.strip().startswith("forecast=") for i in args.nmpc):
         raise ValueError(f"--nmpc: the forecast is one per NMPC controller ({', '.join(NMPC_KEYS)}); choose them "
                          "with --controllers")
-    cost = _replaced(CostParameters(), args.cost, "--cost")
+    cost = replaced(CostParameters(), args.cost, "--cost")
     controllers = _split(args.controllers)
     extra = user_controllers(args, set(controllers))
     try:
@@ -193,15 +131,6 @@ def check_user_controllers(settings) -> None:
                 s.build(ControllerContext(influent=first, cost=settings.cost))
             except Exception as exc:  # whatever the user's code raises is a bad input here
                 raise ValueError(f"--controller {s.name}: building it failed: {type(exc).__name__}: {exc}") from None
-
-
-def check_writable(folder: Path) -> None:
-    """StoreError unless ``folder``, or the nearest folder above it that exists, can be written."""
-    folder = Path(folder).resolve()
-    existing = next(p for p in (folder, *folder.parents) if p.exists())
-    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
-        raise StoreError(f"--out: {folder} cannot be written ({existing} is not a writable folder); choose "
-                         "another output folder")
 
 
 def main(argv=None) -> dict:

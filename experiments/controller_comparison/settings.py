@@ -28,10 +28,10 @@ from plant.influent import STEPS_PER_DAY
 from plant.scenarios import RandomWeather, WeatherWeek, Window
 from plant.system import PlantSetup
 
-from ..paths import DATA, REPORTS
+from ..paths import DATA
 from ..runs import DEFAULT_TRACES, FromRun, RunSettings, SteadyStart
 from ..setpoint_sweep import SweepSettings, sweep_settings
-from ..store import settings_key
+from ..study_cli import default_out as study_default_out
 
 WEEKS = ("dry", "rain", "storm")
 RANDOM = "random"
@@ -356,12 +356,8 @@ def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KE
 
 
 def default_out(settings: ComparisonSettings, store_dir: Path) -> Path:
-    """Where the report, figures and table go by default: ``reports/`` for the main job (default
-    settings in the default store); anything else goes beside the store, in a folder named by the
-    settings' key, so that a scaled-down or varied comparison never overwrites the main report."""
-    if settings == ComparisonSettings() and Path(store_dir).resolve() == STORE.resolve():
-        return REPORTS
-    return Path(store_dir).parent / f"report-{settings_key(settings)[:8]}"
+    """Where the outputs of ``settings`` stored in ``store_dir`` go by default (``study_cli.default_out``)."""
+    return study_default_out(settings, ComparisonSettings(), store_dir, STORE)
 
 
 __all__ = ["ComparisonSettings", "ScenarioWindow", "Training", "PredictionCheck", "comparison_settings",

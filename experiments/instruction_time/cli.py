@@ -3,7 +3,6 @@ what the store lacks, then writes the outputs from the store."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import shlex
 import sys
 from pathlib import Path
@@ -14,9 +13,10 @@ from controllers.registry import parse_settings, spec
 from plant.system import PlantSetup, SolverSettings
 
 from ..parallel import check_workers
-from ..paths import DATA, REPORTS, shown
-from ..store import Store, StoreError, settings_key
-from ..study_cli import run_then_report
+from ..paths import DATA
+from ..store import Store, StoreError
+from ..study_cli import add_store_options, check_writable, replaced, run_then_report
+from ..study_cli import default_out as study_default_out
 from .report import plot
 from .run import MissingRunError, run
 from .settings import COST_FORMS, DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
@@ -24,26 +24,9 @@ from .settings import COST_FORMS, DEFAULT_ARMS, StudySettings, arm_specs, cost_o
 DEFAULT_STORE = DATA / "instruction_time" / "store"
 
 
-def _replace(obj, items: list[str], what: str):
-    """``obj`` with fields set from key=value items; unknown fields name the valid ones."""
-    if not items:
-        return obj
-    changes = parse_settings(items)
-    fields = {f.name for f in dataclasses.fields(obj)}
-    unknown = sorted(set(changes) - fields)
-    if unknown:
-        raise ValueError(f"{what}: unknown setting(s) {unknown}; valid: {sorted(fields)}")
-    for name, value in changes.items():
-        default = getattr(obj, name)
-        number = isinstance(default, (int, float)) and not isinstance(default, bool)
-        if number and (isinstance(value, bool) or not isinstance(value, (int, float))):
-            raise ValueError(f"{what}: {name} must be a number (default {default!r}), got {value!r}")
-    return dataclasses.replace(obj, **changes)
-
-
 def build_settings(args) -> StudySettings:
-    agent = _replace(ITPISettings(), args.itpi, "--itpi")
-    operator = _replace(OperatorSettings(), args.operator, "--operator")
+    agent = replaced(ITPISettings(), args.itpi, "--itpi")
+    operator = replaced(OperatorSettings(), args.operator, "--operator")
     user = []
     if len(args.set or []) > len(args.controller or []):
         raise ValueError("--set gives the settings of the --controller before it; there is a --set without one")
@@ -56,8 +39,8 @@ def build_settings(args) -> StudySettings:
     arms = tuple(a.strip() for a in args.settings.split(",") if a.strip()) if args.settings else DEFAULT_ARMS
     if "operator" not in arms:
         arms = arms + ("operator",)  # every saving is measured against the operator
-    cost = _replace(cost_of_form(args.cost), args.cost_set, "--cost-set")
-    solver = _replace(SolverSettings(), args.solver, "--solver")
+    cost = replaced(cost_of_form(args.cost), args.cost_set, "--cost-set")
+    solver = replaced(SolverSettings(), args.solver, "--solver")
     return StudySettings(days=args.days, seeds=args.seeds, arms=arm_specs(arms, agent, operator, tuple(user)),
                          plant=PlantSetup(solver=solver), cost=cost)
 
@@ -66,9 +49,7 @@ def default_out(settings: StudySettings, store_dir: Path) -> Path:
     """Where the outputs go by default: ``reports/`` for the main job (default settings and store);
     for anything else a folder beside the store named by the study's key, so that a scaled-down or
     varied study never overwrites the main report."""
-    if settings == StudySettings() and Path(store_dir).resolve() == DEFAULT_STORE.resolve():
-        return REPORTS
-    return Path(store_dir).parent / f"report-{settings_key(settings)[:8]}"
+    return study_default_out(settings, StudySettings(), store_dir, DEFAULT_STORE)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -78,7 +59,6 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--seeds", type=int, default=5, help="number of seeds 0..N-1 (default 5)")
     ap.add_argument("--settings", default=None,
                     help=f"comma-separated arms (default {','.join(DEFAULT_ARMS)}; the operator is always added)")
-    ap.add_argument("--workers", type=int, default=None, help="parallel processes, 1..cores (default: cores)")
     ap.add_argument("--cost", choices=COST_FORMS, default="consistent",
                     help="operation-cost form (default consistent; 'authors' as the ITPI authors' model)")
     ap.add_argument("--cost-set", nargs="+", metavar="KEY=VALUE", default=[],
@@ -91,13 +71,7 @@ def parser() -> argparse.ArgumentParser:
                     help="add a user controller as an arm (import path); repeatable")
     ap.add_argument("--set", action="append", nargs="+", metavar="KEY=VALUE",
                     help="settings of the preceding --controller (key=value items or one JSON object)")
-    ap.add_argument("--store", "--cache-dir", dest="store", type=Path, default=DEFAULT_STORE,
-                    help=f"where the runs are stored (default {shown(DEFAULT_STORE)})")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="where the report, figures and table go (default reports/ for the main job, "
-                         "else beside the store)")
-    ap.add_argument("--plot-only", action="store_true", help="only write the outputs from the stored runs")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_store_options(ap, DEFAULT_STORE)
     return ap
 
 
@@ -109,7 +83,7 @@ def main(argv=None) -> dict:
         check_workers(args.workers)
         store = Store(args.store)
         out = args.out or default_out(settings, args.store)
-        Store(out)  # the output folder must be writable too, before any work
+        check_writable(out)  # the output folder too, before any work (made when the outputs are written)
     except (ValueError, TypeError, StoreError) as exc:
         ap.error(str(exc))
     command = "python -m experiments.instruction_time " + " ".join(
