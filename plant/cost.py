@@ -152,27 +152,15 @@ class StepCost:
 
     The step's cost [EUR] is the trapezoid of the cost rates at its start and end states, both
     with the operation in effect during the step (so an action is charged with what it causes).
-    The rates come from one CasADi Function per simulator (``cost_rate_function``).
+    The rates come from one CasADi Function per simulator (``cost_rate_function``). The series of a
+    run is ``simulate(...).steps`` (the loop records every step's summary).
     """
 
     TERMS = ("energy_EUR", "sludge_EUR", "fines_EUR", "cost_EUR")
 
-    def __init__(self, cost: CostParameters | None = None, record: bool = False):
-        """record: keep every step's terms (``recorded()``), for the callers that need the series."""
+    def __init__(self, cost: CostParameters | None = None):
         self.cost = cost or CostParameters()
         self._sim, self._fn = None, None
-        self.record = record
-        self._rows: list = []
-
-    def __len__(self) -> int:
-        """Number of steps recorded."""
-        return len(self._rows)
-
-    def recorded(self) -> np.ndarray:
-        """(n_steps, 4) [EUR] of the steps seen so far (energy, sludge, fines, total); needs record=True."""
-        if not self.record:
-            raise ValueError("StepCost.recorded() needs StepCost(record=True)")
-        return np.asarray(self._rows, float).reshape(-1, len(self.TERMS))
 
     def _function(self, sim):
         if sim is not self._sim:  # built once per simulator
@@ -185,8 +173,6 @@ class StepCost:
 
     def __call__(self, sim, x_prev, x_next, op, d0, d1, dt) -> dict:
         r = 0.5 * (self.rates(sim, x_prev, op, d0) + self.rates(sim, x_next, op, d1)) * dt
-        if self.record:
-            self._rows.append(r)
         return dict(zip(self.TERMS, r.tolist(), strict=True))
 
 

@@ -85,9 +85,8 @@ def test_a_tighter_ammonia_limit_means_more_aeration(sim, scenario):
 
 
 def _day_cost(sim, ctrl, inf, xs):
-    sc = StepCost(record=True)
-    res = simulate(sim, ctrl, inf, xs, n_steps=96, step_summary=sc)
-    return float(sc.recorded()[:, 3].sum()), res
+    res = simulate(sim, ctrl, inf, xs, n_steps=96, step_summary=StepCost())
+    return float(res.steps["cost_EUR"].sum()), res
 
 
 def test_beats_the_fixed_bsm1_setpoint_on_a_day_with_perfect_forecast(sim, scenario):

@@ -263,12 +263,11 @@ def test_step_cost_is_the_trapezoid_of_the_rates_at_start_and_end(sim, closed_lo
     dt = 1 / 96
     r0, r1 = _numpy_rates(sim, x0, op, d0, cost), _numpy_rates(sim, x1, op, d1, cost)
     assert np.all(np.abs(r1[[0, 2]] - r0[[0, 2]]) > 0.05 * np.abs(r0[[0, 2]]))  # energy and fines differ
-    sc = StepCost(cost, record=True)
+    sc = StepCost(cost)
     out = sc(sim, x0, x1, op, d0, d1, dt)
     expected = 0.5 * (r0 + r1) * dt
     for i, key in enumerate(StepCost.TERMS):
         assert out[key] == pytest.approx(expected[i], rel=1e-9), key
-    assert len(sc) == 1 and sc.recorded() == pytest.approx(expected[None, :], rel=1e-9)
     # the symbolic rates equal the numpy terms of cost_rates on the same samples
     assert sc.rates(sim, x1, op, d1) == pytest.approx(r1, rel=1e-12)
     assert out["energy_EUR"] > 0 and out["fines_EUR"] > 0 and out["sludge_EUR"] > 0
