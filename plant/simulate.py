@@ -14,7 +14,7 @@ from .control import Observation
 from .evaluation import EvaluationInput, assess, tss
 from .influent import Influent
 from .model import INPUT_NAMES
-from .system import MAP_CHUNK, N_OPERATION, OP, SYSTEM_STATE_INDEX, Operation, PlantError, Simulator
+from .system import N_OPERATION, OP, SYSTEM_STATE_INDEX, Operation, PlantError, Simulator, map_rows
 
 
 @dataclass
@@ -231,15 +231,8 @@ def _result(sim, t, X, OPS, D, weather, infos, steps, meta) -> SimulationResult:
 
 def stream_samples(sim: Simulator, result: SimulationResult, k0: int, k1: int):
     """Effluent and underflow compositions with flows at samples k0..k1-1 (each (n, 14))."""
-    n = k1 - k0
-    chunk = min(n, MAP_CHUNK)
-    eff, und = np.empty((n, N_COMP + 1)), np.empty((n, N_COMP + 1))
-    for a in range(0, n, chunk):
-        b = min(n, a + chunk)
-        streams = sim.model.streams.map(b - a)
-        e, u, _, _ = streams(result.states[k0 + a:k0 + b, :N_PLANT_STATES].T, result.inputs[k0 + a:k0 + b].T,
-                             result.influent[k0 + a:k0 + b].T)
-        eff[a:b], und[a:b] = np.asarray(e).T, np.asarray(u).T
+    eff, und = map_rows(sim.model.streams, result.states[k0:k1, :N_PLANT_STATES], result.inputs[k0:k1],
+                        result.influent[k0:k1], outputs=(0, 1))
     return eff, und
 
 

@@ -314,17 +314,27 @@ class Simulator:
 
     def applied_inputs(self, xs: np.ndarray, ops: np.ndarray, ds: np.ndarray) -> np.ndarray:
         """Plant inputs u (Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]) for rows of states/operations."""
-        xs, ops, ds = np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds)
-        n = xs.shape[0]
-        chunk = min(n, MAP_CHUNK)
-        mapped = self.mv.map(chunk)
-        out = np.empty((n, self.mv.size1_out(0)))
-        for a in range(0, n, chunk):
-            b = min(n, a + chunk)
-            if b - a < chunk:
-                mapped = self.mv.map(b - a)
-            out[a:b] = np.asarray(mapped(xs[a:b].T, ops[a:b].T, ds[a:b].T)).T
-        return out
+        return map_rows(self.mv, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds))[0]
+
+
+def map_rows(fn: ca.Function, *rows: np.ndarray, outputs=(0,)) -> list:
+    """The column outputs ``outputs`` (indices) of ``fn`` on rows of its inputs (each (n, size), or one
+    row for all), evaluated in chunks of ``MAP_CHUNK`` samples; one (n, size) array per output."""
+    n = max(r.shape[0] for r in rows)
+    for i in outputs:
+        if fn.size2_out(i) != 1:
+            raise ValueError(f"map_rows: output {fn.name_out(i)!r} of {fn.name()} is not a column")
+    outs = [np.empty((n, fn.size1_out(i))) for i in outputs]
+    mapped: dict = {}
+    for a in range(0, n, MAP_CHUNK):
+        b = min(n, a + MAP_CHUNK)
+        if b - a not in mapped:
+            mapped[b - a] = fn.map(b - a)
+        res = mapped[b - a](*[(r if r.shape[0] == 1 else r[a:b]).T for r in rows])
+        res = res if isinstance(res, (list, tuple)) else [res]
+        for out, i in zip(outs, outputs, strict=True):
+            out[a:b] = np.asarray(res[i]).T
+    return outs
 
 
 _SIMULATORS: dict = {}
@@ -357,4 +367,4 @@ def initial_guess_state() -> np.ndarray:
 __all__ = ["Simulator", "SolverSettings", "PlantSetup", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP",
            "PlantError", "N_SYSTEM_STATES",
            "SYSTEM_STATE_NAMES", "SYSTEM_STATE_INDEX", "OPERATION_SLOTS", "OP", "N_OPERATION",
-           "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions"]
+           "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions", "map_rows"]
