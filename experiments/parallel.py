@@ -118,11 +118,8 @@ class _Job:
 
 
 def _steps(rs) -> int:
-    if rs.days is not None:
-        return int(round(rs.days * STEPS_PER_DAY))
-    sc = rs.scenario
-    days = getattr(sc, "days", None) or (getattr(sc, "t1_d", 14) - getattr(sc, "t0_d", 0))
-    return int(round(days * STEPS_PER_DAY))
+    """The steps a run will take, for the progress bar (without building its influent)."""
+    return int(round((rs.days if rs.days is not None else rs.scenario.duration_d) * STEPS_PER_DAY))
 
 
 def run_all(store, runs: list, *, workers: int | None = None, executor: Executor | None = None,

@@ -61,6 +61,11 @@ class RandomWeather:
             raise ValueError(f"RandomWeather.seed must be an integer, got {self.seed!r}")
         _hash_official(self, OFFICIAL_FILES.values())
 
+    @property
+    def duration_d(self) -> float:
+        """How long the scenario's influent lasts [d]."""
+        return float(self.days)
+
     def influent(self) -> Influent:
         return weather_influent(self.days, self.weather, seed=self.seed, official_dir=self.official_dir)
 
@@ -83,6 +88,11 @@ class WeatherWeek:
         if self.weather not in WEATHER_TYPES:
             raise ValueError(f"WeatherWeek.weather must be one of {WEATHER_TYPES}, got {self.weather!r}")
         _hash_official(self, {OFFICIAL_FILES["dry"], OFFICIAL_FILES[self.weather]})
+
+    @property
+    def duration_d(self) -> float:
+        """How long the scenario's influent lasts [d]: the two weeks of the BSM1 protocol."""
+        return 14.0
 
     def influent(self) -> Influent:
         if self.official_dir is None:
@@ -112,6 +122,10 @@ class Window:
     def __post_init__(self):
         if not (0 <= self.t0_d < self.t1_d):
             raise ValueError(f"Window: need 0 <= t0_d < t1_d, got {self.t0_d}, {self.t1_d} d")
+
+    @property
+    def duration_d(self) -> float:
+        return float(self.t1_d - self.t0_d)
 
     def influent(self) -> Influent:
         inf = self.source.influent()
