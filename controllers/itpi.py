@@ -1,6 +1,6 @@
 """The ITPI agent (Hernandez-del-Olmo et al.): off-policy Q-learning with a polynomial Q.
 
-State s = (NH4, O2) in one tank (default tank 5), actions a in {1.20, 1.50, 1.85} g O2/m3 (the DO
+State s = (NH4, O2), by default both of tank 5 (``ITPISettings.state``, ``STATE_LOCATIONS``), actions a in {1.20, 1.50, 1.85} g O2/m3 (the DO
 set-point handed to the tank-5 PI loop for the next 15 min), per-step cost r in EUR.
 
     Q(s, a) = sum_{i, j <= 2} alpha_ij[a] (NH4 / nh4_scale)^i (O2 / o2_scale)^j
@@ -22,6 +22,11 @@ Choices the paper leaves open, made here:
 - the weights start at zero (no prior), ties are broken towards the lowest set-point;
 - divergence guard: any non-finite weight or |weight| above ``max_weight`` raises
   QDivergenceError with the time and the weights, never a silent nonsense policy;
+- where the state is read (``state``): ``tank1``..``tank5`` (NH4 and O2 of that tank; the paper's
+  text says NH4 and O2, tank 5 is where the DO loop's sensor sits), ``effluent`` (effluent NH4,
+  i.e. the settler's top layer, with the O2 of tank 5), or ``authors_wiring`` (what the authors'
+  public agent model wires to its "nh" input: the tank-2 nitrate, through their 0.1-20 g N/m3
+  limiter, with the O2 of tank 5). The first signal stands in for NH4 in the features;
 - ``reset`` starts an episode and keeps what was learned (the Q weights); a new agent starts from
   zero. ``get_state``/``set_state`` store and restore the weights; ``learning=False`` with
   ``epsilon=0`` and no instruction is the frozen greedy agent.
@@ -41,6 +46,29 @@ from .operator import Operator, OperatorSettings
 ACTIONS_G_M3 = (1.20, 1.50, 1.85)
 
 
+@dataclass(frozen=True)
+class StateLocation:
+    """Where the agent's two state signals are read. first, o2: system state names (the first
+    signal takes NH4's place in the features) [g/m3]; first_limits_g_m3: (low, high) clip of the
+    first signal, or None; description: for reports."""
+
+    first: str
+    o2: str
+    first_limits_g_m3: tuple | None
+    description: str
+
+
+STATE_LOCATIONS = {
+    **{f"tank{k}": StateLocation(f"tank{k}.S_NH", f"tank{k}.S_O", None, f"NH4 and O2 of tank {k}")
+       for k in range(1, 6)},
+    "effluent": StateLocation("settler.layer1.S_NH", "tank5.S_O", None, "effluent NH4 and O2 of tank 5"),
+    "authors_wiring": StateLocation("tank2.S_NO", "tank5.S_O", (0.1, 20.0),
+                                    "nitrate of tank 2 (0.1-20 g N/m3 limiter) and O2 of tank 5, as the "
+                                    "authors' public agent model is wired"),
+}
+"""The places the agent's state can be read, by name."""
+
+
 class QDivergenceError(RuntimeError):
     """The Q-function weights diverged."""
 
@@ -49,8 +77,8 @@ class QDivergenceError(RuntimeError):
 class ITPISettings:
     """instruction_time_d: days during which the operator acts, d.  gamma: discount, -
     (0.92105 = 0.01^(1/56)).  step: normalised learning step, -.  epsilon: exploration rate after
-    the instruction, -.  nh4_scale_g_m3, o2_scale_g_m3: feature scales, g/m3.  tank: where NH4
-    and O2 are measured (1..5).  actions_g_m3: the DO set-points, g O2/m3.  max_weight: divergence
+    the instruction, -.  nh4_scale_g_m3, o2_scale_g_m3: feature scales, g/m3.  state: where the
+    two state signals are read, a name of ``STATE_LOCATIONS`` (default tank5).  actions_g_m3: the DO set-points, g O2/m3.  max_weight: divergence
     threshold, EUR.  learning: whether the agent updates Q (False: a frozen agent).
     operator: the set-points of the instructing operator (``OperatorSettings``)."""
 
@@ -60,7 +88,7 @@ class ITPISettings:
     epsilon: float = 0.05
     nh4_scale_g_m3: float = 10.0
     o2_scale_g_m3: float = 2.0
-    tank: int = 5
+    state: str = "tank5"
     actions_g_m3: tuple = ACTIONS_G_M3
     max_weight: float = 1e7
     learning: bool = True
@@ -78,7 +106,7 @@ class ITPISettings:
             ("epsilon", 0 <= self.epsilon <= 1, "in [0, 1]"),
             ("nh4_scale_g_m3", self.nh4_scale_g_m3 > 0, "> 0"),
             ("o2_scale_g_m3", self.o2_scale_g_m3 > 0, "> 0"),
-            ("tank", self.tank in (1, 2, 3, 4, 5), "a tank number 1..5"),
+            ("state", self.state in STATE_LOCATIONS, f"one of {list(STATE_LOCATIONS)}"),
             ("actions_g_m3", len(self.actions_g_m3) >= 2 and all(0 < a <= 8 for a in self.actions_g_m3),
              "at least 2 set-points in (0, 8] g O2/m3"),
             ("max_weight", self.max_weight > 0, "> 0"),
@@ -86,6 +114,15 @@ class ITPISettings:
         for name, ok, expected in checks:
             if not ok:
                 raise ValueError(f"ITPISettings.{name} must be {expected}, got {getattr(self, name)!r}")
+
+    @property
+    def location(self) -> StateLocation:
+        return STATE_LOCATIONS[self.state]
+
+    @property
+    def signals(self) -> tuple:
+        """The system state names of the two signals the agent observes (first, O2) [g/m3]."""
+        return (self.location.first, self.location.o2)
 
 
 def features(nh4_g_m3: float, o2_g_m3: float, settings: ITPISettings) -> np.ndarray:
@@ -173,9 +210,17 @@ class ITPIAgent:
                              f"of the agent's actions {tuple(acts)}")
         return i
 
+    def observe(self, obs: Observation) -> tuple[float, float]:
+        """The agent's two state signals [g/m3] (the first clipped to its limiter, where it has one)."""
+        loc = self.settings.location
+        first = obs.get(loc.first)
+        if loc.first_limits_g_m3 is not None:
+            first = min(max(first, loc.first_limits_g_m3[0]), loc.first_limits_g_m3[1])
+        return first, obs.get(loc.o2)
+
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         s = self.settings
-        phi = features(obs.get(f"tank{s.tank}.S_NH"), obs.get(f"tank{s.tank}.S_O"), s)
+        phi = features(*self.observe(obs), s)
         info: dict = {}
         if self._prev is not None and self.learning:
             if obs.last_step is None or "cost_EUR" not in obs.last_step:
@@ -194,4 +239,5 @@ class ITPIAgent:
         return self._ops[a], info
 
 
-__all__ = ["ITPIAgent", "ITPISettings", "QDivergenceError", "features", "ACTIONS_G_M3"]
+__all__ = ["ITPIAgent", "ITPISettings", "QDivergenceError", "features", "ACTIONS_G_M3", "STATE_LOCATIONS",
+           "StateLocation"]

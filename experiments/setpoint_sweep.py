@@ -5,7 +5,7 @@
 For each weather, a constant DO set-point of tank 5 from 0.5 to 3.0 g/m3 on the BSM1 week of that
 weather (7 dry days, then days 7-14 of the weather; built in, or the official files with
 ``--data``), from the steady state at that set-point; operation cost over days 7-14 in each cost
-form (consistent and the ITPI authors'). Every (weather, set-point, cost form) is one ``RunSettings``
+form (``plant.cost.COST_FORMS``: consistent and the ITPI authors' two). Every (weather, set-point, cost form) is one ``RunSettings``
 in the store (``experiments.store``), made by ``run()``; ``load()`` reads them back, ``plot()`` draws
 ``setpoint_sweep.png|pdf`` from the store only. ``optimal_setpoints(form)`` returns the optimum per
 weather, for ``Operator(optimal_setpoints())``.
@@ -22,7 +22,7 @@ import numpy as np
 
 from controllers.operator import PAPER_SETPOINTS
 from controllers.registry import spec
-from plant.cost import CostParameters
+from plant.cost import COST_FORMS, CostParameters
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import WeatherWeek
 from plant.system import PlantSetup
@@ -35,7 +35,7 @@ from .store import Store, StoreError
 
 SETPOINTS_G_M3 = tuple(float(x) for x in np.round(np.arange(0.5, 3.0001, 0.125), 3))
 WEATHERS = ("dry", "rain", "storm")
-FORMS = ("consistent", "authors")
+FORMS = tuple(COST_FORMS)
 STORE = DATA / "setpoint_sweep" / "store"
 TERMS = (("energy_EUR_d", "energy_EUR"), ("sludge_EUR_d", "sludge_EUR"), ("fines_EUR_d", "fines_EUR"),
          ("total_EUR_d", "cost_EUR"))
@@ -43,11 +43,10 @@ TERMS = (("energy_EUR_d", "energy_EUR"), ("sludge_EUR_d", "sludge_EUR"), ("fines
 
 
 def form_costs(cost: CostParameters | None = None) -> tuple:
-    """((form name, CostParameters), ...): ``cost`` under its form's name and the other form's
-    default parameters, so that the sweep shows both cost forms."""
+    """((form name, CostParameters), ...): ``cost`` under its form's name and the other forms'
+    default parameters, so that the sweep shows every cost form."""
     cost = cost or CostParameters()
-    other = CostParameters.authors() if cost.form == "consistent" else CostParameters()
-    return ((cost.form, cost), (other.form, other))
+    return tuple((f, cost if f == cost.form else CostParameters.of_form(f)) for f in FORMS)
 
 
 @dataclass(frozen=True)

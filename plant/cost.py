@@ -4,12 +4,15 @@
     EF [EUR/d] = Q_e/1000 * sum_j ( da_j C_j                          if C_j <= L_j
                                     da_j L_j + b0_j + db_j (C_j - L_j)  otherwise )
 
-AE, PE, ME are the BSM1 energy rates [kWh/d] (KLa formula for aeration). Two forms (see
-``../shared/refs/operation_cost.md`` section 2):
+AE, PE, ME are the BSM1 energy rates [kWh/d] (KLa formula for aeration). Three named forms
+(``COST_FORMS``; ``../shared/refs/operation_cost.md`` section 2):
 - ``consistent`` (default): SP from mass flows, (TSS_w Q_w + TSS_e Q_e)/1000 kg SS/d; N_tot
   limit 18 g N/m3 (BSM1); fines as in Stare et al.;
-- ``authors``: as the ITPI authors' Modelica model: SP = TSS_w + TSS_e (concentrations taken as
-  kg/d), N_tot limit 12 g N/m3, EF divided by 10.
+- ``authors_fines_div10``: what the ITPI authors' agent model computes: SP = (TSS_w + TSS_e)/1000
+  (concentrations [g SS/m3] divided by 1000 and charged as kg SS/d, a few EUR/d), N_tot limit
+  12 g N/m3, EF divided by 10; about 70 % of its cost is energy;
+- ``authors_fines_undivided``: the same as the authors' operator model and the public Python port
+  compute it: as above, but EF not divided.
 A 15-min step's cost (``StepCost``) is the trapezoid of the cost rates at its start and end.
 """
 from __future__ import annotations
@@ -43,7 +46,8 @@ class Fine:
 class CostParameters:
     """Prices and fines. price_energy_EUR_kWh (Stare et al. 2007: 0.1), price_sludge_EUR_kg
     (0.5 EUR/kg SS), fine_S_NH,
-    fine_N_tot (``Fine``), form: 'consistent' or 'authors'."""
+    fine_N_tot (``Fine``), form: one of ``COST_FORMS`` (see the module docstring).
+    ``CostParameters.of_form(name)`` gives each form with its own N_tot limit."""
 
     price_energy_EUR_kWh: float = 0.1
     price_sludge_EUR_kg: float = 0.5
@@ -53,13 +57,44 @@ class CostParameters:
 
     def __post_init__(self):
         _check_fields(self, nonnegative=("price_energy_EUR_kWh", "price_sludge_EUR_kg"))
-        if self.form not in ("consistent", "authors"):
-            raise ValueError(f"CostParameters.form must be 'consistent' or 'authors', got {self.form!r}")
+        if self.form not in COST_FORMS:
+            raise ValueError(f"CostParameters.form: unknown cost form {self.form!r}; expected one of "
+                             f"{list(COST_FORMS)}")
+
+    @classmethod
+    def of_form(cls, form: str) -> CostParameters:
+        """The default prices of ``form`` (one of ``COST_FORMS``); the authors' forms put the N_tot
+        fine limit at 12 g N/m3, as their model does."""
+        if form not in COST_FORMS:
+            raise ValueError(f"unknown cost form {form!r}; expected one of {list(COST_FORMS)}")
+        if form == "consistent":
+            return cls()
+        return cls(fine_N_tot=Fine(da=2.7, b0=1.4, db=8.1, limit=12.0), form=form)
 
     @classmethod
     def authors(cls) -> CostParameters:
-        """The ITPI authors' form: N_tot limit 12 g N/m3, EF / 10, SP from concentrations."""
-        return cls(fine_N_tot=Fine(da=2.7, b0=1.4, db=8.1, limit=12.0), form="authors")
+        """The ITPI authors' agent-model form (``authors_fines_div10``)."""
+        return cls.of_form("authors_fines_div10")
+
+    @property
+    def fines_divisor(self) -> float:
+        """What the fines are divided by in this form, -."""
+        return 10.0 if self.form == "authors_fines_div10" else 1.0
+
+    def describe(self) -> str:
+        """One line naming the form and what sets it apart, for reports."""
+        return COST_FORMS[self.form] + (f"; N_tot fine limit {self.fine_N_tot.limit:g} g N/m3, "
+                                        f"energy {self.price_energy_EUR_kWh:g} EUR/kWh, "
+                                        f"sludge {self.price_sludge_EUR_kg:g} EUR/kg SS")
+
+
+COST_FORMS = {
+    "consistent": "consistent form (sludge from mass flows, fines as Stare et al. 2007)",
+    "authors_fines_div10": "ITPI authors' agent model (sludge (TSS_w + TSS_e)/1000, fines / 10)",
+    "authors_fines_undivided": "ITPI authors' operator model and Python port (sludge (TSS_w + TSS_e)/1000, "
+                               "fines undivided)",
+}
+"""The cost forms by name, with a one-line description each."""
 
 
 class _Numeric:
@@ -99,13 +134,11 @@ def cost_terms(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameter
     tss_w, tss_e = tss(underflow), tss(effluent)
     if cost.form == "consistent":
         sludge_kg_d = (tss_w * Q_w + tss_e * Q_e) / 1000.0
-    else:
-        sludge_kg_d = tss_w + tss_e
+    else:  # the authors' models: a sum of concentrations [g SS/m3] / 1000, charged as kg SS/d
+        sludge_kg_d = (tss_w + tss_e) / 1000.0
     n_tot = tkn(effluent, plant.asm1) + _get(effluent, "S_NO")
     fines = (fine_rate(_get(effluent, "S_NH"), Q_e, cost.fine_S_NH, smooth_width, xp)
-             + fine_rate(n_tot, Q_e, cost.fine_N_tot, smooth_width, xp))
-    if cost.form == "authors":
-        fines = fines / 10.0
+             + fine_rate(n_tot, Q_e, cost.fine_N_tot, smooth_width, xp)) / cost.fines_divisor
     energy = cost.price_energy_EUR_kWh * (aeration + pumping + mixing)
     sludge = cost.price_sludge_EUR_kg * sludge_kg_d
     return {"energy_EUR_d": energy, "sludge_EUR_d": sludge, "fines_EUR_d": fines,
@@ -176,5 +209,13 @@ class StepCost:
         return dict(zip(self.TERMS, r.tolist(), strict=True))
 
 
-__all__ = ["CostParameters", "Fine", "cost_rates", "cost_terms", "fine_rate", "cost_rate_function",
+def cost_shares(energy, sludge, fines) -> dict:
+    """Shares [-] of energy, sludge and fines in the total of the given costs (EUR or EUR/d)."""
+    total = float(energy) + float(sludge) + float(fines)
+    if not total > 0:
+        raise ValueError(f"cost_shares: the total cost must be > 0, got {total:.6g}")
+    return {"energy": float(energy) / total, "sludge": float(sludge) / total, "fines": float(fines) / total}
+
+
+__all__ = ["CostParameters", "Fine", "COST_FORMS", "cost_shares", "cost_rates", "cost_terms", "fine_rate", "cost_rate_function",
            "plant_cost_rates", "StepCost"]

@@ -30,7 +30,7 @@ from experiments.controller_comparison.settings import STORE, default_out, scena
 from experiments.paths import REPORTS
 from experiments.store import Store
 from plant.control import Observation
-from plant.cost import CostParameters, Fine, fine_rate
+from plant.cost import COST_FORMS, CostParameters, Fine, fine_rate
 from plant.influent import STEPS_PER_DAY
 from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
@@ -88,12 +88,14 @@ def test_smoothed_fine_equals_the_exact_one_away_from_the_limit():
 def test_sweep_terms_add_up_and_missing_runs_name_the_command(small, tmp_path):
     cs, store = small
     data = sw.load(cs.sweep, store)
-    assert data["eval_d"] == (7.0, 14.0) and data["forms"] == ["consistent", "authors"]
+    assert data["eval_d"] == (7.0, 14.0) and data["forms"] == list(COST_FORMS)
     for row in data["results"]["rain"]:
         for form in sw.FORMS:
             r = row[form]
             assert r["total_EUR_d"] == pytest.approx(r["energy_EUR_d"] + r["sludge_EUR_d"] + r["fines_EUR_d"])
-        assert row["authors"]["fines_EUR_d"] < row["consistent"]["fines_EUR_d"]   # fines / 10 in that form
+        div10, undivided = row["authors_fines_div10"], row["authors_fines_undivided"]
+        assert div10["fines_EUR_d"] == pytest.approx(undivided["fines_EUR_d"] / 10)   # fines / 10 in that form
+        assert div10["sludge_EUR_d"] < 1e-2 * row["consistent"]["sludge_EUR_d"]      # concentrations / 1000
     assert set(sw.optimal_setpoints("consistent", data)) == {"rain"}
     with pytest.raises(FileNotFoundError, match="python -m experiments.setpoint_sweep"):
         sw.load(cs.sweep, Store(tmp_path / "empty"))

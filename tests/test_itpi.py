@@ -108,7 +108,7 @@ def test_after_the_instruction_a_share_epsilon_times_2_of_3_of_actions_is_not_gr
         assert not np.array_equal(other, actions[:500])
 
 
-def test_the_tank_setting_chooses_where_nh4_and_o2_are_read():
+def test_the_state_setting_chooses_the_tank_where_nh4_and_o2_are_read():
     # Q0 = NH4/10 (feature n), Q1 = 0.5, Q2 = 1: greedy 0 below 5 g N/m3 of NH4, 1 above
     by_nh4 = np.zeros((3, 9))
     by_nh4[0, 3], by_nh4[1, 0], by_nh4[2, 0] = 1.0, 0.5, 1.0
@@ -119,12 +119,12 @@ def test_the_tank_setting_chooses_where_nh4_and_o2_are_read():
     o2_obs = _obs(0.0, 4.0, 0.4, tank=3, others=(4.0, 1.6))   # tank 3: O2 0.4, every other tank: O2 1.6
     for tank, expected in ((3, 0), (5, 1)):
         for weights, obs in ((by_nh4, nh4_obs), (by_o2, o2_obs)):
-            agent = make("itpi", tank=tank, epsilon=0.0)
+            agent = make("itpi", state=f"tank{tank}", epsilon=0.0)
             agent.weights = weights.copy()
             _, info = agent.act(obs)
             assert info["action_index"] == expected, (tank, weights is by_o2)
     # what it learns is about the state of tank 3: the update moves the weights along phi(tank 3)
-    agent = make("itpi", tank=3, epsilon=0.0)
+    agent = make("itpi", state="tank3", epsilon=0.0)
     agent.act(_obs(0.0, 3.0, 0.6, tank=3, others=(9.0, 1.8)))
     agent.act(_obs(0.01, 1.0, 1.0, tank=3, others=(9.0, 1.8), cost=5.0))
     assert np.allclose(agent.weights[0] / agent.weights[0, 0], features(3.0, 0.6, agent.settings))
@@ -245,3 +245,30 @@ def test_a_frozen_agent_keeps_its_q_and_acts_greedily():
         _, info = frozen.act(_obs(k / 96, 2.0, 1.0, cost=None if k == 0 else 10.0))
         assert info["action_index"] == 1 and "td_error_EUR" not in info
     assert np.array_equal(frozen.weights, agent.weights) and frozen.n_updates == 0
+
+
+def test_the_authors_wiring_reads_tank2_nitrate_through_their_limiter_and_tank5_o2():
+    from plant.system import SYSTEM_STATE_INDEX
+    agent = make("itpi", state="authors_wiring", epsilon=0.0)
+    x = np.zeros(149)
+    x[SYSTEM_STATE_INDEX["tank2.S_NO"]], x[SYSTEM_STATE_INDEX["tank5.S_O"]] = 7.5, 1.3
+    x[SYSTEM_STATE_INDEX["tank5.S_NH"]] = 3.0                         # not what this wiring reads
+    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry")) == (7.5, 1.3)
+    x[SYSTEM_STATE_INDEX["tank2.S_NO"]] = 25.0                        # beyond the limiter's 20 g N/m3
+    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry"))[0] == 20.0
+    x[SYSTEM_STATE_INDEX["tank2.S_NO"]] = 0.0
+    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry"))[0] == 0.1
+
+
+def test_the_effluent_state_reads_the_settler_top_layer_nh4():
+    from plant.system import SYSTEM_STATE_INDEX
+    agent = make("itpi", state="effluent")
+    assert agent.settings.signals == ("settler.layer1.S_NH", "tank5.S_O")
+    x = np.zeros(149)
+    x[SYSTEM_STATE_INDEX["settler.layer1.S_NH"]], x[SYSTEM_STATE_INDEX["tank5.S_O"]] = 2.5, 0.9
+    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry")) == (2.5, 0.9)
+
+
+def test_an_unknown_state_location_lists_the_valid_ones():
+    with pytest.raises(ValueError, match="ITPISettings.state.*tank5.*effluent.*authors_wiring"):
+        ITPISettings(state="tank6")

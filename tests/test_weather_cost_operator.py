@@ -6,7 +6,7 @@ from controllers.base import Observation
 from controllers.operator import Operator, with_setpoints
 from plant.builtin_influent import builtin_influent
 from plant.components import IDX, N_COMP, N_PLANT_STATES
-from plant.cost import CostParameters, Fine, StepCost, cost_rates, fine_rate
+from plant.cost import COST_FORMS, CostParameters, Fine, StepCost, cost_rates, cost_shares, fine_rate
 from plant.influent import OFFICIAL_DATA_DIR, read_influent
 from plant.system import SYSTEM_STATE_INDEX
 from plant.weather import WeatherSettings, daily_weather, weather_blocks, weather_influent
@@ -215,29 +215,55 @@ def test_cost_terms_against_hand_computation(case):
     assert _v(r, "total_EUR_d") == pytest.approx(energy + sludge + fines)
 
 
-def test_authors_form_fines_are_a_tenth_with_the_n_tot_limit_at_12():
-    a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.authors())
+def test_authors_agent_form_divides_the_fines_by_ten_with_the_n_tot_limit_at_12():
+    a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.of_form("authors_fines_div10"))
     # N_tot 13.9 is above the authors' 12 g N/m3 (not above BSM1's 18): jump and steeper slope, all / 10
     n_tot_fine = 2.7 * 12 + 1.4 + 8.1 * (13.9 - 12)
     assert _v(a, "fines_EUR_d") == pytest.approx(18.0 * (4 * 2.0 + n_tot_fine) / 10)
     energy = 0.1 * (8 / 1800 * 1333 * 564 + PUMPING_kWh_d + 240)
-    assert _v(a, "energy_EUR_d") == pytest.approx(energy)  # energy is the same in both forms
-    with pytest.raises(ValueError, match="form"):
-        CostParameters(form="other")
+    assert _v(a, "energy_EUR_d") == pytest.approx(energy)  # energy is the same in every form
+    with pytest.raises(ValueError, match="authors_fines_div10"):  # the error lists the valid forms
+        CostParameters(form="authors")
     with pytest.raises(ValueError, match="price_energy_EUR_kWh"):
         CostParameters(price_energy_EUR_kWh=-0.1)
+    assert CostParameters.authors() == CostParameters.of_form("authors_fines_div10")
 
 
-def test_authors_form_sludge_today_is_tss_w_plus_tss_e_1000_times_the_authors_model():
-    """Pins today's behaviour: SP = TSS_w + TSS_e [g SS/m3 read as kg/d]. The authors' model divides this
-    by 1000 (``../shared/refs/operation_cost.md`` section 2), so today's term is 1000 times too large;
-    update this test (expect 6.31125 kg/d) when the form is fixed."""
-    a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.authors())
-    assert _v(a, "sludge_kg_d") == pytest.approx(6300 + 11.25)          # authors' model: (6300 + 11.25) / 1000
-    assert _v(a, "sludge_EUR_d") == pytest.approx(0.5 * (6300 + 11.25))
+def test_authors_forms_charge_a_sludge_of_a_few_EUR_per_day_from_concentrations_over_1000():
+    """The authors' models: SP = (TSS_w + TSS_e) / 1000 with TSS as concentrations [g SS/m3]
+    (``../shared/refs/operation_cost.md`` section 2): 6.31125 'kg SS/d', 3.16 EUR/d -- three orders
+    of magnitude below the consistent form's mass-flow sludge (about 1.2 kEUR/d at Q_w 385 m3/d)."""
+    for form in ("authors_fines_div10", "authors_fines_undivided"):
+        a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.of_form(form))
+        assert _v(a, "sludge_kg_d") == pytest.approx((6300 + 11.25) / 1000)
+        assert _v(a, "sludge_EUR_d") == pytest.approx(0.5 * 6.31125)
+        assert 1.0 < _v(a, "sludge_EUR_d") < 10.0                     # a few EUR/d, not kEUR/d
+    c = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters())
+    assert _v(c, "sludge_EUR_d") > 300 * _v(a, "sludge_EUR_d")
+
+
+def test_authors_operator_form_charges_the_fines_undivided():
+    c = CostParameters.of_form("authors_fines_undivided")
+    a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), c)
     energy = 0.1 * (8 / 1800 * 1333 * 564 + PUMPING_kWh_d + 240)
-    fines = 18.0 * (4 * 2.0 + 2.7 * 12 + 1.4 + 8.1 * (13.9 - 12)) / 10
-    assert _v(a, "total_EUR_d") == pytest.approx(energy + 0.5 * (6300 + 11.25) + fines)
+    fines = 18.0 * (4 * 2.0 + 2.7 * 12 + 1.4 + 8.1 * (13.9 - 12))
+    assert c.fine_N_tot.limit == 12.0
+    assert _v(a, "fines_EUR_d") == pytest.approx(fines)
+    assert _v(a, "total_EUR_d") == pytest.approx(energy + 0.5 * 6.31125 + fines)
+
+
+def test_in_the_authors_agent_form_energy_is_most_of_the_cost():
+    """At a plant state inside the limits (NH4 2, N_tot 13.9 > 12), energy dominates the authors'
+    agent form: about 70 % as the reference notes say (here 79 %: the N_tot fine of this state)."""
+    a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.of_form("authors_fines_div10"))
+    shares = cost_shares(_v(a, "energy_EUR_d"), _v(a, "sludge_EUR_d"), _v(a, "fines_EUR_d"))
+    assert sum(shares.values()) == pytest.approx(1.0)
+    assert 0.6 < shares["energy"] < 0.9 and shares["sludge"] < 0.01
+
+
+def test_unknown_cost_form_names_the_valid_ones():
+    with pytest.raises(ValueError, match="consistent.*authors_fines_div10.*authors_fines_undivided"):
+        CostParameters.of_form("paper")
 
 
 def _numpy_rates(sim, x, op, d, cost):
@@ -249,7 +275,7 @@ def _numpy_rates(sim, x, op, d, cost):
     return np.array([r[k][0] for k in ("energy_EUR_d", "sludge_EUR_d", "fines_EUR_d", "total_EUR_d")])
 
 
-@pytest.mark.parametrize("cost", [CostParameters(), CostParameters.authors()], ids=["consistent", "authors"])
+@pytest.mark.parametrize("cost", [CostParameters.of_form(f) for f in COST_FORMS], ids=list(COST_FORMS))
 def test_step_cost_is_the_trapezoid_of_the_rates_at_start_and_end(sim, closed_loop_ss, bsm1_data, cost):
     from plant.system import DEFAULT_CLOSED_LOOP
     d0 = read_influent(bsm1_data / "constinfluent.ascii").data[0]

@@ -65,7 +65,7 @@ def parser() -> argparse.ArgumentParser:
                     help="settings of the NMPC (controllers.nmpc.NMPCSettings), e.g. horizon_d=0.5 decision_d=1/48")
     ap.add_argument("--cost", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                     help="cost parameters (plant.cost.CostParameters), e.g. price_energy_EUR_kWh=0.2 "
-                         "fine_N_tot.limit=12 form=authors")
+                         "fine_N_tot.limit=12 form=authors_fines_div10")
     ap.add_argument("--days", type=float, default=None,
                     help="evaluate only the first DAYS of each window (a scaled-down comparison)")
     add_store_options(ap, STORE)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from controllers.operator import PAPER_SETPOINTS
 from controllers.registry import spec
+from plant.cost import COST_FORMS
 from plant.influent import STEPS_PER_DAY
 from plant.parameters import PlantParameters
 from plant.system import DEFAULT_CLOSED_LOOP
@@ -123,9 +124,7 @@ def cost_lines(runs: dict) -> list[str]:
     fines = "; ".join(f"{n}: {f.da:g} EUR/kg below the limit {f.limit:g} g N/m3, a jump of {f.b0:g} EUR per 1000 m3 "
                       f"at it, {f.db:g} EUR/kg above"
                       for n, f in (("S_NH", cost.fine_S_NH), ("N_tot", cost.fine_N_tot)))
-    form = ("sludge from the mass flows (TSS_w Q_w + TSS_e Q_e)" if cost.form == "consistent" else
-            "the ITPI authors' form: sludge from concentrations, fines / 10")
-    return [f"Form {cost.form} ({form}): energy (aeration, pumping, mixing) at {cost.price_energy_EUR_kWh:g} EUR/kWh, "
+    return [f"Form {cost.form} ({COST_FORMS[cost.form]}): energy (aeration, pumping, mixing) at {cost.price_energy_EUR_kWh:g} EUR/kWh, "
             f"sludge at {cost.price_sludge_EUR_kg:g} EUR/kg SS; effluent fines {fines}. Each 15-min step is charged "
             "the trapezoid of its start and end cost rates; the table shows means per day over the window."]
 
