@@ -1,6 +1,7 @@
 """The ITPI agent (Hernandez-del-Olmo et al.): off-policy Q-learning with a polynomial Q.
 
-State s = (NH4, O2), by default both of tank 5 (``ITPISettings.state``, ``STATE_LOCATIONS``), actions a in {1.20, 1.50, 1.85} g O2/m3 (the DO
+State s = (NH4, O2), by default both of tank 5 (``ITPISettings.state``, ``STATE_LOCATIONS``),
+actions a in {1.20, 1.50, 1.85} g O2/m3 (the DO
 set-point handed to the tank-5 PI loop for the next 15 min), per-step cost r in EUR.
 
     Q(s, a) = sum_{i, j <= 2} alpha_ij[a] (NH4 / nh4_scale)^i (O2 / o2_scale)^j
@@ -78,7 +79,8 @@ class ITPISettings:
     """instruction_time_d: days during which the operator acts, d.  gamma: discount, -
     (0.92105 = 0.01^(1/56)).  step: normalised learning step, -.  epsilon: exploration rate after
     the instruction, -.  nh4_scale_g_m3, o2_scale_g_m3: feature scales, g/m3.  state: where the
-    two state signals are read, a name of ``STATE_LOCATIONS`` (default tank5).  actions_g_m3: the DO set-points, g O2/m3.  max_weight: divergence
+    two state signals are read, a name of ``STATE_LOCATIONS`` (default tank5).  actions_g_m3: the DO
+    set-points, g O2/m3.  max_weight: divergence
     threshold, EUR.  learning: whether the agent updates Q (False: a frozen agent).
     operator: the set-points of the instructing operator (``OperatorSettings``)."""
 
@@ -127,11 +129,16 @@ class ITPISettings:
 
 def features(nh4_g_m3: float, o2_g_m3: float, settings: ITPISettings) -> np.ndarray:
     """The 9 polynomial features NH4^i O2^j (i, j = 0..2) of the scaled state."""
-    n = nh4_g_m3 / settings.nh4_scale_g_m3
-    o = o2_g_m3 / settings.o2_scale_g_m3
-    pn = np.array([1.0, n, n * n])
-    po = np.array([1.0, o, o * o])
-    return np.outer(pn, po).ravel()
+    return features_many(np.array([nh4_g_m3], float), np.array([o2_g_m3], float), settings)[0]
+
+
+def features_many(nh4_g_m3: np.ndarray, o2_g_m3: np.ndarray, settings: ITPISettings) -> np.ndarray:
+    """``features`` of many states at once: (n,) and (n,) [g/m3] -> (n, 9), feature k = 3 i + j."""
+    n = np.asarray(nh4_g_m3, float) / settings.nh4_scale_g_m3
+    o = np.asarray(o2_g_m3, float) / settings.o2_scale_g_m3
+    pn = np.stack([np.ones_like(n), n, n * n], axis=-1)
+    po = np.stack([np.ones_like(o), o, o * o], axis=-1)
+    return (pn[:, :, None] * po[:, None, :]).reshape(-1, 9)
 
 
 class ITPIAgent:
@@ -239,5 +246,6 @@ class ITPIAgent:
         return self._ops[a], info
 
 
-__all__ = ["ITPIAgent", "ITPISettings", "QDivergenceError", "features", "ACTIONS_G_M3", "STATE_LOCATIONS",
+__all__ = ["ITPIAgent", "ITPISettings", "QDivergenceError", "features", "features_many", "ACTIONS_G_M3",
+           "STATE_LOCATIONS",
            "StateLocation"]

@@ -9,6 +9,7 @@ from the end of another run (``FromRun``), a controller that starts from what an
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,7 +48,9 @@ class RunSettings:
     controller); start: ``SteadyStart`` or ``FromRun``; seed: the controller's seed; days: run length
     [d] (None: the whole scenario); decision_every: steps per decision; trained_by: a run whose
     final controller state this run's controller starts from; traces: named series kept in the
-    store; label: a readable name for files and bars (not part of the key)."""
+    store; snapshot_days: times [d from the run's start] at which a learning controller's state is
+    kept (``meta['controller_snapshots']``, e.g. an agent's Q weights at the end of each year);
+    label: a readable name for files and bars (not part of the key)."""
 
     plant: PlantSetup
     scenario: RandomWeather | WeatherWeek | Window
@@ -59,6 +62,7 @@ class RunSettings:
     decision_every: int = 1
     trained_by: RunSettings | None = None
     traces: tuple = DEFAULT_TRACES
+    snapshot_days: tuple = ()
     label: str = field(default="", metadata={"store_key": False})
 
     def __post_init__(self):
@@ -66,6 +70,8 @@ class RunSettings:
             raise ValueError(f"RunSettings.decision_every must be an integer >= 1, got {self.decision_every!r}")
         if self.days is not None and not self.days > 0:
             raise ValueError(f"RunSettings.days must be None or > 0 d, got {self.days!r}")
+        if not all(isinstance(d, (int, float)) and d > 0 for d in self.snapshot_days):
+            raise ValueError(f"RunSettings.snapshot_days must be times > 0 d, got {self.snapshot_days!r}")
 
     def n_steps(self, influent) -> int:
         return len(influent) if self.days is None else int(round(self.days * STEPS_PER_DAY))
@@ -98,17 +104,28 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     """Make the run: a compact ``SimulationResult`` with the per-step cost terms (``steps``), the
     decision infos, the named ``traces``, the BSM1 evaluation over the whole run
     (``meta['evaluation']``) and the controller's final state (``meta['controller_state']``)."""
+    started = time.perf_counter()
     sim = rs.plant.simulator()
     influent = rs.scenario.influent()
     n = rs.n_steps(influent)
     x0 = start_state(rs, sim, influent, store)
     ctrl = controller_for(rs, sim, influent, store)
+    snapshots, when = {}, {int(round(d * STEPS_PER_DAY)): d for d in rs.snapshot_days}
+    get_state = getattr(ctrl, "get_state", None)
+
+    def after_step(k_done, n_total):
+        if k_done in when and callable(get_state):
+            snapshots[f"{when[k_done]:g}"] = get_state()
+        if on_step is not None:
+            on_step(k_done, n_total)
+
     res = simulate(sim, ctrl, influent, x0, n_steps=n, decision_every=rs.decision_every, seed=rs.seed,
-                   step_summary=StepCost(rs.cost), on_step=on_step)
+                   step_summary=StepCost(rs.cost), on_step=after_step if when else on_step)
     ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
     out = res.compact(rs.traces)
     out.meta.update(evaluation=_plain(ev), controller_name=ctrl.name,
-                    controller_state=ctrl.get_state() if callable(getattr(ctrl, "get_state", None)) else None,
+                    controller_state=get_state() if callable(get_state) else None,
+                    controller_snapshots=snapshots, compute_s=time.perf_counter() - started,
                     n_fallbacks=int(getattr(ctrl, "n_fallbacks", 0)),
                     failures=[list(map(str, f)) for f in getattr(ctrl, "failures", [])][:50])
     return out

@@ -5,7 +5,8 @@
 For each weather, a constant DO set-point of tank 5 from 0.5 to 3.0 g/m3 on the BSM1 week of that
 weather (7 dry days, then days 7-14 of the weather; built in, or the official files with
 ``--data``), from the steady state at that set-point; operation cost over days 7-14 in each cost
-form (``plant.cost.COST_FORMS``: consistent and the ITPI authors' two). Every (weather, set-point, cost form) is one ``RunSettings``
+form (``plant.cost.COST_FORMS``: consistent and the ITPI authors' two). Every (weather, set-point,
+cost form) is one ``RunSettings``
 in the store (``experiments.store``), made by ``run()``; ``load()`` reads them back, ``plot()`` draws
 ``setpoint_sweep.png|pdf`` from the store only. ``optimal_setpoints(form)`` returns the optimum per
 weather, for ``Operator(optimal_setpoints())``.

@@ -217,5 +217,6 @@ def cost_shares(energy, sludge, fines) -> dict:
     return {"energy": float(energy) / total, "sludge": float(sludge) / total, "fines": float(fines) / total}
 
 
-__all__ = ["CostParameters", "Fine", "COST_FORMS", "cost_shares", "cost_rates", "cost_terms", "fine_rate", "cost_rate_function",
+__all__ = ["CostParameters", "Fine", "COST_FORMS", "cost_shares", "cost_rates", "cost_terms", "fine_rate",
+           "cost_rate_function",
            "plant_cost_rates", "StepCost"]

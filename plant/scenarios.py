@@ -46,20 +46,40 @@ def _hash_official(obj, names) -> None:
 @dataclass(frozen=True)
 class RandomWeather:
     """``days`` [d] of random weather drawn with ``seed``; ``weather`` the block probabilities and
-    length; ``official_dir`` a folder of the official files (None: the built-in influent)."""
+    length; ``official_dir`` a folder of the official files (None: the built-in influent);
+    ``warmup_constant_d``, ``warmup_dry_d`` [d]: a warm-up on the official constant, then dry
+    influent that the ``days`` start with (the random blocks follow it; official files only)."""
 
     days: int
     seed: int
     weather: WeatherSettings = WeatherSettings()
     official_dir: str | None = field(default=None, metadata={"store_key": False})
     data_hash: str = ""
+    warmup_constant_d: int = 0
+    warmup_dry_d: int = 0
 
     def __post_init__(self):
         if not (isinstance(self.days, int) and self.days >= 1):
             raise ValueError(f"RandomWeather.days must be an integer >= 1, got {self.days!r}")
         if not isinstance(self.seed, int):
             raise ValueError(f"RandomWeather.seed must be an integer, got {self.seed!r}")
-        _hash_official(self, OFFICIAL_FILES.values())
+        for name in ("warmup_constant_d", "warmup_dry_d"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 0):
+                raise ValueError(f"RandomWeather.{name} must be an integer >= 0 (days), got {v!r}")
+        if self.warmup_d and self.official_dir is None and not self.data_hash:
+            raise ValueError("RandomWeather: a warm-up (warmup_constant_d, warmup_dry_d) runs on the official "
+                             "constant and dry files; give official_dir (plant.influent.OFFICIAL_DATA_DIR)")
+        if self.warmup_d >= self.days:
+            raise ValueError(f"RandomWeather: the warm-up ({self.warmup_d} d) must be shorter than days "
+                             f"({self.days} d)")
+        names = set(OFFICIAL_FILES.values()) | ({"constinfluent.ascii"} if self.warmup_constant_d else set())
+        _hash_official(self, names)
+
+    @property
+    def warmup_d(self) -> int:
+        """Length of the warm-up before the random weather [d]."""
+        return self.warmup_constant_d + self.warmup_dry_d
 
     @property
     def duration_d(self) -> float:
@@ -67,12 +87,16 @@ class RandomWeather:
         return float(self.days)
 
     def influent(self) -> Influent:
-        return weather_influent(self.days, self.weather, seed=self.seed, official_dir=self.official_dir)
+        return weather_influent(self.days, self.weather, seed=self.seed, official_dir=self.official_dir,
+                                warmup_constant_d=self.warmup_constant_d, warmup_dry_d=self.warmup_dry_d)
 
     def describe(self) -> str:
         w = self.weather
-        src = "official BSM1 files" if self.official_dir else "built-in influent"
-        return (f"{self.days} d of random weather (seed {self.seed}; {w.block_days}-day blocks, dry {w.p_dry:.0%}, "
+        src = ("official BSM1 files, each block one whole file" if self.official_dir and w.block_days == 14
+               else "official BSM1 files" if self.official_dir else "built-in influent")
+        warm = (f"a {self.warmup_d}-d warm-up ({self.warmup_constant_d} d constant influent, {self.warmup_dry_d} d "
+                "dry files), then " if self.warmup_d else "")
+        return (f"{self.days} d: {warm}random weather (seed {self.seed}; {w.block_days}-day blocks, dry {w.p_dry:.0%}, "
                 f"rain {w.p_rain:.0%}, storm {w.p_storm:.0%}; {src})")
 
 

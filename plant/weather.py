@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .builtin_influent import WEATHER_TYPES, WeatherEvents, builtin_influent
-from .influent import Influent, read_influent
+from .influent import STEPS_PER_DAY, Influent, read_influent
 
 # Day types of a 14-day block of the built-in influent, after the official files:
 # week 1 dry; the rain file rains on days 8-10, the storm file storms on days 8 and 10.
@@ -70,9 +70,35 @@ def daily_weather(n_days: int, settings: WeatherSettings | None = None, seed: in
     return [w for w in blocks for _ in range(settings.block_days)][:n_days]
 
 
+def warmup_influent(constant_d: int, dry_d: int, official_dir: str | Path) -> Influent:
+    """The warm-up of the ITPI authors' public set-up: ``constant_d`` days [d] of the official
+    constant influent, then ``dry_d`` days of whole official dry files (the authors: 84 + 28 d), on
+    the 15-min grid, labelled dry (the operator holds its dry set-point)."""
+    for name, v in (("constant_d", constant_d), ("dry_d", dry_d)):
+        if not (isinstance(v, int) and v >= 0):
+            raise ValueError(f"warmup_influent: {name} must be an integer >= 0 days, got {v!r}")
+    if official_dir is None:
+        raise ValueError("warmup_influent: the warm-up runs on the official constant and dry influent files; "
+                         "give official_dir (e.g. plant.influent.OFFICIAL_DATA_DIR, shipped with the package)")
+    dry = read_influent(Path(official_dir) / "dryinfluent.ascii", weather="dry")
+    const = read_influent(Path(official_dir) / "constinfluent.ascii")
+    per_day = STEPS_PER_DAY  # the files' grid; their time column is rounded (1.041667e-2 d)
+    parts = []
+    if constant_d:
+        n = constant_d * per_day
+        parts.append(Influent(np.arange(n) / per_day, np.tile(const.data[0], (n, 1)), ("dry",) * n,
+                              source="official constant influent"))
+    if dry_d:
+        n_files = -(-dry_d * per_day // len(dry))
+        parts.append(Influent.concatenate([dry] * n_files).slice(0, dry_d * per_day))
+    if not parts:
+        raise ValueError("warmup_influent: a warm-up of 0 days has no samples")
+    return Influent.concatenate(parts, source=f"warm-up: {constant_d} d constant, {dry_d} d dry")
+
+
 def weather_influent(n_days: int, settings: WeatherSettings | None = None, seed: int | None = 0, *,
                      official_dir: str | Path | None = None, events: WeatherEvents | None = None,
-                     start_weekday: int = 0) -> Influent:
+                     start_weekday: int = 0, warmup_constant_d: int = 0, warmup_dry_d: int = 0) -> Influent:
     """Influent over ``n_days`` days of random weather.
 
     Default: the built-in influent; with 1-day blocks each day is a dry, rain or storm day, with
@@ -80,8 +106,23 @@ def weather_influent(n_days: int, settings: WeatherSettings | None = None, seed:
     ``official_dir`` (a folder with the BSM1 ``dryinfluent.ascii``, ``raininfluent.ascii``,
     ``storminfluent.ascii``) each 14-day block is one whole official file (block_days must be 14).
     The weather label of every sample is the weather of its block.
+
+    With a warm-up (``warmup_constant_d`` + ``warmup_dry_d`` days, official files only, see
+    ``warmup_influent``) the ``n_days`` start with it and the random blocks follow it, as in the
+    authors' public model (random weather from day 112).
     """
     settings = settings or WeatherSettings()
+    warm = warmup_constant_d + warmup_dry_d
+    if warm:
+        if warm >= n_days:
+            raise ValueError(f"weather_influent: the warm-up ({warm} d) must be shorter than the {n_days} d "
+                             "of the scenario")
+        head = warmup_influent(warmup_constant_d, warmup_dry_d, official_dir)
+        rest = weather_influent(n_days - warm, settings, seed, official_dir=official_dir)
+        inf = Influent.concatenate([head, rest], source=f"{head.source}, then {rest.source}")
+        return Influent(inf.t_d, inf.data, inf.weather, inf.source,
+                        meta={"warmup_d": warm, "block_days": settings.block_days,
+                              "weather_blocks": weather_blocks(n_days - warm, settings, seed)})
     blocks = weather_blocks(n_days, settings, seed)
     if official_dir is not None:
         if settings.block_days != 14:
@@ -91,8 +132,10 @@ def weather_influent(n_days: int, settings: WeatherSettings | None = None, seed:
                  for w in WEATHER_TYPES}
         parts = [files[w] for w in blocks]
         inf = Influent.concatenate(parts, source=f"official files, seed {seed}")
-        n = n_days * int(round(1 / inf.dt_d))
-        return inf.slice(0, n)
+        n = n_days * STEPS_PER_DAY
+        inf = inf.slice(0, n)  # on the exact 15-min grid: the files' time column is rounded (1.041667e-2 d)
+        return Influent(np.arange(n) / STEPS_PER_DAY, inf.data, inf.weather, inf.source,
+                        meta={"block_days": settings.block_days, "weather_blocks": blocks})
     if settings.block_days == 14:
         days = [d for w in blocks for d in _BLOCK_PATTERN[w]][:n_days]
     else:
@@ -105,4 +148,4 @@ def weather_influent(n_days: int, settings: WeatherSettings | None = None, seed:
                     meta={"days": days, "weather_blocks": blocks, "block_days": settings.block_days})
 
 
-__all__ = ["WeatherSettings", "weather_blocks", "daily_weather", "weather_influent"]
+__all__ = ["WeatherSettings", "weather_blocks", "daily_weather", "weather_influent", "warmup_influent"]

@@ -211,7 +211,7 @@ def test_report_says_what_ran(small, tmp_path, pdf_text):
     assert "3 h horizon" in flat and "24 h" not in flat                # the NMPC horizon that ran
     assert "a decision every 60 min" in flat
     assert "0.1 EUR/kWh" in flat and "K = 25" in flat                  # prices and tunings that ran
-    assert "1 d of instruction" in flat and "3 d of random weather" in flat
+    assert "1 d of instruction" in flat and "3 d: random weather" in flat
     assert f"{TOY}(high_g_m3=2.2)" in flat and "days 7-8 of BSM1 rain week" in flat
     assert "the test's command" in flat
     from experiments.controller_comparison.analysis import summary_rows

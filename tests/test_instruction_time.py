@@ -8,6 +8,7 @@ from controllers.itpi import ITPISettings
 from experiments.instruction_time import analysis as an
 from experiments.instruction_time import cli
 from experiments.instruction_time.figures import FIGURES, weather_change_day
+from experiments.instruction_time.presets import PRESETS, preset
 from experiments.instruction_time.report import plot, setup_sections, table_rows
 from experiments.instruction_time.run import MissingRunError, load_study, run
 from experiments.instruction_time.settings import StudySettings, arm_specs
@@ -66,10 +67,16 @@ def test_invalid_settings_are_rejected(make, message):
     (["--settings", "operator", "--workers", "1000"], "workers must be an integer from 1 to"),
     (["--settings", "operator", "--itpi", "stepsize=0.1"], "unknown setting"),
     (["--settings", "operator,pid"], "unknown arm"),
+    (["--preset", "authors"], "unknown preset 'authors'; expected one of ['paper', 'daily']"),
+    (["--settings", "operator", "--cost", "authors"],
+     "cost form 'authors' unknown; expected one of ['consistent', 'authors_fines_div10'"),
+    (["--settings", "operator", "--itpi", "state=tank7"], "ITPISettings.state must be one of ['tank1'"),
+    (["--settings", "operator", "--preset", "paper"], "--days 2 must be longer than the warm-up (112 d)"),
+    (["--settings", "operator", "--warmup", "1,0"], "official_dir"),   # the daily preset has no official files
 ])
 def test_cli_rejects_bad_input_before_any_work(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit):
-        cli.main(["--days", "2", "--seeds", "1", "--store", str(tmp_path / "s")] + argv)
+        cli.main(["--preset", "daily", "--days", "2", "--seeds", "1", "--store", str(tmp_path / "s")] + argv)
     assert message in capsys.readouterr().err
     assert not list((tmp_path / "s").glob("*.npz"))
 
@@ -78,15 +85,18 @@ def test_cli_refuses_an_unwritable_store_before_any_work(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     with pytest.raises(SystemExit):
-        cli.main(["--days", "2", "--seeds", "1", "--settings", "operator", "--store", str(blocker)])
+        cli.main(["--preset", "daily", "--days", "2", "--seeds", "1", "--settings", "operator",
+                  "--store", str(blocker)])
     assert "is not a folder" in capsys.readouterr().err
 
 
 def test_scaled_down_runs_do_not_overwrite_the_main_report(tmp_path):
     small = _settings()
-    assert cli.default_out(StudySettings(), cli.DEFAULT_STORE) == REPORTS
+    paper = preset("paper")
+    assert cli.default_out(paper, cli.DEFAULT_STORE) == REPORTS
     assert cli.default_out(small, cli.DEFAULT_STORE) != REPORTS
-    assert cli.default_out(StudySettings(), tmp_path / "s") != REPORTS
+    assert cli.default_out(preset("daily"), cli.DEFAULT_STORE) != REPORTS
+    assert cli.default_out(paper, tmp_path / "s") != REPORTS
 
 
 # ---------------------------------------------------------------- analysis rules on synthetic studies
@@ -181,7 +191,7 @@ def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_pat
     stored = store.load(settings.run_settings("fixed_1.85", 0))
     assert float(rows["fixed_1.85"][2]) == pytest.approx(stored.steps["cost_EUR"].sum() / 1e3, rel=1e-5)
     text = " ".join(" ".join(b if isinstance(b, list) else [b]) for _, b in setup_sections(settings, [0], store))
-    assert "LMS step 0.07" in text and "at 0.13 EUR/kWh" in text and "4 days" in text
+    assert "LMS step 0.07" in text and "at 0.13 EUR/kWh" in text and "4 d: random weather" in text
     assert "19.5-h" not in text
     pages = pdf_text(out["report"])                                      # what the reader sees
     assert "LMS step 0.07" in pages and "at 0.13 EUR/kWh" in pages
@@ -196,3 +206,76 @@ def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_pat
 def test_plot_names_the_missing_runs(tmp_path):
     with pytest.raises(MissingRunError, match="no run of arm 'itpi_0d', seed 0"):
         plot(_settings(days=4, arms=("itpi_0d", "operator")), Store(tmp_path), tmp_path)
+
+
+# ---------------------------------------------------------------- presets
+
+def test_presets_are_settings_data_and_the_store_keeps_them_apart(tmp_path):
+    paper, daily = preset("paper"), preset("daily")
+    rp, rd = paper.run_settings("operator", 0), daily.run_settings("operator", 0)
+    store = Store(tmp_path)
+    assert store.path(rp) != store.path(rd)
+    assert paper.cost.form == "authors_fines_div10" and daily.cost.form == "consistent"
+    assert paper.weather.block_days == 14 and paper.official_influent and paper.warmup_d == 112
+    assert paper.agent_settings().signals == ("tank5.S_NH", "tank5.S_O")
+    assert rp.decision_every == 1                                         # every 15 min
+    assert set(PRESETS) == {"paper", "daily"}
+    with pytest.raises(ValueError, match="unknown preset 'x'; expected one of"):
+        preset("x")
+
+
+def test_the_paper_preset_weather_is_whole_official_files_after_the_warm_up():
+    from plant.influent import OFFICIAL_DATA_DIR, read_influent
+    paper = preset("paper")
+    inf = paper.scenario(3).influent()
+    assert len(inf) == 730 * STEPS_PER_DAY
+    const = read_influent(OFFICIAL_DATA_DIR / "constinfluent.ascii").data[0]
+    assert np.array_equal(inf.data[:84 * STEPS_PER_DAY], np.tile(const, (84 * STEPS_PER_DAY, 1)))
+    dry = read_influent(OFFICIAL_DATA_DIR / "dryinfluent.ascii").data
+    assert np.array_equal(inf.data[84 * STEPS_PER_DAY:112 * STEPS_PER_DAY], np.vstack([dry, dry]))
+    assert set(inf.weather[:112 * STEPS_PER_DAY]) == {"dry"}
+    files = {w: read_influent(OFFICIAL_DATA_DIR / f"{w}influent.ascii").data for w in ("dry", "rain", "storm")}
+    blocks = inf.meta["weather_blocks"]
+    for b, w in enumerate(blocks[:10]):                                  # each block one whole file
+        a = (112 + 14 * b) * STEPS_PER_DAY
+        assert np.array_equal(inf.data[a:a + 14 * STEPS_PER_DAY], files[w]), b
+        assert set(inf.weather[a:a + 14 * STEPS_PER_DAY]) == {w}
+    assert {"rain", "storm"} <= set(blocks)
+    assert inf.t_d[-1] == pytest.approx((730 * STEPS_PER_DAY - 1) / STEPS_PER_DAY, abs=1e-9)
+
+
+def test_the_paper_preset_runs_end_to_end_and_its_report_names_the_departures(tmp_path, pdf_text):
+    """The paper preset scaled down (5 days, a 1+1-day warm-up, one seed) through the CLI."""
+    argv = ["--preset", "paper", "--days", "5", "--warmup", "1,1", "--seeds", "1", "--settings",
+            "operator,itpi_0d,itpi_1d", "--store", str(tmp_path / "store"), "--out", str(tmp_path / "out"),
+            "--no-progress", "--workers", "1"]
+    out = cli.main(argv)
+    pages = pdf_text(out["report"])
+    for text in ("Environment preset: paper", "authors_fines_div10", "Departures from the authors' public model",
+                 "KLa5 limited to 360 1/d", "a 2-d warm-up (1 d constant influent, 1 d dry files)",
+                 "Does the agent act on NH4?", "shares"):
+        assert text in pages, text
+    settings = dataclasses.replace(preset("paper"), days=5, seeds=1, warmup_constant_d=1, warmup_dry_d=1,
+                                   arms=arm_specs(("operator", "itpi_0d", "itpi_1d")))
+    study = load_study(settings, Store(tmp_path / "store"))
+    rows = {r["setting"]: r for r in an.summary_table(study)}
+    for r in rows.values():
+        shares = [r[f"{k}_share_percent"][0] for k in ("energy", "sludge", "fines")]
+        assert sum(shares) == pytest.approx(100.0)
+        assert shares[0] > 50 and shares[1] < 1                          # energy dominates, sludge is tiny
+    snaps = study["itpi_0d"]["snapshots"][0]
+    assert list(snaps) == ["5"] and np.shape(snaps["5"]["weights_EUR"]) == (3, 9)
+    summary = an.policy_summary(study, settings)
+    assert {r["setting"] for r in summary} == {"itpi_0d", "itpi_1d"}
+    for r in summary:
+        assert r["q_spread_EUR"] > 0 and r["td_sd_EUR"] > 0 and sum(r["actions_percent"]) == pytest.approx(100)
+
+
+def test_greedy_map_is_the_argmin_of_q_over_the_grid():
+    agent = ITPISettings()
+    w = np.zeros((3, 9))
+    w[0, 3] = 1.0                 # Q0 = NH4/10: cheapest below 5 g N/m3 ...
+    w[1, 0] = 0.5                 # ... against Q1 = 0.5 (Q2 = 0 is cheapest everywhere but is raised here)
+    w[2, 0] = 1.0
+    nh4, o2 = np.meshgrid([1.0, 4.0, 6.0, 9.0], [1.0, 2.0])
+    assert an.greedy_map(w, agent, nh4, o2).tolist() == [[0, 0, 1, 1], [0, 0, 1, 1]]

@@ -18,7 +18,7 @@ from plant.scenarios import OFFICIAL_FILES
 
 from ..parallel import check_workers
 from ..store import Store, StoreError
-from ..study_cli import add_store_options, check_writable, cli_value, replaced, run_then_report
+from ..study_cli import add_store_options, check_writable, cli_value, executor_from_args, replaced, run_then_report
 from .report import plot
 from .run import MissingRunError, run
 from .settings import CONTROLLER_KEYS, NMPC_KEYS, SCENARIO_KEYS, STORE, comparison_settings, default_out
@@ -147,11 +147,12 @@ def main(argv=None) -> dict:
         store = Store(args.store)
         out = args.out or default_out(settings, args.store)
         check_writable(out)  # the output folder too, before any work (made when the outputs are written)
+        executor = None if args.plot_only else executor_from_args(args)  # --dask: connected (or refused) now
     except (ValueError, TypeError, StoreError) as exc:
         ap.error(str(exc).splitlines()[0])
     command = f"{PROG} " + shlex.join(a for a in argv if a != "--plot-only")
     outputs = run_then_report(
-        ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress),
+        ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress, executor=executor),
         plot=lambda: plot(settings, store, out, command=command.strip()), store=store, plot_only=args.plot_only,
         missing=(MissingRunError, FileNotFoundError))
     return outputs

@@ -124,7 +124,8 @@ def cost_lines(runs: dict) -> list[str]:
     fines = "; ".join(f"{n}: {f.da:g} EUR/kg below the limit {f.limit:g} g N/m3, a jump of {f.b0:g} EUR per 1000 m3 "
                       f"at it, {f.db:g} EUR/kg above"
                       for n, f in (("S_NH", cost.fine_S_NH), ("N_tot", cost.fine_N_tot)))
-    return [f"Form {cost.form} ({COST_FORMS[cost.form]}): energy (aeration, pumping, mixing) at {cost.price_energy_EUR_kWh:g} EUR/kWh, "
+    return [f"Form {cost.form} ({COST_FORMS[cost.form]}): energy (aeration, pumping, mixing) at "
+            f"{cost.price_energy_EUR_kWh:g} EUR/kWh, "
             f"sludge at {cost.price_sludge_EUR_kg:g} EUR/kg SS; effluent fines {fines}. Each 15-min step is charged "
             "the trapezoid of its start and end cost rates; the table shows means per day over the window."]
 
@@ -148,7 +149,7 @@ def _itpi_line(label: str, rs: RunSettings) -> str:
     if tr is None:
         return f"{label}: {rs.controller.describe()} (not trained)"
     a = tr.controller.settings_object()
-    return (f"{label}: the ITPI Q-learning agent (state NH4, O2 of tank {a.tank}; actions "
+    return (f"{label}: the ITPI Q-learning agent (state: {a.location.description}; actions "
             f"{', '.join(f'{x:g}' for x in a.actions_g_m3)} g O2/m3), trained on "
             f"{tr.scenario.describe()}{'' if tr.days is None else f' (the first {tr.days:g} d)'} from "
             f"{_start_text(tr)}: {a.instruction_time_d:g} d of instruction by "

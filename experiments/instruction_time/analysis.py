@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.itpi import features_many
+from plant.cost import cost_shares
 from plant.influent import STEPS_PER_DAY
 
 from .settings import PAPER_ARMS
@@ -96,13 +98,20 @@ def summary_table(study: dict) -> list[dict]:
             "S_NH_violation_percent": _mean_sd([m["violations_percent"]["S_NH"] for m in d["summary"]]),
             "N_tot_violation_percent": _mean_sd([m["violations_percent"]["N_tot"] for m in d["summary"]]),
             "mean_DO_setpoint_g_m3": _mean_sd(d["DO_setpoint"].mean(axis=-1)),
+            **{f"{k}_share_percent": (100 * v, 0.0) for k, v in shares_of(d).items()},
         })
     return rows
 
 
+def shares_of(d: dict) -> dict:
+    """Shares [-] of energy, sludge and fines in an arm's total cost (all seeds pooled)."""
+    return cost_shares(*(float(d[f"{k}_EUR"].sum()) for k in ("energy", "sludge", "fines")))
+
+
 TABLE_FIELDS = ("total_cost_kEUR", "saving_kEUR", "saving_percent", "saving_year2_kEUR", "energy_kEUR",
                 "sludge_kEUR", "fines_kEUR", "EQI_kgPU_d", "S_NH_violation_percent",
-                "N_tot_violation_percent", "mean_DO_setpoint_g_m3")
+                "N_tot_violation_percent", "mean_DO_setpoint_g_m3", "energy_share_percent",
+                "sludge_share_percent", "fines_share_percent")
 
 
 def write_table_csv(rows: list[dict], path: Path) -> None:
@@ -240,3 +249,57 @@ def behaviour(study: dict, days: int, actions_g_m3: tuple) -> list[str]:
                      "set-point can move is of this order.")
     return lines
 
+
+
+def greedy_map(weights, settings, first_g_m3: np.ndarray, o2_g_m3: np.ndarray) -> np.ndarray:
+    """The greedy action index over a grid (first signal x O2, both [g/m3]) for Q weights (actions x 9)."""
+    w = np.asarray(weights, float)
+    phi = features_many(first_g_m3.ravel(), o2_g_m3.ravel(), settings)
+    return np.argmin(phi @ w.T, axis=1).reshape(first_g_m3.shape)
+
+
+def policy_summary(study: dict, settings) -> list[dict]:
+    """What each agent learned, at the end of each year (each snapshot): per arm and snapshot time,
+    pooled over seeds --
+    q_spread_EUR: median over the year's visited states of max_a Q - min_a Q (the snapshot's weights);
+    td_sd_EUR: standard deviation of the TD error over the same year;
+    nh4_sensitive_percent: share of visited states whose greedy action changes when the first signal
+    (NH4) is replaced by its median over the year, O2 kept -- does the agent act on NH4?;
+    actions_percent: share of visited states at which each action is greedy."""
+    agent = settings.agent_settings()
+    if agent is None:
+        return []
+    first, o2 = agent.signals
+    out = []
+    for arm, d in study.items():
+        if instruction_days_of(arm) is None or "td_error_EUR" not in d:
+            continue
+        times = sorted({float(t) for snaps in d["snapshots"] for t in snaps})
+        start = 0.0
+        for t in times:
+            a, b = int(round(start * STEPS_PER_DAY)), int(round(t * STEPS_PER_DAY))
+            spreads, sens, greedy, tds = [], [], [], []
+            for seed, snaps in enumerate(d["snapshots"]):
+                if f"{t:g}" not in snaps:
+                    continue
+                w = np.asarray(snaps[f"{t:g}"]["weights_EUR"], float)
+                x1, x2 = d["traces"][first][seed, a:b], d["traces"][o2][seed, a:b]
+                phi = features_many(x1, x2, agent)
+                q = phi @ w.T
+                spreads.append(q.max(axis=1) - q.min(axis=1))
+                g = np.argmin(q, axis=1)
+                greedy.append(g)
+                phi_med = features_many(np.full_like(x1, np.median(x1)), x2, agent)
+                sens.append(g != np.argmin(phi_med @ w.T, axis=1))
+                tds.append(d["td_error_EUR"][seed, a:b])
+            if not spreads:
+                continue
+            td = np.concatenate(tds)
+            g = np.concatenate(greedy)
+            out.append({"setting": arm, "label": label_of(arm), "t_d": t, "from_d": start,
+                        "q_spread_EUR": float(np.median(np.concatenate(spreads))),
+                        "td_sd_EUR": float(np.nanstd(td)),
+                        "nh4_sensitive_percent": float(100 * np.mean(np.concatenate(sens))),
+                        "actions_percent": [float(100 * np.mean(g == k)) for k in range(len(agent.actions_g_m3))]})
+            start = t
+    return out

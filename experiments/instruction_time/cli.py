@@ -3,6 +3,7 @@ what the store lacks, then writes the outputs from the store."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shlex
 import sys
 from pathlib import Path
@@ -10,22 +11,24 @@ from pathlib import Path
 from controllers.itpi import ITPISettings
 from controllers.operator import OperatorSettings
 from controllers.registry import parse_settings, spec
-from plant.system import PlantSetup, SolverSettings
+from plant.cost import COST_FORMS
 
 from ..parallel import check_workers
 from ..paths import DATA
 from ..store import Store, StoreError
 from ..study_cli import add_store_options, check_writable, replaced, run_then_report
 from ..study_cli import default_out as study_default_out
+from .presets import PRESETS, preset
 from .report import plot
 from .run import MissingRunError, run
-from .settings import COST_FORMS, DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
+from .settings import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
 
 DEFAULT_STORE = DATA / "instruction_time" / "store"
 
 
 def build_settings(args) -> StudySettings:
-    agent = replaced(ITPISettings(), args.itpi, "--itpi")
+    base = preset(args.preset)
+    agent = replaced(base.agent_settings() or ITPISettings(), args.itpi, "--itpi")
     operator = replaced(OperatorSettings(), args.operator, "--operator")
     user = []
     if len(args.set or []) > len(args.controller or []):
@@ -39,28 +42,48 @@ def build_settings(args) -> StudySettings:
     arms = tuple(a.strip() for a in args.settings.split(",") if a.strip()) if args.settings else DEFAULT_ARMS
     if "operator" not in arms:
         arms = arms + ("operator",)  # every saving is measured against the operator
-    cost = replaced(cost_of_form(args.cost), args.cost_set, "--cost-set")
-    solver = replaced(SolverSettings(), args.solver, "--solver")
-    return StudySettings(days=args.days, seeds=args.seeds, arms=arm_specs(arms, agent, operator, tuple(user)),
-                         plant=PlantSetup(solver=solver), cost=cost)
+    cost = replaced(cost_of_form(args.cost) if args.cost else base.cost, args.cost_set, "--cost-set")
+    solver = replaced(base.plant.solver, args.solver, "--solver")
+    warm = {}
+    if args.warmup is not None:
+        try:
+            c, d = (int(x) for x in args.warmup.split(","))
+        except ValueError:
+            raise ValueError(f"--warmup must be CONSTANT_DAYS,DRY_DAYS (integers, e.g. 84,28), "
+                             f"got {args.warmup!r}") from None
+        warm = dict(warmup_constant_d=c, warmup_dry_d=d)
+    warmup_d = warm.get("warmup_constant_d", base.warmup_constant_d) + warm.get("warmup_dry_d", base.warmup_dry_d)
+    if args.days <= warmup_d:
+        raise ValueError(f"--days {args.days} must be longer than the warm-up ({warmup_d} d); give more days or a "
+                         "shorter warm-up with --warmup CONSTANT_DAYS,DRY_DAYS")
+    return dataclasses.replace(base, days=args.days, seeds=args.seeds, **warm,
+                               arms=arm_specs(arms, agent, operator, tuple(user)),
+                               plant=dataclasses.replace(base.plant, solver=solver), cost=cost)
 
 
 def default_out(settings: StudySettings, store_dir: Path) -> Path:
     """Where the outputs go by default: ``reports/`` for the main job (default settings and store);
     for anything else a folder beside the store named by the study's key, so that a scaled-down or
     varied study never overwrites the main report."""
-    return study_default_out(settings, StudySettings(), store_dir, DEFAULT_STORE)
+    return study_default_out(settings, PRESETS["paper"], store_dir, DEFAULT_STORE)
 
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m experiments.instruction_time",
                                  description="The ITPI instruction-time study and its PDF report.")
-    ap.add_argument("--days", type=int, default=730, help="simulated days per run (default 730)")
+    ap.add_argument("--preset", default="paper", metavar="NAME",
+                    help=f"the study's environment: {', '.join(PRESETS)} (default paper: the authors' set-up, "
+                         "see experiments/instruction_time/presets.py)")
+    ap.add_argument("--days", type=int, default=730,
+                    help="simulated days per run, counting the preset's warm-up (default 730)")
+    ap.add_argument("--warmup", default=None, metavar="CONSTANT_DAYS,DRY_DAYS",
+                    help="the warm-up before the random weather, on the official constant then dry influent "
+                         "(default: the preset's; paper 84,28)")
     ap.add_argument("--seeds", type=int, default=5, help="number of seeds 0..N-1 (default 5)")
     ap.add_argument("--settings", default=None,
                     help=f"comma-separated arms (default {','.join(DEFAULT_ARMS)}; the operator is always added)")
-    ap.add_argument("--cost", choices=COST_FORMS, default="consistent",
-                    help="operation-cost form (default consistent; 'authors' as the ITPI authors' model)")
+    ap.add_argument("--cost", default=None, metavar="FORM",
+                    help=f"operation-cost form, one of {', '.join(COST_FORMS)} (default: the preset's)")
     ap.add_argument("--cost-set", nargs="+", metavar="KEY=VALUE", default=[],
                     help="cost parameters, e.g. price_energy_EUR_kWh=0.2")
     ap.add_argument("--itpi", nargs="+", metavar="KEY=VALUE", default=[], help="ITPI agent settings, e.g. step=0.1")

@@ -9,6 +9,7 @@ from plant.influent import STEPS_PER_DAY
 from .analysis import (
     YEAR_D,
     daily,
+    greedy_map,
     instruction_days_of,
     label_of,
     periods,
@@ -148,7 +149,69 @@ def figure_cumulative_saving(study: dict, settings):
     return fig
 
 
+def policy_arms(study: dict) -> list[str]:
+    """The agents whose policy the map shows: no instruction and the longest instruction up to 180 d
+    (the paper's best group), where stored."""
+    agents = [s for s in study if instruction_days_of(s) is not None and study[s]["snapshots"][0]]
+    if not agents:
+        return []
+    long = [s for s in agents if 0 < instruction_days_of(s) <= 180]
+    picked = [s for s in agents if instruction_days_of(s) == 0][:1] + (long[-1:] if long else [])
+    return picked or agents[:1]
+
+
+def figure_policy(study: dict, settings, seed: int = 0):
+    """The greedy policy over the (NH4, O2) plane at each snapshot (the end of each year), coloured by
+    action, with the states visited in the period before it (seed ``seed``)."""
+    agent = settings.agent_settings()
+    arms = policy_arms(study) if agent is not None else []
+    if not arms:
+        fig, ax = plt.subplots(figsize=(6, 2))
+        ax.text(0.5, 0.5, "no agent with stored policy snapshots", ha="center", va="center")
+        ax.axis("off")
+        return fig
+    first, o2 = agent.signals
+    times = sorted({float(t) for t in study[arms[0]]["snapshots"][seed]})
+    fig, axes = plt.subplots(len(arms), len(times), figsize=(max(8.5, 4.6 * len(times) + 1.2), 3.9 * len(arms)),
+                             squeeze=False)
+    x1_all = np.concatenate([study[a]["traces"][first][seed] for a in arms])
+    x2_all = np.concatenate([study[a]["traces"][o2][seed] for a in arms])
+    hi1 = max(1.0, float(np.percentile(x1_all, 99.5)) * 1.1)
+    hi2 = max(2.0, float(np.percentile(x2_all, 99.5)) * 1.1)
+    g1, g2 = np.meshgrid(np.linspace(0, hi1, 160), np.linspace(0, hi2, 120))
+    acts = agent.actions_g_m3
+    cmap = plt.matplotlib.colors.ListedColormap(["#9ecae1", "#fdd49e", "#fc9272"][:len(acts)])
+    rng = np.random.default_rng(0)
+    start = 0.0
+    for j, t in enumerate(times):
+        a, b = int(round(start * STEPS_PER_DAY)), int(round(t * STEPS_PER_DAY))
+        for i, arm in enumerate(arms):
+            ax = axes[i, j]
+            w = study[arm]["snapshots"][seed][f"{t:g}"]["weights_EUR"]
+            ax.pcolormesh(g1, g2, greedy_map(w, agent, g1, g2), cmap=cmap, vmin=-0.5, vmax=len(acts) - 0.5,
+                          shading="auto")
+            x1, x2 = study[arm]["traces"][first][seed, a:b], study[arm]["traces"][o2][seed, a:b]
+            k = rng.choice(x1.size, size=min(3000, x1.size), replace=False)
+            ax.plot(x1[k], x2[k], ".", ms=1.2, color="black", alpha=0.35)
+            ax.set_xlim(0, hi1)
+            ax.set_ylim(0, hi2)
+            ax.set_title(f"{label_of(arm)}: greedy policy at day {t:g}\n(dots: states of days {start:g}-{t:g})",
+                         fontsize=9)
+            if i == len(arms) - 1:
+                ax.set_xlabel(f"{first} [g N/m3]")
+            if j == 0:
+                ax.set_ylabel(f"{o2} [g O2/m3]")
+        start = t
+    handles = [plt.matplotlib.patches.Patch(color=cmap(k), label=f"DO set-point {sp:.2f} g/m3")
+               for k, sp in enumerate(acts)]
+    fig.legend(handles=handles, loc="lower center", ncol=len(acts), fontsize=9, frameon=False)
+    fig.suptitle(f"What the agents learned: greedy action over the agent's state (seed {seed})", fontsize=11)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.97))
+    return fig
+
+
 FIGURES = {"instruction_time_weather": figure_weather,
            "instruction_time_moving_average": figure_moving_average,
            "instruction_time_weather_change": figure_weather_change,
-           "instruction_time_cumulative_saving": figure_cumulative_saving}
+           "instruction_time_cumulative_saving": figure_cumulative_saving,
+           "instruction_time_policy": figure_policy}

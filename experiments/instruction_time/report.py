@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from plant.cost import COST_FORMS
 from plant.model import INPUT_NAMES
 from plant.parameters import EvaluationParameters, PlantParameters
 from plant.weather import WeatherSettings
@@ -15,8 +16,9 @@ from plant.weather import WeatherSettings
 from ..paths import shown
 from ..report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
 from ..store import Store, settings_key
-from .analysis import behaviour, findings, instruction_days_of, summary_table, write_table_csv
+from .analysis import behaviour, findings, instruction_days_of, policy_summary, summary_table, write_table_csv
 from .figures import FIGURES
+from .presets import paper_departures
 from .run import load_study, stored_seeds
 from .settings import StudySettings
 
@@ -85,7 +87,9 @@ def setup_sections(settings: StudySettings, seeds: list, store: Store, command: 
          "Gaudioso, Dormido and Duro, 'Tackling the start-up of a reinforcement learning agent for the "
          "control of wastewater treatment plants': an ITPI Q-learning agent that first learns from a "
          "rule-based operator for an instruction time and then acts itself, against the operator alone. "
-         f"Arms: {', '.join(settings.arm_names)}; {settings.days} simulated days each."),
+         f"Arms: {', '.join(settings.arm_names)}; {settings.days} simulated days each. Environment preset: "
+         f"{settings.preset}" + (" (the authors' set-up as far as it is public)" if settings.preset == "paper"
+                                 else "") + "."),
         ("Plant", [
             f"IWA BSM1: five ASM1 reactors ({', '.join(f'{v:g}' for v in plant.params.volumes_m3)} m3), "
             f"{plant.params.settler.n_layers}-layer Takacs settler, CasADi model integrated with CVODES "
@@ -99,20 +103,25 @@ def setup_sections(settings: StudySettings, seeds: list, store: Store, command: 
             f"Initial state: the steady state with DO set-point {settings.start_do_setpoint_g_m3:g} g/m3 on the mean "
             f"influent of the first {settings.start_mean_days:g} days, the same for every arm of a seed."]),
         ("Influent and weather", [
-            f"Built-in BSM1-calibrated influent (no files needed), {settings.days} days in 15-min steps; {block}: "
-            f"dry {ws.p_dry:.0%}, rain {ws.p_rain:.0%}, storm {ws.p_storm:.0%}.",
+            f"Each run: {settings.scenario(seeds[0]).describe()}; 15-min steps."
+            + (" The official files are the BSM1 files shipped in plant/data/bsm1 (provenance in its README)."
+               if settings.official_influent else " The built-in BSM1-calibrated influent needs no files."),
+            (f"Weather label per {block.removeprefix('one draw per ')}: dry {ws.p_dry:.0%}, rain {ws.p_rain:.0%}, "
+             f"storm {ws.p_storm:.0%}; the operator changes its set-point with the label"
+             + (", so it holds the wet set-point over whole blocks whose influent is dry most of the time."
+                if ws.block_days > 1 else ".")),
             f"Seeds {', '.join(map(str, seeds))}: the seed sets the weather and the agents' exploration; every "
             "arm of a seed sees the same weather and influent."]),
         (f"Operation cost (the agent's reward), form: {cost.form}", [
             f"Energy (BSM1 aeration, pumping and mixing energy) at {cost.price_energy_EUR_kWh:g} EUR/kWh, sludge "
             f"at {cost.price_sludge_EUR_kg:g} EUR/kg SS, effluent fines:"] + fines + [
-            ("Sludge from mass flows (TSS_w Q_w + TSS_e Q_e)." if cost.form == "consistent" else
-             "The authors' form: fines / 10, sludge from concentrations.")
+            f"Form {cost.form}: {COST_FORMS[cost.form]}."
             + " Each 15-min step is charged the trapezoid of its start and end cost rates."]),
         ("Operator and agent", [
             "Operator: DO set-point " + ", ".join(f"{v:.2f} g/m3 in {w}" for w, v in op.setpoints_g_m3.items())
             + " weather; the only controller that sees the weather."]
-         + ([f"ITPI agent: state (NH4, O2) of tank {agent.tank}, actions {agent.actions_g_m3} g/m3, "
+         + ([f"ITPI agent: state {agent.location.description} ({', '.join(agent.signals)}), "
+             f"actions {agent.actions_g_m3} g/m3, "
              f"Q(s, a) = sum_(i,j<=2) alpha_ij[a] (NH4/{agent.nh4_scale_g_m3:g})^i (O2/{agent.o2_scale_g_m3:g})^j "
              f"(9 weights per action, start at 0), off-policy Q-learning with gamma = {agent.gamma}, normalised "
              f"LMS step {agent.step:g}, epsilon-greedy exploration {agent.epsilon:g} after the instruction, "
@@ -120,6 +129,7 @@ def setup_sections(settings: StudySettings, seeds: list, store: Store, command: 
              + ", ".join(f"{v:.2f}" for v in agent.operator.setpoints_g_m3.values()) + " g/m3."]
             if agent is not None else [])
          + [f"Beyond the paper: {a}." for a in arms]),
+        ("Departures from the authors' public model that remain", paper_departures(settings)),
         ("Provenance", [f"Built from commit {git_commit()}" + (f"; {command}" if command else "") + ".",
                         f"Every number in this report is computed from the stored runs in {shown(store.root)} "
                         f"(study key {settings_key(settings)[:12]}; each run stored under the hash of its whole "
@@ -143,13 +153,31 @@ def table_rows(rows: list[dict]) -> tuple[list, list]:
     columns = ["arm", "total cost\n[kEUR]", "saving\n[kEUR]", "saving\n[%]",
                "saving,\n2nd half\n[kEUR]", "energy\n[kEUR]", "sludge\n[kEUR]", "fines\n[kEUR]",
                "EQI\n[kg PU/d]", f"S_NH > {_LIMITS['S_NH']:g}\n[% time]", f"N_tot > {_LIMITS['N_tot']:g}\n[% time]",
-               "mean DO s.p.\n[g/m3]"]
+               "mean DO s.p.\n[g/m3]", "shares\nE/S/F\n[%]"]
     body = [[r["label"], _fmt(r["total_cost_kEUR"]), _fmt(r["saving_kEUR"], 1, True),
              _fmt(r["saving_percent"], 2, True), _fmt(r["saving_year2_kEUR"], 1, True),
              _fmt(r["energy_kEUR"]), _fmt(r["sludge_kEUR"]), _fmt(r["fines_kEUR"]), _fmt(r["EQI_kgPU_d"], 0),
              _fmt(r["S_NH_violation_percent"], 1), _fmt(r["N_tot_violation_percent"], 1),
-             _fmt(r["mean_DO_setpoint_g_m3"], 2)] for r in rows]
+             _fmt(r["mean_DO_setpoint_g_m3"], 2),
+             "/".join(f"{r[f'{k}_share_percent'][0]:.0f}" for k in ("energy", "sludge", "fines"))] for r in rows]
     return columns, body
+
+
+def policy_lines(summary: list[dict]) -> list[str]:
+    """The policy analysis as report lines, one per agent and snapshot."""
+    if not summary:
+        return ["No agent with stored policy snapshots in this study."]
+    lines = ["At the states each agent visited in the period before each snapshot (all seeds pooled): the median "
+             "spread of its Q-values over the actions, against the standard deviation of its TD error in that "
+             "period; the share of states whose greedy action changes when NH4 is set to its median (O2 kept); "
+             "and the share of states at which each action is greedy."]
+    for r in summary:
+        ratio = r["q_spread_EUR"] / r["td_sd_EUR"] if r["td_sd_EUR"] > 0 else float("nan")
+        lines.append(f"{r['label']}, days {r['from_d']:g}-{r['t_d']:g}: Q spread {r['q_spread_EUR']:.3g} EUR vs TD "
+                     f"error sd {r['td_sd_EUR']:.3g} EUR (ratio {ratio:.2g}); acts on NH4 at "
+                     f"{r['nh4_sensitive_percent']:.0f} % of states; greedy actions "
+                     + "/".join(f"{x:.0f}" for x in r["actions_percent"]) + " %.")
+    return lines
 
 
 def write_report(pdf, study: dict, rows: list[dict], figs: dict, settings: StudySettings, seeds: list,
@@ -164,13 +192,16 @@ def write_report(pdf, study: dict, rows: list[dict], figs: dict, settings: Study
         "Saving: operator's cost minus the arm's (positive = cheaper than the operator), per seed, then "
         f"averaged. EQI and violation times are BSM1 criteria over the whole {days} days (15-min samples), with "
         "the BSM1 effluent limits.",
-        f"Cost form: {settings.cost.form}. The same data as {shown(table_path)}."])
+        f"Cost form: {settings.cost.form} ({COST_FORMS[settings.cost.form]}). Shares: energy / sludge / fines "
+        f"in the arm's total cost. The same data as {shown(table_path)}."])
     agent = settings.agent_settings()
     fnd = findings(study, days)
     learned = behaviour(study, days, agent.actions_g_m3) if agent is not None else []
     text_page(pdf, "Our findings beside the paper's", [
         (f"{k + 1}. {f['status'].upper()}", [f"Paper: {f['paper']}", f"Ours: {f['ours']}"])
         for k, f in enumerate(fnd)] + [("What the agents learned (beyond the paper)", learned)] + [
+        ("Does the agent act on NH4? (the paper's Fig. 9 question; figure: greedy policy maps)",
+         policy_lines(policy_summary(study, settings)))] + [
         ("How to read these", [
             "Reproduced / partly / not reproduced is decided by the code from the numbers shown, with the rule "
             "in experiments/instruction_time/analysis.py (findings); 'partly' means the direction holds on the "
@@ -178,4 +209,4 @@ def write_report(pdf, study: dict, rows: list[dict], figs: dict, settings: Study
             _noise_line(rows)])], fontsize=9.0, width_chars=100)
 
 
-__all__ = ["plot", "setup_sections", "table_rows", "write_report"]
+__all__ = ["plot", "setup_sections", "table_rows", "policy_lines", "write_report"]

@@ -43,6 +43,10 @@ def load_study(settings: StudySettings, store: Store, seeds=None) -> dict:
         d["DO_setpoint"] = np.stack([r.trace("DO5_setpoint_g_m3")[:-1] for r in runs])
         d["S_NH5"] = np.stack([r.trace("tank5.S_NH")[:-1] for r in runs])
         d["S_O5"] = np.stack([r.trace("tank5.S_O")[:-1] for r in runs])
+        d["traces"] = {name: np.stack([r.trace(name)[:-1] for r in runs]) for name in settings.traces_of(arm)}
+        if all("td_error_EUR" in r.infos for r in runs):
+            d["td_error_EUR"] = np.stack([r.infos["td_error_EUR"] for r in runs])
+        d["snapshots"] = [r.meta.get("controller_snapshots") or {} for r in runs]
         d["weather"] = np.stack([np.array([WEATHER_CODE[w] for w in r.weather[:-1]], np.int8) for r in runs])
         d["summary"] = [_summary(r.meta["evaluation"]) for r in runs]
         d["run_settings"] = [r.meta["settings"] for r in runs]

@@ -14,25 +14,25 @@ from dataclasses import dataclass
 from controllers.itpi import ITPISettings
 from controllers.operator import OperatorSettings
 from controllers.registry import ControllerSpec, spec
-from plant.cost import CostParameters
+from plant.cost import COST_FORMS, CostParameters
+from plant.influent import OFFICIAL_DATA_DIR
 from plant.scenarios import RandomWeather
 from plant.system import PlantSetup
 from plant.weather import WeatherSettings
 
-from ..runs import RunSettings, SteadyStart
+from ..runs import DEFAULT_TRACES, RunSettings, SteadyStart
 
 INSTRUCTION_DAYS = (0, 30, 90, 180, 270, 365)
 PAPER_ARMS = tuple(f"itpi_{d}d" for d in INSTRUCTION_DAYS) + ("operator",)
 BASELINE_SETPOINTS_G_M3 = (1.20, 1.85)  # beyond the paper: what the agents' choices are worth
 BASELINE_ARMS = tuple(f"fixed_{sp:.2f}" for sp in BASELINE_SETPOINTS_G_M3)
 DEFAULT_ARMS = PAPER_ARMS + BASELINE_ARMS
-COST_FORMS = ("consistent", "authors")
 
 
 def cost_of_form(form: str) -> CostParameters:
     if form not in COST_FORMS:
         raise ValueError(f"instruction_time: cost form {form!r} unknown; expected one of {list(COST_FORMS)}")
-    return CostParameters() if form == "consistent" else CostParameters.authors()
+    return CostParameters.of_form(form)
 
 
 def itpi_arm(days: float) -> str:
@@ -78,7 +78,12 @@ class StudySettings:
     (parameters, loop tunings, integrator).  cost: ``CostParameters`` (the agent's reward and the
     cost reported).  weather: ``WeatherSettings`` of the random weather.  start_do_setpoint_g_m3:
     the DO set-point of the steady state every run starts from [g O2/m3], on the mean influent of
-    the first ``start_mean_days`` [d]."""
+    the first ``start_mean_days`` [d].  official_influent: the weather blocks are the official BSM1
+    files shipped with the package (``plant.influent.OFFICIAL_DATA_DIR``; 14-day blocks), else the
+    built-in influent.  warmup_constant_d, warmup_dry_d: the warm-up [d] on the official constant,
+    then dry influent that the ``days`` start with (the random weather follows it).
+    snapshot_every_d: a learning agent's state is kept every this many days [d] (0: never).
+    preset: the name of the preset these settings came from, for reports (``presets.py``)."""
 
     days: int = 730
     seeds: int = 5
@@ -88,6 +93,11 @@ class StudySettings:
     weather: WeatherSettings = WeatherSettings()
     start_do_setpoint_g_m3: float = 1.2
     start_mean_days: float = 7.0
+    official_influent: bool = False
+    warmup_constant_d: int = 0
+    warmup_dry_d: int = 0
+    snapshot_every_d: int = 365
+    preset: str = "daily"
 
     def __post_init__(self):
         if not (isinstance(self.days, int) and self.days >= 1):
@@ -108,6 +118,13 @@ class StudySettings:
                     f"instruction_time: arm {name!r} instructs for {obj.instruction_time_d:g} d, longer than the "
                     f"run ({self.days} d); choose --days >= {obj.instruction_time_d:g} or leave that arm out "
                     "with --settings")
+        if self.official_influent and self.weather.block_days != 14:
+            raise ValueError("StudySettings: with official_influent each weather block is one whole 14-day BSM1 file; "
+                             f"set weather.block_days = 14 (got {self.weather.block_days})")
+        if not (isinstance(self.snapshot_every_d, int) and self.snapshot_every_d >= 0):
+            raise ValueError(f"StudySettings.snapshot_every_d must be an integer >= 0 days, "
+                             f"got {self.snapshot_every_d!r}")
+        self.scenario(0)  # the weather and its warm-up are checked here, before any work
 
     @property
     def arm_names(self) -> tuple:
@@ -116,12 +133,35 @@ class StudySettings:
     def spec_of(self, arm: str) -> ControllerSpec:
         return dict(self.arms)[arm]
 
+    @property
+    def warmup_d(self) -> int:
+        """The warm-up before the random weather [d]."""
+        return self.warmup_constant_d + self.warmup_dry_d
+
     def scenario(self, seed: int) -> RandomWeather:
-        return RandomWeather(self.days, seed, self.weather)
+        return RandomWeather(self.days, seed, self.weather,
+                             official_dir=str(OFFICIAL_DATA_DIR) if self.official_influent else None,
+                             warmup_constant_d=self.warmup_constant_d, warmup_dry_d=self.warmup_dry_d)
+
+    @property
+    def snapshot_days(self) -> tuple:
+        """When a learning agent's state is kept [d]: every ``snapshot_every_d`` days, and at the end."""
+        if not self.snapshot_every_d:
+            return ()
+        return tuple(sorted(set(range(self.snapshot_every_d, self.days + 1, self.snapshot_every_d)) | {self.days}))
+
+    def traces_of(self, arm: str) -> tuple:
+        """The series kept for an arm: the default ones and, for an agent, its state signals (so that
+        a baseline's run does not depend on where the agents read their state)."""
+        obj = self.spec_of(arm).settings_object()
+        extra = obj.signals if isinstance(obj, ITPISettings) else ()
+        return DEFAULT_TRACES + tuple(n for n in extra if n not in DEFAULT_TRACES)
 
     def run_settings(self, arm: str, seed: int) -> RunSettings:
+        learns = isinstance(self.spec_of(arm).settings_object(), ITPISettings)
         return RunSettings(self.plant, self.scenario(seed), self.spec_of(arm), self.cost,
                            SteadyStart(self.start_do_setpoint_g_m3, self.start_mean_days), seed=seed,
+                           traces=self.traces_of(arm), snapshot_days=self.snapshot_days if learns else (),
                            label=f"{arm}_seed{seed}")
 
     def all_runs(self) -> list:
