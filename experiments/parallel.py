@@ -1,9 +1,25 @@
-"""Runs of a study on the available cores, stored as each finishes, with one progress bar (ETA).
+"""Runs of a study on the available cores or a Dask cluster, stored as each finishes, with one
+progress bar (ETA).
 
 ``run_all(store, runs)`` makes every ``RunSettings`` that the store does not hold yet and stores it
 the moment it finishes, so an interrupted study resumes where it stopped, losing at most the runs in
 progress. The runs go to any ``concurrent.futures.Executor`` (default: a local process pool of
-``workers`` processes; one worker runs them in this process).
+``workers`` processes; one worker runs them in this process), e.g. ``DaskExecutor`` (a Dask cluster).
+
+Who writes the store:
+- our own process pool: each worker writes its run into the store (all on this machine);
+- an executor given by the caller (Dask, or any other): the worker *returns* the run's result and
+  this process writes it into the store. Workers on other machines so need no shared folder, only
+  the same installed package; the runs a run builds on (its start state ``FromRun``, its teacher
+  ``trained_by``) are read from the store here and sent with it, and any of those not stored yet is
+  made in the worker's memory, never written on the worker's machine.
+
+Progress: workers of our own pool report through a multiprocessing queue; an executor may offer
+``progress_channel()`` -> a channel with ``sink`` (picklable: workers ``sink.put((job, steps))``),
+``drain()`` (the reports so far, collected here) and ``close()``; ``DaskExecutor`` does, through
+Dask's event topics (fire-and-forget messages: a report never blocks a run). Without one the bar
+moves per finished run. A Dask worker runs one run at a time per process (a lock), since one process's
+simulator is not shared between threads: start workers with ``--nthreads 1``.
 
 Fail-safe:
 - Ctrl-C (SIGINT to this process or its process group) or an error in one run cancels the queued
@@ -14,11 +30,14 @@ Fail-safe:
 """
 from __future__ import annotations
 
+import collections
 import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
+import uuid
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from queue import Empty
 
@@ -26,7 +45,8 @@ from tqdm import tqdm
 
 from plant.influent import STEPS_PER_DAY
 
-from .runs import execute
+from .runs import FromRun, execute
+from .store import settings_key
 
 PROGRESS_EVERY_STEPS = STEPS_PER_DAY * 5  # a worker reports every 5 simulated days
 
@@ -117,6 +137,60 @@ class _Job:
         return index
 
 
+class _Given:
+    """The store as a worker away from it sees it: the runs sent with the job (by key); any other
+    run asked for is made here, kept in memory for this job, never written."""
+
+    def __init__(self, results: dict):
+        self.results = dict(results)
+
+    def load(self, settings):
+        return self.results.get(settings_key(settings))
+
+    def has(self, settings) -> bool:
+        return settings_key(settings) in self.results
+
+    def get_or_run(self, settings, run, **kwargs):
+        key = settings_key(settings)
+        if key not in self.results:
+            self.results[key] = run(settings, **kwargs)
+        return self.results[key]
+
+
+_RUN_LOCK = threading.Lock()  # one run at a time per worker process (threads would share its simulator)
+
+
+class _RemoteJob:
+    """Picklable: make one run on an executor's worker and return (job index, result) to the caller,
+    who stores it. ``given``: {key: result} of the runs it builds on."""
+
+    def __init__(self, weight: float, given: dict):
+        self.weight, self.given = weight, given
+
+    def __call__(self, index, rs, queue=None):
+        def on_step(k, n):
+            if queue is not None and (k % PROGRESS_EVERY_STEPS == 0):
+                queue.put((index, k * self.weight))
+
+        with _RUN_LOCK:
+            return index, execute(rs, store=_Given(self.given), on_step=on_step)
+
+
+def _prerequisites(store, rs, out: dict) -> dict:
+    """{key: stored result} of the runs ``rs`` builds on (its start run, its teacher), read from the
+    store; for one not stored, the runs it builds on in turn (the worker makes it)."""
+    prior_runs = (rs.start.run if isinstance(rs.start, FromRun) else None, rs.trained_by)
+    for prior in prior_runs:
+        if prior is None or settings_key(prior) in out:
+            continue
+        res = store.load(prior)
+        if res is not None:
+            out[settings_key(prior)] = res
+        else:
+            _prerequisites(store, prior, out)
+    return out
+
+
 def _steps(rs) -> int:
     """The steps a run will take, for the progress bar (without building its influent)."""
     return int(round((rs.days if rs.days is not None else rs.scenario.duration_d) * STEPS_PER_DAY))
@@ -127,8 +201,9 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
     """Make and store every run of ``runs`` not in ``store``; returns {run: stored path}.
 
     ``weights``: relative cost of one step per run (e.g. an NMPC step costs ~500 plant steps), for an
-    ETA that means something. ``executor``: any Executor (e.g. a Dask client's); default a process
-    pool of ``workers`` processes, or this process for one worker.
+    ETA that means something. ``executor``: any Executor (e.g. ``DaskExecutor``), whose workers
+    return the results to be stored here; default a process pool of ``workers`` processes (they
+    store the runs themselves), or this process for one worker.
     """
     n_workers = check_workers(workers)
     store.check_writable()
@@ -166,8 +241,17 @@ class _Direct:
 def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> None:
     own = executor is None
     queue = multiprocessing.get_context().Queue() if own else None
-    pool = executor or ProcessPoolExecutor(max_workers=n_workers, initializer=_init_worker, initargs=(queue,))
-    futures = {pool.submit(_Job(store, w[i]), i, rs): i for i, rs in enumerate(todo)}
+    if own:
+        pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_init_worker, initargs=(queue,))
+        futures = {pool.submit(_Job(store, w[i]), i, rs): i for i, rs in enumerate(todo)}
+        channel = drain = None
+    else:
+        pool = executor
+        open_channel = getattr(executor, "progress_channel", None)
+        channel = open_channel() if callable(open_channel) else None
+        drain = channel.drain if channel is not None else None
+        futures = {pool.submit(_RemoteJob(w[i], _prerequisites(store, rs, {})), i, rs,
+                               channel.sink if channel is not None else None): i for i, rs in enumerate(todo)}
     pending = set(futures)
     try:
         while pending:
@@ -177,10 +261,19 @@ def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> None:
                     bar.report(*queue.get_nowait())
                 except Empty:
                     break
+            for item in drain() if drain is not None else ():
+                bar.report(*item)
+            failed = None
             for f in finished:
                 i = futures[f]
-                f.result()  # re-raises a run's error here: the finally below cancels the rest
+                if f.exception() is not None:
+                    failed = failed or f
+                    continue
+                if not own:
+                    store.save(todo[i], f.result()[1])  # the worker returned the result: stored here, now
                 bar.report(i, steps[i] * w[i])
+            if failed is not None:
+                failed.result()  # re-raises the run's error here (the others finished are stored): the rest cancelled
     except BaseException:
         for f in pending:
             f.cancel()
@@ -190,6 +283,8 @@ def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> None:
     finally:
         if own:
             pool.shutdown(wait=True, cancel_futures=True)
+        elif channel is not None:
+            channel.close()
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
@@ -204,4 +299,118 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
         p.join(max(0.0, deadline - time.monotonic()))
 
 
-__all__ = ["run_all", "available_cores", "check_workers", "Progress"]
+class _TopicSink:
+    """Picklable: a Dask worker's progress reports, as events on a topic (sent in the background,
+    never blocking the run)."""
+
+    def __init__(self, topic: str):
+        self.topic = topic
+
+    def put(self, item) -> None:
+        from distributed import get_worker
+        try:
+            worker = get_worker()
+        except ValueError:  # not on a Dask worker (e.g. a test calling the job directly): no report
+            return
+        worker.log_event(self.topic, [int(item[0]), float(item[1])])
+
+
+class _TopicChannel:
+    """Progress of Dask workers: they log events on a topic of their own (``sink``), this process
+    collects them (``drain()``: the (job, weighted steps) reports since the last call)."""
+
+    def __init__(self, client):
+        self.client, self.topic = client, f"wwtp-bench-progress-{uuid.uuid4().hex}"
+        self.sink = _TopicSink(self.topic)
+        self._events: collections.deque = collections.deque()
+        client.subscribe_topic(self.topic, lambda event: self._events.append(tuple(event[1])))
+
+    def drain(self) -> list:
+        out = []
+        while self._events:
+            out.append(self._events.popleft())
+        return out
+
+    def close(self) -> None:
+        try:
+            self.client.unsubscribe_topic(self.topic)
+        except Exception:  # the client already closed: nothing to unsubscribe
+            pass
+
+
+DASK_CONNECT_TIMEOUT_S = 5.0
+
+
+class DaskExecutor(Executor):
+    """The runs on a Dask cluster, as a ``concurrent.futures.Executor`` for ``run_all``.
+
+    ``target``: 'local' (a ``LocalCluster`` on this machine: ``workers`` processes of one thread
+    each, default all cores), the address of a running scheduler ('tcp://host:8786', 'host:8786'),
+    or a ``distributed.Client``. An address that does not answer within ``connect_timeout_s`` [s]
+    raises ConnectionError naming it. ``close()`` (also at exit, and ``shutdown``) closes the client
+    and a cluster it started; a client given to it is left open. Progress reaches the bar through
+    Dask's event topics (``progress_channel``).
+    """
+
+    def __init__(self, target="local", *, workers: int | None = None,
+                 connect_timeout_s: float = DASK_CONNECT_TIMEOUT_S):
+        try:
+            import distributed
+        except ImportError:
+            raise ImportError("Dask is not installed: pip install 'wwtp-bench[dask]' (dask[distributed])") from None
+        self.cluster, self._own_client = None, True
+        if isinstance(target, distributed.Client):
+            self.client, self._own_client, self.address = target, False, target.scheduler.address
+        elif target == "local":
+            self.cluster = distributed.LocalCluster(n_workers=check_workers(workers), threads_per_worker=1,
+                                                    processes=True, dashboard_address=":0")  # any free port
+            self.client, self.address = distributed.Client(self.cluster), self.cluster.scheduler_address
+        elif isinstance(target, str) and target.strip():
+            if workers is not None:
+                raise ValueError(f"workers={workers}: the size of the cluster at {target} is set by its workers "
+                                 "(dask worker ... --nworkers N); give workers only for 'local'")
+            self.address = target.strip()
+            try:
+                self.client = distributed.Client(self.address, timeout=connect_timeout_s)
+            except Exception as exc:  # refused, unresolvable, timed out, not a Dask scheduler
+                raise ConnectionError(f"no Dask scheduler answered at {self.address} within {connect_timeout_s:g} s "
+                                      f"({type(exc).__name__}: {str(exc)[:200]}); start one with `dask scheduler` "
+                                      "and give the address it prints") from None
+        else:
+            raise ValueError(f"Dask target must be 'local', a scheduler address or a distributed.Client, "
+                             f"got {target!r}")
+        self._executor = self.client.get_executor(pure=False)
+        self._closed = False
+        import atexit
+        atexit.register(self.close)
+
+    def threads_per_worker(self) -> dict:
+        """{worker address: threads} of the workers connected now."""
+        return {a: int(w.get("nthreads", 1)) for a, w in self.client.scheduler_info().get("workers", {}).items()}
+
+    def submit(self, fn, /, *args, **kwargs):
+        return self._executor.submit(fn, *args, **kwargs)
+
+    def progress_channel(self) -> _TopicChannel:
+        """The workers' progress reports as events on a new topic (``sink`` for them, ``drain()`` here)."""
+        return _TopicChannel(self.client)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        if cancel_futures or not wait:
+            self._executor.shutdown(wait=False)
+        self.close()
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._own_client:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+    def __repr__(self) -> str:
+        return f"DaskExecutor({self.address})"
+
+
+__all__ = ["run_all", "available_cores", "check_workers", "Progress", "DaskExecutor"]

@@ -33,6 +33,7 @@ from .paths import DATA, FIGURES, shown
 from .report import plt, save_figure
 from .runs import RunSettings, SteadyStart
 from .store import Store, StoreError
+from .study_cli import executor_from_args
 
 SETPOINTS_G_M3 = tuple(float(x) for x in np.round(np.arange(0.5, 3.0001, 0.125), 3))
 WEATHERS = ("dry", "rain", "storm")
@@ -124,11 +125,12 @@ def point_costs(res, eval_from_d: float) -> dict:
 
 
 def run(settings: SweepSettings = SweepSettings(), store: Store | None = None, *, workers: int | None = None,
-        progress: bool = True) -> dict:
-    """Make every run of the sweep the store lacks; returns the sweep (``load``)."""
+        progress: bool = True, executor=None) -> dict:
+    """Make every run of the sweep the store lacks (on ``executor`` if given, e.g. a Dask cluster's);
+    returns the sweep (``load``)."""
     store = store if store is not None else Store(STORE)
     runs = settings.runs()
-    run_all(store, list(runs.values()), workers=workers, progress=progress,
+    run_all(store, list(runs.values()), workers=workers, progress=progress, executor=executor,
             label=f"setpoint_sweep ({len(runs)} runs)")
     return load(settings, store)
 
@@ -227,6 +229,8 @@ def main(argv=None):
                     "default sweep and store, else beside the store)")
     ap.add_argument("--workers", type=int, default=None, help="parallel processes, 1..cores (default: cores)")
     ap.add_argument("--plot-only", action="store_true")
+    ap.add_argument("--dask", default=None, metavar="ADDRESS|local",
+                    help="run on a Dask cluster (a scheduler's address, or 'local'); results are stored here")
     args = ap.parse_args(argv)
     if args.data is not None and not Path(args.data).is_dir():
         ap.error(f"--data: {args.data} is not a folder (expected the official BSM1 influent files)")
@@ -234,12 +238,13 @@ def main(argv=None):
         check_workers(args.workers)
         settings = sweep_settings(args.data, tuple(w.strip() for w in args.weathers.split(",") if w.strip()))
         store = Store(args.store)
+        executor = None if args.plot_only else executor_from_args(args)
     except (ValueError, FileNotFoundError, StoreError) as exc:
         ap.error(str(exc))
     command = "python -m experiments.setpoint_sweep " + shlex.join(
         [a for a in (sys.argv[1:] if argv is None else argv) if a != "--plot-only"])
     if not args.plot_only:
-        run(settings, store, workers=args.workers)
+        run(settings, store, workers=args.workers, executor=executor)
     try:
         data = load(settings, store, command.strip())
     except FileNotFoundError as exc:

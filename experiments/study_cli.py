@@ -1,7 +1,11 @@
 """What every study's command line shares: the store and output options, settings given as
 KEY=VALUE items, where the outputs go by default, the output folder's check, and the run-then-report
 tail (run what the store lacks, Ctrl-C keeping the finished runs; then write the outputs from the
-store and print where they are)."""
+store and print where they are).
+
+``--dask ADDRESS|local`` sends a study's runs to a Dask cluster (``executor_from_args``); the
+connection is made, and an unreachable address refused, before any work, so nothing stored is
+touched by a failed connection."""
 from __future__ import annotations
 
 import dataclasses
@@ -30,6 +34,38 @@ def add_store_options(ap, default_store: Path) -> None:
                          "store; otherwise a folder beside the store named by the settings)")
     ap.add_argument("--plot-only", action="store_true", help="only write the outputs from the stored runs")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--dask", default=None, metavar="ADDRESS|local",
+                    help="run on a Dask cluster: the address of a running scheduler (e.g. tcp://host:8786, from "
+                         "`dask scheduler`) or 'local' for a LocalCluster on this machine (--workers processes); "
+                         "the results come back here and are stored in --store")
+
+
+def executor_from_args(args, *, connect_timeout_s: float | None = None):
+    """The executor of ``--dask`` (a ``experiments.parallel.DaskExecutor``), or None without it (the
+    local process pool). Refuses at once, as ValueError naming the option: an unreachable address
+    (within ``connect_timeout_s`` [s], default ``DASK_CONNECT_TIMEOUT_S``), Dask not installed,
+    ``--workers`` with an address (a cluster's size is set by its workers). Notes on stderr: no worker
+    connected yet, workers with more than one thread (they run one run at a time per process)."""
+    target = getattr(args, "dask", None)
+    if target is None:
+        return None
+    from .parallel import DASK_CONNECT_TIMEOUT_S, DaskExecutor
+    workers = getattr(args, "workers", None)
+    try:
+        if target != "local" and workers is not None:
+            raise ValueError(f"--workers {workers} sets the processes of this machine; a cluster's size is set by "
+                             "its workers (dask worker ADDRESS --nworkers N --nthreads 1)")
+        executor = DaskExecutor(target, workers=workers, connect_timeout_s=connect_timeout_s or DASK_CONNECT_TIMEOUT_S)
+    except (ImportError, ConnectionError, ValueError, TypeError, OSError) as exc:
+        raise ValueError(f"--dask {target}: {exc}") from None
+    threads = executor.threads_per_worker()
+    if not threads:
+        sys.stderr.write(f"--dask {executor.address}: no worker connected yet; the runs wait for workers "
+                         f"(dask worker {executor.address} --nthreads 1)\n")
+    elif max(threads.values()) > 1:
+        sys.stderr.write(f"--dask {executor.address}: some workers have several threads; each runs one run at a time "
+                         "(start them with --nthreads 1 and --nworkers N instead)\n")
+    return executor
 
 
 def cli_value(v):
@@ -125,4 +161,5 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
     return outputs
 
 
-__all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "replaced", "run_then_report"]
+__all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "executor_from_args", "replaced",
+           "run_then_report"]

@@ -146,6 +146,105 @@ class SimulationResult:
         return res
 
 
+class Stepping:
+    """The simulation loop one decision interval at a time: what ``simulate`` runs, open for callers
+    that decide from outside (a Gymnasium environment, an interactive session).
+
+    ``observation()`` is what a controller would see now; ``advance(operation, info)`` applies the
+    operation for the next decision interval (``decision_every`` steps, fewer at the end) and
+    returns that interval's summed step summary (or None without a summary); ``result(meta)`` is the
+    ``SimulationResult`` of the steps made so far. Arguments as for ``simulate``. Design choice:
+    ``simulate`` is this class driven by a controller, so a run made step by step from outside is
+    the same arithmetic, in the same order, as a run of ``simulate``.
+    """
+
+    def __init__(self, sim: Simulator, influent: Influent, x0: np.ndarray, *, n_steps: int | None = None,
+                 decision_every: int = 1, step_summary=None, on_step=None):
+        if decision_every < 1:
+            raise ValueError(f"simulate: decision_every must be >= 1, got {decision_every}")
+        x0 = np.asarray(x0, float).ravel()
+        if x0.size != sim.f.size1_in(0):
+            raise ValueError(f"simulate: x0 must have {sim.f.size1_in(0)} entries (system state), got {x0.size}")
+        dt = influent.dt_d
+        n = len(influent) if n_steps is None else int(n_steps)
+        if n < 1:
+            raise ValueError(f"simulate: n_steps must be >= 1, got {n}")
+        if n > len(influent):  # the last sample may be held over the last step, no further
+            raise ValueError(f"simulate: the influent {influent.source!r} has {len(influent)} samples "
+                             f"({(len(influent) - 1) * dt:g} d from t = {influent.t_d[0]:g} d); the run needs {n} "
+                             f"steps ({n * dt:g} d): give a longer influent or fewer steps")
+        idx = np.minimum(np.arange(n + 1), len(influent) - 1)
+        self.sim, self.influent, self.dt_d, self.n_steps = sim, influent, dt, n
+        self.decision_every, self.step_summary, self.on_step = decision_every, step_summary, on_step
+        self.D = influent.data[idx]
+        self.weather = None if influent.weather is None else tuple(influent.weather[i] for i in idx)
+        self.t = influent.t_d[0] + dt * np.arange(n + 1)
+        self.X = np.empty((n + 1, x0.size))
+        self.OPS = np.empty((n + 1, N_OPERATION))
+        self.X[0] = x0
+        self.infos: dict = {}
+        self.steps: dict = {}
+        self.k = 0  # steps made
+        self.last_interval: dict | None = None  # the summary of the decision interval just finished
+        self._op_vec = None
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.n_steps
+
+    def observation(self) -> Observation:
+        """What a controller sees at the current decision time."""
+        k = self.k
+        return Observation(self.t[k], self.X[k], self.D[k], None if self.weather is None else self.weather[k],
+                           self.last_interval)
+
+    def advance(self, operation: Operation, info: dict | None = None) -> dict | None:
+        """Apply ``operation`` over the next decision interval; record the numbers of ``info`` at
+        this decision; return the interval's summed step summary (None without a summary)."""
+        if self.done:
+            raise RuntimeError(f"simulate: the run is over (all {self.n_steps} steps made)")
+        if not isinstance(operation, Operation):
+            raise TypeError(f"the decision is {type(operation).__name__}, expected an Operation")
+        n, k0 = self.n_steps, self.k
+        op_vec = self._op_vec = operation.vector()
+        for key, val in (info or {}).items():
+            if isinstance(val, (int, float, bool, np.integer, np.floating, np.bool_)):
+                self.infos.setdefault(key, np.full(n, np.nan))[k0] = float(val)
+        X, D, t, interval = self.X, self.D, self.t, None
+        for k in range(k0, min(n, k0 + self.decision_every)):
+            self.OPS[k] = op_vec
+            try:
+                X[k + 1] = self.sim.step(X[k], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k])
+            except PlantError as exc:
+                exc.partial = _result(self.sim, t[:k + 1], X[:k + 1], self.OPS[:k + 1], D[:k + 1],
+                                      None if self.weather is None else self.weather[:k + 1],
+                                      {key: v[:k] for key, v in self.infos.items()},
+                                      {key: v[:k] for key, v in self.steps.items()}, {})
+                raise
+            if self.step_summary is not None:
+                summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d)
+                for key, val in summary.items():
+                    self.steps.setdefault(key, np.full(n, np.nan))[k] = float(val)
+                # over a decision interval of several steps the controller sees the sum (e.g. its cost)
+                interval = dict(summary) if interval is None else {key: interval[key] + float(val)
+                                                                    for key, val in summary.items()}
+            self.k = k + 1
+            if self.on_step is not None:
+                self.on_step(k + 1, n)
+        self.last_interval = interval
+        return interval
+
+    def result(self, meta: dict | None = None) -> SimulationResult:
+        """The result of the steps made so far (all of them once ``done``)."""
+        k = self.k
+        ops = self.OPS[:k + 1].copy()
+        ops[k] = self._op_vec
+        return _result(self.sim, self.t[:k + 1], self.X[:k + 1], ops, self.D[:k + 1],
+                       None if self.weather is None else self.weather[:k + 1],
+                       {key: v[:k] for key, v in self.infos.items()},
+                       {key: v[:k] for key, v in self.steps.items()}, dict(meta or {}))
+
+
 def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
              n_steps: int | None = None, decision_every: int = 1, seed: int | None = None,
              step_summary=None, on_step=None) -> SimulationResult:
@@ -158,70 +257,24 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     next ``obs.last_step`` (e.g. the operation cost of the interval, EUR). ``on_step(k_done, n)`` is
     called after every step (progress). The influent's
     last sample is held over the last step; ``n_steps`` (default: the number of influent samples) may
-    not exceed the samples.
+    not exceed the samples. The loop itself is ``Stepping``.
     """
-    if decision_every < 1:
-        raise ValueError(f"simulate: decision_every must be >= 1, got {decision_every}")
-    x0 = np.asarray(x0, float).ravel()
-    if x0.size != sim.f.size1_in(0):
-        raise ValueError(f"simulate: x0 must have {sim.f.size1_in(0)} entries (system state), got {x0.size}")
-    dt = influent.dt_d
-    n = len(influent) if n_steps is None else int(n_steps)
-    if n < 1:
-        raise ValueError(f"simulate: n_steps must be >= 1, got {n}")
-    if n > len(influent):  # the last sample may be held over the last step, no further
-        raise ValueError(f"simulate: the influent {influent.source!r} has {len(influent)} samples "
-                         f"({(len(influent) - 1) * dt:g} d from t = {influent.t_d[0]:g} d); the run needs {n} steps "
-                         f"({n * dt:g} d): give a longer influent or fewer steps")
-    idx = np.minimum(np.arange(n + 1), len(influent) - 1)
-    D = influent.data[idx]
-    weather = None if influent.weather is None else tuple(influent.weather[i] for i in idx)
-    t = influent.t_d[0] + dt * np.arange(n + 1)
-    X = np.empty((n + 1, x0.size))
-    OPS = np.empty((n + 1, N_OPERATION))
-    X[0] = x0
-    infos: dict = {}
-    steps: dict = {}
+    run = Stepping(sim, influent, x0, n_steps=n_steps, decision_every=decision_every, step_summary=step_summary,
+                   on_step=on_step)
     controller.reset(seed=seed)
-    op_vec, last, interval = None, None, None
-    for k in range(n):
-        if k % decision_every == 0:
-            last, interval = interval, None  # the summary of the decision interval just finished
-            obs = Observation(t[k], X[k], D[k], None if weather is None else weather[k], last)
-            t0 = time.perf_counter()
-            operation, info = controller.act(obs)
-            elapsed = time.perf_counter() - t0
-            if not isinstance(operation, Operation):
-                raise TypeError(f"controller {getattr(controller, 'name', controller)!r} returned "
-                                f"{type(operation).__name__}, expected an Operation")
-            op_vec = operation.vector()
-            info = dict(info, decision_time_s=elapsed)
-            for key, val in info.items():
-                if isinstance(val, (int, float, bool, np.integer, np.floating, np.bool_)):
-                    infos.setdefault(key, np.full(n, np.nan))[k] = float(val)
-        OPS[k] = op_vec
-        try:
-            X[k + 1] = sim.step(X[k], op_vec, D[k], D[k + 1], dt, t_d=t[k])
-        except PlantError as exc:
-            exc.partial = _result(sim, t[:k + 1], X[:k + 1], OPS[:k + 1], D[:k + 1],
-                                  None if weather is None else weather[:k + 1],
-                                  {key: v[:k] for key, v in infos.items()},
-                                  {key: v[:k] for key, v in steps.items()}, {})
-            raise
-        if step_summary is not None:
-            summary = step_summary(sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], dt)
-            for key, val in summary.items():
-                steps.setdefault(key, np.full(n, np.nan))[k] = float(val)
-            # over a decision interval of several steps the controller sees the sum (e.g. its cost)
-            interval = dict(summary) if interval is None else {key: interval[key] + float(val)
-                                                                for key, val in summary.items()}
-        if on_step is not None:
-            on_step(k + 1, n)
-    OPS[n] = op_vec
+    while not run.done:
+        obs = run.observation()
+        t0 = time.perf_counter()
+        operation, info = controller.act(obs)
+        elapsed = time.perf_counter() - t0
+        if not isinstance(operation, Operation):
+            raise TypeError(f"controller {getattr(controller, 'name', controller)!r} returned "
+                            f"{type(operation).__name__}, expected an Operation")
+        run.advance(operation, dict(info, decision_time_s=elapsed))
     meta = {"controller": getattr(controller, "name", type(controller).__name__),
             "influent": influent.source, "interpolation": sim.interpolation,
             "rtol": sim.rtol, "atol": sim.atol}
-    return _result(sim, t, X, OPS, D, weather, infos, steps, meta)
+    return run.result(meta)
 
 
 def _result(sim, t, X, OPS, D, weather, infos, steps, meta) -> SimulationResult:
@@ -263,4 +316,4 @@ def evaluate(sim: Simulator, result: SimulationResult, t_start_d: float, t_end_d
     return assess(inp, sim.params)
 
 
-__all__ = ["simulate", "SimulationResult", "evaluate", "stream_samples", "tss_inventory_kg"]
+__all__ = ["simulate", "Stepping", "SimulationResult", "evaluate", "stream_samples", "tss_inventory_kg"]

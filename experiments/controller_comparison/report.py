@@ -13,7 +13,7 @@ from pathlib import Path
 
 from controllers.operator import PAPER_SETPOINTS
 from controllers.registry import spec
-from plant.cost import COST_FORMS
+from plant.cost import COST_FORMS, cost_shares
 from plant.influent import STEPS_PER_DAY
 from plant.parameters import PlantParameters
 from plant.system import DEFAULT_CLOSED_LOOP
@@ -265,12 +265,14 @@ def table_rows(rows: list[dict]) -> tuple[list, list]:
     nh, nt = rows[0]["S_NH_limit_g_m3"], rows[0]["N_tot_limit_g_m3"]
     cols = ["scenario", "controller", "cost\n[EUR/d]", "energy\n[EUR/d]", "fines\n[EUR/d]", "OCI", "EQI\n[kg PU/d]",
             f"S_NH > {nh:g}\n[% time]", f"N_tot > {nt:g}\n[% time]", "KLa5\n[1/d]", "S_O,5\n[g/m3]",
-            "decision\nmedian [ms]", "decision\np95 [ms]", "fall-\nbacks"]
+            "decision\nmedian [ms]", "decision\np95 [ms]", "fall-\nbacks", "shares\nE/S/F\n[%]"]
     body = [[r["scenario_title"], r["label"], f"{r['cost_EUR_d']:.0f}", f"{r['energy_EUR_d']:.0f}",
              f"{r['fines_EUR_d']:.0f}", f"{r['OCI']:.0f}", f"{r['EQI_kgPU_d']:.0f}",
              f"{r['S_NH_violation_percent']:.1f}",
              f"{r['N_tot_violation_percent']:.1f}", f"{r['mean_KLa5_1_d']:.0f}", f"{r['mean_S_O5_g_m3']:.2f}",
-             f"{r['median_decision_ms']:.3g}", f"{r['p95_decision_ms']:.3g}", str(r["fallbacks"])] for r in rows]
+             f"{r['median_decision_ms']:.3g}", f"{r['p95_decision_ms']:.3g}", str(r["fallbacks"]),
+             "/".join(f"{100 * v:.0f}" for v in cost_shares(r["energy_EUR_d"], r["sludge_EUR_d"],
+                                                            r["fines_EUR_d"]).values())] for r in rows]
     return cols, body
 
 
@@ -310,7 +312,7 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
         days = sorted({f"{r['days']:g}" for r in rows})
         for k in range(0, len(body), per_page):
             table_page(pdf, "Per scenario: cost, quality, computation", cols, body[k:k + per_page], fontsize=7.2,
-                       col_widths=[0.08, 0.13] + [0.0649] * 12,
+                       col_widths=[0.08, 0.12] + [0.0615] * 13,
                        notes=[f"Costs are means per day over the evaluated window ({' / '.join(days)} d of "
                               f"{STEPS_PER_DAY} steps); OCI, EQI and violation times as BSM1 over the window.",
                               "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision; "

@@ -16,7 +16,7 @@ from plant.cost import COST_FORMS
 from ..parallel import check_workers
 from ..paths import DATA
 from ..store import Store, StoreError
-from ..study_cli import add_store_options, check_writable, replaced, run_then_report
+from ..study_cli import add_store_options, check_writable, executor_from_args, replaced, run_then_report
 from ..study_cli import default_out as study_default_out
 from .presets import PRESETS, preset
 from .report import plot
@@ -107,12 +107,14 @@ def main(argv=None) -> dict:
         store = Store(args.store)
         out = args.out or default_out(settings, args.store)
         check_writable(out)  # the output folder too, before any work (made when the outputs are written)
+        executor = None if args.plot_only else executor_from_args(args)  # --dask: connects here, or fails
     except (ValueError, TypeError, StoreError) as exc:
         ap.error(str(exc))
     command = "python -m experiments.instruction_time " + " ".join(
         shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     outputs = run_then_report(
-        ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress),
+        ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress,
+                            executor=executor),
         plot=lambda: plot(settings, store, out, command=command.strip()), store=store, plot_only=args.plot_only,
         missing=(MissingRunError,))
     return outputs

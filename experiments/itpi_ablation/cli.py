@@ -11,7 +11,7 @@ from ..instruction_time.cli import DEFAULT_STORE
 from ..instruction_time.run import MissingRunError
 from ..parallel import check_workers
 from ..store import Store, StoreError
-from ..study_cli import add_store_options, check_writable, run_then_report
+from ..study_cli import add_store_options, check_writable, executor_from_args, run_then_report
 from ..study_cli import default_out as study_default_out
 from .report import plot
 from .run import run, write_timing
@@ -68,13 +68,14 @@ def main(argv=None) -> dict:
         store = Store(args.store)
         out = args.out or study_default_out(settings, AblationSettings(), args.store, DEFAULT_STORE)
         check_writable(out)
+        executor = None if args.plot_only else executor_from_args(args)  # --dask: connects here, or fails
     except (ValueError, TypeError, StoreError) as exc:
         ap.error(str(exc))
     command = "python -m experiments.itpi_ablation " + " ".join(
         shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
 
     def make():
-        wall = run(settings, store, workers=args.workers, progress=not args.no_progress)
+        wall = run(settings, store, workers=args.workers, progress=not args.no_progress, executor=executor)
         write_timing(Path(out) / "data" / "itpi_ablation" / "timing.json", wall, len(settings.all_runs()), args.workers)
 
     return run_then_report(ap, run=make, plot=lambda: plot(settings, store, out, command=command.strip()),

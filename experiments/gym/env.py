@@ -1,0 +1,325 @@
+"""``BSM1Env``: one episode of a study's plant as a Gymnasium environment.
+
+An episode with seed s is the study's run with seed s (``BSM1Env.run_settings``: the preset's
+``run_settings(arm, s)`` with the agent as the controller): its plant, cost, start state and random
+weather drawn with s, over its first ``days``; the agent decides the tank-5 DO set-point every
+``decision_interval_min``, the BSM1 default nitrate loop and the local PI loops doing the rest. It is
+stepped by the same loop as every study run (``plant.simulate.Stepping``, which ``simulate``
+drives), so an agent acting through the environment and the same agent run by ``simulate`` give the
+same numbers to the last digit.
+
+Options (keyword arguments of ``gymnasium.make``; any other name, or an invalid value, raises
+ValueError naming it):
+- ``preset``: a study preset name ('paper', ...; ``experiments.instruction_time.presets``) or a
+  ``StudySettings``: plant, weather, influent and cost form (default 'paper');
+- ``days``: episode length [d], whole 15-min steps: the episode is the first ``days`` of the preset's
+  run (default: all of it); note that a preset's warm-up (the 'paper' preset: 112 d of constant and
+  dry influent) is part of it, so short episodes on the weather need a preset without one ('daily');
+- ``decision_interval_min``: time between decisions [min], a multiple of the 15-min step;
+- ``signals``: system state names that form the observation (default the ITPI agent's, NH4 and O2
+  of its tank; the names are ``plant.system.SYSTEM_STATE_NAMES``);
+- ``action_space``: 'discrete' (index into ``setpoints_g_m3``, default the ITPI agent's DO
+  set-points) or 'box' (the DO set-point [g O2/m3] itself, clipped to ``setpoint_bounds_g_m3``,
+  default the NMPC's range);
+- ``observe_weather``: append the current weather label, one-hot (dry, rain, storm), to the
+  observation (default False: like the ITPI agent, the agent does not see it).
+
+Choices made here:
+- observation: one flat float64 ``Box`` (names in ``observation_names``), so any algorithm takes
+  it; float64 keeps the plant's values exact for the adapters; unbounded, since no state has a
+  guaranteed upper bound (Gymnasium's checker advises bounds: advice, not a failure);
+- reward: minus the operation cost of the decision interval [EUR] (the study's ``StepCost``, summed
+  over the interval's steps); ``info`` holds the cost terms (``energy_EUR``, ``sludge_EUR``,
+  ``fines_EUR``, ``cost_EUR``), the set-point applied, the time and weather, and the effluent quality
+  of the interval: the effluent quality ``EQ_kgPU`` [kg PU] (the BSM1 EQI weights, trapezoid over
+  the steps) and its mean rate ``EQ_kgPU_d``, and the effluent concentrations at the interval's end
+  [g/m3]; like the cost, the quality at both ends of a step is taken with the interval's operation;
+- an episode ends by time only: ``truncated`` at its end, ``terminated`` never (no failure state;
+  an integrator failure raises ``PlantError``);
+- ``reset(seed=s)`` reproduces the episode exactly (weather, start state, every number); without a
+  seed the episode's seed is drawn from the environment's generator and reported in ``info['seed']``;
+- the simulator is built once per plant and process (``PlantSetup.simulator``), so resets are cheap.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from controllers.itpi import ITPISettings
+from controllers.nmpc import NMPCSettings
+from controllers.registry import ControllerSpec, spec
+from plant.builtin_influent import WEATHER_TYPES
+from plant.components import N_COMP, N_PLANT_STATES
+from plant.control import Observation
+from plant.cost import StepCost
+from plant.evaluation import quality_variables
+from plant.influent import STEPS_PER_DAY
+from plant.parameters import EvaluationParameters
+from plant.simulate import Stepping
+from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX, SYSTEM_STATE_NAMES, Operation, map_rows
+
+from ..runs import RunSettings, start_state
+from . import ENV_ID
+
+STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
+DEFAULT_PRESET = "paper"
+OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
+           "setpoint_bounds_g_m3", "observe_weather", "render_mode")
+ACTION_KINDS = ("discrete", "box")
+EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
+
+
+def _bad(option: str, message: str) -> ValueError:
+    return ValueError(f"{ENV_ID} option {option}: {message}")
+
+
+def study_preset(preset):
+    """The ``StudySettings`` of a preset name (or a ``StudySettings`` as it is)."""
+    from ..instruction_time.settings import StudySettings
+    if isinstance(preset, StudySettings):
+        return preset
+    if not isinstance(preset, str):
+        raise _bad("preset", f"expected a preset name or a StudySettings, got {preset!r}")
+    try:
+        from ..instruction_time.presets import preset as find
+    except ModuleNotFoundError as exc:
+        if exc.name != "experiments.instruction_time.presets":
+            raise
+
+        def find(name):  # the presets module is not there yet: the paper's settings only
+            if name != DEFAULT_PRESET:
+                raise ValueError(f"unknown preset {name!r}; available: {DEFAULT_PRESET}") from None
+            return StudySettings()
+    try:
+        return find(preset)
+    except ValueError as exc:
+        raise _bad("preset", str(exc)) from None
+
+
+def agent_defaults(agent: ITPISettings | None = None) -> tuple[tuple, tuple]:
+    """(signals, DO set-points [g O2/m3]) of the ITPI agent ``agent`` (default settings if None)."""
+    agent = agent or ITPISettings()
+    signals = getattr(agent, "signals", None) or ("tank5.S_NH", "tank5.S_O")
+    return tuple(signals), tuple(float(a) for a in agent.actions_g_m3)
+
+
+class Interface:
+    """How the plant's observations and operations map to an environment's observation and action
+    vectors; no simulator needed (the adapters use it alone). Arguments are the environment's options
+    of the same names; ``base``: the operation whose tank-5 DO set-point the action sets."""
+
+    def __init__(self, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
+                 setpoint_bounds_g_m3=None, *, agent: ITPISettings | None = None,
+                 base: Operation = DEFAULT_CLOSED_LOOP):
+        default_signals, default_setpoints = agent_defaults(agent)
+        signals = default_signals if signals is None else ((signals,) if isinstance(signals, str) else signals)
+        try:
+            signals = tuple(signals)
+        except TypeError:
+            raise _bad("signals", f"expected state names, got {signals!r}") from None
+        if not signals:
+            raise _bad("signals", "give at least one state name")
+        unknown = [s for s in signals if not (isinstance(s, str) and s in SYSTEM_STATE_INDEX)]
+        if unknown:
+            raise _bad("signals", f"unknown state name(s) {unknown}; available: {', '.join(SYSTEM_STATE_NAMES)}")
+        if len(set(signals)) != len(signals):
+            raise _bad("signals", f"names repeat in {list(signals)}")
+        if not isinstance(observe_weather, (bool, np.bool_)):
+            raise _bad("observe_weather", f"expected True or False, got {observe_weather!r}")
+        if action_space not in ACTION_KINDS:
+            raise _bad("action_space", f"expected one of {list(ACTION_KINDS)}, got {action_space!r}")
+        self.signals, self.observe_weather, self.kind, self.base = signals, bool(observe_weather), action_space, base
+        self._index = np.array([SYSTEM_STATE_INDEX[s] for s in signals])
+        self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHER_TYPES) if observe_weather else ())
+        self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
+        self.setpoints_g_m3, self.bounds_g_m3 = (), None
+        if action_space == "discrete":
+            if setpoint_bounds_g_m3 is not None:
+                raise _bad("setpoint_bounds_g_m3", "is for action_space='box'; the discrete actions are "
+                           "setpoints_g_m3")
+            sps = default_setpoints if setpoints_g_m3 is None else setpoints_g_m3
+            try:
+                sps = tuple(float(x) for x in sps)
+            except (TypeError, ValueError):
+                raise _bad("setpoints_g_m3", f"expected DO set-points in g O2/m3, got {sps!r}") from None
+            if len(sps) < 1 or len(set(sps)) != len(sps) or not all(0 < x <= 8 for x in sps):
+                raise _bad("setpoints_g_m3", f"expected distinct DO set-points in (0, 8] g O2/m3, got {list(sps)}")
+            self.setpoints_g_m3 = sps
+            self.action_space = spaces.Discrete(len(sps))
+            self._ops = [base.with_do_setpoint(x) for x in sps]
+        else:
+            if setpoints_g_m3 is not None:
+                raise _bad("setpoints_g_m3", "is for action_space='discrete'; the box's range is setpoint_bounds_g_m3")
+            nmpc = NMPCSettings()
+            bounds = ((nmpc.setpoint_min_g_m3, nmpc.setpoint_max_g_m3) if setpoint_bounds_g_m3 is None
+                      else setpoint_bounds_g_m3)
+            try:
+                lo, hi = (float(x) for x in bounds)
+            except (TypeError, ValueError):
+                raise _bad("setpoint_bounds_g_m3", f"expected (low, high) in g O2/m3, got {bounds!r}") from None
+            if not 0 < lo < hi <= 8:
+                raise _bad("setpoint_bounds_g_m3", f"expected 0 < low < high <= 8 g O2/m3, got ({lo}, {hi})")
+            self.bounds_g_m3 = (lo, hi)
+            self.action_space = spaces.Box(lo, hi, (1,), np.float64)
+
+    def observe(self, obs: Observation) -> np.ndarray:
+        """The observation vector of a plant Observation (signals, then the weather one-hot)."""
+        vec = np.asarray(obs.state, float)[self._index]
+        if self.observe_weather:
+            if obs.weather not in WEATHER_TYPES:
+                raise ValueError(f"{ENV_ID}: observe_weather=True but the influent has no weather label here "
+                                 f"(got {obs.weather!r})")
+            vec = np.concatenate([vec, [1.0 if obs.weather == w else 0.0 for w in WEATHER_TYPES]])
+        return vec
+
+    def operation(self, action) -> tuple[Operation, float]:
+        """(Operation, DO set-point [g O2/m3]) of an action; an invalid action raises ValueError."""
+        if self.kind == "discrete":
+            a = np.asarray(action)
+            if a.ndim != 0 or not np.issubdtype(a.dtype, np.integer) or not 0 <= int(a) < len(self._ops):
+                raise ValueError(f"{ENV_ID}: action must be an integer 0..{len(self._ops) - 1} (index into "
+                                 f"setpoints_g_m3 {list(self.setpoints_g_m3)}), got {action!r}")
+            return self._ops[int(a)], self.setpoints_g_m3[int(a)]
+        a = np.asarray(action, float).reshape(-1)
+        if a.size != 1 or not np.isfinite(a[0]):
+            raise ValueError(f"{ENV_ID}: action must be one finite DO set-point [g O2/m3], got {action!r}")
+        sp = float(min(max(a[0], self.bounds_g_m3[0]), self.bounds_g_m3[1]))
+        return self.base.with_do_setpoint(sp), sp
+
+    def action_of(self, operation: Operation, who: str = "the controller"):
+        """The action that makes ``operation``; ValueError where this action space cannot express it."""
+        sp = operation.DO_setpoints_g_m3[2]
+        if sp is None or operation != self.base.with_do_setpoint(sp):
+            raise ValueError(f"{who} returned {operation}, which the action space of {ENV_ID} cannot express: it "
+                             f"sets only the tank-5 DO set-point of {self.base}")
+        if self.kind == "discrete":
+            if sp not in self.setpoints_g_m3:
+                raise ValueError(f"{who} chose the DO set-point {sp} g O2/m3, not one of setpoints_g_m3 "
+                                 f"{list(self.setpoints_g_m3)}; make the environment with those set-points or "
+                                 "action_space='box'")
+            return self.setpoints_g_m3.index(sp)
+        lo, hi = self.bounds_g_m3
+        if not lo <= sp <= hi:
+            raise ValueError(f"{who} chose the DO set-point {sp} g O2/m3, outside setpoint_bounds_g_m3 ({lo}, {hi})")
+        return np.array([sp], np.float64)
+
+
+class BSM1Env(gymnasium.Env):
+    """The BSM1 plant of a study preset, the tank-5 DO set-point as the action (see the module
+    docstring for the options, the reward and ``info``)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, *, preset=DEFAULT_PRESET, days=None, decision_interval_min=STEP_MIN, signals=None,
+                 action_space="discrete", setpoints_g_m3=None, setpoint_bounds_g_m3=None, observe_weather=False,
+                 render_mode=None, **unknown):
+        if unknown:
+            raise ValueError(f"{ENV_ID}: unknown option(s) {sorted(unknown)}; valid: {', '.join(OPTIONS)}")
+        if render_mode is not None:
+            raise _bad("render_mode", f"this environment does not render; give None, got {render_mode!r}")
+        self.study = study_preset(preset)
+        days = self.study.days if days is None else days
+        if isinstance(days, bool) or not isinstance(days, (int, float, np.integer, np.floating)) or not days > 0:
+            raise _bad("days", f"expected an episode length > 0 d, got {days!r}")
+        n = days * STEPS_PER_DAY
+        if abs(n - round(n)) > 1e-6 or round(n) < 1:
+            raise _bad("days", f"expected a whole number of {STEP_MIN:g}-min steps, got {days!r} d")
+        self.days, self.n_steps = float(days), int(round(n))
+        longest = self.study.scenario(0).duration_d
+        if self.days > longest:
+            raise _bad("days", f"the preset's influent lasts {longest:g} d; an episode of {days!r} d does not fit")
+        m = decision_interval_min
+        ok = isinstance(m, (int, float, np.integer, np.floating)) and not isinstance(m, bool) and m > 0
+        if not ok or abs(m / STEP_MIN - round(m / STEP_MIN)) > 1e-9:
+            raise _bad("decision_interval_min", f"expected a positive multiple of {STEP_MIN:g} min, got {m!r}")
+        self.decision_every = int(round(m / STEP_MIN))
+        self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
+                                   agent=self.study.agent_settings())
+        self.observation_space, self.action_space = self.interface.observation_space, self.interface.action_space
+        self.observation_names = self.interface.observation_names
+        self.sim = self.study.plant.simulator()
+        self._step_cost = StepCost(self.study.cost)
+        self._ev = EvaluationParameters()
+        self._run: Stepping | None = None
+        self._influents: dict = {}
+        self.episode_seed: int | None = None
+
+    # -- the episode as a study run -------------------------------------------------------------
+    def scenario(self, seed: int):
+        """The preset's influent scenario drawn with ``seed`` (the episode is its first ``days``)."""
+        return self.run_settings(seed).scenario
+
+    def _influent(self, scenario):
+        if scenario not in self._influents:  # a few recent ones: a reset with a seed seen before is cheap
+            while len(self._influents) >= 4:
+                self._influents.pop(next(iter(self._influents)))
+            self._influents[scenario] = scenario.influent()
+        return self._influents[scenario]
+
+    def run_settings(self, seed: int, controller: ControllerSpec | None = None) -> RunSettings:
+        """The study run that an episode with ``seed`` is: the preset's run with ``seed`` over the
+        episode's days, ``controller`` acting (default a constant set-point at the start value: in the
+        environment the agent acts from outside, and the episode uses only the plant, scenario, cost,
+        start, length and decision interval of this)."""
+        controller = controller or spec("fixed", do_setpoint_g_m3=self.study.start_do_setpoint_g_m3)
+        study_run = self.study.run_settings("operator", seed)  # every study has this arm: its run, another actor
+        return dataclasses.replace(study_run, controller=controller, days=self.days,
+                                   decision_every=self.decision_every, label=f"gym_seed{seed}")
+
+    def plant_observation(self) -> Observation:
+        """What one of our controllers would see now (all states, influent, weather, last interval's
+        cost): the adapters hand it to a controller acting in the environment."""
+        if self._run is None:
+            raise RuntimeError(f"{ENV_ID}: call reset() first")
+        return self._run.observation()
+
+    # -- Gymnasium -------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"{ENV_ID}: reset takes no options, got {sorted(options)}")
+        ep = int(seed) if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
+        rs = self.run_settings(ep)
+        influent = self._influent(rs.scenario)
+        x0 = start_state(rs, self.sim, influent)
+        self._run = Stepping(self.sim, influent, x0, n_steps=rs.n_steps(influent), decision_every=rs.decision_every,
+                             step_summary=self._step_cost)
+        self.episode_seed = ep
+        obs = self._run.observation()
+        return self.interface.observe(obs), {"t_d": float(obs.t_d), "weather": obs.weather, "seed": ep}
+
+    def step(self, action):
+        run = self._run
+        if run is None:
+            raise RuntimeError(f"{ENV_ID}: call reset() before step()")
+        if run.done:
+            raise RuntimeError(f"{ENV_ID}: the episode is over (truncated after {run.n_steps} steps); call reset()")
+        operation, sp = self.interface.operation(action)
+        k0 = run.k
+        interval = run.advance(operation, {"DO_setpoint_g_m3": sp})
+        info = {"DO_setpoint_g_m3": sp, **interval, **self._quality(k0, run.k, operation.vector())}
+        obs = run.observation()
+        info.update(t_d=float(obs.t_d), weather=obs.weather)
+        return self.interface.observe(obs), -float(interval["cost_EUR"]), False, run.done, info
+
+    def _quality(self, k0: int, k1: int, op_vec: np.ndarray) -> dict:
+        """Effluent quality of the steps k0..k1: EQ [kg PU] and its rate [kg PU/d] (trapezoid of the
+        BSM1 EQI load), the effluent concentrations at the end [g/m3] and flow [m3/d]."""
+        run, ev = self._run, self._ev
+        X, D = run.X[k0:k1 + 1], run.D[k0:k1 + 1]
+        U = self.sim.applied_inputs(X, op_vec[None, :], D)
+        eff = map_rows(self.sim.model.streams, X[:, :N_PLANT_STATES], U, D, outputs=(0,))[0]
+        c, q = eff[:, :N_COMP], eff[:, N_COMP]
+        qv = quality_variables(c, self.sim.params.asm1, ev.f_BOD_effluent)
+        w = dict(ev.eqi_weights)
+        load = sum(w[k] * qv[k] for k in ("TSS", "COD", "TKN", "S_NO", "BOD5")) * q / 1000.0  # kg PU/d
+        eq = float(np.sum(0.5 * (load[1:] + load[:-1])) * run.dt_d)
+        out = {"EQ_kgPU": eq, "EQ_kgPU_d": eq / (run.dt_d * (k1 - k0)), "effluent_Q_m3_d": float(q[-1])}
+        out.update({f"effluent_{k}_g_m3": float(qv[k][-1]) for k in EFFLUENT_VARIABLES})
+        return out
+
+
+__all__ = ["BSM1Env", "Interface", "study_preset", "agent_defaults", "OPTIONS", "STEP_MIN"]

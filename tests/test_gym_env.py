@@ -1,0 +1,205 @@
+"""The Gymnasium environment: registered, checked by Gymnasium, reproducible, the same numbers as the
+study runs, adapters both ways, bad options named. Episodes of 1-2 days on the built-in influent."""
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from controllers.registry import spec
+from experiments.gym import ENV_ID
+from experiments.gym.adapters import ControllerPolicy, PolicyController, run_episode
+from experiments.gym.env import BSM1Env
+from experiments.instruction_time.settings import StudySettings, arm_specs
+from experiments.runs import RunSettings, SteadyStart, execute
+from plant.control import FixedOperation
+from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_NAMES
+
+ROOT = Path(__file__).resolve().parents[1]
+STUDY = StudySettings(days=2, seeds=1, arms=arm_specs(("operator", "itpi_0d")))
+
+
+def make(**options):
+    return gymnasium.make(ENV_ID, **{"preset": STUDY, "days": 1, **options})
+
+
+def middle_setpoint(observation):
+    """A Gymnasium policy for the tests: always the second of the discrete set-points."""
+    return 1
+
+
+def _fresh_python(code: str, cwd, pythonpath: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=pythonpath)
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_module_colon_id_makes_the_env_in_a_fresh_process_without_importing_ours_first(tmp_path):
+    out = _fresh_python('''
+        import sys
+        import gymnasium
+        assert not any(m == "experiments" or m.startswith("experiments.") for m in sys.modules)
+        env = gymnasium.make("experiments.gym:wwtp_bench/BSM1-v0", days=1)
+        obs, info = env.reset(seed=0)
+        print(env.spec.id, obs.shape)
+    ''', tmp_path, str(ROOT))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [ENV_ID, "(2,)"]
+
+
+def test_the_declared_entry_point_registers_the_id_as_a_plugin_loader_calls_it(tmp_path):
+    """pyproject declares the gymnasium.envs entry point; loading it as Gymnasium 0.26-0.29 did on
+    import (in the namespace named by its key) makes the plain id work. Gymnasium 1.x no longer does
+    this itself."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]["gymnasium.envs"]
+    meta = tmp_path / "wwtp_bench-0.0.dist-info"
+    meta.mkdir()
+    (meta / "METADATA").write_text("Metadata-Version: 2.1\nName: wwtp-bench\nVersion: 0.0\n")
+    (meta / "entry_points.txt").write_text("[gymnasium.envs]\n" + "".join(f"{k} = {v}\n" for k, v in declared.items()))
+    out = _fresh_python('''
+        from importlib.metadata import entry_points
+        import gymnasium
+        from gymnasium.envs.registration import namespace
+        (ep,) = [e for e in entry_points(group="gymnasium.envs") if e.value.startswith("experiments.")]
+        with namespace(ep.name):
+            ep.load()()
+        print(gymnasium.make("wwtp_bench/BSM1-v0", days=1).spec.id)
+    ''', tmp_path, f"{tmp_path}{os.pathsep}{ROOT}")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ENV_ID
+
+
+@pytest.mark.parametrize("options", [{}, {"action_space": "box", "observe_weather": True, "decision_interval_min": 60}])
+def test_gymnasium_check_env_passes(options):
+    env = make(**options)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its advice on unbounded observations is not a failure
+        check_env(env.unwrapped)
+
+
+def _episode(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        obs, reward, terminated, truncated, info = env.step(a)
+        out += [obs, reward, info]
+    return out
+
+
+def test_reset_with_a_seed_reproduces_the_episode_exactly():
+    env = make(days=2, observe_weather=True)
+    actions = [k % 3 for k in range(96)]
+    first, again, other = _episode(env, 7, actions), _episode(env, 7, actions), _episode(env, 8, actions)
+    for a, b in zip(first, again, strict=True):
+        if isinstance(a, dict):
+            assert a == b
+        else:
+            assert np.array_equal(a, b)
+    assert [x for x in first if isinstance(x, float)] != [x for x in other if isinstance(x, float)]
+
+
+def test_the_itpi_agent_costs_the_same_through_the_env_as_through_execute():
+    rs = STUDY.run_settings("itpi_0d", 0)
+    ref = execute(rs)
+    env = make(days=2)
+    agent = rs.controller.build()
+    ep = run_episode(env, ControllerPolicy(agent, env), seed=0)
+    assert np.array_equal(-ep["rewards"], ref.steps["cost_EUR"])                          # the last digit
+    for term in ("energy_EUR", "sludge_EUR", "fines_EUR"):
+        assert np.array_equal([i[term] for i in ep["infos"]], ref.steps[term])
+    assert agent.get_state() == ref.meta["controller_state"]                             # it learnt the same
+
+
+def test_a_gym_policy_in_a_study_run_costs_the_same_as_the_fixed_setpoint_it_chooses():
+    runs = [RunSettings(STUDY.plant, STUDY.scenario(0), s, STUDY.cost, SteadyStart(1.2), days=1)
+            for s in (spec("experiments.gym.adapters:PolicyController", policy="tests.test_gym_env:middle_setpoint"),
+                      spec("fixed", do_setpoint_g_m3=1.5))]
+    policy, fixed = (execute(rs) for rs in runs)
+    assert np.array_equal(policy.steps["cost_EUR"], fixed.steps["cost_EUR"])
+    env = make()
+    assert np.array_equal(-run_episode(env, middle_setpoint, seed=0)["rewards"], policy.steps["cost_EUR"])
+
+
+def test_a_policy_controller_maps_observations_as_the_env_does():
+    env = make(observe_weather=True, signals=["tank3.S_NO", "settler.layer1.S_NH"])
+    obs, _ = env.reset(seed=1)
+    seen = []
+    ctrl = PolicyController(lambda o: seen.append(o) or 0, observe_weather=True,
+                            signals=["tank3.S_NO", "settler.layer1.S_NH"])
+    ctrl.act(env.unwrapped.plant_observation())
+    assert np.array_equal(seen[0], obs) and obs.shape == (5,) and obs[2:].sum() == 1.0
+
+
+def test_box_actions_set_the_setpoint_and_are_clipped_to_the_bounds():
+    discrete, box = make(), make(action_space="box", setpoint_bounds_g_m3=(0.5, 2.5))
+    discrete.reset(seed=0)
+    box.reset(seed=0)
+    d = discrete.step(1)
+    b = box.step(np.array([1.5]))
+    assert d[1] == b[1] and np.array_equal(d[0], b[0])
+    assert box.step(np.array([9.0]))[4]["DO_setpoint_g_m3"] == 2.5
+
+
+def test_info_has_cost_terms_summing_to_the_reward_and_the_effluent_of_the_interval():
+    hourly, quarter = make(decision_interval_min=60), make()
+    hourly.reset(seed=2)
+    quarter.reset(seed=2)
+    obs, reward, _, _, info = hourly.step(2)
+    steps = [quarter.step(2) for _ in range(4)]
+    assert reward == -info["cost_EUR"]
+    assert info["energy_EUR"] + info["sludge_EUR"] + info["fines_EUR"] == pytest.approx(info["cost_EUR"], rel=1e-12)
+    assert reward == pytest.approx(sum(s[1] for s in steps), rel=1e-12)
+    assert info["EQ_kgPU"] == pytest.approx(sum(s[4]["EQ_kgPU"] for s in steps), rel=1e-12) and info["EQ_kgPU"] > 0
+    assert info["effluent_S_NH_g_m3"] == hourly.unwrapped.plant_observation().get("settler.layer1.S_NH")
+    assert info["t_d"] == pytest.approx(1 / 24)
+
+
+def test_the_episode_is_truncated_at_its_length_and_then_refuses_steps():
+    env = make(days=0.25, decision_interval_min=120)
+    env.reset(seed=0)
+    flags = [env.step(0)[2:4] for _ in range(3)]
+    assert flags == [(False, False), (False, False), (False, True)]
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.step(0)
+
+
+@pytest.mark.parametrize("options, named", [
+    ({"colour": "blue"}, "colour"),
+    ({"days": -1}, "days"),
+    ({"days": 1 / 200}, "days"),
+    ({"decision_interval_min": 10}, "decision_interval_min"),
+    ({"action_space": "continuous"}, "action_space"),
+    ({"setpoints_g_m3": [1.2, 1.2]}, "setpoints_g_m3"),
+    ({"action_space": "box", "setpoint_bounds_g_m3": (3, 1)}, "setpoint_bounds_g_m3"),
+    ({"observe_weather": "yes"}, "observe_weather"),
+    ({"preset": "no_such_preset"}, "preset"),
+])
+def test_an_unknown_option_or_invalid_value_is_named(options, named):
+    with pytest.raises(ValueError, match=named):
+        make(**options)
+
+
+def test_an_unknown_signal_lists_the_available_ones():
+    with pytest.raises(ValueError, match="tank5.S_XX") as exc:
+        make(signals=["tank5.S_O", "tank5.S_XX"])
+    assert all(name in str(exc.value) for name in SYSTEM_STATE_NAMES)
+
+
+def test_an_unknown_preset_lists_the_presets():
+    with pytest.raises(ValueError, match="paper"):
+        BSM1Env(preset="no_such_preset")
+
+
+def test_a_controller_the_action_space_cannot_express_is_refused():
+    env = make()
+    env.reset(seed=0)
+    policy = ControllerPolicy(FixedOperation(DEFAULT_CLOSED_LOOP.with_do_setpoint(2.0)), env)
+    with pytest.raises(ValueError, match=r"2\.0 g O2/m3, not one of setpoints_g_m3"):
+        policy(None)
