@@ -128,8 +128,12 @@ class ITPISettings:
 
 
 def features(nh4_g_m3: float, o2_g_m3: float, settings: ITPISettings) -> np.ndarray:
-    """The 9 polynomial features NH4^i O2^j (i, j = 0..2) of the scaled state."""
-    return features_many(np.array([nh4_g_m3], float), np.array([o2_g_m3], float), settings)[0]
+    """The 9 polynomial features NH4^i O2^j (i, j = 0..2) of the scaled state (the same products as
+    ``features_many``, on floats: one decision's features without numpy's per-call overhead)."""
+    n = float(nh4_g_m3) / settings.nh4_scale_g_m3
+    o = float(o2_g_m3) / settings.o2_scale_g_m3
+    po = (1.0, o, o * o)
+    return np.array([a * b for a in (1.0, n, n * n) for b in po])
 
 
 def features_many(nh4_g_m3: np.ndarray, o2_g_m3: np.ndarray, settings: ITPISettings) -> np.ndarray:
@@ -202,7 +206,7 @@ class ITPIAgent:
         delta = target - float(self.weights[action] @ phi)
         self.weights[action] += s.step * delta * phi / float(phi @ phi)
         self.n_updates += 1
-        if not np.all(np.isfinite(self.weights)) or np.abs(self.weights).max() > s.max_weight:
+        if not np.abs(self.weights).max() <= s.max_weight:  # also where a weight is NaN or infinite
             raise QDivergenceError(
                 f"{self.name}: Q weights diverged at t = {t_d:.4f} d after {self.n_updates} updates "
                 f"(max |weight| {np.nanmax(np.abs(self.weights)):.3g} > {s.max_weight:g}); "

@@ -41,16 +41,20 @@ def _pin_one_core() -> str:
 def _profile(sim: Simulator, influent, x0, n: int = 200) -> dict:
     """CVODES counters and the time spent in the right-hand side and its Jacobian per interval."""
     op = DEFAULT_CLOSED_LOOP.vector()
-    keys = ("nsteps", "nfevals", "n_call_jacF", "nlinsetups", "nniters", "t_wall_daeF", "t_wall_jacF")
-    acc = dict.fromkeys(keys, 0.0)
-    x = x0
+    per_step = ("nsteps", "nfevals", "nlinsetups", "nniters")  # CVODES' counters of the last step
+    running = ("n_call_jacF", "t_wall_daeF", "t_wall_jacF")    # added up over the steps
+    acc = dict.fromkeys(per_step + running, 0.0)
+    x = sim.step(x0, op, influent.data[0], influent.data[1], influent.dt_d)
+    start = sim.integrator_stats()
     t0 = time.perf_counter()
     for k in range(n):
         x = sim.step(x, op, influent.data[k], influent.data[k + 1], influent.dt_d)
-        st = sim._integrator.stats()
-        for key in keys:
+        st = sim.integrator_stats()
+        for key in per_step:
             acc[key] += st[key]
     wall = time.perf_counter() - t0
+    for key in running:
+        acc[key] = st[key] - start[key]
     out = {k: v / n for k, v in acc.items()}
     out["wall_per_interval_s"] = wall / n
     return out

@@ -180,24 +180,51 @@ def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationPa
                        ["xs", "op", "d"], ["rates_EUR_d"])
 
 
+def step_cost_function(rates: ca.Function) -> ca.Function:
+    """CasADi Function (x0, x1, op, d0, d1, dt) -> [energy, sludge, fines, total] [EUR] of one step:
+    the trapezoid of the cost rates ``rates`` (``cost_rate_function``) at the step's start (x0, d0)
+    and end (x1, d1), both with the operation op in effect during the step."""
+    x0, x1 = ca.SX.sym("x0", rates.size1_in(0)), ca.SX.sym("x1", rates.size1_in(0))
+    op = ca.SX.sym("op", rates.size1_in(1))
+    d0, d1 = ca.SX.sym("d0", rates.size1_in(2)), ca.SX.sym("d1", rates.size1_in(2))
+    dt = ca.SX.sym("dt")
+    r = 0.5 * (rates(x0, op, d0) + rates(x1, op, d1)) * dt
+    return ca.Function("step_cost", [x0, x1, op, d0, d1, dt], [r], ["x0", "x1", "op", "d0", "d1", "dt"], ["EUR"])
+
+
 class StepCost:
     """Operation cost of one simulation step, for ``simulate(..., step_summary=StepCost())``.
 
     The step's cost [EUR] is the trapezoid of the cost rates at its start and end states, both
     with the operation in effect during the step (so an action is charged with what it causes).
-    The rates come from one CasADi Function per simulator (``cost_rate_function``). The series of a
-    run is ``simulate(...).steps`` (the loop records every step's summary).
+    The rates come from one CasADi Function per simulator (``cost_rate_function``); a step is one
+    call of ``step_cost_function`` on preallocated arrays (both ends in one evaluation). The series
+    of a run is ``simulate(...).steps`` (the loop records every step's summary).
     """
 
     TERMS = ("energy_EUR", "sludge_EUR", "fines_EUR", "cost_EUR")
 
     def __init__(self, cost: CostParameters | None = None):
         self.cost = cost or CostParameters()
-        self._sim, self._fn = None, None
+        self._sim, self._fn, self._step = None, None, None
+
+    def __getstate__(self):  # the CasADi functions and buffers are rebuilt where needed
+        return {"cost": self.cost}
+
+    def __setstate__(self, state):
+        self.__init__(state["cost"])
 
     def _function(self, sim):
         if sim is not self._sim:  # built once per simulator
             self._sim, self._fn = sim, cost_rate_function(sim, self.cost)
+            fn = step_cost_function(self._fn)
+            args = [np.zeros(fn.size1_in(i)) for i in range(fn.n_in())]
+            out = np.zeros(fn.size1_out(0))
+            buf, ev = fn.buffer()
+            for i, a in enumerate(args):
+                buf.set_arg(i, memoryview(a))
+            buf.set_res(0, memoryview(out))
+            self._step = (fn, buf, ev, args, out)
         return self._fn
 
     def rates(self, sim, x, op, d) -> np.ndarray:
@@ -205,8 +232,11 @@ class StepCost:
         return np.asarray(self._function(sim)(x, op, d)).ravel()
 
     def __call__(self, sim, x_prev, x_next, op, d0, d1, dt) -> dict:
-        r = 0.5 * (self.rates(sim, x_prev, op, d0) + self.rates(sim, x_next, op, d1)) * dt
-        return dict(zip(self.TERMS, r.tolist(), strict=True))
+        self._function(sim)
+        _, _, ev, (a_x0, a_x1, a_op, a_d0, a_d1, a_dt), out = self._step
+        a_x0[:], a_x1[:], a_op[:], a_d0[:], a_d1[:], a_dt[0] = x_prev, x_next, op, d0, d1, dt
+        ev()
+        return dict(zip(self.TERMS, out.tolist(), strict=True))
 
 
 def cost_shares(energy, sludge, fines) -> dict:
@@ -218,5 +248,5 @@ def cost_shares(energy, sludge, fines) -> dict:
 
 
 __all__ = ["CostParameters", "Fine", "COST_FORMS", "cost_shares", "cost_rates", "cost_terms", "fine_rate",
-           "cost_rate_function",
+           "cost_rate_function", "step_cost_function",
            "plant_cost_rates", "StepCost"]

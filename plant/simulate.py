@@ -187,6 +187,7 @@ class Stepping:
         self.k = 0  # steps made
         self.last_interval: dict | None = None  # the summary of the decision interval just finished
         self._op_vec = None
+        self._operation = None
 
     @property
     def done(self) -> bool:
@@ -206,10 +207,12 @@ class Stepping:
         if not isinstance(operation, Operation):
             raise TypeError(f"the decision is {type(operation).__name__}, expected an Operation")
         n, k0 = self.n_steps, self.k
-        op_vec = self._op_vec = operation.vector()
+        if operation is not self._operation:  # an Operation is frozen: the same object, the same vector
+            self._operation, self._op_vec = operation, operation.vector()
+        op_vec = self._op_vec
         for key, val in (info or {}).items():
             if isinstance(val, (int, float, bool, np.integer, np.floating, np.bool_)):
-                self.infos.setdefault(key, np.full(n, np.nan))[k0] = float(val)
+                _series(self.infos, key, n)[k0] = float(val)
         X, D, t, interval = self.X, self.D, self.t, None
         for k in range(k0, min(n, k0 + self.decision_every)):
             self.OPS[k] = op_vec
@@ -224,7 +227,7 @@ class Stepping:
             if self.step_summary is not None:
                 summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d)
                 for key, val in summary.items():
-                    self.steps.setdefault(key, np.full(n, np.nan))[k] = float(val)
+                    _series(self.steps, key, n)[k] = float(val)
                 # over a decision interval of several steps the controller sees the sum (e.g. its cost)
                 interval = dict(summary) if interval is None else {key: interval[key] + float(val)
                                                                     for key, val in summary.items()}
@@ -275,6 +278,14 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
             "influent": influent.source, "interpolation": sim.interpolation,
             "rtol": sim.rtol, "atol": sim.atol}
     return run.result(meta)
+
+
+def _series(group: dict, key: str, n: int) -> np.ndarray:
+    """The per-step series ``key`` of ``group`` (NaN where not recorded), made at its first value."""
+    arr = group.get(key)
+    if arr is None:
+        arr = group[key] = np.full(n, np.nan)
+    return arr
 
 
 def _result(sim, t, X, OPS, D, weather, infos, steps, meta) -> SimulationResult:

@@ -12,6 +12,7 @@ import dataclasses
 import os
 import shutil
 import tempfile
+import threading
 import warnings
 from dataclasses import dataclass
 
@@ -250,7 +251,31 @@ class Simulator:
         self.setup = PlantSetup(self.params, self.loops, SolverSettings(interpolation, rtol, atol, linear_solver))
         self.jit_used = False
         self._integrator = self._build_integrator(jit)
+        self._local = threading.local()  # this thread's integrator buffer (``_call``)
         self.state_names = list(SYSTEM_STATE_NAMES)
+
+    def _call(self):
+        """This thread's (x0, p, xf, buffer, evaluate) of the integrator: a CasADi FunctionBuffer on
+        preallocated arrays gives the same numbers as ``integrator(x0=..., p=...)`` without converting
+        numpy to DM and back at every call (about 50 us of a 0.5 ms interval)."""
+        call = getattr(self._local, "call", None)
+        if call is None:
+            integ = self._integrator
+            x_in = np.zeros(integ.size1_in(integ.index_in("x0")))
+            p_in = np.zeros(integ.size1_in(integ.index_in("p")))
+            x_out = np.zeros(integ.size1_out(integ.index_out("xf")))
+            buffer, evaluate = integ.buffer()
+            buffer.set_arg(integ.index_in("x0"), memoryview(x_in))
+            buffer.set_arg(integ.index_in("p"), memoryview(p_in))
+            buffer.set_res(integ.index_out("xf"), memoryview(x_out))
+            call = self._local.call = (x_in, p_in, x_out, buffer, evaluate)
+        return call
+
+    def integrator_stats(self) -> dict:
+        """CVODES statistics: its counters of the last ``step`` (nsteps, nfevals, nlinsetups, nniters,
+        netfails, ...); the right-hand side and Jacobian counters and times (n_call_daeF, n_call_jacF,
+        t_wall_daeF, t_wall_jacF, ...) add up over every step since the simulator was built."""
+        return self._call()[3].stats()
 
     def _build_integrator(self, jit: bool):
         xs = ca.SX.sym("xs", N_SYSTEM_STATES)
@@ -288,18 +313,23 @@ class Simulator:
                     f"at t = {t_d:.6f} d (interval {when}) the influent flow Q = {q:.6g} m3/d is below the waste flow "
                     f"Q_w = {q_w:.6g} m3/d: the effluent flow Q - Q_w would be negative ({q - q_w:.6g} m3/d); check "
                     "the influent (a gap? a unit error?) or lower Q_w", t_d, np.array(xs))
-        p = np.concatenate([op, d0, d1, [dt_d]])
+        x_in, p, x_out, _, evaluate = self._call()
+        p[:N_OPERATION] = op  # the parameter vector: op, d0, d1, dt (see _build_integrator)
+        p[N_OPERATION:N_OPERATION + N_INFLUENT] = d0
+        p[N_OPERATION + N_INFLUENT:N_OPERATION + 2 * N_INFLUENT] = d1
+        p[-1] = dt_d
+        x_in[:] = np.asarray(xs, float).ravel()
         try:
-            xf = self._integrator(x0=xs, p=p)["xf"]
+            evaluate()
         except RuntimeError as exc:
             raise PlantError(self._failure_message(f"integrator failed: {str(exc).splitlines()[-1]}",
                                                    t_d, xs), t_d, np.array(xs)) from None
-        xf = np.asarray(xf).ravel()
-        if not np.all(np.isfinite(xf)):
+        xf = x_out.copy()
+        if not np.isfinite(xf).all():
             raise PlantError(self._failure_message("integrator returned non-finite states", t_d, xs),
                              t_d, np.array(xs))
-        low = np.flatnonzero(xf[:N_PLANT_STATES] < -NEGATIVE_STATE_TOLERANCE)
-        if low.size:
+        if xf[:N_PLANT_STATES].min() < -NEGATIVE_STATE_TOLERANCE:
+            low = np.flatnonzero(xf[:N_PLANT_STATES] < -NEGATIVE_STATE_TOLERANCE)
             worst = ", ".join(f"{self.state_names[i]} = {xf[i]:.4g}" for i in low[np.argsort(xf[low])][:3])
             raise PlantError(f"the plant left its physical bounds in the interval from t = {t_d:.6f} d: {low.size} "
                              f"state(s) below -{NEGATIVE_STATE_TOLERANCE:g} (state units), e.g. {worst}",
