@@ -165,7 +165,7 @@ def findings(study: dict, days: int) -> list[dict]:
                   "instruction and the operator (yearly moving average of the cost).",
             status=status,
             ours=f"Order of the yearly moving average at day {days}, lowest first (EUR/d, mean over seeds): "
-                 + ", ".join(f"{label_of(s)} {end_avg[s]:.1f}" for s in order) + "."))
+                 + ", ".join(f"{label_of(s)} {end_avg[s]:.2f}" for s in order) + "."))
 
     # 3. the non-instructed agent loses part of its first-year savings in the second year
     if "itpi_0d" in study:
