@@ -104,7 +104,7 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     """Make the run: a compact ``SimulationResult`` with the per-step cost terms (``steps``), the
     decision infos, the named ``traces``, the BSM1 evaluation over the whole run
     (``meta['evaluation']``) and the controller's final state (``meta['controller_state']``)."""
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     sim = rs.plant.simulator()
     influent = rs.scenario.influent()
     n = rs.n_steps(influent)
@@ -126,6 +126,7 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     out.meta.update(evaluation=_plain(ev), controller_name=ctrl.name,
                     controller_state=get_state() if callable(get_state) else None,
                     controller_snapshots=snapshots, compute_s=time.perf_counter() - started,
+                    cpu_s=time.process_time() - cpu_started,
                     n_fallbacks=int(getattr(ctrl, "n_fallbacks", 0)),
                     failures=[list(map(str, f)) for f in getattr(ctrl, "failures", [])][:50])
     return out

@@ -71,7 +71,7 @@ def test_the_ablation_runs_scaled_down_and_its_report_says_what_ran(tmp_path, pd
     pages = pdf_text(out["report"])
     for text in ("4 simulated days", "a 2-d warm-up (1 d constant influent, 1 d dry files)", "Deciding",
                  "authors_wiring: nitrate of tank 2", "blocks/authors_fines_div10/tank5 (the paper preset)",
-                 "core-hours", "wall time"):
+                 "core-hours", "wall time", "own wall times add up to"):
         assert text in pages, text
     timing = json.loads((tmp_path / "out" / "data" / "itpi_ablation" / "timing.json").read_text())
     assert timing["wall_s"] > 0

@@ -70,8 +70,10 @@ def setup_sections(settings: AblationSettings, store: Store, n_seeds: int, comma
     if timing:
         time_lines.append(f"The last run session took {timing['wall_s'] / 60:.1f} min wall time with "
                           f"{timing['workers'] or 'all'} worker(s) for the runs the store lacked.")
-    time_lines.append(f"All {len(settings.all_runs())} runs together took {compute_s / 3600:.2f} core-hours "
-                      "(each run's own compute time, as stored).")
+    time_lines.append(f"The {compute_s['runs']} runs' own wall times add up to {compute_s['wall'] / 3600:.2f} h (they "
+                      "depend on what else ran on the machine)"
+                      + (f"; their CPU time to {compute_s['cpu'] / 3600:.2f} core-hours."
+                         if compute_s["cpu"] is not None else "; their CPU time was not recorded."))
     return [
         ("What this is", f"Beyond the ITPI paper: the operator, the constant set-points and the ITPI agent "
          f"(arms {', '.join(settings.arms)}) over {len(settings.cells)} environments, {settings.days} simulated days "

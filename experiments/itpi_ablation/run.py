@@ -28,9 +28,13 @@ def load_cells(settings: AblationSettings, store: Store) -> dict:
     return {c.name: load_study(settings.study(c), store, list(range(max(seeds, 1)))) for c in settings.cells}
 
 
-def compute_time_s(settings: AblationSettings, store: Store) -> float:
-    """The compute time of all the ablation's runs as stored [core-s] (each run's own time)."""
-    return float(sum(store.load(rs).meta.get("compute_s", 0.0) for rs in settings.all_runs() if store.has(rs)))
+def compute_time_s(settings: AblationSettings, store: Store) -> dict:
+    """The stored runs' own times [s]: ``wall`` (each run's wall time, which depends on what else ran on
+    the machine) and ``cpu`` (its process's CPU time, None where a run did not record it)."""
+    metas = [store.load(rs).meta for rs in settings.all_runs() if store.has(rs)]
+    cpu = [m.get("cpu_s") for m in metas]
+    return {"wall": float(sum(m.get("compute_s", 0.0) for m in metas)),
+            "cpu": None if any(c is None for c in cpu) else float(sum(cpu)), "runs": len(metas)}
 
 
 def write_timing(path: Path, wall_s: float, n_runs: int, workers) -> None:
