@@ -42,9 +42,12 @@ def plot(settings: AblationSettings, store: Store, out_dir: Path, command: str =
                   fontsize=9.0, width_chars=100)
         add_figure_pages(pdf, figs)
         columns, body = table_rows(rows)
-        table_page(pdf, f"Saving against the operator per cell (mean ± sd over {n_seeds} seed(s))", columns, body,
-                   notes=["Outcome: beats = cheaper than the operator in every seed, loses = dearer in every seed, "
-                          "ties = the seeds disagree.", f"The same data as {shown(table)}."])
+        per_page = 16
+        for k in range(0, len(body), per_page):
+            table_page(pdf, f"Saving against the operator per cell (mean ± sd over {n_seeds} seed(s))", columns,
+                       body[k:k + per_page], col_widths=[0.34, 0.18, 0.16, 0.16, 0.12],
+                       notes=["Outcome: beats = cheaper than the operator in every seed, loses = dearer in every "
+                              "seed, ties = the seeds disagree.", f"The same data as {shown(table)}."])
         text_page(pdf, "Verdict", [("Which choices decide", verdict(rows, settings.agent_arms)),
                                    ("Cost shares of the operator per cell", [
                                        f"{s['cell']}: energy {100 * s['energy']:.1f} %, sludge {100 * s['sludge']:.1f} "
