@@ -86,7 +86,15 @@ def verdict(rows: list[dict], agent_arms: tuple) -> list[str]:
                 for a in agent_arms if (paper, a) in outcome]
     head = ("Deciding: " + ", ".join(deciding) + "." if deciding else
             "No single choice changes whether the agents beat the operator.")
-    return [head] + lines + ([f"In the paper cell ({paper}): " + "; ".join(in_paper) + "."] if in_paper else [])
+    tail = [f"In the paper cell ({paper}): " + "; ".join(in_paper) + "."] if in_paper else []
+    for base in ("fixed_1.20", "fixed_1.85"):
+        if any(arm == base for _, arm in outcome):
+            won = [c for c in cells if outcome.get((c, base)) == "beats"]
+            agents = {c for c in cells for a in agent_arms if outcome.get((c, a)) == "beats"}
+            tail.append(f"A constant {base[6:]} g/m3 beats the operator in {len(won)} of {len(cells)} cells"
+                        + (f" ({', '.join(won)})" if won else "") + f"; an agent beats it in {len(agents)} cells"
+                        + (f" ({', '.join(sorted(agents))})" if agents else "") + ".")
+    return [head] + lines + tail
 
 
 __all__ = ["saving_rows", "share_rows", "verdict", "FACTORS"]
