@@ -5,7 +5,9 @@
 Runs the BSM1 default PI control (DO 2 g/m3 in tank 5, nitrate 1 g N/m3 in tank 2) over 14 dry
 days of the built-in influent, one 15-min interval per integrator call (the way supervisory
 controllers drive it), pinned to one core where the OS allows, with the right-hand side
-JIT-compiled and interpreted. Prints the speed and where the time goes (CVODES statistics).
+JIT-compiled and interpreted. Prints the speed and where the time goes (CVODES statistics), then
+the same run as a closed loop around the plant: a fixed operation with the step cost, the operator
+and the ITPI agent (each with the step cost), against the bare plant (``loop_overhead``).
 With ``--nmpc``: the economic NMPC's solve times over one closed-loop built-in dry day (96
 decisions, perfect forecast), median and 95th percentile, with the NLP JIT-compiled and not.
 """
@@ -20,9 +22,10 @@ import numpy as np
 
 from controllers.base import FixedOperation
 from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
+from controllers.registry import make
 from plant.builtin_influent import builtin_influent
 from plant.cost import StepCost
-from plant.influent import STEPS_PER_DAY, read_influent
+from plant.influent import STEPS_PER_DAY, Influent, read_influent
 from plant.simulate import simulate
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, Simulator
@@ -84,7 +87,32 @@ def run(repeat: int = 3, influent_file=None) -> dict:
                           "profile": prof}
         if not sim.jit_used and jit:
             break
+    results["loops"] = loop_overhead(influent, repeat)
     return results
+
+
+def loop_overhead(influent, repeat: int = 3) -> dict:
+    """Best-of-``repeat`` wall time [s] of the 14-day run: the bare plant (a fixed operation, no step
+    summary) and the closed loops with the step cost (fixed operation, operator, ITPI agent learning
+    from the start), and each one's ratio to the bare plant."""
+    sim = Simulator()
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data.mean(axis=0))
+    if influent.weather is None:  # the operator needs labels: a 14-day dry file is dry weather
+        influent = Influent(influent.t_d, influent.data, ("dry",) * len(influent), influent.source)
+    cases = {"bare plant": (lambda: FixedOperation(DEFAULT_CLOSED_LOOP), None),
+             "fixed operation + cost": (lambda: FixedOperation(DEFAULT_CLOSED_LOOP), StepCost),
+             "operator + cost": (lambda: make("operator"), StepCost),
+             "ITPI agent + cost": (lambda: make("itpi"), StepCost)}
+    out = {}
+    for name, (controller, summary) in cases.items():
+        walls = []
+        for _ in range(repeat):
+            ctrl, step_summary = controller(), (summary() if summary else None)
+            t0 = time.perf_counter()
+            simulate(sim, ctrl, influent, x0, seed=0, step_summary=step_summary)
+            walls.append(time.perf_counter() - t0)
+        out[name] = {"wall_s": min(walls), "ratio": min(walls) / out["bare plant"]["wall_s"] if out else 1.0}
+    return out
 
 
 def run_nmpc(days: int = 1) -> dict:
@@ -125,6 +153,7 @@ def main(argv=None):
         return
     res = run(args.repeat, args.influent)
     print(f"machine: {res['machine']}; influent: {res['influent']}")
+    loops = res.pop("loops")
     for label, r in res.items():
         if label in ("machine", "influent"):
             continue
@@ -137,6 +166,11 @@ def main(argv=None):
               f"{p['nfevals']:.0f} RHS and {p['n_call_jacF']:.0f} Jacobian evaluations "
               f"({rhs_ms:.2f} ms = {100 * rhs_ms / wall_ms:.0f} %); the rest is CVODES' Newton "
               f"iterations and linear solves ({p['nniters']:.0f} per interval) and call overhead")
+    print("closed loop around the plant (JIT where available; the same 14 days, best of "
+          f"{args.repeat}):")
+    for name, r in loops.items():
+        print(f"  {name:24s}: {r['wall_s']:.2f} s = {14.0 / r['wall_s']:.1f} simulated days/s, "
+              f"{100 * (r['ratio'] - 1):+.0f} % against the bare plant")
 
 
 if __name__ == "__main__":
