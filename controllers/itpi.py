@@ -109,8 +109,11 @@ class ITPISettings:
             ("nh4_scale_g_m3", self.nh4_scale_g_m3 > 0, "> 0"),
             ("o2_scale_g_m3", self.o2_scale_g_m3 > 0, "> 0"),
             ("state", self.state in STATE_LOCATIONS, f"one of {list(STATE_LOCATIONS)}"),
-            ("actions_g_m3", len(self.actions_g_m3) >= 2 and all(0 < a <= 8 for a in self.actions_g_m3),
-             "at least 2 set-points in (0, 8] g O2/m3"),
+            ("actions_g_m3", isinstance(self.actions_g_m3, tuple) and len(self.actions_g_m3) >= 2
+             and all(isinstance(a, (int, float)) and not isinstance(a, bool) and 0 < a <= 8 for a in self.actions_g_m3)
+             and len(set(self.actions_g_m3)) == len(self.actions_g_m3),
+             "a list of at least 2 distinct set-points in (0, 8] g O2/m3"),
+            ("learning", isinstance(self.learning, bool), "true or false"),
             ("max_weight", self.max_weight > 0, "> 0"),
         ]
         for name, ok, expected in checks:

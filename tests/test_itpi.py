@@ -272,3 +272,10 @@ def test_the_effluent_state_reads_the_settler_top_layer_nh4():
 def test_an_unknown_state_location_lists_the_valid_ones():
     with pytest.raises(ValueError, match="ITPISettings.state.*tank5.*effluent.*authors_wiring"):
         ITPISettings(state="tank6")
+
+
+@pytest.mark.parametrize("field, value", [("actions_g_m3", (1.0, 1.0)), ("actions_g_m3", ("a", 1.0)),
+                                          ("actions_g_m3", (True, 2.0)), ("learning", "maybe"), ("learning", 0)])
+def test_nonsense_agent_settings_are_refused_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=f"ITPISettings.{field} must be"):
+        ITPISettings(**{field: value})

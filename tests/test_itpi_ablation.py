@@ -89,11 +89,25 @@ def test_the_ablation_runs_scaled_down_and_its_report_says_what_ran(tmp_path, pd
 @pytest.mark.parametrize("argv, message", [
     (["--cells", "daily"], "--cells: 'daily' must be WEATHER/COST[/STATE]"),
     (["--cells", "daily/cheap"], "unknown cost 'cheap'"),
-    (["--settings", "itpi_0d,pid"], "unknown arm 'pid'"),
+    (["--warmup", "1,1", "--settings", "itpi_0d,pid"], "unknown arm 'pid'"),
     (["--warmup", "1"], "--warmup must be CONSTANT_DAYS,DRY_DAYS"),
+    (["--warmup", "2,2"], "--days 4 must be longer than the blocks weather's warm-up (4 d)"),
+    ([], "--days 4 must be longer than the blocks weather's warm-up (112 d)"),
+    (["--warmup", "1,1", "--settings", "operator,fixed_1.20"], "no ITPI agent among"),
+    (["--warmup", "1,1", "--days", "100000000000"], "--days / StudySettings.days must be an integer from 1 to 36500"),
 ])
 def test_the_ablation_cli_rejects_bad_input_before_any_work(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit):
         cli.main(["--days", "4", "--seeds", "1", "--store", str(tmp_path / "s")] + argv)
     assert message in capsys.readouterr().err
     assert not list((tmp_path / "s").glob("*.npz"))
+
+
+def test_plot_only_on_an_empty_store_names_the_ablation_command(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--days", "4", "--warmup", "1,1", "--seeds", "1", "--cells", "daily/consistent", "--settings",
+                  "operator,fixed_1.20,fixed_1.85,itpi_0d,itpi_1d",
+                  "--store", str(tmp_path / "s"), "--out", str(tmp_path / "o"), "--plot-only"])
+    err = capsys.readouterr().err
+    assert "itpi_ablation: the store" in err and "lacks 5 of the 5 runs" in err
+    assert "make them with python -m experiments.itpi_ablation" in err

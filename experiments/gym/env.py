@@ -222,8 +222,9 @@ class BSM1Env(gymnasium.Env):
             raise _bad("render_mode", f"this environment does not render; give None, got {render_mode!r}")
         self.study = study_preset(preset)
         days = self.study.days if days is None else days
-        if isinstance(days, bool) or not isinstance(days, (int, float, np.integer, np.floating)) or not days > 0:
-            raise _bad("days", f"expected an episode length > 0 d, got {days!r}")
+        if (isinstance(days, bool) or not isinstance(days, (int, float, np.integer, np.floating)) or not days > 0
+                or not np.isfinite(days)):
+            raise _bad("days", f"expected a finite episode length > 0 d, got {days!r}")
         n = days * STEPS_PER_DAY
         if abs(n - round(n)) > 1e-6 or round(n) < 1:
             raise _bad("days", f"expected a whole number of {STEP_MIN:g}-min steps, got {days!r} d")

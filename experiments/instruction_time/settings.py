@@ -27,6 +27,7 @@ PAPER_ARMS = tuple(f"itpi_{d}d" for d in INSTRUCTION_DAYS) + ("operator",)
 BASELINE_SETPOINTS_G_M3 = (1.20, 1.85)  # beyond the paper: what the agents' choices are worth
 BASELINE_ARMS = tuple(f"fixed_{sp:.2f}" for sp in BASELINE_SETPOINTS_G_M3)
 DEFAULT_ARMS = PAPER_ARMS + BASELINE_ARMS
+MAX_DAYS = 36500  # a run keeps every 15-min step in memory: 100 years is about 3.5 million steps
 
 
 def cost_of_form(form: str) -> CostParameters:
@@ -100,10 +101,11 @@ class StudySettings:
     preset: str = "daily"
 
     def __post_init__(self):
-        if not (isinstance(self.days, int) and self.days >= 1):
-            raise ValueError(f"StudySettings.days must be an integer >= 1, got {self.days!r}")
+        if not (isinstance(self.days, int) and 1 <= self.days <= MAX_DAYS):
+            raise ValueError(f"--days / StudySettings.days must be an integer from 1 to {MAX_DAYS} (100 years), "
+                             f"got {self.days!r}")
         if not (isinstance(self.seeds, int) and self.seeds >= 1):
-            raise ValueError(f"StudySettings.seeds must be an integer >= 1, got {self.seeds!r}")
+            raise ValueError(f"--seeds / StudySettings.seeds must be an integer >= 1, got {self.seeds!r}")
         names = [a for a, _ in self.arms]
         if len(set(names)) != len(names):
             raise ValueError(f"StudySettings.arms: arm names must be unique, got {names}")

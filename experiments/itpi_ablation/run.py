@@ -5,7 +5,7 @@ import json
 import time
 from pathlib import Path
 
-from ..instruction_time.run import load_study, stored_seeds
+from ..instruction_time.run import MissingRunError, load_study, stored_seeds
 from ..parallel import run_all
 from ..store import Store
 from .settings import AblationSettings
@@ -25,6 +25,12 @@ def load_cells(settings: AblationSettings, store: Store) -> dict:
     """{cell name: the cell's loaded study (``instruction_time.run.load_study``)} for the seeds every
     cell holds."""
     seeds = min(len(stored_seeds(settings.study(c), store)) for c in settings.cells)
+    missing = [c.name for c in settings.cells if not stored_seeds(settings.study(c), store)]
+    if missing:
+        n = sum(not store.has(rs) for rs in settings.all_runs())
+        raise MissingRunError(f"itpi_ablation: the store {store.root} lacks {n} of the {len(settings.all_runs())} runs "
+                              f"of these settings (no complete seed in cells {', '.join(missing)}); make them with "
+                              "python -m experiments.itpi_ablation (same options, without --plot-only)")
     return {c.name: load_study(settings.study(c), store, list(range(max(seeds, 1)))) for c in settings.cells}
 
 

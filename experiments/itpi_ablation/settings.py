@@ -75,6 +75,16 @@ class AblationSettings:
             raise ValueError("AblationSettings.cells: no cells")
         if "operator" not in self.arms:
             raise ValueError("AblationSettings.arms must include 'operator' (every saving is measured against it)")
+        if not any(a.startswith("itpi_") for a in self.arms):
+            raise ValueError(f"AblationSettings.arms: no ITPI agent among {list(self.arms)}; the ablation asks whether "
+                             "an agent beats the operator (add e.g. itpi_0d)")
+        if any(c.weather == "blocks" for c in self.cells):
+            paper = preset("paper")
+            warm = ((paper.warmup_constant_d if self.warmup_constant_d is None else self.warmup_constant_d)
+                    + (paper.warmup_dry_d if self.warmup_dry_d is None else self.warmup_dry_d))
+            if self.days <= warm:
+                raise ValueError(f"--days {self.days} must be longer than the blocks weather's warm-up ({warm} d); "
+                                 "give more days or a shorter warm-up with --warmup CONSTANT_DAYS,DRY_DAYS")
         names = [c.name for c in self.cells]
         if len(set(names)) != len(names):
             raise ValueError(f"AblationSettings.cells: duplicate cells in {names}")
