@@ -72,7 +72,9 @@ def test_invalid_settings_are_rejected(make, message):
      "cost form 'authors' unknown; expected one of ['consistent', 'authors_fines_div10'"),
     (["--settings", "operator", "--itpi", "state=tank7"], "ITPISettings.state must be one of ['tank1'"),
     (["--settings", "operator", "--preset", "paper"], "--days 2 must be longer than the warm-up (112 d)"),
-    (["--settings", "operator", "--warmup", "1,0"], "official_dir"),   # the daily preset has no official files
+    (["--settings", "operator", "--warmup", "1,0"], "official_dir"),
+    (["--settings", ""], "--settings '' names no arm"),
+    (["--settings", "operator", "--cost", ""], "cost form '' unknown"),   # the daily preset has no official files
 ])
 def test_cli_rejects_bad_input_before_any_work(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit):

@@ -91,6 +91,8 @@ def test_the_ablation_runs_scaled_down_and_its_report_says_what_ran(tmp_path, pd
     (["--cells", "daily/cheap"], "unknown cost 'cheap'"),
     (["--warmup", "1,1", "--settings", "itpi_0d,pid"], "unknown arm 'pid'"),
     (["--warmup", "1"], "--warmup must be CONSTANT_DAYS,DRY_DAYS"),
+    (["--cells", ""], "--cells '' names no cell"),
+    (["--settings", " , "], "--settings ' , ' names no arm"),
     (["--warmup", "2,2"], "--days 4 must be longer than the blocks weather's warm-up (4 d)"),
     ([], "--days 4 must be longer than the blocks weather's warm-up (112 d)"),
     (["--warmup", "1,1", "--settings", "operator,fixed_1.20"], "no ITPI agent among"),

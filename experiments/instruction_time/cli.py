@@ -39,10 +39,15 @@ def build_settings(args) -> StudySettings:
         s = spec(path, **parse_settings(sets))
         s.build()  # a user controller that does not take these settings fails here, before any work
         user.append((name, s))
-    arms = tuple(a.strip() for a in args.settings.split(",") if a.strip()) if args.settings else DEFAULT_ARMS
+    arms = DEFAULT_ARMS
+    if args.settings is not None:
+        arms = tuple(a.strip() for a in args.settings.split(",") if a.strip())
+        if not arms:
+            raise ValueError(f"--settings {args.settings!r} names no arm; give e.g. operator,itpi_0d "
+                             f"(default {','.join(DEFAULT_ARMS)})")
     if "operator" not in arms:
         arms = arms + ("operator",)  # every saving is measured against the operator
-    cost = replaced(cost_of_form(args.cost) if args.cost else base.cost, args.cost_set, "--cost-set")
+    cost = replaced(cost_of_form(args.cost) if args.cost is not None else base.cost, args.cost_set, "--cost-set")
     solver = replaced(base.plant.solver, args.solver, "--solver")
     warm = {}
     if args.warmup is not None:

@@ -20,7 +20,7 @@ from .settings import ARMS, AblationSettings, Cell, default_cells
 
 def build_settings(args) -> AblationSettings:
     cells = default_cells()
-    if args.cells:
+    if args.cells is not None:
         names = {c.name: c for c in cells}
         cells = []
         for name in (n.strip() for n in args.cells.split(",") if n.strip()):
@@ -29,6 +29,9 @@ def build_settings(args) -> AblationSettings:
                 raise ValueError(f"--cells: {name!r} must be WEATHER/COST[/STATE], e.g. blocks/authors_fines_div10; "
                                  f"the default cells: {', '.join(names)}")
             cells.append(Cell(*parts))
+        if not cells:
+            raise ValueError(f"--cells {args.cells!r} names no cell; give e.g. blocks/authors_fines_div10 "
+                             f"(the default cells: {', '.join(names)})")
     warm = {}
     if args.warmup is not None:
         try:
@@ -37,7 +40,12 @@ def build_settings(args) -> AblationSettings:
         except ValueError:
             raise ValueError(f"--warmup must be CONSTANT_DAYS,DRY_DAYS (integers, e.g. 84,28), "
                              f"got {args.warmup!r}") from None
-    arms = tuple(a.strip() for a in args.settings.split(",")) if args.settings else ARMS
+    arms = ARMS
+    if args.settings is not None:
+        arms = tuple(a.strip() for a in args.settings.split(",") if a.strip())
+        if not arms:
+            raise ValueError(f"--settings {args.settings!r} names no arm; give e.g. operator,itpi_0d "
+                             f"(default {','.join(ARMS)})")
     if "operator" not in arms:
         arms = ("operator",) + arms
     return AblationSettings(days=args.days, seeds=args.seeds, arms=arms, cells=tuple(cells), **warm)
