@@ -122,7 +122,7 @@ def weather_influent(n_days: int, settings: WeatherSettings | None = None, seed:
         inf = Influent.concatenate([head, rest], source=f"{head.source}, then {rest.source}")
         return Influent(inf.t_d, inf.data, inf.weather, inf.source,
                         meta={"warmup_d": warm, "block_days": settings.block_days,
-                              "weather_blocks": weather_blocks(n_days - warm, settings, seed)})
+                              "weather_blocks": rest.meta["weather_blocks"]})
     blocks = weather_blocks(n_days, settings, seed)
     if official_dir is not None:
         if settings.block_days != 14:

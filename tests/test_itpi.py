@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from controllers.base import Observation
-from controllers.itpi import ITPIAgent, ITPISettings, QDivergenceError, features
+from controllers.itpi import ITPIAgent, ITPISettings, QDivergenceError, features, features_many
 from controllers.registry import make
 from plant.components import reactor_index
 
@@ -20,6 +20,16 @@ def _obs(t, nh4, o2, weather="dry", cost=None, tank=5, others=None):
     x[reactor_index(tank, "S_NH")] = nh4
     x[reactor_index(tank, "S_O")] = o2
     return Observation(t, x, np.zeros(14), weather, None if cost is None else {"cost_EUR": cost})
+
+
+def test_one_decisions_features_are_exactly_the_batch_features():
+    """``features`` (one decision, on floats) and ``features_many`` (the analysis) are one formula twice:
+    they must agree to the last bit."""
+    rng = np.random.default_rng(3)
+    nh4, o2 = rng.uniform(0, 30, 500), rng.uniform(0, 4, 500)
+    s = ITPISettings()
+    batch = features_many(nh4, o2, s)
+    assert all(np.array_equal(features(a, b, s), row) for a, b, row in zip(nh4, o2, batch, strict=True))
 
 
 def test_features_are_the_scaled_polynomial():

@@ -26,6 +26,27 @@ from .settings import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
 DEFAULT_STORE = DATA / "instruction_time" / "store"
 
 
+def parse_arms(text: str | None, default: tuple) -> tuple:
+    """The arm names of ``--settings`` (comma-separated; None: ``default``); one naming none is an error."""
+    if text is None:
+        return default
+    arms = tuple(a.strip() for a in text.split(",") if a.strip())
+    if not arms:
+        raise ValueError(f"--settings {text!r} names no arm; give e.g. operator,itpi_0d (default {','.join(default)})")
+    return arms
+
+
+def parse_warmup(text: str | None) -> dict:
+    """``--warmup CONSTANT_DAYS,DRY_DAYS`` as StudySettings fields ({} without it)."""
+    if text is None:
+        return {}
+    try:
+        c, d = (int(x) for x in text.split(","))
+    except ValueError:
+        raise ValueError(f"--warmup must be CONSTANT_DAYS,DRY_DAYS (integers, e.g. 84,28), got {text!r}") from None
+    return dict(warmup_constant_d=c, warmup_dry_d=d)
+
+
 def build_settings(args) -> StudySettings:
     base = preset(args.preset)
     agent = replaced(base.agent_settings() or ITPISettings(), args.itpi, "--itpi")
@@ -39,24 +60,12 @@ def build_settings(args) -> StudySettings:
         s = spec(path, **parse_settings(sets))
         s.build()  # a user controller that does not take these settings fails here, before any work
         user.append((name, s))
-    arms = DEFAULT_ARMS
-    if args.settings is not None:
-        arms = tuple(a.strip() for a in args.settings.split(",") if a.strip())
-        if not arms:
-            raise ValueError(f"--settings {args.settings!r} names no arm; give e.g. operator,itpi_0d "
-                             f"(default {','.join(DEFAULT_ARMS)})")
+    arms = parse_arms(args.settings, DEFAULT_ARMS)
     if "operator" not in arms:
         arms = arms + ("operator",)  # every saving is measured against the operator
     cost = replaced(cost_of_form(args.cost) if args.cost is not None else base.cost, args.cost_set, "--cost-set")
     solver = replaced(base.plant.solver, args.solver, "--solver")
-    warm = {}
-    if args.warmup is not None:
-        try:
-            c, d = (int(x) for x in args.warmup.split(","))
-        except ValueError:
-            raise ValueError(f"--warmup must be CONSTANT_DAYS,DRY_DAYS (integers, e.g. 84,28), "
-                             f"got {args.warmup!r}") from None
-        warm = dict(warmup_constant_d=c, warmup_dry_d=d)
+    warm = parse_warmup(args.warmup)
     warmup_d = warm.get("warmup_constant_d", base.warmup_constant_d) + warm.get("warmup_dry_d", base.warmup_dry_d)
     if args.days <= warmup_d:
         raise ValueError(f"--days {args.days} must be longer than the warm-up ({warmup_d} d); give more days or a "

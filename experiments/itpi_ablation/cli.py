@@ -7,7 +7,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..instruction_time.cli import DEFAULT_STORE
+from ..instruction_time.cli import DEFAULT_STORE, parse_arms, parse_warmup
 from ..instruction_time.run import MissingRunError
 from ..parallel import check_workers
 from ..store import Store, StoreError
@@ -32,20 +32,8 @@ def build_settings(args) -> AblationSettings:
         if not cells:
             raise ValueError(f"--cells {args.cells!r} names no cell; give e.g. blocks/authors_fines_div10 "
                              f"(the default cells: {', '.join(names)})")
-    warm = {}
-    if args.warmup is not None:
-        try:
-            warm = dict(zip(("warmup_constant_d", "warmup_dry_d"), (int(x) for x in args.warmup.split(",")),
-                            strict=True))
-        except ValueError:
-            raise ValueError(f"--warmup must be CONSTANT_DAYS,DRY_DAYS (integers, e.g. 84,28), "
-                             f"got {args.warmup!r}") from None
-    arms = ARMS
-    if args.settings is not None:
-        arms = tuple(a.strip() for a in args.settings.split(",") if a.strip())
-        if not arms:
-            raise ValueError(f"--settings {args.settings!r} names no arm; give e.g. operator,itpi_0d "
-                             f"(default {','.join(ARMS)})")
+    warm = parse_warmup(args.warmup)
+    arms = parse_arms(args.settings, ARMS)
     if "operator" not in arms:
         arms = ("operator",) + arms
     return AblationSettings(days=args.days, seeds=args.seeds, arms=arms, cells=tuple(cells), **warm)
