@@ -227,10 +227,10 @@ class ITPIAgent:
     def observe(self, obs: Observation) -> tuple[float, float]:
         """The agent's two state signals [g/m3] (the first clipped to its limiter, where it has one)."""
         loc = self.settings.location
-        first = obs.get(loc.first)
+        first = obs.measured(loc.first)
         if loc.first_limits_g_m3 is not None:
             first = min(max(first, loc.first_limits_g_m3[0]), loc.first_limits_g_m3[1])
-        return first, obs.get(loc.o2)
+        return first, obs.measured(loc.o2)
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         s = self.settings

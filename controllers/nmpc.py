@@ -258,7 +258,10 @@ def _radau(degree: int):
 
 
 class EconomicNMPC:
-    """The NMPC behind the Controller interface (``act`` returns the Operation and an info dict)."""
+    """The NMPC behind the Controller interface (``act`` returns the Operation and an info dict).
+    It plans from the true plant state (an oracle: ``reads_true_state``)."""
+
+    reads_true_state = True
 
     def __init__(self, model, settings: NMPCSettings | None = None, cost: CostParameters | None = None,
                  forecast: Forecast | None = None, base: Operation = DEFAULT_CLOSED_LOOP,

@@ -119,8 +119,11 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
         if on_step is not None:
             on_step(k_done, n_total)
 
+    # a controller that reads the true state is an oracle by its own spec (named so in its label);
+    # every other controller sees only the plant's sensors
+    oracle = bool(getattr(ctrl, "reads_true_state", False))
     res = simulate(sim, ctrl, influent, x0, n_steps=n, decision_every=rs.decision_every, seed=rs.seed,
-                   step_summary=StepCost(rs.cost), on_step=after_step if when else on_step)
+                   step_summary=StepCost(rs.cost), on_step=after_step if when else on_step, oracle=oracle)
     ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
     out = res.compact(rs.traces)
     out.meta.update(evaluation=_plain(ev), controller_name=ctrl.name,

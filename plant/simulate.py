@@ -14,7 +14,8 @@ from .control import Observation
 from .evaluation import EvaluationInput, assess, tss
 from .influent import Influent
 from .model import INPUT_NAMES
-from .system import N_OPERATION, OP, SYSTEM_STATE_INDEX, Operation, PlantError, Simulator, map_rows
+from .sensors import NoiseSequence
+from .system import N_OPERATION, OP, SYSTEM_STATE_NAMES, Operation, PlantError, Simulator, map_rows
 
 
 @dataclass
@@ -79,8 +80,9 @@ class SimulationResult:
             return self.steps[name]
         if name in self.infos:
             return self.infos[name]
-        if self.states is not None and name in SYSTEM_STATE_INDEX:
-            return self.states[:, SYSTEM_STATE_INDEX[name]]
+        index = self.meta.get("state_names") or SYSTEM_STATE_NAMES
+        if self.states is not None and name in index:
+            return self.states[:, index.index(name)]
         if self.operations is not None and name in OP:
             return self.operations[:, OP[name]]
         if self.inputs is not None and name in INPUT_NAMES:
@@ -159,7 +161,8 @@ class Stepping:
     """
 
     def __init__(self, sim: Simulator, influent: Influent, x0: np.ndarray, *, n_steps: int | None = None,
-                 decision_every: int = 1, step_summary=None, on_step=None):
+                 decision_every: int = 1, step_summary=None, on_step=None, noise_seed: int = 0,
+                 oracle: bool = False):
         if decision_every < 1:
             raise ValueError(f"simulate: decision_every must be >= 1, got {decision_every}")
         x0 = np.asarray(x0, float).ravel()
@@ -184,6 +187,18 @@ class Stepping:
         self.X[0] = x0
         self.infos: dict = {}
         self.steps: dict = {}
+        self.oracle = bool(oracle)
+        inst = sim.instrumentation
+        self.noise = NoiseSequence(inst, noise_seed)
+        stateful = inst.stateful_sensors
+        self._loop_rows = list(sim.functions.loop_noise_rows)
+        self._noisy_loops = bool(self._loop_rows) and inst.noise
+        self._signals = inst.signals
+        self._sd = np.array([s.noise_sd if not s.ideal and inst.noise else 0.0 for s in inst.sensors])
+        self._noise_row = np.array([stateful.index(s) if not s.ideal else -1 for s in inst.sensors])
+        self._lo = np.array([-np.inf if s.ideal else s.range_min for s in inst.sensors])
+        self._hi = np.array([np.inf if s.ideal else s.range_max for s in inst.sensors])
+        self.saturations = dict.fromkeys(self._signals, 0)
         self.k = 0  # steps made
         self.last_interval: dict | None = None  # the summary of the decision interval just finished
         self._op_vec = None
@@ -193,11 +208,26 @@ class Stepping:
     def done(self) -> bool:
         return self.k >= self.n_steps
 
+    def measurements(self, k: int | None = None) -> dict:
+        """The measured signals at sample ``k`` (default: now) by name: each sensor's filter output plus
+        its noise, saturated to its range (ideal sensors: the true value)."""
+        k = self.k if k is None else k
+        y = np.asarray(self.sim.measure(self.X[k], self.D[k])).ravel()
+        if self._sd.any():
+            e = self.noise.at(self.t[k])
+            y = y + np.where(self._noise_row >= 0, e[np.maximum(self._noise_row, 0)], 0.0) * self._sd
+        return dict(zip(self._signals, np.minimum(self._hi, np.maximum(self._lo, y)).tolist(), strict=True))
+
     def observation(self) -> Observation:
-        """What a controller sees at the current decision time."""
+        """What a controller sees at the current decision time: the measured signals, and the true
+        system state only where the run allows an oracle (``oracle=True``)."""
         k = self.k
-        return Observation(self.t[k], self.X[k], self.D[k], None if self.weather is None else self.weather[k],
-                           self.last_interval)
+        m = self.measurements(k)
+        for name, v, lo, hi in zip(self._signals, m.values(), self._lo, self._hi, strict=True):
+            if v <= lo or v >= hi:
+                self.saturations[name] += 1
+        return Observation(self.t[k], self.X[k] if self.oracle else None, self.D[k],
+                           None if self.weather is None else self.weather[k], self.last_interval, m)
 
     def advance(self, operation: Operation, info: dict | None = None) -> dict | None:
         """Apply ``operation`` over the next decision interval; record the numbers of ``info`` at
@@ -216,13 +246,14 @@ class Stepping:
         X, D, t, interval = self.X, self.D, self.t, None
         for k in range(k0, min(n, k0 + self.decision_every)):
             self.OPS[k] = op_vec
+            knots = self.noise.knots(t[k], self.dt_d)[self._loop_rows] if self._noisy_loops else None
             try:
-                X[k + 1] = self.sim.step(X[k], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k])
+                X[k + 1] = self.sim.step(X[k], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k], noise_knots=knots)
             except PlantError as exc:
                 exc.partial = _result(self.sim, t[:k + 1], X[:k + 1], self.OPS[:k + 1], D[:k + 1],
                                       None if self.weather is None else self.weather[:k + 1],
                                       {key: v[:k] for key, v in self.infos.items()},
-                                      {key: v[:k] for key, v in self.steps.items()}, {})
+                                      {key: v[:k] for key, v in self.steps.items()}, {}, self._loop_noise(k + 1))
                 raise
             if self.step_summary is not None:
                 summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d)
@@ -242,15 +273,23 @@ class Stepping:
         k = self.k
         ops = self.OPS[:k + 1].copy()
         ops[k] = self._op_vec
+        meta = dict(meta or {})
+        meta.setdefault("sensor_saturations", dict(self.saturations))
         return _result(self.sim, self.t[:k + 1], self.X[:k + 1], ops, self.D[:k + 1],
                        None if self.weather is None else self.weather[:k + 1],
                        {key: v[:k] for key, v in self.infos.items()},
-                       {key: v[:k] for key, v in self.steps.items()}, dict(meta or {}))
+                       {key: v[:k] for key, v in self.steps.items()}, meta, self._loop_noise(k + 1))
+
+    def _loop_noise(self, n: int) -> np.ndarray | None:
+        """The in-loop sensors' standard-normal noise at the first ``n`` samples (n, n_loop_noise)."""
+        if not self._noisy_loops:
+            return None
+        return self.noise.at(self.t[:n])[self._loop_rows].T
 
 
 def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
              n_steps: int | None = None, decision_every: int = 1, seed: int | None = None,
-             step_summary=None, on_step=None) -> SimulationResult:
+             step_summary=None, on_step=None, oracle: bool = False, noise_seed: int | None = None) -> SimulationResult:
     """Run ``controller`` on the plant over ``influent`` from system state ``x0``.
 
     One step is one influent sample interval (15 min for BSM1 files). Every ``decision_every``
@@ -261,9 +300,18 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     called after every step (progress). The influent's
     last sample is held over the last step; ``n_steps`` (default: the number of influent samples) may
     not exceed the samples. The loop itself is ``Stepping``.
+
+    The controller sees the measured signals of the plant's sensors (``obs.measured``); the true state
+    (``obs.state``) only with ``oracle=True``. ``noise_seed`` seeds the sensor noise (default: ``seed``,
+    or 0 without one).
     """
+    if getattr(controller, "reads_true_state", False) and not oracle:
+        raise ValueError(f"controller {getattr(controller, 'name', controller)!r} reads the true plant state: "
+                         "run it with oracle=True (and name it an oracle in every table), or give it an estimator")
+    if noise_seed is None:
+        noise_seed = 0 if seed is None else int(seed)
     run = Stepping(sim, influent, x0, n_steps=n_steps, decision_every=decision_every, step_summary=step_summary,
-                   on_step=on_step)
+                   on_step=on_step, noise_seed=noise_seed, oracle=oracle)
     controller.reset(seed=seed)
     while not run.done:
         obs = run.observation()
@@ -276,7 +324,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
         run.advance(operation, dict(info, decision_time_s=elapsed))
     meta = {"controller": getattr(controller, "name", type(controller).__name__),
             "influent": influent.source, "interpolation": sim.interpolation,
-            "rtol": sim.rtol, "atol": sim.atol}
+            "rtol": sim.rtol, "atol": sim.atol, "oracle": bool(oracle), "noise_seed": int(noise_seed),
+            "instrumentation": sim.instrumentation.describe()}
     return run.result(meta)
 
 
@@ -288,8 +337,9 @@ def _series(group: dict, key: str, n: int) -> np.ndarray:
     return arr
 
 
-def _result(sim, t, X, OPS, D, weather, infos, steps, meta) -> SimulationResult:
-    U = sim.applied_inputs(X, OPS, D)
+def _result(sim, t, X, OPS, D, weather, infos, steps, meta, loop_noise=None) -> SimulationResult:
+    U = sim.applied_inputs(X, OPS, D, loop_noise)
+    meta.setdefault("state_names", list(sim.state_names))
     return SimulationResult(t, X, OPS, D, U, weather, infos, meta, steps)
 
 

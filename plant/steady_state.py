@@ -5,12 +5,13 @@ import casadi as ca
 import numpy as np
 
 from .components import N_PLANT_STATES
-from .system import DO_TANKS, N_SYSTEM_STATES, OP, Operation, PlantError, Simulator, initial_guess_state
+from .system import DO_TANKS, N_SYSTEM_STATES, OP, Operation, PlantError, Simulator
 
 
 def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
                  t_integrate_d: float = 200.0, tol: float = 1e-9) -> np.ndarray:
-    """Steady state (plant and loop integrals) for constant influent and operation.
+    """Steady state (plant, loop integrals, sensor and actuator states) for constant influent and
+    operation, without noise.
 
     Integrates ``t_integrate_d`` days from ``x0`` (default: a rough BSM1-sized guess), then polishes
     with Newton's method on the right-hand side. The integrals of loops that are off keep their
@@ -18,17 +19,17 @@ def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
     """
     d = np.asarray(influent_row, float).ravel()
     op = operation.vector()
-    x = initial_guess_state() if x0 is None else np.asarray(x0, float).copy()
+    x = sim.initial_guess() if x0 is None else np.asarray(x0, float).copy()
     n_chunks = max(1, int(np.ceil(t_integrate_d / 50.0)))
     for i in range(n_chunks):
         x = sim.step(x, op, d, d, t_integrate_d / n_chunks, t_d=i * t_integrate_d / n_chunks)
     loop_on = [op[OP[f"DO{t}_loop_on"]] for t in DO_TANKS] + [op[OP["NO2_loop_on"]]]  # loop-state order
-    xs = ca.SX.sym("xs", N_SYSTEM_STATES)
+    xs = ca.SX.sym("xs", sim.n_states)
     res = sim.f(xs, op, d)
     # Loops that are off have a zero integral derivative: pin their integral instead.
     pinned = [res[N_PLANT_STATES + j] if loop_on[j] else xs[N_PLANT_STATES + j] - x[N_PLANT_STATES + j]
               for j in range(4)]
-    g = ca.Function("ss_residual", [xs], [ca.vertcat(res[:N_PLANT_STATES], *pinned)])
+    g = ca.Function("ss_residual", [xs], [ca.vertcat(res[:N_PLANT_STATES], *pinned, res[N_SYSTEM_STATES:])])
     newton = ca.rootfinder("ss_newton", "newton", g, {"abstol": tol, "max_iter": 50,
                                                        "error_on_fail": False})
     xr = np.asarray(newton(x)).ravel()

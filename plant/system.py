@@ -1,7 +1,12 @@
-"""The integrated plant system: the BSM1 plant with its local PI loops, and its CasADi integrator.
+"""The integrated plant system: the BSM1 plant with its local PI loops, its sensors and actuators,
+and its CasADi integrator.
 
-State of the integrated system (149): the 145 plant states followed by the integral states of the
-DO loops of tanks 3, 4, 5 and of the nitrate loop of tank 2 (manipulated-variable units).
+State of the integrated system: the 145 plant states, the integral states of the DO loops of tanks
+3, 4, 5 and of the nitrate loop of tank 2 (manipulated-variable units) -- 149 with ideal sensors --
+then the filter states of each non-ideal sensor (``sensor.<signal>.<i>``, signal units) and the two
+states of each KLa actuator (``actuator.KLa<t>.<i>``, 1/d) of the plant's ``Instrumentation``.
+A local loop whose signal has a non-ideal sensor acts on that sensor's measured signal (filter output
+plus noise, saturated to the range); the noise enters the integrator as a piecewise-linear input.
 ``Operation`` says, for one decision interval, which loops run and at what set-points; where a
 loop is off its manipulated variable takes the manual value.
 """
@@ -20,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from .components import (
+    COMPONENTS,
     N_INFLUENT,
     N_PLANT_STATES,
     SOLUBLES,
@@ -29,8 +35,9 @@ from .components import (
     state_names,
 )
 from .loops import LocalLoops, pi_law
-from .model import PlantModel, build_plant_model
+from .model import PlantModel, build_plant_model, tss_of
 from .parameters import PlantParameters
+from .sensors import IDEAL, KLA_ACTUATOR, NOISE_KNOTS, Instrumentation
 
 DO_TANKS = (3, 4, 5)
 LOOP_STATE_NAMES = tuple(f"loop.I_DO{t}" for t in DO_TANKS) + ("loop.I_NO2",)
@@ -39,6 +46,9 @@ N_LOOP_STATES = len(LOOP_STATE_NAMES)
 N_SYSTEM_STATES = N_PLANT_STATES + N_LOOP_STATES
 SYSTEM_STATE_NAMES = tuple(state_names()) + LOOP_STATE_NAMES
 SYSTEM_STATE_INDEX = {name: i for i, name in enumerate(SYSTEM_STATE_NAMES)}
+STATE_INDEX_145 = {name: i for i, name in enumerate(state_names())}
+"""Names and indices of the 149 states every system has (plant and loop integrals); a system with
+sensors appends its sensor and actuator states (``Simulator.state_names``, ``Simulator.state_index``)."""
 
 OPERATION_SLOTS = (
     *(f"KLa{k}_manual_d" for k in range(1, 6)),           # manual KLa [1/d] where a DO loop is off
@@ -127,34 +137,115 @@ DEFAULT_CLOSED_LOOP = Operation(DO_setpoints_g_m3=(None, None, 2.0), NO_setpoint
 """BSM1 default control: DO of tank 5 at 2 g/m3 by KLa5, S_NO of tank 2 at 1 g N/m3 by Q_a."""
 
 
-def build_system_functions(model: PlantModel, loops: LocalLoops):
+def system_state_names(inst: Instrumentation = IDEAL) -> tuple:
+    """Names of the system states of a plant with instrumentation ``inst``."""
+    names = list(SYSTEM_STATE_NAMES)
+    for sen in inst.stateful_sensors:
+        names += [f"sensor.{sen.signal}.{i + 1}" for i in range(sen.cls.order)]
+    for t in inst.kla_actuator_tanks:
+        names += [f"actuator.KLa{t}.{i + 1}" for i in range(2)]
+    return tuple(names)
+
+
+def loop_sensor_signals() -> tuple:
+    """The signals the local loops act on, in loop order: S_O of tanks 3, 4, 5 and S_NO of tank 2."""
+    return tuple(f"tank{t}.S_O" for t in DO_TANKS) + ("tank2.S_NO",)
+
+
+def true_signal(name: str, x, d):
+    """The true value of a measurable signal (``plant.sensors.measurable_signals``) from the plant
+    state ``x`` and the influent ``d`` (symbolic or numeric)."""
+    if name == "influent.Q":
+        return d[N_INFLUENT - 1]
+    if name.endswith(".TSS") and name.startswith("tank"):
+        tank = int(name[4:name.index(".")])
+        return tss_of([x[reactor_index(tank, c)] for c in COMPONENTS])
+    return x[STATE_INDEX_145[name]]
+
+
+def build_system_functions(model: PlantModel, loops: LocalLoops, inst: Instrumentation = IDEAL):
     """CasADi Functions of the integrated system.
 
-    f(xs[149], op[16], d[14]) -> dxs: right-hand side [units/d];
-    mv(xs, op, d) -> u[8]: the plant inputs applied (Q_a, Q_r, Q_w, KLa1..5).
+    f(xs, op[16], d[14]) -> dxs: noise-free right-hand side [units/d];
+    fe(xs, op, d, e) -> dxs: the right-hand side with ``e``, the standard-normal noise of the in-loop
+    non-ideal sensors now (order of ``loop_noise_rows``);
+    mv(xs, op, d) -> u[8], mve(xs, op, d, e) -> u: the plant inputs applied (Q_a, Q_r, Q_w, KLa1..5);
+    measure(xs, d) -> y: the noise-free, unsaturated reading of every sensor (order of ``inst.sensors``).
+    Also returns ``loop_noise_rows``: for each entry of ``e``, the row of its sensor among
+    ``inst.stateful_sensors``.
     """
-    xs = ca.SX.sym("xs", N_SYSTEM_STATES)
+    names = system_state_names(inst)
+    xs = ca.SX.sym("xs", len(names))
     op = ca.SX.sym("op", N_OPERATION)
     d = ca.SX.sym("d", N_INFLUENT)
     x = xs[:N_PLANT_STATES]
-    integ = xs[N_PLANT_STATES:]
-    KLa = [op[OP[f"KLa{k}_manual_d"]] for k in range(1, 6)]
+    integ = xs[N_PLANT_STATES:N_SYSTEM_STATES]
+    stateful = inst.stateful_sensors
+    # filter states of the sensors, then the actuators
+    pos, filt, d_filt = N_SYSTEM_STATES, {}, []
+    for sen in stateful:
+        n, T = sen.cls.order, sen.cls.time_constant_d
+        z = [xs[pos + i] for i in range(n)]
+        pos += n
+        inputs = [true_signal(sen.signal, x, d)] + z[:-1]
+        d_filt += [(u_i - z_i) / T for u_i, z_i in zip(inputs, z, strict=True)]
+        filt[sen.signal] = z[-1]
+    loop_signals = loop_sensor_signals()
+    loop_noise_rows = [i for i, sen in enumerate(stateful) if sen.signal in loop_signals]
+    e = ca.SX.sym("e", len(loop_noise_rows))
+    e_of = {stateful[i].signal: e[j] for j, i in enumerate(loop_noise_rows)}
+
+    def loop_reading(signal, true_value):
+        if signal not in filt:
+            return true_value  # an ideal sensor
+        sen = inst.sensor(signal)
+        y = filt[signal] + e_of[signal] * sen.noise_sd
+        return ca.fmin(sen.range_max, ca.fmax(sen.range_min, y))
+
+    KLa_cmd = [op[OP[f"KLa{k}_manual_d"]] for k in range(1, 6)]
     d_integ = []
     for j, (tank, pip) in enumerate(zip(DO_TANKS, loops.do_loops, strict=True)):
         on = op[OP[f"DO{tank}_loop_on"]]
-        u_pi, di = pi_law(op[OP[f"DO{tank}_setpoint_g_m3"]], x[reactor_index(tank, "S_O")], integ[j], pip)
-        KLa[tank - 1] = on * u_pi + (1 - on) * KLa[tank - 1]
+        y = loop_reading(f"tank{tank}.S_O", x[reactor_index(tank, "S_O")])
+        u_pi, di = pi_law(op[OP[f"DO{tank}_setpoint_g_m3"]], y, integ[j], pip)
+        KLa_cmd[tank - 1] = on * u_pi + (1 - on) * KLa_cmd[tank - 1]
         d_integ.append(on * di)
     on_no = op[OP["NO2_loop_on"]]
-    qa_pi, di = pi_law(op[OP["NO2_setpoint_g_m3"]], x[reactor_index(2, "S_NO")], integ[3],
-                       loops.nitrate_tank2)
+    qa_pi, di = pi_law(op[OP["NO2_setpoint_g_m3"]], loop_reading("tank2.S_NO", x[reactor_index(2, "S_NO")]),
+                       integ[3], loops.nitrate_tank2)
     Q_a = on_no * qa_pi + (1 - on_no) * op[OP["Q_a_manual_m3_d"]]
     d_integ.append(on_no * di)
+    KLa, d_act = list(KLa_cmd), []
+    T_act = KLA_ACTUATOR.time_constant_d
+    for t in inst.kla_actuator_tanks:
+        a1, a2 = xs[pos], xs[pos + 1]
+        pos += 2
+        d_act += [(KLa_cmd[t - 1] - a1) / T_act, (a1 - a2) / T_act]
+        KLa[t - 1] = a2
+    assert pos == len(names)
     u = ca.vertcat(Q_a, op[OP["Q_r_m3_d"]], op[OP["Q_w_m3_d"]], *KLa)  # order of model.INPUT_NAMES
-    dxs = ca.vertcat(model.rhs(x, u, d), *d_integ)
-    f = ca.Function("bsm1_system", [xs, op, d], [dxs], ["xs", "op", "d"], ["dxs"])
-    mv = ca.Function("bsm1_mv", [xs, op, d], [u], ["xs", "op", "d"], ["u"])
-    return f, mv
+    dxs = ca.vertcat(model.rhs(x, u, d), *d_integ, *d_filt, *d_act)
+    e0 = ca.DM.zeros(e.numel())
+    fe = ca.Function("bsm1_system_e", [xs, op, d, e], [dxs], ["xs", "op", "d", "e"], ["dxs"])
+    mve = ca.Function("bsm1_mv_e", [xs, op, d, e], [u], ["xs", "op", "d", "e"], ["u"])
+    f = ca.Function("bsm1_system", [xs, op, d], [fe(xs, op, d, e0)], ["xs", "op", "d"], ["dxs"])
+    mv = ca.Function("bsm1_mv", [xs, op, d], [mve(xs, op, d, e0)], ["xs", "op", "d"], ["u"])
+    y = [filt.get(sen.signal, true_signal(sen.signal, x, d)) for sen in inst.sensors]
+    measure = ca.Function("bsm1_measure", [xs, d], [ca.vertcat(*y)], ["xs", "d"], ["y"])
+    return SystemFunctions(f, fe, mv, mve, measure, tuple(loop_noise_rows), names)
+
+
+@dataclass(frozen=True)
+class SystemFunctions:
+    """The CasADi Functions of ``build_system_functions`` and the layout they share."""
+
+    f: ca.Function
+    fe: ca.Function
+    mv: ca.Function
+    mve: ca.Function
+    measure: ca.Function
+    loop_noise_rows: tuple
+    state_names: tuple
 
 
 _JIT_WARNED = False
@@ -214,12 +305,14 @@ class SolverSettings:
 
 @dataclass(frozen=True)
 class PlantSetup:
-    """Everything that defines the simulated plant: its parameters, the tunings of its local loops
-    and the integrator settings. ``simulator()`` builds (once per process) the matching Simulator."""
+    """Everything that defines the simulated plant: its parameters, the tunings of its local loops,
+    the integrator settings and its sensors and actuators (``plant.sensors.Instrumentation``).
+    ``simulator()`` builds (once per process) the matching Simulator."""
 
     params: PlantParameters = PlantParameters()
     loops: LocalLoops = LocalLoops()
     solver: SolverSettings = SolverSettings()
+    instrumentation: Instrumentation = IDEAL
 
     def simulator(self) -> Simulator:
         return _simulator_for(self)
@@ -236,7 +329,7 @@ class Simulator:
 
     def __init__(self, params: PlantParameters | None = None, loops: LocalLoops | None = None, *,
                  interpolation: str = "linear", rtol: float = 1e-5, atol: float = 1e-6,
-                 jit: bool = True, linear_solver: str = "qr"):
+                 jit: bool = True, linear_solver: str = "qr", instrumentation: Instrumentation = IDEAL):
         if interpolation not in ("linear", "zoh"):
             raise ValueError(f"Simulator: interpolation must be 'linear' or 'zoh', got {interpolation!r}")
         if not (0 < rtol < 1 and 0 < atol):
@@ -245,14 +338,21 @@ class Simulator:
         self.loops = loops or LocalLoops()
         self.interpolation = interpolation
         self.model = build_plant_model(self.params)
-        self.f, self.mv = build_system_functions(self.model, self.loops)
+        self.instrumentation = instrumentation
+        fns = self.functions = build_system_functions(self.model, self.loops, instrumentation)
+        self.f, self.mv, self.measure = fns.f, fns.mv, fns.measure
+        self.n_states = len(fns.state_names)
+        self.n_loop_noise = len(fns.loop_noise_rows)
         self.rtol, self.atol = rtol, atol
         self.linear_solver = linear_solver
-        self.setup = PlantSetup(self.params, self.loops, SolverSettings(interpolation, rtol, atol, linear_solver))
+        self.setup = PlantSetup(self.params, self.loops, SolverSettings(interpolation, rtol, atol, linear_solver),
+                                instrumentation)
         self.jit_used = False
         self._integrator = self._build_integrator(jit)
         self._local = threading.local()  # this thread's integrator buffer (``_call``)
-        self.state_names = list(SYSTEM_STATE_NAMES)
+        self.state_names = list(fns.state_names)
+        self.state_index = {name: i for i, name in enumerate(self.state_names)}
+        self._zero_knots = np.zeros((self.n_loop_noise, NOISE_KNOTS + 1))
 
     def _call(self):
         """This thread's (x0, p, xf, buffer, evaluate) of the integrator: a CasADi FunctionBuffer on
@@ -278,14 +378,26 @@ class Simulator:
         return self._call()[3].stats()
 
     def _build_integrator(self, jit: bool):
-        xs = ca.SX.sym("xs", N_SYSTEM_STATES)
+        xs = ca.SX.sym("xs", self.n_states)
         op = ca.SX.sym("op", N_OPERATION)
         d0 = ca.SX.sym("d0", N_INFLUENT)
         d1 = ca.SX.sym("d1", N_INFLUENT)
         dt = ca.SX.sym("dt")
         tau = ca.SX.sym("tau")
         d = d0 + tau * (d1 - d0) if self.interpolation == "linear" else d0
-        dae = {"x": xs, "p": ca.vertcat(op, d0, d1, dt), "t": tau, "ode": dt * self.f(xs, op, d)}
+        K = NOISE_KNOTS
+        knots = ca.SX.sym("knots", self.n_loop_noise * (K + 1))  # row-major: sensor j's K+1 values
+        e = []
+        for j in range(self.n_loop_noise):
+            v = [knots[j * (K + 1) + i] for i in range(K + 1)]
+            # piecewise linear through (i/K, v_i): v_0 + slope_0 tau + slope changes at the inner knots
+            val = v[0] + K * (v[1] - v[0]) * tau
+            for i in range(1, K):
+                val += K * (v[i + 1] - 2 * v[i] + v[i - 1]) * ca.fmax(0, tau - i / K)
+            e.append(val)
+        rhs = self.functions.fe(xs, op, d, ca.vertcat(*e)) if e else self.f(xs, op, d)
+        params = ca.vertcat(op, d0, d1, dt, knots) if e else ca.vertcat(op, d0, d1, dt)
+        dae = {"x": xs, "p": params, "t": tau, "ode": dt * rhs}
         opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": 20000,
                 "linear_solver": self.linear_solver, "newton_scheme": "direct"}
         if jit:
@@ -302,9 +414,11 @@ class Simulator:
         return ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, opts)
 
     def step(self, xs: np.ndarray, op: np.ndarray, d0: np.ndarray, d1: np.ndarray,
-             dt_d: float, t_d: float = float("nan")) -> np.ndarray:
+             dt_d: float, t_d: float = float("nan"), noise_knots: np.ndarray | None = None) -> np.ndarray:
         """Integrate the system state ``xs`` over ``dt_d`` days; raises PlantError on failure and where
-        the plant leaves its physical bounds (see ``check_bounds``)."""
+        the plant leaves its physical bounds (see ``check_bounds``). ``noise_knots``: the standard-normal
+        noise of the in-loop sensors at the step's knots, (n_loop_noise, NOISE_KNOTS + 1) (rows:
+        ``functions.loop_noise_rows``); None is no noise."""
         q_w = float(op[OP["Q_w_m3_d"]])
         for when, d in (("start", d0), ("end", d1)):
             q = float(d[N_INFLUENT - 1])
@@ -317,7 +431,12 @@ class Simulator:
         p[:N_OPERATION] = op  # the parameter vector: op, d0, d1, dt (see _build_integrator)
         p[N_OPERATION:N_OPERATION + N_INFLUENT] = d0
         p[N_OPERATION + N_INFLUENT:N_OPERATION + 2 * N_INFLUENT] = d1
-        p[-1] = dt_d
+        p[N_OPERATION + 2 * N_INFLUENT] = dt_d
+        if self.n_loop_noise:
+            knots = self._zero_knots if noise_knots is None else np.asarray(noise_knots, float)
+            if knots.shape != self._zero_knots.shape:
+                raise ValueError(f"Simulator.step: noise_knots must be {self._zero_knots.shape}, got {knots.shape}")
+            p[N_OPERATION + 2 * N_INFLUENT + 1:] = knots.ravel()
         x_in[:] = np.asarray(xs, float).ravel()
         try:
             evaluate()
@@ -342,9 +461,18 @@ class Simulator:
         worst = ", ".join(f"{self.state_names[i]} = {xs[i]:.4g}" for i in order)
         return f"{what} at t = {t_d:.6f} d starting from the state with the lowest values {worst}"
 
-    def applied_inputs(self, xs: np.ndarray, ops: np.ndarray, ds: np.ndarray) -> np.ndarray:
-        """Plant inputs u (Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]) for rows of states/operations."""
-        return map_rows(self.mv, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds))[0]
+    def applied_inputs(self, xs: np.ndarray, ops: np.ndarray, ds: np.ndarray,
+                       es: np.ndarray | None = None) -> np.ndarray:
+        """Plant inputs u (Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]) for rows of states/operations; ``es``: the
+        in-loop sensors' standard-normal noise per row (n, n_loop_noise), None for none."""
+        if es is None or not self.n_loop_noise:
+            return map_rows(self.mv, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds))[0]
+        return map_rows(self.functions.mve, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds),
+                        np.atleast_2d(es))[0]
+
+    def initial_guess(self) -> np.ndarray:
+        """``initial_guess_state`` extended by zeros for the sensor and actuator states."""
+        return np.r_[initial_guess_state(), np.zeros(self.n_states - N_SYSTEM_STATES)]
 
 
 def map_rows(fn: ca.Function, *rows: np.ndarray, outputs=(0,)) -> list:
@@ -375,7 +503,8 @@ def _simulator_for(setup: PlantSetup) -> Simulator:
     if setup not in _SIMULATORS:
         s = setup.solver
         _SIMULATORS[setup] = Simulator(setup.params, setup.loops, interpolation=s.interpolation, rtol=s.rtol,
-                                       atol=s.atol, linear_solver=s.linear_solver)
+                                       atol=s.atol, linear_solver=s.linear_solver,
+                                       instrumentation=setup.instrumentation)
     return _SIMULATORS[setup]
 
 
@@ -397,4 +526,5 @@ def initial_guess_state() -> np.ndarray:
 __all__ = ["Simulator", "SolverSettings", "PlantSetup", "Operation", "OPEN_LOOP", "DEFAULT_CLOSED_LOOP",
            "PlantError", "N_SYSTEM_STATES",
            "SYSTEM_STATE_NAMES", "SYSTEM_STATE_INDEX", "OPERATION_SLOTS", "OP", "N_OPERATION",
-           "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions", "map_rows"]
+           "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions", "map_rows", "system_state_names",
+           "true_signal", "loop_sensor_signals", "SystemFunctions"]

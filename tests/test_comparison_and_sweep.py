@@ -46,7 +46,7 @@ class Toy:
         pass
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
-        sp = self.high if obs.get("tank5.S_NH") > self.nh4 else self.low
+        sp = self.high if obs.measured("tank5.S_NH") > self.nh4 else self.low
         return DEFAULT_CLOSED_LOOP.with_do_setpoint(sp), {"DO_setpoint_g_m3": sp}
 
 

@@ -29,7 +29,8 @@ def start(sim, day):
 
 
 def _run(sim, ctrl, day, start, seed):
-    return simulate(sim, ctrl, day, start, n_steps=N_STEPS, seed=seed, step_summary=StepCost())
+    return simulate(sim, ctrl, day, start, n_steps=N_STEPS, seed=seed, step_summary=StepCost(),
+                    oracle=bool(getattr(ctrl, "reads_true_state", False)))
 
 
 def test_every_registered_controller_is_covered():
@@ -42,7 +43,7 @@ def test_controller_contract(sim, day, start, name):
     ctrl = make(name, context=ctx, **SETTINGS[name])
     assert isinstance(ctrl.name, str) and ctrl.name
     ctrl.reset(seed=3)
-    op, info = ctrl.act(Observation(0.0, start, day.data[0], "rain", None))
+    op, info = ctrl.act(Observation.from_state(0.0, start, day.data[0], "rain", None))
     assert isinstance(op, Operation)
     assert isinstance(info, dict) and all(isinstance(v, (int, float, bool, np.number)) for v in info.values())
 
@@ -106,7 +107,7 @@ class Bang:
     def reset(self, *, seed=None):
         pass
     def act(self, obs):
-        sp = self.high if obs.get("tank5.S_NH") > self.threshold else self.low
+        sp = self.high if obs.measured("tank5.S_NH") > self.threshold else self.low
         return DEFAULT_CLOSED_LOOP.with_do_setpoint(sp), {"DO_setpoint_g_m3": sp}
 '''
 

@@ -19,7 +19,8 @@ from experiments.gym.env import BSM1Env
 from experiments.instruction_time.settings import StudySettings, arm_specs
 from experiments.runs import RunSettings, SteadyStart, execute
 from plant.control import FixedOperation
-from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_NAMES
+from plant.sensors import measurable_signals
+from plant.system import DEFAULT_CLOSED_LOOP
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = StudySettings(days=2, seeds=1, arms=arm_specs(("operator", "itpi_0d")))
@@ -128,11 +129,11 @@ def test_a_gym_policy_in_a_study_run_costs_the_same_as_the_fixed_setpoint_it_cho
 
 
 def test_a_policy_controller_maps_observations_as_the_env_does():
-    env = make(observe_weather=True, signals=["tank3.S_NO", "settler.layer1.S_NH"])
+    env = make(observe_weather=True, signals=["tank2.S_NO", "settler.layer1.S_NH"])
     obs, _ = env.reset(seed=1)
     seen = []
     ctrl = PolicyController(lambda o: seen.append(o) or 0, observe_weather=True,
-                            signals=["tank3.S_NO", "settler.layer1.S_NH"])
+                            signals=["tank2.S_NO", "settler.layer1.S_NH"])
     ctrl.act(env.unwrapped.plant_observation())
     assert np.array_equal(seen[0], obs) and obs.shape == (5,) and obs[2:].sum() == 1.0
 
@@ -157,7 +158,8 @@ def test_info_has_cost_terms_summing_to_the_reward_and_the_effluent_of_the_inter
     assert info["energy_EUR"] + info["sludge_EUR"] + info["fines_EUR"] == pytest.approx(info["cost_EUR"], rel=1e-12)
     assert reward == pytest.approx(sum(s[1] for s in steps), rel=1e-12)
     assert info["EQ_kgPU"] == pytest.approx(sum(s[4]["EQ_kgPU"] for s in steps), rel=1e-12) and info["EQ_kgPU"] > 0
-    assert info["effluent_S_NH_g_m3"] == hourly.unwrapped.plant_observation().get("settler.layer1.S_NH")
+    # the paper preset's sensors are ideal: the measured effluent NH4 is the true one
+    assert info["effluent_S_NH_g_m3"] == hourly.unwrapped.plant_observation().measured("settler.layer1.S_NH")
     assert info["t_d"] == pytest.approx(1 / 24)
 
 
@@ -189,7 +191,7 @@ def test_an_unknown_option_or_invalid_value_is_named(options, named):
 def test_an_unknown_signal_lists_the_available_ones():
     with pytest.raises(ValueError, match="tank5.S_XX") as exc:
         make(signals=["tank5.S_O", "tank5.S_XX"])
-    assert all(name in str(exc.value) for name in SYSTEM_STATE_NAMES)
+    assert all(name in str(exc.value) for name in measurable_signals())
 
 
 def test_an_unknown_preset_lists_the_presets():

@@ -19,7 +19,7 @@ def _obs(t, nh4, o2, weather="dry", cost=None, tank=5, others=None):
             x[reactor_index(k, "S_NH")], x[reactor_index(k, "S_O")] = others
     x[reactor_index(tank, "S_NH")] = nh4
     x[reactor_index(tank, "S_O")] = o2
-    return Observation(t, x, np.zeros(14), weather, None if cost is None else {"cost_EUR": cost})
+    return Observation.from_state(t, x, np.zeros(14), weather, None if cost is None else {"cost_EUR": cost})
 
 
 def test_one_decisions_features_are_exactly_the_batch_features():
@@ -263,11 +263,11 @@ def test_the_authors_wiring_reads_tank2_nitrate_through_their_limiter_and_tank5_
     x = np.zeros(149)
     x[SYSTEM_STATE_INDEX["tank2.S_NO"]], x[SYSTEM_STATE_INDEX["tank5.S_O"]] = 7.5, 1.3
     x[SYSTEM_STATE_INDEX["tank5.S_NH"]] = 3.0                         # not what this wiring reads
-    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry")) == (7.5, 1.3)
+    assert agent.observe(Observation.from_state(0.0, x, np.zeros(14), "dry")) == (7.5, 1.3)
     x[SYSTEM_STATE_INDEX["tank2.S_NO"]] = 25.0                        # beyond the limiter's 20 g N/m3
-    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry"))[0] == 20.0
+    assert agent.observe(Observation.from_state(0.0, x, np.zeros(14), "dry"))[0] == 20.0
     x[SYSTEM_STATE_INDEX["tank2.S_NO"]] = 0.0
-    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry"))[0] == 0.1
+    assert agent.observe(Observation.from_state(0.0, x, np.zeros(14), "dry"))[0] == 0.1
 
 
 def test_the_effluent_state_reads_the_settler_top_layer_nh4():
@@ -276,7 +276,7 @@ def test_the_effluent_state_reads_the_settler_top_layer_nh4():
     assert agent.settings.signals == ("settler.layer1.S_NH", "tank5.S_O")
     x = np.zeros(149)
     x[SYSTEM_STATE_INDEX["settler.layer1.S_NH"]], x[SYSTEM_STATE_INDEX["tank5.S_O"]] = 2.5, 0.9
-    assert agent.observe(Observation(0.0, x, np.zeros(14), "dry")) == (2.5, 0.9)
+    assert agent.observe(Observation.from_state(0.0, x, np.zeros(14), "dry")) == (2.5, 0.9)
 
 
 def test_an_unknown_state_location_lists_the_valid_ones():

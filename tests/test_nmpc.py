@@ -34,7 +34,7 @@ def scenario(sim):
 
 
 def _obs(inf, xs, k=0):
-    return Observation(inf.t_d[k], xs, inf.data[k], "dry", None)
+    return Observation.from_state(inf.t_d[k], xs, inf.data[k], "dry", None)
 
 
 def test_reduced_model_is_at_rest_at_a_steady_state_of_the_full_plant(sim, scenario):
@@ -85,7 +85,7 @@ def test_a_tighter_ammonia_limit_means_more_aeration(sim, scenario):
 
 
 def _day_cost(sim, ctrl, inf, xs):
-    res = simulate(sim, ctrl, inf, xs, n_steps=96, step_summary=StepCost())
+    res = simulate(sim, ctrl, inf, xs, n_steps=96, step_summary=StepCost(), oracle=True)
     return float(res.steps["cost_EUR"].sum()), res
 
 
@@ -170,7 +170,7 @@ def test_soft_constraint_slacks_equal_the_predicted_excess_over_the_effluent_lim
     inf, xs = scenario
     s = NMPCSettings(horizon_d=0.25, forecast="perfect")
     ctrl = EconomicNMPC(sim.model, s, forecast=PerfectForecast(inf))
-    obs = Observation(inf.t_d[40], _ammonia_peak(xs, 2.0), inf.data[40], "dry", None)   # 10:00
+    obs = Observation.from_state(inf.t_d[40], _ammonia_peak(xs, 2.0), inf.data[40], "dry", None)   # 10:00
     res = ctrl.plan(obs)
     assert res["success"], res["status"]
     pred = ctrl.predicted(obs, res)
@@ -185,7 +185,7 @@ def test_soft_constraint_slacks_equal_the_predicted_excess_over_the_effluent_lim
 def test_a_dearer_ammonia_slack_buys_more_aeration_at_the_peak(sim, scenario):
     """slack_weight at its minimum (1) vs 20: the price of the soft constraints changes the plan."""
     inf, xs = scenario
-    obs = Observation(inf.t_d[40], _ammonia_peak(xs, 3.0), inf.data[40], "dry", None)
+    obs = Observation.from_state(inf.t_d[40], _ammonia_peak(xs, 3.0), inf.data[40], "dry", None)
     out = {}
     for weight in (1.0, 20.0):
         s = NMPCSettings(horizon_d=0.125, forecast="perfect", slack_weight=weight)
@@ -237,7 +237,7 @@ def test_the_plan_sees_the_forecast_at_its_own_future_times(sim, scenario):
     inf, xs = scenario
     s = NMPCSettings(horizon_d=0.125, forecast="diurnal")
     ctrl = EconomicNMPC(sim.model, s)
-    obs = Observation(inf.t_d[120], xs, inf.data[120], "dry", None)                     # t = 1.25 d
+    obs = Observation.from_state(inf.t_d[120], xs, inf.data[120], "dry", None)                     # t = 1.25 d
     res = ctrl.plan(obs)
     t = ctrl.predicted(obs, res)["t_d"]
     assert t[0] > obs.t_d and t[-1] == pytest.approx(obs.t_d + s.horizon_d)

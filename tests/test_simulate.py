@@ -155,11 +155,11 @@ def _fail_at_step(sim, monkeypatch, k_fail):
     real = sim.step
     done = []
 
-    def step(xs, op, d0, d1, dt, t_d=float("nan")):
+    def step(xs, op, d0, d1, dt, t_d=float("nan"), noise_knots=None):
         if len(done) == k_fail:
             raise PlantError(f"injected failure at t = {t_d:.6f} d", t_d, np.array(xs))
         done.append(t_d)
-        return real(xs, op, d0, d1, dt, t_d=t_d)
+        return real(xs, op, d0, d1, dt, t_d=t_d, noise_knots=noise_knots)
     monkeypatch.setattr(sim, "step", step)
 
 

@@ -300,7 +300,7 @@ def test_step_cost_is_the_trapezoid_of_the_rates_at_start_and_end(sim, closed_lo
 
 
 def _obs(weather):
-    return Observation(0.0, np.zeros(149), np.zeros(14), weather)
+    return Observation.from_state(0.0, np.zeros(149), np.zeros(14), weather)
 
 
 @pytest.mark.parametrize("weather, sp", [("dry", 1.20), ("rain", 1.85), ("storm", 1.50)])

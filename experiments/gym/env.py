@@ -16,8 +16,9 @@ ValueError naming it):
   run (default: all of it); note that a preset's warm-up (the 'paper' preset: 112 d of constant and
   dry influent) is part of it, so short episodes on the weather need a preset without one ('daily');
 - ``decision_interval_min``: time between decisions [min], a multiple of the 15-min step;
-- ``signals``: system state names that form the observation (default the ITPI agent's, NH4 and O2
-  of its tank; the names are ``plant.system.SYSTEM_STATE_NAMES``);
+- ``signals``: the measured signals that form the observation (default the ITPI agent's, NH4 and O2
+  of its tank), read from the plant's sensors (``Observation.measured``; the preset's
+  ``plant.instrumentation`` says which exist and how they measure);
 - ``action_space``: 'discrete' (index into ``setpoints_g_m3``, default the ITPI agent's DO
   set-points) or 'box' (the DO set-point [g O2/m3] itself, clipped to ``setpoint_bounds_g_m3``,
   default the NMPC's range);
@@ -58,8 +59,9 @@ from plant.cost import StepCost
 from plant.evaluation import quality_variables
 from plant.influent import STEPS_PER_DAY
 from plant.parameters import EvaluationParameters
+from plant.sensors import measurable_signals
 from plant.simulate import Stepping
-from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX, SYSTEM_STATE_NAMES, Operation, map_rows
+from plant.system import DEFAULT_CLOSED_LOOP, Operation, map_rows
 
 from ..runs import RunSettings, start_state
 from . import ENV_ID
@@ -122,9 +124,10 @@ class Interface:
             raise _bad("signals", f"expected state names, got {signals!r}") from None
         if not signals:
             raise _bad("signals", "give at least one state name")
-        unknown = [s for s in signals if not (isinstance(s, str) and s in SYSTEM_STATE_INDEX)]
+        unknown = [s for s in signals if not (isinstance(s, str) and s in measurable_signals())]
         if unknown:
-            raise _bad("signals", f"unknown state name(s) {unknown}; available: {', '.join(SYSTEM_STATE_NAMES)}")
+            raise _bad("signals", f"unknown signal name(s) {unknown}; a signal is measured by a plant sensor: "
+                       f"available names: {', '.join(measurable_signals())}")
         if len(set(signals)) != len(signals):
             raise _bad("signals", f"names repeat in {list(signals)}")
         if not isinstance(observe_weather, (bool, np.bool_)):
@@ -132,7 +135,6 @@ class Interface:
         if action_space not in ACTION_KINDS:
             raise _bad("action_space", f"expected one of {list(ACTION_KINDS)}, got {action_space!r}")
         self.signals, self.observe_weather, self.kind, self.base = signals, bool(observe_weather), action_space, base
-        self._index = np.array([SYSTEM_STATE_INDEX[s] for s in signals])
         self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHER_TYPES) if observe_weather else ())
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
         self.setpoints_g_m3, self.bounds_g_m3 = (), None
@@ -167,7 +169,7 @@ class Interface:
 
     def observe(self, obs: Observation) -> np.ndarray:
         """The observation vector of a plant Observation (signals, then the weather one-hot)."""
-        vec = np.asarray(obs.state, float)[self._index]
+        vec = np.array([obs.measured(s) for s in self.signals], float)
         if self.observe_weather:
             if obs.weather not in WEATHER_TYPES:
                 raise ValueError(f"{ENV_ID}: observe_weather=True but the influent has no weather label here "
@@ -287,7 +289,7 @@ class BSM1Env(gymnasium.Env):
         influent = self._influent(rs.scenario)
         x0 = start_state(rs, self.sim, influent)
         self._run = Stepping(self.sim, influent, x0, n_steps=rs.n_steps(influent), decision_every=rs.decision_every,
-                             step_summary=self._step_cost)
+                             step_summary=self._step_cost, noise_seed=rs.seed)
         self.episode_seed = ep
         obs = self._run.observation()
         return self.interface.observe(obs), {"t_d": float(obs.t_d), "weather": obs.weather, "seed": ep}
