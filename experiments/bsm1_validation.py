@@ -4,9 +4,14 @@
 
 1. open-loop steady state (constant influent);
 2. open-loop dynamic dry, rain, storm (Q_a = 55338 m3/d, KLa5 = 84 1/d);
-3. closed-loop dynamic dry, rain, storm with the default PI loops and ideal sensors.
+3. closed-loop dynamic dry, rain, storm with the default PI loops and ideal sensors;
+4. the same with the BSM1 sensors and actuator (DO class A, nitrate class B0, KLa5 actuator) and
+   measurement noise, over ``NOISE_SEEDS`` (the official noise file is not public: the mean over the
+   seeds is checked against ``default_with_sensor_noise`` within the ring-test platforms' spread,
+   with the seed spread beside it), and with the noise off (the noise-free sensor dynamics).
 The benchmark protocol: steady state on the constant influent, 14 days of the dry file, then the
-14-day weather file (dry again, rain or storm), evaluated over its days 7-14.
+14-day weather file (dry again, rain or storm), evaluated over its days 7-14. With noise the
+weather file follows the dry file in time (days 14-28 of one noise sequence).
 Writes ``reports/data/bsm1_validation.json`` (each leaf {value, reference, rel_err}) and
 ``reports/figures/bsm1_validation.png``; ``plot()`` only reads the JSON.
 """
@@ -23,7 +28,8 @@ from experiments.paths import DATA, FIGURES, shown
 from experiments.report import plt  # matplotlib with the file backend
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, read_influent
+from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, Influent, read_influent
+from plant.sensors import BSM1, BSM1_NOISE_FREE
 from plant.simulate import evaluate, simulate, stream_samples
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
@@ -36,6 +42,8 @@ WEATHERS = ("dry", "rain", "storm")
 METRICS = ("EQI_kgPU_d", "IQI_kgPU_d", "SP_sludge_for_disposal_kg_d", "AE_kWh_d", "PE_kWh_d",
            "ME_kWh_d", "OCI")
 EFFLUENT_KEYS = ("S_NH", "S_NO", "N_tot", "TKN", "COD_tot", "BOD5", "TSS", "Q")
+NOISE_SEEDS = (0, 1, 2, 3, 4)
+NOISY_METRICS = ("EQI_kgPU_d", "OCI", "SP_sludge_for_disposal_kg_d", "AE_kWh_d", "PE_kWh_d")
 
 
 def leaf(value, reference):
@@ -96,7 +104,45 @@ def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str):
     return evaluate(sim, res, 7.0, 14.0), res
 
 
-def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None) -> dict:
+def run_with_sensors(sim, x_ss, data_dir: Path, weather: str, noise_seed: int) -> dict:
+    """The closed loop with ``sim``'s sensors: steady state -> 14 d dry -> 14 d of ``weather``, one noise
+    sequence over both (the weather file shifted to days 14-28); its evaluation over days 21-28."""
+    controller = FixedOperation(DEFAULT_CLOSED_LOOP)
+    dry = read_influent(data_dir / "dryinfluent.ascii")
+    pre = simulate(sim, controller, dry, x_ss, noise_seed=noise_seed)
+    test = read_influent(data_dir / f"{weather}influent.ascii")
+    test = Influent(test.t_d + 14.0, test.data, test.weather, test.source, test.meta)
+    res = simulate(sim, controller, test, pre.final_state, noise_seed=noise_seed)
+    return evaluate(sim, res, 21.0, 28.0)
+
+
+def sensor_section(sim_noisy, sim_quiet, data_dir: Path, ref: dict, seeds=NOISE_SEEDS) -> dict:
+    """``default_with_sensor_noise`` (mean over ``seeds``, with the seed spread and the ring-test
+    platforms' spread) and ``sensors_no_noise`` per weather."""
+    const = read_influent(data_dir / "constinfluent.ascii")
+    x_ss = steady_state(sim_quiet, DEFAULT_CLOSED_LOOP, const.data[0])  # noise-free: the same system
+    out = {}
+    for w in WEATHERS:
+        ref_case = ref["closed_loop_performance"][w]["default_with_sensor_noise"]
+        evs = [run_with_sensors(sim_noisy, x_ss, data_dir, w, s) for s in seeds]
+        quiet = run_with_sensors(sim_quiet, x_ss, data_dir, w, 0)
+        noisy = {}
+        for m in NOISY_METRICS:
+            vals = np.array([ev[m] for ev in evs])
+            node = ref_case[m]
+            lo, hi = node.get("platform_min"), node.get("platform_max")
+            noisy[m] = {**leaf(vals.mean(), node["value"]), "seed_sd": float(vals.std(ddof=1)),
+                        "seed_values": vals.tolist(), "platform_min": lo, "platform_max": hi,
+                        "platform_spread": None if lo is None else float(hi - lo)}
+        noisy["effluent_avg"] = {k: leaf(np.mean([ev["effluent_avg"][k] for ev in evs]),
+                                         _ref_value(ref_case["effluent_avg"][k])) for k in ("S_NH", "S_NO", "TSS")}
+        noisy["seeds"] = list(seeds)
+        out[w] = {"default_with_sensor_noise": noisy,
+                  "sensors_no_noise": {m: leaf(quiet[m], ref_case[m]["value"]) for m in NOISY_METRICS}}
+    return out
+
+
+def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None, noise_seeds=NOISE_SEEDS) -> dict:
     """Compute every validation case and write the JSON; returns its content."""
     refs_dir, data_dir = Path(refs_dir), Path(data_dir)
     ref = json.loads((refs_dir / "bsm1_reference.json").read_text())
@@ -129,6 +175,12 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
                                     "S_O5": res.trace("tank5.S_O")[:-1].tolist(),
                                     "KLa5": res.trace("KLa5")[:-1].tolist(),
                                     "Q_in": res.influent[:-1, INFLUENT_FIELDS.index("Q")].tolist()}
+    sensors = sensor_section(Simulator(instrumentation=BSM1), Simulator(instrumentation=BSM1_NOISE_FREE),
+                             data_dir, ref, noise_seeds)
+    for w in WEATHERS:
+        out["closed_loop_performance"][w].update(sensors[w])
+    out["meta"]["sensors"] = {"noisy": BSM1.describe(), "noise_free": BSM1_NOISE_FREE.describe(),
+                              "noise_seeds": list(noise_seeds)}
     out["traces"] = traces
     out["influent_overlay"] = influent_overlay(data_dir)
     out_path = Path(out_path)
@@ -252,6 +304,16 @@ def main(argv=None):
                   f"  OCI {c['OCI']['value']:9.2f} ({100 * c['OCI']['rel_err']:.3f} %)"
                   f"  SP {c['SP_sludge_for_disposal_kg_d']['value']:8.2f} "
                   f"({100 * c['SP_sludge_for_disposal_kg_d']['rel_err']:.3f} %)")
+    for w in WEATHERS:
+        c = data["closed_loop_performance"][w]["default_with_sensor_noise"]
+        q = data["closed_loop_performance"][w]["sensors_no_noise"]
+        parts = []
+        for m in ("EQI_kgPU_d", "OCI", "SP_sludge_for_disposal_kg_d"):
+            n = c[m]
+            parts.append(f"{m.split('_')[0]} {n['value']:9.2f} +- {n['seed_sd']:.2f} "
+                         f"({100 * (n['value'] / n['reference'] - 1):+.3f} %, platforms "
+                         f"{n['platform_min']:.1f}-{n['platform_max']:.1f}; no noise {q[m]['value']:.2f})")
+        print(f"closed loop with sensors   {w:5s}  " + "  ".join(parts))
     print(f"wrote {shown(DATA_JSON)}, {shown(fig)} and {shown(fig.with_name('builtin_influent.png'))}")
 
 

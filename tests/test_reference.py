@@ -102,3 +102,39 @@ def test_validation_cli_checks_its_input_folders_before_any_work(tmp_path, capsy
         bsm1_validation.main(["--data", str(tmp_path / "nowhere")])
     err = capsys.readouterr().err
     assert "missing input file(s)" in err and "nowhere/dryinfluent.ascii" in err
+
+
+NOISY_RTOL = {                 # measured worst over dry, rain, storm (mean of 5 noise seeds)
+    "EQI_kgPU_d": 5e-4,        # 2.6e-4 (rain)
+    "OCI": 3e-4,               # 1.2e-4 (storm)
+    "SP_sludge_for_disposal_kg_d": 2e-4,  # 6.7e-5 (storm)
+}
+
+
+def test_the_noisy_closed_loop_matches_the_published_one_over_five_noise_seeds(validation, reference):
+    """The official noise file is not public: the mean over our noise seeds must sit within the ring-test
+    platforms' spread of ``default_with_sensor_noise`` and within the accuracy we claim for it."""
+    for w in WEATHERS:
+        c = validation["closed_loop_performance"][w]["default_with_sensor_noise"]
+        assert len(c["seeds"]) >= 5
+        for m, tol in NOISY_RTOL.items():
+            n = c[m]
+            assert n["reference"] == reference["closed_loop_performance"][w]["default_with_sensor_noise"][m]["value"]
+            assert n["rel_err"] <= tol, (w, m, n["value"], n["reference"])
+            assert abs(n["value"] - n["reference"]) <= n["platform_spread"], (w, m)
+            assert n["seed_sd"] > 0  # the seeds do give different noise
+
+
+def test_sensors_and_noise_raise_eqi_by_what_the_published_runs_show(validation, reference):
+    """EQI with sensors and noise minus EQI with ideal sensors: +7.4, +9.7, +9.2 kg PU/d in the published
+    runs (dry, rain, storm). The sd of a 5-seed mean is about 0.8 kg PU/d, 10 % of that effect: within
+    30 %. The noise-free sensor dynamics alone already make most of it (their lag), the noise the rest."""
+    for w in WEATHERS:
+        c = validation["closed_loop_performance"][w]
+        ours = c["default_with_sensor_noise"]["EQI_kgPU_d"]["value"] - c["EQI_kgPU_d"]["value"]
+        ref = reference["closed_loop_performance"][w]
+        published = (ref["default_with_sensor_noise"]["EQI_kgPU_d"]["value"]
+                     - ref["ideal_sensors_no_noise"]["EQI_kgPU_d"]["value"])
+        assert ours == pytest.approx(published, rel=0.3), w
+        lag_only = c["sensors_no_noise"]["EQI_kgPU_d"]["value"] - c["EQI_kgPU_d"]["value"]
+        assert 0 < lag_only < ours, w
