@@ -51,9 +51,17 @@ from plant.influent import Influent
 from plant.loops import LocalLoops, pi_law
 from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
 from plant.parameters import SettlerParameters
-from plant.system import DEFAULT_CLOSED_LOOP, Operation, _jit_options, jit_build_dir
+from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX, Operation, _jit_options, jit_build_dir
+
+ESTIMATED_SIGNALS = ("tank5.S_NH", "tank5.S_NO", "tank5.S_O", "settler.layer1.S_NH", "settler.layer1.S_NO",
+                     "settler.layer1.TSS")
+"""States the operation cost depends on most (effluent N and solids, the aerated tank), whose estimates
+an estimating NMPC reports per decision (``info['estimate.<name>']``)."""
 
 FORECAST_MODES = ("perfect", "diurnal", "persistence")
+STATE_SOURCES = ("oracle", "ekf")
+"""Where the NMPC's start state comes from: the true plant state (an oracle) or the EKF of the
+measured signals (``controllers.estimator``)."""
 _DO5 = reactor_index(5, "S_O")
 _U = {name: i for i, name in enumerate(INPUT_NAMES)}
 SETTLER_KEPT = ("S_NO", "S_NH", "S_ND")
@@ -78,7 +86,8 @@ class NMPCSettings:
     change between moves, EUR.  max_cpu_s: solver time limit per decision (then fallback), s.
     forecast: 'perfect', 'diurnal' or 'persistence'.  predict_nitrate_loop: model Q_a by the plant's
     nitrate PI loop instead of holding it (measured on four 24-h rain-week plans: no better cost
-    prediction, so off by default)."""
+    prediction, so off by default).  state_source: 'oracle' (the true plant state) or 'ekf' (an
+    extended Kalman filter of the plant's measured signals)."""
 
     horizon_d: float = 1.0
     move_d: float = 1 / 24
@@ -94,6 +103,7 @@ class NMPCSettings:
     max_cpu_s: float = 10.0
     forecast: str = "perfect"
     predict_nitrate_loop: bool = False
+    state_source: str = "oracle"
 
     def __post_init__(self):
         checks = [
@@ -110,6 +120,7 @@ class NMPCSettings:
             ("move_penalty_EUR", self.move_penalty_EUR >= 0, ">= 0 EUR"),
             ("max_cpu_s", self.max_cpu_s > 0, "> 0 s"),
             ("forecast", self.forecast in FORECAST_MODES, f"one of {FORECAST_MODES}"),
+            ("state_source", self.state_source in STATE_SOURCES, f"one of {STATE_SOURCES}"),
         ]
         for name, ok, expected in checks:
             if not ok:
@@ -259,15 +270,22 @@ def _radau(degree: int):
 
 class EconomicNMPC:
     """The NMPC behind the Controller interface (``act`` returns the Operation and an info dict).
-    It plans from the true plant state (an oracle: ``reads_true_state``)."""
-
-    reads_true_state = True
+    Without an ``estimator`` it plans from the true plant state (an oracle: ``reads_true_state``);
+    with one (``controllers.estimator.ExtendedKalmanFilter``) from its estimate of the measured
+    signals, started at ``estimator_start`` (a system state guess)."""
 
     def __init__(self, model, settings: NMPCSettings | None = None, cost: CostParameters | None = None,
                  forecast: Forecast | None = None, base: Operation = DEFAULT_CLOSED_LOOP,
                  name: str | None = None, ipopt_options: dict | None = None, jit: bool = False,
-                 loops: LocalLoops | None = None):
+                 loops: LocalLoops | None = None, estimator=None, estimator_start: np.ndarray | None = None):
         self.settings = s = settings or NMPCSettings()
+        if estimator is not None and estimator_start is None:
+            raise ValueError("EconomicNMPC: an estimator needs estimator_start (the system state it starts from)")
+        self.estimator, self.estimator_start = estimator, estimator_start
+        self.reads_true_state = estimator is None
+        self._est_prev = None  # (t_d, operation vector, influent) of the last decision, for the estimator
+        self._x_hat = None
+        self._estimated = {n: SYSTEM_STATE_INDEX[n] for n in ESTIMATED_SIGNALS}
         self.cost = cost or CostParameters()
         if forecast is None:
             if s.forecast == "perfect":
@@ -282,7 +300,7 @@ class EconomicNMPC:
                              f"(layer {SettlerParameters().feed_layer} from the bottom)")
         self.base = base
         self.model = model
-        self.name = name or f"NMPC ({s.forecast} forecast)"
+        self.name = name or f"NMPC ({s.forecast} forecast, {'EKF state' if estimator is not None else 'oracle state'})"
         self.nitrate_pi = (loops or LocalLoops()).nitrate_tank2  # the plant's own nitrate loop
         loop = ((self.nitrate_pi, base.NO_setpoint_g_m3)
                 if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
@@ -371,6 +389,8 @@ class EconomicNMPC:
         self.n_fallbacks = 0
         self.n_solves = 0
         self.failures: list = []  # (t_d, solver status, active constraints) of every fallback
+        self._est_prev = None
+        self._x_hat = None
 
     def _initial_guess(self, z0: np.ndarray) -> np.ndarray:
         s = self.settings
@@ -393,8 +413,9 @@ class EconomicNMPC:
     def plan(self, obs: Observation) -> dict:
         """Solve the NLP at the observation; returns the plan and solver information."""
         s = self.settings
-        x = np.asarray(obs.state, float)[:N_PLANT_STATES]
-        z0 = np.r_[np.maximum(x[list(STATE_INDICES)], 0.0), obs.get("loop.I_NO2")]
+        xs = self.system_state(obs)
+        x = xs[:N_PLANT_STATES]
+        z0 = np.r_[np.maximum(x[list(STATE_INDICES)], 0.0), xs[SYSTEM_STATE_INDEX["loop.I_NO2"]]]
         pf = x[list(FROZEN_INDICES)]
         u = self._inputs_of(obs)
         D = self.forecast(obs.t_d, obs.influent, obs.t_d + self._times)
@@ -423,7 +444,7 @@ class EconomicNMPC:
         [g/m3], cost rate [EUR/d], KLa5 [1/d], set-point [g/m3]."""
         s = self.settings
         n = self._n
-        x = np.asarray(obs.state, float)[:N_PLANT_STATES]
+        x = self.system_state(obs)[:N_PLANT_STATES]
         Z = res["w"][:n["z"]].reshape(s.degree * s.n_elements, -1)
         D, u = res["influent_forecast"], res["inputs"]  # as the plan saw them
         pf = x[list(FROZEN_INDICES)]
@@ -451,16 +472,43 @@ class EconomicNMPC:
         """The plant inputs at the observation (Q_a from the nitrate loop's current output)."""
         op = self.base
         if op.NO_setpoint_g_m3 is not None:
-            q_a = float(pi_law(op.NO_setpoint_g_m3, obs.get("tank2.S_NO"), obs.get("loop.I_NO2"), self.nitrate_pi)[0])
+            xs = self.system_state(obs)
+            q_a = float(pi_law(op.NO_setpoint_g_m3, xs[SYSTEM_STATE_INDEX["tank2.S_NO"]],
+                               xs[SYSTEM_STATE_INDEX["loop.I_NO2"]], self.nitrate_pi)[0])
         else:
             q_a = op.Q_a_m3_d
         values = {"Q_a": q_a, "Q_r": op.Q_r_m3_d, "Q_w": op.Q_w_m3_d,
                   **{f"KLa{k + 1}": v for k, v in enumerate(op.KLa_d)}}
         return np.array([values[n] for n in INPUT_NAMES], float)
 
+    def system_state(self, obs: Observation) -> np.ndarray:
+        """The system state the plan starts from: the true one (oracle) or the estimator's."""
+        if self.estimator is None:
+            if obs.state is None:
+                raise ValueError(f"{self.name}: no true state in the observation and no estimator")
+            return np.asarray(obs.state, float)
+        if self._x_hat is None or self._x_hat[0] != obs.t_d:
+            raise RuntimeError(f"{self.name}: the estimate is not for t = {obs.t_d} d (call act)")
+        return self._x_hat[1]
+
+    def _estimate(self, obs: Observation) -> dict:
+        """Advance the estimator to ``obs``; its info numbers."""
+        est = self.estimator
+        if self._est_prev is None:
+            est.reset(self.estimator_start)
+            x = est.x.copy()
+        else:
+            t_prev, op_prev, d_prev = self._est_prev
+            n_before = len(est.failures)
+            x = est.update(obs, op_prev, d_prev, obs.t_d - t_prev)
+            self.failures.extend((t, msg, "") for t, msg in est.failures[n_before:])
+        self._x_hat = (obs.t_d, x)
+        return {"estimator_rejected": est.n_rejected}
+
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         s = self.settings
         self.n_solves += 1
+        est_info = self._estimate(obs) if self.estimator is not None else {}
         try:
             res = self.plan(obs)
             ok = res["success"] and res["solve_time_s"] <= s.max_cpu_s
@@ -485,8 +533,13 @@ class EconomicNMPC:
         # numbers only (the Controller contract); a failed solve's status is in self.failures
         info = {"solver_success": bool(res["success"]), "iterations": res["iterations"],
                 "solve_time_s": res["solve_time_s"], "fallback": not ok, "n_fallbacks": self.n_fallbacks,
-                "predicted_cost_EUR": res["predicted_cost_EUR"], "DO_setpoint_g_m3": sp}
-        return self.base.with_do_setpoint(sp), info
+                "predicted_cost_EUR": res["predicted_cost_EUR"], "DO_setpoint_g_m3": sp, **est_info}
+        operation = self.base.with_do_setpoint(sp)
+        if self.estimator is not None:
+            self._est_prev = (obs.t_d, operation.vector(), np.asarray(obs.influent, float))
+            for name, i in self._estimated.items():
+                info[f"estimate.{name}"] = float(self._x_hat[1][i])
+        return operation, info
 
 
 __all__ = ["EconomicNMPC", "NMPCSettings", "Forecast", "PerfectForecast", "DiurnalForecast", "make_forecast",

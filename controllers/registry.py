@@ -27,8 +27,10 @@ from typing import Any
 
 from plant.control import Controller, FixedOperation
 from plant.model import build_plant_model
+from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 
+from .estimator import ExtendedKalmanFilter
 from .itpi import ITPIAgent, ITPISettings
 from .nmpc import EconomicNMPC, NMPCSettings, make_forecast
 from .operator import Operator, OperatorSettings
@@ -38,12 +40,14 @@ from .operator import Operator, OperatorSettings
 class ControllerContext:
     """What a controller may need of the run it joins: the plant model (``plant.model.PlantModel``),
     the influent the plant will see (for a perfect forecast), the operation-cost parameters and the
-    tunings of the plant's local loops (``plant.loops.LocalLoops``)."""
+    tunings of the plant's local loops (``plant.loops.LocalLoops``) and the whole plant set-up
+    (``plant.system.PlantSetup``, for a state estimator)."""
 
     model: Any = None
     influent: Any = None
     cost: Any = None
     loops: Any = None
+    plant: Any = None
 
     def plant_model(self):
         if self.model is not None:
@@ -82,7 +86,17 @@ def _itpi(settings: ITPISettings, context: ControllerContext):
 
 def _nmpc(settings: NMPCSettings, context: ControllerContext):
     forecast = make_forecast(settings.forecast, context.influent)
-    return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast, loops=context.loops)
+    estimator = start = None
+    if settings.state_source == "ekf":
+        if context.plant is None or context.influent is None:
+            raise ValueError("nmpc with state_source='ekf' needs the run's plant set-up and influent")
+        sim = context.plant.simulator()
+        estimator = ExtendedKalmanFilter(sim)
+        # the estimate starts from the nominal state (BSM1 default control on the first day's mean
+        # influent), not from the plant's: the filter has to find it
+        start = steady_state(sim, DEFAULT_CLOSED_LOOP, context.influent.data[:96].mean(axis=0))
+    return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast, loops=context.loops,
+                        estimator=estimator, estimator_start=start)
 
 
 @dataclass(frozen=True)

@@ -88,7 +88,8 @@ def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
 
 
 def controller_for(rs: RunSettings, sim, influent, store=None):
-    ctrl = rs.controller.build(ControllerContext(model=sim.model, influent=influent, cost=rs.cost, loops=sim.loops))
+    ctrl = rs.controller.build(ControllerContext(model=sim.model, influent=influent, cost=rs.cost, loops=sim.loops,
+                                                 plant=rs.plant))
     if rs.trained_by is not None:
         teacher = (store.get_or_run(rs.trained_by, execute, store=store) if store is not None
                    else execute(rs.trained_by))

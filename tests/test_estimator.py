@@ -1,0 +1,86 @@
+"""The EKF of the measured signals: it finds the plant's state from a wrong start, and it refuses an
+outlier with a record instead of following it."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controllers.estimator import EKFSettings, ExtendedKalmanFilter
+from controllers.registry import ControllerContext, spec
+from plant.influent import read_influent
+from plant.sensors import BSM1
+from plant.simulate import Stepping
+from plant.steady_state import steady_state
+from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
+
+SETUP = PlantSetup(instrumentation=BSM1)
+OP = DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5)
+
+
+@pytest.fixture(scope="module")
+def case(bsm1_data):
+    sim = SETUP.simulator()
+    inf = read_influent(bsm1_data / "dryinfluent.ascii")
+    x_true = steady_state(sim, OP, inf.data[:96].mean(axis=0))
+    guess = x_true.copy()
+    for k in range(1, 6):  # 2 g N/m3 too much ammonium in every tank
+        guess[sim.state_index[f"tank{k}.S_NH"]] += 2.0
+    return sim, inf, x_true, guess
+
+
+def _track(sim, inf, x_true, guess, n_steps, settings=None, tamper=None):
+    ekf = ExtendedKalmanFilter(sim, settings)
+    ekf.reset(guess)
+    run = Stepping(sim, inf, x_true, n_steps=n_steps, noise_seed=0)
+    i = sim.state_index["tank5.S_NH"]
+    err, prev = [], None
+    while not run.done:
+        obs = run.observation()
+        if tamper is not None:
+            obs = tamper(obs)
+        x = ekf.x if prev is None else ekf.update(obs, OP.vector(), prev.influent, obs.t_d - prev.t_d)
+        err.append(abs(x[i] - run.X[run.k][i]))
+        prev = obs
+        run.advance(OP)
+    return ekf, np.array(err)
+
+
+def test_the_ekf_finds_the_ammonium_from_a_start_2_g_m3_off(case):
+    sim, inf, x_true, guess = case
+    ekf, err = _track(sim, inf, x_true, guess, 48)
+    model_only, err_model = _track(sim, inf, x_true, guess, 48, EKFSettings(innovation_bound_sd=1e-9))
+    assert err[0] == pytest.approx(2.0)
+    # in the first 2 h the sensors (NH4 class B0, sd 0.5 g/m3) pull the estimate in (measured: 0.58 after
+    # 15 min, 0.008-0.26 after 1 h) far faster than the model alone forgets the start as the tanks are
+    # flushed (1.52 after 15 min, 0.8 after 1 h); after 3 h both are within 0.3 g/m3
+    assert err[1] < 0.5 * err_model[1] and err[1:9].mean() < 0.4 * err_model[1:9].mean()
+    assert err[12:].mean() < 0.3
+    assert ekf.n_rejected == 0 and model_only.n_rejected == 47
+
+
+def test_an_outlier_is_refused_with_its_time_and_not_followed(case):
+    sim, inf, x_true, _ = case
+
+    def tamper(obs):
+        if abs(obs.t_d - 0.25) < 1e-6:  # one reading of 15 g N/m3 NH4 at 6:00
+            m = dict(obs.measurements, **{"tank5.S_NH": 15.0})
+            return dataclasses.replace(obs, measurements=m)
+        return obs
+
+    ekf, err = _track(sim, inf, x_true, x_true, 30, tamper=tamper)
+    assert ekf.n_rejected == 1 and "tank5.S_NH" in ekf.failures[0][1]
+    assert ekf.failures[0][0] == pytest.approx(0.25, abs=1e-6)
+    assert err.max() < 0.5
+
+
+def test_the_estimating_nmpc_does_not_read_the_true_state(case):
+    sim, inf, _, _ = case
+    ctx = ControllerContext(model=sim.model, influent=inf, loops=sim.loops, plant=SETUP)
+    ekf_nmpc = spec("nmpc", forecast="diurnal", state_source="ekf").build(ctx)
+    oracle = spec("nmpc", forecast="diurnal").build(ctx)
+    assert not ekf_nmpc.reads_true_state and oracle.reads_true_state
+    assert "EKF" in ekf_nmpc.name and "oracle" in oracle.name
+    with pytest.raises(ValueError, match="state_source"):
+        spec("nmpc", state_source="kalman")
