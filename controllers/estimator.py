@@ -36,6 +36,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from plant.components import N_PLANT_STATES
+from plant.parameters import _check_fields
 from plant.system import Simulator
 
 
@@ -53,11 +54,8 @@ class EKFSettings:
     innovation_bound_sd: float = 8.0
 
     def __post_init__(self):
-        for name in ("initial_rel_sd", "process_rel_sd_per_d", "abs_sd", "min_measurement_sd_share",
-                     "innovation_bound_sd"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise ValueError(f"EKFSettings.{name} must be a finite number > 0, got {v!r}")
+        _check_fields(self, positive=("initial_rel_sd", "process_rel_sd_per_d", "abs_sd", "min_measurement_sd_share",
+                                      "innovation_bound_sd"))
 
 
 class ExtendedKalmanFilter:

@@ -94,26 +94,20 @@ def performance_section(result_eval: dict, ref_case: dict) -> dict:
     return out
 
 
-def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str):
-    """Steady state -> 14 d dry -> 14 d of ``weather``; returns (evaluation, result)."""
+def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str, noise_seed: int | None = None):
+    """Steady state -> 14 d dry -> 14 d of ``weather``; returns (evaluation over the weather file's days
+    7-14, result). With ``noise_seed`` one noise sequence runs over both files: the weather file follows
+    the dry one in time (days 14-28)."""
     controller = FixedOperation(operation)
+    seed = 0 if noise_seed is None else noise_seed
     dry = read_influent(data_dir / "dryinfluent.ascii")
-    pre = simulate(sim, controller, dry, x_ss)
+    pre = simulate(sim, controller, dry, x_ss, noise_seed=seed)
     test = read_influent(data_dir / f"{weather}influent.ascii")
-    res = simulate(sim, controller, test, pre.final_state)
-    return evaluate(sim, res, 7.0, 14.0), res
-
-
-def run_with_sensors(sim, x_ss, data_dir: Path, weather: str, noise_seed: int) -> dict:
-    """The closed loop with ``sim``'s sensors: steady state -> 14 d dry -> 14 d of ``weather``, one noise
-    sequence over both (the weather file shifted to days 14-28); its evaluation over days 21-28."""
-    controller = FixedOperation(DEFAULT_CLOSED_LOOP)
-    dry = read_influent(data_dir / "dryinfluent.ascii")
-    pre = simulate(sim, controller, dry, x_ss, noise_seed=noise_seed)
-    test = read_influent(data_dir / f"{weather}influent.ascii")
-    test = Influent(test.t_d + 14.0, test.data, test.weather, test.source, test.meta)
-    res = simulate(sim, controller, test, pre.final_state, noise_seed=noise_seed)
-    return evaluate(sim, res, 21.0, 28.0)
+    shift = 0.0 if noise_seed is None else 14.0
+    if shift:
+        test = Influent(test.t_d + shift, test.data, test.weather, test.source, test.meta)
+    res = simulate(sim, controller, test, pre.final_state, noise_seed=seed)
+    return evaluate(sim, res, 7.0 + shift, 14.0 + shift), res
 
 
 def sensor_section(sim_noisy, sim_quiet, data_dir: Path, ref: dict, seeds=NOISE_SEEDS) -> dict:
@@ -124,8 +118,8 @@ def sensor_section(sim_noisy, sim_quiet, data_dir: Path, ref: dict, seeds=NOISE_
     out = {}
     for w in WEATHERS:
         ref_case = ref["closed_loop_performance"][w]["default_with_sensor_noise"]
-        evs = [run_with_sensors(sim_noisy, x_ss, data_dir, w, s) for s in seeds]
-        quiet = run_with_sensors(sim_quiet, x_ss, data_dir, w, 0)
+        evs = [run_dynamic(sim_noisy, DEFAULT_CLOSED_LOOP, x_ss, data_dir, w, s)[0] for s in seeds]
+        quiet = run_dynamic(sim_quiet, DEFAULT_CLOSED_LOOP, x_ss, data_dir, w, 0)[0]
         noisy = {}
         for m in NOISY_METRICS:
             vals = np.array([ev[m] for ev in evs])
