@@ -18,11 +18,14 @@ Tuning (``EKFSettings``, chosen here, documented in the comparison report):
   lets the slow particulates drift toward what the sensors imply;
 - measurement sd: each sensor's noise sd, at least ``min_measurement_sd_share`` (1 %) of its range
   (an ideal sensor has no noise, and a zero sd would make the update singular);
-- a divergence guard: a measurement whose normalised innovation |y - h| / sqrt(S) exceeds
-  ``innovation_bound_sd`` in any signal is not used (the prediction stands); a step that yields a
-  non-finite state or covariance, or whose prediction fails, falls back to the last good estimate
-  and covariance. Both are counted (``n_rejected``) and kept with their time (``failures``), never
-  silently.
+- a divergence guard: a reading whose normalised innovation |y - h| / sqrt(H P H' + R) exceeds
+  ``innovation_bound_sd`` is not used (the other readings are); a signal refused in
+  ``reinit_after_rejections`` updates running means the estimate has lost the plant, not that the
+  sensor lies: the covariance then starts afresh around the estimate and every reading is used
+  (without this a wrong start is refused forever: measured, an NH4 estimate 15 g/m3 off for a whole
+  day); a step that yields a non-finite state or covariance, or whose prediction fails, falls back to
+  the last good estimate and covariance. Each is counted (``n_rejected``, ``n_reinitialised``,
+  ``n_failed``) and kept with its time (``failures``), never silently.
 
 The influent is the one the observation carries (what the NMPC's forecast starts from); a plant
 that measured only its flow would need a second estimator for it -- left open here.
@@ -45,17 +48,23 @@ class EKFSettings:
     """initial_rel_sd: initial sd as a share of each state (-); process_rel_sd_per_d: process-noise sd
     per day as a share of each state (1/d); abs_sd: absolute sd added to both (state units);
     min_measurement_sd_share: measurement sd floor as a share of the sensor's range (-);
-    innovation_bound_sd: largest accepted normalised innovation (sd units)."""
+    innovation_bound_sd: largest accepted normalised innovation (sd units).  reinit_after_rejections:
+    after this many updates running in which a signal's reading was refused, the covariance starts
+    afresh (0: never)."""
 
     initial_rel_sd: float = 0.2
     process_rel_sd_per_d: float = 0.05
     abs_sd: float = 0.01
     min_measurement_sd_share: float = 0.01
     innovation_bound_sd: float = 8.0
+    reinit_after_rejections: int = 4
 
     def __post_init__(self):
         _check_fields(self, positive=("initial_rel_sd", "process_rel_sd_per_d", "abs_sd", "min_measurement_sd_share",
                                       "innovation_bound_sd"))
+        if not (isinstance(self.reinit_after_rejections, int) and self.reinit_after_rejections >= 0):
+            raise ValueError(f"EKFSettings.reinit_after_rejections must be an integer >= 0 (0: never), got "
+                             f"{self.reinit_after_rejections!r}")
 
 
 class ExtendedKalmanFilter:
@@ -83,53 +92,84 @@ class ExtendedKalmanFilter:
         self._uncertain = np.array([not (n.startswith("tank") and n.split(".")[1].startswith("X_"))
                                     and not (n.startswith("settler") and n.endswith(".TSS")) for n in names])
         self._mask = np.outer(self._uncertain, self._uncertain).astype(float)
-        self.n_rejected = 0
+        self.n_rejected = self.n_reinitialised = self.n_failed = 0
         self.failures: list = []
         self.x = self.P = None
+        self._streak = np.zeros(len(self.signals), int)
 
     def reset(self, x0: np.ndarray) -> None:
-        s = self.settings
         self.x = np.asarray(x0, float).copy()
-        self.P = np.diag(np.where(self._uncertain, (s.initial_rel_sd * np.abs(self.x) + s.abs_sd) ** 2, 0.0))
-        self.n_rejected, self.failures = 0, []
+        self.P = self._initial_P(self.x)
+        self.n_rejected = self.n_reinitialised = self.n_failed = 0
+        self.failures = []
+        self._streak = np.zeros(len(self.signals), int)
+
+    def _initial_P(self, x: np.ndarray) -> np.ndarray:
+        s = self.settings
+        return np.diag(np.where(self._uncertain, (s.initial_rel_sd * np.abs(x) + s.abs_sd) ** 2, 0.0))
 
     def update(self, obs, op_vec: np.ndarray, d_prev: np.ndarray, dt_d: float) -> np.ndarray:
+        """Predict over the interval of ``dt_d`` [d] just run, then correct with ``obs``."""
+        return self._step(obs, (op_vec, d_prev, dt_d))
+
+    def correct(self, obs) -> np.ndarray:
+        """Correct the current estimate with ``obs`` (no prediction: the first observation)."""
+        return self._step(obs, None)
+
+    def _step(self, obs, interval) -> np.ndarray:
         if self.x is None:
             raise RuntimeError("ExtendedKalmanFilter.update before reset(x0)")
         s, x_good, P_good = self.settings, self.x, self.P
         d_now = np.asarray(obs.influent, float)
         try:
-            A = np.asarray(self._A(x_good, op_vec, d_prev))
-            Phi = expm(A * dt_d)
-            x = self.sim.step(x_good, op_vec, d_prev, d_now, dt_d, t_d=obs.t_d - dt_d)
-            q = np.where(self._uncertain, ((s.process_rel_sd_per_d * np.abs(x) + s.abs_sd) ** 2) * dt_d, 0.0)
-            # a reduced-order filter: the carried states keep no covariance, so no update reaches them (the
-            # linearised settler can have growing modes at the sludge blanket, which would blow them up)
-            P = (Phi @ P_good @ Phi.T + np.diag(q)) * self._mask
+            if interval is None:
+                x, P = x_good.copy(), P_good.copy()
+            else:
+                op_vec, d_prev, dt_d = interval
+                A = np.asarray(self._A(x_good, op_vec, d_prev))
+                Phi = expm(A * dt_d)
+                x = self.sim.step(x_good, op_vec, d_prev, d_now, dt_d, t_d=obs.t_d - dt_d)
+                q = np.where(self._uncertain, ((s.process_rel_sd_per_d * np.abs(x) + s.abs_sd) ** 2) * dt_d, 0.0)
+                # a reduced-order filter: the carried states keep no covariance, so no update reaches them (the
+                # linearised settler can have growing modes at the sludge blanket, which would blow them up)
+                P = (Phi @ P_good @ Phi.T + np.diag(q)) * self._mask
             y = np.array([obs.measured(n) for n in self.signals])
             H = np.asarray(self._H(x, d_now))
             h = np.asarray(self.sim.measure(x, d_now)).ravel()
-            S = H @ P @ H.T + np.diag(self._r)
-            innov = y - h
-            z = np.abs(innov) / np.sqrt(np.diag(S))
+            z = np.abs(y - h) / np.sqrt(np.diag(H @ P @ H.T) + self._r)
             if not np.all(np.isfinite(z)):
                 raise FloatingPointError("non-finite innovation")
-            if not np.all(z <= s.innovation_bound_sd):  # an outlier: no update, the prediction stands
-                worst = int(np.argmax(z))
+            out = z > s.innovation_bound_sd
+            self._streak = np.where(out, self._streak + 1, 0)
+            if s.reinit_after_rejections and np.any(self._streak >= s.reinit_after_rejections):
+                # a reading refused again and again is the estimate that is wrong, not the sensor: start the
+                # covariance afresh around the estimate and use every reading
+                worst = int(np.argmax(self._streak))
+                self.failures.append((float(obs.t_d), f"estimator: {self.signals[worst]} refused "
+                                      f"{int(self._streak[worst])} times running; covariance re-initialised"))
+                self.n_reinitialised += 1
+                P = self._initial_P(x)
+                out[:] = False
+                self._streak[:] = 0
+            if np.any(out):  # outliers: those readings are not used, the others are
+                worst = int(np.argmax(np.where(out, z, -np.inf)))
                 self.n_rejected += 1
                 self.failures.append((float(obs.t_d), f"estimator: innovation of {self.signals[worst]} is "
-                                      f"{z[worst]:.3g} sd (bound {s.innovation_bound_sd:g}); update skipped"))
-                self.x, self.P = x, 0.5 * (P + P.T)
-                return x.copy()
-            K = np.linalg.solve(S, H @ P).T
-            x = x + K @ innov
-            IKH = np.eye(x.size) - K @ H
-            P = IKH @ P @ IKH.T + K @ np.diag(self._r) @ K.T
-            x[:N_PLANT_STATES] = np.maximum(x[:N_PLANT_STATES], 0.0)
+                                      f"{z[worst]:.3g} sd (bound {s.innovation_bound_sd:g}); "
+                                      f"{int(out.sum())} reading(s) not used"))
+            use = ~out
+            if np.any(use):
+                Hu, R = H[use], np.diag(self._r[use])
+                S = Hu @ P @ Hu.T + R
+                K = np.linalg.solve(S, Hu @ P).T
+                x = x + K @ (y - h)[use]
+                IKH = np.eye(x.size) - K @ Hu
+                P = IKH @ P @ IKH.T + K @ R @ K.T
+                x[:N_PLANT_STATES] = np.maximum(x[:N_PLANT_STATES], 0.0)
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
                 raise FloatingPointError("non-finite estimate or covariance")
         except (FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
-            self.n_rejected += 1
+            self.n_failed += 1
             self.failures.append((float(obs.t_d), f"estimator: {exc}; kept the last good estimate"))
             return x_good.copy()
         self.x, self.P = x, 0.5 * (P + P.T)

@@ -53,6 +53,8 @@ from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
 from plant.parameters import SettlerParameters
 from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX, Operation, _jit_options, jit_build_dir
 
+from .estimator import EKFSettings
+
 ESTIMATED_SIGNALS = ("tank5.S_NH", "tank5.S_NO", "tank5.S_O", "settler.layer1.S_NH", "settler.layer1.S_NO",
                      "settler.layer1.TSS")
 """States the operation cost depends on most (effluent N and solids, the aerated tank), whose estimates
@@ -87,7 +89,8 @@ class NMPCSettings:
     forecast: 'perfect', 'diurnal' or 'persistence'.  predict_nitrate_loop: model Q_a by the plant's
     nitrate PI loop instead of holding it (measured on four 24-h rain-week plans: no better cost
     prediction, so off by default).  state_source: 'oracle' (the true plant state) or 'ekf' (an
-    extended Kalman filter of the plant's measured signals)."""
+    extended Kalman filter of the plant's measured signals).  ekf: the filter's tuning
+    (``controllers.estimator.EKFSettings``; used with state_source='ekf')."""
 
     horizon_d: float = 1.0
     move_d: float = 1 / 24
@@ -104,8 +107,13 @@ class NMPCSettings:
     forecast: str = "perfect"
     predict_nitrate_loop: bool = False
     state_source: str = "oracle"
+    ekf: EKFSettings = EKFSettings()
 
     def __post_init__(self):
+        if isinstance(self.ekf, dict):  # from JSON / the registry
+            object.__setattr__(self, "ekf", EKFSettings(**self.ekf))
+        if not isinstance(self.ekf, EKFSettings):
+            raise ValueError(f"NMPCSettings.ekf must be EKFSettings (or a dict of its fields), got {self.ekf!r}")
         checks = [
             ("decision_d", self.decision_d > 0, "> 0 d"),
             ("move_d", self.move_d >= self.decision_d - 1e-12, "at least one decision interval"),
@@ -496,14 +504,16 @@ class EconomicNMPC:
         est = self.estimator
         if self._est_prev is None:
             est.reset(self.estimator_start)
-            x = est.x.copy()
+            x = est.correct(obs)
+            self.failures.extend((t, msg, "") for t, msg in est.failures)
         else:
             t_prev, op_prev, d_prev = self._est_prev
             n_before = len(est.failures)
             x = est.update(obs, op_prev, d_prev, obs.t_d - t_prev)
             self.failures.extend((t, msg, "") for t, msg in est.failures[n_before:])
         self._x_hat = (obs.t_d, x)
-        return {"estimator_rejected": est.n_rejected}
+        return {"estimator_rejected": est.n_rejected, "estimator_reinitialised": est.n_reinitialised,
+                "estimator_failed": est.n_failed}
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         s = self.settings

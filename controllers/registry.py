@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from plant.builtin_influent import builtin_influent
 from plant.control import Controller, FixedOperation
 from plant.model import build_plant_model
 from plant.steady_state import steady_state
@@ -91,10 +92,12 @@ def _nmpc(settings: NMPCSettings, context: ControllerContext):
         if context.plant is None or context.influent is None:
             raise ValueError("nmpc with state_source='ekf' needs the run's plant set-up and influent")
         sim = context.plant.simulator()
-        estimator = ExtendedKalmanFilter(sim)
-        # the estimate starts from the nominal state (BSM1 default control on the first day's mean
-        # influent), not from the plant's: the filter has to find it
-        start = steady_state(sim, DEFAULT_CLOSED_LOOP, context.influent.data[:96].mean(axis=0))
+        estimator = ExtendedKalmanFilter(sim, settings.ekf)
+        # the estimate starts from the nominal state, not the plant's: the BSM1 default control's steady
+        # state on the mean built-in dry-weather day (what a plant's design state is); the filter has to
+        # find the plant from there. (The window's own first-day mean is no prior: a rain day's steady
+        # state has its nitrifiers washed out, NH4 18 g/m3 against a true 1.4.)
+        start = steady_state(sim, DEFAULT_CLOSED_LOOP, builtin_influent(["dry"]).data.mean(axis=0))
     return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast, loops=context.loops,
                         estimator=estimator, estimator_start=start)
 
@@ -126,7 +129,8 @@ register("fixed", _fixed, FixedSettings, "a constant DO set-point in tank 5, or 
 register("operator", _operator, OperatorSettings, "the rule-based operator: DO set-point from the weather")
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
 register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
-         version=2)  # 2: moves counted from the set-point applied after a fallback; set-points clipped to bounds
+         version=3)  # 2: moves counted from the set-point applied after a fallback; set-points clipped to bounds;
+#                      3: the EKF corrects with the first reading, gates per reading, re-initialises; nominal start
 
 
 def available() -> dict[str, str]:

@@ -7,11 +7,12 @@ import shutil
 import numpy as np
 import pytest
 
-from controllers.nmpc import NMPCSettings
+from controllers.nmpc import ESTIMATED_SIGNALS, NMPCSettings
 from controllers.registry import spec
 from experiments import setpoint_sweep as sw
 from experiments.controller_comparison import (
     CONTROLLER_KEYS,
+    DEFAULT_CONTROLLER_KEYS,
     SCENARIO_KEYS,
     ComparisonSettings,
     MissingRunError,
@@ -24,7 +25,7 @@ from experiments.controller_comparison import (
     run,
 )
 from experiments.controller_comparison.__main__ import build_settings, main, parser
-from experiments.controller_comparison.analysis import summary_rows
+from experiments.controller_comparison.analysis import estimator_rows, oracle_twin, summary_rows
 from experiments.controller_comparison.run import check_path, load_prediction_check
 from experiments.controller_comparison.settings import STORE, default_out, scenario_windows, week
 from experiments.paths import REPORTS
@@ -32,6 +33,7 @@ from experiments.store import Store
 from plant.control import Observation
 from plant.cost import COST_FORMS, CostParameters, Fine, fine_rate
 from plant.influent import STEPS_PER_DAY
+from plant.sensors import BSM1, IDEAL
 from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
 
@@ -55,9 +57,11 @@ SMALL_NMPC = NMPCSettings(horizon_d=0.125, decision_d=1 / 24)  # a 3-h horizon, 
 
 
 def small_settings(nmpc: NMPCSettings = SMALL_NMPC, cost: CostParameters | None = None) -> ComparisonSettings:
-    """The rain week's day 7-8: fixed, operator, ITPI (trained 3 d), NMPC perfect and a user controller."""
+    """The rain week's day 7-8: fixed, operator, ITPI (trained 3 d), NMPC perfect from the true state and
+    from the EKF, and a user controller."""
     cost = cost or CostParameters()
-    cs = comparison_settings(scenarios=("rain",), controllers=("fixed_2.0", "operator", "itpi", "nmpc_perfect"),
+    cs = comparison_settings(scenarios=("rain",), controllers=("fixed_2.0", "operator", "itpi", "nmpc_perfect",
+                                                               "nmpc_perfect_ekf"),
                              extra=(("toy", spec(TOY, high_g_m3=2.2)),), nmpc=nmpc, cost=cost, days=1.0,
                              training=Training(spec("itpi", instruction_time_d=1.0), days=3))
     return dataclasses.replace(cs, sweep=sw.sweep_settings(None, ("rain",), setpoints=(1.0, 2.0), cost=cost),
@@ -141,7 +145,14 @@ def test_official_weeks_are_other_store_entries(bsm1_data):
 
 def test_main_job_settings_are_the_issue_s():
     cs = ComparisonSettings()
-    assert cs.controller_keys == CONTROLLER_KEYS and cs.scenario_keys == SCENARIO_KEYS
+    assert cs.controller_keys == DEFAULT_CONTROLLER_KEYS and cs.scenario_keys == SCENARIO_KEYS
+    assert set(DEFAULT_CONTROLLER_KEYS) < set(CONTROLLER_KEYS)
+    # measured signals by default: the BSM1 sensors, actuator and noise; only the oracle NMPCs see the state
+    assert cs.plant.instrumentation == BSM1 and all(rs.plant == cs.plant for rs in cs.runs().values())
+    ekf, oracle = cs.controller("nmpc_perfect_ekf"), cs.controller("nmpc_perfect")
+    assert ekf.kwargs == dict(oracle.kwargs, state_source="ekf") and oracle.kwargs["state_source"] == "oracle"
+    assert [cs.label(c) for c in ("nmpc_perfect", "nmpc_perfect_ekf")] == ["NMPC perfect (oracle)",
+                                                                           "NMPC perfect (EKF)"]
     assert cs.controller("fixed_2.0") == spec("fixed", do_setpoint_g_m3=2.0)
     assert cs.controller("itpi") == spec("itpi", instruction_time_d=0.0, epsilon=0.0, learning=False)
     trained = cs.run_settings("rain", "itpi").trained_by
@@ -162,7 +173,7 @@ def test_keys_change_with_nmpc_settings_and_prices_only_where_they_act():
     c = small_settings(cost=CostParameters(price_energy_EUR_kWh=0.2))
     ra, rb, rc = a.runs(), b.runs(), c.runs()
     for k in ra:
-        assert (ra[k] == rb[k]) == (k[1] != "nmpc_perfect")          # the horizon: only the NMPC's runs
+        assert (ra[k] == rb[k]) == (not k[1].startswith("nmpc"))      # the horizon: only the NMPCs' runs
         assert ra[k] != rc[k]                                        # a price: every evaluated run
         assert ra[k].start == rc[k].start                            # ... but not the start state
     assert a.training_run("itpi") != c.training_run("itpi")          # the agent's reward is the cost
@@ -179,7 +190,7 @@ def test_runs_are_stored_and_found_again_only_for_the_same_settings(small):
     run(cs, store, workers=1, progress=False)                       # nothing to do: nothing rewritten
     assert stamps == {k: store.path(rs).stat().st_mtime_ns for k, rs in cs.runs().items()}
     other_nmpc = small_settings(nmpc=dataclasses.replace(SMALL_NMPC, horizon_d=0.25))
-    assert missing_runs(other_nmpc, store) == [("rain", "nmpc_perfect")]
+    assert missing_runs(other_nmpc, store) == [("rain", "nmpc_perfect"), ("rain", "nmpc_perfect_ekf")]
     assert load_prediction_check(other_nmpc, store) is None
     other_price = small_settings(cost=CostParameters(price_energy_EUR_kWh=0.2))
     assert set(missing_runs(other_price, store)) == set(cs.runs())
@@ -192,6 +203,30 @@ def test_runs_are_stored_and_found_again_only_for_the_same_settings(small):
     assert all(r["days"] == 1.0 and r["cost_EUR_d"] > 0 for r in rows.values())
     assert rows["nmpc_perfect"]["decisions"] == 24                     # decision_d = 1 h
     assert rows["toy"]["mean_DO_setpoint_g_m3"] != rows["operator"]["mean_DO_setpoint_g_m3"]
+
+
+def test_the_estimating_nmpc_is_paired_with_its_oracle_twin(small):
+    """The EKF's NMPC differs from its oracle twin only in its state source; its estimates are compared
+    with the true values at the same decision times. On the rain day the NH4 estimate of tank 5 is
+    within its sensor's noise sd (0.5 g N/m3) in RMS (measured 0.36) and the effluent TSS within 1 g/m3
+    (measured 0.41), and the plan from the estimate costs within 0.5 % of the oracle's (measured +0.05 %)."""
+    cs, store = small
+    results = load_results(cs, store)
+    assert oracle_twin(cs, "nmpc_perfect_ekf") == "nmpc_perfect" and oracle_twin(cs, "nmpc_perfect") is None
+    ekf_run = results[("rain", "nmpc_perfect_ekf")]
+    assert not ekf_run.meta["oracle"] and results[("rain", "nmpc_perfect")].meta["oracle"]
+    (row,) = estimator_rows(cs, results, summary_rows(cs, results))
+    errs = row["estimation_errors_g_m3"]
+    assert set(errs) == set(ESTIMATED_SIGNALS) and row["estimator_rejected"] == 0
+    assert errs["tank5.S_NH"][1] < 0.5 and errs["settler.layer1.TSS"][1] < 1.0
+    assert abs(row["cost_change_percent"]) < 0.5
+    # the error is the estimate against the truth at the decision's own time: a one-step shift is worse
+    est = ekf_run.infos["estimate.tank5.S_NH"]
+    true = ekf_run.trace("tank5.S_NH")[:ekf_run.n_steps]
+    ok = np.flatnonzero(np.isfinite(est))[1:]
+    shifted = np.sqrt(np.mean((est[ok] - true[ok - 1]) ** 2))
+    assert shifted > errs["tank5.S_NH"][1]
+    assert row["median_decision_with_estimator_ms"] > row["median_solve_ms"]   # the filter's update is counted
 
 
 def test_frozen_itpi_acts_on_the_trained_weights(small):
@@ -214,7 +249,10 @@ def test_report_says_what_ran(small, tmp_path, pdf_text):
     assert "1 d of instruction" in flat and "3 d: random weather" in flat
     assert f"{TOY}(high_g_m3=2.2)" in flat and "days 7-8 of BSM1 rain week" in flat
     assert "the test's command" in flat
-    from experiments.controller_comparison.analysis import summary_rows
+    assert "class A (T90 1 min, 2 lags)" in flat and "with noise" in flat          # the sensors that ran
+    assert "NMPC perfect (oracle)" in flat and "an oracle: no real controller has it" in flat
+    assert "The NMPC with the true state (oracle) and with the EKF" in flat
+    assert "innovation_bound_sd" not in flat and "beyond 8 sd of its prediction" in flat
     from experiments.controller_comparison.report import table_rows
     _, body = table_rows(summary_rows(cs, load_results(cs, store)))
     for row in body:                                                    # every table cell the analysis made
@@ -248,6 +286,11 @@ def test_cli_builds_the_settings_it_is_given():
     assert cs.cost.price_energy_EUR_kWh == 0.2 and cs.cost.fine_N_tot.limit == 12 and cs.cost.fine_N_tot.da == 2.7
     assert cs.controller("Toy").kwargs == {"low_g_m3": 0.8} and cs.label("mine") == "fixed DO 1.5"
     assert cs.scenario("rain").t1_d == 8.0
+    assert cs.plant.instrumentation == BSM1                                    # measured signals by default
+    ideal = build_settings(parser().parse_args(["--scenarios", "rain", "--sensors", "ideal", "--nmpc",
+                                                "ekf.innovation_bound_sd=6"]))
+    assert ideal.plant.instrumentation == IDEAL and ideal.runs() != ComparisonSettings().runs()
+    assert ideal.controller("nmpc_perfect_ekf").settings_object().ekf.innovation_bound_sd == 6
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -258,6 +301,9 @@ def test_cli_builds_the_settings_it_is_given():
     (["--nmpc", "horizon_d=abc"], "--nmpc horizon_d: expected a number"),
     (["--nmpc", "decision_d=1/100"], "whole number of 15-min steps"),
     (["--nmpc", "forecast=diurnal"], "--nmpc: the forecast is one per NMPC controller"),
+    (["--nmpc", "state_source=ekf"], "--nmpc: the state source is one per NMPC controller"),
+    (["--nmpc", "ekf.abs_sd=-1"], "EKFSettings.abs_sd must be"),
+    (["--sensors", "perfect"], "--sensors: unknown sensor set 'perfect'; expected one of bsm1, bsm1_noise_free, ideal"),
     (["--cost", "price_energy_EUR_kWh=-1"], "--cost: CostParameters.price_energy_EUR_kWh must be"),
     (["--workers", "0"], "--workers: workers must be an integer from 1 to"),
     (["--days", "0"], "--days: days must be at least one 15-min step"),

@@ -50,7 +50,8 @@ def _track(sim, inf, x_true, guess, n_steps, settings=None, tamper=None):
 def test_the_ekf_finds_the_ammonium_from_a_start_2_g_m3_off(case):
     sim, inf, x_true, guess = case
     ekf, err = _track(sim, inf, x_true, guess, 48)
-    model_only, err_model = _track(sim, inf, x_true, guess, 48, EKFSettings(innovation_bound_sd=1e-9))
+    model_only, err_model = _track(sim, inf, x_true, guess, 48, EKFSettings(innovation_bound_sd=1e-9,
+                                                                                  reinit_after_rejections=0))
     assert err[0] == pytest.approx(2.0)
     # in the first 2 h the sensors (NH4 class B0, sd 0.5 g/m3) pull the estimate in (measured: 0.58 after
     # 15 min, 0.008-0.26 after 1 h) far faster than the model alone forgets the start as the tanks are
@@ -84,3 +85,24 @@ def test_the_estimating_nmpc_does_not_read_the_true_state(case):
     assert "EKF" in ekf_nmpc.name and "oracle" in oracle.name
     with pytest.raises(ValueError, match="state_source"):
         spec("nmpc", state_source="kalman")
+
+
+def test_a_start_refused_again_and_again_restarts_the_covariance(case, bsm1_data):
+    """A start from the steady state of the wettest rain day (nitrifiers washed out, NH4 17.6 against
+    a true 0.9 g N/m3): the model, which carries the particulates, keeps pulling the NH4 estimate away,
+    the readings end up beyond the outlier bound, and refusing them forever leaves the estimate lost
+    (measured: 16-21 g/m3 off after 6-12 h). After 4 refusals running the covariance starts afresh and
+    the readings pull the estimate back (measured: 2.6-9.6 off, mean 4.0 over hours 3-12): bounded, not
+    cured, because the washed-out nitrifiers are carried, not estimated; hence the nominal start."""
+    sim, inf, x_true, _ = case
+    rain = read_influent(bsm1_data / "raininfluent.ascii")
+    k = 12 * int(np.argmax([rain.data[j:j + 96, -1].mean() for j in range(0, len(rain) - 96, 12)]))
+    far = steady_state(sim, OP, rain.data[k:k + 96].mean(axis=0))
+    assert far[sim.state_index["tank5.S_NH"]] > 15 and far[sim.state_index["tank5.X_BA"]] < 1
+    stuck, err_stuck = _track(sim, inf, x_true, far, 48, EKFSettings(reinit_after_rejections=0))
+    ekf, err = _track(sim, inf, x_true, far, 48)
+    assert stuck.n_reinitialised == 0 and stuck.n_rejected >= 30
+    assert err_stuck[12:].mean() > 12.0
+    assert ekf.n_reinitialised >= 2 and "re-initialised" in " ".join(m for _, m in ekf.failures)
+    assert err[12:].mean() < 0.4 * err_stuck[12:].mean()
+    assert err[12:].mean() > 1.0   # the limit of a filter that carries the particulates

@@ -1,10 +1,15 @@
 """Four kinds of controller on the same plant: fixed DO 2 g/m3, the operator, the trained ITPI agent
-and the economic NMPC with each forecast (perfect, diurnal, persistence).
+and the economic NMPC with each forecast (perfect, diurnal, persistence), planning from the true
+state (the oracle) and, with the perfect forecast, from an extended Kalman filter of the sensors.
 
     python -m experiments.controller_comparison [--data DIR] [--scenarios dry,rain,storm,random]
-        [--controllers fixed_2.0,operator,itpi,nmpc_perfect,nmpc_diurnal,nmpc_persistence]
+        [--controllers fixed_2.0,operator,itpi,nmpc_perfect,nmpc_diurnal,nmpc_persistence,nmpc_perfect_ekf]
         [--controller [KEY=]NAME_OR_IMPORT_PATH [--set key=value ...]] [--nmpc key=value ...]
-        [--cost key=value ...] [--days D] [--workers N] [--store DIR] [--out DIR] [--plot-only]
+        [--cost key=value ...] [--sensors bsm1|bsm1_noise_free|ideal] [--days D] [--workers N]
+        [--store DIR] [--out DIR] [--plot-only]
+
+The plant has the BSM1 sensors, KLa5 actuator and noise (``--sensors ideal``: the BSM1 ideal case);
+the report pairs each estimating NMPC with its oracle twin (cost, EQI, violations, estimation error).
 
 Scenarios: the BSM1 dry, rain and storm weeks (7 dry days, then 7 days of the weather; days 7-14
 evaluated; built in, or the official files with ``--data``) and days 400-428 of the ITPI study's
@@ -25,7 +30,11 @@ from .report import plot, setup_sections
 from .run import MissingRunError, load_results, missing_runs, prediction_check, run
 from .settings import (
                        CONTROLLER_KEYS,
+                       DEFAULT_CONTROLLER_KEYS,
+                       NMPC_EKF_KEYS,
+                       NMPC_KEYS,
                        SCENARIO_KEYS,
+                       SENSOR_SETS,
                        STORE,
                        ComparisonSettings,
                        PredictionCheck,
@@ -40,4 +49,5 @@ from .settings import (
 __all__ = ["ComparisonSettings", "ScenarioWindow", "Training", "PredictionCheck", "comparison_settings",
            "controller_specs", "scenario_windows", "default_out", "run", "load_results", "missing_runs",
            "prediction_check", "MissingRunError", "plot", "setup_sections", "summary_rows", "findings",
-           "CONTROLLER_KEYS", "SCENARIO_KEYS", "STORE"]
+           "CONTROLLER_KEYS", "DEFAULT_CONTROLLER_KEYS", "NMPC_KEYS", "NMPC_EKF_KEYS", "SENSOR_SETS", "SCENARIO_KEYS",
+           "STORE"]

@@ -7,6 +7,7 @@ writes the outputs from the store only.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shlex
 import sys
 from pathlib import Path
@@ -21,7 +22,17 @@ from ..store import Store, StoreError
 from ..study_cli import add_store_options, check_writable, cli_value, executor_from_args, replaced, run_then_report
 from .report import plot
 from .run import MissingRunError, run
-from .settings import CONTROLLER_KEYS, NMPC_KEYS, SCENARIO_KEYS, STORE, comparison_settings, default_out
+from .settings import (
+    CONTROLLER_KEYS,
+    DEFAULT_CONTROLLER_KEYS,
+    DEFAULT_PLANT,
+    NMPC_KEYS,
+    SCENARIO_KEYS,
+    SENSOR_SETS,
+    STORE,
+    comparison_settings,
+    default_out,
+)
 
 PROG = "python -m experiments.controller_comparison"
 
@@ -54,8 +65,10 @@ def parser() -> argparse.ArgumentParser:
                     + "); default: the built-in influent. The random window always uses the built-in influent.")
     ap.add_argument("--scenarios", default=",".join(SCENARIO_KEYS),
                     help=f"comma-separated scenarios (default {','.join(SCENARIO_KEYS)})")
-    ap.add_argument("--controllers", default=",".join(CONTROLLER_KEYS),
-                    help=f"comma-separated controllers of the comparison (default {','.join(CONTROLLER_KEYS)})")
+    ap.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLER_KEYS),
+                    help=f"comma-separated controllers of the comparison, some of {','.join(CONTROLLER_KEYS)} "
+                         f"(default {','.join(DEFAULT_CONTROLLER_KEYS)}; nmpc_<forecast> plans from the true state, "
+                         "the oracle, nmpc_<forecast>_ekf from an extended Kalman filter of the sensors)")
     ap.add_argument("--controller", action=_Controller, metavar="[KEY=]NAME_OR_IMPORT_PATH",
                     help="add a controller: a registered name (fixed, operator, itpi, nmpc) or an import path "
                          "'package.module:Object'; repeatable")
@@ -66,6 +79,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--cost", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                     help="cost parameters (plant.cost.CostParameters), e.g. price_energy_EUR_kWh=0.2 "
                          "fine_N_tot.limit=12 form=authors_fines_div10")
+    ap.add_argument("--sensors", default="bsm1", metavar="NAME",
+                    help=f"the plant's sensors and actuators, one of {', '.join(SENSOR_SETS)} (default bsm1: the "
+                         "BSM1 sensors, KLa5 actuator and noise; ideal: every controller reads true values)")
     ap.add_argument("--days", type=float, default=None,
                     help="evaluate only the first DAYS of each window (a scaled-down comparison)")
     add_store_options(ap, STORE)
@@ -102,16 +118,23 @@ def build_settings(args):
         if not Path(args.data).is_dir():
             raise ValueError(f"--data: {args.data} is not a folder; expected the folder of the official BSM1 files "
                              f"({', '.join(OFFICIAL_FILES.values())})")
-    nmpc = replaced(NMPCSettings(), [i for i in args.nmpc if not i.strip().startswith("forecast=")], "--nmpc")
+    per_controller = ("forecast=", "state_source=")
+    nmpc = replaced(NMPCSettings(), [i for i in args.nmpc if not i.strip().startswith(per_controller)], "--nmpc")
     if any(i.strip().startswith("forecast=") for i in args.nmpc):
         raise ValueError(f"--nmpc: the forecast is one per NMPC controller ({', '.join(NMPC_KEYS)}); choose them "
                          "with --controllers")
+    if any(i.strip().startswith("state_source=") for i in args.nmpc):
+        raise ValueError("--nmpc: the state source is one per NMPC controller (nmpc_<forecast> the oracle, "
+                         "nmpc_<forecast>_ekf the estimator); choose them with --controllers")
     cost = replaced(CostParameters(), args.cost, "--cost")
+    if args.sensors not in SENSOR_SETS:
+        raise ValueError(f"--sensors: unknown sensor set {args.sensors!r}; expected one of {', '.join(SENSOR_SETS)}")
+    plant = dataclasses.replace(DEFAULT_PLANT, instrumentation=SENSOR_SETS[args.sensors])
     controllers = _split(args.controllers)
     extra = user_controllers(args, set(controllers))
     try:
         return comparison_settings(data=args.data, scenarios=_split(args.scenarios), controllers=controllers,
-                                   extra=extra, nmpc=nmpc, cost=cost, days=args.days)
+                                   extra=extra, nmpc=nmpc, cost=cost, days=args.days, plant=plant)
     except FileNotFoundError as exc:
         raise ValueError(f"--data: {exc}") from None
     except ValueError as exc:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.nmpc import ESTIMATED_SIGNALS
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import WeatherWeek
 
@@ -65,11 +66,74 @@ def summary_rows(settings: ComparisonSettings, results: dict) -> list[dict]:
     return rows
 
 
+def oracle_twin(settings: ComparisonSettings, key: str) -> str | None:
+    """The controller of ``settings`` that differs from the estimating NMPC ``key`` only in planning
+    from the true state (the oracle), or None (``key`` is not an estimating NMPC, or has no twin)."""
+    s = settings.controller(key)
+    if s.name != "nmpc" or s.kwargs.get("state_source") != "ekf":
+        return None
+    want = dict(s.kwargs, state_source="oracle")
+    return next((c for c in settings.controller_keys
+                 if settings.controller(c).name == "nmpc" and settings.controller(c).kwargs == want), None)
+
+
+def estimation_errors(res, names=ESTIMATED_SIGNALS) -> dict:
+    """{name: (bias, RMS error)} [g/m3] of an estimating NMPC's estimates (``estimate.<name>`` per
+    decision) against the true values at the same times (the kept traces)."""
+    out = {}
+    for name in names:
+        est = res.infos.get(f"estimate.{name}")
+        if est is None:
+            continue
+        true = per_step(res, name)
+        ok = np.isfinite(est)
+        err = est[ok] - true[ok]
+        out[name] = (float(err.mean()), float(np.sqrt(np.mean(err ** 2))))
+    return out
+
+
+def estimator_rows(settings: ComparisonSettings, results: dict, rows: list[dict]) -> list[dict]:
+    """Per scenario and estimating NMPC with an oracle twin: what planning from the estimate instead of
+    the true state changes (cost, EQI, violation time, decision time) and the estimation errors."""
+    out = []
+    for c in settings.controller_keys:
+        twin = oracle_twin(settings, c)
+        if twin is None:
+            continue
+        for s in settings.scenario_keys:
+            e, o = _row(rows, s, c), _row(rows, s, twin)
+            res = results[(s, c)]
+            out.append({
+                "scenario": s, "scenario_title": e["scenario_title"], "controller": c, "oracle": twin,
+                "label": e["label"], "oracle_label": o["label"],
+                "cost_EUR_d": e["cost_EUR_d"], "oracle_cost_EUR_d": o["cost_EUR_d"],
+                "cost_change_percent": 100 * (e["cost_EUR_d"] / o["cost_EUR_d"] - 1),
+                "EQI_kgPU_d": e["EQI_kgPU_d"], "oracle_EQI_kgPU_d": o["EQI_kgPU_d"],
+                "S_NH_violation_percent": e["S_NH_violation_percent"],
+                "oracle_S_NH_violation_percent": o["S_NH_violation_percent"],
+                "N_tot_violation_percent": e["N_tot_violation_percent"],
+                "oracle_N_tot_violation_percent": o["N_tot_violation_percent"],
+                "median_solve_ms": e["median_decision_ms"],
+                "median_decision_with_estimator_ms": float(np.nanmedian(res.infos["decision_time_s"]) * 1e3),
+                "p95_decision_with_estimator_ms": float(np.nanpercentile(res.infos["decision_time_s"], 95) * 1e3),
+                "estimator_rejected": _last_count(res, "estimator_rejected"),
+                "estimator_reinitialised": _last_count(res, "estimator_reinitialised"),
+                "estimation_errors_g_m3": estimation_errors(res)})
+    return out
+
+
+def _last_count(res, name: str) -> int:
+    """The final value of a running count the controller reports per decision (0 if it does not)."""
+    x = res.infos.get(name)
+    return 0 if x is None or not np.isfinite(x).any() else int(np.nanmax(x))
+
+
 def _row(rows, s, c) -> dict:
     return next(r for r in rows if r["scenario"] == s and r["controller"] == c)
 
 
-def findings(settings: ComparisonSettings, rows: list[dict], pred: dict | None) -> list[str]:
+def findings(settings: ComparisonSettings, rows: list[dict], pred: dict | None,
+             est: list[dict] | None = None) -> list[str]:
     """Where each controller wins and loses, from the numbers (no claim that they do not show)."""
     out = []
     base = settings.baseline
@@ -101,6 +165,15 @@ def findings(settings: ComparisonSettings, rows: list[dict], pred: dict | None) 
         if all(a["OCI"] > b["OCI"] and a["fines_EUR_d"] < b["fines_EUR_d"] for a, b in diffs.values()):
             text += "; in every scenario its fines are lower and its OCI higher: it buys lower fines with energy"
         out.append(text + ".")
+    for r in (est or []):
+        errs = r["estimation_errors_g_m3"]
+        worst = max(errs, key=lambda n: errs[n][1]) if errs else None
+        out.append(f"{r['scenario_title']}: {r['label']} against {r['oracle_label']}: cost "
+                   f"{r['cost_change_percent']:+.2f} %, EQI {r['EQI_kgPU_d'] - r['oracle_EQI_kgPU_d']:+.0f} kg PU/d, "
+                   f"S_NH > limit {r['S_NH_violation_percent'] - r['oracle_S_NH_violation_percent']:+.1f} points of "
+                   "time" + (f"; largest RMS estimation error {worst} {errs[worst][1]:.3g} g/m3 (bias "
+                             f"{errs[worst][0]:+.3g})" if worst else "")
+                   + f"; decision with the estimator median {r['median_decision_with_estimator_ms']:.0f} ms.")
     if pred:
         r = pred["rows"]
         out.append(f"NMPC prediction model against the full plant ({len(r)} plans of "
@@ -113,4 +186,5 @@ def findings(settings: ComparisonSettings, rows: list[dict], pred: dict | None) 
     return out
 
 
-__all__ = ["summary_rows", "findings", "scenario_title", "per_step", "decision_times_s", "COST_TERMS"]
+__all__ = ["summary_rows", "findings", "estimator_rows", "estimation_errors", "oracle_twin",
+           "scenario_title", "per_step", "decision_times_s", "COST_TERMS"]

@@ -23,7 +23,7 @@ from ..paths import shown
 from ..report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
 from ..runs import FromRun, RunSettings
 from ..store import MODEL_VERSION, Store, canonical_json
-from .analysis import findings, scenario_title, summary_rows
+from .analysis import estimator_rows, findings, scenario_title, summary_rows
 from .figures import figure_cost_eqi, figure_setpoints
 from .run import MissingRunError, check_settings, load_prediction_check, load_results, make_command
 from .settings import ComparisonSettings
@@ -116,7 +116,19 @@ def plant_lines(runs: dict) -> list[str]:
         f"{_changed(p, PlantParameters())}.",
         _pi_line("DO loop of tank 5 (KLa5 from S_O,5)", loops.do_tank5, "KLa5", "(1/d)/(g O2/m3)") + ".",
         _pi_line("Nitrate loop of tank 2 (Q_a from S_NO,2)", loops.nitrate_tank2, "Q_a", "(m3/d)/(g N/m3)") + ".",
+        sensor_line(plant.instrumentation),
     ]
+
+
+def sensor_line(inst) -> str:
+    """What the controllers see: the plant's sensors and actuators, from its instrumentation."""
+    if not inst.stateful_sensors and not inst.kla_actuator_tanks:
+        return ("Sensors: ideal (every controller and loop reads the true values: the BSM1 ideal case, not what a "
+                "real controller sees).")
+    noise = ("measurement noise on (seeded by the run's seed, so every controller of a window meets the same noise)"
+             if inst.noisy else "no measurement noise")
+    return (f"Sensors (the local loops act on theirs; the operator sees the weather label; the ITPI agent and the EKF "
+            f"read them): {inst.describe()}; {noise}.")
 
 
 def cost_lines(runs: dict) -> list[str]:
@@ -139,8 +151,24 @@ def _nmpc_line(labels: list[str], rs: RunSettings, forecasts: list[str]) -> str:
             f"decision (else the previous plan); KLa5 at most {s.kla_max_d:g} 1/d; fines smoothed over "
             f"{s.fine_smoothing_g_m3:g} g/m3, soft effluent limits weighted {s.slack_weight:g} x the fine slope, "
             f"move penalty {s.move_penalty_EUR:g} EUR/(g/m3)^2; Q_a "
-            f"{'by the nitrate PI law' if s.predict_nitrate_loop else 'held at its current value'}; state from the "
-            "plant (oracle). Forecasts: " + ", ".join(FORECAST_TEXT.get(f, f) for f in forecasts) + ".")
+            f"{'by the nitrate PI law' if s.predict_nitrate_loop else 'held at its current value'}; "
+            f"{_state_text(s, rs)}. Forecasts: " + ", ".join(FORECAST_TEXT.get(f, f) for f in forecasts) + ".")
+
+
+def _state_text(s, rs: RunSettings) -> str:
+    """Where an NMPC's plan starts from, from its settings and the plant's sensors."""
+    if s.state_source == "oracle":
+        return "it plans from the true plant state (an oracle: no real controller has it)"
+    e = s.ekf
+    signals = ", ".join(x.signal for x in rs.plant.instrumentation.sensors)
+    return (f"it plans from an extended Kalman filter (controllers/estimator.py) of the measured signals ({signals}) "
+            "and the influent, started from the BSM1 default control's steady state on the mean built-in dry-weather "
+            "day; reduced order (the particulates and settler TSS carried by the model); initial sd "
+            f"{100 * e.initial_rel_sd:g} % of each state + {e.abs_sd:g}, process noise "
+            f"{100 * e.process_rel_sd_per_d:g} %/d + {e.abs_sd:g}, measurement sd the sensors' noise sd (at least "
+            f"{100 * e.min_measurement_sd_share:g} % of the range); a reading beyond {e.innovation_bound_sd:g} sd of "
+            f"its prediction is not used and counted, and after {e.reinit_after_rejections} refusals running the "
+            "covariance starts afresh")
 
 
 def _itpi_line(label: str, rs: RunSettings) -> str:
@@ -276,6 +304,28 @@ def table_rows(rows: list[dict]) -> tuple[list, list]:
     return cols, body
 
 
+SHORT = {"tank5.S_NH": "S_NH,5", "tank5.S_NO": "S_NO,5", "tank5.S_O": "S_O,5", "settler.layer1.S_NH": "S_NH,e",
+         "settler.layer1.S_NO": "S_NO,e", "settler.layer1.TSS": "TSS,e"}
+
+
+def estimator_table(est: list[dict]) -> tuple[list, list]:
+    """(columns, body) of the oracle-against-EKF table (strings), from ``analysis.estimator_rows``."""
+    names = list(dict.fromkeys(n for r in est for n in r["estimation_errors_g_m3"]))
+    cols = ["scenario", "NMPC", "cost\n[EUR/d]", "vs oracle\n[%]", "EQI\n[kg PU/d]", "oracle\nEQI",
+            "S_NH >\nlimit\n[% time]", "oracle\n[% time]", "decision\nmedian\n[ms]", "decision\np95\n[ms]",
+            "readings\nrefused\n(re-init.)"] + [f"RMS error\n{SHORT.get(n, n)}\n[g/m3]" for n in names]
+    body = []
+    for r in est:
+        errs = r["estimation_errors_g_m3"]
+        body.append([r["scenario_title"], r["label"], f"{r['cost_EUR_d']:.0f}", f"{r['cost_change_percent']:+.2f}",
+                     f"{r['EQI_kgPU_d']:.0f}", f"{r['oracle_EQI_kgPU_d']:.0f}", f"{r['S_NH_violation_percent']:.1f}",
+                     f"{r['oracle_S_NH_violation_percent']:.1f}", f"{r['median_decision_with_estimator_ms']:.3g}",
+                     f"{r['p95_decision_with_estimator_ms']:.3g}",
+                     f"{r['estimator_rejected']} ({r['estimator_reinitialised']})"]
+                    + [f"{errs[n][1]:.2f}" if n in errs else "-" for n in names])
+    return cols, body
+
+
 def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str = "") -> dict:
     """Figures, table and report from the store only; returns {name: path(s)}. A missing run raises
     MissingRunError (or FileNotFoundError for the sweep) naming the command that makes it."""
@@ -290,9 +340,13 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
                                   f"{shown(store.root)}; make it with {make_command(command)}")
     out_dir = Path(out_dir)
     rows = summary_rows(settings, results)
+    est = estimator_rows(settings, results, rows)
     table = out_dir / "data" / "controller_comparison" / "table.json"
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text(json.dumps(rows, indent=1) + "\n")
+    if est:
+        outputs_est = out_dir / "data" / "controller_comparison" / "estimator.json"
+        outputs_est.write_text(json.dumps(est, indent=1) + "\n")
     figs = {"controller_comparison_cost_eqi": figure_cost_eqi(settings, rows),
             "controller_comparison_setpoints": figure_setpoints(settings, results, rows)}
     if sweep is not None:
@@ -305,7 +359,7 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
         text_page(pdf, f"Controller comparison: {kinds}" if len(kinds) < 48 else "Controller comparison",
                   setup_sections(settings, runs, sweep, pred, store, results, command), fontsize=8.8, width_chars=104)
         text_page(pdf, "Controller comparison: findings",
-                  [("Where each controller wins and loses", findings(settings, rows, pred))], fontsize=9.0,
+                  [("Where each controller wins and loses", findings(settings, rows, pred, est))], fontsize=9.0,
                   width_chars=100)
         cols, body = table_rows(rows)
         per_page = 2 * len(settings.controller_keys) if len(settings.controller_keys) <= 9 else 18
@@ -318,10 +372,25 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
                               "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision; "
                               "fallbacks: decisions where the NMPC kept its previous plan.",
                               f"The same data as {shown(table)}."])
+        if est:
+            cols, body = estimator_table(est)
+            table_page(pdf, "The NMPC with the true state (oracle) and with the EKF", cols, body, fontsize=7.0,
+                       col_widths=[0.085, 0.11] + [0.056] * (len(cols) - 2),
+                       notes=["Each pair differs only in where the plan starts: the true plant state (oracle) or the "
+                              "extended Kalman filter of the measured signals.",
+                              "RMS error: of the filter's estimate at each decision against the true value (the "
+                              "bias is in the JSON); _e: the effluent (top settler layer). Decision time: the whole "
+                              "decision, the filter's update and the IPOPT solve.",
+                              "Readings refused: updates in which the outlier guard left a reading out; re-init.: "
+                              "times the covariance started afresh after a reading was refused repeatedly.",
+                              f"The same data as {shown(outputs_est)}."])
         add_figure_pages(pdf, figs)
+    if est:
+        outputs["estimator"] = outputs_est
     outputs["report"] = report_path
     return outputs
 
 
-__all__ = ["plot", "setup_sections", "table_rows", "controller_lines", "scenario_lines", "plant_lines",
+__all__ = ["plot", "setup_sections", "table_rows", "estimator_table", "sensor_line",
+           "controller_lines", "scenario_lines", "plant_lines",
            "cost_lines", "sweep_lines", "prediction_lines", "controller_text"]

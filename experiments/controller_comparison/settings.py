@@ -4,7 +4,15 @@ builds and everything downstream reads.
 ``ComparisonSettings()`` is the main job: the BSM1 dry, rain and storm weeks (days 7-14 evaluated)
 and days 400-428 of the ITPI study's random weather (seed 0, built-in influent); the controllers
 fixed DO 2.0, the operator, the ITPI agent (90 days of instruction and its own learning over days
-0-365 of the random weather, then frozen) and the economic NMPC with each forecast.
+0-365 of the random weather, then frozen), the economic NMPC with each forecast planning from the
+true plant state (named "oracle" in every label), and the perfect-forecast NMPC planning from an
+extended Kalman filter of the measured signals ("EKF").
+
+What the controllers see: the plant has the BSM1 sensors, KLa5 actuator and measurement noise
+(``DEFAULT_PLANT``; ``SENSOR_SETS`` names the variants, ``--sensors ideal`` the BSM1 ideal case). The
+local PI loops act on their sensors, the operator sees the weather label, the ITPI agent and the EKF
+read the sensors; only the oracle NMPCs read the true state. The noise seed is the run's seed, so
+every controller of a window meets the same noise sequence.
 
 Every run is a ``RunSettings`` (``experiments.runs``), stored under the hash of all of it:
 - the start of each evaluated window is a ``FromRun`` of one pre-run per scenario (the BSM1 default
@@ -21,11 +29,12 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-from controllers.nmpc import FORECAST_MODES, NMPCSettings
+from controllers.nmpc import ESTIMATED_SIGNALS, FORECAST_MODES, NMPCSettings
 from controllers.registry import ControllerSpec, spec
 from plant.cost import CostParameters
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import RandomWeather, WeatherWeek, Window
+from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
 from plant.system import PlantSetup
 
 from ..paths import DATA
@@ -37,8 +46,22 @@ WEEKS = ("dry", "rain", "storm")
 RANDOM = "random"
 SCENARIO_KEYS = WEEKS + (RANDOM,)
 NMPC_KEYS = tuple(f"nmpc_{m}" for m in FORECAST_MODES)
-CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS
+"""The NMPCs planning from the true plant state (the oracle), one per forecast."""
+NMPC_EKF_KEYS = tuple(f"nmpc_{m}_ekf" for m in FORECAST_MODES)
+"""The NMPCs planning from the extended Kalman filter of the measured signals, one per forecast."""
+CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + NMPC_EKF_KEYS
 """The comparison's own controllers (``--controllers`` chooses among them; ``--controller`` adds others)."""
+DEFAULT_CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + ("nmpc_perfect_ekf",)
+"""The main job's controllers: every oracle NMPC, and the perfect-forecast one again with the estimator,
+so that the estimator's effect is the difference of two runs that differ in nothing else."""
+SENSOR_SETS = {"bsm1": BSM1, "bsm1_noise_free": BSM1_NOISE_FREE, "ideal": IDEAL}
+"""``--sensors``: the plant's instrumentation by name (``plant.sensors``). bsm1 (the default): the BSM1
+sensors, KLa5 actuator and noise; bsm1_noise_free: their dynamics without noise; ideal: every
+controller reads true values (the BSM1 ideal case)."""
+DEFAULT_PLANT = PlantSetup(instrumentation=BSM1)
+TRACES = DEFAULT_TRACES + tuple(n for n in ESTIMATED_SIGNALS if n not in DEFAULT_TRACES)
+"""The series every evaluated run keeps: the defaults and the true values of the states an estimating
+NMPC reports its estimates of (its estimation error is their difference)."""
 STORE = DATA / "controller_comparison" / "store"
 BSM1_DEFAULT_CONTROL = spec("fixed", do_setpoint_g_m3=2.0)
 
@@ -173,15 +196,15 @@ def scenario_windows(keys=SCENARIO_KEYS, data: str | Path | None = None, days: f
     return tuple((k, random_window(days) if k == RANDOM else week(k, data, days)) for k in dict.fromkeys(keys))
 
 
-def nmpc_spec(nmpc: NMPCSettings, forecast: str) -> ControllerSpec:
-    return spec("nmpc", **dict(_fields(nmpc), forecast=forecast))
+def nmpc_spec(nmpc: NMPCSettings, forecast: str, state_source: str = "oracle") -> ControllerSpec:
+    return spec("nmpc", **dict(_fields(nmpc), forecast=forecast, state_source=state_source))
 
 
 def _fields(obj) -> dict:
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
 
 
-def controller_specs(keys=CONTROLLER_KEYS, nmpc: NMPCSettings | None = None, training: Training = Training(),
+def controller_specs(keys=DEFAULT_CONTROLLER_KEYS, nmpc: NMPCSettings | None = None, training: Training = Training(),
                      extra: tuple = ()) -> tuple:
     """((key, ControllerSpec), ...) of the comparison's controller keys, then the ``extra`` ones
     (((key, ControllerSpec), ...), e.g. a user's controller by import path); ``nmpc`` default
@@ -192,7 +215,8 @@ def controller_specs(keys=CONTROLLER_KEYS, nmpc: NMPCSettings | None = None, tra
         raise ValueError(f"unknown controller(s) {bad}; expected some of {','.join(CONTROLLER_KEYS)} "
                          "(add others with --controller NAME_OR_IMPORT_PATH)")
     own = {"fixed_2.0": BSM1_DEFAULT_CONTROL, "operator": spec("operator"), "itpi": training.frozen(),
-           **{f"nmpc_{m}": nmpc_spec(nmpc, m) for m in FORECAST_MODES}}
+           **{f"nmpc_{m}": nmpc_spec(nmpc, m) for m in FORECAST_MODES},
+           **{f"nmpc_{m}_ekf": nmpc_spec(nmpc, m, "ekf") for m in FORECAST_MODES}}
     return tuple((k, own[k]) for k in dict.fromkeys(keys)) + tuple(extra)
 
 
@@ -211,7 +235,7 @@ class ComparisonSettings:
     the findings compare against.  prediction: the ``PredictionCheck`` or None.  sweep: the
     set-point sweep (``experiments.setpoint_sweep.SweepSettings``) shown in the report, or None."""
 
-    plant: PlantSetup = PlantSetup()
+    plant: PlantSetup = DEFAULT_PLANT
     cost: CostParameters = CostParameters()
     scenarios: tuple = DEFAULT_SCENARIOS
     controllers: tuple = DEFAULT_CONTROLLERS
@@ -234,9 +258,10 @@ class ComparisonSettings:
         for k, s in self.controllers:
             if not isinstance(s, ControllerSpec):
                 raise ValueError(f"ComparisonSettings.controllers: {k!r} must be a ControllerSpec, got {s!r}")
-            if k in NMPC_KEYS:  # the comparison's own NMPCs share ComparisonSettings.nmpc
-                mine = {n: v for n, v in s.kwargs.items() if n != "forecast"}
-                want = {n: v for n, v in spec("nmpc", **_fields(self.nmpc)).kwargs.items() if n != "forecast"}
+            if k in NMPC_KEYS + NMPC_EKF_KEYS:  # the comparison's own NMPCs share ComparisonSettings.nmpc
+                per = ("forecast", "state_source")
+                mine = {n: v for n, v in s.kwargs.items() if n not in per}
+                want = {n: v for n, v in spec("nmpc", **_fields(self.nmpc)).kwargs.items() if n not in per}
                 if mine != want:
                     diff = sorted(n for n in want if mine.get(n) != want[n])
                     raise ValueError(f"ComparisonSettings: controller {k!r} has other NMPC settings ({diff}) than "
@@ -291,7 +316,7 @@ class ComparisonSettings:
         return RunSettings(self.plant, sw.window(), self.controller(controller), self.cost,
                            FromRun(self.pre_run(scenario)), seed=self.seed, days=sw.days,
                            decision_every=self.decision_every(controller), trained_by=self.training_run(controller),
-                           traces=DEFAULT_TRACES, label=f"cc-{scenario}-{controller}")
+                           traces=TRACES, label=f"cc-{scenario}-{controller}")
 
     def runs(self) -> dict:
         """{(scenario, controller): RunSettings} of every evaluated run."""
@@ -314,8 +339,9 @@ class ComparisonSettings:
         if s.name == "fixed":
             sp = kw.get("do_setpoint_g_m3")
             return "open loop" if sp is None else f"fixed DO {float(sp)!r}"
-        if key in NMPC_KEYS:
-            return f"NMPC {kw['forecast']}"
+        if s.name == "nmpc":
+            state = "EKF" if kw.get("state_source") == "ekf" else "oracle"
+            return f"NMPC {kw['forecast']} ({state})" if key in NMPC_KEYS + NMPC_EKF_KEYS else f"{key} ({state})"
         if s.name == "itpi" and key in dict(self.training):
             t = dict(self.training)[key]
             d = t.controller.kwargs.get("instruction_time_d", 0.0)
@@ -323,7 +349,8 @@ class ComparisonSettings:
         return key
 
 
-def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KEYS, controllers=CONTROLLER_KEYS,
+def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KEYS,
+                        controllers=DEFAULT_CONTROLLER_KEYS,
                         extra: tuple = (), nmpc: NMPCSettings | None = None, plant: PlantSetup | None = None,
                         cost: CostParameters | None = None, days: float | None = None,
                         training: Training = Training(), prediction: bool = True, sweep: bool = True,
@@ -333,10 +360,11 @@ def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KE
     ``extra`` more ((key, ControllerSpec), ...), ``nmpc`` the NMPC settings, ``days`` evaluate only
     the first days of each window (a scaled-down comparison), ``prediction``/``sweep`` whether the
     report includes the prediction check (if there is an NMPC) and the set-point sweep (of the
-    scenarios' weeks). ``nmpc``, ``plant``, ``cost`` default to ``NMPCSettings()``, ``PlantSetup()``,
-    ``CostParameters()``."""
-    plant, cost = plant or PlantSetup(), cost or CostParameters()
-    nmpc = dataclasses.replace(nmpc or NMPCSettings(), forecast="perfect")  # the forecast is per controller
+    scenarios' weeks). ``nmpc``, ``plant``, ``cost`` default to ``NMPCSettings()``, ``DEFAULT_PLANT``
+    (the BSM1 sensors, actuator and noise), ``CostParameters()``."""
+    plant, cost = plant or DEFAULT_PLANT, cost or CostParameters()
+    # the forecast and the state source are per controller
+    nmpc = dataclasses.replace(nmpc or NMPCSettings(), forecast="perfect", state_source="oracle")
     scen = scenario_windows(tuple(scenarios), data, days)
     ctrls = controller_specs(tuple(controllers), nmpc, training, tuple(extra))
     keys = [k for k, _ in ctrls]
@@ -362,4 +390,5 @@ def default_out(settings: ComparisonSettings, store_dir: Path) -> Path:
 
 __all__ = ["ComparisonSettings", "ScenarioWindow", "Training", "PredictionCheck", "comparison_settings",
            "controller_specs", "scenario_windows", "week", "random_window", "nmpc_spec", "default_out",
-           "source_name", "SCENARIO_KEYS", "CONTROLLER_KEYS", "NMPC_KEYS", "WEEKS", "RANDOM", "STORE"]
+           "source_name", "SCENARIO_KEYS", "CONTROLLER_KEYS", "DEFAULT_CONTROLLER_KEYS", "NMPC_KEYS", "NMPC_EKF_KEYS",
+           "SENSOR_SETS", "DEFAULT_PLANT", "TRACES", "WEEKS", "RANDOM", "STORE"]
