@@ -29,6 +29,16 @@ def git_commit(root: Path = ROOT) -> str:
     return f"{rev} (with uncommitted changes)" if dirty else rev
 
 
+def sensor_line(inst, readers: str) -> str:
+    """What the controllers see, from the plant's instrumentation (``plant.sensors.Instrumentation``);
+    ``readers``: who reads the sensors, in the report's words."""
+    if not inst.stateful_sensors and not inst.kla_actuator_tanks:
+        return ("Sensors: ideal (every controller and loop reads the true values: the BSM1 ideal case, not what a "
+                "real controller sees).")
+    seed = " (seeded by the run's seed: every controller of a seed meets the same noise)" if inst.noisy else ""
+    return f"Sensors ({readers}): {inst.describe()}{seed}."
+
+
 def save_figure(fig, fig_dir: Path, name: str) -> list[Path]:
     """Write ``name``.png (150 dpi) and the vector ``name``.pdf; returns both paths."""
     fig_dir = Path(fig_dir)

@@ -115,12 +115,13 @@ class Sensor:
         """Noise standard deviation [signal units]: the class's share of the upper measuring limit."""
         return self.cls.noise_fraction * self.range_max
 
-    def describe(self) -> str:
+    def describe(self, noise: bool = True) -> str:
+        """One line; ``noise``: whether to state the noise sd (False where the noise is off)."""
         if self.ideal:
             return f"{self.signal}: ideal"
         c = self.cls
         return (f"{self.signal}: class {c.name} (T90 {c.T90_min:g} min, {c.order} lags), range "
-                f"{self.range_min:g}-{self.range_max:g}, noise sd {self.noise_sd:g}")
+                f"{self.range_min:g}-{self.range_max:g}" + (f", noise sd {self.noise_sd:g}" if noise else ""))
 
 
 def _bsm1_sensors() -> tuple:
@@ -191,7 +192,7 @@ class Instrumentation:
         acts = (", KLa actuator (T90 4 min) on tank(s) " + ", ".join(map(str, self.kla_actuator_tanks))
                 if self.kla_actuator_tanks else ", ideal actuators")
         noise = "with noise" if self.noise and self.stateful_sensors else "no noise"
-        return "; ".join(s.describe() for s in self.sensors) + acts + f"; {noise}"
+        return "; ".join(s.describe(self.noise) for s in self.sensors) + acts + f"; {noise}"
 
 
 IDEAL = Instrumentation()

@@ -194,6 +194,12 @@ def test_an_unknown_signal_lists_the_available_ones():
     assert all(name in str(exc.value) for name in measurable_signals())
 
 
+def test_a_signal_without_a_sensor_in_the_preset_is_refused_naming_what_is_measured():
+    with pytest.raises(ValueError, match=r"\['tank3.S_NH'\] has no sensor in the preset's plant") as exc:
+        make(preset="daily", signals=["tank5.S_O", "tank3.S_NH"])
+    assert "tank5.S_O, tank2.S_NO, tank5.S_NH, settler.layer1.S_NH" in str(exc.value)
+
+
 def test_an_unknown_preset_lists_the_presets():
     with pytest.raises(ValueError, match="paper"):
         BSM1Env(preset="no_such_preset")

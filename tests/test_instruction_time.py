@@ -8,13 +8,14 @@ from controllers.itpi import ITPISettings
 from experiments.instruction_time import analysis as an
 from experiments.instruction_time import cli
 from experiments.instruction_time.figures import FIGURES, weather_change_day
-from experiments.instruction_time.presets import PRESETS, preset
+from experiments.instruction_time.presets import AUTHORS_SENSORS, PRESETS, preset
 from experiments.instruction_time.report import plot, setup_sections, table_rows
 from experiments.instruction_time.run import MissingRunError, load_study, run
 from experiments.instruction_time.settings import StudySettings, arm_specs
 from experiments.paths import REPORTS
 from experiments.store import Store
 from plant.influent import STEPS_PER_DAY
+from plant.sensors import IDEAL
 
 
 def _settings(days=2, arms=("itpi_1d", "operator"), **kw) -> StudySettings:
@@ -75,6 +76,10 @@ def test_invalid_settings_are_rejected(make, message):
     (["--settings", "operator", "--warmup", "1,0"], "official_dir"),
     (["--settings", ""], "--settings '' names no arm"),
     (["--settings", "operator", "--cost", ""], "cost form '' unknown"),   # the daily preset has no official files
+    (["--settings", "operator", "--sensors", "bsm1"],
+     "--sensors: unknown sensor set 'bsm1'; expected one of authors, authors_noisy, ideal"),
+    (["--settings", "operator,itpi_0d", "--itpi", "state=tank3"],
+     "arm 'itpi_0d' reads ['tank3.S_NH', 'tank3.S_O'], which no sensor of the plant measures"),
 ])
 def test_cli_rejects_bad_input_before_any_work(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit):
@@ -220,6 +225,17 @@ def test_presets_are_settings_data_and_the_store_keeps_them_apart(tmp_path):
     assert paper.cost.form == "authors_fines_div10" and daily.cost.form == "consistent"
     assert paper.weather.block_days == 14 and paper.official_influent and paper.warmup_d == 112
     assert paper.agent_settings().signals == ("tank5.S_NH", "tank5.S_O")
+    # the authors' sensors: class-A DO (the loop's and the agent's O2), class-B nitrate (the loop's and the
+    # authors' 'nh' wiring) and NH4, the KLa5 actuator; no noise
+    inst = paper.plant.instrumentation
+    assert inst == AUTHORS_SENSORS == daily.plant.instrumentation and not inst.noise
+    assert {s.signal: s.sensor_class for s in inst.sensors} == {
+        "tank5.S_O": "A", "tank2.S_NO": "B0", "tank5.S_NH": "B0", "settler.layer1.S_NH": "B0"}
+    assert inst.kla_actuator_tanks == (5,)
+    ideal = cli.build_settings(cli.parser().parse_args(["--sensors", "ideal"]))
+    noisy = cli.build_settings(cli.parser().parse_args(["--sensors", "authors_noisy"]))
+    assert ideal.plant.instrumentation == IDEAL and noisy.plant.instrumentation.noisy
+    assert len({store.path(x.run_settings("operator", 0)) for x in (paper, ideal, noisy)}) == 3
     assert rp.decision_every == 1                                         # every 15 min
     assert set(PRESETS) == {"paper", "daily"}
     with pytest.raises(ValueError, match="unknown preset 'x'; expected one of"):
@@ -255,6 +271,8 @@ def test_the_paper_preset_runs_end_to_end_and_its_report_names_the_departures(tm
     pages = pdf_text(out["report"])
     for text in ("Environment preset: paper", "authors_fines_div10", "Departures from the authors' public model",
                  "KLa5 limited to 360 1/d", "a 2-d warm-up (1 d constant influent, 1 d dry files)",
+                 "tank5.S_O: class A (T90 1 min, 2 lags), range 0-10", "KLa actuator (T90 4 min) on tank(s) 5",
+                 "The authors' sensors with the BSM1 dynamics", "without noise",
                  "Does the agent act on NH4?", "shares"):
         assert text in pages, text
     settings = dataclasses.replace(preset("paper"), days=5, seeds=1, warmup_constant_d=1, warmup_dry_d=1,

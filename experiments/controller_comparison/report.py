@@ -20,7 +20,7 @@ from plant.system import DEFAULT_CLOSED_LOOP
 
 from .. import setpoint_sweep
 from ..paths import shown
-from ..report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
+from ..report import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
 from ..runs import FromRun, RunSettings
 from ..store import MODEL_VERSION, Store, canonical_json
 from .analysis import estimator_rows, findings, scenario_title, summary_rows
@@ -116,19 +116,9 @@ def plant_lines(runs: dict) -> list[str]:
         f"{_changed(p, PlantParameters())}.",
         _pi_line("DO loop of tank 5 (KLa5 from S_O,5)", loops.do_tank5, "KLa5", "(1/d)/(g O2/m3)") + ".",
         _pi_line("Nitrate loop of tank 2 (Q_a from S_NO,2)", loops.nitrate_tank2, "Q_a", "(m3/d)/(g N/m3)") + ".",
-        sensor_line(plant.instrumentation),
+        sensor_line(plant.instrumentation, "the local loops act on theirs; the operator sees the weather label; the "
+                    "ITPI agent and the EKF read them; the oracle NMPCs read the true state"),
     ]
-
-
-def sensor_line(inst) -> str:
-    """What the controllers see: the plant's sensors and actuators, from its instrumentation."""
-    if not inst.stateful_sensors and not inst.kla_actuator_tanks:
-        return ("Sensors: ideal (every controller and loop reads the true values: the BSM1 ideal case, not what a "
-                "real controller sees).")
-    noise = ("measurement noise on (seeded by the run's seed, so every controller of a window meets the same noise)"
-             if inst.noisy else "no measurement noise")
-    return (f"Sensors (the local loops act on theirs; the operator sees the weather label; the ITPI agent and the EKF "
-            f"read them): {inst.describe()}; {noise}.")
 
 
 def cost_lines(runs: dict) -> list[str]:
@@ -391,6 +381,6 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
     return outputs
 
 
-__all__ = ["plot", "setup_sections", "table_rows", "estimator_table", "sensor_line",
+__all__ = ["plot", "setup_sections", "table_rows", "estimator_table",
            "controller_lines", "scenario_lines", "plant_lines",
            "cost_lines", "sweep_lines", "prediction_lines", "controller_text"]

@@ -241,6 +241,12 @@ class BSM1Env(gymnasium.Env):
         self.decision_every = int(round(m / STEP_MIN))
         self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
                                    agent=self.study.agent_settings())
+        measured = self.study.plant.instrumentation.signals
+        unmeasured = [n for n in self.interface.signals if n not in measured]
+        if unmeasured:
+            raise _bad("signals", f"{unmeasured} has no sensor in the preset's plant (it measures "
+                       f"{', '.join(measured)}); choose measured signals or give a preset (StudySettings) whose "
+                       "plant.instrumentation has a sensor on it")
         self.observation_space, self.action_space = self.interface.observation_space, self.interface.action_space
         self.observation_names = self.interface.observation_names
         self.sim = self.study.plant.simulator()

@@ -18,7 +18,7 @@ from ..paths import DATA
 from ..store import Store, StoreError
 from ..study_cli import add_store_options, check_writable, executor_from_args, replaced, run_then_report
 from ..study_cli import default_out as study_default_out
-from .presets import PRESETS, preset
+from .presets import PRESETS, SENSOR_SETS, preset
 from .report import plot
 from .run import MissingRunError, run
 from .settings import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
@@ -70,9 +70,15 @@ def build_settings(args) -> StudySettings:
     if args.days <= warmup_d:
         raise ValueError(f"--days {args.days} must be longer than the warm-up ({warmup_d} d); give more days or a "
                          "shorter warm-up with --warmup CONSTANT_DAYS,DRY_DAYS")
+    inst = base.plant.instrumentation
+    if args.sensors is not None:
+        if args.sensors not in SENSOR_SETS:
+            raise ValueError(f"--sensors: unknown sensor set {args.sensors!r}; expected one of "
+                             f"{', '.join(SENSOR_SETS)}")
+        inst = SENSOR_SETS[args.sensors]
     return dataclasses.replace(base, days=args.days, seeds=args.seeds, **warm,
                                arms=arm_specs(arms, agent, operator, tuple(user)),
-                               plant=dataclasses.replace(base.plant, solver=solver), cost=cost)
+                               plant=dataclasses.replace(base.plant, solver=solver, instrumentation=inst), cost=cost)
 
 
 def default_out(settings: StudySettings, store_dir: Path) -> Path:
@@ -103,6 +109,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--itpi", nargs="+", metavar="KEY=VALUE", default=[], help="ITPI agent settings, e.g. step=0.1")
     ap.add_argument("--operator", nargs="+", metavar="KEY=VALUE", default=[],
                     help="operator set-points, e.g. rain_g_m3=2.0")
+    ap.add_argument("--sensors", default=None, metavar="NAME",
+                    help=f"the plant's sensors, one of {', '.join(SENSOR_SETS)} (default: the preset's, authors: the "
+                         "authors' class-A DO and class-B nitrate/NH4 sensors and the KLa5 actuator, no noise; "
+                         "authors_noisy: with the BSM1 noise, about 5 times slower; ideal: true values)")
     ap.add_argument("--solver", nargs="+", metavar="KEY=VALUE", default=[], help="integrator settings, e.g. rtol=1e-6")
     ap.add_argument("--controller", action="append", metavar="MODULE:OBJECT",
                     help="add a user controller as an arm (import path); repeatable")

@@ -5,9 +5,12 @@
   the package, ``plant/data/bsm1``), after their 112-day warm-up (84 d of the constant influent, then
   28 d of dry files; the random weather starts at day 112); their agent model's cost form (sludge
   from concentrations / 1000, fines / 10, N_tot fine limit 12 g N/m3); the agent's state NH4 and O2
-  of tank 5 as the paper's text says; decisions every 15 min.
+  of tank 5 as the paper's text says; decisions every 15 min; their sensors (``AUTHORS_SENSORS``): the
+  DO loop and the agent's O2 on a class-A DO sensor in tank 5, the KLa5 actuator dynamics, the
+  nitrate loop (and the authors' 'nh' wiring) on a class-B nitrate sensor in tank 2, the agent's
+  NH4 on a class-B sensor in tank 5.
 - ``daily``: the set-up of the first version of this study: one weather label per day on the built-in
-  BSM1-calibrated influent, no warm-up, the consistent cost form.
+  BSM1-calibrated influent, no warm-up, the consistent cost form; the same sensors.
 
 Choices the authors' material leaves open, made here:
 - the time axis counts the warm-up: the 730 days of a run start with it, as the paper's "day 406"
@@ -15,14 +18,25 @@ Choices the authors' material leaves open, made here:
   counts from day 0, and the operator (and an instructing operator) holds its dry set-point during
   the warm-up, labelled dry;
 - every run starts from the steady state of the constant influent with the tank-5 DO loop at
-  1.2 g O2/m3 (the operator's dry set-point).
+  1.2 g O2/m3 (the operator's dry set-point);
+- the sensors have the BSM1 dynamics (class A: T90 1 min; class B as the continuous BSM1 class B0:
+  T90 10 min; ranges 0-10 g O2/m3 and 0-20 g N/m3) but no measurement noise: the authors' public
+  material does not say that theirs are noisy, and with the BSM1 noise the plant runs about 5 times
+  slower (``--sensors authors_noisy`` adds it; ``--sensors ideal`` is the ideal-signal variant);
+- an effluent NH4 sensor (class B0, 0-20 g N/m3) is there too, for the ablation's ``effluent`` state
+  cell: a sensor no loop acts on changes no number, and one plant for all state cells lets them share
+  their baseline runs.
 
 ``paper_departures(settings)`` lists what remains different from the authors' public model; the report
 prints it.
 """
 from __future__ import annotations
 
+import dataclasses
+
 from plant.cost import CostParameters
+from plant.sensors import IDEAL, Instrumentation, Sensor
+from plant.system import PlantSetup
 from plant.weather import WeatherSettings
 
 from .settings import StudySettings
@@ -30,11 +44,26 @@ from .settings import StudySettings
 PAPER_WARMUP_CONSTANT_D = 84  # 6 blocks of 14 d on the constant influent (the public Python port)
 PAPER_WARMUP_DRY_D = 28       # then 2 blocks of dry weather: random weather from day 112
 
+AUTHORS_SENSORS = Instrumentation(
+    sensors=(Sensor("tank5.S_O", "A", 0.0, 10.0),             # the DO loop's and the agent's O2 (class A)
+             Sensor("tank2.S_NO", "B0", 0.0, 20.0),           # the nitrate loop's; the authors' 'nh' input
+             Sensor("tank5.S_NH", "B0", 0.0, 20.0),           # the agent's NH4, as the paper's text says
+             Sensor("settler.layer1.S_NH", "B0", 0.0, 20.0)),  # the ablation's effluent state cell
+    kla_actuator_tanks=(5,), noise=False)
+"""The sensors and actuator of the authors' set-up (``../shared/refs/operation_cost.md`` section 3),
+without noise."""
+SENSOR_SETS = {"authors": AUTHORS_SENSORS, "authors_noisy": dataclasses.replace(AUTHORS_SENSORS, noise=True),
+               "ideal": IDEAL}
+"""``--sensors``: the study's instrumentation by name. authors (the presets'): the authors' sensors
+without noise; authors_noisy: with the BSM1 noise (2.5 % of the upper range limit); ideal: every
+controller reads true values."""
+SENSORS_PLANT = PlantSetup(instrumentation=AUTHORS_SENSORS)
+
 PRESETS = {
     "paper": StudySettings(weather=WeatherSettings(block_days=14), official_influent=True,
                            warmup_constant_d=PAPER_WARMUP_CONSTANT_D, warmup_dry_d=PAPER_WARMUP_DRY_D,
-                           cost=CostParameters.of_form("authors_fines_div10"), preset="paper"),
-    "daily": StudySettings(preset="daily"),
+                           cost=CostParameters.of_form("authors_fines_div10"), plant=SENSORS_PLANT, preset="paper"),
+    "daily": StudySettings(plant=SENSORS_PLANT, preset="daily"),
 }
 """The presets by name."""
 
@@ -42,10 +71,12 @@ PRESETS = {
 def paper_departures(settings: StudySettings) -> list[str]:
     """What of ``settings`` remains different from the authors' public model, one sentence each."""
     do = settings.plant.loops.do_tank5
+    inst = settings.plant.instrumentation
     lines = [
         f"KLa5 limited to {do.u_max:g} 1/d by the DO loop (BSM1: 360); the authors' blower limits it to about "
         "240 1/d.",
         *PAPER_DEPARTURES,
+        sensor_departure(inst),
         "The operator follows the paper's weather rule (" + ", ".join(
             f"{w} {sp:.2f}" for w, sp in settings.operator_settings().setpoints_g_m3.items())
         + " g/m3); the authors' committed operator model holds 1.85 g/m3 (its weather rule is commented out)."]
@@ -61,10 +92,24 @@ def paper_departures(settings: StudySettings) -> list[str]:
     return lines
 
 
+def sensor_departure(inst: Instrumentation) -> str:
+    """How the sensors of ``inst`` differ from the authors' (one sentence)."""
+    if inst == AUTHORS_SENSORS:
+        return ("The authors' sensors with the BSM1 dynamics (class B as the continuous class B0) and without noise: "
+                "their material does not say whether theirs are noisy (--sensors authors_noisy adds the BSM1 noise).")
+    if inst == SENSOR_SETS["authors_noisy"]:
+        return ("The authors' sensors with the BSM1 dynamics (class B as the continuous class B0) and the BSM1 noise "
+                "(their material does not say whether theirs are noisy).")
+    if not inst.stateful_sensors and not inst.kla_actuator_tanks:
+        return ("Ideal signals: the DO and nitrate loops and the agent read true values; the authors' DO loop acts on "
+                "a class-A sensor signal through KLa actuator dynamics, and their agent reads sensors (class A O2, "
+                "class B nitrate).")
+    return ("Sensors other than the authors' (class A O2 and class B nitrate, KLa actuator dynamics): "
+            + inst.describe() + ".")
+
+
 PAPER_DEPARTURES = (
     "Aeration energy from the BSM1 KLa formula; the authors compute it from the blower air flow.",
-    "The BSM1 DO and nitrate PI tunings on ideal signals; the authors' DO loop acts on a class-A sensor "
-    "signal through KLa actuator dynamics, and their agent reads sensors (class A O2, class B nitrate).",
     "Decisions every 15 min (the influent files' grid); the authors' public model samples every 14 min.",
     "The cost is summed per 15-min step (trapezoid of its rates); the authors smooth it with an "
     "exponential moving average before plotting, which changes figures, not totals.",
@@ -79,4 +124,5 @@ def preset(name: str) -> StudySettings:
         raise ValueError(f"unknown preset {name!r}; expected one of {list(PRESETS)}") from None
 
 
-__all__ = ["PRESETS", "preset", "paper_departures", "PAPER_DEPARTURES", "PAPER_WARMUP_CONSTANT_D", "PAPER_WARMUP_DRY_D"]
+__all__ = ["PRESETS", "preset", "paper_departures", "PAPER_DEPARTURES", "AUTHORS_SENSORS", "SENSOR_SETS",
+           "SENSORS_PLANT", "sensor_departure", "PAPER_WARMUP_CONSTANT_D", "PAPER_WARMUP_DRY_D"]

@@ -14,7 +14,7 @@ from plant.parameters import EvaluationParameters, PlantParameters
 from plant.weather import WeatherSettings
 
 from ..paths import shown
-from ..report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
+from ..report import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
 from ..store import Store, settings_key
 from .analysis import behaviour, findings, instruction_days_of, policy_summary, summary_table, write_table_csv
 from .figures import FIGURES
@@ -99,6 +99,8 @@ def setup_sections(settings: StudySettings, seeds: list, store: Store, command: 
             _pi_line("DO loop of tank 5 (KLa5 from S_O,5)", loops.do_tank5, "KLa5", "(1/d)/(g/m3)") + ".",
             _pi_line("Nitrate loop of tank 2 (Q_a from S_NO,2)", loops.nitrate_tank2, "Q_a", "(m3/d)/(g/m3)")
             + ", set-point 1 g N/m3.",
+            sensor_line(plant.instrumentation, "the DO and nitrate loops act on theirs; the agent reads its two "
+                        "signals from them; the operator sees the weather label"),
             f"The controllers set the DO set-point of tank 5 every 15 min (plant inputs {', '.join(INPUT_NAMES)}).",
             f"Initial state: the steady state with DO set-point {settings.start_do_setpoint_g_m3:g} g/m3 on the mean "
             f"influent of the first {settings.start_mean_days:g} days, the same for every arm of a seed."]),

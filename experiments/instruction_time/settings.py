@@ -115,6 +115,13 @@ class StudySettings:
             if not isinstance(s, ControllerSpec):
                 raise ValueError(f"StudySettings.arms: {name!r} must map to a ControllerSpec, got {type(s).__name__}")
             obj = s.settings_object()
+            measured = self.plant.instrumentation.signals
+            missing = [n for n in getattr(obj, "signals", ()) if n not in measured]
+            if isinstance(obj, ITPISettings) and missing:
+                raise ValueError(
+                    f"instruction_time: arm {name!r} reads {missing}, which no sensor of the plant measures "
+                    f"(measured: {', '.join(measured)}); choose a state the sensors cover or add a sensor "
+                    "(plant.sensors.Instrumentation.with_sensor)")
             if isinstance(obj, ITPISettings) and obj.instruction_time_d > self.days:
                 raise ValueError(
                     f"instruction_time: arm {name!r} instructs for {obj.instruction_time_d:g} d, longer than the "
