@@ -7,9 +7,13 @@ days of the built-in influent, one 15-min interval per integrator call (the way 
 controllers drive it), pinned to one core where the OS allows, with the right-hand side
 JIT-compiled and interpreted. Prints the speed and where the time goes (CVODES statistics), then
 the same run as a closed loop around the plant: a fixed operation with the step cost, the operator
-and the ITPI agent (each with the step cost), against the bare plant (``loop_overhead``).
+and the ITPI agent (each with the step cost), against the bare plant (``loop_overhead``); and the
+bare plant with the BSM1 sensors and KLa5 actuator, without and with the measurement noise
+(``sensor_speeds``).
 With ``--nmpc``: the economic NMPC's solve times over one closed-loop built-in dry day (96
-decisions, perfect forecast), median and 95th percentile, with the NLP JIT-compiled and not.
+decisions, perfect forecast), median and 95th percentile, with the NLP JIT-compiled and not; and the
+NMPC planning from the EKF on the plant with the BSM1 sensors and noise: its solve and its whole
+decision (the filter's update included).
 """
 from __future__ import annotations
 
@@ -22,13 +26,14 @@ import numpy as np
 
 from controllers.base import FixedOperation
 from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
-from controllers.registry import make
+from controllers.registry import ControllerContext, make, spec
 from plant.builtin_influent import builtin_influent
 from plant.cost import StepCost
 from plant.influent import STEPS_PER_DAY, Influent, read_influent
+from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
 from plant.simulate import simulate
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, Simulator
+from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup, Simulator
 
 
 def _pin_one_core() -> str:
@@ -88,7 +93,26 @@ def run(repeat: int = 3, influent_file=None) -> dict:
         if not sim.jit_used and jit:
             break
     results["loops"] = loop_overhead(influent, repeat)
+    results["sensors"] = sensor_speeds(influent, repeat)
     return results
+
+
+def sensor_speeds(influent, repeat: int = 3) -> dict:
+    """Simulated days per second of the bare plant (default PI loops, fixed operation) with ideal
+    sensors, with the BSM1 sensors and KLa5 actuator without noise, and with the noise (seed 0)."""
+    days = len(influent) / STEPS_PER_DAY
+    out = {}
+    for name, inst in (("ideal sensors", IDEAL), ("BSM1 sensors, no noise", BSM1_NOISE_FREE),
+                       ("BSM1 sensors and noise", BSM1)):
+        sim = Simulator(instrumentation=inst)
+        x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data.mean(axis=0))
+        walls = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), influent, x0, seed=0)
+            walls.append(time.perf_counter() - t0)
+        out[name] = {"wall_s": min(walls), "days_per_s": days / min(walls), "n_states": sim.n_states}
+    return out
 
 
 def loop_overhead(influent, repeat: int = 3) -> dict:
@@ -132,6 +156,21 @@ def run_nmpc(days: int = 1) -> dict:
             "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
             "max_s": float(np.max(st)), "median_iterations": float(np.median(res.trace("iterations"))),
             "fallbacks": ctrl.n_fallbacks, "decisions": len(st)}
+    # planning from the EKF of the measured signals, on the plant with the BSM1 sensors and noise
+    setup = PlantSetup(instrumentation=BSM1)
+    noisy = setup.simulator()
+    x0 = steady_state(noisy, DEFAULT_CLOSED_LOOP, influent.data[:STEPS_PER_DAY].mean(axis=0))
+    t0 = time.perf_counter()
+    ctrl = spec("nmpc", forecast="perfect", state_source="ekf").build(
+        ControllerContext(model=noisy.model, influent=influent, loops=noisy.loops, plant=setup))
+    build = time.perf_counter() - t0
+    res = simulate(noisy, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost(), seed=0)
+    st, dt = res.trace("solve_time_s"), res.trace("decision_time_s")
+    out["EKF + JIT NLP"] = {
+        "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
+        "max_s": float(np.max(st)), "median_iterations": float(np.median(res.trace("iterations"))),
+        "fallbacks": ctrl.n_fallbacks, "decisions": len(st), "decision_median_s": float(np.median(dt)),
+        "decision_p95_s": float(np.percentile(dt, 95))}
     return out
 
 
@@ -150,10 +189,13 @@ def main(argv=None):
             print(f"{label:17s}: median {r['median_s']:.3f} s, 95th percentile {r['p95_s']:.3f} s, max "
                   f"{r['max_s']:.3f} s per solve ({r['median_iterations']:.0f} IPOPT iterations median, "
                   f"{r['fallbacks']} fallbacks in {r['decisions']} decisions; set-up {r['build_s']:.1f} s)")
+            if "decision_median_s" in r:
+                print(f"{'':17s}  with the EKF's update (BSM1 sensors and noise): median "
+                      f"{r['decision_median_s']:.3f} s, 95th percentile {r['decision_p95_s']:.3f} s per decision")
         return
     res = run(args.repeat, args.influent)
     print(f"machine: {res['machine']}; influent: {res['influent']}")
-    loops = res.pop("loops")
+    loops, sensors = res.pop("loops"), res.pop("sensors")
     for label, r in res.items():
         if label in ("machine", "influent"):
             continue
@@ -171,6 +213,9 @@ def main(argv=None):
     for name, r in loops.items():
         print(f"  {name:24s}: {r['wall_s']:.2f} s = {14.0 / r['wall_s']:.1f} simulated days/s, "
               f"{100 * (r['ratio'] - 1):+.0f} % against the bare plant")
+    print(f"the bare plant with sensors (JIT where available; the same days, best of {args.repeat}):")
+    for name, r in sensors.items():
+        print(f"  {name:24s}: {r['wall_s']:.2f} s = {r['days_per_s']:.1f} simulated days/s ({r['n_states']} states)")
 
 
 if __name__ == "__main__":

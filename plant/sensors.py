@@ -240,10 +240,11 @@ class NoiseSequence:
             pos = t * self._per_day
             i = np.floor(pos + 1e-9).astype(np.int64)  # sample index; times on the grid are exact
             frac = np.clip(pos - i, 0.0, 1.0)
-            for n, (ii, ff) in enumerate(zip(i, frac, strict=True)):
-                day, r = divmod(int(ii), self._per_day)
-                block = self._day(day)
-                out[:, n] = block[:, r] + ff * (block[:, r + 1] - block[:, r])
+            days, r = np.divmod(i, self._per_day)
+            for day in np.unique(days):  # one block per day read, the times of that day at once
+                sel = days == day
+                block, rr = self._day(int(day)), r[sel]
+                out[:, sel] = block[:, rr] + frac[sel] * (block[:, rr + 1] - block[:, rr])
         return out[:, 0] if np.ndim(t_d) == 0 else out
 
     def knots(self, t0_d: float, dt_d: float) -> np.ndarray:
