@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
+import shlex
 import sys
 import tempfile
 from fractions import Fraction
@@ -142,6 +143,30 @@ def check_writable(folder: Path) -> None:
         raise StoreError(f"--out: {folder} cannot be written ({exc}); choose another output folder") from None
 
 
+def prepare(ap, args, build_settings, default_out):
+    """Everything a study's command checks before any work, each bad input one ``ap.error`` line:
+    the settings (``build_settings(args)``), the worker count, the store, the output folder
+    (``args.out`` or ``default_out(settings, store_dir)``) and, unless ``--plot-only``, the executor
+    (``--dask`` connects here). Returns (settings, store, out, executor)."""
+    from .parallel import check_workers
+    from .store import Store
+    try:
+        settings = build_settings(args)
+        check_workers(args.workers)
+        store = Store(args.store)
+        out = args.out or default_out(settings, args.store)
+        check_writable(out)  # the output folder too (made when the outputs are written)
+        executor = None if args.plot_only else executor_from_args(args)
+    except (ValueError, TypeError, StoreError) as exc:
+        ap.error(str(exc))
+    return settings, store, out, executor
+
+
+def command_line(ap, argv) -> str:
+    """The command as typed, for the report (``argv`` None: this process's arguments)."""
+    return " ".join([ap.prog, *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
+
+
 def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) -> dict:
     """``run()`` unless ``plot_only``, then ``plot()``; errors of type ``missing`` (a run the report
     needs is not stored) end the command with that one line. Returns the outputs {name: path(s)}."""
@@ -162,4 +187,5 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
 
 
 __all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "executor_from_args", "replaced",
+           "prepare", "command_line",
            "run_then_report"]

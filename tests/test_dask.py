@@ -17,26 +17,9 @@ from experiments.runs import RunSettings, SteadyStart
 from experiments.store import Store
 from experiments.study_cli import add_store_options, executor_from_args
 from plant.scenarios import RandomWeather
-from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
+from plant.system import PlantSetup
 
 UNREACHABLE = "tcp://127.0.0.1:9"  # the discard port: nothing listens there
-
-
-class FailsLater:
-    """A controller that fails after ``after_d`` days (imported by the workers from this module)."""
-
-    name = "fails later"
-
-    def __init__(self, after_d=0.05):
-        self.after_d = after_d
-
-    def reset(self, *, seed=None):
-        pass
-
-    def act(self, obs):
-        if obs.t_d > self.after_d:
-            raise RuntimeError("deliberate failure in a controller")
-        return DEFAULT_CLOSED_LOOP, {}
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +78,7 @@ def test_dask_resumes_a_study_and_an_error_keeps_what_is_stored(tmp_path, dask):
     stamp = store.path(first).stat().st_mtime_ns
     run_all(store, [first, second], executor=dask, progress=False)                 # only the missing one
     assert store.path(first).stat().st_mtime_ns == stamp and store.has(second)
-    bad = RunSettings(PlantSetup(), RandomWeather(20, 0), spec("tests.test_dask:FailsLater"), start=SteadyStart(1.5),
+    bad = RunSettings(PlantSetup(), RandomWeather(20, 0), spec("tests.failing:FailsLater"), start=SteadyStart(1.5),
                       label="bad")
     files = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
     t0 = time.monotonic()

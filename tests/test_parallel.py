@@ -46,28 +46,10 @@ def test_the_pool_gives_the_same_numbers_as_one_process(tmp_path):
         assert (one.load(rs).steps["cost_EUR"] == two.load(rs).steps["cost_EUR"]).all()
 
 
-FAILING = '''
-from plant.system import DEFAULT_CLOSED_LOOP
-
-class FailsLater:
-    name = "fails later"
-    def __init__(self, after_d=0.05):
-        self.after_d = after_d
-    def reset(self, *, seed=None):
-        pass
-    def act(self, obs):
-        if obs.t_d > self.after_d:
-            raise RuntimeError("deliberate failure in a controller")
-        return DEFAULT_CLOSED_LOOP, {}
-'''
-
-
-def test_an_error_in_one_run_stops_the_study_and_keeps_the_finished_runs(tmp_path, monkeypatch):
-    (tmp_path / "failing_ctrl.py").write_text(FAILING)
-    monkeypatch.syspath_prepend(str(tmp_path))
+def test_an_error_in_one_run_stops_the_study_and_keeps_the_finished_runs(tmp_path):
     store = Store(tmp_path / "store")
     good = _runs(1, 1)
-    bad = _runs(6, 30, spec("failing_ctrl:FailsLater"))
+    bad = _runs(6, 30, spec("tests.failing:FailsLater"))
     t0 = time.monotonic()
     run_all(store, good, workers=1, progress=False)
     with pytest.raises(RuntimeError, match="deliberate failure"):
@@ -75,7 +57,7 @@ def test_an_error_in_one_run_stops_the_study_and_keeps_the_finished_runs(tmp_pat
     assert time.monotonic() - t0 < 60                                        # not 6 x 30 days
     assert store.has(good[0]) and not any(store.has(rs) for rs in bad)
     # resume after the failure: with the cause fixed, the study completes and keeps what was done
-    fixed = _runs(6, 1, spec("failing_ctrl:FailsLater", after_d=100.0))
+    fixed = _runs(6, 1, spec("tests.failing:FailsLater", after_d=100.0))
     stamp = store.path(good[0]).stat().st_mtime_ns
     run_all(store, good + fixed, workers=2, progress=False)
     assert all(store.has(rs) for rs in fixed) and store.path(good[0]).stat().st_mtime_ns == stamp

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import shlex
-import sys
 from pathlib import Path
 
 from controllers.itpi import ITPISettings
@@ -13,10 +11,8 @@ from controllers.operator import OperatorSettings
 from controllers.registry import parse_settings, spec
 from plant.cost import COST_FORMS
 
-from ..parallel import check_workers
 from ..paths import DATA
-from ..store import Store, StoreError
-from ..study_cli import add_store_options, check_writable, executor_from_args, replaced, run_then_report
+from ..study_cli import add_store_options, command_line, prepare, replaced, run_then_report
 from ..study_cli import default_out as study_default_out
 from .presets import PRESETS, SENSOR_SETS, preset
 from .report import plot
@@ -125,17 +121,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> dict:
     ap = parser()
     args = ap.parse_args(argv)
-    try:
-        settings = build_settings(args)
-        check_workers(args.workers)
-        store = Store(args.store)
-        out = args.out or default_out(settings, args.store)
-        check_writable(out)  # the output folder too, before any work (made when the outputs are written)
-        executor = None if args.plot_only else executor_from_args(args)  # --dask: connects here, or fails
-    except (ValueError, TypeError, StoreError) as exc:
-        ap.error(str(exc))
-    command = "python -m experiments.instruction_time " + " ".join(
-        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    settings, store, out, executor = prepare(ap, args, build_settings, default_out)
+    command = command_line(ap, argv)
     outputs = run_then_report(
         ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress,
                             executor=executor),

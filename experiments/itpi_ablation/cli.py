@@ -3,15 +3,11 @@ runs what the store lacks, then writes the outputs from the store."""
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 from pathlib import Path
 
 from ..instruction_time.cli import DEFAULT_STORE, parse_arms, parse_warmup
 from ..instruction_time.run import MissingRunError
-from ..parallel import check_workers
-from ..store import Store, StoreError
-from ..study_cli import add_store_options, check_writable, executor_from_args, run_then_report
+from ..study_cli import add_store_options, command_line, prepare, run_then_report
 from ..study_cli import default_out as study_default_out
 from .report import plot
 from .run import run, write_timing
@@ -55,20 +51,16 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def default_out(settings: AblationSettings, store_dir: Path) -> Path:
+    """Where the outputs go by default (``study_cli.default_out``; the main ablation's into ``reports/``)."""
+    return study_default_out(settings, AblationSettings(), store_dir, DEFAULT_STORE)
+
+
 def main(argv=None) -> dict:
     ap = parser()
     args = ap.parse_args(argv)
-    try:
-        settings = build_settings(args)
-        check_workers(args.workers)
-        store = Store(args.store)
-        out = args.out or study_default_out(settings, AblationSettings(), args.store, DEFAULT_STORE)
-        check_writable(out)
-        executor = None if args.plot_only else executor_from_args(args)  # --dask: connects here, or fails
-    except (ValueError, TypeError, StoreError) as exc:
-        ap.error(str(exc))
-    command = "python -m experiments.itpi_ablation " + " ".join(
-        shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    settings, store, out, executor = prepare(ap, args, build_settings, default_out)
+    command = command_line(ap, argv)
 
     def make():
         wall = run(settings, store, workers=args.workers, progress=not args.no_progress, executor=executor)
