@@ -109,6 +109,15 @@ MUTATIONS = (
              ("tests/test_store.py",)),
     Mutation("NMPC without soft-constraint price", "controllers/nmpc.py",
              "h * b[i - 1] * s.slack_weight *", "h * b[i - 1] * 0.0 *", ("tests/test_nmpc.py",)),
+    # sensors and the estimator
+    Mutation("EKF re-initialisation keeps the old covariance", "controllers/estimator.py",
+             "                P = self._initial_P(x)\n", "                pass\n", ("tests/test_estimator.py",)),
+    Mutation("estimation error against the truth one step late", "experiments/controller_comparison/analysis.py",
+             "        err = est[ok] - true[ok]\n", "        err = est[ok] - np.roll(true, 1)[ok]\n",
+             ("tests/test_comparison_and_sweep.py",)),
+    Mutation("the authors' NH4 sensor as class A", "experiments/instruction_time/presets.py",
+             'Sensor("tank5.S_NH", "B0", 0.0, 20.0),           # the agent', 'Sensor("tank5.S_NH", "A", 0.0, 20.0),  #',
+             ("tests/test_instruction_time.py",)),
 )
 
 
