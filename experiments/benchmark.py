@@ -166,7 +166,7 @@ def run_nmpc(days: int = 1) -> dict:
     build = time.perf_counter() - t0
     res = simulate(noisy, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost(), seed=0)
     st, dt = res.trace("solve_time_s"), res.trace("decision_time_s")
-    out["EKF + JIT NLP"] = {
+    out[f"EKF, {'JIT-compiled' if ctrl.jit_used else 'interpreted'} NLP"] = {
         "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
         "max_s": float(np.max(st)), "median_iterations": float(np.median(res.trace("iterations"))),
         "fallbacks": ctrl.n_fallbacks, "decisions": len(st), "decision_median_s": float(np.median(dt)),
