@@ -309,8 +309,8 @@ def estimator_table(est: list[dict]) -> tuple[list, list]:
         errs = r["estimation_errors_g_m3"]
         body.append([r["scenario_title"], r["label"], f"{r['cost_EUR_d']:.0f}", f"{r['cost_change_percent']:+.2f}",
                      f"{r['EQI_kgPU_d']:.0f}", f"{r['oracle_EQI_kgPU_d']:.0f}", f"{r['S_NH_violation_percent']:.1f}",
-                     f"{r['oracle_S_NH_violation_percent']:.1f}", f"{r['median_decision_with_estimator_ms']:.3g}",
-                     f"{r['p95_decision_with_estimator_ms']:.3g}",
+                     f"{r['oracle_S_NH_violation_percent']:.1f}", f"{r['median_decision_with_estimator_ms']:.0f}",
+                     f"{r['p95_decision_with_estimator_ms']:.0f}",
                      f"{r['estimator_rejected']} ({r['estimator_reinitialised']})"]
                     + [f"{errs[n][1]:.2f}" if n in errs else "-" for n in names])
     return cols, body
