@@ -150,7 +150,7 @@ def run_nmpc(days: int = 1) -> dict:
         t0 = time.perf_counter()
         ctrl = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(influent), jit=jit)
         build = time.perf_counter() - t0
-        res = simulate(sim, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost())
+        res = simulate(sim, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost(), oracle=True)
         st = res.trace("solve_time_s")
         out["JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"] = {
             "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
