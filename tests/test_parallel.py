@@ -79,8 +79,12 @@ def test_a_leftover_temporary_file_neither_counts_nor_blocks(tmp_path):
 def test_ctrl_c_stops_a_study_within_seconds_and_keeps_finished_runs(tmp_path):
     """SIGINT to the process group of a running 2-worker study: it exits quickly, no worker survives."""
     script = tmp_path / "study.py"
+    # a terminal delivers Ctrl-C; a test run started as a background job inherits SIGINT ignored, which
+    # this process would inherit too: give it the terminal's default handler
     script.write_text(textwrap.dedent(f'''
+        import signal
         import sys
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         sys.path.insert(0, {str(os.getcwd())!r})
         from tests.test_parallel import _runs
         from experiments.parallel import run_all
