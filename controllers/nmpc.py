@@ -504,13 +504,13 @@ class EconomicNMPC:
         est = self.estimator
         if self._est_prev is None:
             est.reset(self.estimator_start)
+            n_before = 0
             x = est.correct(obs)
-            self.failures.extend((t, msg, "") for t, msg in est.failures)
         else:
             t_prev, op_prev, d_prev = self._est_prev
             n_before = len(est.failures)
             x = est.update(obs, op_prev, d_prev, obs.t_d - t_prev)
-            self.failures.extend((t, msg, "") for t, msg in est.failures[n_before:])
+        self.failures.extend((t, msg, "") for t, msg in est.failures[n_before:])
         self._x_hat = (obs.t_d, x)
         return {"estimator_rejected": est.n_rejected, "estimator_reinitialised": est.n_reinitialised,
                 "estimator_failed": est.n_failed}

@@ -151,11 +151,7 @@ def run_nmpc(days: int = 1) -> dict:
         ctrl = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(influent), jit=jit)
         build = time.perf_counter() - t0
         res = simulate(sim, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost(), oracle=True)
-        st = res.trace("solve_time_s")
-        out["JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"] = {
-            "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
-            "max_s": float(np.max(st)), "median_iterations": float(np.median(res.trace("iterations"))),
-            "fallbacks": ctrl.n_fallbacks, "decisions": len(st)}
+        out["JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"] = _solve_stats(res, ctrl, build)
     # planning from the EKF of the measured signals, on the plant with the BSM1 sensors and noise
     setup = PlantSetup(instrumentation=BSM1)
     noisy = setup.simulator()
@@ -165,13 +161,19 @@ def run_nmpc(days: int = 1) -> dict:
         ControllerContext(model=noisy.model, influent=influent, loops=noisy.loops, plant=setup))
     build = time.perf_counter() - t0
     res = simulate(noisy, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost(), seed=0)
-    st, dt = res.trace("solve_time_s"), res.trace("decision_time_s")
+    dt = res.trace("decision_time_s")
     out[f"EKF, {'JIT-compiled' if ctrl.jit_used else 'interpreted'} NLP"] = {
-        "build_s": build, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
-        "max_s": float(np.max(st)), "median_iterations": float(np.median(res.trace("iterations"))),
-        "fallbacks": ctrl.n_fallbacks, "decisions": len(st), "decision_median_s": float(np.median(dt)),
+        **_solve_stats(res, ctrl, build), "decision_median_s": float(np.median(dt)),
         "decision_p95_s": float(np.percentile(dt, 95))}
     return out
+
+
+def _solve_stats(res, ctrl, build_s: float) -> dict:
+    """The IPOPT solve times [s] of an NMPC run: median, 95th percentile, max; iterations, fallbacks."""
+    st = res.trace("solve_time_s")
+    return {"build_s": build_s, "median_s": float(np.median(st)), "p95_s": float(np.percentile(st, 95)),
+            "max_s": float(np.max(st)), "median_iterations": float(np.median(res.trace("iterations"))),
+            "fallbacks": ctrl.n_fallbacks, "decisions": len(st)}
 
 
 def main(argv=None):

@@ -32,7 +32,7 @@ def git_commit(root: Path = ROOT) -> str:
 def sensor_line(inst, readers: str) -> str:
     """What the controllers see, from the plant's instrumentation (``plant.sensors.Instrumentation``);
     ``readers``: who reads the sensors, in the report's words."""
-    if not inst.stateful_sensors and not inst.kla_actuator_tanks:
+    if inst.ideal:
         return ("Sensors: ideal (every controller and loop reads the true values: the BSM1 ideal case, not what a "
                 "real controller sees).")
     seed = " (seeded by the run's seed: every controller of a seed meets the same noise)" if inst.noisy else ""

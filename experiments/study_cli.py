@@ -162,6 +162,13 @@ def prepare(ap, args, build_settings, default_out):
     return settings, store, out, executor
 
 
+def choice(option: str, value: str, choices: dict, what: str):
+    """``choices[value]``, or a ValueError naming ``option`` and the valid names."""
+    if value not in choices:
+        raise ValueError(f"{option}: unknown {what} {value!r}; expected one of {', '.join(choices)}")
+    return choices[value]
+
+
 def command_line(ap, argv) -> str:
     """The command as typed, for the report (``argv`` None: this process's arguments)."""
     return " ".join([ap.prog, *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
@@ -187,5 +194,5 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
 
 
 __all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "executor_from_args", "replaced",
-           "prepare", "command_line",
+           "prepare", "command_line", "choice",
            "run_then_report"]

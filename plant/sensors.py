@@ -185,6 +185,11 @@ class Instrumentation:
         return tuple(s for s in self.sensors if not s.ideal)
 
     @property
+    def ideal(self) -> bool:
+        """True where every sensor and actuator is ideal: the controllers read true values."""
+        return not self.stateful_sensors and not self.kla_actuator_tanks
+
+    @property
     def noisy(self) -> bool:
         return self.noise and any(s.noise_sd > 0 for s in self.stateful_sensors)
 

@@ -19,7 +19,15 @@ from plant.scenarios import OFFICIAL_FILES
 
 from ..parallel import check_workers
 from ..store import Store, StoreError
-from ..study_cli import add_store_options, check_writable, cli_value, executor_from_args, replaced, run_then_report
+from ..study_cli import (
+    add_store_options,
+    check_writable,
+    choice,
+    cli_value,
+    executor_from_args,
+    replaced,
+    run_then_report,
+)
 from .report import plot
 from .run import MissingRunError, run
 from .settings import (
@@ -118,18 +126,16 @@ def build_settings(args):
         if not Path(args.data).is_dir():
             raise ValueError(f"--data: {args.data} is not a folder; expected the folder of the official BSM1 files "
                              f"({', '.join(OFFICIAL_FILES.values())})")
-    per_controller = ("forecast=", "state_source=")
-    nmpc = replaced(NMPCSettings(), [i for i in args.nmpc if not i.strip().startswith(per_controller)], "--nmpc")
-    if any(i.strip().startswith("forecast=") for i in args.nmpc):
-        raise ValueError(f"--nmpc: the forecast is one per NMPC controller ({', '.join(NMPC_KEYS)}); choose them "
-                         "with --controllers")
-    if any(i.strip().startswith("state_source=") for i in args.nmpc):
-        raise ValueError("--nmpc: the state source is one per NMPC controller (nmpc_<forecast> the oracle, "
-                         "nmpc_<forecast>_ekf the estimator); choose them with --controllers")
+    per_controller = {"forecast=": f"the forecast is one per NMPC controller ({', '.join(NMPC_KEYS)})",
+                      "state_source=": "the state source is one per NMPC controller (nmpc_<forecast> the oracle, "
+                                       "nmpc_<forecast>_ekf the estimator)"}
+    for prefix, why in per_controller.items():
+        if any(i.strip().startswith(prefix) for i in args.nmpc):
+            raise ValueError(f"--nmpc: {why}; choose them with --controllers")
+    nmpc = replaced(NMPCSettings(), args.nmpc, "--nmpc")
     cost = replaced(CostParameters(), args.cost, "--cost")
-    if args.sensors not in SENSOR_SETS:
-        raise ValueError(f"--sensors: unknown sensor set {args.sensors!r}; expected one of {', '.join(SENSOR_SETS)}")
-    plant = dataclasses.replace(DEFAULT_PLANT, instrumentation=SENSOR_SETS[args.sensors])
+    plant = dataclasses.replace(DEFAULT_PLANT, instrumentation=choice("--sensors", args.sensors, SENSOR_SETS,
+                                                                      "sensor set"))
     controllers = _split(args.controllers)
     extra = user_controllers(args, set(controllers))
     try:

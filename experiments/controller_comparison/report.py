@@ -334,9 +334,9 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
     table = out_dir / "data" / "controller_comparison" / "table.json"
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text(json.dumps(rows, indent=1) + "\n")
+    est_table = table.with_name("estimator.json")
     if est:
-        outputs_est = out_dir / "data" / "controller_comparison" / "estimator.json"
-        outputs_est.write_text(json.dumps(est, indent=1) + "\n")
+        est_table.write_text(json.dumps(est, indent=1) + "\n")
     figs = {"controller_comparison_cost_eqi": figure_cost_eqi(settings, rows),
             "controller_comparison_setpoints": figure_setpoints(settings, results, rows)}
     if sweep is not None:
@@ -373,10 +373,10 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
                               "decision, the filter's update and the IPOPT solve.",
                               "Readings refused: updates in which the outlier guard left a reading out; re-init.: "
                               "times the covariance started afresh after a reading was refused repeatedly.",
-                              f"The same data as {shown(outputs_est)}."])
+                              f"The same data as {shown(est_table)}."])
         add_figure_pages(pdf, figs)
     if est:
-        outputs["estimator"] = outputs_est
+        outputs["estimator"] = est_table
     outputs["report"] = report_path
     return outputs
 

@@ -12,7 +12,7 @@ from controllers.registry import parse_settings, spec
 from plant.cost import COST_FORMS
 
 from ..paths import DATA
-from ..study_cli import add_store_options, command_line, prepare, replaced, run_then_report
+from ..study_cli import add_store_options, choice, command_line, prepare, replaced, run_then_report
 from ..study_cli import default_out as study_default_out
 from .presets import PRESETS, SENSOR_SETS, preset
 from .report import plot
@@ -66,12 +66,8 @@ def build_settings(args) -> StudySettings:
     if args.days <= warmup_d:
         raise ValueError(f"--days {args.days} must be longer than the warm-up ({warmup_d} d); give more days or a "
                          "shorter warm-up with --warmup CONSTANT_DAYS,DRY_DAYS")
-    inst = base.plant.instrumentation
-    if args.sensors is not None:
-        if args.sensors not in SENSOR_SETS:
-            raise ValueError(f"--sensors: unknown sensor set {args.sensors!r}; expected one of "
-                             f"{', '.join(SENSOR_SETS)}")
-        inst = SENSOR_SETS[args.sensors]
+    inst = (base.plant.instrumentation if args.sensors is None
+            else choice("--sensors", args.sensors, SENSOR_SETS, "sensor set"))
     return dataclasses.replace(base, days=args.days, seeds=args.seeds, **warm,
                                arms=arm_specs(arms, agent, operator, tuple(user)),
                                plant=dataclasses.replace(base.plant, solver=solver, instrumentation=inst), cost=cost)

@@ -100,7 +100,7 @@ def sensor_departure(inst: Instrumentation) -> str:
     if inst == SENSOR_SETS["authors_noisy"]:
         return ("The authors' sensors with the BSM1 dynamics (class B as the continuous class B0) and the BSM1 noise "
                 "(their material does not say whether theirs are noisy).")
-    if not inst.stateful_sensors and not inst.kla_actuator_tanks:
+    if inst.ideal:
         return ("Ideal signals: the DO and nitrate loops and the agent read true values; the authors' DO loop acts on "
                 "a class-A sensor signal through KLa actuator dynamics, and their agent reads sensors (class A O2, "
                 "class B nitrate).")

@@ -116,8 +116,8 @@ class StudySettings:
                 raise ValueError(f"StudySettings.arms: {name!r} must map to a ControllerSpec, got {type(s).__name__}")
             obj = s.settings_object()
             measured = self.plant.instrumentation.signals
-            missing = [n for n in getattr(obj, "signals", ()) if n not in measured]
-            if isinstance(obj, ITPISettings) and missing:
+            missing = [n for n in obj.signals if n not in measured] if isinstance(obj, ITPISettings) else []
+            if missing:
                 raise ValueError(
                     f"instruction_time: arm {name!r} reads {missing}, which no sensor of the plant measures "
                     f"(measured: {', '.join(measured)}); choose a state the sensors cover or add a sensor "
