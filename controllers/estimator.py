@@ -135,7 +135,7 @@ class ExtendedKalmanFilter:
                 P = (Phi @ P_good @ Phi.T + np.diag(q)) * self._mask
             y = np.array([obs.measured(n) for n in self.signals])
             H = np.asarray(self._H(x, d_now))
-            h = np.asarray(self.sim.measure(x, d_now)).ravel()
+            h = self.sim.read_sensors(x, d_now)
             z = np.abs(y - h) / np.sqrt(np.diag(H @ P @ H.T) + self._r)
             if not np.all(np.isfinite(z)):
                 raise FloatingPointError("non-finite innovation")

@@ -212,7 +212,7 @@ class Stepping:
         """The measured signals at sample ``k`` (default: now) by name: each sensor's filter output plus
         its noise, saturated to its range (ideal sensors: the true value)."""
         k = self.k if k is None else k
-        y = np.asarray(self.sim.measure(self.X[k], self.D[k])).ravel()
+        y = self.sim.read_sensors(self.X[k], self.D[k])
         if self._sd.any():
             e = self.noise.at(self.t[k])
             y = y + np.where(self._noise_row >= 0, e[np.maximum(self._noise_row, 0)], 0.0) * self._sd

@@ -371,6 +371,26 @@ class Simulator:
             call = self._local.call = (x_in, p_in, x_out, buffer, evaluate)
         return call
 
+    def read_sensors(self, xs: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """The noise-free, unsaturated reading of every sensor (order of ``instrumentation.sensors``,
+        signal units) for the system state ``xs`` and the influent row ``d``: ``measure`` through this
+        thread's FunctionBuffer, the same numbers as ``measure(xs, d)`` without its DM conversions
+        (about 50 us, as much as a tenth of a plant step)."""
+        call = getattr(self._local, "read", None)
+        if call is None:
+            fn = self.measure
+            x_in, d_in, y_out = np.zeros(fn.size1_in(0)), np.zeros(fn.size1_in(1)), np.zeros(fn.size1_out(0))
+            buffer, evaluate = fn.buffer()
+            buffer.set_arg(0, memoryview(x_in))
+            buffer.set_arg(1, memoryview(d_in))
+            buffer.set_res(0, memoryview(y_out))
+            call = self._local.read = (x_in, d_in, y_out, buffer, evaluate)
+        x_in, d_in, y_out, _, evaluate = call
+        x_in[:] = xs
+        d_in[:] = d
+        evaluate()
+        return y_out.copy()
+
     def integrator_stats(self) -> dict:
         """CVODES statistics: its counters of the last ``step`` (nsteps, nfevals, nlinsetups, nniters,
         netfails, ...); the right-hand side and Jacobian counters and times (n_call_daeF, n_call_jacF,

@@ -120,3 +120,25 @@ def test_progress_bar_counts_weighted_steps(capsys):
     bar.report("b", 50.0)
     assert bar.bar.n == pytest.approx(80.0)
     bar.close()
+
+
+def _blas_threads_setting(_):
+    return os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+@pytest.mark.parametrize("users", [None, "2"])
+def test_pool_workers_run_blas_on_one_thread_unless_the_user_chose(monkeypatch, users):
+    """Two workers with IPOPT's OpenBLAS on as many threads as cores contend for the cores (the NMPC's
+    median solve took twice as long in two forked workers); a worker sets one thread, and a user's
+    own OPENBLAS_NUM_THREADS is kept."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from experiments.parallel import _init_worker
+    if users is None:
+        monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    else:
+        monkeypatch.setenv("OPENBLAS_NUM_THREADS", users)
+    queue = multiprocessing.get_context().Queue()
+    with ProcessPoolExecutor(max_workers=1, initializer=_init_worker, initargs=(queue,)) as pool:
+        assert pool.submit(_blas_threads_setting, 0).result(timeout=60) == (users or "1")

@@ -161,3 +161,24 @@ def test_ideal_instrumentation_is_the_plant_without_sensor_states():
     sim = Simulator(instrumentation=IDEAL)
     assert sim.n_states == 149 and sim.n_loop_noise == 0
     assert Simulator(instrumentation=BSM1).n_states == 149 + 2 + 8 + 8 + 2 + 2 + 2
+
+
+def test_the_buffered_sensor_read_gives_exactly_the_measure_function(inf):
+    """``read_sensors`` (what every step's observation uses) is ``measure`` without its DM
+    conversions: the same numbers to the last bit, for states and influent rows that differ."""
+    sim = Simulator(instrumentation=BSM1)
+    x = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data[0])
+    rng = np.random.default_rng(0)
+    for k in (0, 40, 95):
+        xk = x * (1 + 0.1 * rng.standard_normal(x.size))
+        got = sim.read_sensors(xk, inf.data[k])
+        want = np.asarray(sim.measure(xk, inf.data[k])).ravel()
+        assert got.tobytes() == want.tobytes()
+    # each call reads its own arguments and returns its own array (no stale buffer is handed out);
+    # an ideal influent-flow sensor reads the influent row itself
+    ideal = Simulator()
+    q = list(IDEAL.signals).index("influent.Q")
+    a = ideal.read_sensors(ideal.initial_guess(), inf.data[0])
+    b = ideal.read_sensors(ideal.initial_guess(), inf.data[60])
+    assert (a[q], b[q]) == (inf.data[0][-1], inf.data[60][-1])
+    assert inf.data[60][-1] != inf.data[0][-1]
