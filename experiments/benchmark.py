@@ -18,6 +18,7 @@ decision (the filter's update included).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import platform
 import time
@@ -129,14 +130,40 @@ def loop_overhead(influent, repeat: int = 3) -> dict:
              "ITPI agent + cost": (lambda: make("itpi"), StepCost)}
     out = {}
     for name, (controller, summary) in cases.items():
-        walls = []
+        walls, plants = [], []
         for _ in range(repeat):
             ctrl, step_summary = controller(), (summary() if summary else None)
-            t0 = time.perf_counter()
-            simulate(sim, ctrl, influent, x0, seed=0, step_summary=step_summary)
-            walls.append(time.perf_counter() - t0)
-        out[name] = {"wall_s": min(walls), "ratio": min(walls) / out["bare plant"]["wall_s"] if out else 1.0}
+            with _timed_steps(sim) as plant_s:
+                t0 = time.perf_counter()
+                simulate(sim, ctrl, influent, x0, seed=0, step_summary=step_summary)
+                walls.append(time.perf_counter() - t0)
+            plants.append(plant_s[0])
+        best = int(np.argmin(walls))
+        out[name] = {"wall_s": walls[best], "plant_s": plants[best],
+                     "ratio": walls[best] / out["bare plant"]["wall_s"] if out else 1.0,
+                     "outside_plant": (walls[best] - plants[best]) / plants[best]}
     return out
+
+
+@contextlib.contextmanager
+def _timed_steps(sim):
+    """Adds the wall time [s] spent in ``sim.step`` (the integrator and its checks) to the yielded
+    one-element list. A controller that moves the set-point makes the plant itself work harder (CVODES
+    takes more steps after each change): the loop's own cost is the time outside the plant steps."""
+    spent = [0.0]
+
+    def step(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return Simulator.step(sim, *args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    sim.step = step
+    try:
+        yield spent
+    finally:
+        del sim.step
 
 
 def run_nmpc(days: int = 1) -> dict:
@@ -168,6 +195,64 @@ def run_nmpc(days: int = 1) -> dict:
     return out
 
 
+def _tree_rss_bytes(root: int) -> tuple[int, int]:
+    """(sum, largest) resident memory [bytes] of process ``root`` and all its descendants, from /proc
+    (Linux); (0, 0) where /proc cannot be read."""
+    rss, parent = {}, {}
+    try:
+        pids = [int(p) for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:
+        return 0, 0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            parent[pid] = int(fields[1])
+            rss[pid] = int(fields[21]) * os.sysconf("SC_PAGE_SIZE")
+        except (OSError, IndexError, ValueError):  # a process that ended while we read
+            continue
+    tree, frontier = {root}, [root]
+    while frontier:
+        p = frontier.pop()
+        kids = [c for c, pp in parent.items() if pp == p and c not in tree]
+        tree.update(kids)
+        frontier += kids
+    sizes = [rss.get(p, 0) for p in tree]
+    return sum(sizes), max(sizes)
+
+
+def run_main_job(workers: int | None = None, sample_s: float = 0.5) -> dict:
+    """The main job (``python -m experiments.instruction_time``, its defaults) from an empty store in a
+    temporary folder: wall time [s], CPU time of the job and its workers [s], and the peak resident
+    memory [bytes] of the whole process tree (sampled every ``sample_s`` s) and of its largest process."""
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="wwtp_bench_main_job_") as tmp:
+        cmd = [sys.executable, "-m", "experiments.instruction_time", "--store", os.path.join(tmp, "store"),
+               "--out", os.path.join(tmp, "out"), "--no-progress"]
+        if workers is not None:
+            cmd += ["--workers", str(workers)]
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        peak_sum = peak_one = 0
+        while proc.poll() is None:
+            total, largest = _tree_rss_bytes(proc.pid)
+            peak_sum, peak_one = max(peak_sum, total), max(peak_one, largest)
+            time.sleep(sample_s)
+        wall = time.perf_counter() - t0
+        err = proc.stderr.read()
+        if proc.returncode != 0:
+            raise RuntimeError(f"the main job failed (exit {proc.returncode}): {err.strip()[-2000:]}")
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)  # the job and the workers it waited for
+        pages = sorted(os.listdir(os.path.join(tmp, "out")))
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "peak_tree_rss_bytes": peak_sum,
+            "peak_process_rss_bytes": max(peak_one, usage.ru_maxrss * 1024), "command": " ".join(cmd[1:3]),
+            "outputs": pages}
+
+
 def _solve_stats(res, ctrl, build_s: float) -> dict:
     """The IPOPT solve times [s] of an NMPC run: median, 95th percentile, max; iterations, fallbacks."""
     st = res.trace("solve_time_s")
@@ -183,7 +268,19 @@ def main(argv=None):
                     help="a 14-day BSM1 influent file (e.g. ../shared/data/bsm1/dryinfluent.ascii); "
                          "default: 14 dry days of the built-in influent")
     ap.add_argument("--nmpc", action="store_true", help="benchmark the NMPC solve times instead")
+    ap.add_argument("--main-job", action="store_true",
+                    help="time the main job (python -m experiments.instruction_time) from an empty temporary "
+                         "store instead: wall time, CPU time and peak memory (about half an hour on 2 cores)")
+    ap.add_argument("--workers", type=int, default=None, help="--main-job: worker processes (default: all cores)")
     args = ap.parse_args(argv)
+    if args.main_job:
+        r = run_main_job(args.workers)
+        print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; the main job "
+              f"({r['command']}, its defaults) from an empty store: {r['wall_s'] / 60:.1f} min wall, "
+              f"{r['cpu_s'] / 60:.1f} min CPU; peak memory {r['peak_tree_rss_bytes'] / 2**20:.0f} MB for the "
+              f"whole job (all its processes at once), {r['peak_process_rss_bytes'] / 2**20:.0f} MB its largest "
+              f"process; wrote {', '.join(r['outputs'])}")
+        return
     if args.nmpc:
         res = run_nmpc()
         print(f"machine: {res.pop('machine')}; NMPC, 24-h horizon, 1-h moves, one built-in dry day")
@@ -214,7 +311,8 @@ def main(argv=None):
           f"{args.repeat}):")
     for name, r in loops.items():
         print(f"  {name:24s}: {r['wall_s']:.2f} s = {14.0 / r['wall_s']:.1f} simulated days/s, "
-              f"{100 * (r['ratio'] - 1):+.0f} % against the bare plant")
+              f"{100 * (r['ratio'] - 1):+.0f} % against the bare plant; plant steps {r['plant_s']:.2f} s, "
+              f"the loop outside them {100 * r['outside_plant']:.0f} % of that")
     print(f"the bare plant with sensors (JIT where available; the same days, best of {args.repeat}):")
     for name, r in sensors.items():
         print(f"  {name:24s}: {r['wall_s']:.2f} s = {r['days_per_s']:.1f} simulated days/s ({r['n_states']} states)")

@@ -1,0 +1,48 @@
+"""The benchmark's own arithmetic: what it attributes to the plant, and the memory it counts."""
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from experiments.benchmark import _tree_rss_bytes, loop_overhead
+from plant.builtin_influent import builtin_influent
+
+
+def test_the_loop_time_is_split_into_the_plant_steps_and_the_rest():
+    res = loop_overhead(builtin_influent(["dry"]), repeat=1)
+    assert list(res) == ["bare plant", "fixed operation + cost", "operator + cost", "ITPI agent + cost"]
+    for name, r in res.items():
+        assert 0 < r["plant_s"] < r["wall_s"], name
+        assert r["outside_plant"] == pytest.approx((r["wall_s"] - r["plant_s"]) / r["plant_s"])
+    assert res["bare plant"]["ratio"] == 1.0
+    # the bare plant's loop is the observation and the records: well under the plant's own time
+    assert res["bare plant"]["outside_plant"] < 0.5
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_the_memory_of_a_job_counts_all_its_processes():
+    """A small parent with a child holding 150 MB: the tree's sum has both, the largest is the child."""
+    child = "b = bytearray(150 * 2**20); b[::4096] = b'1' * len(b[::4096]); import time; time.sleep(20)"
+    parent = textwrap.dedent(f"""
+        import subprocess, sys, time
+        p = subprocess.Popen([sys.executable, "-c", {child!r}])
+        time.sleep(20)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", parent])
+    try:
+        deadline = time.monotonic() + 15
+        total = largest = 0
+        while time.monotonic() < deadline and largest < 150 * 2**20:
+            time.sleep(0.3)
+            total, largest = _tree_rss_bytes(proc.pid)
+        assert largest >= 150 * 2**20
+        assert total > largest + 5 * 2**20  # the parent interpreter is in the sum too
+    finally:
+        try:
+            subprocess.run(["pkill", "-P", str(proc.pid)], check=False)
+        except FileNotFoundError:  # no pkill: the child ends by itself after its sleep
+            pass
+        proc.kill()
+        proc.wait()
