@@ -167,7 +167,9 @@ def _timed_steps(sim):
 
 
 def run_nmpc(days: int = 1) -> dict:
-    """Solve times of the NMPC over ``days`` closed-loop built-in dry days, per JIT setting."""
+    """Solve times of the NMPC over ``days`` closed-loop built-in dry days, per JIT setting; and, where
+    there are two cores, the NMPC in two pool workers at once (``nmpc_workers``)."""
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     pin = _pin_one_core()
     influent = builtin_influent(["dry"] * (days + 1))
     out = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}"}
@@ -192,7 +194,7 @@ def run_nmpc(days: int = 1) -> dict:
     out[f"EKF, {'JIT-compiled' if ctrl.jit_used else 'interpreted'} NLP"] = {
         **_solve_stats(res, ctrl, build), "decision_median_s": float(np.median(dt)),
         "decision_p95_s": float(np.percentile(dt, 95))}
-    return out
+    return out, (nmpc_workers(cores) if cores and len(cores) >= 2 else None)
 
 
 def _tree_rss_bytes(root: int) -> tuple[int, int]:
@@ -253,6 +255,43 @@ def run_main_job(workers: int | None = None, sample_s: float = 0.5) -> dict:
             "outputs": pages}
 
 
+def _nmpc_worker_run(decisions: int) -> tuple[float, int]:
+    """In a pool worker: the interpreted NMPC over ``decisions`` built-in dry decisions; (median solve
+    [s], involuntary context switches of this process)."""
+    import resource
+    influent = builtin_influent(["dry"] * 2)
+    sim = Simulator()
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data[:STEPS_PER_DAY].mean(axis=0))
+    ctrl = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(influent), jit=False)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_nivcsw
+    res = simulate(sim, ctrl, influent, x0, n_steps=decisions, step_summary=StepCost(), oracle=True)
+    return float(np.median(res.trace("solve_time_s"))), resource.getrusage(resource.RUSAGE_SELF).ru_nivcsw - before
+
+
+def _worker_init(cores, one_thread: bool) -> None:
+    """A benchmark pool worker: on ``cores`` (the benchmark itself is pinned to one), with OpenBLAS's
+    default threads or with what a study's worker sets."""
+    from experiments.parallel import one_blas_thread
+    if cores and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, cores)
+    os.environ.pop("OPENBLAS_NUM_THREADS", None)
+    if one_thread:
+        one_blas_thread()
+
+
+def nmpc_workers(cores, decisions: int = 40, workers: int = 2) -> dict:
+    """The NMPC in ``workers`` pool processes at once, as a study runs it, with OpenBLAS's default
+    threads and with one thread per worker (what the study's workers set): median solve [s] per worker
+    and involuntary context switches."""
+    from concurrent.futures import ProcessPoolExecutor
+    out = {}
+    for label, one in (("OpenBLAS default threads", False), ("one OpenBLAS thread", True)):
+        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(cores, one)) as pool:
+            got = list(pool.map(_nmpc_worker_run, [decisions] * workers))
+        out[label] = {"median_s": [g[0] for g in got], "involuntary_switches": [g[1] for g in got]}
+    return out
+
+
 def _solve_stats(res, ctrl, build_s: float) -> dict:
     """The IPOPT solve times [s] of an NMPC run: median, 95th percentile, max; iterations, fallbacks."""
     st = res.trace("solve_time_s")
@@ -282,7 +321,7 @@ def main(argv=None):
               f"process; wrote {', '.join(r['outputs'])}")
         return
     if args.nmpc:
-        res = run_nmpc()
+        res, workers = run_nmpc()
         print(f"machine: {res.pop('machine')}; NMPC, 24-h horizon, 1-h moves, one built-in dry day")
         for label, r in res.items():
             print(f"{label:17s}: median {r['median_s']:.3f} s, 95th percentile {r['p95_s']:.3f} s, max "
@@ -291,6 +330,11 @@ def main(argv=None):
             if "decision_median_s" in r:
                 print(f"{'':17s}  with the EKF's update (BSM1 sensors and noise): median "
                       f"{r['decision_median_s']:.3f} s, 95th percentile {r['decision_p95_s']:.3f} s per decision")
+        if workers:
+            print("two pool workers at once (not pinned), the interpreted NLP, 40 decisions each:")
+            for label, r in workers.items():
+                print(f"  {label:25s}: median {', '.join(f'{m:.3f}' for m in r['median_s'])} s per solve, "
+                      f"{', '.join(str(n) for n in r['involuntary_switches'])} involuntary context switches")
         return
     res = run(args.repeat, args.influent)
     print(f"machine: {res['machine']}; influent: {res['influent']}")

@@ -118,6 +118,14 @@ MUTATIONS = (
     Mutation("the authors' NH4 sensor as class A", "experiments/instruction_time/presets.py",
              'Sensor("tank5.S_NH", "B0", 0.0, 20.0),           # the agent', 'Sensor("tank5.S_NH", "A", 0.0, 20.0),  #',
              ("tests/test_instruction_time.py",)),
+    # the speed-ups of issue 13: same numbers, and one BLAS thread per worker
+    Mutation("the buffered sensor read hands out its buffer", "plant/system.py",
+             "        evaluate()\n        return y_out.copy()", "        evaluate()\n        return y_out",
+             ("tests/test_sensors.py",)),
+    Mutation("pool workers keep OpenBLAS's default threads", "experiments/parallel.py",
+             "    signal.signal(signal.SIGINT, signal.SIG_IGN)\n    one_blas_thread()",
+             "    signal.signal(signal.SIGINT, signal.SIG_IGN)",
+             ("tests/test_parallel.py",)),
 )
 
 

@@ -356,7 +356,7 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
         days = sorted({f"{r['days']:g}" for r in rows})
         for k in range(0, len(body), per_page):
             table_page(pdf, "Per scenario: cost, quality, computation", cols, body[k:k + per_page], fontsize=7.2,
-                       col_widths=[0.08, 0.12] + [0.0615] * 13,
+                       col_widths=[0.075, 0.16] + [0.0588] * 13,
                        notes=[f"Costs are means per day over the evaluated window ({' / '.join(days)} d of "
                               f"{STEPS_PER_DAY} steps); OCI, EQI and violation times as BSM1 over the window.",
                               "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision; "
