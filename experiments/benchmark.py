@@ -170,6 +170,9 @@ def run_nmpc(days: int = 1) -> dict:
     """Solve times of the NMPC over ``days`` closed-loop built-in dry days, per JIT setting; and, where
     there are two cores, the NMPC in two pool workers at once (``nmpc_workers``)."""
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    # first, before this process pins itself or solves anything: OpenBLAS sizes its thread pool at its
+    # first threaded call from the cores it may use, and forked workers inherit a pool made here
+    workers = nmpc_workers(cores) if cores and len(cores) >= 2 else None
     pin = _pin_one_core()
     influent = builtin_influent(["dry"] * (days + 1))
     out = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}"}
@@ -194,7 +197,7 @@ def run_nmpc(days: int = 1) -> dict:
     out[f"EKF, {'JIT-compiled' if ctrl.jit_used else 'interpreted'} NLP"] = {
         **_solve_stats(res, ctrl, build), "decision_median_s": float(np.median(dt)),
         "decision_p95_s": float(np.percentile(dt, 95))}
-    return out, (nmpc_workers(cores) if cores and len(cores) >= 2 else None)
+    return out, workers
 
 
 def _tree_rss_bytes(root: int) -> tuple[int, int]:
