@@ -48,7 +48,14 @@ from plant.influent import STEPS_PER_DAY
 from .runs import FromRun, execute
 from .store import settings_key
 
-PROGRESS_EVERY_STEPS = STEPS_PER_DAY * 5  # a worker reports every 5 simulated days
+PROGRESS_EVERY_STEPS = STEPS_PER_DAY * 5  # a worker reports every 5 simulated days at most
+
+
+def reports_due(k: int, n: int) -> bool:
+    """Whether a worker reports its progress after step ``k`` of ``n``: every ``PROGRESS_EVERY_STEPS``
+    steps, and at least 10 times in a run (a 3-day NMPC window of 288 steps runs for minutes and
+    would otherwise move the bar only when it ends)."""
+    return k % max(1, min(PROGRESS_EVERY_STEPS, n // 10)) == 0
 
 
 def available_cores() -> int:
@@ -138,7 +145,7 @@ class _Job:
         queue = queue if queue is not None else _QUEUE
 
         def on_step(k, n):
-            if queue is not None and (k % PROGRESS_EVERY_STEPS == 0):
+            if queue is not None and reports_due(k, n):
                 queue.put((index, k * self.weight))
 
         res = self.store.load(rs)
@@ -180,7 +187,7 @@ class _RemoteJob:
 
     def __call__(self, index, rs, queue=None):
         def on_step(k, n):
-            if queue is not None and (k % PROGRESS_EVERY_STEPS == 0):
+            if queue is not None and reports_due(k, n):
                 queue.put((index, k * self.weight))
 
         one_blas_thread()

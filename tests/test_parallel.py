@@ -142,3 +142,12 @@ def test_pool_workers_run_blas_on_one_thread_unless_the_user_chose(monkeypatch, 
     queue = multiprocessing.get_context().Queue()
     with ProcessPoolExecutor(max_workers=1, initializer=_init_worker, initargs=(queue,)) as pool:
         assert pool.submit(_blas_threads_setting, 0).result(timeout=60) == (users or "1")
+
+
+def test_a_short_run_reports_its_progress_ten_times_and_a_long_one_every_five_days():
+    from experiments.parallel import PROGRESS_EVERY_STEPS, reports_due
+    short = [k for k in range(1, 289) if reports_due(k, 288)]   # a 3-day window
+    assert len(short) >= 10 and short[0] <= 288 // 10
+    long = [k for k in range(1, 70081) if reports_due(k, 70080)]  # two years
+    assert long[:2] == [PROGRESS_EVERY_STEPS, 2 * PROGRESS_EVERY_STEPS]
+    assert [k for k in range(1, 6) if reports_due(k, 5)] == [1, 2, 3, 4, 5]
