@@ -129,8 +129,9 @@ register("fixed", _fixed, FixedSettings, "a constant DO set-point in tank 5, or 
 register("operator", _operator, OperatorSettings, "the rule-based operator: DO set-point from the weather")
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
 register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
-         version=3)  # 2: moves counted from the set-point applied after a fallback; set-points clipped to bounds;
-#                      3: the EKF corrects with the first reading, gates per reading, re-initialises; nominal start
+         version=4)  # 2: moves counted from the set-point applied after a fallback; set-points clipped to bounds;
+#                      3: the EKF corrects with the first reading, gates per reading, re-initialises; nominal start;
+#                      4: IPOPT's and the EKF's linear algebra on one BLAS thread (runs.one_blas_thread)
 
 
 def available() -> dict[str, str]:

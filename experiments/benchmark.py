@@ -274,7 +274,7 @@ def _nmpc_worker_run(decisions: int) -> tuple[float, int]:
 def _worker_init(cores, one_thread: bool) -> None:
     """A benchmark pool worker: on ``cores`` (the benchmark itself is pinned to one), with OpenBLAS's
     default threads or with what a study's worker sets."""
-    from experiments.parallel import one_blas_thread
+    from experiments.runs import one_blas_thread
     if cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, cores)
     os.environ.pop("OPENBLAS_NUM_THREADS", None)

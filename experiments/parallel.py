@@ -116,23 +116,12 @@ class Progress:
 _QUEUE = None  # in a worker of our own pool: where progress goes
 
 
-def one_blas_thread() -> None:
-    """One OpenBLAS thread in this worker process, unless the user chose otherwise
-    (``OPENBLAS_NUM_THREADS``): the runs are the parallelism, one per core, and IPOPT's linear algebra
-    (CasADi's OpenBLAS) on as many threads as cores makes the workers' threads contend for the same
-    cores. Measured with two NMPC processes on 2 cores: 51 000 involuntary context switches per 40
-    decisions with the default, 200-550 with one thread, and a 7 % shorter median solve. OpenBLAS
-    reads the variable when it first runs threaded, so this must come before the first solve."""
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-
 def _init_worker(queue) -> None:
     """Worker start: progress goes to ``queue``; SIGINT is left to the main process, which stops the
-    workers itself (so a Ctrl-C to the process group cannot leave a half-dead pool); one BLAS thread."""
+    workers itself (so a Ctrl-C to the process group cannot leave a half-dead pool)."""
     global _QUEUE
     _QUEUE = queue
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    one_blas_thread()
 
 
 class _Job:
@@ -190,7 +179,6 @@ class _RemoteJob:
             if queue is not None and reports_due(k, n):
                 queue.put((index, k * self.weight))
 
-        one_blas_thread()
         with _RUN_LOCK:
             return index, execute(rs, store=_Given(self.given), on_step=on_step)
 

@@ -9,10 +9,12 @@ from the end of another run (``FromRun``), a controller that starts from what an
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import threadpoolctl
 
 from controllers.registry import ControllerContext, ControllerSpec
 from plant.cost import CostParameters, StepCost
@@ -101,10 +103,44 @@ def controller_for(rs: RunSettings, sim, influent, store=None):
     return ctrl
 
 
+def one_blas_thread() -> None:
+    """BLAS on one thread in this process, for every run (``execute`` calls it first).
+
+    Two reasons, both measured on this 2-core machine:
+    - numbers: a 173 x 173 product or ``expm`` (the EKF) and IPOPT's linear algebra (the NMPC) round
+      differently on 1 and on 2 OpenBLAS threads; the NMPC's set-points moved by 6e-15 in 12 decisions
+      and a 3-day window's cost by 1e-4 relative. With one thread everywhere a run's numbers do not
+      depend on the cores of the machine, nor on whether it ran in a worker or in this process;
+    - speed: the runs are the parallelism, one per core; two NMPC workers with OpenBLAS on as many
+      threads as cores made 8 million involuntary context switches in 40 decisions each and took
+      twice as long per solve (median 1.0 s against 0.47 s, ``experiments.benchmark --nmpc``).
+    NumPy's and SciPy's OpenBLAS are set through threadpoolctl; CasADi's own copy (loaded with casadi,
+    not known to threadpoolctl by its file name) is registered with it as an OpenBLAS library, and
+    ``OPENBLAS_NUM_THREADS=1`` covers it before its first threaded call."""
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    _register_casadi_openblas()
+    threadpoolctl.threadpool_limits(limits=1, user_api="blas")
+
+
+_CASADI_REGISTERED = False
+
+
+def _register_casadi_openblas() -> None:
+    global _CASADI_REGISTERED
+    if not _CASADI_REGISTERED:
+        class CasadiOpenBLAS(threadpoolctl.OpenBLASController):
+            filename_prefixes = ("libcasadi-tp-openblas",)
+
+        threadpoolctl.register(CasadiOpenBLAS)
+        _CASADI_REGISTERED = True
+
+
 def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     """Make the run: a compact ``SimulationResult`` with the per-step cost terms (``steps``), the
     decision infos, the named ``traces``, the BSM1 evaluation over the whole run
-    (``meta['evaluation']``) and the controller's final state (``meta['controller_state']``)."""
+    (``meta['evaluation']``) and the controller's final state (``meta['controller_state']``). BLAS runs
+    on one thread (``one_blas_thread``), in a worker or in this process alike."""
+    one_blas_thread()
     started, cpu_started = time.perf_counter(), time.process_time()
     sim = rs.plant.simulator()
     influent = rs.scenario.influent()

@@ -122,9 +122,8 @@ MUTATIONS = (
     Mutation("the buffered sensor read hands out its buffer", "plant/system.py",
              "        evaluate()\n        return y_out.copy()", "        evaluate()\n        return y_out",
              ("tests/test_sensors.py",)),
-    Mutation("pool workers keep OpenBLAS's default threads", "experiments/parallel.py",
-             "    signal.signal(signal.SIGINT, signal.SIG_IGN)\n    one_blas_thread()",
-             "    signal.signal(signal.SIGINT, signal.SIG_IGN)",
+    Mutation("a run keeps the BLAS threads it finds", "experiments/runs.py",
+             "    one_blas_thread()\n    started, cpu_started", "    started, cpu_started",
              ("tests/test_parallel.py",)),
 )
 

@@ -142,4 +142,4 @@ def test_a_registered_controllers_code_version_is_in_its_key():
         assert settings_key(spec("probe")) != v1 and spec("probe").code == "v2"
     finally:
         registry._REGISTRY.pop("probe")
-    assert spec("fixed").code == "" and spec("nmpc").code == "v3"
+    assert spec("fixed").code == "" and spec("nmpc").code == "v4"

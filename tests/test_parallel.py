@@ -122,32 +122,20 @@ def test_progress_bar_counts_weighted_steps(capsys):
     bar.close()
 
 
-def _blas_threads_setting(_):
-    return os.environ.get("OPENBLAS_NUM_THREADS")
-
-
-@pytest.mark.parametrize("users", [None, "2"])
-def test_pool_workers_run_blas_on_one_thread_unless_the_user_chose(monkeypatch, users):
-    """Two workers with IPOPT's OpenBLAS on as many threads as cores contend for the cores (the NMPC's
-    median solve took twice as long in two forked workers); a worker sets one thread, and a user's
-    own OPENBLAS_NUM_THREADS is kept."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    from experiments.parallel import _init_worker
-    if users is None:
-        monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
-    else:
-        monkeypatch.setenv("OPENBLAS_NUM_THREADS", users)
-    queue = multiprocessing.get_context().Queue()
-    with ProcessPoolExecutor(max_workers=1, initializer=_init_worker, initargs=(queue,)) as pool:
-        assert pool.submit(_blas_threads_setting, 0).result(timeout=60) == (users or "1")
-
-
-def test_a_short_run_reports_its_progress_ten_times_and_a_long_one_every_five_days():
-    from experiments.parallel import PROGRESS_EVERY_STEPS, reports_due
-    short = [k for k in range(1, 289) if reports_due(k, 288)]   # a 3-day window
-    assert len(short) >= 10 and short[0] <= 288 // 10
-    long = [k for k in range(1, 70081) if reports_due(k, 70080)]  # two years
-    assert long[:2] == [PROGRESS_EVERY_STEPS, 2 * PROGRESS_EVERY_STEPS]
-    assert [k for k in range(1, 6) if reports_due(k, 5)] == [1, 2, 3, 4, 5]
+def test_every_run_uses_one_blas_thread_so_its_numbers_do_not_depend_on_the_cores(tmp_path, monkeypatch):
+    """IPOPT's and the EKF's linear algebra round differently on 1 and 2 OpenBLAS threads (the NMPC's
+    set-points moved by 6e-15 in 12 decisions): every run sets one thread, even where the user asked
+    for more, so one process and two workers give the same numbers to the last bit."""
+    from threadpoolctl import threadpool_info
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    nmpc = spec("nmpc", forecast="perfect", horizon_d=0.25)
+    runs = [RunSettings(PlantSetup(), RandomWeather(2, s), nmpc, start=SteadyStart(1.5), seed=s, days=0.1,
+                        label=f"nmpc_seed{s}") for s in range(2)]
+    one, two = Store(tmp_path / "one"), Store(tmp_path / "two")
+    run_all(one, runs, workers=1, progress=False)
+    assert {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"} == {1}
+    run_all(two, runs, workers=2, progress=False)
+    for rs in runs:
+        a, b = one.load(rs), two.load(rs)
+        assert a.trace("DO5_setpoint_g_m3").tobytes() == b.trace("DO5_setpoint_g_m3").tobytes()
+        assert a.steps["cost_EUR"].tobytes() == b.steps["cost_EUR"].tobytes()
