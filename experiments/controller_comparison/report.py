@@ -283,7 +283,7 @@ def table_rows(rows: list[dict]) -> tuple[list, list]:
     nh, nt = rows[0]["S_NH_limit_g_m3"], rows[0]["N_tot_limit_g_m3"]
     cols = ["scenario", "controller", "cost\n[EUR/d]", "energy\n[EUR/d]", "fines\n[EUR/d]", "OCI", "EQI\n[kg PU/d]",
             f"S_NH > {nh:g}\n[% time]", f"N_tot > {nt:g}\n[% time]", "KLa5\n[1/d]", "S_O,5\n[g/m3]",
-            "decision\nmedian [ms]", "decision\np95 [ms]", "fall-\nbacks", "shares\nE/S/F\n[%]"]
+            "decision\nmedian\n[ms]", "decision\np95\n[ms]", "fall-\nbacks", "shares\nE/S/F\n[%]"]
     body = [[r["scenario_title"], r["label"], f"{r['cost_EUR_d']:.0f}", f"{r['energy_EUR_d']:.0f}",
              f"{r['fines_EUR_d']:.0f}", f"{r['OCI']:.0f}", f"{r['EQI_kgPU_d']:.0f}",
              f"{r['S_NH_violation_percent']:.1f}",
