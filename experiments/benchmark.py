@@ -28,6 +28,7 @@ import numpy as np
 from controllers.base import FixedOperation
 from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
 from controllers.registry import ControllerContext, make, spec
+from experiments.runs import one_blas_thread
 from plant.builtin_influent import builtin_influent
 from plant.cost import StepCost
 from plant.influent import STEPS_PER_DAY, Influent, read_influent
@@ -70,6 +71,7 @@ def _profile(sim: Simulator, influent, x0, n: int = 200) -> dict:
 
 
 def run(repeat: int = 3, influent_file=None) -> dict:
+    one_blas_thread()  # as every study run (runs.execute)
     pin = _pin_one_core()
     if influent_file is None:
         influent = builtin_influent(["dry"] * 14)
@@ -173,6 +175,7 @@ def run_nmpc(days: int = 1) -> dict:
     # first, before this process pins itself or solves anything: OpenBLAS sizes its thread pool at its
     # first threaded call from the cores it may use, and forked workers inherit a pool made here
     workers = nmpc_workers(cores) if cores and len(cores) >= 2 else None
+    one_blas_thread()  # as every study run (runs.execute): the EKF's and IPOPT's linear algebra on one thread
     pin = _pin_one_core()
     influent = builtin_influent(["dry"] * (days + 1))
     out = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}"}
@@ -274,7 +277,6 @@ def _nmpc_worker_run(decisions: int) -> tuple[float, int]:
 def _worker_init(cores, one_thread: bool) -> None:
     """A benchmark pool worker: on ``cores`` (the benchmark itself is pinned to one), with OpenBLAS's
     default threads or with what a study's worker sets."""
-    from experiments.runs import one_blas_thread
     if cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, cores)
     os.environ.pop("OPENBLAS_NUM_THREADS", None)
