@@ -112,8 +112,9 @@ def one_blas_thread() -> None:
       and a 3-day window's cost by 1e-4 relative. With one thread everywhere a run's numbers do not
       depend on the cores of the machine, nor on whether it ran in a worker or in this process;
     - speed: the runs are the parallelism, one per core; two NMPC workers with OpenBLAS on as many
-      threads as cores made 8 million involuntary context switches in 40 decisions each and took
-      twice as long per solve (median 1.0 s against 0.47 s, ``experiments.benchmark --nmpc``).
+      threads as cores contend for them: 50 000 to 8 million involuntary context switches in 40
+      decisions each and 0 to 120 % longer solves in four measurements (``experiments.benchmark
+      --nmpc``), against a few hundred switches on one thread.
     NumPy's and SciPy's OpenBLAS are set through threadpoolctl; CasADi's own copy (loaded with casadi,
     not known to threadpoolctl by its file name) is registered with it as an OpenBLAS library, and
     ``OPENBLAS_NUM_THREADS=1`` covers it before its first threaded call."""
