@@ -115,9 +115,9 @@ def one_blas_thread() -> None:
       threads as cores contend for them: 50 000 to 8 million involuntary context switches in 40
       decisions each and 0 to 120 % longer solves in four measurements (``experiments.benchmark
       --nmpc``), against a few hundred switches on one thread.
-    NumPy's and SciPy's OpenBLAS are set through threadpoolctl; CasADi's own copy (loaded with casadi,
-    not known to threadpoolctl by its file name) is registered with it as an OpenBLAS library, and
-    ``OPENBLAS_NUM_THREADS=1`` covers it before its first threaded call."""
+    NumPy's and SciPy's OpenBLAS are set through threadpoolctl; CasADi's own copy (loaded with its
+    IPOPT plugin, not known to threadpoolctl by its file name) is registered with it as an OpenBLAS
+    library where already loaded, and ``OPENBLAS_NUM_THREADS=1`` covers it where loaded later."""
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
     _register_casadi_openblas()
     threadpoolctl.threadpool_limits(limits=1, user_api="blas")

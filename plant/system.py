@@ -361,14 +361,8 @@ class Simulator:
         call = getattr(self._local, "call", None)
         if call is None:
             integ = self._integrator
-            x_in = np.zeros(integ.size1_in(integ.index_in("x0")))
-            p_in = np.zeros(integ.size1_in(integ.index_in("p")))
-            x_out = np.zeros(integ.size1_out(integ.index_out("xf")))
-            buffer, evaluate = integ.buffer()
-            buffer.set_arg(integ.index_in("x0"), memoryview(x_in))
-            buffer.set_arg(integ.index_in("p"), memoryview(p_in))
-            buffer.set_res(integ.index_out("xf"), memoryview(x_out))
-            call = self._local.call = (x_in, p_in, x_out, buffer, evaluate)
+            call = self._local.call = _function_buffer(integ, [integ.index_in("x0"), integ.index_in("p")],
+                                                       integ.index_out("xf"))
         return call
 
     def read_sensors(self, xs: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -378,13 +372,7 @@ class Simulator:
         (about 50 us, as much as a tenth of a plant step)."""
         call = getattr(self._local, "read", None)
         if call is None:
-            fn = self.measure
-            x_in, d_in, y_out = np.zeros(fn.size1_in(0)), np.zeros(fn.size1_in(1)), np.zeros(fn.size1_out(0))
-            buffer, evaluate = fn.buffer()
-            buffer.set_arg(0, memoryview(x_in))
-            buffer.set_arg(1, memoryview(d_in))
-            buffer.set_res(0, memoryview(y_out))
-            call = self._local.read = (x_in, d_in, y_out, buffer, evaluate)
+            call = self._local.read = _function_buffer(self.measure, [0, 1], 0)
         x_in, d_in, y_out, _, evaluate = call
         x_in[:] = xs
         d_in[:] = d
@@ -493,6 +481,19 @@ class Simulator:
     def initial_guess(self) -> np.ndarray:
         """``initial_guess_state`` extended by zeros for the sensor and actuator states."""
         return np.r_[initial_guess_state(), np.zeros(self.n_states - N_SYSTEM_STATES)]
+
+
+def _function_buffer(fn: ca.Function, inputs: list, output: int) -> tuple:
+    """(*input arrays, output array, buffer, evaluate) of a CasADi FunctionBuffer of ``fn`` on
+    preallocated NumPy arrays (inputs and output by index): fill the inputs, call ``evaluate()``,
+    read the output. The same numbers as calling ``fn``, without its DM conversions."""
+    ins = [np.zeros(fn.size1_in(i)) for i in inputs]
+    out = np.zeros(fn.size1_out(output))
+    buffer, evaluate = fn.buffer()
+    for i, arr in zip(inputs, ins, strict=True):
+        buffer.set_arg(i, memoryview(arr))
+    buffer.set_res(output, memoryview(out))
+    return (*ins, out, buffer, evaluate)
 
 
 def map_rows(fn: ca.Function, *rows: np.ndarray, outputs=(0,)) -> list:
