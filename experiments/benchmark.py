@@ -276,7 +276,7 @@ def _nmpc_worker_run(decisions: int) -> tuple[float, int]:
 
 def _worker_init(cores, one_thread: bool) -> None:
     """A benchmark pool worker: on ``cores`` (the benchmark itself is pinned to one), with OpenBLAS's
-    default threads or with what a study's worker sets."""
+    default threads or with the one thread every study run sets (``runs.one_blas_thread``)."""
     if cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, cores)
     os.environ.pop("OPENBLAS_NUM_THREADS", None)
@@ -286,7 +286,7 @@ def _worker_init(cores, one_thread: bool) -> None:
 
 def nmpc_workers(cores, decisions: int = 40, workers: int = 2) -> dict:
     """The NMPC in ``workers`` pool processes at once, as a study runs it, with OpenBLAS's default
-    threads and with one thread per worker (what the study's workers set): median solve [s] per worker
+    threads and with one thread per worker (what every study run sets): median solve [s] per worker
     and involuntary context switches."""
     from concurrent.futures import ProcessPoolExecutor
     out = {}

@@ -118,7 +118,7 @@ MUTATIONS = (
     Mutation("the authors' NH4 sensor as class A", "experiments/instruction_time/presets.py",
              'Sensor("tank5.S_NH", "B0", 0.0, 20.0),           # the agent', 'Sensor("tank5.S_NH", "A", 0.0, 20.0),  #',
              ("tests/test_instruction_time.py",)),
-    # the speed-ups of issue 13: same numbers, and one BLAS thread per worker
+    # the speed-ups of issue 13: same numbers, and one BLAS thread in every run
     Mutation("the buffered sensor read hands out its buffer", "plant/system.py",
              "        evaluate()\n        return y_out.copy()", "        evaluate()\n        return y_out",
              ("tests/test_sensors.py",)),
