@@ -22,8 +22,13 @@ moves per finished run. A Dask worker runs one run at a time per process (a lock
 simulator is not shared between threads: start workers with ``--nthreads 1``.
 
 Fail-safe:
-- Ctrl-C (SIGINT to this process or its process group) or an error in one run cancels the queued
-  runs and terminates the workers within seconds; finished runs stay stored;
+- a run that fails (its controller raises or returns what the plant cannot take, the plant's solver
+  fails) is that run's failure only: the other runs, those in flight included, finish and are stored,
+  and ``run_all`` then raises ``RunsFailed`` naming each failed run (label, controller, seed, error
+  and simulated time); a rerun makes only the runs not stored;
+- Ctrl-C (SIGINT to this process or its process group), or a failure of the pool itself (a worker
+  process killed), cancels the queued runs and terminates the workers within seconds; finished runs
+  stay stored;
 - ``workers`` must be 1..cores (checked before any work);
 - the bar is tqdm's: one line that updates in a terminal; when stderr is not a terminal (a CI log)
   it writes a plain line at most every ``log_every_s`` seconds instead of every update.
@@ -31,6 +36,7 @@ Fail-safe:
 from __future__ import annotations
 
 import collections
+import math
 import multiprocessing
 import os
 import signal
@@ -124,22 +130,75 @@ def _init_worker(queue) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+class RunFailed(RuntimeError):
+    """One run of a study failed: the message names the run (its label: arm and seed), its
+    controller and its seed, and says what failed and when (the controller's or the plant's error,
+    with its simulated time). ``label`` and ``t_d`` [d] (NaN where unknown) are kept as attributes."""
+
+    def __init__(self, message: str, label: str = "", t_d: float = math.nan):
+        super().__init__(message)
+        self.label, self.t_d = label, t_d
+
+    def __reduce__(self):  # crosses process boundaries with its fields
+        return (type(self), (str(self), self.label, self.t_d))
+
+
+class RunsFailed(RuntimeError):
+    """Some runs of a study failed; the others finished and are stored. ``failures``: the
+    ``RunFailed`` of each, in order; ``stored``: how many runs of the study are stored."""
+
+    def __init__(self, failures: list, stored: int, total: int):
+        self.failures, self.stored, self.total = list(failures), stored, total
+        lines = "\n".join(f"  - {f}" for f in self.failures)
+        super().__init__(f"{len(self.failures)} of {total} runs failed ({stored} stored, the failed ones not):\n"
+                         f"{lines}\nfix the cause and run the same command again: only the runs not stored are made")
+
+
+def failed_run(rs, exc: BaseException) -> RunFailed:
+    """``exc`` raised by the run ``rs`` as a ``RunFailed`` naming the run, its controller and seed."""
+    if isinstance(exc, RunFailed):
+        return exc
+    label = rs.label or "run"
+    return RunFailed(f"run {label} (controller {rs.controller.describe()}, seed {rs.seed}) failed: "
+                     f"{type(exc).__name__}: {exc}", label, float(getattr(exc, "t_d", math.nan)))
+
+
+class _Reporter:
+    """``on_step`` of a worker: reports (job, weighted steps) when ``reports_due`` or when
+    ``REPORT_EVERY_S`` of wall time have passed since the last report (a controller that takes seconds
+    per decision moves the bar, and its ETA, as it goes)."""
+
+    def __init__(self, queue, index, weight: float):
+        self.queue, self.index, self.weight = queue, index, weight
+        self.last = time.monotonic()
+
+    def __call__(self, k, n) -> None:
+        if self.queue is None:
+            return
+        now = time.monotonic()
+        if reports_due(k, n) or now - self.last >= REPORT_EVERY_S:
+            self.last = now
+            self.queue.put((self.index, k * self.weight))
+
+
+REPORT_EVERY_S = 2.0
+
+
 class _Job:
-    """Picklable: make one run and store it; reports (job index, weighted steps) through a queue."""
+    """Picklable: make one run and store it; reports (job index, weighted steps) through a queue.
+    A run that fails raises ``RunFailed`` (naming the run); a failure to store it is a ``StoreError``."""
 
     def __init__(self, store, weight: float):
         self.store, self.weight = store, weight
 
     def __call__(self, index, rs, queue=None) -> int:
         queue = queue if queue is not None else _QUEUE
-
-        def on_step(k, n):
-            if queue is not None and reports_due(k, n):
-                queue.put((index, k * self.weight))
-
         res = self.store.load(rs)
         if res is None:
-            res = execute(rs, store=self.store, on_step=on_step)
+            try:
+                res = execute(rs, store=self.store, on_step=_Reporter(queue, index, self.weight))
+            except Exception as exc:
+                raise failed_run(rs, exc) from exc
             self.store.save(rs, res)
         return index
 
@@ -175,12 +234,11 @@ class _RemoteJob:
         self.weight, self.given = weight, given
 
     def __call__(self, index, rs, queue=None):
-        def on_step(k, n):
-            if queue is not None and reports_due(k, n):
-                queue.put((index, k * self.weight))
-
         with _RUN_LOCK:
-            return index, execute(rs, store=_Given(self.given), on_step=on_step)
+            try:
+                return index, execute(rs, store=_Given(self.given), on_step=_Reporter(queue, index, self.weight))
+            except Exception as exc:
+                raise failed_run(rs, exc) from exc
 
 
 def _prerequisites(store, rs, out: dict) -> dict:
@@ -225,15 +283,21 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
     steps = [_steps(rs) for rs in todo]
     bar = Progress(sum(s * x for s, x in zip(steps, w, strict=True)), f"{label}: {len(todo)} to run, "
                    f"{len(unique) - len(todo)} stored", progress)
+    failures: list = []
     try:
         if executor is None and (n_workers == 1 or len(todo) == 1):
             for i, rs in enumerate(todo):
-                _Job(store, w[i])(i, rs, queue=_Direct(bar))
+                try:
+                    _Job(store, w[i])(i, rs, queue=_Direct(bar))
+                except RunFailed as exc:
+                    failures.append(exc)
                 bar.report(i, steps[i] * w[i])
-            return out
-        _pool_run(store, todo, w, steps, bar, executor, min(n_workers, len(todo)))
+        else:
+            failures = _pool_run(store, todo, w, steps, bar, executor, min(n_workers, len(todo)))
     finally:
         bar.close()
+    if failures:
+        raise RunsFailed(failures, len(unique) - len(failures), len(unique))
     return out
 
 
@@ -245,7 +309,7 @@ class _Direct:
         self.bar.report(*item)
 
 
-def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> None:
+def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> list:
     own = executor is None
     queue = multiprocessing.get_context().Queue() if own else None
     if own:
@@ -260,6 +324,7 @@ def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> None:
         futures = {pool.submit(_RemoteJob(w[i], _prerequisites(store, rs, {})), i, rs,
                                channel.sink if channel is not None else None): i for i, rs in enumerate(todo)}
     pending = set(futures)
+    failures: list = []
     try:
         while pending:
             finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
@@ -270,17 +335,17 @@ def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> None:
                     break
             for item in drain() if drain is not None else ():
                 bar.report(*item)
-            failed = None
-            for f in finished:
+            for f in sorted(finished, key=futures.get):
                 i = futures[f]
-                if f.exception() is not None:
-                    failed = failed or f
-                    continue
-                if not own:
+                exc = f.exception()
+                if isinstance(exc, RunFailed):  # that run's failure only: the others go on
+                    failures.append(exc)
+                elif exc is not None:  # the pool itself broke (a worker died, a store error): stop
+                    raise exc
+                elif not own:
                     store.save(todo[i], f.result()[1])  # the worker returned the result: stored here, now
                 bar.report(i, steps[i] * w[i])
-            if failed is not None:
-                failed.result()  # re-raises the run's error here (the others finished are stored): the rest cancelled
+        return failures
     except BaseException:
         for f in pending:
             f.cancel()
@@ -420,4 +485,5 @@ class DaskExecutor(Executor):
         return f"DaskExecutor({self.address})"
 
 
-__all__ = ["run_all", "available_cores", "check_workers", "Progress", "DaskExecutor"]
+__all__ = ["run_all", "available_cores", "check_workers", "Progress", "DaskExecutor", "RunFailed", "RunsFailed",
+           "failed_run"]

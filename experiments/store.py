@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from plant.files import FileWriteError, atomic_write_text, remove_stale_temporaries
 from plant.simulate import SimulationResult
 
 FORMAT_VERSION = 2
@@ -34,7 +35,8 @@ MODEL_VERSION = "2026.12-1"
 
 
 class StoreError(RuntimeError):
-    """The store folder cannot be used (not a folder, not writable)."""
+    """The store folder cannot be used (not a folder, not writable) or a run could not be written
+    into it (the message names the file and the reason)."""
 
 
 def to_jsonable(obj):
@@ -80,6 +82,7 @@ class Store:
         self.root = Path(root)
         if check:
             self.check_writable()
+            remove_stale_temporaries(self.root)  # what a killed write left behind
 
     def check_writable(self) -> None:
         """Raise StoreError, naming the folder and the remedy, unless a file can be written there."""
@@ -132,11 +135,12 @@ class Store:
         path = self.path(settings)
         result.meta.update(settings=json.loads(canonical_json(settings)), key=settings_key(settings),
                            format_version=FORMAT_VERSION, model_version=MODEL_VERSION)
-        result.save(path)
-        side = path.with_suffix(".json")
-        tmp = side.with_name(f".{side.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(result.meta["settings"], indent=1, sort_keys=True) + "\n")
-        tmp.replace(side)
+        try:
+            result.save(path)
+            atomic_write_text(path.with_suffix(".json"), json.dumps(result.meta["settings"], indent=1,
+                                                                    sort_keys=True) + "\n")
+        except FileWriteError as exc:
+            raise StoreError(f"store: {exc}") from exc
         return path
 
     def get_or_run(self, settings, run, **kwargs) -> SimulationResult:

@@ -9,12 +9,71 @@ It lives in ``plant/`` so that the plant's simulation loop and every controller 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from .system import SYSTEM_STATE_INDEX, Operation
+
+
+class ObservationWriteError(TypeError):
+    """A controller tried to change what it observes; the plant's own arrays are never handed out."""
+
+
+def _refuse_write(field: str, copy: str = "np.array"):
+    raise ObservationWriteError(
+        f"Observation.{field} is read-only: a controller sees the plant, it cannot change it "
+        f"(copy it first, e.g. {copy}(obs.{field}), to compute with a changed value)")
+
+
+class ReadOnlyArray(np.ndarray):
+    """A read-only copy of a plant array inside an ``Observation``: item assignment and in-place
+    arithmetic raise ``ObservationWriteError`` naming the field; any computation gives a plain array."""
+
+    def __array_finalize__(self, obj):
+        self._field = getattr(obj, "_field", "array")
+
+    def __setitem__(self, key, value):
+        _refuse_write(self._field)
+
+    def __array_ufunc__(self, ufunc, method, *inputs, out=None, **kwargs):
+        if out is not None:
+            for o in out:
+                if isinstance(o, ReadOnlyArray):
+                    _refuse_write(o._field)
+            kwargs["out"] = out
+        plain = tuple(i.view(np.ndarray) if isinstance(i, ReadOnlyArray) else i for i in inputs)
+        return getattr(ufunc, method)(*plain, **kwargs)
+
+    def __reduce__(self):  # pickles as a plain array
+        return np.array(self.view(np.ndarray)).__reduce__()
+
+
+def read_only_copy(array, field: str) -> ReadOnlyArray:
+    """A read-only float copy of ``array`` that names ``field`` when written to."""
+    a = np.array(array, dtype=float, copy=True).view(ReadOnlyArray)
+    a._field = field
+    a.flags.writeable = False
+    return a
+
+
+class ReadOnlyDict(dict):
+    """A dict of numbers inside an ``Observation`` (measurements, last_step): changing it raises
+    ``ObservationWriteError`` naming the field."""
+
+    def __init__(self, data, field: str):
+        super().__init__(data)
+        self._field = field
+
+    def _refuse(self, *args, **kwargs):
+        _refuse_write(self._field, "dict")
+
+    __setitem__ = __delitem__ = update = pop = popitem = clear = setdefault = __ior__ = _refuse
+
+    def __reduce__(self):
+        return (ReadOnlyDict, (dict(self), self._field))
 
 
 @dataclass(frozen=True)
@@ -35,6 +94,16 @@ class Observation:
     weather: str | None = None
     last_step: dict | None = None
     measurements: dict | None = None
+
+    def __post_init__(self):
+        # copies, read-only: nothing a controller does to its observation reaches the plant
+        object.__setattr__(self, "influent", read_only_copy(self.influent, "influent"))
+        if self.state is not None:
+            object.__setattr__(self, "state", read_only_copy(self.state, "state"))
+        for name in ("last_step", "measurements"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, ReadOnlyDict(value, name))
 
     @classmethod
     def from_state(cls, t_d: float, state, influent, weather: str | None = None, last_step: dict | None = None,
@@ -88,6 +157,55 @@ class Controller(Protocol):
         """The operation for the next decision interval and an info dict of numbers."""
 
 
+class ControllerError(RuntimeError):
+    """A controller raised, or returned what the plant cannot take: the message names the controller
+    and the simulated time; ``controller`` (its name) and ``t_d`` [d] are kept as attributes."""
+
+    def __init__(self, message: str, controller: str = "", t_d: float = math.nan):
+        super().__init__(message)
+        self.controller, self.t_d = controller, t_d
+
+    def __reduce__(self):  # crosses process boundaries (a pool worker's failure) with its fields
+        return (type(self), (str(self), self.controller, self.t_d))
+
+
+def controller_name(controller) -> str:
+    return str(getattr(controller, "name", type(controller).__name__))
+
+
+def checked_decision(decision, controller, t_d: float, limits=None) -> tuple[Operation, dict]:
+    """``decision`` (what ``controller.act`` returned at time ``t_d`` [d]) as (Operation, info), or a
+    ``ControllerError`` naming the controller, the time and what is wrong: not an (Operation, dict)
+    pair, an operation outside ``limits`` (``plant.parameters.ActuatorLimits``), an info value that is
+    not a finite or NaN number (bool, int, float; NaN marks 'not computed')."""
+    who = f"controller {controller_name(controller)!r} at t = {t_d:.4f} d"
+    if isinstance(decision, Operation):
+        raise ControllerError(f"{who}: act() returned a bare Operation; return (operation, info), e.g. "
+                              "(operation, {})", controller_name(controller), t_d)
+    if not (isinstance(decision, tuple) and len(decision) == 2):
+        raise ControllerError(f"{who}: act() returned {type(decision).__name__}; expected the pair "
+                              "(Operation, dict of numbers)", controller_name(controller), t_d)
+    operation, info = decision
+    if not isinstance(operation, Operation):
+        raise ControllerError(f"{who}: act() returned {type(operation).__name__} as its operation; expected "
+                              "a plant.system.Operation", controller_name(controller), t_d)
+    if info is None:
+        info = {}
+    if not isinstance(info, dict):
+        raise ControllerError(f"{who}: act() returned {type(info).__name__} as its info; expected a dict of "
+                              "numbers", controller_name(controller), t_d)
+    for key, value in info.items():
+        if not isinstance(key, str) or isinstance(value, (str, bytes)) or not isinstance(
+                value, (bool, int, float, np.integer, np.floating, np.bool_)) or math.isinf(float(value)):
+            raise ControllerError(f"{who}: info[{key!r}] = {value!r}; info values must be numbers (bool, int, "
+                                  "float; NaN for 'not computed'), keyed by name", controller_name(controller), t_d)
+    bad = limits.violations(operation) if limits is not None else []
+    if bad:
+        raise ControllerError(f"{who}: the operation is outside the plant's actuator limits "
+                              f"(plant.parameters.ActuatorLimits): {'; '.join(bad)}", controller_name(controller), t_d)
+    return operation, info
+
+
 class FixedOperation:
     """A controller that always returns the same operation (open loop, BSM1 default PI, ...)."""
 
@@ -102,4 +220,5 @@ class FixedOperation:
         return self.operation, {}
 
 
-__all__ = ["Observation", "Controller", "FixedOperation"]
+__all__ = ["Observation", "Controller", "FixedOperation", "ControllerError", "ObservationWriteError",
+           "ReadOnlyArray", "ReadOnlyDict", "checked_decision", "controller_name", "read_only_copy"]

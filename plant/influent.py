@@ -55,6 +55,15 @@ class Influent:
         if self.weather is not None and len(self.weather) != t.size:
             raise ValueError(f"Influent {self.source}: weather has {len(self.weather)} labels "
                              f"for {t.size} samples")
+        bad = ~np.isfinite(data) | (data < 0)
+        if bad.any() or not np.isfinite(t).all():
+            if not np.isfinite(t).all():
+                i = int(np.flatnonzero(~np.isfinite(t))[0])
+                raise ValueError(f"Influent {self.source}: time t_d[{i}] = {t[i]!r} is not a finite number of days")
+            i, j = (int(v) for v in np.argwhere(bad)[0])
+            raise ValueError(f"Influent {self.source}: {INFLUENT_FIELDS[j]} = {float(data[i, j])!r} at "
+                             f"t = {t[i]:.4f} d (sample {i}); influent values must be finite and >= 0 "
+                             "(g/m3; S_ALK mol/m3; Q m3/d)")
         object.__setattr__(self, "t_d", t)
         object.__setattr__(self, "data", data)
 

@@ -114,6 +114,46 @@ class SettlerParameters:
 
 
 @dataclass(frozen=True)
+class ActuatorLimits:
+    """Physical limits of the actuators a controller may command (BSM1 description, section 4):
+    KLa_max_d: aeration, 1/d (all five tanks); Q_a_max_m3_d: internal recycle (5 x the average dry
+    influent flow 18446 m3/d), m3/d; Q_r_max_m3_d: return sludge (2 x), m3/d; Q_w_max_m3_d: waste
+    sludge (0.1 x), m3/d; DO_setpoint_max_g_m3: tank DO set-points, g O2/m3 (the saturation
+    concentration); NO_setpoint_max_g_m3: the tank-2 nitrate set-point, g N/m3 (its sensor's upper
+    range). An operation outside them is refused where a controller returns it."""
+
+    KLa_max_d: float = 360.0
+    Q_a_max_m3_d: float = 92230.0
+    Q_r_max_m3_d: float = 36892.0
+    Q_w_max_m3_d: float = 1844.6
+    DO_setpoint_max_g_m3: float = 8.0
+    NO_setpoint_max_g_m3: float = 20.0
+
+    def __post_init__(self):
+        _check_fields(self, positive=("KLa_max_d", "Q_a_max_m3_d", "Q_r_max_m3_d", "Q_w_max_m3_d",
+                                      "DO_setpoint_max_g_m3", "NO_setpoint_max_g_m3"))
+
+    def violations(self, operation) -> list[str]:
+        """What of ``operation`` (a ``plant.system.Operation``) is outside these limits, one phrase each."""
+        out = []
+        for k, v in enumerate(operation.KLa_d, start=1):
+            if not 0 <= float(v) <= self.KLa_max_d:
+                out.append(f"KLa{k} = {float(v):g} 1/d outside [0, {self.KLa_max_d:g}]")
+        for name, hi in (("Q_a_m3_d", self.Q_a_max_m3_d), ("Q_r_m3_d", self.Q_r_max_m3_d),
+                         ("Q_w_m3_d", self.Q_w_max_m3_d)):
+            v = float(getattr(operation, name))
+            if not 0 <= v <= hi:
+                out.append(f"{name} = {v:g} outside [0, {hi:g}] m3/d")
+        for tank, sp in zip((3, 4, 5), operation.DO_setpoints_g_m3, strict=True):
+            if sp is not None and not 0 <= float(sp) <= self.DO_setpoint_max_g_m3:
+                out.append(f"DO{tank} set-point {float(sp):g} outside [0, {self.DO_setpoint_max_g_m3:g}] g O2/m3")
+        sp = operation.NO_setpoint_g_m3
+        if sp is not None and not 0 <= float(sp) <= self.NO_setpoint_max_g_m3:
+            out.append(f"nitrate set-point {float(sp):g} outside [0, {self.NO_setpoint_max_g_m3:g}] g N/m3")
+        return out
+
+
+@dataclass(frozen=True)
 class PlantParameters:
     """Plant layout and fixed operation of BSM1 (BSM1 description, sections 2 and 4).
 
@@ -121,6 +161,7 @@ class PlantParameters:
     S_O_sat: oxygen saturation concentration, g O2/m3.
     Q_a_m3_d: open-loop internal recycle, m3/d.  Q_r_m3_d: return sludge, m3/d.
     Q_w_m3_d: waste sludge, m3/d.  KLa_d: open-loop oxygen transfer coefficients per tank, 1/d.
+    actuators: ``ActuatorLimits``, what a controller may command.
     """
 
     asm1: ASM1Parameters = field(default_factory=ASM1Parameters)
@@ -131,6 +172,7 @@ class PlantParameters:
     Q_r_m3_d: float = 18446.0
     Q_w_m3_d: float = 385.0
     KLa_d: tuple = (0.0, 0.0, 240.0, 240.0, 84.0)
+    actuators: ActuatorLimits = field(default_factory=ActuatorLimits)
 
     def __post_init__(self):
         _check_fields(self, positive=("S_O_sat",), nonnegative=("Q_a_m3_d", "Q_r_m3_d", "Q_w_m3_d"))

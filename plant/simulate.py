@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,12 +9,22 @@ from pathlib import Path
 import numpy as np
 
 from .components import N_COMP, N_PLANT_STATES
-from .control import Observation
+from .control import ControllerError, Observation, checked_decision, controller_name
 from .evaluation import EvaluationInput, assess, tss
+from .files import atomic_write
 from .influent import Influent
 from .model import INPUT_NAMES
 from .sensors import NoiseSequence
-from .system import N_OPERATION, OP, SYSTEM_STATE_NAMES, Operation, PlantError, Simulator, map_rows
+from .system import (
+    N_OPERATION,
+    NEGATIVE_STATE_TOLERANCE,
+    OP,
+    SYSTEM_STATE_NAMES,
+    Operation,
+    PlantError,
+    Simulator,
+    map_rows,
+)
 
 
 @dataclass
@@ -100,21 +109,15 @@ class SimulationResult:
                                 dict(self.meta), dict(self.steps), traces, self.final_state)
 
     def save(self, path) -> None:
-        """Write one compressed .npz atomically (a temporary file, then a rename)."""
+        """Write one compressed .npz atomically (``plant.files.atomic_write``); a failed write raises
+        ``FileWriteError`` naming the file."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in self.ARRAYS if getattr(self, k) is not None}
         arrays.update({f"info__{k}": v for k, v in self.infos.items()})
         arrays.update({f"step__{k}": v for k, v in self.steps.items()})
         arrays.update({f"trace__{k}": v for k, v in self.traces.items()})
         meta = dict(self.meta, weather=list(self.weather) if self.weather is not None else None)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
-        try:
-            np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
-            tmp.replace(path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
+        atomic_write(path, lambda tmp: np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays))
 
     @classmethod
     def load(cls, path) -> SimulationResult:
@@ -168,6 +171,14 @@ class Stepping:
         x0 = np.asarray(x0, float).ravel()
         if x0.size != sim.f.size1_in(0):
             raise ValueError(f"simulate: x0 must have {sim.f.size1_in(0)} entries (system state), got {x0.size}")
+        names = sim.state_names
+        if not np.isfinite(x0).all():
+            i = int(np.flatnonzero(~np.isfinite(x0))[0])
+            raise ValueError(f"simulate: the start state x0 has {names[i]} = {float(x0[i])!r}; every state must be finite")
+        if x0[:N_PLANT_STATES].min() < -NEGATIVE_STATE_TOLERANCE:
+            i = int(np.argmin(x0[:N_PLANT_STATES]))
+            raise ValueError(f"simulate: the start state x0 has {names[i]} = {x0[i]:g} (state units); plant states "
+                             f"must be >= -{NEGATIVE_STATE_TOLERANCE:g}, as the simulator requires of every state")
         dt = influent.dt_d
         n = len(influent) if n_steps is None else int(n_steps)
         if n < 1:
@@ -238,6 +249,10 @@ class Stepping:
             raise TypeError(f"the decision is {type(operation).__name__}, expected an Operation")
         n, k0 = self.n_steps, self.k
         if operation is not self._operation:  # an Operation is frozen: the same object, the same vector
+            bad = self.sim.params.actuators.violations(operation)
+            if bad:
+                raise ValueError(f"simulate: the operation at t = {self.t[k0]:.4f} d is outside the plant's actuator "
+                                 f"limits (plant.parameters.ActuatorLimits): {'; '.join(bad)}")
             self._operation, self._op_vec = operation, operation.vector()
         op_vec = self._op_vec
         for key, val in (info or {}).items():
@@ -312,20 +327,32 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
         noise_seed = 0 if seed is None else int(seed)
     run = Stepping(sim, influent, x0, n_steps=n_steps, decision_every=decision_every, step_summary=step_summary,
                    on_step=on_step, noise_seed=noise_seed, oracle=oracle)
-    controller.reset(seed=seed)
+    name = controller_name(controller)
+    meta = {"controller": name, "influent": influent.source, "interpolation": sim.interpolation,
+            "rtol": sim.rtol, "atol": sim.atol, "oracle": bool(oracle), "noise_seed": int(noise_seed),
+            "instrumentation": sim.instrumentation.describe()}
+    try:
+        controller.reset(seed=seed)
+    except Exception as exc:
+        raise ControllerError(f"controller {name!r}: reset(seed={seed!r}) raised {type(exc).__name__}: {exc}",
+                              name, float(run.t[0])) from exc
+    limits = sim.params.actuators
     while not run.done:
         obs = run.observation()
         t0 = time.perf_counter()
-        operation, info = controller.act(obs)
-        elapsed = time.perf_counter() - t0
-        if not isinstance(operation, Operation):
-            raise TypeError(f"controller {getattr(controller, 'name', controller)!r} returned "
-                            f"{type(operation).__name__}, expected an Operation")
+        try:
+            decision = controller.act(obs)
+            elapsed = time.perf_counter() - t0
+            operation, info = checked_decision(decision, controller, float(obs.t_d), limits)
+        except Exception as exc:
+            err = exc if isinstance(exc, ControllerError) else ControllerError(
+                f"controller {name!r} at t = {obs.t_d:.4f} d: act() raised {type(exc).__name__}: {exc}",
+                name, float(obs.t_d))
+            err.partial = run.result(dict(meta))  # the run up to the failing decision
+            if err is exc:
+                raise
+            raise err from exc
         run.advance(operation, dict(info, decision_time_s=elapsed))
-    meta = {"controller": getattr(controller, "name", type(controller).__name__),
-            "influent": influent.source, "interpolation": sim.interpolation,
-            "rtol": sim.rtol, "atol": sim.atol, "oracle": bool(oracle), "noise_seed": int(noise_seed),
-            "instrumentation": sim.instrumentation.describe()}
     return run.result(meta)
 
 

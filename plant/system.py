@@ -96,11 +96,11 @@ class Operation:
     NO_setpoint_g_m3: float | None = None
 
     def __post_init__(self):
-        if len(self.KLa_d) != 5 or any(not (float(k) >= 0) for k in self.KLa_d):
-            raise ValueError(f"Operation.KLa_d must be 5 values >= 0 1/d, got {self.KLa_d!r}")
+        if len(self.KLa_d) != 5 or any(not (0 <= float(k) < np.inf) for k in self.KLa_d):
+            raise ValueError(f"Operation.KLa_d must be 5 finite values >= 0 1/d, got {self.KLa_d!r}")
         for name in ("Q_a_m3_d", "Q_r_m3_d", "Q_w_m3_d"):
-            if not float(getattr(self, name)) >= 0:
-                raise ValueError(f"Operation.{name} must be >= 0 m3/d, got {getattr(self, name)!r}")
+            if not 0 <= float(getattr(self, name)) < np.inf:
+                raise ValueError(f"Operation.{name} must be a finite flow >= 0 m3/d, got {getattr(self, name)!r}")
         if len(self.DO_setpoints_g_m3) != 3:
             raise ValueError("Operation.DO_setpoints_g_m3 must have 3 entries (tanks 3, 4, 5), "
                              f"got {self.DO_setpoints_g_m3!r}")
@@ -108,8 +108,8 @@ class Operation:
             if sp is not None and not (0 <= float(sp) <= 8):
                 raise ValueError(f"Operation.DO_setpoints_g_m3 entries must be None or in "
                                  f"[0, 8] g O2/m3, got {sp!r}")
-        if self.NO_setpoint_g_m3 is not None and not float(self.NO_setpoint_g_m3) >= 0:
-            raise ValueError(f"Operation.NO_setpoint_g_m3 must be None or >= 0 g N/m3, "
+        if self.NO_setpoint_g_m3 is not None and not 0 <= float(self.NO_setpoint_g_m3) < np.inf:
+            raise ValueError(f"Operation.NO_setpoint_g_m3 must be None or finite and >= 0 g N/m3, "
                              f"got {self.NO_setpoint_g_m3!r}")
 
     def with_do_setpoint(self, setpoint_g_m3: float, tank: int = 5) -> Operation:

@@ -178,16 +178,15 @@ def test_a_plant_error_carries_the_partial_result_of_the_steps_done(sim, closed_
     np.testing.assert_array_equal(part.trace("DO5_setpoint_g_m3"), run.trace("DO5_setpoint_g_m3")[:6])
 
 
-def test_an_integrator_failure_on_a_nan_influent_sample_carries_the_partial_result(sim, closed_loop_ss, inf, run):
+def test_a_nan_or_negative_influent_value_is_refused_naming_its_column_and_time(inf):
     data = inf.data.copy()
-    data[6, 0] = np.nan  # S_I of sample 6: the step from sample 5 to 6 cannot be integrated
-    bad = Influent(inf.t_d, data, inf.weather, source="with a NaN")
-    with pytest.raises(PlantError) as exc:
-        simulate(sim, Operator(), bad, closed_loop_ss, step_summary=StepCost(), seed=0)
-    part = exc.value.partial
-    assert part.n_steps == 5 and exc.value.t_d == pytest.approx(run.t_d[5])
-    np.testing.assert_array_equal(part.states, run.states[:6])
-    np.testing.assert_array_equal(part.steps["cost_EUR"], run.steps["cost_EUR"][:5])
+    data[6, 0] = np.nan  # S_I of sample 6
+    with pytest.raises(ValueError, match=r"with a NaN: S_I = nan at t = 1\.0000 d \(sample 6\)"):
+        Influent(inf.t_d, data, inf.weather, source="with a NaN")
+    data = inf.data.copy()
+    data[3, -1] = -5.0
+    with pytest.raises(ValueError, match=r"negative: Q = -5\.0 at t = 0\.9688 d \(sample 3\)"):
+        Influent(inf.t_d, data, inf.weather, source="negative")
 
 
 def test_a_partial_result_is_consistent_and_can_be_saved_and_loaded(sim, closed_loop_ss, inf, monkeypatch, tmp_path):

@@ -4,7 +4,6 @@ beside the runs as JSON under the key of everything it depends on)."""
 from __future__ import annotations
 
 import json
-import os
 import warnings
 from dataclasses import dataclass
 
@@ -15,6 +14,7 @@ from plant.components import IDX
 from plant.control import Observation
 from plant.cost import CostParameters, StepCost
 from plant.evaluation import tkn
+from plant.files import atomic_write_text
 from plant.influent import STEPS_PER_DAY
 from plant.simulate import simulate, stream_samples
 from plant.system import PlantSetup
@@ -171,9 +171,7 @@ def prediction_check(settings: ComparisonSettings, store: Store) -> dict:
     data = {"settings": json.loads(canonical_json(key)), "key": settings_key(key), "horizon_d": s.horizon_d,
             "scenario": pc.scenario.source.describe(), "rows": rows}
     path = check_path(settings, store)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1) + "\n")
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(data, indent=1) + "\n")
     return data
 
 

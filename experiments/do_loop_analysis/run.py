@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import warnings
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import numpy as np
 from experiments.paths import shown
 from experiments.report import save_figure
 from experiments.store import Store, settings_key, to_jsonable
+from plant.files import atomic_write, atomic_write_text
 
 from . import analysis
 from .figures import make_figures
@@ -72,24 +72,14 @@ def load_cached(settings: DOLoopSettings, store=DEFAULT_STORE) -> tuple[dict, di
     return summary, curves
 
 
-def _replace_atomically(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        write(tmp)
-        tmp.replace(path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def save_cached(settings: DOLoopSettings, summary: dict, curves: dict, store=DEFAULT_STORE) -> tuple[Path, Path]:
     """Write both files atomically (the curves first: the JSON is written only beside complete curves)."""
     jpath, npath = cache_paths(settings, store)
     key = settings_key(settings)
     doc = {"format": CACHE_FORMAT, "key": key, "settings": to_jsonable(settings), "summary": summary}
     text = json.dumps(doc, indent=1, default=_json_default)
-    _replace_atomically(npath, lambda p: np.savez_compressed(p, __key__=np.array(key), **curves))
-    _replace_atomically(jpath, lambda p: p.write_text(text))
+    atomic_write(npath, lambda p: np.savez_compressed(p, __key__=np.array(key), **curves))
+    atomic_write_text(jpath, text)
     return jpath, npath
 
 
