@@ -238,13 +238,53 @@ def spec(name: str, **settings) -> ControllerSpec:
     ValueError naming them), not when a worker builds the controller."""
     settings = {k: _normalise(v) for k, v in settings.items()}
     if ":" in name:
-        _import(name)
+        _check_signature(name, _import(name), settings)
         return ControllerSpec(name, tuple(sorted(settings.items())), _source_hash(name))
     obj = _settings_object(name, {k: (dict(v) if _is_pairs(v) else v) for k, v in settings.items()})
     # canonical: every field, defaults included, so make("itpi") and make("itpi", gamma=<default>) match
     full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     version = _entry(name).version
     return ControllerSpec(name, tuple(sorted(full.items())), "" if version == 1 else f"v{version}")
+
+
+def _kind(value) -> str | None:
+    """'number', 'bool', 'str' or None (any) for a default value or an annotation."""
+    if isinstance(value, bool) or value in (bool, "bool"):
+        return "bool"
+    if isinstance(value, (int, float)) or value in (int, float, "int", "float"):
+        return "number"
+    if isinstance(value, str) and value not in ("int", "float", "bool", "str") or value in (str, "str"):
+        return "str"
+    return None
+
+
+def _check_signature(path: str, obj, settings: dict) -> None:
+    """Refuse, naming them, the settings a user controller's constructor does not take, and values
+    whose type is not that of its default or annotation (a number, a boolean, a string)."""
+    try:
+        params = inspect.signature(obj).parameters
+    except (TypeError, ValueError):
+        return
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        known = None
+    else:
+        known = [n for n, p in params.items() if n != "context" and p.kind in (
+            inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)]
+        unknown = sorted(set(settings) - set(known))
+        if unknown:
+            raise ValueError(f"controller {path!r}: unknown setting(s) {unknown}; it takes {known or 'none'}")
+    for key, value in settings.items():
+        p = params.get(key)
+        if p is None or value is None:
+            continue
+        want, why = None, ""
+        if p.default is not inspect.Parameter.empty:
+            want, why = _kind(p.default), f"as its default {p.default!r}"
+        if want is None and p.annotation is not inspect.Parameter.empty:
+            want, why = _kind(p.annotation), f"as annotated, {p.annotation}"
+        if want is not None and _kind(value) != want:
+            raise ValueError(f"controller {path!r}: setting {key}={value!r} must be a {want} ({why}), "
+                             f"got {type(value).__name__}")
 
 
 def make(name: str, *, context: ControllerContext | None = None, **settings) -> Controller:

@@ -107,6 +107,10 @@ def _apply(obj, changes: dict, option: str):
         old = getattr(obj, k)
         if dataclasses.is_dataclass(old) and isinstance(v, dict):
             values[k] = _apply(old, {a.partition(".")[0]: b for a, b in v.items()}, f"{option} {k}")
+        elif dataclasses.is_dataclass(old):
+            subs = ", ".join(f"{k}.{f.name}" for f in dataclasses.fields(old))
+            raise ValueError(f"{option} {k}: {k} is a group of settings ({type(old).__name__}), not one value; "
+                             f"set its fields ({subs}), got {v!r}")
         else:
             v = cli_value(v)
             if isinstance(old, (int, float)) and not isinstance(old, bool) and not (
@@ -176,13 +180,17 @@ def command_line(ap, argv) -> str:
 
 def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) -> dict:
     """``run()`` unless ``plot_only``, then ``plot()``; errors of type ``missing`` (a run the report
-    needs is not stored) end the command with that one line. Returns the outputs {name: path(s)}."""
+    needs is not stored) end the command with that one line; failed runs (``RunsFailed``) end it with
+    exit status 1 and the list of what failed, the others stored. Returns the outputs {name: path(s)}."""
     if not plot_only:
+        from .parallel import RunsFailed
         try:
             run()
         except KeyboardInterrupt:
             sys.exit(f"\ninterrupted: the finished runs are stored in {shown(store.root)}; run the same command "
                      "again to go on")
+        except RunsFailed as exc:  # the other runs are stored; no report from an incomplete study
+            sys.exit(f"{ap.prog}: {exc}\n(the stored runs are in {shown(store.root)}; no report was written)")
     try:
         outputs = plot()
     except missing as exc:

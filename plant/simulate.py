@@ -174,7 +174,8 @@ class Stepping:
         names = sim.state_names
         if not np.isfinite(x0).all():
             i = int(np.flatnonzero(~np.isfinite(x0))[0])
-            raise ValueError(f"simulate: the start state x0 has {names[i]} = {float(x0[i])!r}; every state must be finite")
+            raise ValueError(f"simulate: the start state x0 has {names[i]} = {float(x0[i])!r}; "
+                             "every state must be finite")
         if x0[:N_PLANT_STATES].min() < -NEGATIVE_STATE_TOLERANCE:
             i = int(np.argmin(x0[:N_PLANT_STATES]))
             raise ValueError(f"simulate: the start state x0 has {names[i]} = {x0[i]:g} (state units); plant states "

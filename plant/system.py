@@ -282,6 +282,16 @@ def jit_build_dir():
         os.chdir(here)
 
 
+SOLVER_RTOL_RANGE = (1e-12, 1e-2)
+"""Relative tolerances CVODES is given (-): tighter is below double precision's reach over a run,
+looser moves the BSM1 criteria by percent."""
+SOLVER_ATOL_RANGE = (1e-14, 1.0)
+"""Absolute tolerances (state units: g/m3, 1/d, m3/d): looser than 1 lets the small concentrations
+(S_O, S_NO near 0.1 g/m3) go unresolved."""
+LINEAR_SOLVERS = ("qr", "csparse", "lapacklu", "lapackqr", "mumps", "symbolicqr")
+"""CasADi linear-solver plugins that take CVODES' Newton systems (nonsymmetric, sparse)."""
+
+
 @dataclass(frozen=True)
 class SolverSettings:
     """How the system is integrated. interpolation: the influent between its samples, 'linear' (as
@@ -297,10 +307,18 @@ class SolverSettings:
     def __post_init__(self):
         if self.interpolation not in ("linear", "zoh"):
             raise ValueError(f"SolverSettings.interpolation must be 'linear' or 'zoh', got {self.interpolation!r}")
-        if not (isinstance(self.rtol, (int, float)) and 0 < self.rtol < 1):
-            raise ValueError(f"SolverSettings.rtol must be in (0, 1), got {self.rtol!r}")
-        if not (isinstance(self.atol, (int, float)) and self.atol > 0):
-            raise ValueError(f"SolverSettings.atol must be > 0, got {self.atol!r}")
+        lo, hi = SOLVER_RTOL_RANGE
+        if not (isinstance(self.rtol, (int, float)) and lo <= self.rtol <= hi):
+            raise ValueError(f"SolverSettings.rtol must be a number in [{lo:g}, {hi:g}] (-), got {self.rtol!r}")
+        lo, hi = SOLVER_ATOL_RANGE
+        if not (isinstance(self.atol, (int, float)) and lo <= self.atol <= hi):
+            raise ValueError(f"SolverSettings.atol must be a number in [{lo:g}, {hi:g}] (state units), "
+                             f"got {self.atol!r}")
+        if not (isinstance(self.linear_solver, str) and self.linear_solver in LINEAR_SOLVERS
+                and ca.has_linsol(self.linear_solver)):
+            raise ValueError(f"SolverSettings.linear_solver must be one of CasADi's linear solvers for CVODES "
+                             f"available here: {', '.join(s for s in LINEAR_SOLVERS if ca.has_linsol(s))}; "
+                             f"got {self.linear_solver!r}")
 
 
 @dataclass(frozen=True)

@@ -111,7 +111,7 @@ T_SECOND = r"t = 0\.0104 d"  # the second decision of a 15-min grid
     ((Operation(Q_r_m3_d=5e4), {}), r"Q_r_m3_d = 50000 outside \[0, 36892\] m3/d"),
     (lambda: (DEFAULT_CLOSED_LOOP.with_do_setpoint(float("nan")), {}), r"act\(\) raised ValueError: .*DO_setpoints"),
     (lambda: (DEFAULT_CLOSED_LOOP.with_do_setpoint(-1.0), {}), r"act\(\) raised ValueError: .*DO_setpoints"),
-    (lambda: (Operation(KLa_d=(0, 0, 240, 240, float("inf"))), {}), r"raised ValueError: Operation\.KLa_d must be 5 fin"),
+    (lambda: (Operation(KLa_d=(0, 0, 240, 240, float("inf"))), {}), r"Operation\.KLa_d must be 5 fin"),
     (lambda: (Operation(Q_a_m3_d=float("inf")), {}), r"Operation\.Q_a_m3_d must be a finite flow"),
 ])
 def test_what_a_controller_returns_is_checked_naming_the_controller_and_the_time(sim, closed_loop_ss, inf, decision,

@@ -1,5 +1,6 @@
 """The job runner: runs stored as they finish, Ctrl-C and errors stop a study fast, bad workers refused."""
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -9,7 +10,7 @@ import time
 import pytest
 
 from controllers.registry import spec
-from experiments.parallel import Progress, available_cores, check_workers, run_all
+from experiments.parallel import Progress, RunsFailed, available_cores, check_workers, run_all
 from experiments.runs import RunSettings, SteadyStart
 from experiments.store import Store
 from plant.scenarios import RandomWeather
@@ -46,21 +47,35 @@ def test_the_pool_gives_the_same_numbers_as_one_process(tmp_path):
         assert (one.load(rs).steps["cost_EUR"] == two.load(rs).steps["cost_EUR"]).all()
 
 
-def test_an_error_in_one_run_stops_the_study_and_keeps_the_finished_runs(tmp_path):
+def test_a_failing_run_fails_alone_the_runs_in_flight_are_stored_and_a_rerun_makes_only_it(tmp_path):
     store = Store(tmp_path / "store")
-    good = _runs(1, 1)
-    bad = _runs(6, 30, spec("tests.failing:FailsLater"))
-    t0 = time.monotonic()
-    run_all(store, good, workers=1, progress=False)
-    with pytest.raises(RuntimeError, match="deliberate failure"):
-        run_all(store, bad, workers=2, progress=False)
-    assert time.monotonic() - t0 < 60                                        # not 6 x 30 days
-    assert store.has(good[0]) and not any(store.has(rs) for rs in bad)
-    # resume after the failure: with the cause fixed, the study completes and keeps what was done
-    fixed = _runs(6, 1, spec("tests.failing:FailsLater", after_d=100.0))
-    stamp = store.path(good[0]).stat().st_mtime_ns
-    run_all(store, good + fixed, workers=2, progress=False)
-    assert all(store.has(rs) for rs in fixed) and store.path(good[0]).stat().st_mtime_ns == stamp
+    good = _runs(2, 1)
+    bad = _runs(1, 30, spec("tests.failing:FailsLater"))[0]
+    bad = RunSettings(bad.plant, bad.scenario, bad.controller, start=bad.start, seed=4, label="mine_seed4")
+    with pytest.raises(RunsFailed) as exc:
+        run_all(store, [bad, *good], workers=2, progress=False)
+    message = str(exc.value)
+    assert "1 of 3 runs failed (2 stored" in message
+    assert re.search(r"run mine_seed4 \(controller tests\.failing:FailsLater\(\), seed 4\) failed: ControllerError: "
+                     r"controller 'fails later' at t = 0\.0521 d: act\(\) raised RuntimeError: deliberate", message)
+    assert [f.label for f in exc.value.failures] == ["mine_seed4"]
+    assert exc.value.failures[0].t_d == pytest.approx(5 / 96)
+    assert all(store.has(rs) for rs in good) and not store.has(bad)        # the run in flight finished
+    stamps = {rs: store.path(rs).stat().st_mtime_ns for rs in good}
+    with pytest.raises(RunsFailed, match="1 of 3 runs failed"):            # a rerun makes only the failed one
+        run_all(store, [bad, *good], workers=2, progress=False)
+    assert {rs: store.path(rs).stat().st_mtime_ns for rs in good} == stamps
+    fixed = RunSettings(bad.plant, bad.scenario, spec("tests.failing:FailsLater", after_d=100.0), start=bad.start,
+                        seed=4, days=1, label="mine_seed4")
+    run_all(store, [fixed, *good], workers=1, progress=False)
+    assert store.has(fixed)
+
+
+def test_a_failure_in_one_process_is_named_as_in_the_pool(tmp_path):
+    bad = _runs(1, 3, spec("tests.failing:FailsLater"))
+    with pytest.raises(RunsFailed, match=r"run fixed_seed0 \(controller tests\.failing:FailsLater\(\), seed 0\)"):
+        run_all(Store(tmp_path), bad + _runs(1, 1), workers=1, progress=False)
+    assert Store(tmp_path).has(_runs(1, 1)[0])
 
 
 def test_a_leftover_temporary_file_neither_counts_nor_blocks(tmp_path):

@@ -124,7 +124,10 @@ def main(argv=None) -> dict:
     add_arguments(ap)
     ap.add_argument("--plot-only", action="store_true", help="only redraw from the cached results of these settings")
     args = ap.parse_args(argv)
-    settings = settings_from_args(args)
+    try:  # every option checked before any work, each bad one a single line naming it
+        settings = settings_from_args(args)
+    except ValueError as exc:
+        ap.error(str(exc))
     if not args.plot_only:
         run(settings, args.store)
     outputs = plot(settings, args.out, args.store)

@@ -136,6 +136,9 @@ class DOLoopSettings:
         if not (len(self.frequency_decades) == 2 and self.frequency_decades[0] < self.frequency_decades[1]):
             raise ValueError(f"DOLoopSettings.frequency_decades must be (low, high) exponents, "
                              f"got {self.frequency_decades!r}")
+        if not self.target_ms > 1:
+            raise ValueError(f"--target-ms / DOLoopSettings.target_ms must be > 1: the maximum sensitivity Ms of any "
+                             f"loop is at least 1, so a target of {self.target_ms!r} cannot be met")
         if self.step_test_min * 60 / self.step_dt_s < 5:
             raise ValueError("DOLoopSettings: the step test needs at least 5 steps of step_dt_s")
 
@@ -206,7 +209,11 @@ def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 def settings_from_args(args: argparse.Namespace) -> DOLoopSettings:
-    """The settings the command line asked for (defaults where an option was not given)."""
+    """The settings the command line asked for (defaults where an option was not given); a bad value
+    raises ValueError naming its option and what it expects."""
+    for option, value in (("--K", args.K), ("--Ti-min", args.Ti_min), ("--Tt-min", args.Tt_min)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{option} must be a finite number > 0 (a PI gain or time of the DO loop), got {value!r}")
     d = DEFAULT_SETTINGS
     s = dataclasses.replace(d, sensor_t90_min=args.sensor_t90_min, actuator_t90_min=args.actuator_t90_min,
                             target_ms=args.target_ms, target_settling_min=args.target_settling_min,
