@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import shipped
 from .components import COMPONENTS, IDX, INFLUENT_FIELDS, N_COMP, N_INFLUENT, TSS_COMPONENTS, X_TO_TSS
 
 STEPS_PER_DAY = 96
@@ -187,9 +188,11 @@ def read_influent(path, weather: str | None = None) -> Influent:
     Raises InfluentFileError naming the file and line for: binary content, an over-long line, an
     empty file, a wrong or changing column count, a non-numeric field, a negative concentration or
     flow, non-increasing time, a time grid that is not uniform. Warns (file and line) where the flow
-    drops below the BSM1 waste flow.
+    drops below the BSM1 waste flow, and (``plant.shipped``) where a shipped official file is not the
+    one its provenance records.
     """
     path = Path(path)
+    shipped.check(path)  # a shipped official file that was edited: warned, naming it
     rows, linenos, ncols, prev_t = [], [], None, None
     for lineno, line in _lines(path):
         if not line.strip() or line.lstrip().startswith(("#", "%")):

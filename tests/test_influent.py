@@ -1,5 +1,6 @@
 """Influent reader (format and bad input) and the calibration of the built-in influent."""
 import hashlib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -124,22 +125,42 @@ def test_builtin_rejects_bad_settings():
         builtin_influent(["dry"], start_weekday=9)
 
 
-SHIPPED_SHA256 = {
-    "constinfluent.ascii": "02ba474dcb43b8e3c7b7de44abfac1418c808c8b0397008c09cc04b612121c93",
-    "dryinfluent.ascii": "ab2e191c56109aa18989abcdc1dc96d612c821af84786209bdc6622a42a94e0b",
-    "raininfluent.ascii": "071898f43a533dd121d616c3e43d0aebcdf125667361bdf9f0319117e7a7bd8c",
-    "storminfluent.ascii": "68b6b69ef6416cf0ae4b8ef081b16e2b5e57a7bb066e16e30647fca81660b3f2",
-}
-
-
 def test_shipped_data_are_the_official_files(bsm1_data):
-    """The shipped influent files and reference numbers are byte for byte the ones whose provenance
-    their README.md records."""
+    """The shipped data files and reference numbers are byte for byte the ones whose provenance their
+    README.md records (the hashes of plant/data/SHA256SUMS, which the README tables repeat)."""
+    from plant import shipped
+    names = shipped.recorded()
+    assert {"bsm1/constinfluent.ascii", "bsm1/dryinfluent.ascii", "bsm1/raininfluent.ascii",
+            "bsm1/storminfluent.ascii"} <= set(names)
+    readme = (bsm1_data / "README.md").read_text()
+    for name, digest in names.items():
+        assert shipped.sha256(shipped.DATA_DIR / name) == digest, name
+        if name.startswith("bsm1/"):
+            assert digest in readme, name
     refs = Path(__file__).resolve().parents[1] / "experiments" / "data"
-    for name, digest in SHIPPED_SHA256.items():
-        assert hashlib.sha256((bsm1_data / name).read_bytes()).hexdigest() == digest, name
     ref = hashlib.sha256((refs / "bsm1_reference.json").read_bytes()).hexdigest()
     assert ref == "cb70b11ec352c67475d1f58380af77ca5a1f2c1e6c127d6b8f68c7b71a86ae1b"
+
+
+def test_an_edited_shipped_file_is_named_in_a_warning_when_read(tmp_path, monkeypatch):
+    from plant import shipped
+    data = tmp_path / "data"
+    (data / "bsm1").mkdir(parents=True)
+    original = (shipped.DATA_DIR / "bsm1" / "constinfluent.ascii").read_text()
+    (data / "bsm1" / "constinfluent.ascii").write_text(original)
+    (data / "SHA256SUMS").write_text((shipped.DATA_DIR / "SHA256SUMS").read_text())
+    monkeypatch.setattr(shipped, "DATA_DIR", data.resolve())
+    monkeypatch.setattr(shipped, "MANIFEST", data / "SHA256SUMS")
+    shipped.recorded.cache_clear()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            read_influent(data / "bsm1" / "constinfluent.ascii")  # as shipped: no warning
+        (data / "bsm1" / "constinfluent.ascii").write_text(original.replace("3.0000000e+01", "3.1000000e+01", 1))
+        with pytest.warns(shipped.ShippedDataWarning, match=r"constinfluent\.ascii differs from the one whose"):
+            read_influent(data / "bsm1" / "constinfluent.ascii")
+    finally:
+        shipped.recorded.cache_clear()
 
 
 def _official_lines(bsm1_data, name="dryinfluent.ascii") -> list[str]:

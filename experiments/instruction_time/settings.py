@@ -43,7 +43,8 @@ def itpi_arm(days: float) -> str:
 def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: OperatorSettings | None = None,
               user: tuple = ()) -> tuple:
     """((arm, ControllerSpec), ...) for arm names 'itpi_<d>d', 'operator', 'fixed_<sp>' and the
-    user's ((name, ControllerSpec), ...) as 'user_<name>'."""
+    user's ((name, ControllerSpec), ...) as 'user_<name>'. Names are canonical ('fixed_1.2' is
+    'fixed_1.20', 'itpi_90.0d' is 'itpi_90d'); two arms of the same settings are refused naming both."""
     agent, operator = agent or ITPISettings(), operator or OperatorSettings()
     base_agent = {k: v for k, v in dataclasses.asdict(agent).items() if k not in ("instruction_time_d", "operator")}
     ops = dataclasses.asdict(operator)
@@ -56,19 +57,25 @@ def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: Op
                 d = float(arm[5:-1])
             except ValueError:
                 raise ValueError(f"instruction_time: arm {arm!r} must be itpi_<days>d, e.g. itpi_90d") from None
-            out.append((arm, spec("itpi", **base_agent, instruction_time_d=d, operator=ops)))
+            out.append((itpi_arm(d), spec("itpi", **base_agent, instruction_time_d=d, operator=ops)))
         elif arm.startswith("fixed_"):
             try:
                 sp = float(arm[6:])
             except ValueError:
                 raise ValueError(f"instruction_time: arm {arm!r} must be fixed_<DO set-point g/m3>, "
                                  "e.g. fixed_1.20") from None
-            out.append((arm, spec("fixed", do_setpoint_g_m3=sp)))
+            out.append((f"fixed_{sp:.2f}", spec("fixed", do_setpoint_g_m3=sp)))
         else:
             raise ValueError(f"instruction_time: unknown arm {arm!r}; expected itpi_<days>d, operator or "
                              f"fixed_<set-point> (default {', '.join(DEFAULT_ARMS)})")
     for name, s in user:
         out.append((f"user_{name}", s))
+    given = [*arms, *(f"user_{name}" for name, _ in user)]
+    for i, (arm, s) in enumerate(out):
+        for j in range(i):
+            if out[j][0] == arm or out[j][1] == s:
+                raise ValueError(f"instruction_time: arms {given[j]!r} and {given[i]!r} are the same settings "
+                                 f"({arm}); give each arm once")
     return tuple(out)
 
 
