@@ -211,3 +211,26 @@ def test_a_controller_the_action_space_cannot_express_is_refused():
     policy = ControllerPolicy(FixedOperation(DEFAULT_CLOSED_LOOP.with_do_setpoint(2.0)), env)
     with pytest.raises(ValueError, match=r"2\.0 g O2/m3, not one of setpoints_g_m3"):
         policy(None)
+
+
+def test_a_pickled_or_deep_copied_environment_goes_on_with_the_same_numbers():
+    import copy
+    import pickle
+    env = make(days=0.25, action_space="box")
+    env.reset(seed=3)
+    for a in (1.0, 2.5):
+        env.step(np.array([a]))
+    restored, copied = pickle.loads(pickle.dumps(env)), copy.deepcopy(env)
+    actions = [np.array([a]) for a in (1.5, 0.8, 2.0)]
+    rewards = [[e.step(a)[1] for a in actions] for e in (env, restored, copied)]
+    assert rewards[0] == rewards[1] == rewards[2]
+    fresh = pickle.loads(pickle.dumps(make(days=0.25)))  # before any reset, too
+    assert fresh.reset(seed=3)[0].tolist() == env.reset(seed=3)[0].tolist()
+
+
+@pytest.mark.parametrize("action", ["1.5", b"2", np.array(["1.0"]), None])
+def test_a_box_action_that_is_not_a_number_is_refused(action):
+    env = make(days=0.25, action_space="box")
+    env.reset(seed=0)
+    with pytest.raises((ValueError, TypeError), match="action must be one finite DO set-point"):
+        env.unwrapped.step(action)

@@ -39,7 +39,10 @@ Choices made here:
   an integrator failure raises ``PlantError``);
 - ``reset(seed=s)`` reproduces the episode exactly (weather, start state, every number); without a
   seed the episode's seed is drawn from the environment's generator and reported in ``info['seed']``;
-- the simulator is built once per plant and process (``PlantSetup.simulator``), so resets are cheap.
+- the simulator is built once per plant and process (``PlantSetup.simulator``), so resets are cheap;
+- the environment pickles and deep-copies (vectorised and multiprocess RL tooling needs it): the
+  episode so far is kept and the CasADi functions, which do not pickle, are rebuilt where it is
+  restored; a restored environment goes on with exactly the numbers the original would.
 """
 from __future__ import annotations
 
@@ -185,7 +188,10 @@ class Interface:
                 raise ValueError(f"{ENV_ID}: action must be an integer 0..{len(self._ops) - 1} (index into "
                                  f"setpoints_g_m3 {list(self.setpoints_g_m3)}), got {action!r}")
             return self._ops[int(a)], self.setpoints_g_m3[int(a)]
-        a = np.asarray(action, float).reshape(-1)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "iuf":  # a string such as '1.5' is not a set-point
+            raise ValueError(f"{ENV_ID}: action must be one finite DO set-point [g O2/m3] as a number, got {action!r}")
+        a = raw.astype(float).reshape(-1)
         if a.size != 1 or not np.isfinite(a[0]):
             raise ValueError(f"{ENV_ID}: action must be one finite DO set-point [g O2/m3], got {action!r}")
         sp = float(min(max(a[0], self.bounds_g_m3[0]), self.bounds_g_m3[1]))
@@ -255,6 +261,23 @@ class BSM1Env(gymnasium.Env):
         self._run: Stepping | None = None
         self._influents: dict = {}
         self.episode_seed: int | None = None
+
+    # -- pickling: the CasADi functions are rebuilt (``PlantSetup.simulator``), the episode kept --
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["sim"] = None
+        if self._run is not None:
+            state["_run"] = {k: v for k, v in self._run.__dict__.items() if k != "sim"}
+        return state
+
+    def __setstate__(self, state):
+        run = state.pop("_run")
+        self.__dict__.update(state)
+        self.sim = self.study.plant.simulator()
+        self._run = None
+        if run is not None:
+            self._run = Stepping.__new__(Stepping)
+            self._run.__dict__.update(run, sim=self.sim)
 
     # -- the episode as a study run -------------------------------------------------------------
     def scenario(self, seed: int):
