@@ -50,6 +50,13 @@ class ControllerContext:
     loops: Any = None
     plant: Any = None
 
+    @classmethod
+    def of_run(cls, sim, influent=None, cost=None, plant=None) -> ControllerContext:
+        """The context of a run on simulator ``sim`` (``plant.system.Simulator``): its model and local
+        loops, the ``influent`` the plant will see, the operation ``cost`` and the ``plant`` set-up
+        (``PlantSetup``) -- the one way the studies, the benchmark and the tests build one."""
+        return cls(model=sim.model, influent=influent, cost=cost, loops=sim.loops, plant=plant)
+
     def plant_model(self):
         if self.model is not None:
             return self.model

@@ -25,11 +25,11 @@ import time
 
 import numpy as np
 
-from controllers.base import FixedOperation
 from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
 from controllers.registry import ControllerContext, make, spec
 from experiments.runs import one_blas_thread
 from plant.builtin_influent import builtin_influent
+from plant.control import FixedOperation
 from plant.cost import StepCost
 from plant.influent import STEPS_PER_DAY, Influent, read_influent
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
@@ -193,7 +193,7 @@ def run_nmpc(days: int = 1) -> dict:
     x0 = steady_state(noisy, DEFAULT_CLOSED_LOOP, influent.data[:STEPS_PER_DAY].mean(axis=0))
     t0 = time.perf_counter()
     ctrl = spec("nmpc", forecast="perfect", state_source="ekf").build(
-        ControllerContext(model=noisy.model, influent=influent, loops=noisy.loops, plant=setup))
+        ControllerContext.of_run(noisy, influent, plant=setup))
     build = time.perf_counter() - t0
     res = simulate(noisy, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost(), seed=0)
     dt = res.trace("decision_time_s")

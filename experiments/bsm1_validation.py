@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.base import FixedOperation
 from experiments.paths import DATA, FIGURES, shown
 from experiments.report import plt  # matplotlib with the file backend
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
+from plant.control import FixedOperation
 from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, Influent, read_influent
 from plant.sensors import BSM1, BSM1_NOISE_FREE
 from plant.simulate import evaluate, simulate, stream_samples

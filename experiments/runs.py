@@ -17,6 +17,7 @@ import numpy as np
 import threadpoolctl
 
 from controllers.registry import ControllerContext, ControllerSpec
+from plant.control import optional
 from plant.cost import CostParameters, StepCost
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import RandomWeather, WeatherWeek, Window
@@ -90,13 +91,12 @@ def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
 
 
 def controller_for(rs: RunSettings, sim, influent, store=None):
-    ctrl = rs.controller.build(ControllerContext(model=sim.model, influent=influent, cost=rs.cost, loops=sim.loops,
-                                                 plant=rs.plant))
+    ctrl = rs.controller.build(ControllerContext.of_run(sim, influent, rs.cost, rs.plant))
     if rs.trained_by is not None:
         teacher = (store.get_or_run(rs.trained_by, execute, store=store) if store is not None
                    else execute(rs.trained_by))
         state = teacher.meta.get("controller_state")
-        if state is None or not callable(getattr(ctrl, "set_state", None)):
+        if state is None or not callable(optional(ctrl, "set_state")):
             raise ValueError(f"run {rs.label or rs.controller.describe()}: trained_by names a run whose controller "
                              "left no state, or this controller cannot take one (needs set_state)")
         ctrl.set_state(state)
@@ -149,7 +149,7 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     x0 = start_state(rs, sim, influent, store)
     ctrl = controller_for(rs, sim, influent, store)
     snapshots, when = {}, {int(round(d * STEPS_PER_DAY)): d for d in rs.snapshot_days}
-    get_state = getattr(ctrl, "get_state", None)
+    get_state = optional(ctrl, "get_state")
 
     def after_step(k_done, n_total):
         if k_done in when and callable(get_state):
@@ -159,7 +159,7 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
 
     # a controller that reads the true state is an oracle by its own spec (named so in its label);
     # every other controller sees only the plant's sensors
-    oracle = bool(getattr(ctrl, "reads_true_state", False))
+    oracle = bool(optional(ctrl, "reads_true_state"))
     res = simulate(sim, ctrl, influent, x0, n_steps=n, decision_every=rs.decision_every, seed=rs.seed,
                    step_summary=StepCost(rs.cost), on_step=after_step if when else on_step, oracle=oracle)
     ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
@@ -168,8 +168,8 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
                     controller_state=get_state() if callable(get_state) else None,
                     controller_snapshots=snapshots, compute_s=time.perf_counter() - started,
                     cpu_s=time.process_time() - cpu_started,
-                    n_fallbacks=int(getattr(ctrl, "n_fallbacks", 0)),
-                    failures=[list(map(str, f)) for f in getattr(ctrl, "failures", [])][:50])
+                    n_fallbacks=int(optional(ctrl, "n_fallbacks")),
+                    failures=[list(map(str, f)) for f in optional(ctrl, "failures")][:50])
     return out
 
 

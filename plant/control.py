@@ -4,8 +4,9 @@ Every decision interval the simulation loop (``plant.simulate.simulate``) hands 
 ``Observation`` and gets back the ``Operation`` for the next interval (set-points of the local PI
 loops, manual values) and an ``info`` dict of numbers (solver status, solve time [s], ...).
 
-It lives in ``plant/`` so that the plant's simulation loop and every controller import it downward;
-``controllers.base`` re-exports it for controller authors.
+It lives in ``plant/`` so that the plant's simulation loop and every controller import it downward:
+``from plant.control import Controller, Observation`` is the one import path of the contract
+(``controllers.check_controller`` checks an object against it).
 """
 from __future__ import annotations
 
@@ -144,8 +145,17 @@ class Controller(Protocol):
     """A supervisory controller.
 
     ``reset`` starts an episode (a run); what a learning controller has learned survives it.
-    Controllers that learn also offer ``get_state() -> dict`` and ``set_state(dict)`` (plain
-    JSON-able data) so that a trained controller can be stored and restored.
+
+    Optional members, which the studies ask of a controller when it has them (``OPTIONAL_MEMBERS``
+    with their defaults; read them with ``optional(controller, name)``, never with a bare getattr):
+    - ``reads_true_state: bool`` (default False): it plans from the true plant state, an oracle; it
+      is then only run with ``oracle=True`` and named an oracle in every table;
+    - ``failures: list`` (default empty): (t_d, what, detail) of every fallback or refused reading,
+      kept with the run; ``n_fallbacks: int`` (default 0): how often it fell back to a safe decision;
+    - ``get_state() -> dict`` and ``set_state(dict)`` (plain JSON-able data): a learning controller's
+      state, so that a trained one can be stored and restored (``RunSettings.trained_by``).
+    The decision interval is the run's (``RunSettings.decision_every`` steps of 15 min), not the
+    controller's: ``act`` is called once per decision.
     """
 
     name: str
@@ -155,6 +165,19 @@ class Controller(Protocol):
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         """The operation for the next decision interval and an info dict of numbers."""
+
+
+OPTIONAL_MEMBERS = {"reads_true_state": False, "failures": (), "n_fallbacks": 0, "get_state": None,
+                    "set_state": None}
+"""The optional members of the ``Controller`` protocol and their values where a controller lacks them."""
+
+
+def optional(controller, name: str):
+    """An optional member of ``controller`` (``OPTIONAL_MEMBERS``), or its default where it has none."""
+    if name not in OPTIONAL_MEMBERS:
+        raise KeyError(f"{name!r} is not an optional member of the Controller protocol; "
+                       f"they are {', '.join(OPTIONAL_MEMBERS)}")
+    return getattr(controller, name, OPTIONAL_MEMBERS[name])
 
 
 class ControllerError(RuntimeError):
@@ -220,5 +243,6 @@ class FixedOperation:
         return self.operation, {}
 
 
-__all__ = ["Observation", "Controller", "FixedOperation", "ControllerError", "ObservationWriteError",
-           "ReadOnlyArray", "ReadOnlyDict", "checked_decision", "controller_name", "read_only_copy"]
+__all__ = ["Observation", "Controller", "FixedOperation", "ControllerError", "OPTIONAL_MEMBERS", "optional",
+           "ObservationWriteError", "ReadOnlyArray", "ReadOnlyDict", "checked_decision", "controller_name",
+           "read_only_copy"]

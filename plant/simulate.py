@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .components import N_COMP, N_PLANT_STATES
-from .control import ControllerError, Observation, checked_decision, controller_name
+from .control import ControllerError, Observation, checked_decision, controller_name, optional
 from .evaluation import EvaluationInput, assess, tss
 from .files import atomic_write
 from .influent import Influent
@@ -321,7 +321,7 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     (``obs.state``) only with ``oracle=True``. ``noise_seed`` seeds the sensor noise (default: ``seed``,
     or 0 without one).
     """
-    if getattr(controller, "reads_true_state", False) and not oracle:
+    if optional(controller, "reads_true_state") and not oracle:
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} reads the true plant state: "
                          "run it with oracle=True (and name it an oracle in every table), or give it an estimator")
     if noise_seed is None:

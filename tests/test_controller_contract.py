@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from controllers import registry
+from controllers import ContractError, check_controller, registry
 from controllers.registry import ControllerContext, make, parse_settings, spec
 from plant.builtin_influent import builtin_influent
-from plant.control import Observation
+from plant.control import Observation, optional
 from plant.cost import StepCost
 from plant.simulate import simulate
 from plant.system import Operation
@@ -30,7 +30,7 @@ def start(sim, day):
 
 def _run(sim, ctrl, day, start, seed):
     return simulate(sim, ctrl, day, start, n_steps=N_STEPS, seed=seed, step_summary=StepCost(),
-                    oracle=bool(getattr(ctrl, "reads_true_state", False)))
+                    oracle=bool(optional(ctrl, "reads_true_state")))
 
 
 def test_every_registered_controller_is_covered():
@@ -39,8 +39,11 @@ def test_every_registered_controller_is_covered():
 
 @pytest.mark.parametrize("name", sorted(SETTINGS))
 def test_controller_contract(sim, day, start, name):
-    ctx = ControllerContext(model=sim.model, influent=day)
+    ctx = ControllerContext.of_run(sim, day)
     ctrl = make(name, context=ctx, **SETTINGS[name])
+    done = check_controller(make(name, context=ctx, **SETTINGS[name]), influent=day, steps=N_STEPS)
+    assert {"decisions", "reproducible"} <= set(done)
+    assert ("state" in done) == callable(optional(ctrl, "get_state"))
     assert isinstance(ctrl.name, str) and ctrl.name
     ctrl.reset(seed=3)
     op, info = ctrl.act(Observation.from_state(0.0, start, day.data[0], "rain", None))
@@ -143,3 +146,64 @@ def test_a_registered_controllers_code_version_is_in_its_key():
     finally:
         registry._REGISTRY.pop("probe")
     assert spec("fixed").code == "" and spec("nmpc").code == "v4"
+
+
+class _Unseeded:
+    name = "unseeded"
+
+    def reset(self, *, seed=None):
+        import random
+        self.rng = random.Random()  # ignores the seed
+
+    def act(self, obs):
+        from plant.system import DEFAULT_CLOSED_LOOP
+        return DEFAULT_CLOSED_LOOP.with_do_setpoint(1.0 + self.rng.random()), {}
+
+
+class _NoName:
+    def reset(self, *, seed=None):
+        pass
+
+    def act(self, obs):
+        return None
+
+
+class _BadState(_Unseeded):
+    name = "bad state"
+
+    def reset(self, *, seed=None):
+        import random
+        self.rng = random.Random(seed)
+
+    def get_state(self):
+        return {"rng": object()}  # not JSON data
+
+    def set_state(self, state):
+        pass
+
+
+@pytest.mark.parametrize("ctrl, finding", [
+    (_Unseeded(), r"seed 3: two runs with the same seed differ from decision 0 on"),
+    (_NoName(), r"name: expected a non-empty str, got None"),
+    (_BadState(), r"get_state\(\): not plain JSON data"),
+])
+def test_check_controller_names_what_breaks_the_contract(day, ctrl, finding):
+    with pytest.raises(ContractError, match=finding):
+        check_controller(ctrl, influent=day, steps=4)
+
+
+DECLARED_LIMITS = {  # what each controller may command, from its settings' defaults (g O2/m3)
+    "nmpc": (0.5, 3.0),           # NMPCSettings.setpoint_min/max_g_m3 (the ABAC range of the literature)
+    "itpi": (1.2, 1.5, 1.85),     # the ITPI paper's three DO set-points
+    "operator": (1.2, 1.5, 1.85),  # the paper's weather rule: dry, storm, rain
+}
+
+
+def test_every_controllers_declared_set_point_limits_are_pinned():
+    from controllers.itpi import ITPISettings
+    from controllers.nmpc import NMPCSettings
+    from controllers.operator import OperatorSettings
+    s = NMPCSettings()
+    assert (s.setpoint_min_g_m3, s.setpoint_max_g_m3) == DECLARED_LIMITS["nmpc"]
+    assert tuple(sorted(ITPISettings().actions_g_m3)) == DECLARED_LIMITS["itpi"]
+    assert tuple(sorted(OperatorSettings().setpoints_g_m3.values())) == DECLARED_LIMITS["operator"]

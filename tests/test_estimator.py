@@ -78,7 +78,7 @@ def test_an_outlier_is_refused_with_its_time_and_not_followed(case):
 
 def test_the_estimating_nmpc_does_not_read_the_true_state(case):
     sim, inf, _, _ = case
-    ctx = ControllerContext(model=sim.model, influent=inf, loops=sim.loops, plant=SETUP)
+    ctx = ControllerContext.of_run(sim, inf, plant=SETUP)
     ekf_nmpc = spec("nmpc", forecast="diurnal", state_source="ekf").build(ctx)
     oracle = spec("nmpc", forecast="diurnal").build(ctx)
     assert not ekf_nmpc.reads_true_state and oracle.reads_true_state

@@ -3,7 +3,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from controllers.base import FixedOperation
 from plant.components import (
     COMPONENTS,
     IDX,
@@ -21,6 +20,7 @@ from plant.components import (
     settler_soluble_index,
     settler_tss_index,
 )
+from plant.control import FixedOperation
 from plant.influent import Influent, read_influent
 from plant.model import INPUT_NAMES, asm1_stoichiometry
 from plant.simulate import simulate

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from controllers.base import Observation
 from controllers.itpi import ITPIAgent, ITPISettings, QDivergenceError, features, features_many
 from controllers.registry import make
 from plant.components import reactor_index
+from plant.control import Observation
 
 
 def _obs(t, nh4, o2, weather="dry", cost=None, tank=5, others=None):

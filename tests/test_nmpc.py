@@ -5,7 +5,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.base import FixedOperation, Observation
 from controllers.nmpc import (
     FROZEN_INDICES,
     STATE_INDICES,
@@ -18,6 +17,7 @@ from controllers.nmpc import (
 from controllers.registry import ControllerContext, make
 from plant.builtin_influent import builtin_influent
 from plant.components import N_COMP, N_LAYERS, N_TANKS, reactor_index, settler_soluble_index
+from plant.control import FixedOperation, Observation
 from plant.cost import CostParameters, Fine, StepCost
 from plant.simulate import simulate
 from plant.steady_state import steady_state
@@ -383,7 +383,7 @@ def test_the_next_decision_is_warm_started_and_needs_fewer_iterations_than_a_col
 def test_the_default_24h_nmpc_makes_a_feasible_decision_within_bounds(sim, scenario):
     """NMPCSettings() as the registry builds it (24-h horizon, 1-h moves), one decision (~1-2 s)."""
     inf, xs = scenario
-    ctrl = make("nmpc", context=ControllerContext(model=sim.model, influent=inf))
+    ctrl = make("nmpc", context=ControllerContext.of_run(sim, inf))
     s = ctrl.settings
     assert s == NMPCSettings() and (s.horizon_d, s.n_moves) == (1.0, 24)
     plans = _recording_plans(ctrl)

@@ -10,8 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.base import FixedOperation
-from plant.control import Observation
+from plant.control import FixedOperation, Observation
 from plant.influent import read_influent
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, NoiseSequence, Sensor
 from plant.simulate import simulate

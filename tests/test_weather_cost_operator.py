@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from controllers.base import Observation
 from controllers.operator import Operator, with_setpoints
 from plant.builtin_influent import builtin_influent
 from plant.components import IDX, N_COMP, N_PLANT_STATES
+from plant.control import Observation
 from plant.cost import COST_FORMS, CostParameters, Fine, StepCost, cost_rates, cost_shares, fine_rate
 from plant.influent import OFFICIAL_DATA_DIR, read_influent
 from plant.system import SYSTEM_STATE_INDEX

@@ -157,7 +157,7 @@ def check_user_controllers(settings) -> None:
     for _, s in settings.controllers:
         if ":" in s.name:
             try:
-                s.build(ControllerContext(influent=first, cost=settings.cost))
+                s.build(ControllerContext.of_run(settings.plant.simulator(), first, settings.cost, settings.plant))
             except Exception as exc:  # whatever the user's code raises is a bad input here
                 raise ValueError(f"--controller {s.name}: building it failed: {type(exc).__name__}: {exc}") from None
 

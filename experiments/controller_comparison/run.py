@@ -139,7 +139,7 @@ def prediction_check(settings: ComparisonSettings, store: Store) -> dict:
     pc = settings.prediction
     sim = settings.plant.simulator()
     inf = pc.scenario.source.influent()
-    nmpc = settings.nmpc_check_spec().build(ControllerContext(model=sim.model, influent=inf, cost=settings.cost))
+    nmpc = settings.nmpc_check_spec().build(ControllerContext.of_run(sim, inf, settings.cost, settings.plant))
     s = nmpc.settings
     n_follow = int(round(s.horizon_d * STEPS_PER_DAY))
     per_move = int(round(s.move_d * STEPS_PER_DAY))
