@@ -39,12 +39,17 @@ class StoreError(RuntimeError):
 
 def to_jsonable(obj):
     """Canonical plain-JSON form of settings: dataclasses become {"__type__": name, field: ...}, numbers
-    floats (90 and 90.0 are one setting); fields with ``metadata={"store_key": False}`` are left out."""
+    floats (90 and 90.0 are one setting); fields with ``metadata={"store_key": False}`` are left out, and
+    those with ``metadata={"store_key": "unless_none"}`` while None (a setting added later whose None
+    changes no number, so that the keys of the runs made before it stay theirs)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {"__type__": type(obj).__name__}
         for f in dataclasses.fields(obj):
-            if f.metadata.get("store_key", True):  # e.g. a file's location, where its content hash counts
-                out[f.name] = to_jsonable(getattr(obj, f.name))
+            mode, value = f.metadata.get("store_key", True), getattr(obj, f.name)
+            if mode == "unless_none" and value is None:
+                continue
+            if mode:  # False: e.g. a file's location, where its content hash counts
+                out[f.name] = to_jsonable(value)
         return out
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}

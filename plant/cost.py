@@ -14,10 +14,24 @@ AE, PE, ME are the BSM1 energy rates [kWh/d] (KLa formula for aeration). Three n
 - ``authors_fines_undivided``: the same as the authors' operator model and the public Python port
   compute it: as above, but EF not divided.
 A 15-min step's cost (``StepCost``) is the trapezoid of the cost rates at its start and end.
+
+The energy price is a tariff (``plant.tariff``): without one (``CostParameters.tariff`` None, the
+default) it is the flat ``price_energy_EUR_kWh``, and every number is what it was before tariffs existed
+(a ``Flat`` tariff gives the same numbers, to the last bit). Under a time-varying tariff
+(``TimeOfUse``, ``PriceSeries``) a step's energy cost is the exact integral of the price times the
+trapezoid's power, linear in time between its values at the step's ends (``plant.tariff.step_weights``);
+sludge and fines stay the trapezoid of their rates. Every step also records the energy used
+(``energy_kWh``, the trapezoid of the energy rates), so that the mean price paid of a run is its energy
+bill over its energy used (``mean_price_paid_EUR_kWh``).
+
+Choices left open, made here: the tariff field is left out of a store key while it is None, so the keys
+of runs made without a tariff are those of before; a tariff given replaces ``price_energy_EUR_kWh``
+(it is set to None: one energy price in one place).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -26,6 +40,10 @@ from .components import N_COMP, N_PLANT_STATES
 from .evaluation import _get, energy_rates_kWh_d, tkn, tss
 from .model import INPUT_NAMES
 from .parameters import EvaluationParameters, PlantParameters, _check_fields
+from .tariff import Flat, PriceSeries, TimeOfUse, step_weights
+
+DEFAULT_ENERGY_PRICE_EUR_KWH = 0.1
+"""The flat energy price of Stare et al. (2007) [EUR/kWh]."""
 
 
 @dataclass(frozen=True)
@@ -46,17 +64,34 @@ class Fine:
 class CostParameters:
     """Prices and fines. price_energy_EUR_kWh (Stare et al. 2007: 0.1), price_sludge_EUR_kg
     (0.5 EUR/kg SS), fine_S_NH,
-    fine_N_tot (``Fine``), form: one of ``COST_FORMS`` (see the module docstring).
-    ``CostParameters.of_form(name)`` gives each form with its own N_tot limit."""
+    fine_N_tot (``Fine``), form: one of ``COST_FORMS`` (see the module docstring); tariff: the energy
+    price in time (``plant.tariff.Flat``, ``TimeOfUse``, ``PriceSeries``) or None, the flat
+    price_energy_EUR_kWh. A tariff given sets price_energy_EUR_kWh to None (give it at its default or
+    None). ``CostParameters.of_form(name)`` gives each form with its own N_tot limit."""
 
-    price_energy_EUR_kWh: float = 0.1
+    price_energy_EUR_kWh: float | None = DEFAULT_ENERGY_PRICE_EUR_KWH
     price_sludge_EUR_kg: float = 0.5
     fine_S_NH: Fine = Fine(da=4.0, b0=2.7, db=12.0, limit=4.0)
     fine_N_tot: Fine = Fine(da=2.7, b0=1.4, db=8.1, limit=18.0)
     form: str = "consistent"
+    tariff: Flat | TimeOfUse | PriceSeries | None = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
-        _check_fields(self, nonnegative=("price_energy_EUR_kWh", "price_sludge_EUR_kg"))
+        _check_fields(self, nonnegative=("price_sludge_EUR_kg",))
+        if self.tariff is not None:
+            if not isinstance(self.tariff, (Flat, TimeOfUse, PriceSeries)):
+                raise ValueError(f"CostParameters.tariff must be None, Flat, TimeOfUse or PriceSeries "
+                                 f"(plant.tariff), got {self.tariff!r}")
+            if self.price_energy_EUR_kWh not in (None, DEFAULT_ENERGY_PRICE_EUR_KWH):
+                raise ValueError(f"CostParameters: price_energy_EUR_kWh={self.price_energy_EUR_kWh!r} and tariff="
+                                 f"{type(self.tariff).__name__}(...) both give the energy price; give one (a flat "
+                                 "price: tariff=Flat(price_EUR_kWh))")
+            object.__setattr__(self, "price_energy_EUR_kWh", None)
+        elif self.price_energy_EUR_kWh is None:
+            raise ValueError("CostParameters: price_energy_EUR_kWh is None and there is no tariff; give the energy "
+                             "price [EUR/kWh] or a tariff")
+        else:
+            _check_fields(self, nonnegative=("price_energy_EUR_kWh",))
         if self.form not in COST_FORMS:
             raise ValueError(f"CostParameters.form: unknown cost form {self.form!r}; expected one of "
                              f"{list(COST_FORMS)}")
@@ -77,14 +112,27 @@ class CostParameters:
         return cls.of_form("authors_fines_div10")
 
     @property
+    def energy_tariff(self) -> Flat | TimeOfUse | PriceSeries:
+        """The tariff in effect: ``tariff``, or ``Flat(price_energy_EUR_kWh)`` without one."""
+        return self.tariff if self.tariff is not None else Flat(self.price_energy_EUR_kWh)
+
+    @property
+    def flat_price_EUR_kWh(self) -> float | None:
+        """The one energy price [EUR/kWh] of a flat tariff; None under a time-varying one."""
+        if self.tariff is None:
+            return self.price_energy_EUR_kWh
+        return self.tariff.price_EUR_kWh if isinstance(self.tariff, Flat) else None
+
+    @property
     def fines_divisor(self) -> float:
         """What the fines are divided by in this form, -."""
         return 10.0 if self.form == "authors_fines_div10" else 1.0
 
     def describe(self) -> str:
         """One line naming the form and what sets it apart, for reports."""
-        return COST_FORMS[self.form] + (f"; N_tot fine limit {self.fine_N_tot.limit:g} g N/m3, "
-                                        f"energy {self.price_energy_EUR_kWh:g} EUR/kWh, "
+        energy = (f"energy {self.price_energy_EUR_kWh:g} EUR/kWh" if self.tariff is None
+                  else f"energy: {self.tariff.describe()}")
+        return COST_FORMS[self.form] + (f"; N_tot fine limit {self.fine_N_tot.limit:g} g N/m3, {energy}, "
                                         f"sludge {self.price_sludge_EUR_kg:g} EUR/kg SS")
 
 
@@ -123,13 +171,21 @@ def fine_rate(C, Q_e, fine: Fine, smooth_width: float | None = None, xp=_Numeric
 
 
 def cost_terms(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameters, plant: PlantParameters,
-               ev: EvaluationParameters, smooth_width: float | None = None, xp=_Numeric) -> dict:
+               ev: EvaluationParameters, smooth_width: float | None = None, xp=_Numeric,
+               price_EUR_kWh=None) -> dict:
     """The operation-cost terms [EUR/d] -- the one place their formulas are, for numbers and symbols.
 
     effluent, underflow: 13-component concentrations [g/m3] (numpy rows or CasADi vectors); flows
-    [m3/d]; KLa: the five tanks' KLa [1/d] indexable by tank. Returns energy, sludge, fines, total
-    [EUR/d] and the physical rates (aeration, pumping, mixing [kWh/d], sludge [kg SS/d]).
+    [m3/d]; KLa: the five tanks' KLa [1/d] indexable by tank; price_EUR_kWh: the energy price [EUR/kWh]
+    (numbers or an expression), default the flat price of ``cost`` (a time-varying tariff has none: give
+    it). Returns energy, sludge, fines, total [EUR/d] and the physical rates (aeration, pumping, mixing
+    and their sum energy [kWh/d], sludge [kg SS/d]).
     """
+    if price_EUR_kWh is None:
+        price_EUR_kWh = cost.flat_price_EUR_kWh
+        if price_EUR_kWh is None:
+            raise ValueError(f"cost_terms: the cost has a time-varying tariff ({cost.tariff.describe()}) and these "
+                             "terms take one energy price: give price_EUR_kWh (e.g. the tariff's price at the time)")
     aeration, pumping, mixing = energy_rates_kWh_d(KLa, Q_a, Q_r, Q_w, plant, ev, where=xp.where)
     tss_w, tss_e = tss(underflow), tss(effluent)
     if cost.form == "consistent":
@@ -139,34 +195,43 @@ def cost_terms(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameter
     n_tot = tkn(effluent, plant.asm1) + _get(effluent, "S_NO")
     fines = (fine_rate(_get(effluent, "S_NH"), Q_e, cost.fine_S_NH, smooth_width, xp)
              + fine_rate(n_tot, Q_e, cost.fine_N_tot, smooth_width, xp)) / cost.fines_divisor
-    energy = cost.price_energy_EUR_kWh * (aeration + pumping + mixing)
+    energy_kWh_d = aeration + pumping + mixing
+    energy = price_EUR_kWh * energy_kWh_d
     sludge = cost.price_sludge_EUR_kg * sludge_kg_d
     return {"energy_EUR_d": energy, "sludge_EUR_d": sludge, "fines_EUR_d": fines,
             "total_EUR_d": energy + sludge + fines, "aeration_kWh_d": aeration,
-            "pumping_kWh_d": pumping, "mixing_kWh_d": mixing, "sludge_kg_d": sludge_kg_d}
+            "pumping_kWh_d": pumping, "mixing_kWh_d": mixing, "energy_kWh_d": energy_kWh_d,
+            "sludge_kg_d": sludge_kg_d}
 
 
 def cost_rates(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameters | None = None,
-               plant: PlantParameters | None = None, ev: EvaluationParameters | None = None) -> dict:
+               plant: PlantParameters | None = None, ev: EvaluationParameters | None = None, t_d=None) -> dict:
     """Operation-cost terms [EUR/d] of rows of samples (effluent, underflow: (n, 13) g/m3;
-    flows (n,) m3/d; KLa (n, 5) 1/d). Returns energy, sludge, fines and total (see ``cost_terms``)."""
+    flows (n,) m3/d; KLa (n, 5) 1/d). Returns energy, sludge, fines and total (see ``cost_terms``).
+    t_d: the samples' times [d], for the tariff's price at each (needed under a time-varying tariff)."""
+    cost = cost or CostParameters()
+    price = None if t_d is None else cost.energy_tariff.price_at(np.asarray(t_d, float))
     effluent, underflow = np.atleast_2d(np.asarray(effluent, float)), np.atleast_2d(np.asarray(underflow, float))
     KLa = np.atleast_2d(np.asarray(KLa, float))
     flows = [np.asarray(q, float) for q in (Q_e, Q_w, Q_a, Q_r)]
     return cost_terms(effluent, flows[0], underflow, flows[1], flows[2], flows[3], KLa.T,
-                      cost or CostParameters(), plant or PlantParameters(), ev or EvaluationParameters())
+                      cost, plant or PlantParameters(), ev or EvaluationParameters(), price_EUR_kWh=price)
 
 
 def plant_cost_rates(model, x, u, d, cost: CostParameters | None = None,
                      ev: EvaluationParameters | None = None, smooth_width: float | None = None):
     """[energy, sludge, fines] cost rates [EUR/d] as CasADi expressions of the plant state x (145),
     inputs u (8, ``plant.model.INPUT_NAMES``) and influent d (14), from the one plant model's streams."""
+    terms = _plant_terms(model, x, u, d, cost, ev, smooth_width)
+    return terms["energy_EUR_d"], terms["sludge_EUR_d"], terms["fines_EUR_d"]
+
+
+def _plant_terms(model, x, u, d, cost, ev, smooth_width=None, price_EUR_kWh=None) -> dict:
     eff, und, _, _ = model.streams(x, u, d)
     inp = {name: u[i] for i, name in enumerate(INPUT_NAMES)}
-    terms = cost_terms(eff[:N_COMP], eff[N_COMP], und[:N_COMP], inp["Q_w"], inp["Q_a"], inp["Q_r"],
-                       [inp[f"KLa{k}"] for k in range(1, 6)], cost or CostParameters(), model.params,
-                       ev or EvaluationParameters(), smooth_width, _Symbolic)
-    return terms["energy_EUR_d"], terms["sludge_EUR_d"], terms["fines_EUR_d"]
+    return cost_terms(eff[:N_COMP], eff[N_COMP], und[:N_COMP], inp["Q_w"], inp["Q_a"], inp["Q_r"],
+                      [inp[f"KLa{k}"] for k in range(1, 6)], cost or CostParameters(), model.params,
+                      ev or EvaluationParameters(), smooth_width, _Symbolic, price_EUR_kWh)
 
 
 def cost_rate_function(sim, cost: CostParameters | None = None, ev: EvaluationParameters | None = None):
@@ -192,21 +257,68 @@ def step_cost_function(rates: ca.Function) -> ca.Function:
     return ca.Function("step_cost", [x0, x1, op, d0, d1, dt], [r], ["x0", "x1", "op", "d0", "d1", "dt"], ["EUR"])
 
 
+def _priced_rate_function(sim, cost: CostParameters, ev: EvaluationParameters | None = None) -> ca.Function:
+    """CasADi Function (xs, op, d, price) -> [energy, sludge, fines, total] cost rates [EUR/d] at the
+    energy price ``price`` [EUR/kWh] (``cost_rate_function`` with the price as an input)."""
+    xs, op = ca.SX.sym("xs", sim.f.size1_in(0)), ca.SX.sym("op", sim.f.size1_in(1))
+    d, price = ca.SX.sym("d", sim.f.size1_in(2)), ca.SX.sym("price")
+    t = _plant_terms(sim.model, xs[:N_PLANT_STATES], sim.mv(xs, op, d), d, cost, ev, price_EUR_kWh=price)
+    return ca.Function("priced_cost_rates", [xs, op, d, price], [ca.vertcat(t["energy_EUR_d"], t["sludge_EUR_d"],
+                                                                           t["fines_EUR_d"], t["total_EUR_d"])],
+                       ["xs", "op", "d", "price"], ["rates_EUR_d"])
+
+
+def _step_parts_function(sim, cost: CostParameters, ev: EvaluationParameters | None = None) -> ca.Function:
+    """CasADi Function (x0, x1, op, d0, d1, dt, w) -> [energy, sludge, fines, total] [EUR] and energy
+    [kWh] of one step. Under a flat tariff (w unused) the four cost terms are those of
+    ``step_cost_function(cost_rate_function(sim, cost))``, the same expressions to the last bit; under a
+    time-varying one the energy cost is (w0 E0 + w1 E1) dt with the energy rates E [kWh/d] at the step's
+    ends and the weights w [EUR/kWh] of ``plant.tariff.step_weights``."""
+    xs0, xs1 = ca.SX.sym("x0", sim.f.size1_in(0)), ca.SX.sym("x1", sim.f.size1_in(0))
+    op = ca.SX.sym("op", sim.f.size1_in(1))
+    d0, d1 = ca.SX.sym("d0", sim.f.size1_in(2)), ca.SX.sym("d1", sim.f.size1_in(2))
+    dt, w = ca.SX.sym("dt"), ca.SX.sym("w", 2)
+    flat = cost.flat_price_EUR_kWh is not None
+
+    def ends(xs, d):
+        terms = _plant_terms(sim.model, xs[:N_PLANT_STATES], sim.mv(xs, op, d), d, cost, ev,
+                             price_EUR_kWh=None if flat else 1.0)
+        return terms["energy_EUR_d"], terms["sludge_EUR_d"], terms["fines_EUR_d"], terms["energy_kWh_d"]
+
+    (e0, s0, f0, k0), (e1, s1, f1, k1) = ends(xs0, d0), ends(xs1, d1)
+    kWh = 0.5 * (k0 + k1) * dt
+    if flat:  # as step_cost_function: the trapezoid of the rate vector [energy, sludge, fines, total]
+        r = 0.5 * (ca.vertcat(e0, s0, f0, e0 + s0 + f0) + ca.vertcat(e1, s1, f1, e1 + s1 + f1)) * dt
+        out = ca.vertcat(r, kWh)
+    else:
+        energy = (w[0] * k0 + w[1] * k1) * dt
+        sludge, fines = 0.5 * (s0 + s1) * dt, 0.5 * (f0 + f1) * dt
+        out = ca.vertcat(energy, sludge, fines, energy + sludge + fines, kWh)
+    return ca.Function("step_cost_parts", [xs0, xs1, op, d0, d1, dt, w], [out],
+                       ["x0", "x1", "op", "d0", "d1", "dt", "w"], ["EUR_kWh"])
+
+
 class StepCost:
     """Operation cost of one simulation step, for ``simulate(..., step_summary=StepCost())``.
 
     The step's cost [EUR] is the trapezoid of the cost rates at its start and end states, both
-    with the operation in effect during the step (so an action is charged with what it causes).
-    The rates come from one CasADi Function per simulator (``cost_rate_function``); a step is one
-    call of ``step_cost_function`` on preallocated arrays (both ends in one evaluation). The series
-    of a run is ``simulate(...).steps`` (the loop records every step's summary).
+    with the operation in effect during the step (so an action is charged with what it causes);
+    under a time-varying tariff its energy term is the integral of the price times the trapezoid's
+    power (the module docstring). Each step also gives the energy used, ``energy_kWh`` [kWh].
+    The rates come from one CasADi Function per simulator; a step is one call of it on preallocated
+    arrays (both ends in one evaluation). The series of a run is ``simulate(...).steps`` (the loop
+    records every step's summary). The loop passes the step's start time ``t_d`` [d] (needed by a
+    time-varying tariff) and calls ``check_span`` before the first step.
     """
 
     TERMS = ("energy_EUR", "sludge_EUR", "fines_EUR", "cost_EUR")
+    ENERGY_USED = "energy_kWh"
 
     def __init__(self, cost: CostParameters | None = None):
         self.cost = cost or CostParameters()
-        self._sim, self._fn, self._step = None, None, None
+        self._tariff = None if self.cost.flat_price_EUR_kWh is not None else self.cost.tariff
+        self._keys = self.TERMS + (self.ENERGY_USED,)
+        self._sim, self._step, self._rate_sim, self._rate_fn = None, None, None, None
 
     def __getstate__(self):  # the CasADi functions and buffers are rebuilt where needed
         return {"cost": self.cost}
@@ -216,8 +328,8 @@ class StepCost:
 
     def _function(self, sim):
         if sim is not self._sim:  # built once per simulator
-            self._sim, self._fn = sim, cost_rate_function(sim, self.cost)
-            fn = step_cost_function(self._fn)
+            self._sim = sim
+            fn = _step_parts_function(sim, self.cost)
             args = [np.zeros(fn.size1_in(i)) for i in range(fn.n_in())]
             out = np.zeros(fn.size1_out(0))
             buf, ev = fn.buffer()
@@ -225,18 +337,47 @@ class StepCost:
                 buf.set_arg(i, memoryview(a))
             buf.set_res(0, memoryview(out))
             self._step = (fn, buf, ev, args, out)
-        return self._fn
+        return self._step
 
-    def rates(self, sim, x, op, d) -> np.ndarray:
-        """[energy, sludge, fines, total] cost rates [EUR/d] at system state x."""
-        return np.asarray(self._function(sim)(x, op, d)).ravel()
+    def rates(self, sim, x, op, d, t_d: float | None = None) -> np.ndarray:
+        """[energy, sludge, fines, total] cost rates [EUR/d] at system state x (at time t_d [d]: needed
+        under a time-varying tariff, for its price then)."""
+        if sim is not self._rate_sim:
+            self._rate_sim = sim
+            self._rate_fn = (cost_rate_function(sim, self.cost) if self._tariff is None
+                             else _priced_rate_function(sim, self.cost))
+        if self._tariff is None:
+            return np.asarray(self._rate_fn(x, op, d)).ravel()
+        if t_d is None:
+            raise ValueError(f"StepCost.rates: the tariff varies in time ({self._tariff.describe()}); give t_d [d]")
+        return np.asarray(self._rate_fn(x, op, d, self._tariff.price_at(float(t_d)))).ravel()
 
-    def __call__(self, sim, x_prev, x_next, op, d0, d1, dt) -> dict:
-        self._function(sim)
-        _, _, ev, (a_x0, a_x1, a_op, a_d0, a_d1, a_dt), out = self._step
+    def check_span(self, t0_d: float, t1_d: float) -> None:
+        """Refuse, before a run, a span [t0_d, t1_d] [d] that the tariff does not cover (a price series)."""
+        self.cost.energy_tariff.check_span(t0_d, t1_d)
+
+    def __call__(self, sim, x_prev, x_next, op, d0, d1, dt, *, t_d: float | None = None) -> dict:
+        _, _, ev, (a_x0, a_x1, a_op, a_d0, a_d1, a_dt, a_w), out = self._function(sim)
         a_x0[:], a_x1[:], a_op[:], a_d0[:], a_d1[:], a_dt[0] = x_prev, x_next, op, d0, d1, dt
+        if self._tariff is not None:
+            if t_d is None:
+                raise ValueError(f"StepCost: the tariff varies in time ({self._tariff.describe()}); the step's "
+                                 "start time t_d [d] is needed (simulate passes it)")
+            a_w[:] = step_weights(self._tariff, float(t_d), float(dt))
         ev()
-        return dict(zip(self.TERMS, out.tolist(), strict=True))
+        return dict(zip(self._keys, out.tolist(), strict=True))
+
+
+def mean_price_paid_EUR_kWh(steps: dict) -> float:
+    """Mean energy price paid [EUR/kWh] of a run: its energy bill over its energy used, from the
+    per-step series of ``StepCost`` (``result.steps``: energy_EUR and energy_kWh)."""
+    if "energy_EUR" not in steps or StepCost.ENERGY_USED not in steps:
+        raise ValueError(f"mean_price_paid_EUR_kWh: the step series need 'energy_EUR' and "
+                         f"'{StepCost.ENERGY_USED}' (runs with StepCost); got {sorted(steps)}")
+    used = float(np.sum(steps[StepCost.ENERGY_USED]))
+    if not (math.isfinite(used) and used > 0):
+        raise ValueError(f"mean_price_paid_EUR_kWh: the energy used must be > 0 kWh, got {used:.6g}")
+    return float(np.sum(steps["energy_EUR"])) / used
 
 
 def cost_shares(energy, sludge, fines) -> dict:
@@ -247,6 +388,6 @@ def cost_shares(energy, sludge, fines) -> dict:
     return {"energy": float(energy) / total, "sludge": float(sludge) / total, "fines": float(fines) / total}
 
 
-__all__ = ["CostParameters", "Fine", "COST_FORMS", "cost_shares", "cost_rates", "cost_terms", "fine_rate",
-           "cost_rate_function", "step_cost_function",
+__all__ = ["CostParameters", "Fine", "COST_FORMS", "DEFAULT_ENERGY_PRICE_EUR_KWH", "cost_shares", "cost_rates",
+           "cost_terms", "fine_rate", "cost_rate_function", "step_cost_function", "mean_price_paid_EUR_kWh",
            "plant_cost_rates", "StepCost"]

@@ -1,6 +1,7 @@
 """The one simulation loop for every controller, and the result object it returns."""
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import time
@@ -179,9 +180,12 @@ class Stepping:
         idx = np.minimum(np.arange(n + 1), len(influent) - 1)
         self.sim, self.influent, self.dt_d, self.n_steps = sim, influent, dt, n
         self.decision_every, self.step_summary, self.on_step = decision_every, step_summary, on_step
+        self._summary_takes_t = _takes_t_d(step_summary)
         self.D = influent.data[idx]
         self.weather = None if influent.weather is None else tuple(influent.weather[i] for i in idx)
         self.t = influent.t_d[0] + dt * np.arange(n + 1)
+        if callable(getattr(step_summary, "check_span", None)):  # e.g. a price series too short: before any step
+            step_summary.check_span(float(self.t[0]), float(self.t[-1]))
         self.X = np.empty((n + 1, x0.size))
         self.OPS = np.empty((n + 1, N_OPERATION))
         self.X[0] = x0
@@ -256,7 +260,10 @@ class Stepping:
                                       {key: v[:k] for key, v in self.steps.items()}, {}, self._loop_noise(k + 1))
                 raise
             if self.step_summary is not None:
-                summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d)
+                if self._summary_takes_t:
+                    summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k])
+                else:
+                    summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d)
                 for key, val in summary.items():
                     _series(self.steps, key, n)[k] = float(val)
                 # over a decision interval of several steps the controller sees the sum (e.g. its cost)
@@ -294,7 +301,9 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
 
     One step is one influent sample interval (15 min for BSM1 files). Every ``decision_every``
     steps the controller gets an Observation and returns the Operation for the next steps.
-    ``step_summary(sim, x_prev, x_next, op, d0, d1, dt)``, if given, returns a dict of numbers,
+    ``step_summary(sim, x_prev, x_next, op, d0, d1, dt)``, if given, returns a dict of numbers (it is
+    also given the step's start time as ``t_d=`` [d] where it takes that keyword, and its
+    ``check_span(t0_d, t1_d)``, where it has one, is called with the run's span before the first step),
     recorded per step in ``result.steps`` and summed over each decision interval for the controller's
     next ``obs.last_step`` (e.g. the operation cost of the interval, EUR). ``on_step(k_done, n)`` is
     called after every step (progress). The influent's
@@ -327,6 +336,17 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
             "rtol": sim.rtol, "atol": sim.atol, "oracle": bool(oracle), "noise_seed": int(noise_seed),
             "instrumentation": sim.instrumentation.describe()}
     return run.result(meta)
+
+
+def _takes_t_d(step_summary) -> bool:
+    """Whether ``step_summary`` takes the step's start time as the keyword ``t_d``."""
+    if step_summary is None:
+        return False
+    try:
+        params = inspect.signature(step_summary).parameters
+    except (TypeError, ValueError):
+        return False
+    return "t_d" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
 
 def _series(group: dict, key: str, n: int) -> np.ndarray:
