@@ -62,16 +62,18 @@ def _numpy_terms(sim, x, op, d, cost, t_d=None):
     return {k: float(np.ravel(v)[0]) for k, v in r.items()}
 
 
-@pytest.mark.parametrize("cost", [CostParameters(), CostParameters.authors()], ids=["consistent", "authors"])
-def test_a_flat_tariff_gives_the_step_cost_of_the_flat_price_to_the_last_bit(sim, ends, cost):
-    x0, x1, op, d0, d1 = ends
-    today = np.asarray(step_cost_function(cost_rate_function(sim, cost))(x0, x1, op, d0, d1, DT)).ravel()
+@pytest.mark.parametrize("price", [0.1, 0.0952])  # 0.0952: where price x (trapezoid of kWh) rounds otherwise
+@pytest.mark.parametrize("form", ["consistent", "authors_fines_div10"])
+def test_a_flat_tariff_gives_the_step_cost_of_the_flat_price_to_the_last_bit(sim, ends, form, price):
     import dataclasses
-    flat = dataclasses.replace(cost, price_energy_EUR_kWh=None, tariff=Flat(0.1))
+    x0, x1, op, d0, d1 = ends
+    cost = dataclasses.replace(CostParameters.of_form(form), price_energy_EUR_kWh=price)
+    today = np.asarray(step_cost_function(cost_rate_function(sim, cost))(x0, x1, op, d0, d1, DT)).ravel()
+    flat = dataclasses.replace(cost, price_energy_EUR_kWh=None, tariff=Flat(price))
     for c in (cost, flat):
         out = StepCost(c)(sim, x0, x1, op, d0, d1, DT, t_d=0.3)
         assert [out[k] for k in StepCost.TERMS] == today.tolist()     # bit for bit
-    assert flat.price_energy_EUR_kWh is None and flat.flat_price_EUR_kWh == 0.1
+    assert flat.price_energy_EUR_kWh is None and flat.flat_price_EUR_kWh == price
 
 
 def test_a_price_step_inside_an_interval_is_charged_exactly(sim, ends):
