@@ -34,6 +34,7 @@ Choices left open by the task, made here:
 """
 from __future__ import annotations
 
+import bisect
 import hashlib
 import math
 import warnings
@@ -82,7 +83,8 @@ class Flat:
         return np.full(np.shape(t_d), float(self.price_EUR_kWh)) if np.ndim(t_d) else float(self.price_EUR_kWh)
 
     def pieces(self, t0_d: float, t1_d: float):
-        return np.array([t0_d, t1_d]), np.array([float(self.price_EUR_kWh)])
+        """Edges [d] of [t0_d, t1_d] cut where the price changes, and the price [EUR/kWh] of each piece."""
+        return [t0_d, t1_d], [float(self.price_EUR_kWh)]
 
     def check_span(self, t0_d: float, t1_d: float) -> None:
         pass
@@ -154,6 +156,8 @@ class TimeOfUse:
         object.__setattr__(self, "_edges_h", np.array(edges))
         object.__setattr__(self, "_span_bands", tuple(band for _, _, band in spans))
         object.__setattr__(self, "_prices", np.array([band.price_EUR_kWh for band in self._span_bands], float))
+        object.__setattr__(self, "_edges_list", [float(e) for e in edges])
+        object.__setattr__(self, "_prices_list", self._prices.tolist())
 
     def band_at(self, t_d: float) -> Band:
         """The band in effect at time t_d [d]."""
@@ -168,10 +172,15 @@ class TimeOfUse:
         p = self._prices[i]
         return float(p) if np.ndim(t_d) == 0 else p
 
+    def _price1(self, t_d: float) -> float:
+        h = (t_d % 1.0) * HOURS_PER_DAY
+        return self._prices_list[min(bisect.bisect_right(self._edges_list, h) - 1, len(self._prices_list) - 1)]
+
     def pieces(self, t0_d: float, t1_d: float):
+        """Edges [d] of [t0_d, t1_d] cut where the price changes, and the price [EUR/kWh] of each piece."""
         day0, day1 = math.floor(t0_d), math.floor(t1_d)
-        changes = [d + h / HOURS_PER_DAY for d in range(day0, day1 + 2) for h in self._edges_h[:-1]]
-        return _cut(t0_d, t1_d, changes, self.price_at)
+        changes = [d + h / HOURS_PER_DAY for d in range(day0, day1 + 2) for h in self._edges_list[:-1]]
+        return _cut(t0_d, t1_d, changes, self._price1)
 
     def check_span(self, t0_d: float, t1_d: float) -> None:
         pass
@@ -181,12 +190,11 @@ class TimeOfUse:
         return f"time-of-use tariff ({parts} EUR/kWh)"
 
 
-def _cut(t0_d: float, t1_d: float, changes, price_at):
+def _cut(t0_d: float, t1_d: float, changes, price1):
     """Edges of [t0_d, t1_d] cut at the change times inside it (ends snapped, ``SNAP_D``) and the price
-    of each piece (at its middle)."""
-    inner = sorted(c for c in changes if t0_d + SNAP_D < c < t1_d - SNAP_D)
-    edges = np.array([t0_d, *inner, t1_d], float)
-    return edges, np.asarray(price_at(0.5 * (edges[:-1] + edges[1:])), float).reshape(-1)
+    of each piece (``price1`` at its middle), as lists."""
+    edges = [t0_d, *sorted(c for c in changes if t0_d + SNAP_D < c < t1_d - SNAP_D), t1_d]
+    return edges, [price1(0.5 * (a + b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 @dataclass(frozen=True)
@@ -198,6 +206,13 @@ class PriceTable:
     dt_d: float
     prices_EUR_kWh: np.ndarray
     source: str
+
+    def __post_init__(self):
+        object.__setattr__(self, "prices_list", self.prices_EUR_kWh.tolist())  # for scalar look-ups
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.prices_list)
 
     @property
     def end_d(self) -> float:
@@ -329,7 +344,7 @@ class PriceSeries:
         t = np.asarray(t_d, float) - tab.t0_d
         if self.beyond_end == "wrap":
             t = np.mod(t, float(tab.whole_days))
-        i = np.floor(t / tab.dt_d + SNAP_D / tab.dt_d).astype(int)
+        i = np.floor((t + SNAP_D) / tab.dt_d).astype(int)
         bad = (i < 0) | (i >= tab.prices_EUR_kWh.size)
         if np.any(bad):
             first = float(np.asarray(t_d, float).reshape(-1)[np.flatnonzero(np.ravel(bad))[0]])
@@ -342,12 +357,23 @@ class PriceSeries:
         p = self.table().prices_EUR_kWh[self._index(t_d)]
         return float(p) if np.ndim(t_d) == 0 else p
 
+    def _price1(self, t_d: float) -> float:
+        tab = self.table()
+        t = t_d - tab.t0_d
+        if self.beyond_end == "wrap":
+            t %= tab.whole_days
+        i = math.floor((t + SNAP_D) / tab.dt_d)
+        if not 0 <= i < tab.n_rows:
+            self._index(t_d)  # raises, naming the series and the time
+        return tab.prices_list[i]
+
     def pieces(self, t0_d: float, t1_d: float):
+        """Edges [d] of [t0_d, t1_d] cut where the price changes, and the price [EUR/kWh] of each piece."""
         tab = self.table()
         j0 = math.floor((t0_d - tab.t0_d) / tab.dt_d)
         j1 = math.ceil((t1_d - tab.t0_d) / tab.dt_d)
         changes = [tab.t0_d + j * tab.dt_d for j in range(j0, j1 + 1)]
-        return _cut(t0_d, t1_d, changes, self.price_at)
+        return _cut(t0_d, t1_d, changes, self._price1)
 
     def check_span(self, t0_d: float, t1_d: float) -> None:
         """Refuse (ValueError) a run over [t0_d, t1_d] [d] that the series does not cover under 'refuse';
@@ -385,18 +411,21 @@ def step_weights(tariff, t0_d: float, dt_d: float) -> tuple[float, float]:
     is (w0 E0 + w1 E1) dt, the exact integral of the tariff's price times the power linear from E0 to E1
     over [t0_d, t0_d + dt_d] (see the module docstring)."""
     edges, prices = tariff.pieces(t0_d, t0_d + dt_d)
-    s = (edges - t0_d) / dt_d
-    s[0], s[-1] = 0.0, 1.0
-    half_sq = 0.5 * (s[1:] ** 2 - s[:-1] ** 2)
-    w1 = float(np.sum(prices * half_sq))
-    w0 = float(np.sum(prices * (np.diff(s) - half_sq)))
+    if len(prices) == 1:  # one price over the step: the trapezoid
+        return 0.5 * prices[0], 0.5 * prices[0]
+    s = [0.0, *((e - t0_d) / dt_d for e in edges[1:-1]), 1.0]
+    w0 = w1 = 0.0
+    for a, b, p in zip(s[:-1], s[1:], prices, strict=True):
+        half_sq = 0.5 * (b * b - a * a)
+        w0 += p * ((b - a) - half_sq)
+        w1 += p * half_sq
     return w0, w1
 
 
 def mean_price(tariff, t0_d: float, t1_d: float) -> float:
     """Time-mean price [EUR/kWh] of the tariff over [t0_d, t1_d] [d]."""
     edges, prices = tariff.pieces(t0_d, t1_d)
-    return float(np.sum(prices * np.diff(edges)) / (t1_d - t0_d))
+    return float(np.dot(prices, np.diff(edges)) / (t1_d - t0_d))
 
 
 __all__ = ["Band", "Flat", "PriceFileError", "PriceSeries", "PriceTable", "PRICES_DIR", "SHIPPED_PRICE_FILES",
