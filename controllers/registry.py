@@ -1,6 +1,8 @@
 """Controllers by name: ``make("itpi", instruction_time_d=90)``, ``make("operator")``,
 ``make("nmpc", forecast="perfect")``, ``make("fixed", do_setpoint_g_m3=1.2)``.
 
+``make("price_rule", share=0.25)`` reads the run's tariff from the context's cost.
+
 A ``ControllerSpec`` is the data that names a controller (registry name or import path, and its
 settings); studies store it in their settings, so it is part of every stored run's key. A user's own
 controller joins any study by import path, ``make("mypkg.mine:MyController", gain=2)``: the object at
@@ -27,6 +29,7 @@ from typing import Any
 
 from plant.builtin_influent import builtin_influent
 from plant.control import Controller, FixedOperation
+from plant.cost import CostParameters
 from plant.model import build_plant_model
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP
@@ -35,6 +38,7 @@ from .estimator import ExtendedKalmanFilter
 from .itpi import ITPIAgent, ITPISettings
 from .nmpc import EconomicNMPC, NMPCSettings, make_forecast
 from .operator import Operator, OperatorSettings
+from .price_rule import PriceRule, PriceRuleSettings
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,10 @@ def _fixed(settings: FixedSettings, context: ControllerContext):
 
 def _operator(settings: OperatorSettings, context: ControllerContext):
     return Operator(settings)
+
+
+def _price_rule(settings: PriceRuleSettings, context: ControllerContext):
+    return PriceRule(settings, (context.cost or CostParameters()).energy_tariff)
 
 
 def _itpi(settings: ITPISettings, context: ControllerContext):
@@ -127,6 +135,8 @@ def register(name: str, factory: Callable, settings_cls: type, doc: str = "", ve
 
 register("fixed", _fixed, FixedSettings, "a constant DO set-point in tank 5, or the open loop")
 register("operator", _operator, OperatorSettings, "the rule-based operator: DO set-point from the weather")
+register("price_rule", _price_rule, PriceRuleSettings,
+         "the price rule: DO set-point lowered in each day's dearest hours of the tariff, raised in its cheapest")
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
 register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
          version=4)  # 2: moves counted from the set-point applied after a fallback; set-points clipped to bounds;

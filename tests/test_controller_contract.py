@@ -12,7 +12,7 @@ from plant.simulate import simulate
 from plant.system import Operation
 
 N_STEPS = 8  # two hours: enough decisions to see a learning or exploring controller act
-SETTINGS = {"fixed": {}, "operator": {}, "itpi": {"instruction_time_d": 0.0, "epsilon": 0.5},
+SETTINGS = {"fixed": {}, "operator": {}, "price_rule": {}, "itpi": {"instruction_time_d": 0.0, "epsilon": 0.5},
             "nmpc": {"forecast": "diurnal", "horizon_d": 0.25}}
 
 
