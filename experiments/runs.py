@@ -143,11 +143,11 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     on one thread (``one_blas_thread``), in a worker or in this process alike."""
     one_blas_thread()
     started, cpu_started = time.perf_counter(), time.process_time()
-    sim = rs.plant.simulator()
     influent = rs.scenario.influent()
     n = rs.n_steps(influent)
     t0 = float(influent.t_d[0])
     rs.cost.energy_tariff.check_span(t0, t0 + n * influent.dt_d)  # a price series too short: before any work
+    sim = rs.plant.simulator()
     x0 = start_state(rs, sim, influent, store)
     ctrl = controller_for(rs, sim, influent, store)
     snapshots, when = {}, {int(round(d * STEPS_PER_DAY)): d for d in rs.snapshot_days}

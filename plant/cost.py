@@ -128,6 +128,12 @@ class CostParameters:
         """What the fines are divided by in this form, -."""
         return 10.0 if self.form == "authors_fines_div10" else 1.0
 
+    def energy_price_text(self) -> str:
+        """How energy is charged, for reports: 'at 0.1 EUR/kWh' (no tariff) or 'under the <tariff>'."""
+        if self.tariff is None:
+            return f"at {self.price_energy_EUR_kWh:g} EUR/kWh"
+        return f"under the {self.tariff.describe()}"
+
     def describe(self) -> str:
         """One line naming the form and what sets it apart, for reports."""
         energy = (f"energy {self.price_energy_EUR_kWh:g} EUR/kWh" if self.tariff is None

@@ -26,8 +26,10 @@ Choices left open by the task, made here:
   errors naming the file and line (``PriceFileError``). Negative prices are valid (wholesale markets
   have them);
 - a run beyond the end of a price series is refused by default (``beyond_end="refuse"``); with
-  ``beyond_end="wrap"`` the series is repeated by whole days (the whole days it covers), and
-  ``check_span`` says so in one warning line;
+  ``beyond_end="wrap"`` the series repeats with a period of the D whole days it covers, its own
+  prices used wherever it has them: a time t past the end takes the price of t - m D for the smallest
+  m that lands inside the series (for the 2023 series D = 364 d, 52 weeks, so weekdays stay aligned),
+  and ``check_span`` says so in one warning line;
 - a ``PriceSeries`` enters a store key by the SHA-256 of its file's contents (``data_hash``), not by its
   location; the file is read and checked when the settings are made, before any run starts. The shipped
   file's SHA-256 is recorded (``SHIPPED_PRICE_FILES``); reading it with another content warns naming it.
@@ -331,7 +333,10 @@ class PriceSeries:
             raise PriceFileError(f"{path}: the file's content (SHA-256 {digest[:16]}...) is not the one these "
                                  f"settings were made with ({self.data_hash}...)")
         object.__setattr__(self, "data_hash", digest[:16])
-        self.table()  # read and check the file now, before any run
+        tab = self.table()  # read and check the file now, before any run
+        if self.beyond_end == "wrap" and tab.whole_days < 1:
+            raise ValueError(f"PriceSeries: {path} covers {tab.end_d - tab.t0_d:g} d, less than the whole day that "
+                             "beyond_end='wrap' repeats")
 
     def table(self) -> PriceTable:
         key = (self.path, self.unit, self.data_hash)
@@ -342,8 +347,9 @@ class PriceSeries:
     def _index(self, t_d):
         tab = self.table()
         t = np.asarray(t_d, float) - tab.t0_d
-        if self.beyond_end == "wrap":
-            t = np.mod(t, float(tab.whole_days))
+        if self.beyond_end == "wrap":  # past the end: back by as many whole-day periods as it takes
+            past = t + SNAP_D - (tab.end_d - tab.t0_d)
+            t = t - np.where(past >= 0, np.floor(past / tab.whole_days) + 1, 0) * tab.whole_days
         i = np.floor((t + SNAP_D) / tab.dt_d).astype(int)
         bad = (i < 0) | (i >= tab.prices_EUR_kWh.size)
         if np.any(bad):
@@ -361,7 +367,9 @@ class PriceSeries:
         tab = self.table()
         t = t_d - tab.t0_d
         if self.beyond_end == "wrap":
-            t %= tab.whole_days
+            past = t + SNAP_D - (tab.end_d - tab.t0_d)
+            if past >= 0:
+                t -= (math.floor(past / tab.whole_days) + 1) * tab.whole_days
         i = math.floor((t + SNAP_D) / tab.dt_d)
         if not 0 <= i < tab.n_rows:
             self._index(t_d)  # raises, naming the series and the time

@@ -220,6 +220,12 @@ def test_a_price_file_with_bom_and_crlf_is_read_on_its_grid_and_a_run_past_its_e
     with pytest.warns(RuntimeWarning, match=r"day.csv ends at t = 1 d; the run to t = 2 d repeats it every 1 whole"):
         wrapped.check_span(0.0, 2.0)
     assert wrapped.price_at(1 + 5.5 / 24) == 0.06
+    # a day and a half: its own prices up to its end, then back by whole days (hours 0-35 cost 10-360 EUR/MWh)
+    longer = PriceSeries(str(_write(tmp_path / "36h.csv", _hourly_rows(days=1.5))), beyond_end="wrap")
+    assert longer.price_at(np.array([1.2, 1.6, 2.7, 1.5])).tolist() == pytest.approx([0.29, 0.15, 0.17, 0.13])
+    assert [longer.price_at(t) for t in (1.2, 1.6, 2.7)] == pytest.approx([0.29, 0.15, 0.17])
+    with pytest.raises(ValueError, match="less than the whole day that beyond_end='wrap' repeats"):
+        PriceSeries(str(_write(tmp_path / "half.csv", _hourly_rows(days=0.5))), beyond_end="wrap")
     with pytest.raises(ValueError, match="beyond_end must be one of"):
         PriceSeries(str(path), beyond_end="hold")
 
@@ -279,3 +285,29 @@ def test_a_step_summary_without_t_d_still_runs(sim, closed_loop_ss):
         res = simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), builtin_influent(["dry"]), closed_loop_ss,
                        n_steps=3, step_summary=summary)
     assert len(calls) == 3 and res.steps["dt_d"].tolist() == calls and calls[0] == pytest.approx(DT, rel=1e-12)
+
+
+def test_a_run_past_the_end_of_its_price_series_is_refused_before_any_work(tmp_path, monkeypatch):
+    from controllers.registry import spec
+    from experiments import runs
+    from plant.scenarios import WeatherWeek
+    from plant.system import PlantSetup
+    path = _write(tmp_path / "day.csv", _hourly_rows(days=1))
+    rs = runs.RunSettings(PlantSetup(), WeatherWeek("dry"), spec("fixed"),
+                          CostParameters(tariff=PriceSeries(str(path))), days=2.0)
+    monkeypatch.setattr(PlantSetup, "simulator", lambda self: pytest.fail("a simulator was built"))
+    with pytest.raises(ValueError, match="day.csv has 96 rows, t = 0 to 1 d; the run needs prices up to t = 2 d"):
+        runs.execute(rs)
+
+
+def test_tariffs_survive_pickling_to_a_worker_with_their_key_and_prices(tmp_path):
+    import pickle
+
+    import plant.tariff
+    from experiments.store import settings_key
+    for cost in (CostParameters(tariff=NIGHT_DAY), CostParameters(tariff=day_ahead_2023(beyond_end="wrap"))):
+        back = pickle.loads(pickle.dumps(cost))
+        plant.tariff._TABLES.clear()                                      # a fresh process reads the file again
+        assert back == cost and settings_key(back) == settings_key(cost)
+        t = np.array([0.1, 0.77, 364.95])
+        assert back.energy_tariff.price_at(t).tolist() == cost.energy_tariff.price_at(t).tolist()

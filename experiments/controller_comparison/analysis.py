@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.nmpc import ESTIMATED_SIGNALS
+from plant.cost import mean_price_paid_EUR_kWh
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import WeatherWeek
 
@@ -37,9 +38,17 @@ def decision_times_s(res) -> np.ndarray:
     return np.array([np.nan])
 
 
+def mean_price_paid(res, cost) -> float:
+    """Mean energy price paid [EUR/kWh] of a run (its energy bill over its energy used); a run stored
+    without its energy series (made before they were recorded, always under a flat price) paid that price."""
+    if "energy_kWh" not in res.steps and cost.flat_price_EUR_kWh is not None:
+        return float(cost.flat_price_EUR_kWh)
+    return mean_price_paid_EUR_kWh(res.steps)
+
+
 def summary_rows(settings: ComparisonSettings, results: dict) -> list[dict]:
-    """One row per (scenario, controller): costs per day over the window, the BSM1 criteria over it,
-    mean KLa5 and S_O,5, decision times and fallbacks."""
+    """One row per (scenario, controller): costs per day over the window, the mean energy price paid,
+    the BSM1 criteria over it, mean KLa5 and S_O,5, decision times and fallbacks."""
     rows = []
     for s in settings.scenario_keys:
         for c in settings.controller_keys:
@@ -52,6 +61,7 @@ def summary_rows(settings: ComparisonSettings, results: dict) -> list[dict]:
             rows.append({"scenario": s, "scenario_title": scenario_title(settings.scenario(s)), "controller": c,
                          "label": settings.label(c), "days": days,
                          **{k: float(np.sum(r.steps[step]) / days) for k, step in COST_TERMS},
+                         "mean_price_paid_EUR_kWh": mean_price_paid(r, settings.cost),
                          "OCI": ev["OCI"], "EQI_kgPU_d": ev["EQI_kgPU_d"],
                          "S_NH_violation_percent": ev["violations"]["S_NH"]["percent_of_time"],
                          "N_tot_violation_percent": ev["violations"]["N_tot"]["percent_of_time"],
@@ -186,5 +196,5 @@ def findings(settings: ComparisonSettings, rows: list[dict], pred: dict | None,
     return out
 
 
-__all__ = ["summary_rows", "findings", "estimator_rows", "estimation_errors", "oracle_twin",
+__all__ = ["mean_price_paid", "summary_rows", "findings", "estimator_rows", "estimation_errors", "oracle_twin",
            "scenario_title", "per_step", "decision_times_s", "COST_TERMS"]

@@ -126,10 +126,18 @@ def cost_lines(runs: dict) -> list[str]:
     fines = "; ".join(f"{n}: {f.da:g} EUR/kg below the limit {f.limit:g} g N/m3, a jump of {f.b0:g} EUR per 1000 m3 "
                       f"at it, {f.db:g} EUR/kg above"
                       for n, f in (("S_NH", cost.fine_S_NH), ("N_tot", cost.fine_N_tot)))
-    return [f"Form {cost.form} ({COST_FORMS[cost.form]}): energy (aeration, pumping, mixing) at "
-            f"{cost.price_energy_EUR_kWh:g} EUR/kWh, "
+    return [f"Form {cost.form} ({COST_FORMS[cost.form]}): energy (aeration, pumping, mixing) "
+            f"{cost.energy_price_text()}, "
             f"sludge at {cost.price_sludge_EUR_kg:g} EUR/kg SS; effluent fines {fines}. Each 15-min step is charged "
             "the trapezoid of its start and end cost rates; the table shows means per day over the window."]
+
+
+def price_notes(settings: ComparisonSettings, rows: list[dict]) -> list[str]:
+    """Under a time-varying tariff, a note of the mean energy price each run paid (none under a flat one)."""
+    if settings.cost.flat_price_EUR_kWh is not None:
+        return []
+    return ["Mean energy price paid (energy bill / energy used) [EUR/kWh]: "
+            + "; ".join(f"{r['scenario_title']}, {r['label']}: {r['mean_price_paid_EUR_kWh']:.4f}" for r in rows) + "."]
 
 
 def _nmpc_line(labels: list[str], rs: RunSettings, forecasts: list[str]) -> str:
@@ -361,6 +369,7 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
                               f"{STEPS_PER_DAY} steps); OCI, EQI and violation times as BSM1 over the window.",
                               "Decision time: the NMPC's IPOPT solve, the other controllers' whole decision; "
                               "fallbacks: decisions where the NMPC kept its previous plan.",
+                              *price_notes(settings, rows),
                               f"The same data as {shown(table)}."])
         if est:
             cols, body = estimator_table(est)

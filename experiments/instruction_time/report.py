@@ -115,7 +115,7 @@ def setup_sections(settings: StudySettings, seeds: list, store: Store, command: 
             f"Seeds {', '.join(map(str, seeds))}: the seed sets the weather and the agents' exploration; every "
             "arm of a seed sees the same weather and influent."]),
         (f"Operation cost (the agent's reward), form: {cost.form}", [
-            f"Energy (BSM1 aeration, pumping and mixing energy) at {cost.price_energy_EUR_kWh:g} EUR/kWh, sludge "
+            f"Energy (BSM1 aeration, pumping and mixing energy) {cost.energy_price_text()}, sludge "
             f"at {cost.price_sludge_EUR_kg:g} EUR/kg SS, effluent fines:"] + fines + [
             f"Form {cost.form}: {COST_FORMS[cost.form]}."
             + " Each 15-min step is charged the trapezoid of its start and end cost rates."]),
