@@ -27,7 +27,7 @@ import numpy as np
 
 from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
 from controllers.registry import ControllerContext, make, spec
-from experiments.runs import one_blas_thread
+from experiments.core.runs import one_blas_thread
 from plant.builtin_influent import builtin_influent
 from plant.control import FixedOperation
 from plant.cost import StepCost

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.paths import DATA, FIGURES, shown
-from experiments.report import plt  # matplotlib with the file backend
+from experiments.core.pages import plt  # matplotlib with the file backend
+from experiments.core.paths import DATA, FIGURES, shown
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
 from plant.control import FixedOperation

@@ -44,7 +44,7 @@ MUTATIONS = (
     Mutation("PI transfer function: integral action doubled", "controllers/do_loop.py",
              "control.tf([p.K * p.Ti_d, p.K], [p.Ti_d, 0.0])", "control.tf([p.K * p.Ti_d, 2 * p.K], [p.Ti_d, 0.0])",
              ("tests/test_do_loop.py",)),
-    Mutation("diurnal forecast shifted by 12 h", "controllers/nmpc.py",
+    Mutation("diurnal forecast shifted by 12 h", "controllers/nmpc/forecasts.py",
              "phase = np.mod(np.asarray(times_d, float), 1.0)", "phase = np.mod(np.asarray(times_d, float) + 0.5, 1.0)",
              ("tests/test_nmpc.py",)),
     # others the issue named
@@ -102,12 +102,12 @@ MUTATIONS = (
              'return float(getattr(self, f"{weather}_g_m3"))',
              'return float(getattr(self, f"{ {"rain": "storm", "storm": "rain"}.get(weather, weather)}_g_m3"))',
              ("tests/test_weather_cost_operator.py",)),
-    Mutation("store key ignores the settings", "experiments/store.py",
+    Mutation("store key ignores the settings", "experiments/core/store.py",
              '"settings": to_jsonable(settings)}', '"settings": type(settings).__name__}', ("tests/test_store.py",)),
-    Mutation("store trusts a file of other settings", "experiments/store.py",
+    Mutation("store trusts a file of other settings", "experiments/core/store.py",
              'if res.meta.get("settings") != want or res.meta.get("key") != settings_key(settings):', "if False:",
              ("tests/test_store.py",)),
-    Mutation("NMPC without soft-constraint price", "controllers/nmpc.py",
+    Mutation("NMPC without soft-constraint price", "controllers/nmpc/nlp.py",
              "h * b[i - 1] * s.slack_weight *", "h * b[i - 1] * 0.0 *", ("tests/test_nmpc.py",)),
     # sensors and the estimator
     Mutation("EKF re-initialisation keeps the old covariance", "controllers/estimator.py",
@@ -115,16 +115,26 @@ MUTATIONS = (
     Mutation("estimation error against the truth one step late", "experiments/controller_comparison/analysis.py",
              "        err = est[ok] - true[ok]\n", "        err = est[ok] - np.roll(true, 1)[ok]\n",
              ("tests/test_comparison_and_sweep.py",)),
-    Mutation("the authors' NH4 sensor as class A", "experiments/instruction_time/presets.py",
+    Mutation("the authors' NH4 sensor as class A", "experiments/core/presets.py",
              'Sensor("tank5.S_NH", "B0", 0.0, 20.0),           # the agent', 'Sensor("tank5.S_NH", "A", 0.0, 20.0),  #',
              ("tests/test_instruction_time.py",)),
     # the speed-ups of issue 13: same numbers, and one BLAS thread in every run
     Mutation("the buffered sensor read hands out its buffer", "plant/system.py",
              "        evaluate()\n        return y_out.copy()", "        evaluate()\n        return y_out",
              ("tests/test_sensors.py",)),
-    Mutation("a run keeps the BLAS threads it finds", "experiments/runs.py",
+    Mutation("a run keeps the BLAS threads it finds", "experiments/core/runs.py",
              "    one_blas_thread()\n    started, cpu_started", "    started, cpu_started",
              ("tests/test_parallel.py",)),
+    # a controller cannot change the plant, and what it returns is checked (issue 23)
+    Mutation("the observation hands out the run's influent", "plant/control.py",
+             '        object.__setattr__(self, "influent", read_only_copy(self.influent, "influent"))\n', "",
+             ("tests/test_isolation.py",)),
+    Mutation("an operation outside the actuator limits passes", "plant/control.py",
+             "    bad = limits.violations(operation) if limits is not None else []", "    bad = []",
+             ("tests/test_isolation.py",)),
+    Mutation("a failing run stops the others", "experiments/core/parallel.py",
+             "                if isinstance(exc, RunFailed):  # that run's failure only: the others go on",
+             "                if False:", ("tests/test_parallel.py",)),
 )
 
 

@@ -28,8 +28,8 @@ from experiments.controller_comparison.__main__ import build_settings, main, par
 from experiments.controller_comparison.analysis import estimator_rows, oracle_twin, summary_rows
 from experiments.controller_comparison.run import check_path, load_prediction_check
 from experiments.controller_comparison.settings import STORE, default_out, scenario_windows, week
-from experiments.paths import REPORTS
-from experiments.store import Store
+from experiments.core.paths import REPORTS
+from experiments.core.store import Store
 from plant.control import Observation
 from plant.cost import COST_FORMS, CostParameters, Fine, fine_rate
 from plant.influent import STEPS_PER_DAY

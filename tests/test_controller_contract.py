@@ -116,7 +116,7 @@ class Bang:
 
 
 def test_a_user_controller_joins_by_import_path_and_its_code_is_in_the_key(tmp_path, monkeypatch, sim, day, start):
-    from experiments.store import settings_key
+    from experiments.core.store import settings_key
     mod = tmp_path / "my_ctrl.py"
     mod.write_text(USER_CONTROLLER)
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -137,7 +137,7 @@ def test_a_user_controller_joins_by_import_path_and_its_code_is_in_the_key(tmp_p
 
 
 def test_a_registered_controllers_code_version_is_in_its_key():
-    from experiments.store import settings_key
+    from experiments.core.store import settings_key
     registry.register("probe", registry._fixed, registry.FixedSettings, "test", version=1)
     try:
         v1 = settings_key(spec("probe"))

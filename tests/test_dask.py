@@ -10,12 +10,12 @@ import pytest
 
 from controllers.registry import spec
 from experiments import parallel
+from experiments.core.cli import add_store_options, executor_from_args
+from experiments.core.parallel import DaskExecutor, run_all
+from experiments.core.runs import RunSettings, SteadyStart
+from experiments.core.store import Store
+from experiments.core.study import StudySettings, arm_specs
 from experiments.instruction_time.run import run as run_study
-from experiments.instruction_time.settings import StudySettings, arm_specs
-from experiments.parallel import DaskExecutor, run_all
-from experiments.runs import RunSettings, SteadyStart
-from experiments.store import Store
-from experiments.study_cli import add_store_options, executor_from_args
 from plant.scenarios import RandomWeather
 from plant.system import PlantSetup
 

@@ -24,11 +24,11 @@ from controllers.do_loop import (
     step_metrics,
 )
 from experiments import do_loop_analysis as dla
+from experiments.core.store import settings_key
 from experiments.do_loop_analysis import AntiWindupCase, DOLoopSettings, analysis, linear_vs_nonlinear_kla_step
 from experiments.do_loop_analysis.report import findings, metrics_rows, setup_lines, table_notes
 from experiments.do_loop_analysis.run import cache_paths, load_cached
 from experiments.do_loop_analysis.settings import add_arguments, settings_from_args
-from experiments.store import settings_key
 from plant.linearize import frozen_steady_state, linearize, operating_points
 from plant.loops import bsm1_do_pi, pi_law
 from plant.model import INPUT_NAMES

@@ -13,11 +13,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from controllers.registry import spec
+from experiments.core.runs import RunSettings, SteadyStart, execute
+from experiments.core.study import StudySettings, arm_specs
 from experiments.gym import ENV_ID
 from experiments.gym.adapters import ControllerPolicy, PolicyController, run_episode
 from experiments.gym.env import BSM1Env
-from experiments.instruction_time.settings import StudySettings, arm_specs
-from experiments.runs import RunSettings, SteadyStart, execute
 from plant.control import FixedOperation
 from plant.sensors import measurable_signals
 from plant.system import DEFAULT_CLOSED_LOOP

@@ -47,3 +47,61 @@ def test_jit_builds_leave_no_file_in_the_current_folder(tmp_path, monkeypatch):
     assert os.getcwd() == str(tmp_path)
     assert list(tmp_path.iterdir()) == []
     assert sim.jit_used or shutil.which("gcc") is None
+
+
+FLOOR = "core"  # experiments/core: the runner, store, executor, CLI frame, PDF pages, paths, presets
+
+
+def _studies() -> dict:
+    """{study name: its files}: every package and module of experiments/ but the floor."""
+    out = {}
+    for p in sorted((ROOT / "experiments").iterdir()):
+        if p.name.startswith(("_", ".")) or p.name in (FLOOR, "data"):
+            continue
+        if p.is_dir() and (p / "__init__.py").exists():
+            out[p.name] = sorted(p.rglob("*.py"))
+        elif p.suffix == ".py":
+            out[p.stem] = [p]
+    return out
+
+
+def _experiments_modules_imported(path: Path) -> set:
+    """The experiments.<name> that ``path`` imports (absolute or relative), by their first part."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    rel = path.relative_to(ROOT / "experiments").parts
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name.split(".")[1] for a in node.names if a.name.startswith("experiments.")}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0 and node.module and node.module.startswith("experiments."):
+                found.add(node.module.split(".")[1])
+            elif node.level == 0 and node.module == "experiments":
+                found |= {a.name for a in node.names}
+            elif node.level > 0:
+                base = list(rel[:-1])[:len(rel) - node.level]  # the package the dots reach
+                parts = base + (node.module.split(".") if node.module else [])
+                if parts:
+                    found.add(parts[0])
+                else:  # 'from .. import x' at the top of experiments/
+                    found |= {a.name for a in node.names}
+    return found
+
+
+def test_no_study_imports_another_only_the_floor_under_them():
+    studies = _studies()
+    assert {"instruction_time", "itpi_ablation", "controller_comparison", "gym", "setpoint_sweep"} <= set(studies)
+    bad = {}
+    for name, files in studies.items():
+        for f in files:
+            others = sorted(_experiments_modules_imported(f) & (set(studies) - {name}))
+            if others:
+                bad[str(f.relative_to(ROOT))] = others
+    assert bad == {}
+
+
+def test_the_floor_imports_no_study():
+    studies = set(_studies())
+    bad = {str(f.relative_to(ROOT)): sorted(_experiments_modules_imported(f) & studies)
+           for f in (ROOT / "experiments" / FLOOR).rglob("*.py")}
+    assert {k: v for k, v in bad.items() if v} == {}

@@ -10,9 +10,9 @@ import time
 import pytest
 
 from controllers.registry import spec
-from experiments.parallel import Progress, RunsFailed, available_cores, check_workers, run_all
-from experiments.runs import RunSettings, SteadyStart
-from experiments.store import Store
+from experiments.core.parallel import Progress, RunsFailed, available_cores, check_workers, run_all
+from experiments.core.runs import RunSettings, SteadyStart
+from experiments.core.store import Store
 from plant.scenarios import RandomWeather
 from plant.system import PlantSetup
 
@@ -102,8 +102,8 @@ def test_ctrl_c_stops_a_study_within_seconds_and_keeps_finished_runs(tmp_path):
         signal.signal(signal.SIGINT, signal.default_int_handler)
         sys.path.insert(0, {str(os.getcwd())!r})
         from tests.test_parallel import _runs
-        from experiments.parallel import run_all
-        from experiments.store import Store
+        from experiments.core.parallel import run_all
+        from experiments.core.store import Store
         store = Store({str(tmp_path / "store")!r})
         run_all(store, _runs(1, 1), workers=1, progress=False)
         print("first stored", flush=True)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from controllers.registry import spec
-from experiments.runs import RunSettings, SteadyStart
-from experiments.store import Store, StoreError, settings_key
+from experiments.core.runs import RunSettings, SteadyStart
+from experiments.core.store import Store, StoreError, settings_key
 from plant.cost import CostParameters
 from plant.loops import LocalLoops
 from plant.parameters import ASM1Parameters, PlantParameters
@@ -70,7 +70,7 @@ def test_the_label_is_not_part_of_the_key_but_the_model_version_is(tmp_path, mon
     store.save(R(BASE, label="first"), _fake_result(5.0))
     assert store.load(R(BASE, label="second")).steps["cost_EUR"][0] == 5.0   # found under its first name
     key = settings_key(BASE)
-    monkeypatch.setattr("experiments.store.MODEL_VERSION", "another")
+    monkeypatch.setattr("experiments.core.store.MODEL_VERSION", "another")
     assert settings_key(BASE) != key
 
 

@@ -143,7 +143,7 @@ def test_cost_terms_under_a_varying_tariff_need_a_price():
 
 
 def test_the_default_cost_keeps_its_store_key_and_a_tariff_changes_it(tmp_path):
-    from experiments.store import canonical_json, settings_key
+    from experiments.core.store import canonical_json, settings_key
     assert set(json.loads(canonical_json(CostParameters()))) == {
         "__type__", "price_energy_EUR_kWh", "price_sludge_EUR_kg", "fine_S_NH", "fine_N_tot", "form"}
     keys = {settings_key(c) for c in (CostParameters(), CostParameters(tariff=Flat(0.1)),
@@ -304,7 +304,7 @@ def test_tariffs_survive_pickling_to_a_worker_with_their_key_and_prices(tmp_path
     import pickle
 
     import plant.tariff
-    from experiments.store import settings_key
+    from experiments.core.store import settings_key
     for cost in (CostParameters(tariff=NIGHT_DAY), CostParameters(tariff=day_ahead_2023(beyond_end="wrap"))):
         back = pickle.loads(pickle.dumps(cost))
         plant.tariff._TABLES.clear()                                      # a fresh process reads the file again

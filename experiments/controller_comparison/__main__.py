@@ -17,9 +17,7 @@ from controllers.registry import ControllerContext, parse_settings, spec
 from plant.cost import CostParameters
 from plant.scenarios import OFFICIAL_FILES
 
-from ..parallel import check_workers
-from ..store import Store, StoreError
-from ..study_cli import (
+from ..core.cli import (
     add_store_options,
     check_writable,
     choice,
@@ -28,6 +26,8 @@ from ..study_cli import (
     replaced,
     run_then_report,
 )
+from ..core.parallel import check_workers
+from ..core.store import Store, StoreError
 from .report import plot
 from .run import MissingRunError, run
 from .settings import (

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..report import plt
+from ..core.pages import plt
 from .analysis import per_step
 from .settings import ComparisonSettings
 

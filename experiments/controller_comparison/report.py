@@ -18,11 +18,11 @@ from plant.influent import STEPS_PER_DAY
 from plant.parameters import PlantParameters
 from plant.system import DEFAULT_CLOSED_LOOP
 
-from .. import setpoint_sweep
-from ..paths import shown
-from ..report import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
-from ..runs import FromRun, RunSettings
-from ..store import MODEL_VERSION, Store, canonical_json
+from ..core import sweep as setpoint_sweep
+from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
+from ..core.paths import shown
+from ..core.runs import FromRun, RunSettings
+from ..core.store import MODEL_VERSION, Store, canonical_json
 from .analysis import estimator_rows, findings, scenario_title, summary_rows
 from .figures import figure_cost_eqi, figure_setpoints
 from .run import MissingRunError, check_settings, load_prediction_check, load_results, make_command

@@ -19,10 +19,10 @@ from plant.influent import STEPS_PER_DAY
 from plant.simulate import simulate, stream_samples
 from plant.system import PlantSetup
 
-from ..parallel import run_all
-from ..paths import shown
-from ..runs import RunSettings, execute
-from ..store import Store, canonical_json, settings_key
+from ..core.parallel import run_all
+from ..core.paths import shown
+from ..core.runs import RunSettings, execute
+from ..core.store import Store, canonical_json, settings_key
 from .settings import ComparisonSettings, PredictionCheck
 
 NMPC_STEP_WEIGHT = 500.0

@@ -14,7 +14,7 @@ local PI loops act on their sensors, the operator sees the weather label, the IT
 read the sensors; only the oracle NMPCs read the true state. The noise seed is the run's seed, so
 every controller of a window meets the same noise sequence.
 
-Every run is a ``RunSettings`` (``experiments.runs``), stored under the hash of all of it:
+Every run is a ``RunSettings`` (``experiments.core.runs``), stored under the hash of all of it:
 - the start of each evaluated window is a ``FromRun`` of one pre-run per scenario (the BSM1 default
   control, DO 2 g/m3, from a steady start until day 7 of a week; the operator until day 400 of the
   random weather from the steady state at DO 1.2 g/m3), made once and shared by every controller;
@@ -34,13 +34,15 @@ from controllers.registry import ControllerSpec, spec
 from plant.cost import CostParameters
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import RandomWeather, WeatherWeek, Window
-from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
+from plant.sensors import BSM1
 from plant.system import PlantSetup
 
-from ..paths import DATA
-from ..runs import DEFAULT_TRACES, FromRun, RunSettings, SteadyStart
-from ..setpoint_sweep import SweepSettings, sweep_settings
-from ..study_cli import default_out as study_default_out
+from ..core.cli import default_out as study_default_out
+from ..core.paths import DATA
+from ..core.presets import COMPARISON_SENSOR_SETS
+from ..core.presets import SENSOR_SETS as ALL_SENSOR_SETS
+from ..core.runs import DEFAULT_TRACES, FromRun, RunSettings, SteadyStart
+from ..core.sweep import SweepSettings, sweep_settings
 
 WEEKS = ("dry", "rain", "storm")
 RANDOM = "random"
@@ -54,10 +56,8 @@ CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + NMPC_EKF_KEYS
 DEFAULT_CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + ("nmpc_perfect_ekf",)
 """The main job's controllers: every oracle NMPC, and the perfect-forecast one again with the estimator,
 so that the estimator's effect is the difference of two runs that differ in nothing else."""
-SENSOR_SETS = {"bsm1": BSM1, "bsm1_noise_free": BSM1_NOISE_FREE, "ideal": IDEAL}
-"""``--sensors``: the plant's instrumentation by name (``plant.sensors``). bsm1 (the default): the BSM1
-sensors, KLa5 actuator and noise; bsm1_noise_free: their dynamics without noise; ideal: every
-controller reads true values (the BSM1 ideal case)."""
+SENSOR_SETS = {name: ALL_SENSOR_SETS[name] for name in COMPARISON_SENSOR_SETS}
+"""``--sensors``: the comparison's sets of ``experiments.core.presets.SENSOR_SETS`` (bsm1 the default)."""
 DEFAULT_PLANT = PlantSetup(instrumentation=BSM1)
 TRACES = DEFAULT_TRACES + tuple(n for n in ESTIMATED_SIGNALS if n not in DEFAULT_TRACES)
 """The series every evaluated run keeps: the defaults and the true values of the states an estimating

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 
 from controllers.do_loop import FOPDT, loop_response
-from experiments.report import plt  # the project's matplotlib, already set to the file backend
+from experiments.core.pages import plt  # the project's matplotlib, already set to the file backend
 
 from .analysis import minutes, sequence_segments
 from .settings import DOLoopSettings

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.report import PdfPages, add_figure_pages, git_commit, table_page, text_page
+from experiments.core.pages import PdfPages, add_figure_pages, git_commit, table_page, text_page
 from plant.parameters import PlantParameters
 from plant.system import SolverSettings
 

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.paths import shown
-from experiments.report import save_figure
-from experiments.store import Store, settings_key, to_jsonable
+from experiments.core.pages import save_figure
+from experiments.core.paths import shown
+from experiments.core.store import Store, settings_key, to_jsonable
 from plant.files import atomic_write, atomic_write_text
 
 from . import analysis

@@ -1,7 +1,7 @@
 """Everything that changes a number of the DO-loop analysis, in one frozen dataclass.
 
 ``DOLoopSettings`` is what the command line builds and what every step downstream reads; its
-``settings_key`` (``experiments.store``) names the cached results, so that changing any setting
+``settings_key`` (``experiments.core.store``) names the cached results, so that changing any setting
 recomputes them and changing it back finds them again.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.do_loop import MINUTE_D, LagChain
-from experiments.paths import DATA, REPORTS
+from experiments.core.paths import DATA, REPORTS
 from plant.loops import PIParameters, bsm1_do_pi
 from plant.system import PlantSetup
 

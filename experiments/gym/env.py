@@ -10,7 +10,7 @@ same numbers to the last digit.
 
 Options (keyword arguments of ``gymnasium.make``; any other name, or an invalid value, raises
 ValueError naming it):
-- ``preset``: a study preset name ('paper', ...; ``experiments.instruction_time.presets``) or a
+- ``preset``: a study preset name ('paper', ...; ``experiments.core.presets``) or a
   ``StudySettings``: plant, weather, influent and cost form (default 'paper');
 - ``days``: episode length [d], whole 15-min steps: the episode is the first ``days`` of the preset's
   run (default: all of it); note that a preset's warm-up (the 'paper' preset: 112 d of constant and
@@ -66,7 +66,7 @@ from plant.sensors import measurable_signals
 from plant.simulate import Stepping
 from plant.system import DEFAULT_CLOSED_LOOP, Operation, map_rows
 
-from ..runs import RunSettings, start_state
+from ..core.runs import RunSettings, start_state
 from . import ENV_ID
 
 STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
@@ -83,15 +83,15 @@ def _bad(option: str, message: str) -> ValueError:
 
 def study_preset(preset):
     """The ``StudySettings`` of a preset name (or a ``StudySettings`` as it is)."""
-    from ..instruction_time.settings import StudySettings
+    from ..core.study import StudySettings
     if isinstance(preset, StudySettings):
         return preset
     if not isinstance(preset, str):
         raise _bad("preset", f"expected a preset name or a StudySettings, got {preset!r}")
     try:
-        from ..instruction_time.presets import preset as find
+        from ..core.presets import preset as find
     except ModuleNotFoundError as exc:
-        if exc.name != "experiments.instruction_time.presets":
+        if exc.name != "experiments.core.presets":
             raise
 
         def find(name):  # the presets module is not there yet: the paper's settings only

@@ -10,10 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from controllers.itpi import features_many
-from plant.cost import cost_shares
 from plant.influent import STEPS_PER_DAY
 
-from .settings import PAPER_ARMS
+from ..core.study import PAPER_ARMS, instruction_days_of, label_of, shares_of
 
 YEAR_D = 365
 
@@ -35,21 +34,6 @@ def windows_d(days: int) -> tuple:
     else:
         names = ("first half", "around the middle", "near the end")
     return ((0, round(h), names[0]), (round(h - w), round(h + w), names[1]), (round(days - 2 * w), days, names[2]))
-
-
-def instruction_days_of(setting: str) -> float | None:
-    return float(setting[5:-1]) if setting.startswith("itpi_") else None
-
-
-def label_of(setting: str) -> str:
-    if setting == "operator":
-        return "operator"
-    if setting.startswith("fixed_"):
-        return f"fixed DO {setting[6:]}"
-    if setting.startswith("user_"):
-        return setting[5:]
-    d = instruction_days_of(setting)
-    return "no instruction" if d == 0 else f"{d:g} d instruction"
 
 
 def daily(x: np.ndarray) -> np.ndarray:
@@ -103,9 +87,6 @@ def summary_table(study: dict) -> list[dict]:
     return rows
 
 
-def shares_of(d: dict) -> dict:
-    """Shares [-] of energy, sludge and fines in an arm's total cost (all seeds pooled)."""
-    return cost_shares(*(float(d[f"{k}_EUR"].sum()) for k in ("energy", "sludge", "fines")))
 
 
 TABLE_FIELDS = ("total_cost_kEUR", "saving_kEUR", "saving_percent", "saving_year2_kEUR", "energy_kEUR",

@@ -11,36 +11,22 @@ from controllers.operator import OperatorSettings
 from controllers.registry import parse_settings, spec
 from plant.cost import COST_FORMS
 
-from ..paths import DATA
-from ..study_cli import add_store_options, choice, command_line, prepare, replaced, run_then_report
-from ..study_cli import default_out as study_default_out
-from .presets import PRESETS, SENSOR_SETS, preset
+from ..core.cli import (
+    add_store_options,
+    choice,
+    command_line,
+    parse_arms,
+    parse_warmup,
+    prepare,
+    replaced,
+    run_then_report,
+)
+from ..core.cli import default_out as study_default_out
+from ..core.paths import ITPI_STORE as DEFAULT_STORE
+from ..core.presets import ITPI_SENSOR_SETS, PRESETS, SENSOR_SETS, preset
+from ..core.study import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
 from .report import plot
 from .run import MissingRunError, run
-from .settings import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
-
-DEFAULT_STORE = DATA / "instruction_time" / "store"
-
-
-def parse_arms(text: str | None, default: tuple) -> tuple:
-    """The arm names of ``--settings`` (comma-separated; None: ``default``); one naming none is an error."""
-    if text is None:
-        return default
-    arms = tuple(a.strip() for a in text.split(",") if a.strip())
-    if not arms:
-        raise ValueError(f"--settings {text!r} names no arm; give e.g. operator,itpi_0d (default {','.join(default)})")
-    return arms
-
-
-def parse_warmup(text: str | None) -> dict:
-    """``--warmup CONSTANT_DAYS,DRY_DAYS`` as StudySettings fields ({} without it)."""
-    if text is None:
-        return {}
-    try:
-        c, d = (int(x) for x in text.split(","))
-    except ValueError:
-        raise ValueError(f"--warmup must be CONSTANT_DAYS,DRY_DAYS (integers, e.g. 84,28), got {text!r}") from None
-    return dict(warmup_constant_d=c, warmup_dry_d=d)
 
 
 def build_settings(args) -> StudySettings:
@@ -67,7 +53,7 @@ def build_settings(args) -> StudySettings:
         raise ValueError(f"--days {args.days} must be longer than the warm-up ({warmup_d} d); give more days or a "
                          "shorter warm-up with --warmup CONSTANT_DAYS,DRY_DAYS")
     inst = (base.plant.instrumentation if args.sensors is None
-            else choice("--sensors", args.sensors, SENSOR_SETS, "sensor set"))
+            else choice("--sensors", args.sensors, {k: SENSOR_SETS[k] for k in ITPI_SENSOR_SETS}, "sensor set"))
     return dataclasses.replace(base, days=args.days, seeds=args.seeds, **warm,
                                arms=arm_specs(arms, agent, operator, tuple(user)),
                                plant=dataclasses.replace(base.plant, solver=solver, instrumentation=inst), cost=cost)
@@ -102,7 +88,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--operator", nargs="+", metavar="KEY=VALUE", default=[],
                     help="operator set-points, e.g. rain_g_m3=2.0")
     ap.add_argument("--sensors", default=None, metavar="NAME",
-                    help=f"the plant's sensors, one of {', '.join(SENSOR_SETS)} (default: the preset's, authors: the "
+                    help=f"the plant's sensors, one of {', '.join(ITPI_SENSOR_SETS)} (default: the preset's, "
+                         "authors: the "
                          "authors' class-A DO and class-B nitrate/NH4 sensors and the KLa5 actuator, no noise; "
                          "authors_noisy: with the BSM1 noise, about 5 times slower; ideal: true values)")
     ap.add_argument("--solver", nargs="+", metavar="KEY=VALUE", default=[], help="integrator settings, e.g. rtol=1e-6")

@@ -13,14 +13,14 @@ from plant.model import INPUT_NAMES
 from plant.parameters import EvaluationParameters, PlantParameters
 from plant.weather import WeatherSettings
 
-from ..paths import shown
-from ..report import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
-from ..store import Store, settings_key
+from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
+from ..core.paths import shown
+from ..core.presets import paper_departures
+from ..core.store import Store, settings_key
+from ..core.study import StudySettings
 from .analysis import behaviour, findings, instruction_days_of, policy_summary, summary_table, write_table_csv
 from .figures import FIGURES
-from .presets import paper_departures
 from .run import load_study, stored_seeds
-from .settings import StudySettings
 
 _LIMITS = dict(EvaluationParameters().limits_g_m3)  # the limits the BSM1 evaluation of every run used
 

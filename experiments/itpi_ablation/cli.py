@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..instruction_time.cli import DEFAULT_STORE, parse_arms, parse_warmup
-from ..instruction_time.run import MissingRunError
-from ..study_cli import add_store_options, command_line, prepare, run_then_report
-from ..study_cli import default_out as study_default_out
+from ..core.cli import add_store_options, command_line, parse_arms, parse_warmup, prepare, run_then_report
+from ..core.cli import default_out as study_default_out
+from ..core.paths import ITPI_STORE as DEFAULT_STORE
+from ..core.study import MissingRunError
 from .report import plot
 from .run import run, write_timing
 from .settings import ARMS, AblationSettings, Cell, default_cells

@@ -8,9 +8,9 @@ from pathlib import Path
 from controllers.itpi import STATE_LOCATIONS
 from plant.cost import COST_FORMS
 
-from ..paths import shown
-from ..report import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
-from ..store import Store, settings_key
+from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
+from ..core.paths import shown
+from ..core.store import Store, settings_key
 from .analysis import saving_rows, share_rows, verdict
 from .figures import figure_savings, figure_shares
 from .run import compute_time_s, load_cells

@@ -5,9 +5,9 @@ import json
 import time
 from pathlib import Path
 
-from ..instruction_time.run import MissingRunError, load_study, stored_seeds
-from ..parallel import run_all
-from ..store import Store
+from ..core.parallel import run_all
+from ..core.store import Store
+from ..core.study import MissingRunError, load_study, stored_seeds
 from .settings import AblationSettings
 
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from controllers.itpi import STATE_LOCATIONS
 from plant.cost import COST_FORMS, CostParameters
 
-from ..instruction_time.presets import preset
-from ..instruction_time.settings import StudySettings, arm_specs
+from ..core.presets import preset
+from ..core.study import StudySettings, arm_specs
 
 WEATHERS = {"daily": "daily", "blocks": "paper"}
 """Weather name -> the preset whose weather (influent, blocks, warm-up) it takes."""

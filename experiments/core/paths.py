@@ -3,12 +3,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 """The repository root."""
 REPORTS = ROOT / "reports"
 """PDF reports; their figures and data go below it by default."""
 DATA = REPORTS / "data"
 FIGURES = REPORTS / "figures"
+ITPI_STORE = DATA / "instruction_time" / "store"
+"""The store of the ITPI family of runs: the instruction-time study's, shared by its ablation (their
+common runs, such as the operator's, are made once)."""
 
 
 def shown(path) -> str:
@@ -17,4 +20,4 @@ def shown(path) -> str:
     return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
-__all__ = ["ROOT", "REPORTS", "DATA", "FIGURES", "shown"]
+__all__ = ["ROOT", "REPORTS", "DATA", "FIGURES", "ITPI_STORE", "shown"]

@@ -1,5 +1,6 @@
-"""The settings of the ITPI study, as one frozen dataclass that the CLI builds and everything
-downstream reads.
+"""The ITPI study's family of settings, shared by the studies built on it (the instruction-time study,
+the ablation, the Gymnasium environment): one frozen dataclass of the environment and its arms, and
+the reading of its runs back from the store (``load_study``).
 
 A study has *arms* (the paper calls them settings): ``itpi_<d>d`` (the agent with d days of
 instruction), ``operator``, and beyond the paper ``fixed_<set-point>`` (a constant DO set-point in
@@ -11,16 +12,20 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import numpy as np
+
 from controllers.itpi import ITPISettings
 from controllers.operator import OperatorSettings
 from controllers.registry import ControllerSpec, spec
-from plant.cost import COST_FORMS, CostParameters
+from plant.builtin_influent import WEATHER_TYPES
+from plant.cost import COST_FORMS, CostParameters, cost_shares
 from plant.influent import OFFICIAL_DATA_DIR
 from plant.scenarios import RandomWeather
 from plant.system import PlantSetup
 from plant.weather import WeatherSettings
 
-from ..runs import DEFAULT_TRACES, RunSettings, SteadyStart
+from .runs import DEFAULT_TRACES, RunSettings, SteadyStart
+from .store import Store
 
 INSTRUCTION_DAYS = (0, 30, 90, 180, 270, 365)
 PAPER_ARMS = tuple(f"itpi_{d}d" for d in INSTRUCTION_DAYS) + ("operator",)
@@ -195,5 +200,79 @@ class StudySettings:
         return self.spec_of("operator").settings_object()
 
 
-__all__ = ["StudySettings", "arm_specs", "cost_of_form", "itpi_arm", "INSTRUCTION_DAYS", "PAPER_ARMS",
+WEATHER_CODE = {w: i for i, w in enumerate(WEATHER_TYPES)}  # dry 0, rain 1, storm 2 in the arrays
+
+
+class MissingRunError(FileNotFoundError):
+    """A run the report needs is not in the store."""
+
+
+def load_study(settings: StudySettings, store: Store, seeds=None) -> dict:
+    """{arm: {series: array (n_seeds, n_steps), 'summary': [per-seed evaluation], 'run_settings': [...]}}
+    read from the store (only runs made with exactly these settings)."""
+    seeds = list(range(settings.seeds)) if seeds is None else list(seeds)
+    study = {}
+    for arm in settings.arm_names:
+        runs = []
+        for seed in seeds:
+            rs = settings.run_settings(arm, seed)
+            res = store.load(rs)
+            if res is None:
+                raise MissingRunError(
+                    f"instruction_time: the store {store.root} holds no run of arm {arm!r}, seed {seed} with these "
+                    "settings; make it with python -m experiments.instruction_time (same options, without --plot-only)")
+            runs.append(res)
+        d = {k: np.stack([r.steps[k] for r in runs]) for k in ("cost_EUR", "energy_EUR", "sludge_EUR", "fines_EUR")}
+        d["DO_setpoint"] = np.stack([r.trace("DO5_setpoint_g_m3")[:-1] for r in runs])
+        d["S_NH5"] = np.stack([r.trace("tank5.S_NH")[:-1] for r in runs])
+        d["S_O5"] = np.stack([r.trace("tank5.S_O")[:-1] for r in runs])
+        d["traces"] = {name: np.stack([r.trace(name)[:-1] for r in runs]) for name in settings.traces_of(arm)}
+        if all("td_error_EUR" in r.infos for r in runs):
+            d["td_error_EUR"] = np.stack([r.infos["td_error_EUR"] for r in runs])
+        d["snapshots"] = [r.meta.get("controller_snapshots") or {} for r in runs]
+        d["weather"] = np.stack([np.array([WEATHER_CODE[w] for w in r.weather[:-1]], np.int8) for r in runs])
+        d["summary"] = [_summary(r.meta["evaluation"]) for r in runs]
+        d["run_settings"] = [r.meta["settings"] for r in runs]
+        d["controller_name"] = runs[0].meta.get("controller_name", arm)
+        study[arm] = d
+    return study
+
+
+def stored_seeds(settings: StudySettings, store: Store) -> list[int]:
+    """Seeds 0, 1, ... for which every arm is stored (stops at the first gap)."""
+    seeds = []
+    while len(seeds) < settings.seeds and all(store.has(settings.run_settings(a, len(seeds)))
+                                              for a in settings.arm_names):
+        seeds.append(len(seeds))
+    return seeds
+
+
+def _summary(ev: dict) -> dict:
+    return {"EQI_kgPU_d": ev["EQI_kgPU_d"], "OCI": ev["OCI"],
+            "violations_percent": {k: v["percent_of_time"] for k, v in ev["violations"].items()}}
+
+
+def instruction_days_of(setting: str) -> float | None:
+    return float(setting[5:-1]) if setting.startswith("itpi_") else None
+
+
+def label_of(setting: str) -> str:
+    if setting == "operator":
+        return "operator"
+    if setting.startswith("fixed_"):
+        return f"fixed DO {setting[6:]}"
+    if setting.startswith("user_"):
+        return setting[5:]
+    d = instruction_days_of(setting)
+    return "no instruction" if d == 0 else f"{d:g} d instruction"
+
+
+def shares_of(d: dict) -> dict:
+    """Shares [-] of energy, sludge and fines in an arm's total cost (all seeds pooled)."""
+    return cost_shares(*(float(d[f"{k}_EUR"].sum()) for k in ("energy", "sludge", "fines")))
+
+
+__all__ = ["StudySettings", "load_study", "stored_seeds", "MissingRunError", "WEATHER_CODE", "label_of",
+           "instruction_days_of", "shares_of",
+           "arm_specs", "cost_of_form", "itpi_arm", "INSTRUCTION_DAYS", "PAPER_ARMS",
            "BASELINE_ARMS", "DEFAULT_ARMS", "COST_FORMS"]

@@ -35,11 +35,11 @@ from __future__ import annotations
 import dataclasses
 
 from plant.cost import CostParameters
-from plant.sensors import IDEAL, Instrumentation, Sensor
+from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
 from plant.system import PlantSetup
 from plant.weather import WeatherSettings
 
-from .settings import StudySettings
+from .study import StudySettings
 
 PAPER_WARMUP_CONSTANT_D = 84  # 6 blocks of 14 d on the constant influent (the public Python port)
 PAPER_WARMUP_DRY_D = 28       # then 2 blocks of dry weather: random weather from day 112
@@ -53,10 +53,15 @@ AUTHORS_SENSORS = Instrumentation(
 """The sensors and actuator of the authors' set-up (``../shared/refs/operation_cost.md`` section 3),
 without noise."""
 SENSOR_SETS = {"authors": AUTHORS_SENSORS, "authors_noisy": dataclasses.replace(AUTHORS_SENSORS, noise=True),
-               "ideal": IDEAL}
-"""``--sensors``: the study's instrumentation by name. authors (the presets'): the authors' sensors
-without noise; authors_noisy: with the BSM1 noise (2.5 % of the upper range limit); ideal: every
-controller reads true values."""
+               "bsm1": BSM1, "bsm1_noise_free": BSM1_NOISE_FREE, "ideal": IDEAL}
+"""``--sensors``: a plant's instrumentation by name, for every study. authors (the ITPI presets'): the
+authors' sensors without noise; authors_noisy: with the BSM1 noise (2.5 % of the upper range limit);
+bsm1 (the controller comparison's default): the BSM1 sensors, KLa5 actuator and noise; bsm1_noise_free:
+their dynamics without noise; ideal: every controller reads true values (the BSM1 ideal case)."""
+ITPI_SENSOR_SETS = ("authors", "authors_noisy", "ideal")
+"""The sets the ITPI studies offer (their agents read the authors' signals)."""
+COMPARISON_SENSOR_SETS = ("bsm1", "bsm1_noise_free", "ideal")
+"""The sets the controller comparison offers (its supervisory controllers read the BSM1 sensors)."""
 SENSORS_PLANT = PlantSetup(instrumentation=AUTHORS_SENSORS)
 
 PRESETS = {
@@ -125,4 +130,5 @@ def preset(name: str) -> StudySettings:
 
 
 __all__ = ["PRESETS", "preset", "paper_departures", "PAPER_DEPARTURES", "AUTHORS_SENSORS", "SENSOR_SETS",
+           "ITPI_SENSOR_SETS", "COMPARISON_SENSOR_SETS",
            "SENSORS_PLANT", "sensor_departure", "PAPER_WARMUP_CONSTANT_D", "PAPER_WARMUP_DRY_D"]

@@ -42,7 +42,7 @@ def add_store_options(ap, default_store: Path) -> None:
 
 
 def executor_from_args(args, *, connect_timeout_s: float | None = None):
-    """The executor of ``--dask`` (a ``experiments.parallel.DaskExecutor``), or None without it (the
+    """The executor of ``--dask`` (a ``experiments.core.parallel.DaskExecutor``), or None without it (the
     local process pool). Refuses at once, as ValueError naming the option: an unreachable address
     (within ``connect_timeout_s`` [s], default ``DASK_CONNECT_TIMEOUT_S``), Dask not installed,
     ``--workers`` with an address (a cluster's size is set by its workers). Notes on stderr: no worker
@@ -121,6 +121,27 @@ def _apply(obj, changes: dict, option: str):
         return dataclasses.replace(obj, **values)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{option}: {exc}") from None
+
+
+def parse_arms(text: str | None, default: tuple) -> tuple:
+    """The arm names of ``--settings`` (comma-separated; None: ``default``); one naming none is an error."""
+    if text is None:
+        return default
+    arms = tuple(a.strip() for a in text.split(",") if a.strip())
+    if not arms:
+        raise ValueError(f"--settings {text!r} names no arm; give e.g. operator,itpi_0d (default {','.join(default)})")
+    return arms
+
+
+def parse_warmup(text: str | None) -> dict:
+    """``--warmup CONSTANT_DAYS,DRY_DAYS`` as StudySettings fields ({} without it)."""
+    if text is None:
+        return {}
+    try:
+        c, d = (int(x) for x in text.split(","))
+    except ValueError:
+        raise ValueError(f"--warmup must be CONSTANT_DAYS,DRY_DAYS (integers, e.g. 84,28), got {text!r}") from None
+    return dict(warmup_constant_d=c, warmup_dry_d=d)
 
 
 def default_out(settings, main_settings, store_dir: Path, main_store: Path) -> Path:
@@ -203,4 +224,4 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
 
 __all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "executor_from_args", "replaced",
            "prepare", "command_line", "choice",
-           "run_then_report"]
+           "run_then_report", "parse_arms", "parse_warmup"]
