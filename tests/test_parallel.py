@@ -154,3 +154,41 @@ def test_every_run_uses_one_blas_thread_so_its_numbers_do_not_depend_on_the_core
         a, b = one.load(rs), two.load(rs)
         assert a.trace("DO5_setpoint_g_m3").tobytes() == b.trace("DO5_setpoint_g_m3").tobytes()
         assert a.steps["cost_EUR"].tobytes() == b.steps["cost_EUR"].tobytes()
+
+
+def test_a_finished_run_the_store_cannot_take_is_kept_named_and_written_elsewhere(tmp_path, monkeypatch):
+    import errno
+    import tempfile
+
+    import numpy as np
+
+    from experiments.core.store import StoreError
+    store = Store(tmp_path / "full")
+    real = np.savez_compressed
+
+    def savez(file, *args, **kwargs):  # the store's disk is full; the fallback's is not
+        if str(file).startswith(str(store.root)):
+            raise OSError(errno.EFBIG, "File too large")
+        return real(file, *args, **kwargs)
+    monkeypatch.setattr(np, "savez_compressed", savez)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    runs = _runs(2, 1)
+    with pytest.raises(StoreError, match=r"2 finished run\(s\) could not be stored: store: .*full/fixed_seed0-.*\.npz "
+                                         r"could not be written \(OSError: File too large\).*written to "
+                                         r".*wwtp-bench-unsaved/full") as exc:
+        run_all(store, runs, workers=1, progress=False)
+    assert set(exc.value.results) == set(runs) and len(exc.value.fallback_files) == 2
+    assert not list(store.root.glob("*.npz")) and not list(store.root.glob(".*tmp*"))  # nothing half-written
+    monkeypatch.setattr(np, "savez_compressed", real)
+    for f in exc.value.fallback_files:  # moved into the store as the message says: the study goes on from them
+        f.rename(store.root / f.name)
+    assert all(store.has(rs) for rs in runs)
+
+
+def test_a_stale_temporary_of_a_killed_write_is_removed_when_the_store_opens(tmp_path):
+    store = Store(tmp_path)
+    dead = tmp_path / ".fixed_seed0-0123.npz.999999999.tmp.npz"   # no process has this id
+    mine = tmp_path / f".fixed_seed0-0123.npz.{os.getpid()}.tmp.npz"  # a write in progress
+    dead.write_bytes(b"half"), mine.write_bytes(b"half")
+    Store(store.root)
+    assert not dead.exists() and mine.exists()

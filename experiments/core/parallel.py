@@ -26,6 +26,9 @@ Fail-safe:
   fails) is that run's failure only: the other runs, those in flight included, finish and are stored,
   and ``run_all`` then raises ``RunsFailed`` naming each failed run (label, controller, seed, error
   and simulated time); a rerun makes only the runs not stored;
+- a finished run the store cannot take (a full disk: the error names the file) is kept: tried once
+  more, then written to a fallback folder (or kept in memory) and named in one ``StoreError`` at the
+  end; the runs go on meanwhile;
 - Ctrl-C (SIGINT to this process or its process group), or a failure of the pool itself (a worker
   process killed), cancels the queued runs and terminates the workers within seconds; finished runs
   stay stored;
@@ -41,10 +44,12 @@ import multiprocessing
 import os
 import signal
 import sys
+import tempfile
 import threading
 import time
 import uuid
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from pathlib import Path
 from queue import Empty
 
 from tqdm import tqdm
@@ -52,7 +57,7 @@ from tqdm import tqdm
 from plant.influent import STEPS_PER_DAY
 
 from .runs import FromRun, execute
-from .store import settings_key
+from .store import Store, StoreError, settings_key
 
 PROGRESS_EVERY_STEPS = STEPS_PER_DAY * 5  # a worker reports every 5 simulated days at most
 
@@ -199,8 +204,49 @@ class _Job:
                 res = execute(rs, store=self.store, on_step=_Reporter(queue, index, self.weight))
             except Exception as exc:
                 raise failed_run(rs, exc) from exc
-            self.store.save(rs, res)
-        return index
+            try:
+                self.store.save(rs, res)
+            except StoreError as exc:  # a full disk, say: the result goes back to be kept, not lost
+                return _Unsaved(res, str(exc))
+        return None
+
+
+class _Unsaved:
+    """A finished run's result that could not be stored, with the reason."""
+
+    def __init__(self, result, reason: str):
+        self.result, self.reason = result, reason
+
+
+class _Keeper:
+    """The results the store could not take: tried once more, then written to a fallback folder (or
+    kept in memory) and named in one ``StoreError`` at the end, so that nothing computed is lost."""
+
+    def __init__(self, store):
+        self.store, self.unsaved = store, []
+
+    def keep(self, rs, result, reason: str) -> None:
+        try:
+            self.store.save(rs, result)
+        except StoreError as exc:
+            self.unsaved.append((rs, result, str(exc) or reason))
+
+    def raise_if_any(self) -> None:
+        if not self.unsaved:
+            return
+        fallback = Path(tempfile.gettempdir()) / "wwtp-bench-unsaved" / self.store.root.name
+        written, results = [], {rs: res for rs, res, _ in self.unsaved}
+        try:
+            spare = Store(fallback)
+            for rs, res, _ in self.unsaved:
+                written.append(spare.save(rs, res))
+            where = (f"they were written to {fallback}: move those files into {self.store.root} once it can take "
+                     "them (their names are their keys), and the study goes on from them")
+        except (StoreError, OSError) as exc:
+            where = f"nor could they be written to {fallback} ({exc}); they are kept in this error's .results"
+        err = StoreError(f"{len(self.unsaved)} finished run(s) could not be stored: {self.unsaved[0][2]}; {where}")
+        err.results, err.fallback_files = results, written
+        raise err
 
 
 class _Given:
@@ -284,18 +330,23 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
     bar = Progress(sum(s * x for s, x in zip(steps, w, strict=True)), f"{label}: {len(todo)} to run, "
                    f"{len(unique) - len(todo)} stored", progress)
     failures: list = []
+    keeper = _Keeper(store)
     try:
         if executor is None and (n_workers == 1 or len(todo) == 1):
             for i, rs in enumerate(todo):
                 try:
-                    _Job(store, w[i])(i, rs, queue=_Direct(bar))
+                    kept = _Job(store, w[i])(i, rs, queue=_Direct(bar))
                 except RunFailed as exc:
                     failures.append(exc)
+                else:
+                    if isinstance(kept, _Unsaved):
+                        keeper.keep(rs, kept.result, kept.reason)
                 bar.report(i, steps[i] * w[i])
         else:
-            failures = _pool_run(store, todo, w, steps, bar, executor, min(n_workers, len(todo)))
+            failures = _pool_run(store, todo, w, steps, bar, executor, min(n_workers, len(todo)), keeper)
     finally:
         bar.close()
+    keeper.raise_if_any()
     if failures:
         raise RunsFailed(failures, len(unique) - len(failures), len(unique))
     return out
@@ -309,7 +360,7 @@ class _Direct:
         self.bar.report(*item)
 
 
-def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> list:
+def _pool_run(store, todo, w, steps, bar, executor, n_workers, keeper) -> list:
     own = executor is None
     queue = multiprocessing.get_context().Queue() if own else None
     if own:
@@ -342,8 +393,10 @@ def _pool_run(store, todo, w, steps, bar, executor, n_workers) -> list:
                     failures.append(exc)
                 elif exc is not None:  # the pool itself broke (a worker died, a store error): stop
                     raise exc
-                elif not own:
-                    store.save(todo[i], f.result()[1])  # the worker returned the result: stored here, now
+                elif not own:  # the worker returned the result: stored here, now
+                    keeper.keep(todo[i], f.result()[1], "")
+                elif isinstance(f.result(), _Unsaved):
+                    keeper.keep(todo[i], f.result().result, f.result().reason)
                 bar.report(i, steps[i] * w[i])
         return failures
     except BaseException:
