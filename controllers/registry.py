@@ -1,5 +1,6 @@
 """Controllers by name: ``make("itpi", instruction_time_d=90)``, ``make("operator")``,
-``make("nmpc", forecast="perfect")``, ``make("fixed", do_setpoint_g_m3=1.2)``.
+``make("nmpc", forecast="perfect")``, ``make("fixed", do_setpoint_g_m3=1.2)``,
+``make("abac", nh4_setpoint_g_m3=1.5)``, ``make("abac_ff", nh4_setpoint_g_m3=1.5)``.
 
 A ``ControllerSpec`` is the data that names a controller (registry name or import path, and its
 settings); studies store it in their settings, so it is part of every stored run's key. A user's own
@@ -31,6 +32,7 @@ from plant.model import build_plant_model
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 
+from .abac import ABACSettings, abac_controller
 from .estimator import ExtendedKalmanFilter
 from .itpi import ITPIAgent, ITPISettings
 from .nmpc import EconomicNMPC, NMPCSettings, make_forecast
@@ -75,6 +77,18 @@ def _fixed(settings: FixedSettings, context: ControllerContext):
     if sp is None:
         return FixedOperation(OPEN_LOOP, name="open loop")
     return FixedOperation(DEFAULT_CLOSED_LOOP.with_do_setpoint(sp), name=f"fixed DO {sp:.2f} g/m3")
+
+
+def _plant_loops(context: ControllerContext):
+    return context.plant.loops if context.plant is not None else context.loops
+
+
+def _abac(settings: ABACSettings, context: ControllerContext):
+    return abac_controller(settings, False, _plant_loops(context))
+
+
+def _abac_ff(settings: ABACSettings, context: ControllerContext):
+    return abac_controller(settings, True, _plant_loops(context))
 
 
 def _operator(settings: OperatorSettings, context: ControllerContext):
@@ -126,6 +140,10 @@ def register(name: str, factory: Callable, settings_cls: type, doc: str = "", ve
 
 
 register("fixed", _fixed, FixedSettings, "a constant DO set-point in tank 5, or the open loop")
+register("abac", _abac, ABACSettings, "ammonia-based aeration control: the plant's tank-5 NH4 cascade on "
+         "(the plant needs LocalLoops.nh4_tank5)")
+register("abac_ff", _abac_ff, ABACSettings, "ABAC with the influent NH4-load feedforward (the plant needs "
+         "LocalLoops.nh4_tank5)")
 register("operator", _operator, OperatorSettings, "the rule-based operator: DO set-point from the weather")
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
 register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",

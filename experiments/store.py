@@ -30,7 +30,7 @@ import numpy as np
 from plant.simulate import SimulationResult
 
 FORMAT_VERSION = 2
-MODEL_VERSION = "2026.12-1"
+MODEL_VERSION = "2026.12-2"
 
 
 class StoreError(RuntimeError):

@@ -22,7 +22,8 @@ class Observation:
     """What a controller sees at a decision time.
 
     t_d: time [d]; state: the true integrated system state (plant 145, loop integrals 4, then any
-    sensor and actuator states), or None where the run gives the controller no oracle;
+    sensor and actuator states, then the ammonium cascade's integral where the plant has one), or None
+    where the run gives the controller no oracle;
     influent: the current influent sample (13 concentrations [g/m3], Q [m3/d]), the forecast's start;
     weather: the weather label of the current sample ('dry', 'rain', 'storm') or None;
     last_step: summary of the interval just finished (e.g. its cost), or None at the start;

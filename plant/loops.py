@@ -1,5 +1,6 @@
 """The BSM1 local PI loops (DO in the aerated tanks by KLa, nitrate in tank 2 by Q_a): the plant's
-regulatory layer, embedded in the integrated system.
+regulatory layer, embedded in the integrated system; and the optional ammonium cascade of tank 5
+(ammonia-based aeration control, ABAC), which sets the tank-5 DO set-point.
 
 The loops are continuous PI controllers with back-calculation anti-windup, as in the official BSM1
 (reginit.m): they are embedded in the integrated plant system, so they act at the plant's time
@@ -8,6 +9,17 @@ scale while supervisory controllers change their set-points once per decision in
     e = setpoint - measurement
     u_raw = offset + K e + I,   u = clip(u_raw, u_min, u_max)
     dI/dt = K / Ti * e + (u - u_raw) / Tt
+
+Choices for the ammonium cascade (``AmmoniaCascade``) left open by the ABAC literature, made here:
+- it is a local loop like the others (a continuous PI inside the integrated system, read through the
+  tank-5 NH4 sensor where the plant has a non-ideal one), not a supervisory decision every 15 min;
+- it is reverse acting: e = S_NH,5 (measured) - NH4 set-point, so a positive K raises the DO
+  set-point when the ammonium is above its set-point; its output range is the DO set-point range
+  (default 0.5 to 3 g O2/m3) and it has the same back-calculation anti-windup (``pi_law``);
+- the feedforward is static and additive inside the saturation:
+  u_raw += ff_gain_g_m3 * (Q_in * S_NH,in / reference load - 1), with Q_in and S_NH,in read
+  through the influent flow and NH4 sensors where the plant has non-ideal ones; a positive gain
+  raises the DO set-point when the influent ammonium load is above the reference load.
 """
 from __future__ import annotations
 
@@ -51,28 +63,76 @@ def bsm1_nitrate_pi() -> PIParameters:
     return PIParameters(K=10000.0, Ti_d=0.025, Tt_d=0.015, offset=18500.0, u_min=0.0, u_max=92230.0)
 
 
+DO_SETPOINT_RANGE_G_M3 = (0.5, 3.0)
+"""The ABAC's default DO set-point range [g O2/m3]."""
+
+
+@dataclass(frozen=True)
+class AmmoniaCascade:
+    """The tank-5 ammonium loop (ABAC): a PI from the NH4 error [g N/m3] to the tank-5 DO set-point
+    [g O2/m3], cascaded on the tank-5 DO loop, with an optional static feedforward of the influent load.
+
+    pi: its PI (K [(g O2/m3)/(g N/m3)], Ti_d, Tt_d [d], offset, u_min, u_max [g O2/m3]); reverse
+    acting (e = measured NH4 - set-point, see the module docstring); u_min, u_max within [0, 8] g O2/m3.
+    ff_gain_g_m3: DO set-point [g O2/m3] added per unit of relative influent NH4 load above the
+    reference, where an ``Operation`` switches the feedforward on.
+    ff_reference_load_kg_d: the reference influent ammonium load Q_in * S_NH,in [kg N/d].
+    """
+
+    pi: PIParameters
+    ff_gain_g_m3: float = 0.0
+    ff_reference_load_kg_d: float = 1.0
+
+    def __post_init__(self):
+        if not isinstance(self.pi, PIParameters):
+            raise ValueError(f"AmmoniaCascade.pi must be PIParameters, got {type(self.pi).__name__}")
+        if not (0.0 <= self.pi.u_min and self.pi.u_max <= 8.0):
+            raise ValueError(f"AmmoniaCascade.pi: the DO set-point range [{self.pi.u_min}, {self.pi.u_max}] "
+                             "g O2/m3 must lie within [0, 8] g O2/m3")
+        _check_fields(self, positive=("ff_reference_load_kg_d",))
+        g = self.ff_gain_g_m3
+        if not (isinstance(g, (int, float)) and np.isfinite(g)):
+            raise ValueError(f"AmmoniaCascade.ff_gain_g_m3 must be a finite number (g O2/m3), got {g!r}")
+
+    def feedforward(self, q_in_m3_d, s_nh_in_g_m3):
+        """The feedforward term [g O2/m3] for influent flow [m3/d] and NH4 [g N/m3] (symbolic or numeric)."""
+        return self.ff_gain_g_m3 * (q_in_m3_d * s_nh_in_g_m3 / (1000.0 * self.ff_reference_load_kg_d) - 1.0)
+
+
 @dataclass(frozen=True)
 class LocalLoops:
-    """Tunings of the plant's local loops: DO in tanks 3, 4, 5 and nitrate in tank 2."""
+    """Tunings of the plant's local loops: DO in tanks 3, 4, 5 and nitrate in tank 2; ``nh4_tank5``:
+    the ammonium cascade setting the tank-5 DO set-point, None for a plant without one (its
+    integral is then no state of the system)."""
 
     do_tank3: PIParameters = field(default_factory=bsm1_do_pi)
     do_tank4: PIParameters = field(default_factory=bsm1_do_pi)
     do_tank5: PIParameters = field(default_factory=bsm1_do_pi)
     nitrate_tank2: PIParameters = field(default_factory=bsm1_nitrate_pi)
 
+    nh4_tank5: AmmoniaCascade | None = None
+
+    def __post_init__(self):
+        if self.nh4_tank5 is not None and not isinstance(self.nh4_tank5, AmmoniaCascade):
+            raise ValueError(f"LocalLoops.nh4_tank5 must be None (no ammonium cascade) or an AmmoniaCascade, "
+                             f"got {type(self.nh4_tank5).__name__}")
+
     @property
     def do_loops(self) -> tuple:
         return (self.do_tank3, self.do_tank4, self.do_tank5)
 
 
-def pi_law(setpoint, measurement, integral, p: PIParameters):
+def pi_law(setpoint, measurement, integral, p: PIParameters, feedforward=None):
     """The PI law, symbolic (CasADi) or numeric (floats, numpy arrays): returns (u [saturated], dI/dt).
 
     The one place the BSM1 PI formula is written; the plant system, the NMPC's prediction model and
-    the DO-loop analysis all call it.
+    the DO-loop analysis all call it. ``feedforward`` (manipulated units), if given, is added to the
+    unsaturated output, so the saturation and the anti-windup see it.
     """
     e = setpoint - measurement
     u_raw = p.offset + p.K * e + integral
+    if feedforward is not None:
+        u_raw = u_raw + feedforward
     if isinstance(u_raw, (ca.SX, ca.MX, ca.DM)):
         u = ca.fmin(p.u_max, ca.fmax(p.u_min, u_raw))
     else:

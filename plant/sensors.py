@@ -76,9 +76,10 @@ piecewise-linear input with this many equal segments, one minute each for the 15
 
 
 def measurable_signals() -> tuple:
-    """Names a sensor may measure: every plant state name, ``tankK.TSS`` [g SS/m3] and
-    ``influent.Q`` [m3/d]."""
-    return tuple(state_names()) + tuple(f"tank{k}.TSS" for k in range(1, N_TANKS + 1)) + ("influent.Q",)
+    """Names a sensor may measure: every plant state name, ``tankK.TSS`` [g SS/m3], ``influent.Q``
+    [m3/d] and ``influent.S_NH`` [g N/m3] (the ammonium cascade's feedforward reads it)."""
+    return (tuple(state_names()) + tuple(f"tank{k}.TSS" for k in range(1, N_TANKS + 1))
+            + ("influent.Q", "influent.S_NH"))
 
 
 @dataclass(frozen=True)

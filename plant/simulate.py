@@ -22,7 +22,7 @@ from .system import N_OPERATION, OP, SYSTEM_STATE_NAMES, Operation, PlantError, 
 class SimulationResult:
     """Samples of a simulation at t_k = t_0 + k dt, k = 0..n.
 
-    t_d (n+1,) [d]; states (n+1, 149) system states; operations (n+1, 16) operation vectors in
+    t_d (n+1,) [d]; states (n+1, 149) system states; operations (n+1, 19) operation vectors in
     effect from t_k (slots ``plant.system.OPERATION_SLOTS``); influent (n+1, 14); inputs (n+1, 8)
     plant inputs applied at t_k (``plant.model.INPUT_NAMES``: Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]);
     weather: labels per sample or None; infos: per-decision numeric info (e.g. solve_time_s), each an

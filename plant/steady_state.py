@@ -15,7 +15,7 @@ def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
 
     Integrates ``t_integrate_d`` days from ``x0`` (default: a rough BSM1-sized guess), then polishes
     with Newton's method on the right-hand side. The integrals of loops that are off keep their
-    value. Raises PlantError if Newton does not reach ``tol`` (max |dx/dt|, units/d).
+    value (the ammonium cascade's too). Raises PlantError if Newton does not reach ``tol`` (max |dx/dt|, units/d).
     """
     d = np.asarray(influent_row, float).ravel()
     op = operation.vector()
@@ -29,7 +29,10 @@ def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
     # Loops that are off have a zero integral derivative: pin their integral instead.
     pinned = [res[N_PLANT_STATES + j] if loop_on[j] else xs[N_PLANT_STATES + j] - x[N_PLANT_STATES + j]
               for j in range(4)]
-    g = ca.Function("ss_residual", [xs], [ca.vertcat(res[:N_PLANT_STATES], *pinned, res[N_SYSTEM_STATES:])])
+    rest = res[N_SYSTEM_STATES:]
+    if sim.has_nh4_cascade and not op[OP["NH5_loop_on"]]:  # the ammonium cascade's integral is the last state
+        rest = ca.vertcat(res[N_SYSTEM_STATES:sim.n_states - 1], xs[sim.n_states - 1] - x[sim.n_states - 1])
+    g = ca.Function("ss_residual", [xs], [ca.vertcat(res[:N_PLANT_STATES], *pinned, rest)])
     newton = ca.rootfinder("ss_newton", "newton", g, {"abstol": tol, "max_iter": 50,
                                                        "error_on_fail": False})
     xr = np.asarray(newton(x)).ravel()

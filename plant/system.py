@@ -4,11 +4,15 @@ and its CasADi integrator.
 State of the integrated system: the 145 plant states, the integral states of the DO loops of tanks
 3, 4, 5 and of the nitrate loop of tank 2 (manipulated-variable units) -- 149 with ideal sensors --
 then the filter states of each non-ideal sensor (``sensor.<signal>.<i>``, signal units) and the two
-states of each KLa actuator (``actuator.KLa<t>.<i>``, 1/d) of the plant's ``Instrumentation``.
+states of each KLa actuator (``actuator.KLa<t>.<i>``, 1/d) of the plant's ``Instrumentation``, then,
+where the plant has the ammonium cascade (``LocalLoops.nh4_tank5``), its integral ``loop.I_NH5``
+(g O2/m3). The cascade's state comes last and only where it exists, so a plant without it is the
+plant as it was before the cascade existed, to the last bit.
 A local loop whose signal has a non-ideal sensor acts on that sensor's measured signal (filter output
 plus noise, saturated to the range); the noise enters the integrator as a piecewise-linear input.
 ``Operation`` says, for one decision interval, which loops run and at what set-points; where a
-loop is off its manipulated variable takes the manual value.
+loop is off its manipulated variable takes the manual value. Where the ammonium cascade is on, its
+output replaces the tank-5 DO set-point of the ``Operation``.
 """
 from __future__ import annotations
 
@@ -56,6 +60,7 @@ OPERATION_SLOTS = (
     *(f"DO{t}_setpoint_g_m3" for t in DO_TANKS),          # DO set-points [g O2/m3]
     "NO2_setpoint_g_m3",                                   # nitrate set-point of tank 2 [g N/m3]
     *(f"DO{t}_loop_on" for t in DO_TANKS), "NO2_loop_on",  # 1 = loop on, 0 = manual
+    "NH5_setpoint_g_m3", "NH5_loop_on", "NH5_feedforward_on",  # the ammonium cascade of tank 5 [g N/m3], 1 = on
 )
 """Named slots of the numeric operation vector (``Operation.vector()``); index with ``OP``."""
 OP = {name: i for i, name in enumerate(OPERATION_SLOTS)}
@@ -66,6 +71,8 @@ smallest state is +1e-5 g O2/m3 (anoxic S_O)."""
 MAP_CHUNK = 4096
 """Samples per call of a mapped CasADi function: mapping a two-year run at once needs about 1 GB."""
 N_OPERATION = len(OPERATION_SLOTS)
+NH4_CASCADE_STATE = "loop.I_NH5"
+"""Name of the ammonium cascade's integral state [g O2/m3], the last system state where it exists."""
 
 
 class PlantError(RuntimeError):
@@ -86,6 +93,10 @@ class Operation:
     Q_r_m3_d, Q_w_m3_d: return and waste sludge flows [m3/d].
     DO_setpoints_g_m3: DO set-points of tanks 3, 4, 5 [g O2/m3]; None switches that loop off.
     NO_setpoint_g_m3: nitrate set-point of tank 2 [g N/m3]; None switches the loop off.
+    NH_setpoint_g_m3: ammonium set-point of tank 5 [g N/m3] of the ammonium cascade, whose output
+    then replaces the tank-5 DO set-point (the tank-5 DO loop must be on; the plant must have the
+    cascade, ``LocalLoops.nh4_tank5``); None switches the cascade off.
+    NH_feedforward: True adds the cascade's influent-load feedforward (needs NH_setpoint_g_m3).
     """
 
     KLa_d: tuple = (0.0, 0.0, 240.0, 240.0, 84.0)
@@ -94,6 +105,8 @@ class Operation:
     Q_w_m3_d: float = 385.0
     DO_setpoints_g_m3: tuple = (None, None, None)
     NO_setpoint_g_m3: float | None = None
+    NH_setpoint_g_m3: float | None = None
+    NH_feedforward: bool = False
 
     def __post_init__(self):
         if len(self.KLa_d) != 5 or any(not (float(k) >= 0) for k in self.KLa_d):
@@ -111,6 +124,17 @@ class Operation:
         if self.NO_setpoint_g_m3 is not None and not float(self.NO_setpoint_g_m3) >= 0:
             raise ValueError(f"Operation.NO_setpoint_g_m3 must be None or >= 0 g N/m3, "
                              f"got {self.NO_setpoint_g_m3!r}")
+        nh = self.NH_setpoint_g_m3
+        if nh is not None:
+            if not (isinstance(nh, (int, float)) and 0 <= float(nh) <= 20):
+                raise ValueError(f"Operation.NH_setpoint_g_m3 must be None or in [0, 20] g N/m3, got {nh!r}")
+            if self.DO_setpoints_g_m3[2] is None:
+                raise ValueError("Operation.NH_setpoint_g_m3: the ammonium cascade sets the tank-5 DO set-point, "
+                                 "so the tank-5 DO loop must be on (DO_setpoints_g_m3[2] not None)")
+        if not isinstance(self.NH_feedforward, bool):
+            raise ValueError(f"Operation.NH_feedforward must be True or False, got {self.NH_feedforward!r}")
+        if self.NH_feedforward and nh is None:
+            raise ValueError("Operation.NH_feedforward=True needs the ammonium cascade on (NH_setpoint_g_m3)")
 
     def with_do_setpoint(self, setpoint_g_m3: float, tank: int = 5) -> Operation:
         """A copy with the DO loop of ``tank`` (3, 4 or 5) on at ``setpoint_g_m3``."""
@@ -119,13 +143,15 @@ class Operation:
         return dataclasses.replace(self, DO_setpoints_g_m3=tuple(sps))
 
     def vector(self) -> np.ndarray:
-        """The 16-entry numeric operation vector the integrated system takes."""
+        """The numeric operation vector the integrated system takes (slots ``OPERATION_SLOTS``)."""
         do_on = [0.0 if sp is None else 1.0 for sp in self.DO_setpoints_g_m3]
         do_sp = [0.0 if sp is None else float(sp) for sp in self.DO_setpoints_g_m3]
         no_on = 0.0 if self.NO_setpoint_g_m3 is None else 1.0
         no_sp = 0.0 if self.NO_setpoint_g_m3 is None else float(self.NO_setpoint_g_m3)
+        nh_on = 0.0 if self.NH_setpoint_g_m3 is None else 1.0
+        nh_sp = 0.0 if self.NH_setpoint_g_m3 is None else float(self.NH_setpoint_g_m3)
         v = np.array([*map(float, self.KLa_d), float(self.Q_a_m3_d), float(self.Q_r_m3_d),
-                      float(self.Q_w_m3_d), *do_sp, no_sp, *do_on, no_on])
+                      float(self.Q_w_m3_d), *do_sp, no_sp, *do_on, no_on, nh_sp, nh_on, float(self.NH_feedforward)])
         assert v.size == N_OPERATION  # the order above is the order of OPERATION_SLOTS
         return v
 
@@ -137,19 +163,27 @@ DEFAULT_CLOSED_LOOP = Operation(DO_setpoints_g_m3=(None, None, 2.0), NO_setpoint
 """BSM1 default control: DO of tank 5 at 2 g/m3 by KLa5, S_NO of tank 2 at 1 g N/m3 by Q_a."""
 
 
-def system_state_names(inst: Instrumentation = IDEAL) -> tuple:
-    """Names of the system states of a plant with instrumentation ``inst``."""
+def system_state_names(inst: Instrumentation = IDEAL, loops: LocalLoops | None = None) -> tuple:
+    """Names of the system states of a plant with instrumentation ``inst`` and local loops ``loops``."""
     names = list(SYSTEM_STATE_NAMES)
     for sen in inst.stateful_sensors:
         names += [f"sensor.{sen.signal}.{i + 1}" for i in range(sen.cls.order)]
     for t in inst.kla_actuator_tanks:
         names += [f"actuator.KLa{t}.{i + 1}" for i in range(2)]
+    if loops is not None and loops.nh4_tank5 is not None:
+        names.append(NH4_CASCADE_STATE)
     return tuple(names)
 
 
-def loop_sensor_signals() -> tuple:
-    """The signals the local loops act on, in loop order: S_O of tanks 3, 4, 5 and S_NO of tank 2."""
-    return tuple(f"tank{t}.S_O" for t in DO_TANKS) + ("tank2.S_NO",)
+NH4_CASCADE_SIGNALS = ("tank5.S_NH", "influent.Q", "influent.S_NH")
+"""The signals the ammonium cascade reads: its controlled NH4 and the influent load of its feedforward."""
+
+
+def loop_sensor_signals(loops: LocalLoops | None = None) -> tuple:
+    """The signals the local loops act on, in loop order: S_O of tanks 3, 4, 5 and S_NO of tank 2, then
+    those of the ammonium cascade where ``loops`` has one (``NH4_CASCADE_SIGNALS``)."""
+    base = tuple(f"tank{t}.S_O" for t in DO_TANKS) + ("tank2.S_NO",)
+    return base + (NH4_CASCADE_SIGNALS if loops is not None and loops.nh4_tank5 is not None else ())
 
 
 def true_signal(name: str, x, d):
@@ -157,6 +191,8 @@ def true_signal(name: str, x, d):
     state ``x`` and the influent ``d`` (symbolic or numeric)."""
     if name == "influent.Q":
         return d[N_INFLUENT - 1]
+    if name.startswith("influent."):
+        return d[COMPONENTS.index(name[len("influent."):])]
     if name.endswith(".TSS") and name.startswith("tank"):
         tank = int(name[4:name.index(".")])
         return tss_of([x[reactor_index(tank, c)] for c in COMPONENTS])
@@ -166,15 +202,17 @@ def true_signal(name: str, x, d):
 def build_system_functions(model: PlantModel, loops: LocalLoops, inst: Instrumentation = IDEAL):
     """CasADi Functions of the integrated system.
 
-    f(xs, op[16], d[14]) -> dxs: noise-free right-hand side [units/d];
+    f(xs, op, d[14]) -> dxs: noise-free right-hand side [units/d];
     fe(xs, op, d, e) -> dxs: the right-hand side with ``e``, the standard-normal noise of the in-loop
     non-ideal sensors now (order of ``loop_noise_rows``);
     mv(xs, op, d) -> u[8], mve(xs, op, d, e) -> u: the plant inputs applied (Q_a, Q_r, Q_w, KLa1..5);
-    measure(xs, d) -> y: the noise-free, unsaturated reading of every sensor (order of ``inst.sensors``).
+    measure(xs, d) -> y: the noise-free, unsaturated reading of every sensor (order of ``inst.sensors``);
+    do5_setpoint(xs, op, d) -> sp: the tank-5 DO set-point in effect [g O2/m3], noise-free: the
+    ammonium cascade's output where it is on, else the operation's.
     Also returns ``loop_noise_rows``: for each entry of ``e``, the row of its sensor among
     ``inst.stateful_sensors``.
     """
-    names = system_state_names(inst)
+    names = system_state_names(inst, loops)
     xs = ca.SX.sym("xs", len(names))
     op = ca.SX.sym("op", N_OPERATION)
     d = ca.SX.sym("d", N_INFLUENT)
@@ -190,7 +228,7 @@ def build_system_functions(model: PlantModel, loops: LocalLoops, inst: Instrumen
         inputs = [true_signal(sen.signal, x, d)] + z[:-1]
         d_filt += [(u_i - z_i) / T for u_i, z_i in zip(inputs, z, strict=True)]
         filt[sen.signal] = z[-1]
-    loop_signals = loop_sensor_signals()
+    loop_signals = loop_sensor_signals(loops)
     loop_noise_rows = [i for i, sen in enumerate(stateful) if sen.signal in loop_signals]
     e = ca.SX.sym("e", len(loop_noise_rows))
     e_of = {stateful[i].signal: e[j] for j, i in enumerate(loop_noise_rows)}
@@ -203,11 +241,24 @@ def build_system_functions(model: PlantModel, loops: LocalLoops, inst: Instrumen
         return ca.fmin(sen.range_max, ca.fmax(sen.range_min, y))
 
     KLa_cmd = [op[OP[f"KLa{k}_manual_d"]] for k in range(1, 6)]
+    do_sp = [op[OP[f"DO{t}_setpoint_g_m3"]] for t in DO_TANKS]
+    d_cascade = []
+    cascade = loops.nh4_tank5
+    if cascade is not None:  # its integral is the last state; its output replaces the tank-5 DO set-point
+        nh = loop_reading("tank5.S_NH", x[reactor_index(5, "S_NH")])
+        load = cascade.feedforward(loop_reading("influent.Q", true_signal("influent.Q", x, d)),
+                                   loop_reading("influent.S_NH", true_signal("influent.S_NH", x, d)))
+        on_nh, on_ff = op[OP["NH5_loop_on"]], op[OP["NH5_feedforward_on"]]
+        # reverse acting: the error is measured NH4 - set-point (see plant.loops)
+        sp_nh, di = pi_law(nh, op[OP["NH5_setpoint_g_m3"]], xs[len(names) - 1], cascade.pi,
+                           feedforward=on_ff * load)
+        do_sp[2] = on_nh * sp_nh + (1 - on_nh) * do_sp[2]
+        d_cascade.append(on_nh * di)
     d_integ = []
     for j, (tank, pip) in enumerate(zip(DO_TANKS, loops.do_loops, strict=True)):
         on = op[OP[f"DO{tank}_loop_on"]]
         y = loop_reading(f"tank{tank}.S_O", x[reactor_index(tank, "S_O")])
-        u_pi, di = pi_law(op[OP[f"DO{tank}_setpoint_g_m3"]], y, integ[j], pip)
+        u_pi, di = pi_law(do_sp[j], y, integ[j], pip)
         KLa_cmd[tank - 1] = on * u_pi + (1 - on) * KLa_cmd[tank - 1]
         d_integ.append(on * di)
     on_no = op[OP["NO2_loop_on"]]
@@ -222,9 +273,9 @@ def build_system_functions(model: PlantModel, loops: LocalLoops, inst: Instrumen
         pos += 2
         d_act += [(KLa_cmd[t - 1] - a1) / T_act, (a1 - a2) / T_act]
         KLa[t - 1] = a2
-    assert pos == len(names)
+    assert pos + len(d_cascade) == len(names)
     u = ca.vertcat(Q_a, op[OP["Q_r_m3_d"]], op[OP["Q_w_m3_d"]], *KLa)  # order of model.INPUT_NAMES
-    dxs = ca.vertcat(model.rhs(x, u, d), *d_integ, *d_filt, *d_act)
+    dxs = ca.vertcat(model.rhs(x, u, d), *d_integ, *d_filt, *d_act, *d_cascade)
     e0 = ca.DM.zeros(e.numel())
     fe = ca.Function("bsm1_system_e", [xs, op, d, e], [dxs], ["xs", "op", "d", "e"], ["dxs"])
     mve = ca.Function("bsm1_mv_e", [xs, op, d, e], [u], ["xs", "op", "d", "e"], ["u"])
@@ -232,7 +283,9 @@ def build_system_functions(model: PlantModel, loops: LocalLoops, inst: Instrumen
     mv = ca.Function("bsm1_mv", [xs, op, d], [mve(xs, op, d, e0)], ["xs", "op", "d"], ["u"])
     y = [filt.get(sen.signal, true_signal(sen.signal, x, d)) for sen in inst.sensors]
     measure = ca.Function("bsm1_measure", [xs, d], [ca.vertcat(*y)], ["xs", "d"], ["y"])
-    return SystemFunctions(f, fe, mv, mve, measure, tuple(loop_noise_rows), names)
+    sp5 = ca.Function("bsm1_do5_setpoint_e", [xs, op, d, e], [do_sp[2]])
+    do5 = ca.Function("bsm1_do5_setpoint", [xs, op, d], [sp5(xs, op, d, e0)], ["xs", "op", "d"], ["sp"])
+    return SystemFunctions(f, fe, mv, mve, measure, tuple(loop_noise_rows), names, do5)
 
 
 @dataclass(frozen=True)
@@ -246,6 +299,7 @@ class SystemFunctions:
     measure: ca.Function
     loop_noise_rows: tuple
     state_names: tuple
+    do5_setpoint: ca.Function
 
 
 _JIT_WARNED = False
@@ -353,6 +407,7 @@ class Simulator:
         self.state_names = list(fns.state_names)
         self.state_index = {name: i for i, name in enumerate(self.state_names)}
         self._zero_knots = np.zeros((self.n_loop_noise, NOISE_KNOTS + 1))
+        self.has_nh4_cascade = self.loops.nh4_tank5 is not None
 
     def _call(self):
         """This thread's (x0, p, xf, buffer, evaluate) of the integrator: a CasADi FunctionBuffer on
@@ -428,6 +483,9 @@ class Simulator:
         noise of the in-loop sensors at the step's knots, (n_loop_noise, NOISE_KNOTS + 1) (rows:
         ``functions.loop_noise_rows``); None is no noise."""
         q_w = float(op[OP["Q_w_m3_d"]])
+        if op[OP["NH5_loop_on"]] and not self.has_nh4_cascade:
+            raise ValueError("the Operation switches the ammonium cascade on (NH_setpoint_g_m3), but this plant has "
+                             "none: give the PlantSetup's LocalLoops an nh4_tank5 (plant.loops.AmmoniaCascade)")
         for when, d in (("start", d0), ("end", d1)):
             q = float(d[N_INFLUENT - 1])
             if q < q_w:
@@ -477,6 +535,12 @@ class Simulator:
             return map_rows(self.mv, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds))[0]
         return map_rows(self.functions.mve, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds),
                         np.atleast_2d(es))[0]
+
+    def do5_setpoints(self, xs: np.ndarray, ops: np.ndarray, ds: np.ndarray) -> np.ndarray:
+        """The tank-5 DO set-point in effect [g O2/m3] for rows of states/operations/influent, noise-free:
+        the ammonium cascade's output where it is on, else the operation's set-point."""
+        return map_rows(self.functions.do5_setpoint, np.atleast_2d(xs), np.atleast_2d(ops),
+                        np.atleast_2d(ds))[0][:, 0]
 
     def initial_guess(self) -> np.ndarray:
         """``initial_guess_state`` extended by zeros for the sensor and actuator states."""
@@ -548,4 +612,4 @@ __all__ = ["Simulator", "SolverSettings", "PlantSetup", "Operation", "OPEN_LOOP"
            "PlantError", "N_SYSTEM_STATES",
            "SYSTEM_STATE_NAMES", "SYSTEM_STATE_INDEX", "OPERATION_SLOTS", "OP", "N_OPERATION",
            "LOOP_STATE_NAMES", "initial_guess_state", "build_system_functions", "map_rows", "system_state_names",
-           "true_signal", "loop_sensor_signals", "SystemFunctions"]
+           "true_signal", "loop_sensor_signals", "SystemFunctions", "NH4_CASCADE_STATE", "NH4_CASCADE_SIGNALS"]

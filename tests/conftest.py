@@ -57,3 +57,15 @@ def pdf_text():
     def read(path) -> str:
         return " ".join(" ".join(page.extract_text() or "" for page in PdfReader(path).pages).split())
     return read
+
+
+@pytest.fixture(scope="session")
+def cascade_sim():
+    """A plant with an ammonium cascade (a plain tuning of about SIMC's size for the BSM1 tank 5, not a
+    tuned one) on ideal sensors, interpreted: building it is 0.2 s against 10 s with JIT, and the tests
+    that use it run a few dozen steps."""
+    from plant.loops import AmmoniaCascade, LocalLoops, PIParameters
+    from plant.system import Simulator
+    pi = PIParameters(K=5.0, Ti_d=0.0166, Tt_d=0.0083, offset=1.0, u_min=0.5, u_max=3.0)
+    return Simulator(loops=LocalLoops(nh4_tank5=AmmoniaCascade(pi, ff_gain_g_m3=2.0, ff_reference_load_kg_d=580.0)),
+                     jit=False)

@@ -13,7 +13,9 @@ from plant.system import Operation
 
 N_STEPS = 8  # two hours: enough decisions to see a learning or exploring controller act
 SETTINGS = {"fixed": {}, "operator": {}, "itpi": {"instruction_time_d": 0.0, "epsilon": 0.5},
-            "nmpc": {"forecast": "diurnal", "horizon_d": 0.25}}
+            "nmpc": {"forecast": "diurnal", "horizon_d": 0.25},
+            "abac": {"nh4_setpoint_g_m3": 1.5}, "abac_ff": {"nh4_setpoint_g_m3": 1.5}}
+NEEDS_CASCADE = {"abac", "abac_ff"}  # they switch on the plant's ammonium cascade (LocalLoops.nh4_tank5)
 
 
 @pytest.fixture(scope="module")
@@ -28,6 +30,12 @@ def start(sim, day):
     return steady_state(sim, DEFAULT_CLOSED_LOOP, day.data.mean(axis=0))
 
 
+@pytest.fixture(scope="module")
+def cascade_plant(cascade_sim, start):
+    """A plant with the ammonium cascade, and the start state with the cascade's integral at zero."""
+    return cascade_sim, np.r_[start, 0.0]
+
+
 def _run(sim, ctrl, day, start, seed):
     return simulate(sim, ctrl, day, start, n_steps=N_STEPS, seed=seed, step_summary=StepCost(),
                     oracle=bool(getattr(ctrl, "reads_true_state", False)))
@@ -38,8 +46,10 @@ def test_every_registered_controller_is_covered():
 
 
 @pytest.mark.parametrize("name", sorted(SETTINGS))
-def test_controller_contract(sim, day, start, name):
-    ctx = ControllerContext(model=sim.model, influent=day)
+def test_controller_contract(sim, day, start, name, request):
+    if name in NEEDS_CASCADE:
+        sim, start = request.getfixturevalue("cascade_plant")
+    ctx = ControllerContext(model=sim.model, influent=day, loops=sim.loops)
     ctrl = make(name, context=ctx, **SETTINGS[name])
     assert isinstance(ctrl.name, str) and ctrl.name
     ctrl.reset(seed=3)
@@ -82,7 +92,8 @@ def test_spec_is_canonical_and_validated():
     assert spec("nmpc", horizon_d=0.5).settings_object().horizon_d == 0.5
     with pytest.raises(ValueError, match=r"unknown setting\(s\) \['horizon'\]; valid: .*horizon_d"):
         spec("nmpc", horizon=0.5)
-    with pytest.raises(ValueError, match="unknown controller 'pid'; registered: fixed, itpi, nmpc, operator"):
+    with pytest.raises(ValueError, match="unknown controller 'pid'; registered: abac, abac_ff, fixed, itpi, nmpc, "
+                                         "operator"):
         spec("pid")
     with pytest.raises(ValueError, match="step must be in"):
         spec("itpi", step=2.0)

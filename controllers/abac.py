@@ -1,0 +1,221 @@
+"""Ammonia-based aeration control (ABAC) of tank 5: the controllers that switch the plant's ammonium
+cascade on (``plant.loops.AmmoniaCascade``, a local loop of the integrated system), and its tuning
+with the DO-loop study's tools (FOPDT fit, SIMC, margins with python-control).
+
+The cascade: a PI on the tank-5 NH4 sensor sets the tank-5 DO set-point within [0.5, 3] g O2/m3
+(back-calculation anti-windup), and the tank-5 DO loop follows it; ABAC+FF adds a static feedforward
+of the influent ammonium load Q_in * S_NH,in (influent flow and NH4 sensors). The nitrate loop of
+tank 2 keeps its BSM1 default (1 g N/m3).
+
+Choices the brief leaves open, made here:
+- tuning (``tune_abac``): the FOPDT is fitted to the NH4 response, as its sensor reads it, to a DO
+  set-point step of +``do_step_g_m3`` with the tank-5 DO loop closed, from the steady state at
+  ``operating_do_g_m3`` on the mean of the official dry-weather file; SIMC with tau_c =
+  ``tau_c_per_theta`` * theta gives K and Ti, the tracking time is Ti / 2 (``controllers.do_loop.simc_pi``);
+  the PI's offset is the operating DO, so its integral is zero at the operating point. The margins are
+  those of the PI on the fitted FOPDT (its dead time exact in the frequency response);
+- the feedforward gain is the DO set-point change [g O2/m3] per unit of relative load that the
+  cascade itself (without feedforward) settles at after a step of ``ff_load_step`` in the influent
+  NH4 from the operating point, after ``ff_test_d`` days (long for the cascade, short for the
+  biomass); the reference load is the flow-weighted mean NH4 load of the dry-weather file [kg N/d];
+- the influent NH4 sensor of the sensor case is class B0 (as the plant's other NH4 sensor), range
+  0-100 g N/m3 (``INFLUENT_NH4_SENSOR``).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from plant.components import COMPONENTS
+from plant.control import FixedOperation
+from plant.influent import OFFICIAL_DATA_DIR, Influent, read_influent
+from plant.loops import DO_SETPOINT_RANGE_G_M3, AmmoniaCascade, LocalLoops, PIParameters
+from plant.parameters import _check_fields
+from plant.sensors import BSM1_NOISE_FREE, Sensor
+from plant.simulate import simulate
+from plant.steady_state import steady_state
+from plant.system import DEFAULT_CLOSED_LOOP, Operation, PlantSetup
+
+from .do_loop import FOPDT, fit_fopdt, loop_metrics, pi_tf, simc_pi
+
+INFLUENT_NH4_SENSOR = Sensor("influent.S_NH", "B0", 0.0, 100.0)
+"""The influent ammonium sensor of the feedforward (class B0, 0-100 g N/m3)."""
+ABAC_SENSORS = BSM1_NOISE_FREE.with_sensor(INFLUENT_NH4_SENSOR)
+"""The BSM1 sensors and KLa5 actuator without noise, plus the influent NH4 sensor."""
+NH4_SIGNAL = "tank5.S_NH"
+
+
+@dataclass(frozen=True)
+class ABACSettings:
+    """nh4_setpoint_g_m3: the tank-5 ammonium set-point [g N/m3] of the cascade; nitrate_setpoint_g_m3:
+    the tank-2 nitrate loop's set-point [g N/m3] (BSM1 default 1)."""
+
+    nh4_setpoint_g_m3: float = 1.5
+    nitrate_setpoint_g_m3: float = 1.0
+
+    def __post_init__(self):
+        _check_fields(self, positive=("nh4_setpoint_g_m3", "nitrate_setpoint_g_m3"))
+        if self.nh4_setpoint_g_m3 > 20:
+            raise ValueError(f"ABACSettings.nh4_setpoint_g_m3 must be in (0, 20] g N/m3, "
+                             f"got {self.nh4_setpoint_g_m3!r}")
+
+
+def abac_operation(nh4_setpoint_g_m3: float, feedforward: bool = False, nitrate_setpoint_g_m3: float = 1.0,
+                   base: Operation = DEFAULT_CLOSED_LOOP) -> Operation:
+    """The BSM1 default operation with the ammonium cascade on at ``nh4_setpoint_g_m3`` [g N/m3]."""
+    return dataclasses.replace(base, NO_setpoint_g_m3=float(nitrate_setpoint_g_m3),
+                               NH_setpoint_g_m3=float(nh4_setpoint_g_m3), NH_feedforward=bool(feedforward))
+
+
+def abac_controller(settings: ABACSettings, feedforward: bool, loops: LocalLoops | None = None) -> FixedOperation:
+    """The ABAC (or ABAC+FF) controller: it returns the cascade's operation every decision. ``loops``, the
+    plant's local loops if known, must have the cascade (``LocalLoops.nh4_tank5``); a plant without one is
+    refused here, and by the simulator at its first step otherwise."""
+    if loops is not None and loops.nh4_tank5 is None:
+        raise ValueError("abac: the plant has no ammonium cascade; give its PlantSetup "
+                         "loops=LocalLoops(nh4_tank5=...) (e.g. controllers.abac.tune_abac(...).cascade)")
+    op = abac_operation(settings.nh4_setpoint_g_m3, feedforward, settings.nitrate_setpoint_g_m3)
+    label = "ABAC+FF" if feedforward else "ABAC"
+    return FixedOperation(op, name=f"{label} NH4 {settings.nh4_setpoint_g_m3:.2f} g/m3")
+
+
+@dataclass(frozen=True)
+class ABACTuningSettings:
+    """How ``tune_abac`` tunes the cascade.
+
+    operating_do_g_m3: DO set-point of the operating point [g O2/m3]; do_step_g_m3: the DO set-point
+    step of the test [g O2/m3]; step_test_d: its length [d]; sample_min: the test's sample interval
+    [min] (the NH4 response has a fast part, tank 5's hydraulics and nitrification within about half an
+    hour, and a slow drift over the day through the upstream tanks and the recycles: the FOPDT is fitted
+    to the first 4 h, the loop's time scale); tau_c_per_theta: SIMC's closed-loop time constant as a
+    multiple of the fitted dead time [-];
+    do_min_g_m3, do_max_g_m3: the cascade's DO set-point range [g O2/m3]; ff_load_step: relative step of
+    the influent NH4 for the feedforward gain [-]; ff_test_d: how long the cascade settles after it [d].
+    """
+
+    operating_do_g_m3: float = 1.0
+    do_step_g_m3: float = 0.25
+    step_test_d: float = 1.0 / 6.0
+    sample_min: float = 1.0
+    tau_c_per_theta: float = 1.0
+    do_min_g_m3: float = DO_SETPOINT_RANGE_G_M3[0]
+    do_max_g_m3: float = DO_SETPOINT_RANGE_G_M3[1]
+    ff_load_step: float = 0.1
+    ff_test_d: float = 1.0
+
+    def __post_init__(self):
+        _check_fields(self, positive=("operating_do_g_m3", "do_step_g_m3", "step_test_d", "sample_min",
+                                      "tau_c_per_theta", "ff_load_step", "ff_test_d"),
+                      nonnegative=("do_min_g_m3",))
+        if not (self.do_min_g_m3 < self.operating_do_g_m3 < self.do_max_g_m3 <= 8):
+            raise ValueError(f"ABACTuningSettings: need do_min_g_m3 < operating_do_g_m3 < do_max_g_m3 <= 8 g O2/m3, "
+                             f"got {self.do_min_g_m3}, {self.operating_do_g_m3}, {self.do_max_g_m3}")
+
+
+@dataclass(frozen=True, eq=False)
+class ABACTuning:
+    """What ``tune_abac`` found: the cascade (``cascade``, for ``LocalLoops.nh4_tank5``), the FOPDT of the
+    negated NH4 response to the DO set-point [(g N/m3)/(g O2/m3), d, d], the loop's margins (gain margin
+    [-], phase margin [deg], crossovers [rad/d], Ms [-]), the operating point's NH4 [g N/m3], the
+    reference load [kg N/d], and the step test (t_d [d], dy: negated NH4 deviation [g N/m3])."""
+
+    cascade: AmmoniaCascade
+    fopdt: FOPDT
+    margins: dict
+    operating_nh4_g_m3: float
+    reference_load_kg_d: float
+    t_d: np.ndarray
+    dy_g_m3: np.ndarray
+
+
+def _measured(result, sim, signal: str) -> np.ndarray:
+    """A signal as the plant's sensor reads it without noise: the last filter state of a non-ideal
+    sensor, else the true state."""
+    inst = sim.instrumentation
+    if signal in inst.signals and not inst.sensor(signal).ideal:
+        return result.trace(f"sensor.{signal}.{inst.sensor(signal).cls.order}")
+    return result.trace(signal)
+
+
+def _constant(row: np.ndarray, days: float, sample_min: float) -> Influent:
+    n = int(round(days * 1440 / sample_min)) + 1
+    return Influent(np.arange(n) * sample_min / 1440, np.tile(row, (n, 1)), source="constant influent")
+
+
+def dry_weather_influent() -> Influent:
+    return read_influent(OFFICIAL_DATA_DIR / "dryinfluent.ascii")
+
+
+def reference_load_kg_d(influent: Influent) -> float:
+    """Flow-weighted mean ammonium load Q_in * S_NH,in of an influent [kg N/d]."""
+    return float(np.mean(influent.data[:, -1] * influent.data[:, COMPONENTS.index("S_NH")]) / 1000.0)
+
+
+def fopdt_loop_metrics(model: FOPDT, pi: PIParameters, w_rad_d: np.ndarray | None = None) -> dict:
+    """Margins of the PI on the FOPDT k e^(-theta s) / (tau s + 1), its dead time exact (python-control FRD)."""
+    w = np.logspace(-1, 5, 4000) if w_rad_d is None else np.asarray(w_rad_d, float)
+    s = 1j * w
+    resp = np.asarray(pi_tf(pi)(s)).ravel() * model.gain * np.exp(-model.theta_d * s) / (model.tau_d * s + 1)
+    return loop_metrics(control.frd(resp, w))
+
+
+def cascade_pi_from_step(t_d: np.ndarray, dy_g_m3: np.ndarray, settings: ABACTuningSettings) -> tuple:
+    """(FOPDT, PIParameters): the FOPDT fitted to the negated NH4 deviation ``dy_g_m3`` [g N/m3] after the
+    DO set-point step ``settings.do_step_g_m3`` at t_d = 0 [d], and the SIMC PI of the cascade on it
+    (tau_c = ``tau_c_per_theta`` theta; offset the operating DO; output range the DO set-point range)."""
+    s = settings
+    model = fit_fopdt(t_d, dy_g_m3, s.do_step_g_m3)
+    if not (model.gain > 0 and model.theta_d > 0):
+        raise ValueError(f"cascade_pi_from_step: the fitted FOPDT {model} needs a positive gain (more DO, less NH4) "
+                         "and a positive dead time for SIMC's tau_c = theta rule; check the step test")
+    base = PIParameters(K=1.0, Ti_d=1.0, Tt_d=1.0, offset=s.operating_do_g_m3, u_min=s.do_min_g_m3,
+                        u_max=s.do_max_g_m3)
+    return model, simc_pi(model, s.tau_c_per_theta * model.theta_d, base)
+
+
+def tune_abac(setup: PlantSetup | None = None, settings: ABACTuningSettings = ABACTuningSettings(),
+              influent: Influent | None = None) -> ABACTuning:
+    """Tune the ammonium cascade on ``setup``'s plant (default ``PlantSetup()``; its sensors count, a
+    cascade it may have is ignored) from the steady state on the mean of ``influent`` (default the
+    official dry-weather file)."""
+    setup = setup or PlantSetup()
+    influent = influent or dry_weather_influent()
+    s = settings
+    plain = dataclasses.replace(setup, loops=dataclasses.replace(setup.loops, nh4_tank5=None))
+    sim = plain.simulator()
+    row = influent.data.mean(axis=0)
+    op0 = DEFAULT_CLOSED_LOOP.with_do_setpoint(s.operating_do_g_m3)
+    x0 = steady_state(sim, op0, row)
+    test = _constant(row, s.step_test_d, s.sample_min)
+    stepped = simulate(sim, FixedOperation(op0.with_do_setpoint(s.operating_do_g_m3 + s.do_step_g_m3)), test, x0)
+    y = _measured(stepped, sim, NH4_SIGNAL)
+    dy = -(y - y[0])  # reverse acting: more DO, less NH4
+    model, pi = cascade_pi_from_step(stepped.t_d - stepped.t_d[0], dy, s)
+    ref = reference_load_kg_d(influent)
+    nh4_op = float(y[0])
+    # the feedforward gain: where the cascade alone settles after a step in the influent NH4 load
+    with_cascade = dataclasses.replace(plain, loops=dataclasses.replace(plain.loops, nh4_tank5=AmmoniaCascade(
+        pi, 0.0, ref)))
+    csim = with_cascade.simulator()
+    op = abac_operation(nh4_op)
+    xc = steady_state(csim, op, row, x0=np.r_[x0, 0.0])
+    row_up = row.copy()
+    row_up[COMPONENTS.index("S_NH")] *= 1.0 + s.ff_load_step
+    up = simulate(csim, FixedOperation(op), _constant(row_up, s.ff_test_d, 15.0), xc)
+    sp = csim.do5_setpoints(up.states, up.operations, up.influent)
+    gain = float((sp[-1] - sp[0]) / s.ff_load_step)
+    cascade = AmmoniaCascade(pi, gain, ref)
+    return ABACTuning(cascade, model, fopdt_loop_metrics(model, pi), nh4_op, ref, stepped.t_d - stepped.t_d[0], dy)
+
+
+def abac_setup(setup: PlantSetup, cascade: AmmoniaCascade) -> PlantSetup:
+    """``setup`` with the ammonium cascade ``cascade`` among its local loops."""
+    return dataclasses.replace(setup, loops=dataclasses.replace(setup.loops, nh4_tank5=cascade))
+
+
+__all__ = ["ABACSettings", "ABACTuning", "ABACTuningSettings", "ABAC_SENSORS", "INFLUENT_NH4_SENSOR",
+           "abac_controller", "abac_operation", "abac_setup", "cascade_pi_from_step", "fopdt_loop_metrics",
+           "reference_load_kg_d", "tune_abac"]
