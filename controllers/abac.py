@@ -50,10 +50,12 @@ NH4_SIGNAL = "tank5.S_NH"
 
 @dataclass(frozen=True)
 class ABACSettings:
-    """nh4_setpoint_g_m3: the tank-5 ammonium set-point [g N/m3] of the cascade; nitrate_setpoint_g_m3:
-    the tank-2 nitrate loop's set-point [g N/m3] (BSM1 default 1)."""
+    """nh4_setpoint_g_m3: the tank-5 ammonium set-point [g N/m3] of the cascade (default 2.5: between the
+    set-points measured, 1.5 to 3, where the cascade lowers the aeration energy of the BSM1 default in
+    dry weather and storm; README, ABAC); nitrate_setpoint_g_m3: the tank-2 nitrate loop's set-point
+    [g N/m3] (BSM1 default 1)."""
 
-    nh4_setpoint_g_m3: float = 1.5
+    nh4_setpoint_g_m3: float = 2.5
     nitrate_setpoint_g_m3: float = 1.0
 
     def __post_init__(self):

@@ -22,7 +22,7 @@ import json
 
 import numpy as np
 
-from controllers.abac import ABAC_SENSORS, abac_operation, abac_setup, tune_abac
+from controllers.abac import ABAC_SENSORS, ABACSettings, abac_operation, abac_setup, tune_abac
 from experiments.bsm1_validation import run_dynamic
 from plant.influent import OFFICIAL_DATA_DIR, read_influent
 from plant.sensors import IDEAL
@@ -88,7 +88,9 @@ def table(result: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--nh4", type=float, default=1.5, help="the ABAC's tank-5 NH4 set-point [g N/m3] (default 1.5)")
+    default = ABACSettings().nh4_setpoint_g_m3
+    ap.add_argument("--nh4", type=float, default=default,
+                    help=f"the ABAC's tank-5 NH4 set-point [g N/m3] (default {default:g})")
     args = ap.parse_args(argv)
     if not 0 < args.nh4 <= 20:
         ap.error(f"--nh4 must be in (0, 20] g N/m3, got {args.nh4}")

@@ -247,3 +247,36 @@ def test_tune_abac_on_the_plant_returns_the_simc_tuning_of_its_fitted_fopdt():
     assert tuning.cascade.pi == pi and tuning.fopdt == model
     assert tuning.margins["phase_margin_deg"] > 45 and tuning.margins["gain_margin"] > 2
     assert tuning.cascade.ff_gain_g_m3 > 0  # more influent ammonium, more DO
+
+
+# The target of issue 25, measured at the default NH4 set-point (2.5 g N/m3) with the tuning of tune_abac on
+# the plant with sensors (AE [kWh/d], S_NH violation [% of days 7-14], default -> ABAC):
+MISSES = {
+    ("ideal", "dry", "abac"): "S_NH violation 17.26 -> 17.56 % (AE 3696.7 -> 3641.6)",
+    ("ideal", "rain", "abac"): "AE 3669.6 -> 3691.1 kWh/d (S_NH violation 26.93 -> 24.70 %)",
+    ("ideal", "rain", "abac_ff"): "AE 3669.6 -> 3696.5 kWh/d (S_NH violation 26.93 -> 24.11 %)",
+    ("sensors", "dry", "abac"): "S_NH violation 17.26 -> 17.56 % (AE 3696.9 -> 3646.5)",
+    ("sensors", "dry", "abac_ff"): "S_NH violation 17.26 -> 17.41 % (AE 3696.9 -> 3652.8)",
+    ("sensors", "rain", "abac"): "AE 3669.7 -> 3694.2 kWh/d (S_NH violation 27.08 -> 25.00 %)",
+    ("sensors", "rain", "abac_ff"): "AE 3669.7 -> 3700.4 kWh/d (S_NH violation 27.08 -> 24.55 %)",
+    ("sensors", "storm", "abac"): "S_NH violation 26.79 -> 27.08 % (AE 3719.2 -> 3715.2)",
+    ("sensors", "storm", "abac_ff"): "AE 3719.2 -> 3721.2 kWh/d (S_NH violation 26.79 -> 26.34 %)",
+}
+
+
+@pytest.fixture(scope="module")
+def protocol():
+    from controllers.abac import ABACSettings
+    from experiments.abac_comparison import compare
+    return compare(ABACSettings().nh4_setpoint_g_m3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant, weather, controller", [
+    pytest.param(p, w, c, marks=[pytest.mark.xfail(strict=True, reason=MISSES[(p, w, c)])] if (p, w, c) in MISSES
+                 else []) for p in ("ideal", "sensors") for w in ("dry", "rain", "storm") for c in ("abac", "abac_ff")])
+def test_abac_lowers_the_aeration_energy_of_the_bsm1_default_with_no_more_snh_violation_time(protocol, plant, weather,
+                                                                                           controller):
+    default, abac = protocol[plant][weather]["default"], protocol[plant][weather][controller]
+    assert abac["AE_kWh_d"] < default["AE_kWh_d"]
+    assert abac["S_NH_violation_percent"] <= default["S_NH_violation_percent"]
