@@ -35,13 +35,13 @@ class ContractError(TypeError):
 
 
 def check_controller(controller, *, steps: int = 8, seed: int = 3, setup: PlantSetup | None = None,
-                     influent=None, settings: dict | None = None) -> dict:
+                     influent=None, settings: dict | None = None, sim=None) -> dict:
     """Check ``controller`` (an object, a registered name or an import path with ``settings``) against
-    the contract; returns what was checked ({check: detail}) or raises ``ContractError`` listing every
-    failure."""
+    the contract, on the plant ``setup`` (or the simulator ``sim``; default the BSM1 plant); returns what
+    was checked ({check: detail}) or raises ``ContractError`` listing every failure."""
     from .registry import ControllerContext, make
     setup = setup or PlantSetup()
-    sim = setup.simulator()
+    sim = sim or setup.simulator()
     influent = influent if influent is not None else builtin_influent(["rain"])
     if isinstance(controller, str):
         controller = make(controller, context=ControllerContext.of_run(sim, influent, plant=setup), **(settings or {}))

@@ -31,7 +31,7 @@ from plant.files import FileWriteError, atomic_write_text, remove_stale_temporar
 from plant.simulate import SimulationResult
 
 FORMAT_VERSION = 2
-MODEL_VERSION = "2026.12-1"
+MODEL_VERSION = "2026.12-2"
 
 
 class StoreError(RuntimeError):
