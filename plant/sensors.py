@@ -15,10 +15,20 @@ Matlab set-up (``sensorinit.m``):
 - a KLa actuator is a chain of 2 lags with T90 = 4 min on the commanded KLa (the BSM1 default has
   one, on KLa5).
 
+Two sources of the standard-normal sequence e(t) (``Instrumentation.noise_source``):
+- ``"official"``: the predefined noise file of the official BSM1 package (``OFFICIAL_NOISE_FILE``,
+  variable ``SENSORNOISE``, 14 days of 1-min samples); each stateful sensor reads the file's column
+  of its class (``OFFICIAL_NOISE_COLUMN``: A column 2, B0 and B1 column 3, C0 column 4, as the
+  template lines of the official ``sensorinit.m``), so sensors of one class share one sequence;
+- ``"seeded"`` (the default): a seeded generator (``NoiseSequence``), one independent stream per
+  sensor and day, so a run's noise does not depend on how it is cut into steps; it has no end and is
+  the source for runs longer than the file.
+
 Choices the description leaves open, made here:
-- the official noise file is not public: the noise is drawn per sensor from a seeded generator
-  (``NoiseSequence``), one independent stream per sensor and day, so a run's noise does not depend
-  on how it is cut into steps;
+- the official file is read from each run's own start (``OfficialNoise``): a simulation starting at
+  t0 reads the file's row of time t - t0, as Simulink's From Workspace block reads it from the start
+  of every simulation; so each 14-day run of the BSM1 protocol (the dry file, then the weather file)
+  reads it from its beginning. A run longer than the file is refused, not wrapped or extended;
 - the sensors a supervisory controller may use beyond the two BSM1 loop sensors, and their ranges
   (NH4 0-20 g N/m3 class B0, TSS 0-10000 g SS/m3 class A, influent flow 0-100000 m3/d class A),
   are this package's defaults; every sensor is a ``Sensor`` a study may replace;
@@ -32,7 +42,9 @@ instrumentation (``IDEAL``) is the plant as it was before sensors existed, to th
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -70,6 +82,17 @@ KLA_ACTUATOR = SensorClass("KLa actuator", 4.0, 2, 3.89, 0.0)
 
 NOISE_SAMPLE_MIN = 1.0
 """The noise is sampled once a minute [min] (BSM1 description)."""
+NOISE_SOURCES = ("seeded", "official")
+"""Where the standard-normal noise sequence comes from (``Instrumentation.noise_source``)."""
+OFFICIAL_NOISE_FILE = Path(__file__).resolve().parent / "data" / "bsm1" / "sensornoise_bsm1.mat"
+"""The official BSM1 noise file, shipped with the package (provenance in ``data/bsm1/README.md``)."""
+OFFICIAL_NOISE_VARIABLE = "SENSORNOISE"
+OFFICIAL_NOISE_DAYS = 14.0
+"""The official noise file covers 14 d [d] in 1-min samples: 20161 rows, time 0 to 14 d."""
+OFFICIAL_NOISE_COLUMNS = 26
+OFFICIAL_NOISE_COLUMN = {"A": 2, "B0": 3, "C0": 4}
+"""The file's column (1-based, column 1 is the time [d]) each modelled sensor class reads (official
+``sensorinit.m``; its sampled class B1, not modelled here, would read column 3)."""
 NOISE_KNOTS = 15
 """Noise segments per integration step: an in-loop sensor's noise enters the integrator as a
 piecewise-linear input with this many equal segments, one minute each for the 15-min BSM1 steps."""
@@ -144,11 +167,14 @@ def _ideal_sensors() -> tuple:
 class Instrumentation:
     """The plant's sensors and actuators. sensors: ``Sensor`` per measured signal (each signal once);
     kla_actuator_tanks: tanks (1..5) whose KLa goes through the BSM1 actuator dynamics; noise: False
-    switches the measurement noise off (the noise-free sensor dynamics)."""
+    switches the measurement noise off (the noise-free sensor dynamics); noise_source: where the
+    standard-normal sequence comes from, ``"seeded"`` (a generator seeded by the run's noise seed, any
+    length) or ``"official"`` (the BSM1 noise file, each run read from its start, at most 14 d)."""
 
     sensors: tuple = field(default_factory=_ideal_sensors)
     kla_actuator_tanks: tuple = ()
     noise: bool = False
+    noise_source: str = "seeded"
 
     def __post_init__(self):
         signals = [s.signal for s in self.sensors]
@@ -163,6 +189,9 @@ class Instrumentation:
                              f"got {self.kla_actuator_tanks!r}")
         if not isinstance(self.noise, bool):
             raise ValueError(f"Instrumentation.noise must be True or False, got {self.noise!r}")
+        if self.noise_source not in NOISE_SOURCES:
+            raise ValueError(f"Instrumentation.noise_source must be one of {list(NOISE_SOURCES)}, "
+                             f"got {self.noise_source!r}")
 
     @property
     def signals(self) -> tuple:
@@ -196,7 +225,9 @@ class Instrumentation:
     def describe(self) -> str:
         acts = (", KLa actuator (T90 4 min) on tank(s) " + ", ".join(map(str, self.kla_actuator_tanks))
                 if self.kla_actuator_tanks else ", ideal actuators")
-        noise = "with noise" if self.noise and self.stateful_sensors else "no noise"
+        noise = "no noise"
+        if self.noise and self.stateful_sensors:
+            noise = "with noise" + (" (the official BSM1 noise file)" if self.noise_source == "official" else "")
         return "; ".join(s.describe(self.noise) for s in self.sensors) + acts + f"; {noise}"
 
 
@@ -207,6 +238,9 @@ BSM1 = Instrumentation(sensors=_bsm1_sensors(), kla_actuator_tanks=(5,), noise=T
 noise on; and the supervisory NH4, TSS and flow sensors."""
 BSM1_NOISE_FREE = dataclasses.replace(BSM1, noise=False)
 """The BSM1 sensor and actuator dynamics without noise."""
+BSM1_OFFICIAL_NOISE = dataclasses.replace(BSM1, noise_source="official")
+"""``BSM1`` with the noise of the official BSM1 noise file: the published ``default_with_sensor_noise``
+case; for runs of at most 14 d (``OFFICIAL_NOISE_DAYS``)."""
 
 
 class NoiseSequence:
@@ -257,5 +291,109 @@ class NoiseSequence:
         return self.at(t0_d + dt_d * np.arange(NOISE_KNOTS + 1) / NOISE_KNOTS)
 
 
+def read_noise_file(path) -> np.ndarray:
+    """The official BSM1 noise table of the MAT-file ``path``: (20161, 26) doubles, column 1 the time
+    [d] from 0 to 14 d in steps of 1 min, columns 2-26 finite standard-normal sequences. Anything else
+    raises ValueError naming the file and what was expected."""
+    from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
+
+    path = Path(path)
+    expect = (f"a MAT-file with the variable {OFFICIAL_NOISE_VARIABLE!r}, {_noise_rows()} x {OFFICIAL_NOISE_COLUMNS} "
+              f"doubles, column 1 the time 0..{OFFICIAL_NOISE_DAYS:g} d in steps of 1 min")
+    if not path.is_file():
+        raise ValueError(f"{path}: noise file not found; expected {expect}")
+    try:
+        mat = loadmat(path)
+    except (MatReadError, ValueError, OSError, TypeError) as exc:
+        raise ValueError(f"{path}: not a readable MAT-file ({type(exc).__name__}: {exc}); expected {expect}") from None
+    if OFFICIAL_NOISE_VARIABLE not in mat:
+        names = sorted(k for k in mat if not k.startswith("__"))
+        raise ValueError(f"{path}: no variable {OFFICIAL_NOISE_VARIABLE!r} (found {names}); expected {expect}")
+    table = np.asarray(mat[OFFICIAL_NOISE_VARIABLE])
+    if table.shape != (_noise_rows(), OFFICIAL_NOISE_COLUMNS) or not np.issubdtype(table.dtype, np.number):
+        raise ValueError(f"{path}: {OFFICIAL_NOISE_VARIABLE} is {' x '.join(map(str, table.shape))} "
+                         f"{table.dtype}; expected {expect}")
+    table = table.astype(float)
+    grid = np.arange(_noise_rows()) * NOISE_SAMPLE_MIN / (24 * 60)
+    off = ~(np.abs(table[:, 0] - grid) <= 1e-9)  # NaN is off the grid too
+    if off.any():
+        row = int(np.argmax(off))  # the first row off the grid
+        raise ValueError(f"{path}: {OFFICIAL_NOISE_VARIABLE} row {row + 1} has time {float(table[row, 0]):.9g} d, "
+                         f"expected {float(grid[row]):.9g} d (column 1 must be 0..{OFFICIAL_NOISE_DAYS:g} d in steps "
+                         "of 1 min)")
+    bad = ~np.isfinite(table[:, 1:])
+    if bad.any():
+        row, col = (int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"{path}: {OFFICIAL_NOISE_VARIABLE} row {row + 1}, column {col + 2} is "
+                         f"{float(table[row, col + 1])}; expected finite noise values")
+    return table
+
+
+def _noise_rows() -> int:
+    return int(round(OFFICIAL_NOISE_DAYS * 24 * 60 / NOISE_SAMPLE_MIN)) + 1
+
+
+@functools.lru_cache(maxsize=4)
+def official_noise_table(path=OFFICIAL_NOISE_FILE) -> np.ndarray:
+    """``read_noise_file(path)``, read once per process (the array is read-only)."""
+    table = read_noise_file(path)
+    table.setflags(write=False)
+    return table
+
+
+class OfficialNoise:
+    """The official BSM1 noise for each stateful sensor: the file's column of its class, read linearly
+    between the 1-min samples from the run's start ``t0_d`` [d] (time t reads the file at t - t0).
+    ``at`` and ``knots`` as for ``NoiseSequence``; a time outside [t0, t0 + 14 d] raises ValueError."""
+
+    def __init__(self, instrumentation: Instrumentation, t0_d: float = 0.0, path=OFFICIAL_NOISE_FILE):
+        self.sensors = instrumentation.stateful_sensors
+        self.on = instrumentation.noise
+        self.t0_d = float(t0_d)
+        self.path = Path(path)
+        self._cols = [OFFICIAL_NOISE_COLUMN[s.sensor_class] - 1 for s in self.sensors]
+        self._per_day = int(round(24 * 60 / NOISE_SAMPLE_MIN))
+        self._table = official_noise_table(self.path) if self.on and self.sensors else None
+
+    def at(self, t_d) -> np.ndarray:
+        """Standard-normal noise (n_sensors,) at time(s) ``t_d`` [d]; zeros with the noise off.
+        For an array of times, (n_sensors, len(t_d))."""
+        t = np.atleast_1d(np.asarray(t_d, float))
+        out = np.zeros((len(self.sensors), t.size))
+        if self._table is not None:
+            pos = (t - self.t0_d) * self._per_day
+            last = self._table.shape[0] - 1
+            slack = 1e-6 * self._per_day  # 1e-6 d: a file's rounded time step, summed over a run
+            if pos.min() < -slack or pos.max() > last + slack:
+                raise ValueError(f"the official BSM1 noise file {self.path} covers {OFFICIAL_NOISE_DAYS:g} d from the "
+                                 f"run's start t0 = {self.t0_d:g} d; asked for t = {t.min():g}..{t.max():g} d")
+            pos = np.clip(pos, 0.0, last)
+            i = np.minimum(np.floor(pos + 1e-9).astype(np.int64), last - 1)  # times on the grid are exact
+            frac = np.clip(pos - i, 0.0, 1.0)
+            cols = self._table[:, self._cols]
+            out[:] = (cols[i] + frac[:, None] * (cols[i + 1] - cols[i])).T
+        return out[:, 0] if np.ndim(t_d) == 0 else out
+
+    def knots(self, t0_d: float, dt_d: float) -> np.ndarray:
+        """Noise (n_sensors, NOISE_KNOTS + 1) at the knots of the step [t0, t0 + dt]."""
+        return self.at(t0_d + dt_d * np.arange(NOISE_KNOTS + 1) / NOISE_KNOTS)
+
+
+def noise_for_run(instrumentation: Instrumentation, seed: int, t0_d: float, n_steps: int, dt_d: float):
+    """The noise of one run of ``n_steps`` steps of ``dt_d`` [d] from ``t0_d`` [d]: a ``NoiseSequence``
+    of ``seed`` or, with ``noise_source="official"`` and the noise on, the ``OfficialNoise`` read from t0.
+    An official-noise run longer than the file is refused before any step."""
+    if instrumentation.noise_source == "official" and instrumentation.noisy:
+        if n_steps * dt_d > OFFICIAL_NOISE_DAYS + 1e-6:  # 1e-6 d: the rounding of a file's time step
+            raise ValueError(f"simulate: the run lasts {n_steps * dt_d:g} d but the official BSM1 noise file covers "
+                             f"{OFFICIAL_NOISE_DAYS:g} d from each run's start; use noise_source='seeded' for longer "
+                             "runs")
+        return OfficialNoise(instrumentation, t0_d)
+    return NoiseSequence(instrumentation, seed)
+
+
 __all__ = ["SensorClass", "SENSOR_CLASSES", "KLA_ACTUATOR", "Sensor", "Instrumentation", "IDEAL", "BSM1",
-           "BSM1_NOISE_FREE", "NoiseSequence", "NOISE_KNOTS", "NOISE_SAMPLE_MIN", "measurable_signals"]
+           "BSM1_NOISE_FREE", "BSM1_OFFICIAL_NOISE", "NoiseSequence", "OfficialNoise", "NOISE_KNOTS",
+           "NOISE_SAMPLE_MIN", "NOISE_SOURCES", "OFFICIAL_NOISE_FILE", "OFFICIAL_NOISE_COLUMN", "OFFICIAL_NOISE_DAYS",
+           "read_noise_file", "official_noise_table", "noise_for_run", "measurable_signals"]

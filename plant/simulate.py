@@ -14,7 +14,7 @@ from .control import Observation
 from .evaluation import EvaluationInput, assess, tss
 from .influent import Influent
 from .model import INPUT_NAMES
-from .sensors import NoiseSequence
+from .sensors import noise_for_run
 from .system import N_OPERATION, OP, SYSTEM_STATE_NAMES, Operation, PlantError, Simulator, map_rows
 
 
@@ -189,7 +189,7 @@ class Stepping:
         self.steps: dict = {}
         self.oracle = bool(oracle)
         inst = sim.instrumentation
-        self.noise = NoiseSequence(inst, noise_seed)
+        self.noise = noise_for_run(inst, noise_seed, float(self.t[0]), n, dt)
         stateful = inst.stateful_sensors
         self._loop_rows = list(sim.functions.loop_noise_rows)
         self._noisy_loops = bool(self._loop_rows) and inst.noise
@@ -303,7 +303,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
 
     The controller sees the measured signals of the plant's sensors (``obs.measured``); the true state
     (``obs.state``) only with ``oracle=True``. ``noise_seed`` seeds the sensor noise (default: ``seed``,
-    or 0 without one).
+    or 0 without one); with the instrumentation's ``noise_source="official"`` the noise is the official
+    BSM1 file read from the run's start instead (no seed; at most 14 d).
     """
     if getattr(controller, "reads_true_state", False) and not oracle:
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} reads the true plant state: "

@@ -129,12 +129,13 @@ SHIPPED_SHA256 = {
     "dryinfluent.ascii": "ab2e191c56109aa18989abcdc1dc96d612c821af84786209bdc6622a42a94e0b",
     "raininfluent.ascii": "071898f43a533dd121d616c3e43d0aebcdf125667361bdf9f0319117e7a7bd8c",
     "storminfluent.ascii": "68b6b69ef6416cf0ae4b8ef081b16e2b5e57a7bb066e16e30647fca81660b3f2",
+    "sensornoise_bsm1.mat": "9473021e792f7966d0c42718d74886585d70878d9230d6ed374b23c154f9a432",
 }
 
 
 def test_shipped_data_are_the_official_files(bsm1_data):
-    """The shipped influent files and reference numbers are byte for byte the ones whose provenance
-    their README.md records."""
+    """The shipped influent files, the official noise file and the reference numbers are byte for byte
+    the ones whose provenance their README.md records."""
     refs = Path(__file__).resolve().parents[1] / "experiments" / "data"
     for name, digest in SHIPPED_SHA256.items():
         assert hashlib.sha256((bsm1_data / name).read_bytes()).hexdigest() == digest, name
