@@ -15,7 +15,7 @@ from .evaluation import EvaluationInput, assess, tss
 from .files import atomic_write
 from .influent import Influent
 from .model import INPUT_NAMES
-from .sensors import NoiseSequence
+from .sensors import noise_for_run
 from .system import (
     N_OPERATION,
     NEGATIVE_STATE_TOLERANCE,
@@ -205,7 +205,7 @@ class Stepping:
         self.steps: dict = {}
         self.oracle = bool(oracle)
         inst = sim.instrumentation
-        self.noise = NoiseSequence(inst, noise_seed)
+        self.noise = noise_for_run(inst, noise_seed, float(self.t[0]), n, dt)
         stateful = inst.stateful_sensors
         self._loop_rows = list(sim.functions.loop_noise_rows)
         self._noisy_loops = bool(self._loop_rows) and inst.noise
@@ -328,7 +328,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
 
     The controller sees the measured signals of the plant's sensors (``obs.measured``); the true state
     (``obs.state``) only with ``oracle=True``. ``noise_seed`` seeds the sensor noise (default: ``seed``,
-    or 0 without one).
+    or 0 without one); with the instrumentation's ``noise_source="official"`` the noise is the official
+    BSM1 file read from the run's start instead (no seed; at most 14 d).
     """
     if optional(controller, "reads_true_state") and not oracle:
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} reads the true plant state: "

@@ -131,7 +131,7 @@ def test_shipped_data_are_the_official_files(bsm1_data):
     from plant import shipped
     names = shipped.recorded()
     assert {"bsm1/constinfluent.ascii", "bsm1/dryinfluent.ascii", "bsm1/raininfluent.ascii",
-            "bsm1/storminfluent.ascii"} <= set(names)
+            "bsm1/storminfluent.ascii", "bsm1/sensornoise_bsm1.mat", "prices/electricity_prices_2023.csv"} <= set(names)
     readme = (bsm1_data / "README.md").read_text()
     for name, digest in names.items():
         assert shipped.sha256(shipped.DATA_DIR / name) == digest, name
