@@ -19,14 +19,19 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import os
 import platform
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
 from controllers.registry import ControllerContext, make, spec
+from experiments.core.pages import git_commit
+from experiments.core.paths import DATA
 from experiments.core.runs import one_blas_thread
 from plant.builtin_influent import builtin_influent
 from plant.control import FixedOperation
@@ -305,8 +310,41 @@ def _solve_stats(res, ctrl, build_s: float) -> dict:
             "fallbacks": ctrl.n_fallbacks, "decisions": len(st)}
 
 
+class _Tee(io.StringIO):
+    """What the benchmark prints, kept as well: it becomes the documentation's speed table."""
+
+    def __init__(self, stream):
+        super().__init__()
+        self.stream = stream
+
+    def write(self, text):
+        self.stream.write(text)
+        return super().write(text)
+
+
+def write_docs(mode: str, command: str, text: str, out_dir: Path = DATA / "benchmark") -> Path:
+    """``<out_dir>/<mode>.md``: this machine's output of ``command``, then ``table.md``, every mode's
+    latest output, which the speed page of the documentation shows."""
+    from plant.files import atomic_write_text
+    part = atomic_write_text(out_dir / f"{mode}.md", f"`{command}` at commit {git_commit()}:\n\n```\n"
+                             + text.rstrip() + "\n```\n")
+    parts = [(out_dir / f"{m}.md") for m in BENCHMARK_MODES if (out_dir / f"{m}.md").is_file()]
+    atomic_write_text(out_dir / "table.md", "\n".join(q.read_text() for q in parts))
+    return part
+
+
+BENCHMARK_MODES = ("plant", "nmpc", "main_job")
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    tee = _Tee(sys.stdout)
+    with contextlib.redirect_stdout(tee):
+        mode, command = _main(argv)
+    write_docs(mode, command, tee.getvalue())
+
+
+def _main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m experiments.benchmark", description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--influent", default=None,
                     help="a 14-day BSM1 influent file (e.g. ../shared/data/bsm1/dryinfluent.ascii); "
@@ -317,6 +355,7 @@ def main(argv=None):
                          "store instead: wall time, CPU time and peak memory (about half an hour on 2 cores)")
     ap.add_argument("--workers", type=int, default=None, help="--main-job: worker processes (default: all cores)")
     args = ap.parse_args(argv)
+    command = " ".join([ap.prog, *(sys.argv[1:] if argv is None else argv)])
     if args.main_job:
         r = run_main_job(args.workers)
         print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; the main job "
@@ -324,7 +363,7 @@ def main(argv=None):
               f"{r['cpu_s'] / 60:.1f} min CPU; peak memory {r['peak_tree_rss_bytes'] / 2**20:.0f} MB for the "
               f"whole job (all its processes at once), {r['peak_process_rss_bytes'] / 2**20:.0f} MB its largest "
               f"process; wrote {', '.join(r['outputs'])}")
-        return
+        return "main_job", command
     if args.nmpc:
         res, workers = run_nmpc()
         print(f"machine: {res.pop('machine')}; NMPC, 24-h horizon, 1-h moves, one built-in dry day")
@@ -340,7 +379,7 @@ def main(argv=None):
             for label, r in workers.items():
                 print(f"  {label:25s}: median {', '.join(f'{m:.3f}' for m in r['median_s'])} s per solve, "
                       f"{', '.join(str(n) for n in r['involuntary_switches'])} involuntary context switches")
-        return
+        return "nmpc", command
     res = run(args.repeat, args.influent)
     print(f"machine: {res['machine']}; influent: {res['influent']}")
     loops, sensors = res.pop("loops"), res.pop("sensors")
@@ -365,6 +404,7 @@ def main(argv=None):
     print(f"the bare plant with sensors (JIT where available; the same days, best of {args.repeat}):")
     for name, r in sensors.items():
         print(f"  {name:24s}: {r['wall_s']:.2f} s = {r['days_per_s']:.1f} simulated days/s ({r['n_states']} states)")
+    return "plant", command
 
 
 if __name__ == "__main__":

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.core.pages import plt  # matplotlib with the file backend
-from experiments.core.paths import DATA, FIGURES, shown
+from experiments.core.pages import docs_table, plt  # matplotlib with the file backend
+from experiments.core.paths import DATA, FIGURES, REPORTS, shown
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
 from plant.control import FixedOperation
@@ -267,7 +267,32 @@ def plot(in_path=DATA_JSON, out_path=FIGURE) -> Path:
     fig.savefig(out_path, dpi=120)
     plt.close(fig)
     plot_influent(data, out_path.with_name("builtin_influent.png"))
+    docs_table(REPORTS, "bsm1_validation", validation_tables(data), "python -m experiments.bsm1_validation",
+               notes=[f"Integrator: CVODES, rtol {data['meta']['rtol']:g}, atol {data['meta']['atol']:g}, influent "
+                      f"read {data['meta']['interpolation']} between its samples. "
+                      f"Protocol: {data['meta']['protocol']}."])
     return out_path
+
+
+def validation_tables(data: dict) -> list:
+    """The documentation's tables of the validation JSON: ours against the reference per case."""
+    def cell(leaf_, digits=1):
+        v, r = leaf_["value"], leaf_["reference"]
+        return f"{v:.{digits}f} ({100 * (v / r - 1):+.3f} %)" if r else f"{v:.{digits}f}"
+
+    def viol(case, k):
+        v = case["violations"][k]["percent_of_time"]
+        return f"{v['value']:.2f} / {v['reference']:.2f}"
+
+    rows = []
+    for key, name in (("open_loop_performance", "open loop"), ("closed_loop_performance", "closed loop")):
+        for w in WEATHERS:
+            c = data[key][w]
+            rows.append([f"{name} {w}", cell(c["EQI_kgPU_d"]), cell(c["OCI"]), cell(c["SP_sludge_for_disposal_kg_d"]),
+                         cell(c["AE_kWh_d"]), viol(c, "N_tot"), viol(c, "S_NH")])
+    return [("Ideal sensors: ours (relative error against the official Matlab/Simulink BSM1)",
+             ["case", "EQI [kg PU/d]", "OCI [-]", "SP [kg SS/d]", "AE [kWh/d]", "N_tot viol. [% ours / ref]",
+              "S_NH viol. [% ours / ref]"], rows)]
 
 
 def main(argv=None):

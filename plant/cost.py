@@ -359,7 +359,7 @@ class StepCost:
         return np.asarray(self._rate_fn(x, op, d, self._tariff.price_at(float(t_d)))).ravel()
 
     def check_span(self, t0_d: float, t1_d: float) -> None:
-        """Refuse, before a run, a span [t0_d, t1_d] [d] that the tariff does not cover (a price series)."""
+        """Refuse, before a run, a span from t0_d to t1_d [d] that the tariff does not cover (a price series)."""
         self.cost.energy_tariff.check_span(t0_d, t1_d)
 
     def __call__(self, sim, x_prev, x_next, op, d0, d1, dt, *, t_d: float | None = None) -> dict:

@@ -387,7 +387,7 @@ class PriceSeries:
         return _cut(t0_d, t1_d, changes, self._price1)
 
     def check_span(self, t0_d: float, t1_d: float) -> None:
-        """Refuse (ValueError) a run over [t0_d, t1_d] [d] that the series does not cover under 'refuse';
+        """Refuse (ValueError) a run from t0_d to t1_d [d] that the series does not cover under 'refuse';
         under 'wrap' say in one warning line that the series repeats."""
         tab = self.table()
         if t0_d < tab.t0_d - SNAP_D:

@@ -19,7 +19,16 @@ from plant.parameters import PlantParameters
 from plant.system import DEFAULT_CLOSED_LOOP
 
 from ..core import sweep as setpoint_sweep
-from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
+from ..core.pages import (
+    PdfPages,
+    add_figure_pages,
+    docs_table,
+    git_commit,
+    save_figure,
+    sensor_line,
+    table_page,
+    text_page,
+)
 from ..core.paths import shown
 from ..core.runs import FromRun, RunSettings
 from ..core.store import MODEL_VERSION, Store, canonical_json
@@ -387,6 +396,12 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
     if est:
         outputs["estimator"] = est_table
     outputs["report"] = report_path
+    sections = [("Per scenario: cost, quality, computation (costs per day over the evaluated window)",
+                 *table_rows(rows))]
+    if est:
+        sections.append(("The NMPC with the true state (oracle) and with the EKF", *estimator_table(est)))
+    outputs["docs table"] = docs_table(out_dir, "controller_comparison", sections, command,
+                                       notes=[sensor_line(settings.plant.instrumentation, "every controller")])
     return outputs
 
 

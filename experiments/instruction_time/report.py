@@ -13,7 +13,16 @@ from plant.model import INPUT_NAMES
 from plant.parameters import EvaluationParameters, PlantParameters
 from plant.weather import WeatherSettings
 
-from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
+from ..core.pages import (
+    PdfPages,
+    add_figure_pages,
+    docs_table,
+    git_commit,
+    save_figure,
+    sensor_line,
+    table_page,
+    text_page,
+)
 from ..core.paths import shown
 from ..core.presets import paper_departures
 from ..core.store import Store, settings_key
@@ -43,7 +52,17 @@ def plot(settings: StudySettings, store: Store, out_dir: Path, seeds=None, comma
     with PdfPages(report_path) as pdf:
         write_report(pdf, study, rows, figs, settings, list(seeds), store, table_path, command)
     outputs["report"] = report_path
+    columns, body = table_rows(rows)
+    outputs["docs table"] = docs_table(out_dir, "instruction_time", [(
+        f"Totals over {settings.days} days per arm (mean ± sd over {len(seeds)} seed(s)); preset {settings.preset}, "
+        f"cost form {settings.cost.form}", columns, body)], command,
+        notes=[f"Findings: {f}" for f in _finding_lines(study, settings)])
     return outputs
+
+
+def _finding_lines(study: dict, settings: StudySettings) -> list[str]:
+    """One line per finding of the paper checked on these runs (``analysis.findings``)."""
+    return [f"{f['paper']} **{f['status']}**: {f['ours']}" for f in findings(study, settings.days)]
 
 
 def _fmt(ms, digits=1, signed=False) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 from controllers.itpi import STATE_LOCATIONS
 from plant.cost import COST_FORMS
 
-from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
+from ..core.pages import PdfPages, add_figure_pages, docs_table, git_commit, save_figure, table_page, text_page
 from ..core.paths import shown
 from ..core.store import Store, settings_key
 from .analysis import saving_rows, share_rows, verdict
@@ -54,6 +54,10 @@ def plot(settings: AblationSettings, store: Store, out_dir: Path, command: str =
                                        f"%, fines {100 * s['fines']:.1f} % of {s['operator_total_kEUR']:.1f} kEUR"
                                        for s in shares])], fontsize=9.0, width_chars=100)
     outputs["report"] = report
+    columns, body = table_rows(rows)
+    outputs["docs table"] = docs_table(out_dir, "itpi_ablation", [(
+        f"Saving against the operator per cell (mean ± sd over {n_seeds} seed(s))", columns, body)], command,
+        notes=verdict(rows, settings.agent_arms))
     return outputs
 
 
