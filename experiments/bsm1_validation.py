@@ -5,13 +5,13 @@
 1. open-loop steady state (constant influent);
 2. open-loop dynamic dry, rain, storm (Q_a = 55338 m3/d, KLa5 = 84 1/d);
 3. closed-loop dynamic dry, rain, storm with the default PI loops and ideal sensors;
-4. the same with the BSM1 sensors and actuator (DO class A, nitrate class B0, KLa5 actuator) and
-   measurement noise, over ``NOISE_SEEDS`` (the official noise file is not public: the mean over the
-   seeds is checked against ``default_with_sensor_noise`` within the ring-test platforms' spread,
-   with the seed spread beside it), and with the noise off (the noise-free sensor dynamics).
+4. the same with the BSM1 sensors and actuator (DO class A, nitrate class B0, KLa5 actuator) and the
+   measurement noise of the official BSM1 noise file (``plant.sensors.BSM1_OFFICIAL_NOISE``), against
+   the published ``default_with_sensor_noise``; and with the noise off (the noise-free sensor dynamics).
 The benchmark protocol: steady state on the constant influent, 14 days of the dry file, then the
-14-day weather file (dry again, rain or storm), evaluated over its days 7-14. With noise the
-weather file follows the dry file in time (days 14-28 of one noise sequence).
+14-day weather file, evaluated over its days 7-14. Each of the two 14-day simulations starts at its
+own time 0, so with the official noise each reads the noise file from its start (as Simulink's From
+Workspace block does in every simulation). The dry run is made once and shared by the three weathers.
 Writes ``reports/data/bsm1_validation.json`` (each leaf {value, reference, rel_err}) and
 ``reports/figures/bsm1_validation.png``; ``plot()`` only reads the JSON.
 """
@@ -28,8 +28,8 @@ from experiments.paths import DATA, FIGURES, shown
 from experiments.report import plt  # matplotlib with the file backend
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, Influent, read_influent
-from plant.sensors import BSM1, BSM1_NOISE_FREE
+from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, read_influent
+from plant.sensors import BSM1_NOISE_FREE, BSM1_OFFICIAL_NOISE
 from plant.simulate import evaluate, simulate, stream_samples
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
@@ -42,8 +42,7 @@ WEATHERS = ("dry", "rain", "storm")
 METRICS = ("EQI_kgPU_d", "IQI_kgPU_d", "SP_sludge_for_disposal_kg_d", "AE_kWh_d", "PE_kWh_d",
            "ME_kWh_d", "OCI")
 EFFLUENT_KEYS = ("S_NH", "S_NO", "N_tot", "TKN", "COD_tot", "BOD5", "TSS", "Q")
-NOISE_SEEDS = (0, 1, 2, 3, 4)
-NOISY_METRICS = ("EQI_kgPU_d", "OCI", "SP_sludge_for_disposal_kg_d", "AE_kWh_d", "PE_kWh_d")
+NOISY_METRICS = ("EQI_kgPU_d", "OCI", "SP_sludge_for_disposal_kg_d", "AE_kWh_d", "PE_kWh_d", "ME_kWh_d")
 
 
 def leaf(value, reference):
@@ -94,50 +93,49 @@ def performance_section(result_eval: dict, ref_case: dict) -> dict:
     return out
 
 
-def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str, noise_seed: int | None = None):
+def dry_run(sim, operation, x_ss, data_dir: Path) -> np.ndarray:
+    """The system state after 14 d of the dry file from ``x_ss`` (the start of every weather's run)."""
+    return simulate(sim, FixedOperation(operation), read_influent(data_dir / "dryinfluent.ascii"), x_ss).final_state
+
+
+def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str, x_dry: np.ndarray | None = None):
     """Steady state -> 14 d dry -> 14 d of ``weather``; returns (evaluation over the weather file's days
-    7-14, result). With ``noise_seed`` one noise sequence runs over both files: the weather file follows
-    the dry one in time (days 14-28)."""
-    controller = FixedOperation(operation)
-    seed = 0 if noise_seed is None else noise_seed
-    dry = read_influent(data_dir / "dryinfluent.ascii")
-    pre = simulate(sim, controller, dry, x_ss, noise_seed=seed)
-    test = read_influent(data_dir / f"{weather}influent.ascii")
-    shift = 0.0 if noise_seed is None else 14.0
-    if shift:
-        test = Influent(test.t_d + shift, test.data, test.weather, test.source, test.meta)
-    res = simulate(sim, controller, test, pre.final_state, noise_seed=seed)
-    return evaluate(sim, res, 7.0 + shift, 14.0 + shift), res
+    7-14, result). Both simulations start at t = 0 d. ``x_dry``: the state after the dry run, if made."""
+    if x_dry is None:
+        x_dry = dry_run(sim, operation, x_ss, data_dir)
+    res = simulate(sim, FixedOperation(operation), read_influent(data_dir / f"{weather}influent.ascii"), x_dry)
+    return evaluate(sim, res, 7.0, 14.0), res
 
 
-def sensor_section(sim_noisy, sim_quiet, data_dir: Path, ref: dict, seeds=NOISE_SEEDS) -> dict:
-    """``default_with_sensor_noise`` (mean over ``seeds``, with the seed spread and the ring-test
-    platforms' spread) and ``sensors_no_noise`` per weather."""
+def sensor_section(sim_noisy, sim_quiet, data_dir: Path, ref: dict) -> dict:
+    """``default_with_sensor_noise`` (the official noise file; with the ring-test platforms' spread)
+    and ``sensors_no_noise`` per weather."""
     const = read_influent(data_dir / "constinfluent.ascii")
     x_ss = steady_state(sim_quiet, DEFAULT_CLOSED_LOOP, const.data[0])  # noise-free: the same system
+    x_noisy = dry_run(sim_noisy, DEFAULT_CLOSED_LOOP, x_ss, data_dir)
+    x_quiet = dry_run(sim_quiet, DEFAULT_CLOSED_LOOP, x_ss, data_dir)
     out = {}
     for w in WEATHERS:
         ref_case = ref["closed_loop_performance"][w]["default_with_sensor_noise"]
-        evs = [run_dynamic(sim_noisy, DEFAULT_CLOSED_LOOP, x_ss, data_dir, w, s)[0] for s in seeds]
-        quiet = run_dynamic(sim_quiet, DEFAULT_CLOSED_LOOP, x_ss, data_dir, w, 0)[0]
+        ev = run_dynamic(sim_noisy, DEFAULT_CLOSED_LOOP, x_ss, data_dir, w, x_noisy)[0]
+        quiet = run_dynamic(sim_quiet, DEFAULT_CLOSED_LOOP, x_ss, data_dir, w, x_quiet)[0]
         noisy = {}
         for m in NOISY_METRICS:
-            vals = np.array([ev[m] for ev in evs])
             node = ref_case[m]
-            lo, hi = node.get("platform_min"), node.get("platform_max")
-            noisy[m] = {**leaf(vals.mean(), node["value"]), "seed_sd": float(vals.std(ddof=1)),
-                        "seed_values": vals.tolist(), "platform_min": lo, "platform_max": hi,
+            lo, hi = (node.get("platform_min"), node.get("platform_max")) if isinstance(node, dict) else (None, None)
+            noisy[m] = {**leaf(ev[m], _ref_value(node)), "platform_min": lo, "platform_max": hi,
                         "platform_spread": None if lo is None else float(hi - lo)}
-        noisy["effluent_avg"] = {k: leaf(np.mean([ev["effluent_avg"][k] for ev in evs]),
-                                         _ref_value(ref_case["effluent_avg"][k])) for k in ("S_NH", "S_NO", "TSS")}
-        noisy["seeds"] = list(seeds)
+        noisy["effluent_avg"] = {k: leaf(ev["effluent_avg"][k], _ref_value(ref_case["effluent_avg"][k]))
+                                 for k in ("S_NH", "S_NO", "TSS")}
+        noisy["Q_a_mean_m3_d"] = leaf(ev["Q_a_mean_m3_d"], _ref_value(ref_case["controllers"]["NO3_tank2"]["Qa_mean"]))
         out[w] = {"default_with_sensor_noise": noisy,
-                  "sensors_no_noise": {m: leaf(quiet[m], ref_case[m]["value"]) for m in NOISY_METRICS}}
+                  "sensors_no_noise": {m: leaf(quiet[m], _ref_value(ref_case[m])) for m in NOISY_METRICS}}
     return out
 
 
-def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None, noise_seeds=NOISE_SEEDS) -> dict:
-    """Compute every validation case and write the JSON; returns its content."""
+def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None, sensors: bool = True) -> dict:
+    """Compute every validation case and write the JSON; returns its content. ``sensors=False`` leaves out
+    the cases with the BSM1 sensors (item 4), whose 8 runs take most of the time."""
     refs_dir, data_dir = Path(refs_dir), Path(data_dir)
     ref = json.loads((refs_dir / "bsm1_reference.json").read_text())
     sim = sim or Simulator()
@@ -169,12 +167,12 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
                                     "S_O5": res.trace("tank5.S_O")[:-1].tolist(),
                                     "KLa5": res.trace("KLa5")[:-1].tolist(),
                                     "Q_in": res.influent[:-1, INFLUENT_FIELDS.index("Q")].tolist()}
-    sensors = sensor_section(Simulator(instrumentation=BSM1), Simulator(instrumentation=BSM1_NOISE_FREE),
-                             data_dir, ref, noise_seeds)
-    for w in WEATHERS:
-        out["closed_loop_performance"][w].update(sensors[w])
-    out["meta"]["sensors"] = {"noisy": BSM1.describe(), "noise_free": BSM1_NOISE_FREE.describe(),
-                              "noise_seeds": list(noise_seeds)}
+    if sensors:
+        section = sensor_section(Simulator(instrumentation=BSM1_OFFICIAL_NOISE),
+                                 Simulator(instrumentation=BSM1_NOISE_FREE), data_dir, ref)
+        for w in WEATHERS:
+            out["closed_loop_performance"][w].update(section[w])
+        out["meta"]["sensors"] = {"noisy": BSM1_OFFICIAL_NOISE.describe(), "noise_free": BSM1_NOISE_FREE.describe()}
     out["traces"] = traces
     out["influent_overlay"] = influent_overlay(data_dir)
     out_path = Path(out_path)
@@ -300,14 +298,8 @@ def main(argv=None):
                   f"({100 * c['SP_sludge_for_disposal_kg_d']['rel_err']:.3f} %)")
     for w in WEATHERS:
         c = data["closed_loop_performance"][w]["default_with_sensor_noise"]
-        q = data["closed_loop_performance"][w]["sensors_no_noise"]
-        parts = []
-        for m in ("EQI_kgPU_d", "OCI", "SP_sludge_for_disposal_kg_d"):
-            n = c[m]
-            parts.append(f"{m.split('_')[0]} {n['value']:9.2f} +- {n['seed_sd']:.2f} "
-                         f"({100 * (n['value'] / n['reference'] - 1):+.3f} %, platforms "
-                         f"{n['platform_min']:.1f}-{n['platform_max']:.1f}; no noise {q[m]['value']:.2f})")
-        print(f"closed loop with sensors   {w:5s}  " + "  ".join(parts))
+        print(f"closed loop, official noise {w:5s}  " + "  ".join(
+            f"{m.split('_')[0]} {c[m]['value']:9.3f} ({c[m]['rel_err']:.1e})" for m in NOISY_METRICS))
     print(f"wrote {shown(DATA_JSON)}, {shown(fig)} and {shown(fig.with_name('builtin_influent.png'))}")
 
 

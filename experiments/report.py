@@ -35,7 +35,11 @@ def sensor_line(inst, readers: str) -> str:
     if inst.ideal:
         return ("Sensors: ideal (every controller and loop reads the true values: the BSM1 ideal case, not what a "
                 "real controller sees).")
-    seed = " (seeded by the run's seed: every controller of a seed meets the same noise)" if inst.noisy else ""
+    seed = ""
+    if inst.noisy:
+        official = inst.noise_source == "official"
+        seed = (" (read from each run's start: every controller meets the same noise)" if official
+                else " (seeded by the run's seed: every controller of a seed meets the same noise)")
     return f"Sensors ({readers}): {inst.describe()}{seed}."
 
 

@@ -43,7 +43,8 @@ def closed_loop_ss(sim, bsm1_data):
 
 @pytest.fixture(scope="session")
 def validation(tmp_path_factory, bsm1_data, sim):
-    """The full validation experiment, run once per test session (about 10 s)."""
+    """The full validation experiment, run once per test session: 12 runs of 14 d with ideal sensors, 8
+    with the BSM1 sensors (4 of them with the official noise), a few minutes."""
     from experiments import bsm1_validation
     out = tmp_path_factory.mktemp("validation") / "bsm1_validation.json"
     return bsm1_validation.run(REFS, bsm1_data, out, sim=sim)

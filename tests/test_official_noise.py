@@ -152,3 +152,10 @@ def test_a_noise_file_with_a_non_finite_value_is_named_with_row_and_column(tmp_p
     a[123, 2] = np.nan
     with pytest.raises(ValueError, match=r"SENSORNOISE row 124, column 3 is nan; expected finite noise values"):
         read_noise_file(_write(tmp_path, a))
+
+
+def test_a_report_says_where_the_noise_comes_from():
+    from experiments.report import sensor_line
+    official = sensor_line(BSM1_OFFICIAL_NOISE, "the loops")
+    assert "the official BSM1 noise file" in official and "read from each run's start" in official
+    assert "seeded by the run's seed" in sensor_line(BSM1, "the loops") and "official" not in sensor_line(BSM1, "x")

@@ -92,7 +92,7 @@ def test_zero_order_hold_influent_fails_the_checks(tmp_path, bsm1_data):
     does) moves SP and OCI beyond the claimed accuracy."""
     from plant.system import Simulator
     zoh = bsm1_validation.run(bsm1_validation.DEFAULT_REFS, bsm1_data, tmp_path / "zoh.json",
-                              sim=Simulator(interpolation="zoh"))
+                              sim=Simulator(interpolation="zoh"), sensors=False)
     keys = {f[0][-1] for f in failures(zoh)}
     assert {"OCI", "SP_sludge_for_disposal_kg_d"} <= keys
 
@@ -104,37 +104,68 @@ def test_validation_cli_checks_its_input_folders_before_any_work(tmp_path, capsy
     assert "missing input file(s)" in err and "nowhere/dryinfluent.ascii" in err
 
 
-NOISY_RTOL = {                 # measured worst over dry, rain, storm (mean of 5 noise seeds)
-    "EQI_kgPU_d": 5e-4,        # 2.6e-4 (rain)
-    "OCI": 3e-4,               # 1.2e-4 (storm)
-    "SP_sludge_for_disposal_kg_d": 2e-4,  # 6.7e-5 (storm)
+PE_NOISY_RTOL = 1.5e-3         # measured +1.21e-3 (dry), +4.7e-4 (rain), +8.5e-4 (storm): the 3e-4 aimed at is
+#                                not reached; README.md ("With the BSM1 sensors, actuator and noise") says why
+EQI_RISE_RTOL = 0.3            # +22 / +20 / +17 %: our ideal-case EQI is 0.015-0.023 % (1.1-1.4 kg PU/d) low
+AE_RISE_RTOL = 0.05            # -1.8 / -2.2 / -2.1 %; the seeded generator's noise gives -86 / -82 / -78 %
+NOISY_RTOL = {                 # the official noise file; measured worst over dry, rain, storm
+    "EQI_kgPU_d": 1e-4,        # 8.9e-5 (rain)
+    "OCI": 1e-4,               # 4.6e-5 (storm)
+    "SP_sludge_for_disposal_kg_d": 1e-4,  # 7.5e-5 (storm)
+    "AE_kWh_d": 1e-4,          # 1.2e-5 (dry)
+    "PE_kWh_d": PE_NOISY_RTOL,
+    "ME_kWh_d": 1e-9,          # exact
 }
 
 
-def test_the_noisy_closed_loop_matches_the_published_one_over_five_noise_seeds(validation, reference):
-    """The official noise file is not public: the mean over our noise seeds must sit within the ring-test
-    platforms' spread of ``default_with_sensor_noise`` and within the accuracy we claim for it."""
+def noisy_failures(cases: dict, reference: dict) -> list:
+    """Every number of ``default_with_sensor_noise`` (``cases``: weather -> that case of the validation)
+    outside NOISY_RTOL, as (weather, metric, value, reference, rel_err)."""
+    bad = []
     for w in WEATHERS:
-        c = validation["closed_loop_performance"][w]["default_with_sensor_noise"]
-        assert len(c["seeds"]) >= 5
         for m, tol in NOISY_RTOL.items():
-            n = c[m]
+            n = cases[w][m]
             assert n["reference"] == reference["closed_loop_performance"][w]["default_with_sensor_noise"][m]["value"]
-            assert n["rel_err"] <= tol, (w, m, n["value"], n["reference"])
-            assert abs(n["value"] - n["reference"]) <= n["platform_spread"], (w, m)
-            assert n["seed_sd"] > 0  # the seeds do give different noise
+            if not n["rel_err"] <= tol:
+                bad.append((w, m, n["value"], n["reference"], n["rel_err"]))
+    return bad
 
 
-def test_sensors_and_noise_raise_eqi_by_what_the_published_runs_show(validation, reference):
-    """EQI with sensors and noise minus EQI with ideal sensors: +7.4, +9.7, +9.2 kg PU/d in the published
-    runs (dry, rain, storm). The sd of a 5-seed mean is about 0.8 kg PU/d, 10 % of that effect: within
-    30 %. The noise-free sensor dynamics alone already make most of it (their lag), the noise the rest."""
+def test_the_noisy_closed_loop_with_the_official_noise_file_matches_the_published_one(validation, reference):
+    """``default_with_sensor_noise`` run with the official noise file: EQI, OCI, SP and AE within 1e-4
+    of the published Matlab numbers in every weather, PE within PE_NOISY_RTOL, ME exactly."""
+    assert "official BSM1 noise file" in validation["meta"]["sensors"]["noisy"]
+    cases = {w: validation["closed_loop_performance"][w]["default_with_sensor_noise"] for w in WEATHERS}
+    assert noisy_failures(cases, reference) == []
+
+
+@pytest.mark.slow
+def test_class_b0_sensors_reading_the_class_a_column_fail_the_noisy_checks(monkeypatch, bsm1_data, reference):
+    """The noisy checks can fail: the nitrate sensor (class B0) reading the file's column 2 instead of 3
+    moves rain's EQI by -3.9e-4 (about 2 min)."""
+    from plant import sensors
+    from plant.system import Simulator
+    monkeypatch.setitem(sensors.OFFICIAL_NOISE_COLUMN, "B0", 2)
+    section = bsm1_validation.sensor_section(Simulator(instrumentation=sensors.BSM1_OFFICIAL_NOISE),
+                                             Simulator(instrumentation=sensors.BSM1_NOISE_FREE), bsm1_data, reference)
+    bad = noisy_failures({w: section[w]["default_with_sensor_noise"] for w in WEATHERS}, reference)
+    assert ("rain", "EQI_kgPU_d") in {b[:2] for b in bad}
+
+
+def _published_rise(reference, w, metric):
+    ref = reference["closed_loop_performance"][w]
+    return ref["default_with_sensor_noise"][metric]["value"] - ref["ideal_sensors_no_noise"][metric]["value"]
+
+
+def test_sensors_and_noise_raise_eqi_and_ae_by_what_the_published_runs_show(validation, reference):
+    """EQI and AE with sensors and noise minus with ideal sensors: EQI +7.4, +9.7, +9.2 kg PU/d and AE
+    +1.68, +1.81, +1.94 kWh/d in the published runs (dry, rain, storm); ours within EQI_RISE_RTOL and
+    AE_RISE_RTOL of those. The seeded generator's noise raises AE by 0.2-0.4 kWh/d only. The noise-free
+    sensor dynamics make most of the EQI rise (their lag), the noise the rest."""
     for w in WEATHERS:
         c = validation["closed_loop_performance"][w]
-        ours = c["default_with_sensor_noise"]["EQI_kgPU_d"]["value"] - c["EQI_kgPU_d"]["value"]
-        ref = reference["closed_loop_performance"][w]
-        published = (ref["default_with_sensor_noise"]["EQI_kgPU_d"]["value"]
-                     - ref["ideal_sensors_no_noise"]["EQI_kgPU_d"]["value"])
-        assert ours == pytest.approx(published, rel=0.3), w
+        for metric, tol in (("EQI_kgPU_d", EQI_RISE_RTOL), ("AE_kWh_d", AE_RISE_RTOL)):
+            ours = c["default_with_sensor_noise"][metric]["value"] - c[metric]["value"]
+            assert ours == pytest.approx(_published_rise(reference, w, metric), rel=tol), (w, metric, ours)
         lag_only = c["sensors_no_noise"]["EQI_kgPU_d"]["value"] - c["EQI_kgPU_d"]["value"]
-        assert 0 < lag_only < ours, w
+        assert 0 < lag_only < c["default_with_sensor_noise"]["EQI_kgPU_d"]["value"] - c["EQI_kgPU_d"]["value"], w
