@@ -154,6 +154,47 @@ def test_a_noise_file_with_a_non_finite_value_is_named_with_row_and_column(tmp_p
         read_noise_file(_write(tmp_path, a))
 
 
+@pytest.fixture(scope="module")
+def official_sim():
+    from plant.system import Simulator
+    return Simulator(instrumentation=BSM1_OFFICIAL_NOISE)
+
+
+def test_a_simulation_reads_the_official_noise_from_its_own_start(official_sim, table, bsm1_data):
+    """What the controller reads at sample k of a run starting at t0 = 5 d is the noise-free reading plus
+    sd x the file's row 15 k (the 15-min samples are every 15th row), each sensor its class's column."""
+    from controllers.base import FixedOperation
+    from plant.influent import Influent, read_influent
+    from plant.simulate import Stepping
+    from plant.system import DEFAULT_CLOSED_LOOP
+    dry = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 8)
+    later = Influent(dry.t_d + 5.0, dry.data, dry.weather, dry.source, dry.meta)
+    run = Stepping(official_sim, later, official_sim.initial_guess(), n_steps=4)
+    op = FixedOperation(DEFAULT_CLOSED_LOOP).act(run.observation())[0]
+    run.advance(op)
+    run.advance(op)
+    columns = {"A": 1, "B0": 2}
+    for k in (1, 2):
+        m, y = run.measurements(k), official_sim.read_sensors(run.X[k], run.D[k])
+        for sen, clean in zip(BSM1_OFFICIAL_NOISE.sensors, y, strict=True):
+            e = table[15 * k, columns[sen.sensor_class]]
+            if sen.range_min < clean + sen.noise_sd * e < sen.range_max:
+                # abs: the influent file's 15-min step, rounded to 1e-9 d, puts sample k 1e-6 min off the noise grid
+                assert m[sen.signal] == pytest.approx(clean + sen.noise_sd * e, rel=0, abs=1e-5 * sen.noise_sd), \
+                    (k, sen.signal)
+
+
+def test_a_simulation_longer_than_the_noise_file_is_refused_before_any_step(official_sim, bsm1_data):
+    from controllers.base import FixedOperation
+    from plant.influent import Influent, read_influent
+    from plant.simulate import simulate
+    from plant.system import DEFAULT_CLOSED_LOOP
+    dry = read_influent(bsm1_data / "dryinfluent.ascii")
+    long = Influent.concatenate([dry, dry])
+    with pytest.raises(ValueError, match="the run lasts 14.0104 d but the official BSM1 noise file covers 14 d"):
+        simulate(official_sim, FixedOperation(DEFAULT_CLOSED_LOOP), long, official_sim.initial_guess(), n_steps=1345)
+
+
 def test_a_report_says_where_the_noise_comes_from():
     from experiments.report import sensor_line
     official = sensor_line(BSM1_OFFICIAL_NOISE, "the loops")
