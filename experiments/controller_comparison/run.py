@@ -3,8 +3,6 @@
 beside the runs as JSON under the key of everything it depends on)."""
 from __future__ import annotations
 
-import json
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +12,6 @@ from plant.components import IDX
 from plant.control import Observation
 from plant.cost import CostParameters, StepCost
 from plant.evaluation import tkn
-from plant.files import atomic_write_text
 from plant.influent import STEPS_PER_DAY
 from plant.simulate import simulate, stream_samples
 from plant.system import PlantSetup
@@ -22,7 +19,7 @@ from plant.system import PlantSetup
 from ..core.parallel import run_all
 from ..core.paths import shown
 from ..core.runs import RunSettings, execute
-from ..core.store import Store, canonical_json, settings_key
+from ..core.store import Store
 from .settings import ComparisonSettings, PredictionCheck
 
 NMPC_STEP_WEIGHT = 500.0
@@ -110,23 +107,14 @@ def check_settings(settings: ComparisonSettings) -> PredictionCheckRun:
 
 
 def check_path(settings: ComparisonSettings, store: Store):
-    return store.root / f"prediction_check-{settings_key(check_settings(settings))}.json"
+    """Where the prediction check of ``settings`` is stored."""
+    return store.artifact_paths(check_settings(settings))[0]
 
 
 def load_prediction_check(settings: ComparisonSettings, store: Store) -> dict | None:
     """The stored check of exactly these settings, or None."""
-    path = check_path(settings, store)
-    if not path.exists():
-        return None
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        warnings.warn(f"store: {path} is not readable ({type(exc).__name__}: {exc}); it will be recomputed",
-                      RuntimeWarning, stacklevel=2)
-        return None
-    if data.get("settings") != json.loads(canonical_json(check_settings(settings))):
-        return None
-    return data
+    found = store.load_artifact(check_settings(settings))
+    return None if found is None else found[0]
 
 
 def prediction_check(settings: ComparisonSettings, store: Store) -> dict:
@@ -167,11 +155,8 @@ def prediction_check(settings: ComparisonSettings, store: Store) -> dict:
                      "mean_S_NH_g_m3": float(real_snh.mean()), "mean_N_tot_g_m3": float(real_nt.mean()),
                      "predicted_cost_EUR": pred_cost, "realised_cost_EUR": real_cost,
                      "cost_rel_err": pred_cost / real_cost - 1})
-    key = check_settings(settings)
-    data = {"settings": json.loads(canonical_json(key)), "key": settings_key(key), "horizon_d": s.horizon_d,
-            "scenario": pc.scenario.source.describe(), "rows": rows}
-    path = check_path(settings, store)
-    atomic_write_text(path, json.dumps(data, indent=1) + "\n")
+    data = {"horizon_d": s.horizon_d, "scenario": pc.scenario.source.describe(), "rows": rows}
+    store.save_artifact(check_settings(settings), data)
     return data
 
 

@@ -27,10 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.files import FileWriteError, atomic_write_text, remove_stale_temporaries
+from plant.files import FileWriteError, atomic_write, atomic_write_text, remove_stale_temporaries
 from plant.simulate import SimulationResult
 
 FORMAT_VERSION = 2
+ARTIFACT_FORMAT = 1
 MODEL_VERSION = "2026.12-2"
 
 
@@ -148,6 +149,59 @@ class Store:
             raise StoreError(f"store: {exc}") from exc
         return path
 
+    # -- results that are not simulations (an analysis' summary and curves): the same keys, one write
+    def artifact_paths(self, settings) -> tuple[Path, Path]:
+        """The JSON (settings and data) and NPZ (arrays) files of a result of ``settings``."""
+        stem = f"{self._prefix(settings)}-{settings_key(settings)}.result"
+        return self.root / f"{stem}.json", self.root / f"{stem}.npz"
+
+    def save_artifact(self, settings, data: dict, arrays: dict | None = None) -> Path:
+        """Store a result that is not a simulation: ``data`` (plain JSON: numbers, strings, lists,
+        dicts; inf and NaN allowed) and ``arrays`` ({name: numpy array}), under the key of
+        ``settings``, atomically (the arrays first: the JSON is written only beside complete arrays)."""
+        jpath, npath = self.artifact_paths(settings)
+        key = settings_key(settings)
+        doc = {"format": ARTIFACT_FORMAT, "key": key, "settings": json.loads(canonical_json(settings)),
+               "data": data, "arrays": bool(arrays)}
+        text = json.dumps(doc, indent=1, default=_plain_number)
+        try:
+            if arrays:
+                atomic_write(npath, lambda p: np.savez_compressed(p, __key__=np.array(key), **arrays))
+            atomic_write_text(jpath, text + "\n")
+        except FileWriteError as exc:
+            raise StoreError(f"store: {exc}") from exc
+        return jpath
+
+    def load_artifact(self, settings) -> tuple[dict, dict] | None:
+        """``(data, arrays)`` stored for exactly ``settings``, or None; a damaged file, a missing half
+        or a file of other settings is named in a warning and treated as missing."""
+        jpath, npath = self.artifact_paths(settings)
+        if not jpath.exists() and not npath.exists():
+            return None
+        if not jpath.exists():
+            return _distrust(jpath, "is missing (its other half is there)")
+        key = settings_key(settings)
+        try:
+            doc = json.loads(jpath.read_text())
+            data, stored, stored_key, has_arrays = doc["data"], doc["settings"], doc["key"], doc["arrays"]
+        except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError) as exc:
+            return _distrust(jpath, f"is unreadable ({type(exc).__name__}: {exc})")
+        if stored_key != key or stored != json.loads(canonical_json(settings)):
+            return _distrust(jpath, "was made with other settings than its name says")
+        arrays = {}
+        if has_arrays:
+            if not npath.exists():
+                return _distrust(npath, "is missing (its other half is there)")
+            try:
+                with np.load(npath, allow_pickle=False) as z:
+                    arrays = {k: z[k] for k in z.files}  # reads every array: a truncated file fails here
+                npz_key = str(arrays.pop("__key__"))
+            except Exception as exc:  # zipfile, zlib, OSError, a missing key: all mean "not readable"
+                return _distrust(npath, f"is unreadable ({type(exc).__name__}: {exc})")
+            if npz_key != key:
+                return _distrust(npath, "belongs to other settings than its name says")
+        return data, arrays
+
     def get_or_run(self, settings, run, **kwargs) -> SimulationResult:
         """The stored run, or ``run(settings, **kwargs)`` stored now."""
         res = self.load(settings)
@@ -157,5 +211,16 @@ class Store:
         return res
 
 
-__all__ = ["FORMAT_VERSION", "MODEL_VERSION", "Store", "StoreError", "canonical_json", "settings_key",
-           "to_jsonable"]
+def _distrust(path: Path, why: str) -> None:
+    warnings.warn(f"store: {path} {why}; it will be recomputed", RuntimeWarning, stacklevel=3)
+    return None
+
+
+def _plain_number(v):
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+__all__ = ["FORMAT_VERSION", "ARTIFACT_FORMAT", "MODEL_VERSION", "Store", "StoreError", "canonical_json",
+           "settings_key", "to_jsonable"]

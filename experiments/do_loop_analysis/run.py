@@ -10,77 +10,36 @@ from __future__ import annotations
 
 import argparse
 import json
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from experiments.core.pages import save_figure
 from experiments.core.paths import shown
-from experiments.core.store import Store, settings_key, to_jsonable
-from plant.files import atomic_write, atomic_write_text
+from experiments.core.store import Store
 
 from . import analysis
 from .figures import make_figures
 from .report import write_report
 from .settings import DEFAULT_OUT, DEFAULT_SETTINGS, DEFAULT_STORE, DOLoopSettings, add_arguments, settings_from_args
 
-CACHE_FORMAT = 1
 REPORT_NAME = "do_loop_analysis.pdf"
 
 
 def cache_paths(settings: DOLoopSettings, store=DEFAULT_STORE) -> tuple[Path, Path]:
     """The JSON (settings, scalars) and NPZ (curves) files of these settings in ``store``."""
-    stem = f"{settings.label}-{settings_key(settings)}"
-    return Path(store) / f"{stem}.json", Path(store) / f"{stem}.npz"
-
-
-def _warn(path: Path, why: str) -> None:
-    warnings.warn(f"do_loop_analysis: cached file {path} {why}; the results will be recomputed",
-                  RuntimeWarning, stacklevel=3)
+    return Store(store, check=False).artifact_paths(settings)
 
 
 def load_cached(settings: DOLoopSettings, store=DEFAULT_STORE) -> tuple[dict, dict] | None:
-    """``(summary, curves)`` cached for exactly these settings, or None (a bad file is warned about)."""
-    jpath, npath = cache_paths(settings, store)
-    if not jpath.exists() and not npath.exists():
-        return None
-    for path in (jpath, npath):
-        if not path.exists():
-            _warn(path, "is missing (its other half is there)")
-            return None
-    key = settings_key(settings)
-    try:
-        doc = json.loads(jpath.read_text())
-        summary, stored_settings, stored_key = doc["summary"], doc["settings"], doc["key"]
-    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError) as exc:
-        _warn(jpath, f"is unreadable ({type(exc).__name__}: {exc})")
-        return None
-    if stored_key != key or stored_settings != json.loads(json.dumps(to_jsonable(settings))):
-        _warn(jpath, "was made with other settings than its name says")
-        return None
-    try:
-        with np.load(npath, allow_pickle=False) as z:
-            curves = {k: z[k] for k in z.files}  # reads every array: a truncated file fails here
-        npz_key = str(curves.pop("__key__"))
-    except Exception as exc:  # zipfile, zlib, OSError, a missing key: all mean "not readable"
-        _warn(npath, f"is unreadable ({type(exc).__name__}: {exc})")
-        return None
-    if npz_key != key:
-        _warn(npath, "belongs to other settings than its name says")
-        return None
-    return summary, curves
+    """``(summary, curves)`` stored for exactly these settings, or None (a bad file is warned about)."""
+    return Store(store, check=False).load_artifact(settings)
 
 
 def save_cached(settings: DOLoopSettings, summary: dict, curves: dict, store=DEFAULT_STORE) -> tuple[Path, Path]:
-    """Write both files atomically (the curves first: the JSON is written only beside complete curves)."""
-    jpath, npath = cache_paths(settings, store)
-    key = settings_key(settings)
-    doc = {"format": CACHE_FORMAT, "key": key, "settings": to_jsonable(settings), "summary": summary}
-    text = json.dumps(doc, indent=1, default=_json_default)
-    atomic_write(npath, lambda p: np.savez_compressed(p, __key__=np.array(key), **curves))
-    atomic_write_text(jpath, text)
-    return jpath, npath
+    """Store both (``Store.save_artifact``: the curves first, then the JSON beside them)."""
+    Store(store).save_artifact(settings, summary, curves)
+    return cache_paths(settings, store)
 
 
 def _json_default(v):
