@@ -148,3 +148,18 @@ def test_a_start_state_that_cannot_be_is_refused_naming_the_state(sim, closed_lo
     change(x0)
     with pytest.raises(ValueError, match=message):
         simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0)
+
+
+def test_a_study_with_a_failing_controller_stores_the_rest_names_the_failure_and_exits_non_zero(tmp_path, capsys):
+    from experiments.core.store import Store
+    from experiments.instruction_time import cli
+    args = ["--preset", "daily", "--days", "1", "--seeds", "1", "--settings", "operator", "--controller",
+            "tests.failing:FailsLater", "--store", str(tmp_path / "store"), "--out", str(tmp_path / "out"),
+            "--workers", "1", "--no-progress"]
+    with pytest.raises(SystemExit) as exc:
+        cli.main(args)
+    message = str(exc.value.code)
+    assert exc.value.code != 0 and "1 of 2 runs failed (1 stored" in message
+    assert "run user_FailsLater_seed0 (controller tests.failing:FailsLater(), seed 0) failed" in message
+    assert "controller 'fails later' at t = 0.0521 d" in message and "no report was written" in message
+    assert len(list(Store(tmp_path / "store").root.glob("operator_seed0-*.npz"))) == 1  # the other arm is kept
