@@ -225,10 +225,12 @@ def cost_rates(effluent, Q_e, underflow, Q_w, Q_a, Q_r, KLa, cost: CostParameter
 
 
 def plant_cost_rates(model, x, u, d, cost: CostParameters | None = None,
-                     ev: EvaluationParameters | None = None, smooth_width: float | None = None):
+                     ev: EvaluationParameters | None = None, smooth_width: float | None = None,
+                     price_EUR_kWh=None):
     """[energy, sludge, fines] cost rates [EUR/d] as CasADi expressions of the plant state x (145),
-    inputs u (8, ``plant.model.INPUT_NAMES``) and influent d (14), from the one plant model's streams."""
-    terms = _plant_terms(model, x, u, d, cost, ev, smooth_width)
+    inputs u (8, ``plant.model.INPUT_NAMES``) and influent d (14), from the one plant model's streams;
+    ``price_EUR_kWh`` (a number or a symbol) where the tariff varies in time, else the flat price."""
+    terms = _plant_terms(model, x, u, d, cost, ev, smooth_width, price_EUR_kWh)
     return terms["energy_EUR_d"], terms["sludge_EUR_d"], terms["fines_EUR_d"]
 
 

@@ -398,3 +398,24 @@ def test_the_default_24h_nmpc_makes_a_feasible_decision_within_bounds(sim, scena
     assert pred["t_d"][-1] == pytest.approx(obs.t_d + 1.0)
     assert np.all(pred["KLa5"] >= -1e-6) and np.all(pred["KLa5"] <= s.kla_max_d + 1e-6)
     assert np.all(pred["cost_rate"] > 0) and np.isfinite(info["predicted_cost_EUR"])
+
+
+def test_under_a_time_of_use_tariff_the_plan_shifts_aeration_out_of_the_dear_hours(sim, scenario):
+    """Hours 0-6 cheap, 6-12 dear: with the price over its horizon, the plan aerates more in the
+    cheap hours than in the dear ones, and more than the flat-price plan does there."""
+    from plant.tariff import Band, TimeOfUse
+    inf, xs = scenario
+    tou = CostParameters(tariff=TimeOfUse((Band("night", 18, 6, 0.02), Band("day", 6, 18, 0.5))))
+    priced = EconomicNMPC(sim.model, SHORT, cost=tou, forecast=PerfectForecast(inf))
+    res = priced.plan(_obs(inf, xs))
+    assert res["success"], res["status"]
+    kla = priced.predicted(_obs(inf, xs), res)["KLa5"]
+    n = kla.size // 2                                               # collocation times of hours 0-6 and 6-12
+    assert kla[:n].mean() > 1.2 * kla[n:].mean()
+    assert res["influent_forecast"].shape[1] == 15                  # the price is part of what the plan sees
+    np.testing.assert_allclose(res["influent_forecast"][:, 14], np.where(priced._times * 24 < 6, 0.02, 0.5))
+    flat = EconomicNMPC(sim.model, SHORT, forecast=PerfectForecast(inf))
+    res_flat = flat.plan(_obs(inf, xs))
+    assert res_flat["influent_forecast"].shape[1] == 14             # a flat price: the NLP as before
+    kla_flat = flat.predicted(_obs(inf, xs), res_flat)["KLa5"]
+    assert kla[n:].mean() < kla_flat[n:].mean()

@@ -59,6 +59,7 @@ class EconomicNMPC:
         loop = ((self.nitrate_pi, base.NO_setpoint_g_m3)
                 if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
         self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, loop)
+        self._priced = self.cost.flat_price_EUR_kWh is None
         self._build(ipopt_options or {}, jit)
         self.reset()
 
@@ -105,6 +106,8 @@ class EconomicNMPC:
         pf = x[list(FROZEN_INDICES)]
         u = self._inputs_of(obs)
         D = self.forecast(obs.t_d, obs.influent, obs.t_d + self._times)
+        if self._priced:  # the tariff's price at each collocation time (a day-ahead price is known)
+            D = np.column_stack([D, self.cost.energy_tariff.price_at(obs.t_d + self._times)])
         # moves are penalised from the set-point the plant has now (after a fallback: the replayed one)
         prev = self._applied if self._applied is not None else float(
             np.clip(x[_DO5], s.setpoint_min_g_m3, s.setpoint_max_g_m3))

@@ -63,7 +63,8 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
     sp = ca.SX.sym("sp")
     pf = ca.SX.sym("pf", len(FROZEN_INDICES))
     u = ca.SX.sym("u", 8)
-    Dc = ca.SX.sym("Dc", 14, deg)
+    nd = fn.size1_in(4)  # the influent (14) and, under a time-varying tariff, the energy price
+    Dc = ca.SX.sym("Dc", nd, deg)
     sl = ca.SX.sym("sl", 2)
     Z = ca.horzcat(z0, Zc)
     g, element_cost, path = [], 0, []
@@ -84,7 +85,7 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
     P_z0 = ca.MX.sym("p_z0", nz)
     P_f = ca.MX.sym("p_f", len(FROZEN_INDICES))
     P_u = ca.MX.sym("p_u", 8)
-    P_d = ca.MX.sym("p_d", 14, deg * N)
+    P_d = ca.MX.sym("p_d", nd, deg * N)
     P_sp_prev = ca.MX.sym("p_sp_prev")
     starts = ca.horzcat(P_z0, Zall[:, deg - 1::deg][:, :N - 1]) if N > 1 else P_z0
     colloc = [Zall[:, k * deg:(k + 1) * deg] for k in range(N)]

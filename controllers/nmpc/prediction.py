@@ -50,12 +50,16 @@ def reduced_model(model, cost: CostParameters, smoothing: float, nitrate_loop=No
 
     z = the 49 plant states of STATE_INDICES and the integral of the nitrate PI loop, which sets
     Q_a as in the plant (``nitrate_loop``: its PIParameters and set-point; None holds u's Q_a).
+    Under a tariff that varies in time (``cost.flat_price_EUR_kWh`` None) d has a 15th entry, the
+    energy price [EUR/kWh] at that time, so the plan sees the price over its horizon.
     """
     z = ca.SX.sym("z", len(STATE_INDICES) + 1)
     sp = ca.SX.sym("sp")
     pf = ca.SX.sym("p", len(FROZEN_INDICES))
     u = ca.SX.sym("u", N_INPUTS)
-    d = ca.SX.sym("d", N_INFLUENT)
+    priced = cost.flat_price_EUR_kWh is None  # a tariff that varies in time: its price is an input
+    d_in = ca.SX.sym("d", N_INFLUENT + (1 if priced else 0))
+    d, price = d_in[:N_INFLUENT], (d_in[N_INFLUENT] if priced else None)
     x = ca.SX.zeros(N_PLANT_STATES)
     for k, i in enumerate(STATE_INDICES):
         x[i] = z[k]
@@ -79,10 +83,10 @@ def reduced_model(model, cost: CostParameters, smoothing: float, nitrate_loop=No
     kla5 = -f0 / (model.params.S_O_sat - sp)  # holds dS_O5/dt = 0
     uk = inputs(kla5)
     dz = ca.vertcat(model.rhs(x, uk, d)[list(STATE_INDICES)], d_int)
-    energy, sludge, fines = plant_cost_rates(model, x, uk, d, cost, smooth_width=smoothing)
+    energy, sludge, fines = plant_cost_rates(model, x, uk, d, cost, smooth_width=smoothing, price_EUR_kWh=price)
     eff = model.streams(x, uk, d)[0]
     n_tot = tkn(eff[:N_COMP], model.params.asm1) + eff[IDX["S_NO"]]
-    return ca.Function("nmpc_model", [z, sp, pf, u, d],
+    return ca.Function("nmpc_model", [z, sp, pf, u, d_in],
                        [dz, energy + sludge + fines, eff[IDX["S_NH"]], n_tot, eff[N_COMP], kla5],
                        ["z", "sp", "p", "u", "d"], ["dz", "cost_rate", "S_NH_e", "N_tot_e", "Q_e", "KLa5"])
 
