@@ -234,3 +234,20 @@ def test_a_box_action_that_is_not_a_number_is_refused(action):
     env.reset(seed=0)
     with pytest.raises((ValueError, TypeError), match="action must be one finite DO set-point"):
         env.unwrapped.step(action)
+
+
+def test_the_environment_can_observe_the_current_and_next_hours_prices():
+    import dataclasses
+
+    from plant.cost import CostParameters
+    from plant.tariff import Band, TimeOfUse
+    tou = TimeOfUse((Band("night", 22, 6, 0.05), Band("day", 6, 22, 0.2)))
+    study = dataclasses.replace(STUDY, cost=dataclasses.replace(CostParameters(), tariff=tou,
+                                                                price_energy_EUR_kWh=None))
+    env = make(preset=study, days=0.5, observe_price_hours=8)
+    obs, _ = env.reset(seed=0)
+    names = env.unwrapped.observation_names
+    assert names[-8:] == tuple(f"price_EUR_kWh+{k}h" for k in range(8))
+    assert obs[-8:].tolist() == [0.05] * 6 + [0.2] * 2                 # midnight: 6 night hours, then day
+    with pytest.raises(ValueError, match="observe_price_hours: expected an integer from 0 to 24"):
+        make(observe_price_hours=25)

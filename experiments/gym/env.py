@@ -23,7 +23,10 @@ ValueError naming it):
   set-points) or 'box' (the DO set-point [g O2/m3] itself, clipped to ``setpoint_bounds_g_m3``,
   default the NMPC's range);
 - ``observe_weather``: append the current weather label, one-hot (dry, rain, storm), to the
-  observation (default False: like the ITPI agent, the agent does not see it).
+  observation (default False: like the ITPI agent, the agent does not see it);
+- ``observe_price_hours``: append the energy price [EUR/kWh] of the preset's tariff now and at the
+  start of each of the next hours, this many values in all (default 0: none; a day-ahead price is
+  known a day ahead, so up to 24).
 
 Choices made here:
 - observation: one flat float64 ``Box`` (names in ``observation_names``), so any algorithm takes
@@ -72,7 +75,7 @@ from . import ENV_ID
 STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
 DEFAULT_PRESET = "paper"
 OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
-           "setpoint_bounds_g_m3", "observe_weather", "render_mode")
+           "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "render_mode")
 ACTION_KINDS = ("discrete", "box")
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
 
@@ -118,7 +121,7 @@ class Interface:
 
     def __init__(self, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
                  setpoint_bounds_g_m3=None, *, agent: ITPISettings | None = None,
-                 base: Operation = DEFAULT_CLOSED_LOOP):
+                 base: Operation = DEFAULT_CLOSED_LOOP, observe_price_hours: int = 0, tariff=None):
         default_signals, default_setpoints = agent_defaults(agent)
         signals = default_signals if signals is None else ((signals,) if isinstance(signals, str) else signals)
         try:
@@ -138,7 +141,14 @@ class Interface:
         if action_space not in ACTION_KINDS:
             raise _bad("action_space", f"expected one of {list(ACTION_KINDS)}, got {action_space!r}")
         self.signals, self.observe_weather, self.kind, self.base = signals, bool(observe_weather), action_space, base
+        h = observe_price_hours
+        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or not 0 <= h <= 24:
+            raise _bad("observe_price_hours", f"expected an integer from 0 to 24 (hours of prices), got {h!r}")
+        if h and tariff is None:
+            raise _bad("observe_price_hours", "needs the tariff whose prices to observe")
+        self.price_hours, self.tariff = int(h), tariff
         self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHER_TYPES) if observe_weather else ())
+        self.observation_names += tuple(f"price_EUR_kWh+{k}h" for k in range(self.price_hours))
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
         self.setpoints_g_m3, self.bounds_g_m3 = (), None
         if action_space == "discrete":
@@ -178,6 +188,9 @@ class Interface:
                 raise ValueError(f"{ENV_ID}: observe_weather=True but the influent has no weather label here "
                                  f"(got {obs.weather!r})")
             vec = np.concatenate([vec, [1.0 if obs.weather == w else 0.0 for w in WEATHER_TYPES]])
+        if self.price_hours:
+            times = float(obs.t_d) + np.arange(self.price_hours) / 24.0
+            vec = np.concatenate([vec, np.atleast_1d(self.tariff.price_at(times))])
         return vec
 
     def operation(self, action) -> tuple[Operation, float]:
@@ -223,7 +236,7 @@ class BSM1Env(gymnasium.Env):
 
     def __init__(self, *, preset=DEFAULT_PRESET, days=None, decision_interval_min=STEP_MIN, signals=None,
                  action_space="discrete", setpoints_g_m3=None, setpoint_bounds_g_m3=None, observe_weather=False,
-                 render_mode=None, **unknown):
+                 observe_price_hours=0, render_mode=None, **unknown):
         if unknown:
             raise ValueError(f"{ENV_ID}: unknown option(s) {sorted(unknown)}; valid: {', '.join(OPTIONS)}")
         if render_mode is not None:
@@ -246,7 +259,8 @@ class BSM1Env(gymnasium.Env):
             raise _bad("decision_interval_min", f"expected a positive multiple of {STEP_MIN:g} min, got {m!r}")
         self.decision_every = int(round(m / STEP_MIN))
         self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
-                                   agent=self.study.agent_settings())
+                                   agent=self.study.agent_settings(), observe_price_hours=observe_price_hours,
+                                   tariff=self.study.cost.energy_tariff)
         measured = self.study.plant.instrumentation.signals
         unmeasured = [n for n in self.interface.signals if n not in measured]
         if unmeasured:
