@@ -27,6 +27,7 @@ from ..core.cli import (
     run_then_report,
 )
 from ..core.parallel import check_workers
+from ..core.presets import TARIFFS, tariff
 from ..core.store import Store, StoreError
 from .report import plot
 from .run import MissingRunError, run
@@ -87,6 +88,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--cost", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                     help="cost parameters (plant.cost.CostParameters), e.g. price_energy_EUR_kWh=0.2 "
                          "fine_N_tot.limit=12 form=authors_fines_div10")
+    ap.add_argument("--tariff", default="flat", metavar="NAME",
+                    help=f"the energy price in time, one of {', '.join(TARIFFS)} (default flat: the cost's one price; "
+                         "tou: off-peak / shoulder / peak bands; day_ahead: the 2023 day-ahead prices); add "
+                         "--controllers ...,price_rule for the price-rule baseline")
     ap.add_argument("--sensors", default="bsm1", metavar="NAME",
                     help=f"the plant's sensors and actuators, one of {', '.join(SENSOR_SETS)} (default bsm1: the "
                          "BSM1 sensors, KLa5 actuator and noise; ideal: every controller reads true values)")
@@ -134,6 +139,11 @@ def build_settings(args):
             raise ValueError(f"--nmpc: {why}; choose them with --controllers")
     nmpc = replaced(NMPCSettings(), args.nmpc, "--nmpc")
     cost = replaced(CostParameters(), args.cost, "--cost")
+    energy_tariff = tariff(args.tariff)
+    if energy_tariff is not None:
+        if cost.price_energy_EUR_kWh != CostParameters().price_energy_EUR_kWh:
+            raise ValueError("--cost price_energy_EUR_kWh and --tariff both set the energy price; give one")
+        cost = dataclasses.replace(cost, tariff=energy_tariff, price_energy_EUR_kWh=None)
     plant = dataclasses.replace(DEFAULT_PLANT, instrumentation=choice("--sensors", args.sensors, SENSOR_SETS,
                                                                       "sensor set"))
     controllers = _split(args.controllers)

@@ -51,7 +51,7 @@ NMPC_KEYS = tuple(f"nmpc_{m}" for m in FORECAST_MODES)
 """The NMPCs planning from the true plant state (the oracle), one per forecast."""
 NMPC_EKF_KEYS = tuple(f"nmpc_{m}_ekf" for m in FORECAST_MODES)
 """The NMPCs planning from the extended Kalman filter of the measured signals, one per forecast."""
-CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + NMPC_EKF_KEYS
+CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi", "price_rule") + NMPC_KEYS + NMPC_EKF_KEYS
 """The comparison's own controllers (``--controllers`` chooses among them; ``--controller`` adds others)."""
 DEFAULT_CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + ("nmpc_perfect_ekf",)
 """The main job's controllers: every oracle NMPC, and the perfect-forecast one again with the estimator,
@@ -215,6 +215,7 @@ def controller_specs(keys=DEFAULT_CONTROLLER_KEYS, nmpc: NMPCSettings | None = N
         raise ValueError(f"unknown controller(s) {bad}; expected some of {','.join(CONTROLLER_KEYS)} "
                          "(add others with --controller NAME_OR_IMPORT_PATH)")
     own = {"fixed_2.0": BSM1_DEFAULT_CONTROL, "operator": spec("operator"), "itpi": training.frozen(),
+           "price_rule": spec("price_rule"),
            **{f"nmpc_{m}": nmpc_spec(nmpc, m) for m in FORECAST_MODES},
            **{f"nmpc_{m}_ekf": nmpc_spec(nmpc, m, "ekf") for m in FORECAST_MODES}}
     return tuple((k, own[k]) for k in dict.fromkeys(keys)) + tuple(extra)

@@ -37,6 +37,7 @@ import dataclasses
 from plant.cost import CostParameters
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
 from plant.system import PlantSetup
+from plant.tariff import Band, TimeOfUse, day_ahead_2023
 from plant.weather import WeatherSettings
 
 from .study import StudySettings
@@ -63,6 +64,22 @@ ITPI_SENSOR_SETS = ("authors", "authors_noisy", "ideal")
 COMPARISON_SENSOR_SETS = ("bsm1", "bsm1_noise_free", "ideal")
 """The sets the controller comparison offers (its supervisory controllers read the BSM1 sensors)."""
 SENSORS_PLANT = PlantSetup(instrumentation=AUTHORS_SENSORS)
+
+TIME_OF_USE = TimeOfUse((Band("off-peak", 22, 6, 0.06), Band("shoulder", 6, 17, 0.10), Band("peak", 17, 22, 0.20)))
+"""A time-of-use tariff of three bands [EUR/kWh]: off-peak 22-6 h 0.06, shoulder 6-17 h 0.10, peak
+17-22 h 0.20 (the peak on the day-ahead series' evening peak; the shoulder at the flat 0.1)."""
+TARIFFS = {"flat": None, "tou": TIME_OF_USE, "day_ahead": "day_ahead_2023"}
+"""``--tariff``: the energy price in time by name. flat: the cost form's flat price (the default);
+tou: ``TIME_OF_USE``; day_ahead: the 2023 day-ahead series shipped with the package, repeated by
+whole days past its end (a study's random-weather window lies beyond day 364)."""
+
+
+def tariff(name: str):
+    """The tariff of ``--tariff NAME`` (None: flat); an unknown name lists the valid ones."""
+    if name not in TARIFFS:
+        raise ValueError(f"--tariff: unknown tariff {name!r}; expected one of {', '.join(TARIFFS)}")
+    value = TARIFFS[name]
+    return day_ahead_2023(beyond_end="wrap") if value == "day_ahead_2023" else value
 
 PRESETS = {
     "paper": StudySettings(weather=WeatherSettings(block_days=14), official_influent=True,
@@ -130,5 +147,5 @@ def preset(name: str) -> StudySettings:
 
 
 __all__ = ["PRESETS", "preset", "paper_departures", "PAPER_DEPARTURES", "AUTHORS_SENSORS", "SENSOR_SETS",
-           "ITPI_SENSOR_SETS", "COMPARISON_SENSOR_SETS",
+           "ITPI_SENSOR_SETS", "COMPARISON_SENSOR_SETS", "TARIFFS", "TIME_OF_USE", "tariff",
            "SENSORS_PLANT", "sensor_departure", "PAPER_WARMUP_CONSTANT_D", "PAPER_WARMUP_DRY_D"]
