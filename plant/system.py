@@ -305,9 +305,17 @@ class SystemFunctions:
 _JIT_WARNED = False
 
 
+JIT_ENV = "WWTP_BENCH_JIT"
+"""Environment variable: '0' runs every CasADi function interpreted (no C compilation; the same
+numbers, slower steps), e.g. for a test run whose many short simulations would each pay a compile."""
+
+
 def _jit_options() -> dict | None:
-    """CasADi JIT options if a C compiler is available, else None (with one warning)."""
+    """CasADi JIT options if a C compiler is available and ``WWTP_BENCH_JIT`` is not '0', else None
+    (with one warning where no compiler is found)."""
     global _JIT_WARNED
+    if os.environ.get(JIT_ENV, "1").strip() == "0":
+        return None
     compiler = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
     if compiler is None:
         if not _JIT_WARNED:

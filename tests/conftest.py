@@ -1,5 +1,12 @@
 import json
+import os
 from pathlib import Path
+
+# The suite's many short simulations run interpreted: compiling each simulator's functions with a C
+# compiler costs seconds, more than it saves over a few simulated days; the numbers are the same to
+# the last bit (test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit). Worker
+# processes, Dask workers and subprocesses inherit it.
+os.environ.setdefault("WWTP_BENCH_JIT", "0")
 
 import pytest
 

@@ -42,6 +42,7 @@ def test_ruff_finds_nothing():
 
 def test_jit_builds_leave_no_file_in_the_current_folder(tmp_path, monkeypatch):
     from plant.system import Simulator
+    monkeypatch.setenv("WWTP_BENCH_JIT", "1")
     monkeypatch.chdir(tmp_path)
     sim = Simulator()
     assert os.getcwd() == str(tmp_path)
@@ -105,3 +106,26 @@ def test_the_floor_imports_no_study():
     bad = {str(f.relative_to(ROOT)): sorted(_experiments_modules_imported(f) & studies)
            for f in (ROOT / "experiments" / FLOOR).rglob("*.py")}
     assert {k: v for k, v in bad.items() if v} == {}
+
+
+def test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit(monkeypatch):
+    """What lets the test suite run interpreted (tests/conftest.py): a 12-h closed-loop run with the
+    plant's functions JIT-compiled and interpreted gives identical states."""
+    import numpy as np
+
+    from plant.control import FixedOperation
+    from plant.simulate import simulate
+    from plant.steady_state import steady_state
+    from plant.system import DEFAULT_CLOSED_LOOP, Simulator
+    from plant.weather import weather_influent
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler: nothing is JIT-compiled here")
+    inf = weather_influent(1, seed=3).slice(0, 49)
+    monkeypatch.setenv("WWTP_BENCH_JIT", "1")
+    compiled = Simulator()
+    monkeypatch.setenv("WWTP_BENCH_JIT", "0")
+    interpreted = Simulator()
+    assert compiled.jit_used and not interpreted.jit_used
+    x0 = steady_state(interpreted, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
+    a, b = (simulate(s, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0) for s in (compiled, interpreted))
+    assert np.array_equal(a.states, b.states) and np.array_equal(a.inputs, b.inputs)
