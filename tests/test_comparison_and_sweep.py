@@ -309,7 +309,7 @@ def test_cli_builds_the_settings_it_is_given():
     (["--days", "0"], "--days: days must be at least one 15-min step"),
     (["--days", "100"], "--days: days: 100 d is longer than the evaluated window"),
     (["--controller", "nope.mod:X"], "--controller nope.mod:X: controller 'nope.mod:X': cannot import"),
-    (["--controller", TOY, "--set", "gain=2"], "building it failed"),
+    (["--controller", TOY, "--set", "gain=2"], "unknown setting(s) ['gain']; it takes"),
     (["--set", "a=1"], "--set: give the controller first"),
 ])
 def test_bad_input_is_one_line_naming_the_option_before_any_work(argv, message, tmp_path, capsys):

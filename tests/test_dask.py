@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from controllers.registry import spec
-from experiments import parallel
+from experiments.core import parallel
 from experiments.core.cli import add_store_options, executor_from_args
 from experiments.core.parallel import DaskExecutor, run_all
 from experiments.core.runs import RunSettings, SteadyStart

@@ -169,16 +169,14 @@ def test_integrator_failure_raises_plant_error_with_time_and_state(sim, closed_l
     assert info.value.state is not None and info.value.state.shape == closed_loop_ss.shape
 
 
-def test_simulate_keeps_the_partial_result_on_failure(sim, closed_loop_ss, bsm1_data):
+def test_an_influent_that_breaks_down_is_refused_naming_its_column_and_time(bsm1_data):
+    """A NaN in the influent is refused where the influent is made, before any step (the partial
+    result of a failure inside a run: tests/test_simulate.py)."""
     dry = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 20)
     data = dry.data.copy()
     data[10:, INFLUENT_FIELDS.index("S_S")] = np.nan  # S_S breaks down from sample 10 on
-    bad = Influent(dry.t_d, data, source="broken")
-    with pytest.raises(PlantError) as info:
-        simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), bad, closed_loop_ss)
-    partial = info.value.partial
-    assert partial.t_d.size == 10 and np.all(np.isfinite(partial.states))
-    assert info.value.t_d == pytest.approx(dry.t_d[9])
+    with pytest.raises(ValueError, match=r"Influent broken: S_S = nan at t = 0\.1042 d \(sample 10\)"):
+        Influent(dry.t_d, data, source="broken")
 
 
 def test_an_influent_below_the_waste_flow_stops_the_plant_with_time_and_partial_result(sim, closed_loop_ss, bsm1_data):

@@ -289,7 +289,7 @@ def test_a_step_summary_without_t_d_still_runs(sim, closed_loop_ss):
 
 def test_a_run_past_the_end_of_its_price_series_is_refused_before_any_work(tmp_path, monkeypatch):
     from controllers.registry import spec
-    from experiments import runs
+    from experiments.core import runs
     from plant.scenarios import WeatherWeek
     from plant.system import PlantSetup
     path = _write(tmp_path / "day.csv", _hourly_rows(days=1))
