@@ -125,6 +125,19 @@ MUTATIONS = (
     Mutation("a run keeps the BLAS threads it finds", "experiments/runs.py",
              "    one_blas_thread()\n    started, cpu_started", "    started, cpu_started",
              ("tests/test_parallel.py",)),
+    # the ammonium cascade (ABAC, issue 25)
+    Mutation("the ammonium cascade reads the true NH4", "plant/system.py",
+             'nh = loop_reading("tank5.S_NH", x[reactor_index(5, "S_NH")])', 'nh = x[reactor_index(5, "S_NH")]',
+             ("tests/test_abac.py",)),
+    Mutation("the ammonium cascade direct acting", "plant/system.py",
+             'sp_nh, di = pi_law(nh, op[OP["NH5_setpoint_g_m3"]],',
+             'sp_nh, di = pi_law(op[OP["NH5_setpoint_g_m3"]], nh,', ("tests/test_abac.py",)),
+    Mutation("the load feedforward with its sign flipped", "plant/loops.py",
+             "return self.ff_gain_g_m3 * (q_in_m3_d", "return -self.ff_gain_g_m3 * (q_in_m3_d",
+             ("tests/test_abac.py",)),
+    Mutation("the cascade's integral off the back-calculation", "plant/system.py",
+             "d_cascade.append(on_nh * di)", "d_cascade.append(on_nh * cascade.pi.K / cascade.pi.Ti_d * (nh - "
+             'op[OP["NH5_setpoint_g_m3"]]))', ("tests/test_abac.py",)),
 )
 
 
