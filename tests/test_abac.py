@@ -280,3 +280,23 @@ def test_abac_lowers_the_aeration_energy_of_the_bsm1_default_with_no_more_snh_vi
     default, abac = protocol[plant][weather]["default"], protocol[plant][weather][controller]
     assert abac["AE_kWh_d"] < default["AE_kWh_d"]
     assert abac["S_NH_violation_percent"] <= default["S_NH_violation_percent"]
+
+
+def test_the_cascade_and_its_tuning_are_part_of_the_store_key():
+    from experiments.store import settings_key
+    plain = PlantSetup()
+    with_cascade = PlantSetup(loops=LocalLoops(nh4_tank5=CASCADE))
+    other_ff = PlantSetup(loops=LocalLoops(nh4_tank5=dataclasses.replace(CASCADE, ff_gain_g_m3=3.0)))
+    keys = {settings_key(s) for s in (plain, with_cascade, other_ff)}
+    assert len(keys) == 3
+    assert settings_key(PlantSetup(loops=LocalLoops(nh4_tank5=dataclasses.replace(CASCADE)))) == \
+        settings_key(with_cascade)
+
+
+def test_a_run_with_the_cascade_saves_and_loads_with_its_integral_and_operation_slots(windup_run, tmp_path):
+    from plant.simulate import SimulationResult
+    _, low, _ = windup_run
+    low.save(tmp_path / "run.npz")
+    back = SimulationResult.load(tmp_path / "run.npz")
+    assert np.array_equal(back.trace(NH4_CASCADE_STATE), low.trace(NH4_CASCADE_STATE))
+    assert np.all(back.trace("NH5_loop_on") == 1.0) and np.all(back.trace("NH5_setpoint_g_m3") == 0.01)
