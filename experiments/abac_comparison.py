@@ -1,7 +1,9 @@
 """The BSM1 default control against ammonia-based aeration control (ABAC) without and with the
 influent-load feedforward, over the BSM1 protocol in the three weathers.
 
-    python -m experiments.abac_comparison [--nh4 G_M3]
+    python -m experiments.abac_comparison [--nh4 G_M3] [--out FILE]
+
+prints the table and writes the numbers and the tuning as JSON (default ``reports/data/abac_comparison.json``).
 
 The protocol is the validation's (``experiments.bsm1_validation.run_dynamic``): steady state on the
 constant influent under the controller compared, 14 days of the dry file, then the 14-day weather
@@ -19,11 +21,13 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
 from controllers.abac import ABAC_SENSORS, ABACSettings, abac_operation, abac_setup, tune_abac
 from experiments.bsm1_validation import run_dynamic
+from experiments.paths import DATA, shown
 from plant.influent import OFFICIAL_DATA_DIR, read_influent
 from plant.sensors import IDEAL
 from plant.steady_state import steady_state
@@ -91,12 +95,18 @@ def main(argv=None) -> int:
     default = ABACSettings().nh4_setpoint_g_m3
     ap.add_argument("--nh4", type=float, default=default,
                     help=f"the ABAC's tank-5 NH4 set-point [g N/m3] (default {default:g})")
+    ap.add_argument("--out", default=str(DATA / "abac_comparison.json"),
+                    help=f"the JSON written (default {shown(DATA / 'abac_comparison.json')})")
     args = ap.parse_args(argv)
     if not 0 < args.nh4 <= 20:
         ap.error(f"--nh4 must be in (0, 20] g N/m3, got {args.nh4}")
     res = compare(args.nh4)
     print(table(res))
     print(json.dumps(res["tuning"], indent=1))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(res, indent=1))
+    print(f"wrote {shown(out)}")
     return 0
 
 
