@@ -164,9 +164,7 @@ register("price_rule", _price_rule, PriceRuleSettings,
          "the price rule: DO set-point lowered in each day's dearest hours of the tariff, raised in its cheapest")
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
 register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
-         version=4)  # 2: moves counted from the set-point applied after a fallback; set-points clipped to bounds;
-#                      3: the EKF corrects with the first reading, gates per reading, re-initialises; nominal start;
-#                      4: IPOPT's and the EKF's linear algebra on one BLAS thread (runs.one_blas_thread)
+         version=4)
 
 
 def available() -> dict[str, str]:

@@ -27,7 +27,7 @@ import numpy as np
 
 from controllers.abac import ABAC_SENSORS, ABACSettings, abac_operation, abac_setup, tune_abac
 from experiments.bsm1_validation import run_dynamic
-from experiments.paths import DATA, shown
+from experiments.core.paths import DATA, shown
 from plant.influent import OFFICIAL_DATA_DIR, read_influent
 from plant.sensors import IDEAL
 from plant.steady_state import steady_state

@@ -249,8 +249,9 @@ def test_tune_abac_on_the_plant_returns_the_simc_tuning_of_its_fitted_fopdt():
     assert tuning.cascade.ff_gain_g_m3 > 0  # more influent ammonium, more DO
 
 
-# The target of issue 25, measured at the default NH4 set-point (2.5 g N/m3) with the tuning of tune_abac on
-# the plant with sensors (AE [kWh/d], S_NH violation [% of days 7-14], default -> ABAC):
+# Where the target (AE below the default's, S_NH violation time no worse) is missed at the default NH4
+# set-point (2.5 g N/m3) with the tuning of tune_abac on the plant with sensors, as
+# `python -m experiments.abac_comparison` measures it (AE [kWh/d], S_NH violation [% of days 7-14]):
 MISSES = {
     ("ideal", "dry", "abac"): "S_NH violation 17.26 -> 17.56 % (AE 3696.7 -> 3641.6)",
     ("ideal", "rain", "abac"): "AE 3669.6 -> 3691.1 kWh/d (S_NH violation 26.93 -> 24.70 %)",
@@ -283,7 +284,7 @@ def test_abac_lowers_the_aeration_energy_of_the_bsm1_default_with_no_more_snh_vi
 
 
 def test_the_cascade_and_its_tuning_are_part_of_the_store_key():
-    from experiments.store import settings_key
+    from experiments.core.store import settings_key
     plain = PlantSetup()
     with_cascade = PlantSetup(loops=LocalLoops(nh4_tank5=CASCADE))
     other_ff = PlantSetup(loops=LocalLoops(nh4_tank5=dataclasses.replace(CASCADE, ff_gain_g_m3=3.0)))

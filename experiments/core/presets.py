@@ -9,7 +9,7 @@
   DO loop and the agent's O2 on a class-A DO sensor in tank 5, the KLa5 actuator dynamics, the
   nitrate loop (and the authors' 'nh' wiring) on a class-B nitrate sensor in tank 2, the agent's
   NH4 on a class-B sensor in tank 5.
-- ``daily``: the set-up of the first version of this study: one weather label per day on the built-in
+- ``daily``: a simpler set-up: one weather label per day on the built-in
   BSM1-calibrated influent, no warm-up, the consistent cost form; the same sensors.
 
 Choices the authors' material leaves open, made here:

@@ -106,15 +106,12 @@ def controller_for(rs: RunSettings, sim, influent, store=None):
 def one_blas_thread() -> None:
     """BLAS on one thread in this process, for every run (``execute`` calls it first).
 
-    Two reasons, both measured on this 2-core machine:
-    - numbers: a 173 x 173 product or ``expm`` (the EKF) and IPOPT's linear algebra (the NMPC) round
-      differently on 1 and on 2 OpenBLAS threads; the NMPC's set-points moved by 6e-15 in 12 decisions
-      and a 3-day window's cost by 1e-4 relative. With one thread everywhere a run's numbers do not
-      depend on the cores of the machine, nor on whether it ran in a worker or in this process;
-    - speed: the runs are the parallelism, one per core; two NMPC workers with OpenBLAS on as many
-      threads as cores contend for them: 50 000 to 8 million involuntary context switches in 40
-      decisions each and 0 to 120 % longer solves in four measurements (``experiments.benchmark
-      --nmpc``), against a few hundred switches on one thread.
+    Two reasons:
+    - numbers: the EKF's products and ``expm`` and IPOPT's linear algebra (the NMPC) round differently
+      on one and on several OpenBLAS threads; with one thread everywhere a run's numbers do not depend
+      on the cores of the machine, nor on whether it ran in a worker or in this process (tested);
+    - speed: the runs are the parallelism, one per core; workers with OpenBLAS on as many threads as
+      cores contend for them (``python -m experiments.benchmark --nmpc`` measures both cases).
     NumPy's and SciPy's OpenBLAS are set through threadpoolctl; CasADi's own copy (loaded with its
     IPOPT plugin, not known to threadpoolctl by its file name) is registered with it as an OpenBLAS
     library where already loaded, and ``OPENBLAS_NUM_THREADS=1`` covers it where loaded later."""
