@@ -65,6 +65,9 @@ class Influent:
             raise ValueError(f"Influent {self.source}: {INFLUENT_FIELDS[j]} = {float(data[i, j])!r} at "
                              f"t = {t[i]:.4f} d (sample {i}); influent values must be finite and >= 0 "
                              "(g/m3; S_ALK mol/m3; Q m3/d)")
+        if t is self.t_d or data is self.data:  # the caller's arrays: copied, so that they stay the caller's
+            t, data = t.copy(), data.copy()
+        t.flags.writeable = data.flags.writeable = False  # checked once, then read-only
         object.__setattr__(self, "t_d", t)
         object.__setattr__(self, "data", data)
 

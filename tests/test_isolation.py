@@ -163,3 +163,45 @@ def test_a_study_with_a_failing_controller_stores_the_rest_names_the_failure_and
     assert "run user_FailsLater_seed0 (controller tests.failing:FailsLater(), seed 0) failed" in message
     assert "controller 'fails later' at t = 0.0521 d" in message and "no report was written" in message
     assert len(list(Store(tmp_path / "store").root.glob("operator_seed0-*.npz"))) == 1  # the other arm is kept
+
+
+def test_an_influent_is_read_only_once_checked_and_leaves_the_callers_array_its_own():
+    from plant.influent import Influent
+    inf = weather_influent(1, seed=3).slice(0, 9)
+    with pytest.raises(ValueError, match="read-only"):
+        inf.data[3, 9] = np.nan  # past the check: refused
+    mine = inf.data.copy()
+    made = Influent(inf.t_d, mine, source="mine")
+    mine[0, 0] = 1e6  # the caller's array stays writable, and the influent does not follow it
+    assert made.data[0, 0] == inf.data[0, 0]
+
+
+def test_two_arms_of_one_user_class_with_other_settings_are_two_arms(tmp_path):
+    from experiments.instruction_time import cli
+    args = cli.parser().parse_args(["--preset", "daily", "--days", "2", "--seeds", "1", "--settings", "operator",
+                                    "--controller", "tests.failing:FailsLater", "--set", "after_d=1",
+                                    "--controller", "tests.failing:FailsLater", "--set", "after_d=2"])
+    arms = cli.build_settings(args).arm_names
+    assert arms == ("operator", "user_FailsLater_after_d1", "user_FailsLater_after_d2")
+
+
+def test_a_full_disk_ends_the_command_in_one_line_naming_the_runs_and_where_they_went(tmp_path, monkeypatch):
+    import errno
+    import tempfile
+
+    from experiments.instruction_time import cli
+    store = tmp_path / "store"
+    real = np.savez_compressed
+
+    def savez(file, *args, **kwargs):
+        if str(file).startswith(str(store)):
+            raise OSError(errno.EFBIG, "File too large")
+        return real(file, *args, **kwargs)
+    monkeypatch.setattr(np, "savez_compressed", savez)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--preset", "daily", "--days", "1", "--seeds", "1", "--settings", "operator", "--store", str(store),
+                  "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    message = str(exc.value.code)
+    assert "error: 1 finished run(s) could not be stored (operator_seed0)" in message
+    assert "File too large" in message and "wwtp-bench-unsaved" in message and "\n" not in message

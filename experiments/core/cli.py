@@ -212,6 +212,8 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
                      "again to go on")
         except RunsFailed as exc:  # the other runs are stored; no report from an incomplete study
             sys.exit(f"{ap.prog}: {exc}\n(the stored runs are in {shown(store.root)}; no report was written)")
+        except StoreError as exc:  # a full disk: the message says where the finished runs went
+            sys.exit(f"{ap.prog}: error: {exc}")
     try:
         outputs = plot()
     except missing as exc:

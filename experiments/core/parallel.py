@@ -243,8 +243,12 @@ class _Keeper:
             where = (f"they were written to {fallback}: move those files into {self.store.root} once it can take "
                      "them (their names are their keys), and the study goes on from them")
         except (StoreError, OSError) as exc:
-            where = f"nor could they be written to {fallback} ({exc}); they are kept in this error's .results"
-        err = StoreError(f"{len(self.unsaved)} finished run(s) could not be stored: {self.unsaved[0][2]}; {where}")
+            where = (f"nor could they be written to {fallback} ({exc}); they are kept in this error's .results "
+                     "for a caller of run_all, and a command line loses them: free some space and run the same "
+                     "command again (the runs stored before are kept)")
+        names = ", ".join(rs.label or type(rs).__name__ for rs, _, _ in self.unsaved)
+        err = StoreError(f"{len(self.unsaved)} finished run(s) could not be stored ({names}): "
+                         f"{self.unsaved[0][2]}; {where}")
         err.results, err.fallback_files = results, written
         raise err
 

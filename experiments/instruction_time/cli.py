@@ -39,9 +39,14 @@ def build_settings(args) -> StudySettings:
     for k, path in enumerate(args.controller or []):
         sets = (args.set or [])[k] if args.set and k < len(args.set) else []
         name = path.rsplit(":", 1)[-1]
-        s = spec(path, **parse_settings(sets))
+        settings = parse_settings(sets)
+        s = spec(path, **settings)
         s.build()  # a user controller that does not take these settings fails here, before any work
-        user.append((name, s))
+        user.append((name, s, settings))
+    names = [n for n, _, _ in user]
+    # the same class twice (with other settings): each arm named by its settings too
+    user = [(n if names.count(n) == 1 else n + "_" + "_".join(f"{k}{v}" for k, v in sorted(kw.items())), s)
+            for n, s, kw in user]
     arms = parse_arms(args.settings, DEFAULT_ARMS)
     if "operator" not in arms:
         arms = arms + ("operator",)  # every saving is measured against the operator
