@@ -77,3 +77,15 @@ def cascade_sim():
     pi = PIParameters(K=5.0, Ti_d=0.0166, Tt_d=0.0083, offset=1.0, u_min=0.5, u_max=3.0)
     return Simulator(loops=LocalLoops(nh4_tank5=AmmoniaCascade(pi, ff_gain_g_m3=2.0, ff_reference_load_kg_d=580.0)),
                      jit=False)
+
+
+HEAVY_FIRST = ("test_reference.py", "test_itpi_ablation.py", "test_comparison_and_sweep.py",
+               "test_instruction_time.py", "test_nmpc.py", "test_do_loop.py", "test_dask.py", "test_bsm1_scoreboard.py")
+"""The test files of the longest runs (their module fixtures make a study or the validation), started
+first: the two workers each take one file at a time (--dist loadfile), so the longest files started
+last would leave one core idle at the end."""
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: k for k, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
