@@ -5,7 +5,9 @@ store key.
   influent or, with ``official_dir``, whole official BSM1 files as 14-day blocks;
 - ``WeatherWeek``: the BSM1 protocol week of one weather (7 dry days, then days 7-14 of the dry,
   rain or storm file), built in or from the official files;
-- ``Window``: the samples of another scenario between two times.
+- ``Window``: the samples of another scenario between two times;
+- ``OfficialFile``: one whole official BSM1 file (14 d of dry, rain or storm weather, or the
+  constant influent), its time axis moved to start at ``start_d``.
 
 Where a scenario reads files, the SHA-256 of their contents is part of its settings
 (``data_hash``) and the folder's location is not: the same files elsewhere are the same scenario,
@@ -163,6 +165,48 @@ class Window:
         return f"days {self.t0_d:g}-{self.t1_d:g} of {self.source.describe()}"
 
 
-Scenario = RandomWeather | WeatherWeek | Window
+OFFICIAL_FILE_NAMES = {**OFFICIAL_FILES, "const": "constinfluent.ascii"}
 
-__all__ = ["RandomWeather", "WeatherWeek", "Window", "Scenario", "files_hash", "OFFICIAL_FILES"]
+
+@dataclass(frozen=True)
+class OfficialFile:
+    """The official BSM1 file of ``weather`` (dry, rain, storm or const), whole, its time moved to start
+    at ``start_d`` [d] (the file starts at 0 d: a weather file that follows the 14-day dry file in one
+    noise sequence starts at 14 d). ``official_dir``: the folder of the files (their content hash counts)."""
+
+    weather: str
+    official_dir: str = field(default=None, metadata={"store_key": False})
+    start_d: float = 0.0
+    data_hash: str = ""
+
+    def __post_init__(self):
+        if self.weather not in OFFICIAL_FILE_NAMES:
+            raise ValueError(f"OfficialFile.weather must be one of {list(OFFICIAL_FILE_NAMES)}, got {self.weather!r}")
+        if self.official_dir is None and not self.data_hash:
+            raise ValueError("OfficialFile: give official_dir, the folder of the official BSM1 files "
+                             "(plant.influent.OFFICIAL_DATA_DIR)")
+        if not (isinstance(self.start_d, (int, float)) and self.start_d >= 0):
+            raise ValueError(f"OfficialFile.start_d must be a time >= 0 d, got {self.start_d!r}")
+        _hash_official(self, {OFFICIAL_FILE_NAMES[self.weather]})
+
+    @property
+    def duration_d(self) -> float:
+        """How long the file lasts [d]: 14 d."""
+        return 14.0
+
+    def influent(self) -> Influent:
+        f = read_influent(Path(self.official_dir) / OFFICIAL_FILE_NAMES[self.weather],
+                          weather=None if self.weather == "const" else self.weather)
+        if self.start_d == 0:
+            return f
+        return Influent(f.t_d + self.start_d, f.data, f.weather, f.source, f.meta)
+
+    def describe(self) -> str:
+        at = f", from t = {self.start_d:g} d" if self.start_d else ""
+        return f"the official BSM1 {self.weather} file (14 d{at})"
+
+
+Scenario = RandomWeather | WeatherWeek | Window | OfficialFile
+
+__all__ = ["RandomWeather", "WeatherWeek", "Window", "OfficialFile", "OFFICIAL_FILE_NAMES", "Scenario",
+            "files_hash", "OFFICIAL_FILES"]

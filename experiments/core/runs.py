@@ -9,6 +9,7 @@ from the end of another run (``FromRun``), a controller that starts from what an
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass, field
@@ -38,6 +39,18 @@ class SteadyStart:
 
 
 @dataclass(frozen=True)
+class BenchmarkStart:
+    """The BSM1 protocol's start: the steady state of the BSM1 default closed loop (tank-5 DO at
+    ``do_setpoint_g_m3`` [g O2/m3], the nitrate loop at 1 g N/m3) on the first sample of ``influent``
+    (a scenario: the official constant influent), whatever the run's controller. It is found on the
+    run's plant without the ammonium cascade; the cascade's integral, where the plant has one, starts
+    at zero. Every controller so starts from the one state the BSM1 default starts from."""
+
+    influent: object
+    do_setpoint_g_m3: float = 2.0
+
+
+@dataclass(frozen=True)
 class FromRun:
     """Start from the final state of another run."""
 
@@ -53,13 +66,16 @@ class RunSettings:
     final controller state this run's controller starts from; traces: named series kept in the
     store; snapshot_days: times [d from the run's start] at which a learning controller's state is
     kept (``meta['controller_snapshots']``, e.g. an agent's Q weights at the end of each year);
-    label: a readable name for files and bars (not part of the key)."""
+    label: a readable name for files and bars (not part of the key); evaluate_from_d: the BSM1
+    evaluation (``meta['evaluation']``) over the run from this time [d from its start] to its end
+    (None: the whole run); extra_costs: more ``CostParameters`` whose per-step costs are kept too, in
+    ``steps`` under '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``)."""
 
     plant: PlantSetup
     scenario: RandomWeather | WeatherWeek | Window
     controller: ControllerSpec
     cost: CostParameters = CostParameters()
-    start: SteadyStart | FromRun = SteadyStart()
+    start: SteadyStart | BenchmarkStart | FromRun = SteadyStart()
     seed: int = 0
     days: float | None = None
     decision_every: int = 1
@@ -67,12 +83,20 @@ class RunSettings:
     traces: tuple = DEFAULT_TRACES
     snapshot_days: tuple = ()
     label: str = field(default="", metadata={"store_key": False})
+    evaluate_from_d: float | None = field(default=None, metadata={"store_key": "unless_none"})
+    extra_costs: tuple | None = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
         if not (isinstance(self.decision_every, int) and self.decision_every >= 1):
             raise ValueError(f"RunSettings.decision_every must be an integer >= 1, got {self.decision_every!r}")
         if self.days is not None and not self.days > 0:
             raise ValueError(f"RunSettings.days must be None or > 0 d, got {self.days!r}")
+        if self.evaluate_from_d is not None and not (isinstance(self.evaluate_from_d, (int, float))
+                                                     and self.evaluate_from_d >= 0):
+            raise ValueError(f"RunSettings.evaluate_from_d must be None or a time >= 0 d, got {self.evaluate_from_d!r}")
+        if self.extra_costs is not None and not all(isinstance(c, CostParameters) for c in self.extra_costs):
+            raise ValueError(f"RunSettings.extra_costs must be None or a tuple of CostParameters, got "
+                             f"{self.extra_costs!r}")
         if not all(isinstance(d, (int, float)) and d > 0 for d in self.snapshot_days):
             raise ValueError(f"RunSettings.snapshot_days must be times > 0 d, got {self.snapshot_days!r}")
 
@@ -85,6 +109,12 @@ def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
         prior = rs.start.run
         res = store.get_or_run(prior, execute, store=store) if store is not None else execute(prior)
         return res.final_state
+    if isinstance(rs.start, BenchmarkStart):
+        plain = dataclasses.replace(rs.plant, loops=dataclasses.replace(rs.plant.loops, nh4_tank5=None))
+        psim = plain.simulator()
+        x = steady_state(psim, DEFAULT_CLOSED_LOOP.with_do_setpoint(rs.start.do_setpoint_g_m3),
+                         rs.start.influent.influent().data[0])
+        return np.r_[x, np.zeros(sim.n_states - psim.n_states)]
     op = DEFAULT_CLOSED_LOOP.with_do_setpoint(rs.start.do_setpoint_g_m3)
     n = max(1, int(round(rs.start.mean_days * STEPS_PER_DAY)))
     return steady_state(sim, op, influent.data[:n].mean(axis=0))
@@ -162,9 +192,11 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     # a controller that reads the true state is an oracle by its own spec (named so in its label);
     # every other controller sees only the plant's sensors
     oracle = bool(optional(ctrl, "reads_true_state"))
+    summary = StepCost(rs.cost) if rs.extra_costs is None else StepCosts(rs.cost, rs.extra_costs)
     res = simulate(sim, ctrl, influent, x0, n_steps=n, decision_every=rs.decision_every, seed=rs.seed,
-                   step_summary=StepCost(rs.cost), on_step=after_step if when else on_step, oracle=oracle)
-    ev = evaluate(sim, res, res.t_d[0], res.t_d[-1])
+                   step_summary=summary, on_step=after_step if when else on_step, oracle=oracle)
+    t_from = res.t_d[0] if rs.evaluate_from_d is None else res.t_d[0] + rs.evaluate_from_d
+    ev = evaluate(sim, res, t_from, res.t_d[-1])
     out = res.compact(rs.traces)
     out.meta.update(evaluation=_plain(ev), controller_name=ctrl.name,
                     controller_state=get_state() if callable(get_state) else None,
@@ -173,6 +205,24 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
                     n_fallbacks=int(optional(ctrl, "n_fallbacks")),
                     failures=[list(map(str, f)) for f in optional(ctrl, "failures")][:50])
     return out
+
+
+class StepCosts:
+    """The per-step cost of ``cost`` (``StepCost``'s terms, as the controller sees them) and of each of
+    ``extra`` (``CostParameters``), the latter under '<i>.<term>'."""
+
+    def __init__(self, cost: CostParameters, extra: tuple):
+        self.main, self.extra = StepCost(cost), [StepCost(c) for c in extra]
+
+    def check_span(self, t0_d: float, t1_d: float) -> None:
+        for s in (self.main, *self.extra):
+            s.check_span(t0_d, t1_d)
+
+    def __call__(self, sim, x_prev, x_next, op, d0, d1, dt, *, t_d: float | None = None) -> dict:
+        out = self.main(sim, x_prev, x_next, op, d0, d1, dt, t_d=t_d)
+        for i, s in enumerate(self.extra):
+            out.update({f"{i}.{k}": v for k, v in s(sim, x_prev, x_next, op, d0, d1, dt, t_d=t_d).items()})
+        return out
 
 
 def _plain(obj):
@@ -187,4 +237,4 @@ def _plain(obj):
     return obj
 
 
-__all__ = ["RunSettings", "SteadyStart", "FromRun", "execute", "DEFAULT_TRACES"]
+__all__ = ["RunSettings", "SteadyStart", "BenchmarkStart", "FromRun", "StepCosts", "execute", "DEFAULT_TRACES"]

@@ -1,0 +1,138 @@
+"""The scoreboard's numbers from the stored runs only: per row and weather the BSM1 evaluation over
+the weather file's days 7-14, the cost per cost form, the change against the default row, the
+Pareto front of EQI against OCI and the published numbers of the default row.
+
+Every field's name carries its unit (``FIELDS``: name -> unit); with several noise seeds a field is
+the mean over the seeds and ``<name>__sd`` its standard deviation."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from plant.influent import STEPS_PER_DAY
+
+from ..core.store import Store, settings_key
+from .run import MissingRunError, failures_path
+from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings
+
+REFERENCE = Path(__file__).resolve().parents[1] / "data" / "bsm1_reference.json"
+LIMITED = ("S_NH", "N_tot", "COD_tot", "TSS", "BOD5")
+"""The effluent limits of BSM1 (``plant.evaluation``: violations of each)."""
+BASE_FIELDS = {
+    "EQI_kgPU_d": "kg PU/d", "OCI": "- (BSM1 operational cost index)", "AE_kWh_d": "kWh/d", "PE_kWh_d": "kWh/d",
+    "ME_kWh_d": "kWh/d", "SP_kgSS_d": "kg SS/d",
+    **{f"violation_{k}_percent_of_time": "% of time" for k in LIMITED},
+    **{f"violation_{k}_events": "number of events" for k in LIMITED},
+    "p95_S_NH_gN_m3": "g N/m3", "p95_N_tot_gN_m3": "g N/m3", "p95_TSS_gSS_m3": "g SS/m3",
+}
+MAIN_FIELDS = ("EQI_kgPU_d", "OCI", "AE_kWh_d", "violation_S_NH_percent_of_time", "violation_N_tot_percent_of_time")
+
+
+def cost_field(form: str) -> str:
+    return f"cost_{form}_EUR_d"
+
+
+def fields(settings: ScoreboardSettings) -> dict:
+    """{field: unit} of every number of a scoreboard entry."""
+    return {**BASE_FIELDS, **{cost_field(f): "EUR/d" for f in settings.cost_forms}}
+
+
+def entry(result, settings: ScoreboardSettings) -> dict:
+    """The numbers of one stored weather run (its evaluation covers the weather file's days 7-14)."""
+    ev = result.meta["evaluation"]
+    out = {"EQI_kgPU_d": ev["EQI_kgPU_d"], "OCI": ev["OCI"], "AE_kWh_d": ev["AE_kWh_d"], "PE_kWh_d": ev["PE_kWh_d"],
+           "ME_kWh_d": ev["ME_kWh_d"], "SP_kgSS_d": ev["SP_sludge_for_disposal_kg_d"]}
+    for k in LIMITED:
+        out[f"violation_{k}_percent_of_time"] = ev["violations"][k]["percent_of_time"]
+        out[f"violation_{k}_events"] = ev["violations"][k]["occurrences"]
+    p = ev["percentile95"]
+    out.update(p95_S_NH_gN_m3=p["S_NH"], p95_N_tot_gN_m3=p["N_tot"], p95_TSS_gSS_m3=p["TSS"])
+    n = len(result.steps["cost_EUR"])
+    k0 = n - int(round(settings.days / 2 * STEPS_PER_DAY))
+    for i, form in enumerate(settings.cost_forms):
+        per_step = np.asarray(result.steps[f"{i}.cost_EUR"])[k0:]
+        out[cost_field(form)] = float(per_step.sum() / (settings.days / 2))
+    return {k: float(v) for k, v in out.items()}
+
+
+def published(weather: str, sensors: str, reference=REFERENCE) -> dict | None:
+    """The published numbers of the BSM1 default (``bsm1_reference.json``) in the scoreboard's fields,
+    for the sensor sets that have a published case (else None)."""
+    case = PUBLISHED_CASE.get(sensors)
+    if case is None:
+        return None
+    r = json.loads(reference.read_text())["closed_loop_performance"][weather][case]
+
+    def v(node):
+        return float(node["value"] if isinstance(node, dict) else node)
+    out = {"EQI_kgPU_d": v(r["EQI_kgPU_d"]), "OCI": v(r["OCI"]), "AE_kWh_d": v(r["AE_kWh_d"]),
+           "PE_kWh_d": v(r["PE_kWh_d"]), "ME_kWh_d": v(r["ME_kWh_d"]), "SP_kgSS_d": v(r["SP_sludge_for_disposal_kg_d"])}
+    for k in LIMITED:
+        out[f"violation_{k}_percent_of_time"] = v(r["violations"][k]["percent_of_time"])
+        out[f"violation_{k}_events"] = v(r["violations"][k]["occurrences"])
+    p = r["percentile95"]
+    out.update(p95_S_NH_gN_m3=v(p["S_NH"]), p95_N_tot_gN_m3=v(p["N_tot"]), p95_TSS_gSS_m3=v(p["TSS"]))
+    return out
+
+
+def pareto(points: dict) -> set:
+    """The names whose (EQI, OCI) no other point beats on both (lower is better; ties do not beat)."""
+    front = set()
+    for a, (ea, oa) in points.items():
+        if not any(eb <= ea and ob <= oa and (eb < ea or ob < oa) for b, (eb, ob) in points.items() if b != a):
+            front.add(a)
+    return front
+
+
+def collect(settings: ScoreboardSettings, store: Store) -> dict:
+    """The scoreboard as data (what ``scoreboard.json`` holds): settings key, fields with units, and per
+    weather and row the numbers, the change against the default row [%], the Pareto flag, or the
+    failure (message and simulated time); the default row's published numbers."""
+    fpath = failures_path(settings, store)
+    failures = json.loads(fpath.read_text()) if fpath.is_file() else {}
+    units = fields(settings)
+    out = {"settings_key": settings_key(settings), "sensors": settings.sensors, "noise_seeds": settings.noise_seeds,
+           "days": settings.days, "evaluated_days": [settings.days / 2, settings.days], "fields": units,
+           "weathers": {}}
+    for w in settings.weathers:
+        rows = {}
+        for r in settings.rows:
+            per_seed, failed = [], []
+            for s in settings.seeds:
+                rs = settings.weather_run(r, w, s)
+                res = store.load(rs)
+                if res is not None:
+                    per_seed.append(entry(res, settings))
+                elif f"{r.name}/{w}/{s}" in failures:
+                    failed.append(failures[f"{r.name}/{w}/{s}"])
+                else:
+                    raise MissingRunError(f"run {rs.label} is not stored in {store.root}; run the scoreboard "
+                                          "without --plot-only first")
+            node = {"label": r.label, "controller": r.controller.describe(),
+                    "settings_key": settings_key(settings.weather_run(r, w, 0))}
+            if failed:
+                node.update(status="failed", message=failed[0]["message"], failed_at_t_d=failed[0]["t_d"])
+            else:
+                node["status"] = "ok"
+                node["values"] = {k: float(np.mean([e[k] for e in per_seed])) for k in units}
+                if len(per_seed) > 1:
+                    node["values"].update({f"{k}__sd": float(np.std([e[k] for e in per_seed], ddof=1)) for k in units})
+            rows[r.name] = node
+        ok = {n: x for n, x in rows.items() if x["status"] == "ok"}
+        front = pareto({n: (x["values"]["EQI_kgPU_d"], x["values"]["OCI"]) for n, x in ok.items()})
+        base = ok.get(DEFAULT_ROW)
+        for n, x in ok.items():
+            x["pareto"] = n in front
+            if base is not None:
+                x["change_vs_default_percent"] = {
+                    k: (100.0 * (x["values"][k] / base["values"][k] - 1.0) if base["values"][k] != 0 else None)
+                    for k in units}
+        pub = (published(w, settings.sensors) if DEFAULT_ROW in rows and settings.days == PROTOCOL_DAYS
+               else None)  # the published protocol only
+        out["weathers"][w] = {"rows": rows, "published_default": pub}
+    return out
+
+
+__all__ = ["collect", "entry", "fields", "pareto", "published", "BASE_FIELDS", "MAIN_FIELDS", "LIMITED", "cost_field"]

@@ -1,0 +1,185 @@
+"""The BSM1 scoreboard: the default row reproduces the published noisy case (official noise) and a
+user controller, a failing row and bad names behave as the study promises; its outputs carry every
+field with units and the PDF shows the tables.
+
+The scaled-down scoreboard (``days`` 0.5, two weathers) is made once per module; the published-case
+check runs the real protocol (14 d dry + 14 d weather, about 70 s for one weather on this machine;
+the three weathers are a slow test)."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from controllers.registry import spec
+from experiments.bsm1_scoreboard import __main__ as cli
+from experiments.bsm1_scoreboard.analysis import collect, pareto, published
+from experiments.bsm1_scoreboard.report import plot
+from experiments.bsm1_scoreboard.run import run
+from experiments.bsm1_scoreboard.settings import scoreboard_settings, user_row
+from experiments.core.runs import RunSettings
+from experiments.core.store import Store, to_jsonable
+
+EXAMPLE = "experiments.bsm1_scoreboard.example:AmmoniumStepDO"
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """A scaled-down scoreboard: the default row, the README's example controller by import path and
+    a controller that fails after 0.3 d, over 0.5-d dry and weather runs in dry and rain weather."""
+    root = tmp_path_factory.mktemp("scoreboard")
+    extra = (user_row("example", spec(EXAMPLE, high_g_m3=2.5)), user_row("failing", spec("tests.failing:FailsLater",
+                                                                                          after_d=0.3)))
+    settings = scoreboard_settings(("default",), extra=extra, weathers=("dry", "rain"), days=0.5)
+    store = Store(root / "store")
+    failures = run(settings, store, workers=1, progress=False)
+    outputs = plot(settings, store, root / "out", command="test")
+    return settings, store, failures, outputs
+
+
+def test_a_user_controller_by_import_path_is_a_row_of_every_weather(small):
+    settings, store, _, outputs = small
+    data = json.loads(outputs["json"].read_text())
+    for w in ("dry", "rain"):
+        row = data["weathers"][w]["rows"]["example"]
+        assert row["status"] == "ok" and row["controller"].startswith(EXAMPLE)
+        res = store.load(settings.weather_run(settings.row("example"), w))
+        assert row["values"]["EQI_kgPU_d"] == res.meta["evaluation"]["EQI_kgPU_d"]
+        # its DO set-point is the controller's: only its two levels
+        assert set(np.round(res.trace("DO5_setpoint_g_m3"), 9)) <= {1.5, 2.5}
+    assert "example" in outputs["docs_table"].read_text()
+
+
+def test_a_failing_row_is_listed_with_its_time_and_message_and_the_other_rows_complete(small, pdf_text):
+    _, _, failures, outputs = small
+    assert set(failures) == {"failing/dry/0", "failing/rain/0"}
+    data = json.loads(outputs["json"].read_text())
+    for w in ("dry", "rain"):
+        row = data["weathers"][w]["rows"]["failing"]
+        assert row["status"] == "failed" and "deliberate failure in a controller" in row["message"]
+        assert row["failed_at_t_d"] == pytest.approx(29 / 96, abs=1e-6)  # the first decision after 0.3 d
+        assert {data["weathers"][w]["rows"][n]["status"] for n in ("default", "example")} == {"ok"}
+    text = pdf_text(outputs["report"])
+    assert "failing in dry: failed at t = 0.302 d: the dry run failed" in text
+    assert "deliberate failure in a controller" in text
+
+
+def test_a_rerun_retries_only_the_failed_row(small):
+    settings, store, _, _ = small
+    before = {rs: store.path(rs).stat().st_mtime_ns for rs in settings.runs().values() if store.has(rs)}
+    failures = run(settings, store, workers=1, progress=False)
+    assert set(failures) == {"failing/dry/0", "failing/rain/0"}
+    assert {rs: store.path(rs).stat().st_mtime_ns for rs in before} == before
+
+
+def test_the_csv_and_json_have_every_field_with_its_unit_and_the_settings_hash_of_each_row(small):
+    settings, store, _, outputs = small
+    data = json.loads(outputs["json"].read_text())
+    units = data["fields"]
+    assert all(isinstance(u, str) and u for u in units.values())
+    assert {"EQI_kgPU_d", "OCI", "AE_kWh_d", "PE_kWh_d", "ME_kWh_d", "SP_kgSS_d", "p95_S_NH_gN_m3",
+            "p95_N_tot_gN_m3", "p95_TSS_gSS_m3", "cost_consistent_EUR_d", "cost_authors_fines_div10_EUR_d",
+            "violation_S_NH_percent_of_time", "violation_BOD5_events"} <= set(units)
+    from experiments.core.store import settings_key
+    for w, node in data["weathers"].items():
+        for name, row in node["rows"].items():
+            assert row["settings_key"] == settings_key(settings.weather_run(settings.row(name), w))
+            if row["status"] == "ok":
+                assert set(row["values"]) == set(units)
+    with open(outputs["csv"]) as f:
+        lines = list(csv.reader(f))
+    header = lines[0]
+    for k, u in units.items():
+        assert f"{k} [{u}]" in header
+    body = [dict(zip(header, r, strict=True)) for r in lines[1:]]
+    ok = [r for r in body if r["status"] == "ok"]
+    assert len(ok) == 4 and all(r["EQI_kgPU_d [kg PU/d]"] for r in ok)
+    ex = next(r for r in ok if r["row"] == "example" and r["weather"] == "rain")
+    assert float(ex["EQI_kgPU_d [kg PU/d]"]) == data["weathers"]["rain"]["rows"]["example"]["values"]["EQI_kgPU_d"]
+
+
+def test_the_consistent_cost_form_reported_is_the_runs_own_cost(small):
+    """The cost forms are charged beside the run's cost: the consistent one is that cost, step by step."""
+    settings, store, _, outputs = small
+    res = store.load(settings.weather_run(settings.row("default"), "dry"))
+    i = settings.cost_forms.index("consistent")
+    np.testing.assert_array_equal(res.steps[f"{i}.cost_EUR"], res.steps["cost_EUR"])
+    data = json.loads(outputs["json"].read_text())
+    half = len(res.steps["cost_EUR"]) // 2
+    want = float(np.sum(res.steps["cost_EUR"][half:]) / 0.25)
+    assert data["weathers"]["dry"]["rows"]["default"]["values"]["cost_consistent_EUR_d"] == pytest.approx(want,
+                                                                                                          rel=1e-12)
+
+
+def test_the_pdf_pages_show_the_tables_and_the_setup(small, pdf_text):
+    _, _, _, outputs = small
+    data = json.loads(outputs["json"].read_text())
+    text = pdf_text(outputs["report"])
+    for needle in ("BSM1 scoreboard: set-up", "the official BSM1 noise file", "dry weather: indices and cost",
+                   "rain weather: effluent violations and 95th percentiles", "Scaled down: dry and weather runs of "
+                   "0.5 d", "example", "Pareto"):
+        assert needle in text, needle
+    eqi = data["weathers"]["rain"]["rows"]["example"]["values"]["EQI_kgPU_d"]
+    assert f"{eqi:.1f}" in text
+    change = data["weathers"]["rain"]["rows"]["example"]["change_vs_default_percent"]["OCI"]
+    assert f"{change:+.1f}%" in text
+
+
+def test_unknown_rows_weathers_sensor_sets_and_cost_forms_list_the_valid_names(capsys):
+    for argv, want in ((["--rows", "default,nope"], "unknown row(s) ['nope']; expected some of open_loop, default"),
+                       (["--weathers", "dry,snow"], "unknown weather(s) ['snow']; expected some of dry, rain, storm"),
+                       (["--sensors", "perfect"], "unknown sensor set 'perfect'; expected one of bsm1_official, "
+                                                  "ideal, bsm1"),
+                       (["--cost-forms", "cheap"], "unknown cost form(s) ['cheap']; expected some of consistent"),
+                       (["--controller", "nomod:X"], "--controller nomod:X: controller 'nomod:X': cannot import")):
+        with pytest.raises(SystemExit) as exc:
+            cli.main(["--rows", "default", *argv] if argv[0] != "--rows" else argv)
+        assert exc.value.code == 2
+        assert want in capsys.readouterr().err
+
+
+def test_the_pareto_front_is_the_rows_no_other_row_beats_on_both():
+    pts = {"a": (1.0, 5.0), "b": (2.0, 2.0), "c": (3.0, 3.0), "d": (2.0, 2.0), "e": (1.0, 6.0)}
+    assert pareto(pts) == {"a", "b", "d"}
+
+
+def test_the_new_run_settings_leave_the_keys_of_existing_runs_unchanged():
+    rs = RunSettings(None, None, spec("fixed"))
+    j = to_jsonable(rs)
+    assert "evaluate_from_d" not in j and "extra_costs" not in j
+    assert "evaluate_from_d" in to_jsonable(RunSettings(None, None, spec("fixed"), evaluate_from_d=7.0))
+
+
+def _published_check(weathers, sensors, tmp_path):
+    settings = scoreboard_settings(("default",), weathers=weathers, sensors=sensors)
+    store = Store(tmp_path / "store")
+    assert run(settings, store, workers=1, progress=False) == {}
+    data = collect(settings, store)
+    out = {}
+    for w in weathers:
+        ours = data["weathers"][w]["rows"]["default"]["values"]
+        pub = published(w, sensors)
+        assert data["weathers"][w]["published_default"] == pub
+        out[w] = {m: abs(ours[m] / pub[m] - 1) for m in ("EQI_kgPU_d", "OCI")}
+    return out
+
+
+def test_the_default_row_reproduces_the_published_noisy_case_with_the_official_noise_in_dry_weather(tmp_path):
+    """EQI and OCI of the BSM1 default with the official noise within 1e-3 of the published
+    ``default_with_sensor_noise`` (measured: 4.0e-5 and 3.0e-5)."""
+    rel = _published_check(("dry",), "bsm1_official", tmp_path)
+    assert max(rel["dry"].values()) < 1e-3, rel
+
+
+@pytest.mark.slow
+def test_the_default_row_reproduces_the_published_noisy_case_with_the_official_noise_in_every_weather(tmp_path):
+    rel = _published_check(("dry", "rain", "storm"), "bsm1_official", tmp_path)
+    assert max(max(r.values()) for r in rel.values()) < 1e-3, rel
+
+
+@pytest.mark.slow
+def test_the_default_row_reproduces_the_published_ideal_case_with_ideal_sensors_in_every_weather(tmp_path):
+    rel = _published_check(("dry", "rain", "storm"), "ideal", tmp_path)
+    assert max(max(r.values()) for r in rel.values()) < 1e-3, rel
