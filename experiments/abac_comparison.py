@@ -3,7 +3,7 @@ influent-load feedforward, over the BSM1 protocol in the three weathers.
 
     python -m experiments.abac_comparison [--nh4 G_M3]
 
-The protocol is the validation's (``experiments.bsm1_validation.run_dynamic``): steady state on the
+The protocol is the validation's (``experiments.core.protocol.run_dynamic``): steady state on the
 constant influent under the controller compared, 14 days of the dry file, then the 14-day weather
 file evaluated over its days 7-14. Two plants: ideal sensors, and the BSM1 sensors and KLa5
 actuator without noise plus the influent NH4 sensor (``controllers.abac.ABAC_SENSORS``).
@@ -23,7 +23,7 @@ import json
 import numpy as np
 
 from controllers.abac import ABAC_SENSORS, ABACSettings, abac_operation, abac_setup, tune_abac
-from experiments.bsm1_validation import run_dynamic
+from experiments.core.protocol import run_dynamic
 from plant.influent import OFFICIAL_DATA_DIR, read_influent
 from plant.sensors import IDEAL
 from plant.steady_state import steady_state

@@ -25,12 +25,12 @@ import numpy as np
 
 from experiments.core.pages import plt  # matplotlib with the file backend
 from experiments.core.paths import DATA, FIGURES, shown
+from experiments.core.protocol import run_dynamic
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.control import FixedOperation
-from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, Influent, read_influent
+from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, read_influent
 from plant.sensors import BSM1, BSM1_NOISE_FREE
-from plant.simulate import evaluate, simulate, stream_samples
+from plant.simulate import stream_samples
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
 
@@ -92,22 +92,6 @@ def performance_section(result_eval: dict, ref_case: dict) -> dict:
     out["percentile95"] = {k: leaf(v, _ref_value(ref_case["percentile95"][k]))
                            for k, v in result_eval["percentile95"].items()}
     return out
-
-
-def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str, noise_seed: int | None = None):
-    """Steady state -> 14 d dry -> 14 d of ``weather``; returns (evaluation over the weather file's days
-    7-14, result). With ``noise_seed`` one noise sequence runs over both files: the weather file follows
-    the dry one in time (days 14-28)."""
-    controller = FixedOperation(operation)
-    seed = 0 if noise_seed is None else noise_seed
-    dry = read_influent(data_dir / "dryinfluent.ascii")
-    pre = simulate(sim, controller, dry, x_ss, noise_seed=seed)
-    test = read_influent(data_dir / f"{weather}influent.ascii")
-    shift = 0.0 if noise_seed is None else 14.0
-    if shift:
-        test = Influent(test.t_d + shift, test.data, test.weather, test.source, test.meta)
-    res = simulate(sim, controller, test, pre.final_state, noise_seed=seed)
-    return evaluate(sim, res, 7.0 + shift, 14.0 + shift), res
 
 
 def sensor_section(sim_noisy, sim_quiet, data_dir: Path, ref: dict, seeds=NOISE_SEEDS) -> dict:
