@@ -166,11 +166,12 @@ def _published_check(weathers, sensors, tmp_path):
     return out
 
 
-def test_the_default_row_reproduces_the_published_noisy_case_with_the_official_noise_in_dry_weather(tmp_path):
+def test_the_default_row_reproduces_the_published_noisy_case_with_the_official_noise_in_the_storm(tmp_path):
     """EQI and OCI of the BSM1 default with the official noise within 1e-3 of the published
-    ``default_with_sensor_noise`` (measured: 4.0e-5 and 3.0e-5)."""
-    rel = _published_check(("dry",), "bsm1_official", tmp_path)
-    assert max(rel["dry"].values()) < 1e-3, rel
+    ``default_with_sensor_noise`` (measured: 7.2e-5 and 4.6e-5). The storm, since its events lie in the
+    evaluated days 7-14 (the dry file's two weeks are alike: a wrong window would pass in dry weather)."""
+    rel = _published_check(("storm",), "bsm1_official", tmp_path)
+    assert max(rel["storm"].values()) < 1e-3, rel
 
 
 @pytest.mark.slow
