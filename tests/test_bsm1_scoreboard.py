@@ -184,3 +184,16 @@ def test_the_default_row_reproduces_the_published_noisy_case_with_the_official_n
 def test_the_default_row_reproduces_the_published_ideal_case_with_ideal_sensors_in_every_weather(tmp_path):
     rel = _published_check(("dry", "rain", "storm"), "ideal", tmp_path)
     assert max(max(r.values()) for r in rel.values()) < 1e-3, rel
+
+
+def test_a_run_held_by_another_store_is_borrowed_and_checked_like_any_stored_run(small, tmp_path):
+    """The ITPI training of the main job's store is copied, not made again (here: a dry run)."""
+    from experiments.bsm1_scoreboard.run import borrow
+    settings, store, _, _ = small
+    rs = settings.dry_run(settings.row("default"))
+    mine = Store(tmp_path / "mine")
+    assert borrow(mine, rs, source=store.root) and mine.has(rs)
+    np.testing.assert_array_equal(mine.load(rs).final_state, store.load(rs).final_state)
+    assert not borrow(mine, rs, source=store.root)  # held already
+    other = settings.dry_run(settings.row("example"))
+    assert not borrow(Store(tmp_path / "empty"), other, source=tmp_path / "nowhere")

@@ -17,7 +17,7 @@ from plant.parameters import EvaluationParameters
 from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
 from .analysis import LIMITED, collect, cost_field, fields
 from .figures import pareto_figure, violation_figure
-from .settings import DEFAULT_ROW, PUBLISHED_CASE, ScoreboardSettings
+from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings
 
 DOCS_FIELDS = (("EQI_kgPU_d", "EQI [kg PU/d]", 0), ("OCI", "OCI [-]", 0), ("AE_kWh_d", "AE [kWh/d]", 0),
                ("violation_S_NH_percent_of_time", "S_NH viol. [% time]", 2),
@@ -113,7 +113,7 @@ def setup_sections(settings: ScoreboardSettings, data: dict, command: str) -> li
     first = data["weathers"][settings.weathers[0]]["rows"]
     rows = [f"{r.name}: {r.label} -- {r.controller.describe()}"
             + (" (plant with the ammonium cascade)" if r.cascade else "")
-            + f"; settings hash of its {settings.weathers[0]} run {first[r.name]['settings_key'][:12]}"
+            + f"; settings hash of its {settings.weathers[0]}-weather run {first[r.name]['settings_key'][:12]}"
             for r in settings.rows]
     c = settings.cascade
     if c is not None:
@@ -124,6 +124,13 @@ def setup_sections(settings: ScoreboardSettings, data: dict, command: str) -> li
     failed = [f"{x['label']} in {w}: failed at t = {_fmt(x['failed_at_t_d'], 3)} d: {x['message']}"
               for w, node in data["weathers"].items() for x in node["rows"].values() if x["status"] == "failed"]
     case = PUBLISHED_CASE.get(settings.sensors)
+    if case is None:
+        published_line = "No published case for these sensors: the default row has no published numbers beside it."
+    elif settings.days != PROTOCOL_DAYS:
+        published_line = "Not printed: the protocol is scaled down; the published numbers are for 14-day runs."
+    else:
+        published_line = (f"The default row is printed beside the published '{case}' case (experiments/data/"
+                          "bsm1_reference.json, MATLAB values of the BSM1 ring test).")
     return [
         ("Command", [command or "python -m experiments.bsm1_scoreboard",
                      f"code at commit {git_commit()}; settings hash {data['settings_key']}"]),
@@ -131,10 +138,7 @@ def setup_sections(settings: ScoreboardSettings, data: dict, command: str) -> li
         ("Protocol", protocol),
         ("Departures from the published BSM1 protocol", settings.departures() or ["none"]),
         ("Rows", rows),
-        ("Published numbers", [f"The default row is printed beside the published '{case}' case "
-                               "(experiments/data/bsm1_reference.json, MATLAB values of the BSM1 ring test)."
-                               if case else "No published case for these sensors: the default row has no published "
-                               "numbers beside it."]),
+        ("Published numbers", [published_line]),
         ("Failed runs", failed or ["none"]),
     ]
 

@@ -207,7 +207,7 @@ class ScoreboardSettings:
                            BenchmarkStart(self.file("const")), seed=seed, days=float(self.days),
                            decision_every=self.decision_every(row),
                            trained_by=itpi_training_run() if row.trained else None, traces=TRACES,
-                           label=f"sb-{row.name}-dry-{self.sensors}-s{seed}")
+                           label=f"sb-{row.name}-pre-{self.sensors}-s{seed}")
 
     def weather_run(self, row: Row, weather: str, seed: int = 0) -> RunSettings:
         """The row's run of the ``weather`` file from the end of its dry run, evaluated over its second half."""

@@ -35,7 +35,8 @@ def sensor_line(inst, readers: str) -> str:
     if inst.ideal:
         return ("Sensors: ideal (every controller and loop reads the true values: the BSM1 ideal case, not what a "
                 "real controller sees).")
-    seed = " (seeded by the run's seed: every controller of a seed meets the same noise)" if inst.noisy else ""
+    seed = (" (seeded by the run's seed: every controller of a seed meets the same noise)"
+            if inst.noisy and inst.noise_source == "seeded" else "")
     return f"Sensors ({readers}): {inst.describe()}{seed}."
 
 
