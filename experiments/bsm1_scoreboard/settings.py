@@ -100,9 +100,13 @@ def row_table() -> dict:
 
 
 ROW_NAMES = tuple(row_table())
-DEFAULT_ROWS = ("open_loop", "default", "operator", "abac", "abac_ff", "itpi_frozen", "nmpc_oracle", "nmpc_ekf")
-"""The rows of ``python -m experiments.bsm1_scoreboard``: the two NMPC rows with the perfect forecast
-cost about 30 min of CPU each; the diurnal NMPC rows and the learning ITPI are optional (``--rows``)."""
+DEFAULT_ROWS = ("open_loop", "default", "operator", "abac", "abac_ff", "itpi_frozen")
+"""The rows of ``python -m experiments.bsm1_scoreboard``, chosen for at most ~45 min on 2 cores: measured
+here, a rule-based row's 14-day run costs 20-30 s of CPU and the ITPI training of the ``paper`` preset
+(730 d, made once, borrowed from the ITPI store where held) about 20-25 min, while an NMPC decision
+costs 1.4 s of CPU (EKF, official noise; 1.3-2.9 s of wall time each on a loaded machine), about
+2 h of CPU per NMPC row (4 runs x 1344 decisions). The NMPC rows and the learning ITPI are optional
+(``--rows``, e.g. ``--rows default,nmpc_oracle,nmpc_ekf``)."""
 
 
 def rows_named(names) -> tuple:
