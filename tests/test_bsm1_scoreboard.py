@@ -197,3 +197,29 @@ def test_a_run_held_by_another_store_is_borrowed_and_checked_like_any_stored_run
     assert not borrow(mine, rs, source=store.root)  # held already
     other = settings.dry_run(settings.row("example"))
     assert not borrow(Store(tmp_path / "empty"), other, source=tmp_path / "nowhere")
+
+
+def test_seeded_noise_gives_the_mean_and_the_spread_over_the_realisations(tmp_path):
+    settings = scoreboard_settings(("default",), weathers=("rain",), sensors="bsm1", noise_seeds=2, days=0.25)
+    store = Store(tmp_path / "store")
+    assert run(settings, store, workers=1, progress=False) == {}
+    row = collect(settings, store)["weathers"]["rain"]["rows"]["default"]
+    each = [store.load(settings.weather_run(settings.row("default"), "rain", s)).meta["evaluation"]["EQI_kgPU_d"]
+            for s in (0, 1)]
+    assert each[0] != each[1]  # two realisations of the noise
+    assert row["values"]["EQI_kgPU_d"] == pytest.approx(np.mean(each), rel=1e-12)
+    assert row["values"]["EQI_kgPU_d__sd"] == pytest.approx(np.std(each, ddof=1), rel=1e-9)
+    # the weather file follows the dry one in time, in one seeded sequence
+    assert settings.weather_run(settings.row("default"), "rain", 1).scenario.start_d == 0.25
+
+
+def test_the_one_command_of_the_readme_adds_a_users_row(tmp_path, capsys):
+    out = tmp_path / "out"
+    outputs = cli.main(["--rows", "default", "--controller", EXAMPLE, "--set", "high_g_m3=3", "--weathers", "dry",
+                        "--days", "0.25", "--store", str(tmp_path / "store"), "--out", str(out), "--workers", "1",
+                        "--no-progress"])
+    data = json.loads(outputs["json"].read_text())
+    row = data["weathers"]["dry"]["rows"]["AmmoniumStepDO"]
+    assert row["status"] == "ok" and row["controller"] == f"{EXAMPLE}(high_g_m3=3)"
+    assert "AmmoniumStepDO" in outputs["docs_table"].read_text()
+    assert "report:" in capsys.readouterr().out
