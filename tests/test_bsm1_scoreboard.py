@@ -123,7 +123,10 @@ def test_the_pdf_pages_show_the_tables_and_the_setup(small, pdf_text):
         assert needle in text, needle
     eqi = data["weathers"]["rain"]["rows"]["example"]["values"]["EQI_kgPU_d"]
     assert f"{eqi:.1f}" in text
-    change = data["weathers"]["rain"]["rows"]["example"]["change_vs_default_percent"]["OCI"]
+    rows = data["weathers"]["rain"]["rows"]
+    change = rows["example"]["change_vs_default_percent"]["OCI"]
+    assert change == pytest.approx(100 * (rows["example"]["values"]["OCI"] / rows["default"]["values"]["OCI"] - 1),
+                                   rel=1e-12)
     assert f"{change:+.1f}%" in text
 
 
