@@ -94,7 +94,7 @@ def docs_table(data_json: Path, out_md: Path | None = None) -> Path:
 def setup_sections(settings: ScoreboardSettings, data: dict, command: str) -> list:
     inst = settings.instrumentation
     noise = ("none (ideal sensors)" if inst.ideal else "none" if not inst.noisy else
-             "the official BSM1 noise file (plant/data/bsm1/sensornoise_bsm1.mat), read from each 14-day run's start"
+             "the official BSM1 noise file (plant/data/bsm1/sensornoise_bsm1.mat), read from each run's start"
              if inst.noise_source == "official" else
              f"seeded noise, {settings.noise_seeds} realisation(s) (seeds {', '.join(map(str, settings.seeds))}); the "
              "table gives the mean over the seeds (CSV/JSON: also the standard deviation)")
@@ -112,7 +112,8 @@ def setup_sections(settings: ScoreboardSettings, data: dict, command: str) -> li
     ]
     first = data["weathers"][settings.weathers[0]]["rows"]
     rows = [f"{r.name}: {r.label} -- {r.controller.describe()}"
-            + (" (plant with the ammonium cascade)" if r.cascade else "")
+            + (" (plant with the ammonium cascade" + ("" if inst.ideal else " and the influent NH4 sensor, class B0")
+               + ")" if r.cascade else "")
             + f"; settings hash of its {settings.weathers[0]}-weather run {first[r.name]['settings_key'][:12]}"
             for r in settings.rows]
     c = settings.cascade
