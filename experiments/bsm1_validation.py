@@ -25,12 +25,12 @@ import numpy as np
 
 from experiments.core.pages import docs_table, plt  # matplotlib with the file backend
 from experiments.core.paths import DATA, FIGURES, REPORTS, shown
+from experiments.core.protocol import dry_run, run_dynamic
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.control import FixedOperation
 from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, read_influent
 from plant.sensors import BSM1_NOISE_FREE, BSM1_OFFICIAL_NOISE
-from plant.simulate import evaluate, simulate, stream_samples
+from plant.simulate import stream_samples
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
 
@@ -91,20 +91,6 @@ def performance_section(result_eval: dict, ref_case: dict) -> dict:
     out["percentile95"] = {k: leaf(v, _ref_value(ref_case["percentile95"][k]))
                            for k, v in result_eval["percentile95"].items()}
     return out
-
-
-def dry_run(sim, operation, x_ss, data_dir: Path) -> np.ndarray:
-    """The system state after 14 d of the dry file from ``x_ss`` (the start of every weather's run)."""
-    return simulate(sim, FixedOperation(operation), read_influent(data_dir / "dryinfluent.ascii"), x_ss).final_state
-
-
-def run_dynamic(sim, operation, x_ss, data_dir: Path, weather: str, x_dry: np.ndarray | None = None):
-    """Steady state -> 14 d dry -> 14 d of ``weather``; returns (evaluation over the weather file's days
-    7-14, result). Both simulations start at t = 0 d. ``x_dry``: the state after the dry run, if made."""
-    if x_dry is None:
-        x_dry = dry_run(sim, operation, x_ss, data_dir)
-    res = simulate(sim, FixedOperation(operation), read_influent(data_dir / f"{weather}influent.ascii"), x_dry)
-    return evaluate(sim, res, 7.0, 14.0), res
 
 
 def sensor_section(sim_noisy, sim_quiet, data_dir: Path, ref: dict) -> dict:
