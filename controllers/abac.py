@@ -11,7 +11,7 @@ Choices the brief leaves open, made here:
 - tuning (``tune_abac``): the FOPDT is fitted to the NH4 response, as its sensor reads it, to a DO
   set-point step of +``do_step_g_m3`` with the tank-5 DO loop closed, from the steady state at
   ``operating_do_g_m3`` on the mean of the official dry-weather file; SIMC with tau_c =
-  ``tau_c_per_theta`` * theta gives K and Ti, the tracking time is Ti / 2 (``controllers.do_loop.simc_pi``);
+  ``tau_c_per_theta`` * theta gives K and Ti, the tracking time is Ti / 2 (``controllers.tuning.simc_pi``);
   the PI's offset is the operating DO, so its integral is zero at the operating point. The margins are
   those of the PI on the fitted FOPDT (its dead time exact in the frequency response);
 - the feedforward gain is the DO set-point change [g O2/m3] per unit of relative load that the
@@ -39,7 +39,7 @@ from plant.simulate import simulate
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, Operation, PlantSetup
 
-from .do_loop import FOPDT, fit_fopdt, loop_metrics, pi_tf, simc_pi
+from .tuning import FOPDT, fit_fopdt, loop_metrics, pi_tf, simc_pi
 
 INFLUENT_NH4_SENSOR = Sensor("influent.S_NH", "B0", 0.0, 100.0)
 """The influent ammonium sensor of the feedforward (class B0, 0-100 g N/m3)."""

@@ -41,7 +41,7 @@ MUTATIONS = (
              "r = 0.5 * (rates(x0, op, d0) + rates(x1, op, d1)) * dt",
              "r = rates(x0, op, d0) * dt",
              ("tests/test_weather_cost_operator.py",)),
-    Mutation("PI transfer function: integral action doubled", "controllers/do_loop.py",
+    Mutation("PI transfer function: integral action doubled", "controllers/tuning.py",
              "control.tf([p.K * p.Ti_d, p.K], [p.Ti_d, 0.0])", "control.tf([p.K * p.Ti_d, 2 * p.K], [p.Ti_d, 0.0])",
              ("tests/test_do_loop.py",)),
     Mutation("diurnal forecast shifted by 12 h", "controllers/nmpc/forecasts.py",

@@ -12,8 +12,8 @@ from controllers.abac import (
     fopdt_loop_metrics,
     tune_abac,
 )
-from controllers.do_loop import FOPDT
 from controllers.registry import ControllerContext, make
+from controllers.tuning import FOPDT
 from plant.components import COMPONENTS, reactor_index
 from plant.control import FixedOperation
 from plant.influent import Influent, read_influent

@@ -10,9 +10,8 @@ import control
 import numpy as np
 import pytest
 
-from controllers.do_loop import (
+from controllers.tuning import (
     FOPDT,
-    DOLoopSimulator,
     LagChain,
     fit_fopdt,
     frequency_response,
@@ -26,6 +25,7 @@ from controllers.do_loop import (
 from experiments import do_loop_analysis as dla
 from experiments.core.store import settings_key
 from experiments.do_loop_analysis import AntiWindupCase, DOLoopSettings, analysis, linear_vs_nonlinear_kla_step
+from experiments.do_loop_analysis.models import DOLoopSimulator
 from experiments.do_loop_analysis.report import findings, metrics_rows, setup_lines, table_notes
 from experiments.do_loop_analysis.run import cache_paths, load_cached
 from experiments.do_loop_analysis.settings import add_arguments, settings_from_args

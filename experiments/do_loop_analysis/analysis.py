@@ -11,9 +11,8 @@ import dataclasses
 import control
 import numpy as np
 
-from controllers.do_loop import (
+from controllers.tuning import (
     FOPDT,
-    DOLoopSimulator,
     closed_loop_tracking,
     fit_fopdt,
     frequency_response,
@@ -32,6 +31,7 @@ from plant.simulate import simulate
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX
 
+from .models import DOLoopSimulator
 from .settings import DEFAULT_SETTINGS, DOLoopSettings
 
 SO5 = SYSTEM_STATE_INDEX["tank5.S_O"]  # a plant state: the plant states lead the system state

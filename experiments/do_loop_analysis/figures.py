@@ -5,7 +5,7 @@ import dataclasses
 
 import numpy as np
 
-from controllers.do_loop import FOPDT, loop_response
+from controllers.tuning import FOPDT, loop_response
 from experiments.core.pages import plt  # the project's matplotlib, already set to the file backend
 
 from .analysis import minutes, sequence_segments

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.do_loop import MINUTE_D, LagChain
+from controllers.tuning import MINUTE_D, LagChain
 from experiments.core.paths import DATA, REPORTS
 from plant.loops import PIParameters, bsm1_do_pi
 from plant.system import PlantSetup
