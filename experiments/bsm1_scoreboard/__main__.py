@@ -14,7 +14,15 @@ import sys
 from controllers.registry import ControllerContext, parse_settings, spec
 from plant.cost import COST_FORMS
 
-from ..core.cli import add_store_options, check_writable, cli_value, default_out, executor_from_args
+from ..core.cli import (
+    ControllerOption,
+    SetOption,
+    add_store_options,
+    check_writable,
+    cli_value,
+    default_out,
+    executor_from_args,
+)
 from ..core.parallel import check_workers
 from ..core.paths import shown
 from ..core.store import Store, StoreError
@@ -25,32 +33,16 @@ from .settings import DEFAULT_ROWS, ROW_NAMES, SENSOR_CHOICES, STORE, WEATHERS, 
 PROG = "python -m experiments.bsm1_scoreboard"
 
 
-class _Controller(argparse.Action):
-    """--controller [NAME=]IMPORT_PATH_OR_REGISTERED_NAME: a user row (its --set items follow it)."""
-
-    def __call__(self, parser, namespace, value, option_string=None):
-        items = list(getattr(namespace, self.dest) or [])
-        items.append([value, []])
-        setattr(namespace, self.dest, items)
-
-
-class _Set(argparse.Action):
-    def __call__(self, parser, namespace, values, option_string=None):
-        items = namespace.controller or []
-        if not items:
-            parser.error("--set: give the controller first, e.g. --controller mypkg.mod:MyController --set gain=2")
-        items[-1][1].extend(values)
-
-
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=PROG, description="Every controller on the BSM1 protocol (official files and "
                                  "noise), its scoreboard and the PDF report.")
     ap.add_argument("--rows", default=",".join(DEFAULT_ROWS),
                     help=f"comma-separated rows, some of {', '.join(ROW_NAMES)} (default {','.join(DEFAULT_ROWS)})")
-    ap.add_argument("--controller", action=_Controller, metavar="[NAME=]IMPORT_PATH",
+    ap.add_argument("--controller", action=ControllerOption, metavar="[NAME=]IMPORT_PATH",
                     help="add a row: a controller by import path 'package.module:Object' (or a registered name); "
                          "repeatable")
-    ap.add_argument("--set", action=_Set, nargs="+", metavar="KEY=VALUE", help="settings of the preceding --controller")
+    ap.add_argument("--set", action=SetOption, nargs="+", metavar="KEY=VALUE",
+                    help="settings of the preceding --controller")
     ap.add_argument("--weathers", default=",".join(WEATHERS), help=f"some of {','.join(WEATHERS)} (default all)")
     ap.add_argument("--sensors", default="bsm1_official",
                     help=f"one of {', '.join(SENSOR_CHOICES)} (default bsm1_official: the BSM1 sensors with the "

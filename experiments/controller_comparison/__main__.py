@@ -18,6 +18,8 @@ from plant.cost import CostParameters
 from plant.scenarios import OFFICIAL_FILES
 
 from ..core.cli import (
+    ControllerOption,
+    SetOption,
     add_store_options,
     check_writable,
     choice,
@@ -46,25 +48,6 @@ from .settings import (
 PROG = "python -m experiments.controller_comparison"
 
 
-class _Controller(argparse.Action):
-    """--controller [KEY=]NAME_OR_IMPORT_PATH: a new user controller (its --set items follow it)."""
-
-    def __call__(self, parser, namespace, value, option_string=None):
-        items = list(getattr(namespace, self.dest) or [])
-        items.append([value, []])
-        setattr(namespace, self.dest, items)
-
-
-class _Set(argparse.Action):
-    """--set KEY=VALUE ...: settings of the preceding --controller."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        items = namespace.controller or []
-        if not items:
-            parser.error("--set: give the controller first, e.g. --controller mypkg.mod:MyController --set gain=2")
-        items[-1][1].extend(values)
-
-
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog=PROG, description="Fixed DO, the operator, the trained ITPI agent and the economic NMPC (three "
@@ -78,10 +61,10 @@ def parser() -> argparse.ArgumentParser:
                     help=f"comma-separated controllers of the comparison, some of {','.join(CONTROLLER_KEYS)} "
                          f"(default {','.join(DEFAULT_CONTROLLER_KEYS)}; nmpc_<forecast> plans from the true state, "
                          "the oracle, nmpc_<forecast>_ekf from an extended Kalman filter of the sensors)")
-    ap.add_argument("--controller", action=_Controller, metavar="[KEY=]NAME_OR_IMPORT_PATH",
+    ap.add_argument("--controller", action=ControllerOption, metavar="[KEY=]NAME_OR_IMPORT_PATH",
                     help="add a controller: a registered name (fixed, operator, itpi, nmpc) or an import path "
                          "'package.module:Object'; repeatable")
-    ap.add_argument("--set", action=_Set, nargs="+", metavar="KEY=VALUE",
+    ap.add_argument("--set", action=SetOption, nargs="+", metavar="KEY=VALUE",
                     help="settings of the preceding --controller (key=value items with JSON values, or a JSON object)")
     ap.add_argument("--nmpc", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                     help="settings of the NMPC (controllers.nmpc.NMPCSettings), e.g. horizon_d=0.5 decision_d=1/48")

@@ -8,6 +8,7 @@ connection is made, and an unreachable address refused, before any work, so noth
 touched by a failed connection."""
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 import re
@@ -67,6 +68,25 @@ def executor_from_args(args, *, connect_timeout_s: float | None = None):
         sys.stderr.write(f"--dask {executor.address}: some workers have several threads; each runs one run at a time "
                          "(start them with --nthreads 1 and --nworkers N instead)\n")
     return executor
+
+
+class ControllerOption(argparse.Action):
+    """``--controller [NAME=]IMPORT_PATH``: one more controller of a study, as [path, [its --set items]]."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        items = list(getattr(namespace, self.dest) or [])
+        items.append([value, []])
+        setattr(namespace, self.dest, items)
+
+
+class SetOption(argparse.Action):
+    """``--set KEY=VALUE ...``: the settings of the preceding ``--controller``."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = namespace.controller or []
+        if not items:
+            parser.error("--set: give the controller first, e.g. --controller mypkg.mod:MyController --set gain=2")
+        items[-1][1].extend(values)
 
 
 def cli_value(v):
@@ -226,4 +246,4 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
 
 __all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "executor_from_args", "replaced",
            "prepare", "command_line", "choice",
-           "run_then_report", "parse_arms", "parse_warmup"]
+           "run_then_report", "parse_arms", "parse_warmup", "ControllerOption", "SetOption"]
