@@ -173,7 +173,8 @@ def test_a_finished_run_the_store_cannot_take_is_kept_named_and_written_elsewher
     monkeypatch.setattr(np, "savez_compressed", savez)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
     runs = _runs(2, 1)
-    with pytest.raises(StoreError, match=r"2 finished run\(s\) could not be stored: store: .*full/fixed_seed0-.*\.npz "
+    with pytest.raises(StoreError, match=r"2 finished run\(s\) could not be stored \(fixed_seed0, fixed_seed1\): "
+                                         r"store: .*full/fixed_seed0-.*\.npz "
                                          r"could not be written \(OSError: File too large\).*written to "
                                          r".*wwtp-bench-unsaved/full") as exc:
         run_all(store, runs, workers=1, progress=False)
