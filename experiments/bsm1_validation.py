@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.core.pages import docs_table, plt  # matplotlib with the file backend
-from experiments.core.paths import DATA, FIGURES, REPORTS, shown
+from experiments.core.paths import DATA, FIGURES, shown
 from experiments.core.protocol import dry_run, run_dynamic
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
@@ -251,7 +251,9 @@ def plot(in_path=DATA_JSON, out_path=FIGURE) -> Path:
     fig.savefig(out_path, dpi=120)
     plt.close(fig)
     plot_influent(data, out_path.with_name("builtin_influent.png"))
-    docs_table(REPORTS, "bsm1_validation", validation_tables(data), "python -m experiments.bsm1_validation",
+    # beside the JSON it reads (reports/data/ for the command's default): a test's plot stays in its folder
+    docs_table(Path(in_path).resolve().parent.parent, "bsm1_validation", validation_tables(data),
+               "python -m experiments.bsm1_validation",
                notes=[f"Integrator: CVODES, rtol {data['meta']['rtol']:g}, atol {data['meta']['atol']:g}, influent "
                       f"read {data['meta']['interpolation']} between its samples. "
                       f"Protocol: {data['meta']['protocol']}."])

@@ -49,12 +49,15 @@ def closed_loop_ss(sim, bsm1_data):
 
 
 @pytest.fixture(scope="session")
-def validation(tmp_path_factory, bsm1_data, sim):
+def validation(tmp_path_factory, bsm1_data):
     """The full validation experiment, run once per test session: 12 runs of 14 d with ideal sensors, 8
     with the BSM1 sensors (4 of them with the official noise), a few minutes."""
     from experiments import bsm1_validation
+    from plant.system import Simulator
+    from tests.jit import jit_compiled
     out = tmp_path_factory.mktemp("validation") / "bsm1_validation.json"
-    return bsm1_validation.run(REFS, bsm1_data, out, sim=sim)
+    with jit_compiled():
+        return bsm1_validation.run(REFS, bsm1_data, out, sim=Simulator())
 
 
 @pytest.fixture(scope="session")

@@ -91,8 +91,10 @@ def test_zero_order_hold_influent_fails_the_checks(tmp_path, bsm1_data):
     """The checks can fail: reading the influent as a zero-order hold instead of linearly (as Simulink
     does) moves SP and OCI beyond the claimed accuracy."""
     from plant.system import Simulator
-    zoh = bsm1_validation.run(bsm1_validation.DEFAULT_REFS, bsm1_data, tmp_path / "zoh.json",
-                              sim=Simulator(interpolation="zoh"), sensors=False)
+    from tests.jit import jit_compiled
+    with jit_compiled():
+        zoh = bsm1_validation.run(bsm1_validation.DEFAULT_REFS, bsm1_data, tmp_path / "zoh.json",
+                                  sim=Simulator(interpolation="zoh"), sensors=False)
     keys = {f[0][-1] for f in failures(zoh)}
     assert {"OCI", "SP_sludge_for_disposal_kg_d"} <= keys
 
