@@ -245,16 +245,18 @@ class Stepping:
         return Observation(self.t[k], self.X[k] if self.oracle else None, self.D[k],
                            None if self.weather is None else self.weather[k], self.last_interval, m)
 
-    def advance(self, operation: Operation, info: dict | None = None) -> dict | None:
+    def advance(self, operation: Operation, info: dict | None = None, *, limits_checked: bool = False) -> dict | None:
         """Apply ``operation`` over the next decision interval; record the numbers of ``info`` at
-        this decision; return the interval's summed step summary (None without a summary)."""
+        this decision; return the interval's summed step summary (None without a summary). The
+        operation is checked against the plant's actuator limits unless the caller did
+        (``limits_checked``: ``simulate`` does, naming the controller)."""
         if self.done:
             raise RuntimeError(f"simulate: the run is over (all {self.n_steps} steps made)")
         if not isinstance(operation, Operation):
             raise TypeError(f"the decision is {type(operation).__name__}, expected an Operation")
         n, k0 = self.n_steps, self.k
         if operation is not self._operation:  # an Operation is frozen: the same object, the same vector
-            bad = self.sim.params.actuators.violations(operation)
+            bad = [] if limits_checked else self.sim.params.actuators.violations(operation)
             if bad:
                 raise ValueError(f"simulate: the operation at t = {self.t[k0]:.4f} d is outside the plant's actuator "
                                  f"limits (plant.parameters.ActuatorLimits): {'; '.join(bad)}")
@@ -363,7 +365,7 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
             if err is exc:
                 raise
             raise err from exc
-        run.advance(operation, dict(info, decision_time_s=elapsed))
+        run.advance(operation, dict(info, decision_time_s=elapsed), limits_checked=True)
     return run.result(meta)
 
 

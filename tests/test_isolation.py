@@ -205,3 +205,10 @@ def test_a_full_disk_ends_the_command_in_one_line_naming_the_runs_and_where_they
     message = str(exc.value.code)
     assert "error: 1 finished run(s) could not be stored (operator_seed0)" in message
     assert "File too large" in message and "wwtp-bench-unsaved" in message and "\n" not in message
+
+
+def test_an_operation_applied_from_outside_the_loop_is_checked_against_the_actuator_limits(sim, closed_loop_ss, inf):
+    from plant.simulate import Stepping
+    run = Stepping(sim, inf, closed_loop_ss)
+    with pytest.raises(ValueError, match=r"at t = 0\.0000 d is outside the plant's actuator limits.*Q_a_m3_d = 1e\+09"):
+        run.advance(Operation(Q_a_m3_d=1e9))

@@ -11,7 +11,7 @@ import argparse
 import shlex
 import sys
 
-from controllers.registry import ControllerContext, parse_settings, spec
+from controllers.registry import ControllerContext
 from plant.cost import COST_FORMS
 
 from ..core.cli import (
@@ -19,9 +19,10 @@ from ..core.cli import (
     SetOption,
     add_store_options,
     check_writable,
-    cli_value,
     default_out,
     executor_from_args,
+    named_controllers,
+    split_names,
 )
 from ..core.parallel import check_workers
 from ..core.paths import shown
@@ -56,34 +57,16 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _split(text: str) -> tuple:
-    return tuple(x.strip() for x in text.split(",") if x.strip())
-
-
 def user_rows(args, taken: set) -> tuple:
-    out = []
-    for item, sets in args.controller or []:
-        name, sep, path = item.partition("=")
-        if not sep or ":" in name:
-            name, path = "", item
-        try:
-            s = spec(path.strip(), **{k: cli_value(v) for k, v in parse_settings(sets).items()})
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"--controller {item}: {exc}") from None
-        name = name.strip() or path.strip().rsplit(":", 1)[-1].rsplit(".", 1)[-1]
-        base, n = name, 2
-        while name in taken:
-            name, n = f"{base}_{n}", n + 1
-        taken.add(name)
-        out.append(user_row(name, s))
-    return tuple(out)
+    return tuple(user_row(name, s) for name, s in named_controllers(args, taken))
 
 
 def build_settings(args):
-    rows = _split(args.rows)
+    rows = split_names(args.rows)
     extra = user_rows(args, set(rows))
-    settings = scoreboard_settings(rows, extra=extra, weathers=_split(args.weathers), sensors=args.sensors,
-                                   noise_seeds=args.noise_seeds, cost_forms=_split(args.cost_forms), days=args.days)
+    settings = scoreboard_settings(rows, extra=extra, weathers=split_names(args.weathers), sensors=args.sensors,
+                                   noise_seeds=args.noise_seeds, cost_forms=split_names(args.cost_forms),
+                                   days=args.days)
     for r in extra:  # a user's constructor that refuses its settings fails now, not in a worker
         try:
             first = settings.file("dry").influent()

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from controllers.nmpc import NMPCSettings
-from controllers.registry import ControllerContext, parse_settings, spec
+from controllers.registry import ControllerContext
 from plant.cost import CostParameters
 from plant.scenarios import OFFICIAL_FILES
 
@@ -23,10 +23,11 @@ from ..core.cli import (
     add_store_options,
     check_writable,
     choice,
-    cli_value,
     executor_from_args,
+    named_controllers,
     replaced,
     run_then_report,
+    split_names,
 )
 from ..core.parallel import check_workers
 from ..core.presets import TARIFFS, tariff
@@ -84,28 +85,9 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _split(text: str) -> tuple:
-    return tuple(x.strip() for x in text.split(",") if x.strip())
-
-
 def user_controllers(args, taken: set) -> tuple:
     """((key, ControllerSpec), ...) of the --controller options (settings checked now)."""
-    out = []
-    for item, sets in args.controller or []:
-        key, sep, name = item.partition("=")
-        if not sep:
-            key, name = "", item
-        try:
-            s = spec(name.strip(), **{k: cli_value(v) for k, v in parse_settings(sets).items()})
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"--controller {item}: {exc}") from None
-        key = key.strip() or name.strip().rsplit(":", 1)[-1].rsplit(".", 1)[-1]
-        base, n = key, 2
-        while key in taken:
-            key, n = f"{base}_{n}", n + 1
-        taken.add(key)
-        out.append((key, s))
-    return tuple(out)
+    return named_controllers(args, taken)
 
 
 def build_settings(args):
@@ -129,10 +111,10 @@ def build_settings(args):
         cost = dataclasses.replace(cost, tariff=energy_tariff, price_energy_EUR_kWh=None)
     plant = dataclasses.replace(DEFAULT_PLANT, instrumentation=choice("--sensors", args.sensors, SENSOR_SETS,
                                                                       "sensor set"))
-    controllers = _split(args.controllers)
+    controllers = split_names(args.controllers)
     extra = user_controllers(args, set(controllers))
     try:
-        return comparison_settings(data=args.data, scenarios=_split(args.scenarios), controllers=controllers,
+        return comparison_settings(data=args.data, scenarios=split_names(args.scenarios), controllers=controllers,
                                    extra=extra, nmpc=nmpc, cost=cost, days=args.days, plant=plant)
     except FileNotFoundError as exc:
         raise ValueError(f"--data: {exc}") from None

@@ -89,6 +89,34 @@ class SetOption(argparse.Action):
         items[-1][1].extend(values)
 
 
+def split_names(text: str) -> tuple:
+    """A comma-separated option's names, blanks dropped."""
+    return tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+def named_controllers(args, taken: set) -> tuple:
+    """((name, ControllerSpec), ...) of the ``--controller [NAME=]PATH --set ...`` options, each spec
+    checked now (a ValueError naming the option); without NAME the object's name, made unique
+    against ``taken`` (which gets the names) by a suffix _2, _3, ..."""
+    from controllers.registry import spec
+    out = []
+    for item, sets in getattr(args, "controller", None) or []:
+        name, sep, path = item.partition("=")
+        if not sep or ":" in name:  # no NAME= (an '=' inside the path is the path's)
+            name, path = "", item
+        try:
+            s = spec(path.strip(), **{k: cli_value(v) for k, v in parse_settings(sets).items()})
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"--controller {item}: {exc}") from None
+        name = name.strip() or path.strip().rsplit(":", 1)[-1].rsplit(".", 1)[-1]
+        base, n = name, 2
+        while name in taken:
+            name, n = f"{base}_{n}", n + 1
+        taken.add(name)
+        out.append((name, s))
+    return tuple(out)
+
+
 def cli_value(v):
     """A CLI value: fractions such as 1/96 become numbers."""
     if isinstance(v, str) and _FRACTION.match(v):
@@ -246,4 +274,5 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
 
 __all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "executor_from_args", "replaced",
            "prepare", "command_line", "choice",
-           "run_then_report", "parse_arms", "parse_warmup", "ControllerOption", "SetOption"]
+           "run_then_report", "parse_arms", "parse_warmup", "ControllerOption", "SetOption",
+           "split_names", "named_controllers"]
