@@ -3,6 +3,8 @@
 ``make("abac", nh4_setpoint_g_m3=1.5)``, ``make("abac_ff", nh4_setpoint_g_m3=1.5)``.
 
 ``make("price_rule", share=0.25)`` reads the run's tariff from the context's cost.
+``make("deep_rl", algo="sac", instruction_time_d=90)`` learns online (Stable-Baselines3, the extra
+``rl``); ``make("sb3", path="policy.zip")`` runs a trained policy, frozen.
 
 A ``ControllerSpec`` is the data that names a controller (registry name or import path, and its
 settings); studies store it in their settings, so it is part of every stored run's key. A user's own
@@ -36,6 +38,7 @@ from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 
 from .abac import ABACSettings, abac_controller
+from .deep_rl import DeepRLSettings, SB3PolicySettings
 from .estimator import ExtendedKalmanFilter
 from .itpi import ITPIAgent, ITPISettings
 from .nmpc import EconomicNMPC, NMPCSettings, make_forecast
@@ -114,6 +117,16 @@ def _itpi(settings: ITPISettings, context: ControllerContext):
     return ITPIAgent(settings)
 
 
+def _deep_rl(settings: DeepRLSettings, context: ControllerContext):
+    from .deep_rl import DeepRLAgent  # needs the optional extra 'rl' (stable-baselines3, torch)
+    return DeepRLAgent(settings)
+
+
+def _sb3_policy(settings: SB3PolicySettings, context: ControllerContext):
+    from .deep_rl import SB3Policy
+    return SB3Policy(settings)
+
+
 def _nmpc(settings: NMPCSettings, context: ControllerContext):
     forecast = make_forecast(settings.forecast, context.influent)
     estimator = start = None
@@ -163,6 +176,10 @@ register("operator", _operator, OperatorSettings, "the rule-based operator: DO s
 register("price_rule", _price_rule, PriceRuleSettings,
          "the price rule: DO set-point lowered in each day's dearest hours of the tariff, raised in its cheapest")
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
+register("deep_rl", _deep_rl, DeepRLSettings, "an off-policy deep-RL agent (DQN, SAC, TD3 of Stable-Baselines3) "
+         "learning online, optionally instructed by the operator (the extra 'rl')")
+register("sb3", _sb3_policy, SB3PolicySettings, "a trained Stable-Baselines3 policy, frozen, from its zip and sidecar "
+         "(the extra 'rl')")
 register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
          version=4)
 

@@ -14,7 +14,8 @@ from plant.system import Operation
 N_STEPS = 8  # two hours: enough decisions to see a learning or exploring controller act
 SETTINGS = {"fixed": {}, "operator": {}, "price_rule": {}, "itpi": {"instruction_time_d": 0.0, "epsilon": 0.5},
             "nmpc": {"forecast": "diurnal", "horizon_d": 0.25},
-            "abac": {"nh4_setpoint_g_m3": 1.5}, "abac_ff": {"nh4_setpoint_g_m3": 1.5}}
+            "abac": {"nh4_setpoint_g_m3": 1.5}, "abac_ff": {"nh4_setpoint_g_m3": 1.5},
+            "deep_rl": {"algo": "sac", "learning_starts": 2}, "sb3": {}}  # sb3's path: the fixture below
 NEEDS_CASCADE = {"abac", "abac_ff"}  # they switch on the plant's ammonium cascade (LocalLoops.nh4_tank5)
 
 
@@ -45,10 +46,21 @@ def test_every_registered_controller_is_covered():
     assert set(registry.available()) == set(SETTINGS)
 
 
+@pytest.fixture(scope="module")
+def sb3_settings(tmp_path_factory):
+    """A saved (untrained) Stable-Baselines3 policy: the settings of make("sb3")."""
+    from controllers.deep_rl import DeepRLAgent, DeepRLSettings
+    path = tmp_path_factory.mktemp("sb3") / "policy.zip"
+    DeepRLAgent(DeepRLSettings(algo="td3")).save(path)
+    return {"path": str(path)}
+
+
 @pytest.mark.parametrize("name", sorted(SETTINGS))
 def test_controller_contract(sim, day, start, name, request):
     if name in NEEDS_CASCADE:
         sim, start = request.getfixturevalue("cascade_plant")
+    if name == "sb3":
+        SETTINGS[name] = request.getfixturevalue("sb3_settings")
     ctx = ControllerContext.of_run(sim, day)
     ctrl = make(name, context=ctx, **SETTINGS[name])
     done = check_controller(make(name, context=ctx, **SETTINGS[name]), influent=day, steps=N_STEPS, sim=sim)
@@ -95,8 +107,8 @@ def test_spec_is_canonical_and_validated():
     assert spec("nmpc", horizon_d=0.5).settings_object().horizon_d == 0.5
     with pytest.raises(ValueError, match=r"unknown setting\(s\) \['horizon'\]; valid: .*horizon_d"):
         spec("nmpc", horizon=0.5)
-    with pytest.raises(ValueError, match="unknown controller 'pid'; registered: abac, abac_ff, fixed, itpi, nmpc, "
-                                         "operator"):
+    with pytest.raises(ValueError, match="unknown controller 'pid'; registered: abac, abac_ff, deep_rl, fixed, itpi, "
+                                         "nmpc, operator, price_rule, sb3"):
         spec("pid")
     with pytest.raises(ValueError, match="step must be in"):
         spec("itpi", step=2.0)

@@ -4,7 +4,9 @@ the reading of its runs back from the store (``load_study``).
 
 A study has *arms* (the paper calls them settings): ``itpi_<d>d`` (the agent with d days of
 instruction), ``operator``, and beyond the paper ``fixed_<set-point>`` (a constant DO set-point in
-tank 5) and any user controller (``user_<name>``). Each arm is a ``ControllerSpec``; each (arm, seed)
+tank 5), a deep-RL agent learning online (``sac_<d>d``, ``td3_<d>d``, ``dqn_<d>d``: d days of
+instruction, its replay buffer taking the operator's transitions; ``controllers.deep_rl``) and any user
+controller (``user_<name>``). Each arm is a ``ControllerSpec``; each (arm, seed)
 is one ``RunSettings``, stored under the hash of all of it.
 """
 from __future__ import annotations
@@ -14,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.deep_rl import ALGORITHMS as DEEP_ALGORITHMS
+from controllers.deep_rl import DeepRLSettings
 from controllers.itpi import ITPISettings
 from controllers.operator import OperatorSettings
 from controllers.registry import ControllerSpec, spec
@@ -45,6 +49,17 @@ def itpi_arm(days: float) -> str:
     return f"itpi_{days:g}d"
 
 
+def deep_arm_of(arm: str) -> tuple[str, float] | None:
+    """(algorithm, instruction days [d]) of a deep-RL arm name '<algo>_<d>d' ('sac_0d', 'dqn_90d'), else None."""
+    algo, sep, rest = arm.partition("_")
+    if not sep or algo not in DEEP_ALGORITHMS or not rest.endswith("d"):
+        return None
+    try:
+        return algo, float(rest[:-1])
+    except ValueError:
+        return None
+
+
 def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: OperatorSettings | None = None,
               user: tuple = ()) -> tuple:
     """((arm, ControllerSpec), ...) for arm names 'itpi_<d>d', 'operator', 'fixed_<sp>' and the
@@ -63,6 +78,10 @@ def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: Op
             except ValueError:
                 raise ValueError(f"instruction_time: arm {arm!r} must be itpi_<days>d, e.g. itpi_90d") from None
             out.append((itpi_arm(d), spec("itpi", **base_agent, instruction_time_d=d, operator=ops)))
+        elif deep_arm_of(arm) is not None:
+            algo, d = deep_arm_of(arm)
+            out.append((f"{algo}_{d:g}d", spec("deep_rl", algo=algo, instruction_time_d=d, operator=ops,
+                                               signals=agent.signals)))
         elif arm.startswith("fixed_"):
             try:
                 sp = float(arm[6:])
@@ -71,8 +90,9 @@ def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: Op
                                  "e.g. fixed_1.20") from None
             out.append((f"fixed_{sp:.2f}", spec("fixed", do_setpoint_g_m3=sp)))
         else:
-            raise ValueError(f"instruction_time: unknown arm {arm!r}; expected itpi_<days>d, operator or "
-                             f"fixed_<set-point> (default {', '.join(DEFAULT_ARMS)})")
+            raise ValueError(f"instruction_time: unknown arm {arm!r}; expected itpi_<days>d, operator, "
+                             f"fixed_<set-point> or a deep-RL agent <{'|'.join(DEEP_ALGORITHMS)}>_<days>d "
+                             f"(default {', '.join(DEFAULT_ARMS)})")
     for name, s in user:
         out.append((f"user_{name}", s))
     given = [*arms, *(f"user_{name}" for name, _ in user)]
@@ -128,13 +148,14 @@ class StudySettings:
                 raise ValueError(f"StudySettings.arms: {name!r} must map to a ControllerSpec, got {type(s).__name__}")
             obj = s.settings_object()
             measured = self.plant.instrumentation.signals
-            missing = [n for n in obj.signals if n not in measured] if isinstance(obj, ITPISettings) else []
+            agent = isinstance(obj, (ITPISettings, DeepRLSettings))
+            missing = [n for n in obj.signals if n not in measured] if agent else []
             if missing:
                 raise ValueError(
                     f"instruction_time: arm {name!r} reads {missing}, which no sensor of the plant measures "
                     f"(measured: {', '.join(measured)}); choose a state the sensors cover or add a sensor "
                     "(plant.sensors.Instrumentation.with_sensor)")
-            if isinstance(obj, ITPISettings) and obj.instruction_time_d > self.days:
+            if agent and obj.instruction_time_d > self.days:
                 raise ValueError(
                     f"instruction_time: arm {name!r} instructs for {obj.instruction_time_d:g} d, longer than the "
                     f"run ({self.days} d); choose --days >= {obj.instruction_time_d:g} or leave that arm out "
@@ -175,7 +196,7 @@ class StudySettings:
         """The series kept for an arm: the default ones and, for an agent, its state signals (so that
         a baseline's run does not depend on where the agents read their state)."""
         obj = self.spec_of(arm).settings_object()
-        extra = obj.signals if isinstance(obj, ITPISettings) else ()
+        extra = obj.signals if isinstance(obj, (ITPISettings, DeepRLSettings)) else ()
         return DEFAULT_TRACES + tuple(n for n in extra if n not in DEFAULT_TRACES)
 
     def run_settings(self, arm: str, seed: int) -> RunSettings:
@@ -263,6 +284,9 @@ def label_of(setting: str) -> str:
         return f"fixed DO {setting[6:]}"
     if setting.startswith("user_"):
         return setting[5:]
+    if deep_arm_of(setting) is not None:
+        algo, d = deep_arm_of(setting)
+        return f"{algo.upper()}, " + ("no instruction" if d == 0 else f"{d:g} d instruction")
     d = instruction_days_of(setting)
     return "no instruction" if d == 0 else f"{d:g} d instruction"
 
@@ -274,5 +298,5 @@ def shares_of(d: dict) -> dict:
 
 __all__ = ["StudySettings", "load_study", "stored_seeds", "MissingRunError", "WEATHER_CODE", "label_of",
            "instruction_days_of", "shares_of",
-           "arm_specs", "cost_of_form", "itpi_arm", "INSTRUCTION_DAYS", "PAPER_ARMS",
+           "arm_specs", "cost_of_form", "itpi_arm", "deep_arm_of", "INSTRUCTION_DAYS", "PAPER_ARMS",
            "BASELINE_ARMS", "DEFAULT_ARMS", "COST_FORMS"]

@@ -23,10 +23,9 @@ import importlib
 
 import numpy as np
 
+from controllers.rl_interface import Interface
 from plant.control import Observation
 from plant.system import Operation
-
-from .env import Interface
 
 
 def _policy_of(policy):

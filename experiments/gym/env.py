@@ -53,21 +53,17 @@ import dataclasses
 
 import gymnasium
 import numpy as np
-from gymnasium import spaces
 
-from controllers.itpi import ITPISettings
-from controllers.nmpc import NMPCSettings
 from controllers.registry import ControllerSpec, spec
-from plant.builtin_influent import WEATHER_TYPES
+from controllers.rl_interface import Interface, agent_defaults
 from plant.components import N_COMP, N_PLANT_STATES
 from plant.control import Observation
 from plant.cost import StepCost
 from plant.evaluation import quality_variables
 from plant.influent import STEPS_PER_DAY
 from plant.parameters import EvaluationParameters
-from plant.sensors import measurable_signals
 from plant.simulate import Stepping
-from plant.system import DEFAULT_CLOSED_LOOP, Operation, map_rows
+from plant.system import map_rows
 
 from ..core.runs import RunSettings, start_state
 from . import ENV_ID
@@ -76,7 +72,6 @@ STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
 DEFAULT_PRESET = "paper"
 OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
            "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "render_mode")
-ACTION_KINDS = ("discrete", "box")
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
 
 
@@ -105,127 +100,6 @@ def study_preset(preset):
         return find(preset)
     except ValueError as exc:
         raise _bad("preset", str(exc)) from None
-
-
-def agent_defaults(agent: ITPISettings | None = None) -> tuple[tuple, tuple]:
-    """(signals, DO set-points [g O2/m3]) of the ITPI agent ``agent`` (default settings if None)."""
-    agent = agent or ITPISettings()
-    signals = getattr(agent, "signals", None) or ("tank5.S_NH", "tank5.S_O")
-    return tuple(signals), tuple(float(a) for a in agent.actions_g_m3)
-
-
-class Interface:
-    """How the plant's observations and operations map to an environment's observation and action
-    vectors; no simulator needed (the adapters use it alone). Arguments are the environment's options
-    of the same names; ``base``: the operation whose tank-5 DO set-point the action sets."""
-
-    def __init__(self, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
-                 setpoint_bounds_g_m3=None, *, agent: ITPISettings | None = None,
-                 base: Operation = DEFAULT_CLOSED_LOOP, observe_price_hours: int = 0, tariff=None):
-        default_signals, default_setpoints = agent_defaults(agent)
-        signals = default_signals if signals is None else ((signals,) if isinstance(signals, str) else signals)
-        try:
-            signals = tuple(signals)
-        except TypeError:
-            raise _bad("signals", f"expected state names, got {signals!r}") from None
-        if not signals:
-            raise _bad("signals", "give at least one state name")
-        unknown = [s for s in signals if not (isinstance(s, str) and s in measurable_signals())]
-        if unknown:
-            raise _bad("signals", f"unknown signal name(s) {unknown}; a signal is measured by a plant sensor: "
-                       f"available names: {', '.join(measurable_signals())}")
-        if len(set(signals)) != len(signals):
-            raise _bad("signals", f"names repeat in {list(signals)}")
-        if not isinstance(observe_weather, (bool, np.bool_)):
-            raise _bad("observe_weather", f"expected True or False, got {observe_weather!r}")
-        if action_space not in ACTION_KINDS:
-            raise _bad("action_space", f"expected one of {list(ACTION_KINDS)}, got {action_space!r}")
-        self.signals, self.observe_weather, self.kind, self.base = signals, bool(observe_weather), action_space, base
-        h = observe_price_hours
-        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or not 0 <= h <= 24:
-            raise _bad("observe_price_hours", f"expected an integer from 0 to 24 (hours of prices), got {h!r}")
-        if h and tariff is None:
-            raise _bad("observe_price_hours", "needs the tariff whose prices to observe")
-        self.price_hours, self.tariff = int(h), tariff
-        self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHER_TYPES) if observe_weather else ())
-        self.observation_names += tuple(f"price_EUR_kWh+{k}h" for k in range(self.price_hours))
-        self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
-        self.setpoints_g_m3, self.bounds_g_m3 = (), None
-        if action_space == "discrete":
-            if setpoint_bounds_g_m3 is not None:
-                raise _bad("setpoint_bounds_g_m3", "is for action_space='box'; the discrete actions are "
-                           "setpoints_g_m3")
-            sps = default_setpoints if setpoints_g_m3 is None else setpoints_g_m3
-            try:
-                sps = tuple(float(x) for x in sps)
-            except (TypeError, ValueError):
-                raise _bad("setpoints_g_m3", f"expected DO set-points in g O2/m3, got {sps!r}") from None
-            if len(sps) < 1 or len(set(sps)) != len(sps) or not all(0 < x <= 8 for x in sps):
-                raise _bad("setpoints_g_m3", f"expected distinct DO set-points in (0, 8] g O2/m3, got {list(sps)}")
-            self.setpoints_g_m3 = sps
-            self.action_space = spaces.Discrete(len(sps))
-            self._ops = [base.with_do_setpoint(x) for x in sps]
-        else:
-            if setpoints_g_m3 is not None:
-                raise _bad("setpoints_g_m3", "is for action_space='discrete'; the box's range is setpoint_bounds_g_m3")
-            nmpc = NMPCSettings()
-            bounds = ((nmpc.setpoint_min_g_m3, nmpc.setpoint_max_g_m3) if setpoint_bounds_g_m3 is None
-                      else setpoint_bounds_g_m3)
-            try:
-                lo, hi = (float(x) for x in bounds)
-            except (TypeError, ValueError):
-                raise _bad("setpoint_bounds_g_m3", f"expected (low, high) in g O2/m3, got {bounds!r}") from None
-            if not 0 < lo < hi <= 8:
-                raise _bad("setpoint_bounds_g_m3", f"expected 0 < low < high <= 8 g O2/m3, got ({lo}, {hi})")
-            self.bounds_g_m3 = (lo, hi)
-            self.action_space = spaces.Box(lo, hi, (1,), np.float64)
-
-    def observe(self, obs: Observation) -> np.ndarray:
-        """The observation vector of a plant Observation (signals, then the weather one-hot)."""
-        vec = np.array([obs.measured(s) for s in self.signals], float)
-        if self.observe_weather:
-            if obs.weather not in WEATHER_TYPES:
-                raise ValueError(f"{ENV_ID}: observe_weather=True but the influent has no weather label here "
-                                 f"(got {obs.weather!r})")
-            vec = np.concatenate([vec, [1.0 if obs.weather == w else 0.0 for w in WEATHER_TYPES]])
-        if self.price_hours:
-            times = float(obs.t_d) + np.arange(self.price_hours) / 24.0
-            vec = np.concatenate([vec, np.atleast_1d(self.tariff.price_at(times))])
-        return vec
-
-    def operation(self, action) -> tuple[Operation, float]:
-        """(Operation, DO set-point [g O2/m3]) of an action; an invalid action raises ValueError."""
-        if self.kind == "discrete":
-            a = np.asarray(action)
-            if a.ndim != 0 or not np.issubdtype(a.dtype, np.integer) or not 0 <= int(a) < len(self._ops):
-                raise ValueError(f"{ENV_ID}: action must be an integer 0..{len(self._ops) - 1} (index into "
-                                 f"setpoints_g_m3 {list(self.setpoints_g_m3)}), got {action!r}")
-            return self._ops[int(a)], self.setpoints_g_m3[int(a)]
-        raw = np.asarray(action)
-        if raw.dtype.kind not in "iuf":  # a string such as '1.5' is not a set-point
-            raise ValueError(f"{ENV_ID}: action must be one finite DO set-point [g O2/m3] as a number, got {action!r}")
-        a = raw.astype(float).reshape(-1)
-        if a.size != 1 or not np.isfinite(a[0]):
-            raise ValueError(f"{ENV_ID}: action must be one finite DO set-point [g O2/m3], got {action!r}")
-        sp = float(min(max(a[0], self.bounds_g_m3[0]), self.bounds_g_m3[1]))
-        return self.base.with_do_setpoint(sp), sp
-
-    def action_of(self, operation: Operation, who: str = "the controller"):
-        """The action that makes ``operation``; ValueError where this action space cannot express it."""
-        sp = operation.DO_setpoints_g_m3[2]
-        if sp is None or operation != self.base.with_do_setpoint(sp):
-            raise ValueError(f"{who} returned {operation}, which the action space of {ENV_ID} cannot express: it "
-                             f"sets only the tank-5 DO set-point of {self.base}")
-        if self.kind == "discrete":
-            if sp not in self.setpoints_g_m3:
-                raise ValueError(f"{who} chose the DO set-point {sp} g O2/m3, not one of setpoints_g_m3 "
-                                 f"{list(self.setpoints_g_m3)}; make the environment with those set-points or "
-                                 "action_space='box'")
-            return self.setpoints_g_m3.index(sp)
-        lo, hi = self.bounds_g_m3
-        if not lo <= sp <= hi:
-            raise ValueError(f"{who} chose the DO set-point {sp} g O2/m3, outside setpoint_bounds_g_m3 ({lo}, {hi})")
-        return np.array([sp], np.float64)
 
 
 class BSM1Env(gymnasium.Env):
@@ -260,7 +134,7 @@ class BSM1Env(gymnasium.Env):
         self.decision_every = int(round(m / STEP_MIN))
         self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
                                    agent=self.study.agent_settings(), observe_price_hours=observe_price_hours,
-                                   tariff=self.study.cost.energy_tariff)
+                                   tariff=self.study.cost.energy_tariff, owner=ENV_ID)
         measured = self.study.plant.instrumentation.signals
         unmeasured = [n for n in self.interface.signals if n not in measured]
         if unmeasured:
