@@ -1,0 +1,229 @@
+"""One training: Stable-Baselines3's ``learn`` on vectorised ``BSM1Env`` environments, in chunks of
+``checkpoint_every_d`` simulated days with a checkpoint after each.
+
+A checkpoint holds everything the next chunk depends on: the model (networks, optimisers, the last
+observations), the replay buffer, each environment mid-episode (``BSM1Env`` pickles its episode), and
+the random states of torch, numpy and the action space. A resumed training therefore makes the same numbers as one that
+was never interrupted (tested). The finished training leaves ``policy.zip``, its sidecar and the
+learning curve (the cost of every decision of every environment [EUR]) in its folder of the store.
+"""
+from __future__ import annotations
+
+import io
+import json
+import pickle
+import shutil
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+
+from controllers.deep_rl import SIDECAR_SUFFIX, _quiet_logger, _sb3
+from plant.files import atomic_write, atomic_write_text
+
+from ..core.store import canonical_json, settings_key
+from .settings import EPISODE_SEED_BASE, TrainingSettings
+
+ENV = "experiments.gym:wwtp_bench/BSM1-v0"
+"""The environment, by its Gymnasium id (the module before the colon registers it)."""
+POLICY = "policy.zip"
+CURVE = "curve.npz"
+
+
+class TrainingEnv(gymnasium.Wrapper):
+    """``BSM1Env`` with the observation over its scales and the reward over its scale, and a
+    ``snapshot``/``restore`` of the whole environment mid-episode (for the checkpoints). ``info`` keeps
+    the interval's cost in EUR."""
+
+    def __init__(self, env, obs_scales, reward_scale_EUR: float):
+        super().__init__(env)
+        self.scales = np.asarray(obs_scales, float)
+        self.reward_scale = float(reward_scale_EUR)
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, env.observation_space.shape, np.float32)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return (obs / self.scales).astype(np.float32), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return (obs / self.scales).astype(np.float32), reward / self.reward_scale, terminated, truncated, info
+
+    def snapshot(self) -> bytes:
+        return pickle.dumps(self.env)
+
+    def restore(self, blob: bytes) -> None:
+        self.env = pickle.loads(blob)
+
+
+def make_env(ts: TrainingSettings):
+    """A factory of one training environment (picklable, for the environments' processes)."""
+    def build():  # through Gymnasium's registry, as any RL code would make it
+        env = gymnasium.make(ENV, preset=ts.preset, days=ts.episode_days, signals=ts.signals,
+                             disable_env_checker=True, **ts.action_space)
+        return TrainingEnv(env, ts.obs_scales, ts.reward_scale_EUR)
+    return build
+
+
+def vec_env(ts: TrainingSettings, *, processes: bool = True):
+    """``n_envs`` environments, each in its own process (``processes``) or all in this one."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    factories = [make_env(ts) for _ in range(ts.n_envs)]
+    if processes and ts.n_envs > 1:
+        return SubprocVecEnv(factories, start_method="fork")
+    return DummyVecEnv(factories)
+
+
+def build(ts: TrainingSettings, env):
+    sb3, torch = _sb3()
+    torch.set_num_threads(1)
+    common = dict(learning_rate=ts.learning_rate, gamma=ts.gamma, seed=ts.seed, device="cpu", verbose=0,
+                  policy_kwargs={"net_arch": list(ts.net_arch)})
+    off = dict(buffer_size=ts.buffer_size, batch_size=ts.batch_size, learning_starts=ts.learning_starts,
+               train_freq=ts.train_every, gradient_steps=ts.gradient_steps)
+    if ts.algo == "dqn":
+        model = sb3.DQN("MlpPolicy", env, exploration_fraction=1e-9, exploration_initial_eps=ts.epsilon,
+                        exploration_final_eps=ts.epsilon, **off, **common)
+    elif ts.algo == "sac":
+        model = sb3.SAC("MlpPolicy", env, **off, **common)
+    elif ts.algo == "td3":
+        from stable_baselines3.common.noise import NormalActionNoise
+        half = (env.action_space.high - env.action_space.low) / 2  # the noise in the scaled [-1, 1] space
+        noise = NormalActionNoise(np.zeros(1), ts.action_noise_g_m3 / half)
+        model = sb3.TD3("MlpPolicy", env, action_noise=noise, **off, **common)
+    else:
+        model = sb3.PPO("MlpPolicy", env, n_steps=ts.n_steps, batch_size=ts.batch_size, **common)
+    model.set_logger(_quiet_logger())
+    env.seed(EPISODE_SEED_BASE + 100 * ts.seed)  # the first episodes' seeds; the next ones from each env
+    return model
+
+
+def folder_of(ts: TrainingSettings, store_root) -> Path:
+    return Path(store_root) / f"{ts.label()}-{settings_key(ts)}"
+
+
+def is_done(ts: TrainingSettings, store_root) -> bool:
+    f = folder_of(ts, store_root)
+    return (f / POLICY).exists() and (f / CURVE).exists() and _settings_match(ts, f)
+
+
+def _settings_match(ts, folder: Path) -> bool:
+    try:
+        return json.loads((folder / "settings.json").read_text()) == json.loads(canonical_json(ts))
+    except (OSError, ValueError):
+        return False
+
+
+class _Curve:
+    """The cost [EUR] of every decision of every environment, collected by a callback."""
+
+    def __init__(self, n_envs: int, costs=None):
+        self.costs = [list(c) for c in costs] if costs is not None else [[] for _ in range(n_envs)]
+
+    def callback(self, on_step):
+        from stable_baselines3.common.callbacks import BaseCallback
+        curve = self
+
+        class Record(BaseCallback):
+            def _on_step(self) -> bool:
+                for k, info in enumerate(self.locals["infos"]):
+                    curve.costs[k].append(float(info["cost_EUR"]))
+                on_step(len(self.locals["infos"]))
+                return True
+
+        return Record()
+
+
+def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
+    _, torch = _sb3()
+    ck = folder / "checkpoint"
+    tmp = folder / "checkpoint.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    model.save(tmp / "model.zip")
+    if hasattr(model, "replay_buffer"):
+        model.save_replay_buffer(tmp / "replay_buffer.pkl")
+    state = {"envs": env.env_method("snapshot"), "torch": torch.get_rng_state(), "numpy": np.random.get_state(),
+             "action_space": model.action_space.np_random.bit_generator.state,
+             "costs": curve.costs, "num_timesteps": model.num_timesteps}
+    with open(tmp / "state.pkl", "wb") as f:
+        pickle.dump(state, f)
+    shutil.rmtree(ck, ignore_errors=True)
+    tmp.rename(ck)  # a checkpoint is whole or absent
+
+
+def _load_checkpoint(folder: Path, ts: TrainingSettings, env):
+    sb3, torch = _sb3()
+    ck = folder / "checkpoint"
+    classes = {"dqn": sb3.DQN, "sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
+    model = classes[ts.algo].load(ck / "model.zip", env=env, device="cpu", force_reset=False)
+    model.set_logger(_quiet_logger())
+    if (ck / "replay_buffer.pkl").exists():
+        model.load_replay_buffer(ck / "replay_buffer.pkl")
+    with open(ck / "state.pkl", "rb") as f:
+        state = pickle.load(f)
+    for k, blob in enumerate(state["envs"]):
+        env.env_method("restore", blob, indices=[k])
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    model.action_space.np_random.bit_generator.state = state["action_space"]  # DQN's exploration draws from it
+    return model, _Curve(ts.n_envs, state["costs"])
+
+
+def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: int | None = None,
+          processes: bool = True) -> Path:
+    """Train (or resume, or find stored) the agent of ``ts``; returns its folder in the store.
+    ``on_step(n)``: called with the number of transitions after each environment step (progress).
+    ``stop_after_chunks``: stop after this many chunks, as an interruption would (for tests)."""
+    folder = folder_of(ts, store_root)
+    if is_done(ts, store_root):
+        return folder
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(folder / "settings.json", canonical_json(ts))
+    env = vec_env(ts, processes=processes)
+    try:
+        if (folder / "checkpoint" / "state.pkl").exists():
+            model, curve = _load_checkpoint(folder, ts, env)
+        else:
+            model, curve = build(ts, env), _Curve(ts.n_envs)
+        chunk = ts.checkpoint_every_d * 96 * ts.n_envs
+        total = ts.decisions * ts.n_envs
+        done = model.num_timesteps
+        if done and on_step is not None:
+            on_step(done)
+        callback = curve.callback(on_step or (lambda n: None))
+        chunks = 0
+        while done < total:
+            n = min(chunk, total - done)
+            model.learn(n, reset_num_timesteps=False, callback=callback)
+            done = model.num_timesteps
+            chunks += 1
+            if done < total:
+                _save_checkpoint(folder, model, env, curve)
+                if stop_after_chunks is not None and chunks >= stop_after_chunks:
+                    return folder
+        _save_policy(folder, ts, model)
+        costs = np.array(curve.costs, float)[:, :ts.decisions]
+        atomic_write(folder / CURVE, lambda p: np.savez_compressed(p, cost_EUR=costs))
+        shutil.rmtree(folder / "checkpoint", ignore_errors=True)
+    finally:
+        env.close()
+    return folder
+
+
+def _save_policy(folder: Path, ts: TrainingSettings, model) -> None:
+    import hashlib
+    buffer = io.BytesIO()
+    model.save(buffer, exclude=["replay_buffer", "rollout_buffer"])
+    data = buffer.getvalue()
+    atomic_write(folder / POLICY, lambda p: p.write_bytes(data))
+    options = {"signals": list(ts.signals), "observe_weather": False, "observe_price_hours": 0,
+               "action_space": ts.action_space["action_space"],
+               "setpoints_g_m3": list(ts.action_space.get("setpoints_g_m3") or []) or None,
+               "setpoint_bounds_g_m3": list(ts.action_space.get("setpoint_bounds_g_m3") or []) or None}
+    sidecar = {"algo": ts.algo, "interface": options, "obs_scales": list(ts.obs_scales),
+               "trained": json.loads(canonical_json(ts)), "sha256": hashlib.sha256(data).hexdigest()}
+    atomic_write_text(Path(str(folder / POLICY) + SIDECAR_SUFFIX), json.dumps(sidecar, indent=1))
+
+
+__all__ = ["train", "folder_of", "is_done", "TrainingEnv", "make_env", "vec_env", "POLICY", "CURVE"]

@@ -1,0 +1,77 @@
+"""The deep-RL training (``experiments.rl_training``): a tiny training through the Gymnasium environment
+that an interruption does not change, a stored policy that joins the studies, and bad options named."""
+import numpy as np
+import pytest
+
+from controllers import check_controller, make
+from experiments.rl_training.settings import TrainingSettings
+from experiments.rl_training.train import CURVE, POLICY, train
+
+# 2 days of one environment in episodes of 1 d, a checkpoint after each day: a few hundred steps
+TINY = dict(preset="daily", days=2, episode_days=1, n_envs=1, checkpoint_every_d=1, learning_starts=24,
+            batch_size=16, n_steps=96)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """{algo: folder} of uninterrupted tiny trainings."""
+    root = tmp_path_factory.mktemp("train")
+    return {algo: train(TrainingSettings(algo=algo, **TINY), root, processes=False) for algo in ("sac", "dqn")}
+
+
+def _params(folder):
+    policy = make("sb3", path=str(folder / POLICY))
+    return {k: v.numpy().copy() for k, v in policy.model.policy.state_dict().items()}
+
+
+@pytest.mark.parametrize("algo", ["sac", "dqn"])
+def test_an_interrupted_training_resumes_to_the_same_numbers(trained, tmp_path, algo):
+    ts = TrainingSettings(algo=algo, **TINY)
+    folder = train(ts, tmp_path, processes=False, stop_after_chunks=1)   # interrupted after day 1
+    assert (folder / "checkpoint" / "state.pkl").exists() and not (folder / POLICY).exists()
+    folder = train(ts, tmp_path, processes=False)                        # the same command again
+    assert not (folder / "checkpoint").exists()
+    a, b = _params(trained[algo]), _params(folder)
+    assert set(a) == set(b) and all(np.array_equal(a[k], b[k]) for k in a)
+    with np.load(trained[algo] / CURVE) as x, np.load(folder / CURVE) as y:
+        assert x["cost_EUR"].shape == (1, 192) and np.array_equal(x["cost_EUR"], y["cost_EUR"])
+
+
+def test_a_training_learns_and_another_seed_trains_another_policy(trained, tmp_path):
+    other = train(TrainingSettings(algo="sac", seed=1, **TINY), tmp_path, processes=False)
+    a, b = _params(trained["sac"]), _params(other)
+    assert any(not np.array_equal(a[k], b[k]) for k in a)
+    untrained = train(TrainingSettings(algo="sac", **{**TINY, "days": 1, "learning_starts": 96}), tmp_path,
+                      processes=False)  # no gradient step: the policy is the initial one
+    c = _params(untrained)
+    assert any(not np.array_equal(a[k], c[k]) for k in a if "actor" in k)
+
+
+def test_a_trained_policy_passes_the_controller_contract(trained):
+    done = check_controller("sb3", settings={"path": str(trained["dqn"] / POLICY)}, steps=8)
+    assert {"decisions", "reproducible"} <= set(done)
+
+
+def test_training_settings_name_the_bad_field():
+    with pytest.raises(ValueError, match=r"algo must be one of \['dqn', 'sac', 'td3', 'ppo'\]"):
+        TrainingSettings(algo="a2c")
+    with pytest.raises(ValueError, match="days must be an integer >= 1"):
+        TrainingSettings(days=0)
+    with pytest.raises(ValueError, match="whole number of PPO rollouts"):
+        TrainingSettings(algo="ppo", checkpoint_every_d=1, n_steps=100)
+    with pytest.raises(ValueError, match="DeepRLSettings: gamma must be in"):
+        TrainingSettings(gamma=1.5)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--algo", "sac,a2c"], "--algo: unknown algorithm(s) ['a2c']"),
+    (["--set", "learnig_rate=0.1"], "--set: unknown setting(s) ['learnig_rate']"),
+    (["--episode-days", "2000"], "--episode-days 2000 is longer than the preset's run (730 d)"),
+    (["--eval-seeds", "0"], "--eval-seeds must be >= 1"),
+])
+def test_bad_options_are_one_line_before_any_work(tmp_path, capsys, args, message):
+    from experiments.rl_training.cli import main
+    with pytest.raises(SystemExit) as exc:
+        main([*args, "--store", str(tmp_path / "s"), "--eval-store", str(tmp_path / "e")])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()  # refused before the store is made
