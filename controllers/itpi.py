@@ -28,6 +28,9 @@ Choices the paper leaves open, made here:
   i.e. the settler's top layer, with the O2 of tank 5), or ``authors_wiring`` (what the authors'
   public agent model wires to its "nh" input: the tank-2 nitrate, through their 0.1-20 g N/m3
   limiter, with the O2 of tank 5). The first signal stands in for NH4 in the features;
+- the hour of day (``hour_of_day``, beyond the paper, for tariffs whose price changes by the hour):
+  n harmonics of the hour multiply the 9 features, so Q stays linear in its weights and the
+  normalised step keeps its meaning; None is the paper's state;
 - ``reset`` starts an episode and keeps what was learned (the Q weights); a new agent starts from
   zero. ``get_state``/``set_state`` store and restore the weights; ``learning=False`` with
   ``epsilon=0`` and no instruction is the frozen greedy agent.
@@ -35,7 +38,7 @@ Choices the paper leaves open, made here:
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -82,7 +85,10 @@ class ITPISettings:
     two state signals are read, a name of ``STATE_LOCATIONS`` (default tank5).  actions_g_m3: the DO
     set-points, g O2/m3.  max_weight: divergence
     threshold, EUR.  learning: whether the agent updates Q (False: a frozen agent).
-    operator: the set-points of the instructing operator (``OperatorSettings``)."""
+    operator: the set-points of the instructing operator (``OperatorSettings``).
+    hour_of_day: None (the paper's state) or n >= 1: the state also holds the hour of day, as the
+    harmonics sin(2 pi k h / 24), cos(2 pi k h / 24), k = 1..n, each multiplied by the 9 polynomial
+    features (so that the value of each action can follow a daily price or load profile)."""
 
     instruction_time_d: float = 0.0
     gamma: float = 0.92105
@@ -95,6 +101,7 @@ class ITPISettings:
     max_weight: float = 1e7
     learning: bool = True
     operator: OperatorSettings = OperatorSettings()
+    hour_of_day: int | None = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
         if isinstance(self.operator, dict):  # from JSON / the registry
@@ -115,6 +122,10 @@ class ITPISettings:
              "a list of at least 2 distinct set-points in (0, 8] g O2/m3"),
             ("learning", isinstance(self.learning, bool), "true or false"),
             ("max_weight", self.max_weight > 0, "> 0"),
+            ("hour_of_day", self.hour_of_day is None or (isinstance(self.hour_of_day, int)
+                                                         and not isinstance(self.hour_of_day, bool)
+                                                         and 1 <= self.hour_of_day <= 6),
+             "None (no hour in the state) or a number of harmonics from 1 to 6"),
         ]
         for name, ok, expected in checks:
             if not ok:
@@ -125,27 +136,53 @@ class ITPISettings:
         return STATE_LOCATIONS[self.state]
 
     @property
+    def n_features(self) -> int:
+        """Features per action: the 9 polynomial ones, times (1 + 2 n) with n hour-of-day harmonics."""
+        return 9 * (1 + 2 * (self.hour_of_day or 0))
+
+    @property
     def signals(self) -> tuple:
         """The system state names of the two signals the agent observes (first, O2) [g/m3]."""
         return (self.location.first, self.location.o2)
 
 
-def features(nh4_g_m3: float, o2_g_m3: float, settings: ITPISettings) -> np.ndarray:
+def _hour_terms(settings: ITPISettings, t_d) -> np.ndarray:
+    """(1, sin 2 pi h/24, cos 2 pi h/24, ...) of the hour of day h at times t_d [d], shape (..., 1 + 2 n)."""
+    if t_d is None:
+        raise ValueError("ITPISettings.hour_of_day is set: the features need the time t_d [d]")
+    phase = 2 * np.pi * (np.asarray(t_d, float) % 1.0)
+    terms = [np.ones_like(phase)]
+    for k in range(1, settings.hour_of_day + 1):
+        terms += [np.sin(k * phase), np.cos(k * phase)]
+    return np.stack(terms, axis=-1)
+
+
+def features(nh4_g_m3: float, o2_g_m3: float, settings: ITPISettings, t_d: float | None = None) -> np.ndarray:
     """The 9 polynomial features NH4^i O2^j (i, j = 0..2) of the scaled state (the same products as
-    ``features_many``, on floats: one decision's features without numpy's per-call overhead)."""
+    ``features_many``, on floats: one decision's features without numpy's per-call overhead); with
+    ``hour_of_day``, each times the hour-of-day terms at time ``t_d`` [d]."""
     n = float(nh4_g_m3) / settings.nh4_scale_g_m3
     o = float(o2_g_m3) / settings.o2_scale_g_m3
     po = (1.0, o, o * o)
-    return np.array([a * b for a in (1.0, n, n * n) for b in po])
+    phi = np.array([a * b for a in (1.0, n, n * n) for b in po])
+    if settings.hour_of_day:
+        phi = np.outer(_hour_terms(settings, t_d), phi).ravel()
+    return phi
 
 
-def features_many(nh4_g_m3: np.ndarray, o2_g_m3: np.ndarray, settings: ITPISettings) -> np.ndarray:
-    """``features`` of many states at once: (n,) and (n,) [g/m3] -> (n, 9), feature k = 3 i + j."""
+def features_many(nh4_g_m3: np.ndarray, o2_g_m3: np.ndarray, settings: ITPISettings,
+                  t_d: np.ndarray | float | None = None) -> np.ndarray:
+    """``features`` of many states at once: (n,) and (n,) [g/m3] (and times (n,) or one time [d] with
+    ``hour_of_day``) -> (n, n_features), feature k = 3 i + j (times the hour term's index x 9)."""
     n = np.asarray(nh4_g_m3, float) / settings.nh4_scale_g_m3
     o = np.asarray(o2_g_m3, float) / settings.o2_scale_g_m3
     pn = np.stack([np.ones_like(n), n, n * n], axis=-1)
     po = np.stack([np.ones_like(o), o, o * o], axis=-1)
-    return (pn[:, :, None] * po[:, None, :]).reshape(-1, 9)
+    phi = (pn[:, :, None] * po[:, None, :]).reshape(-1, 9)
+    if settings.hour_of_day:
+        h = np.broadcast_to(_hour_terms(settings, t_d), (phi.shape[0], 1 + 2 * settings.hour_of_day))
+        phi = (h[:, :, None] * phi[:, None, :]).reshape(phi.shape[0], -1)
+    return phi
 
 
 class ITPIAgent:
@@ -159,7 +196,7 @@ class ITPIAgent:
         s = self.settings
         self.name = name or (f"ITPI {s.instruction_time_d:g} d" if s.learning else "ITPI (frozen)")
         self._ops = [base.with_do_setpoint(a) for a in s.actions_g_m3]
-        self.weights = np.zeros((len(s.actions_g_m3), 9))
+        self.weights = np.zeros((len(s.actions_g_m3), s.n_features))
         self.n_updates = 0
         self.reset()
 
@@ -234,7 +271,7 @@ class ITPIAgent:
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         s = self.settings
-        phi = features(*self.observe(obs), s)
+        phi = features(*self.observe(obs), s, obs.t_d)
         info: dict = {}
         if self._prev is not None and self.learning:
             if obs.last_step is None or "cost_EUR" not in obs.last_step:

@@ -292,7 +292,9 @@ def spec(name: str, **settings) -> ControllerSpec:
         return ControllerSpec(name, tuple(sorted(settings.items())), _source_hash(name))
     obj = _settings_object(name, {k: (dict(v) if _is_pairs(v) else v) for k, v in settings.items()})
     # canonical: every field, defaults included, so make("itpi") and make("itpi", gamma=<default>) match
-    full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    # (a field added later whose None changes nothing is left out while None: the keys made before it stay)
+    full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+            if not (f.metadata.get("store_key") == "unless_none" and getattr(obj, f.name) is None)}
     version = _entry(name).version
     return ControllerSpec(name, tuple(sorted(full.items())), "" if version == 1 else f"v{version}")
 

@@ -1,5 +1,6 @@
 """Behaviour of the ITPI agent: update, greedy choice, instruction, exploration, the measuring tank,
 learning a state-dependent policy, stored state, convergence, divergence guard."""
+import dataclasses
 import json
 
 import numpy as np
@@ -289,3 +290,26 @@ def test_an_unknown_state_location_lists_the_valid_ones():
 def test_nonsense_agent_settings_are_refused_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"ITPISettings.{field} must be"):
         ITPISettings(**{field: value})
+
+
+def test_the_hour_of_day_option_multiplies_the_features_by_its_harmonics_and_keeps_the_papers_keys():
+    from controllers.registry import spec
+    s = ITPISettings(hour_of_day=1)
+    base = features(3.0, 1.0, ITPISettings())
+    phi = features(3.0, 1.0, s, t_d=10.25)                       # 6 h: sin = 1, cos = 0
+    assert phi.shape == (27,) and s.n_features == 27
+    assert np.allclose(phi[:9], base) and np.allclose(phi[9:18], base) and np.allclose(phi[18:], 0, atol=1e-12)
+    t = np.array([0.0, 0.3, 0.75])
+    many = features_many(np.full(3, 3.0), np.full(3, 1.0), s, t)
+    assert np.allclose(many, [features(3.0, 1.0, s, x) for x in t])
+    agent = ITPIAgent(dataclasses.replace(s, epsilon=0.0))
+    agent.weights[:, 9:18] = np.outer([1.0, 0.0, -1.0], base / (base @ base))  # dear mornings, cheap evenings
+    assert agent.act(_obs(0.25, 3.0, 1.0))[1]["action_index"] == 2
+    agent.reset()
+    assert agent.act(_obs(0.75, 3.0, 1.0))[1]["action_index"] == 0
+    with pytest.raises(ValueError, match="the features need the time t_d"):
+        features(3.0, 1.0, s)
+    with pytest.raises(ValueError, match="hour_of_day must be None"):
+        ITPISettings(hour_of_day=0)
+    assert "hour_of_day" not in dict(spec("itpi").settings)  # the paper's agent: the keys of runs made before it
+    assert spec("itpi", hour_of_day=2) != spec("itpi")

@@ -232,10 +232,11 @@ def behaviour(study: dict, days: int, actions_g_m3: tuple) -> list[str]:
 
 
 
-def greedy_map(weights, settings, first_g_m3: np.ndarray, o2_g_m3: np.ndarray) -> np.ndarray:
-    """The greedy action index over a grid (first signal x O2, both [g/m3]) for Q weights (actions x 9)."""
+def greedy_map(weights, settings, first_g_m3: np.ndarray, o2_g_m3: np.ndarray, t_d: float = 0.5) -> np.ndarray:
+    """The greedy action index over a grid (first signal x O2, both [g/m3]) for Q weights (actions x
+    features); for an agent whose state holds the hour of day, at the time of day ``t_d`` [d] (noon)."""
     w = np.asarray(weights, float)
-    phi = features_many(first_g_m3.ravel(), o2_g_m3.ravel(), settings)
+    phi = features_many(first_g_m3.ravel(), o2_g_m3.ravel(), settings, t_d if settings.hour_of_day else None)
     return np.argmin(phi @ w.T, axis=1).reshape(first_g_m3.shape)
 
 
@@ -265,12 +266,13 @@ def policy_summary(study: dict, settings) -> list[dict]:
                     continue
                 w = np.asarray(snaps[f"{t:g}"]["weights_EUR"], float)
                 x1, x2 = d["traces"][first][seed, a:b], d["traces"][o2][seed, a:b]
-                phi = features_many(x1, x2, agent)
+                t = np.arange(a, a + x1.size) / STEPS_PER_DAY if agent.hour_of_day else None
+                phi = features_many(x1, x2, agent, t)
                 q = phi @ w.T
                 spreads.append(q.max(axis=1) - q.min(axis=1))
                 g = np.argmin(q, axis=1)
                 greedy.append(g)
-                phi_med = features_many(np.full_like(x1, np.median(x1)), x2, agent)
+                phi_med = features_many(np.full_like(x1, np.median(x1)), x2, agent, t)
                 sens.append(g != np.argmin(phi_med @ w.T, axis=1))
                 tds.append(d["td_error_EUR"][seed, a:b])
             if not spreads:

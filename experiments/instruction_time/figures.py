@@ -195,7 +195,8 @@ def figure_policy(study: dict, settings, seed: int = 0):
             ax.plot(x1[k], x2[k], ".", ms=1.2, color="black", alpha=0.35)
             ax.set_xlim(0, hi1)
             ax.set_ylim(0, hi2)
-            ax.set_title(f"{label_of(arm)}: greedy policy at day {t:g}\n(dots: states of days {start:g}-{t:g})",
+            noon = ", at noon" if agent.hour_of_day else ""
+            ax.set_title(f"{label_of(arm)}: greedy policy at day {t:g}{noon}\n(dots: states of days {start:g}-{t:g})",
                          fontsize=9)
             if i == len(arms) - 1:
                 ax.set_xlabel(f"{first} [g N/m3]")
