@@ -75,3 +75,18 @@ def test_bad_options_are_one_line_before_any_work(tmp_path, capsys, args, messag
         main([*args, "--store", str(tmp_path / "s"), "--eval-store", str(tmp_path / "e")])
     assert exc.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "s").exists()  # refused before the store is made
+
+
+def test_the_start_up_arms_share_the_itpi_studys_runs_and_stand_beside_itpi_of_their_instruction():
+    from experiments.core.presets import preset
+    from experiments.core.store import settings_key
+    from experiments.rl_training.startup import check_arms, startup_study
+    study = startup_study("paper", ("sac_0d", "dqn_90d"), seeds=3)
+    assert study.arm_names == ("operator", "itpi_0d", "fixed_1.20", "itpi_90d", "sac_0d", "dqn_90d")
+    main = preset("paper")
+    for arm in ("operator", "itpi_0d", "itpi_90d", "fixed_1.20"):      # the main job's stored runs, reused
+        assert settings_key(study.run_settings(arm, 2)) == settings_key(main.run_settings(arm, 2))
+    deep = study.run_settings("dqn_90d", 0).controller.settings_object()
+    assert deep.algo == "dqn" and deep.instruction_time_d == 90 and deep.signals == main.agent_settings().signals
+    with pytest.raises(ValueError, match="are not deep-RL arms"):
+        check_arms(("sac_0d", "itpi_0d"))

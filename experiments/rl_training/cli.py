@@ -31,6 +31,7 @@ from ..core.presets import PRESETS, preset
 from ..core.store import Store, StoreError
 from ..core.study import arm_specs, load_study
 from .settings import TRAINING_ALGORITHMS, TrainingSettings
+from .startup import check_arms, figure_cumulative, startup_study, startup_table
 from .train import CURVE, POLICY, folder_of, is_done, train
 
 DEFAULT_STORE = DATA / "rl_training" / "store"
@@ -75,6 +76,21 @@ def eval_study(args, trainings, store_root: Path):
                  for ts in trainings if is_done(ts, store_root))
     return dataclasses.replace(base, days=args.eval_days or base.days, seeds=args.eval_seeds,
                                arms=arm_specs(REFERENCE_ARMS, base.agent_settings(), user=user))
+
+
+def startup_arms(args) -> tuple:
+    """The deep-RL start-up arms: ``--startup``, by default ``<algo>_0d`` and ``<algo>_90d`` of each
+    off-policy ``--algo`` (PPO learns on-policy: it has no online agent with the operator's transitions)."""
+    if args.startup == "none":
+        return ()
+    if args.startup is None:
+        return tuple(f"{a}_{d}d" for a in split_names(args.algo) if a != "ppo" for d in (0, 90))
+    return check_arms(split_names(args.startup))
+
+
+def startup_settings(args):
+    arms = startup_arms(args)
+    return startup_study(args.preset, arms, args.startup_seeds, args.startup_days) if arms else None
 
 
 def run_trainings(trainings, store_root: Path, progress: bool) -> dict:
@@ -166,7 +182,22 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
              f"Training: {trainings[0].days} simulated days in each of {trainings[0].n_envs} environments, "
              f"episodes of {trainings[0].episode_days} d of the {args.preset} preset, reward minus the interval's "
              "cost in the preset's cost form."]
-    docs_table(out, "rl_training", [("", columns, rows)], command=command, notes=notes)
+
+    sections = [("Frozen policies, evaluated on the study's seeds", columns, rows)]
+    startup = startup_settings(args)
+    figs_extra, startup_rows = [], None
+    if startup is not None:
+        sstudy = load_study(startup, Store(args.eval_store))
+        scols, srows, srecs = startup_table(sstudy, startup)
+        startup_rows = (scols, srows)
+        with open(data_dir / "startup.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(srecs[0]))
+            w.writeheader()
+            w.writerows(srecs)
+        sections.insert(0, (f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
+                            f"{startup.preset} preset)", scols, srows))
+        figs_extra.append(figure_cumulative(sstudy, startup))
+    docs_table(out, "rl_training", sections, command=command, notes=notes)
 
     fig_dir = out / "figures"
     fig, ax = plt.subplots(figsize=(9, 4.8))
@@ -185,6 +216,8 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
     ax.legend()
     fig.tight_layout()
     outputs = {"learning_curves": save_figure(fig, fig_dir, "rl_training_learning_curves")}
+    if figs_extra:
+        outputs["startup"] = save_figure(figs_extra[0], fig_dir, "rl_training_startup")
     pdf_path = out / "rl_training.pdf"
     with PdfPages(pdf_path) as pdf:
         text_page(pdf, "Deep RL: trained in the environment, evaluated frozen", [
@@ -196,9 +229,19 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
                         f"Observation: {', '.join(trainings[0].signals)} over the scales "
                         f"{list(trainings[0].obs_scales)} g/m3; reward: minus the interval's cost over "
                         f"{trainings[0].reward_scale_EUR:g} EUR.", *notes])])
+        if startup_rows is not None:
+            table_page(pdf, f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
+                       f"{startup.seeds} seeds)", *startup_rows,
+                       notes=["Each deep arm learns online from its first decision, in the study's own runs "
+                              "(weather, seeds, cost, sensors of the ITPI study); with d days of instruction the "
+                              "operator acts first and its transitions fill the agent's replay buffer.",
+                              "Saving vs ITPI: against the ITPI agent without instruction on the same seeds "
+                              "(EUR over the run, mean ± sd over the seeds)."], first_col_width=0.2)
+            add_figure_pages(pdf, figs_extra)
         table_page(pdf, f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes=notes)
         add_figure_pages(pdf, [fig])
-    plt.close(fig)
+    for f in [fig, *figs_extra]:
+        plt.close(f)
     outputs["report"] = pdf_path
     outputs["table"] = data_dir / "table.csv"
     return outputs
@@ -218,6 +261,12 @@ def main(argv=None) -> None:
                     help="training settings, e.g. learning_rate=0.001 net_arch=[32,32]")
     ap.add_argument("--eval-days", type=int, default=None, help="evaluation length [d] (default the preset's run)")
     ap.add_argument("--eval-seeds", type=int, default=3, help="evaluation on the study's seeds 0..E-1")
+    ap.add_argument("--startup", default=None, metavar="ARMS",
+                    help="deep-RL arms that learn online from day 0 in the ITPI study's runs, e.g. sac_0d,dqn_90d "
+                         "(default <algo>_0d,<algo>_90d of each off-policy --algo; 'none' for no start-up runs)")
+    ap.add_argument("--startup-seeds", type=int, default=3, help="seeds of the start-up runs (default 3)")
+    ap.add_argument("--startup-days", type=int, default=None, help="length of the start-up runs [d] "
+                    "(default the preset's run)")
     ap.add_argument("--eval-store", type=Path, default=ITPI_STORE,
                     help=f"store of the evaluation runs (default {shown(ITPI_STORE)}, shared with the ITPI study)")
     add_store_options(ap, DEFAULT_STORE)
@@ -233,6 +282,9 @@ def main(argv=None) -> None:
         out = args.out or (REPORTS if args.store == DEFAULT_STORE else Path(args.store).parent / "report")
         check_writable(out)
         eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
+        if args.startup_seeds < 1:
+            raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
+        startup = startup_settings(args)
     except (ValueError, TypeError, ImportError, StoreError) as exc:
         ap.error(str(exc))
     command = command_line(ap, argv)
@@ -241,9 +293,9 @@ def main(argv=None) -> None:
             walls = run_trainings(trainings, store.root, not args.no_progress)
             for label, s in walls.items():
                 print(f"trained {label} in {s / 60:.1f} min")
-            ev = eval_study(args, trainings, store.root)
-            run_all(eval_store, ev.all_runs(), workers=args.workers, progress=not args.no_progress,
-                    label=f"rl_training evaluation ({len(ev.all_runs())} runs)")
+            runs = eval_study(args, trainings, store.root).all_runs() + (startup.all_runs() if startup else [])
+            run_all(eval_store, runs, workers=args.workers, progress=not args.no_progress,
+                    label=f"rl_training evaluation and start-up ({len(set(runs))} runs)")
         except KeyboardInterrupt:
             raise SystemExit(f"\ninterrupted: the trainings resume from their checkpoints in {shown(store.root)}; "
                              "run the same command again") from None
