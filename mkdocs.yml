@@ -42,6 +42,7 @@ nav:
       - Set-point sweep: studies/setpoint_sweep.md
       - Ammonia-based aeration control: studies/abac.md
       - Electricity tariffs: studies/tariffs.md
+      - Deep RL beside ITPI: studies/deep_rl.md
   - Reliability: reliability.md
   - Speed: speed.md
   - API reference: api.md

@@ -17,7 +17,8 @@ COMMANDS = {"bsm1_validation": "python -m experiments.bsm1_validation",
             "itpi_ablation": "python -m experiments.itpi_ablation",
             "controller_comparison": "python -m experiments.controller_comparison",
             "bsm1_scoreboard": "python -m experiments.bsm1_scoreboard",
-            "benchmark": "python -m experiments.benchmark"}
+            "benchmark": "python -m experiments.benchmark",
+            "rl_training": "python -m experiments.rl_training"}
 
 
 def stored_table(study: str) -> str:
