@@ -232,15 +232,29 @@ class DeepRLAgent:
         lo, hi = self.interface.bounds_g_m3
         return np.array([[2.0 * (setpoint - lo) / (hi - lo) - 1.0]], np.float32)
 
+    def policy_action(self, x: np.ndarray, deterministic: bool) -> np.ndarray:
+        """The policy's action for one observation: what Stable-Baselines3's ``predict`` returns, by
+        the same operations, without its per-call checks and mode switches (a fifth of its time)."""
+        _, torch = _sb3()
+        policy = self.model.policy
+        if policy.training:  # ``train`` leaves the networks in training mode
+            policy.set_training_mode(False)
+        with torch.no_grad():
+            a = policy._predict(torch.as_tensor(x.reshape(1, -1)), deterministic=deterministic)
+        a = a.cpu().numpy().reshape((-1, *self.model.action_space.shape))
+        if self.settings.algo != "dqn":
+            space = self.model.action_space
+            a = policy.unscale_action(a) if policy.squash_output else np.clip(a, space.low, space.high)
+        return a[0]
+
     def _policy_setpoint(self, x: np.ndarray, explore: bool) -> float:
         s, interface = self.settings, self.interface
         if s.algo == "dqn":
             if explore and self.rng.random() < s.epsilon:
                 return interface.setpoints_g_m3[int(self.rng.integers(len(interface.setpoints_g_m3)))]
-            a, _ = self.model.predict(x, deterministic=True)
-            return interface.setpoints_g_m3[int(a)]
+            return interface.setpoints_g_m3[int(self.policy_action(x, deterministic=True))]
         lo, hi = interface.bounds_g_m3
-        a, _ = self.model.predict(x, deterministic=not explore or s.algo == "td3")
+        a = self.policy_action(x, deterministic=not explore or s.algo == "td3")
         sp = float(np.asarray(a).reshape(-1)[0])
         if explore and s.algo == "td3":
             sp += float(self.rng.normal(0.0, s.action_noise_g_m3))

@@ -145,3 +145,15 @@ def test_the_observation_is_the_measured_signals_over_their_scales():
     agent = DeepRLAgent(DeepRLSettings(algo="dqn"))
     obs = Observation(0.0, None, np.zeros(14), "dry", None, {"tank5.S_NH": 3.0, "tank5.S_O": 1.0})
     assert np.allclose(agent.observe(obs), [0.3, 0.5])
+
+
+@pytest.mark.parametrize("algo, deterministic", [("sac", False), ("sac", True), ("td3", True), ("dqn", True)])
+def test_the_agents_policy_action_is_stable_baselines3s_predict_to_the_last_bit(algo, deterministic):
+    import torch
+    agent = DeepRLAgent(DeepRLSettings(algo=algo))
+    x = np.random.default_rng(0).uniform(0, 2, (20, 2)).astype(np.float32)
+    torch.manual_seed(5)
+    ours = [agent.policy_action(v, deterministic) for v in x]
+    torch.manual_seed(5)
+    theirs = [agent.model.predict(v, deterministic=deterministic)[0] for v in x]
+    assert all(np.array_equal(np.asarray(a).reshape(-1), np.asarray(b).reshape(-1)) for a, b in zip(ours, theirs))
