@@ -68,6 +68,8 @@ def test_training_settings_name_the_bad_field():
     (["--set", "learnig_rate=0.1"], "--set: unknown setting(s) ['learnig_rate']"),
     (["--episode-days", "2000"], "--episode-days 2000 is longer than the preset's run (730 d)"),
     (["--eval-seeds", "0"], "--eval-seeds must be >= 1"),
+    (["--algo", "none"], "--algo none needs --startup ARMS"),
+    (["--startup", "sac_0d,fixed_1.20"], "['fixed_1.20'] are not deep-RL arms"),
 ])
 def test_bad_options_are_one_line_before_any_work(tmp_path, capsys, args, message):
     from experiments.rl_training.cli import main

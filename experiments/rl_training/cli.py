@@ -29,7 +29,7 @@ from ..core.parallel import Progress, RunsFailed, run_all
 from ..core.paths import DATA, ITPI_STORE, REPORTS, shown
 from ..core.presets import PRESETS, preset
 from ..core.store import Store, StoreError
-from ..core.study import arm_specs, load_study
+from ..core.study import arm_specs, deep_arm_of, load_study
 from .settings import TRAINING_ALGORITHMS, TrainingSettings
 from .startup import check_arms, figure_cumulative, startup_study, startup_table
 from .train import CURVE, POLICY, folder_of, is_done, train
@@ -39,6 +39,8 @@ REFERENCE_ARMS = ("operator", "fixed_1.20")
 
 
 def build_trainings(args) -> list[TrainingSettings]:
+    if args.algo == "none":
+        return []
     algos = split_names(args.algo)
     unknown = [a for a in algos if a not in TRAINING_ALGORITHMS]
     if unknown or not algos:
@@ -84,7 +86,8 @@ def startup_arms(args) -> tuple:
     if args.startup == "none":
         return ()
     if args.startup is None:
-        return tuple(f"{a}_{d}d" for a in split_names(args.algo) if a != "ppo" for d in (0, 90))
+        algos = () if args.algo == "none" else split_names(args.algo)
+        return tuple(f"{a}_{d}d" for a in algos if a != "ppo" for d in (0, 90))
     return check_arms(split_names(args.startup))
 
 
@@ -123,14 +126,8 @@ def _daily(cost: np.ndarray) -> np.ndarray:
     return cost[..., :n * STEPS_PER_DAY].reshape(*cost.shape[:-1], n, STEPS_PER_DAY).sum(axis=-1)
 
 
-def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
-    import matplotlib.pyplot as plt
-    from matplotlib.backends.backend_pdf import PdfPages
-
-    from plant.files import atomic_write_text
-    missing = [ts.label() for ts in trainings if not is_done(ts, store_root)]
-    if missing:
-        raise FileNotFoundError(f"no stored training for {missing}; run without --plot-only first")
+def _frozen_part(args, trainings, store_root: Path):
+    """(columns, rows, records, notes) of the frozen policies evaluated on the study's seeds."""
     study_settings = eval_study(args, trainings, store_root)
     study = load_study(study_settings, Store(args.eval_store))
     days = study_settings.days
@@ -169,37 +166,17 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
                      f"{np.mean([e['violations_percent']['S_NH'] for e in summ]):.1f}", ""])
     columns = ["policy (frozen)", f"{days}-d cost [kEUR]", "saving vs operator [%]", "vs fixed 1.20 [%]",
                "EQI [kg PU/d]", "S_NH viol. [% time]", "training wall [min]"]
-    data_dir = out / "data" / "rl_training"
-    data_dir.mkdir(parents=True, exist_ok=True)
-    with open(data_dir / "table.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(records[0]))
-        w.writeheader()
-        w.writerows(records)
-    atomic_write_text(data_dir / "table.json", json.dumps({"command": command, "rows": records}, indent=1))
     notes = [f"Each trained policy is evaluated frozen (deterministic) on the {args.preset} preset's study seeds "
              f"0-{study_settings.seeds - 1} over {days} d, which no training episode uses; the saving is the mean "
              "over the evaluation seeds, ± its sd over the training seeds.",
              f"Training: {trainings[0].days} simulated days in each of {trainings[0].n_envs} environments, "
              f"episodes of {trainings[0].episode_days} d of the {args.preset} preset, reward minus the interval's "
              "cost in the preset's cost form."]
+    return columns, rows, records, notes, days
 
-    sections = [("Frozen policies, evaluated on the study's seeds", columns, rows)]
-    startup = startup_settings(args)
-    figs_extra, startup_rows = [], None
-    if startup is not None:
-        sstudy = load_study(startup, Store(args.eval_store))
-        scols, srows, srecs = startup_table(sstudy, startup)
-        startup_rows = (scols, srows)
-        with open(data_dir / "startup.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(srecs[0]))
-            w.writeheader()
-            w.writerows(srecs)
-        sections.insert(0, (f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
-                            f"{startup.preset} preset)", scols, srows))
-        figs_extra.append(figure_cumulative(sstudy, startup))
-    docs_table(out, "rl_training", sections, command=command, notes=notes)
 
-    fig_dir = out / "figures"
+def _learning_curves(args, trainings, store_root: Path):
+    import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(9, 4.8))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, algo in enumerate(dict.fromkeys(ts.algo for ts in trainings)):
@@ -215,35 +192,73 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
     ax.set_title(f"Learning curves in the {args.preset} preset's environment (one line per training seed)")
     ax.legend()
     fig.tight_layout()
-    outputs = {"learning_curves": save_figure(fig, fig_dir, "rl_training_learning_curves")}
-    if figs_extra:
-        outputs["startup"] = save_figure(figs_extra[0], fig_dir, "rl_training_startup")
+    return fig
+
+
+def _write_csv(path: Path, records: list[dict]) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(records[0]))
+        w.writeheader()
+        w.writerows(records)
+
+
+def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
+    """The PDF, its figures and tables from the store: the start-up part (where ``--startup`` names
+    arms) and the trained policies' part (where ``--algo`` trains any)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from plant.files import atomic_write_text
+    missing = [ts.label() for ts in trainings if not is_done(ts, store_root)]
+    if missing:
+        raise FileNotFoundError(f"no stored training for {missing}; run without --plot-only first")
+    data_dir, fig_dir = out / "data" / "rl_training", out / "figures"
+    data_dir.mkdir(parents=True, exist_ok=True)
+    sections, pages, figs, outputs, notes, setup = [], [], [], {}, [], [f"Command: {command}"]
+    startup = startup_settings(args)
+    if startup is not None:
+        sstudy = load_study(startup, Store(args.eval_store))
+        scols, srows, srecs = startup_table(sstudy, startup)
+        _write_csv(data_dir / "startup.csv", srecs)
+        sections.append((f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
+                         f"{startup.preset} preset)", scols, srows))
+        fig = figure_cumulative(sstudy, startup)
+        outputs["startup"] = save_figure(fig, fig_dir, "rl_training_startup")
+        pages.append((f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
+                      f"{startup.seeds} seeds)", scols, srows,
+                      ["Each deep arm learns online from its first decision, in the study's own runs (weather, "
+                       "seeds, cost, sensors of the ITPI study); with d days of instruction the operator acts first "
+                       "and its transitions fill the agent's replay buffer.",
+                       "Saving vs ITPI 0 d: against the ITPI agent without instruction on the same seeds (EUR over "
+                       "the run, mean ± sd over the seeds)."], fig))
+        setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
+                     f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
+    if trainings:
+        columns, rows, records, notes, days = _frozen_part(args, trainings, store_root)
+        _write_csv(data_dir / "table.csv", records)
+        atomic_write_text(data_dir / "table.json", json.dumps({"command": command, "rows": records}, indent=1))
+        sections.append(("Frozen policies, evaluated on the study's seeds", columns, rows))
+        fig = _learning_curves(args, trainings, store_root)
+        outputs["learning_curves"] = save_figure(fig, fig_dir, "rl_training_learning_curves")
+        pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes, fig))
+        setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}, "
+                  f"{args.seeds} training seed(s) each.",
+                  f"Observation: {', '.join(trainings[0].signals)} over the scales {list(trainings[0].obs_scales)} "
+                  f"g/m3; reward: minus the interval's cost over {trainings[0].reward_scale_EUR:g} EUR.", *notes]
+    setup.append("Action space: DQN one of the ITPI set-points 1.20/1.50/1.85 g O2/m3; SAC, TD3, PPO a DO set-point "
+                 "in [0.5, 3] g O2/m3 (controllers.deep_rl).")
+    docs_table(out, "rl_training", sections, command=command)
     pdf_path = out / "rl_training.pdf"
     with PdfPages(pdf_path) as pdf:
-        text_page(pdf, "Deep RL: trained in the environment, evaluated frozen", [
-            ("Set-up", [f"Command: {command}",
-                        f"Algorithms: {', '.join(ts.algo.upper() for ts in trainings[::args.seeds])}, "
-                        f"{args.seeds} training seed(s) each.",
-                        "Action space: DQN one of the ITPI set-points 1.20/1.50/1.85 g O2/m3; SAC, TD3, PPO a DO "
-                        "set-point in [0.5, 3] g O2/m3 (controllers.deep_rl).",
-                        f"Observation: {', '.join(trainings[0].signals)} over the scales "
-                        f"{list(trainings[0].obs_scales)} g/m3; reward: minus the interval's cost over "
-                        f"{trainings[0].reward_scale_EUR:g} EUR.", *notes])])
-        if startup_rows is not None:
-            table_page(pdf, f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
-                       f"{startup.seeds} seeds)", *startup_rows,
-                       notes=["Each deep arm learns online from its first decision, in the study's own runs "
-                              "(weather, seeds, cost, sensors of the ITPI study); with d days of instruction the "
-                              "operator acts first and its transitions fill the agent's replay buffer.",
-                              "Saving vs ITPI: against the ITPI agent without instruction on the same seeds "
-                              "(EUR over the run, mean ± sd over the seeds)."], first_col_width=0.2)
-            add_figure_pages(pdf, figs_extra)
-        table_page(pdf, f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes=notes)
-        add_figure_pages(pdf, [fig])
-    for f in [fig, *figs_extra]:
+        text_page(pdf, "Deep RL beside ITPI", [("Set-up", setup)])
+        for title, columns, rows, page_notes, fig in pages:
+            table_page(pdf, title, columns, rows, notes=page_notes, first_col_width=0.2)
+            add_figure_pages(pdf, [fig])
+            figs.append(fig)
+    for f in figs:
         plt.close(f)
     outputs["report"] = pdf_path
-    outputs["table"] = data_dir / "table.csv"
+    outputs["table"] = data_dir / ("table.csv" if trainings else "startup.csv")
     return outputs
 
 
@@ -251,7 +266,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m experiments.rl_training",
                                  description="Train Stable-Baselines3 agents in a preset's environment, evaluate "
                                              "them frozen on the study's seeds, and report.")
-    ap.add_argument("--algo", default="sac", help=f"comma-separated, from {', '.join(TRAINING_ALGORITHMS)}")
+    ap.add_argument("--algo", default="sac", help=f"comma-separated, from {', '.join(TRAINING_ALGORITHMS)} "
+                    "('none': no training, only the --startup arms)")
     ap.add_argument("--seeds", type=int, default=1, help="training seeds 0..N-1 per algorithm")
     ap.add_argument("--days", type=int, default=730, help="simulated days of training per environment [d]")
     ap.add_argument("--n-envs", type=int, default=2, help="environments, each in its own process (default 2)")
@@ -285,6 +301,8 @@ def main(argv=None) -> None:
         if args.startup_seeds < 1:
             raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
         startup = startup_settings(args)
+        if not trainings and startup is None:
+            raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
     except (ValueError, TypeError, ImportError, StoreError) as exc:
         ap.error(str(exc))
     command = command_line(ap, argv)
@@ -293,7 +311,8 @@ def main(argv=None) -> None:
             walls = run_trainings(trainings, store.root, not args.no_progress)
             for label, s in walls.items():
                 print(f"trained {label} in {s / 60:.1f} min")
-            runs = eval_study(args, trainings, store.root).all_runs() + (startup.all_runs() if startup else [])
+            runs = ((eval_study(args, trainings, store.root).all_runs() if trainings else [])
+                    + (startup.all_runs() if startup else []))
             run_all(eval_store, runs, workers=args.workers, progress=not args.no_progress,
                     label=f"rl_training evaluation and start-up ({len(set(runs))} runs)")
         except KeyboardInterrupt:
