@@ -291,18 +291,18 @@ def main(argv=None) -> None:
         trainings = build_trainings(args)
         if args.eval_seeds < 1:
             raise ValueError(f"--eval-seeds must be >= 1, got {args.eval_seeds}")
-        from controllers.deep_rl import _sb3
-        _sb3()
-        store = Store(args.store)
-        eval_store = Store(args.eval_store)
-        out = args.out or (REPORTS if args.store == DEFAULT_STORE else Path(args.store).parent / "report")
-        check_writable(out)
-        eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
         if args.startup_seeds < 1:
             raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
         startup = startup_settings(args)
         if not trainings and startup is None:
             raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
+        eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
+        from controllers.deep_rl import _sb3
+        _sb3()
+        out = args.out or (REPORTS if args.store == DEFAULT_STORE else Path(args.store).parent / "report")
+        check_writable(out)
+        store = Store(args.store)
+        eval_store = Store(args.eval_store)
     except (ValueError, TypeError, ImportError, StoreError) as exc:
         ap.error(str(exc))
     command = command_line(ap, argv)
