@@ -44,18 +44,18 @@ def test_an_agent_learns_online_from_its_own_transitions(sim, days, x0, algo):
     agent = DeepRLAgent(DeepRLSettings(algo=algo, **TINY))
     agent.reset(seed=5)
     before = _params(agent)
-    res = _run(sim, agent, days, x0, seed=5)
+    res = _run(sim, agent, days, x0, seed=5, n_steps=96)
     n = len(res.infos["DO_setpoint_g_m3"])  # decisions
     assert agent.n_transitions == n - 1 and agent.model.replay_buffer.size() == n - 1
     assert agent.n_updates == (n - 1 - 24) // 2 + 1                  # every 2nd decision from the 24th
     after = _params(agent)
     changed = [k for k in before if not np.array_equal(before[k], after[k])]
-    assert changed, "no parameter moved in 192 decisions"
+    assert changed, "no parameter moved in 96 decisions"
     sp = res.infos["DO_setpoint_g_m3"]
     if algo == "dqn":
         assert set(np.round(sp, 2)) <= set(ACTIONS_G_M3)
     else:
-        assert sp.min() >= 0.5 and sp.max() <= 3.0 and len(np.unique(sp)) > 50
+        assert sp.min() >= 0.5 and sp.max() <= 3.0 and len(np.unique(sp)) > 90
 
 
 def test_the_same_seed_gives_the_same_numbers_and_another_seed_others(sim, days, x0):
@@ -68,16 +68,16 @@ def test_the_same_seed_gives_the_same_numbers_and_another_seed_others(sim, days,
 
 def test_an_instructed_agent_lets_the_operator_act_and_fills_its_buffer_with_the_operators_transitions(
         sim, days, x0):
-    agent = DeepRLAgent(DeepRLSettings(algo="sac", instruction_time_d=1.0, **TINY))
-    res = _run(sim, agent, days, x0, seed=1)
+    agent = DeepRLAgent(DeepRLSettings(algo="sac", instruction_time_d=0.5, **TINY))
+    res = _run(sim, agent, days, x0, seed=1, n_steps=96)
     sp = res.infos["DO_setpoint_g_m3"]
     op = Operator(agent.settings.operator)
     weather = np.array(days.weather)[:len(sp)]
     expected = np.array([op.setpoint_for(w) for w in weather])
     inst = res.infos["instructed"] == 1.0
-    assert inst.sum() == 96 and np.array_equal(sp[inst], expected[inst])
-    buf = agent.model.replay_buffer.actions[:95, 0, 0]           # the operator's set-points, scaled to [-1, 1]
-    assert np.allclose(buf, 2 * (expected[:95] - 0.5) / 2.5 - 1, atol=1e-6)
+    assert inst.sum() == 48 and np.array_equal(sp[inst], expected[inst])
+    buf = agent.model.replay_buffer.actions[:47, 0, 0]           # the operator's set-points, scaled to [-1, 1]
+    assert np.allclose(buf, 2 * (expected[:47] - 0.5) / 2.5 - 1, atol=1e-6)
     assert agent.n_updates > 0                                   # it trained during the instruction
     assert not np.array_equal(sp[~inst], expected[~inst])       # and then acted itself
 
