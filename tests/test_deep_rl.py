@@ -156,4 +156,5 @@ def test_the_agents_policy_action_is_stable_baselines3s_predict_to_the_last_bit(
     ours = [agent.policy_action(v, deterministic) for v in x]
     torch.manual_seed(5)
     theirs = [agent.model.predict(v, deterministic=deterministic)[0] for v in x]
-    assert all(np.array_equal(np.asarray(a).reshape(-1), np.asarray(b).reshape(-1)) for a, b in zip(ours, theirs))
+    pairs = zip(ours, theirs, strict=True)
+    assert all(np.array_equal(np.asarray(a).reshape(-1), np.asarray(b).reshape(-1)) for a, b in pairs)

@@ -266,13 +266,13 @@ def policy_summary(study: dict, settings) -> list[dict]:
                     continue
                 w = np.asarray(snaps[f"{t:g}"]["weights_EUR"], float)
                 x1, x2 = d["traces"][first][seed, a:b], d["traces"][o2][seed, a:b]
-                t = np.arange(a, a + x1.size) / STEPS_PER_DAY if agent.hour_of_day else None
-                phi = features_many(x1, x2, agent, t)
+                at_d = np.arange(a, a + x1.size) / STEPS_PER_DAY if agent.hour_of_day else None
+                phi = features_many(x1, x2, agent, at_d)
                 q = phi @ w.T
                 spreads.append(q.max(axis=1) - q.min(axis=1))
                 g = np.argmin(q, axis=1)
                 greedy.append(g)
-                phi_med = features_many(np.full_like(x1, np.median(x1)), x2, agent, t)
+                phi_med = features_many(np.full_like(x1, np.median(x1)), x2, agent, at_d)
                 sens.append(g != np.argmin(phi_med @ w.T, axis=1))
                 tds.append(d["td_error_EUR"][seed, a:b])
             if not spreads:
