@@ -92,3 +92,32 @@ def test_the_start_up_arms_share_the_itpi_studys_runs_and_stand_beside_itpi_of_t
     assert deep.algo == "dqn" and deep.instruction_time_d == 90 and deep.signals == main.agent_settings().signals
     with pytest.raises(ValueError, match="are not deep-RL arms"):
         check_arms(("sac_0d", "itpi_0d"))
+
+
+def test_the_policy_a_start_up_run_ended_with_is_exported_and_acts_as_the_agent_did(tmp_path, sim):
+    from types import SimpleNamespace
+
+    from controllers import spec
+    from experiments.rl_training.startup import export_policies
+    from plant.builtin_influent import builtin_influent
+    from plant.cost import StepCost
+    from plant.simulate import simulate
+    from plant.steady_state import steady_state
+    from plant.system import DEFAULT_CLOSED_LOOP
+    day = builtin_influent(["dry"])
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, day.data.mean(axis=0))
+    s = spec("deep_rl", algo="sac", learning_starts=24, batch_size=16)
+    agent = s.build()
+    simulate(sim, agent, day, x0, seed=0, step_summary=StepCost())
+    untrained = spec("deep_rl", algo="dqn")
+    results = {"sac_0d": SimpleNamespace(meta={"controller_state": agent.get_state()}),
+               "dqn_0d": SimpleNamespace(meta={"controller_state": untrained.build().get_state()})}
+    study = SimpleNamespace(arm_names=("operator", "sac_0d", "dqn_0d"), seeds=1,
+                            run_settings=lambda arm, seed: SimpleNamespace(arm=arm, controller={"sac_0d": s}.get(
+                                arm, untrained)))
+    store = SimpleNamespace(load=lambda rs: results.get(rs.arm))
+    paths = export_policies(study, store, tmp_path)
+    assert [p.name for p in paths] == ["sac_0d_seed0.zip"]               # the untrained DQN is not exported
+    a = simulate(sim, agent.frozen(), day, x0, seed=4, n_steps=48, step_summary=StepCost())
+    b = simulate(sim, make("sb3", path=str(paths[0])), day, x0, seed=4, n_steps=48, step_summary=StepCost())
+    assert np.array_equal(a.infos["DO_setpoint_g_m3"], b.infos["DO_setpoint_g_m3"])

@@ -31,7 +31,7 @@ from ..core.presets import PRESETS, preset
 from ..core.store import Store, StoreError
 from ..core.study import arm_specs, deep_arm_of, load_study
 from .settings import TRAINING_ALGORITHMS, TrainingSettings
-from .startup import check_arms, figure_cumulative, startup_study, startup_table
+from .startup import check_arms, export_policies, figure_cumulative, startup_study, startup_table
 from .train import CURVE, POLICY, folder_of, is_done, train
 
 DEFAULT_STORE = DATA / "rl_training" / "store"
@@ -224,13 +224,16 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
                          f"{startup.preset} preset)", scols, srows))
         fig = figure_cumulative(sstudy, startup)
         outputs["startup"] = save_figure(fig, fig_dir, "rl_training_startup")
+        outputs["policies"] = export_policies(startup, Store(args.eval_store), data_dir / "policies")
         pages.append((f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
                       f"{startup.seeds} seeds)", scols, srows,
                       ["Each deep arm learns online from its first decision, in the study's own runs (weather, "
                        "seeds, cost, sensors of the ITPI study); with d days of instruction the operator acts first "
                        "and its transitions fill the agent's replay buffer.",
                        "Saving vs ITPI 0 d: against the ITPI agent without instruction on the same seeds (EUR over "
-                       "the run, mean ± sd over the seeds)."], fig))
+                       "the run, mean ± sd over the seeds).",
+                       f"The policy each run ended with is in {shown(data_dir / 'policies')} (<arm>_seed<k>.zip): "
+                       "make('sb3', path=...) scores it frozen in the comparison or the scoreboard."], fig))
         setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
                      f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
     if trainings:

@@ -45,6 +45,29 @@ def label_of(arm: str) -> str:
     return f"ITPI, {study_label(arm)}" if instruction_days_of(arm) is not None else study_label(arm)
 
 
+def export_policies(settings, store, folder) -> list:
+    """Write the policy each stored deep-RL run ended with as ``<folder>/<arm>_seed<k>.zip`` with its
+    sidecar (``make("sb3", path=...)`` loads it, so the comparison and the scoreboard can score it
+    frozen); returns the paths written. A run not stored yet is skipped."""
+    from pathlib import Path
+
+    from controllers.deep_rl import DeepRLAgent
+    paths = []
+    for arm in settings.arm_names:
+        if deep_arm_of(arm) is None:
+            continue
+        for seed in range(settings.seeds):
+            rs = settings.run_settings(arm, seed)
+            res = store.load(rs)
+            state = None if res is None else res.meta.get("controller_state")
+            if not state or state.get("policy") is None:  # not stored, or it never trained
+                continue
+            agent = DeepRLAgent(rs.controller.settings_object())
+            agent.set_state(state)
+            paths.append(agent.save(Path(folder) / f"{arm}_seed{seed}.zip"))
+    return paths
+
+
 def _mean_sd(x) -> str:
     x = np.asarray(x, float)
     return f"{x.mean():+.2f} ± {x.std(ddof=1):.2f}" if x.size > 1 else f"{x.mean():+.2f}"
@@ -105,4 +128,4 @@ def figure_cumulative(study: dict, settings):
     return fig
 
 
-__all__ = ["REFERENCES", "check_arms", "startup_study", "startup_table", "figure_cumulative"]
+__all__ = ["REFERENCES", "check_arms", "startup_study", "startup_table", "figure_cumulative", "export_policies"]
