@@ -352,3 +352,9 @@ def test_cli_end_to_end(tmp_path):
     assert out["report"].exists() and out["report"].parent.parent == tmp_path
     again = main(argv + ["--plot-only"])
     assert again["report"] == out["report"]
+
+
+def test_no_sweep_leaves_the_set_point_sweep_out_of_the_comparison():
+    args = ["--scenarios", "dry", "--days", "2", "--controllers", "fixed_2.0,operator"]
+    assert build_settings(parser().parse_args(args)).sweep is not None
+    assert build_settings(parser().parse_args([*args, "--no-sweep"])).sweep is None

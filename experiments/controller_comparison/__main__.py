@@ -81,6 +81,9 @@ def parser() -> argparse.ArgumentParser:
                          "BSM1 sensors, KLa5 actuator and noise; ideal: every controller reads true values)")
     ap.add_argument("--days", type=float, default=None,
                     help="evaluate only the first DAYS of each window (a scaled-down comparison)")
+    ap.add_argument("--no-sweep", action="store_true",
+                    help="leave out the set-point sweep (63 runs per week) that the report shows beside the "
+                         "controllers")
     add_store_options(ap, STORE)
     return ap
 
@@ -115,7 +118,8 @@ def build_settings(args):
     extra = user_controllers(args, set(controllers))
     try:
         return comparison_settings(data=args.data, scenarios=split_names(args.scenarios), controllers=controllers,
-                                   extra=extra, nmpc=nmpc, cost=cost, days=args.days, plant=plant)
+                                   extra=extra, nmpc=nmpc, cost=cost, days=args.days, plant=plant,
+                                   sweep=not args.no_sweep)
     except FileNotFoundError as exc:
         raise ValueError(f"--data: {exc}") from None
     except ValueError as exc:
