@@ -111,9 +111,8 @@ def startup_table(study: dict, settings, minutes: dict | None = None) -> tuple[l
                                                                        else "")
         rows.append([label_of(arm), f"{t.mean() / 1e3:.2f}", _mean_sd(sav), vs, f"{eqi:.0f}", f"{nh4:.1f}",
                      f"{sp:.2f}", f"{minutes.get(arm, float('nan')):.1f}"])
-    columns = [f"arm ({settings.days} d from day 0)", "total cost [kEUR]", "saving vs operator [%]",
-               "saving vs ITPI 0 d [EUR]", "EQI [kg PU/d]", "S_NH > 4 [% time]", "mean DO s.p. [g/m3]",
-               "compute per run [min]"]
+    columns = [f"arm ({settings.days} d from day 0)", "cost [kEUR]", "vs operator [%]", "vs ITPI 0 d [EUR]",
+               "EQI [kg PU/d]", "S_NH>4 [% time]", "mean DO [g/m3]", "CPU/run [min]"]
     return columns, rows, records
 
 
