@@ -296,13 +296,8 @@ class DeepRLAgent:
             raise ValueError(f"{self.name}: the operator's set-point {sp} g O2/m3 is not one of DQN's actions "
                              f"{self.interface.setpoints_g_m3}")
         self._prev = (x, self._buffer_action(sp))
-        operation, sp = self.interface.operation(self._buffer_index_or_value(sp))
+        operation = self.interface.base.with_do_setpoint(sp)  # sp is one of DQN's actions or within the box
         return operation, {"DO_setpoint_g_m3": sp, "instructed": instructed, "n_updates": self.n_updates}
-
-    def _buffer_index_or_value(self, sp: float):
-        if self.settings.algo == "dqn":
-            return self.interface.setpoints_g_m3.index(sp)
-        return np.array([sp])
 
     # -- state: the policy's parameters --------------------------------------------------------------
     def get_state(self) -> dict:
@@ -347,16 +342,23 @@ class DeepRLAgent:
     def save(self, path) -> Path:
         """Write the policy as a Stable-Baselines3 zip at ``path`` and its sidecar ``<path>.json``
         (algorithm, interface, obs_scales); ``make("sb3", path=path)`` loads it."""
-        path = Path(path)
-        buffer = io.BytesIO()
-        self.model.save(buffer, exclude=["replay_buffer"])
-        data = buffer.getvalue()
-        atomic_write(path, lambda tmp: tmp.write_bytes(data))
-        sidecar = {"algo": self.settings.algo, "interface": self.interface.options(),
-                   "obs_scales": list(self.settings.obs_scales), "n_transitions": self.n_transitions,
-                   "sha256": hashlib.sha256(data).hexdigest()}
-        atomic_write_text(Path(str(path) + SIDECAR_SUFFIX), json.dumps(sidecar, indent=1))
-        return path
+        return save_policy(self.model, path, self.settings.algo, self.interface, self.settings.obs_scales,
+                           n_transitions=self.n_transitions)
+
+
+def save_policy(model, path, algo: str, interface: Interface, obs_scales, **extra) -> Path:
+    """Write ``model`` without its buffers as a Stable-Baselines3 zip at ``path`` and the sidecar
+    ``<path>.json`` that ``SB3Policy`` reads: the algorithm, the interface's options, the observation
+    scales [g/m3], ``extra`` (plain data) and the zip's SHA-256. Both writes are atomic."""
+    path = Path(path)
+    buffer = io.BytesIO()
+    model.save(buffer, exclude=["replay_buffer", "rollout_buffer"])
+    data = buffer.getvalue()
+    atomic_write(path, lambda tmp: tmp.write_bytes(data))
+    sidecar = {"algo": algo, "interface": interface.options(), "obs_scales": list(obs_scales), **extra,
+               "sha256": hashlib.sha256(data).hexdigest()}
+    atomic_write_text(Path(str(path) + SIDECAR_SUFFIX), json.dumps(sidecar, indent=1))
+    return path
 
 
 @dataclass(frozen=True)
@@ -421,4 +423,5 @@ class SB3Policy:
         return operation, {"DO_setpoint_g_m3": sp}
 
 
-__all__ = ["DeepRLAgent", "DeepRLSettings", "SB3Policy", "SB3PolicySettings", "ALGORITHMS", "build_model"]
+__all__ = ["DeepRLAgent", "DeepRLSettings", "SB3Policy", "SB3PolicySettings", "ALGORITHMS", "build_model",
+           "save_policy"]

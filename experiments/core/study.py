@@ -229,8 +229,9 @@ class MissingRunError(FileNotFoundError):
 
 
 def load_study(settings: StudySettings, store: Store, seeds=None) -> dict:
-    """{arm: {series: array (n_seeds, n_steps), 'summary': [per-seed evaluation], 'run_settings': [...]}}
-    read from the store (only runs made with exactly these settings)."""
+    """{arm: {series: array (n_seeds, n_steps), 'summary': [per-seed evaluation], 'run_settings': [...],
+    'compute_s': [per-seed compute time [s], NaN where not recorded]}} read from the store (only runs made
+    with exactly these settings)."""
     seeds = list(range(settings.seeds)) if seeds is None else list(seeds)
     study = {}
     for arm in settings.arm_names:
@@ -254,6 +255,7 @@ def load_study(settings: StudySettings, store: Store, seeds=None) -> dict:
         d["weather"] = np.stack([np.array([WEATHER_CODE[w] for w in r.weather[:-1]], np.int8) for r in runs])
         d["summary"] = [_summary(r.meta["evaluation"]) for r in runs]
         d["run_settings"] = [r.meta["settings"] for r in runs]
+        d["compute_s"] = [float(r.meta.get("compute_s", np.nan)) for r in runs]
         d["controller_name"] = runs[0].meta.get("controller_name", arm)
         study[arm] = d
     return study

@@ -31,7 +31,7 @@ from ..core.presets import PRESETS, preset
 from ..core.store import Store, StoreError
 from ..core.study import arm_specs, deep_arm_of, load_study
 from .settings import TRAINING_ALGORITHMS, TrainingSettings
-from .startup import check_arms, compute_minutes, export_policies, figure_cumulative, startup_study, startup_table
+from .startup import check_arms, export_policies, figure_cumulative, startup_study, startup_table
 from .train import CURVE, POLICY, folder_of, is_done, train
 
 DEFAULT_STORE = DATA / "rl_training" / "store"
@@ -218,7 +218,7 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
     startup = startup_settings(args)
     if startup is not None:
         sstudy = load_study(startup, Store(args.eval_store))
-        scols, srows, srecs = startup_table(sstudy, startup, compute_minutes(startup, Store(args.eval_store)))
+        scols, srows, srecs = startup_table(sstudy, startup)
         _write_csv(data_dir / "startup.csv", srecs)
         sections.append((f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
                          f"{startup.preset} preset)", scols, srows))

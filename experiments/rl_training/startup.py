@@ -73,22 +73,11 @@ def _mean_sd(x) -> str:
     return f"{x.mean():+.2f} ± {x.std(ddof=1):.2f}" if x.size > 1 else f"{x.mean():+.2f}"
 
 
-def compute_minutes(settings, store) -> dict:
-    """{arm: mean compute time of one run [min]} from the stored runs' ``meta['compute_s']``."""
-    out = {}
-    for arm in settings.arm_names:
-        times = [r.meta.get("compute_s", np.nan) for r in (store.load(settings.run_settings(arm, s))
-                                                             for s in range(settings.seeds)) if r is not None]
-        out[arm] = float(np.mean(times) / 60) if times else float("nan")
-    return out
-
-
-def startup_table(study: dict, settings, minutes: dict | None = None) -> tuple[list[str], list[list[str]], list[dict]]:
+def startup_table(study: dict, settings) -> tuple[list[str], list[list[str]], list[dict]]:
     """(columns, rows, records): per arm the run's total cost [kEUR], the saving against the operator
     [%] and against ITPI without instruction [EUR], EQI [kg PU/d], S_NH violation [% of time], the
-    mean DO set-point [g/m3], mean ± sd over the seeds, and the compute time of one run [min]
-    (``minutes``, from ``compute_minutes``)."""
-    minutes = minutes or {}
+    mean DO set-point [g/m3], mean ± sd over the seeds, and the compute time of one run [min]."""
+    minutes = {arm: float(np.mean(d["compute_s"]) / 60) for arm, d in study.items()}
     total = {a: study[a]["cost_EUR"].sum(axis=-1) for a in study}  # per seed [EUR]
     op, itpi = total["operator"], total.get("itpi_0d")
     rows, records = [], []
@@ -106,11 +95,11 @@ def startup_table(study: dict, settings, minutes: dict | None = None) -> tuple[l
                         "saving_vs_itpi_0d_EUR": float(vs_itpi.mean()),
                         "saving_vs_itpi_0d_sd_EUR": float(vs_itpi.std(ddof=1)) if t.size > 1 else float("nan"),
                         "EQI_kgPU_d": float(eqi), "S_NH_violation_percent": float(nh4), "mean_DO_setpoint_g_m3": sp,
-                        "seeds": int(t.size), "compute_per_run_min": minutes.get(arm, float("nan"))})
+                        "seeds": int(t.size), "compute_per_run_min": minutes[arm]})
         vs = "" if arm == "itpi_0d" else f"{vs_itpi.mean():+.0f}" + (f" ± {vs_itpi.std(ddof=1):.0f}" if t.size > 1
                                                                        else "")
         rows.append([label_of(arm), f"{t.mean() / 1e3:.2f}", _mean_sd(sav), vs, f"{eqi:.0f}", f"{nh4:.1f}",
-                     f"{sp:.2f}", f"{minutes.get(arm, float('nan')):.1f}"])
+                     f"{sp:.2f}", f"{minutes[arm]:.1f}"])
     columns = [f"arm ({settings.days} d from day 0)", "cost [kEUR]", "vs operator [%]", "vs ITPI 0 d [EUR]",
                "EQI [kg PU/d]", "S_NH>4 [% time]", "mean DO [g/m3]", "CPU/run [min]"]
     return columns, rows, records
@@ -140,5 +129,4 @@ def figure_cumulative(study: dict, settings):
     return fig
 
 
-__all__ = ["REFERENCES", "check_arms", "startup_study", "startup_table", "figure_cumulative", "export_policies",
-           "compute_minutes"]
+__all__ = ["REFERENCES", "check_arms", "startup_study", "startup_table", "figure_cumulative", "export_policies"]

@@ -9,7 +9,6 @@ learning curve (the cost of every decision of every environment [EUR]) in its fo
 """
 from __future__ import annotations
 
-import io
 import json
 import pickle
 import shutil
@@ -18,7 +17,8 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-from controllers.deep_rl import SIDECAR_SUFFIX, _quiet_logger, _sb3
+from controllers.deep_rl import _quiet_logger, _sb3, save_policy
+from controllers.rl_interface import Interface
 from plant.files import atomic_write, atomic_write_text
 
 from ..core.store import canonical_json, settings_key
@@ -212,18 +212,8 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
 
 
 def _save_policy(folder: Path, ts: TrainingSettings, model) -> None:
-    import hashlib
-    buffer = io.BytesIO()
-    model.save(buffer, exclude=["replay_buffer", "rollout_buffer"])
-    data = buffer.getvalue()
-    atomic_write(folder / POLICY, lambda p: p.write_bytes(data))
-    options = {"signals": list(ts.signals), "observe_weather": False, "observe_price_hours": 0,
-               "action_space": ts.action_space["action_space"],
-               "setpoints_g_m3": list(ts.action_space.get("setpoints_g_m3") or []) or None,
-               "setpoint_bounds_g_m3": list(ts.action_space.get("setpoint_bounds_g_m3") or []) or None}
-    sidecar = {"algo": ts.algo, "interface": options, "obs_scales": list(ts.obs_scales),
-               "trained": json.loads(canonical_json(ts)), "sha256": hashlib.sha256(data).hexdigest()}
-    atomic_write_text(Path(str(folder / POLICY) + SIDECAR_SUFFIX), json.dumps(sidecar, indent=1))
+    save_policy(model, folder / POLICY, ts.algo, Interface(ts.signals, **ts.action_space), ts.obs_scales,
+                trained=json.loads(canonical_json(ts)))
 
 
 __all__ = ["train", "folder_of", "is_done", "TrainingEnv", "make_env", "vec_env", "POLICY", "CURVE"]
