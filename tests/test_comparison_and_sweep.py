@@ -358,3 +358,28 @@ def test_no_sweep_leaves_the_set_point_sweep_out_of_the_comparison():
     args = ["--scenarios", "dry", "--days", "2", "--controllers", "fixed_2.0,operator"]
     assert build_settings(parser().parse_args(args)).sweep is not None
     assert build_settings(parser().parse_args([*args, "--no-sweep"])).sweep is None
+
+
+def test_the_price_week_shows_the_tariff_each_controller_paid_and_nothing_under_a_flat_price(small, tmp_path):
+    from experiments.controller_comparison.figures import figure_price_week, price_window
+    from experiments.core.presets import TIME_OF_USE
+
+    cs, store = small
+    assert figure_price_week(cs, load_results(cs, store), summary_rows(cs, load_results(cs, store))) is None
+    cost = dataclasses.replace(CostParameters(), tariff=TIME_OF_USE, price_energy_EUR_kWh=None)
+    tou = dataclasses.replace(
+        comparison_settings(scenarios=("rain",), controllers=("fixed_2.0", "price_rule"), cost=cost, days=1.0),
+        sweep=None, prediction=None)
+    tstore = Store(tmp_path / "store")
+    run(tou, tstore, workers=1, progress=False)
+    results = load_results(tou, tstore)
+    fig = figure_price_week(tou, results, summary_rows(tou, results))
+    price_ax, sp_ax, energy_ax = fig.axes
+    t, price = price_ax.lines[0].get_data()
+    _, (a, b) = price_window(tou)
+    assert t[0] == pytest.approx(a) and t[-1] == pytest.approx(b)
+    np.testing.assert_allclose(price, TIME_OF_USE.price_at(t))           # the tariff that ran, not another
+    assert {line.get_label() for line in sp_ax.lines} == {tou.label(c) for c in tou.controller_keys}
+    r = results[("rain", "fixed_2.0")]
+    kwh_d = np.asarray(r.steps["energy_kWh"])[:4].mean() / r.dt_d       # the first hour's mean [kWh/d]
+    assert energy_ax.lines[0].get_data()[1][0] == pytest.approx(kwh_d)

@@ -74,4 +74,51 @@ def figure_setpoints(settings: ComparisonSettings, results: dict, rows: list[dic
     return fig
 
 
-__all__ = ["figure_cost_eqi", "figure_setpoints", "setpoint_window"]
+def price_window(settings: ComparisonSettings) -> tuple:
+    """(scenario, (t_a, t_b)) of the price figure: the first week [d] of the first scenario's evaluated
+    window (all of it where shorter)."""
+    s = settings.scenario_keys[0]
+    sw = settings.scenario(s)
+    return s, (sw.t0_d, min(sw.t1_d, sw.t0_d + 7.0))
+
+
+def figure_price_week(settings: ComparisonSettings, results: dict, rows: list[dict]):
+    """Under a time-varying tariff: the energy price [EUR/kWh], every controller's tank-5 DO set-point
+    [g O2/m3] and its energy use [kWh/d] over one week of one scenario, on one time axis; None under a
+    flat tariff (nothing to shift against)."""
+    if settings.cost.flat_price_EUR_kWh is not None:
+        return None
+    scenario, (a, b) = price_window(settings)
+    title = next(r["scenario_title"] for r in rows if r["scenario"] == scenario)
+    tariff = settings.cost.energy_tariff
+    fig, (ax0, ax1, ax2) = plt.subplots(3, 1, figsize=(11, 8.5), sharex=True,
+                                        gridspec_kw={"height_ratios": (1, 1.4, 1.4)})
+    grid = np.linspace(a, b, int(round((b - a) * 24 * 4)) + 1)  # every 15 min
+    ax0.step(grid, np.asarray(tariff.price_at(grid), float), where="post", color="black", lw=1.2)
+    ax0.set_ylabel("energy price [EUR/kWh]")
+    colors = _colors(len(settings.controller_keys))
+    for k, c in enumerate(settings.controller_keys):
+        r = results[(scenario, c)]
+        t = r.t_d[:r.n_steps]
+        m = (t >= a - 1e-9) & (t < b - 1e-9)
+        ax1.step(t[m], per_step(r, "DO5_setpoint_g_m3")[m], where="post", color=colors[k], lw=1.0,
+                 label=settings.label(c))
+        used = np.asarray(r.steps["energy_kWh"], float)[:r.n_steps][m] / r.dt_d  # kWh per step -> kWh/d
+        per_hour = max(1, int(round(1 / 24 / r.dt_d)))
+        n_h = used.size // per_hour  # each whole hour's mean, so that the curves stay legible
+        hourly = used[:n_h * per_hour].reshape(n_h, per_hour).mean(axis=1)
+        ax2.step(t[m][:n_h * per_hour:per_hour], hourly, where="post", color=colors[k], lw=1.0)
+    ax1.set_ylabel("DO set-point, tank 5 [g O2/m3]")
+    ax2.set_ylabel("energy used (hourly mean) [kWh/d]")
+    ax2.set_xlabel("time [d]")
+    ax1.legend(fontsize=8, ncol=min(6, len(settings.controller_keys)), loc="lower center",
+               bbox_to_anchor=(0.5, 1.0), frameon=False)
+    for ax in (ax0, ax1, ax2):
+        ax.grid(alpha=0.3)
+    short = tariff.describe().split(" (")[0]  # the tariff's name without its details (the set-up page has them)
+    fig.suptitle(f"Set-points and energy use against the price ({short}), days {a:g}-{b:g} of the {title}")
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    return fig
+
+
+__all__ = ["figure_cost_eqi", "figure_setpoints", "setpoint_window", "figure_price_week", "price_window"]

@@ -33,7 +33,7 @@ from ..core.paths import shown
 from ..core.runs import FromRun, RunSettings
 from ..core.store import MODEL_VERSION, Store, canonical_json
 from .analysis import estimator_rows, findings, scenario_title, summary_rows
-from .figures import figure_cost_eqi, figure_setpoints
+from .figures import figure_cost_eqi, figure_price_week, figure_setpoints
 from .run import MissingRunError, check_settings, load_prediction_check, load_results, make_command
 from .settings import ComparisonSettings
 
@@ -356,6 +356,9 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
         est_table.write_text(json.dumps(est, indent=1) + "\n")
     figs = {"controller_comparison_cost_eqi": figure_cost_eqi(settings, rows),
             "controller_comparison_setpoints": figure_setpoints(settings, results, rows)}
+    price_fig = figure_price_week(settings, results, rows)
+    if price_fig is not None:
+        figs["controller_comparison_price_week"] = price_fig
     if sweep is not None:
         figs["setpoint_sweep"] = setpoint_sweep.figure(sweep)
     outputs = {n: save_figure(f, out_dir / "figures", n) for n, f in figs.items()}
