@@ -383,3 +383,16 @@ def test_the_price_week_shows_the_tariff_each_controller_paid_and_nothing_under_
     r = results[("rain", "fixed_2.0")]
     kwh_d = np.asarray(r.steps["energy_kWh"])[:4].mean() / r.dt_d       # the first hour's mean [kWh/d]
     assert energy_ax.lines[0].get_data()[1][0] == pytest.approx(kwh_d)
+
+
+def test_the_hour_of_day_agent_is_trained_and_frozen_like_the_paper_s_with_the_hour_in_its_state():
+    cs = comparison_settings(scenarios=("rain",), controllers=("operator", "itpi", "itpi_hour"), days=1.0,
+                             prediction=False, sweep=False)
+    runs = cs.runs()
+    paper, hour = runs[("rain", "itpi")], runs[("rain", "itpi_hour")]
+    assert hour.trained_by.controller.kwargs["hour_of_day"] == 1
+    assert "hour_of_day" not in paper.trained_by.controller.kwargs                    # the paper's state
+    assert hour.controller.kwargs["hour_of_day"] == 1 and not hour.controller.kwargs["learning"]
+    same = dataclasses.replace(hour.trained_by, controller=paper.trained_by.controller, label=paper.trained_by.label)
+    assert same == paper.trained_by                                   # the same weather, days, cost and start
+    assert cs.label("itpi_hour") == "ITPI (90 d, hour of day, frozen)"

@@ -184,7 +184,8 @@ def _itpi_line(label: str, rs: RunSettings) -> str:
     if tr is None:
         return f"{label}: {rs.controller.describe()} (not trained)"
     a = tr.controller.settings_object()
-    return (f"{label}: the ITPI Q-learning agent (state: {a.location.description}; actions "
+    hour = "" if a.hour_of_day is None else f", times {a.hour_of_day} harmonic(s) of the hour of day"
+    return (f"{label}: the ITPI Q-learning agent (state: {a.location.description}{hour}; actions "
             f"{', '.join(f'{x:g}' for x in a.actions_g_m3)} g O2/m3), trained on "
             f"{tr.scenario.describe()}{'' if tr.days is None else f' (the first {tr.days:g} d)'} from "
             f"{_start_text(tr)}: {a.instruction_time_d:g} d of instruction by "

@@ -51,7 +51,11 @@ NMPC_KEYS = tuple(f"nmpc_{m}" for m in FORECAST_MODES)
 """The NMPCs planning from the true plant state (the oracle), one per forecast."""
 NMPC_EKF_KEYS = tuple(f"nmpc_{m}_ekf" for m in FORECAST_MODES)
 """The NMPCs planning from the extended Kalman filter of the measured signals, one per forecast."""
-CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi", "price_rule") + NMPC_KEYS + NMPC_EKF_KEYS
+CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi", "itpi_hour", "price_rule") + NMPC_KEYS + NMPC_EKF_KEYS
+ITPI_KEYS = ("itpi", "itpi_hour")
+"""The ITPI agents, each trained before the comparison freezes it: the paper's state, and ``itpi_hour``
+with the hour of day in its state (``ITPISettings.hour_of_day = 1``), the agent that can learn a tariff's
+daily pattern."""
 """The comparison's own controllers (``--controllers`` chooses among them; ``--controller`` adds others)."""
 DEFAULT_CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + ("nmpc_perfect_ekf",)
 """The main job's controllers: every oracle NMPC, and the perfect-forecast one again with the estimator,
@@ -204,6 +208,14 @@ def _fields(obj) -> dict:
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
 
 
+def itpi_training(key: str, training: Training) -> Training:
+    """The training of the ITPI controller ``key`` (``ITPI_KEYS``): ``training`` itself for the paper's
+    agent, with the hour of day in the agent's state for ``itpi_hour``."""
+    if key == "itpi_hour":
+        return dataclasses.replace(training, controller=training.controller.with_settings(hour_of_day=1))
+    return training
+
+
 def controller_specs(keys=DEFAULT_CONTROLLER_KEYS, nmpc: NMPCSettings | None = None, training: Training = Training(),
                      extra: tuple = ()) -> tuple:
     """((key, ControllerSpec), ...) of the comparison's controller keys, then the ``extra`` ones
@@ -215,6 +227,7 @@ def controller_specs(keys=DEFAULT_CONTROLLER_KEYS, nmpc: NMPCSettings | None = N
         raise ValueError(f"unknown controller(s) {bad}; expected some of {','.join(CONTROLLER_KEYS)} "
                          "(add others with --controller NAME_OR_IMPORT_PATH)")
     own = {"fixed_2.0": BSM1_DEFAULT_CONTROL, "operator": spec("operator"), "itpi": training.frozen(),
+           "itpi_hour": itpi_training("itpi_hour", training).frozen(),
            "price_rule": spec("price_rule"),
            **{f"nmpc_{m}": nmpc_spec(nmpc, m) for m in FORECAST_MODES},
            **{f"nmpc_{m}_ekf": nmpc_spec(nmpc, m, "ekf") for m in FORECAST_MODES}}
@@ -346,7 +359,8 @@ class ComparisonSettings:
         if s.name == "itpi" and key in dict(self.training):
             t = dict(self.training)[key]
             d = t.controller.kwargs.get("instruction_time_d", 0.0)
-            return f"ITPI ({float(d):g} d, frozen)"
+            hour = ", hour of day" if t.controller.kwargs.get("hour_of_day") else ""
+            return f"ITPI ({float(d):g} d{hour}, frozen)"
         return key
 
 
@@ -371,7 +385,7 @@ def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KE
     keys = [k for k, _ in ctrls]
     if not keys:
         raise ValueError(f"no controllers; choose some of {','.join(CONTROLLER_KEYS)} or add one with --controller")
-    trained = tuple(("itpi", training) for k in keys if k == "itpi")
+    trained = tuple((k, itpi_training(k, training)) for k in keys if k in ITPI_KEYS)
     weeks = [k for k in dict(scen) if k in WEEKS]
     has_nmpc = any(s.name == "nmpc" for _, s in ctrls)
     reference = "fixed_2.0" if "fixed_2.0" in keys else keys[0]
@@ -391,5 +405,6 @@ def default_out(settings: ComparisonSettings, store_dir: Path) -> Path:
 
 __all__ = ["ComparisonSettings", "ScenarioWindow", "Training", "PredictionCheck", "comparison_settings",
            "controller_specs", "scenario_windows", "week", "random_window", "nmpc_spec", "default_out",
-           "source_name", "SCENARIO_KEYS", "CONTROLLER_KEYS", "DEFAULT_CONTROLLER_KEYS", "NMPC_KEYS", "NMPC_EKF_KEYS",
+           "source_name", "SCENARIO_KEYS", "CONTROLLER_KEYS",
+           "ITPI_KEYS", "itpi_training", "DEFAULT_CONTROLLER_KEYS", "NMPC_KEYS", "NMPC_EKF_KEYS",
            "SENSOR_SETS", "DEFAULT_PLANT", "TRACES", "WEEKS", "RANDOM", "STORE"]
