@@ -396,3 +396,36 @@ def test_the_hour_of_day_agent_is_trained_and_frozen_like_the_paper_s_with_the_h
     same = dataclasses.replace(hour.trained_by, controller=paper.trained_by.controller, label=paper.trained_by.label)
     assert same == paper.trained_by                                   # the same weather, days, cost and start
     assert cs.label("itpi_hour") == "ITPI (90 d, hour of day, frozen)"
+
+
+def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp_path, capsys):
+    from experiments.controller_comparison import tariffs
+
+    store = tmp_path / "store"
+    argv = ["--scenarios", "rain", "--days", "0.25", "--controllers", "fixed_2.0,price_rule,nmpc_perfect",
+            "--nmpc", "horizon_d=0.125", "decision_d=1/24", "--no-sweep", "--store", str(store),
+            "--workers", "1", "--no-progress", "--tariffs", "flat,tou"]
+    out = tariffs.main(argv)
+    data = json.loads(out["tariff data"].read_text())
+    rows = {(r["tariff"], r["controller"]): r for r in data["rows"]}
+    assert len(rows) == 6 and out["tariff table"] == tmp_path / "tariffs" / "data" / "tariffs" / "table.md"
+    for (name, key), r in rows.items():
+        own = next(x for x in json.loads(out[f"{name} table"].read_text()) if x["controller"] == key)
+        assert r["bill_EUR_d"] == own["energy_EUR_d"] and r["EQI_kgPU_d"] == own["EQI_kgPU_d"]
+        assert r["energy_kWh_d"] * r["mean_price_paid_EUR_kWh"] == pytest.approx(r["bill_EUR_d"], rel=1e-12)
+    assert rows[("flat", "fixed_2.0")]["mean_price_paid_EUR_kWh"] == pytest.approx(0.1, rel=1e-12)
+    # a tariff leaves the energy a fixed set-point uses as it was, and changes its bill
+    assert rows[("tou", "fixed_2.0")]["energy_kWh_d"] == pytest.approx(rows[("flat", "fixed_2.0")]["energy_kWh_d"],
+                                                                       rel=1e-12)
+    assert rows[("tou", "fixed_2.0")]["bill_EUR_d"] != rows[("flat", "fixed_2.0")]["bill_EUR_d"]
+    verdict = [v for v in data["verdicts"] if v.startswith("tou")]
+    nmpc, rule = rows[("tou", "nmpc_perfect")], rows[("tou", "price_rule")]
+    lower = nmpc["mean_price_paid_EUR_kWh"] < rule["mean_price_paid_EUR_kWh"]
+    assert len(verdict) == 1 and ("so a lower mean price" in verdict[0]) == lower
+    assert f"{nmpc['mean_price_paid_EUR_kWh']:.4f} EUR/kWh against the price rule's" in verdict[0]
+    assert not any(v.startswith("flat") for v in data["verdicts"])   # one price: nothing to compare
+    text = out["tariff table"].read_text()
+    assert "--tariffs flat,tou" in text and all(v in text for v in data["verdicts"])
+    with pytest.raises(SystemExit):
+        tariffs.main([*argv[:-2], "--tariffs", "flat,hourly"])
+    assert "unknown tariff(s) ['hourly']" in capsys.readouterr().err

@@ -353,6 +353,8 @@ class ComparisonSettings:
         if s.name == "fixed":
             sp = kw.get("do_setpoint_g_m3")
             return "open loop" if sp is None else f"fixed DO {float(sp)!r}"
+        if s.name == "price_rule" and key == "price_rule":
+            return "price rule"
         if s.name == "nmpc":
             state = "EKF" if kw.get("state_source") == "ekf" else "oracle"
             return f"NMPC {kw['forecast']} ({state})" if key in NMPC_KEYS + NMPC_EKF_KEYS else f"{key} ({state})"

@@ -1,0 +1,192 @@
+"""The tariff study: the comparison run under several tariffs, and one table of what each controller
+pays under each.
+
+    python -m experiments.controller_comparison.tariffs --tariffs flat,tou,day_ahead --scenarios dry --days 7 \\
+        --controllers fixed_2.0,operator,itpi,itpi_hour,price_rule,nmpc_perfect --no-sweep
+
+Choices made here:
+- it is a variant of the controller comparison, not a study of its own: the comparison already holds
+  every controller a tariff study needs (fixed set-points, the operator, the trained ITPI agents, the
+  price rule, the NMPC) and its windows, store and report; each tariff is one comparison (its own
+  report beside the store, as ``--tariff NAME`` writes it), and the runs a tariff does not change are
+  the same store entries;
+- every option but ``--tariffs`` is the comparison's, applied to every tariff alike;
+- the table (``<store>/../tariffs/table.md`` and ``.json``) gives per tariff and controller the bill
+  (the energy cost) and the total operation cost [EUR/d], the energy used [kWh/d], the mean price paid
+  [EUR/kWh] (bill / energy), EQI [kg PU/d] and the S_NH and N_tot violation times [%], from each
+  tariff's stored comparison table; the verdict compares each NMPC with the price rule: a lower mean
+  price paid, and no more violation time.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from ..core.cli import check_writable, executor_from_args, run_then_report, split_names
+from ..core.pages import docs_table
+from ..core.parallel import check_workers
+from ..core.presets import TARIFFS
+from ..core.store import Store, StoreError
+from . import __main__ as comparison_cli
+from .report import plot
+from .run import MissingRunError, run
+from .settings import default_out
+
+PROG = "python -m experiments.controller_comparison.tariffs"
+STUDY = "tariffs"
+COLUMNS = ("tariff", "window", "controller", "bill [EUR/d]", "total cost [EUR/d]", "energy [kWh/d]",
+           "mean price paid [EUR/kWh]", "EQI [kg PU/d]", "S_NH violation [%]", "N_tot violation [%]")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = comparison_cli.parser()
+    ap.prog = PROG
+    ap.description = ("The controller comparison under several tariffs, and one table of the bill, the energy, the "
+                      "mean price paid, EQI and the violation times of every controller under each.")
+    ap.add_argument("--tariffs", default=",".join(TARIFFS), metavar="NAMES",
+                    help=f"comma-separated tariffs, from {', '.join(TARIFFS)} (default all)")
+    return ap
+
+
+def tariff_rows(tables: dict) -> list[dict]:
+    """One row per tariff, window and controller from {tariff: the comparison's table rows}: the bill and
+    total cost [EUR/d], the energy used [kWh/d] (bill / mean price), the mean price paid [EUR/kWh], EQI
+    [kg PU/d] and the violation times [%]."""
+    out = []
+    for name, rows in tables.items():
+        for r in rows:
+            price = r["mean_price_paid_EUR_kWh"]
+            out.append({"tariff": name, "scenario": r["scenario"], "scenario_title": r["scenario_title"],
+                        "controller": r["controller"], "label": r["label"], "days": r["days"],
+                        "bill_EUR_d": r["energy_EUR_d"], "cost_EUR_d": r["cost_EUR_d"],
+                        "energy_kWh_d": r["energy_EUR_d"] / price, "mean_price_paid_EUR_kWh": price,
+                        "EQI_kgPU_d": r["EQI_kgPU_d"], "S_NH_violation_percent": r["S_NH_violation_percent"],
+                        "N_tot_violation_percent": r["N_tot_violation_percent"]})
+    return out
+
+
+def verdicts(rows: list[dict]) -> list[str]:
+    """Per time-varying tariff and window, whether each NMPC pays a lower mean price than the price rule
+    without more violation time (S_NH and N_tot), with the numbers; nothing where either is missing, nor
+    under the flat tariff (one price: every controller pays it)."""
+    out = []
+    keyed = {(r["tariff"], r["scenario"], r["controller"]): r for r in rows}
+    for (tariff, scenario, key), r in keyed.items():
+        rule = keyed.get((tariff, scenario, "price_rule"))
+        if not key.startswith("nmpc") or rule is None or tariff == "flat":
+            continue
+        cheaper = r["mean_price_paid_EUR_kWh"] < rule["mean_price_paid_EUR_kWh"]
+        worse = [v for v in ("S_NH", "N_tot") if r[f"{v}_violation_percent"] > rule[f"{v}_violation_percent"]]
+        out.append(
+            f"{tariff}, {r['scenario_title']}: {r['label']} pays {r['mean_price_paid_EUR_kWh']:.4f} EUR/kWh against "
+            f"the price rule's {rule['mean_price_paid_EUR_kWh']:.4f}, so {'a lower' if cheaper else 'not a lower'} "
+            f"mean price; its total cost is {r['cost_EUR_d']:.0f} against {rule['cost_EUR_d']:.0f} EUR/d; violation "
+            f"time S_NH {r['S_NH_violation_percent']:.1f} against {rule['S_NH_violation_percent']:.1f} %, N_tot "
+            f"{r['N_tot_violation_percent']:.1f} against {rule['N_tot_violation_percent']:.1f} % "
+            f"({'more in ' + ' and '.join(worse) if worse else 'no more'}).")
+    return out
+
+
+def table_cells(rows: list[dict]) -> list[list[str]]:
+    return [[r["tariff"], r["scenario_title"], r["label"], f"{r['bill_EUR_d']:.0f}",
+             f"{r['cost_EUR_d']:.0f}", f"{r['energy_kWh_d']:.0f}", f"{r['mean_price_paid_EUR_kWh']:.4f}",
+             f"{r['EQI_kgPU_d']:.0f}", f"{r['S_NH_violation_percent']:.1f}", f"{r['N_tot_violation_percent']:.1f}"]
+            for r in rows]
+
+
+def write_table(out_dir: Path, tables: dict, command: str, compute_s: dict) -> dict:
+    """The tariff table (``<out_dir>/data/tariffs/table.md`` and ``table.json``) with the verdicts and
+    each tariff's compute time [s] (the sum over its stored runs)."""
+    rows = tariff_rows(tables)
+    notes = verdicts(rows) + [f"compute time of the runs under {t}: {s / 60:.1f} min of one core (summed over its "
+                              "stored runs, training included)" for t, s in compute_s.items()]
+    md = docs_table(out_dir, STUDY, [("Bill, energy, mean price paid and effluent per tariff", list(COLUMNS),
+                                      table_cells(rows))], command=command, notes=notes)
+    js = md.with_suffix(".json")
+    js.write_text(json.dumps({"rows": rows, "verdicts": verdicts(rows), "compute_s": compute_s}, indent=1) + "\n")
+    return {"tariff table": md, "tariff data": js}
+
+
+def compute_seconds(settings, store: Store) -> float:
+    """The compute time [s] of every stored run of ``settings`` (its windows and its trainings)."""
+    runs = list(settings.runs().values()) + [rs.trained_by for rs in settings.runs().values() if rs.trained_by]
+    total = 0.0
+    for rs in dict.fromkeys(runs):
+        res = store.load(rs)
+        total += float(res.meta.get("compute_s", 0.0)) if res is not None else 0.0
+    return total
+
+
+def main(argv=None) -> dict:
+    ap = parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = ap.parse_args(argv)
+    try:
+        check_workers(args.workers)
+    except ValueError as exc:
+        ap.error(f"--workers: {exc}")
+    if "--tariff" in argv:
+        ap.error("--tariff: give the tariffs with --tariffs NAMES (this command runs each)")
+    names = split_names(args.tariffs)
+    bad = [n for n in names if n not in TARIFFS]
+    if bad or not names:
+        ap.error(f"--tariffs: unknown tariff(s) {bad or names}; expected some of {', '.join(TARIFFS)}")
+    try:
+        studies = {}
+        for name in dict.fromkeys(names):
+            args.tariff = name
+            studies[name] = comparison_cli.build_settings(args)
+        comparison_cli.check_user_controllers(next(iter(studies.values())))
+        store = Store(args.store)
+        outs = {n: args.out / n if args.out else default_out(s, args.store) for n, s in studies.items()}
+        table_dir = args.out or Path(args.store).parent / STUDY
+        for path in (*outs.values(), table_dir):
+            check_writable(path)
+        executor = None if args.plot_only else executor_from_args(args)
+    except (ValueError, TypeError, StoreError) as exc:
+        ap.error(str(exc).splitlines()[0])
+    base = [a for a in argv if a != "--plot-only"]
+    command = f"{PROG} " + shlex.join(base)
+    outputs: dict = {}
+    for name, settings in studies.items():
+        started = time.perf_counter()
+        per = shlex.join(comparison_cli.PROG.split() + _without_tariffs(base) + ["--tariff", name])
+        res = run_then_report(
+            ap, run=lambda s=settings: run(s, store, workers=args.workers, progress=not args.no_progress,
+                                           executor=executor),
+            plot=lambda s=settings, n=name, c=per: plot(s, store, outs[n], command=c), store=store,
+            plot_only=args.plot_only, missing=(MissingRunError, FileNotFoundError))
+        outputs.update({f"{name} {k}": v for k, v in res.items()})
+        if not args.plot_only:
+            print(f"{name}: {time.perf_counter() - started:.0f} s of wall time")
+    tables = {n: json.loads(Path(outputs[f"{n} table"]).read_text()) for n in studies}
+    compute = {n: compute_seconds(s, store) for n, s in studies.items()}
+    written = write_table(table_dir, tables, command.strip(), compute)
+    for k, v in written.items():
+        print(f"{k}: {v}")
+    outputs.update(written)
+    return outputs
+
+
+def _without_tariffs(argv: list) -> list:
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a == "--tariffs":
+            skip = True
+            continue
+        if not a.startswith("--tariffs="):
+            out.append(a)
+    return out
+
+
+__all__ = ["tariff_rows", "verdicts", "write_table", "compute_seconds", "main", "COLUMNS"]
+
+if __name__ == "__main__":
+    main()
