@@ -18,7 +18,8 @@ COMMANDS = {"bsm1_validation": "python -m experiments.bsm1_validation",
             "controller_comparison": "python -m experiments.controller_comparison",
             "bsm1_scoreboard": "python -m experiments.bsm1_scoreboard",
             "benchmark": "python -m experiments.benchmark",
-            "rl_training": "python -m experiments.rl_training"}
+            "rl_training": "python -m experiments.rl_training",
+            "tariffs": "python -m experiments.controller_comparison.tariffs"}
 
 
 def stored_table(study: str) -> str:

@@ -409,6 +409,7 @@ def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp
     data = json.loads(out["tariff data"].read_text())
     rows = {(r["tariff"], r["controller"]): r for r in data["rows"]}
     assert len(rows) == 6 and out["tariff table"] == tmp_path / "tariffs" / "data" / "tariffs" / "table.md"
+    assert tariffs.table_folder(STORE) == REPORTS        # the default store's table is the one the docs show
     for (name, key), r in rows.items():
         own = next(x for x in json.loads(out[f"{name} table"].read_text()) if x["controller"] == key)
         assert r["bill_EUR_d"] == own["energy_EUR_d"] and r["EQI_kgPU_d"] == own["EQI_kgPU_d"]

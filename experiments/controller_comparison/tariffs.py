@@ -11,7 +11,8 @@ Choices made here:
   report beside the store, as ``--tariff NAME`` writes it), and the runs a tariff does not change are
   the same store entries;
 - every option but ``--tariffs`` is the comparison's, applied to every tariff alike;
-- the table (``<store>/../tariffs/table.md`` and ``.json``) gives per tariff and controller the bill
+- the table (``reports/data/tariffs/table.md`` and ``.json``; beside another store in its ``tariffs``
+  folder) gives per tariff and controller the bill
   (the energy cost) and the total operation cost [EUR/d], the energy used [kWh/d], the mean price paid
   [EUR/kWh] (bill / energy), EQI [kg PU/d] and the S_NH and N_tot violation times [%], from each
   tariff's stored comparison table; the verdict compares each NMPC with the price rule: a lower mean
@@ -29,12 +30,13 @@ from pathlib import Path
 from ..core.cli import check_writable, executor_from_args, run_then_report, split_names
 from ..core.pages import docs_table
 from ..core.parallel import check_workers
+from ..core.paths import REPORTS
 from ..core.presets import TARIFFS
 from ..core.store import Store, StoreError
 from . import __main__ as comparison_cli
 from .report import plot
 from .run import MissingRunError, run
-from .settings import default_out
+from .settings import STORE, default_out
 
 PROG = "python -m experiments.controller_comparison.tariffs"
 STUDY = "tariffs"
@@ -111,6 +113,15 @@ def write_table(out_dir: Path, tables: dict, command: str, compute_s: dict) -> d
     return {"tariff table": md, "tariff data": js}
 
 
+def table_folder(store_dir: Path) -> Path:
+    """Where the tariff table goes: ``reports/`` for the comparison's default store (so that it is
+    ``reports/data/tariffs/table.md``, the table the documentation shows), else a folder ``tariffs``
+    beside the store."""
+    if store_dir.resolve() == STORE.resolve():
+        return REPORTS
+    return store_dir.parent / STUDY
+
+
 def compute_seconds(settings, store: Store) -> float:
     """The compute time [s] of every stored run of ``settings`` (its windows and its trainings)."""
     runs = list(settings.runs().values()) + [rs.trained_by for rs in settings.runs().values() if rs.trained_by]
@@ -143,7 +154,7 @@ def main(argv=None) -> dict:
         comparison_cli.check_user_controllers(next(iter(studies.values())))
         store = Store(args.store)
         outs = {n: args.out / n if args.out else default_out(s, args.store) for n, s in studies.items()}
-        table_dir = args.out or Path(args.store).parent / STUDY
+        table_dir = args.out or table_folder(Path(args.store))
         for path in (*outs.values(), table_dir):
             check_writable(path)
         executor = None if args.plot_only else executor_from_args(args)
