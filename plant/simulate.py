@@ -152,6 +152,42 @@ class SimulationResult:
         return res
 
 
+@dataclass(frozen=True)
+class Tape:
+    """What a finished run did over its first ``n_steps`` steps, for another run to replay instead of
+    simulating them again: ``states`` (n_steps + 1, n_states), the system states at samples 0..n_steps;
+    ``operations`` (n_steps, N_OPERATION), the operation vectors in effect over steps 0..n_steps-1;
+    ``steps``: {key: (n_steps,)} the step summaries (e.g. the step cost). A run replays a tape while its
+    controller's operation is, to the last bit, the one the tape's run applied: the plant then goes
+    through the same states, so taking them from the tape gives the numbers simulating them would.
+    The first operation that differs ends the replay for good. The tape must come from a run of the
+    same plant, influent, start state, noise and step summary (``Stepping`` checks the start state)."""
+
+    states: np.ndarray
+    operations: np.ndarray
+    steps: dict
+
+    def __post_init__(self):
+        n = self.operations.shape[0]
+        if self.states.shape[0] != n + 1 or any(np.shape(v) != (n,) for v in self.steps.values()):
+            raise ValueError(f"Tape: {self.states.shape[0]} states, {n} operations and step series of "
+                             f"{sorted({np.shape(v)[0] for v in self.steps.values()})} values; expected n + 1 "
+                             "states for n operations and n values per step series")
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.operations.shape[0])
+
+    @classmethod
+    def of(cls, result: SimulationResult, n_steps: int) -> Tape:
+        """The tape of the first ``n_steps`` steps of a full (not compact) ``result``."""
+        if result.states is None:
+            raise ValueError("Tape.of: a compact result has no states; make the tape from the full result")
+        n = min(int(n_steps), result.n_steps)
+        return cls(result.states[:n + 1].copy(), result.operations[:n].copy(),
+                   {k: np.asarray(v[:n], float).copy() for k, v in result.steps.items()})
+
+
 class Stepping:
     """The simulation loop one decision interval at a time: what ``simulate`` runs, open for callers
     that decide from outside (a Gymnasium environment, an interactive session).
@@ -166,7 +202,7 @@ class Stepping:
 
     def __init__(self, sim: Simulator, influent: Influent, x0: np.ndarray, *, n_steps: int | None = None,
                  decision_every: int = 1, step_summary=None, on_step=None, noise_seed: int = 0,
-                 oracle: bool = False):
+                 oracle: bool = False, tape: Tape | None = None):
         if decision_every < 1:
             raise ValueError(f"simulate: decision_every must be >= 1, got {decision_every}")
         x0 = np.asarray(x0, float).ravel()
@@ -219,6 +255,15 @@ class Stepping:
         self.last_interval: dict | None = None  # the summary of the decision interval just finished
         self._op_vec = None
         self._operation = None
+        self.replayed = 0  # steps taken from the tape
+        self._tape = tape
+        if tape is not None:
+            if tape.states.shape[1] != x0.size or not np.array_equal(tape.states[0], x0):
+                raise ValueError("simulate: the tape starts from another state than x0 (or another plant); a tape "
+                                 "replays only a run of the same plant from the same start")
+            if (step_summary is None) != (not tape.steps):
+                raise ValueError("simulate: the tape's step summaries and this run's step_summary do not match "
+                                 "(one has them, the other not)")
 
     @property
     def done(self) -> bool:
@@ -268,6 +313,22 @@ class Stepping:
         X, D, t, interval = self.X, self.D, self.t, None
         for k in range(k0, min(n, k0 + self.decision_every)):
             self.OPS[k] = op_vec
+            tape = self._tape
+            if tape is not None and not (k < tape.n_steps and np.array_equal(op_vec, tape.operations[k])):
+                tape = self._tape = None  # the run does something else from here on: simulate, for good
+            if tape is not None:  # the same state and operation as the tape's run: its next state
+                X[k + 1] = tape.states[k + 1]
+                self.replayed += 1
+                if self.step_summary is not None:
+                    summary = {key: float(v[k]) for key, v in tape.steps.items()}
+                    for key, val in summary.items():
+                        _series(self.steps, key, n)[k] = float(val)
+                    interval = dict(summary) if interval is None else {key: interval[key] + float(val)
+                                                                        for key, val in summary.items()}
+                self.k = k + 1
+                if self.on_step is not None:
+                    self.on_step(k + 1, n)
+                continue
             knots = self.noise.knots(t[k], self.dt_d)[self._loop_rows] if self._noisy_loops else None
             try:
                 X[k + 1] = self.sim.step(X[k], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k], noise_knots=knots)
@@ -314,7 +375,8 @@ class Stepping:
 
 def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
              n_steps: int | None = None, decision_every: int = 1, seed: int | None = None,
-             step_summary=None, on_step=None, oracle: bool = False, noise_seed: int | None = None) -> SimulationResult:
+             step_summary=None, on_step=None, oracle: bool = False, noise_seed: int | None = None,
+             tape: Tape | None = None) -> SimulationResult:
     """Run ``controller`` on the plant over ``influent`` from system state ``x0``.
 
     One step is one influent sample interval (15 min for BSM1 files). Every ``decision_every``
@@ -331,7 +393,10 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     The controller sees the measured signals of the plant's sensors (``obs.measured``); the true state
     (``obs.state``) only with ``oracle=True``. ``noise_seed`` seeds the sensor noise (default: ``seed``,
     or 0 without one); with the instrumentation's ``noise_source="official"`` the noise is the official
-    BSM1 file read from the run's start instead (no seed; at most 14 d).
+    BSM1 file read from the run's start instead (no seed; at most 14 d). ``tape``: a ``Tape`` of a run of
+    the same plant, influent, start, noise and step summary; its steps are replayed while the controller
+    applies the operations it applied (``meta['replayed_steps']`` counts them), the same numbers as
+    simulating them.
     """
     if optional(controller, "reads_true_state") and not oracle:
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} reads the true plant state: "
@@ -339,7 +404,7 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     if noise_seed is None:
         noise_seed = 0 if seed is None else int(seed)
     run = Stepping(sim, influent, x0, n_steps=n_steps, decision_every=decision_every, step_summary=step_summary,
-                   on_step=on_step, noise_seed=noise_seed, oracle=oracle)
+                   on_step=on_step, noise_seed=noise_seed, oracle=oracle, tape=tape)
     name = controller_name(controller)
     meta = {"controller": name, "influent": influent.source, "interpolation": sim.interpolation,
             "rtol": sim.rtol, "atol": sim.atol, "oracle": bool(oracle), "noise_seed": int(noise_seed),
@@ -366,6 +431,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
                 raise
             raise err from exc
         run.advance(operation, dict(info, decision_time_s=elapsed), limits_checked=True)
+    if tape is not None:
+        meta["replayed_steps"] = run.replayed
     return run.result(meta)
 
 
@@ -428,4 +495,4 @@ def evaluate(sim: Simulator, result: SimulationResult, t_start_d: float, t_end_d
     return assess(inp, sim.params)
 
 
-__all__ = ["simulate", "Stepping", "SimulationResult", "evaluate", "stream_samples", "tss_inventory_kg"]
+__all__ = ["simulate", "Stepping", "SimulationResult", "Tape", "evaluate", "stream_samples", "tss_inventory_kg"]

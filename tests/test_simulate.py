@@ -218,3 +218,54 @@ def test_over_a_decision_interval_the_controller_sees_the_summed_step_summary(si
     simulate(sim, Recorder(), inf, closed_loop_ss, n_steps=9, decision_every=3,
              step_summary=lambda *args: {"one": 1.0})
     assert seen == [None, 3.0, 3.0]
+
+
+class _SwitchAt:
+    """The operator until ``t_d``, then a constant 2.5 g/m3: a run that does what another did, then not."""
+
+    def __init__(self, t_d: float):
+        self.t_d, self.op, self.name = t_d, Operator(), "switch"
+
+    def reset(self, *, seed=None):
+        self.op.reset(seed=seed)
+
+    def act(self, obs):
+        if obs.t_d < self.t_d:
+            return self.op.act(obs)
+        return DEFAULT_CLOSED_LOOP.with_do_setpoint(2.5), {"late": 1.0}
+
+
+def _noisy_sim():
+    from plant.sensors import BSM1
+    from plant.system import PlantSetup
+    return PlantSetup(instrumentation=BSM1).simulator()
+
+
+def test_a_replayed_tape_gives_the_numbers_of_simulating_it_and_stops_where_the_run_departs(inf):
+    from plant.simulate import Tape
+    from plant.steady_state import steady_state
+
+    sim = _noisy_sim()
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
+    donor = simulate(sim, Operator(), inf, x0, step_summary=StepCost(), seed=3)
+    tape = Tape.of(donor, 10)
+    t_switch = float(inf.t_d[6])                      # the operator's first 6 decisions, then its own
+    plain = simulate(sim, _SwitchAt(t_switch), inf, x0, step_summary=StepCost(), seed=3)
+    replayed = simulate(sim, _SwitchAt(t_switch), inf, x0, step_summary=StepCost(), seed=3, tape=tape)
+    assert replayed.meta.pop("replayed_steps") == 6
+    for name in ("states", "operations", "inputs"):
+        np.testing.assert_array_equal(getattr(replayed, name), getattr(plain, name))
+    assert sorted(replayed.steps) == sorted(plain.steps)
+    for k in plain.steps:
+        np.testing.assert_array_equal(replayed.steps[k], plain.steps[k])
+    for k in set(plain.infos) - {"decision_time_s"}:
+        np.testing.assert_array_equal(replayed.infos[k], plain.infos[k])
+    assert not np.array_equal(plain.states[7:], donor.states[7:])   # the runs did depart
+    # the whole donor replays itself from its tape, and a tape of another start is refused
+    again = simulate(sim, Operator(), inf, x0, step_summary=StepCost(), seed=3, tape=Tape.of(donor, donor.n_steps))
+    assert again.meta["replayed_steps"] == donor.n_steps
+    np.testing.assert_array_equal(again.states, donor.states)
+    with pytest.raises(ValueError, match="another state than x0"):
+        simulate(sim, Operator(), inf, x0 * 1.01, step_summary=StepCost(), seed=3, tape=tape)
+    with pytest.raises(ValueError, match="step summaries"):
+        simulate(sim, Operator(), inf, x0, seed=3, tape=tape)
