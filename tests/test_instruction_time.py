@@ -299,3 +299,29 @@ def test_greedy_map_is_the_argmin_of_q_over_the_grid():
     w[2, 0] = 1.0
     nh4, o2 = np.meshgrid([1.0, 4.0, 6.0, 9.0], [1.0, 2.0])
     assert an.greedy_map(w, agent, nh4, o2).tolist() == [[0, 0, 1, 1], [0, 0, 1, 1]]
+
+
+def test_an_instructed_arm_replays_the_operator_s_run_with_the_numbers_of_simulating_it(tmp_path):
+    from experiments.core.runs import execute
+    from experiments.core.store import settings_key
+
+    settings = _settings(days=2, arms=("itpi_1d", "operator", "fixed_1.20"))
+    agent, op = settings.run_settings("itpi_1d", 0), settings.run_settings("operator", 0)
+    assert op.tape_days == 1.0 and agent.replay_from is not None                # the longest instruction
+    assert settings.run_settings("fixed_1.20", 0).replay_from is None             # no instruction, no replay
+    plain_agent = dataclasses.replace(agent, replay_from=None)
+    assert settings_key(agent) == settings_key(plain_agent)                     # saves work, same key
+    store = Store(tmp_path / "store")
+    run(settings, store, workers=1, progress=False)                               # the operator first, then the agent
+    replayed = store.load(agent)
+    assert replayed.meta["replayed_steps"] == STEPS_PER_DAY                       # its whole instruction
+    simulated = execute(plain_agent)
+    assert "replayed_steps" not in simulated.meta
+    for group in ("steps", "traces", "infos"):
+        a, b = getattr(replayed, group), getattr(simulated, group)
+        assert sorted(a) == sorted(b), group
+        for k in set(b) - {"decision_time_s"}:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=f"{group} {k}")
+    np.testing.assert_array_equal(replayed.final_state, simulated.final_state)
+    assert replayed.meta["evaluation"] == simulated.meta["evaluation"]
+    assert replayed.meta["controller_state"] == simulated.meta["controller_state"]

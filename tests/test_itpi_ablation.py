@@ -4,7 +4,7 @@ import json
 import pytest
 
 from experiments.core.presets import preset
-from experiments.core.store import Store
+from experiments.core.store import Store, settings_key
 from experiments.itpi_ablation import analysis as an
 from experiments.itpi_ablation import cli
 from experiments.itpi_ablation.run import load_cells
@@ -26,7 +26,7 @@ def test_the_paper_cell_is_the_main_study_and_the_baselines_do_not_depend_on_the
     paper = next(c for c in a.cells if c.is_paper)
     main = preset("paper")
     for arm in ("operator", "itpi_0d", "itpi_180d", "fixed_1.85"):
-        assert a.study(paper).run_settings(arm, 2) == main.run_settings(arm, 2)    # the same store key
+        assert settings_key(a.study(paper).run_settings(arm, 2)) == settings_key(main.run_settings(arm, 2))
     wiring = Cell(*PAPER_CELL[:2], "authors_wiring")
     assert a.study(wiring).run_settings("operator", 1) == a.study(paper).run_settings("operator", 1)
     assert a.study(wiring).run_settings("itpi_0d", 1) != a.study(paper).run_settings("itpi_0d", 1)

@@ -306,6 +306,19 @@ def _prerequisites(store, rs, out: dict) -> dict:
     return out
 
 
+def _donors_first(todo: list) -> list:
+    """The runs in the order that lets replays find their tapes: first the runs another run replays
+    (``RunSettings.replay_from``), then the others, the replaying runs last; otherwise as given."""
+    donors = {settings_key(rs.replay_from) for rs in todo if getattr(rs, "replay_from", None) is not None}
+
+    def rank(rs) -> int:
+        if getattr(rs, "replay_from", None) is not None:
+            return 2
+        return 0 if donors and settings_key(rs) in donors else 1
+
+    return sorted(todo, key=rank) if donors else todo
+
+
 def _steps(rs) -> int:
     """The steps a run will take, for the progress bar (without building its influent)."""
     return int(round((rs.days if rs.days is not None else rs.scenario.duration_d) * STEPS_PER_DAY))
@@ -323,7 +336,7 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
     n_workers = check_workers(workers)
     store.check_writable()
     unique = list(dict.fromkeys(runs))
-    todo = [rs for rs in unique if not store.has(rs)]
+    todo = _donors_first([rs for rs in unique if not store.has(rs)])
     out = {rs: store.path(rs) for rs in unique}
     if not todo:
         if progress:

@@ -22,7 +22,7 @@ from plant.control import optional
 from plant.cost import CostParameters, StepCost
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import RandomWeather, WeatherWeek, Window
-from plant.simulate import SimulationResult, evaluate, simulate
+from plant.simulate import SimulationResult, Tape, evaluate, simulate
 from plant.steady_state import steady_state
 from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
 
@@ -69,7 +69,12 @@ class RunSettings:
     label: a readable name for files and bars (not part of the key); evaluate_from_d: the BSM1
     evaluation (``meta['evaluation']``) over the run from this time [d from its start] to its end
     (None: the whole run); extra_costs: more ``CostParameters`` whose per-step costs are kept too, in
-    ``steps`` under '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``)."""
+    ``steps`` under '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``).
+    Two fields save work and change no number (they are not part of the key): tape_days, where > 0, stores
+    the run's first tape_days [d] as a ``plant.simulate.Tape`` beside it (``tape_of``); replay_from names
+    a run whose stored tape this run replays for as long as its controller applies the same operations
+    (an agent instructed by the operator, replaying the operator's run: ``replayable``), simulating the
+    rest; without a stored tape it simulates everything."""
 
     plant: PlantSetup
     scenario: RandomWeather | WeatherWeek | Window
@@ -85,6 +90,8 @@ class RunSettings:
     label: str = field(default="", metadata={"store_key": False})
     evaluate_from_d: float | None = field(default=None, metadata={"store_key": "unless_none"})
     extra_costs: tuple | None = field(default=None, metadata={"store_key": "unless_none"})
+    tape_days: float = field(default=0.0, metadata={"store_key": False})
+    replay_from: RunSettings | None = field(default=None, metadata={"store_key": False})
 
     def __post_init__(self):
         if not (isinstance(self.decision_every, int) and self.decision_every >= 1):
@@ -99,9 +106,60 @@ class RunSettings:
                              f"{self.extra_costs!r}")
         if not all(isinstance(d, (int, float)) and d > 0 for d in self.snapshot_days):
             raise ValueError(f"RunSettings.snapshot_days must be times > 0 d, got {self.snapshot_days!r}")
+        if not (isinstance(self.tape_days, (int, float)) and self.tape_days >= 0):
+            raise ValueError(f"RunSettings.tape_days must be a time >= 0 d, got {self.tape_days!r}")
+        if self.replay_from is not None and not replayable(self, self.replay_from):
+            raise ValueError(f"RunSettings.replay_from: run {self.label or self.controller.describe()} cannot replay "
+                             f"{self.replay_from.label or self.replay_from.controller.describe()}: they differ in more "
+                             "than their controller (plant, influent, cost, start, seed and decision interval must "
+                             "be the same)")
 
     def n_steps(self, influent) -> int:
         return len(influent) if self.days is None else int(round(self.days * STEPS_PER_DAY))
+
+
+@dataclass(frozen=True)
+class TapeOf:
+    """The store key of a run's tape: its first ``steps`` steps (``RunSettings.tape_days``)."""
+
+    run: RunSettings
+    steps: int
+
+
+REPLAY_FIELDS = ("plant", "scenario", "cost", "start", "seed", "decision_every", "extra_costs")
+"""What a run and the run it replays must share: the plant, its influent and start, the noise (seed) and
+the step summary (cost); the controller, the length, the traces and what is kept may differ."""
+
+
+def replayable(rs: RunSettings, donor: RunSettings) -> bool:
+    """Whether ``rs`` may replay the tape of ``donor`` (the same ``REPLAY_FIELDS``)."""
+    return all(getattr(rs, f) == getattr(donor, f) for f in REPLAY_FIELDS)
+
+
+def tape_key(rs: RunSettings) -> TapeOf:
+    return TapeOf(rs, int(round(rs.tape_days * STEPS_PER_DAY)))
+
+
+def tape_of(rs: RunSettings, store) -> Tape | None:
+    """The stored tape of the run ``rs``, or None (none stored, or a store that keeps none)."""
+    load = getattr(store, "load_artifact", None)
+    if not callable(load) or rs.tape_days <= 0:
+        return None
+    found = load(tape_key(rs))
+    if found is None:
+        return None
+    _, arrays = found
+    steps = {k[len("step__"):]: v for k, v in arrays.items() if k.startswith("step__")}
+    return Tape(arrays["states"], arrays["operations"], steps)
+
+
+def _save_tape(rs: RunSettings, result: SimulationResult, store) -> None:
+    save = getattr(store, "save_artifact", None)
+    if rs.tape_days <= 0 or not callable(save):
+        return
+    tape = Tape.of(result, tape_key(rs).steps)
+    save(tape_key(rs), {"n_steps": tape.n_steps},
+         {"states": tape.states, "operations": tape.operations, **{f"step__{k}": v for k, v in tape.steps.items()}})
 
 
 def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
@@ -190,8 +248,12 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     # every other controller sees only the plant's sensors
     oracle = bool(optional(ctrl, "reads_true_state"))
     summary = StepCost(rs.cost) if rs.extra_costs is None else StepCosts(rs.cost, rs.extra_costs)
+    tape = tape_of(rs.replay_from, store) if rs.replay_from is not None else None
+    if tape is not None and not np.array_equal(tape.states[0], x0):
+        tape = None  # made from another start state (e.g. an edited start run): simulate everything
     res = simulate(sim, ctrl, influent, x0, n_steps=n, decision_every=rs.decision_every, seed=rs.seed,
-                   step_summary=summary, on_step=after_step if when else on_step, oracle=oracle)
+                   step_summary=summary, on_step=after_step if when else on_step, oracle=oracle, tape=tape)
+    _save_tape(rs, res, store)
     t_from = res.t_d[0] if rs.evaluate_from_d is None else res.t_d[0] + rs.evaluate_from_d
     ev = evaluate(sim, res, t_from, res.t_d[-1])
     out = res.compact(rs.traces)
@@ -234,4 +296,5 @@ def _plain(obj):
     return obj
 
 
-__all__ = ["RunSettings", "SteadyStart", "BenchmarkStart", "FromRun", "StepCosts", "execute", "DEFAULT_TRACES"]
+__all__ = ["RunSettings", "SteadyStart", "BenchmarkStart", "FromRun", "StepCosts", "execute", "DEFAULT_TRACES",
+           "TapeOf", "replayable", "tape_of", "REPLAY_FIELDS"]

@@ -200,11 +200,27 @@ class StudySettings:
         return DEFAULT_TRACES + tuple(n for n in extra if n not in DEFAULT_TRACES)
 
     def run_settings(self, arm: str, seed: int) -> RunSettings:
+        """The run of ``arm`` for ``seed``. An instructed arm replays the operator arm's run over its
+        instruction (``RunSettings.replay_from``; the same numbers, a tenth of the main job's plant steps
+        saved), and the operator arm keeps a tape as long as the longest instruction (``tape_days``)."""
+        rs = self._run(arm, seed)
+        if arm == "operator":
+            longest = max((self.instruction_d(a) for a in self.arm_names if a != "operator"), default=0.0)
+            return dataclasses.replace(rs, tape_days=longest)
+        if self.instruction_d(arm) > 0 and "operator" in self.arm_names:
+            return dataclasses.replace(rs, replay_from=self.run_settings("operator", seed))
+        return rs
+
+    def _run(self, arm: str, seed: int) -> RunSettings:
         learns = isinstance(self.spec_of(arm).settings_object(), ITPISettings)
         return RunSettings(self.plant, self.scenario(seed), self.spec_of(arm), self.cost,
                            SteadyStart(self.start_do_setpoint_g_m3, self.start_mean_days), seed=seed,
                            traces=self.traces_of(arm), snapshot_days=self.snapshot_days if learns else (),
                            label=f"{arm}_seed{seed}")
+
+    def instruction_d(self, arm: str) -> float:
+        """The days [d] the operator instructs ``arm`` (0 for an arm without instruction)."""
+        return float(getattr(self.spec_of(arm).settings_object(), "instruction_time_d", 0.0) or 0.0)
 
     def all_runs(self) -> list:
         return [self.run_settings(a, s) for s in range(self.seeds) for a in self.arm_names]
