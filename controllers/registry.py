@@ -30,6 +30,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from plant.builtin_influent import builtin_influent
 from plant.control import Controller, FixedOperation
 from plant.cost import CostParameters
@@ -51,20 +53,25 @@ class ControllerContext:
     """What a controller may need of the run it joins: the plant model (``plant.model.PlantModel``),
     the influent the plant will see (for a perfect forecast), the operation-cost parameters and the
     tunings of the plant's local loops (``plant.loops.LocalLoops``) and the whole plant set-up
-    (``plant.system.PlantSetup``, for a state estimator)."""
+    (``plant.system.PlantSetup``, for a state estimator); ``estimator_start``: where a state estimator
+    starts (a system state), e.g. the plant's model run alongside the plant since the run's history
+    began, or None for the nominal state."""
 
     model: Any = None
     influent: Any = None
     cost: Any = None
     loops: Any = None
     plant: Any = None
+    estimator_start: Any = None
 
     @classmethod
-    def of_run(cls, sim, influent=None, cost=None, plant=None) -> ControllerContext:
+    def of_run(cls, sim, influent=None, cost=None, plant=None, estimator_start=None) -> ControllerContext:
         """The context of a run on simulator ``sim`` (``plant.system.Simulator``): its model and local
-        loops, the ``influent`` the plant will see, the operation ``cost`` and the ``plant`` set-up
-        (``PlantSetup``) -- the one way the studies, the benchmark and the tests build one."""
-        return cls(model=sim.model, influent=influent, cost=cost, loops=sim.loops, plant=plant)
+        loops, the ``influent`` the plant will see, the operation ``cost``, the ``plant`` set-up
+        (``PlantSetup``) and where an estimator starts -- the one way the studies, the benchmark and the
+        tests build one."""
+        return cls(model=sim.model, influent=influent, cost=cost, loops=sim.loops, plant=plant,
+                   estimator_start=estimator_start)
 
     def plant_model(self):
         if self.model is not None:
@@ -135,11 +142,16 @@ def _nmpc(settings: NMPCSettings, context: ControllerContext):
             raise ValueError("nmpc with state_source='ekf' needs the run's plant set-up and influent")
         sim = context.plant.simulator()
         estimator = ExtendedKalmanFilter(sim, settings.ekf)
-        # the estimate starts from the nominal state, not the plant's: the BSM1 default control's steady
-        # state on the mean built-in dry-weather day (what a plant's design state is); the filter has to
-        # find the plant from there. (The window's own first-day mean is no prior: a rain day's steady
-        # state has its nitrifiers washed out, NH4 18 g/m3 against a true 1.4.)
-        start = steady_state(sim, DEFAULT_CLOSED_LOOP, builtin_influent(["dry"]).data.mean(axis=0))
+        start = context.estimator_start
+        if start is None:
+            # the nominal state, not the plant's: the BSM1 default control's steady state on the mean
+            # built-in dry-weather day (what a plant's design state is); the filter has to find the plant
+            # from there. (The window's own first-day mean is no prior: a rain day's steady state has its
+            # nitrifiers washed out, NH4 18 g/m3 against a true 1.4.)
+            start = steady_state(sim, DEFAULT_CLOSED_LOOP, builtin_influent(["dry"]).data.mean(axis=0))
+        elif np.shape(start) != (sim.n_states,):
+            raise ValueError(f"nmpc: the context's estimator_start has {np.size(start)} entries; the plant's "
+                             f"system state has {sim.n_states}")
     return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast, loops=context.loops,
                         estimator=estimator, estimator_start=start)
 

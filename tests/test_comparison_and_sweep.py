@@ -430,3 +430,24 @@ def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp
     with pytest.raises(SystemExit):
         tariffs.main([*argv[:-2], "--tariffs", "flat,hourly"])
     assert "unknown tariff(s) ['hourly']" in capsys.readouterr().err
+
+
+def test_the_estimator_starts_each_window_where_the_plant_s_noise_free_model_ran_alongside_it(small, pdf_text,
+                                                                                            tmp_path):
+    from experiments.core.runs import FromRun
+    from experiments.core.store import settings_key
+
+    cs, store = small
+    rs = cs.runs()[("rain", "nmpc_perfect_ekf")]
+    twin = rs.estimator_start.run
+    assert rs.estimator_start == FromRun(cs.scenario("rain").twin_pre_run(cs.plant))
+    assert twin.plant.instrumentation.noise is False and cs.plant.instrumentation.noise is True
+    assert dataclasses.replace(twin, plant=cs.plant, label="") == dataclasses.replace(cs.pre_run("rain"), label="")
+    assert store.has(twin) and twin in cs.prerequisites()
+    assert cs.runs()[("rain", "nmpc_perfect")].estimator_start is None             # the oracle has no estimator
+    nominal = dataclasses.replace(cs, estimator_start="nominal").runs()[("rain", "nmpc_perfect_ekf")]
+    assert nominal.estimator_start is None and settings_key(nominal) != settings_key(rs)
+    flat = pdf_text(plot(cs, store, tmp_path / "out", command="c")["report"])
+    assert "model run alongside the plant over the window's pre-run" in flat   # the start that ran
+    with pytest.raises(ValueError, match="estimator_start must be one of"):
+        dataclasses.replace(cs, estimator_start="true")

@@ -38,6 +38,7 @@ from .settings import (
     CONTROLLER_KEYS,
     DEFAULT_CONTROLLER_KEYS,
     DEFAULT_PLANT,
+    ESTIMATOR_STARTS,
     NMPC_KEYS,
     SCENARIO_KEYS,
     SENSOR_SETS,
@@ -81,6 +82,10 @@ def parser() -> argparse.ArgumentParser:
                          "BSM1 sensors, KLa5 actuator and noise; ideal: every controller reads true values)")
     ap.add_argument("--days", type=float, default=None,
                     help="evaluate only the first DAYS of each window (a scaled-down comparison)")
+    ap.add_argument("--estimator-start", default="twin", choices=ESTIMATOR_STARTS,
+                    help="where the NMPC's EKF starts each window: twin (the plant's noise-free model run alongside "
+                         "the plant over the window's pre-run; default) or nominal (the BSM1 default's steady state on "
+                         "the mean dry day)")
     ap.add_argument("--no-sweep", action="store_true",
                     help="leave out the set-point sweep (63 runs per week) that the report shows beside the "
                          "controllers")
@@ -119,7 +124,7 @@ def build_settings(args):
     try:
         return comparison_settings(data=args.data, scenarios=split_names(args.scenarios), controllers=controllers,
                                    extra=extra, nmpc=nmpc, cost=cost, days=args.days, plant=plant,
-                                   sweep=not args.no_sweep)
+                                   sweep=not args.no_sweep, estimator_start=args.estimator_start)
     except FileNotFoundError as exc:
         raise ValueError(f"--data: {exc}") from None
     except ValueError as exc:

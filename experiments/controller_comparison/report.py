@@ -168,9 +168,17 @@ def _state_text(s, rs: RunSettings) -> str:
         return "it plans from the true plant state (an oracle: no real controller has it)"
     e = s.ekf
     signals = ", ".join(x.signal for x in rs.plant.instrumentation.sensors)
+    if rs.estimator_start is not None:
+        pre = rs.estimator_start.run
+        start = (f"started at each window from the state of the plant's noise-free model run alongside the plant over "
+                 f"the window's pre-run ({controller_text(pre.controller)}, the same influent, no measurements: what a "
+                 "model run since the plant's start holds)")
+    else:
+        start = ("started from the BSM1 default control's steady state on the mean built-in dry-weather day, whatever "
+                 "the plant went through before the window")
     return (f"it plans from an extended Kalman filter (controllers/estimator.py) of the measured signals ({signals}) "
-            "and the influent, started from the BSM1 default control's steady state on the mean built-in dry-weather "
-            "day; reduced order (the particulates and settler TSS carried by the model); initial sd "
+            f"and the influent, {start}; reduced order (the particulates and settler TSS carried by the model); "
+            "initial sd "
             f"{100 * e.initial_rel_sd:g} % of each state + {e.abs_sd:g}, process noise "
             f"{100 * e.process_rel_sd_per_d:g} %/d + {e.abs_sd:g}, measurement sd the sensors' noise sd (at least "
             f"{100 * e.min_measurement_sd_share:g} % of the range); a reading beyond {e.innovation_bound_sd:g} sd of "

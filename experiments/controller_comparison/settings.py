@@ -101,6 +101,14 @@ class ScenarioWindow:
         return RunSettings(plant, self.source, self.pre_controller, CostParameters(), self.pre_start, seed=seed,
                            days=self.t0_d, traces=(), label=f"cc-pre-{source_name(self.source)}-{self.t0_d:g}d")
 
+    def twin_pre_run(self, plant: PlantSetup, seed: int = 0) -> RunSettings:
+        """The pre-run on the plant's noise-free model: the state the estimator's own model reaches when it
+        runs alongside the plant from the pre-run's start, with the same influent and controller and no
+        measurements (a digital twin started with the plant); the estimator starts the window there."""
+        model = dataclasses.replace(plant, instrumentation=dataclasses.replace(plant.instrumentation, noise=False))
+        label = f"cc-twin-{source_name(self.source)}-{self.t0_d:g}d"
+        return dataclasses.replace(self.pre_run(model, seed), label=label)
+
 
 @functools.cache
 def last_sample_d(source) -> float:
@@ -234,6 +242,9 @@ def controller_specs(keys=DEFAULT_CONTROLLER_KEYS, nmpc: NMPCSettings | None = N
     return tuple((k, own[k]) for k in dict.fromkeys(keys)) + tuple(extra)
 
 
+ESTIMATOR_STARTS = ("twin", "nominal")
+"""Where the NMPC's estimator starts a window (``ComparisonSettings.estimator_start``)."""
+
 DEFAULT_SCENARIOS = scenario_windows()
 DEFAULT_CONTROLLERS = controller_specs()
 
@@ -247,7 +258,10 @@ class ComparisonSettings:
     (their forecast aside, which is per controller) and of the prediction check.  seed: the
     controllers' seed.  reference: the controller the figure's bars are relative to; baseline: the one
     the findings compare against.  prediction: the ``PredictionCheck`` or None.  sweep: the
-    set-point sweep (``experiments.setpoint_sweep.SweepSettings``) shown in the report, or None."""
+    set-point sweep (``experiments.setpoint_sweep.SweepSettings``) shown in the report, or None.
+    estimator_start: where the NMPC's estimator starts each window, 'twin' (the plant's noise-free model
+    run alongside the plant over the window's pre-run, ``ScenarioWindow.twin_pre_run``) or 'nominal'
+    (the BSM1 default's steady state on the mean dry day, whatever the plant went through)."""
 
     plant: PlantSetup = DEFAULT_PLANT
     cost: CostParameters = CostParameters()
@@ -260,6 +274,7 @@ class ComparisonSettings:
     baseline: str = "operator"
     prediction: PredictionCheck | None = PredictionCheck(week("rain"))
     sweep: SweepSettings | None = sweep_settings()
+    estimator_start: str = "twin"
 
     def __post_init__(self):
         for what, pairs in (("scenarios", self.scenarios), ("controllers", self.controllers)):
@@ -284,6 +299,9 @@ class ComparisonSettings:
         for k, t in self.training:
             if k not in self.controller_keys or not isinstance(t, Training):
                 raise ValueError(f"ComparisonSettings.training: {k!r} must be a controller key with a Training")
+        if self.estimator_start not in ESTIMATOR_STARTS:
+            raise ValueError(f"ComparisonSettings.estimator_start must be one of {list(ESTIMATOR_STARTS)}, got "
+                             f"{self.estimator_start!r}")
         for name in ("reference", "baseline"):
             if getattr(self, name) not in self.controller_keys:
                 raise ValueError(f"ComparisonSettings.{name} {getattr(self, name)!r} is not one of the controllers "
@@ -330,15 +348,28 @@ class ComparisonSettings:
         return RunSettings(self.plant, sw.window(), self.controller(controller), self.cost,
                            FromRun(self.pre_run(scenario)), seed=self.seed, days=sw.days,
                            decision_every=self.decision_every(controller), trained_by=self.training_run(controller),
-                           traces=TRACES, label=f"cc-{scenario}-{controller}")
+                           traces=TRACES, label=f"cc-{scenario}-{controller}",
+                           estimator_start=self.estimator_run(scenario, controller))
 
     def runs(self) -> dict:
         """{(scenario, controller): RunSettings} of every evaluated run."""
         return {(s, c): self.run_settings(s, c) for s in self.scenario_keys for c in self.controller_keys}
 
+    def uses_estimator(self, key: str) -> bool:
+        s = self.controller(key)
+        return s.name == "nmpc" and s.kwargs.get("state_source") == "ekf"
+
+    def estimator_run(self, scenario: str, controller: str) -> FromRun | None:
+        """The run the estimator of ``controller`` starts ``scenario``'s window from (``estimator_start``)."""
+        if not self.uses_estimator(controller) or self.estimator_start != "twin":
+            return None
+        return FromRun(self.scenario(scenario).twin_pre_run(self.plant, self.seed))
+
     def prerequisites(self) -> list:
-        """The runs the evaluated ones build on: the pre-runs and the trainings."""
+        """The runs the evaluated ones build on: the pre-runs, the estimators' twin pre-runs and the trainings."""
         pre = [self.pre_run(s) for s in self.scenario_keys]
+        pre += [self.estimator_run(s, c).run for s in self.scenario_keys for c in self.controller_keys
+                if self.estimator_run(s, c) is not None]
         train = [self.training_run(c) for c in self.controller_keys if self.training_run(c) is not None]
         return list(dict.fromkeys(pre + train))
 
@@ -371,11 +402,12 @@ def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KE
                         extra: tuple = (), nmpc: NMPCSettings | None = None, plant: PlantSetup | None = None,
                         cost: CostParameters | None = None, days: float | None = None,
                         training: Training = Training(), prediction: bool = True, sweep: bool = True,
-                        seed: int = 0) -> ComparisonSettings:
+                        seed: int = 0, estimator_start: str = "twin") -> ComparisonSettings:
     """ComparisonSettings from options (the command line's): ``data`` the official BSM1 weeks (files
     hashed now; a missing one is a FileNotFoundError naming it), ``scenarios`` and ``controllers`` keys,
     ``extra`` more ((key, ControllerSpec), ...), ``nmpc`` the NMPC settings, ``days`` evaluate only
-    the first days of each window (a scaled-down comparison), ``prediction``/``sweep`` whether the
+    the first days of each window (a scaled-down comparison), ``estimator_start`` where the NMPC's estimator
+    starts a window ('twin' or 'nominal'), ``prediction``/``sweep`` whether the
     report includes the prediction check (if there is an NMPC) and the set-point sweep (of the
     scenarios' weeks). ``nmpc``, ``plant``, ``cost`` default to ``NMPCSettings()``, ``DEFAULT_PLANT``
     (the BSM1 sensors, actuator and noise), ``CostParameters()``."""
@@ -397,7 +429,8 @@ def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KE
         plant=plant, cost=cost, scenarios=scen, controllers=ctrls, training=trained, nmpc=nmpc, seed=seed,
         reference=reference, baseline="operator" if "operator" in keys else reference,
         prediction=PredictionCheck(check) if prediction and has_nmpc else None,
-        sweep=sweep_settings(data, weeks, plant=plant, cost=cost) if sweep and weeks else None)
+        sweep=sweep_settings(data, weeks, plant=plant, cost=cost) if sweep and weeks else None,
+        estimator_start=estimator_start)
 
 
 def default_out(settings: ComparisonSettings, store_dir: Path) -> Path:

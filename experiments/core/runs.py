@@ -69,7 +69,9 @@ class RunSettings:
     label: a readable name for files and bars (not part of the key); evaluate_from_d: the BSM1
     evaluation (``meta['evaluation']``) over the run from this time [d from its start] to its end
     (None: the whole run); extra_costs: more ``CostParameters`` whose per-step costs are kept too, in
-    ``steps`` under '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``).
+    ``steps`` under '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``);
+    estimator_start: a run whose final state a state estimator of the controller starts from
+    (``ControllerContext.estimator_start``; None: the estimator's own nominal start).
     Two fields save work and change no number (they are not part of the key): tape_days, where > 0, stores
     the run's first tape_days [d] as a ``plant.simulate.Tape`` beside it (``tape_of``); replay_from names
     a run whose stored tape this run replays for as long as its controller applies the same operations
@@ -90,6 +92,7 @@ class RunSettings:
     label: str = field(default="", metadata={"store_key": False})
     evaluate_from_d: float | None = field(default=None, metadata={"store_key": "unless_none"})
     extra_costs: tuple | None = field(default=None, metadata={"store_key": "unless_none"})
+    estimator_start: FromRun | None = field(default=None, metadata={"store_key": "unless_none"})
     tape_days: float = field(default=0.0, metadata={"store_key": False})
     replay_from: RunSettings | None = field(default=None, metadata={"store_key": False})
 
@@ -179,7 +182,11 @@ def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
 
 
 def controller_for(rs: RunSettings, sim, influent, store=None):
-    ctrl = rs.controller.build(ControllerContext.of_run(sim, influent, rs.cost, rs.plant))
+    guess = None
+    if rs.estimator_start is not None:
+        prior = rs.estimator_start.run
+        guess = (store.get_or_run(prior, execute, store=store) if store is not None else execute(prior)).final_state
+    ctrl = rs.controller.build(ControllerContext.of_run(sim, influent, rs.cost, rs.plant, estimator_start=guess))
     if rs.trained_by is not None:
         teacher = (store.get_or_run(rs.trained_by, execute, store=store) if store is not None
                    else execute(rs.trained_by))
