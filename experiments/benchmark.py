@@ -10,6 +10,10 @@ the same run as a closed loop around the plant: a fixed operation with the step 
 and the ITPI agent (each with the step cost), against the bare plant (``loop_overhead``); and the
 bare plant with the BSM1 sensors and KLa5 actuator, without and with the measurement noise
 (``sensor_speeds``).
+With ``--noise``: why the noisy plant is slower, and what integrating it differently would buy: the
+CVODES steps and time per 15-min interval of the plant with the BSM1 sensors, without noise, with it as
+the plant integrates it (one call per interval, the noise a piecewise-linear input with a kink each
+minute), and with the levers measured against it (``noise_levers``).
 With ``--nmpc``: the economic NMPC's solve times over one closed-loop built-in dry day (96
 decisions, perfect forecast), median and 95th percentile, with the NLP JIT-compiled and not; and the
 NMPC planning from the EKF on the plant with the BSM1 sensors and noise: its solve and its whole
@@ -121,6 +125,104 @@ def sensor_speeds(influent, repeat: int = 3) -> dict:
             walls.append(time.perf_counter() - t0)
         out[name] = {"wall_s": min(walls), "days_per_s": days / min(walls), "n_states": sim.n_states}
     return out
+
+
+def noise_levers(influent, n: int = 150) -> dict:
+    """Per 15-min interval of the BSM1 default closed loop on the plant with the BSM1 sensors (first ``n``
+    intervals of ``influent`` from the steady state, seeded noise 0, pinned to one core): wall time [ms]
+    and CVODES steps, and the largest relative state difference [-] from the plant's own integration at
+    the end, for: the noise-free sensors; the plant as it integrates the noise (one integrator call per
+    interval, the noise linear between its 1-min samples); the same with a 16-point output grid (CVODES
+    stops at each sample); one call per 1-min noise segment (no kink inside a call, a cold restart at
+    each); the same with the noise held over each minute (a loop reading its sensor once a minute); and
+    the plant's integration at rtol 1e-4 (ten times looser)."""
+    import casadi as ca
+
+    from plant.components import N_INFLUENT
+    from plant.sensors import NOISE_KNOTS, NoiseSequence
+    from plant.system import N_OPERATION, _jit_options, jit_build_dir
+
+    op = DEFAULT_CLOSED_LOOP.vector()
+    sim = Simulator(instrumentation=BSM1)
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data.mean(axis=0))
+    noise, rows, K, dt = NoiseSequence(BSM1, 0), list(sim.functions.loop_noise_rows), NOISE_KNOTS, influent.dt_d
+    knots = [noise.knots(k * dt, dt)[rows] for k in range(n)]
+    jit = _jit_options() or {}
+    base = {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 20000, "linear_solver": sim.linear_solver,
+            "newton_scheme": "direct"}
+
+    def timed(step_fn, stats_fn) -> tuple:
+        x, steps = x0.copy(), 0.0
+        t0 = time.perf_counter()
+        for k in range(n):
+            x = step_fn(x, k)
+            steps += stats_fn()
+        return x, 1e3 * (time.perf_counter() - t0) / n, steps / n
+
+    def plant_stats(s):
+        return lambda: s.integrator_stats()["nsteps"]
+
+    out = {}
+    quiet = Simulator(instrumentation=BSM1_NOISE_FREE)
+    x_q, ms, st = timed(lambda x, k: quiet.step(x, op, influent.data[k], influent.data[k + 1], dt), plant_stats(quiet))
+    out["noise-free sensors"] = {"ms": ms, "steps": st, "max_rel_diff": None}
+    ref, ms, st = timed(lambda x, k: sim.step(x, op, influent.data[k], influent.data[k + 1], dt,
+                                              noise_knots=knots[k]), plant_stats(sim))
+    out["noise, as the plant integrates it"] = {"ms": ms, "steps": st, "max_rel_diff": 0.0}
+    xs, o = ca.SX.sym("xs", sim.n_states), ca.SX.sym("op", N_OPERATION)
+    d0, d1, h, tau = ca.SX.sym("d0", N_INFLUENT), ca.SX.sym("d1", N_INFLUENT), ca.SX.sym("dt"), ca.SX.sym("tau")
+    d = d0 + tau * (d1 - d0)
+    # 1. the plant's own integrand, with an output grid at the noise samples
+    kn = ca.SX.sym("knots", len(rows) * (K + 1))
+    e = []
+    for j in range(len(rows)):
+        v = [kn[j * (K + 1) + i] for i in range(K + 1)]
+        val = v[0] + K * (v[1] - v[0]) * tau
+        for i in range(1, K):
+            val += K * (v[i + 1] - 2 * v[i] + v[i - 1]) * ca.fmax(0, tau - i / K)
+        e.append(val)
+    dae = {"x": xs, "p": ca.vertcat(o, d0, d1, h, kn), "t": tau, "ode": h * sim.functions.fe(xs, o, d, ca.vertcat(*e))}
+    with jit_build_dir():
+        grid = ca.integrator("noise_grid", "cvodes", dae, 0.0, list(np.arange(1, K + 1) / K), {**base, **jit})
+
+    def grid_step(x, k):
+        r = grid(x0=x, p=np.r_[op, influent.data[k], influent.data[k + 1], dt, knots[k].ravel()])
+        return np.asarray(r["xf"])[:, -1]
+
+    x, ms, st = timed(grid_step, lambda: grid.stats()["nsteps"])
+    out["16-point output grid"] = {"ms": ms, "steps": st, "max_rel_diff": _rel(x, ref)}
+    # 2. one call per noise segment, linear or held within it
+    e0, e1 = ca.SX.sym("e0", len(rows)), ca.SX.sym("e1", len(rows))
+    for label, held in (("one call per 1-min segment", False), ("... noise held over each minute", True)):
+        seg = {"x": xs, "p": ca.vertcat(o, d0, d1, h, e0, e1), "t": tau,
+               "ode": h * sim.functions.fe(xs, o, d, e0 if held else e0 + tau * (e1 - e0))}
+        with jit_build_dir():
+            integ = ca.integrator("noise_segment", "cvodes", seg, 0.0, 1.0, {**base, **jit})
+        counted = [0.0]
+
+        def seg_step(x, k, integ=integ, counted=counted):
+            da, db = influent.data[k], influent.data[k + 1]
+            counted[0] = 0.0
+            for i in range(K):
+                a, b = i / K, (i + 1) / K
+                r = integ(x0=x, p=np.r_[op, da + a * (db - da), da + b * (db - da), dt / K, knots[k][:, i],
+                                        knots[k][:, i + 1]])
+                x = np.asarray(r["xf"]).ravel()
+                counted[0] += integ.stats()["nsteps"]
+            return x
+
+        x, ms, st = timed(seg_step, lambda counted=counted: counted[0])
+        out[label] = {"ms": ms, "steps": st, "max_rel_diff": _rel(x, ref)}
+    loose = Simulator(instrumentation=BSM1, rtol=sim.rtol * 10)
+    x, ms, st = timed(lambda x, k: loose.step(x, op, influent.data[k], influent.data[k + 1], dt,
+                                              noise_knots=knots[k]), plant_stats(loose))
+    out[f"rtol {loose.rtol:g}"] = {"ms": ms, "steps": st, "max_rel_diff": _rel(x, ref)}
+    return out
+
+
+def _rel(x: np.ndarray, ref: np.ndarray) -> float:
+    """The largest relative difference [-] of two system states (1e-3 added to each magnitude)."""
+    return float(np.max(np.abs(x - ref) / (np.abs(ref) + 1e-3)))
 
 
 def loop_overhead(influent, repeat: int = 3) -> dict:
@@ -333,7 +435,7 @@ def write_docs(mode: str, command: str, text: str, out_dir: Path = DATA / "bench
     return part
 
 
-BENCHMARK_MODES = ("plant", "nmpc", "main_job")
+BENCHMARK_MODES = ("plant", "noise", "nmpc", "main_job")
 
 
 def main(argv=None):
@@ -350,6 +452,8 @@ def _main(argv=None):
                     help="a 14-day BSM1 influent file (e.g. ../shared/data/bsm1/dryinfluent.ascii); "
                          "default: 14 dry days of the built-in influent")
     ap.add_argument("--nmpc", action="store_true", help="benchmark the NMPC solve times instead")
+    ap.add_argument("--noise", action="store_true",
+                    help="measure the noisy plant's integration and the levers against its slowdown instead")
     ap.add_argument("--main-job", action="store_true",
                     help="time the main job (python -m experiments.instruction_time) from an empty temporary "
                          "store instead: wall time, CPU time and peak memory (about half an hour on 2 cores)")
@@ -364,6 +468,17 @@ def _main(argv=None):
               f"whole job (all its processes at once), {r['peak_process_rss_bytes'] / 2**20:.0f} MB its largest "
               f"process; wrote {', '.join(r['outputs'])}")
         return "main_job", command
+    if args.noise:
+        one_blas_thread()
+        pin = _pin_one_core()
+        influent = builtin_influent(["dry"] * 2) if args.influent is None else read_influent(args.influent)
+        res = noise_levers(influent)
+        print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}; the BSM1 "
+              "default closed loop, plant with the BSM1 sensors, 150 intervals of 15 min from the steady state:")
+        for label, r in res.items():
+            diff = "" if r["max_rel_diff"] is None else f", state {r['max_rel_diff']:.1e} from the plant's own"
+            print(f"  {label:34s}: {r['ms']:6.2f} ms and {r['steps']:5.0f} CVODES steps per interval{diff}")
+        return "noise", command
     if args.nmpc:
         res, workers = run_nmpc()
         print(f"machine: {res.pop('machine')}; NMPC, 24-h horizon, 1-h moves, one built-in dry day")

@@ -46,3 +46,19 @@ def test_the_memory_of_a_job_counts_all_its_processes():
             pass
         proc.kill()
         proc.wait()
+
+
+def test_the_noise_levers_are_measured_against_the_plant_s_own_integration_of_the_same_noise():
+    from experiments.benchmark import noise_levers
+
+    res = noise_levers(builtin_influent(["dry"]), n=3)
+    assert list(res) == ["noise-free sensors", "noise, as the plant integrates it", "16-point output grid",
+                         "one call per 1-min segment", "... noise held over each minute", "rtol 0.0001"]
+    own = res["noise, as the plant integrates it"]
+    assert own["max_rel_diff"] == 0.0 and res["noise-free sensors"]["max_rel_diff"] is None
+    assert own["steps"] > 3 * res["noise-free sensors"]["steps"]       # the noise is what costs the steps
+    # the same noise integrated another way: the same states within the integrator's tolerance
+    for label in ("16-point output grid", "one call per 1-min segment"):
+        assert 0 < res[label]["max_rel_diff"] < 1e-3, label
+    assert 0 < res["rtol 0.0001"]["max_rel_diff"] < 1e-2               # ten times looser: a coarser state
+    assert res["... noise held over each minute"]["max_rel_diff"] > 1e-3   # another noise signal, not a lever
