@@ -402,13 +402,12 @@ def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp
     from experiments.controller_comparison import tariffs
 
     store = tmp_path / "store"
-    argv = ["--scenarios", "rain", "--days", "0.25", "--controllers", "fixed_2.0,price_rule,nmpc_perfect",
-            "--nmpc", "horizon_d=0.125", "decision_d=1/24", "--no-sweep", "--store", str(store),
-            "--workers", "1", "--no-progress", "--tariffs", "flat,tou"]
+    argv = ["--scenarios", "rain", "--days", "0.25", "--controllers", "fixed_2.0,price_rule", "--no-sweep",
+            "--store", str(store), "--workers", "1", "--no-progress", "--tariffs", "flat,tou"]
     out = tariffs.main(argv)
     data = json.loads(out["tariff data"].read_text())
     rows = {(r["tariff"], r["controller"]): r for r in data["rows"]}
-    assert len(rows) == 6 and out["tariff table"] == tmp_path / "tariffs" / "data" / "tariffs" / "table.md"
+    assert len(rows) == 4 and out["tariff table"] == tmp_path / "tariffs" / "data" / "tariffs" / "table.md"
     assert tariffs.table_folder(STORE) == REPORTS        # the default store's table is the one the docs show
     for (name, key), r in rows.items():
         own = next(x for x in json.loads(out[f"{name} table"].read_text()) if x["controller"] == key)
@@ -419,17 +418,28 @@ def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp
     assert rows[("tou", "fixed_2.0")]["energy_kWh_d"] == pytest.approx(rows[("flat", "fixed_2.0")]["energy_kWh_d"],
                                                                        rel=1e-12)
     assert rows[("tou", "fixed_2.0")]["bill_EUR_d"] != rows[("flat", "fixed_2.0")]["bill_EUR_d"]
-    verdict = [v for v in data["verdicts"] if v.startswith("tou")]
-    nmpc, rule = rows[("tou", "nmpc_perfect")], rows[("tou", "price_rule")]
-    lower = nmpc["mean_price_paid_EUR_kWh"] < rule["mean_price_paid_EUR_kWh"]
-    assert len(verdict) == 1 and ("so a lower mean price" in verdict[0]) == lower
-    assert f"{nmpc['mean_price_paid_EUR_kWh']:.4f} EUR/kWh against the price rule's" in verdict[0]
-    assert not any(v.startswith("flat") for v in data["verdicts"])   # one price: nothing to compare
     text = out["tariff table"].read_text()
-    assert "--tariffs flat,tou" in text and all(v in text for v in data["verdicts"])
+    assert "--tariffs flat,tou" in text and "compute time of the runs under tou" in text
     with pytest.raises(SystemExit):
         tariffs.main([*argv[:-2], "--tariffs", "flat,hourly"])
     assert "unknown tariff(s) ['hourly']" in capsys.readouterr().err
+
+
+def test_the_tariff_verdict_compares_the_nmpc_s_mean_price_and_violations_with_the_price_rule_s():
+    from experiments.controller_comparison.tariffs import verdicts
+
+    def row(tariff, key, price, s_nh, n_tot):
+        return {"tariff": tariff, "scenario": "dry", "scenario_title": "dry week", "controller": key,
+                "label": key, "mean_price_paid_EUR_kWh": price, "cost_EUR_d": 2800.0,
+                "S_NH_violation_percent": s_nh, "N_tot_violation_percent": n_tot}
+
+    rows = [row("tou", "price_rule", 0.1073, 16.4, 18.3), row("tou", "nmpc_perfect", 0.1075, 15.6, 14.1),
+            row("day_ahead", "price_rule", 0.0822, 16.7, 18.3), row("day_ahead", "nmpc_perfect", 0.0800, 16.8, 14.7),
+            row("flat", "price_rule", 0.1, 1.0, 1.0), row("flat", "nmpc_perfect", 0.1, 1.0, 1.0),
+            row("tou", "operator", 0.1, 1.0, 1.0)]
+    tou, day_ahead = verdicts(rows)                                       # none under the flat price
+    assert tou.startswith("tou, dry week") and "not a lower mean price" in tou and "(no more)" in tou
+    assert "so a lower mean price" in day_ahead and "(more in S_NH)" in day_ahead
 
 
 def test_the_estimator_starts_each_window_where_the_plant_s_noise_free_model_ran_alongside_it(small, pdf_text,
