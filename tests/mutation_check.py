@@ -153,6 +153,18 @@ MUTATIONS = (
     Mutation("the cascade's integral off the back-calculation", "plant/system.py",
              "d_cascade.append(on_nh * di)", "d_cascade.append(on_nh * cascade.pi.K / cascade.pi.Ti_d * (nh - "
              'op[OP["NH5_setpoint_g_m3"]]))', ("tests/test_abac.py",)),
+    Mutation("a replayed step takes the tape's state before it", "plant/simulate.py",
+             "X[k + 1] = tape.states[k + 1]", "X[k + 1] = tape.states[k]",
+             ("tests/test_simulate.py",)),
+    Mutation("a replay goes on after the operations differ", "plant/simulate.py",
+             "tape = self._tape = None  # the run does something else", "pass  # the run does something else",
+             ("tests/test_simulate.py",)),
+    Mutation("the estimator starts nominal whatever the context says", "controllers/registry.py",
+             "start = context.estimator_start\n", "start = None\n",
+             ("tests/test_comparison_and_sweep.py",)),
+    Mutation("the tariff verdict says lower for a higher price", "experiments/controller_comparison/tariffs.py",
+             'cheaper = r["mean_price_paid_EUR_kWh"] < rule', 'cheaper = r["mean_price_paid_EUR_kWh"] > rule',
+             ("tests/test_comparison_and_sweep.py",)),
 )
 
 
