@@ -121,3 +121,17 @@ def test_the_policy_a_start_up_run_ended_with_is_exported_and_acts_as_the_agent_
     a = simulate(sim, agent.frozen(), day, x0, seed=4, n_steps=48, step_summary=StepCost())
     b = simulate(sim, make("sb3", path=str(paths[0])), day, x0, seed=4, n_steps=48, step_summary=StepCost())
     assert np.array_equal(a.infos["DO_setpoint_g_m3"], b.infos["DO_setpoint_g_m3"])
+
+
+def test_a_trained_policy_is_exported_as_the_same_bytes_with_its_sidecar(trained, tmp_path):
+    from controllers.registry import spec
+    from experiments.rl_training.cli import export_trained
+
+    ts = TrainingSettings(algo="dqn", **TINY)
+    (path,) = export_trained([ts], trained["dqn"].parent, tmp_path / "policies")
+    assert path.name == "dqn_trained_seed0.zip" and path.read_bytes() == (trained["dqn"] / POLICY).read_bytes()
+    here, there = spec("sb3", path=str(path)), spec("sb3", path=str(trained["dqn"] / POLICY))
+    assert dict(here.kwargs)["sha256"] == dict(there.kwargs)["sha256"]     # the same policy, read from its copy
+    copies = [make("sb3", path=str(p)) for p in (path, trained["dqn"] / POLICY)]
+    assert copies[0].interface.options() == copies[1].interface.options()   # the sidecar came along
+    assert np.array_equal(copies[0].scales, copies[1].scales)

@@ -202,6 +202,23 @@ def _write_csv(path: Path, records: list[dict]) -> None:
         w.writerows(records)
 
 
+def export_trained(trainings, store_root: Path, folder: Path) -> list:
+    """Copy each finished training's policy and sidecar to ``<folder>/<algo>_trained_seed<k>.zip`` (the
+    same bytes, so ``make("sb3", path=...)`` gives the same key wherever it is read from); returns the
+    paths written."""
+    import shutil
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ts in trainings:
+        src = folder_of(ts, store_root) / POLICY
+        dst = folder / f"{ts.algo}_trained_seed{ts.seed}.zip"
+        for a, b in ((src, dst), (Path(f"{src}.json"), Path(f"{dst}.json"))):
+            shutil.copyfile(a, b)
+        paths.append(dst)
+    return paths
+
+
 def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
     """The PDF, its figures and tables from the store: the start-up part (where ``--startup`` names
     arms) and the trained policies' part (where ``--algo`` trains any)."""
@@ -238,12 +255,15 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
                      f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
     if trainings:
         columns, rows, records, notes, days = _frozen_part(args, trainings, store_root)
+        outputs["trained policies"] = export_trained(trainings, store_root, data_dir / "policies")
         _write_csv(data_dir / "table.csv", records)
         atomic_write_text(data_dir / "table.json", json.dumps({"command": command, "rows": records}, indent=1))
         sections.append(("Frozen policies, evaluated on the study's seeds", columns, rows))
         fig = _learning_curves(args, trainings, store_root)
         outputs["learning_curves"] = save_figure(fig, fig_dir, "rl_training_learning_curves")
-        pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes, fig))
+        pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows,
+                      [*notes, f"Each trained policy is in {shown(data_dir / 'policies')} "
+                               "(<algo>_trained_seed<k>.zip) for the comparison and the scoreboard."], fig))
         setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}, "
                   f"{args.seeds} training seed(s) each.",
                   f"Observation: {', '.join(trainings[0].signals)} over the scales {list(trainings[0].obs_scales)} "
