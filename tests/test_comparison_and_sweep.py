@@ -419,7 +419,7 @@ def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp
                                                                        rel=1e-12)
     assert rows[("tou", "fixed_2.0")]["bill_EUR_d"] != rows[("flat", "fixed_2.0")]["bill_EUR_d"]
     text = out["tariff table"].read_text()
-    assert "--tariffs flat,tou" in text and "compute time of the runs under tou" in text
+    assert "--tariffs flat,tou" in text and "CPU time of the runs under tou" in text
     with pytest.raises(SystemExit):
         tariffs.main([*argv[:-2], "--tariffs", "flat,hourly"])
     assert "unknown tariff(s) ['hourly']" in capsys.readouterr().err

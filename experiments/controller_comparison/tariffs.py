@@ -102,10 +102,10 @@ def table_cells(rows: list[dict]) -> list[list[str]]:
 
 def write_table(out_dir: Path, tables: dict, command: str, compute_s: dict) -> dict:
     """The tariff table (``<out_dir>/data/tariffs/table.md`` and ``table.json``) with the verdicts and
-    each tariff's compute time [s] (the sum over its stored runs)."""
+    each tariff's CPU time [s] (the sum over its stored runs)."""
     rows = tariff_rows(tables)
-    notes = verdicts(rows) + [f"compute time of the runs under {t}: {s / 60:.1f} min of one core (summed over its "
-                              "stored runs, training included)" for t, s in compute_s.items()]
+    notes = verdicts(rows) + [f"CPU time of the runs under {t}: {s / 60:.1f} min (summed over its stored runs, "
+                              "the trainings included)" for t, s in compute_s.items()]
     md = docs_table(out_dir, STUDY, [("Bill, energy, mean price paid and effluent per tariff", list(COLUMNS),
                                       table_cells(rows))], command=command, notes=notes)
     js = md.with_suffix(".json")
@@ -123,12 +123,13 @@ def table_folder(store_dir: Path) -> Path:
 
 
 def compute_seconds(settings, store: Store) -> float:
-    """The compute time [s] of every stored run of ``settings`` (its windows and its trainings)."""
+    """The CPU time [s] of every stored run of ``settings`` (its windows and its trainings): each run's
+    ``cpu_s`` (its process's CPU time, which other work on the machine does not inflate)."""
     runs = list(settings.runs().values()) + [rs.trained_by for rs in settings.runs().values() if rs.trained_by]
     total = 0.0
     for rs in dict.fromkeys(runs):
         res = store.load(rs)
-        total += float(res.meta.get("compute_s", 0.0)) if res is not None else 0.0
+        total += float(res.meta.get("cpu_s", res.meta.get("compute_s", 0.0))) if res is not None else 0.0
     return total
 
 
