@@ -201,8 +201,8 @@ class StudySettings:
 
     def run_settings(self, arm: str, seed: int) -> RunSettings:
         """The run of ``arm`` for ``seed``. An instructed arm replays the operator arm's run over its
-        instruction (``RunSettings.replay_from``; the same numbers, a tenth of the main job's plant steps
-        saved), and the operator arm keeps a tape as long as the longest instruction (``tape_days``)."""
+        instruction (``RunSettings.replay_from``: the same numbers without simulating those days again),
+        and the operator arm keeps a tape as long as the longest instruction (``tape_days``)."""
         rs = self._run(arm, seed)
         if arm == "operator":
             longest = max((self.instruction_d(a) for a in self.arm_names if a != "operator"), default=0.0)
