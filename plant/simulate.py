@@ -319,27 +319,20 @@ class Stepping:
             if tape is not None:  # the same state and operation as the tape's run: its next state
                 X[k + 1] = tape.states[k + 1]
                 self.replayed += 1
-                if self.step_summary is not None:
-                    summary = {key: float(v[k]) for key, v in tape.steps.items()}
-                    for key, val in summary.items():
-                        _series(self.steps, key, n)[k] = float(val)
-                    interval = dict(summary) if interval is None else {key: interval[key] + float(val)
-                                                                        for key, val in summary.items()}
-                self.k = k + 1
-                if self.on_step is not None:
-                    self.on_step(k + 1, n)
-                continue
-            knots = self.noise.knots(t[k], self.dt_d)[self._loop_rows] if self._noisy_loops else None
-            try:
-                X[k + 1] = self.sim.step(X[k], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k], noise_knots=knots)
-            except PlantError as exc:
-                exc.partial = _result(self.sim, t[:k + 1], X[:k + 1], self.OPS[:k + 1], D[:k + 1],
-                                      None if self.weather is None else self.weather[:k + 1],
-                                      {key: v[:k] for key, v in self.infos.items()},
-                                      {key: v[:k] for key, v in self.steps.items()}, {}, self._loop_noise(k + 1))
-                raise
+            else:
+                knots = self.noise.knots(t[k], self.dt_d)[self._loop_rows] if self._noisy_loops else None
+                try:
+                    X[k + 1] = self.sim.step(X[k], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k], noise_knots=knots)
+                except PlantError as exc:
+                    exc.partial = _result(self.sim, t[:k + 1], X[:k + 1], self.OPS[:k + 1], D[:k + 1],
+                                          None if self.weather is None else self.weather[:k + 1],
+                                          {key: v[:k] for key, v in self.infos.items()},
+                                          {key: v[:k] for key, v in self.steps.items()}, {}, self._loop_noise(k + 1))
+                    raise
             if self.step_summary is not None:
-                if self._summary_takes_t:
+                if tape is not None:
+                    summary = {key: float(v[k]) for key, v in tape.steps.items()}
+                elif self._summary_takes_t:
                     summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d, t_d=t[k])
                 else:
                     summary = self.step_summary(self.sim, X[k], X[k + 1], op_vec, D[k], D[k + 1], self.dt_d)
