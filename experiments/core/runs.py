@@ -165,11 +165,15 @@ def _save_tape(rs: RunSettings, result: SimulationResult, store) -> None:
          {"states": tape.states, "operations": tape.operations, **{f"step__{k}": v for k, v in tape.steps.items()}})
 
 
+def made(prior: RunSettings, store=None) -> SimulationResult:
+    """The result of a run another run builds on: from ``store`` (made and stored there if missing), or
+    made now without a store."""
+    return store.get_or_run(prior, execute, store=store) if store is not None else execute(prior)
+
+
 def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
     if isinstance(rs.start, FromRun):
-        prior = rs.start.run
-        res = store.get_or_run(prior, execute, store=store) if store is not None else execute(prior)
-        return res.final_state
+        return made(rs.start.run, store).final_state
     if isinstance(rs.start, BenchmarkStart):
         plain = dataclasses.replace(rs.plant, loops=dataclasses.replace(rs.plant.loops, nh4_tank5=None))
         psim = plain.simulator()
@@ -182,14 +186,10 @@ def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
 
 
 def controller_for(rs: RunSettings, sim, influent, store=None):
-    guess = None
-    if rs.estimator_start is not None:
-        prior = rs.estimator_start.run
-        guess = (store.get_or_run(prior, execute, store=store) if store is not None else execute(prior)).final_state
+    guess = made(rs.estimator_start.run, store).final_state if rs.estimator_start is not None else None
     ctrl = rs.controller.build(ControllerContext.of_run(sim, influent, rs.cost, rs.plant, estimator_start=guess))
     if rs.trained_by is not None:
-        teacher = (store.get_or_run(rs.trained_by, execute, store=store) if store is not None
-                   else execute(rs.trained_by))
+        teacher = made(rs.trained_by, store)
         state = teacher.meta.get("controller_state")
         if state is None or not callable(optional(ctrl, "set_state")):
             raise ValueError(f"run {rs.label or rs.controller.describe()}: trained_by names a run whose controller "
