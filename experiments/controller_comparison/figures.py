@@ -49,6 +49,15 @@ def setpoint_window(settings: ComparisonSettings) -> tuple:
     return s, (a, min(sw.t1_d, a + 2.0))
 
 
+def _plot_setpoint(ax, settings: ComparisonSettings, key: str, r, a: float, b: float, color, lw: float) -> tuple:
+    """Step-plot controller ``key``'s tank-5 DO set-point of run ``r`` over [a, b) [d] on ``ax``;
+    returns the run's step times [d] and the mask of those in the window."""
+    t = r.t_d[:r.n_steps]
+    m = (t >= a - 1e-9) & (t < b - 1e-9)
+    ax.step(t[m], per_step(r, "DO5_setpoint_g_m3")[m], where="post", color=color, lw=lw, label=settings.label(key))
+    return t, m
+
+
 def figure_setpoints(settings: ComparisonSettings, results: dict, rows: list[dict]):
     """DO set-points and tank-5 NH4 of every controller over two days of one scenario."""
     scenario, (a, b) = setpoint_window(settings)
@@ -57,10 +66,7 @@ def figure_setpoints(settings: ComparisonSettings, results: dict, rows: list[dic
     colors = _colors(len(settings.controller_keys))
     for k, c in enumerate(settings.controller_keys):
         r = results[(scenario, c)]
-        t = r.t_d[:r.n_steps]
-        m = (t >= a - 1e-9) & (t < b - 1e-9)
-        ax1.step(t[m], per_step(r, "DO5_setpoint_g_m3")[m], where="post", color=colors[k], lw=1.4,
-                 label=settings.label(c))
+        t, m = _plot_setpoint(ax1, settings, c, r, a, b, colors[k], 1.4)
         ax2.plot(t[m], per_step(r, "tank5.S_NH")[m], color=colors[k], lw=1.2)
     ax1.set_ylabel("DO set-point, tank 5 [g O2/m3]")
     ax2.set_ylabel("NH4 (S_NH), tank 5 [g N/m3]")
@@ -99,10 +105,7 @@ def figure_price_week(settings: ComparisonSettings, results: dict, rows: list[di
     colors = _colors(len(settings.controller_keys))
     for k, c in enumerate(settings.controller_keys):
         r = results[(scenario, c)]
-        t = r.t_d[:r.n_steps]
-        m = (t >= a - 1e-9) & (t < b - 1e-9)
-        ax1.step(t[m], per_step(r, "DO5_setpoint_g_m3")[m], where="post", color=colors[k], lw=1.0,
-                 label=settings.label(c))
+        t, m = _plot_setpoint(ax1, settings, c, r, a, b, colors[k], 1.0)
         used = np.asarray(r.steps["energy_kWh"], float)[:r.n_steps][m] / r.dt_d  # kWh per step -> kWh/d
         per_hour = max(1, int(round(1 / 24 / r.dt_d)))
         n_h = used.size // per_hour  # each whole hour's mean, so that the curves stay legible
