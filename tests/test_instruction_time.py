@@ -325,3 +325,21 @@ def test_an_instructed_arm_replays_the_operator_s_run_with_the_numbers_of_simula
     np.testing.assert_array_equal(replayed.final_state, simulated.final_state)
     assert replayed.meta["evaluation"] == simulated.meta["evaluation"]
     assert replayed.meta["controller_state"] == simulated.meta["controller_state"]
+
+
+def test_an_unusable_tape_is_named_and_the_run_simulates_instead(tmp_path):
+    from experiments.core.runs import execute, tape_key, tape_of
+
+    settings = _settings(days=2, arms=("itpi_1d", "operator"))
+    store = Store(tmp_path / "store")
+    run(settings, store, workers=1, progress=False)
+    op = settings.run_settings("operator", 0)
+    data, arrays = store.load_artifact(tape_key(op))
+    store.save_artifact(tape_key(op), data, {**arrays, "states": arrays["states"][:-1]})   # one state short
+    with pytest.warns(RuntimeWarning, match="unusable"):
+        assert tape_of(op, store) is None
+    agent = settings.run_settings("itpi_1d", 0)
+    with pytest.warns(RuntimeWarning, match="unusable"):
+        again = execute(agent, store=store)
+    assert "replayed_steps" not in again.meta
+    np.testing.assert_array_equal(again.steps["cost_EUR"], store.load(agent).steps["cost_EUR"])

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -153,7 +154,12 @@ def tape_of(rs: RunSettings, store) -> Tape | None:
         return None
     _, arrays = found
     steps = {k[len("step__"):]: v for k, v in arrays.items() if k.startswith("step__")}
-    return Tape(arrays["states"], arrays["operations"], steps)
+    try:
+        return Tape(arrays["states"], arrays["operations"], steps)
+    except (KeyError, ValueError) as exc:  # a tape file of another layout: simulate instead, and say so
+        warnings.warn(f"store: the tape of {rs.label or rs.controller.describe()} is unusable ({exc}); the run "
+                      "that replays it simulates every step", RuntimeWarning, stacklevel=2)
+        return None
 
 
 def _save_tape(rs: RunSettings, result: SimulationResult, store) -> None:
