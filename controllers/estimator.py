@@ -97,9 +97,24 @@ class ExtendedKalmanFilter:
         self.x = self.P = None
         self._streak = np.zeros(len(self.signals), int)
 
-    def reset(self, x0: np.ndarray) -> None:
+    @property
+    def estimated(self) -> np.ndarray:
+        """Indices of the system states the filter estimates (the others are carried by the model)."""
+        return np.flatnonzero(self._uncertain)
+
+    def reset(self, x0: np.ndarray, P_estimated: np.ndarray | None = None) -> None:
+        """Start at the guess ``x0`` with the covariance ``P_estimated`` of the ``estimated`` states (None:
+        the initial sd of ``EKFSettings``)."""
         self.x = np.asarray(x0, float).copy()
-        self.P = self._initial_P(self.x)
+        if P_estimated is None:
+            self.P = self._initial_P(self.x)
+        else:
+            idx = self.estimated
+            if np.shape(P_estimated) != (len(idx), len(idx)):
+                raise ValueError(f"ExtendedKalmanFilter.reset: P_estimated must be {len(idx)}x{len(idx)} (the "
+                                 f"estimated states), got {np.shape(P_estimated)}")
+            self.P = np.zeros((len(self.x), len(self.x)))
+            self.P[np.ix_(idx, idx)] = P_estimated
         self.n_rejected = self.n_reinitialised = self.n_failed = 0
         self.failures = []
         self._streak = np.zeros(len(self.signals), int)

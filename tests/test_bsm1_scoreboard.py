@@ -155,6 +155,20 @@ def test_the_new_run_settings_leave_the_keys_of_existing_runs_unchanged():
     assert "evaluate_from_d" in to_jsonable(RunSettings(None, None, spec("fixed"), evaluate_from_d=7.0))
 
 
+def test_the_nmpc_s_estimator_starts_at_the_protocol_s_start_and_runs_on_from_the_dry_run_into_each_weather():
+    from experiments.core.runs import FromRun
+    settings = scoreboard_settings(("default", "nmpc_oracle", "nmpc_ekf"))
+    ekf, oracle = settings.row("nmpc_ekf"), settings.row("nmpc_oracle")
+    assert ekf.estimates and not oracle.estimates and not settings.row("default").estimates
+    dry = settings.dry_run(ekf)
+    assert dry.estimator_start == dry.start and dry.trained_by is None
+    rain = settings.weather_run(ekf, "rain")
+    assert rain.start == FromRun(dry) and rain.trained_by == dry  # the filter's state at the dry run's end
+    for rs in (settings.dry_run(oracle), settings.weather_run(oracle, "rain")):
+        assert rs.estimator_start is None and rs.trained_by is None
+    assert any("carry it on from the dry run" in d for d in settings.departures())
+
+
 def _published_check(weathers, sensors, tmp_path):
     settings = scoreboard_settings(("default",), weathers=weathers, sensors=sensors)
     store = Store(tmp_path / "store")

@@ -106,3 +106,42 @@ def test_a_start_refused_again_and_again_restarts_the_covariance(case, bsm1_data
     assert ekf.n_reinitialised >= 2 and "re-initialised" in " ".join(m for _, m in ekf.failures)
     assert err[12:].mean() < 0.4 * err_stuck[12:].mean()
     assert err[12:].mean() > 1.0   # the limit of a filter that carries the particulates
+
+
+def test_an_estimating_nmpc_carried_on_from_a_run_s_end_estimates_as_one_run_over_both(case):
+    """``get_state`` at a run's end and ``set_state`` in the next run's controller carry the EKF on (the
+    scoreboard's dry run into its weather runs): the next controller's first estimate is the one an
+    unbroken run makes there, whatever its own ``estimator_start`` (here 2 g N/m3 of NH4 off)."""
+    import json
+
+    from plant.sensors import BSM1_NOISE_FREE
+
+    _, inf, x_true, guess = case
+    setup = PlantSetup(instrumentation=BSM1_NOISE_FREE)  # no noise: the split run sees the same readings
+    sim = setup.simulator()
+    nmpc_spec = spec("nmpc", forecast="diurnal", state_source="ekf", horizon_d=0.25)
+    unbroken = nmpc_spec.build(ControllerContext.of_run(sim, inf, plant=setup, estimator_start=x_true))
+    assert unbroken.get_state() is None
+    run = Stepping(sim, inf, x_true, n_steps=3)
+    estimates, obs_list, carried = [], [], None
+    while not run.done:
+        obs = run.observation()
+        if run.k == 2:
+            carried = json.loads(json.dumps(unbroken.get_state()))  # plain JSON data, as the store keeps it
+        op, _ = unbroken.act(obs)
+        estimates.append(unbroken.system_state(obs).copy())
+        obs_list.append(obs)
+        run.advance(op)
+    i = sim.state_index["tank5.S_NH"]
+    fresh = nmpc_spec.build(ControllerContext.of_run(sim, inf, plant=setup, estimator_start=guess))
+    fresh.act(obs_list[2])
+    assert abs(fresh.system_state(obs_list[2])[i] - estimates[2][i]) > 0.1  # its own start is another estimate
+    next_run = nmpc_spec.build(ControllerContext.of_run(sim, inf, plant=setup, estimator_start=guess))
+    next_run.set_state(carried)
+    next_run.reset(seed=0)  # a run resets its controller after restoring it: the carried estimate stays
+    next_run.act(obs_list[2])
+    # not bitwise: the unbroken run's interval is a difference of times, one ulp off the decision interval the
+    # carried state names, and the integrator's steps follow it (measured: 8e-9 relative at most)
+    np.testing.assert_allclose(next_run.system_state(obs_list[2]), estimates[2], rtol=1e-7, atol=1e-9)
+    with pytest.raises(ValueError, match="covariance"):
+        next_run.set_state(dict(carried, P=[[1.0]]))

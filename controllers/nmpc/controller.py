@@ -26,7 +26,8 @@ class EconomicNMPC:
     """The NMPC behind the Controller interface (``act`` returns the Operation and an info dict).
     Without an ``estimator`` it plans from the true plant state (an oracle: ``reads_true_state``);
     with one (``controllers.estimator.ExtendedKalmanFilter``) from its estimate of the measured
-    signals, started at ``estimator_start`` (a system state guess)."""
+    signals, started at ``estimator_start`` (a system state guess), or carried on from the end of
+    an earlier run (``get_state``/``set_state``)."""
 
     def __init__(self, model, settings: NMPCSettings | None = None, cost: CostParameters | None = None,
                  forecast: Forecast | None = None, base: Operation = DEFAULT_CLOSED_LOOP,
@@ -39,6 +40,7 @@ class EconomicNMPC:
         self.reads_true_state = estimator is None
         self._est_prev = None  # (t_d, operation vector, influent) of the last decision, for the estimator
         self._x_hat = None
+        self._carried = None  # the estimator's state at the end of an earlier run (set_state)
         self._estimated = {n: SYSTEM_STATE_INDEX[n] for n in ESTIMATED_SIGNALS}
         self.cost = cost or CostParameters()
         if forecast is None:
@@ -180,10 +182,42 @@ class EconomicNMPC:
             raise RuntimeError(f"{self.name}: the estimate is not for t = {obs.t_d} d (call act)")
         return self._x_hat[1]
 
+    def get_state(self) -> dict | None:
+        """The estimator's state for a run that carries on from this one's end (plain JSON data; None for
+        the oracle, which carries nothing): the estimate [state units] and covariance (of the estimated
+        states) at the last decision, the operation and influent applied after it and the decision
+        interval [d] (the next run's first observation is one decision interval later: the runs are
+        contiguous, ``RunSettings.start`` a ``FromRun`` of this one)."""
+        est = self.estimator
+        if est is None:
+            return None
+        if self._est_prev is None or est.x is None:
+            return self._carried
+        idx = est.estimated
+        return {"x": est.x.tolist(), "P": est.P[np.ix_(idx, idx)].tolist(), "operation": self._est_prev[1].tolist(),
+                "influent": self._est_prev[2].tolist(), "dt_d": float(self.settings.decision_d)}
+
+    def set_state(self, state: dict | None) -> None:
+        """Carry the estimator on from ``state`` (``get_state`` of an earlier run) at the next run's first
+        decision, instead of starting it at ``estimator_start``; None: start it there."""
+        if state is None or self.estimator is None:
+            self._carried = None
+            return
+        n, k = self.estimator.sim.n_states, len(self.estimator.estimated)
+        if np.shape(state.get("x")) != (n,) or np.shape(state.get("P")) != (k, k):
+            raise ValueError(f"{self.name}: set_state needs an estimate of {n} states and a {k}x{k} covariance, "
+                             f"got {np.shape(state.get('x'))} and {np.shape(state.get('P'))}")
+        self._carried = state
+
     def _estimate(self, obs: Observation) -> dict:
         """Advance the estimator to ``obs``; its info numbers."""
         est = self.estimator
-        if self._est_prev is None:
+        if self._est_prev is None and self._carried is not None:
+            c = self._carried
+            est.reset(np.asarray(c["x"], float), np.asarray(c["P"], float))
+            n_before = 0
+            x = est.update(obs, np.asarray(c["operation"], float), np.asarray(c["influent"], float), c["dt_d"])
+        elif self._est_prev is None:
             est.reset(self.estimator_start)
             n_before = 0
             x = est.correct(obs)

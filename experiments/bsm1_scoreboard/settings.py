@@ -17,6 +17,10 @@ Choices the issue leaves open, made here:
 - the ABAC cascade is tuned once (``controllers.abac.tune_abac``) on the BSM1 sensors without noise
   plus the influent NH4 sensor, whatever ``--sensors`` is (the tuning a plant would get); the ABAC rows'
   plant is the row's sensors plus the influent NH4 sensor;
+- the NMPC rows planning from the EKF start it at the protocol's start state (the published steady state
+  every row starts from, known to whoever runs the benchmark), and carry it on from the dry run into
+  each weather run (``weather_run``'s ``trained_by``), as a plant's estimator runs on; starting it
+  afresh at a weather file would lose the biomass it carries by the model;
 - the frozen ITPI row is the agent trained in the ``paper`` preset (two years of random weather on
   the authors' sensors), greedy, not learning; the learning row goes on learning from that state;
 - the operation cost of every row is charged in each reported cost form (``extra_costs`` of the weather
@@ -64,6 +68,11 @@ class Row:
     label: str
     cascade: bool = False
     trained: bool = False
+
+    @property
+    def estimates(self) -> bool:
+        """Whether the controller plans from a state estimator (an NMPC with ``state_source='ekf'``)."""
+        return self.controller.name == "nmpc" and self.controller.settings_object().state_source == "ekf"
 
 
 def _nmpc(forecast: str, state_source: str) -> ControllerSpec:
@@ -207,11 +216,13 @@ class ScoreboardSettings:
 
     def dry_run(self, row: Row, seed: int = 0) -> RunSettings:
         """The row's 14-day dry run from the BSM1 default's steady state on the constant influent."""
+        start = BenchmarkStart(self.file("const"))
         return RunSettings(self.plant(row), self.file("dry"), row.controller, CostParameters(),
-                           BenchmarkStart(self.file("const")), seed=seed, days=float(self.days),
+                           start, seed=seed, days=float(self.days),
                            decision_every=self.decision_every(row),
                            trained_by=itpi_training_run() if row.trained else None, traces=TRACES,
-                           label=f"sb-{row.name}-pre-{self.sensors}-s{seed}")
+                           label=f"sb-{row.name}-pre-{self.sensors}-s{seed}",
+                           estimator_start=start if row.estimates else None)
 
     def weather_run(self, row: Row, weather: str, seed: int = 0) -> RunSettings:
         """The row's run of the ``weather`` file from the end of its dry run, evaluated over its second half."""
@@ -219,7 +230,7 @@ class ScoreboardSettings:
         shift = float(self.days) if self.sensors == "bsm1" else 0.0
         return RunSettings(self.plant(row), self.file(weather, shift), row.controller, CostParameters(),
                            FromRun(dry), seed=seed, days=float(self.days), decision_every=self.decision_every(row),
-                           trained_by=dry if row.trained else None, traces=TRACES,
+                           trained_by=dry if row.trained or row.estimates else None, traces=TRACES,
                            label=f"sb-{row.name}-{weather}-{self.sensors}-s{seed}",
                            evaluate_from_d=float(self.days) / 2, extra_costs=self.cost_parameters())
 
@@ -244,6 +255,9 @@ class ScoreboardSettings:
         if self.sensors == "bsm1":
             out.append(f"Seeded noise ({self.noise_seeds} realisation(s)) instead of the official noise file; the "
                        "weather file follows the dry one in time in one noise sequence.")
+        if any(r.estimates for r in self.rows):
+            out.append("The NMPC rows planning from the EKF start it at the protocol's start state and carry it on "
+                       "from the dry run into each weather run, as a plant's estimator runs on.")
         if any(r.trained for r in self.rows):
             out.append("The ITPI rows start from the agent trained in the 'paper' preset (authors' sensors, two years "
                        "of random weather); the learning row goes on learning in the dry and weather runs.")

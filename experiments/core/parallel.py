@@ -295,7 +295,7 @@ def _prerequisites(store, rs, out: dict) -> dict:
     """{key: stored result} of the runs ``rs`` builds on (its start run, its teacher), read from the
     store; for one not stored, the runs it builds on in turn (the worker makes it)."""
     prior_runs = (rs.start.run if isinstance(rs.start, FromRun) else None, rs.trained_by,
-                  rs.estimator_start.run if rs.estimator_start is not None else None)
+                  rs.estimator_start.run if isinstance(rs.estimator_start, FromRun) else None)
     for prior in prior_runs:
         if prior is None or settings_key(prior) in out:
             continue

@@ -71,7 +71,8 @@ class RunSettings:
     evaluation (``meta['evaluation']``) over the run from this time [d from its start] to its end
     (None: the whole run); extra_costs: more ``CostParameters`` whose per-step costs are kept too, in
     ``steps`` under '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``);
-    estimator_start: a run whose final state a state estimator of the controller starts from
+    estimator_start: where a state estimator of the controller starts, a start as ``start`` is (a
+    ``FromRun``: that run's final state; a ``BenchmarkStart`` or ``SteadyStart``: the state it names)
     (``ControllerContext.estimator_start``; None: the estimator's own nominal start).
     Two fields save work and change no number (they are not part of the key): tape_days, where > 0, stores
     the run's first tape_days [d] as a ``plant.simulate.Tape`` beside it (``tape_of``); replay_from names
@@ -93,7 +94,8 @@ class RunSettings:
     label: str = field(default="", metadata={"store_key": False})
     evaluate_from_d: float | None = field(default=None, metadata={"store_key": "unless_none"})
     extra_costs: tuple | None = field(default=None, metadata={"store_key": "unless_none"})
-    estimator_start: FromRun | None = field(default=None, metadata={"store_key": "unless_none"})
+    estimator_start: SteadyStart | BenchmarkStart | FromRun | None = field(
+        default=None, metadata={"store_key": "unless_none"})
     tape_days: float = field(default=0.0, metadata={"store_key": False})
     replay_from: RunSettings | None = field(default=None, metadata={"store_key": False})
 
@@ -178,21 +180,27 @@ def made(prior: RunSettings, store=None) -> SimulationResult:
 
 
 def start_state(rs: RunSettings, sim, influent, store=None) -> np.ndarray:
-    if isinstance(rs.start, FromRun):
-        return made(rs.start.run, store).final_state
-    if isinstance(rs.start, BenchmarkStart):
+    """The system state ``rs`` starts from."""
+    return state_of(rs.start, rs, sim, influent, store)
+
+
+def state_of(start, rs: RunSettings, sim, influent, store=None) -> np.ndarray:
+    """The system state a start of ``rs`` names (``rs.start`` or ``rs.estimator_start``)."""
+    if isinstance(start, FromRun):
+        return made(start.run, store).final_state
+    if isinstance(start, BenchmarkStart):
         plain = dataclasses.replace(rs.plant, loops=dataclasses.replace(rs.plant.loops, nh4_tank5=None))
         psim = plain.simulator()
-        x = steady_state(psim, DEFAULT_CLOSED_LOOP.with_do_setpoint(rs.start.do_setpoint_g_m3),
-                         rs.start.influent.influent().data[0])
+        x = steady_state(psim, DEFAULT_CLOSED_LOOP.with_do_setpoint(start.do_setpoint_g_m3),
+                         start.influent.influent().data[0])
         return np.r_[x, np.zeros(sim.n_states - psim.n_states)]
-    op = DEFAULT_CLOSED_LOOP.with_do_setpoint(rs.start.do_setpoint_g_m3)
-    n = max(1, int(round(rs.start.mean_days * STEPS_PER_DAY)))
+    op = DEFAULT_CLOSED_LOOP.with_do_setpoint(start.do_setpoint_g_m3)
+    n = max(1, int(round(start.mean_days * STEPS_PER_DAY)))
     return steady_state(sim, op, influent.data[:n].mean(axis=0))
 
 
 def controller_for(rs: RunSettings, sim, influent, store=None):
-    guess = made(rs.estimator_start.run, store).final_state if rs.estimator_start is not None else None
+    guess = state_of(rs.estimator_start, rs, sim, influent, store) if rs.estimator_start is not None else None
     ctrl = rs.controller.build(ControllerContext.of_run(sim, influent, rs.cost, rs.plant, estimator_start=guess))
     if rs.trained_by is not None:
         teacher = made(rs.trained_by, store)
