@@ -169,6 +169,40 @@ def test_the_nmpc_s_estimator_starts_at_the_protocol_s_start_and_runs_on_from_th
     assert any("carry it on from the dry run" in d for d in settings.departures())
 
 
+def test_the_targets_page_gives_each_verdict_from_the_stored_runs(small, pdf_text):
+    settings, store, _, outputs = small
+    data = json.loads(outputs["json"].read_text())
+    by = {t["target"].split(" ")[1]: t for t in data["targets"]}
+    assert by["BSM1"]["met"] is None  # scaled down: no published case to hold it against
+    cpu = by["whole"]
+    runs = [settings.dry_run(r) for r in settings.rows] + list(settings.runs().values())
+    total_min = sum(g.meta["cpu_s"] for g in (store.load(rs) for rs in runs) if g is not None) / 60
+    assert cpu["met"] is True and cpu["measured"].startswith(f"{total_min:.1f} min of CPU")
+    assert "BSM1 scoreboard: targets" in pdf_text(outputs["report"])
+    assert "Targets:" in outputs["docs_table"].read_text()
+
+
+def test_the_estimating_nmpc_meets_its_target_only_if_it_beats_the_default_on_eqi_and_oci_in_every_weather(tmp_path):
+    from experiments.bsm1_scoreboard.analysis import targets
+    settings = scoreboard_settings(("default", "nmpc_ekf"))
+
+    def data(nmpc_storm_oci):
+        rows = {}
+        for w in settings.weathers:
+            oci = nmpc_storm_oci if w == "storm" else 15000.0
+            rows[w] = {"rows": {"default": {"status": "ok", "values": {"EQI_kgPU_d": 7000.0, "OCI": 16000.0}},
+                                "nmpc_ekf": {"status": "ok", "values": {"EQI_kgPU_d": 6500.0, "OCI": oci}}},
+                       "published_default": None}
+        return {"weathers": rows}
+
+    def verdict(d):
+        return next(t for t in targets(settings, d, Store(tmp_path)) if t["target"].startswith("NMPC"))
+    assert verdict(data(15900.0))["met"] is True
+    missed = verdict(data(16080.0))
+    assert missed["met"] is False and "storm: EQI 6500 against 7000 kg PU/d (-7.14 %), OCI 16080 against 16000 " \
+                                      "(+0.50 %), missed" in missed["measured"]
+
+
 def _published_check(weathers, sensors, tmp_path):
     settings = scoreboard_settings(("default",), weathers=weathers, sensors=sensors)
     store = Store(tmp_path / "store")

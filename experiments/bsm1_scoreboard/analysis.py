@@ -15,7 +15,7 @@ from plant.influent import STEPS_PER_DAY
 
 from ..core.store import Store, settings_key
 from .run import MissingRunError, failures_path
-from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings
+from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings, itpi_training_run
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "bsm1_reference.json"
 LIMITED = ("S_NH", "N_tot", "COD_tot", "TSS", "BOD5")
@@ -135,4 +135,85 @@ def collect(settings: ScoreboardSettings, store: Store) -> dict:
     return out
 
 
-__all__ = ["collect", "entry", "fields", "pareto", "published", "BASE_FIELDS", "MAIN_FIELDS", "LIMITED", "cost_field"]
+TARGET_PUBLISHED_REL = 1e-3
+"""The default row against the published noisy case: EQI and OCI within this relative error."""
+TARGET_CPU_MIN = 90.0
+"""The whole scoreboard in at most 45 min on 2 cores: at most 90 min of CPU over its runs."""
+
+
+def _rows_of(settings, data, pick) -> list:
+    return [r for r in settings.rows if pick(r) and all(data["weathers"][w]["rows"][r.name]["status"] == "ok"
+                                                         for w in settings.weathers)]
+
+
+def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
+    """The issue's targets, measured on this scoreboard: [{target, measured, met}] (met None where the
+    scoreboard lacks what the target needs, e.g. no ABAC row). ``data``: ``collect``'s."""
+    out = []
+    ws = settings.weathers
+    rows = {w: data["weathers"][w]["rows"] for w in ws}
+    base_ok = all(rows[w].get(DEFAULT_ROW, {}).get("status") == "ok" for w in ws)
+    pub = {w: data["weathers"][w]["published_default"] for w in ws}
+    if base_ok and all(pub.values()):
+        err = {w: {k: abs(rows[w][DEFAULT_ROW]["values"][k] / pub[w][k] - 1) for k in ("EQI_kgPU_d", "OCI")}
+               for w in ws}
+        worst = max(max(e.values()) for e in err.values())
+        out.append({"target": f"the BSM1 default row reproduces the published case within {TARGET_PUBLISHED_REL:g} "
+                              "(relative) in EQI and OCI",
+                    "measured": "; ".join(f"{w}: EQI {e['EQI_kgPU_d']:.1e}, OCI {e['OCI']:.1e}" for w, e in err.items()),
+                    "met": bool(worst <= TARGET_PUBLISHED_REL)})
+    else:
+        out.append({"target": "the BSM1 default row reproduces the published case", "met": None,
+                    "measured": "no published case for these settings or no default row"})
+    shown = {"AE_kWh_d": ("AE", "kWh/d", 0), "violation_S_NH_percent_of_time": ("S_NH viol.", "% of time", 2),
+             "EQI_kgPU_d": ("EQI", "kg PU/d", 0), "OCI": ("OCI", "", 0)}
+    for what, pick, test, keys, wants in (
+            ("ABAC", lambda r: r.cascade,
+             lambda v, b: v["AE_kWh_d"] < b["AE_kWh_d"] and (v["violation_S_NH_percent_of_time"]
+                                                            <= b["violation_S_NH_percent_of_time"]),
+             ("AE_kWh_d", "violation_S_NH_percent_of_time"),
+             "lowers AE against the default with S_NH violation time no worse"),
+            ("the NMPC planning from the estimator", lambda r: r.estimates,
+             lambda v, b: v["EQI_kgPU_d"] < b["EQI_kgPU_d"] and v["OCI"] < b["OCI"], ("EQI_kgPU_d", "OCI"),
+             "beats the default on both EQI and OCI")):
+        picked = _rows_of(settings, data, pick) if base_ok else []
+        if not picked:
+            out.append({"target": f"{what} {wants} in every weather", "met": None,
+                        "measured": "no such row (with a default row) in this scoreboard"})
+            continue
+        for r in picked:
+            parts, met = [], True
+            for w in ws:
+                v, b = rows[w][r.name]["values"], rows[w][DEFAULT_ROW]["values"]
+                ok = test(v, b)
+                met &= ok
+                nums = ", ".join(f"{shown[k][0]} {v[k]:.{shown[k][2]}f} against {b[k]:.{shown[k][2]}f}"
+                                 f"{' ' + shown[k][1] if shown[k][1] else ''} ({100 * (v[k] / b[k] - 1):+.2f} %)"
+                                 for k in keys)
+                parts.append(f"{w}: {nums}, {'met' if ok else 'missed'}")
+            out.append({"target": f"{r.label}: {wants} in every weather", "measured": "; ".join(parts),
+                        "met": bool(met)})
+    cpu, per_decision = {}, []
+    for r in settings.rows:
+        runs = [settings.dry_run(r, s) for s in settings.seeds] + [settings.weather_run(r, w, s) for w in ws
+                                                                   for s in settings.seeds]
+        got = [g for g in (store.load(rs) for rs in runs) if g is not None]
+        cpu[r.label] = sum(g.meta.get("cpu_s", 0.0) for g in got) / 60.0
+        if settings.decision_every(r) > 1 and got:  # the NMPC rows: what one decision costs
+            n = sum(len(g.steps["cost_EUR"]) for g in got) / settings.decision_every(r)
+            per_decision.append(f"{r.label} {60.0 * cpu[r.label] / n:.2f} s")
+    training = (store.load(itpi_training_run()) if any(r.trained for r in settings.rows) else None)
+    if training is not None:
+        cpu["ITPI training (paper preset)"] = training.meta.get("cpu_s", 0.0) / 60.0
+    total = sum(cpu.values())
+    out.append({"target": f"the whole scoreboard in at most 45 min on 2 cores (at most {TARGET_CPU_MIN:g} min of CPU "
+                          "over its runs)",
+                "measured": f"{total:.1f} min of CPU over its stored runs (" + ", ".join(
+                    f"{k} {v:.1f}" for k, v in cpu.items()) + ")" + (
+                    "; CPU per NMPC decision, plant and estimator included: " + ", ".join(per_decision)
+                    if per_decision else ""),
+                "met": bool(total <= TARGET_CPU_MIN)})
+    return out
+
+
+__all__ = ["targets", "collect", "entry", "fields", "pareto", "published", "BASE_FIELDS", "MAIN_FIELDS", "LIMITED", "cost_field"]

@@ -15,7 +15,7 @@ from plant.cost import COST_FORMS
 from plant.parameters import EvaluationParameters
 
 from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
-from .analysis import LIMITED, collect, cost_field, fields
+from .analysis import LIMITED, collect, cost_field, fields, targets
 from .figures import pareto_figure, violation_figure
 from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings
 
@@ -87,8 +87,19 @@ def docs_table(data_json: Path, out_md: Path | None = None) -> Path:
         if pub:
             cells = [w, "BSM1 default, published"] + [f"{pub[k]:.{d}f}" for k, _, d in DOCS_FIELDS] + ["-"]
             lines.append("| " + " | ".join(cells) + " |")
+    if data.get("targets"):
+        lines += ["", "Targets:", ""] + [f"- {_verdict(t)}: {t['target']}. {t['measured']}." for t in data["targets"]]
     out_md.write_text("\n".join(lines) + "\n")
     return out_md
+
+
+def _verdict(t: dict) -> str:
+    return {True: "met", False: "missed", None: "not measured"}[t["met"]]
+
+
+def target_lines(data: dict) -> list:
+    """The targets page: each target, its verdict and what was measured."""
+    return [f"{_verdict(t).upper()} -- {t['target']}: {t['measured']}." for t in data["targets"]]
 
 
 def setup_sections(settings: ScoreboardSettings, data: dict, command: str) -> list:
@@ -170,6 +181,7 @@ def plot(settings: ScoreboardSettings, store, out_dir: Path, command: str = "") 
     """Write scoreboard.json/.csv, table.md, the figures and the PDF from the store only; returns
     {name: path(s)}. A run neither stored nor recorded as failed raises ``MissingRunError``."""
     data = collect(settings, store)
+    data["targets"] = targets(settings, data, store)
     ddir = data_dir(out_dir)
     ddir.mkdir(parents=True, exist_ok=True)
     js = ddir / "scoreboard.json"
@@ -198,6 +210,8 @@ def plot(settings: ScoreboardSettings, store, out_dir: Path, command: str = "") 
     with PdfPages(pdf_path) as pdf:
         text_page(pdf, "BSM1 scoreboard: set-up", setup_sections(settings, data, command), fontsize=8.8,
                   width_chars=104)
+        text_page(pdf, "BSM1 scoreboard: targets", [("Each target, its verdict and what was measured on the "
+                                                     "stored runs", target_lines(data))], fontsize=8.8, width_chars=104)
         for w, node in data["weathers"].items():
             for title, keys in ((f"{w} weather: indices and cost (days {settings.days / 2:g}-{settings.days:g})",
                                  index_keys),
