@@ -160,7 +160,8 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
         worst = max(max(e.values()) for e in err.values())
         out.append({"target": f"the BSM1 default row reproduces the published case within {TARGET_PUBLISHED_REL:g} "
                               "(relative) in EQI and OCI",
-                    "measured": "; ".join(f"{w}: EQI {e['EQI_kgPU_d']:.1e}, OCI {e['OCI']:.1e}" for w, e in err.items()),
+                    "measured": "; ".join(f"{w}: EQI {e['EQI_kgPU_d']:.1e}, OCI {e['OCI']:.1e}"
+                                          for w, e in err.items()),
                     "met": bool(worst <= TARGET_PUBLISHED_REL)})
     else:
         out.append({"target": "the BSM1 default row reproduces the published case", "met": None,
@@ -216,4 +217,5 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
     return out
 
 
-__all__ = ["targets", "collect", "entry", "fields", "pareto", "published", "BASE_FIELDS", "MAIN_FIELDS", "LIMITED", "cost_field"]
+__all__ = ["targets", "collect", "entry", "fields", "pareto", "published", "BASE_FIELDS", "MAIN_FIELDS", "LIMITED",
+           "cost_field"]
