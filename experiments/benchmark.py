@@ -288,12 +288,19 @@ def run_nmpc(days: int = 1) -> dict:
     out = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}"}
     sim = Simulator()
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data[:STEPS_PER_DAY].mean(axis=0))
-    for jit in (False, True):
+    setpoints = {}
+    for jit, expand in ((False, False), (True, False), (False, True)):
         t0 = time.perf_counter()
-        ctrl = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(influent), jit=jit)
+        ctrl = EconomicNMPC(sim.model, NMPCSettings(forecast="perfect"), forecast=PerfectForecast(influent), jit=jit,
+                            expand=expand)
         build = time.perf_counter() - t0
         res = simulate(sim, ctrl, influent, x0, n_steps=STEPS_PER_DAY * days, step_summary=StepCost(), oracle=True)
-        out["JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"] = _solve_stats(res, ctrl, build)
+        label = "expanded (SX) NLP" if expand else "JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"
+        out[label] = _solve_stats(res, ctrl, build)
+        setpoints[label] = res.trace("DO_setpoint_g_m3")
+    if "expanded (SX) NLP" in setpoints and "interpreted NLP" in setpoints:
+        out["expanded (SX) NLP"]["setpoint_max_diff_g_m3"] = float(np.max(np.abs(
+            setpoints["expanded (SX) NLP"] - setpoints["interpreted NLP"])))
     # planning from the EKF of the measured signals, on the plant with the BSM1 sensors and noise
     setup = PlantSetup(instrumentation=BSM1)
     noisy = setup.simulator()
@@ -486,6 +493,9 @@ def _main(argv=None):
             print(f"{label:17s}: median {r['median_s']:.3f} s, 95th percentile {r['p95_s']:.3f} s, max "
                   f"{r['max_s']:.3f} s per solve ({r['median_iterations']:.0f} IPOPT iterations median, "
                   f"{r['fallbacks']} fallbacks in {r['decisions']} decisions; set-up {r['build_s']:.1f} s)")
+            if "setpoint_max_diff_g_m3" in r:
+                print(f"{'':17s}  its DO set-points differ from the interpreted NLP's by at most "
+                      f"{r['setpoint_max_diff_g_m3']:.1e} g/m3")
             if "decision_median_s" in r:
                 print(f"{'':17s}  with the EKF's update (BSM1 sensors and noise): median "
                       f"{r['decision_median_s']:.3f} s, 95th percentile {r['decision_p95_s']:.3f} s per decision")

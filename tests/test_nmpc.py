@@ -70,6 +70,18 @@ def _mean_kla(sim, inf, xs, cost):
     return ctrl.predicted(_obs(inf, xs, 40), res)["KLa5"].mean()
 
 
+def test_the_expanded_nlp_is_the_same_problem_with_the_same_plan(sim, scenario):
+    inf, xs = scenario
+    plans = [EconomicNMPC(sim.model, SHORT, forecast=PerfectForecast(inf), expand=e).plan(_obs(inf, xs))
+             for e in (False, True)]
+    assert all(p["success"] for p in plans)
+    # the same NLP differentiated as SX instead of MX: round-off apart, the same iterates, ending within
+    # IPOPT's tolerance (1e-6 on the scaled NLP error) of each other (measured: 2.5e-6 g/m3 at most)
+    np.testing.assert_allclose(plans[1]["setpoints_g_m3"], plans[0]["setpoints_g_m3"], atol=1e-5)
+    assert plans[1]["iterations"] == plans[0]["iterations"]
+    assert plans[1]["predicted_cost_EUR"] == pytest.approx(plans[0]["predicted_cost_EUR"], rel=1e-9)
+
+
 def test_dearer_electricity_means_less_aeration(sim, scenario):
     inf, xs = scenario
     base = _mean_kla(sim, inf, xs, CostParameters())

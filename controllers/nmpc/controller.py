@@ -32,7 +32,8 @@ class EconomicNMPC:
     def __init__(self, model, settings: NMPCSettings | None = None, cost: CostParameters | None = None,
                  forecast: Forecast | None = None, base: Operation = DEFAULT_CLOSED_LOOP,
                  name: str | None = None, ipopt_options: dict | None = None, jit: bool = False,
-                 loops: LocalLoops | None = None, estimator=None, estimator_start: np.ndarray | None = None):
+                 loops: LocalLoops | None = None, estimator=None, estimator_start: np.ndarray | None = None,
+                 expand: bool = False):
         self.settings = s = settings or NMPCSettings()
         if estimator is not None and estimator_start is None:
             raise ValueError("EconomicNMPC: an estimator needs estimator_start (the system state it starts from)")
@@ -62,11 +63,11 @@ class EconomicNMPC:
                 if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
         self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, loop)
         self._priced = self.cost.flat_price_EUR_kWh is None
-        self._build(ipopt_options or {}, jit)
+        self._build(ipopt_options or {}, jit, expand)
         self.reset()
 
-    def _build(self, ipopt_options: dict, jit: bool) -> None:
-        nlp = transcribe(self._fn, self.settings, self.cost, ipopt_options, jit)
+    def _build(self, ipopt_options: dict, jit: bool, expand: bool = False) -> None:
+        nlp = transcribe(self._fn, self.settings, self.cost, ipopt_options, jit, expand)
         self._solver, self._warm_solver, self.jit_used = nlp.solver, nlp.warm_solver, nlp.jit_used
         self._n, self._bounds, self._times = nlp.sizes, nlp.bounds, nlp.times
 

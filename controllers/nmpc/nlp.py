@@ -50,10 +50,11 @@ def _radau(degree: int):
 
 
 def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ipopt_options: dict,
-               jit: bool) -> TranscribedNLP:
+               jit: bool, expand: bool = False) -> TranscribedNLP:
     """The NLP of ``settings`` on the reduced model ``fn`` (``prediction.reduced_model``) with the fines
     and limits of ``cost``; ``ipopt_options`` override the defaults; ``jit`` compiles it where a C
-    compiler is found."""
+    compiler is found; ``expand`` expands its MX graph (the mapped elements) to SX before IPOPT
+    differentiates it (the same problem; ``python -m experiments.benchmark --nmpc`` times both)."""
     s = settings
     nz, deg, N = len(STATE_INDICES) + 1, s.degree, s.n_elements
     tau, D, b = _radau(deg)
@@ -99,7 +100,7 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
     g_all = ca.vertcat(ca.vec(G), ca.vec(PATH))
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": 200, "ipopt.tol": 1e-6,
             "ipopt.acceptable_tol": 1e-4, "ipopt.max_cpu_time": s.max_cpu_s,
-            "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"}
+            "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes", "expand": bool(expand)}
     opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v for k, v in ipopt_options.items()})
     jit_used = False
     if jit:
