@@ -77,8 +77,8 @@ def test_the_expanded_nlp_is_the_same_problem_with_the_same_plan(sim, scenario):
              for e in (False, True)]
     assert all(p["success"] for p in plans)
     # the same NLP differentiated as SX instead of MX: the round-off differs, and so may IPOPT's path from a
-    # cold start (measured on a 12-h horizon: 43 and 49 iterations), but both end within its tolerance (1e-6 on the scaled NLP
-    # error) of the one optimum (measured: set-points 2.5e-6 g/m3 apart at most)
+    # cold start (measured on a 12-h horizon: 43 and 49 iterations), but both end within its tolerance (1e-6
+    # on the scaled NLP error) of the one optimum (measured: set-points 2.5e-6 g/m3 apart at most)
     np.testing.assert_allclose(plans[1]["setpoints_g_m3"], plans[0]["setpoints_g_m3"], atol=1e-5)
     assert plans[1]["predicted_cost_EUR"] == pytest.approx(plans[0]["predicted_cost_EUR"], rel=1e-7)
 
