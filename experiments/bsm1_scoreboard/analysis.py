@@ -194,26 +194,29 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
                 parts.append(f"{w}: {nums}, {'met' if ok else 'missed'}")
             out.append({"target": f"{r.label}: {wants} in every weather", "measured": "; ".join(parts),
                         "met": bool(met)})
-    cpu, per_decision = {}, []
+    cpu, chain, per_decision = {}, {}, []
     for r in settings.rows:
-        runs = [settings.dry_run(r, s) for s in settings.seeds] + [settings.weather_run(r, w, s) for w in ws
-                                                                   for s in settings.seeds]
-        got = [g for g in (store.load(rs) for rs in runs) if g is not None]
-        cpu[r.label] = sum(g.meta.get("cpu_s", 0.0) for g in got) / 60.0
-        if settings.decision_every(r) > 1 and got:  # the NMPC rows: what one decision costs
-            n = sum(len(g.steps["cost_EUR"]) for g in got) / settings.decision_every(r)
+        dry = [g for g in (store.load(settings.dry_run(r, s)) for s in settings.seeds) if g is not None]
+        wet = [g for g in (store.load(settings.weather_run(r, w, s)) for w in ws for s in settings.seeds)
+               if g is not None]
+        cpu[r.label] = sum(g.meta.get("cpu_s", 0.0) for g in dry + wet) / 60.0
+        chain[r.label] = (max((g.meta.get("cpu_s", 0.0) for g in dry), default=0.0)
+                          + max((g.meta.get("cpu_s", 0.0) for g in wet), default=0.0)) / 60.0
+        if r.controller.name == "nmpc" and dry + wet:  # what one decision costs
+            n = sum(len(g.steps["cost_EUR"]) for g in dry + wet) / settings.decision_every(r)
             per_decision.append(f"{r.label} {60.0 * cpu[r.label] / n:.2f} s")
     training = (store.load(itpi_training_run()) if any(r.trained for r in settings.rows) else None)
     if training is not None:
         cpu["ITPI training (paper preset)"] = training.meta.get("cpu_s", 0.0) / 60.0
-    total = sum(cpu.values())
-    out.append({"target": f"the whole scoreboard in at most 45 min on 2 cores (at most {TARGET_CPU_MIN:g} min of CPU "
-                          "over its runs)",
+    total, longest = sum(cpu.values()), max(chain.values(), default=0.0)
+    out.append({"target": f"the whole scoreboard in at most {TARGET_CPU_MIN / 2:g} min on 2 cores: at most "
+                          f"{TARGET_CPU_MIN:g} min of CPU over its runs, and no chain of runs (a row's dry run, then "
+                          f"a weather run from its end) longer than {TARGET_CPU_MIN / 2:g} min",
                 "measured": f"{total:.1f} min of CPU over its stored runs (" + ", ".join(
-                    f"{k} {v:.1f}" for k, v in cpu.items()) + ")" + (
+                    f"{k} {v:.1f}" for k, v in cpu.items()) + f"); longest chain {longest:.1f} min of CPU" + (
                     "; CPU per NMPC decision, plant and estimator included: " + ", ".join(per_decision)
                     if per_decision else ""),
-                "met": bool(total <= TARGET_CPU_MIN)})
+                "met": bool(total <= TARGET_CPU_MIN and longest <= TARGET_CPU_MIN / 2)})
     return out
 
 
