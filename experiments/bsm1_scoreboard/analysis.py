@@ -167,7 +167,8 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
         out.append({"target": "the BSM1 default row reproduces the published case", "met": None,
                     "measured": "no published case for these settings or no default row"})
     shown = {"AE_kWh_d": ("AE", "kWh/d", 0), "violation_S_NH_percent_of_time": ("S_NH viol.", "% of time", 2),
-             "EQI_kgPU_d": ("EQI", "kg PU/d", 0), "OCI": ("OCI", "", 0)}
+             "EQI_kgPU_d": ("EQI", "kg PU/d", 0), "OCI": ("OCI", "", 0),
+             cost_field("consistent"): ("its objective, the consistent cost,", "EUR/d", 0)}
     for what, pick, test, keys, wants in (
             ("ABAC", lambda r: r.cascade,
              lambda v, b: v["AE_kWh_d"] < b["AE_kWh_d"] and (v["violation_S_NH_percent_of_time"]
@@ -175,7 +176,8 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
              ("AE_kWh_d", "violation_S_NH_percent_of_time"),
              "lowers AE against the default with S_NH violation time no worse"),
             ("the NMPC planning from the estimator", lambda r: r.estimates,
-             lambda v, b: v["EQI_kgPU_d"] < b["EQI_kgPU_d"] and v["OCI"] < b["OCI"], ("EQI_kgPU_d", "OCI"),
+             lambda v, b: v["EQI_kgPU_d"] < b["EQI_kgPU_d"] and v["OCI"] < b["OCI"],
+             ("EQI_kgPU_d", "OCI", "AE_kWh_d", cost_field("consistent")),
              "beats the default on both EQI and OCI")):
         picked = _rows_of(settings, data, pick) if base_ok else []
         if not picked:
@@ -190,7 +192,7 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
                 met &= ok
                 nums = ", ".join(f"{shown[k][0]} {v[k]:.{shown[k][2]}f} against {b[k]:.{shown[k][2]}f}"
                                  f"{' ' + shown[k][1] if shown[k][1] else ''} ({100 * (v[k] / b[k] - 1):+.2f} %)"
-                                 for k in keys)
+                                 for k in keys if k in v and k in b)
                 parts.append(f"{w}: {nums}, {'met' if ok else 'missed'}")
             out.append({"target": f"{r.label}: {wants} in every weather", "measured": "; ".join(parts),
                         "met": bool(met)})

@@ -210,8 +210,12 @@ def plot(settings: ScoreboardSettings, store, out_dir: Path, command: str = "") 
     with PdfPages(pdf_path) as pdf:
         text_page(pdf, "BSM1 scoreboard: set-up", setup_sections(settings, data, command), fontsize=8.8,
                   width_chars=104)
-        text_page(pdf, "BSM1 scoreboard: targets", [("Each target, its verdict and what was measured on the "
-                                                     "stored runs", target_lines(data))], fontsize=8.8, width_chars=104)
+        text_page(pdf, "BSM1 scoreboard: targets", [
+            ("Each target, its verdict and what was measured on the stored runs", target_lines(data)),
+            ("What the indices weigh", ["OCI weighs energy, sludge and the carbon source but no effluent fines; the "
+                                        "NMPC minimises the operation cost in EUR of the consistent cost form, fines "
+                                        "included, so it may buy effluent quality with energy that OCI counts."])],
+                  fontsize=8.8, width_chars=104)
         for w, node in data["weathers"].items():
             for title, keys in ((f"{w} weather: indices and cost (days {settings.days / 2:g}-{settings.days:g})",
                                  index_keys),
