@@ -87,9 +87,10 @@ def test_the_plants_pi_loops_are_the_published_ones(reference):
         (no["K_m3_d_per_gN_m3"], no["Ti_d"], no["Tt_antiwindup_d"], no["offset_Qa_m3_d"])
 
 
+@pytest.mark.slow
 def test_zero_order_hold_influent_fails_the_checks(tmp_path, bsm1_data):
     """The checks can fail: reading the influent as a zero-order hold instead of linearly (as Simulink
-    does) moves SP and OCI beyond the claimed accuracy."""
+    does) moves SP and OCI beyond the claimed accuracy (a whole validation run, 45 s: a slow test)."""
     from plant.system import Simulator
     from tests.jit import jit_compiled
     with jit_compiled():
