@@ -298,9 +298,8 @@ def run_nmpc(days: int = 1) -> dict:
         label = "expanded (SX) NLP" if expand else "JIT-compiled NLP" if ctrl.jit_used else "interpreted NLP"
         out[label] = _solve_stats(res, ctrl, build)
         setpoints[label] = res.trace("DO_setpoint_g_m3")
-    if "expanded (SX) NLP" in setpoints and "interpreted NLP" in setpoints:
-        out["expanded (SX) NLP"]["setpoint_max_diff_g_m3"] = float(np.max(np.abs(
-            setpoints["expanded (SX) NLP"] - setpoints["interpreted NLP"])))
+    out["expanded (SX) NLP"]["setpoint_max_diff_g_m3"] = float(np.max(np.abs(
+        setpoints["expanded (SX) NLP"] - setpoints["interpreted NLP"])))
     # planning from the EKF of the measured signals, on the plant with the BSM1 sensors and noise
     setup = PlantSetup(instrumentation=BSM1)
     noisy = setup.simulator()

@@ -199,8 +199,15 @@ def state_of(start, rs: RunSettings, sim, influent, store=None) -> np.ndarray:
     return steady_state(sim, op, influent.data[:n].mean(axis=0))
 
 
-def controller_for(rs: RunSettings, sim, influent, store=None):
-    guess = state_of(rs.estimator_start, rs, sim, influent, store) if rs.estimator_start is not None else None
+def controller_for(rs: RunSettings, sim, influent, store=None, x0: np.ndarray | None = None):
+    """The run's controller, its estimator started and its teacher's state restored; ``x0``: the run's start
+    state where already found (an estimator that starts where the plant does reuses it)."""
+    if rs.estimator_start is None:
+        guess = None
+    elif x0 is not None and rs.estimator_start == rs.start:
+        guess = x0
+    else:
+        guess = state_of(rs.estimator_start, rs, sim, influent, store)
     ctrl = rs.controller.build(ControllerContext.of_run(sim, influent, rs.cost, rs.plant, estimator_start=guess))
     if rs.trained_by is not None:
         teacher = made(rs.trained_by, store)
@@ -255,7 +262,7 @@ def execute(rs: RunSettings, store=None, on_step=None) -> SimulationResult:
     rs.cost.energy_tariff.check_span(t0, t0 + n * influent.dt_d)  # a price series too short: before any work
     sim = rs.plant.simulator()
     x0 = start_state(rs, sim, influent, store)
-    ctrl = controller_for(rs, sim, influent, store)
+    ctrl = controller_for(rs, sim, influent, store, x0)
     snapshots, when = {}, {int(round(d * STEPS_PER_DAY)): d for d in rs.snapshot_days}
     get_state = optional(ctrl, "get_state")
 
