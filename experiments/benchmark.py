@@ -127,15 +127,18 @@ def sensor_speeds(influent, repeat: int = 3) -> dict:
     return out
 
 
-def noise_levers(influent, n: int = 150) -> dict:
+def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
     """Per 15-min interval of the BSM1 default closed loop on the plant with the BSM1 sensors (first ``n``
     intervals of ``influent`` from the steady state, seeded noise 0, pinned to one core): wall time [ms]
     and CVODES steps, and the largest relative state difference [-] from the plant's own integration at
     the end, for: the noise-free sensors; the plant as it integrates the noise (one integrator call per
     interval, the noise linear between its 1-min samples); the same with a 16-point output grid (CVODES
     stops at each sample); one call per 1-min noise segment (no kink inside a call, a cold restart at
-    each); the same with the noise held over each minute (a loop reading its sensor once a minute); and
-    the plant's integration at rtol 1e-4 (ten times looser)."""
+    each); the same with the noise held over each minute (a loop reading its sensor once a minute); a
+    restart at each knot inside one call (the noise a piecewise-constant control on the knot grid); a
+    one-step method, which needs no restart (Radau IIA collocation of order 5, one element per 1-min noise
+    segment, its steps counted as elements; over the first ``n_collocation`` intervals only, against the
+    plant's own state there); and the plant's integration at rtol 1e-4 (ten times looser)."""
     import casadi as ca
 
     from plant.components import N_INFLUENT
@@ -213,6 +216,37 @@ def noise_levers(influent, n: int = 150) -> dict:
 
         x, ms, st = timed(seg_step, lambda counted=counted: counted[0])
         out[label] = {"ms": ms, "steps": st, "max_rel_diff": _rel(x, ref)}
+    # 3. a cheap restart at each knot: the noise a piecewise-constant control on the knot grid, so CasADi
+    # re-initialises CVODES at each knot within one call
+    u = ca.SX.sym("u", 2 * len(rows) + 1)  # the segment's first and last noise, and its start tau
+    ue = u[:len(rows)] + K * (tau - u[-1]) * (u[len(rows):2 * len(rows)] - u[:len(rows)])
+    udae = {"x": xs, "p": ca.vertcat(o, d0, d1, h), "u": u, "t": tau, "ode": h * sim.functions.fe(xs, o, d, ue)}
+    with jit_build_dir():
+        ugrid = ca.integrator("noise_restart", "cvodes", udae, 0.0, list(np.arange(1, K + 1) / K), {**base, **jit})
+
+    def restart_step(x, k):
+        controls = np.vstack([knots[k][:, :-1], knots[k][:, 1:], np.arange(K) / K])
+        r = ugrid(x0=x, p=np.r_[op, influent.data[k], influent.data[k + 1], dt], u=controls)
+        return np.asarray(r["xf"])[:, -1]
+
+    x, ms, st = timed(restart_step, lambda: ugrid.stats()["nsteps"])
+    out["restart at each knot, one call"] = {"ms": ms, "steps": st, "max_rel_diff": _rel(x, ref)}
+    # 4. a one-step method needs no restart: Radau IIA collocation (order 5), one element per noise segment,
+    # on the plant's own integrand; so slow that it runs the first n_collocation intervals only
+    coll = ca.integrator("noise_radau", "collocation", dae, 0.0, 1.0,
+                         {"number_of_finite_elements": K, "interpolation_order": 3, "collocation_scheme": "radau",
+                          "rootfinder": "fast_newton",
+                          "rootfinder_options": {"linear_solver": "csparse", "abstol": 1e-10}})
+    m = min(n, n_collocation)
+    x_c, t0 = x0.copy(), time.perf_counter()
+    for k in range(m):
+        x_c = np.asarray(coll(x0=x_c, p=np.r_[op, influent.data[k], influent.data[k + 1], dt,
+                                              knots[k].ravel()])["xf"]).ravel()
+    ms = 1e3 * (time.perf_counter() - t0) / m
+    x_p = x0.copy()
+    for k in range(m):
+        x_p = sim.step(x_p, op, influent.data[k], influent.data[k + 1], dt, noise_knots=knots[k])
+    out[f"Radau IIA, an element per knot ({m})"] = {"ms": ms, "steps": float(K), "max_rel_diff": _rel(x_c, x_p)}
     loose = Simulator(instrumentation=BSM1, rtol=sim.rtol * 10)
     x, ms, st = timed(lambda x, k: loose.step(x, op, influent.data[k], influent.data[k + 1], dt,
                                               noise_knots=knots[k]), plant_stats(loose))
@@ -483,7 +517,7 @@ def _main(argv=None):
               "default closed loop, plant with the BSM1 sensors, 150 intervals of 15 min from the steady state:")
         for label, r in res.items():
             diff = "" if r["max_rel_diff"] is None else f", state {r['max_rel_diff']:.1e} from the plant's own"
-            print(f"  {label:34s}: {r['ms']:6.2f} ms and {r['steps']:5.0f} CVODES steps per interval{diff}")
+            print(f"  {label:36s}: {r['ms']:6.2f} ms and {r['steps']:5.0f} steps per interval{diff}")
         return "noise", command
     if args.nmpc:
         res, workers = run_nmpc()

@@ -4,6 +4,7 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pytest
 
 from experiments.benchmark import _tree_rss_bytes, loop_overhead
@@ -51,14 +52,19 @@ def test_the_memory_of_a_job_counts_all_its_processes():
 def test_the_noise_levers_are_measured_against_the_plant_s_own_integration_of_the_same_noise():
     from experiments.benchmark import noise_levers
 
-    res = noise_levers(builtin_influent(["dry"]), n=3)
+    res = noise_levers(builtin_influent(["dry"]), n=3, n_collocation=1)
     assert list(res) == ["noise-free sensors", "noise, as the plant integrates it", "16-point output grid",
-                         "one call per 1-min segment", "... noise held over each minute", "rtol 0.0001"]
+                         "one call per 1-min segment", "... noise held over each minute",
+                         "restart at each knot, one call", "Radau IIA, an element per knot (1)", "rtol 0.0001"]
     own = res["noise, as the plant integrates it"]
     assert own["max_rel_diff"] == 0.0 and res["noise-free sensors"]["max_rel_diff"] is None
     assert own["steps"] > 3 * res["noise-free sensors"]["steps"]       # the noise is what costs the steps
     # the same noise integrated another way: the same states within the integrator's tolerance
-    for label in ("16-point output grid", "one call per 1-min segment"):
+    for label in ("16-point output grid", "one call per 1-min segment", "restart at each knot, one call"):
         assert 0 < res[label]["max_rel_diff"] < 1e-3, label
+    # a one-step method without error control: its steps are its elements, one per noise segment; the
+    # sensor's range and Q_a's limits put kinks inside them, so its state is printed, not bounded here
+    radau = res["Radau IIA, an element per knot (1)"]
+    assert radau["steps"] == 15 and 0 < radau["max_rel_diff"] < np.inf
     assert 0 < res["rtol 0.0001"]["max_rel_diff"] < 1e-2               # ten times looser: a coarser state
     assert res["... noise held over each minute"]["max_rel_diff"] > 1e-3   # another noise signal, not a lever
