@@ -60,6 +60,22 @@ def add_figure_pages(pdf: PdfPages, figs) -> None:
         plt.close(fig)
 
 
+def page_title(fig, x: float, y: float, title: str, fontsize: float = 14.0, min_fontsize: float = 9.0):
+    """A page's bold title at (x, y) (figure fractions, top-aligned), in a smaller font where it would
+    run past the page's right margin (as far from the edge as ``x``); below ``min_fontsize`` pt it
+    wraps onto a second line instead."""
+    text = fig.text(x, y, title, fontsize=fontsize, weight="bold", va="top")
+    renderer = fig.canvas.get_renderer()
+    room_px = (1 - 2 * x) * fig.bbox.width
+    while text.get_window_extent(renderer).width > room_px and fontsize > min_fontsize:
+        fontsize -= 0.5
+        text.set_fontsize(fontsize)
+    width_px = text.get_window_extent(renderer).width
+    if width_px > room_px:
+        text.set_text("\n".join(textwrap.wrap(title, int(len(title) * room_px / width_px))))
+    return text
+
+
 def text_page(pdf: PdfPages, title: str, sections: list[tuple[str, str | list[str]]],
               width_chars: int = 95, fontsize: float = 9.5) -> None:
     """One A4 page: a title, then sections (heading, paragraph or list of bullet points).
@@ -91,7 +107,7 @@ def text_page(pdf: PdfPages, title: str, sections: list[tuple[str, str | list[st
     pages = [lines[i:i + per_page] for i in range(0, len(lines), per_page)] or [[]]
     for p, chunk in enumerate(pages):
         fig = plt.figure(figsize=A4_PORTRAIT_IN)
-        fig.text(0.08, 0.955, title + (" (continued)" if p else ""), fontsize=14, weight="bold", va="top")
+        page_title(fig, 0.08, 0.955, title + (" (continued)" if p else ""))
         y = 0.915
         step = fontsize * 1.45 / 72 / 11.69
         for kind, text in chunk:
@@ -114,7 +130,7 @@ def table_page(pdf: PdfPages, title: str, columns: list[str], rows: list[list[st
     first and the rest shared equally.
     """
     fig = plt.figure(figsize=A4_LANDSCAPE_IN if landscape else A4_PORTRAIT_IN)
-    fig.text(0.05, 0.95, title, fontsize=14, weight="bold", va="top")
+    page_title(fig, 0.05, 0.95, title)
     ax = fig.add_axes([0.04, 0.35, 0.92, 0.55])
     ax.axis("off")
     if col_widths is None:
