@@ -14,6 +14,8 @@ With ``--noise``: why the noisy plant is slower, and what integrating it differe
 CVODES steps and time per 15-min interval of the plant with the BSM1 sensors, without noise, with it as
 the plant integrates it (one call per interval, the noise a piecewise-linear input with a kink each
 minute), and with the levers measured against it (``noise_levers``).
+With ``--replay``: what replaying the operator's stored run saves an instructed ITPI arm of the main
+job (``run_replay``).
 With ``--nmpc``: the economic NMPC's solve times over one closed-loop built-in dry day (96
 decisions, perfect forecast), median and 95th percentile, with the NLP JIT-compiled and not; and the
 NMPC planning from the EKF on the plant with the BSM1 sensors and noise: its solve and its whole
@@ -376,6 +378,44 @@ def _tree_rss_bytes(root: int) -> tuple[int, int]:
     return sum(sizes), max(sizes)
 
 
+def run_replay(seed: int = 0, arm: str | None = None) -> dict:
+    """What replaying the operator's run saves an instructed ITPI arm of the main job (the ``paper``
+    preset): the operator arm's run of ``seed`` made first, with its tape, in a temporary store (not
+    timed); then the arm (default: the longest instruction) made twice, pinned to one core, once
+    replaying that tape over its instruction and once simulating every day: wall and CPU time [s] of
+    each, the replayed steps, and whether the two runs' step costs and traces agree to the last bit."""
+    import dataclasses
+    import tempfile
+
+    from experiments.core.presets import PRESETS
+    from experiments.core.runs import execute, tape_of
+    from experiments.core.store import Store
+
+    study = PRESETS["paper"]
+    if arm is None:
+        arm = max(study.arm_names, key=study.instruction_d)
+    rs = study.run_settings(arm, seed)
+    if rs.replay_from is None:
+        raise ValueError(f"--replay: arm {arm!r} has no instruction by the operator, so nothing to replay")
+    pin = _pin_one_core()
+    out = {"arm": arm, "seed": seed, "days": study.days, "instruction_d": study.instruction_d(arm), "pin": pin}
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="wwtp_bench_replay_") as tmp:
+        store = Store(Path(tmp) / "store")
+        execute(rs.replay_from, store)  # the operator's run keeps its tape in the store
+        assert tape_of(rs.replay_from, store) is not None
+        for label, run in (("replaying", rs), ("simulating", dataclasses.replace(rs, replay_from=None))):
+            t0, c0 = time.perf_counter(), time.process_time()
+            results[label] = execute(run, store)
+            out[label] = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                          "replayed_steps": int(results[label].meta.get("replayed_steps", 0))}
+    a, b = results["replaying"], results["simulating"]
+    out["same_numbers"] = bool(all(np.array_equal(a.steps[k], b.steps[k]) for k in b.steps)
+                               and all(np.array_equal(a.trace(n), b.trace(n)) for n in rs.traces))
+    out["steps"] = int(len(b.t_d) - 1)
+    return out
+
+
 def run_main_job(workers: int | None = None, sample_s: float = 0.5) -> dict:
     """The main job (``python -m experiments.instruction_time``, its defaults) from an empty store in a
     temporary folder: wall time [s], CPU time of the job and its workers [s], and the peak resident
@@ -475,7 +515,7 @@ def write_docs(mode: str, command: str, text: str, out_dir: Path = DATA / "bench
     return part
 
 
-BENCHMARK_MODES = ("plant", "noise", "nmpc", "main_job")
+BENCHMARK_MODES = ("plant", "noise", "nmpc", "main_job", "replay")
 
 
 def main(argv=None):
@@ -498,6 +538,9 @@ def _main(argv=None):
                     help="time the main job (python -m experiments.instruction_time) from an empty temporary "
                          "store instead: wall time, CPU time and peak memory (about half an hour on 2 cores)")
     ap.add_argument("--workers", type=int, default=None, help="--main-job: worker processes (default: all cores)")
+    ap.add_argument("--replay", action="store_true",
+                    help="time an instructed ITPI arm of the main job replaying the operator's stored run over its "
+                         "instruction against simulating it (three two-year runs, a few minutes)")
     args = ap.parse_args(argv)
     command = " ".join([ap.prog, *(sys.argv[1:] if argv is None else argv)])
     if args.main_job:
@@ -508,6 +551,19 @@ def _main(argv=None):
               f"whole job (all its processes at once), {r['peak_process_rss_bytes'] / 2**20:.0f} MB its largest "
               f"process; wrote {', '.join(r['outputs'])}")
         return "main_job", command
+    if args.replay:
+        r = run_replay()
+        rep, sim = r["replaying"], r["simulating"]
+        print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {r['pin']}; the main "
+              f"job's {r['arm']} arm, seed {r['seed']} ({r['days']} d, {r['instruction_d']:g} d of instruction by "
+              f"the operator), made twice:")
+        for label, t in (("replaying the operator's tape", rep), ("simulating every day", sim)):
+            print(f"  {label:30s}: {t['wall_s']:6.1f} s wall, {t['cpu_s']:6.1f} s CPU, {t['replayed_steps']} of "
+                  f"{r['steps']} steps replayed")
+        saved = sim["wall_s"] - rep["wall_s"]
+        print(f"  saved: {saved:.1f} s wall ({100 * saved / sim['wall_s']:.0f} %); "
+              f"the two runs' numbers {'agree to the last bit' if r['same_numbers'] else 'DIFFER'}")
+        return "replay", command
     if args.noise:
         one_blas_thread()
         pin = _pin_one_core()

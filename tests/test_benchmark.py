@@ -68,3 +68,10 @@ def test_the_noise_levers_are_measured_against_the_plant_s_own_integration_of_th
     assert radau["steps"] == 15 and 0 < radau["max_rel_diff"] < np.inf
     assert 0 < res["rtol 0.0001"]["max_rel_diff"] < 1e-2               # ten times looser: a coarser state
     assert res["... noise held over each minute"]["max_rel_diff"] > 1e-3   # another noise signal, not a lever
+
+
+def test_the_replay_benchmark_refuses_an_arm_without_instruction_before_any_run():
+    from experiments.benchmark import run_replay
+
+    with pytest.raises(ValueError, match="'operator' has no instruction by the operator"):
+        run_replay(arm="operator")
