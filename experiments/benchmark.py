@@ -403,7 +403,8 @@ def run_replay(seed: int = 0, arm: str | None = None) -> dict:
     with tempfile.TemporaryDirectory(prefix="wwtp_bench_replay_") as tmp:
         store = Store(Path(tmp) / "store")
         execute(rs.replay_from, store)  # the operator's run keeps its tape in the store
-        assert tape_of(rs.replay_from, store) is not None
+        if tape_of(rs.replay_from, store) is None:
+            raise RuntimeError(f"--replay: the operator's run of seed {seed} left no tape in {store.root}")
         for label, run in (("replaying", rs), ("simulating", dataclasses.replace(rs, replay_from=None))):
             t0, c0 = time.perf_counter(), time.process_time()
             results[label] = execute(run, store)
