@@ -113,3 +113,17 @@ def test_plot_only_on_an_empty_store_names_the_ablation_command(tmp_path, capsys
     err = capsys.readouterr().err
     assert "itpi_ablation: the store" in err and "lacks 5 of the 5 runs" in err
     assert "make them with python -m experiments.itpi_ablation" in err
+
+
+def test_the_verdict_counts_the_cells_where_a_constant_and_where_an_agent_beat_the_operator():
+    def row(cell, arm, outcome, pct):
+        return {"cell": cell, "arm": arm, "outcome": outcome, "saving_percent": (pct, 0.0)}
+
+    rows = [row("blocks/authors_fines_div10/tank5", "fixed_1.20", "beats", 0.3),
+            row("blocks/authors_fines_div10/tank5", "itpi_0d", "beats", 0.2),
+            row("daily/authors_fines_div10/tank5", "fixed_1.20", "beats", 0.1),
+            row("daily/authors_fines_div10/tank5", "itpi_0d", "loses", -0.1)]
+    line = an.verdict(rows, ("itpi_0d",))[-1]
+    assert line == ("A constant 1.20 g/m3 beats the operator in 2 of 2 cells (blocks/authors_fines_div10/tank5, "
+                    "daily/authors_fines_div10/tank5); an agent beats the operator in 1 cell "
+                    "(blocks/authors_fines_div10/tank5).")

@@ -92,7 +92,8 @@ def verdict(rows: list[dict], agent_arms: tuple) -> list[str]:
             won = [c for c in cells if outcome.get((c, base)) == "beats"]
             agents = {c for c in cells for a in agent_arms if outcome.get((c, a)) == "beats"}
             tail.append(f"A constant {base[6:]} g/m3 beats the operator in {len(won)} of {len(cells)} cells"
-                        + (f" ({', '.join(won)})" if won else "") + f"; an agent beats it in {len(agents)} cells"
+                        + (f" ({', '.join(won)})" if won else "")
+                        + f"; an agent beats the operator in {len(agents)} {'cell' if len(agents) == 1 else 'cells'}"
                         + (f" ({', '.join(sorted(agents))})" if agents else "") + ".")
     return [head] + lines + tail
 
