@@ -217,6 +217,7 @@ def _published_check(weathers, sensors, tmp_path):
     return out
 
 
+@pytest.mark.slow
 def test_the_default_row_reproduces_the_published_noisy_case_with_the_official_noise_in_the_storm(tmp_path):
     """EQI and OCI of the BSM1 default with the official noise within 1e-3 of the published
     ``default_with_sensor_noise`` (measured: 7.2e-5 and 4.6e-5). The storm, since its events lie in the
