@@ -532,16 +532,17 @@ def _main(argv=None):
     ap.add_argument("--influent", default=None,
                     help="a 14-day BSM1 influent file (e.g. ../shared/data/bsm1/dryinfluent.ascii); "
                          "default: 14 dry days of the built-in influent")
-    ap.add_argument("--nmpc", action="store_true", help="benchmark the NMPC solve times instead")
-    ap.add_argument("--noise", action="store_true",
-                    help="measure the noisy plant's integration and the levers against its slowdown instead")
-    ap.add_argument("--main-job", action="store_true",
-                    help="time the main job (python -m experiments.instruction_time) from an empty temporary "
-                         "store instead: wall time, CPU time and peak memory (about half an hour on 2 cores)")
+    mode = ap.add_mutually_exclusive_group()  # one benchmark per call: its table is written under its mode
+    mode.add_argument("--nmpc", action="store_true", help="benchmark the NMPC solve times instead")
+    mode.add_argument("--noise", action="store_true",
+                      help="measure the noisy plant's integration and the levers against its slowdown instead")
+    mode.add_argument("--main-job", action="store_true",
+                      help="time the main job (python -m experiments.instruction_time) from an empty temporary "
+                           "store instead: wall time, CPU time and peak memory (as long as the main job itself)")
     ap.add_argument("--workers", type=int, default=None, help="--main-job: worker processes (default: all cores)")
-    ap.add_argument("--replay", action="store_true",
-                    help="time an instructed ITPI arm of the main job replaying the operator's stored run over its "
-                         "instruction against simulating it (three two-year runs, a few minutes)")
+    mode.add_argument("--replay", action="store_true",
+                      help="time an instructed ITPI arm of the main job replaying the operator's stored run over its "
+                           "instruction against simulating it (three two-year runs, a few minutes)")
     args = ap.parse_args(argv)
     command = " ".join([ap.prog, *(sys.argv[1:] if argv is None else argv)])
     if args.main_job:

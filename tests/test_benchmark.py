@@ -75,3 +75,11 @@ def test_the_replay_benchmark_refuses_an_arm_without_instruction_before_any_run(
 
     with pytest.raises(ValueError, match="'operator' has no instruction by the operator"):
         run_replay(arm="operator")
+
+
+def test_two_benchmark_modes_at_once_are_refused_naming_both_before_any_run(capsys):
+    from experiments.benchmark import _main
+
+    with pytest.raises(SystemExit):
+        _main(["--noise", "--replay"])
+    assert "argument --replay: not allowed with argument --noise" in capsys.readouterr().err
