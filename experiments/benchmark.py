@@ -156,13 +156,13 @@ def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
     base = {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 20000, "linear_solver": sim.linear_solver,
             "newton_scheme": "direct"}
 
-    def timed(step_fn, stats_fn) -> tuple:
+    def timed(step_fn, stats_fn, count: int = n) -> tuple:
         x, steps = x0.copy(), 0.0
         t0 = time.perf_counter()
-        for k in range(n):
+        for k in range(count):
             x = step_fn(x, k)
             steps += stats_fn()
-        return x, 1e3 * (time.perf_counter() - t0) / n, steps / n
+        return x, 1e3 * (time.perf_counter() - t0) / count, steps / count
 
     def plant_stats(s):
         return lambda: s.integrator_stats()["nsteps"]
@@ -240,14 +240,11 @@ def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
                           "rootfinder": "fast_newton",
                           "rootfinder_options": {"linear_solver": "csparse", "abstol": 1e-10}})
     m = min(n, n_collocation)
-    x_c, t0 = x0.copy(), time.perf_counter()
-    for k in range(m):
-        x_c = np.asarray(coll(x0=x_c, p=np.r_[op, influent.data[k], influent.data[k + 1], dt,
-                                              knots[k].ravel()])["xf"]).ravel()
-    ms = 1e3 * (time.perf_counter() - t0) / m
-    x_p = x0.copy()
-    for k in range(m):
-        x_p = sim.step(x_p, op, influent.data[k], influent.data[k + 1], dt, noise_knots=knots[k])
+    x_c, ms, _ = timed(lambda x, k: np.asarray(coll(x0=x, p=np.r_[op, influent.data[k], influent.data[k + 1], dt,
+                                                                  knots[k].ravel()])["xf"]).ravel(),
+                       lambda: 0.0, m)
+    x_p, _, _ = timed(lambda x, k: sim.step(x, op, influent.data[k], influent.data[k + 1], dt,
+                                            noise_knots=knots[k]), lambda: 0.0, m)
     out[f"Radau IIA, an element per knot ({m})"] = {"ms": ms, "steps": float(K), "max_rel_diff": _rel(x_c, x_p)}
     loose = Simulator(instrumentation=BSM1, rtol=sim.rtol * 10)
     x, ms, st = timed(lambda x, k: loose.step(x, op, influent.data[k], influent.data[k + 1], dt,
