@@ -33,11 +33,12 @@ from plant.components import COMPONENTS
 from plant.control import FixedOperation
 from plant.influent import OFFICIAL_DATA_DIR, Influent, read_influent
 from plant.loops import DO_SETPOINT_RANGE_G_M3, AmmoniaCascade, LocalLoops, PIParameters
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.parameters import _check_fields
 from plant.sensors import BSM1_NOISE_FREE, Sensor
 from plant.simulate import simulate
+from plant.simulator import PlantSetup
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, Operation, PlantSetup
 
 from .tuning import FOPDT, fit_fopdt, loop_metrics, pi_tf, simc_pi
 

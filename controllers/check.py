@@ -25,9 +25,10 @@ import numpy as np
 from plant.builtin_influent import builtin_influent
 from plant.control import OPTIONAL_MEMBERS, ControllerError, optional
 from plant.cost import StepCost
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.simulate import simulate
+from plant.simulator import PlantSetup
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
 
 
 class ContractError(TypeError):

@@ -48,7 +48,7 @@ import numpy as np
 
 from plant.control import Observation
 from plant.files import atomic_write, atomic_write_text
-from plant.system import Operation
+from plant.operation import Operation
 
 from .itpi import ACTIONS_G_M3, ITPISettings
 from .operator import Operator, OperatorSettings

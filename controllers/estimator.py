@@ -1,6 +1,6 @@
 """An extended Kalman filter of the whole integrated system from the measured signals only.
 
-Built from the plant's own CasADi system (``plant.system.Simulator``: the same model, loops, sensors
+Built from the plant's own CasADi system (``plant.simulator.Simulator``: the same model, loops, sensors
 and actuators the plant runs), so the NMPC can plan from an estimate instead of the true state.
 
 Every decision it
@@ -40,7 +40,7 @@ from scipy.linalg import expm
 
 from plant.components import N_PLANT_STATES
 from plant.parameters import _check_fields
-from plant.system import Simulator
+from plant.simulator import Simulator
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plant.control import Observation
-from plant.system import DEFAULT_CLOSED_LOOP, Operation
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 
 from .operator import Operator, OperatorSettings
 

@@ -5,7 +5,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from plant.control import Observation
-from plant.system import DEFAULT_CLOSED_LOOP, Operation
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 
 WEATHERS = ("dry", "rain", "storm")
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plant.control import Observation
-from plant.system import DEFAULT_CLOSED_LOOP, Operation
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.tariff import mean_price
 
 HOURS = 24

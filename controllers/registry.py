@@ -36,8 +36,8 @@ from plant.builtin_influent import builtin_influent
 from plant.control import Controller, FixedOperation
 from plant.cost import CostParameters
 from plant.model import build_plant_model
+from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 
 from .abac import ABACSettings, abac_controller
 from .deep_rl import DeepRLSettings, SB3PolicySettings
@@ -53,7 +53,7 @@ class ControllerContext:
     """What a controller may need of the run it joins: the plant model (``plant.model.PlantModel``),
     the influent the plant will see (for a perfect forecast), the operation-cost parameters and the
     tunings of the plant's local loops (``plant.loops.LocalLoops``) and the whole plant set-up
-    (``plant.system.PlantSetup``, for a state estimator); ``estimator_start``: where a state estimator
+    (``plant.simulator.PlantSetup``, for a state estimator); ``estimator_start``: where a state estimator
     starts (a system state), e.g. the plant's model run alongside the plant since the run's history
     began, or None for the nominal state."""
 
@@ -66,7 +66,7 @@ class ControllerContext:
 
     @classmethod
     def of_run(cls, sim, influent=None, cost=None, plant=None, estimator_start=None) -> ControllerContext:
-        """The context of a run on simulator ``sim`` (``plant.system.Simulator``): its model and local
+        """The context of a run on simulator ``sim`` (``plant.simulator.Simulator``): its model and local
         loops, the ``influent`` the plant will see, the operation ``cost``, the ``plant`` set-up
         (``PlantSetup``) and where an estimator starts -- the one way the studies, the benchmark and the
         tests build one."""

@@ -18,8 +18,8 @@ import numpy as np
 
 from plant.builtin_influent import WEATHER_TYPES
 from plant.control import Observation
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.sensors import measurable_signals
-from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
 from .itpi import ITPISettings
 from .nmpc import NMPCSettings

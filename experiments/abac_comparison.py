@@ -29,9 +29,10 @@ from controllers.abac import ABAC_SENSORS, ABACSettings, abac_operation, abac_se
 from experiments.core.paths import DATA, shown
 from experiments.core.protocol import run_dynamic
 from plant.influent import OFFICIAL_DATA_DIR, read_influent
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.sensors import IDEAL
+from plant.simulator import PlantSetup
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
 
 WEATHERS = ("dry", "rain", "storm")
 CONTROLLERS = ("default", "abac", "abac_ff")

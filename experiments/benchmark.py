@@ -43,10 +43,11 @@ from plant.builtin_influent import builtin_influent
 from plant.control import FixedOperation
 from plant.cost import StepCost
 from plant.influent import STEPS_PER_DAY, Influent, read_influent
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
 from plant.simulate import simulate
+from plant.simulator import PlantSetup, Simulator
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup, Simulator
 
 
 def _pin_one_core() -> str:
@@ -143,18 +144,19 @@ def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
     plant's own state there); and the plant's integration at rtol 1e-4 (ten times looser)."""
     import casadi as ca
 
+    from plant import jit as plant_jit
     from plant.components import N_INFLUENT
+    from plant.operation import N_OPERATION
     from plant.sensors import NOISE_KNOTS, NoiseSequence
-    from plant.system import N_OPERATION, _jit_options, jit_build_dir
+    from plant.system import noise_inputs
 
     op = DEFAULT_CLOSED_LOOP.vector()
     sim = Simulator(instrumentation=BSM1)
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data.mean(axis=0))
     noise, rows, K, dt = NoiseSequence(BSM1, 0), list(sim.functions.loop_noise_rows), NOISE_KNOTS, influent.dt_d
     knots = [noise.knots(k * dt, dt)[rows] for k in range(n)]
-    jit = _jit_options() or {}
-    base = {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 20000, "linear_solver": sim.linear_solver,
-            "newton_scheme": "direct"}
+    jit = plant_jit.options(None) or {}
+    base = sim.solver.cvodes_options()
 
     def timed(step_fn, stats_fn, count: int = n) -> tuple:
         x, steps = x0.copy(), 0.0
@@ -179,15 +181,9 @@ def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
     d = d0 + tau * (d1 - d0)
     # 1. the plant's own integrand, with an output grid at the noise samples
     kn = ca.SX.sym("knots", len(rows) * (K + 1))
-    e = []
-    for j in range(len(rows)):
-        v = [kn[j * (K + 1) + i] for i in range(K + 1)]
-        val = v[0] + K * (v[1] - v[0]) * tau
-        for i in range(1, K):
-            val += K * (v[i + 1] - 2 * v[i] + v[i - 1]) * ca.fmax(0, tau - i / K)
-        e.append(val)
+    e = noise_inputs(kn, tau, len(rows))
     dae = {"x": xs, "p": ca.vertcat(o, d0, d1, h, kn), "t": tau, "ode": h * sim.functions.fe(xs, o, d, ca.vertcat(*e))}
-    with jit_build_dir():
+    with plant_jit.oracle_build():
         grid = ca.integrator("noise_grid", "cvodes", dae, 0.0, list(np.arange(1, K + 1) / K), {**base, **jit})
 
     def grid_step(x, k):
@@ -201,7 +197,7 @@ def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
     for label, held in (("one call per 1-min segment", False), ("... noise held over each minute", True)):
         seg = {"x": xs, "p": ca.vertcat(o, d0, d1, h, e0, e1), "t": tau,
                "ode": h * sim.functions.fe(xs, o, d, e0 if held else e0 + tau * (e1 - e0))}
-        with jit_build_dir():
+        with plant_jit.oracle_build():
             integ = ca.integrator("noise_segment", "cvodes", seg, 0.0, 1.0, {**base, **jit})
         counted = [0.0]
 
@@ -223,7 +219,7 @@ def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
     u = ca.SX.sym("u", 2 * len(rows) + 1)  # the segment's first and last noise, and its start tau
     ue = u[:len(rows)] + K * (tau - u[-1]) * (u[len(rows):2 * len(rows)] - u[:len(rows)])
     udae = {"x": xs, "p": ca.vertcat(o, d0, d1, h), "u": u, "t": tau, "ode": h * sim.functions.fe(xs, o, d, ue)}
-    with jit_build_dir():
+    with plant_jit.oracle_build():
         ugrid = ca.integrator("noise_restart", "cvodes", udae, 0.0, list(np.arange(1, K + 1) / K), {**base, **jit})
 
     def restart_step(x, k):

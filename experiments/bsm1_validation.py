@@ -29,10 +29,11 @@ from experiments.core.protocol import dry_run, run_dynamic
 from plant.builtin_influent import builtin_influent
 from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
 from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, read_influent
+from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 from plant.sensors import BSM1_NOISE_FREE, BSM1_OFFICIAL_NOISE
 from plant.simulate import stream_samples
+from plant.simulator import Simulator
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Simulator
 
 DATA_JSON = DATA / "bsm1_validation.json"
 FIGURE = FIGURES / "bsm1_validation.png"

@@ -16,7 +16,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .system import SYSTEM_STATE_INDEX, Operation
+from .operation import Operation
+from .system import SYSTEM_STATE_INDEX
 
 
 class ObservationWriteError(TypeError):
@@ -212,7 +213,7 @@ def checked_decision(decision, controller, t_d: float, limits=None) -> tuple[Ope
     operation, info = decision
     if not isinstance(operation, Operation):
         raise ControllerError(f"{who}: act() returned {type(operation).__name__} as its operation; expected "
-                              "a plant.system.Operation", controller_name(controller), t_d)
+                              "a plant.operation.Operation", controller_name(controller), t_d)
     if info is None:
         info = {}
     if not isinstance(info, dict):

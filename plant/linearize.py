@@ -16,9 +16,9 @@ from .builtin_influent import builtin_influent
 from .components import N_LAYERS, N_PLANT_STATES, N_TANKS, SOLUBLES, reactor_index, settler_soluble_index, state_names
 from .control import FixedOperation
 from .model import INPUT_NAMES, N_INFLUENT, N_INPUTS
+from .operation import DEFAULT_CLOSED_LOOP
 from .simulate import simulate
 from .steady_state import steady_state
-from .system import DEFAULT_CLOSED_LOOP
 
 _STATE_INDEX = {n: i for i, n in enumerate(state_names())}
 

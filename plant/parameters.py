@@ -134,7 +134,7 @@ class ActuatorLimits:
                                       "DO_setpoint_max_g_m3", "NO_setpoint_max_g_m3"))
 
     def violations(self, operation) -> list[str]:
-        """What of ``operation`` (a ``plant.system.Operation``) is outside these limits, one phrase each."""
+        """What of ``operation`` (a ``plant.operation.Operation``) is outside these limits, one phrase each."""
         out = []
         for k, v in enumerate(operation.KLa_d, start=1):
             if not 0 <= float(v) <= self.KLa_max_d:

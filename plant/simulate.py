@@ -15,17 +15,10 @@ from .evaluation import EvaluationInput, assess, tss
 from .files import atomic_write
 from .influent import Influent
 from .model import INPUT_NAMES
+from .operation import N_OPERATION, OP, Operation
 from .sensors import noise_for_run
-from .system import (
-    N_OPERATION,
-    NEGATIVE_STATE_TOLERANCE,
-    OP,
-    SYSTEM_STATE_NAMES,
-    Operation,
-    PlantError,
-    Simulator,
-    map_rows,
-)
+from .simulator import NEGATIVE_STATE_TOLERANCE, PlantError, Simulator, map_rows
+from .system import SYSTEM_STATE_NAMES
 
 
 @dataclass
@@ -33,7 +26,7 @@ class SimulationResult:
     """Samples of a simulation at t_k = t_0 + k dt, k = 0..n.
 
     t_d (n+1,) [d]; states (n+1, 149) system states; operations (n+1, 19) operation vectors in
-    effect from t_k (slots ``plant.system.OPERATION_SLOTS``); influent (n+1, 14); inputs (n+1, 8)
+    effect from t_k (slots ``plant.operation.OPERATION_SLOTS``); influent (n+1, 14); inputs (n+1, 8)
     plant inputs applied at t_k (``plant.model.INPUT_NAMES``: Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]);
     weather: labels per sample or None; infos: per-decision numeric info (e.g. solve_time_s), each an
     array of length n; steps: per-step values of the step summary (e.g. cost_EUR), each of length n;

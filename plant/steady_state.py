@@ -5,7 +5,9 @@ import casadi as ca
 import numpy as np
 
 from .components import N_PLANT_STATES
-from .system import DO_TANKS, N_SYSTEM_STATES, OP, Operation, PlantError, Simulator
+from .operation import DO_TANKS, OP, Operation
+from .simulator import PlantError, Simulator
+from .system import N_SYSTEM_STATES
 
 
 def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,

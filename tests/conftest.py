@@ -1,16 +1,16 @@
 import json
-import os
 from pathlib import Path
-
-# The suite's many short simulations run interpreted: compiling each simulator's functions with a C
-# compiler costs seconds, more than it saves over a few simulated days; the numbers are the same to
-# the last bit (test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit). Worker
-# processes, Dask workers and subprocesses inherit it.
-os.environ.setdefault("WWTP_BENCH_JIT", "0")
 
 import pytest
 
+from plant import jit
 from plant.influent import OFFICIAL_DATA_DIR
+
+# The suite's many short simulations run interpreted: compiling each simulator's functions with a C
+# compiler costs seconds, more than it saves over a few simulated days; the numbers are the same to
+# the last bit (test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit). Forked
+# worker processes inherit this process's default; a subprocess or a Dask worker compiles.
+jit.set_default(False)
 
 ROOT = Path(__file__).resolve().parents[1]
 BSM1_DATA = OFFICIAL_DATA_DIR             # the official influent files, shipped with the package
@@ -35,15 +35,15 @@ def reference() -> dict:
 
 @pytest.fixture(scope="session")
 def sim():
-    from plant.system import Simulator
+    from plant.simulator import Simulator
     return Simulator()
 
 
 @pytest.fixture(scope="session")
 def closed_loop_ss(sim, bsm1_data):
     from plant.influent import read_influent
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.steady_state import steady_state
-    from plant.system import DEFAULT_CLOSED_LOOP
     const = read_influent(bsm1_data / "constinfluent.ascii")
     return steady_state(sim, DEFAULT_CLOSED_LOOP, const.data[0])
 
@@ -53,7 +53,7 @@ def validation(tmp_path_factory, bsm1_data):
     """The full validation experiment, run once per test session: 12 runs of 14 d with ideal sensors, 8
     with the BSM1 sensors (4 of them with the official noise), a few minutes."""
     from experiments import bsm1_validation
-    from plant.system import Simulator
+    from plant.simulator import Simulator
     from tests.jit import jit_compiled
     out = tmp_path_factory.mktemp("validation") / "bsm1_validation.json"
     with jit_compiled():
@@ -76,7 +76,7 @@ def cascade_sim():
     tuned one) on ideal sensors, interpreted: building it is 0.2 s against 10 s with JIT, and the tests
     that use it run a few dozen steps."""
     from plant.loops import AmmoniaCascade, LocalLoops, PIParameters
-    from plant.system import Simulator
+    from plant.simulator import Simulator
     pi = PIParameters(K=5.0, Ti_d=0.0166, Tt_d=0.0083, offset=1.0, u_min=0.5, u_max=3.0)
     return Simulator(loops=LocalLoops(nh4_tank5=AmmoniaCascade(pi, ff_gain_g_m3=2.0, ff_reference_load_kg_d=580.0)),
                      jit=False)

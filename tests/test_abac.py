@@ -18,16 +18,10 @@ from plant.components import COMPONENTS, reactor_index
 from plant.control import FixedOperation
 from plant.influent import Influent, read_influent
 from plant.loops import AmmoniaCascade, LocalLoops, PIParameters
+from plant.operation import DEFAULT_CLOSED_LOOP, OP, Operation
 from plant.simulate import simulate
-from plant.system import (
-    DEFAULT_CLOSED_LOOP,
-    NH4_CASCADE_STATE,
-    OP,
-    Operation,
-    PlantSetup,
-    build_system_functions,
-    true_signal,
-)
+from plant.simulator import PlantSetup
+from plant.system import NH4_CASCADE_STATE, build_system_functions, true_signal
 
 PI = PIParameters(K=5.0, Ti_d=0.0166, Tt_d=0.0083, offset=1.0, u_min=0.5, u_max=3.0)
 CASCADE = AmmoniaCascade(PI, ff_gain_g_m3=2.0, ff_reference_load_kg_d=580.0)  # that of conftest's cascade_sim

@@ -33,8 +33,8 @@ from experiments.core.store import Store
 from plant.control import Observation
 from plant.cost import COST_FORMS, CostParameters, Fine, fine_rate
 from plant.influent import STEPS_PER_DAY
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.sensors import BSM1, IDEAL
-from plant.system import DEFAULT_CLOSED_LOOP, Operation
 
 
 class Toy:

@@ -8,8 +8,8 @@ from controllers.registry import ControllerContext, make, parse_settings, spec
 from plant.builtin_influent import builtin_influent
 from plant.control import Observation, optional
 from plant.cost import StepCost
+from plant.operation import Operation
 from plant.simulate import simulate
-from plant.system import Operation
 
 N_STEPS = 8  # two hours: enough decisions to see a learning or exploring controller act
 SETTINGS = {"fixed": {}, "operator": {}, "price_rule": {}, "itpi": {"instruction_time_d": 0.0, "epsilon": 0.5},
@@ -26,8 +26,8 @@ def day(sim):
 
 @pytest.fixture(scope="module")
 def start(sim, day):
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.steady_state import steady_state
-    from plant.system import DEFAULT_CLOSED_LOOP
     return steady_state(sim, DEFAULT_CLOSED_LOOP, day.data.mean(axis=0))
 
 
@@ -123,7 +123,7 @@ def test_parse_settings_takes_key_value_and_json():
 
 USER_CONTROLLER = '''
 from plant.control import FixedOperation
-from plant.system import DEFAULT_CLOSED_LOOP
+from plant.operation import DEFAULT_CLOSED_LOOP
 
 class Bang:
     """Switches the DO set-point between low and high with the tank-5 ammonium."""
@@ -179,7 +179,7 @@ class _Unseeded:
         self.rng = random.Random()  # ignores the seed
 
     def act(self, obs):
-        from plant.system import DEFAULT_CLOSED_LOOP
+        from plant.operation import DEFAULT_CLOSED_LOOP
         return DEFAULT_CLOSED_LOOP.with_do_setpoint(1.0 + self.rng.random()), {}
 
 

@@ -17,7 +17,7 @@ from experiments.core.store import Store
 from experiments.core.study import StudySettings, arm_specs
 from experiments.instruction_time.run import run as run_study
 from plant.scenarios import RandomWeather
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 
 UNREACHABLE = "tcp://127.0.0.1:9"  # the discard port: nothing listens there
 

@@ -26,8 +26,8 @@ def days():
 
 @pytest.fixture(scope="module")
 def x0(sim, days):
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.steady_state import steady_state
-    from plant.system import DEFAULT_CLOSED_LOOP
     return steady_state(sim, DEFAULT_CLOSED_LOOP, days.data.mean(axis=0))
 
 

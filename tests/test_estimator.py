@@ -10,10 +10,11 @@ import pytest
 from controllers.estimator import EKFSettings, ExtendedKalmanFilter
 from controllers.registry import ControllerContext, spec
 from plant.influent import read_influent
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.sensors import BSM1
 from plant.simulate import Stepping
+from plant.simulator import PlantSetup
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
 
 SETUP = PlantSetup(instrumentation=BSM1)
 OP = DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5)

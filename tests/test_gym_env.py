@@ -19,8 +19,8 @@ from experiments.gym import ENV_ID
 from experiments.gym.adapters import ControllerPolicy, PolicyController, run_episode
 from experiments.gym.env import BSM1Env
 from plant.control import FixedOperation
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.sensors import measurable_signals
-from plant.system import DEFAULT_CLOSED_LOOP
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = StudySettings(days=2, seeds=1, arms=arm_specs(("operator", "itpi_0d")))

@@ -221,8 +221,8 @@ def test_a_flow_below_the_waste_flow_is_warned_with_file_and_line(tmp_path, bsm1
 
 def test_a_run_longer_than_its_influent_says_how_long_each_is(sim, bsm1_data):
     from plant.control import FixedOperation
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.simulate import simulate
-    from plant.system import DEFAULT_CLOSED_LOOP
     short = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 96)
     with pytest.raises(ValueError, match=r"influent 'dryinfluent\.ascii' has 96 samples \(0\.989583 d from t = 0 d\); "
                                          r"the run needs 192 steps \(2 d\)"):

@@ -23,8 +23,10 @@ from plant.components import (
 from plant.control import FixedOperation
 from plant.influent import Influent, read_influent
 from plant.model import INPUT_NAMES, asm1_stoichiometry
+from plant.operation import DEFAULT_CLOSED_LOOP, N_OPERATION
 from plant.simulate import simulate
-from plant.system import DEFAULT_CLOSED_LOOP, N_OPERATION, N_SYSTEM_STATES, PlantError, Simulator
+from plant.simulator import PlantError, Simulator
+from plant.system import N_SYSTEM_STATES
 
 COD_COMPONENTS = ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P")
 

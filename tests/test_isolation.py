@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from plant.control import ControllerError, FixedOperation, ObservationWriteError
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.parameters import ActuatorLimits
 from plant.simulate import simulate
-from plant.system import DEFAULT_CLOSED_LOOP, Operation
 from plant.weather import weather_influent
 
 

@@ -41,10 +41,9 @@ def test_ruff_finds_nothing():
 
 
 def test_jit_builds_leave_no_file_in_the_current_folder(tmp_path, monkeypatch):
-    from plant.system import Simulator
-    monkeypatch.setenv("WWTP_BENCH_JIT", "1")
+    from plant.simulator import Simulator
     monkeypatch.chdir(tmp_path)
-    sim = Simulator()
+    sim = Simulator(jit=True)
     assert os.getcwd() == str(tmp_path)
     assert list(tmp_path.iterdir()) == []
     assert sim.jit_used or shutil.which("gcc") is None
@@ -114,17 +113,16 @@ def test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit(mon
     import numpy as np
 
     from plant.control import FixedOperation
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.simulate import simulate
+    from plant.simulator import Simulator
     from plant.steady_state import steady_state
-    from plant.system import DEFAULT_CLOSED_LOOP, Simulator
     from plant.weather import weather_influent
     if shutil.which("gcc") is None and shutil.which("cc") is None:
         pytest.skip("no C compiler: nothing is JIT-compiled here")
     inf = weather_influent(1, seed=3).slice(0, 49)
-    monkeypatch.setenv("WWTP_BENCH_JIT", "1")
-    compiled = Simulator()
-    monkeypatch.setenv("WWTP_BENCH_JIT", "0")
-    interpreted = Simulator()
+    compiled = Simulator(jit=True)
+    interpreted = Simulator(jit=False)
     assert compiled.jit_used and not interpreted.jit_used
     x0 = steady_state(interpreted, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
     a, b = (simulate(s, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0) for s in (compiled, interpreted))

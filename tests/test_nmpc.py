@@ -19,9 +19,9 @@ from plant.builtin_influent import builtin_influent
 from plant.components import N_COMP, N_LAYERS, N_TANKS, reactor_index, settler_soluble_index
 from plant.control import FixedOperation, Observation
 from plant.cost import CostParameters, Fine, StepCost
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.simulate import simulate
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP
 
 SHORT = NMPCSettings(horizon_d=0.5, forecast="perfect")  # 12 h, 1-h moves: quick to solve
 

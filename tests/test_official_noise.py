@@ -156,7 +156,7 @@ def test_a_noise_file_with_a_non_finite_value_is_named_with_row_and_column(tmp_p
 
 @pytest.fixture(scope="module")
 def official_sim():
-    from plant.system import Simulator
+    from plant.simulator import Simulator
     return Simulator(instrumentation=BSM1_OFFICIAL_NOISE)
 
 
@@ -165,8 +165,8 @@ def test_a_simulation_reads_the_official_noise_from_its_own_start(official_sim, 
     sd x the file's row 15 k (the 15-min samples are every 15th row), each sensor its class's column."""
     from plant.control import FixedOperation
     from plant.influent import Influent, read_influent
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.simulate import Stepping
-    from plant.system import DEFAULT_CLOSED_LOOP
     dry = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 8)
     later = Influent(dry.t_d + 5.0, dry.data, dry.weather, dry.source, dry.meta)
     run = Stepping(official_sim, later, official_sim.initial_guess(), n_steps=4)
@@ -187,8 +187,8 @@ def test_a_simulation_reads_the_official_noise_from_its_own_start(official_sim, 
 def test_a_simulation_longer_than_the_noise_file_is_refused_before_any_step(official_sim, bsm1_data):
     from plant.control import FixedOperation
     from plant.influent import Influent, read_influent
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.simulate import simulate
-    from plant.system import DEFAULT_CLOSED_LOOP
     dry = read_influent(bsm1_data / "dryinfluent.ascii")
     long = Influent.concatenate([dry, dry])
     with pytest.raises(ValueError, match="the run lasts 14.0104 d but the official BSM1 noise file covers 14 d"):

@@ -14,7 +14,7 @@ from experiments.core.parallel import Progress, RunsFailed, available_cores, che
 from experiments.core.runs import RunSettings, SteadyStart
 from experiments.core.store import Store
 from plant.scenarios import RandomWeather
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 
 
 def _runs(n, days, controller=None):

@@ -9,9 +9,9 @@ from plant.evaluation import EvaluationInput, assess, violations
 from plant.influent import read_influent
 from plant.loops import PIParameters, bsm1_do_pi, pi_law
 from plant.model import INPUT_NAMES
+from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
 from plant.parameters import ASM1Parameters, PlantParameters, SettlerParameters
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
 
 
 @pytest.mark.parametrize("factory, field, value", [

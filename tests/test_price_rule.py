@@ -45,9 +45,9 @@ def two_days(sim):
     """Two built-in dry days on the 2023 day-ahead prices (1-2 January): the price rule and a fixed
     DO set-point at the rule's normal one."""
     from plant.builtin_influent import builtin_influent
+    from plant.operation import DEFAULT_CLOSED_LOOP
     from plant.simulate import simulate
     from plant.steady_state import steady_state
-    from plant.system import DEFAULT_CLOSED_LOOP
     inf = builtin_influent(["dry", "dry"])
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
     cost = CostParameters(tariff=day_ahead_2023())

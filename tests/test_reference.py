@@ -91,7 +91,7 @@ def test_the_plants_pi_loops_are_the_published_ones(reference):
 def test_zero_order_hold_influent_fails_the_checks(tmp_path, bsm1_data):
     """The checks can fail: reading the influent as a zero-order hold instead of linearly (as Simulink
     does) moves SP and OCI beyond the claimed accuracy (a whole validation run, 45 s: a slow test)."""
-    from plant.system import Simulator
+    from plant.simulator import Simulator
     from tests.jit import jit_compiled
     with jit_compiled():
         zoh = bsm1_validation.run(bsm1_validation.DEFAULT_REFS, bsm1_data, tmp_path / "zoh.json",
@@ -147,7 +147,7 @@ def test_class_b0_sensors_reading_the_class_a_column_fail_the_noisy_checks(monke
     """The noisy checks can fail: the nitrate sensor (class B0) reading the file's column 2 instead of 3
     moves rain's EQI by -3.9e-4 (about 2 min)."""
     from plant import sensors
-    from plant.system import Simulator
+    from plant.simulator import Simulator
     monkeypatch.setitem(sensors.OFFICIAL_NOISE_COLUMN, "B0", 2)
     section = bsm1_validation.sensor_section(Simulator(instrumentation=sensors.BSM1_OFFICIAL_NOISE),
                                              Simulator(instrumentation=sensors.BSM1_NOISE_FREE), bsm1_data, reference)

@@ -12,10 +12,11 @@ import pytest
 
 from plant.control import FixedOperation, Observation
 from plant.influent import read_influent
+from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, NoiseSequence, Sensor
 from plant.simulate import simulate
+from plant.simulator import Simulator
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation, Simulator
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,9 @@ from controllers.operator import Operator
 from plant.components import reactor_index
 from plant.cost import StepCost
 from plant.influent import Influent
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.simulate import SimulationResult, simulate
-from plant.system import DEFAULT_CLOSED_LOOP, PlantError
+from plant.simulator import PlantError
 from plant.weather import weather_influent
 
 SETPOINTS = {"dry": 1.20, "rain": 1.85, "storm": 1.50}  # the operator's rule, written out
@@ -237,7 +238,7 @@ class _SwitchAt:
 
 def _noisy_sim():
     from plant.sensors import BSM1
-    from plant.system import PlantSetup
+    from plant.simulator import PlantSetup
     return PlantSetup(instrumentation=BSM1).simulator()
 
 

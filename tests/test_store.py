@@ -14,7 +14,7 @@ from plant.loops import LocalLoops
 from plant.parameters import ASM1Parameters, PlantParameters
 from plant.scenarios import RandomWeather, WeatherWeek
 from plant.simulate import SimulationResult
-from plant.system import PlantSetup, SolverSettings
+from plant.simulator import PlantSetup, SolverSettings
 from plant.weather import WeatherSettings
 
 BASE = RunSettings(PlantSetup(), RandomWeather(2, 0), spec("itpi", instruction_time_d=1.0), CostParameters(),

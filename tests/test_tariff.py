@@ -19,7 +19,8 @@ from plant.cost import (
     step_cost_function,
 )
 from plant.influent import read_influent
-from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX
+from plant.operation import DEFAULT_CLOSED_LOOP
+from plant.system import SYSTEM_STATE_INDEX
 from plant.tariff import (
     PRICES_DIR,
     SHIPPED_PRICE_FILES,
@@ -291,7 +292,7 @@ def test_a_run_past_the_end_of_its_price_series_is_refused_before_any_work(tmp_p
     from controllers.registry import spec
     from experiments.core import runs
     from plant.scenarios import WeatherWeek
-    from plant.system import PlantSetup
+    from plant.simulator import PlantSetup
     path = _write(tmp_path / "day.csv", _hourly_rows(days=1))
     rs = runs.RunSettings(PlantSetup(), WeatherWeek("dry"), spec("fixed"),
                           CostParameters(tariff=PriceSeries(str(path))), days=2.0)

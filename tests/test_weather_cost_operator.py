@@ -277,7 +277,7 @@ def _numpy_rates(sim, x, op, d, cost):
 
 @pytest.mark.parametrize("cost", [CostParameters.of_form(f) for f in COST_FORMS], ids=list(COST_FORMS))
 def test_step_cost_is_the_trapezoid_of_the_rates_at_start_and_end(sim, closed_loop_ss, bsm1_data, cost):
-    from plant.system import DEFAULT_CLOSED_LOOP
+    from plant.operation import DEFAULT_CLOSED_LOOP
     d0 = read_influent(bsm1_data / "constinfluent.ascii").data[0]
     d1 = d0.copy()
     d1[N_COMP] *= 1.5                                        # more flow at the end of the step

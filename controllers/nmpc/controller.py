@@ -13,8 +13,9 @@ from plant.control import Observation
 from plant.cost import CostParameters
 from plant.loops import LocalLoops, pi_law
 from plant.model import INPUT_NAMES
+from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.parameters import SettlerParameters
-from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX, Operation
+from plant.system import SYSTEM_STATE_INDEX
 
 from .forecasts import Forecast, make_forecast
 from .nlp import transcribe

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from plant import jit as plant_jit
 from plant.cost import CostParameters
-from plant.system import _jit_options, jit_build_dir
 
 from .prediction import FROZEN_INDICES, STATE_INDICES
 from .settings import NMPCSettings
@@ -104,12 +104,12 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
     opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v for k, v in ipopt_options.items()})
     jit_used = False
     if jit:
-        jo = _jit_options()
+        jo = plant_jit.options(None)
         if jo is not None:
             opts.update(jo)
             jit_used = True
     nlp = {"x": w, "p": p, "f": J, "g": g_all}
-    with jit_build_dir():
+    with plant_jit.oracle_build():
         solver = ca.nlpsol("nmpc", "ipopt", nlp, opts)
     # warm start with the previous multipliers and a small barrier parameter
     warm_opts = dict(opts, **{"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,

@@ -38,7 +38,7 @@ from plant.cost import COST_FORMS, CostParameters
 from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY
 from plant.scenarios import OfficialFile
 from plant.sensors import BSM1, BSM1_OFFICIAL_NOISE, IDEAL
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 
 from ..core.paths import DATA
 from ..core.presets import preset

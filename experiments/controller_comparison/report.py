@@ -15,8 +15,8 @@ from controllers.operator import PAPER_SETPOINTS
 from controllers.registry import spec
 from plant.cost import COST_FORMS, cost_shares
 from plant.influent import STEPS_PER_DAY
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.parameters import PlantParameters
-from plant.system import DEFAULT_CLOSED_LOOP
 
 from ..core import sweep as setpoint_sweep
 from ..core.pages import (

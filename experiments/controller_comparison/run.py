@@ -14,7 +14,7 @@ from plant.cost import CostParameters, StepCost
 from plant.evaluation import tkn
 from plant.influent import STEPS_PER_DAY
 from plant.simulate import simulate, stream_samples
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 
 from ..core.parallel import run_all
 from ..core.paths import shown

@@ -35,7 +35,7 @@ from plant.cost import CostParameters
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import RandomWeather, WeatherWeek, Window
 from plant.sensors import BSM1
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 
 from ..core.cli import default_out as study_default_out
 from ..core.paths import DATA

@@ -36,7 +36,7 @@ import dataclasses
 
 from plant.cost import CostParameters
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 from plant.tariff import Band, TimeOfUse, day_ahead_2023
 from plant.weather import WeatherSettings
 

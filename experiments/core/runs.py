@@ -22,10 +22,11 @@ from controllers.registry import ControllerContext, ControllerSpec
 from plant.control import optional
 from plant.cost import CostParameters, StepCost
 from plant.influent import STEPS_PER_DAY
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.scenarios import RandomWeather, WeatherWeek, Window
 from plant.simulate import SimulationResult, Tape, evaluate, simulate
+from plant.simulator import PlantSetup
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, PlantSetup
 
 DEFAULT_TRACES = ("DO5_setpoint_g_m3", "tank5.S_NH", "tank5.S_O", "KLa5")
 

@@ -25,7 +25,7 @@ from plant.builtin_influent import WEATHER_TYPES
 from plant.cost import COST_FORMS, CostParameters, cost_shares
 from plant.influent import OFFICIAL_DATA_DIR
 from plant.scenarios import RandomWeather
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 from plant.weather import WeatherSettings
 
 from .runs import DEFAULT_TRACES, RunSettings, SteadyStart

@@ -23,7 +23,7 @@ from controllers.registry import spec
 from plant.cost import COST_FORMS, CostParameters
 from plant.influent import STEPS_PER_DAY
 from plant.scenarios import WeatherWeek
-from plant.system import PlantSetup
+from plant.simulator import PlantSetup
 
 from .pages import plt
 from .parallel import run_all

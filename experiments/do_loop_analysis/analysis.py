@@ -27,9 +27,10 @@ from plant.control import FixedOperation
 from plant.influent import STEPS_PER_DAY
 from plant.linearize import linearize, operating_points
 from plant.model import INPUT_NAMES
+from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.simulate import simulate
 from plant.steady_state import steady_state
-from plant.system import DEFAULT_CLOSED_LOOP, SYSTEM_STATE_INDEX
+from plant.system import SYSTEM_STATE_INDEX
 
 from .models import DOLoopSimulator
 from .settings import DEFAULT_SETTINGS, DOLoopSettings

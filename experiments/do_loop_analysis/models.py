@@ -12,7 +12,7 @@ from controllers.tuning import DO_SENSOR, KLA_ACTUATOR, LagChain
 from plant.components import N_PLANT_STATES, reactor_index
 from plant.loops import PIParameters, bsm1_do_pi, pi_law
 from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
-from plant.system import PlantError
+from plant.simulator import PlantError
 
 KLA5_INPUT = INPUT_NAMES.index("KLa5")  # where KLa5 sits in the plant inputs u
 

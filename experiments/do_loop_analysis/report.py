@@ -6,7 +6,7 @@ from pathlib import Path
 
 from experiments.core.pages import PdfPages, add_figure_pages, git_commit, table_page, text_page
 from plant.parameters import PlantParameters
-from plant.system import SolverSettings
+from plant.simulator import SolverSettings
 
 from .analysis import sequence_segments
 from .settings import DOLoopSettings

@@ -25,7 +25,7 @@ import numpy as np
 
 from controllers.rl_interface import Interface
 from plant.control import Observation
-from plant.system import Operation
+from plant.operation import Operation
 
 
 def _policy_of(policy):

@@ -63,7 +63,7 @@ from plant.evaluation import quality_variables
 from plant.influent import STEPS_PER_DAY
 from plant.parameters import EvaluationParameters
 from plant.simulate import Stepping
-from plant.system import map_rows
+from plant.simulator import map_rows
 
 from ..core.runs import RunSettings, start_state
 from . import ENV_ID

@@ -1,0 +1,338 @@
+"""The simulator of the integrated plant system (``plant.system``): how it is integrated
+(``SolverSettings``), what defines a simulated plant (``PlantSetup``), the ``Simulator`` that
+integrates one interval at a time, and one simulator per set-up and process (``PlantSetup.simulator``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import threading
+import warnings
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import jit as jit_build
+from .components import N_INFLUENT, N_PLANT_STATES
+from .loops import LocalLoops
+from .model import build_plant_model
+from .operation import N_OPERATION, OP
+from .parameters import PlantParameters
+from .sensors import IDEAL, NOISE_KNOTS, Instrumentation
+from .system import N_SYSTEM_STATES, build_system_functions, initial_guess_state, noise_inputs
+
+NEGATIVE_STATE_TOLERANCE = 1e-3
+"""How far below zero a plant state (a concentration [g/m3] or a settler TSS [g SS/m3]) may go before
+the simulator refuses it; CVODES' error at the default tolerances is below 1e-5, and the BSM1 runs'
+smallest state is +1e-5 g O2/m3 (anoxic S_O)."""
+MAP_CHUNK = 4096
+"""Samples per call of a mapped CasADi function: mapping a two-year run at once needs about 1 GB."""
+
+
+class PlantError(RuntimeError):
+    """The integrator failed; carries the time [d] and the state at which it happened."""
+
+    def __init__(self, message: str, t_d: float, state: np.ndarray | None = None):
+        self.t_d = t_d
+        self.state = state
+        super().__init__(message)
+
+
+SOLVER_RTOL_RANGE = (1e-12, 1e-2)
+"""Relative tolerances CVODES is given (-): tighter is below double precision's reach over a run,
+looser moves the BSM1 criteria by percent."""
+SOLVER_ATOL_RANGE = (1e-14, 1.0)
+"""Absolute tolerances (state units: g/m3, 1/d, m3/d): looser than 1 lets the small concentrations
+(S_O, S_NO near 0.1 g/m3) go unresolved."""
+LINEAR_SOLVERS = ("qr", "csparse", "lapacklu", "lapackqr", "mumps", "symbolicqr")
+"""CasADi linear-solver plugins that take CVODES' Newton systems (nonsymmetric, sparse)."""
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """How the system is integrated.
+
+    Attributes:
+        interpolation: The influent between its samples: 'linear' (as Simulink's From Workspace block
+            reads the files) or 'zoh' (held at the first sample).
+        rtol: CVODES' relative tolerance [-], in ``SOLVER_RTOL_RANGE``.
+        atol: CVODES' absolute tolerance [state units: g/m3, 1/d, m3/d], in ``SOLVER_ATOL_RANGE``.
+        linear_solver: CVODES' linear solver, one of ``LINEAR_SOLVERS`` available in this CasADi.
+        jit: Compile the integrator's functions to C (``plant.jit``): True, False, or None for this
+            process's default. It changes the time a run takes, never its numbers, so it is not part of
+            the store key.
+    """
+
+    interpolation: str = "linear"
+    rtol: float = 1e-5
+    atol: float = 1e-6
+    linear_solver: str = "qr"
+    jit: bool | None = field(default=None, metadata={"store_key": False})
+
+    def __post_init__(self):
+        if self.interpolation not in ("linear", "zoh"):
+            raise ValueError(f"SolverSettings.interpolation must be 'linear' or 'zoh', got {self.interpolation!r}")
+        lo, hi = SOLVER_RTOL_RANGE
+        if not (isinstance(self.rtol, (int, float)) and lo <= self.rtol <= hi):
+            raise ValueError(f"SolverSettings.rtol must be a number in [{lo:g}, {hi:g}] (-), got {self.rtol!r}")
+        lo, hi = SOLVER_ATOL_RANGE
+        if not (isinstance(self.atol, (int, float)) and lo <= self.atol <= hi):
+            raise ValueError(f"SolverSettings.atol must be a number in [{lo:g}, {hi:g}] (state units), "
+                             f"got {self.atol!r}")
+        if not (isinstance(self.linear_solver, str) and self.linear_solver in LINEAR_SOLVERS
+                and ca.has_linsol(self.linear_solver)):
+            raise ValueError(f"SolverSettings.linear_solver must be one of CasADi's linear solvers for CVODES "
+                             f"available here: {', '.join(s for s in LINEAR_SOLVERS if ca.has_linsol(s))}; "
+                             f"got {self.linear_solver!r}")
+        if self.jit is not None and not isinstance(self.jit, bool):
+            raise ValueError(f"SolverSettings.jit must be True, False or None (this process's default, plant.jit), "
+                             f"got {self.jit!r}")
+
+    def cvodes_options(self) -> dict:
+        """CasADi's CVODES options of these settings (without JIT)."""
+        return {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": 20000,
+                "linear_solver": self.linear_solver, "newton_scheme": "direct"}
+
+
+@dataclass(frozen=True)
+class PlantSetup:
+    """Everything that defines the simulated plant.
+
+    Attributes:
+        params: The plant's parameters (``plant.parameters.PlantParameters``).
+        loops: The tunings of its local loops (``plant.loops.LocalLoops``).
+        solver: How it is integrated (``SolverSettings``).
+        instrumentation: Its sensors and actuators (``plant.sensors.Instrumentation``).
+    """
+
+    params: PlantParameters = PlantParameters()
+    loops: LocalLoops = LocalLoops()
+    solver: SolverSettings = SolverSettings()
+    instrumentation: Instrumentation = IDEAL
+
+    def simulator(self) -> Simulator:
+        """The Simulator of this set-up, built once per process (``simulator_for``)."""
+        return simulator_for(self)
+
+
+class Simulator:
+    """Integrates the BSM1 system over one interval at a time with CVODES.
+
+    The influent over an interval is linear between its end samples (``interpolation='linear'``,
+    as Simulink's From Workspace block reads the files) or held at the first
+    (``interpolation='zoh'``). The integrator runs on a normalised time tau in [0, 1] with the
+    interval length dt [d] as a parameter, so one integrator serves any interval.
+    """
+
+    def __init__(self, params: PlantParameters | None = None, loops: LocalLoops | None = None, *,
+                 solver: SolverSettings | None = None, instrumentation: Instrumentation = IDEAL, **solver_fields):
+        """``solver``: the ``SolverSettings`` (default ``SolverSettings()``); ``solver_fields`` (interpolation,
+        rtol, atol, linear_solver, jit) replace its fields, checked by ``SolverSettings``."""
+        solver = solver or SolverSettings()
+        try:
+            solver = dataclasses.replace(solver, **solver_fields)
+        except TypeError:
+            names = ", ".join(f.name for f in dataclasses.fields(SolverSettings))
+            raise TypeError(f"Simulator: unknown solver setting(s) {sorted(solver_fields)}; expected some of {names}") \
+                from None
+        self.solver = solver
+        self.params = params or PlantParameters()
+        self.loops = loops or LocalLoops()
+        self.interpolation = solver.interpolation
+        self.model = build_plant_model(self.params)
+        self.instrumentation = instrumentation
+        fns = self.functions = build_system_functions(self.model, self.loops, instrumentation)
+        self.f, self.mv, self.measure = fns.f, fns.mv, fns.measure
+        self.n_states = len(fns.state_names)
+        self.n_loop_noise = len(fns.loop_noise_rows)
+        self.rtol, self.atol = solver.rtol, solver.atol
+        self.linear_solver = solver.linear_solver
+        self.setup = PlantSetup(self.params, self.loops, solver, instrumentation)
+        self.jit_used = False
+        self._integrator = self._build_integrator(jit_build.resolve(solver.jit))
+        self._local = threading.local()  # this thread's integrator buffer (``_call``)
+        self.state_names = list(fns.state_names)
+        self.state_index = {name: i for i, name in enumerate(self.state_names)}
+        self._zero_knots = np.zeros((self.n_loop_noise, NOISE_KNOTS + 1))
+        self.has_nh4_cascade = self.loops.nh4_tank5 is not None
+
+    def _call(self):
+        """This thread's (x0, p, xf, buffer, evaluate) of the integrator: a CasADi FunctionBuffer on
+        preallocated arrays gives the same numbers as ``integrator(x0=..., p=...)`` without converting
+        numpy to DM and back at every call (about 50 us of a 0.5 ms interval)."""
+        call = getattr(self._local, "call", None)
+        if call is None:
+            integ = self._integrator
+            call = self._local.call = function_buffer(integ, [integ.index_in("x0"), integ.index_in("p")],
+                                                       integ.index_out("xf"))
+        return call
+
+    def read_sensors(self, xs: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """The noise-free, unsaturated reading of every sensor (order of ``instrumentation.sensors``,
+        signal units) for the system state ``xs`` and the influent row ``d``: ``measure`` through this
+        thread's FunctionBuffer, the same numbers as ``measure(xs, d)`` without its DM conversions
+        (about 50 us, as much as a tenth of a plant step)."""
+        call = getattr(self._local, "read", None)
+        if call is None:
+            call = self._local.read = function_buffer(self.measure, [0, 1], 0)
+        x_in, d_in, y_out, _, evaluate = call
+        x_in[:] = xs
+        d_in[:] = d
+        evaluate()
+        return y_out.copy()
+
+    def integrator_stats(self) -> dict:
+        """CVODES statistics: its counters of the last ``step`` (nsteps, nfevals, nlinsetups, nniters,
+        netfails, ...); the right-hand side and Jacobian counters and times (n_call_daeF, n_call_jacF,
+        t_wall_daeF, t_wall_jacF, ...) add up over every step since the simulator was built."""
+        return self._call()[3].stats()
+
+    def _build_integrator(self, jit: bool):
+        xs = ca.SX.sym("xs", self.n_states)
+        op = ca.SX.sym("op", N_OPERATION)
+        d0 = ca.SX.sym("d0", N_INFLUENT)
+        d1 = ca.SX.sym("d1", N_INFLUENT)
+        dt = ca.SX.sym("dt")
+        tau = ca.SX.sym("tau")
+        d = d0 + tau * (d1 - d0) if self.interpolation == "linear" else d0
+        knots = ca.SX.sym("knots", self.n_loop_noise * (NOISE_KNOTS + 1))  # row-major: sensor j's knot values
+        e = noise_inputs(knots, tau, self.n_loop_noise)
+        rhs = self.functions.fe(xs, op, d, ca.vertcat(*e)) if e else self.f(xs, op, d)
+        params = ca.vertcat(op, d0, d1, dt, knots) if e else ca.vertcat(op, d0, d1, dt)
+        dae = {"x": xs, "p": params, "t": tau, "ode": dt * rhs}
+        opts = self.solver.cvodes_options()
+        jo = jit_build.options(jit) if jit else None
+        if jo is not None:
+            try:
+                with jit_build.oracle_build():
+                    integ = ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, {**opts, **jo})
+                self.jit_used = True
+                return integ
+            except RuntimeError as exc:  # compiler present but unusable
+                warnings.warn(f"JIT compilation of the plant failed ({str(exc).splitlines()[0]}); "
+                              "using the interpreted right-hand side", RuntimeWarning, stacklevel=2)
+        return ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, opts)
+
+    def step(self, xs: np.ndarray, op: np.ndarray, d0: np.ndarray, d1: np.ndarray,
+             dt_d: float, t_d: float = float("nan"), noise_knots: np.ndarray | None = None) -> np.ndarray:
+        """Integrate the system state ``xs`` over ``dt_d`` days; raises PlantError on failure and where
+        the plant leaves its physical bounds (see ``check_bounds``). ``noise_knots``: the standard-normal
+        noise of the in-loop sensors at the step's knots, (n_loop_noise, NOISE_KNOTS + 1) (rows:
+        ``functions.loop_noise_rows``); None is no noise."""
+        q_w = float(op[OP["Q_w_m3_d"]])
+        if op[OP["NH5_loop_on"]] and not self.has_nh4_cascade:
+            raise ValueError("the Operation switches the ammonium cascade on (NH_setpoint_g_m3), but this plant has "
+                             "none: give the PlantSetup's LocalLoops an nh4_tank5 (plant.loops.AmmoniaCascade)")
+        for when, d in (("start", d0), ("end", d1)):
+            q = float(d[N_INFLUENT - 1])
+            if q < q_w:
+                raise PlantError(
+                    f"at t = {t_d:.6f} d (interval {when}) the influent flow Q = {q:.6g} m3/d is below the waste flow "
+                    f"Q_w = {q_w:.6g} m3/d: the effluent flow Q - Q_w would be negative ({q - q_w:.6g} m3/d); check "
+                    "the influent (a gap? a unit error?) or lower Q_w", t_d, np.array(xs))
+        x_in, p, x_out, _, evaluate = self._call()
+        p[:N_OPERATION] = op  # the parameter vector: op, d0, d1, dt (see _build_integrator)
+        p[N_OPERATION:N_OPERATION + N_INFLUENT] = d0
+        p[N_OPERATION + N_INFLUENT:N_OPERATION + 2 * N_INFLUENT] = d1
+        p[N_OPERATION + 2 * N_INFLUENT] = dt_d
+        if self.n_loop_noise:
+            knots = self._zero_knots if noise_knots is None else np.asarray(noise_knots, float)
+            if knots.shape != self._zero_knots.shape:
+                raise ValueError(f"Simulator.step: noise_knots must be {self._zero_knots.shape}, got {knots.shape}")
+            p[N_OPERATION + 2 * N_INFLUENT + 1:] = knots.ravel()
+        x_in[:] = np.asarray(xs, float).ravel()
+        try:
+            evaluate()
+        except RuntimeError as exc:
+            raise PlantError(self._failure_message(f"integrator failed: {str(exc).splitlines()[-1]}",
+                                                   t_d, xs), t_d, np.array(xs)) from None
+        xf = x_out.copy()
+        if not np.isfinite(xf).all():
+            raise PlantError(self._failure_message("integrator returned non-finite states", t_d, xs),
+                             t_d, np.array(xs))
+        if xf[:N_PLANT_STATES].min() < -NEGATIVE_STATE_TOLERANCE:
+            low = np.flatnonzero(xf[:N_PLANT_STATES] < -NEGATIVE_STATE_TOLERANCE)
+            worst = ", ".join(f"{self.state_names[i]} = {xf[i]:.4g}" for i in low[np.argsort(xf[low])][:3])
+            raise PlantError(f"the plant left its physical bounds in the interval from t = {t_d:.6f} d: {low.size} "
+                             f"state(s) below -{NEGATIVE_STATE_TOLERANCE:g} (state units), e.g. {worst}",
+                             t_d + dt_d, xf)
+        return xf
+
+    def _failure_message(self, what: str, t_d: float, xs) -> str:
+        xs = np.asarray(xs, float).ravel()
+        order = np.argsort(np.where(np.isfinite(xs), xs, -np.inf))[:3]
+        worst = ", ".join(f"{self.state_names[i]} = {xs[i]:.4g}" for i in order)
+        return f"{what} at t = {t_d:.6f} d starting from the state with the lowest values {worst}"
+
+    def applied_inputs(self, xs: np.ndarray, ops: np.ndarray, ds: np.ndarray,
+                       es: np.ndarray | None = None) -> np.ndarray:
+        """Plant inputs u (Q_a, Q_r, Q_w [m3/d], KLa1..5 [1/d]) for rows of states/operations; ``es``: the
+        in-loop sensors' standard-normal noise per row (n, n_loop_noise), None for none."""
+        if es is None or not self.n_loop_noise:
+            return map_rows(self.mv, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds))[0]
+        return map_rows(self.functions.mve, np.atleast_2d(xs), np.atleast_2d(ops), np.atleast_2d(ds),
+                        np.atleast_2d(es))[0]
+
+    def do5_setpoints(self, xs: np.ndarray, ops: np.ndarray, ds: np.ndarray) -> np.ndarray:
+        """The tank-5 DO set-point in effect [g O2/m3] for rows of states/operations/influent, noise-free:
+        the ammonium cascade's output where it is on, else the operation's set-point."""
+        return map_rows(self.functions.do5_setpoint, np.atleast_2d(xs), np.atleast_2d(ops),
+                        np.atleast_2d(ds))[0][:, 0]
+
+    def initial_guess(self) -> np.ndarray:
+        """``initial_guess_state`` extended by zeros for the sensor and actuator states."""
+        return np.r_[initial_guess_state(), np.zeros(self.n_states - N_SYSTEM_STATES)]
+
+
+def function_buffer(fn: ca.Function, inputs: list, output: int) -> tuple:
+    """(*input arrays, output array, buffer, evaluate) of a CasADi FunctionBuffer of ``fn`` on
+    preallocated NumPy arrays (inputs and output by index): fill the inputs, call ``evaluate()``,
+    read the output. The same numbers as calling ``fn``, without its DM conversions."""
+    ins = [np.zeros(fn.size1_in(i)) for i in inputs]
+    out = np.zeros(fn.size1_out(output))
+    buffer, evaluate = fn.buffer()
+    for i, arr in zip(inputs, ins, strict=True):
+        buffer.set_arg(i, memoryview(arr))
+    buffer.set_res(output, memoryview(out))
+    return (*ins, out, buffer, evaluate)
+
+
+def map_rows(fn: ca.Function, *rows: np.ndarray, outputs=(0,)) -> list:
+    """The column outputs ``outputs`` (indices) of ``fn`` on rows of its inputs (each (n, size), or one
+    row for all), evaluated in chunks of ``MAP_CHUNK`` samples; one (n, size) array per output."""
+    n = max(r.shape[0] for r in rows)
+    for i in outputs:
+        if fn.size2_out(i) != 1:
+            raise ValueError(f"map_rows: output {fn.name_out(i)!r} of {fn.name()} is not a column")
+    outs = [np.empty((n, fn.size1_out(i))) for i in outputs]
+    mapped: dict = {}
+    for a in range(0, n, MAP_CHUNK):
+        b = min(n, a + MAP_CHUNK)
+        if b - a not in mapped:
+            mapped[b - a] = fn.map(b - a)
+        res = mapped[b - a](*[(r if r.shape[0] == 1 else r[a:b]).T for r in rows])
+        res = res if isinstance(res, (list, tuple)) else [res]
+        for out, i in zip(outs, outputs, strict=True):
+            out[a:b] = np.asarray(res[i]).T
+    return outs
+
+
+_SIMULATORS: dict = {}
+_SIMULATORS_LOCK = threading.Lock()
+
+
+def simulator_for(setup: PlantSetup) -> Simulator:
+    """One Simulator per plant set-up and process (building one takes about a second with JIT); the set-up's
+    ``solver.jit`` is resolved first (``plant.jit.resolve``), so a simulator built with this process's default
+    is never handed out for another JIT choice."""
+    solver = dataclasses.replace(setup.solver, jit=jit_build.resolve(setup.solver.jit))
+    key = dataclasses.replace(setup, solver=solver)
+    with _SIMULATORS_LOCK:
+        if key not in _SIMULATORS:
+            _SIMULATORS[key] = Simulator(setup.params, setup.loops, solver=solver,
+                                         instrumentation=setup.instrumentation)
+        return _SIMULATORS[key]
+
+
+__all__ = ["Simulator", "SolverSettings", "PlantSetup", "PlantError", "simulator_for", "map_rows", "function_buffer",
+           "NEGATIVE_STATE_TOLERANCE", "MAP_CHUNK", "SOLVER_RTOL_RANGE", "SOLVER_ATOL_RANGE", "LINEAR_SOLVERS"]
