@@ -34,7 +34,7 @@ from plant.control import FixedOperation
 from plant.influent import OFFICIAL_DATA_DIR, Influent, read_influent
 from plant.loops import DO_SETPOINT_RANGE_G_M3, AmmoniaCascade, LocalLoops, PIParameters
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-from plant.parameters import _check_fields
+from plant.parameters import check_fields
 from plant.sensors import BSM1_NOISE_FREE, Sensor
 from plant.simulate import simulate
 from plant.simulator import PlantSetup
@@ -60,7 +60,7 @@ class ABACSettings:
     nitrate_setpoint_g_m3: float = 1.0
 
     def __post_init__(self):
-        _check_fields(self, positive=("nh4_setpoint_g_m3", "nitrate_setpoint_g_m3"))
+        check_fields(self, positive=("nh4_setpoint_g_m3", "nitrate_setpoint_g_m3"))
         if self.nh4_setpoint_g_m3 > 20:
             raise ValueError(f"ABACSettings.nh4_setpoint_g_m3 must be in (0, 20] g N/m3, "
                              f"got {self.nh4_setpoint_g_m3!r}")
@@ -110,7 +110,7 @@ class ABACTuningSettings:
     ff_test_d: float = 1.0
 
     def __post_init__(self):
-        _check_fields(self, positive=("operating_do_g_m3", "do_step_g_m3", "step_test_d", "sample_min",
+        check_fields(self, positive=("operating_do_g_m3", "do_step_g_m3", "step_test_d", "sample_min",
                                       "tau_c_per_theta", "ff_load_step", "ff_test_d"),
                       nonnegative=("do_min_g_m3",))
         if not (self.do_min_g_m3 < self.operating_do_g_m3 < self.do_max_g_m3 <= 8):

@@ -60,7 +60,7 @@ CONTINUOUS_BOUNDS_G_M3 = (0.5, 3.0)
 SIDECAR_SUFFIX = ".json"
 
 
-def _sb3():
+def sb3_modules():
     """The stable_baselines3 and torch modules, or an ImportError that says how to install them."""
     try:
         import stable_baselines3
@@ -165,14 +165,15 @@ def _spaces_env(interface: Interface):
     return _Spaces()
 
 
-def _quiet_logger():
+def quiet_logger():
+    """A Stable-Baselines3 logger that writes nothing (a training here records its own learning curve)."""
     from stable_baselines3.common.logger import Logger
     return Logger(folder=None, output_formats=[])
 
 
 def build_model(settings: DeepRLSettings, seed: int):
     """A new Stable-Baselines3 model of ``settings.algo`` for the agent's spaces, seeded with ``seed``."""
-    sb3, torch = _sb3()
+    sb3, torch = sb3_modules()
     torch.set_num_threads(settings.torch_threads)
     env = _spaces_env(settings.interface())
     common = dict(learning_rate=settings.learning_rate, buffer_size=settings.buffer_size,
@@ -185,7 +186,7 @@ def build_model(settings: DeepRLSettings, seed: int):
         model = sb3.SAC("MlpPolicy", env, **common)
     else:
         model = sb3.TD3("MlpPolicy", env, **common)
-    model.set_logger(_quiet_logger())
+    model.set_logger(quiet_logger())
     return model
 
 
@@ -193,7 +194,7 @@ class DeepRLAgent:
     """An off-policy deep-RL agent learning online in the study's loop (see the module docstring)."""
 
     def __init__(self, settings: DeepRLSettings | None = None, name: str | None = None):
-        _sb3()  # fail now, with the install line, not at the first decision
+        sb3_modules()  # fail now, with the install line, not at the first decision
         self.settings = s = settings or DeepRLSettings()
         self.interface = s.interface()
         self.scales = np.asarray(s.obs_scales, float)
@@ -235,7 +236,7 @@ class DeepRLAgent:
     def policy_action(self, x: np.ndarray, deterministic: bool) -> np.ndarray:
         """The policy's action for one observation: what Stable-Baselines3's ``predict`` returns, by
         the same operations, without its per-call checks and mode switches (a fifth of its time)."""
-        _, torch = _sb3()
+        _, torch = sb3_modules()
         policy = self.model.policy
         if policy.training:  # ``train`` leaves the networks in training mode
             policy.set_training_mode(False)
@@ -323,7 +324,7 @@ class DeepRLAgent:
         self.n_transitions, self.n_updates = int(state.get("n_transitions", 0)), int(state.get("n_updates", 0))
 
     def _load_policy(self, state: dict) -> None:
-        _, torch = _sb3()
+        _, torch = sb3_modules()
         current = self.model.policy.state_dict()
         try:
             loaded = {k: torch.as_tensor(np.asarray(v), dtype=current[k].dtype) for k, v in state["policy"].items()}
@@ -391,7 +392,7 @@ class SB3Policy:
     """A trained Stable-Baselines3 policy, frozen, as a controller (see the module docstring)."""
 
     def __init__(self, settings: SB3PolicySettings):
-        sb3, torch = _sb3()
+        sb3, torch = sb3_modules()
         self.settings = settings
         side_path = settings.path + SIDECAR_SUFFIX
         try:
@@ -412,7 +413,7 @@ class SB3Policy:
         self.name = f"{algo.upper()} policy {Path(settings.path).stem}"
 
     def reset(self, *, seed: int | None = None) -> None:
-        _, torch = _sb3()
+        _, torch = sb3_modules()
         torch.manual_seed(0 if seed is None else int(seed))
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from plant.components import N_PLANT_STATES
-from plant.parameters import _check_fields
+from plant.parameters import check_fields
 from plant.simulator import Simulator
 
 
@@ -60,7 +60,7 @@ class EKFSettings:
     reinit_after_rejections: int = 4
 
     def __post_init__(self):
-        _check_fields(self, positive=("initial_rel_sd", "process_rel_sd_per_d", "abs_sd", "min_measurement_sd_share",
+        check_fields(self, positive=("initial_rel_sd", "process_rel_sd_per_d", "abs_sd", "min_measurement_sd_share",
                                       "innovation_bound_sd"))
         if not (isinstance(self.reinit_after_rejections, int) and self.reinit_after_rejections >= 0):
             raise ValueError(f"EKFSettings.reinit_after_rejections must be an integer >= 0 (0: never), got "

@@ -5,9 +5,8 @@ import dataclasses
 from dataclasses import dataclass
 
 from plant.control import Observation
+from plant.influent import WEATHERS
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-
-WEATHERS = ("dry", "rain", "storm")
 
 
 @dataclass(frozen=True)

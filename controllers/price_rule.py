@@ -1,7 +1,7 @@
 """A price-rule baseline: the tank-5 DO set-point lowered in each day's dearest hours and raised in its
 cheapest, from the run's electricity tariff; nothing else is read.
 
-Choices left open by the task, made here:
+Choices made here:
 - a day is [n, n + 1) d of the run's time (t = 0 d at midnight, as the tariffs' time axis,
   ``plant.tariff``), its hours [n + h/24, n + (h + 1)/24) d; an hour's price is the tariff's time-mean
   price over it (for the hourly day-ahead series, the hour's price), rounded to 1e-12 EUR/kWh so that

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant.builtin_influent import WEATHER_TYPES
 from plant.control import Observation
+from plant.influent import WEATHERS
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.sensors import measurable_signals
 
@@ -70,7 +70,7 @@ class Interface:
         if h and tariff is None:
             raise self._bad("observe_price_hours", "needs the tariff whose prices to observe")
         self.price_hours, self.tariff = int(h), tariff
-        self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHER_TYPES) if observe_weather else ())
+        self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHERS) if observe_weather else ())
         self.observation_names += tuple(f"price_EUR_kWh+{k}h" for k in range(self.price_hours))
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
         self.setpoints_g_m3, self.bounds_g_m3 = (), None
@@ -118,10 +118,10 @@ class Interface:
         """The observation vector of a plant Observation (signals, then the weather one-hot)."""
         vec = np.array([obs.measured(s) for s in self.signals], float)
         if self.observe_weather:
-            if obs.weather not in WEATHER_TYPES:
+            if obs.weather not in WEATHERS:
                 raise ValueError(f"{self.owner}: observe_weather=True but the influent has no weather label here "
                                  f"(got {obs.weather!r})")
-            vec = np.concatenate([vec, [1.0 if obs.weather == w else 0.0 for w in WEATHER_TYPES]])
+            vec = np.concatenate([vec, [1.0 if obs.weather == w else 0.0 for w in WEATHERS]])
         if self.price_hours:
             times = float(obs.t_d) + np.arange(self.price_hours) / 24.0
             vec = np.concatenate([vec, np.atleast_1d(self.tariff.price_at(times))])

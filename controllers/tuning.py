@@ -4,9 +4,10 @@ merit (python-control). The DO-loop study (``experiments/do_loop_analysis``) and
 (``controllers.abac``) are built on them.
 
 The loop: PI controller -> KLa5 actuator -> plant (KLa5 to S_O,5) -> DO sensor -> PI. Sensor and
-actuator follow the BSM1 sensor/actuator models (``../shared/refs/bsm1_reference.json``,
-``sensorinit.m``): DO sensor class A, T90 = 1 min as two equal first-order lags; KLa actuator
-T90 = 4 min, two lags. Time is in days throughout (frequencies rad/d); the tables convert to minutes.
+actuator follow the BSM1 sensor/actuator models (the BSM1 package's ``sensorinit.m``; its numbers in
+the shipped ``experiments/data/bsm1_reference.json``, section ``parameters``): DO sensor class A,
+T90 = 1 min as two equal first-order lags; KLa actuator T90 = 4 min, two lags. Time is in days
+throughout (frequencies rad/d); the tables convert to minutes.
 """
 from __future__ import annotations
 

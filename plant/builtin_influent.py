@@ -3,7 +3,7 @@
 Needs no files. Dry days follow the diurnal and weekly pattern of the BSM1 dry-weather file: Q
 and each pollutant load (Q * C) are a weekly mean times a factor per day of the week times a
 Fourier series of the daily cycle, fitted once to the official file
-(``experiments/fit_builtin_influent.py``, coefficients in ``plant/data/builtin_dry_week.json``).
+(``tools/fit_builtin_influent.py``, coefficients in ``plant/data/builtin_dry_week.json``).
 Rain days add a plateau of extra flow that dilutes the dry loads, as the rain file's event does.
 Storm days add one short high-flow event carrying a first flush of particulates, shaped after the
 first storm event of the storm file. X_BA = X_P = S_O = S_NO = 0 and S_ALK = 7 mol/m3.
@@ -18,13 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from .components import IDX, N_COMP, N_INFLUENT
-from .influent import S_ALK_DEFAULT, SAMPLE_INTERVAL_D, Influent
-from .parameters import _check_fields
+from .influent import S_ALK_DEFAULT, SAMPLE_INTERVAL_D, WEATHERS, Influent
+from .parameters import check_fields
 
 DRY_COLUMNS = ("S_S", "X_BH", "X_S", "X_I", "S_NH", "S_I", "S_ND", "X_ND")
 N_HARMONICS = 10
 MODEL_FILE = Path(__file__).parent / "data" / "builtin_dry_week.json"
-WEATHER_TYPES = ("dry", "rain", "storm")
 
 
 @dataclass(frozen=True)
@@ -50,7 +49,7 @@ class WeatherEvents:
     first_flush_decay_h: float = 0.75
 
     def __post_init__(self):
-        _check_fields(self, positive=("rain_ramp_h", "storm_duration_h", "first_flush_decay_h"),
+        check_fields(self, positive=("rain_ramp_h", "storm_duration_h", "first_flush_decay_h"),
                       nonnegative=("rain_extra_Q_m3_d", "storm_peak_extra_Q_m3_d"),
                       fraction=("storm_taper",))
         if not (0 <= self.storm_start_h and self.storm_start_h + self.storm_duration_h <= 24):
@@ -103,10 +102,10 @@ def builtin_influent(days, *, start_weekday: int = 0, events: WeatherEvents | No
     """
     events = events or WeatherEvents()
     days = list(days)
-    bad = [(i, d) for i, d in enumerate(days) if d not in WEATHER_TYPES]
+    bad = [(i, d) for i, d in enumerate(days) if d not in WEATHERS]
     if bad:
         raise ValueError(f"builtin_influent: day {bad[0][0]} has unknown weather {bad[0][1]!r}; "
-                         f"expected one of {WEATHER_TYPES}")
+                         f"expected one of {WEATHERS}")
     if not days:
         raise ValueError("builtin_influent: no days given")
     if not 0 <= int(start_weekday) <= 6:
@@ -153,4 +152,4 @@ def builtin_influent(days, *, start_weekday: int = 0, events: WeatherEvents | No
                     meta={"days": days, "start_weekday": int(start_weekday)})
 
 
-__all__ = ["builtin_influent", "WeatherEvents", "WEATHER_TYPES", "DRY_COLUMNS"]
+__all__ = ["builtin_influent", "WeatherEvents", "DRY_COLUMNS"]

@@ -5,7 +5,7 @@
                                     da_j L_j + b0_j + db_j (C_j - L_j)  otherwise )
 
 AE, PE, ME are the BSM1 energy rates [kWh/d] (KLa formula for aeration). Three named forms
-(``COST_FORMS``; ``../shared/refs/operation_cost.md`` section 2):
+(``COST_FORMS``; Stare et al. 2007 and the ITPI authors' public Modelica agent and operator models):
 - ``consistent`` (default): SP from mass flows, (TSS_w Q_w + TSS_e Q_e)/1000 kg SS/d; N_tot
   limit 18 g N/m3 (BSM1); fines as in Stare et al.;
 - ``authors_fines_div10``: what the ITPI authors' agent model computes: SP = (TSS_w + TSS_e)/1000
@@ -39,7 +39,7 @@ import numpy as np
 from .components import N_COMP, N_PLANT_STATES
 from .evaluation import _get, energy_rates_kWh_d, tkn, tss
 from .model import INPUT_NAMES
-from .parameters import EvaluationParameters, PlantParameters, _check_fields
+from .parameters import EvaluationParameters, PlantParameters, check_fields
 from .tariff import Flat, PriceSeries, TimeOfUse, step_weights
 
 DEFAULT_ENERGY_PRICE_EUR_KWH = 0.1
@@ -57,7 +57,7 @@ class Fine:
     limit: float
 
     def __post_init__(self):
-        _check_fields(self, nonnegative=("da", "b0", "db", "limit"))
+        check_fields(self, nonnegative=("da", "b0", "db", "limit"))
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class CostParameters:
     tariff: Flat | TimeOfUse | PriceSeries | None = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
-        _check_fields(self, nonnegative=("price_sludge_EUR_kg",))
+        check_fields(self, nonnegative=("price_sludge_EUR_kg",))
         if self.tariff is not None:
             if not isinstance(self.tariff, (Flat, TimeOfUse, PriceSeries)):
                 raise ValueError(f"CostParameters.tariff must be None, Flat, TimeOfUse or PriceSeries "
@@ -91,7 +91,7 @@ class CostParameters:
             raise ValueError("CostParameters: price_energy_EUR_kWh is None and there is no tariff; give the energy "
                              "price [EUR/kWh] or a tariff")
         else:
-            _check_fields(self, nonnegative=("price_energy_EUR_kWh",))
+            check_fields(self, nonnegative=("price_energy_EUR_kWh",))
         if self.form not in COST_FORMS:
             raise ValueError(f"CostParameters.form: unknown cost form {self.form!r}; expected one of "
                              f"{list(COST_FORMS)}")

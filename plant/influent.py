@@ -23,6 +23,9 @@ SAMPLE_INTERVAL_D = 1.0 / STEPS_PER_DAY  # 15 min
 _TEN_COLUMN_ORDER = ("S_S", "X_BH", "X_S", "X_I", "S_NH", "S_I", "S_ND", "X_ND")
 S_ALK_DEFAULT = 7.0  # mol HCO3-/m3
 OFFICIAL_DATA_DIR = Path(__file__).resolve().parent / "data" / "bsm1"
+WEATHERS = ("dry", "rain", "storm")
+"""The BSM1 weathers: the names of its official 14-day influent files (``<weather>influent.ascii``) and the
+weather labels of an influent."""
 """The official BSM1 influent files (dry, rain, storm, constant) shipped with the package; provenance
 and hashes in its README.md."""
 

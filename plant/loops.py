@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .parameters import _check_fields
+from .parameters import check_fields
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ class PIParameters:
     u_max: float
 
     def __post_init__(self):
-        _check_fields(self, positive=("K", "Ti_d", "Tt_d"))
+        check_fields(self, positive=("K", "Ti_d", "Tt_d"))
         if not self.u_max > self.u_min:
             raise ValueError(f"PIParameters.u_max ({self.u_max}) must be > u_min ({self.u_min})")
 
@@ -89,7 +89,7 @@ class AmmoniaCascade:
         if not (0.0 <= self.pi.u_min and self.pi.u_max <= 8.0):
             raise ValueError(f"AmmoniaCascade.pi: the DO set-point range [{self.pi.u_min}, {self.pi.u_max}] "
                              "g O2/m3 must lie within [0, 8] g O2/m3")
-        _check_fields(self, positive=("ff_reference_load_kg_d",))
+        check_fields(self, positive=("ff_reference_load_kg_d",))
         g = self.ff_gain_g_m3
         if not (isinstance(g, (int, float)) and np.isfinite(g)):
             raise ValueError(f"AmmoniaCascade.ff_gain_g_m3 must be a finite number (g O2/m3), got {g!r}")

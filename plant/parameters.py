@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass, field
 
 
-def _check_fields(obj, *, positive=(), nonnegative=(), fraction=()):
+def check_fields(obj, *, positive=(), nonnegative=(), fraction=()):
     """Raise ValueError naming the first field of ``obj`` outside its allowed range."""
     cls = type(obj).__name__
     for name in positive:
@@ -59,7 +59,7 @@ class ASM1Parameters:
     k_a: float = 0.05
 
     def __post_init__(self):
-        _check_fields(
+        check_fields(
             self,
             positive=("Y_A", "Y_H", "mu_H", "K_S", "K_OH", "K_NO", "k_h", "K_X", "mu_A",
                       "K_NH", "K_OA"),
@@ -93,7 +93,7 @@ class SettlerParameters:
     feed_layer: int = 6
 
     def __post_init__(self):
-        _check_fields(self, positive=("v0_max", "v0", "r_h", "r_p", "X_t", "area_m2", "height_m"),
+        check_fields(self, positive=("v0_max", "v0", "r_h", "r_p", "X_t", "area_m2", "height_m"),
                       fraction=("f_ns",))
         if not (isinstance(self.n_layers, int) and self.n_layers >= 3):
             raise ValueError(f"SettlerParameters.n_layers must be an integer >= 3, got {self.n_layers!r}")
@@ -130,7 +130,7 @@ class ActuatorLimits:
     NO_setpoint_max_g_m3: float = 20.0
 
     def __post_init__(self):
-        _check_fields(self, positive=("KLa_max_d", "Q_a_max_m3_d", "Q_r_max_m3_d", "Q_w_max_m3_d",
+        check_fields(self, positive=("KLa_max_d", "Q_a_max_m3_d", "Q_r_max_m3_d", "Q_w_max_m3_d",
                                       "DO_setpoint_max_g_m3", "NO_setpoint_max_g_m3"))
 
     def violations(self, operation) -> list[str]:
@@ -175,7 +175,7 @@ class PlantParameters:
     actuators: ActuatorLimits = field(default_factory=ActuatorLimits)
 
     def __post_init__(self):
-        _check_fields(self, positive=("S_O_sat",), nonnegative=("Q_a_m3_d", "Q_r_m3_d", "Q_w_m3_d"))
+        check_fields(self, positive=("S_O_sat",), nonnegative=("Q_a_m3_d", "Q_r_m3_d", "Q_w_m3_d"))
         if len(self.volumes_m3) != 5 or any(not (v > 0) for v in self.volumes_m3):
             raise ValueError(f"PlantParameters.volumes_m3 must be 5 volumes > 0 m3, got {self.volumes_m3!r}")
         if len(self.KLa_d) != 5 or any(not (k >= 0) for k in self.KLa_d):
@@ -204,5 +204,5 @@ class EvaluationParameters:
     f_BOD_influent: float = 0.65
 
     def __post_init__(self):
-        _check_fields(self, nonnegative=("mixing_kW_m3", "mixing_KLa_threshold_d"))
+        check_fields(self, nonnegative=("mixing_kW_m3", "mixing_KLa_threshold_d"))
 

@@ -19,11 +19,11 @@ import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .builtin_influent import WEATHER_TYPES, builtin_influent
-from .influent import STEPS_PER_DAY, Influent, read_influent
+from .builtin_influent import builtin_influent
+from .influent import STEPS_PER_DAY, WEATHERS, Influent, read_influent
 from .weather import WeatherSettings, weather_influent
 
-OFFICIAL_FILES = {w: f"{w}influent.ascii" for w in WEATHER_TYPES}
+OFFICIAL_FILES = {w: f"{w}influent.ascii" for w in WEATHERS}
 
 
 def files_hash(folder, names) -> str:
@@ -111,8 +111,8 @@ class WeatherWeek:
     data_hash: str = ""
 
     def __post_init__(self):
-        if self.weather not in WEATHER_TYPES:
-            raise ValueError(f"WeatherWeek.weather must be one of {WEATHER_TYPES}, got {self.weather!r}")
+        if self.weather not in WEATHERS:
+            raise ValueError(f"WeatherWeek.weather must be one of {WEATHERS}, got {self.weather!r}")
         _hash_official(self, {OFFICIAL_FILES["dry"], OFFICIAL_FILES[self.weather]})
 
     @property

@@ -9,7 +9,7 @@ Every tariff answers ``price_at(t_d)`` [EUR/kWh] and ``pieces(t0_d, t1_d)``: the
 price changes, with the (constant) price of each piece. ``step_weights`` turns the pieces of one step
 into the two weights with which the step cost charges the energy rates at the step's start and end.
 
-Choices left open by the task, made here:
+Choices made here:
 - the time axis is the run's own time t [d]; t = 0 d is midnight (of 1 January for the 2023 series), so
   the hour of the day is 24 (t mod 1). A time-of-use tariff has no weekdays or seasons;
 - a price is piecewise constant in time; it holds from a change time up to the next one (a file row's

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .builtin_influent import WEATHER_TYPES, WeatherEvents, builtin_influent
-from .influent import STEPS_PER_DAY, Influent, read_influent
+from .builtin_influent import WeatherEvents, builtin_influent
+from .influent import STEPS_PER_DAY, WEATHERS, Influent, read_influent
 
 # Day types of a 14-day block of the built-in influent, after the official files:
 # week 1 dry; the rain file rains on days 8-10, the storm file storms on days 8 and 10.
@@ -59,8 +59,8 @@ def weather_blocks(n_days: int, settings: WeatherSettings | None = None,
         raise ValueError(f"weather_blocks: n_days must be an integer >= 1, got {n_days!r}")
     n_blocks = -(-n_days // settings.block_days)
     rng = np.random.default_rng(seed)
-    draws = rng.choice(len(WEATHER_TYPES), size=n_blocks, p=settings.probabilities)
-    return [WEATHER_TYPES[i] for i in draws]
+    draws = rng.choice(len(WEATHERS), size=n_blocks, p=settings.probabilities)
+    return [WEATHERS[i] for i in draws]
 
 
 def daily_weather(n_days: int, settings: WeatherSettings | None = None, seed: int | None = 0) -> list[str]:
@@ -129,7 +129,7 @@ def weather_influent(n_days: int, settings: WeatherSettings | None = None, seed:
             raise ValueError("weather_influent: the official files are 14-day blocks; set "
                              f"WeatherSettings.block_days = 14 (got {settings.block_days})")
         files = {w: read_influent(Path(official_dir) / f"{w}influent.ascii", weather=w)
-                 for w in WEATHER_TYPES}
+                 for w in WEATHERS}
         parts = [files[w] for w in blocks]
         inf = Influent.concatenate(parts, source=f"official files, seed {seed}")
         n = n_days * STEPS_PER_DAY

@@ -120,7 +120,7 @@ MUTATIONS = (
              ("tests/test_official_noise.py", "tests/test_reference.py")),
     Mutation("the official noise read at the absolute time, not from the run's start", "plant/sensors.py",
              "pos = (t - self.t0_d) * self._per_day", "pos = t * self._per_day", ("tests/test_official_noise.py",)),
-    Mutation("the authors' NH4 sensor as class A", "experiments/core/presets.py",
+    Mutation("the authors' NH4 sensor as class A", "experiments/setups/presets.py",
              'Sensor("tank5.S_NH", "B0", 0.0, 20.0),           # the agent', 'Sensor("tank5.S_NH", "A", 0.0, 20.0),  #',
              ("tests/test_instruction_time.py",)),
     # the speed-ups of issue 13: same numbers, and one BLAS thread in every run

@@ -7,7 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from experiments.benchmark import _tree_rss_bytes, loop_overhead
+from experiments.benchmark.main_job import tree_rss_bytes
+from experiments.benchmark.plant import loop_overhead
 from plant.builtin_influent import builtin_influent
 
 
@@ -37,7 +38,7 @@ def test_the_memory_of_a_job_counts_all_its_processes():
         total = largest = 0
         while time.monotonic() < deadline and largest < 150 * 2**20:
             time.sleep(0.3)
-            total, largest = _tree_rss_bytes(proc.pid)
+            total, largest = tree_rss_bytes(proc.pid)
         assert largest >= 150 * 2**20
         assert total > largest + 5 * 2**20  # the parent interpreter is in the sum too
     finally:
@@ -50,7 +51,7 @@ def test_the_memory_of_a_job_counts_all_its_processes():
 
 
 def test_the_noise_levers_are_measured_against_the_plant_s_own_integration_of_the_same_noise():
-    from experiments.benchmark import noise_levers
+    from experiments.benchmark.noise import noise_levers
 
     res = noise_levers(builtin_influent(["dry"]), n=3, n_collocation=1)
     assert list(res) == ["noise-free sensors", "noise, as the plant integrates it", "16-point output grid",
@@ -71,15 +72,15 @@ def test_the_noise_levers_are_measured_against_the_plant_s_own_integration_of_th
 
 
 def test_the_replay_benchmark_refuses_an_arm_without_instruction_before_any_run():
-    from experiments.benchmark import run_replay
+    from experiments.benchmark.replay import run_replay
 
     with pytest.raises(ValueError, match="'operator' has no instruction by the operator"):
         run_replay(arm="operator")
 
 
 def test_two_benchmark_modes_at_once_are_refused_naming_both_before_any_run(capsys):
-    from experiments.benchmark import _main
+    from experiments.benchmark.cli import build_parser
 
     with pytest.raises(SystemExit):
-        _main(["--noise", "--replay"])
+        build_parser().parse_args(["--noise", "--replay"])
     assert "argument --replay: not allowed with argument --noise" in capsys.readouterr().err

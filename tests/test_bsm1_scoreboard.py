@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from controllers.registry import spec
-from experiments.bsm1_scoreboard import __main__ as cli
+from experiments.bsm1_scoreboard import cli
 from experiments.bsm1_scoreboard.analysis import collect, pareto, published
 from experiments.bsm1_scoreboard.report import plot
 from experiments.bsm1_scoreboard.run import run

@@ -9,7 +9,6 @@ import pytest
 
 from controllers.nmpc import ESTIMATED_SIGNALS, NMPCSettings
 from controllers.registry import spec
-from experiments import setpoint_sweep as sw
 from experiments.controller_comparison import (
     CONTROLLER_KEYS,
     DEFAULT_CONTROLLER_KEYS,
@@ -24,12 +23,13 @@ from experiments.controller_comparison import (
     plot,
     run,
 )
-from experiments.controller_comparison.__main__ import build_settings, main, parser
 from experiments.controller_comparison.analysis import estimator_rows, oracle_twin, summary_rows
+from experiments.controller_comparison.cli import build_settings, main, parser
 from experiments.controller_comparison.run import check_path, load_prediction_check
 from experiments.controller_comparison.settings import STORE, default_out, scenario_windows, week
 from experiments.core.paths import REPORTS
 from experiments.core.store import Store
+from experiments.setups import sweep as sw
 from plant.control import Observation
 from plant.cost import COST_FORMS, CostParameters, Fine, fine_rate
 from plant.influent import STEPS_PER_DAY
@@ -362,7 +362,7 @@ def test_no_sweep_leaves_the_set_point_sweep_out_of_the_comparison():
 
 def test_the_price_week_shows_the_tariff_each_controller_paid_and_nothing_under_a_flat_price(small, tmp_path):
     from experiments.controller_comparison.figures import figure_price_week, price_window
-    from experiments.core.presets import TIME_OF_USE
+    from experiments.setups.tariffs import TIME_OF_USE
 
     cs, store = small
     assert figure_price_week(cs, load_results(cs, store), summary_rows(cs, load_results(cs, store))) is None

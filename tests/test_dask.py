@@ -11,11 +11,12 @@ import pytest
 from controllers.registry import spec
 from experiments.core import parallel
 from experiments.core.cli import add_store_options, executor_from_args
-from experiments.core.parallel import DaskExecutor, run_all
+from experiments.core.dask_backend import DaskExecutor
+from experiments.core.parallel import run_all
 from experiments.core.runs import RunSettings, SteadyStart
 from experiments.core.store import Store
-from experiments.core.study import StudySettings, arm_specs
 from experiments.instruction_time.run import run as run_study
+from experiments.setups.itpi import StudySettings, arm_specs
 from plant.scenarios import RandomWeather
 from plant.simulator import PlantSetup
 
@@ -102,7 +103,7 @@ def test_an_unreachable_dask_address_fails_within_seconds_naming_it(tmp_path):
 
 
 def test_a_study_command_with_an_unreachable_dask_address_stops_before_touching_the_store(tmp_path, capsys):
-    from experiments.controller_comparison.__main__ import main
+    from experiments.controller_comparison.cli import main
     store = Store(tmp_path / "store")
     (rs,) = _fixed_runs(1, 1)
     run_all(store, [rs], workers=1, progress=False)

@@ -129,7 +129,7 @@ def test_bad_policy_files_and_settings_are_named(tmp_path):
 
 
 def test_the_study_arms_name_deep_agents_and_their_instruction():
-    from experiments.core.study import arm_specs, deep_arm_of, label_of
+    from experiments.setups.itpi import arm_specs, deep_arm_of, label_of
     arms = dict(arm_specs(("operator", "sac_90d", "dqn_0d", "td3_30.0d")))
     assert set(arms) == {"operator", "sac_90d", "dqn_0d", "td3_30d"}
     s = arms["sac_90d"].settings_object()

@@ -14,10 +14,10 @@ from gymnasium.utils.env_checker import check_env
 
 from controllers.registry import spec
 from experiments.core.runs import RunSettings, SteadyStart, execute
-from experiments.core.study import StudySettings, arm_specs
 from experiments.gym import ENV_ID
 from experiments.gym.adapters import ControllerPolicy, PolicyController, run_episode
 from experiments.gym.env import BSM1Env
+from experiments.setups.itpi import StudySettings, arm_specs
 from plant.control import FixedOperation
 from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.sensors import measurable_signals

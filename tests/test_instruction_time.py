@@ -6,14 +6,14 @@ import pytest
 
 from controllers.itpi import ITPISettings
 from experiments.core.paths import REPORTS
-from experiments.core.presets import AUTHORS_SENSORS, PRESETS, preset
 from experiments.core.store import Store
-from experiments.core.study import StudySettings, arm_specs
 from experiments.instruction_time import analysis as an
 from experiments.instruction_time import cli
 from experiments.instruction_time.figures import FIGURES, weather_change_day
 from experiments.instruction_time.report import plot, setup_sections, table_rows
 from experiments.instruction_time.run import MissingRunError, load_study, run
+from experiments.setups.itpi import StudySettings, arm_specs
+from experiments.setups.presets import AUTHORS_SENSORS, PRESETS, preset
 from plant.influent import STEPS_PER_DAY
 from plant.sensors import IDEAL
 

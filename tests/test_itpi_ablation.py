@@ -3,12 +3,12 @@ import json
 
 import pytest
 
-from experiments.core.presets import preset
 from experiments.core.store import Store, settings_key
 from experiments.itpi_ablation import analysis as an
 from experiments.itpi_ablation import cli
 from experiments.itpi_ablation.run import load_cells
 from experiments.itpi_ablation.settings import PAPER_CELL, AblationSettings, Cell, default_cells
+from experiments.setups.presets import preset
 
 
 def test_the_grid_is_weather_by_cost_plus_the_state_variants_of_the_paper_cell():

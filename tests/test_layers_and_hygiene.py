@@ -35,8 +35,8 @@ def test_layers_import_only_downward(layer):
 def test_ruff_finds_nothing():
     ruff = shutil.which("ruff")
     cmd = [ruff] if ruff else [sys.executable, "-m", "ruff"]
-    out = subprocess.run(cmd + ["check", "--no-cache", "plant", "controllers", "experiments", "tests"], cwd=ROOT,
-                         capture_output=True, text=True)
+    out = subprocess.run(cmd + ["check", "--no-cache", "plant", "controllers", "experiments", "tests", "tools"],
+                         cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
 
 
@@ -49,14 +49,15 @@ def test_jit_builds_leave_no_file_in_the_current_folder(tmp_path, monkeypatch):
     assert sim.jit_used or shutil.which("gcc") is None
 
 
-FLOOR = "core"  # experiments/core: the runner, store, executor, CLI frame, PDF pages, paths, presets
+FLOOR = "core"      # experiments/core: the framework (runs, store, executor, progress, Dask, CLI frame, pages, paths)
+SHARED = "setups"   # experiments/setups: content several studies share (the ITPI family, presets, tariffs, ...)
 
 
 def _studies() -> dict:
     """{study name: its files}: every package and module of experiments/ but the floor."""
     out = {}
     for p in sorted((ROOT / "experiments").iterdir()):
-        if p.name.startswith(("_", ".")) or p.name in (FLOOR, "data"):
+        if p.name.startswith(("_", ".")) or p.name in (FLOOR, SHARED, "data"):
             continue
         if p.is_dir() and (p / "__init__.py").exists():
             out[p.name] = sorted(p.rglob("*.py"))
@@ -100,11 +101,65 @@ def test_no_study_imports_another_only_the_floor_under_them():
     assert bad == {}
 
 
-def test_the_floor_imports_no_study():
-    studies = set(_studies())
-    bad = {str(f.relative_to(ROOT)): sorted(_experiments_modules_imported(f) & studies)
+def test_the_floor_imports_no_study_nor_the_shared_setups():
+    above = set(_studies()) | {SHARED}
+    bad = {str(f.relative_to(ROOT)): sorted(_experiments_modules_imported(f) & above)
            for f in (ROOT / "experiments" / FLOOR).rglob("*.py")}
     assert {k: v for k, v in bad.items() if v} == {}
+
+
+def test_the_shared_setups_import_only_the_floor():
+    studies = set(_studies())
+    bad = {str(f.relative_to(ROOT)): sorted(_experiments_modules_imported(f) & studies)
+           for f in (ROOT / "experiments" / SHARED).rglob("*.py")}
+    assert {k: v for k, v in bad.items() if v} == {}
+
+
+def _package_of(path: Path) -> tuple:
+    """The package a module belongs to, as parts below the root: ('plant',), ('experiments', 'core'), ...:
+    the top package, and below experiments/ the floor, the shared setups or the study."""
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return parts[:2] if parts[0] == "experiments" and len(parts) > 2 else parts[:1]
+
+
+def _private_imports(path: Path) -> list:
+    """(line, module, name) of every ``from X import _name`` in ``path`` whose X is another package
+    (``_package_of``) of the project."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    here = _package_of(path)
+    rel = path.relative_to(ROOT).parts
+    out = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        if node.level:
+            base = list(rel[:-1])[:len(rel) - node.level]
+            target = tuple(base + (node.module.split(".") if node.module else []))
+        else:
+            target = tuple((node.module or "").split("."))
+        if target[0] not in ALLOWED:
+            continue
+        there = target[:2] if target[0] == "experiments" and len(target) > 2 else target[:1]
+        for a in node.names:
+            if a.name.startswith("_") and not a.name.startswith("__") and there != here:
+                out.append((node.lineno, ".".join(target), a.name))
+    return out
+
+
+def test_no_private_name_is_imported_from_another_package():
+    files = [p for layer in ALLOWED for p in (ROOT / layer).rglob("*.py")] + sorted((ROOT / "tests").glob("*.py"))
+    bad = {str(p.relative_to(ROOT)): _private_imports(p) for p in files}
+    assert {k: v for k, v in bad.items() if v} == {}
+
+
+def test_the_private_name_check_sees_a_private_import(tmp_path):
+    """The check above can fail: a study importing a private name of the floor is caught."""
+    fake = ROOT / "experiments" / "instruction_time" / "_probe_private_import.py"
+    try:
+        fake.write_text("from ..core.parallel import _Job\nfrom .run import _private_of_the_same_study\n")
+        assert _private_imports(fake) == [(1, "experiments.core.parallel", "_Job")]
+    finally:
+        fake.unlink()
 
 
 def test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit(monkeypatch):

@@ -10,7 +10,9 @@ import time
 import pytest
 
 from controllers.registry import spec
-from experiments.core.parallel import Progress, RunsFailed, available_cores, check_workers, run_all
+from experiments.core.errors import RunsFailed
+from experiments.core.parallel import available_cores, check_workers, run_all
+from experiments.core.progress import Progress
 from experiments.core.runs import RunSettings, SteadyStart
 from experiments.core.store import Store
 from plant.scenarios import RandomWeather
@@ -198,16 +200,16 @@ def test_a_stale_temporary_of_a_killed_write_is_removed_when_the_store_opens(tmp
 def test_a_slow_controller_moves_the_bar_by_wall_time_so_its_eta_counts_its_decisions(monkeypatch):
     """A controller taking seconds per decision reports every REPORT_EVERY_S of wall time, not only
     every PROGRESS_EVERY_STEPS steps, so the bar (and its ETA) sees its rate while it runs."""
-    from experiments.core import parallel
+    from experiments.core import progress
     clock = [0.0]
-    monkeypatch.setattr(parallel.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(progress.time, "monotonic", lambda: clock[0])
     sent = []
 
     class Queue:
         def put(self, item):
             sent.append(item)
 
-    report = parallel._Reporter(Queue(), 7, 2.0)
+    report = progress.Reporter(Queue(), 7, 2.0)
     n = 96 * 30                                      # a 30-day run: reports_due every 5 days
     for k in range(1, 11):                           # ten 15-min steps of 5 s each
         clock[0] += 5.0

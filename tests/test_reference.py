@@ -7,8 +7,8 @@ import math
 import pytest
 
 from experiments import bsm1_validation
-from experiments.bsm1_validation import WEATHERS
 from experiments.bsm1_validation import leaves as _leaves
+from plant.influent import WEATHERS
 
 STEADY_STATE_RTOL = 1e-4       # measured worst 3.6e-5 over every tank state, outflow and TSS layer
 DYNAMIC_RTOL = {               # measured worst over dry, rain, storm, open and closed loop

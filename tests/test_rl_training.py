@@ -80,9 +80,9 @@ def test_bad_options_are_one_line_before_any_work(tmp_path, capsys, args, messag
 
 
 def test_the_start_up_arms_share_the_itpi_studys_runs_and_stand_beside_itpi_of_their_instruction():
-    from experiments.core.presets import preset
     from experiments.core.store import settings_key
     from experiments.rl_training.startup import check_arms, startup_study
+    from experiments.setups.presets import preset
     study = startup_study("paper", ("sac_0d", "dqn_90d"), seeds=3)
     assert study.arm_names == ("operator", "itpi_0d", "fixed_1.20", "itpi_90d", "sac_0d", "dqn_90d")
     main = preset("paper")

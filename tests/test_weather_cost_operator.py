@@ -231,7 +231,7 @@ def test_authors_agent_form_divides_the_fines_by_ten_with_the_n_tot_limit_at_12(
 
 def test_authors_forms_charge_a_sludge_of_a_few_EUR_per_day_from_concentrations_over_1000():
     """The authors' models: SP = (TSS_w + TSS_e) / 1000 with TSS as concentrations [g SS/m3]
-    (``../shared/refs/operation_cost.md`` section 2): 6.31125 'kg SS/d', 3.16 EUR/d -- three orders
+    (their public Modelica agent and operator models): 6.31125 'kg SS/d', 3.16 EUR/d -- three orders
     of magnitude below the consistent form's mass-flow sludge (about 1.2 kEUR/d at Q_w 385 m3/d)."""
     for form in ("authors_fines_div10", "authors_fines_undivided"):
         a = _rates(_effluent(2.0, 10.0), 18000.0, (0, 0, 240, 240, 84), CostParameters.of_form(form))

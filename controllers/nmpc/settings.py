@@ -91,5 +91,11 @@ class NMPCSettings:
     def n_moves(self) -> int:
         return -(-self.n_elements // self.elements_per_move)
 
+    @property
+    def decision_cost_plant_steps(self) -> float:
+        """Rough cost of one decision in plant steps (500 for a 24-h horizon of 1-h elements of degree 2,
+        growing with the elements and the degree), for a progress bar's ETA only."""
+        return 500.0 * (self.n_elements / 24) * (self.degree / 2)
+
 
 __all__ = ["NMPCSettings", "FORECAST_MODES", "STATE_SOURCES", "ESTIMATED_SIGNALS"]

@@ -11,5 +11,5 @@ weather file from the dry run's end, evaluated over days 7-14 (``settings``). Th
 numbers beside ours, EQI against OCI with the Pareto front, the violation bars (``report``).
 
 Roles: ``settings`` (what runs), ``run`` (stores the runs, records failed rows), ``analysis`` (the
-numbers from the store), ``figures``, ``report`` (outputs from the store only), ``__main__`` (the CLI).
+numbers from the store), ``figures``, ``report`` (outputs from the store only), ``cli`` (the command line).
 """

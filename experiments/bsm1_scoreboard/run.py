@@ -12,18 +12,13 @@ from pathlib import Path
 from plant.files import atomic_write_text
 from plant.influent import STEPS_PER_DAY
 
-from ..core.parallel import RunsFailed, run_all
+from ..core.errors import MissingRunError, RunsFailed
+from ..core.parallel import run_all
 from ..core.paths import ITPI_STORE
+from ..core.progress import step_weight
 from ..core.runs import RunSettings
 from ..core.store import Store, settings_key
 from .settings import ScoreboardSettings
-
-NMPC_STEP_WEIGHT = 500.0
-"""Rough cost of one NMPC decision in plant steps, for the ETA only."""
-
-
-class MissingRunError(FileNotFoundError):
-    """A run the report needs is not in the store (and is not a recorded failure)."""
 
 
 def failures_path(settings: ScoreboardSettings, store: Store):
@@ -43,10 +38,6 @@ def borrow(store: Store, rs: RunSettings, source=ITPI_STORE) -> bool:
         if s.is_file():
             shutil.copyfile(s, store.path(rs).with_suffix(s.suffix))
     return store.has(rs)
-
-
-def step_weight(rs: RunSettings) -> float:
-    return NMPC_STEP_WEIGHT / rs.decision_every if rs.controller.name == "nmpc" else 1.0
 
 
 def _record(failures: dict, exc: RunsFailed, which: dict) -> None:

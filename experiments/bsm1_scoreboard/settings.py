@@ -35,17 +35,16 @@ from dataclasses import dataclass, field
 
 from controllers.registry import ControllerSpec, spec
 from plant.cost import COST_FORMS, CostParameters
-from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY
+from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, WEATHERS
 from plant.scenarios import OfficialFile
 from plant.sensors import BSM1, BSM1_OFFICIAL_NOISE, IDEAL
 from plant.simulator import PlantSetup
 
 from ..core.paths import DATA
-from ..core.presets import preset
 from ..core.runs import BenchmarkStart, FromRun, RunSettings
+from ..setups.presets import preset
 
 STORE = DATA / "bsm1_scoreboard" / "store"
-WEATHERS = ("dry", "rain", "storm")
 SENSOR_CHOICES = {"bsm1_official": BSM1_OFFICIAL_NOISE, "ideal": IDEAL, "bsm1": BSM1}
 """``--sensors``: bsm1_official (default): the BSM1 sensors and KLa5 actuator with the official noise
 file; ideal: true values, no noise (the published ideal case); bsm1: the BSM1 sensors with seeded noise

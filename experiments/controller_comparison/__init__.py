@@ -23,7 +23,7 @@ check of the NMPC's prediction model against the full plant.
 Files by role: ``settings`` (``ComparisonSettings``: everything that changes a number; each run a
 ``RunSettings``), ``run`` (makes the runs into the store, reads them back; the prediction check),
 ``analysis`` (the table rows and findings), ``figures``, ``report`` (figures, table and PDF from the
-store only), ``__main__`` (the command line).
+store only), ``cli`` (the command line).
 """
 from .analysis import findings, summary_rows
 from .report import plot, setup_sections

@@ -18,7 +18,6 @@ from plant.influent import STEPS_PER_DAY
 from plant.operation import DEFAULT_CLOSED_LOOP
 from plant.parameters import PlantParameters
 
-from ..core import sweep as setpoint_sweep
 from ..core.pages import (
     PdfPages,
     add_figure_pages,
@@ -32,6 +31,7 @@ from ..core.pages import (
 from ..core.paths import shown
 from ..core.runs import FromRun, RunSettings
 from ..core.store import MODEL_VERSION, Store, canonical_json
+from ..setups import sweep as setpoint_sweep
 from .analysis import estimator_rows, findings, scenario_title, summary_rows
 from .figures import figure_cost_eqi, figure_price_week, figure_setpoints
 from .run import MissingRunError, check_settings, load_prediction_check, load_results, make_command

@@ -16,26 +16,13 @@ from plant.influent import STEPS_PER_DAY
 from plant.simulate import simulate, stream_samples
 from plant.simulator import PlantSetup
 
+from ..core.errors import MissingRunError
 from ..core.parallel import run_all
 from ..core.paths import shown
-from ..core.runs import RunSettings, execute
+from ..core.progress import step_weight
+from ..core.runs import execute
 from ..core.store import Store
 from .settings import ComparisonSettings, PredictionCheck
-
-NMPC_STEP_WEIGHT = 500.0
-"""Rough cost of one NMPC decision (24-h horizon, 1-h elements) in plant steps, for the ETA only."""
-
-
-class MissingRunError(FileNotFoundError):
-    """A run the report needs is not in the store."""
-
-
-def step_weight(rs: RunSettings) -> float:
-    """Relative cost of one plant step of ``rs`` (an NMPC decision grows with its horizon)."""
-    if rs.controller.name != "nmpc":
-        return 1.0
-    s = rs.controller.settings_object()
-    return NMPC_STEP_WEIGHT * (s.n_elements / 24) * (s.degree / 2) / rs.decision_every
 
 
 def run(settings: ComparisonSettings, store: Store, *, workers: int | None = None, progress: bool = True,
@@ -178,4 +165,4 @@ class _Schedule:
 
 
 __all__ = ["run", "load_results", "missing_runs", "prediction_check", "load_prediction_check", "check_settings",
-           "MissingRunError", "step_weight", "PredictionCheckRun"]
+           "MissingRunError", "PredictionCheckRun"]

@@ -32,19 +32,20 @@ from pathlib import Path
 from controllers.nmpc import ESTIMATED_SIGNALS, FORECAST_MODES, NMPCSettings
 from controllers.registry import ControllerSpec, spec
 from plant.cost import CostParameters
-from plant.influent import STEPS_PER_DAY
+from plant.influent import STEPS_PER_DAY, WEATHERS
 from plant.scenarios import RandomWeather, WeatherWeek, Window
 from plant.sensors import BSM1
 from plant.simulator import PlantSetup
 
 from ..core.cli import default_out as study_default_out
 from ..core.paths import DATA
-from ..core.presets import COMPARISON_SENSOR_SETS
-from ..core.presets import SENSOR_SETS as ALL_SENSOR_SETS
 from ..core.runs import DEFAULT_TRACES, FromRun, RunSettings, SteadyStart
-from ..core.sweep import SweepSettings, sweep_settings
+from ..setups.presets import COMPARISON_SENSOR_SETS
+from ..setups.presets import SENSOR_SETS as ALL_SENSOR_SETS
+from ..setups.sweep import SweepSettings, sweep_settings
 
-WEEKS = ("dry", "rain", "storm")
+WEEKS = WEATHERS
+"""The BSM1 weeks of the comparison, one per weather (``plant.influent.WEATHERS``)."""
 RANDOM = "random"
 SCENARIO_KEYS = WEEKS + (RANDOM,)
 NMPC_KEYS = tuple(f"nmpc_{m}" for m in FORECAST_MODES)
@@ -61,7 +62,7 @@ DEFAULT_CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + ("nmpc
 """The main job's controllers: every oracle NMPC, and the perfect-forecast one again with the estimator,
 so that the estimator's effect is the difference of two runs that differ in nothing else."""
 SENSOR_SETS = {name: ALL_SENSOR_SETS[name] for name in COMPARISON_SENSOR_SETS}
-"""``--sensors``: the comparison's sets of ``experiments.core.presets.SENSOR_SETS`` (bsm1 the default)."""
+"""``--sensors``: the comparison's sets of ``experiments.setups.presets.SENSOR_SETS`` (bsm1 the default)."""
 DEFAULT_PLANT = PlantSetup(instrumentation=BSM1)
 TRACES = DEFAULT_TRACES + tuple(n for n in ESTIMATED_SIGNALS if n not in DEFAULT_TRACES)
 """The series every evaluated run keeps: the defaults and the true values of the states an estimating

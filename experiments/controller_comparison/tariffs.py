@@ -31,9 +31,9 @@ from ..core.cli import check_writable, executor_from_args, run_then_report, spli
 from ..core.pages import docs_table
 from ..core.parallel import check_workers
 from ..core.paths import REPORTS
-from ..core.presets import TARIFFS
 from ..core.store import Store, StoreError
-from . import __main__ as comparison_cli
+from ..setups.tariffs import TARIFFS
+from . import cli as comparison_cli
 from .report import plot
 from .run import MissingRunError, run
 from .settings import STORE, default_out

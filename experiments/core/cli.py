@@ -51,7 +51,7 @@ def executor_from_args(args, *, connect_timeout_s: float | None = None):
     target = getattr(args, "dask", None)
     if target is None:
         return None
-    from .parallel import DASK_CONNECT_TIMEOUT_S, DaskExecutor
+    from .dask_backend import DASK_CONNECT_TIMEOUT_S, DaskExecutor
     workers = getattr(args, "workers", None)
     try:
         if target != "local" and workers is not None:
@@ -252,7 +252,7 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
     needs is not stored) end the command with that one line; failed runs (``RunsFailed``) end it with
     exit status 1 and the list of what failed, the others stored. Returns the outputs {name: path(s)}."""
     if not plot_only:
-        from .parallel import RunsFailed
+        from .errors import RunsFailed
         try:
             run()
         except KeyboardInterrupt:

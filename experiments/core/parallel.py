@@ -38,7 +38,6 @@ Fail-safe:
 """
 from __future__ import annotations
 
-import collections
 import math
 import multiprocessing
 import os
@@ -47,26 +46,16 @@ import sys
 import tempfile
 import threading
 import time
-import uuid
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from pathlib import Path
 from queue import Empty
 
-from tqdm import tqdm
-
 from plant.influent import STEPS_PER_DAY
 
+from .errors import RunFailed, RunsFailed
+from .progress import Progress, Reporter, step_weight
 from .runs import FromRun, execute
 from .store import Store, StoreError, settings_key
-
-PROGRESS_EVERY_STEPS = STEPS_PER_DAY * 5  # a worker reports every 5 simulated days at most
-
-
-def reports_due(k: int, n: int) -> bool:
-    """Whether a worker reports its progress after step ``k`` of ``n``: every ``PROGRESS_EVERY_STEPS``
-    steps, and at least 10 times in a run (a 3-day NMPC window of 288 steps runs for minutes and
-    would otherwise move the bar only when it ends)."""
-    return k % max(1, min(PROGRESS_EVERY_STEPS, n // 10)) == 0
 
 
 def available_cores() -> int:
@@ -84,46 +73,6 @@ def check_workers(workers: int | None) -> int:
     return workers
 
 
-class _LineWriter:
-    """tqdm's output for a log: each refresh as one plain line (tqdm redraws with carriage returns)."""
-
-    def __init__(self, stream):
-        self.stream = stream
-        self.last = ""
-
-    def write(self, text: str) -> None:
-        text = text.replace("\r", "").strip()
-        if text and text != self.last:  # closing redraws the last line: write it once
-            self.stream.write(text + "\n")
-            self.last = text
-
-    def flush(self) -> None:
-        self.stream.flush()
-
-
-class Progress:
-    """One bar over the weighted steps of all runs (tqdm; sparse plain lines when not on a terminal)."""
-
-    def __init__(self, total: float, label: str, enabled: bool = True, log_every_s: float = 30.0):
-        self.enabled = enabled
-        tty = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
-        self.bar = tqdm(total=max(total, 1.0), desc=label, unit="step", unit_scale=True, dynamic_ncols=True,
-                        disable=not enabled, mininterval=0.5 if tty else log_every_s,
-                        file=sys.stderr if tty else _LineWriter(sys.stderr),
-                        maxinterval=1e9 if not tty else 10.0, ascii=not tty,
-                        bar_format="{desc}: {percentage:5.1f}% |{bar:30}| elapsed {elapsed}, ETA {remaining}")
-        self.done: dict = {}
-
-    def report(self, job, value: float) -> None:
-        old = self.done.get(job, 0.0)
-        if value > old:
-            self.done[job] = value
-            self.bar.update(value - old)
-
-    def close(self) -> None:
-        self.bar.close()
-
-
 _QUEUE = None  # in a worker of our own pool: where progress goes
 
 
@@ -135,30 +84,6 @@ def _init_worker(queue) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-class RunFailed(RuntimeError):
-    """One run of a study failed: the message names the run (its label: arm and seed), its
-    controller and its seed, and says what failed and when (the controller's or the plant's error,
-    with its simulated time). ``label`` and ``t_d`` [d] (NaN where unknown) are kept as attributes."""
-
-    def __init__(self, message: str, label: str = "", t_d: float = math.nan):
-        super().__init__(message)
-        self.label, self.t_d = label, t_d
-
-    def __reduce__(self):  # crosses process boundaries with its fields
-        return (type(self), (str(self), self.label, self.t_d))
-
-
-class RunsFailed(RuntimeError):
-    """Some runs of a study failed; the others finished and are stored. ``failures``: the
-    ``RunFailed`` of each, in order; ``stored``: how many runs of the study are stored."""
-
-    def __init__(self, failures: list, stored: int, total: int):
-        self.failures, self.stored, self.total = list(failures), stored, total
-        lines = "\n".join(f"  - {f}" for f in self.failures)
-        super().__init__(f"{len(self.failures)} of {total} runs failed ({stored} stored, the failed ones not):\n"
-                         f"{lines}\nfix the cause and run the same command again: only the runs not stored are made")
-
-
 def failed_run(rs, exc: BaseException) -> RunFailed:
     """``exc`` raised by the run ``rs`` as a ``RunFailed`` naming the run, its controller and seed."""
     if isinstance(exc, RunFailed):
@@ -166,27 +91,6 @@ def failed_run(rs, exc: BaseException) -> RunFailed:
     label = rs.label or "run"
     return RunFailed(f"run {label} (controller {rs.controller.describe()}, seed {rs.seed}) failed: "
                      f"{type(exc).__name__}: {exc}", label, float(getattr(exc, "t_d", math.nan)))
-
-
-class _Reporter:
-    """``on_step`` of a worker: reports (job, weighted steps) when ``reports_due`` or when
-    ``REPORT_EVERY_S`` of wall time have passed since the last report (a controller that takes seconds
-    per decision moves the bar, and its ETA, as it goes)."""
-
-    def __init__(self, queue, index, weight: float):
-        self.queue, self.index, self.weight = queue, index, weight
-        self.last = time.monotonic()
-
-    def __call__(self, k, n) -> None:
-        if self.queue is None:
-            return
-        now = time.monotonic()
-        if reports_due(k, n) or now - self.last >= REPORT_EVERY_S:
-            self.last = now
-            self.queue.put((self.index, k * self.weight))
-
-
-REPORT_EVERY_S = 2.0
 
 
 class _Job:
@@ -201,7 +105,7 @@ class _Job:
         res = self.store.load(rs)
         if res is None:
             try:
-                res = execute(rs, store=self.store, on_step=_Reporter(queue, index, self.weight))
+                res = execute(rs, store=self.store, on_step=Reporter(queue, index, self.weight))
             except Exception as exc:
                 raise failed_run(rs, exc) from exc
             try:
@@ -286,7 +190,7 @@ class _RemoteJob:
     def __call__(self, index, rs, queue=None):
         with _RUN_LOCK:
             try:
-                return index, execute(rs, store=_Given(self.given), on_step=_Reporter(queue, index, self.weight))
+                return index, execute(rs, store=_Given(self.given), on_step=Reporter(queue, index, self.weight))
             except Exception as exc:
                 raise failed_run(rs, exc) from exc
 
@@ -329,10 +233,11 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
             label: str = "runs", progress: bool = True, weights: dict | None = None) -> dict:
     """Make and store every run of ``runs`` not in ``store``; returns {run: stored path}.
 
-    ``weights``: relative cost of one step per run (e.g. an NMPC step costs ~500 plant steps), for an
-    ETA that means something. ``executor``: any Executor (e.g. ``DaskExecutor``), whose workers
-    return the results to be stored here; default a process pool of ``workers`` processes (they
-    store the runs themselves), or this process for one worker.
+    ``weights``: relative cost of one step per run, for an ETA that means something (default
+    ``experiments.core.progress.step_weight``: an NMPC step costs ~500 plant steps). ``executor``: any
+    Executor (e.g. ``experiments.core.dask_backend.DaskExecutor``), whose workers return the results to
+    be stored here; default a process pool of ``workers`` processes (they store the runs themselves), or
+    this process for one worker.
     """
     n_workers = check_workers(workers)
     store.check_writable()
@@ -343,7 +248,7 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
         if progress:
             sys.stderr.write(f"{label}: all {len(unique)} runs are stored in {store.root}; nothing to run\n")
         return out
-    w = [float((weights or {}).get(rs, 1.0)) for rs in todo]
+    w = [float(weights[rs]) if weights is not None and rs in weights else step_weight(rs) for rs in todo]
     steps = [_steps(rs) for rs in todo]
     bar = Progress(sum(s * x for s, x in zip(steps, w, strict=True)), f"{label}: {len(todo)} to run, "
                    f"{len(unique) - len(todo)} stored", progress)
@@ -442,119 +347,4 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
         p.join(max(0.0, deadline - time.monotonic()))
 
 
-class _TopicSink:
-    """Picklable: a Dask worker's progress reports, as events on a topic (sent in the background,
-    never blocking the run)."""
-
-    def __init__(self, topic: str):
-        self.topic = topic
-
-    def put(self, item) -> None:
-        from distributed import get_worker
-        try:
-            worker = get_worker()
-        except ValueError:  # not on a Dask worker (e.g. a test calling the job directly): no report
-            return
-        worker.log_event(self.topic, [int(item[0]), float(item[1])])
-
-
-class _TopicChannel:
-    """Progress of Dask workers: they log events on a topic of their own (``sink``), this process
-    collects them (``drain()``: the (job, weighted steps) reports since the last call)."""
-
-    def __init__(self, client):
-        self.client, self.topic = client, f"wwtp-bench-progress-{uuid.uuid4().hex}"
-        self.sink = _TopicSink(self.topic)
-        self._events: collections.deque = collections.deque()
-        client.subscribe_topic(self.topic, lambda event: self._events.append(tuple(event[1])))
-
-    def drain(self) -> list:
-        out = []
-        while self._events:
-            out.append(self._events.popleft())
-        return out
-
-    def close(self) -> None:
-        try:
-            self.client.unsubscribe_topic(self.topic)
-        except Exception:  # the client already closed: nothing to unsubscribe
-            pass
-
-
-DASK_CONNECT_TIMEOUT_S = 5.0
-
-
-class DaskExecutor(Executor):
-    """The runs on a Dask cluster, as a ``concurrent.futures.Executor`` for ``run_all``.
-
-    ``target``: 'local' (a ``LocalCluster`` on this machine: ``workers`` processes of one thread
-    each, default all cores), the address of a running scheduler ('tcp://host:8786', 'host:8786'),
-    or a ``distributed.Client``. An address that does not answer within ``connect_timeout_s`` [s]
-    raises ConnectionError naming it. ``close()`` (also at exit, and ``shutdown``) closes the client
-    and a cluster it started; a client given to it is left open. Progress reaches the bar through
-    Dask's event topics (``progress_channel``).
-    """
-
-    def __init__(self, target="local", *, workers: int | None = None,
-                 connect_timeout_s: float = DASK_CONNECT_TIMEOUT_S):
-        try:
-            import distributed
-        except ImportError:
-            raise ImportError("Dask is not installed: pip install 'wwtp-bench[dask]' (dask[distributed])") from None
-        self.cluster, self._own_client = None, True
-        if isinstance(target, distributed.Client):
-            self.client, self._own_client, self.address = target, False, target.scheduler.address
-        elif target == "local":
-            self.cluster = distributed.LocalCluster(n_workers=check_workers(workers), threads_per_worker=1,
-                                                    processes=True, dashboard_address=":0")  # any free port
-            self.client, self.address = distributed.Client(self.cluster), self.cluster.scheduler_address
-        elif isinstance(target, str) and target.strip():
-            if workers is not None:
-                raise ValueError(f"workers={workers}: the size of the cluster at {target} is set by its workers "
-                                 "(dask worker ... --nworkers N); give workers only for 'local'")
-            self.address = target.strip()
-            try:
-                self.client = distributed.Client(self.address, timeout=connect_timeout_s)
-            except Exception as exc:  # refused, unresolvable, timed out, not a Dask scheduler
-                raise ConnectionError(f"no Dask scheduler answered at {self.address} within {connect_timeout_s:g} s "
-                                      f"({type(exc).__name__}: {str(exc)[:200]}); start one with `dask scheduler` "
-                                      "and give the address it prints") from None
-        else:
-            raise ValueError(f"Dask target must be 'local', a scheduler address or a distributed.Client, "
-                             f"got {target!r}")
-        self._executor = self.client.get_executor(pure=False)
-        self._closed = False
-        import atexit
-        atexit.register(self.close)
-
-    def threads_per_worker(self) -> dict:
-        """{worker address: threads} of the workers connected now."""
-        return {a: int(w.get("nthreads", 1)) for a, w in self.client.scheduler_info().get("workers", {}).items()}
-
-    def submit(self, fn, /, *args, **kwargs):
-        return self._executor.submit(fn, *args, **kwargs)
-
-    def progress_channel(self) -> _TopicChannel:
-        """The workers' progress reports as events on a new topic (``sink`` for them, ``drain()`` here)."""
-        return _TopicChannel(self.client)
-
-    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        if cancel_futures or not wait:
-            self._executor.shutdown(wait=False)
-        self.close()
-
-    def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        if self._own_client:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-
-    def __repr__(self) -> str:
-        return f"DaskExecutor({self.address})"
-
-
-__all__ = ["run_all", "available_cores", "check_workers", "Progress", "DaskExecutor", "RunFailed", "RunsFailed",
-           "failed_run"]
+__all__ = ["run_all", "available_cores", "check_workers", "failed_run"]

@@ -5,15 +5,16 @@ linear vs nonlinear step responses, anti-windup under saturation.
 
 ``DOLoopSettings`` (``settings.py``) holds everything that changes a number; ``run(settings)``
 (``run.py``) computes the analysis (``analysis.py``) or reuses its results cached under the
-settings' key; ``plot(settings)`` reads only that cache and writes the figures (``figures.py``)
-and the PDF report (``report.py``), whose every set-up line comes from the settings that ran.
+settings' key; ``plot(settings)`` (``report.py``) reads only that cache and writes the figures (``figures.py``)
+and the PDF report, whose every set-up line comes from the settings that ran; ``cli.py`` is the command line.
 
 The loop includes the DO sensor and KLa actuator lags (BSM1: T90 1 min and 4 min); Q_a and the
 other inputs are held at the operating point.
 """
 from .analysis import compute, linear_vs_nonlinear_kla_step, step_test_fopdt
-from .report import findings, setup_lines
-from .run import cache_paths, load_cached, main, plot, run
+from .cli import main
+from .report import findings, plot, setup_lines
+from .run import cache_paths, load_cached, run
 from .settings import AntiWindupCase, DOLoopSettings
 
 __all__ = ["DOLoopSettings", "AntiWindupCase", "compute", "run", "plot", "main", "load_cached", "cache_paths",

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.core.pages import PdfPages, add_figure_pages, git_commit, table_page, text_page
+from experiments.core.pages import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
+from experiments.core.paths import shown
 from plant.parameters import PlantParameters
 from plant.simulator import SolverSettings
 
 from .analysis import sequence_segments
-from .settings import DOLoopSettings
+from .figures import make_figures
+from .run import cache_paths, load_cached
+from .settings import DEFAULT_OUT, DEFAULT_SETTINGS, DEFAULT_STORE, DOLoopSettings
 
 TITLE = "DO loop of tank 5: linearisation, tuning, robustness"
 TABLE_COLUMNS = ["tuning", "operating point", "K\n[(1/d)/(g/m3)]", "Ti\n[min]", "gain\nmargin", "phase\nmargin [deg]",
@@ -181,4 +184,23 @@ def write_report(settings: DOLoopSettings, summary: dict, figs: dict, path: Path
     return path
 
 
-__all__ = ["setup_lines", "findings", "metrics_rows", "table_notes", "targets_text", "write_report", "TITLE"]
+REPORT_NAME = "do_loop_analysis.pdf"
+
+
+def plot(settings: DOLoopSettings = DEFAULT_SETTINGS, out=DEFAULT_OUT, store=DEFAULT_STORE) -> dict:
+    """Figures (``<out>/figures/``) and the report (``<out>/do_loop_analysis.pdf``) from the cache only."""
+    cached = load_cached(settings, store)
+    if cached is None:
+        raise FileNotFoundError(f"do_loop_analysis: no cached results for these settings "
+                                f"({shown(cache_paths(settings, store)[0])}); run python -m "
+                                "experiments.do_loop_analysis with the same options first")
+    summary, curves = cached
+    out = Path(out)
+    figs = make_figures(settings, summary, curves)
+    outputs = {name: save_figure(f, out / "figures", name) for name, f in figs.items()}
+    outputs["report"] = write_report(settings, summary, figs, out / REPORT_NAME)
+    return outputs
+
+
+__all__ = ["setup_lines", "findings", "metrics_rows", "table_notes", "targets_text", "write_report", "plot", "TITLE",
+           "REPORT_NAME"]

@@ -10,7 +10,7 @@ same numbers to the last digit.
 
 Options (keyword arguments of ``gymnasium.make``; any other name, or an invalid value, raises
 ValueError naming it):
-- ``preset``: a study preset name ('paper', ...; ``experiments.core.presets``) or a
+- ``preset``: a study preset name ('paper', ...; ``experiments.setups.presets``) or a
   ``StudySettings``: plant, weather, influent and cost form (default 'paper');
 - ``days``: episode length [d], whole 15-min steps: the episode is the first ``days`` of the preset's
   run (default: all of it); note that a preset's warm-up (the 'paper' preset: 112 d of constant and
@@ -81,21 +81,12 @@ def _bad(option: str, message: str) -> ValueError:
 
 def study_preset(preset):
     """The ``StudySettings`` of a preset name (or a ``StudySettings`` as it is)."""
-    from ..core.study import StudySettings
+    from ..setups.itpi import StudySettings
     if isinstance(preset, StudySettings):
         return preset
     if not isinstance(preset, str):
         raise _bad("preset", f"expected a preset name or a StudySettings, got {preset!r}")
-    try:
-        from ..core.presets import preset as find
-    except ModuleNotFoundError as exc:
-        if exc.name != "experiments.core.presets":
-            raise
-
-        def find(name):  # the presets module is not there yet: the paper's settings only
-            if name != DEFAULT_PRESET:
-                raise ValueError(f"unknown preset {name!r}; available: {DEFAULT_PRESET}") from None
-            return StudySettings()
+    from ..setups.presets import preset as find
     try:
         return find(preset)
     except ValueError as exc:

@@ -12,7 +12,7 @@ named environments: ``paper``, the authors' set-up, and ``daily``), ``run`` (mak
 runs into the store, reads them back), ``analysis`` (pure functions: totals, findings), ``figures``,
 ``report`` (figures, table and PDF from the store only), ``cli`` (the command line).
 """
-from ..core.study import DEFAULT_ARMS, StudySettings, arm_specs
+from ..setups.itpi import DEFAULT_ARMS, StudySettings, arm_specs
 from .analysis import findings, summary_table
 from .report import plot
 from .run import load_study, run

@@ -1,6 +1,6 @@
 """The study's analysis: pure functions of the loaded study (no files, no plotting).
 
-``findings`` checks each of the paper's findings (``../shared/refs/operation_cost.md`` section 3) on
+``findings`` checks each of the paper's findings (Hernandez-del-Olmo et al., its figures and text) on
 our runs by a stated rule; ``summary_table`` gives the two-year totals per arm.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 from controllers.itpi import features_many
 from plant.influent import STEPS_PER_DAY
 
-from ..core.study import PAPER_ARMS, instruction_days_of, label_of, shares_of
+from ..setups.itpi import PAPER_ARMS, instruction_days_of, label_of, shares_of
 
 YEAR_D = 365
 

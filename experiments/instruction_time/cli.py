@@ -23,8 +23,8 @@ from ..core.cli import (
 )
 from ..core.cli import default_out as study_default_out
 from ..core.paths import ITPI_STORE as DEFAULT_STORE
-from ..core.presets import ITPI_SENSOR_SETS, PRESETS, SENSOR_SETS, preset
-from ..core.study import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
+from ..setups.itpi import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
+from ..setups.presets import ITPI_SENSOR_SETS, PRESETS, SENSOR_SETS, preset
 from .report import plot
 from .run import MissingRunError, run
 

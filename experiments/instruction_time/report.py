@@ -24,9 +24,9 @@ from ..core.pages import (
     text_page,
 )
 from ..core.paths import shown
-from ..core.presets import paper_departures
 from ..core.store import Store, settings_key
-from ..core.study import StudySettings
+from ..setups.itpi import StudySettings
+from ..setups.presets import paper_departures
 from .analysis import behaviour, findings, instruction_days_of, policy_summary, summary_table, write_table_csv
 from .figures import FIGURES
 from .run import load_study, stored_seeds

@@ -1,9 +1,10 @@
-"""Making the study's runs (``run``); ``load_study`` (the floor's ``experiments.core.study``) reads them back."""
+"""Making the study's runs (``run``); ``load_study`` (the shared ``experiments.setups.itpi``) reads them back."""
 from __future__ import annotations
 
+from ..core.errors import MissingRunError
 from ..core.parallel import run_all
 from ..core.store import Store
-from ..core.study import MissingRunError, StudySettings, load_study, stored_seeds
+from ..setups.itpi import StudySettings, load_study, stored_seeds
 
 
 def run(settings: StudySettings, store: Store, *, workers: int | None = None, progress: bool = True,

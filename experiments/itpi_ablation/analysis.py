@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.study import label_of, shares_of
+from ..setups.itpi import label_of, shares_of
 from .settings import PAPER_CELL, Cell
 
 FACTORS = ("weather", "cost", "state")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from ..core.cli import add_store_options, command_line, parse_arms, parse_warmup, prepare, run_then_report
 from ..core.cli import default_out as study_default_out
+from ..core.errors import MissingRunError
 from ..core.paths import ITPI_STORE as DEFAULT_STORE
-from ..core.study import MissingRunError
 from .report import plot
 from .run import run, write_timing
 from .settings import ARMS, AblationSettings, Cell, default_cells

@@ -5,9 +5,10 @@ import json
 import time
 from pathlib import Path
 
+from ..core.errors import MissingRunError
 from ..core.parallel import run_all
 from ..core.store import Store
-from ..core.study import MissingRunError, load_study, stored_seeds
+from ..setups.itpi import load_study, stored_seeds
 from .settings import AblationSettings
 
 

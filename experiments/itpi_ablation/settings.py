@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from controllers.itpi import STATE_LOCATIONS
 from plant.cost import COST_FORMS, CostParameters
 
-from ..core.presets import preset
-from ..core.study import StudySettings, arm_specs
+from ..setups.itpi import StudySettings, arm_specs
+from ..setups.presets import preset
 
 WEATHERS = {"daily": "daily", "blocks": "paper"}
 """Weather name -> the preset whose weather (influent, blocks, warm-up) it takes."""

@@ -24,12 +24,14 @@ from controllers.registry import parse_settings, spec
 from plant.influent import STEPS_PER_DAY
 
 from ..core.cli import add_store_options, check_writable, command_line, split_names
+from ..core.errors import RunsFailed
 from ..core.pages import add_figure_pages, docs_table, save_figure, table_page, text_page
-from ..core.parallel import Progress, RunsFailed, run_all
+from ..core.parallel import run_all
 from ..core.paths import DATA, ITPI_STORE, REPORTS, shown
-from ..core.presets import PRESETS, preset
+from ..core.progress import Progress
 from ..core.store import Store, StoreError
-from ..core.study import arm_specs, deep_arm_of, load_study
+from ..setups.itpi import arm_specs, deep_arm_of, load_study
+from ..setups.presets import PRESETS, preset
 from .settings import TRAINING_ALGORITHMS, TrainingSettings
 from .startup import check_arms, export_policies, figure_cumulative, startup_study, startup_table
 from .train import CURVE, POLICY, folder_of, is_done, train
@@ -320,8 +322,8 @@ def main(argv=None) -> None:
         if not trainings and startup is None:
             raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
         eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
-        from controllers.deep_rl import _sb3
-        _sb3()
+        from controllers.deep_rl import sb3_modules
+        sb3_modules()
         out = args.out or (REPORTS if args.store == DEFAULT_STORE else Path(args.store).parent / "report")
         check_writable(out)
         store = Store(args.store)

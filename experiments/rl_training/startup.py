@@ -1,6 +1,6 @@
 """The start-up of a deep agent in the ITPI paper's frame: deep-RL arms of the preset's ITPI study.
 
-An arm ``<algo>_<d>d`` (``sac_0d``, ``dqn_90d``, ...; ``experiments.core.study``) is an agent of
+An arm ``<algo>_<d>d`` (``sac_0d``, ``dqn_90d``, ...; ``experiments.setups.itpi``) is an agent of
 ``controllers.deep_rl`` learning online for the whole run from day 0, as the ITPI arms do, the operator
 acting for the first d days while the agent learns from its transitions (its replay buffer takes them).
 The runs are those of the ITPI study (the same weather, seeds, cost and store), so the operator's and
@@ -16,9 +16,9 @@ import numpy as np
 
 from plant.influent import STEPS_PER_DAY
 
-from ..core.presets import preset
-from ..core.study import arm_specs, deep_arm_of, instruction_days_of
-from ..core.study import label_of as study_label
+from ..setups.itpi import arm_specs, deep_arm_of, instruction_days_of
+from ..setups.itpi import label_of as study_label
+from ..setups.presets import preset
 
 REFERENCES = ("operator", "itpi_0d", "fixed_1.20")
 """The ITPI study's arms shown beside the deep agents (and the ITPI agent of each deep arm's instruction time)."""

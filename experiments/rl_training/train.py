@@ -17,7 +17,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-from controllers.deep_rl import _quiet_logger, _sb3, save_policy
+from controllers.deep_rl import quiet_logger, save_policy, sb3_modules
 from controllers.rl_interface import Interface
 from plant.files import atomic_write, atomic_write_text
 
@@ -75,7 +75,7 @@ def vec_env(ts: TrainingSettings, *, processes: bool = True):
 
 
 def build(ts: TrainingSettings, env):
-    sb3, torch = _sb3()
+    sb3, torch = sb3_modules()
     torch.set_num_threads(1)
     common = dict(learning_rate=ts.learning_rate, gamma=ts.gamma, seed=ts.seed, device="cpu", verbose=0,
                   policy_kwargs={"net_arch": list(ts.net_arch)})
@@ -93,7 +93,7 @@ def build(ts: TrainingSettings, env):
         model = sb3.TD3("MlpPolicy", env, action_noise=noise, **off, **common)
     else:
         model = sb3.PPO("MlpPolicy", env, n_steps=ts.n_steps, batch_size=ts.batch_size, **common)
-    model.set_logger(_quiet_logger())
+    model.set_logger(quiet_logger())
     env.seed(EPISODE_SEED_BASE + 100 * ts.seed)  # the first episodes' seeds; the next ones from each env
     return model
 
@@ -135,7 +135,7 @@ class _Curve:
 
 
 def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
-    _, torch = _sb3()
+    _, torch = sb3_modules()
     ck = folder / "checkpoint"
     tmp = folder / "checkpoint.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -153,11 +153,11 @@ def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
 
 
 def _load_checkpoint(folder: Path, ts: TrainingSettings, env):
-    sb3, torch = _sb3()
+    sb3, torch = sb3_modules()
     ck = folder / "checkpoint"
     classes = {"dqn": sb3.DQN, "sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
     model = classes[ts.algo].load(ck / "model.zip", env=env, device="cpu", force_reset=False)
-    model.set_logger(_quiet_logger())
+    model.set_logger(quiet_logger())
     if (ck / "replay_buffer.pkl").exists():
         model.load_replay_buffer(ck / "replay_buffer.pkl")
     with open(ck / "state.pkl", "rb") as f:

@@ -1,4 +1,4 @@
-"""The set-point sweep, shared by the studies that show it (``experiments.setpoint_sweep``, the
+"""The set-point sweep, shared by the studies that show it (the set-point sweep study and the
 controller comparison): is 1.20 / 1.85 / 1.50 g/m3 (dry / rain / storm) the cheapest DO set-point?
 
 For each weather, a constant DO set-point of tank 5 from 0.5 to 3.0 g/m3 on the BSM1 week of that
@@ -6,9 +6,9 @@ weather (7 dry days, then days 7-14 of the weather; built in, or the official fi
 ``--data``), from the steady state at that set-point; operation cost over days 7-14 in each cost
 form (``plant.cost.COST_FORMS``: consistent and the ITPI authors' two). Every (weather, set-point,
 cost form) is one ``RunSettings``
-in the store (``experiments.core.store``), made by ``run()``; ``load()`` reads them back, ``figure()`` draws them
-(``python -m experiments.setpoint_sweep`` writes it). ``optimal_setpoints(form)`` returns the optimum per
-weather, for ``Operator(optimal_setpoints())``.
+in the store of the study that shows it (``experiments.core.store``), made by ``run()``; ``load()`` reads them
+back, ``figure()`` draws them. ``optimal_setpoints(form, data)`` returns the optimum per weather, for
+``Operator(optimal_setpoints(...))``.
 """
 from __future__ import annotations
 
@@ -21,20 +21,18 @@ import numpy as np
 from controllers.operator import PAPER_SETPOINTS
 from controllers.registry import spec
 from plant.cost import COST_FORMS, CostParameters
-from plant.influent import STEPS_PER_DAY
+from plant.influent import STEPS_PER_DAY, WEATHERS
 from plant.scenarios import WeatherWeek
 from plant.simulator import PlantSetup
 
-from .pages import plt
-from .parallel import run_all
-from .paths import DATA, shown
-from .runs import RunSettings, SteadyStart
-from .store import Store
+from ..core.pages import plt
+from ..core.parallel import run_all
+from ..core.paths import shown
+from ..core.runs import RunSettings, SteadyStart
+from ..core.store import Store
 
 SETPOINTS_G_M3 = tuple(float(x) for x in np.round(np.arange(0.5, 3.0001, 0.125), 3))
-WEATHERS = ("dry", "rain", "storm")
 FORMS = tuple(COST_FORMS)
-STORE = DATA / "setpoint_sweep" / "store"
 TERMS = (("energy_EUR_d", "energy_EUR"), ("sludge_EUR_d", "sludge_EUR"), ("fines_EUR_d", "fines_EUR"),
          ("total_EUR_d", "cost_EUR"))
 """(the sweep's per-day term, the run's per-step cost term it sums)."""
@@ -120,23 +118,21 @@ def point_costs(res, eval_from_d: float) -> dict:
     return {term: float(np.sum(res.steps[step][m]) / days) for term, step in TERMS}
 
 
-def run(settings: SweepSettings = SweepSettings(), store: Store | None = None, *, workers: int | None = None,
-        progress: bool = True, executor=None) -> dict:
+def run(settings: SweepSettings, store: Store, *, workers: int | None = None, progress: bool = True,
+        executor=None) -> dict:
     """Make every run of the sweep the store lacks (on ``executor`` if given, e.g. a Dask cluster's);
     returns the sweep (``load``)."""
-    store = store if store is not None else Store(STORE)
     runs = settings.runs()
     run_all(store, list(runs.values()), workers=workers, progress=progress, executor=executor,
             label=f"setpoint_sweep ({len(runs)} runs)")
     return load(settings, store)
 
 
-def load(settings: SweepSettings = SweepSettings(), store: Store | None = None, command: str = "") -> dict:
+def load(settings: SweepSettings, store: Store, command: str = "") -> dict:
     """The sweep from the store: {'setpoints_g_m3', 'weathers', 'forms', 'eval_d', 'results':
     {weather: [{form: {energy_EUR_d, sludge_EUR_d, fines_EUR_d, total_EUR_d}} per set-point]},
     'run_settings': {(weather, set-point, form): RunSettings}}. Missing runs: FileNotFoundError naming
     them and the command that makes them."""
-    store = store if store is not None else Store(STORE, check=False)
     runs = settings.runs()
     loaded = {k: store.load(rs) for k, rs in runs.items()}
     missing = [k for k, r in loaded.items() if r is None]
@@ -155,10 +151,8 @@ def load(settings: SweepSettings = SweepSettings(), store: Store | None = None, 
     return out
 
 
-def optimal_setpoints(form: str = "consistent", data: dict | None = None) -> dict:
-    """{weather: the swept set-point with the lowest total cost [g/m3]} of ``data`` (``load``; default:
-    the default sweep from its default store)."""
-    data = data if data is not None else load()
+def optimal_setpoints(form: str, data: dict) -> dict:
+    """{weather: the swept set-point with the lowest total cost [g/m3]} of ``data`` (``load``)."""
     forms = data.get("forms", FORMS)
     if form not in forms:
         raise ValueError(f"setpoint_sweep: cost form {form!r} unknown; expected one of {list(forms)}")
@@ -200,4 +194,4 @@ def figure(data: dict):
 
 
 __all__ = ["SweepSettings", "sweep_settings", "form_costs", "run", "load", "optimal_setpoints", "figure",
-           "point_costs", "SETPOINTS_G_M3", "WEATHERS", "FORMS", "STORE"]
+           "point_costs", "SETPOINTS_G_M3", "WEATHERS", "FORMS"]

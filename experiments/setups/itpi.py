@@ -21,15 +21,15 @@ from controllers.deep_rl import DeepRLSettings
 from controllers.itpi import ITPISettings
 from controllers.operator import OperatorSettings
 from controllers.registry import ControllerSpec, spec
-from plant.builtin_influent import WEATHER_TYPES
 from plant.cost import COST_FORMS, CostParameters, cost_shares
-from plant.influent import OFFICIAL_DATA_DIR
+from plant.influent import OFFICIAL_DATA_DIR, WEATHERS
 from plant.scenarios import RandomWeather
 from plant.simulator import PlantSetup
 from plant.weather import WeatherSettings
 
-from .runs import DEFAULT_TRACES, RunSettings, SteadyStart
-from .store import Store
+from ..core.errors import MissingRunError
+from ..core.runs import DEFAULT_TRACES, RunSettings, SteadyStart
+from ..core.store import Store
 
 INSTRUCTION_DAYS = (0, 30, 90, 180, 270, 365)
 PAPER_ARMS = tuple(f"itpi_{d}d" for d in INSTRUCTION_DAYS) + ("operator",)
@@ -237,11 +237,7 @@ class StudySettings:
         return self.spec_of("operator").settings_object()
 
 
-WEATHER_CODE = {w: i for i, w in enumerate(WEATHER_TYPES)}  # dry 0, rain 1, storm 2 in the arrays
-
-
-class MissingRunError(FileNotFoundError):
-    """A run the report needs is not in the store."""
+WEATHER_CODE = {w: i for i, w in enumerate(WEATHERS)}  # dry 0, rain 1, storm 2 in the arrays
 
 
 def load_study(settings: StudySettings, store: Store, seeds=None) -> dict:
@@ -314,7 +310,7 @@ def shares_of(d: dict) -> dict:
     return cost_shares(*(float(d[f"{k}_EUR"].sum()) for k in ("energy", "sludge", "fines")))
 
 
-__all__ = ["StudySettings", "load_study", "stored_seeds", "MissingRunError", "WEATHER_CODE", "label_of",
+__all__ = ["StudySettings", "load_study", "stored_seeds", "WEATHER_CODE", "label_of",
            "instruction_days_of", "shares_of",
            "arm_specs", "cost_of_form", "itpi_arm", "deep_arm_of", "INSTRUCTION_DAYS", "PAPER_ARMS",
            "BASELINE_ARMS", "DEFAULT_ARMS", "COST_FORMS"]

@@ -1,8 +1,9 @@
 """Named presets of the study's environment: settings data, so the store keeps their runs apart.
 
-- ``paper``: the ITPI authors' set-up as far as it is public (``../shared/refs/operation_cost.md``
-  sections 2 and 3): 14-day weather blocks, each one whole official BSM1 influent file (shipped with
-  the package, ``plant/data/bsm1``), after their 112-day warm-up (84 d of the constant influent, then
+- ``paper``: the ITPI authors' set-up as far as it is public (the paper, Hernandez-del-Olmo et al., and
+  their public Modelica models of the agent, the operator and the random weather): 14-day weather
+  blocks, each one whole official BSM1 influent file (shipped with the package, ``plant/data/bsm1``),
+  after their 112-day warm-up (84 d of the constant influent, then
   28 d of dry files; the random weather starts at day 112); their agent model's cost form (sludge
   from concentrations / 1000, fines / 10, N_tot fine limit 12 g N/m3); the agent's state NH4 and O2
   of tank 5 as the paper's text says; decisions every 15 min; their sensors (``AUTHORS_SENSORS``): the
@@ -37,10 +38,9 @@ import dataclasses
 from plant.cost import CostParameters
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
 from plant.simulator import PlantSetup
-from plant.tariff import Band, TimeOfUse, day_ahead_2023
 from plant.weather import WeatherSettings
 
-from .study import StudySettings
+from .itpi import StudySettings
 
 PAPER_WARMUP_CONSTANT_D = 84  # 6 blocks of 14 d on the constant influent (the public Python port)
 PAPER_WARMUP_DRY_D = 28       # then 2 blocks of dry weather: random weather from day 112
@@ -51,8 +51,8 @@ AUTHORS_SENSORS = Instrumentation(
              Sensor("tank5.S_NH", "B0", 0.0, 20.0),           # the agent's NH4, as the paper's text says
              Sensor("settler.layer1.S_NH", "B0", 0.0, 20.0)),  # the ablation's effluent state cell
     kla_actuator_tanks=(5,), noise=False)
-"""The sensors and actuator of the authors' set-up (``../shared/refs/operation_cost.md`` section 3),
-without noise."""
+"""The sensors and actuator of the authors' set-up (their public Modelica model: a class-A DO sensor,
+class-B nitrate and NH4 sensors, the KLa5 actuator), without noise."""
 SENSOR_SETS = {"authors": AUTHORS_SENSORS, "authors_noisy": dataclasses.replace(AUTHORS_SENSORS, noise=True),
                "bsm1": BSM1, "bsm1_noise_free": BSM1_NOISE_FREE, "ideal": IDEAL}
 """``--sensors``: a plant's instrumentation by name, for every study. authors (the ITPI presets'): the
@@ -64,22 +64,6 @@ ITPI_SENSOR_SETS = ("authors", "authors_noisy", "ideal")
 COMPARISON_SENSOR_SETS = ("bsm1", "bsm1_noise_free", "ideal")
 """The sets the controller comparison offers (its supervisory controllers read the BSM1 sensors)."""
 SENSORS_PLANT = PlantSetup(instrumentation=AUTHORS_SENSORS)
-
-TIME_OF_USE = TimeOfUse((Band("off-peak", 22, 6, 0.06), Band("shoulder", 6, 17, 0.10), Band("peak", 17, 22, 0.20)))
-"""A time-of-use tariff of three bands [EUR/kWh]: off-peak 22-6 h 0.06, shoulder 6-17 h 0.10, peak
-17-22 h 0.20 (the peak on the day-ahead series' evening peak; the shoulder at the flat 0.1)."""
-TARIFFS = {"flat": None, "tou": TIME_OF_USE, "day_ahead": "day_ahead_2023"}
-"""``--tariff``: the energy price in time by name. flat: the cost form's flat price (the default);
-tou: ``TIME_OF_USE``; day_ahead: the 2023 day-ahead series shipped with the package, repeated by
-whole days past its end (a study's random-weather window lies beyond day 364)."""
-
-
-def tariff(name: str):
-    """The tariff of ``--tariff NAME`` (None: flat); an unknown name lists the valid ones."""
-    if name not in TARIFFS:
-        raise ValueError(f"--tariff: unknown tariff {name!r}; expected one of {', '.join(TARIFFS)}")
-    value = TARIFFS[name]
-    return day_ahead_2023(beyond_end="wrap") if value == "day_ahead_2023" else value
 
 PRESETS = {
     "paper": StudySettings(weather=WeatherSettings(block_days=14), official_influent=True,
@@ -147,5 +131,5 @@ def preset(name: str) -> StudySettings:
 
 
 __all__ = ["PRESETS", "preset", "paper_departures", "PAPER_DEPARTURES", "AUTHORS_SENSORS", "SENSOR_SETS",
-           "ITPI_SENSOR_SETS", "COMPARISON_SENSOR_SETS", "TARIFFS", "TIME_OF_USE", "tariff",
-           "SENSORS_PLANT", "sensor_departure", "PAPER_WARMUP_CONSTANT_D", "PAPER_WARMUP_DRY_D"]
+           "ITPI_SENSOR_SETS", "COMPARISON_SENSOR_SETS", "SENSORS_PLANT", "sensor_departure", "PAPER_WARMUP_CONSTANT_D",
+           "PAPER_WARMUP_DRY_D"]

@@ -1,6 +1,6 @@
 """Fit the built-in dry-weather influent model to the official BSM1 dry-weather file.
 
-    python -m experiments.fit_builtin_influent PATH/TO/dryinfluent.ascii
+    python tools/fit_builtin_influent.py plant/data/bsm1/dryinfluent.ascii
 
 writes ``plant/data/builtin_dry_week.json``: for Q and each load (Q * C), its weekly mean, a
 factor per day of the week and the Fourier coefficients of its normalised daily cycle. This is
@@ -39,7 +39,7 @@ def main(argv=None) -> None:
     dry = read_influent(argv[0])
     week = slice(0, 7 * STEPS_PER_DAY)
     t = dry.t_d[week]
-    model = {"source": f"fitted to {Path(argv[0]).name} (days 0-7) by experiments/fit_builtin_influent.py",
+    model = {"source": f"fitted to {Path(argv[0]).name} (days 0-7) by tools/fit_builtin_influent.py",
              "n_harmonics": N_HARMONICS, "columns": {}}
     Q = dry.Q[week]
     model["columns"]["Q"] = fit_column(t, Q, N_HARMONICS)

@@ -1,0 +1,156 @@
+"""The benchmark's command line: one mode per call, its output kept as the mode's table."""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import platform
+import sys
+
+from experiments.core.runs import one_blas_thread
+from plant.builtin_influent import builtin_influent
+from plant.influent import read_influent
+
+from .common import Tee, pin_one_core, write_docs
+from .main_job import run_main_job
+from .nmpc import run_nmpc
+from .noise import noise_levers
+from .plant import run
+from .replay import run_replay
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m experiments.benchmark",
+                                 description="Speed benchmark: simulated days per wall-clock second of the 14-day "
+                                             "closed-loop dry run, and its other modes.")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--influent", default=None,
+                    help="a 14-day BSM1 influent file (e.g. plant/data/bsm1/dryinfluent.ascii); "
+                         "default: 14 dry days of the built-in influent")
+    mode = ap.add_mutually_exclusive_group()  # one benchmark per call: its table is written under its mode
+    mode.add_argument("--nmpc", action="store_true", help="benchmark the NMPC solve times instead")
+    mode.add_argument("--noise", action="store_true",
+                      help="measure the noisy plant's integration and the levers against its slowdown instead")
+    mode.add_argument("--main-job", action="store_true",
+                      help="time the main job (python -m experiments.instruction_time) from an empty temporary "
+                           "store instead: wall time, CPU time and peak memory (as long as the main job itself)")
+    ap.add_argument("--workers", type=int, default=None, help="--main-job: worker processes (default: all cores)")
+    mode.add_argument("--replay", action="store_true",
+                      help="time an instructed ITPI arm of the main job replaying the operator's stored run over its "
+                           "instruction against simulating it (three two-year runs, a few minutes)")
+    return ap
+
+
+def mode_of(args) -> str:
+    """The mode the options ask for (``common.BENCHMARK_MODES``)."""
+    for mode in ("main_job", "replay", "noise", "nmpc"):
+        if getattr(args, mode):
+            return mode
+    return "plant"
+
+
+def report_main_job(args) -> None:
+    """The main job from an empty store: wall, CPU, memory."""
+    r = run_main_job(args.workers)
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; the main job "
+          f"({r['command']}, its defaults) from an empty store: {r['wall_s'] / 60:.1f} min wall, "
+          f"{r['cpu_s'] / 60:.1f} min CPU; peak memory {r['peak_tree_rss_bytes'] / 2**20:.0f} MB for the "
+          f"whole job (all its processes at once), {r['peak_process_rss_bytes'] / 2**20:.0f} MB its largest "
+          f"process; wrote {', '.join(r['outputs'])}")
+
+
+def report_replay(args) -> None:
+    """An instructed arm replaying the operator's tape against simulating it."""
+    r = run_replay()
+    rep, sim = r["replaying"], r["simulating"]
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {r['pin']}; the main "
+          f"job's {r['arm']} arm, seed {r['seed']} ({r['days']} d, {r['instruction_d']:g} d of instruction by "
+          f"the operator), made twice:")
+    for label, t in (("replaying the operator's tape", rep), ("simulating every day", sim)):
+        print(f"  {label:30s}: {t['wall_s']:6.1f} s wall, {t['cpu_s']:6.1f} s CPU, {t['replayed_steps']} of "
+              f"{r['steps']} steps replayed")
+    saved = sim["wall_s"] - rep["wall_s"]
+    print(f"  saved: {saved:.1f} s wall ({100 * saved / sim['wall_s']:.0f} %); "
+          f"the two runs' numbers {'agree to the last bit' if r['same_numbers'] else 'DIFFER'}")
+
+
+def report_noise(args) -> None:
+    """The noisy plant's integration and the levers against its slowdown."""
+    one_blas_thread()
+    pin = pin_one_core()
+    influent = builtin_influent(["dry"] * 2) if args.influent is None else read_influent(args.influent)
+    res = noise_levers(influent)
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}; the BSM1 "
+          "default closed loop, plant with the BSM1 sensors, 150 intervals of 15 min from the steady state:")
+    for label, r in res.items():
+        diff = "" if r["max_rel_diff"] is None else f", state {r['max_rel_diff']:.1e} from the plant's own"
+        print(f"  {label:36s}: {r['ms']:6.2f} ms and {r['steps']:5.0f} steps per interval{diff}")
+
+
+def report_nmpc(args) -> None:
+    """The NMPC's solve and decision times."""
+    res, workers = run_nmpc()
+    print(f"machine: {res.pop('machine')}; NMPC, 24-h horizon, 1-h moves, one built-in dry day")
+    for label, r in res.items():
+        print(f"{label:17s}: median {r['median_s']:.3f} s, 95th percentile {r['p95_s']:.3f} s, max "
+              f"{r['max_s']:.3f} s per solve ({r['median_iterations']:.0f} IPOPT iterations median, "
+              f"{r['fallbacks']} fallbacks in {r['decisions']} decisions; set-up {r['build_s']:.1f} s)")
+        if "setpoint_max_diff_g_m3" in r:
+            print(f"{'':17s}  its DO set-points differ from the interpreted NLP's by at most "
+                  f"{r['setpoint_max_diff_g_m3']:.1e} g/m3")
+        if "decision_median_s" in r:
+            print(f"{'':17s}  with the EKF's update (BSM1 sensors and noise): median "
+                  f"{r['decision_median_s']:.3f} s, 95th percentile {r['decision_p95_s']:.3f} s per decision")
+    if workers:
+        print("two pool workers at once (not pinned), the interpreted NLP, 40 decisions each:")
+        for label, r in workers.items():
+            print(f"  {label:25s}: median {', '.join(f'{m:.3f}' for m in r['median_s'])} s per solve, "
+                  f"{', '.join(str(n) for n in r['involuntary_switches'])} involuntary context switches")
+
+
+def report_plant(args) -> None:
+    """The plant's speed, where its time goes, the loop around it and the sensors' cost."""
+    res = run(args.repeat, args.influent)
+    print(f"machine: {res['machine']}; influent: {res['influent']}")
+    loops, sensors = res.pop("loops"), res.pop("sensors")
+    for label, r in res.items():
+        if label in ("machine", "influent"):
+            continue
+        p = r["profile"]
+        rhs_ms = 1e3 * (p["t_wall_daeF"] + p["t_wall_jacF"])
+        wall_ms = 1e3 * p["wall_per_interval_s"]
+        print(f"{label:13s}: 14-day closed-loop dry run in {r['wall_s']:.2f} s = "
+              f"{r['days_per_s']:.1f} simulated days/s (best of {args.repeat})")
+        print(f"{'':15s}per 15-min interval: {wall_ms:.2f} ms, {p['nsteps']:.0f} BDF steps, "
+              f"{p['nfevals']:.0f} RHS and {p['n_call_jacF']:.0f} Jacobian evaluations "
+              f"({rhs_ms:.2f} ms = {100 * rhs_ms / wall_ms:.0f} %); the rest is CVODES' Newton "
+              f"iterations and linear solves ({p['nniters']:.0f} per interval) and call overhead")
+    print("closed loop around the plant (JIT where available; the same 14 days, best of "
+          f"{args.repeat}):")
+    for name, r in loops.items():
+        print(f"  {name:24s}: {r['wall_s']:.2f} s = {14.0 / r['wall_s']:.1f} simulated days/s, "
+              f"{100 * (r['ratio'] - 1):+.0f} % against the bare plant; plant steps {r['plant_s']:.2f} s, "
+              f"the loop outside them {100 * r['outside_plant']:.0f} % of that")
+    print(f"the bare plant with sensors (JIT where available; the same days, best of {args.repeat}):")
+    for name, r in sensors.items():
+        print(f"  {name:24s}: {r['wall_s']:.2f} s = {r['days_per_s']:.1f} simulated days/s ({r['n_states']} states)")
+
+
+REPORTS = {"main_job": report_main_job, "replay": report_replay, "noise": report_noise, "nmpc": report_nmpc,
+           "plant": report_plant}
+"""Each mode's runner, which prints its table."""
+
+
+def main(argv=None) -> None:
+    """Run the mode the options ask for, print its table and keep it for the documentation."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    mode = mode_of(args)
+    command = " ".join([ap.prog, *(sys.argv[1:] if argv is None else argv)])
+    tee = Tee(sys.stdout)
+    with contextlib.redirect_stdout(tee):
+        REPORTS[mode](args)
+    write_docs(mode, command, tee.getvalue())
+
+
+__all__ = ["main", "build_parser", "mode_of", "REPORTS"]

@@ -1,0 +1,115 @@
+"""The scoreboard's command line: builds the ``ScoreboardSettings``, checks every input before any
+work (unknown rows, weathers, sensor sets and cost forms are listed with the valid names), makes
+what the store lacks (a failed row fails alone and is listed in the report), then writes the
+outputs from the store only.
+
+    python -m experiments.bsm1_scoreboard --help
+"""
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from controllers.registry import ControllerContext
+from plant.cost import COST_FORMS
+
+from ..core.cli import (
+    ControllerOption,
+    SetOption,
+    add_store_options,
+    check_writable,
+    default_out,
+    executor_from_args,
+    named_controllers,
+    split_names,
+)
+from ..core.parallel import check_workers
+from ..core.paths import shown
+from ..core.store import Store, StoreError
+from .report import plot
+from .run import MissingRunError, run
+from .settings import DEFAULT_ROWS, ROW_NAMES, SENSOR_CHOICES, STORE, WEATHERS, scoreboard_settings, user_row
+
+PROG = "python -m experiments.bsm1_scoreboard"
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=PROG, description="Every controller on the BSM1 protocol (official files and "
+                                 "noise), its scoreboard and the PDF report.")
+    ap.add_argument("--rows", default=",".join(DEFAULT_ROWS),
+                    help=f"comma-separated rows, some of {', '.join(ROW_NAMES)} (default {','.join(DEFAULT_ROWS)})")
+    ap.add_argument("--controller", action=ControllerOption, metavar="[NAME=]IMPORT_PATH",
+                    help="add a row: a controller by import path 'package.module:Object' (or a registered name); "
+                         "repeatable")
+    ap.add_argument("--set", action=SetOption, nargs="+", metavar="KEY=VALUE",
+                    help="settings of the preceding --controller")
+    ap.add_argument("--weathers", default=",".join(WEATHERS), help=f"some of {','.join(WEATHERS)} (default all)")
+    ap.add_argument("--sensors", default="bsm1_official",
+                    help=f"one of {', '.join(SENSOR_CHOICES)} (default bsm1_official: the BSM1 sensors with the "
+                         "official noise file; ideal: true values; bsm1: seeded noise, see --noise-seeds)")
+    ap.add_argument("--noise-seeds", type=int, default=1, help="seeded noise realisations (with --sensors bsm1)")
+    ap.add_argument("--cost-forms", default=",".join(COST_FORMS), help=f"cost forms reported, some of "
+                    f"{','.join(COST_FORMS)} (default all)")
+    ap.add_argument("--days", type=float, default=14.0,
+                    help="length of the dry and of each weather run [d] (14: the protocol; less scales it down)")
+    add_store_options(ap, STORE)
+    return ap
+
+
+def user_rows(args, taken: set) -> tuple:
+    return tuple(user_row(name, s) for name, s in named_controllers(args, taken))
+
+
+def build_settings(args):
+    rows = split_names(args.rows)
+    extra = user_rows(args, set(rows))
+    settings = scoreboard_settings(rows, extra=extra, weathers=split_names(args.weathers), sensors=args.sensors,
+                                   noise_seeds=args.noise_seeds, cost_forms=split_names(args.cost_forms),
+                                   days=args.days)
+    for r in extra:  # a user's constructor that refuses its settings fails now, not in a worker
+        try:
+            first = settings.file("dry").influent()
+            plant = settings.plant(r)
+            r.controller.build(ControllerContext.of_run(plant.simulator(), first, None, plant))
+        except Exception as exc:
+            raise ValueError(f"--controller {r.controller.name}: building it failed: {type(exc).__name__}: "
+                             f"{exc}") from None
+    return settings
+
+
+def main(argv=None) -> dict:
+    ap = parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = ap.parse_args(argv)
+    try:
+        check_workers(args.workers)
+        settings = build_settings(args)
+        store = Store(args.store)
+        main_settings = None if args.out else scoreboard_settings(cascade=settings.cascade)
+        out = args.out or default_out(settings, main_settings, args.store, STORE)
+        check_writable(out)
+        executor = None if args.plot_only else executor_from_args(args)
+    except (ValueError, TypeError, StoreError) as exc:
+        ap.error(str(exc).splitlines()[0])
+    command = f"{PROG} " + shlex.join(a for a in argv if a != "--plot-only")
+    failures = {}
+    if not args.plot_only:
+        try:
+            failures = run(settings, store, workers=args.workers, progress=not args.no_progress, executor=executor)
+        except KeyboardInterrupt:
+            sys.exit(f"\ninterrupted: the finished runs are stored in {shown(store.root)}; run the same command "
+                     "again to go on")
+    try:
+        outputs = plot(settings, store, out, command=command.strip())
+    except MissingRunError as exc:
+        ap.exit(2, f"{PROG}: error: {exc}\n")
+    for name, path in outputs.items():
+        for p in (path if isinstance(path, list) else [path]):
+            print(f"{name}: {shown(p)}")
+    if failures:
+        lines = "\n".join(f"  - {k}: {v['message']}" for k, v in failures.items())
+        sys.exit(f"{PROG}: {len(failures)} run(s) failed (listed in the report; the other rows are complete):\n"
+                 f"{lines}\nrun the same command again to retry only those")
+    return outputs
+

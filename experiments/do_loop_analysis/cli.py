@@ -1,0 +1,34 @@
+"""The command line of the DO-loop analysis: every option checked before any work, then the analysis
+(or its cached results) and the report from the cache only."""
+from __future__ import annotations
+
+import argparse
+
+from experiments.core.paths import shown
+
+from .report import plot
+from .run import run
+from .settings import add_arguments, settings_from_args
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(prog="python -m experiments.do_loop_analysis",
+                                 description="The tank-5 DO loop analysed with python-control: linear models, FOPDT + "
+                                             "SIMC tuning, margins, linear vs nonlinear steps, anti-windup.")
+    add_arguments(ap)
+    ap.add_argument("--plot-only", action="store_true", help="only redraw from the cached results of these settings")
+    args = ap.parse_args(argv)
+    try:  # every option checked before any work, each bad one a single line naming it
+        settings = settings_from_args(args)
+    except ValueError as exc:
+        ap.error(str(exc))
+    if not args.plot_only:
+        run(settings, args.store)
+    outputs = plot(settings, args.out, args.store)
+    for name, path in outputs.items():
+        for p in (path if isinstance(path, list) else [path]):
+            print(f"{name}: {shown(p)}")
+    return outputs
+
+
+__all__ = ["main"]
