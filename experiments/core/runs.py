@@ -232,7 +232,8 @@ def one_blas_thread() -> None:
     NumPy's and SciPy's OpenBLAS are set through threadpoolctl; CasADi's own copy (loaded with its
     IPOPT plugin, not known to threadpoolctl by its file name) is registered with it as an OpenBLAS
     library where already loaded, and ``OPENBLAS_NUM_THREADS=1`` covers it where loaded later."""
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    if os.environ.get("OPENBLAS_NUM_THREADS") != "1":  # once per process: a library loaded later reads it
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
     _register_casadi_openblas()
     threadpoolctl.threadpool_limits(limits=1, user_api="blas")
 

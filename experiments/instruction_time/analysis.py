@@ -105,16 +105,9 @@ def write_table_csv(rows: list[dict], path: Path) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def findings(study: dict, days: int) -> list[dict]:
-    """The paper's findings (operation_cost.md section 3) checked on our runs."""
-    pn = periods(days)
-    agents = [s for s in study if instruction_days_of(s) is not None]
-    instructed = [s for s in agents if instruction_days_of(s) > 0]
-    total = {s: study[s]["cost_EUR"].sum(axis=-1) for s in study}
-    n_seeds = len(total["operator"])
-    out = []
-
-    # 1. every instructed agent ends ahead of the non-instructed one
+def _instructed_ahead(study: dict, days: int, c: dict) -> dict | None:
+    """Finding 1: every instructed agent ends ahead of the non-instructed one."""
+    pn, instructed, total, n_seeds = c["pn"], c["instructed"], c["total"], c["n_seeds"]
     if "itpi_0d" in study and instructed:
         ahead = {s: int(np.sum(total[s] < total["itpi_0d"])) for s in instructed}
         diff = {s: float(np.mean(total["itpi_0d"] - total[s])) for s in instructed}
@@ -123,16 +116,19 @@ def findings(study: dict, days: int) -> list[dict]:
         half = study["operator"]["cost_EUR"].shape[-1] // 2
         y2 = {s: float(np.mean(study["itpi_0d"]["cost_EUR"][:, half:].sum(axis=-1)
                                - study[s]["cost_EUR"][:, half:].sum(axis=-1))) for s in instructed}
-        out.append(dict(
+        return dict(
             paper="Every instructed agent ends the two years ahead of the non-instructed one.",
             status="reproduced" if all_ahead else "partly" if mean_ahead else "not reproduced",
             ours=f"{pn['whole'].capitalize()} cost below the non-instructed agent's by " + "; ".join(
                 f"{label_of(s)}: {diff[s]:+.0f} EUR ({ahead[s]}/{n_seeds} seeds)" for s in instructed)
                  + f". Of that, {pn['second']}, when every agent acts itself, contributes " + ", ".join(
                 f"{y2[s]:+.0f}" for s in instructed) + " EUR in the same order: the lead is mostly the "
-                 "days spent copying the operator."))
+                 "days spent copying the operator.")
+    return None
 
-    # 2. order at almost two years (yearly moving average at the end)
+
+def _order_at_two_years(study: dict, days: int, c: dict) -> dict | None:
+    """Finding 2: order at almost two years (yearly moving average at the end)."""
     paper_groups = [{"itpi_180d", "itpi_270d", "itpi_365d"}, {"itpi_90d", "itpi_30d"}, {"itpi_0d", "operator"}]
     ranked_settings = [s for s in PAPER_ARMS if s in study]
     end_avg = {s: float(yearly_moving_average(daily(study[s]["cost_EUR"]))[:, -1].mean()) for s in ranked_settings}
@@ -141,14 +137,18 @@ def findings(study: dict, days: int) -> list[dict]:
     if len(order) == 7:
         status = ("reproduced" if groups == paper_groups else
                   "partly" if set(order[:5]) == paper_groups[0] | paper_groups[1] else "not reproduced")
-        out.append(dict(
+        return dict(
             paper="At almost two years the order is 180/270/365 d best, then 90 and 30 d, then no "
                   "instruction and the operator (yearly moving average of the cost).",
             status=status,
             ours=f"Order of the yearly moving average at day {days}, lowest first (EUR/d, mean over seeds): "
-                 + ", ".join(f"{label_of(s)} {end_avg[s]:.2f}" for s in order) + "."))
+                 + ", ".join(f"{label_of(s)} {end_avg[s]:.2f}" for s in order) + ".")
+    return None
 
-    # 3. the non-instructed agent loses part of its first-year savings in the second year
+
+def _first_year_savings_kept(study: dict, days: int, c: dict) -> dict | None:
+    """Finding 3: the non-instructed agent loses part of its first-year savings in the second year."""
+    pn = c["pn"]
     if "itpi_0d" in study:
         sav = saving_vs_operator(study, "itpi_0d")
         y1, y2 = sav[:, days // 2 - 1], sav[:, -1]
@@ -156,14 +156,19 @@ def findings(study: dict, days: int) -> list[dict]:
         status = ("reproduced" if m1 > 0 and m2 < m1 and m2 > 0 else
                   "partly" if m1 > 0 and m2 < m1 else "not reproduced")
         why = "" if m1 > 0 else f" It saved nothing in {pn['first']}, so there were no savings to lose."
-        out.append(dict(
+        return dict(
             paper="The non-instructed agent loses part of its first-year savings in the second year.",
             status=status,
             ours=f"Cumulative saving of the non-instructed agent against the operator: {m1:+.0f} EUR after "
                  f"{pn['mid']}, {m2:+.0f} EUR after {pn['whole_span']} (mean over seeds; per seed "
-                 f"{', '.join(f'{a:+.0f}/{b:+.0f}' for a, b in zip(y1, y2, strict=True))})." + why))
+                 f"{', '.join(f'{a:+.0f}/{b:+.0f}' for a, b in zip(y1, y2, strict=True))})." + why)
+    return None
 
-    # 4. just after the instruction ends the more-instructed agents briefly do worse than the operator
+
+def _worse_after_instruction(study: dict, days: int, c: dict) -> dict | None:
+    """Finding 4: just after the instruction ends the more-instructed agents briefly do worse than the
+    operator."""
+    instructed, n_seeds = c["instructed"], c["n_seeds"]
     after = max(1, min(14 * STEPS_PER_DAY, days * STEPS_PER_DAY // 50))  # 14 d of a two-year run
     late = [s for s in instructed if instruction_days_of(s) >= days * 180 / 730  # the paper: 180 d of 730
             and instruction_days_of(s) * STEPS_PER_DAY + after <= days * STEPS_PER_DAY]
@@ -179,25 +184,43 @@ def findings(study: dict, days: int) -> list[dict]:
             res[s] = (float(first.mean()), int(np.sum(first > 0)), float(np.mean(later)))
         worse = [s for s in late if res[s][0] > 0]
         brief = [s for s in worse if not res[s][2] >= res[s][0]]
-        out.append(dict(
+        return dict(
             paper="Just after the instruction ends, the more-instructed agents briefly do worse than the operator.",
             status="reproduced" if len(brief) == len(late) else "partly" if worse else "not reproduced",
             ours=f"Extra cost over the operator in the {after / STEPS_PER_DAY:.3g} days after the instruction "
                  "ends, and in an average later period of the same length: " + "; ".join(
                 f"{label_of(s)}: {res[s][0]:+.0f} EUR (worse in {res[s][1]}/{n_seeds} seeds), later "
                 f"{res[s][2]:+.0f} EUR" for s in late) + ". 'Briefly' holds where the first period is "
-                 "worse than the later ones; otherwise the agent simply stays worse ('partly')."))
+                 "worse than the later ones; otherwise the agent simply stays worse ('partly').")
+    return None
 
-    # 5. headline: do the agents save against the operator at all?
+
+def _headline_saving(study: dict, days: int, c: dict) -> dict | None:
+    """Finding 5: headline: do the agents save against the operator at all?."""
+    pn, agents, total = c["pn"], c["agents"], c["total"]
     if agents:
         pct = {s: 100 * float(np.mean((total["operator"] - total[s]) / total["operator"])) for s in agents}
         saving = [s for s in agents if pct[s] > 0]
-        out.append(dict(
+        return dict(
             paper="The agents save operation cost against the operator over two years (the paper's Fig. 10).",
             status="reproduced" if len(saving) == len(agents) else "partly" if saving else "not reproduced",
             ours=f"{pn['whole'].capitalize()} saving against the operator: " + ", ".join(
-                f"{label_of(s)} {pct[s]:+.2f} %" for s in agents) + "."))
-    return out
+                f"{label_of(s)} {pct[s]:+.2f} %" for s in agents) + ".")
+    return None
+
+
+FINDINGS = (_instructed_ahead, _order_at_two_years, _first_year_savings_kept, _worse_after_instruction,
+            _headline_saving)
+"""The checks, one per finding of the paper, in its order."""
+
+
+def findings(study: dict, days: int) -> list[dict]:
+    """The paper's findings checked on our runs, each by a stated rule (``FINDINGS``)."""
+    agents = [s for s in study if instruction_days_of(s) is not None]
+    c = {"pn": periods(days), "agents": agents, "instructed": [s for s in agents if instruction_days_of(s) > 0],
+         "total": {s: study[s]["cost_EUR"].sum(axis=-1) for s in study}}
+    c["n_seeds"] = len(c["total"]["operator"])
+    return [f for f in (check(study, days, c) for check in FINDINGS) if f is not None]
 
 
 def behaviour(study: dict, days: int, actions_g_m3: tuple) -> list[str]:
