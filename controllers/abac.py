@@ -51,10 +51,14 @@ NH4_SIGNAL = "tank5.S_NH"
 
 @dataclass(frozen=True)
 class ABACSettings:
-    """nh4_setpoint_g_m3: the tank-5 ammonium set-point [g N/m3] of the cascade (default 2.5: between the
-    set-points measured, 1.5 to 3, where the cascade lowers the aeration energy of the BSM1 default in
-    dry weather and storm; README, ABAC); nitrate_setpoint_g_m3: the tank-2 nitrate loop's set-point
-    [g N/m3] (BSM1 default 1)."""
+    """The ammonia-based aeration control's set-points.
+
+    Attributes:
+        nh4_setpoint_g_m3: The tank-5 ammonium set-point of the cascade [g N/m3] (default 2.5: between the
+            set-points measured, 1.5 to 3, where the cascade lowers the aeration energy of the BSM1 default
+            in dry weather and storm).
+        nitrate_setpoint_g_m3: The tank-2 nitrate loop's set-point [g N/m3] (BSM1 default 1).
+    """
 
     nh4_setpoint_g_m3: float = 2.5
     nitrate_setpoint_g_m3: float = 1.0
@@ -87,16 +91,20 @@ def abac_controller(settings: ABACSettings, feedforward: bool, loops: LocalLoops
 
 @dataclass(frozen=True)
 class ABACTuningSettings:
-    """How ``tune_abac`` tunes the cascade.
+    """How ``tune_abac`` tunes the cascade. The NH4 response to a DO step has a fast part (tank 5's
+    hydraulics and nitrification, within about half an hour) and a slow drift over the day through the
+    upstream tanks and the recycles: the FOPDT is fitted to the first 4 h, the loop's time scale.
 
-    operating_do_g_m3: DO set-point of the operating point [g O2/m3]; do_step_g_m3: the DO set-point
-    step of the test [g O2/m3]; step_test_d: its length [d]; sample_min: the test's sample interval
-    [min] (the NH4 response has a fast part, tank 5's hydraulics and nitrification within about half an
-    hour, and a slow drift over the day through the upstream tanks and the recycles: the FOPDT is fitted
-    to the first 4 h, the loop's time scale); tau_c_per_theta: SIMC's closed-loop time constant as a
-    multiple of the fitted dead time [-];
-    do_min_g_m3, do_max_g_m3: the cascade's DO set-point range [g O2/m3]; ff_load_step: relative step of
-    the influent NH4 for the feedforward gain [-]; ff_test_d: how long the cascade settles after it [d].
+    Attributes:
+        operating_do_g_m3: DO set-point of the operating point [g O2/m3].
+        do_step_g_m3: The DO set-point step of the test [g O2/m3].
+        step_test_d: Its length [d].
+        sample_min: The test's sample interval [min].
+        tau_c_per_theta: SIMC's closed-loop time constant as a multiple of the fitted dead time [-].
+        do_min_g_m3: Lower end of the cascade's DO set-point range [g O2/m3].
+        do_max_g_m3: Upper end of the cascade's DO set-point range [g O2/m3].
+        ff_load_step: Relative step of the influent NH4 for the feedforward gain [-].
+        ff_test_d: How long the cascade settles after it [d].
     """
 
     operating_do_g_m3: float = 1.0

@@ -73,18 +73,30 @@ def sb3_modules():
 
 @dataclass(frozen=True)
 class DeepRLSettings:
-    """algo: 'dqn' (the ITPI set-points), 'sac' or 'td3' (a DO set-point in [0.5, 3] g O2/m3).
-    instruction_time_d: days during which the operator acts and the agent learns from it [d].
-    learning: train online (False with no instruction: act with the initial or restored policy).
-    signals: measured signals of the observation; obs_scales: their scales [g/m3] (the observation is
-    signal / scale). reward_scale_EUR: the reward is -cost / this [EUR per decision interval].
-    gamma: discount per decision, -. learning_rate: Adam step, -. buffer_size: replay transitions.
-    batch_size: transitions per gradient step. learning_starts: transitions before the first
-    gradient step (and random actions before it, unless instructed). train_every: decisions between
-    training calls; gradient_steps: gradient steps per call. net_arch: hidden layer sizes.
-    epsilon: DQN's exploration rate after ``learning_starts``, -. action_noise_g_m3: TD3's Gaussian
-    exploration noise on the set-point [g O2/m3]. target_update: DQN's decisions between target-network
-    copies. torch_threads: torch's threads. operator: the instructing operator's settings."""
+    """A deep-RL agent learning online in a study's run (Stable-Baselines3).
+
+    Attributes:
+        algo: 'dqn' (the ITPI set-points), 'sac' or 'td3' (a DO set-point in [0.5, 3] g O2/m3).
+        instruction_time_d: Days during which the operator acts and the agent learns from it [d].
+        learning: Train online (False with no instruction: act with the initial or restored policy).
+        signals: Measured signals of the observation.
+        obs_scales: Their scales [g/m3] (the observation is signal / scale).
+        reward_scale_EUR: The reward is -cost / this [EUR per decision interval].
+        gamma: Discount per decision [-].
+        learning_rate: Adam step [-].
+        buffer_size: Replay transitions [-].
+        batch_size: Transitions per gradient step [-].
+        learning_starts: Transitions before the first gradient step (and random actions before it,
+            unless instructed) [-].
+        train_every: Decisions between training calls [-].
+        gradient_steps: Gradient steps per call [-].
+        net_arch: Hidden layer sizes [-].
+        epsilon: DQN's exploration rate after ``learning_starts`` [-].
+        action_noise_g_m3: TD3's Gaussian exploration noise on the set-point [g O2/m3].
+        target_update: DQN's decisions between target-network copies [-].
+        torch_threads: Torch's threads [-].
+        operator: The instructing operator's settings (``controllers.operator.OperatorSettings``).
+    """
 
     algo: str = "sac"
     instruction_time_d: float = 0.0
@@ -364,10 +376,14 @@ def save_policy(model, path, algo: str, interface: Interface, obs_scales, **extr
 
 @dataclass(frozen=True)
 class SB3PolicySettings:
-    """path: a Stable-Baselines3 zip with its sidecar ``<path>.json`` (algorithm, interface,
-    obs_scales). deterministic: act on the policy's mean or greedy action (False: sample it, seeded).
-    sha256: the zip's SHA-256 (filled from the file when empty, so a stored run's key changes when the
-    file does; a given one that differs is refused)."""
+    """A trained Stable-Baselines3 policy as a controller.
+
+    Attributes:
+        path: A Stable-Baselines3 zip with its sidecar ``<path>.json`` (algorithm, interface, obs_scales).
+        deterministic: Act on the policy's mean or greedy action (False: sample it, seeded).
+        sha256: The zip's SHA-256 (filled from the file when empty, so a stored run's key changes when the
+            file does; a given one that differs is refused).
+    """
 
     path: str = ""
     deterministic: bool = True

@@ -45,12 +45,17 @@ from plant.simulator import Simulator
 
 @dataclass(frozen=True)
 class EKFSettings:
-    """initial_rel_sd: initial sd as a share of each state (-); process_rel_sd_per_d: process-noise sd
-    per day as a share of each state (1/d); abs_sd: absolute sd added to both (state units);
-    min_measurement_sd_share: measurement sd floor as a share of the sensor's range (-);
-    innovation_bound_sd: largest accepted normalised innovation (sd units).  reinit_after_rejections:
-    after this many updates running in which a signal's reading was refused, the covariance starts
-    afresh (0: never)."""
+    """The extended Kalman filter's tuning.
+
+    Attributes:
+        initial_rel_sd: Initial standard deviation as a share of each state [-].
+        process_rel_sd_per_d: Process-noise standard deviation per day as a share of each state [1/d].
+        abs_sd: Absolute standard deviation added to both [state units].
+        min_measurement_sd_share: Measurement standard-deviation floor as a share of the sensor's range [-].
+        innovation_bound_sd: Largest accepted normalised innovation [standard deviations].
+        reinit_after_rejections: After this many updates running in which a signal's reading was refused,
+            the covariance starts afresh (0: never).
+    """
 
     initial_rel_sd: float = 0.2
     process_rel_sd_per_d: float = 0.05

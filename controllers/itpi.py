@@ -52,9 +52,14 @@ ACTIONS_G_M3 = (1.20, 1.50, 1.85)
 
 @dataclass(frozen=True)
 class StateLocation:
-    """Where the agent's two state signals are read. first, o2: system state names (the first
-    signal takes NH4's place in the features) [g/m3]; first_limits_g_m3: (low, high) clip of the
-    first signal, or None; description: for reports."""
+    """Where the agent's two state signals are read.
+
+    Attributes:
+        first: The system state of the first signal, which takes NH4's place in the features [g/m3].
+        o2: The system state of the oxygen signal [g O2/m3].
+        first_limits_g_m3: (low, high) clip of the first signal [g/m3], or None.
+        description: For reports.
+    """
 
     first: str
     o2: str
@@ -79,16 +84,24 @@ class QDivergenceError(RuntimeError):
 
 @dataclass(frozen=True)
 class ITPISettings:
-    """instruction_time_d: days during which the operator acts, d.  gamma: discount, -
-    (0.92105 = 0.01^(1/56)).  step: normalised learning step, -.  epsilon: exploration rate after
-    the instruction, -.  nh4_scale_g_m3, o2_scale_g_m3: feature scales, g/m3.  state: where the
-    two state signals are read, a name of ``STATE_LOCATIONS`` (default tank5).  actions_g_m3: the DO
-    set-points, g O2/m3.  max_weight: divergence
-    threshold, EUR.  learning: whether the agent updates Q (False: a frozen agent).
-    operator: the set-points of the instructing operator (``OperatorSettings``).
-    hour_of_day: None (the paper's state) or n >= 1: the state also holds the hour of day, as the
-    harmonics sin(2 pi k h / 24), cos(2 pi k h / 24), k = 1..n, each multiplied by the 9 polynomial
-    features (so that the value of each action can follow a daily price or load profile)."""
+    """The ITPI agent.
+
+    Attributes:
+        instruction_time_d: Days during which the operator acts [d].
+        gamma: Discount [-] (0.92105 = 0.01^(1/56)).
+        step: Normalised learning step [-].
+        epsilon: Exploration rate after the instruction [-].
+        nh4_scale_g_m3: Feature scale of NH4 [g N/m3].
+        o2_scale_g_m3: Feature scale of O2 [g O2/m3].
+        state: Where the two state signals are read, a name of ``STATE_LOCATIONS`` (default tank5).
+        actions_g_m3: The DO set-points [g O2/m3].
+        max_weight: Divergence threshold [EUR].
+        learning: Whether the agent updates Q (False: a frozen agent).
+        operator: The set-points of the instructing operator (``OperatorSettings``).
+        hour_of_day: None (the paper's state) or n >= 1: the state also holds the hour of day, as the
+            harmonics sin(2 pi k h / 24), cos(2 pi k h / 24), k = 1..n, each multiplied by the 9 polynomial
+            features (so that the value of each action can follow a daily price or load profile).
+    """
 
     instruction_time_d: float = 0.0
     gamma: float = 0.92105

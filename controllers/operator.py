@@ -11,8 +11,13 @@ from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 
 @dataclass(frozen=True)
 class OperatorSettings:
-    """The DO set-point of tank 5 per weather [g O2/m3]; defaults are the paper's 'optimal' ones
-    (dry 1.20, rain 1.85, storm 1.50)."""
+    """The DO set-point of tank 5 per weather; the defaults are the paper's 'optimal' ones.
+
+    Attributes:
+        dry_g_m3: In dry weather [g O2/m3] (1.20).
+        rain_g_m3: In rain [g O2/m3] (1.85).
+        storm_g_m3: In a storm [g O2/m3] (1.50).
+    """
 
     dry_g_m3: float = 1.20
     rain_g_m3: float = 1.85

@@ -36,9 +36,15 @@ TIME_SNAP_D = 1e-9
 
 @dataclass(frozen=True)
 class PriceRuleSettings:
-    """share: the fraction of each day's hours counted dear (the dearest) and as many counted cheap (the
-    cheapest) [-], in (0, 0.5]; low_g_m3: tank-5 DO set-point in the dear hours, normal_g_m3 in the other
-    hours, high_g_m3 in the cheap hours [g O2/m3], low <= normal <= high."""
+    """The price rule: a lower DO set-point in the dearest hours of each day, a higher one in the cheapest.
+
+    Attributes:
+        share: The fraction of each day's hours counted dear (the dearest) and as many counted cheap
+            (the cheapest) [-], in (0, 0.5].
+        low_g_m3: Tank-5 DO set-point in the dear hours [g O2/m3].
+        normal_g_m3: In the other hours [g O2/m3].
+        high_g_m3: In the cheap hours [g O2/m3] (low <= normal <= high).
+    """
 
     share: float = 0.25
     low_g_m3: float = 1.5

@@ -81,8 +81,12 @@ class ControllerContext:
 
 @dataclass(frozen=True)
 class FixedSettings:
-    """do_setpoint_g_m3: constant DO set-point of tank 5 [g O2/m3] with the BSM1 default nitrate loop
-    (1 g N/m3 in tank 2); None is the BSM1 open loop (manual KLa, Q_a)."""
+    """A constant operation.
+
+    Attributes:
+        do_setpoint_g_m3: Constant DO set-point of tank 5 [g O2/m3] with the BSM1 default nitrate loop
+            (1 g N/m3 in tank 2); None is the BSM1 open loop (manual KLa, Q_a).
+    """
 
     do_setpoint_g_m3: float | None = 2.0
 
@@ -262,10 +266,15 @@ def _source_hash(path: str) -> str:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """A controller as data: ``name`` (registered name or 'package.module:Object') and ``settings``
-    (sorted (key, value) pairs of plain values). ``code`` is the hash of a user controller's source
-    file, or a registered controller's code version beyond the first ('v2', ...), so that a change of
-    the code changes every key that includes the spec."""
+    """A controller as data, so that it is part of a run's store key.
+
+    Attributes:
+        name: A registered name or 'package.module:Object'.
+        settings: Sorted (key, value) pairs of plain values.
+        code: The hash of a user controller's source file, or a registered controller's code version
+            beyond the first ('v2', ...), so that a change of the code changes every key that includes
+            the spec.
+    """
 
     name: str
     settings: tuple = ()

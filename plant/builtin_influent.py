@@ -30,13 +30,15 @@ MODEL_FILE = Path(__file__).parent / "data" / "builtin_dry_week.json"
 class WeatherEvents:
     """Shape of the rain and storm additions to a dry day.
 
-    rain_extra_Q_m3_d: extra flow on rain days, m3/d (the rain file's plateau is 20000 m3/d).
-    rain_ramp_h: duration of the linear ramps at the start and end of a rain spell, h.
-    storm_start_h: start of the storm event, hours after midnight.
-    storm_duration_h: its duration, h.  storm_peak_extra_Q_m3_d: its peak extra flow, m3/d.
-    storm_taper: fraction of the event spent in the cosine ramps (Tukey window), -.
-    first_flush_kg: extra particulate mass per storm, kg (X_I, X_S, X_BH as COD; X_ND as N).
-    first_flush_decay_h: time constant of the first flush's decay within the event, h.
+    Attributes:
+        rain_extra_Q_m3_d: Extra flow on rain days [m3/d] (the rain file's plateau is 20000 m3/d).
+        rain_ramp_h: Duration of the linear ramps at the start and end of a rain spell [h].
+        storm_start_h: Start of the storm event [h after midnight].
+        storm_duration_h: Its duration [h].
+        storm_peak_extra_Q_m3_d: Its peak extra flow [m3/d].
+        storm_taper: Fraction of the event spent in the cosine ramps (Tukey window) [-].
+        first_flush_kg: Extra particulate mass per storm [kg] (X_I, X_S, X_BH as COD; X_ND as N).
+        first_flush_decay_h: Time constant of the first flush's decay within the event [h].
     """
 
     rain_extra_Q_m3_d: float = 20000.0

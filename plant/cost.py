@@ -48,8 +48,14 @@ DEFAULT_ENERGY_PRICE_EUR_KWH = 0.1
 
 @dataclass(frozen=True)
 class Fine:
-    """Effluent fine on one pollutant. da: EUR/kg below the limit; b0: EUR per 1000 m3 jump
-    at the limit; db: EUR/kg above the limit; limit: g N/m3."""
+    """Effluent fine on one pollutant.
+
+    Attributes:
+        da: Fine below the limit [EUR/kg].
+        b0: Jump at the limit [EUR per 1000 m3].
+        db: Fine above the limit [EUR/kg].
+        limit: The limit [g N/m3].
+    """
 
     da: float
     b0: float
@@ -62,12 +68,19 @@ class Fine:
 
 @dataclass(frozen=True)
 class CostParameters:
-    """Prices and fines. price_energy_EUR_kWh (Stare et al. 2007: 0.1), price_sludge_EUR_kg
-    (0.5 EUR/kg SS), fine_S_NH,
-    fine_N_tot (``Fine``), form: one of ``COST_FORMS`` (see the module docstring); tariff: the energy
-    price in time (``plant.tariff.Flat``, ``TimeOfUse``, ``PriceSeries``) or None, the flat
-    price_energy_EUR_kWh. A tariff given sets price_energy_EUR_kWh to None (give it at its default or
-    None). ``CostParameters.of_form(name)`` gives each form with its own N_tot limit."""
+    """Prices and fines of the operation cost. ``CostParameters.of_form(name)`` gives each form with its
+    own N_tot limit.
+
+    Attributes:
+        price_energy_EUR_kWh: The flat energy price [EUR/kWh] (Stare et al. 2007: 0.1); None where a
+            ``tariff`` gives the price (a tariff given sets it to None: give it at its default or None).
+        price_sludge_EUR_kg: The sludge disposal price [EUR/kg SS] (0.5).
+        fine_S_NH: The effluent ammonium fine (``Fine``).
+        fine_N_tot: The effluent total-nitrogen fine (``Fine``).
+        form: One of ``COST_FORMS`` (see the module docstring).
+        tariff: The energy price in time (``plant.tariff.Flat``, ``TimeOfUse``, ``PriceSeries``), or None
+            for the flat ``price_energy_EUR_kWh``.
+    """
 
     price_energy_EUR_kWh: float | None = DEFAULT_ENERGY_PRICE_EUR_KWH
     price_sludge_EUR_kg: float = 0.5

@@ -35,9 +35,13 @@ from .parameters import check_fields
 class PIParameters:
     """One PI loop with anti-windup.
 
-    K: proportional gain, manipulated-variable units per measured units (e.g. (1/d)/(g O2/m3)).
-    Ti_d: integral time, d.  Tt_d: anti-windup tracking time, d.  offset: bias of the
-    manipulated variable (its units).  u_min, u_max: actuator range (manipulated units).
+    Attributes:
+        K: Proportional gain [manipulated-variable units per measured units, e.g. (1/d)/(g O2/m3)].
+        Ti_d: Integral time [d].
+        Tt_d: Anti-windup tracking time [d].
+        offset: Bias of the manipulated variable [its units].
+        u_min: Lower end of the actuator range [manipulated units].
+        u_max: Upper end of the actuator range [manipulated units].
     """
 
     K: float
@@ -72,11 +76,12 @@ class AmmoniaCascade:
     """The tank-5 ammonium loop (ABAC): a PI from the NH4 error [g N/m3] to the tank-5 DO set-point
     [g O2/m3], cascaded on the tank-5 DO loop, with an optional static feedforward of the influent load.
 
-    pi: its PI (K [(g O2/m3)/(g N/m3)], Ti_d, Tt_d [d], offset, u_min, u_max [g O2/m3]); reverse
-    acting (e = measured NH4 - set-point, see the module docstring); u_min, u_max within [0, 8] g O2/m3.
-    ff_gain_g_m3: DO set-point [g O2/m3] added per unit of relative influent NH4 load above the
-    reference, where an ``Operation`` switches the feedforward on.
-    ff_reference_load_kg_d: the reference influent ammonium load Q_in * S_NH,in [kg N/d].
+    Attributes:
+        pi: Its PI (K [(g O2/m3)/(g N/m3)], Ti_d, Tt_d [d], offset, u_min, u_max [g O2/m3]); reverse acting
+            (e = measured NH4 - set-point, see the module docstring); u_min, u_max within [0, 8] g O2/m3.
+        ff_gain_g_m3: DO set-point [g O2/m3] added per unit of relative influent NH4 load above the
+            reference, where an ``Operation`` switches the feedforward on.
+        ff_reference_load_kg_d: The reference influent ammonium load Q_in * S_NH,in [kg N/d].
     """
 
     pi: PIParameters
@@ -101,9 +106,16 @@ class AmmoniaCascade:
 
 @dataclass(frozen=True)
 class LocalLoops:
-    """Tunings of the plant's local loops: DO in tanks 3, 4, 5 and nitrate in tank 2; ``nh4_tank5``:
-    the ammonium cascade setting the tank-5 DO set-point, None for a plant without one (its
-    integral is then no state of the system)."""
+    """Tunings of the plant's local loops.
+
+    Attributes:
+        do_tank3: The DO loop of tank 3 (KLa3 [1/d] from S_O,3 [g O2/m3]).
+        do_tank4: The DO loop of tank 4.
+        do_tank5: The DO loop of tank 5.
+        nitrate_tank2: The nitrate loop of tank 2 (Q_a [m3/d] from S_NO,2 [g N/m3]).
+        nh4_tank5: The ammonium cascade setting the tank-5 DO set-point (``AmmoniaCascade``), or None for
+            a plant without one (its integral is then no state of the system).
+    """
 
     do_tank3: PIParameters = field(default_factory=bsm1_do_pi)
     do_tank4: PIParameters = field(default_factory=bsm1_do_pi)

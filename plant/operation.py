@@ -31,15 +31,17 @@ N_OPERATION = len(OPERATION_SLOTS)
 class Operation:
     """What the plant's local loops do during one decision interval.
 
-    KLa_d: manual KLa of tanks 1-5 [1/d], used where that tank's DO loop is off.
-    Q_a_m3_d: manual internal recycle [m3/d], used where the nitrate loop is off.
-    Q_r_m3_d, Q_w_m3_d: return and waste sludge flows [m3/d].
-    DO_setpoints_g_m3: DO set-points of tanks 3, 4, 5 [g O2/m3]; None switches that loop off.
-    NO_setpoint_g_m3: nitrate set-point of tank 2 [g N/m3]; None switches the loop off.
-    NH_setpoint_g_m3: ammonium set-point of tank 5 [g N/m3] of the ammonium cascade, whose output
-    then replaces the tank-5 DO set-point (the tank-5 DO loop must be on; the plant must have the
-    cascade, ``LocalLoops.nh4_tank5``); None switches the cascade off.
-    NH_feedforward: True adds the cascade's influent-load feedforward (needs NH_setpoint_g_m3).
+    Attributes:
+        KLa_d: Manual KLa of tanks 1-5 [1/d], used where that tank's DO loop is off.
+        Q_a_m3_d: Manual internal recycle [m3/d], used where the nitrate loop is off.
+        Q_r_m3_d: Return sludge flow [m3/d].
+        Q_w_m3_d: Waste sludge flow [m3/d].
+        DO_setpoints_g_m3: DO set-points of tanks 3, 4, 5 [g O2/m3]; None switches that loop off.
+        NO_setpoint_g_m3: Nitrate set-point of tank 2 [g N/m3]; None switches the loop off.
+        NH_setpoint_g_m3: Ammonium set-point of tank 5 [g N/m3] of the ammonium cascade, whose output then
+            replaces the tank-5 DO set-point (the tank-5 DO loop must be on; the plant must have the
+            cascade, ``LocalLoops.nh4_tank5``); None switches the cascade off.
+        NH_feedforward: True adds the cascade's influent-load feedforward (needs NH_setpoint_g_m3).
     """
 
     KLa_d: tuple = (0.0, 0.0, 240.0, 240.0, 84.0)

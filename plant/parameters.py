@@ -30,12 +30,26 @@ def check_fields(obj, *, positive=(), nonnegative=(), fraction=()):
 class ASM1Parameters:
     """ASM1 stoichiometric and kinetic parameters at 15 degC (BSM1 description, Tables 2-3).
 
-    Y_H: heterotrophic yield, g COD/g COD.  Y_A: autotrophic yield, g COD/g N.
-    f_P: fraction of biomass to particulate products, -.  i_XB: g N/g COD in biomass.
-    i_XP: g N/g COD in particulate products.  mu_H: 1/d.  K_S: g COD/m3.  K_OH: g O2/m3.
-    K_NO: g N/m3.  b_H: 1/d.  eta_g, eta_h: anoxic correction factors, -.
-    k_h: g COD/(g COD d).  K_X: g COD/g COD.  mu_A: 1/d.  K_NH: g N/m3.  b_A: 1/d.
-    K_OA: g O2/m3.  k_a: m3/(g COD d).
+    Attributes:
+        Y_A: Autotrophic yield [g COD/g N].
+        Y_H: Heterotrophic yield [g COD/g COD].
+        f_P: Fraction of biomass to particulate products [-].
+        i_XB: Nitrogen in biomass [g N/g COD].
+        i_XP: Nitrogen in particulate products [g N/g COD].
+        mu_H: Maximum heterotrophic growth rate [1/d].
+        K_S: Half-saturation of readily biodegradable substrate [g COD/m3].
+        K_OH: Oxygen half-saturation of the heterotrophs [g O2/m3].
+        K_NO: Nitrate half-saturation [g N/m3].
+        b_H: Heterotrophic decay [1/d].
+        eta_g: Anoxic growth correction [-].
+        eta_h: Anoxic hydrolysis correction [-].
+        k_h: Maximum hydrolysis rate [g COD/(g COD d)].
+        K_X: Hydrolysis half-saturation [g COD/g COD].
+        mu_A: Maximum autotrophic growth rate [1/d].
+        K_NH: Ammonium half-saturation of the autotrophs [g N/m3].
+        b_A: Autotrophic decay [1/d].
+        K_OA: Oxygen half-saturation of the autotrophs [g O2/m3].
+        k_a: Ammonification rate [m3/(g COD d)].
     """
 
     Y_A: float = 0.24
@@ -74,11 +88,17 @@ class ASM1Parameters:
 class SettlerParameters:
     """Takacs double-exponential secondary settler (BSM1 description, Table 4).
 
-    v0_max: maximum practical settling velocity, m/d.  v0: maximum Vesilind velocity, m/d.
-    r_h: hindered-zone parameter, m3/g SS.  r_p: flocculant-zone parameter, m3/g SS.
-    f_ns: non-settleable fraction, -.  X_t: threshold concentration, g SS/m3.
-    area_m2: surface area, m2.  height_m: depth, m.  n_layers: number of layers, -.
-    feed_layer: feed layer counted from the bottom (1 = bottom), -.
+    Attributes:
+        v0_max: Maximum practical settling velocity [m/d].
+        v0: Maximum Vesilind settling velocity [m/d].
+        r_h: Hindered-zone parameter [m3/g SS].
+        r_p: Flocculant-zone parameter [m3/g SS].
+        f_ns: Non-settleable fraction [-].
+        X_t: Threshold concentration [g SS/m3].
+        area_m2: Surface area [m2].
+        height_m: Depth [m].
+        n_layers: Number of layers [-].
+        feed_layer: Feed layer counted from the bottom (1 = bottom) [-].
     """
 
     v0_max: float = 250.0
@@ -115,12 +135,17 @@ class SettlerParameters:
 
 @dataclass(frozen=True)
 class ActuatorLimits:
-    """Physical limits of the actuators a controller may command (BSM1 description, section 4):
-    KLa_max_d: aeration, 1/d (all five tanks); Q_a_max_m3_d: internal recycle (5 x the average dry
-    influent flow 18446 m3/d), m3/d; Q_r_max_m3_d: return sludge (2 x), m3/d; Q_w_max_m3_d: waste
-    sludge (0.1 x), m3/d; DO_setpoint_max_g_m3: tank DO set-points, g O2/m3 (the saturation
-    concentration); NO_setpoint_max_g_m3: the tank-2 nitrate set-point, g N/m3 (its sensor's upper
-    range). An operation outside them is refused where a controller returns it."""
+    """Physical limits of the actuators a controller may command (BSM1 description, section 4); an
+    operation outside them is refused where a controller returns it.
+
+    Attributes:
+        KLa_max_d: Aeration of all five tanks [1/d].
+        Q_a_max_m3_d: Internal recycle [m3/d] (5 x the average dry influent flow 18446 m3/d).
+        Q_r_max_m3_d: Return sludge [m3/d] (2 x).
+        Q_w_max_m3_d: Waste sludge [m3/d] (0.1 x).
+        DO_setpoint_max_g_m3: Tank DO set-points [g O2/m3] (the saturation concentration).
+        NO_setpoint_max_g_m3: The tank-2 nitrate set-point [g N/m3] (its sensor's upper range).
+    """
 
     KLa_max_d: float = 360.0
     Q_a_max_m3_d: float = 92230.0
@@ -157,11 +182,16 @@ class ActuatorLimits:
 class PlantParameters:
     """Plant layout and fixed operation of BSM1 (BSM1 description, sections 2 and 4).
 
-    volumes_m3: reactor volumes, m3 (tanks 1-2 anoxic, 3-5 aerated).
-    S_O_sat: oxygen saturation concentration, g O2/m3.
-    Q_a_m3_d: open-loop internal recycle, m3/d.  Q_r_m3_d: return sludge, m3/d.
-    Q_w_m3_d: waste sludge, m3/d.  KLa_d: open-loop oxygen transfer coefficients per tank, 1/d.
-    actuators: ``ActuatorLimits``, what a controller may command.
+    Attributes:
+        asm1: The ASM1 parameters (``ASM1Parameters``).
+        settler: The settler (``SettlerParameters``).
+        volumes_m3: Reactor volumes [m3] (tanks 1-2 anoxic, 3-5 aerated).
+        S_O_sat: Oxygen saturation concentration [g O2/m3].
+        Q_a_m3_d: Open-loop internal recycle [m3/d].
+        Q_r_m3_d: Return sludge [m3/d].
+        Q_w_m3_d: Waste sludge [m3/d].
+        KLa_d: Open-loop oxygen transfer coefficients per tank [1/d].
+        actuators: What a controller may command (``ActuatorLimits``).
     """
 
     asm1: ASM1Parameters = field(default_factory=ASM1Parameters)
@@ -186,11 +216,16 @@ class PlantParameters:
 class EvaluationParameters:
     """BSM1 2008 performance-assessment constants (BSM1 description, section 6).
 
-    limits_g_m3: effluent limits, g/m3 (N_tot, COD, S_NH, TSS, BOD5).
-    eqi_weights: EQI weighting factors B_i, kg PU/kg.  pump_kWh_m3: pumping energy factors,
-    kWh/m3 for Q_a, Q_r, Q_w.  mixing_kW_m3: mixing power, kW/m3, applied below
-    mixing_KLa_threshold_d (1/d).  oci_sludge_weight, oci_carbon_weight: OCI weights, -.
-    f_BOD_effluent: BOD5 factor of the effluent (0.25) and f_BOD_influent (0.65), -.
+    Attributes:
+        limits_g_m3: Effluent limits [g/m3] (N_tot, COD, S_NH, TSS, BOD5).
+        eqi_weights: EQI weighting factors B_i [kg PU/kg].
+        pump_kWh_m3: Pumping energy factors for Q_a, Q_r, Q_w [kWh/m3].
+        mixing_kW_m3: Mixing power [kW/m3], applied below ``mixing_KLa_threshold_d``.
+        mixing_KLa_threshold_d: The KLa below which a tank is mixed [1/d].
+        oci_sludge_weight: OCI weight of the sludge production [-].
+        oci_carbon_weight: OCI weight of the external carbon [-].
+        f_BOD_effluent: BOD5 factor of the effluent (0.25) [-].
+        f_BOD_influent: BOD5 factor of the influent (0.65) [-].
     """
 
     limits_g_m3: tuple = (("N_tot", 18.0), ("COD", 100.0), ("S_NH", 4.0), ("TSS", 30.0), ("BOD5", 10.0))

@@ -47,10 +47,19 @@ def _hash_official(obj, names) -> None:
 
 @dataclass(frozen=True)
 class RandomWeather:
-    """``days`` [d] of random weather drawn with ``seed``; ``weather`` the block probabilities and
-    length; ``official_dir`` a folder of the official files (None: the built-in influent);
-    ``warmup_constant_d``, ``warmup_dry_d`` [d]: a warm-up on the official constant, then dry
-    influent that the ``days`` start with (the random blocks follow it; official files only)."""
+    """Random weather over a run.
+
+    Attributes:
+        days: Length [d].
+        seed: The seed of the weather draw.
+        weather: The block probabilities and length (``plant.weather.WeatherSettings``).
+        official_dir: A folder of the official files (None: the built-in influent).
+        data_hash: The SHA-256 of the official files used (set when made; the folder's location is not
+            part of a key, their content is).
+        warmup_constant_d: A warm-up on the official constant influent that ``days`` start with [d].
+        warmup_dry_d: Then a warm-up on the official dry file [d] (the random blocks follow; official
+            files only).
+    """
 
     days: int
     seed: int
@@ -104,7 +113,13 @@ class RandomWeather:
 
 @dataclass(frozen=True)
 class WeatherWeek:
-    """The BSM1 protocol of one ``weather``: 7 dry days, then days 7-14 of that weather's file."""
+    """The BSM1 protocol of one weather: 7 dry days, then days 7-14 of that weather's file.
+
+    Attributes:
+        weather: One of ``plant.influent.WEATHERS``.
+        official_dir: A folder of the official files (None: the built-in influent).
+        data_hash: The SHA-256 of the files used (set when made).
+    """
 
     weather: str
     official_dir: str | None = field(default=None, metadata={"store_key": False})
@@ -139,7 +154,13 @@ class WeatherWeek:
 
 @dataclass(frozen=True)
 class Window:
-    """The samples of ``source`` with t in [t0_d, t1_d] [d]."""
+    """The samples of another scenario in a window of time.
+
+    Attributes:
+        source: The scenario.
+        t0_d: Start of the window [d].
+        t1_d: End of the window [d].
+    """
 
     source: RandomWeather | WeatherWeek
     t0_d: float
@@ -170,9 +191,15 @@ OFFICIAL_FILE_NAMES = {**OFFICIAL_FILES, "const": "constinfluent.ascii"}
 
 @dataclass(frozen=True)
 class OfficialFile:
-    """The official BSM1 file of ``weather`` (dry, rain, storm or const), whole, its time moved to start
-    at ``start_d`` [d] (the file starts at 0 d: a weather file that follows the 14-day dry file in one
-    noise sequence starts at 14 d). ``official_dir``: the folder of the files (their content hash counts)."""
+    """One official BSM1 file, whole, its time moved (the file starts at 0 d: a weather file that follows the
+    14-day dry file in one noise sequence starts at 14 d).
+
+    Attributes:
+        weather: dry, rain, storm or const.
+        official_dir: The folder of the files (their content hash counts, not its location).
+        start_d: Where its time starts [d].
+        data_hash: The SHA-256 of the file (set when made).
+    """
 
     weather: str
     official_dir: str = field(default=None, metadata={"store_key": False})

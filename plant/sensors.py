@@ -53,9 +53,15 @@ from .components import N_TANKS, state_names
 
 @dataclass(frozen=True)
 class SensorClass:
-    """A BSM1 sensor class: T90_min [min] response time of a chain of ``order`` lags, whose time
-    constant is T90 / ``t90_factor``; noise_fraction: noise standard deviation as a share of the
-    upper measuring limit (-)."""
+    """A BSM1 sensor class.
+
+    Attributes:
+        name: Its name (A, B0, ...).
+        T90_min: Response time of its chain of lags [min].
+        order: The number of lags in the chain [-].
+        t90_factor: The lags' time constant is T90 / this [-].
+        noise_fraction: Noise standard deviation as a share of the upper measuring limit [-].
+    """
 
     name: str
     T90_min: float
@@ -107,8 +113,14 @@ def measurable_signals() -> tuple:
 
 @dataclass(frozen=True)
 class Sensor:
-    """One sensor: ``signal`` (a name of ``measurable_signals()``, also the name the controller reads
-    it by), ``sensor_class`` (a key of ``SENSOR_CLASSES``) and its measuring range [signal units]."""
+    """One sensor.
+
+    Attributes:
+        signal: A name of ``measurable_signals()``, also the name the controller reads it by.
+        sensor_class: A key of ``SENSOR_CLASSES``.
+        range_min: Lower end of its measuring range [signal units].
+        range_max: Upper end of its measuring range [signal units].
+    """
 
     signal: str
     sensor_class: str = "A"
@@ -166,11 +178,16 @@ def _ideal_sensors() -> tuple:
 
 @dataclass(frozen=True)
 class Instrumentation:
-    """The plant's sensors and actuators. sensors: ``Sensor`` per measured signal (each signal once);
-    kla_actuator_tanks: tanks (1..5) whose KLa goes through the BSM1 actuator dynamics; noise: False
-    switches the measurement noise off (the noise-free sensor dynamics); noise_source: where the
-    standard-normal sequence comes from, ``"seeded"`` (a generator seeded by the run's noise seed, any
-    length) or ``"official"`` (the BSM1 noise file, each run read from its start, at most 14 d)."""
+    """The plant's sensors and actuators.
+
+    Attributes:
+        sensors: A ``Sensor`` per measured signal (each signal once).
+        kla_actuator_tanks: Tanks (1..5) whose KLa goes through the BSM1 actuator dynamics.
+        noise: False switches the measurement noise off (the noise-free sensor dynamics).
+        noise_source: Where the standard-normal sequence comes from: "seeded" (a generator seeded by the
+            run's noise seed, any length) or "official" (the BSM1 noise file, each run read from its
+            start, at most 14 d).
+    """
 
     sensors: tuple = field(default_factory=_ideal_sensors)
     kla_actuator_tanks: tuple = ()

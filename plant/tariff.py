@@ -76,7 +76,11 @@ def _finite(obj, name: str) -> float:
 
 @dataclass(frozen=True)
 class Flat:
-    """One energy price at all times, price_EUR_kWh [EUR/kWh]."""
+    """One energy price at all times.
+
+    Attributes:
+        price_EUR_kWh: The price [EUR/kWh].
+    """
 
     price_EUR_kWh: float = 0.1
 
@@ -100,8 +104,14 @@ class Flat:
 
 @dataclass(frozen=True)
 class Band:
-    """A named band of a time-of-use tariff: from start_h to end_h [h of the day, 0-24] at
-    price_EUR_kWh [EUR/kWh]; a band with start_h > end_h runs over midnight (e.g. 22 to 6)."""
+    """A named band of a time-of-use tariff; a band with start_h > end_h runs over midnight (e.g. 22 to 6).
+
+    Attributes:
+        name: Its name (off-peak, ...).
+        start_h: Where it starts [h of the day, 0-24].
+        end_h: Where it ends [h of the day, 0-24].
+        price_EUR_kWh: Its price [EUR/kWh].
+    """
 
     name: str
     start_h: float
@@ -129,8 +139,11 @@ class Band:
 
 @dataclass(frozen=True)
 class TimeOfUse:
-    """A time-of-use tariff: ``bands`` (``Band``s) that cover the 24 hours of every day once, without
-    overlap; bands that overlap or leave hours uncovered are refused naming the band."""
+    """A time-of-use tariff; bands that overlap or leave hours uncovered are refused naming the band.
+
+    Attributes:
+        bands: The ``Band`` s, which cover the 24 hours of every day once, without overlap.
+    """
 
     bands: tuple
 
@@ -310,10 +323,15 @@ def _sha256(path: Path) -> str:
 
 @dataclass(frozen=True)
 class PriceSeries:
-    """Prices from a file (``read_prices``): path of the file (its location is not part of a store key;
-    its content is, as ``data_hash``, the SHA-256 of the file, set when made); unit of its prices
-    ('EUR/MWh' or 'EUR/kWh'); beyond_end: what a run past the series' end does ('refuse', or 'wrap': the
-    series repeats by the whole days it covers)."""
+    """Prices from a file (``read_prices``).
+
+    Attributes:
+        path: The file (its location is not part of a store key; its content is, as ``data_hash``).
+        unit: The unit of its prices, 'EUR/MWh' or 'EUR/kWh'.
+        beyond_end: What a run past the series' end does: 'refuse', or 'wrap' (the series repeats by the
+            whole days it covers).
+        data_hash: The SHA-256 of the file, set when made.
+    """
 
     path: str = field(metadata={"store_key": False})
     unit: str = "EUR/MWh"

@@ -26,8 +26,14 @@ _BLOCK_PATTERN = {
 
 @dataclass(frozen=True)
 class WeatherSettings:
-    """Random weather. p_dry, p_rain, p_storm: probabilities of a block, -, summing to 1.
-    block_days: length of a block of equal weather, d (integer >= 1)."""
+    """Random weather in blocks of equal weather.
+
+    Attributes:
+        p_dry: Probability of a dry block [-].
+        p_rain: Probability of a rain block [-].
+        p_storm: Probability of a storm block [-] (the three sum to 1).
+        block_days: Length of a block [d] (an integer >= 1).
+    """
 
     p_dry: float = 0.7
     p_rain: float = 0.2

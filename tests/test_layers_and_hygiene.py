@@ -182,3 +182,36 @@ def test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit(mon
     x0 = steady_state(interpreted, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
     a, b = (simulate(s, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0) for s in (compiled, interpreted))
     assert np.array_equal(a.states, b.states) and np.array_equal(a.inputs, b.inputs)
+
+
+RESULT_DATACLASSES = {"Tape", "TapeOf", "SystemFunctions", "PlantModel", "Observation", "Influent", "OperatingPoint",
+                      "_Entry", "PriceTable", "LagChain", "FOPDT", "PredictionCheckRun", "ABACTuning",
+                      "ControllerContext"}
+"""Frozen dataclasses that hold results or internal layouts, not settings a user writes."""
+
+
+def _undocumented_fields(path: Path) -> dict:
+    """{class: fields missing from its docstring's Attributes section} of the settings dataclasses in
+    ``path`` (frozen dataclasses not in ``RESULT_DATACLASSES``)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out = {}
+    for c in ast.walk(tree):
+        if not isinstance(c, ast.ClassDef) or c.name in RESULT_DATACLASSES:
+            continue
+        if not any("dataclass" in ast.unparse(d) and "frozen=True" in ast.unparse(d) for d in c.decorator_list):
+            continue
+        fields = [s.target.id for s in c.body if isinstance(s, ast.AnnAssign) and isinstance(s.target, ast.Name)]
+        doc = ast.get_docstring(c) or ""
+        section = doc.split("Attributes:", 1)[1] if "Attributes:" in doc else ""
+        named = {line.strip().split(":", 1)[0] for line in section.splitlines() if line.startswith("    ")
+                 and not line.startswith("        ") and ":" in line}
+        missing = [f for f in fields if f not in named]
+        if missing:
+            out[c.name] = missing
+    return out
+
+
+def test_every_settings_field_is_documented_in_an_attributes_section():
+    """Settings document each field (Google style), which the API reference renders as a table."""
+    bad = {str(p.relative_to(ROOT)): _undocumented_fields(p) for layer in ALLOWED for p in (ROOT / layer).rglob("*.py")}
+    assert {k: v for k, v in bad.items() if v} == {}

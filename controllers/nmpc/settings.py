@@ -19,18 +19,28 @@ measured signals (``controllers.estimator``)."""
 
 @dataclass(frozen=True)
 class NMPCSettings:
-    """horizon_d: prediction horizon, d.  move_d: set-point move length (blocking), d.
-    decision_d: interval between decisions, d.  element_d: collocation element length (a divisor of
-    move_d), d.  degree: Radau collocation degree.
-    setpoint_min/max_g_m3: DO set-point bounds, g O2/m3.  kla_max_d: KLa5 actuator limit, 1/d.
-    fine_smoothing_g_m3: width of the smoothed fine, g/m3.  slack_weight: soft-constraint weight
-    relative to the above-limit fine slope, -.  move_penalty_EUR: cost per (g/m3)^2 of set-point
-    change between moves, EUR.  max_cpu_s: solver time limit per decision (then fallback), s.
-    forecast: 'perfect', 'diurnal' or 'persistence'.  predict_nitrate_loop: model Q_a by the plant's
-    nitrate PI loop instead of holding it (measured on four 24-h rain-week plans: no better cost
-    prediction, so off by default).  state_source: 'oracle' (the true plant state) or 'ekf' (an
-    extended Kalman filter of the plant's measured signals).  ekf: the filter's tuning
-    (``controllers.estimator.EKFSettings``; used with state_source='ekf')."""
+    """The economic NMPC.
+
+    Attributes:
+        horizon_d: Prediction horizon [d].
+        move_d: Set-point move length (blocking) [d].
+        decision_d: Interval between decisions [d].
+        element_d: Collocation element length, a divisor of ``move_d`` [d].
+        degree: Radau collocation degree [-].
+        setpoint_min_g_m3: Lower DO set-point bound [g O2/m3].
+        setpoint_max_g_m3: Upper DO set-point bound [g O2/m3].
+        kla_max_d: KLa5 actuator limit [1/d].
+        fine_smoothing_g_m3: Width of the smoothed fine [g/m3].
+        slack_weight: Soft-constraint weight relative to the above-limit fine slope [-].
+        move_penalty_EUR: Cost per (g/m3)^2 of set-point change between moves [EUR].
+        max_cpu_s: Solver time limit per decision (then the fallback) [s].
+        forecast: 'perfect', 'diurnal' or 'persistence'.
+        predict_nitrate_loop: Model Q_a by the plant's nitrate PI loop instead of holding it (measured on
+            four 24-h rain-week plans: no better cost prediction, so off by default).
+        state_source: 'oracle' (the true plant state) or 'ekf' (an extended Kalman filter of the plant's
+            measured signals).
+        ekf: The filter's tuning (``controllers.estimator.EKFSettings``; used with state_source='ekf').
+    """
 
     horizon_d: float = 1.0
     move_d: float = 1 / 24

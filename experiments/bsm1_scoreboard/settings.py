@@ -58,9 +58,15 @@ PROTOCOL_DAYS = 14.0
 
 @dataclass(frozen=True)
 class Row:
-    """One row of the scoreboard: ``name``, the ``controller`` (a registry spec), whether its plant has
-    the ammonium cascade (``cascade``: the ABAC rows) and whether it starts from the agent trained in
-    the ``paper`` preset (``trained``); ``label``: how the report names it."""
+    """One row of the scoreboard.
+
+    Attributes:
+        name: Its name.
+        controller: The controller (a registry spec).
+        label: How the report names it.
+        cascade: Whether its plant has the ammonium cascade (the ABAC rows).
+        trained: Whether it starts from the agent trained in the ``paper`` preset.
+    """
 
     name: str
     controller: ControllerSpec
@@ -135,12 +141,20 @@ def user_row(name: str, controller: ControllerSpec) -> Row:
 
 @dataclass(frozen=True)
 class ScoreboardSettings:
-    """rows: the ``Row`` s; weathers: some of ``WEATHERS``; sensors: a name of ``SENSOR_CHOICES``;
-    noise_seeds: seeded realisations (``sensors='bsm1'`` only; else 1); cost_forms: the forms of
-    ``plant.cost.COST_FORMS`` whose cost [EUR/d] is reported; cascade: the tuned ammonium cascade of the
-    ABAC rows (``plant.loops.AmmoniaCascade``, None without ABAC rows); days: length of the dry and of
-    each weather run [d] (14: the protocol; less only to scale it down), evaluated over the second half;
-    data_dir: the official files (their content hash is in each scenario's key)."""
+    """The scoreboard: its rows on the BSM1 protocol.
+
+    Attributes:
+        rows: The ``Row`` s.
+        weathers: Some of ``plant.influent.WEATHERS``.
+        sensors: A name of ``SENSOR_CHOICES``.
+        noise_seeds: Seeded noise realisations (``sensors='bsm1'`` only; else 1).
+        cost_forms: The forms of ``plant.cost.COST_FORMS`` whose cost [EUR/d] is reported.
+        cascade: The tuned ammonium cascade of the ABAC rows (``plant.loops.AmmoniaCascade``, None without
+            ABAC rows).
+        days: Length of the dry and of each weather run [d] (14: the protocol; less only to scale it
+            down), evaluated over the second half.
+        data_dir: The official files (their content hash is in each scenario's key).
+    """
 
     rows: tuple
     weathers: tuple = WEATHERS

@@ -73,8 +73,16 @@ BSM1_DEFAULT_CONTROL = spec("fixed", do_setpoint_g_m3=2.0)
 
 @dataclass(frozen=True)
 class ScenarioWindow:
-    """One scenario: days ``t0_d``-``t1_d`` of ``source`` are evaluated. Every controller starts them
-    from the state at ``t0_d`` that ``pre_controller`` reaches from ``pre_start`` (one pre-run)."""
+    """One scenario: days ``t0_d``-``t1_d`` of ``source`` are evaluated. Every controller starts them from
+    the state at ``t0_d`` that ``pre_controller`` reaches from ``pre_start`` (one pre-run).
+
+    Attributes:
+        source: The influent scenario.
+        t0_d: Start of the evaluated window [d].
+        t1_d: Its end [d].
+        pre_controller: The controller of the pre-run (a registry spec).
+        pre_start: Where the pre-run starts.
+    """
 
     source: WeatherWeek | RandomWeather
     t0_d: float
@@ -126,9 +134,15 @@ def source_name(source) -> str:
 
 @dataclass(frozen=True)
 class Training:
-    """How a learning controller is taught before the comparison freezes it: ``controller`` (the
-    learning spec) runs over ``days`` [d] of random weather ``seed`` (built-in influent) from the steady
-    state ``start``; the frozen controller starts from that run's final controller state."""
+    """How a learning controller is taught before the comparison freezes it; the frozen controller starts
+    from that run's final controller state.
+
+    Attributes:
+        controller: The learning spec.
+        days: Its run over random weather [d] (built-in influent).
+        seed: The weather's seed.
+        start: The steady state it starts from.
+    """
 
     controller: ControllerSpec = spec("itpi", instruction_time_d=90.0)
     days: int = 365
@@ -154,9 +168,13 @@ class Training:
 
 @dataclass(frozen=True)
 class PredictionCheck:
-    """The NMPC's prediction model against the full plant: at each time of ``times_d`` [d] of the
-    ``scenario`` (reached from its start with its pre-controller), the NMPC of the comparison with the
-    perfect forecast plans; the full plant follows the plan over one horizon with its DO loop."""
+    """The NMPC's prediction model against the full plant: at each time, the NMPC of the comparison with the
+    perfect forecast plans; the full plant follows the plan over one horizon with its DO loop.
+
+    Attributes:
+        scenario: The scenario (reached from its start with its pre-controller).
+        times_d: The times of the plans [d].
+    """
 
     scenario: ScenarioWindow
     times_d: tuple = (7.25, 8.0, 9.5, 10.75)
@@ -252,17 +270,25 @@ DEFAULT_CONTROLLERS = controller_specs()
 
 @dataclass(frozen=True)
 class ComparisonSettings:
-    """plant: ``PlantSetup`` (parameters, loop tunings, integrator).  cost: ``CostParameters`` of every
-    run's cost (and the ITPI agent's reward in training).  scenarios: ((key, ``ScenarioWindow``), ...).
-    controllers: ((key, ``ControllerSpec``), ...).  training: ((controller key, ``Training``), ...): the
-    controllers that start from a training run.  nmpc: the ``NMPCSettings`` of the NMPC controllers
-    (their forecast aside, which is per controller) and of the prediction check.  seed: the
-    controllers' seed.  reference: the controller the figure's bars are relative to; baseline: the one
-    the findings compare against.  prediction: the ``PredictionCheck`` or None.  sweep: the
-    set-point sweep (``experiments.setpoint_sweep.SweepSettings``) shown in the report, or None.
-    estimator_start: where the NMPC's estimator starts each window, 'twin' (the plant's noise-free model
-    run alongside the plant over the window's pre-run, ``ScenarioWindow.twin_pre_run``) or 'nominal'
-    (the BSM1 default's steady state on the mean dry day, whatever the plant went through)."""
+    """The controller comparison.
+
+    Attributes:
+        plant: ``PlantSetup`` (parameters, loop tunings, integrator, sensors).
+        cost: ``CostParameters`` of every run's cost (and the ITPI agent's reward in training).
+        scenarios: ((key, ``ScenarioWindow``), ...).
+        controllers: ((key, ``ControllerSpec``), ...).
+        training: ((controller key, ``Training``), ...): the controllers that start from a training run.
+        nmpc: The ``NMPCSettings`` of the NMPC controllers (their forecast aside, which is per controller)
+            and of the prediction check.
+        seed: The controllers' seed.
+        reference: The controller the figure's bars are relative to.
+        baseline: The one the findings compare against.
+        prediction: The ``PredictionCheck`` or None.
+        sweep: The set-point sweep (``experiments.setups.sweep.SweepSettings``) shown in the report, or None.
+        estimator_start: Where the NMPC's estimator starts each window: 'twin' (the plant's noise-free model
+            run alongside the plant over the window's pre-run, ``ScenarioWindow.twin_pre_run``) or 'nominal'
+            (the BSM1 default's steady state on the mean dry day, whatever the plant went through).
+    """
 
     plant: PlantSetup = DEFAULT_PLANT
     cost: CostParameters = CostParameters()

@@ -33,8 +33,13 @@ DEFAULT_TRACES = ("DO5_setpoint_g_m3", "tank5.S_NH", "tank5.S_O", "KLa5")
 
 @dataclass(frozen=True)
 class SteadyStart:
-    """Start from the steady state with the tank-5 DO loop at ``do_setpoint_g_m3`` [g O2/m3] (and the
-    BSM1 nitrate loop) on the mean influent of the run's first ``mean_days`` [d]."""
+    """Start from the steady state with the tank-5 DO loop (and the BSM1 nitrate loop) on the mean influent
+    of the run's first days.
+
+    Attributes:
+        do_setpoint_g_m3: The tank-5 DO set-point [g O2/m3].
+        mean_days: The days of the influent averaged [d].
+    """
 
     do_setpoint_g_m3: float = 2.0
     mean_days: float = 7.0
@@ -42,11 +47,15 @@ class SteadyStart:
 
 @dataclass(frozen=True)
 class BenchmarkStart:
-    """The BSM1 protocol's start: the steady state of the BSM1 default closed loop (tank-5 DO at
-    ``do_setpoint_g_m3`` [g O2/m3], the nitrate loop at 1 g N/m3) on the first sample of ``influent``
-    (a scenario: the official constant influent), whatever the run's controller. It is found on the
-    run's plant without the ammonium cascade; the cascade's integral, where the plant has one, starts
-    at zero. Every controller so starts from the one state the BSM1 default starts from."""
+    """The BSM1 protocol's start: the steady state of the BSM1 default closed loop on the first sample of an
+    influent, whatever the run's controller. It is found on the run's plant without the ammonium
+    cascade; the cascade's integral, where the plant has one, starts at zero. Every controller so starts
+    from the one state the BSM1 default starts from.
+
+    Attributes:
+        influent: A scenario (the official constant influent).
+        do_setpoint_g_m3: The tank-5 DO set-point [g O2/m3] (the nitrate loop at 1 g N/m3).
+    """
 
     influent: object
     do_setpoint_g_m3: float = 2.0
@@ -54,32 +63,47 @@ class BenchmarkStart:
 
 @dataclass(frozen=True)
 class FromRun:
-    """Start from the final state of another run."""
+    """Start from the final state of another run.
+
+    Attributes:
+        run: That run (``RunSettings``).
+    """
 
     run: RunSettings
 
 
 @dataclass(frozen=True)
 class RunSettings:
-    """One closed-loop run. plant: ``PlantSetup``; scenario: the influent; controller: a
-    ``ControllerSpec``; cost: ``CostParameters`` of the per-step cost (the reward of a learning
-    controller); start: ``SteadyStart`` or ``FromRun``; seed: the controller's seed; days: run length
-    [d] (None: the whole scenario); decision_every: steps per decision; trained_by: a run whose
-    final controller state this run's controller starts from; traces: named series kept in the
-    store; snapshot_days: times [d from the run's start] at which a learning controller's state is
-    kept (``meta['controller_snapshots']``, e.g. an agent's Q weights at the end of each year);
-    label: a readable name for files and bars (not part of the key); evaluate_from_d: the BSM1
-    evaluation (``meta['evaluation']``) over the run from this time [d from its start] to its end
-    (None: the whole run); extra_costs: more ``CostParameters`` whose per-step costs are kept too, in
-    ``steps`` under '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``);
-    estimator_start: where a state estimator of the controller starts, a start as ``start`` is (a
-    ``FromRun``: that run's final state; a ``BenchmarkStart`` or ``SteadyStart``: the state it names)
-    (``ControllerContext.estimator_start``; None: the estimator's own nominal start).
-    Two fields save work and change no number (they are not part of the key): tape_days, where > 0, stores
-    the run's first tape_days [d] as a ``plant.simulate.Tape`` beside it (``tape_of``); replay_from names
-    a run whose stored tape this run replays for as long as its controller applies the same operations
-    (an agent instructed by the operator, replaying the operator's run: ``replayable``), simulating the
-    rest; without a stored tape it simulates everything."""
+    """One closed-loop run. Two fields save work and change no number (they are not part of the key):
+    ``tape_days`` and ``replay_from``.
+
+    Attributes:
+        plant: The plant (``plant.simulator.PlantSetup``).
+        scenario: The influent (``RandomWeather``, ``WeatherWeek``, ``Window``, ...).
+        controller: The controller (``controllers.registry.ControllerSpec``).
+        cost: ``CostParameters`` of the per-step cost (the reward of a learning controller).
+        start: ``SteadyStart``, ``BenchmarkStart`` or ``FromRun``.
+        seed: The controller's seed (and the sensor noise's).
+        days: Run length [d] (None: the whole scenario).
+        decision_every: Steps per decision [-].
+        trained_by: A run whose final controller state this run's controller starts from.
+        traces: Named series kept in the store.
+        snapshot_days: Times [d from the run's start] at which a learning controller's state is kept
+            (``meta['controller_snapshots']``, e.g. an agent's Q weights at the end of each year).
+        label: A readable name for files and bars (not part of the key).
+        evaluate_from_d: The BSM1 evaluation (``meta['evaluation']``) over the run from this time [d from
+            its start] to its end (None: the whole run).
+        extra_costs: More ``CostParameters`` whose per-step costs are kept too, in ``steps`` under
+            '<i>.<term>' (i = 0, 1, ... their place in the tuple; None: only ``cost``).
+        estimator_start: Where a state estimator of the controller starts, a start as ``start`` is (a
+            ``FromRun``: that run's final state; a ``BenchmarkStart`` or ``SteadyStart``: the state it
+            names; None: the estimator's own nominal start; ``ControllerContext.estimator_start``).
+        tape_days: Where > 0, the run's first tape_days [d] are stored as a ``plant.simulate.Tape`` beside
+            it (``tape_of``).
+        replay_from: A run whose stored tape this run replays for as long as its controller applies the same
+            operations (an agent instructed by the operator, replaying the operator's run: ``replayable``),
+            simulating the rest; without a stored tape it simulates everything.
+    """
 
     plant: PlantSetup
     scenario: RandomWeather | WeatherWeek | Window

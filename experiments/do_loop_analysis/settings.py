@@ -31,10 +31,13 @@ TAU_C_SWEEP_MIN = tuple(float(v) for v in np.round(np.geomspace(0.5, 20.0, 14), 
 class AntiWindupCase:
     """The saturation case: the reference DO loop on built-in influent days with a narrower KLa5 range.
 
-    days: built-in weather of each simulated day (the plant starts at the steady state on the mean
-    of the first day's influent; the last day is shown); setpoint_g_m3: DO set-point of tank 5
-    [g O2/m3]; u_max_1_d: upper KLa5 limit [1/d] (the BSM1 description's text gives 240 1/d =
-    10 1/h; its 360 1/d is never reached on our storm day); dt_min: step of the loop simulation [min].
+    Attributes:
+        days: Built-in weather of each simulated day (the plant starts at the steady state on the mean of
+            the first day's influent; the last day is shown).
+        setpoint_g_m3: DO set-point of tank 5 [g O2/m3].
+        u_max_1_d: Upper KLa5 limit [1/d] (the BSM1 description's text gives 240 1/d = 10 1/h; its
+            360 1/d is never reached on our storm day).
+        dt_min: Step of the loop simulation [min].
     """
 
     days: tuple = ("dry", "storm")
@@ -61,25 +64,32 @@ class AntiWindupCase:
 class DOLoopSettings:
     """The DO loop of tank 5 as analysed: plant, loop elements, experiments and the targets a user sets.
 
-    plant: the simulated plant; its tank-5 DO loop (``plant.loops.do_tank5``) is the reference
-    tuning analysed here, the other loops run as set (operating points, anti-windup case).
-    operating_setpoint_g_m3: DO set-point of the three operating points [g O2/m3].
-    sensor_t90_min, sensor_lags / actuator_t90_min, actuator_lags: DO sensor and KLa5 actuator as
-    chains of equal first-order lags reaching 90 % after T90 [min].
-    loop_rtol, loop_atol: CVODES tolerances of the nonlinear loop simulations.
-    step_dt_s: step of the nonlinear step tests and set-point sequence [s].
-    kla_step_rel: size of the KLa5 step tests, relative to the point's KLa5 [-].
-    step_test_min: length of the step tests [min]; linear_step_min, linear_step_samples: time grid
-    of the linear closed-loop unit steps [min, -]; settling_band: settling band, fraction of the step.
-    setpoint_sequence: ((from minute, set-point g/m3), ...) of the nonlinear set-point test, which
-    starts at 0 min from the constant-influent steady state at its first set-point and ends at
-    sequence_end_min [min].
-    simc_tau_c_per_theta: SIMC's tau_c as a multiple of the FOPDT dead time (1 = SIMC's 'tight').
-    tau_c_sweep_min: tau_c values of the trade-off curve [min].
-    target_ms, target_settling_min: the targets set for the analysis: Ms below target_ms and
-    settling within target_settling_min [min] at every operating point.
-    frequency_decades, frequency_points: the frequency grid, 10**a .. 10**b rad/d with n points.
-    anti_windup: the saturation case.
+    Attributes:
+        plant: The simulated plant; its tank-5 DO loop (``plant.loops.do_tank5``) is the reference tuning
+            analysed here, the other loops run as set (operating points, anti-windup case).
+        operating_setpoint_g_m3: DO set-point of the three operating points [g O2/m3].
+        sensor_t90_min: The DO sensor's T90 [min], as a chain of equal first-order lags.
+        sensor_lags: The number of its lags.
+        actuator_t90_min: The KLa5 actuator's T90 [min].
+        actuator_lags: The number of its lags.
+        loop_rtol: CVODES relative tolerance of the nonlinear loop simulations [-].
+        loop_atol: Their absolute tolerance [state units].
+        step_dt_s: Step of the nonlinear step tests and set-point sequence [s].
+        kla_step_rel: Size of the KLa5 step tests, relative to the point's KLa5 [-].
+        step_test_min: Length of the step tests [min].
+        linear_step_min: Length of the linear closed-loop unit steps [min].
+        linear_step_samples: Their samples [-].
+        settling_band: Settling band [fraction of the step].
+        setpoint_sequence: ((from minute, set-point g/m3), ...) of the nonlinear set-point test, which
+            starts at 0 min from the constant-influent steady state at its first set-point.
+        sequence_end_min: Where it ends [min].
+        simc_tau_c_per_theta: SIMC's tau_c as a multiple of the FOPDT dead time (1 = SIMC's 'tight') [-].
+        tau_c_sweep_min: tau_c values of the trade-off curve [min].
+        target_ms: The target: Ms below this at every operating point [-].
+        target_settling_min: The target: settling within this at every operating point [min].
+        frequency_decades: The frequency grid 10**a .. 10**b rad/d, (a, b).
+        frequency_points: Its points [-].
+        anti_windup: The saturation case (``AntiWindupCase``).
     """
 
     plant: PlantSetup = PlantSetup()

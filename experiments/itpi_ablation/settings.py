@@ -30,8 +30,13 @@ STATE_VARIANTS = ("tank5", "effluent", "authors_wiring")
 
 @dataclass(frozen=True)
 class Cell:
-    """One environment of the grid: weather (a name of ``WEATHERS``), cost (a name of
-    ``plant.cost.COST_FORMS``), state (a name of ``controllers.itpi.STATE_LOCATIONS``)."""
+    """One environment of the grid.
+
+    Attributes:
+        weather: A name of ``WEATHERS``.
+        cost: A name of ``plant.cost.COST_FORMS``.
+        state: A name of ``controllers.itpi.STATE_LOCATIONS``.
+    """
 
     weather: str
     cost: str
@@ -59,9 +64,17 @@ def default_cells() -> tuple:
 
 @dataclass(frozen=True)
 class AblationSettings:
-    """days: simulated days per run [d] (counting the warm-up of the blocks weather).  seeds: seeds
-    0..seeds-1.  arms: the study's arm names.  cells: the ``Cell`` s.  warmup_constant_d,
-    warmup_dry_d: the warm-up of the blocks weather [d] (None: the paper preset's 84 + 28)."""
+    """The ablation grid.
+
+    Attributes:
+        days: Simulated days per run [d] (counting the warm-up of the blocks weather).
+        seeds: Seeds 0..seeds-1.
+        arms: The study's arm names.
+        cells: The ``Cell`` s.
+        warmup_constant_d: The warm-up of the blocks weather on the constant influent [d] (None: the paper
+            preset's 84).
+        warmup_dry_d: Then on the dry file [d] (None: the paper preset's 28).
+    """
 
     days: int = 730
     seeds: int = 3

@@ -28,14 +28,32 @@ _AGENT = DeepRLSettings()
 
 @dataclass(frozen=True)
 class TrainingSettings:
-    """algo: 'dqn', 'sac', 'td3' or 'ppo'. preset: the study preset of the environment ('paper', ...).
-    seed: the training's seed (networks, exploration, episodes). days: simulated days per environment
-    [d]. n_envs: environments stepped in parallel processes. episode_days: the episode, the first this
-    many days of the preset's run [d]. checkpoint_every_d: simulated days per environment between
-    checkpoints [d]. The rest as in ``controllers.deep_rl.DeepRLSettings`` (signals, obs_scales [g/m3],
-    reward_scale_EUR [EUR], gamma, learning_rate, batch_size, buffer_size, learning_starts [transitions],
-    train_every [decisions per environment], gradient_steps, net_arch, epsilon [DQN],
-    action_noise_g_m3 [TD3, g O2/m3]); n_steps: PPO's rollout length per environment [decisions]."""
+    """One training of a Stable-Baselines3 agent in a preset's environment. The fields shared with
+    ``controllers.deep_rl.DeepRLSettings`` mean what they mean there.
+
+    Attributes:
+        algo: 'dqn', 'sac', 'td3' or 'ppo'.
+        preset: The study preset of the environment ('paper', ...).
+        seed: The training's seed (networks, exploration, episodes).
+        days: Simulated days per environment [d].
+        n_envs: Environments stepped in parallel processes.
+        episode_days: The episode, the first this many days of the preset's run [d].
+        checkpoint_every_d: Simulated days per environment between checkpoints [d].
+        signals: Measured signals of the observation.
+        obs_scales: Their scales [g/m3].
+        reward_scale_EUR: The reward is -cost / this [EUR per decision interval].
+        gamma: Discount per decision [-].
+        learning_rate: Adam step [-].
+        batch_size: Transitions per gradient step.
+        buffer_size: Replay transitions.
+        learning_starts: Transitions before the first gradient step.
+        train_every: Decisions per environment between training calls.
+        gradient_steps: Gradient steps per call.
+        net_arch: Hidden layer sizes.
+        epsilon: DQN's exploration rate [-].
+        action_noise_g_m3: TD3's exploration noise [g O2/m3].
+        n_steps: PPO's rollout length per environment [decisions].
+    """
 
     algo: str = "sac"
     preset: str = "paper"

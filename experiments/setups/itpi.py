@@ -106,17 +106,25 @@ def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: Op
 
 @dataclass(frozen=True)
 class StudySettings:
-    """days: simulated days per run [d].  seeds: number of seeds 0..seeds-1 (each sets the weather and
-    the controllers' randomness).  arms: ((name, ControllerSpec), ...).  plant: ``PlantSetup``
-    (parameters, loop tunings, integrator).  cost: ``CostParameters`` (the agent's reward and the
-    cost reported).  weather: ``WeatherSettings`` of the random weather.  start_do_setpoint_g_m3:
-    the DO set-point of the steady state every run starts from [g O2/m3], on the mean influent of
-    the first ``start_mean_days`` [d].  official_influent: the weather blocks are the official BSM1
-    files shipped with the package (``plant.influent.OFFICIAL_DATA_DIR``; 14-day blocks), else the
-    built-in influent.  warmup_constant_d, warmup_dry_d: the warm-up [d] on the official constant,
-    then dry influent that the ``days`` start with (the random weather follows it).
-    snapshot_every_d: a learning agent's state is kept every this many days [d] (0: never).
-    preset: the name of the preset these settings came from, for reports (``presets.py``)."""
+    """The ITPI family's environment and arms.
+
+    Attributes:
+        days: Simulated days per run [d].
+        seeds: Number of seeds 0..seeds-1 (each sets the weather and the controllers' randomness).
+        arms: ((name, ControllerSpec), ...).
+        plant: The plant (``PlantSetup``: parameters, loop tunings, integrator, sensors).
+        cost: ``CostParameters`` (the agent's reward and the cost reported).
+        weather: ``WeatherSettings`` of the random weather.
+        start_do_setpoint_g_m3: The DO set-point of the steady state every run starts from [g O2/m3], on
+            the mean influent of the first ``start_mean_days``.
+        start_mean_days: The days of influent that steady state averages [d].
+        official_influent: The weather blocks are the official BSM1 files shipped with the package
+            (``plant.influent.OFFICIAL_DATA_DIR``; 14-day blocks), else the built-in influent.
+        warmup_constant_d: The warm-up on the official constant influent that ``days`` start with [d].
+        warmup_dry_d: Then the warm-up on the dry file [d] (the random weather follows it).
+        snapshot_every_d: A learning agent's state is kept every this many days [d] (0: never).
+        preset: The name of the preset these settings came from, for reports (``presets.py``).
+    """
 
     days: int = 730
     seeds: int = 5

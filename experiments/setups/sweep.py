@@ -47,11 +47,17 @@ def form_costs(cost: CostParameters | None = None) -> tuple:
 
 @dataclass(frozen=True)
 class SweepSettings:
-    """plant: ``PlantSetup``.  weeks: the ``WeatherWeek`` scenarios swept (their data source is part of
-    them).  setpoints_g_m3: the constant DO set-points of tank 5 [g O2/m3].  costs: ((form name,
-    ``CostParameters``), ...).  eval_from_d: the cost is averaged from this time to the end of the
-    week [d].  Each (week, set-point, cost) run starts from the steady state at its set-point on the
-    mean influent of the first ``start_mean_days`` [d]."""
+    """The set-point sweep. Each (week, set-point, cost) run starts from the steady state at its set-point
+    on the mean influent of the first ``start_mean_days``.
+
+    Attributes:
+        plant: The plant (``PlantSetup``).
+        weeks: The ``WeatherWeek`` scenarios swept (their data source is part of them).
+        setpoints_g_m3: The constant DO set-points of tank 5 [g O2/m3].
+        costs: ((form name, ``CostParameters``), ...).
+        eval_from_d: The cost is averaged from this time to the end of the week [d].
+        start_mean_days: The days of influent the start's steady state averages [d].
+    """
 
     plant: PlantSetup = PlantSetup()
     weeks: tuple = tuple(WeatherWeek(w) for w in WEATHERS)
