@@ -19,20 +19,31 @@ Choices made here:
   measured (an absolute ``jit_name``, refused by CasADi; ``common_options``, refused for the
   Jacobian; the oracle as a JIT-compiled Function, the same numbers without a file in the current
   folder but 60 % slower CVODES steps, its derivatives interpreted) were each worse;
+- a plain Function can instead be compiled once per machine (``compiled``): its C source is generated
+  into ``CACHE_DIR``, hashed, and the library built under that hash (a temporary file renamed into
+  place, so concurrent processes never load a half-written one) and loaded by every process that
+  generates the same source. The fixed-step integrator is compiled so (``plant.simulator``): every
+  worker and test then pays its compile once per machine, not once per process;
 - no C compiler on the PATH (``$CC``, else gcc, else cc) means interpreted functions, with one warning.
 """
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import shutil
+import subprocess
 import tempfile
 import threading
 import warnings
 from pathlib import Path
 
+import casadi as ca
+
 BUILD_DIR = Path(tempfile.gettempdir()) / "wwtp_bench_jit"
 """Where the generated C files and libraries go."""
+CACHE_DIR = BUILD_DIR / "cache"
+"""The libraries ``compiled`` builds, named by the hash of their C source."""
 FLAGS = ("-O2",)
 """The C compiler's flags."""
 
@@ -82,6 +93,42 @@ def options(jit: bool | None = None) -> dict | None:
             "jit_name": "wwtp_bench_jit", "jit_temp_suffix": True}
 
 
+def compiled(fn: ca.Function) -> ca.Function | None:
+    """``fn`` compiled to C and loaded as an external Function with the same name, inputs and outputs,
+    from the library cached under the hash of its C source (and the compiler, its flags and CasADi's
+    version) in ``CACHE_DIR``, built now where missing; None where no C compiler is found (warned once)
+    or the compile fails (warned)."""
+    cc = compiler()
+    if cc is None:
+        options(True)  # the one warning
+        return None
+    name = fn.name()
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    gen.add(fn)
+    source = gen.dump()
+    digest = hashlib.sha256("\0".join((source, cc, *FLAGS, ca.__version__)).encode()).hexdigest()[:20]
+    lib = CACHE_DIR / f"{name}-{digest}.so"
+    if not lib.is_file():
+        CACHE_DIR.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}-{digest}-", suffix=".c", dir=CACHE_DIR)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(source)
+        tmp_lib = tmp[:-2] + ".so"
+        try:
+            done = subprocess.run([cc, *FLAGS, "-shared", "-fPIC", tmp, "-o", tmp_lib], capture_output=True,
+                                  text=True)
+            if done.returncode != 0:
+                warnings.warn(f"compiling {name} failed ({done.stderr.strip().splitlines()[:1]}); using the "
+                              "interpreted function (slower, the same numbers)", RuntimeWarning, stacklevel=2)
+                return None
+            os.replace(tmp_lib, lib)  # atomic: another process sees the whole library or none
+        finally:
+            for leftover in (tmp, tmp_lib):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(leftover)
+    return ca.external(name, str(lib))
+
+
 @contextlib.contextmanager
 def oracle_build():
     """Build a CasADi solver with a JIT-compiled oracle (CVODES, IPOPT) inside: ``BUILD_DIR`` is the
@@ -97,4 +144,5 @@ def oracle_build():
             os.chdir(here)
 
 
-__all__ = ["BUILD_DIR", "FLAGS", "set_default", "default", "resolve", "compiler", "options", "oracle_build"]
+__all__ = ["BUILD_DIR", "CACHE_DIR", "FLAGS", "set_default", "default", "resolve", "compiler", "options",
+           "oracle_build", "compiled"]

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import jit as jit_build
 from .components import N_INFLUENT, N_PLANT_STATES
+from .influent import SAMPLE_INTERVAL_D
 from .loops import LocalLoops
 from .model import build_plant_model
 from .operation import N_OPERATION, OP
@@ -46,6 +47,47 @@ SOLVER_ATOL_RANGE = (1e-14, 1.0)
 (S_O, S_NO near 0.1 g/m3) go unresolved."""
 LINEAR_SOLVERS = ("qr", "csparse", "lapacklu", "lapackqr", "mumps", "symbolicqr")
 """CasADi linear-solver plugins that take CVODES' Newton systems (nonsymmetric, sparse)."""
+FIXED_STEP_METHODS = ("rk4",)
+"""The fixed-step methods: 'rk4', the classical fourth-order Runge-Kutta method."""
+REFERENCE_INTERVAL_D = SAMPLE_INTERVAL_D
+"""The interval a fixed step count is given for: one 15-min influent sample [d]."""
+
+
+@dataclass(frozen=True)
+class FixedStep:
+    """A fixed-step explicit method instead of CVODES' variable-step BDF.
+
+    Choices made here: the step count is fixed per interval, so a run costs the same whatever its
+    noise (CVODES takes about nine times its noise-free steps to resolve the sensors' 1-min noise
+    knots); a multiple of the noise's knots per interval puts every knot on a step edge, so the
+    piecewise-linear noise is smooth within each step. The plant's stiffest mode, the oxygen uptake of
+    the anoxic tanks, sets how small a step must be: ``python -m experiments.benchmark --stability``
+    measures the largest |lambda| of the system's Jacobian over the BSM1 protocol's runs and where the
+    method's stability function |R(h lambda)| reaches 1.
+
+    Attributes:
+        method: One of ``FIXED_STEP_METHODS``.
+        steps_per_interval: Steps per 15-min interval (``REFERENCE_INTERVAL_D``), a multiple of the noise
+            knots (``plant.sensors.NOISE_KNOTS``, 15); a longer interval takes proportionally more steps
+            (rounded up to a multiple of the knots), a shorter one as many.
+    """
+
+    method: str = "rk4"
+    steps_per_interval: int = 90
+
+    def __post_init__(self):
+        if self.method not in FIXED_STEP_METHODS:
+            raise ValueError(f"FixedStep.method must be one of {', '.join(FIXED_STEP_METHODS)}, got {self.method!r}")
+        n = self.steps_per_interval
+        if not (isinstance(n, int) and not isinstance(n, bool) and n >= NOISE_KNOTS and n % NOISE_KNOTS == 0):
+            raise ValueError(f"FixedStep.steps_per_interval must be a positive multiple of {NOISE_KNOTS} (the noise "
+                             f"knots per interval), got {n!r}")
+
+    def steps(self, dt_d: float) -> int:
+        """The steps over an interval of ``dt_d`` [d]."""
+        if dt_d <= REFERENCE_INTERVAL_D * (1 + 1e-9):
+            return self.steps_per_interval
+        return int(np.ceil(self.steps_per_interval * dt_d / REFERENCE_INTERVAL_D / NOISE_KNOTS - 1e-9)) * NOISE_KNOTS
 
 
 @dataclass(frozen=True)
@@ -61,6 +103,10 @@ class SolverSettings:
         jit: Compile the integrator's functions to C (``plant.jit``): True, False, or None for this
             process's default. It changes the time a run takes, never its numbers, so it is not part of
             the store key.
+        fixed_step: None integrates with CVODES at ``rtol`` and ``atol``; a ``FixedStep`` (or its method's
+            name, e.g. 'rk4') with that method. Left out of the store key while None, so that the runs made
+            before the setting existed keep their keys. The steady state is found with CVODES and Newton
+            either way (``Simulator.settle``): it is the root of the right-hand side, not a trajectory.
     """
 
     interpolation: str = "linear"
@@ -68,8 +114,19 @@ class SolverSettings:
     atol: float = 1e-6
     linear_solver: str = "qr"
     jit: bool | None = field(default=None, metadata={"store_key": False})
+    fixed_step: FixedStep | None = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
+        if isinstance(self.fixed_step, str):  # a method's name, as --solver fixed_step=rk4 gives it
+            object.__setattr__(self, "fixed_step", FixedStep(self.fixed_step))
+        elif isinstance(self.fixed_step, dict):
+            try:
+                object.__setattr__(self, "fixed_step", FixedStep(**self.fixed_step))
+            except TypeError as exc:
+                raise ValueError(f"SolverSettings.fixed_step: {exc}; fields: method, steps_per_interval") from None
+        if self.fixed_step is not None and not isinstance(self.fixed_step, FixedStep):
+            raise ValueError(f"SolverSettings.fixed_step must be None, a FixedStep or a method name "
+                             f"({', '.join(FIXED_STEP_METHODS)}), got {self.fixed_step!r}")
         if self.interpolation not in ("linear", "zoh"):
             raise ValueError(f"SolverSettings.interpolation must be 'linear' or 'zoh', got {self.interpolation!r}")
         lo, hi = SOLVER_RTOL_RANGE
@@ -116,7 +173,8 @@ class PlantSetup:
 
 
 class Simulator:
-    """Integrates the BSM1 system over one interval at a time with CVODES.
+    """Integrates the BSM1 system over one interval at a time, with CVODES or a fixed-step method
+    (``SolverSettings.fixed_step``).
 
     The influent over an interval is linear between its end samples (``interpolation='linear'``,
     as Simulink's From Workspace block reads the files) or held at the first
@@ -149,23 +207,46 @@ class Simulator:
         self.linear_solver = solver.linear_solver
         self.setup = PlantSetup(self.params, self.loops, solver, instrumentation)
         self.jit_used = False
-        self._integrator = self._build_integrator(jit_build.resolve(solver.jit))
-        self._local = threading.local()  # this thread's integrator buffer (``_call``)
+        self._jit = jit_build.resolve(solver.jit)
+        self._integrators: dict = {}  # ("cvodes", 0) or ("rk4", steps) -> the CasADi Function
+        self._integrators_lock = threading.Lock()
+        self._local = threading.local()  # this thread's integrator buffers (``_call``)
+        self._integrator(*self._active(REFERENCE_INTERVAL_D))  # the one a run uses, built now
         self.state_names = list(fns.state_names)
         self.state_index = {name: i for i, name in enumerate(self.state_names)}
         self._zero_knots = np.zeros((self.n_loop_noise, NOISE_KNOTS + 1))
         self.has_nh4_cascade = self.loops.nh4_tank5 is not None
 
-    def _call(self):
-        """This thread's (x0, p, xf, buffer, evaluate) of the integrator: a CasADi FunctionBuffer on
-        preallocated arrays gives the same numbers as ``integrator(x0=..., p=...)`` without converting
-        numpy to DM and back at every call (about 50 us of a 0.5 ms interval)."""
-        call = getattr(self._local, "call", None)
+    def _call(self, kind: str = "cvodes", steps: int = 0):
+        """This thread's (x0, p, xf, buffer, evaluate) of the integrator ``(kind, steps)`` (built once per
+        simulator, ``_integrator``): a CasADi FunctionBuffer on preallocated arrays gives the same numbers
+        as ``integrator(x0=..., p=...)`` without converting numpy to DM and back at every call (about 50 us
+        of a 0.5 ms interval)."""
+        calls = getattr(self._local, "calls", None)
+        if calls is None:
+            calls = self._local.calls = {}
+        call = calls.get((kind, steps))
         if call is None:
-            integ = self._integrator
-            call = self._local.call = function_buffer(integ, [integ.index_in("x0"), integ.index_in("p")],
-                                                       integ.index_out("xf"))
+            integ = self._integrator(kind, steps)
+            call = calls[(kind, steps)] = function_buffer(integ, [integ.index_in("x0"), integ.index_in("p")],
+                                                          integ.index_out("xf"))
         return call
+
+    def _integrator(self, kind: str, steps: int) -> ca.Function:
+        """The integrator of one interval: CVODES (``kind`` 'cvodes') or ``steps`` fixed steps of ``kind``,
+        built at the first call and kept."""
+        with self._integrators_lock:
+            integ = self._integrators.get((kind, steps))
+            if integ is None:
+                integ = self._integrators[(kind, steps)] = (
+                    self._build_integrator(self._jit) if kind == "cvodes"
+                    else self._build_fixed_step(steps, self.solver.jit is not False))
+            return integ
+
+    def _active(self, dt_d: float) -> tuple:
+        """(kind, steps) of the integrator that ``step`` uses over ``dt_d`` [d]."""
+        fs = self.solver.fixed_step
+        return ("cvodes", 0) if fs is None else (fs.method, fs.steps(dt_d))
 
     def read_sensors(self, xs: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The noise-free, unsaturated reading of every sensor (order of ``instrumentation.sensors``,
@@ -213,12 +294,65 @@ class Simulator:
                               "using the interpreted right-hand side", RuntimeWarning, stacklevel=2)
         return ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, opts)
 
+    def _build_fixed_step(self, n: int, jit: bool) -> ca.Function:
+        """``n`` steps of the classical fourth-order Runge-Kutta method over one interval, as one CasADi
+        Function (x0, p) -> xf with the CVODES integrator's inputs: the step itself an SX function of the
+        state, the operation, the influent's ends, dt, the step's start tau and the noise at its two
+        edges; ``mapaccum`` chains the ``n`` steps. The noise at the step edges is the knots' linear
+        interpolation (a constant matrix): every knot lies on an edge (``FixedStep``)."""
+        K, ne = NOISE_KNOTS, self.n_loop_noise
+        x, op = ca.SX.sym("x", self.n_states), ca.SX.sym("op", N_OPERATION)
+        d0, d1, dt, tau = ca.SX.sym("d0", N_INFLUENT), ca.SX.sym("d1", N_INFLUENT), ca.SX.sym("dt"), ca.SX.sym("tau")
+        ea, eb = ca.SX.sym("ea", ne), ca.SX.sym("eb", ne)
+        h = 1.0 / n
+        linear = self.interpolation == "linear"
+
+        def f(xx, t, e):
+            d = d0 + t * (d1 - d0) if linear else d0
+            return dt * (self.functions.fe(xx, op, d, e) if ne else self.f(xx, op, d))
+
+        em = (ea + eb) / 2
+        k1 = f(x, tau, ea)
+        k2 = f(x + h / 2 * k1, tau + h / 2, em)
+        k3 = f(x + h / 2 * k2, tau + h / 2, em)
+        k4 = f(x + h * k3, tau + h, eb)
+        step = ca.Function("bsm1_rk4_step", [x, op, d0, d1, dt, tau, ea, eb], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        chain = step.mapaccum("bsm1_rk4_steps", n)
+        x0 = ca.MX.sym("x0", self.n_states)
+        p = ca.MX.sym("p", N_OPERATION + 2 * N_INFLUENT + 1 + ne * (K + 1))
+        a = N_OPERATION + 2 * N_INFLUENT
+        if ne:
+            knots = ca.reshape(p[a + 1:], K + 1, ne).T  # row j: sensor j's K+1 knot values
+            edges = ca.mtimes(knots, ca.DM(_edge_weights(n, K)))
+            e_start, e_end = edges[:, :n], edges[:, 1:]
+        else:
+            e_start = e_end = ca.MX(0, n)
+        xf = chain(x0, p[:N_OPERATION], p[N_OPERATION:N_OPERATION + N_INFLUENT], p[N_OPERATION + N_INFLUENT:a], p[a],
+                   ca.DM(np.arange(n) / n).T, e_start, e_end)[:, -1]
+        fn = ca.Function("bsm1_rk4", [x0, p], [xf], ["x0", "p"], ["xf"])
+        if jit:
+            lib = jit_build.compiled(fn)
+            if lib is not None:
+                self.jit_used = True
+                return lib
+        return fn
+
     def step(self, xs: np.ndarray, op: np.ndarray, d0: np.ndarray, d1: np.ndarray,
              dt_d: float, t_d: float = float("nan"), noise_knots: np.ndarray | None = None) -> np.ndarray:
         """Integrate the system state ``xs`` over ``dt_d`` days; raises PlantError on failure and where
         the plant leaves its physical bounds (see ``check_bounds``). ``noise_knots``: the standard-normal
         noise of the in-loop sensors at the step's knots, (n_loop_noise, NOISE_KNOTS + 1) (rows:
-        ``functions.loop_noise_rows``); None is no noise."""
+        ``functions.loop_noise_rows``); None is no noise. The method is ``SolverSettings.fixed_step``'s, or
+        CVODES."""
+        return self._integrate(self._active(dt_d), xs, op, d0, d1, dt_d, t_d, noise_knots)
+
+    def settle(self, xs: np.ndarray, op: np.ndarray, d: np.ndarray, dt_d: float, t_d: float = 0.0) -> np.ndarray:
+        """Integrate ``xs`` over ``dt_d`` days (as long as days) of a constant influent ``d``, without noise,
+        with CVODES whatever ``SolverSettings.fixed_step`` says: the approach to a steady state
+        (``plant.steady_state``), where a fixed step would take hundreds of thousands of steps."""
+        return self._integrate(("cvodes", 0), xs, op, d, d, dt_d, t_d, None)
+
+    def _integrate(self, which: tuple, xs, op, d0, d1, dt_d: float, t_d: float, noise_knots) -> np.ndarray:
         q_w = float(op[OP["Q_w_m3_d"]])
         if op[OP["NH5_loop_on"]] and not self.has_nh4_cascade:
             raise ValueError("the Operation switches the ammonium cascade on (NH_setpoint_g_m3), but this plant has "
@@ -230,7 +364,7 @@ class Simulator:
                     f"at t = {t_d:.6f} d (interval {when}) the influent flow Q = {q:.6g} m3/d is below the waste flow "
                     f"Q_w = {q_w:.6g} m3/d: the effluent flow Q - Q_w would be negative ({q - q_w:.6g} m3/d); check "
                     "the influent (a gap? a unit error?) or lower Q_w", t_d, np.array(xs))
-        x_in, p, x_out, _, evaluate = self._call()
+        x_in, p, x_out, _, evaluate = self._call(*which)
         p[:N_OPERATION] = op  # the parameter vector: op, d0, d1, dt (see _build_integrator)
         p[N_OPERATION:N_OPERATION + N_INFLUENT] = d0
         p[N_OPERATION + N_INFLUENT:N_OPERATION + 2 * N_INFLUENT] = d1
@@ -244,7 +378,7 @@ class Simulator:
         try:
             evaluate()
         except RuntimeError as exc:
-            raise PlantError(self._failure_message(f"integrator failed: {str(exc).splitlines()[-1]}",
+            raise PlantError(self._failure_message(f"integrator ({which[0]}) failed: {str(exc).splitlines()[-1]}",
                                                    t_d, xs), t_d, np.array(xs)) from None
         xf = x_out.copy()
         if not np.isfinite(xf).all():
@@ -282,6 +416,18 @@ class Simulator:
     def initial_guess(self) -> np.ndarray:
         """``initial_guess_state`` extended by zeros for the sensor and actuator states."""
         return np.r_[initial_guess_state(), np.zeros(self.n_states - N_SYSTEM_STATES)]
+
+
+def _edge_weights(n: int, knots: int) -> np.ndarray:
+    """(knots + 1, n + 1) weights whose product with a row of knot values gives the linear interpolation
+    at the ``n + 1`` edges of ``n`` equal steps over the interval (knot i at i / knots)."""
+    w = np.zeros((knots + 1, n + 1))
+    for c in range(n + 1):
+        pos = c * knots / n
+        i = min(int(np.floor(pos + 1e-12)), knots - 1)
+        w[i, c] += 1 - (pos - i)
+        w[i + 1, c] += pos - i
+    return w
 
 
 def function_buffer(fn: ca.Function, inputs: list, output: int) -> tuple:
@@ -322,17 +468,17 @@ _SIMULATORS_LOCK = threading.Lock()
 
 
 def simulator_for(setup: PlantSetup) -> Simulator:
-    """One Simulator per plant set-up and process (building one takes about a second with JIT); the set-up's
-    ``solver.jit`` is resolved first (``plant.jit.resolve``), so a simulator built with this process's default
-    is never handed out for another JIT choice."""
-    solver = dataclasses.replace(setup.solver, jit=jit_build.resolve(setup.solver.jit))
-    key = dataclasses.replace(setup, solver=solver)
+    """One Simulator per plant set-up and process (building one takes about a second with JIT), keyed also
+    by the set-up's JIT choice as resolved now (``plant.jit.resolve``), so a simulator built under one
+    process default is never handed out under another."""
+    key = (setup, jit_build.resolve(setup.solver.jit))
     with _SIMULATORS_LOCK:
         if key not in _SIMULATORS:
-            _SIMULATORS[key] = Simulator(setup.params, setup.loops, solver=solver,
+            _SIMULATORS[key] = Simulator(setup.params, setup.loops, solver=setup.solver,
                                          instrumentation=setup.instrumentation)
         return _SIMULATORS[key]
 
 
-__all__ = ["Simulator", "SolverSettings", "PlantSetup", "PlantError", "simulator_for", "map_rows", "function_buffer",
+__all__ = ["Simulator", "SolverSettings", "FixedStep", "FIXED_STEP_METHODS", "REFERENCE_INTERVAL_D",
+           "PlantSetup", "PlantError", "simulator_for", "map_rows", "function_buffer",
            "NEGATIVE_STATE_TOLERANCE", "MAP_CHUNK", "SOLVER_RTOL_RANGE", "SOLVER_ATOL_RANGE", "LINEAR_SOLVERS"]

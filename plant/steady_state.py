@@ -24,7 +24,7 @@ def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
     x = sim.initial_guess() if x0 is None else np.asarray(x0, float).copy()
     n_chunks = max(1, int(np.ceil(t_integrate_d / 50.0)))
     for i in range(n_chunks):
-        x = sim.step(x, op, d, d, t_integrate_d / n_chunks, t_d=i * t_integrate_d / n_chunks)
+        x = sim.settle(x, op, d, t_integrate_d / n_chunks, t_d=i * t_integrate_d / n_chunks)
     loop_on = [op[OP[f"DO{t}_loop_on"]] for t in DO_TANKS] + [op[OP["NO2_loop_on"]]]  # loop-state order
     xs = ca.SX.sym("xs", sim.n_states)
     res = sim.f(xs, op, d)

@@ -48,16 +48,35 @@ def closed_loop_ss(sim, bsm1_data):
     return steady_state(sim, DEFAULT_CLOSED_LOOP, const.data[0])
 
 
+VALIDATION_METHODS = ("cvodes", "rk4")
+"""The integration methods the validation is asserted with (``plant.simulator.SolverSettings.fixed_step``)."""
+
+
 @pytest.fixture(scope="session")
-def validation(tmp_path_factory, bsm1_data):
-    """The full validation experiment, run once per test session: 12 runs of 14 d with ideal sensors, 8
-    with the BSM1 sensors (4 of them with the official noise), a few minutes."""
+def validation_of(tmp_path_factory, bsm1_data):
+    """The full validation experiment of a method ('cvodes' or 'rk4'), run once per test session and
+    method: 12 runs of 14 d with ideal sensors, 8 with the BSM1 sensors (4 of them with the official
+    noise); about 2 min with CVODES, 30 s with RK4."""
     from experiments import bsm1_validation
-    from plant.simulator import Simulator
+    from plant.simulator import FixedStep, SolverSettings
     from tests.jit import jit_compiled
-    out = tmp_path_factory.mktemp("validation") / "bsm1_validation.json"
-    with jit_compiled():
-        return bsm1_validation.run(REFS, bsm1_data, out, sim=Simulator())
+    made = {}
+
+    def of(method: str) -> dict:
+        if method not in made:
+            solver = SolverSettings() if method == "cvodes" else SolverSettings(fixed_step=FixedStep(method))
+            out = tmp_path_factory.mktemp(f"validation_{method}") / "bsm1_validation.json"
+            with jit_compiled():
+                made[method] = bsm1_validation.run(REFS, bsm1_data, out, solver=solver)
+        return made[method]
+
+    return of
+
+
+@pytest.fixture(scope="session", params=VALIDATION_METHODS)
+def validation(request, validation_of):
+    """The validation with each method the studies may use: every assertion on it holds for both."""
+    return validation_of(request.param)
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,6 @@ import sys
 import textwrap
 import time
 
-import numpy as np
 import pytest
 
 from experiments.benchmark.main_job import tree_rss_bytes
@@ -50,25 +49,24 @@ def test_the_memory_of_a_job_counts_all_its_processes():
         proc.wait()
 
 
-def test_the_noise_levers_are_measured_against_the_plant_s_own_integration_of_the_same_noise():
-    from experiments.benchmark.noise import noise_levers
+def test_the_noise_mode_measures_each_method_the_loop_s_split_and_the_environment():
+    from experiments.benchmark.noise import env_speed, loop_split, plant_speeds
 
-    res = noise_levers(builtin_influent(["dry"]), n=3, n_collocation=1)
-    assert list(res) == ["noise-free sensors", "noise, as the plant integrates it", "16-point output grid",
-                         "one call per 1-min segment", "... noise held over each minute",
-                         "restart at each knot, one call", "Radau IIA, an element per knot (1)", "rtol 0.0001"]
-    own = res["noise, as the plant integrates it"]
-    assert own["max_rel_diff"] == 0.0 and res["noise-free sensors"]["max_rel_diff"] is None
-    assert own["steps"] > 3 * res["noise-free sensors"]["steps"]       # the noise is what costs the steps
-    # the same noise integrated another way: the same states within the integrator's tolerance
-    for label in ("16-point output grid", "one call per 1-min segment", "restart at each knot, one call"):
-        assert 0 < res[label]["max_rel_diff"] < 1e-3, label
-    # a one-step method without error control: its steps are its elements, one per noise segment; the
-    # sensor's range and Q_a's limits put kinks inside them, so its state is printed, not bounded here
-    radau = res["Radau IIA, an element per knot (1)"]
-    assert radau["steps"] == 15 and 0 < radau["max_rel_diff"] < np.inf
-    assert 0 < res["rtol 0.0001"]["max_rel_diff"] < 1e-2               # ten times looser: a coarser state
-    assert res["... noise held over each minute"]["max_rel_diff"] > 1e-3   # another noise signal, not a lever
+    inf = builtin_influent(["dry"])
+    speeds = plant_speeds(inf, repeat=1)
+    assert list(speeds) == ["cvodes", "rk4 x 90"]
+    for cases in speeds.values():
+        ideal, noisy = cases["ideal sensors"], cases["BSM1 sensors and noise"]
+        assert cases["noisy_over_ideal"] == pytest.approx(noisy["days_per_s"] / ideal["days_per_s"])
+        assert ideal["ms_per_interval"] == pytest.approx(1e3 / (ideal["days_per_s"] * 96))
+    # CVODES resolves the noise with its own steps; the fixed step does not: the claim README makes
+    assert speeds["cvodes"]["noisy_over_ideal"] < 0.5 < speeds["rk4 x 90"]["noisy_over_ideal"]
+    split = loop_split(inf, repeat=1)
+    for r in split.values():
+        assert r["integrator_ms"] + r["rest_ms"] == pytest.approx(r["ms_per_interval"])
+        assert 0 < r["rest_ms"] < r["ms_per_interval"]
+    env = env_speed(days=1, repeat=1)
+    assert env["steps_per_s"] > 0 and env["method"] == "rk4 x 90"
 
 
 def test_the_replay_benchmark_refuses_an_arm_without_instruction_before_any_run():

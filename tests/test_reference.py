@@ -1,7 +1,8 @@
 """Agreement with the published BSM1 results, asserted at the accuracy README.md claims (with a
 stated margin of about 2x the measured worst case), far below the ring-test platform spread
 (0.2-1.4 % in EQI). A zero-order-hold reading of the influent, which moves SP by +0.07 % and OCI by
-+0.05 %, must fail these checks (the last test)."""
++0.05 %, must fail these checks (``test_zero_order_hold_influent_fails_the_checks``). Each check holds for
+both integration methods the studies use (the ``validation`` fixture runs both)."""
 import math
 
 import pytest
@@ -172,3 +173,41 @@ def test_sensors_and_noise_raise_eqi_and_ae_by_what_the_published_runs_show(vali
             assert ours == pytest.approx(_published_rise(reference, w, metric), rel=tol), (w, metric, ours)
         lag_only = c["sensors_no_noise"]["EQI_kgPU_d"]["value"] - c["EQI_kgPU_d"]["value"]
         assert 0 < lag_only < c["default_with_sensor_noise"]["EQI_kgPU_d"]["value"] - c["EQI_kgPU_d"]["value"], w
+
+
+METHOD_RTOL = {           # RK4 x 90 against CVODES (rtol 1e-5), measured worst over the validation's cases
+    "EQI_kgPU_d": 3e-5,   # 1.6e-5 (open loop, storm)
+    "OCI": 2e-5,          # 1.0e-5 (closed loop, storm)
+    "SP_sludge_for_disposal_kg_d": 3e-5,   # 1.3e-5 (open loop, storm)
+    "AE_kWh_d": 5e-6,     # 2.0e-6 (closed loop, storm)
+    "PE_kWh_d": 2e-5,     # 1.1e-5 (closed loop, storm)
+}
+
+
+def _cases(v: dict) -> dict:
+    out = {}
+    for kind in ("open_loop_performance", "closed_loop_performance"):
+        for w in WEATHERS:
+            c = v[kind][w]
+            out[(kind, w)] = c
+            if kind == "closed_loop_performance":
+                out[("official noise", w)] = c["default_with_sensor_noise"]
+                out[("noise-free sensors", w)] = c["sensors_no_noise"]
+    return out
+
+
+def test_rk4_gives_the_cvodes_indices_on_every_case_of_the_protocol(validation_of):
+    """Open and closed loop, ideal, noise-free and noisy sensors, every weather: RK4 x 90 within
+    METHOD_RTOL of CVODES, a tenth of the ring-test platforms' spread and below our error against them."""
+    a, b = _cases(validation_of("cvodes")), _cases(validation_of("rk4"))
+    bad = []
+    for case, ca_ in a.items():
+        for m, tol in METHOD_RTOL.items():
+            if m not in ca_:
+                continue
+            x, y = ca_[m]["value"], b[case][m]["value"]
+            if abs(y - x) > tol * abs(x):
+                bad.append((case, m, x, y, abs(y - x) / abs(x)))
+    assert bad == []
+    assert validation_of("rk4")["meta"]["method"] == "rk4 x 90"
+    assert validation_of("cvodes")["meta"]["method"] == "cvodes"

@@ -9,14 +9,17 @@ import sys
 
 from experiments.core.runs import one_blas_thread
 from plant.builtin_influent import builtin_influent
-from plant.influent import read_influent
+from plant.influent import STEPS_PER_DAY, read_influent
+from plant.simulator import FixedStep
+from plant.stiffness import RK4_REAL_LIMIT
 
-from .common import Tee, pin_one_core, write_docs
+from .common import Tee, machine, pin_one_core, write_docs
 from .main_job import run_main_job
 from .nmpc import run_nmpc
-from .noise import noise_levers
+from .noise import env_speed, loop_split, plant_speeds
 from .plant import run
 from .replay import run_replay
+from .stability import protocol_stiffness
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,7 +33,11 @@ def build_parser() -> argparse.ArgumentParser:
     mode = ap.add_mutually_exclusive_group()  # one benchmark per call: its table is written under its mode
     mode.add_argument("--nmpc", action="store_true", help="benchmark the NMPC solve times instead")
     mode.add_argument("--noise", action="store_true",
-                      help="measure the noisy plant's integration and the levers against its slowdown instead")
+                      help="the noisy plant against the ideal one with each integration method, the closed loop's "
+                           "time split into the integrator and the rest, and the Gymnasium environment's speed")
+    mode.add_argument("--stability", action="store_true",
+                      help="the plant's stiffness over the BSM1 protocol's runs and where RK4's steps leave its "
+                           "stability region (a few minutes)")
     mode.add_argument("--main-job", action="store_true",
                       help="time the main job (python -m experiments.instruction_time) from an empty temporary "
                            "store instead: wall time, CPU time and peak memory (as long as the main job itself)")
@@ -43,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def mode_of(args) -> str:
     """The mode the options ask for (``common.BENCHMARK_MODES``)."""
-    for mode in ("main_job", "replay", "noise", "nmpc"):
+    for mode in ("main_job", "replay", "noise", "nmpc", "stability"):
         if getattr(args, mode):
             return mode
     return "plant"
@@ -75,16 +82,44 @@ def report_replay(args) -> None:
 
 
 def report_noise(args) -> None:
-    """The noisy plant's integration and the levers against its slowdown."""
+    """The noisy plant against the ideal one per integration method, the closed loop's split, the
+    environment's speed."""
     one_blas_thread()
     pin = pin_one_core()
-    influent = builtin_influent(["dry"] * 2) if args.influent is None else read_influent(args.influent)
-    res = noise_levers(influent)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {pin}; the BSM1 "
-          "default closed loop, plant with the BSM1 sensors, 150 intervals of 15 min from the steady state:")
-    for label, r in res.items():
-        diff = "" if r["max_rel_diff"] is None else f", state {r['max_rel_diff']:.1e} from the plant's own"
-        print(f"  {label:36s}: {r['ms']:6.2f} ms and {r['steps']:5.0f} steps per interval{diff}")
+    influent = builtin_influent(["dry"] * 14) if args.influent is None else read_influent(args.influent)
+    days = len(influent) / STEPS_PER_DAY
+    print(f"machine: {machine()}, {pin}; the bare plant (BSM1 default PI loops, fixed operation) over {days:g} "
+          f"days of {influent.source}, best of {args.repeat}:")
+    for method, cases in plant_speeds(influent, args.repeat).items():
+        for name, r in cases.items():
+            if name != "noisy_over_ideal":
+                print(f"  {method:9s} {name:24s}: {r['days_per_s']:6.1f} simulated days/s, "
+                      f"{r['ms_per_interval']:.3f} ms per 15-min interval")
+        print(f"  {method:9s} the noisy plant at {100 * cases['noisy_over_ideal']:.0f} % of the ideal plant's speed")
+    print(f"the ITPI agent learning with the step cost on the authors' plant (the main job's), the same days, best of "
+          f"{args.repeat}:")
+    for method, r in loop_split(influent, args.repeat).items():
+        print(f"  {method:9s}: {r['ms_per_interval']:.3f} ms per interval = integrator {r['integrator_ms']:.3f} + the "
+              f"rest of the loop {r['rest_ms']:.3f}")
+    env = env_speed(repeat=args.repeat)
+    print(f"the Gymnasium environment of the paper preset ({env['method']}), random actions: "
+          f"{env['steps_per_s']:.0f} steps/s")
+
+
+def report_stability(args) -> None:
+    """How stiff the plant is over the protocol's runs and where RK4 leaves its stability region."""
+    pin = pin_one_core()
+    res = protocol_stiffness()
+    print(f"machine: {machine()}, {pin}; the BSM1 protocol's weather runs (RK4 x 90), every 2 h: the largest "
+          f"|lambda dt| of a decaying mode per 15-min interval, and RK4's largest |R(h lambda)| for each step "
+          f"count (<= 1: stable; its real-axis limit is |lambda dt| / steps = {RK4_REAL_LIMIT}):")
+    worst = max(r["max_abs_lambda_dt"] for r in res.values())
+    for (plant, loop, w), r in res.items():
+        growth = ", ".join(f"{n}: {g:.3f}" for n, g in r["max_rk4_growth"].items())
+        print(f"  {plant:22s} {loop:11s} {w:5s}: |lambda dt| {r['max_abs_lambda_dt']:6.1f}; |R| by steps {growth}")
+    default = FixedStep().steps_per_interval
+    print(f"the least stable step count is {worst / RK4_REAL_LIMIT:.1f}; the default {default} steps keep "
+          f"h |lambda| at {100 * worst / default / RK4_REAL_LIMIT:.0f} % of RK4's limit")
 
 
 def report_nmpc(args) -> None:
@@ -137,7 +172,7 @@ def report_plant(args) -> None:
 
 
 REPORTS = {"main_job": report_main_job, "replay": report_replay, "noise": report_noise, "nmpc": report_nmpc,
-           "plant": report_plant}
+           "plant": report_plant, "stability": report_stability}
 """Each mode's runner, which prints its table."""
 
 

@@ -1,132 +1,105 @@
-"""The noise mode: why the noisy plant is slower, and what integrating it differently would buy."""
+"""The noise mode: the noisy plant against the ideal one with each integration method, the closed loop's
+time per interval split into the integrator and the rest, and the Gymnasium environment's steps per
+second.
+
+CVODES resolves every 1-min knot of the sensors' noise with its own steps (about nine times the
+noise-free ones); a fixed-step method takes the same steps whatever the noise
+(``plant.simulator.FixedStep``). The measurements behind the choice of RK4 for the studies
+(``experiments.setups.presets.STUDY_SOLVER``) are these.
+"""
 from __future__ import annotations
 
 import time
 
 import numpy as np
 
+from controllers.registry import make
+from experiments.setups.presets import AUTHORS_SENSORS, STUDY_SOLVER
+from plant.control import FixedOperation
+from plant.cost import StepCost
+from plant.influent import STEPS_PER_DAY, Influent
 from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.sensors import BSM1, BSM1_NOISE_FREE
-from plant.simulator import Simulator
+from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
+from plant.simulate import simulate
+from plant.simulator import Simulator, SolverSettings
 from plant.steady_state import steady_state
 
-from .common import rel
+from .plant import timed_steps
+
+METHODS = {"cvodes": SolverSettings(), "rk4 x 90": STUDY_SOLVER}
+"""The integration methods measured, by their tables' names."""
+SENSOR_CASES = (("ideal sensors", IDEAL), ("BSM1 sensors, no noise", BSM1_NOISE_FREE), ("BSM1 sensors and noise", BSM1))
 
 
-def noise_levers(influent, n: int = 150, n_collocation: int = 10) -> dict:
-    """Per 15-min interval of the BSM1 default closed loop on the plant with the BSM1 sensors (first ``n``
-    intervals of ``influent`` from the steady state, seeded noise 0, pinned to one core): wall time [ms]
-    and CVODES steps, and the largest relative state difference [-] from the plant's own integration at
-    the end, for: the noise-free sensors; the plant as it integrates the noise (one integrator call per
-    interval, the noise linear between its 1-min samples); the same with a 16-point output grid (CVODES
-    stops at each sample); one call per 1-min noise segment (no kink inside a call, a cold restart at
-    each); the same with the noise held over each minute (a loop reading its sensor once a minute); a
-    restart at each knot inside one call (the noise a piecewise-constant control on the knot grid); a
-    one-step method, which needs no restart (Radau IIA collocation of order 5, one element per 1-min noise
-    segment, its steps counted as elements; over the first ``n_collocation`` intervals only, against the
-    plant's own state there); and the plant's integration at rtol 1e-4 (ten times looser)."""
-    import casadi as ca
-
-    from plant import jit as plant_jit
-    from plant.components import N_INFLUENT
-    from plant.operation import N_OPERATION
-    from plant.sensors import NOISE_KNOTS, NoiseSequence
-    from plant.system import noise_inputs
-
-    op = DEFAULT_CLOSED_LOOP.vector()
-    sim = Simulator(instrumentation=BSM1)
-    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data.mean(axis=0))
-    noise, rows, K, dt = NoiseSequence(BSM1, 0), list(sim.functions.loop_noise_rows), NOISE_KNOTS, influent.dt_d
-    knots = [noise.knots(k * dt, dt)[rows] for k in range(n)]
-    jit = plant_jit.options(None) or {}
-    base = sim.solver.cvodes_options()
-
-    def timed(step_fn, stats_fn, count: int = n) -> tuple:
-        x, steps = x0.copy(), 0.0
-        t0 = time.perf_counter()
-        for k in range(count):
-            x = step_fn(x, k)
-            steps += stats_fn()
-        return x, 1e3 * (time.perf_counter() - t0) / count, steps / count
-
-    def plant_stats(s):
-        return lambda: s.integrator_stats()["nsteps"]
-
+def plant_speeds(influent: Influent, repeat: int = 3) -> dict:
+    """{method: {sensor case: {days_per_s, ms_per_interval}}}: the bare plant (the BSM1 default PI loops,
+    a fixed operation, seeded noise 0) over ``influent``, best of ``repeat``; and per method the noisy
+    plant's speed as a share of the ideal plant's ('noisy_over_ideal')."""
+    days = len(influent) / STEPS_PER_DAY
     out = {}
-    quiet = Simulator(instrumentation=BSM1_NOISE_FREE)
-    x_q, ms, st = timed(lambda x, k: quiet.step(x, op, influent.data[k], influent.data[k + 1], dt), plant_stats(quiet))
-    out["noise-free sensors"] = {"ms": ms, "steps": st, "max_rel_diff": None}
-    ref, ms, st = timed(lambda x, k: sim.step(x, op, influent.data[k], influent.data[k + 1], dt,
-                                              noise_knots=knots[k]), plant_stats(sim))
-    out["noise, as the plant integrates it"] = {"ms": ms, "steps": st, "max_rel_diff": 0.0}
-    xs, o = ca.SX.sym("xs", sim.n_states), ca.SX.sym("op", N_OPERATION)
-    d0, d1, h, tau = ca.SX.sym("d0", N_INFLUENT), ca.SX.sym("d1", N_INFLUENT), ca.SX.sym("dt"), ca.SX.sym("tau")
-    d = d0 + tau * (d1 - d0)
-    # 1. the plant's own integrand, with an output grid at the noise samples
-    kn = ca.SX.sym("knots", len(rows) * (K + 1))
-    e = noise_inputs(kn, tau, len(rows))
-    dae = {"x": xs, "p": ca.vertcat(o, d0, d1, h, kn), "t": tau, "ode": h * sim.functions.fe(xs, o, d, ca.vertcat(*e))}
-    with plant_jit.oracle_build():
-        grid = ca.integrator("noise_grid", "cvodes", dae, 0.0, list(np.arange(1, K + 1) / K), {**base, **jit})
-
-    def grid_step(x, k):
-        r = grid(x0=x, p=np.r_[op, influent.data[k], influent.data[k + 1], dt, knots[k].ravel()])
-        return np.asarray(r["xf"])[:, -1]
-
-    x, ms, st = timed(grid_step, lambda: grid.stats()["nsteps"])
-    out["16-point output grid"] = {"ms": ms, "steps": st, "max_rel_diff": rel(x, ref)}
-    # 2. one call per noise segment, linear or held within it
-    e0, e1 = ca.SX.sym("e0", len(rows)), ca.SX.sym("e1", len(rows))
-    for label, held in (("one call per 1-min segment", False), ("... noise held over each minute", True)):
-        seg = {"x": xs, "p": ca.vertcat(o, d0, d1, h, e0, e1), "t": tau,
-               "ode": h * sim.functions.fe(xs, o, d, e0 if held else e0 + tau * (e1 - e0))}
-        with plant_jit.oracle_build():
-            integ = ca.integrator("noise_segment", "cvodes", seg, 0.0, 1.0, {**base, **jit})
-        counted = [0.0]
-
-        def seg_step(x, k, integ=integ, counted=counted):
-            da, db = influent.data[k], influent.data[k + 1]
-            counted[0] = 0.0
-            for i in range(K):
-                a, b = i / K, (i + 1) / K
-                r = integ(x0=x, p=np.r_[op, da + a * (db - da), da + b * (db - da), dt / K, knots[k][:, i],
-                                        knots[k][:, i + 1]])
-                x = np.asarray(r["xf"]).ravel()
-                counted[0] += integ.stats()["nsteps"]
-            return x
-
-        x, ms, st = timed(seg_step, lambda counted=counted: counted[0])
-        out[label] = {"ms": ms, "steps": st, "max_rel_diff": rel(x, ref)}
-    # 3. a cheap restart at each knot: the noise a piecewise-constant control on the knot grid, so CasADi
-    # re-initialises CVODES at each knot within one call
-    u = ca.SX.sym("u", 2 * len(rows) + 1)  # the segment's first and last noise, and its start tau
-    ue = u[:len(rows)] + K * (tau - u[-1]) * (u[len(rows):2 * len(rows)] - u[:len(rows)])
-    udae = {"x": xs, "p": ca.vertcat(o, d0, d1, h), "u": u, "t": tau, "ode": h * sim.functions.fe(xs, o, d, ue)}
-    with plant_jit.oracle_build():
-        ugrid = ca.integrator("noise_restart", "cvodes", udae, 0.0, list(np.arange(1, K + 1) / K), {**base, **jit})
-
-    def restart_step(x, k):
-        controls = np.vstack([knots[k][:, :-1], knots[k][:, 1:], np.arange(K) / K])
-        r = ugrid(x0=x, p=np.r_[op, influent.data[k], influent.data[k + 1], dt], u=controls)
-        return np.asarray(r["xf"])[:, -1]
-
-    x, ms, st = timed(restart_step, lambda: ugrid.stats()["nsteps"])
-    out["restart at each knot, one call"] = {"ms": ms, "steps": st, "max_rel_diff": rel(x, ref)}
-    # 4. a one-step method needs no restart: Radau IIA collocation (order 5), one element per noise segment,
-    # on the plant's own integrand; so slow that it runs the first n_collocation intervals only
-    coll = ca.integrator("noise_radau", "collocation", dae, 0.0, 1.0,
-                         {"number_of_finite_elements": K, "interpolation_order": 3, "collocation_scheme": "radau",
-                          "rootfinder": "fast_newton",
-                          "rootfinder_options": {"linear_solver": "csparse", "abstol": 1e-10}})
-    m = min(n, n_collocation)
-    x_c, ms, _ = timed(lambda x, k: np.asarray(coll(x0=x, p=np.r_[op, influent.data[k], influent.data[k + 1], dt,
-                                                                  knots[k].ravel()])["xf"]).ravel(),
-                       lambda: 0.0, m)
-    x_p, _, _ = timed(lambda x, k: sim.step(x, op, influent.data[k], influent.data[k + 1], dt,
-                                            noise_knots=knots[k]), lambda: 0.0, m)
-    out[f"Radau IIA, an element per knot ({m})"] = {"ms": ms, "steps": float(K), "max_rel_diff": rel(x_c, x_p)}
-    loose = Simulator(instrumentation=BSM1, rtol=sim.rtol * 10)
-    x, ms, st = timed(lambda x, k: loose.step(x, op, influent.data[k], influent.data[k + 1], dt,
-                                              noise_knots=knots[k]), plant_stats(loose))
-    out[f"rtol {loose.rtol:g}"] = {"ms": ms, "steps": st, "max_rel_diff": rel(x, ref)}
+    for method, solver in METHODS.items():
+        out[method] = {}
+        for name, inst in SENSOR_CASES:
+            sim = Simulator(instrumentation=inst, solver=solver)
+            x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, influent.data.mean(axis=0))
+            best = min(_wall(lambda sim=sim, x0=x0: simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), influent, x0,
+                                                                 seed=0)) for _ in range(repeat))
+            out[method][name] = {"days_per_s": days / best, "ms_per_interval": 1e3 * best / len(influent)}
+        speeds = out[method]
+        out[method]["noisy_over_ideal"] = (speeds["BSM1 sensors and noise"]["days_per_s"]
+                                           / speeds["ideal sensors"]["days_per_s"])
     return out
+
+
+def loop_split(influent: Influent, repeat: int = 3) -> dict:
+    """{method: {ms_per_interval, integrator_ms, rest_ms}}: the ITPI agent learning from the start with the
+    step cost on the authors' plant (the main job's), best of ``repeat``: the time in the plant's steps
+    (``timed_steps``) and the rest of the loop (sensor reads, the agent, the cost, the records)."""
+    if influent.weather is None:
+        influent = Influent(influent.t_d, influent.data, ("dry",) * len(influent), influent.source)
+    out = {}
+    for method, solver in METHODS.items():
+        sim = Simulator(instrumentation=AUTHORS_SENSORS, solver=solver)
+        x0 = steady_state(sim, DEFAULT_CLOSED_LOOP.with_do_setpoint(1.2), influent.data.mean(axis=0))
+        best = None
+        for _ in range(repeat):
+            with timed_steps(sim) as plant_s:
+                wall = _wall(lambda sim=sim, x0=x0: simulate(sim, make("itpi"), influent, x0, seed=0,
+                                                             step_summary=StepCost()))
+            if best is None or wall < best[0]:
+                best = (wall, plant_s[0])
+        n = len(influent)
+        out[method] = {"ms_per_interval": 1e3 * best[0] / n, "integrator_ms": 1e3 * best[1] / n,
+                       "rest_ms": 1e3 * (best[0] - best[1]) / n}
+    return out
+
+
+def env_speed(days: int = 2, repeat: int = 3) -> dict:
+    """Steps per second of the Gymnasium environment of the ``paper`` preset (random DO set-points, seed
+    0) for ``days`` of decisions, best of ``repeat``, and its plant's method."""
+    import gymnasium as gym
+    env = gym.make("experiments.gym:wwtp_bench/BSM1-v0", preset="paper", days=days, disable_env_checker=True)
+    best = np.inf
+    for rep in range(repeat):
+        env.reset(seed=rep)
+        env.action_space.seed(rep)
+        steps, t0 = 0, time.perf_counter()
+        done = False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            steps += 1
+            done = terminated or truncated
+        best = min(best, (time.perf_counter() - t0) / steps)
+    plant = env.unwrapped.study.plant.solver.fixed_step
+    env.close()
+    return {"steps_per_s": 1.0 / best, "method": "cvodes" if plant is None else
+            f"{plant.method} x {plant.steps_per_interval}"}
+
+
+def _wall(run) -> float:
+    t0 = time.perf_counter()
+    run()
+    return time.perf_counter() - t0
+
+
+__all__ = ["METHODS", "plant_speeds", "loop_split", "env_speed"]

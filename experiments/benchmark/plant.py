@@ -111,7 +111,7 @@ def loop_overhead(influent, repeat: int = 3) -> dict:
         walls, plants = [], []
         for _ in range(repeat):
             ctrl, step_summary = controller(), (summary() if summary else None)
-            with _timed_steps(sim) as plant_s:
+            with timed_steps(sim) as plant_s:
                 t0 = time.perf_counter()
                 simulate(sim, ctrl, influent, x0, seed=0, step_summary=step_summary)
                 walls.append(time.perf_counter() - t0)
@@ -124,7 +124,7 @@ def loop_overhead(influent, repeat: int = 3) -> dict:
 
 
 @contextlib.contextmanager
-def _timed_steps(sim):
+def timed_steps(sim):
     """Adds the wall time [s] spent in ``sim.step`` (the integrator and its checks) to the yielded
     one-element list. A controller that moves the set-point makes the plant itself work harder (CVODES
     takes more steps after each change): the loop's own cost is the time outside the plant steps."""

@@ -38,11 +38,11 @@ from plant.cost import COST_FORMS, CostParameters
 from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, WEATHERS
 from plant.scenarios import OfficialFile
 from plant.sensors import BSM1, BSM1_OFFICIAL_NOISE, IDEAL
-from plant.simulator import PlantSetup
+from plant.simulator import PlantSetup, SolverSettings
 
 from ..core.paths import DATA
 from ..core.runs import BenchmarkStart, FromRun, RunSettings
-from ..setups.presets import preset
+from ..setups.presets import STUDY_SOLVER, preset
 
 STORE = DATA / "bsm1_scoreboard" / "store"
 SENSOR_CHOICES = {"bsm1_official": BSM1_OFFICIAL_NOISE, "ideal": IDEAL, "bsm1": BSM1}
@@ -154,6 +154,7 @@ class ScoreboardSettings:
         days: Length of the dry and of each weather run [d] (14: the protocol; less only to scale it
             down), evaluated over the second half.
         data_dir: The official files (their content hash is in each scenario's key).
+        solver: How every row's plant is integrated (``experiments.setups.presets.STUDY_SOLVER``).
     """
 
     rows: tuple
@@ -164,6 +165,7 @@ class ScoreboardSettings:
     cascade: object = None
     days: float = PROTOCOL_DAYS
     data_dir: str = field(default=str(OFFICIAL_DATA_DIR), metadata={"store_key": False})
+    solver: SolverSettings = STUDY_SOLVER
 
     def __post_init__(self):
         bad = [w for w in self.weathers if w not in WEATHERS]
@@ -209,11 +211,11 @@ class ScoreboardSettings:
         """The row's plant: the sensor set (plus the influent NH4 sensor and the cascade for ABAC)."""
         inst = self.instrumentation
         if not row.cascade:
-            return PlantSetup(instrumentation=inst)
+            return PlantSetup(instrumentation=inst, solver=self.solver)
         from controllers.abac import INFLUENT_NH4_SENSOR, abac_setup
         if not inst.ideal:
             inst = inst.with_sensor(INFLUENT_NH4_SENSOR)
-        return abac_setup(PlantSetup(instrumentation=inst), self.cascade)
+        return abac_setup(PlantSetup(instrumentation=inst, solver=self.solver), self.cascade)
 
     def file(self, weather: str, start_d: float = 0.0) -> OfficialFile:
         return OfficialFile(weather, self.data_dir, start_d)

@@ -7,10 +7,11 @@ from pathlib import Path
 
 from experiments.core.paths import shown
 from plant.influent import WEATHERS, read_influent
+from plant.simulator import FixedStep, SolverSettings
 
 from .figures import leaves, plot
-from .run import run
-from .settings import DATA_JSON, DEFAULT_DATA, DEFAULT_REFS, NOISY_METRICS
+from .run import method_of, run
+from .settings import DATA_JSON, DEFAULT_DATA, DEFAULT_REFS, FIGURE, NOISY_METRICS
 
 
 def main(argv=None):
@@ -18,7 +19,15 @@ def main(argv=None):
                                  description="Validate the plant against the published BSM1 results.")
     ap.add_argument("--refs", default=str(DEFAULT_REFS), help="folder with bsm1_reference.json")
     ap.add_argument("--data", default=str(DEFAULT_DATA), help="folder with the BSM1 influent files")
+    ap.add_argument("--fixed-step", default=None, metavar="METHOD[:STEPS]",
+                    help="integrate with a fixed-step method instead of CVODES, e.g. rk4 or rk4:90 (steps per "
+                         f"15-min interval); its JSON is {shown(json_path('rk4'))} (default: CVODES, "
+                         f"{shown(DATA_JSON)})")
     args = ap.parse_args(argv)
+    try:
+        solver = solver_of(args.fixed_step)
+    except ValueError as exc:
+        ap.error(f"--fixed-step: {exc}")
     needed = [Path(args.refs) / "bsm1_reference.json"] + [Path(args.data) / f"{w}influent.ascii"
                                                           for w in ("const", *WEATHERS)]
     missing = [str(f) for f in needed if not f.is_file()]
@@ -31,8 +40,10 @@ def main(argv=None):
             read_influent(f)
     except (ValueError, OSError) as exc:
         ap.error(str(exc))
-    data = run(args.refs, args.data)
-    fig = plot()
+    out = json_path(method_of(solver))
+    data = run(args.refs, args.data, out, solver=solver)
+    fig = plot(out, FIGURE if solver.fixed_step is None else FIGURE.with_name(f"{out.stem}.png"))
+    print(f"integration: {method_of(solver)}")
     ss = max(n["rel_err"] for _, n in leaves(data["steady_state_open_loop"]))
     print(f"open-loop steady state: worst relative error {ss:.2e}")
     for key in ("open_loop_performance", "closed_loop_performance"):
@@ -46,7 +57,24 @@ def main(argv=None):
         c = data["closed_loop_performance"][w]["default_with_sensor_noise"]
         print(f"closed loop, official noise {w:5s}  " + "  ".join(
             f"{m.split('_')[0]} {c[m]['value']:9.3f} ({c[m]['rel_err']:.1e})" for m in NOISY_METRICS))
-    print(f"wrote {shown(DATA_JSON)}, {shown(fig)} and {shown(fig.with_name('builtin_influent.png'))}")
+    print(f"wrote {shown(out)}, {shown(fig)} and {shown(fig.with_name('builtin_influent.png'))}")
 
 
-__all__ = ["main"]
+def solver_of(text: str | None) -> SolverSettings:
+    """The ``SolverSettings`` of ``--fixed-step METHOD[:STEPS]`` (None: CVODES)."""
+    if text is None:
+        return SolverSettings()
+    method, _, steps = text.partition(":")
+    try:
+        fixed = FixedStep(method.strip(), int(steps)) if steps else FixedStep(method.strip())
+    except ValueError as exc:
+        raise ValueError(f"{exc} (given {text!r})") from None
+    return SolverSettings(fixed_step=fixed)
+
+
+def json_path(method: str):
+    """The validation's JSON of an integration method: ``DATA_JSON`` for CVODES, beside it for another."""
+    return DATA_JSON if method == "cvodes" else DATA_JSON.with_name(f"{DATA_JSON.stem}_{method.split()[0]}.json")
+
+
+__all__ = ["main", "solver_of", "json_path"]

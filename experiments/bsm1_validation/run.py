@@ -13,10 +13,16 @@ from plant.influent import STEPS_PER_DAY, WEATHERS, read_influent
 from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 from plant.sensors import BSM1_NOISE_FREE, BSM1_OFFICIAL_NOISE
 from plant.simulate import stream_samples
-from plant.simulator import Simulator
+from plant.simulator import Simulator, SolverSettings
 from plant.steady_state import steady_state
 
 from .settings import DATA_JSON, DEFAULT_DATA, DEFAULT_REFS, EFFLUENT_KEYS, METRICS, NOISY_METRICS
+
+
+def method_of(solver: SolverSettings) -> str:
+    """How ``solver`` integrates, as the JSON and the tables name it: 'cvodes' or '<method> x <steps>'."""
+    fs = solver.fixed_step
+    return "cvodes" if fs is None else f"{fs.method} x {fs.steps_per_interval}"
 
 
 def leaf(value, reference):
@@ -107,16 +113,20 @@ def influent_overlay(data_dir: Path) -> dict:
     return out
 
 
-def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None, sensors: bool = True) -> dict:
-    """Compute every validation case and write the JSON; returns its content. ``sensors=False`` leaves out
-    the cases with the BSM1 sensors (item 4), whose 8 runs take most of the time."""
+def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None, sensors: bool = True,
+        solver: SolverSettings | None = None) -> dict:
+    """Compute every validation case and write the JSON; returns its content. ``sim``: the plant with ideal
+    sensors (default: ``Simulator(solver=solver)``); the plants with the BSM1 sensors integrate as it does.
+    ``sensors=False`` leaves out the cases with the BSM1 sensors (item 4), whose 8 runs take most of the
+    time."""
     refs_dir, data_dir = Path(refs_dir), Path(data_dir)
     ref = json.loads((refs_dir / "bsm1_reference.json").read_text())
-    sim = sim or Simulator()
+    sim = sim or Simulator(solver=solver)
     const = read_influent(data_dir / "constinfluent.ascii")
     x_ol = steady_state(sim, OPEN_LOOP, const.data[0])
     x_cl = steady_state(sim, DEFAULT_CLOSED_LOOP, const.data[0])
     out = {"meta": {"interpolation": sim.interpolation, "rtol": sim.rtol, "atol": sim.atol,
+                    "method": method_of(sim.solver),
                     "protocol": "steady state on the constant influent, 14 d dry, then the 14-d "
                                 "weather file, evaluated over its days 7-14 (15-min samples)"},
            "steady_state_open_loop": steady_state_section(sim, x_ol, const.data[0], ref),
@@ -142,8 +152,8 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
                                     "KLa5": res.trace("KLa5")[:-1].tolist(),
                                     "Q_in": res.influent[:-1, INFLUENT_FIELDS.index("Q")].tolist()}
     if sensors:
-        section = sensor_section(Simulator(instrumentation=BSM1_OFFICIAL_NOISE),
-                                 Simulator(instrumentation=BSM1_NOISE_FREE), data_dir, ref)
+        section = sensor_section(Simulator(instrumentation=BSM1_OFFICIAL_NOISE, solver=sim.solver),
+                                 Simulator(instrumentation=BSM1_NOISE_FREE, solver=sim.solver), data_dir, ref)
         for w in WEATHERS:
             out["closed_loop_performance"][w].update(section[w])
         out["meta"]["sensors"] = {"noisy": BSM1_OFFICIAL_NOISE.describe(), "noise_free": BSM1_NOISE_FREE.describe()}

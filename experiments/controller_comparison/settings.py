@@ -40,7 +40,7 @@ from plant.simulator import PlantSetup
 from ..core.cli import default_out as study_default_out
 from ..core.paths import DATA
 from ..core.runs import DEFAULT_TRACES, FromRun, RunSettings, SteadyStart
-from ..setups.presets import COMPARISON_SENSOR_SETS
+from ..setups.presets import COMPARISON_SENSOR_SETS, STUDY_SOLVER
 from ..setups.presets import SENSOR_SETS as ALL_SENSOR_SETS
 from ..setups.sweep import SweepSettings, sweep_settings
 
@@ -63,7 +63,8 @@ DEFAULT_CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi") + NMPC_KEYS + ("nmpc
 so that the estimator's effect is the difference of two runs that differ in nothing else."""
 SENSOR_SETS = {name: ALL_SENSOR_SETS[name] for name in COMPARISON_SENSOR_SETS}
 """``--sensors``: the comparison's sets of ``experiments.setups.presets.SENSOR_SETS`` (bsm1 the default)."""
-DEFAULT_PLANT = PlantSetup(instrumentation=BSM1)
+DEFAULT_PLANT = PlantSetup(instrumentation=BSM1, solver=STUDY_SOLVER)
+"""The comparison's plant: the BSM1 sensors, KLa5 actuator and noise, integrated as the studies are."""
 TRACES = DEFAULT_TRACES + tuple(n for n in ESTIMATED_SIGNALS if n not in DEFAULT_TRACES)
 """The series every evaluated run keeps: the defaults and the true values of the states an estimating
 NMPC reports its estimates of (its estimation error is their difference)."""

@@ -153,7 +153,9 @@ def _apply(obj, changes: dict, option: str):
     values = {}
     for k, v in changes.items():
         old = getattr(obj, k)
-        if dataclasses.is_dataclass(old) and isinstance(v, dict):
+        if dataclasses.is_dataclass(old) and v is None:  # an optional group switched off, e.g. fixed_step=null
+            values[k] = None
+        elif dataclasses.is_dataclass(old) and isinstance(v, dict):
             values[k] = _apply(old, {a.partition(".")[0]: b for a, b in v.items()}, f"{option} {k}")
         elif dataclasses.is_dataclass(old):
             subs = ", ".join(f"{k}.{f.name}" for f in dataclasses.fields(old))

@@ -37,7 +37,7 @@ import dataclasses
 
 from plant.cost import CostParameters
 from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
-from plant.simulator import PlantSetup
+from plant.simulator import FixedStep, PlantSetup, SolverSettings
 from plant.weather import WeatherSettings
 
 from .itpi import StudySettings
@@ -63,7 +63,13 @@ ITPI_SENSOR_SETS = ("authors", "authors_noisy", "ideal")
 """The sets the ITPI studies offer (their agents read the authors' signals)."""
 COMPARISON_SENSOR_SETS = ("bsm1", "bsm1_noise_free", "ideal")
 """The sets the controller comparison offers (its supervisory controllers read the BSM1 sensors)."""
-SENSORS_PLANT = PlantSetup(instrumentation=AUTHORS_SENSORS)
+STUDY_SOLVER = SolverSettings(fixed_step=FixedStep())
+"""How the studies integrate: RK4 with 90 steps per 15-min interval, chosen by measurement
+(``python -m experiments.benchmark --noise``): on the authors' sensors about 1.7 times CVODES' speed,
+with the BSM1 noise about 9 times, the indices within 3e-5 of CVODES' on every case of the validation
+(``tests/test_integration_methods.py``), the steps at half RK4's stability limit
+(``python -m experiments.benchmark --stability``). The validation keeps CVODES as its reference."""
+SENSORS_PLANT = PlantSetup(instrumentation=AUTHORS_SENSORS, solver=STUDY_SOLVER)
 
 PRESETS = {
     "paper": StudySettings(weather=WeatherSettings(block_days=14), official_influent=True,
@@ -130,6 +136,6 @@ def preset(name: str) -> StudySettings:
         raise ValueError(f"unknown preset {name!r}; expected one of {list(PRESETS)}") from None
 
 
-__all__ = ["PRESETS", "preset", "paper_departures", "PAPER_DEPARTURES", "AUTHORS_SENSORS", "SENSOR_SETS",
-           "ITPI_SENSOR_SETS", "COMPARISON_SENSOR_SETS", "SENSORS_PLANT", "sensor_departure", "PAPER_WARMUP_CONSTANT_D",
-           "PAPER_WARMUP_DRY_D"]
+__all__ = ["PRESETS", "preset", "STUDY_SOLVER", "paper_departures", "PAPER_DEPARTURES", "AUTHORS_SENSORS",
+           "SENSOR_SETS", "ITPI_SENSOR_SETS", "COMPARISON_SENSOR_SETS", "SENSORS_PLANT", "sensor_departure",
+           "PAPER_WARMUP_CONSTANT_D", "PAPER_WARMUP_DRY_D"]
