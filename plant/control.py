@@ -198,36 +198,38 @@ def controller_name(controller) -> str:
     return str(getattr(controller, "name", type(controller).__name__))
 
 
-def checked_decision(decision, controller, t_d: float, limits=None) -> tuple[Operation, dict]:
+def checked_decision(decision, controller, t_d: float, limits=None, checked=None) -> tuple[Operation, dict]:
     """``decision`` (what ``controller.act`` returned at time ``t_d`` [d]) as (Operation, info), or a
     ``ControllerError`` naming the controller, the time and what is wrong: not an (Operation, dict)
     pair, an operation outside ``limits`` (``plant.parameters.ActuatorLimits``), an info value that is
-    not a finite or NaN number (bool, int, float; NaN marks 'not computed')."""
-    who = f"controller {controller_name(controller)!r} at t = {t_d:.4f} d"
+    not a finite number (bool, int, float; a key left out means 'not computed'). ``checked``: an
+    Operation already found within the limits; the same object is not checked again (an Operation is
+    frozen)."""
+    def refuse(what: str):
+        name = controller_name(controller)
+        return ControllerError(f"controller {name!r} at t = {t_d:.4f} d: {what}", name, t_d)
+
     if isinstance(decision, Operation):
-        raise ControllerError(f"{who}: act() returned a bare Operation; return (operation, info), e.g. "
-                              "(operation, {})", controller_name(controller), t_d)
+        raise refuse("act() returned a bare Operation; return (operation, info), e.g. (operation, {})")
     if not (isinstance(decision, tuple) and len(decision) == 2):
-        raise ControllerError(f"{who}: act() returned {type(decision).__name__}; expected the pair "
-                              "(Operation, dict of numbers)", controller_name(controller), t_d)
+        raise refuse(f"act() returned {type(decision).__name__}; expected the pair (Operation, dict of numbers)")
     operation, info = decision
     if not isinstance(operation, Operation):
-        raise ControllerError(f"{who}: act() returned {type(operation).__name__} as its operation; expected "
-                              "a plant.operation.Operation", controller_name(controller), t_d)
+        raise refuse(f"act() returned {type(operation).__name__} as its operation; expected a "
+                     "plant.operation.Operation")
     if info is None:
         info = {}
     if not isinstance(info, dict):
-        raise ControllerError(f"{who}: act() returned {type(info).__name__} as its info; expected a dict of "
-                              "numbers", controller_name(controller), t_d)
+        raise refuse(f"act() returned {type(info).__name__} as its info; expected a dict of numbers")
     for key, value in info.items():
         if not isinstance(key, str) or isinstance(value, (str, bytes)) or not isinstance(
-                value, (bool, int, float, np.integer, np.floating, np.bool_)) or math.isinf(float(value)):
-            raise ControllerError(f"{who}: info[{key!r}] = {value!r}; info values must be numbers (bool, int, "
-                                  "float; NaN for 'not computed'), keyed by name", controller_name(controller), t_d)
-    bad = limits.violations(operation) if limits is not None else []
+                value, (bool, int, float, np.integer, np.floating, np.bool_)) or not math.isfinite(float(value)):
+            raise refuse(f"info[{key!r}] = {value!r}; info values must be finite numbers (bool, int, float), keyed "
+                         "by name (leave a key out where it was not computed)")
+    bad = limits.violations(operation) if limits is not None and operation is not checked else []
     if bad:
-        raise ControllerError(f"{who}: the operation is outside the plant's actuator limits "
-                              f"(plant.parameters.ActuatorLimits): {'; '.join(bad)}", controller_name(controller), t_d)
+        raise refuse(f"the operation is outside the plant's actuator limits (plant.parameters.ActuatorLimits): "
+                     f"{'; '.join(bad)}")
     return operation, info
 
 

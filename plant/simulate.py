@@ -400,14 +400,15 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     except Exception as exc:
         raise ControllerError(f"controller {name!r}: reset(seed={seed!r}) raised {type(exc).__name__}: {exc}",
                               name, float(run.t[0])) from exc
-    limits = sim.params.actuators
+    limits, checked = sim.params.actuators, None
     while not run.done:
         obs = run.observation()
         t0 = time.perf_counter()
         try:
             decision = controller.act(obs)
             elapsed = time.perf_counter() - t0
-            operation, info = checked_decision(decision, controller, float(obs.t_d), limits)
+            operation, info = checked_decision(decision, controller, float(obs.t_d), limits, checked)
+            checked = operation
         except Exception as exc:
             err = exc if isinstance(exc, ControllerError) else ControllerError(
                 f"controller {name!r} at t = {obs.t_d:.4f} d: act() raised {type(exc).__name__}: {exc}",

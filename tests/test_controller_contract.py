@@ -230,3 +230,22 @@ def test_every_controllers_declared_set_point_limits_are_pinned():
     assert (s.setpoint_min_g_m3, s.setpoint_max_g_m3) == DECLARED_LIMITS["nmpc"]
     assert tuple(sorted(ITPISettings().actions_g_m3)) == DECLARED_LIMITS["itpi"]
     assert tuple(sorted(OperatorSettings().setpoints_g_m3.values())) == DECLARED_LIMITS["operator"]
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), "high", None])
+def test_an_info_value_that_is_not_a_finite_number_is_refused_naming_its_key(value):
+    """NaN included: a key left out is what 'not computed' is (the run records NaN there itself)."""
+    from plant.control import ControllerError, checked_decision
+    from plant.operation import DEFAULT_CLOSED_LOOP
+    with pytest.raises(ControllerError, match=r"info\['solve_time_s'\] = .*finite numbers"):
+        checked_decision((DEFAULT_CLOSED_LOOP, {"solve_time_s": value}), _Unseeded(), 1.0)
+
+
+def test_an_operation_found_within_the_limits_is_not_checked_again_but_another_is():
+    from plant.control import ControllerError, checked_decision
+    from plant.operation import Operation
+    from plant.parameters import ActuatorLimits
+    wild = Operation(Q_w_m3_d=1e6)
+    with pytest.raises(ControllerError, match="outside the plant's actuator limits"):
+        checked_decision((wild, {}), _Unseeded(), 1.0, ActuatorLimits())
+    assert checked_decision((wild, {}), _Unseeded(), 1.0, ActuatorLimits(), checked=wild)[0] is wild

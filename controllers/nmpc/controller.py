@@ -4,6 +4,7 @@ source: the true plant state (an oracle) or an estimator of the measured signals
 (``controllers.estimator``), kept apart as do-mpc keeps model, optimizer and estimator."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -258,9 +259,11 @@ class EconomicNMPC:
         sp = float(np.clip(sp, s.setpoint_min_g_m3, s.setpoint_max_g_m3))  # IPOPT may relax a bound by ~1e-8
         self._applied = sp
         # numbers only (the Controller contract); a failed solve's status is in self.failures
-        info = {"solver_success": bool(res["success"]), "iterations": res["iterations"],
-                "solve_time_s": res["solve_time_s"], "fallback": not ok, "n_fallbacks": self.n_fallbacks,
-                "predicted_cost_EUR": res["predicted_cost_EUR"], "DO_setpoint_g_m3": sp, **est_info}
+        info = {"solver_success": bool(res["success"]), "iterations": res["iterations"], "fallback": not ok,
+                "n_fallbacks": self.n_fallbacks, "DO_setpoint_g_m3": sp, **est_info}
+        for key in ("solve_time_s", "predicted_cost_EUR"):  # left out where the solver failed: not computed
+            if math.isfinite(res[key]):
+                info[key] = res[key]
         operation = self.base.with_do_setpoint(sp)
         if self.estimator is not None:
             self._est_prev = (obs.t_d, operation.vector(), np.asarray(obs.influent, float))
