@@ -4,7 +4,7 @@
 
 ``make("price_rule", share=0.25)`` reads the run's tariff from the context's cost.
 ``make("deep_rl", algo="sac", instruction_time_d=90)`` learns online (Stable-Baselines3, the extra
-``rl``); ``make("sb3", path="policy.zip")`` runs a trained policy, frozen.
+``rl``); ``make("sb3", path="policy.pt")`` runs a trained policy, frozen.
 
 A ``ControllerSpec`` is the data that names a controller (registry name or import path, and its
 settings); studies store it in their settings, so it is part of every stored run's key. A user's own
@@ -194,8 +194,8 @@ register("price_rule", _price_rule, PriceRuleSettings,
 register("itpi", _itpi, ITPISettings, "the ITPI Q-learning agent, instructed by the operator")
 register("deep_rl", _deep_rl, DeepRLSettings, "an off-policy deep-RL agent (DQN, SAC, TD3 of Stable-Baselines3) "
          "learning online, optionally instructed by the operator (the extra 'rl')")
-register("sb3", _sb3_policy, SB3PolicySettings, "a trained Stable-Baselines3 policy, frozen, from its zip and sidecar "
-         "(the extra 'rl')")
+register("sb3", _sb3_policy, SB3PolicySettings, "a trained Stable-Baselines3 policy, frozen, from its weights and "
+         "sidecar, nothing of the file run (the extra 'rl')")
 register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
          version=4)
 

@@ -40,7 +40,7 @@ from .components import N_COMP, N_PLANT_STATES
 from .evaluation import _get, energy_rates_kWh_d, tkn, tss
 from .model import INPUT_NAMES
 from .parameters import EvaluationParameters, PlantParameters, check_fields
-from .tariff import Flat, PriceSeries, TimeOfUse, step_weights
+from .tariff import Flat, PriceSeries, TimeOfUse, implausible_price, step_weights
 
 DEFAULT_ENERGY_PRICE_EUR_KWH = 0.1
 """The flat energy price of Stare et al. (2007) [EUR/kWh]."""
@@ -80,6 +80,9 @@ class CostParameters:
         form: One of ``COST_FORMS`` (see the module docstring).
         tariff: The energy price in time (``plant.tariff.Flat``, ``TimeOfUse``, ``PriceSeries``), or None
             for the flat ``price_energy_EUR_kWh``.
+        check_price: Refuse a flat price that is no plausible electricity price in EUR/kWh
+            (``plant.tariff.PLAUSIBLE_PRICE_EUR_KWH``; 0 is allowed: free energy); False takes it as it is
+            (not part of the store key: it changes no number).
     """
 
     price_energy_EUR_kWh: float | None = DEFAULT_ENERGY_PRICE_EUR_KWH
@@ -88,6 +91,7 @@ class CostParameters:
     fine_N_tot: Fine = Fine(da=2.7, b0=1.4, db=8.1, limit=18.0)
     form: str = "consistent"
     tariff: Flat | TimeOfUse | PriceSeries | None = field(default=None, metadata={"store_key": "unless_none"})
+    check_price: bool = field(default=True, metadata={"store_key": False})
 
     def __post_init__(self):
         check_fields(self, nonnegative=("price_sludge_EUR_kg",))
@@ -105,6 +109,9 @@ class CostParameters:
                              "price [EUR/kWh] or a tariff")
         else:
             check_fields(self, nonnegative=("price_energy_EUR_kWh",))
+            why = implausible_price(float(self.price_energy_EUR_kWh), "CostParameters.price_energy_EUR_kWh")
+            if why is not None and self.price_energy_EUR_kWh != 0 and self.check_price:
+                raise ValueError(f"{why} (check_price=False takes it as it is)")
         if self.form not in COST_FORMS:
             raise ValueError(f"CostParameters.form: unknown cost form {self.form!r}; expected one of "
                              f"{list(COST_FORMS)}")

@@ -9,9 +9,12 @@ the file and the reason; the temporary is removed and the old file, if any, is l
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 from pathlib import Path
+
+import numpy as np
 
 _TEMPORARY = re.compile(r"^\..+\.(\d+)\.tmp(\.[A-Za-z0-9]+)?$")
 
@@ -78,4 +81,17 @@ def remove_stale_temporaries(folder) -> list[Path]:
     return removed
 
 
-__all__ = ["FileWriteError", "atomic_write", "atomic_write_text", "remove_stale_temporaries", "temporary_for"]
+def arrays_sha256(arrays: dict, extra: bytes = b"") -> str:
+    """The SHA-256 of named arrays (their names, dtypes, shapes and bytes, in name order) and ``extra``:
+    the content hash a stored file carries and is checked against on loading."""
+    h = hashlib.sha256()
+    for name, a in sorted(arrays.items()):
+        a = np.ascontiguousarray(a)
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    h.update(extra)
+    return h.hexdigest()
+
+
+__all__ = ["arrays_sha256", "FileWriteError", "atomic_write", "atomic_write_text", "remove_stale_temporaries",
+           "temporary_for"]

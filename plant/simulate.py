@@ -12,7 +12,7 @@ import numpy as np
 from .components import N_COMP, N_PLANT_STATES
 from .control import ControllerError, Observation, checked_decision, controller_name, optional
 from .evaluation import EvaluationInput, assess, tss
-from .files import atomic_write
+from .files import arrays_sha256, atomic_write
 from .influent import Influent
 from .model import INPUT_NAMES
 from .operation import N_OPERATION, OP, Operation
@@ -102,14 +102,26 @@ class SimulationResult:
         return SimulationResult(self.t_d.copy(), None, None, None, None, self.weather, dict(self.infos),
                                 dict(self.meta), dict(self.steps), traces, self.final_state)
 
-    def save(self, path) -> None:
-        """Write one compressed .npz atomically (``plant.files.atomic_write``); a failed write raises
-        ``FileWriteError`` naming the file."""
-        path = Path(path)
+    def arrays(self) -> dict:
+        """{name: array} of everything ``save`` writes but the metadata (the states and the like, the
+        infos, steps and traces under their prefixes)."""
         arrays = {k: getattr(self, k) for k in self.ARRAYS if getattr(self, k) is not None}
         arrays.update({f"info__{k}": v for k, v in self.infos.items()})
         arrays.update({f"step__{k}": v for k, v in self.steps.items()})
         arrays.update({f"trace__{k}": v for k, v in self.traces.items()})
+        return arrays
+
+    def content_sha256(self) -> str:
+        """The SHA-256 of the result's numbers (``arrays``: names, dtypes, shapes and bytes, in name order)
+        and its weather labels: what a stored run's file carries and is checked against on loading."""
+        return arrays_sha256(self.arrays(), json.dumps(list(self.weather) if self.weather is not None
+                                                       else None).encode())
+
+    def save(self, path) -> None:
+        """Write one compressed .npz atomically (``plant.files.atomic_write``); a failed write raises
+        ``FileWriteError`` naming the file."""
+        path = Path(path)
+        arrays = self.arrays()
         meta = dict(self.meta, weather=list(self.weather) if self.weather is not None else None)
         atomic_write(path, lambda tmp: np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays))
 

@@ -55,6 +55,24 @@ SHIPPED_PRICE_FILES = {Path(name).name: digest for name, digest in shipped_data.
 ``plant/data/prices/README.md``)."""
 PRICE_UNITS = {"EUR/MWh": 1000.0, "EUR/kWh": 1.0}
 """The units a price file may be in, with what divides its prices to give EUR/kWh."""
+PLAUSIBLE_PRICE_EUR_KWH = (0.005, 2.0)
+"""The mean electricity price a series or a flat price may have [EUR/kWh] unless its plausibility check is
+switched off: a file in EUR/kWh read as EUR/MWh gives a thousandth of this (0.0001), one in EUR/MWh read
+as EUR/kWh a thousand times (95)."""
+
+
+def implausible_price(mean_EUR_kWh: float, what: str) -> str | None:
+    """Why ``mean_EUR_kWh`` is no plausible electricity price (``PLAUSIBLE_PRICE_EUR_KWH``), naming the likely
+    unit error, or None where it is plausible."""
+    lo, hi = PLAUSIBLE_PRICE_EUR_KWH
+    if lo <= mean_EUR_kWh <= hi:
+        return None
+    if mean_EUR_kWh > hi:
+        guess = f"did you mean {mean_EUR_kWh / 1000:.4g} EUR/kWh, i.e. {mean_EUR_kWh:.4g} EUR/MWh?"
+    else:
+        guess = f"is it in EUR/kWh, read as EUR/MWh ({mean_EUR_kWh * 1000:.4g} EUR/kWh)?"
+    return (f"{what} averages {mean_EUR_kWh:.4g} EUR/kWh, not a plausible electricity price ({lo:g}-{hi:g} "
+            f"EUR/kWh); {guess}")
 SNAP_D = 1e-6
 """A price change closer than this to a step's start or end [d] (0.09 s) counts as at that end."""
 GRID_TOLERANCE_D = 1e-6
@@ -242,14 +260,15 @@ class PriceTable:
         return int(math.floor((self.end_d - self.t0_d) + SNAP_D))
 
 
-def read_prices(path, unit: str = "EUR/MWh") -> PriceTable:
+def read_prices(path, unit: str = "EUR/MWh", sha256: str | None = None) -> PriceTable:
     """Read a price file: comma-separated rows 'time [d], price [unit]', no header (a UTF-8 byte-order
     mark and CRLF line ends are accepted; blank lines and lines starting with '#' are skipped).
 
     Raises PriceFileError naming the file and line for: a line without two fields, a non-numeric or
     non-finite field, a time that does not increase, a row off the file's uniform grid (a gap or a
     misplaced time), a grid step that does not divide a day, fewer than two rows. The prices are
-    returned in EUR/kWh (``PRICE_UNITS``).
+    returned in EUR/kWh (``PRICE_UNITS``). ``sha256``: the first 16 hex digits of the SHA-256 the file must
+    have (its bytes are hashed as they are read: a file edited since is a PriceFileError, in any process).
     """
     path = Path(path)
     if unit not in PRICE_UNITS:
@@ -258,6 +277,11 @@ def read_prices(path, unit: str = "EUR/MWh") -> PriceTable:
         raw = path.read_bytes()
     except OSError as exc:
         raise PriceFileError(f"{path}: cannot read price file: {exc.strerror or exc}") from None
+    digest = hashlib.sha256(raw).hexdigest()[:16]
+    if sha256 is not None and digest != sha256:
+        raise PriceFileError(f"{path}: the file's content (SHA-256 {digest}...) is not the one these settings were "
+                             f"made with ({sha256}...): it changed since; make the settings again from the file as it "
+                             "is now")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -330,13 +354,18 @@ class PriceSeries:
         unit: The unit of its prices, 'EUR/MWh' or 'EUR/kWh'.
         beyond_end: What a run past the series' end does: 'refuse', or 'wrap' (the series repeats by the
             whole days it covers).
-        data_hash: The SHA-256 of the file, set when made.
+        data_hash: The SHA-256 of the file, set when made; wherever the file is read (another process, a
+            Dask worker), its bytes are hashed again and must match.
+        check_unit: Refuse prices whose mean is no plausible electricity price in ``unit``
+            (``PLAUSIBLE_PRICE_EUR_KWH``: a file in the other unit); False uses them as they are (not part of
+            the store key: it changes no number).
     """
 
     path: str = field(metadata={"store_key": False})
     unit: str = "EUR/MWh"
     beyond_end: str = "refuse"
     data_hash: str = ""
+    check_unit: bool = field(default=True, metadata={"store_key": False})
 
     def __post_init__(self):
         object.__setattr__(self, "path", str(self.path))
@@ -355,6 +384,11 @@ class PriceSeries:
                                  f"settings were made with ({self.data_hash}...)")
         object.__setattr__(self, "data_hash", digest[:16])
         tab = self.table()  # read and check the file now, before any run
+        why = implausible_price(float(np.mean(tab.prices_EUR_kWh)), f"{path} (read in {self.unit})")
+        if why is not None and self.check_unit:
+            other = next(u for u in PRICE_UNITS if u != self.unit)
+            raise PriceFileError(f"{why} Give unit='{other}' if the file is in {other}, or check_unit=False to use "
+                                 "the prices as they are")
         if self.beyond_end == "wrap" and tab.whole_days < 1:
             raise ValueError(f"PriceSeries: {path} covers {tab.end_d - tab.t0_d:g} d, less than the whole day that "
                              "beyond_end='wrap' repeats")
@@ -362,7 +396,7 @@ class PriceSeries:
     def table(self) -> PriceTable:
         key = (self.path, self.unit, self.data_hash)
         if key not in _TABLES:
-            _TABLES[key] = read_prices(self.path, self.unit)
+            _TABLES[key] = read_prices(self.path, self.unit, sha256=self.data_hash or None)
         return _TABLES[key]
 
     def _index(self, t_d):

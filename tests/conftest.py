@@ -1,4 +1,6 @@
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -11,6 +13,9 @@ from plant.influent import OFFICIAL_DATA_DIR
 # the last bit (test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit). Forked
 # worker processes inherit this process's default; a subprocess or a Dask worker compiles.
 jit.set_default(False)
+# The tests sign and verify checkpoints with a key of their own, not the user's (experiments.core.signing);
+# worker processes and subprocesses inherit it.
+os.environ.setdefault("WWTP_BENCH_SIGNING_KEY", str(Path(tempfile.mkdtemp(prefix="wwtp_key_")) / "key"))
 
 ROOT = Path(__file__).resolve().parents[1]
 BSM1_DATA = OFFICIAL_DATA_DIR             # the official influent files, shipped with the package

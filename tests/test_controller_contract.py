@@ -50,7 +50,7 @@ def test_every_registered_controller_is_covered():
 def sb3_settings(tmp_path_factory):
     """A saved (untrained) Stable-Baselines3 policy: the settings of make("sb3")."""
     from controllers.deep_rl import DeepRLAgent, DeepRLSettings
-    path = tmp_path_factory.mktemp("sb3") / "policy.zip"
+    path = tmp_path_factory.mktemp("sb3") / "policy.pt"
     DeepRLAgent(DeepRLSettings(algo="td3")).save(path)
     return {"path": str(path)}
 

@@ -87,8 +87,8 @@ def test_a_saved_policy_reloads_and_acts_as_the_frozen_agent(sim, days, x0, tmp_
     agent = DeepRLAgent(DeepRLSettings(algo=algo, **TINY))
     _run(sim, agent, days, x0, seed=2, n_steps=96)
     frozen = agent.frozen()
-    path = agent.save(tmp_path / f"{algo}.zip")
-    side = json.loads((tmp_path / f"{algo}.zip.json").read_text())
+    path = agent.save(tmp_path / f"{algo}.pt")
+    side = json.loads((tmp_path / f"{algo}.pt.json").read_text())
     assert side["obs_scales"] == [10.0, 2.0] and side["interface"]["signals"] == ["tank5.S_NH", "tank5.S_O"]
     policy = make("sb3", path=str(path))
     a = _run(sim, frozen, days, x0, seed=9, n_steps=96)
@@ -99,7 +99,7 @@ def test_a_saved_policy_reloads_and_acts_as_the_frozen_agent(sim, days, x0, tmp_
 
 
 def test_a_policy_files_hash_is_in_its_spec_and_a_changed_file_is_refused(tmp_path, sim, days, x0):
-    path = tmp_path / "p.zip"
+    path = tmp_path / "p.pt"
     DeepRLAgent(DeepRLSettings(algo="td3")).save(path)
     first = spec("sb3", path=str(path))
     agent = DeepRLAgent(DeepRLSettings(algo="td3", **TINY))
@@ -113,13 +113,13 @@ def test_a_policy_files_hash_is_in_its_spec_and_a_changed_file_is_refused(tmp_pa
 
 def test_bad_policy_files_and_settings_are_named(tmp_path):
     with pytest.raises(ValueError, match="is not a policy file"):
-        SB3PolicySettings(path=str(tmp_path / "none.zip"))
-    (tmp_path / "p.zip").write_bytes(b"zip")
-    with pytest.raises(ValueError, match=r"p\.zip\.json is missing"):
-        SB3PolicySettings(path=str(tmp_path / "p.zip"))
-    (tmp_path / "p.zip.json").write_text("{not json")
-    with pytest.raises(ValueError, match=r"p\.zip\.json is not a policy sidecar"):
-        make("sb3", path=str(tmp_path / "p.zip"))
+        SB3PolicySettings(path=str(tmp_path / "none.pt"))
+    (tmp_path / "p.pt").write_bytes(b"zip")
+    with pytest.raises(ValueError, match=r"p\.pt\.json is missing"):
+        SB3PolicySettings(path=str(tmp_path / "p.pt"))
+    (tmp_path / "p.pt.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"p\.pt\.json is not a policy sidecar"):
+        make("sb3", path=str(tmp_path / "p.pt"))
     with pytest.raises(ValueError, match=r"algo must be one of \['dqn', 'sac', 'td3'\], got 'ppo'"):
         DeepRLSettings(algo="ppo")
     with pytest.raises(ValueError, match="obs_scales must be one positive scale"):

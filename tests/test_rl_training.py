@@ -117,7 +117,7 @@ def test_the_policy_a_start_up_run_ended_with_is_exported_and_acts_as_the_agent_
                                 arm, untrained)))
     store = SimpleNamespace(load=lambda rs: results.get(rs.arm))
     paths = export_policies(study, store, tmp_path)
-    assert [p.name for p in paths] == ["sac_0d_seed0.zip"]               # the untrained DQN is not exported
+    assert [p.name for p in paths] == ["sac_0d_seed0.pt"]               # the untrained DQN is not exported
     a = simulate(sim, agent.frozen(), day, x0, seed=4, n_steps=48, step_summary=StepCost())
     b = simulate(sim, make("sb3", path=str(paths[0])), day, x0, seed=4, n_steps=48, step_summary=StepCost())
     assert np.array_equal(a.infos["DO_setpoint_g_m3"], b.infos["DO_setpoint_g_m3"])
@@ -129,9 +129,46 @@ def test_a_trained_policy_is_exported_as_the_same_bytes_with_its_sidecar(trained
 
     ts = TrainingSettings(algo="dqn", **TINY)
     (path,) = export_trained([ts], trained["dqn"].parent, tmp_path / "policies")
-    assert path.name == "dqn_trained_seed0.zip" and path.read_bytes() == (trained["dqn"] / POLICY).read_bytes()
+    assert path.name == "dqn_trained_seed0.pt" and path.read_bytes() == (trained["dqn"] / POLICY).read_bytes()
     here, there = spec("sb3", path=str(path)), spec("sb3", path=str(trained["dqn"] / POLICY))
     assert dict(here.kwargs)["sha256"] == dict(there.kwargs)["sha256"]     # the same policy, read from its copy
     copies = [make("sb3", path=str(p)) for p in (path, trained["dqn"] / POLICY)]
     assert copies[0].interface.options() == copies[1].interface.options()   # the sidecar came along
     assert np.array_equal(copies[0].scales, copies[1].scales)
+
+
+def test_a_crafted_checkpoint_runs_nothing_and_the_training_restarts_from_zero_saying_so(trained, tmp_path):
+    """A checkpoint's state.pkl replaced by a pickle payload: it does not verify, so it is never
+    unpickled; the resume says so and restarts, to the numbers of an uninterrupted training."""
+    import os
+    import pickle
+
+    class Payload:
+        def __reduce__(self):
+            return (os.makedirs, (str(tmp_path / "ran"),))
+
+    ts = TrainingSettings(algo="dqn", **TINY)
+    folder = train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    (folder / "checkpoint" / "state.pkl").write_bytes(pickle.dumps(Payload()))
+    with pytest.warns(RuntimeWarning, match=r"state\.pkl does not match its signature.*nothing was unpickled, the "
+                                            r"training restarts from zero"):
+        folder = train(ts, tmp_path, processes=False)
+    assert not (tmp_path / "ran").exists()
+    a, b = _params(trained["dqn"]), _params(folder)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_a_checkpoint_interrupted_while_moved_into_place_is_not_lost(trained, tmp_path):
+    """Killed after the old checkpoint was moved aside, before the new one took its place: the previous one
+    is resumed from (said so), the partial write discarded, and the numbers are the uninterrupted ones."""
+    from experiments.rl_training.train import PARTIAL, PREVIOUS
+    ts = TrainingSettings(algo="sac", **TINY)
+    folder = train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    (folder / "checkpoint").rename(folder / PREVIOUS)
+    (folder / PARTIAL).mkdir()
+    with pytest.warns(RuntimeWarning, match=r"checkpoint\.partial \(an interrupted write\) is discarded; resuming "
+                                            r"from .*checkpoint\.previous"):
+        folder = train(ts, tmp_path, processes=False)
+    a, b = _params(trained["sac"]), _params(folder)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert not (folder / PREVIOUS).exists() and not (folder / PARTIAL).exists()

@@ -79,7 +79,8 @@ def run(settings: ScoreboardSettings, store: Store, *, workers: int | None = Non
         from .settings import itpi_training_run
         borrow(store, itpi_training_run())
         training = [itpi_training_run()]
-    got, training_failed = _dry_phase(store, first, training, "dry runs and the ITPI training", kw)
+    what = "dry runs and the ITPI training" if training else "dry runs"
+    got, training_failed = _dry_phase(store, first, training, what, kw)
     if training_failed:
         for (row, s) in then:
             for w in settings.weathers:

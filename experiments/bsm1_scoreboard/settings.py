@@ -185,6 +185,11 @@ class ScoreboardSettings:
         names = [r.name for r in self.rows]
         if not names or len(set(names)) != len(names):
             raise ValueError(f"the rows must be named once each, got {names}")
+        for i, r in enumerate(self.rows):  # one controller once: 'sp=2.5' and 'sp=2.50' are the same settings
+            for q in self.rows[:i]:
+                if (q.controller, q.cascade, q.trained) == (r.controller, r.cascade, r.trained):
+                    raise ValueError(f"rows {q.name!r} and {r.name!r} are the same controller with the same settings "
+                                     f"({r.controller.describe()}); give each row once")
         if any(r.cascade for r in self.rows) and self.cascade is None:
             raise ValueError("ScoreboardSettings: the ABAC rows need the tuned cascade "
                              "(cascade=tune_abac(...).cascade)")

@@ -96,8 +96,9 @@ def split_names(text: str) -> tuple:
 
 def named_controllers(args, taken: set) -> tuple:
     """((name, ControllerSpec), ...) of the ``--controller [NAME=]PATH --set ...`` options, each spec
-    checked now (a ValueError naming the option); without NAME the object's name, made unique
-    against ``taken`` (which gets the names) by a suffix _2, _3, ..."""
+    checked now (a ValueError naming the option); a NAME given that ``taken`` holds (another row's or
+    controller's) is refused, naming it; without NAME the object's name, made unique against ``taken``
+    (which gets the names) by a suffix _2, _3, ..."""
     from controllers.registry import spec
     out = []
     for item, sets in getattr(args, "controller", None) or []:
@@ -108,6 +109,9 @@ def named_controllers(args, taken: set) -> tuple:
             s = spec(path.strip(), **{k: cli_value(v) for k, v in parse_settings(sets).items()})
         except (ValueError, TypeError) as exc:
             raise ValueError(f"--controller {item}: {exc}") from None
+        if name.strip() in taken:
+            raise ValueError(f"--controller {item}: the name {name.strip()!r} is taken (by a row or controller of the "
+                             "same command); give another NAME=")
         name = name.strip() or path.strip().rsplit(":", 1)[-1].rsplit(".", 1)[-1]
         base, n = name, 2
         while name in taken:

@@ -251,7 +251,9 @@ def run_all(store, runs: list, *, workers: int | None = None, executor: Executor
     w = [float(weights[rs]) if weights is not None and rs in weights else step_weight(rs) for rs in todo]
     steps = [_steps(rs) for rs in todo]
     bar = Progress(sum(s * x for s, x in zip(steps, w, strict=True)), f"{label}: {len(todo)} to run, "
-                   f"{len(unique) - len(todo)} stored", progress)
+                   f"{len(unique) - len(todo)} stored", progress,
+                   totals={i: steps[i] * w[i] for i in range(len(todo))},
+                   workers=1 if executor is None and n_workers == 1 else min(n_workers, len(todo)))
     failures: list = []
     keeper = _Keeper(store)
     try:

@@ -49,26 +49,70 @@ class LineWriter:
 
 
 class Progress:
-    """One bar over the weighted steps of all runs (tqdm; sparse plain lines when not on a terminal)."""
+    """One bar over the weighted steps of all runs (tqdm; sparse plain lines when not on a terminal).
 
-    def __init__(self, total: float, label: str, enabled: bool = True, log_every_s: float = 30.0):
+    Its ETA counts each run at its own pace: a run's remaining steps over the rate it has shown since its
+    first report, a run not started yet at the slowest pace shown so far, their sum spread over the
+    ``workers`` running at once. A controller that takes seconds per decision so moves the ETA as soon as
+    its run reports (every ``REPORT_EVERY_S`` of wall time), where one rate for all runs, the fast ones
+    already done, would promise the end far too soon. ``totals``: the weighted steps of each job
+    (default: the whole ``total`` as one job)."""
+
+    def __init__(self, total: float, label: str, enabled: bool = True, log_every_s: float = 30.0, *,
+                 totals: dict | None = None, workers: int = 1, clock=time.monotonic):
         self.enabled = enabled
         tty = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
         self.bar = tqdm(total=max(total, 1.0), desc=label, unit="step", unit_scale=True, dynamic_ncols=True,
                         disable=not enabled, mininterval=0.5 if tty else log_every_s,
                         file=sys.stderr if tty else LineWriter(sys.stderr),
                         maxinterval=1e9 if not tty else 10.0, ascii=not tty,
-                        bar_format="{desc}: {percentage:5.1f}% |{bar:30}| elapsed {elapsed}, ETA {remaining}")
+                        bar_format="{desc}: {percentage:5.1f}% |{bar:30}| elapsed {elapsed}, ETA {postfix}")
         self.done: dict = {}
+        self.totals = dict(totals) if totals is not None else {None: float(total)}
+        self.workers = max(1, int(workers))
+        self.clock = clock
+        self.first: dict = {}  # job -> (time, value) of its first report
+        self.bar.set_postfix_str("?", refresh=False)
 
     def report(self, job, value: float) -> None:
         old = self.done.get(job, 0.0)
+        if job not in self.first:
+            self.first[job] = (self.clock(), old)
         if value > old:
             self.done[job] = value
+            self.bar.set_postfix_str(_clock_text(self.eta_s()), refresh=False)
             self.bar.update(value - old)
+
+    def rate(self, job) -> float | None:
+        """Job ``job``'s weighted steps per second since its first report, or None before a second one."""
+        if job not in self.first:
+            return None
+        t0, v0 = self.first[job]
+        dt, dv = self.clock() - t0, self.done.get(job, 0.0) - v0
+        return dv / dt if dt > 0 and dv > 0 else None
+
+    def eta_s(self) -> float | None:
+        """Seconds left (see the class docstring), or None before any run has shown its pace."""
+        rates = {j: r for j in self.totals if (r := self.rate(j)) is not None}
+        if not rates:
+            return None
+        slowest = min(rates.values())
+        left = 0.0
+        for job, total in self.totals.items():
+            remaining = max(0.0, total - self.done.get(job, 0.0))
+            if remaining:
+                left += remaining / rates.get(job, slowest)
+        return left / min(self.workers, max(1, sum(1 for j, t in self.totals.items() if self.done.get(j, 0) < t)))
 
     def close(self) -> None:
         self.bar.close()
+
+
+def _clock_text(seconds: float | None) -> str:
+    if seconds is None:
+        return "?"
+    s = int(round(seconds))
+    return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60:02d}:{s % 60:02d}"
 
 
 class Reporter:

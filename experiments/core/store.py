@@ -12,7 +12,9 @@ so that:
 Files are ``SimulationResult.save`` archives (one format, written atomically) named
 ``<prefix>-<key>.npz``, with the settings also written beside them as ``<prefix>-<key>.json`` for a
 reader (the archive's copy is the one that counts). An unreadable, truncated or mismatching file is
-named in a warning and recomputed, never trusted.
+named in a warning and recomputed, never trusted; so is a run whose numbers are not those its file's
+content hash was made of (``unverified``: edited or damaged after it was stored) or whose step costs are
+not the sums of their terms.
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.files import FileWriteError, atomic_write, atomic_write_text, remove_stale_temporaries
+from plant.files import FileWriteError, arrays_sha256, atomic_write, atomic_write_text, remove_stale_temporaries
 from plant.simulate import SimulationResult
 
 FORMAT_VERSION = 2
@@ -131,6 +133,10 @@ class Store:
             warnings.warn(f"store: {path} was made with other settings than its name says; it will be recomputed",
                           RuntimeWarning, stacklevel=2)
             return None
+        why = unverified(res)
+        if why:
+            warnings.warn(f"store: {path} {why}; it will be recomputed", RuntimeWarning, stacklevel=2)
+            return None
         return res
 
     def has(self, settings) -> bool:
@@ -140,7 +146,8 @@ class Store:
         """Store ``result`` under the key of ``settings`` (the settings go into ``result.meta``)."""
         path = self.path(settings)
         result.meta.update(settings=json.loads(canonical_json(settings)), key=settings_key(settings),
-                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION)
+                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION,
+                           content_sha256=result.content_sha256())
         try:
             result.save(path)
             atomic_write_text(path.with_suffix(".json"), json.dumps(result.meta["settings"], indent=1,
@@ -162,7 +169,8 @@ class Store:
         jpath, npath = self.artifact_paths(settings)
         key = settings_key(settings)
         doc = {"format": ARTIFACT_FORMAT, "key": key, "settings": json.loads(canonical_json(settings)),
-               "data": data, "arrays": bool(arrays)}
+               "data": data, "arrays": bool(arrays), "data_sha256": _json_sha256(data),
+               "arrays_sha256": arrays_sha256(arrays or {})}
         text = json.dumps(doc, indent=1, default=_plain_number)
         try:
             if arrays:
@@ -188,6 +196,8 @@ class Store:
             return _distrust(jpath, f"is unreadable ({type(exc).__name__}: {exc})")
         if stored_key != key or stored != json.loads(canonical_json(settings)):
             return _distrust(jpath, "was made with other settings than its name says")
+        if doc.get("data_sha256") != _json_sha256(data):
+            return _distrust(jpath, "was edited after it was stored (its data do not give its content hash)")
         arrays = {}
         if has_arrays:
             if not npath.exists():
@@ -200,6 +210,9 @@ class Store:
                 return _distrust(npath, f"is unreadable ({type(exc).__name__}: {exc})")
             if npz_key != key:
                 return _distrust(npath, "belongs to other settings than its name says")
+        if doc.get("arrays_sha256") != arrays_sha256(arrays):
+            return _distrust(npath, "was edited or damaged after it was stored (its arrays do not give its content "
+                                    "hash)")
         return data, arrays
 
     def get_or_run(self, settings, run, **kwargs) -> SimulationResult:
@@ -211,9 +224,41 @@ class Store:
         return res
 
 
+COST_TERMS = ("energy_EUR", "sludge_EUR", "fines_EUR")
+"""The terms a stored run's per-step cost ``cost_EUR`` is the sum of."""
+IDENTITY_RTOL = 1e-12
+"""How far [-] a step's cost may be from the sum of its terms (their sum's rounding)."""
+
+
+def unverified(res: SimulationResult) -> str | None:
+    """Why a loaded run cannot be trusted, or None: its numbers are not those its file's content hash
+    was made of (edited or damaged after it was stored, or stored before files carried the hash), or a
+    step's cost is not the sum of its terms (energy + sludge + fines)."""
+    recorded = res.meta.get("content_sha256")
+    if recorded is None:
+        return "carries no content hash (stored before runs were verified)"
+    if recorded != res.content_sha256():
+        return "was edited or damaged after it was stored (its numbers do not give its content hash)"
+    for prefix in ("", *sorted({k.split(".", 1)[0] + "." for k in res.steps if "." in k})):
+        names = [prefix + t for t in ("cost_EUR", *COST_TERMS)]
+        if not all(n in res.steps for n in names):
+            continue
+        total, parts = res.steps[names[0]], sum(res.steps[n] for n in names[1:])
+        gap = np.abs(total - parts) > IDENTITY_RTOL * np.maximum(1.0, np.abs(total))
+        if gap.any():
+            k = int(np.flatnonzero(gap)[0])
+            return (f"has a step cost that is not the sum of its terms ({names[0]} {total[k]:.9g} EUR against "
+                    f"energy + sludge + fines {parts[k]:.9g} EUR at step {k})")
+    return None
+
+
 def _distrust(path: Path, why: str) -> None:
     warnings.warn(f"store: {path} {why}; it will be recomputed", RuntimeWarning, stacklevel=3)
     return None
+
+
+def _json_sha256(data) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=_plain_number).encode()).hexdigest()
 
 
 def _plain_number(v):
@@ -223,4 +268,4 @@ def _plain_number(v):
 
 
 __all__ = ["FORMAT_VERSION", "ARTIFACT_FORMAT", "MODEL_VERSION", "Store", "StoreError", "canonical_json",
-           "settings_key", "to_jsonable"]
+           "settings_key", "to_jsonable", "unverified"]

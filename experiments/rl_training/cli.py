@@ -205,7 +205,7 @@ def _write_csv(path: Path, records: list[dict]) -> None:
 
 
 def export_trained(trainings, store_root: Path, folder: Path) -> list:
-    """Copy each finished training's policy and sidecar to ``<folder>/<algo>_trained_seed<k>.zip`` (the
+    """Copy each finished training's policy and sidecar to ``<folder>/<algo>_trained_seed<k>.pt`` (the
     same bytes, so ``make("sb3", path=...)`` gives the same key wherever it is read from); returns the
     paths written."""
     import shutil
@@ -214,7 +214,7 @@ def export_trained(trainings, store_root: Path, folder: Path) -> list:
     paths = []
     for ts in trainings:
         src = folder_of(ts, store_root) / POLICY
-        dst = folder / f"{ts.algo}_trained_seed{ts.seed}.zip"
+        dst = folder / f"{ts.algo}_trained_seed{ts.seed}.pt"
         for a, b in ((src, dst), (Path(f"{src}.json"), Path(f"{dst}.json"))):
             shutil.copyfile(a, b)
         paths.append(dst)
@@ -251,7 +251,7 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
                        "and its transitions fill the agent's replay buffer.",
                        "Saving vs ITPI 0 d: against the ITPI agent without instruction on the same seeds (EUR over "
                        "the run, mean ± sd over the seeds).",
-                       f"The policy each run ended with is in {shown(data_dir / 'policies')} (<arm>_seed<k>.zip): "
+                       f"The policy each run ended with is in {shown(data_dir / 'policies')} (<arm>_seed<k>.pt): "
                        "make('sb3', path=...) scores it frozen in the comparison or the scoreboard."], fig))
         setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
                      f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
@@ -265,7 +265,7 @@ def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
         outputs["learning_curves"] = save_figure(fig, fig_dir, "rl_training_learning_curves")
         pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows,
                       [*notes, f"Each trained policy is in {shown(data_dir / 'policies')} "
-                               "(<algo>_trained_seed<k>.zip) for the comparison and the scoreboard."], fig))
+                               "(<algo>_trained_seed<k>.pt) for the comparison and the scoreboard."], fig))
         setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}, "
                   f"{args.seeds} training seed(s) each.",
                   f"Observation: {', '.join(trainings[0].signals)} over the scales {list(trainings[0].obs_scales)} "

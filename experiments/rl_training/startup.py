@@ -46,7 +46,7 @@ def label_of(arm: str) -> str:
 
 
 def export_policies(settings, store, folder) -> list:
-    """Write the policy each stored deep-RL run ended with as ``<folder>/<arm>_seed<k>.zip`` with its
+    """Write the policy each stored deep-RL run ended with as ``<folder>/<arm>_seed<k>.pt`` with its
     sidecar (``make("sb3", path=...)`` loads it, so the comparison and the scoreboard can score it
     frozen); returns the paths written. A run not stored yet is skipped."""
     from pathlib import Path
@@ -64,7 +64,7 @@ def export_policies(settings, store, folder) -> list:
                 continue
             agent = DeepRLAgent(rs.controller.settings_object())
             agent.set_state(state)
-            paths.append(agent.save(Path(folder) / f"{arm}_seed{seed}.zip"))
+            paths.append(agent.save(Path(folder) / f"{arm}_seed{seed}.pt"))
     return paths
 
 

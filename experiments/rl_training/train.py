@@ -3,15 +3,19 @@
 
 A checkpoint holds everything the next chunk depends on: the model (networks, optimisers, the last
 observations), the replay buffer, each environment mid-episode (``BSM1Env`` pickles its episode), and
-the random states of torch, numpy and the action space. A resumed training therefore makes the same numbers as one that
-was never interrupted (tested). The finished training leaves ``policy.zip``, its sidecar and the
-learning curve (the cost of every decision of every environment [EUR]) in its folder of the store.
+the random states of torch, numpy and the action space. These are pickles, so a checkpoint is signed
+by this machine's key and read back only where it verifies (``experiments.core.signing``); the new one
+is complete before the old one goes (``_save_checkpoint``). A resumed training therefore makes the same
+numbers as one that was never interrupted (tested). The finished training leaves ``policy.pt`` (its
+weights), its sidecar and the learning curve (the cost of every decision of every environment [EUR]) in
+its folder of the store.
 """
 from __future__ import annotations
 
 import json
 import pickle
 import shutil
+import warnings
 from pathlib import Path
 
 import gymnasium
@@ -21,12 +25,13 @@ from controllers.deep_rl import quiet_logger, save_policy, sb3_modules
 from controllers.rl_interface import Interface
 from plant.files import atomic_write, atomic_write_text
 
+from ..core import signing
 from ..core.store import canonical_json, settings_key
 from .settings import EPISODE_SEED_BASE, TrainingSettings
 
 ENV = "experiments.gym:wwtp_bench/BSM1-v0"
 """The environment, by its Gymnasium id (the module before the colon registers it)."""
-POLICY = "policy.zip"
+POLICY = "policy.pt"
 CURVE = "curve.npz"
 
 
@@ -134,34 +139,74 @@ class _Curve:
         return Record()
 
 
+CHECKPOINT, PREVIOUS, PARTIAL = "checkpoint", "checkpoint.previous", "checkpoint.partial"
+"""The checkpoint, the one before it while the new one is moved into place, and one being written."""
+CHECKPOINT_FILES = ("model.zip", "state.pkl")
+"""What every checkpoint holds (an off-policy agent's also ``replay_buffer.pkl``): pickles of
+Stable-Baselines3 and of the environments, read back only where they verify (``experiments.core.signing``)."""
+
+
 def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
+    """Write the checkpoint whole, sign it, then move it into place: the previous one is removed only once
+    the new one is there, so an interruption at any moment leaves one complete checkpoint."""
     _, torch = sb3_modules()
-    ck = folder / "checkpoint"
-    tmp = folder / "checkpoint.tmp"
+    tmp = folder / PARTIAL
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     model.save(tmp / "model.zip")
+    names = list(CHECKPOINT_FILES)
     if hasattr(model, "replay_buffer"):
         model.save_replay_buffer(tmp / "replay_buffer.pkl")
+        names.append("replay_buffer.pkl")
     state = {"envs": env.env_method("snapshot"), "torch": torch.get_rng_state(), "numpy": np.random.get_state(),
              "action_space": model.action_space.np_random.bit_generator.state,
              "costs": curve.costs, "num_timesteps": model.num_timesteps}
     with open(tmp / "state.pkl", "wb") as f:
         pickle.dump(state, f)
-    shutil.rmtree(ck, ignore_errors=True)
-    tmp.rename(ck)  # a checkpoint is whole or absent
+    signing.sign(tmp, names)
+    ck, prev = folder / CHECKPOINT, folder / PREVIOUS
+    if ck.exists():
+        shutil.rmtree(prev, ignore_errors=True)
+        ck.rename(prev)
+    tmp.rename(ck)
+    shutil.rmtree(prev, ignore_errors=True)
 
 
-def _load_checkpoint(folder: Path, ts: TrainingSettings, env):
+def resumable_checkpoint(folder: Path) -> Path | None:
+    """The checkpoint a training resumes from: ``checkpoint``, or where it is missing or does not verify,
+    ``checkpoint.previous``; each one passed over, and a partial write left behind, named in a warning
+    with what it held back. None: restart from zero (said so where something was there)."""
+    folder = Path(folder)
+    found = []
+    if (folder / PARTIAL).exists():
+        found.append(f"{folder / PARTIAL} (an interrupted write) is discarded")
+        shutil.rmtree(folder / PARTIAL, ignore_errors=True)
+    for name in (CHECKPOINT, PREVIOUS):
+        ck = folder / name
+        if not ck.exists():
+            continue
+        bad = signing.problems(ck, required=CHECKPOINT_FILES)
+        if not bad:
+            if found:
+                warnings.warn(f"rl_training: {'; '.join(found)}; resuming from {ck}", RuntimeWarning, stacklevel=2)
+            return ck
+        found.append(f"{ck} is not loaded ({'; '.join(bad[:3])})")
+    if found:
+        warnings.warn(f"rl_training: {'; '.join(found)}; nothing was unpickled, the training restarts from zero",
+                      RuntimeWarning, stacklevel=2)
+    return None
+
+
+def _load_checkpoint(ck: Path, ts: TrainingSettings, env):
+    """The model, environments and random states of the verified checkpoint ``ck``."""
     sb3, torch = sb3_modules()
-    ck = folder / "checkpoint"
     classes = {"dqn": sb3.DQN, "sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
     model = classes[ts.algo].load(ck / "model.zip", env=env, device="cpu", force_reset=False)
     model.set_logger(quiet_logger())
     if (ck / "replay_buffer.pkl").exists():
         model.load_replay_buffer(ck / "replay_buffer.pkl")
     with open(ck / "state.pkl", "rb") as f:
-        state = pickle.load(f)
+        state = pickle.load(f)  # verified above: written and signed by this machine (resumable_checkpoint)
     for k, blob in enumerate(state["envs"]):
         env.env_method("restore", blob, indices=[k])
     torch.set_rng_state(state["torch"])
@@ -182,8 +227,9 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
     atomic_write_text(folder / "settings.json", canonical_json(ts))
     env = vec_env(ts, processes=processes)
     try:
-        if (folder / "checkpoint" / "state.pkl").exists():
-            model, curve = _load_checkpoint(folder, ts, env)
+        ck = resumable_checkpoint(folder)
+        if ck is not None:
+            model, curve = _load_checkpoint(ck, ts, env)
         else:
             model, curve = build(ts, env), _Curve(ts.n_envs)
         chunk = ts.checkpoint_every_d * 96 * ts.n_envs
@@ -205,7 +251,8 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
         _save_policy(folder, ts, model)
         costs = np.array(curve.costs, float)[:, :ts.decisions]
         atomic_write(folder / CURVE, lambda p: np.savez_compressed(p, cost_EUR=costs))
-        shutil.rmtree(folder / "checkpoint", ignore_errors=True)
+        for name in (CHECKPOINT, PREVIOUS):
+            shutil.rmtree(folder / name, ignore_errors=True)
     finally:
         env.close()
     return folder
@@ -213,7 +260,7 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
 
 def _save_policy(folder: Path, ts: TrainingSettings, model) -> None:
     save_policy(model, folder / POLICY, ts.algo, Interface(ts.signals, **ts.action_space), ts.obs_scales,
-                trained=json.loads(canonical_json(ts)))
+                net_arch=ts.net_arch, trained=json.loads(canonical_json(ts)))
 
 
 __all__ = ["train", "folder_of", "is_done", "TrainingEnv", "make_env", "vec_env", "POLICY", "CURVE"]

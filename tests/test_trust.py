@@ -1,0 +1,324 @@
+"""What is loaded runs nothing: a policy file or checkpoint crafted to run code runs none, a file that
+no longer matches the hash its sidecar records is refused, and what shapes a number is in the key."""
+import dataclasses
+import hashlib
+import json
+import os
+import pickle
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers.deep_rl import DeepRLAgent, DeepRLSettings, SB3PolicySettings, read_weights
+from controllers.registry import make, spec
+
+
+class _Payload:
+    """Unpickling this creates the file ``marker``: what a malicious pickle would do, harmlessly."""
+
+    def __init__(self, marker: Path):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (os.makedirs, (self.marker,))
+
+
+def _sidecar_for(path: Path, like: Path) -> None:
+    """The sidecar of ``like`` beside ``path``, with ``path``'s SHA-256 (a file whose sidecar matches it)."""
+    side = json.loads(Path(f"{like}.json").read_text())
+    side["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    Path(f"{path}.json").write_text(json.dumps(side))
+
+
+@pytest.fixture
+def saved(tmp_path) -> Path:
+    return DeepRLAgent(DeepRLSettings(algo="sac")).save(tmp_path / "good.pt")
+
+
+def test_a_stable_baselines3_zip_whose_data_runs_code_runs_nothing(saved, tmp_path):
+    """An SB3 zip: its ``data`` entry a pickle payload (SB3 itself would unpickle it), its ``policy.pth``
+    real weights. Only the weights are read, as tensors: the payload never runs."""
+    marker = tmp_path / "ran"
+    evil = tmp_path / "evil.zip"
+    with zipfile.ZipFile(evil, "w") as zf:
+        zf.writestr("data", pickle.dumps(_Payload(marker)))
+        zf.writestr("policy.pth", saved.read_bytes())
+    _sidecar_for(evil, saved)
+    policy = make("sb3", path=str(evil))
+    assert not marker.exists() and policy.name.startswith("SAC policy")
+
+
+@pytest.mark.parametrize("where", ["file", "zip"])
+def test_weights_that_are_a_pickle_payload_are_refused_and_run_nothing(tmp_path, saved, where):
+    marker = tmp_path / "ran"
+    blob = pickle.dumps({"actor.mu.weight": _Payload(marker)})
+    path = tmp_path / ("evil.pt" if where == "file" else "evil.zip")
+    if where == "file":
+        path.write_bytes(blob)
+    else:
+        with zipfile.ZipFile(path, "w") as zf:
+            zf.writestr("policy.pth", blob)
+    _sidecar_for(path, saved)
+    with pytest.raises(ValueError, match=r"is not a readable policy file \(expected the policy's weights as tensors"):
+        make("sb3", path=str(path))
+    assert not marker.exists()
+
+
+def test_a_file_that_no_longer_matches_its_sidecar_is_refused_before_any_work(saved):
+    data = bytearray(saved.read_bytes())
+    data[-10] ^= 1
+    saved.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="not the .* its sidecar records: the file was replaced or edited"):
+        spec("sb3", path=str(saved))
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda p: p.write_bytes(p.read_bytes()[:300]), "is not a readable policy file"),
+    (lambda p: p.write_bytes(b"not a policy"), "is not a readable policy file"),
+])
+def test_a_truncated_or_foreign_policy_file_is_one_line_naming_it(saved, damage, message):
+    damage(saved)
+    _sidecar_for(saved, saved)
+    with pytest.raises(ValueError, match=message) as err:
+        make("sb3", path=str(saved))
+    assert str(saved) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_weights_of_another_algorithm_than_the_sidecar_says_are_named(tmp_path):
+    sac = DeepRLAgent(DeepRLSettings(algo="sac")).save(tmp_path / "sac.pt")
+    dqn = DeepRLAgent(DeepRLSettings(algo="dqn")).save(tmp_path / "dqn.pt")
+    side = json.loads(Path(f"{dqn}.json").read_text())
+    side["sha256"] = hashlib.sha256(sac.read_bytes()).hexdigest()
+    Path(f"{sac}.json").write_text(json.dumps(side))          # a DQN sidecar beside SAC weights
+    with pytest.raises(ValueError, match=r"its weights do not fit a DQN policy"):
+        make("sb3", path=str(sac))
+    side["algo"] = "ppo"
+    Path(f"{sac}.json").write_text(json.dumps(side))          # a sidecar naming PPO
+    with pytest.raises(ValueError, match=r"its weights do not fit a PPO policy"):
+        make("sb3", path=str(sac))
+
+
+def test_the_sidecar_is_in_the_key_and_an_edited_one_is_refused_for_old_settings(saved):
+    first = spec("sb3", path=str(saved))
+    side = json.loads(Path(f"{saved}.json").read_text())
+    side["obs_scales"] = [5.0, 2.0]
+    Path(f"{saved}.json").write_text(json.dumps(side))
+    second = spec("sb3", path=str(saved))
+    assert first != second and dict(first.kwargs)["sidecar_sha256"] != dict(second.kwargs)["sidecar_sha256"]
+    with pytest.raises(ValueError, match="changed since these settings were made"):
+        first.build()
+
+
+def test_the_same_weights_are_the_same_bytes(tmp_path):
+    """So a trained policy saved twice gives one key (an SB3 zip holds timestamps and pickles)."""
+    agent = DeepRLAgent(DeepRLSettings(algo="td3"))
+    a, b = agent.save(tmp_path / "a.pt"), agent.save(tmp_path / "b.pt")
+    assert a.read_bytes() == b.read_bytes()
+    assert set(read_weights(a)) == set(agent.model.policy.state_dict())
+
+
+def test_read_weights_reads_a_bytes_object_only_through_torch_s_weights_only_loader(saved, monkeypatch):
+    """The loader is torch's restricted one: a torch.load without weights_only is a failure here."""
+    import torch
+    calls = []
+    real = torch.load
+
+    def spy(f, *args, **kwargs):
+        calls.append(kwargs.get("weights_only"))
+        return real(f, *args, **kwargs)
+
+    monkeypatch.setattr(torch, "load", spy)
+    read_weights(saved)
+    assert calls == [True]
+    assert SB3PolicySettings(path=str(saved)).sha256 == hashlib.sha256(saved.read_bytes()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- stored runs verified
+
+def _stored_run(tmp_path):
+    from controllers.registry import spec as cspec
+    from experiments.core.runs import RunSettings, SteadyStart, execute
+    from experiments.core.store import Store
+    from plant.scenarios import WeatherWeek
+    from plant.simulator import PlantSetup
+    store = Store(tmp_path / "store")
+    rs = RunSettings(PlantSetup(), WeatherWeek("dry"), cspec("fixed", do_setpoint_g_m3=1.5), start=SteadyStart(1.5),
+                     days=0.5, label="probe")
+    path = store.save(rs, execute(rs))
+    return store, rs, path
+
+
+def _rewrite(path, edit):
+    """The stored file with ``edit(result)`` applied, written back as an editor would (its meta unchanged)."""
+    from plant.simulate import SimulationResult
+    res = SimulationResult.load(path)
+    edit(res)
+    res.save(path)
+
+
+def test_an_edited_stored_run_is_not_trusted_but_named_and_recomputed(tmp_path):
+    """The defect: step costs multiplied by 1.1 and re-plotted gave a 9 % saving without a word."""
+    store, rs, path = _stored_run(tmp_path)
+    assert store.load(rs) is not None
+    _rewrite(path, lambda r: r.steps.update({k: v * 1.1 for k, v in r.steps.items()}))
+    with pytest.warns(RuntimeWarning, match=r"was edited or damaged after it was stored"):
+        assert store.load(rs) is None
+
+
+def test_a_step_cost_that_is_not_the_sum_of_its_terms_is_not_trusted(tmp_path):
+    """Even with a content hash that matches (a bug that stored inconsistent numbers), the accounting
+    identity cost = energy + sludge + fines is checked on loading."""
+    store, rs, path = _stored_run(tmp_path)
+
+    def edit(r):
+        r.steps["cost_EUR"] = r.steps["cost_EUR"] * 1.1
+        r.meta["content_sha256"] = r.content_sha256()
+
+    _rewrite(path, edit)
+    with pytest.warns(RuntimeWarning, match=r"step cost that is not the sum of its terms"):
+        assert store.load(rs) is None
+
+
+def test_an_edited_artifact_is_not_trusted(tmp_path):
+    from experiments.core.store import Store
+    store = Store(tmp_path)
+    store.save_artifact({"what": 1}, {"total": 3.0}, {"curve": np.arange(4.0)})
+    jpath, npath = store.artifact_paths({"what": 1})
+    doc = json.loads(jpath.read_text())
+    doc["data"]["total"] = 3.3
+    jpath.write_text(json.dumps(doc))
+    with pytest.warns(RuntimeWarning, match="was edited after it was stored"):
+        assert store.load_artifact({"what": 1}) is None
+
+
+# ----------------------------------------------------------------------------- prices: units and content
+
+def _price_file(path, per_kWh: float = 0.0952, rows: int = 96 * 2):
+    path.write_text("".join(f"{k / 96:.7f},{per_kWh}\n" for k in range(rows)))
+    return path
+
+
+def test_a_price_file_in_eur_per_kwh_read_as_eur_per_mwh_is_refused_naming_the_file(tmp_path):
+    from plant.tariff import PriceFileError, PriceSeries
+    path = _price_file(tmp_path / "kwh.csv")
+    with pytest.raises(PriceFileError, match=r"kwh\.csv \(read in EUR/MWh\) averages 9\.52e-05 EUR/kWh, not a "
+                                             r"plausible electricity price.*Give unit='EUR/kWh'"):
+        PriceSeries(str(path))
+    assert PriceSeries(str(path), unit="EUR/kWh").price_at(0.5) == pytest.approx(0.0952)
+    assert PriceSeries(str(path), check_unit=False).price_at(0.5) == pytest.approx(0.0952e-3)
+
+
+def test_a_flat_price_in_eur_per_mwh_is_refused_with_the_likely_meaning():
+    from plant.cost import CostParameters
+    with pytest.raises(ValueError, match=r"averages 95\.2 EUR/kWh.*did you mean 0\.0952 EUR/kWh"):
+        CostParameters(price_energy_EUR_kWh=95.2)
+    assert CostParameters(price_energy_EUR_kWh=0.0).price_energy_EUR_kWh == 0.0   # free energy is a study
+    assert CostParameters(price_energy_EUR_kWh=95.2, check_price=False).price_energy_EUR_kWh == 95.2
+
+
+def test_a_price_file_edited_after_its_settings_were_made_is_refused_where_it_is_read_again(tmp_path):
+    """As a Dask worker receives it: the pickled settings read the file afresh, hashing its bytes."""
+    from plant import tariff
+    path = _price_file(tmp_path / "p.csv", per_kWh=95.2)
+    series = tariff.PriceSeries(str(path))
+    _price_file(path, per_kWh=190.4)
+    tariff._TABLES.clear()  # another process: no table read yet
+    again = pickle.loads(pickle.dumps(series))
+    with pytest.raises(tariff.PriceFileError, match=r"p\.csv: the file's content .* is not the one these settings "
+                                                    r"were made with"):
+        again.price_at(0.5)
+
+
+# ----------------------------------------------------------------------------- the protocol's window, the replay
+
+def test_a_run_is_evaluated_over_exactly_its_evaluation_window():
+    """``evaluate_from_d``: the BSM1 evaluation of the stored run is that of the samples from that time to
+    the end (computed here independently), not of the whole run: the scoreboard's days 7-14."""
+    from experiments.core.runs import RunSettings, SteadyStart, execute
+    from plant.control import FixedOperation
+    from plant.operation import DEFAULT_CLOSED_LOOP
+    from plant.scenarios import WeatherWeek
+    from plant.simulate import evaluate, simulate
+    from plant.simulator import PlantSetup
+    from plant.steady_state import steady_state
+    rs = RunSettings(PlantSetup(), WeatherWeek("storm"), spec("fixed", do_setpoint_g_m3=2.0), start=SteadyStart(2.0),
+                     days=1.0, evaluate_from_d=0.5, label="window")
+    windowed = execute(rs).meta["evaluation"]
+    whole = execute(dataclasses.replace(rs, evaluate_from_d=None)).meta["evaluation"]
+    sim = rs.plant.simulator()
+    inf = rs.scenario.influent()
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data[:7 * 96].mean(axis=0))
+    res = simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0, n_steps=96)
+    own = evaluate(sim, res, res.t_d[0] + 0.5, res.t_d[-1])
+    assert windowed["EQI_kgPU_d"] == pytest.approx(own["EQI_kgPU_d"], rel=1e-12)
+    assert abs(windowed["EQI_kgPU_d"] - whole["EQI_kgPU_d"]) > 1e-3 * whole["EQI_kgPU_d"]
+
+
+def test_the_scoreboard_evaluates_the_second_half_of_each_weather_run():
+    from experiments.bsm1_scoreboard.settings import ScoreboardSettings, rows_named
+    for days in (14.0, 2.0):
+        sb = ScoreboardSettings(rows_named(("default",)), days=days)
+        for rs in sb.runs().values():
+            assert rs.days == days and rs.evaluate_from_d == days / 2
+
+
+def test_a_replay_ends_at_an_operation_that_differs_from_the_taped_one_by_a_bit():
+    """Bitwise: an operation 1e-12 away from the taped one is another operation, simulated, not replayed."""
+    from plant.control import FixedOperation
+    from plant.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulate import Tape, simulate
+    from plant.simulator import Simulator
+    from plant.steady_state import steady_state
+    from plant.weather import weather_influent
+    sim = Simulator()
+    inf = weather_influent(1, seed=1).slice(0, 13)
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
+    tape = Tape.of(simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0), 12)
+    same = simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0, tape=tape)
+    near = DEFAULT_CLOSED_LOOP.with_do_setpoint(2.0 + 1e-12)
+    other = simulate(sim, FixedOperation(near), inf, x0, tape=tape)
+    assert same.meta["replayed_steps"] == 12 and other.meta["replayed_steps"] == 0
+
+
+# ----------------------------------------------------------------------------- the deep agent's reward
+
+def test_the_training_environment_s_reward_is_minus_the_interval_cost_over_its_scale():
+    from experiments.rl_training.settings import TrainingSettings
+    from experiments.rl_training.train import make_env
+    ts = TrainingSettings(algo="sac", preset="daily", days=1, episode_days=1, n_envs=1, reward_scale_EUR=7.0)
+    env = make_env(ts)()
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(env.action_space.sample())
+    assert reward == pytest.approx(-info["cost_EUR"] / 7.0, rel=1e-12) and info["cost_EUR"] > 0
+    env.close()
+
+
+# ----------------------------------------------------------------------------- rows canonical, the ETA
+
+def test_the_scoreboard_refuses_the_same_controller_twice_and_a_taken_name():
+    from experiments.bsm1_scoreboard import cli
+    base = ["--rows", "default", "--weathers", "dry", "--days", "1", "--plot-only"]
+    for extra, message in (
+            (["--controller", "a=fixed", "--set", "do_setpoint_g_m3=2.5", "--controller", "b=fixed", "--set",
+              "do_setpoint_g_m3=2.50"], "rows 'a' and 'b' are the same controller with the same settings"),
+            (["--controller", "default=fixed", "--set", "do_setpoint_g_m3=1.5"], "the name 'default' is taken")):
+        args = cli.parser().parse_args(base + extra)
+        with pytest.raises(ValueError, match=message):
+            cli.build_settings(args)
+
+
+def test_the_eta_counts_a_slow_run_at_its_own_pace():
+    """Two runs of equal steps: the fast one done in 10 s, the slow one half-way after 50 s: 50 s remain,
+    not the 10 s one rate for both would promise."""
+    from experiments.core.progress import Progress
+    clock = [0.0]
+    bar = Progress(200.0, "eta", enabled=False, totals={0: 100.0, 1: 100.0}, workers=2, clock=lambda: clock[0])
+    bar.report(0, 0.0)
+    bar.report(1, 0.0)
+    clock[0] = 10.0
+    bar.report(0, 100.0)
+    clock[0] = 50.0
+    bar.report(1, 50.0)
+    assert bar.eta_s() == pytest.approx(50.0)
