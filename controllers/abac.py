@@ -7,7 +7,7 @@ The cascade: a PI on the tank-5 NH4 sensor sets the tank-5 DO set-point within [
 of the influent ammonium load Q_in * S_NH,in (influent flow and NH4 sensors). The nitrate loop of
 tank 2 keeps its BSM1 default (1 g N/m3).
 
-Choices the brief leaves open, made here:
+Choices made here:
 - tuning (``tune_abac``): the FOPDT is fitted to the NH4 response, as its sensor reads it, to a DO
   set-point step of +``do_step_g_m3`` with the tank-5 DO loop closed, from the steady state at
   ``operating_do_g_m3`` on the mean of the official dry-weather file; SIMC with tau_c =

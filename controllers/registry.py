@@ -35,6 +35,7 @@ import numpy as np
 from plant.builtin_influent import builtin_influent
 from plant.control import Controller, FixedOperation
 from plant.cost import CostParameters
+from plant.keys import left_out
 from plant.model import build_plant_model
 from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 from plant.steady_state import steady_state
@@ -313,9 +314,9 @@ def spec(name: str, **settings) -> ControllerSpec:
         return ControllerSpec(name, tuple(sorted(settings.items())), _source_hash(name))
     obj = _settings_object(name, {k: (dict(v) if _is_pairs(v) else v) for k, v in settings.items()})
     # canonical: every field, defaults included, so make("itpi") and make("itpi", gamma=<default>) match
-    # (a field added later whose None changes nothing is left out while None: the keys made before it stay)
+    # (a field added later is left out at its None or default, plant.keys: the keys made before it stay)
     full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-            if not (f.metadata.get("store_key") == "unless_none" and getattr(obj, f.name) is None)}
+            if not left_out(f, getattr(obj, f.name))}
     version = _entry(name).version
     return ControllerSpec(name, tuple(sorted(full.items())), "" if version == 1 else f"v{version}")
 

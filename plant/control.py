@@ -16,6 +16,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from .handles import DEFAULT_HANDLES, check_handles, handles_of
 from .operation import Operation
 from .system import SYSTEM_STATE_INDEX
 
@@ -155,7 +156,10 @@ class Controller(Protocol):
     - ``failures: list`` (default empty): (t_d, what, detail) of every fallback or refused reading,
       kept with the run; ``n_fallbacks: int`` (default 0): how often it fell back to a safe decision;
     - ``get_state() -> dict`` and ``set_state(dict)`` (plain JSON-able data): a learning controller's
-      state, so that a trained one can be stored and restored (``RunSettings.trained_by``).
+      state, so that a trained one can be stored and restored (``RunSettings.trained_by``);
+    - ``handles: tuple`` (default ``plant.handles.DEFAULT_HANDLES``, the tank-5 DO set-point): the
+      handles of the plant it sets; every other keeps the BSM1 default, and a decision that moves one
+      it does not declare is refused (``plant.handles``).
     The decision interval is the run's (``RunSettings.decision_every`` steps of 15 min), not the
     controller's: ``act`` is called once per decision.
     """
@@ -170,7 +174,7 @@ class Controller(Protocol):
 
 
 OPTIONAL_MEMBERS = {"reads_true_state": False, "failures": (), "n_fallbacks": 0, "get_state": None,
-                    "set_state": None}
+                    "set_state": None, "handles": DEFAULT_HANDLES}
 """The optional members of the ``Controller`` protocol and their values where a controller lacks them."""
 
 
@@ -226,6 +230,13 @@ def checked_decision(decision, controller, t_d: float, limits=None, checked=None
                 value, (bool, int, float, np.integer, np.floating, np.bool_)) or not math.isfinite(float(value)):
             raise refuse(f"info[{key!r}] = {value!r}; info values must be finite numbers (bool, int, float), keyed "
                          "by name (leave a key out where it was not computed)")
+    if operation is not checked:
+        declared = check_handles(optional(controller, "handles"))
+        moved = [h for h in handles_of(operation) if h not in declared]
+        if moved:
+            raise refuse(f"the operation sets {', '.join(moved)}, which the controller does not declare among its "
+                         f"handles ({', '.join(declared)}); a handle it does not declare keeps the BSM1 default "
+                         "(declare it in the controller's handles, plant.handles)")
     bad = limits.violations(operation) if limits is not None and operation is not checked else []
     if bad:
         raise refuse(f"the operation is outside the plant's actuator limits (plant.parameters.ActuatorLimits): "
@@ -239,6 +250,7 @@ class FixedOperation:
     def __init__(self, operation: Operation, name: str = "fixed"):
         self.operation = operation
         self.name = name
+        self.handles = handles_of(operation) or DEFAULT_HANDLES
 
     def reset(self, *, seed: int | None = None) -> None:
         pass

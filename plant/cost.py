@@ -24,7 +24,7 @@ sludge and fines stay the trapezoid of their rates. Every step also records the 
 (``energy_kWh``, the trapezoid of the energy rates), so that the mean price paid of a run is its energy
 bill over its energy used (``mean_price_paid_EUR_kWh``).
 
-Choices left open, made here: the tariff field is left out of a store key while it is None, so the keys
+Choices made here: the tariff field is left out of a store key while it is None, so the keys
 of runs made without a tariff are those of before; a tariff given replaces ``price_energy_EUR_kWh``
 (it is set to None: one energy price in one place).
 """

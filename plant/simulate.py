@@ -13,6 +13,7 @@ from .components import N_COMP, N_PLANT_STATES
 from .control import ControllerError, Observation, checked_decision, controller_name, optional
 from .evaluation import EvaluationInput, assess, tss
 from .files import arrays_sha256, atomic_write
+from .handles import check_handles
 from .influent import Influent
 from .model import INPUT_NAMES
 from .operation import N_OPERATION, OP, Operation
@@ -404,7 +405,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     run = Stepping(sim, influent, x0, n_steps=n_steps, decision_every=decision_every, step_summary=step_summary,
                    on_step=on_step, noise_seed=noise_seed, oracle=oracle, tape=tape)
     name = controller_name(controller)
-    meta = {"controller": name, "influent": influent.source, "interpolation": sim.interpolation,
+    meta = {"controller": name, "handles": list(check_handles(optional(controller, "handles"))),
+            "influent": influent.source, "interpolation": sim.interpolation,
             "rtol": sim.rtol, "atol": sim.atol, "oracle": bool(oracle), "noise_seed": int(noise_seed),
             "instrumentation": sim.instrumentation.describe()}
     try:

@@ -246,6 +246,23 @@ def test_an_operation_found_within_the_limits_is_not_checked_again_but_another_i
     from plant.operation import Operation
     from plant.parameters import ActuatorLimits
     wild = Operation(Q_w_m3_d=1e6)
+    waste = _Unseeded()
+    waste.handles = ("DO5", "KLa5", "Q_a", "Q_w")
     with pytest.raises(ControllerError, match="outside the plant's actuator limits"):
-        checked_decision((wild, {}), _Unseeded(), 1.0, ActuatorLimits())
-    assert checked_decision((wild, {}), _Unseeded(), 1.0, ActuatorLimits(), checked=wild)[0] is wild
+        checked_decision((wild, {}), waste, 1.0, ActuatorLimits())
+    assert checked_decision((wild, {}), waste, 1.0, ActuatorLimits(), checked=wild)[0] is wild
+
+
+def test_a_decision_that_moves_a_handle_its_controller_does_not_declare_is_refused_naming_it():
+    from plant.control import ControllerError, FixedOperation, checked_decision
+    from plant.handles import handles_of
+    from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+    tank3 = DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5, tank=3)
+    with pytest.raises(ControllerError, match=r"sets DO3, which the controller does not declare among its handles "
+                                              r"\(DO5\)"):
+        checked_decision((tank3, {}), _Unseeded(), 1.0)
+    both = _Unseeded()
+    both.handles = ("DO3", "DO5")
+    assert checked_decision((tank3.with_do_setpoint(1.0), {}), both, 1.0)[0].DO_setpoints_g_m3 == (1.5, None, 1.0)
+    assert handles_of(DEFAULT_CLOSED_LOOP) == () and handles_of(DEFAULT_CLOSED_LOOP.with_do_setpoint(1.2)) == ("DO5",)
+    assert FixedOperation(OPEN_LOOP).handles == ("KLa5", "Q_a")             # the open loop sets KLa5 and Q_a by hand

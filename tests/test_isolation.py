@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from plant.control import ControllerError, FixedOperation, ObservationWriteError
+from plant.handles import HANDLES
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.parameters import ActuatorLimits
 from plant.simulate import simulate
@@ -81,7 +82,10 @@ def test_a_write_names_the_field_written():
 
 
 class Returns:
-    """Returns ``decision`` from the second decision on (the first is the default closed loop)."""
+    """Returns ``decision`` from the second decision on (the first is the default closed loop); it declares
+    every handle, so what is checked is the operation itself."""
+
+    handles = HANDLES
 
     def __init__(self, decision):
         self.decision, self.name, self.k = decision, "returns-bad", 0
@@ -104,7 +108,7 @@ T_SECOND = r"t = 0\.0104 d"  # the second decision of a 15-min grid
     ((DEFAULT_CLOSED_LOOP,), "returned tuple; expected the pair"),
     (("DO 2", {}), "returned str as its operation"),
     ((DEFAULT_CLOSED_LOOP, ["x"]), "returned list as its info"),
-    ((DEFAULT_CLOSED_LOOP, {"status": "ok"}), r"info\['status'\] = 'ok'; info values must be numbers"),
+    ((DEFAULT_CLOSED_LOOP, {"status": "ok"}), r"info\['status'\] = 'ok'; info values must be finite numbers"),
     ((DEFAULT_CLOSED_LOOP, {"gain": float("inf")}), r"info\['gain'\] = inf"),
     ((Operation(KLa_d=(0, 0, 240, 240, 1e6)), {}), r"actuator limits.*KLa5 = 1e\+06 1/d outside \[0, 360\]"),
     ((Operation(Q_a_m3_d=1e9), {}), r"Q_a_m3_d = 1e\+09 outside \[0, 92230\] m3/d"),

@@ -7,7 +7,7 @@ every row), the 14-day official dry file under the row's controller (one stored 
 14-day weather file from that run's end state (``FromRun``: the dry run is shared by the row's three
 weather runs), evaluated over the weather file's days 7-14.
 
-Choices the issue leaves open, made here:
+Choices made here:
 - every row starts from the BSM1 default's steady state, not from its own (the published protocol
   for the default; a departure for the others, and the report says so); the ammonium cascade of the
   ABAC rows starts with its integral at zero;

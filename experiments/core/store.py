@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from plant.files import FileWriteError, arrays_sha256, atomic_write, atomic_write_text, remove_stale_temporaries
+from plant.keys import in_key
 from plant.simulate import SimulationResult
 
 FORMAT_VERSION = 2
@@ -44,16 +45,13 @@ class StoreError(RuntimeError):
 
 def to_jsonable(obj):
     """Canonical plain-JSON form of settings: dataclasses become {"__type__": name, field: ...}, numbers
-    floats (90 and 90.0 are one setting); fields with ``metadata={"store_key": False}`` are left out, and
-    those with ``metadata={"store_key": "unless_none"}`` while None (a setting added later whose None
-    changes no number, so that the keys of the runs made before it stay theirs)."""
+    floats (90 and 90.0 are one setting); the fields ``plant.keys.in_key`` leaves out are left out (never,
+    while None, while at their default)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {"__type__": type(obj).__name__}
         for f in dataclasses.fields(obj):
-            mode, value = f.metadata.get("store_key", True), getattr(obj, f.name)
-            if mode == "unless_none" and value is None:
-                continue
-            if mode:  # False: e.g. a file's location, where its content hash counts
+            value = getattr(obj, f.name)
+            if in_key(f, value):  # plant.keys: the one rule of which fields a key holds
                 out[f.name] = to_jsonable(value)
         return out
     if isinstance(obj, dict):
