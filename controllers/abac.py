@@ -24,7 +24,7 @@ Choices made here:
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import control
 import numpy as np
@@ -58,22 +58,38 @@ class ABACSettings:
             set-points measured, 1.5 to 3, where the cascade lowers the aeration energy of the BSM1 default
             in dry weather and storm).
         nitrate_setpoint_g_m3: The tank-2 nitrate loop's set-point [g N/m3] (BSM1 default 1).
+        tanks: The aerated tanks whose DO set-point the cascade sets, (5,) or (3, 4, 5): the plant's cascade
+            must be for the same tanks (``AmmoniaCascade.tanks``).
     """
 
     nh4_setpoint_g_m3: float = 2.5
     nitrate_setpoint_g_m3: float = 1.0
+    tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
         check_fields(self, positive=("nh4_setpoint_g_m3", "nitrate_setpoint_g_m3"))
+        object.__setattr__(self, "tanks", _cascade_tanks(self.tanks, "ABACSettings.tanks"))
         if self.nh4_setpoint_g_m3 > 20:
             raise ValueError(f"ABACSettings.nh4_setpoint_g_m3 must be in (0, 20] g N/m3, "
                              f"got {self.nh4_setpoint_g_m3!r}")
 
 
+def _cascade_tanks(tanks, where: str) -> tuple:
+    tanks = tuple(sorted(set(tanks))) if isinstance(tanks, (tuple, list)) else ()
+    if tanks not in ((5,), (3, 4, 5)):
+        raise ValueError(f"{where} must be (5,) (tank 5) or (3, 4, 5) (every aerated tank), got {tanks!r}")
+    return tanks
+
+
 def abac_operation(nh4_setpoint_g_m3: float, feedforward: bool = False, nitrate_setpoint_g_m3: float = 1.0,
-                   base: Operation = DEFAULT_CLOSED_LOOP) -> Operation:
-    """The BSM1 default operation with the ammonium cascade on at ``nh4_setpoint_g_m3`` [g N/m3]."""
-    return dataclasses.replace(base, NO_setpoint_g_m3=float(nitrate_setpoint_g_m3),
+                   base: Operation = DEFAULT_CLOSED_LOOP, tanks: tuple = (5,)) -> Operation:
+    """The BSM1 default operation with the ammonium cascade on at ``nh4_setpoint_g_m3`` [g N/m3] and the DO
+    loops of its ``tanks`` on (the cascade sets their set-point; the one given here holds where it is off)."""
+    op = base
+    for tank in tanks:
+        if op.DO_setpoints_g_m3[tank - 3] is None:
+            op = op.with_do_setpoint(2.0, tank)
+    return dataclasses.replace(op, NO_setpoint_g_m3=float(nitrate_setpoint_g_m3),
                                NH_setpoint_g_m3=float(nh4_setpoint_g_m3), NH_feedforward=bool(feedforward))
 
 
@@ -84,8 +100,13 @@ def abac_controller(settings: ABACSettings, feedforward: bool, loops: LocalLoops
     if loops is not None and loops.nh4_tank5 is None:
         raise ValueError("abac: the plant has no ammonium cascade; give its PlantSetup "
                          "loops=LocalLoops(nh4_tank5=...) (e.g. controllers.abac.tune_abac(...).cascade)")
-    op = abac_operation(settings.nh4_setpoint_g_m3, feedforward, settings.nitrate_setpoint_g_m3)
-    label = "ABAC+FF" if feedforward else "ABAC"
+    if loops is not None and loops.nh4_tank5.tanks != settings.tanks:
+        raise ValueError(f"abac: the plant's cascade sets the DO of tanks {loops.nh4_tank5.tanks}, these settings "
+                         f"of tanks {settings.tanks}; tune the cascade for them (tune_abac with ABACTuningSettings"
+                         f"(tanks={settings.tanks}))")
+    op = abac_operation(settings.nh4_setpoint_g_m3, feedforward, settings.nitrate_setpoint_g_m3,
+                        tanks=settings.tanks)
+    label = ("ABAC+FF" if feedforward else "ABAC") + (" tanks 3-5" if settings.tanks == (3, 4, 5) else "")
     return FixedOperation(op, name=f"{label} NH4 {settings.nh4_setpoint_g_m3:.2f} g/m3")
 
 
@@ -105,6 +126,8 @@ class ABACTuningSettings:
         do_max_g_m3: Upper end of the cascade's DO set-point range [g O2/m3].
         ff_load_step: Relative step of the influent NH4 for the feedforward gain [-].
         ff_test_d: How long the cascade settles after it [d].
+        tanks: The tanks whose DO set-points the cascade sets, (5,) or (3, 4, 5): the step test steps them
+            together.
     """
 
     operating_do_g_m3: float = 1.0
@@ -116,8 +139,10 @@ class ABACTuningSettings:
     do_max_g_m3: float = DO_SETPOINT_RANGE_G_M3[1]
     ff_load_step: float = 0.1
     ff_test_d: float = 1.0
+    tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
+        object.__setattr__(self, "tanks", _cascade_tanks(self.tanks, "ABACTuningSettings.tanks"))
         check_fields(self, positive=("operating_do_g_m3", "do_step_g_m3", "step_test_d", "sample_min",
                                       "tau_c_per_theta", "ff_load_step", "ff_test_d"),
                       nonnegative=("do_min_g_m3",))
@@ -198,10 +223,13 @@ def tune_abac(setup: PlantSetup | None = None, settings: ABACTuningSettings = AB
     plain = dataclasses.replace(setup, loops=dataclasses.replace(setup.loops, nh4_tank5=None))
     sim = plain.simulator()
     row = influent.data.mean(axis=0)
-    op0 = DEFAULT_CLOSED_LOOP.with_do_setpoint(s.operating_do_g_m3)
+    op0, op_step = DEFAULT_CLOSED_LOOP, DEFAULT_CLOSED_LOOP
+    for tank in s.tanks:  # every tank of the cascade at the operating DO, then stepped together
+        op0 = op0.with_do_setpoint(s.operating_do_g_m3, tank)
+        op_step = op_step.with_do_setpoint(s.operating_do_g_m3 + s.do_step_g_m3, tank)
     x0 = steady_state(sim, op0, row)
     test = _constant(row, s.step_test_d, s.sample_min)
-    stepped = simulate(sim, FixedOperation(op0.with_do_setpoint(s.operating_do_g_m3 + s.do_step_g_m3)), test, x0)
+    stepped = simulate(sim, FixedOperation(op_step), test, x0)
     y = _measured(stepped, sim, NH4_SIGNAL)
     dy = -(y - y[0])  # reverse acting: more DO, less NH4
     model, pi = cascade_pi_from_step(stepped.t_d - stepped.t_d[0], dy, s)
@@ -209,16 +237,16 @@ def tune_abac(setup: PlantSetup | None = None, settings: ABACTuningSettings = AB
     nh4_op = float(y[0])
     # the feedforward gain: where the cascade alone settles after a step in the influent NH4 load
     with_cascade = dataclasses.replace(plain, loops=dataclasses.replace(plain.loops, nh4_tank5=AmmoniaCascade(
-        pi, 0.0, ref)))
+        pi, 0.0, ref, s.tanks)))
     csim = with_cascade.simulator()
-    op = abac_operation(nh4_op)
+    op = abac_operation(nh4_op, tanks=s.tanks)
     xc = steady_state(csim, op, row, x0=np.r_[x0, 0.0])
     row_up = row.copy()
     row_up[COMPONENTS.index("S_NH")] *= 1.0 + s.ff_load_step
     up = simulate(csim, FixedOperation(op), _constant(row_up, s.ff_test_d, 15.0), xc)
     sp = csim.do5_setpoints(up.states, up.operations, up.influent)
     gain = float((sp[-1] - sp[0]) / s.ff_load_step)
-    cascade = AmmoniaCascade(pi, gain, ref)
+    cascade = AmmoniaCascade(pi, gain, ref, s.tanks)
     return ABACTuning(cascade, model, fopdt_loop_metrics(model, pi), nh4_op, ref, stepped.t_d - stepped.t_d[0], dy)
 
 

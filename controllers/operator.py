@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from plant.control import Observation
 from plant.influent import WEATHERS
@@ -11,19 +11,27 @@ from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 
 @dataclass(frozen=True)
 class OperatorSettings:
-    """The DO set-point of tank 5 per weather; the defaults are the paper's 'optimal' ones.
+    """The DO set-point per weather of tank 5 (the paper's operator) or of every aerated tank; the
+    defaults are the paper's 'optimal' ones.
 
     Attributes:
         dry_g_m3: In dry weather [g O2/m3] (1.20).
         rain_g_m3: In rain [g O2/m3] (1.85).
         storm_g_m3: In a storm [g O2/m3] (1.50).
+        tanks: The aerated tanks whose DO loops follow it: (5,), as in the paper (tanks 3 and 4 at the BSM1
+            KLa of 240 1/d), or (3, 4, 5).
     """
 
     dry_g_m3: float = 1.20
     rain_g_m3: float = 1.85
     storm_g_m3: float = 1.50
+    tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
+        tanks = tuple(sorted(set(self.tanks))) if isinstance(self.tanks, (tuple, list)) else ()
+        if tanks not in ((5,), (3, 4, 5)):
+            raise ValueError(f"OperatorSettings.tanks must be (5,) or (3, 4, 5), got {self.tanks!r}")
+        object.__setattr__(self, "tanks", tanks)
         for w in WEATHERS:
             sp = getattr(self, f"{w}_g_m3")
             if not (isinstance(sp, (int, float)) and 0 < sp <= 8):
@@ -44,7 +52,8 @@ PAPER_SETPOINTS = OperatorSettings()
 
 
 class Operator:
-    """Sets the DO set-point of tank 5 from the current weather (the only controller that sees it).
+    """Sets the DO set-point of tank 5 (or of every aerated tank) from the current weather (the only
+    controller that sees it).
 
     settings: ``OperatorSettings`` (or a {weather: set-point [g O2/m3]} dict with all three weathers);
     base: the operation whose DO set-point is replaced (default: BSM1 default control, nitrate loop
@@ -62,7 +71,13 @@ class Operator:
         self.setpoints = self.settings.setpoints_g_m3
         self.base = base
         self.name = name
-        self._ops = {w: base.with_do_setpoint(sp) for w, sp in self.setpoints.items()}
+        self._ops = {}
+        for w, sp in self.setpoints.items():
+            op = base
+            for tank in self.settings.tanks:
+                op = op.with_do_setpoint(sp, tank)
+            self._ops[w] = op
+        self.handles = tuple(f"DO{t}" for t in self.settings.tanks)
 
     def reset(self, *, seed: int | None = None) -> None:
         pass

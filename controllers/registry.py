@@ -213,8 +213,9 @@ def _normalise(value):
         return tuple(sorted((str(k), _normalise(v)) for k, v in value.items()))
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return _normalise(dataclasses.asdict(value))
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):  # its fields by the key's rule (plant.keys)
+        return tuple(sorted((f.name, _normalise(getattr(value, f.name))) for f in dataclasses.fields(value)
+                            if not left_out(f, getattr(value, f.name))))
     if hasattr(value, "item") and callable(value.item):  # numpy scalar
         return value.item()
     raise TypeError(f"controller setting value {value!r} ({type(value).__name__}) is not plain data "

@@ -73,8 +73,9 @@ DO_SETPOINT_RANGE_G_M3 = (0.5, 3.0)
 
 @dataclass(frozen=True)
 class AmmoniaCascade:
-    """The tank-5 ammonium loop (ABAC): a PI from the NH4 error [g N/m3] to the tank-5 DO set-point
-    [g O2/m3], cascaded on the tank-5 DO loop, with an optional static feedforward of the influent load.
+    """The tank-5 ammonium loop (ABAC): a PI from the NH4 error [g N/m3] of tank 5 to the DO set-point
+    [g O2/m3] of its tanks (tank 5, or all three aerated tanks as plants run it: one set-point for the
+    aeration grid), cascaded on their DO loops, with an optional static feedforward of the influent load.
 
     Attributes:
         pi: Its PI (K [(g O2/m3)/(g N/m3)], Ti_d, Tt_d [d], offset, u_min, u_max [g O2/m3]); reverse acting
@@ -82,11 +83,14 @@ class AmmoniaCascade:
         ff_gain_g_m3: DO set-point [g O2/m3] added per unit of relative influent NH4 load above the
             reference, where an ``Operation`` switches the feedforward on.
         ff_reference_load_kg_d: The reference influent ammonium load Q_in * S_NH,in [kg N/d].
+        tanks: The aerated tanks whose DO set-point the cascade sets (their DO loops on): (5,) or a
+            subset of (3, 4, 5) holding 5.
     """
 
     pi: PIParameters
     ff_gain_g_m3: float = 0.0
     ff_reference_load_kg_d: float = 1.0
+    tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
         if not isinstance(self.pi, PIParameters):
@@ -98,6 +102,11 @@ class AmmoniaCascade:
         g = self.ff_gain_g_m3
         if not (isinstance(g, (int, float)) and np.isfinite(g)):
             raise ValueError(f"AmmoniaCascade.ff_gain_g_m3 must be a finite number (g O2/m3), got {g!r}")
+        tanks = tuple(sorted(set(self.tanks))) if isinstance(self.tanks, (tuple, list)) else ()
+        if 5 not in tanks or not set(tanks) <= {3, 4, 5}:
+            raise ValueError(f"AmmoniaCascade.tanks must be aerated tanks among 3, 4, 5 holding tank 5 (whose NH4 it "
+                             f"reads), got {self.tanks!r}")
+        object.__setattr__(self, "tanks", tanks)
 
     def feedforward(self, q_in_m3_d, s_nh_in_g_m3):
         """The feedforward term [g O2/m3] for influent flow [m3/d] and NH4 [g N/m3] (symbolic or numeric)."""

@@ -226,6 +226,24 @@ class Instrumentation:
         rest = tuple(s for s in self.sensors if s.signal != sensor.signal)
         return dataclasses.replace(self, sensors=rest + (sensor,))
 
+    def with_do_loops(self, tanks) -> Instrumentation:
+        """A copy instrumented for DO loops in ``tanks`` (of 3, 4, 5) as tank 5's is: a DO sensor of the same
+        class and range in each tank that lacks one, and the KLa actuator dynamics on each where tank 5 has
+        them (an ideal plant stays ideal). Under the official noise file the class-A sensors share its one
+        class-A sequence, as in the official package's template."""
+        if self.ideal:
+            return self
+        out = self
+        if "tank5.S_O" in self.signals:
+            do5 = self.sensor("tank5.S_O")
+            for tank in tanks:
+                if f"tank{tank}.S_O" not in out.signals:
+                    out = out.with_sensor(Sensor(f"tank{tank}.S_O", do5.sensor_class, do5.range_min, do5.range_max))
+        if 5 in self.kla_actuator_tanks:
+            extra = tuple(t for t in sorted(tanks) if t not in out.kla_actuator_tanks)
+            out = dataclasses.replace(out, kla_actuator_tanks=tuple(sorted(out.kla_actuator_tanks + extra)))
+        return out
+
     @property
     def stateful_sensors(self) -> tuple:
         """The non-ideal sensors, in order: each has ``order`` filter states in the system."""

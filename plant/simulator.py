@@ -354,9 +354,15 @@ class Simulator:
 
     def _integrate(self, which: tuple, xs, op, d0, d1, dt_d: float, t_d: float, noise_knots) -> np.ndarray:
         q_w = float(op[OP["Q_w_m3_d"]])
-        if op[OP["NH5_loop_on"]] and not self.has_nh4_cascade:
-            raise ValueError("the Operation switches the ammonium cascade on (NH_setpoint_g_m3), but this plant has "
-                             "none: give the PlantSetup's LocalLoops an nh4_tank5 (plant.loops.AmmoniaCascade)")
+        if op[OP["NH5_loop_on"]]:
+            if not self.has_nh4_cascade:
+                raise ValueError("the Operation switches the ammonium cascade on (NH_setpoint_g_m3), but this plant "
+                                 "has none: give the PlantSetup's LocalLoops an nh4_tank5 (plant.loops.AmmoniaCascade)")
+            off = [t for t in self.loops.nh4_tank5.tanks if not op[OP[f"DO{t}_loop_on"]]]
+            if off:
+                raise ValueError(f"the ammonium cascade sets the DO set-points of tanks {self.loops.nh4_tank5.tanks}, "
+                                 f"but the Operation has the DO loop of tank(s) {off} off: switch them on "
+                                 "(Operation.with_do_setpoint(sp, tank))")
         for when, d in (("start", d0), ("end", d1)):
             q = float(d[N_INFLUENT - 1])
             if q < q_w:

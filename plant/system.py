@@ -121,9 +121,12 @@ def build_system_functions(model: PlantModel, loops: LocalLoops, inst: Instrumen
 
     do_sp = [op[OP[f"DO{t}_setpoint_g_m3"]] for t in DO_TANKS]
     d_cascade = []
-    if loops.nh4_tank5 is not None:  # its integral is the last state; its output replaces the tank-5 DO set-point
-        do_sp[2], di = _nh4_cascade(loops.nh4_tank5, xs[len(names) - 1], x, op, d, do_sp[2], loop_reading)
-        d_cascade.append(di)
+    if loops.nh4_tank5 is not None:  # its integral is the last state; its output replaces its tanks' DO set-points
+        sp_nh, on_nh, di = _nh4_cascade(loops.nh4_tank5, xs[len(names) - 1], x, op, d, loop_reading)
+        for tank in loops.nh4_tank5.tanks:
+            j = DO_TANKS.index(tank)
+            do_sp[j] = on_nh * sp_nh + (1 - on_nh) * do_sp[j]
+        d_cascade.append(on_nh * di)
     KLa_cmd, Q_a, d_integ = _local_loops(loops, xs[N_PLANT_STATES:N_SYSTEM_STATES], x, op, do_sp, loop_reading)
     pos = N_SYSTEM_STATES + sum(sen.cls.order for sen in stateful)
     KLa, d_act = _kla_actuators(xs, pos, KLa_cmd, inst.kla_actuator_tanks)
@@ -156,17 +159,17 @@ def _sensor_filters(xs, x, d, stateful) -> tuple:
     return filt, d_filt
 
 
-def _nh4_cascade(cascade, integral, x, op, d, do5_setpoint, loop_reading) -> tuple:
-    """(the tank-5 DO set-point in effect, the cascade integral's derivative) of the ammonium cascade:
-    its PI output (with the influent-load feedforward where on) where the cascade is on, else the
-    operation's ``do5_setpoint``."""
+def _nh4_cascade(cascade, integral, x, op, d, loop_reading) -> tuple:
+    """(the cascade's DO set-point [g O2/m3], whether it is on, its integral's derivative unswitched): its
+    PI on the tank-5 NH4 reading (with the influent-load feedforward where on); where it is on, its output
+    replaces the DO set-points of its tanks."""
     nh = loop_reading("tank5.S_NH", x[reactor_index(5, "S_NH")])
     load = cascade.feedforward(loop_reading("influent.Q", true_signal("influent.Q", x, d)),
                                loop_reading("influent.S_NH", true_signal("influent.S_NH", x, d)))
     on_nh, on_ff = op[OP["NH5_loop_on"]], op[OP["NH5_feedforward_on"]]
     # reverse acting: the error is measured NH4 - set-point (see plant.loops)
     sp_nh, di = pi_law(nh, op[OP["NH5_setpoint_g_m3"]], integral, cascade.pi, feedforward=on_ff * load)
-    return on_nh * sp_nh + (1 - on_nh) * do5_setpoint, on_nh * di
+    return sp_nh, on_nh, di
 
 
 def _local_loops(loops: LocalLoops, integ, x, op, do_sp, loop_reading) -> tuple:

@@ -153,9 +153,9 @@ MUTATIONS = (
              "return self.ff_gain_g_m3 * (q_in_m3_d", "return -self.ff_gain_g_m3 * (q_in_m3_d",
              ("tests/test_abac.py",)),
     Mutation("the cascade's integral off the back-calculation", "plant/system.py",
-             "return on_nh * sp_nh + (1 - on_nh) * do5_setpoint, on_nh * di",
-             "return on_nh * sp_nh + (1 - on_nh) * do5_setpoint, on_nh * cascade.pi.K / cascade.pi.Ti_d * (nh - "
-             'op[OP["NH5_setpoint_g_m3"]])', ("tests/test_abac.py",)),
+             "    return sp_nh, on_nh, di\n",
+             '    return sp_nh, on_nh, cascade.pi.K / cascade.pi.Ti_d * (nh - op[OP["NH5_setpoint_g_m3"]])\n',
+             ("tests/test_abac.py",)),
     Mutation("a replayed step takes the tape's state before it", "plant/simulate.py",
              "X[k + 1] = tape.states[k + 1]", "X[k + 1] = tape.states[k]",
              ("tests/test_simulate.py",)),

@@ -135,3 +135,35 @@ def test_an_unusable_store_folder_fails_at_once(tmp_path):
         Store(blocker)
     with pytest.raises(StoreError, match="not writable"):
         Store(blocker / "sub")                       # a folder below a file cannot be made
+
+
+UNLESS_DEFAULT = {  # every field left out of a key at its default, and that default: part of the keys' meaning
+    ("plant.loops", "AmmoniaCascade", "tanks"): (5,),
+    ("controllers.abac", "ABACSettings", "tanks"): (5,),
+    ("controllers.abac", "ABACTuningSettings", "tanks"): (5,),
+    ("controllers.operator", "OperatorSettings", "tanks"): (5,),
+}
+
+
+def test_a_field_left_out_of_the_key_at_its_default_keeps_that_default():
+    """A key made while such a field was at its default means that default: changing the default would
+    make old keys mean new settings (plant.keys). Every such field of the project is listed here."""
+    import ast
+    import dataclasses
+    import importlib
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    found = set()
+    for path in [p for layer in ("plant", "controllers", "experiments") for p in (root / layer).rglob("*.py")]:
+        text = path.read_text()
+        if '"unless_default"' not in text:
+            continue
+        module = ".".join(path.relative_to(root).with_suffix("").parts)
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.ClassDef) and '"unless_default"' in ast.get_source_segment(text, node):
+                cls = getattr(importlib.import_module(module), node.name)
+                for f in dataclasses.fields(cls):
+                    if f.metadata.get("store_key") == "unless_default":
+                        found.add((module, node.name, f.name))
+                        assert f.default == UNLESS_DEFAULT[(module, node.name, f.name)], (module, node.name, f.name)
+    assert found == set(UNLESS_DEFAULT)

@@ -4,12 +4,13 @@ source: the true plant state (an oracle) or an estimator of the measured signals
 (``controllers.estimator``), kept apart as do-mpc keeps model, optimizer and estimator."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import numpy as np
 
-from plant.components import N_PLANT_STATES
+from plant.components import N_PLANT_STATES, reactor_index
 from plant.control import Observation
 from plant.cost import CostParameters
 from plant.loops import LocalLoops, pi_law
@@ -20,7 +21,7 @@ from plant.system import SYSTEM_STATE_INDEX
 
 from .forecasts import Forecast, make_forecast
 from .nlp import transcribe
-from .prediction import _DO5, FROZEN_INDICES, STATE_INDICES, reduced_model
+from .prediction import _DO5, FROZEN_INDICES, reduced_model, state_indices
 from .settings import ESTIMATED_SIGNALS, NMPCSettings
 
 
@@ -62,8 +63,12 @@ class EconomicNMPC:
         self.name = name or f"NMPC ({s.forecast} forecast, {'EKF state' if estimator is not None else 'oracle state'})"
         self.nitrate_pi = (loops or LocalLoops()).nitrate_tank2  # the plant's own nitrate loop
         loop = ((self.nitrate_pi, base.NO_setpoint_g_m3)
-                if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None else None)
-        self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, loop)
+                if s.predict_nitrate_loop and base.NO_setpoint_g_m3 is not None and not s.plans_q_a else None)
+        self.handles = s.handles
+        self._indices = state_indices(s.do_tanks)
+        self._fn = reduced_model(model, self.cost, s.fine_smoothing_g_m3, loop, s.do_tanks, s.plans_q_a)
+        self._lo = np.array([s.setpoint_min_g_m3] * len(s.do_tanks) + [s.q_a_min_m3_d] * s.plans_q_a)
+        self._hi = np.array([s.setpoint_max_g_m3] * len(s.do_tanks) + [s.q_a_max_m3_d] * s.plans_q_a)
         self._priced = self.cost.flat_price_EUR_kWh is None
         self._build(ipopt_options or {}, jit, expand)
         self.reset()
@@ -83,11 +88,12 @@ class EconomicNMPC:
         self.failures: list = []  # (t_d, solver status, active constraints) of every fallback
         self._est_prev = None
         self._x_hat = None
+        self._now = None  # (plant state, inputs) of the last plan
 
     def _initial_guess(self, z0: np.ndarray) -> np.ndarray:
         s = self.settings
         if self._w is None:
-            sp0 = np.full(s.n_moves, 1.5)
+            sp0 = np.full(s.n_moves, 1.5) if len(self._lo) == 1 else np.tile(self._start_values(), s.n_moves)
             return np.r_[np.tile(z0, s.degree * s.n_elements), sp0, np.zeros(2 * s.n_elements)]
         n = self._n
         Z = self._w[:n["z"]].reshape(s.degree * s.n_elements, -1)
@@ -107,15 +113,19 @@ class EconomicNMPC:
         s = self.settings
         xs = self.system_state(obs)
         x = xs[:N_PLANT_STATES]
-        z0 = np.r_[np.maximum(x[list(STATE_INDICES)], 0.0), xs[SYSTEM_STATE_INDEX["loop.I_NO2"]]]
+        z0 = np.r_[np.maximum(x[list(self._indices)], 0.0), xs[SYSTEM_STATE_INDEX["loop.I_NO2"]]]
         pf = x[list(FROZEN_INDICES)]
         u = self._inputs_of(obs)
+        self._now = (x, u)  # what a first plan's start values come from
         D = self.forecast(obs.t_d, obs.influent, obs.t_d + self._times)
         if self._priced:  # the tariff's price at each collocation time (a day-ahead price is known)
             D = np.column_stack([D, self.cost.energy_tariff.price_at(obs.t_d + self._times)])
         # moves are penalised from the set-point the plant has now (after a fallback: the replayed one)
-        prev = self._applied if self._applied is not None else float(
-            np.clip(x[_DO5], s.setpoint_min_g_m3, s.setpoint_max_g_m3))
+        if len(self._lo) == 1:
+            prev = self._applied if self._applied is not None else float(
+                np.clip(x[_DO5], s.setpoint_min_g_m3, s.setpoint_max_g_m3))
+        else:
+            prev = self._applied if self._applied is not None else self._start_values()
         p = np.r_[z0, pf, u, D.ravel(), prev]  # D rows are times: row-major = CasADi's column-major vec
         w0 = self._initial_guess(z0)
         warm = {} if self._lam is None else {"lam_x0": self._lam[0], "lam_g0": self._lam[1]}
@@ -133,6 +143,30 @@ class EconomicNMPC:
                 "success": bool(stats["success"]), "iterations": int(stats["iter_count"]),
                 "solve_time_s": elapsed, "predicted_cost_EUR": float(sol["f"])}
 
+    def _start_values(self) -> np.ndarray:
+        """The handles' values where no plan and no applied decision say otherwise: each planned tank's
+        DO now (clipped to the bounds), the Q_a the plant has now."""
+        s = self.settings
+        if self._now is None:  # no plan yet made (a failure before one): the base's values
+            return np.array([2.0] * len(s.do_tanks) + [self.base.Q_a_m3_d] * s.plans_q_a)
+        x, u = self._now
+        values = [float(np.clip(x[reactor_index(t, "S_O")], s.setpoint_min_g_m3, s.setpoint_max_g_m3))
+                  for t in s.do_tanks]
+        if s.plans_q_a:
+            values.append(float(np.clip(u[INPUT_NAMES.index("Q_a")], s.q_a_min_m3_d, s.q_a_max_m3_d)))
+        return np.array(values)
+
+    def operation_of(self, values) -> Operation:
+        """The operation that applies one move's ``values`` (the DO set-points of the planned tanks
+        [g O2/m3], then Q_a [m3/d] where planned) on the base operation."""
+        s = self.settings
+        op = self.base
+        for t, sp in zip(s.do_tanks, values, strict=False):
+            op = op.with_do_setpoint(float(sp), t)
+        if s.plans_q_a:
+            op = dataclasses.replace(op, NO_setpoint_g_m3=None, Q_a_m3_d=float(values[len(s.do_tanks)]))
+        return op
+
     def predicted(self, obs: Observation, res: dict) -> dict:
         """The plan's predicted trajectory at the collocation times: t [d], effluent S_NH and N_tot
         [g/m3], cost rate [EUR/d], KLa5 [1/d], set-point [g/m3]."""
@@ -142,13 +176,17 @@ class EconomicNMPC:
         Z = res["w"][:n["z"]].reshape(s.degree * s.n_elements, -1)
         D, u = res["influent_forecast"], res["inputs"]  # as the plan saw them
         pf = x[list(FROZEN_INDICES)]
-        sps = res["setpoints_g_m3"][(np.arange(len(self._times)) // s.degree) // s.elements_per_move]
+        n_sp = len(self._lo)
+        moves = res["setpoints_g_m3"].reshape(-1, n_sp)
+        sps = moves[(np.arange(len(self._times)) // s.degree) // s.elements_per_move]
         out = {k: [] for k in ("S_NH_e", "N_tot_e", "cost_rate", "KLa5")}
         for k in range(len(self._times)):
             _, rate, snh, ntot, _, kla = self._fn(Z[k], sps[k], pf, u, D[k])
-            for key, v in zip(("cost_rate", "S_NH_e", "N_tot_e", "KLa5"), (rate, snh, ntot, kla), strict=True):
-                out[key].append(float(v))
-        return {"t_d": obs.t_d + self._times, "setpoint_g_m3": sps, **{k: np.array(v) for k, v in out.items()}}
+            for key, v in zip(("cost_rate", "S_NH_e", "N_tot_e", "KLa5"), (rate, snh, ntot, np.asarray(kla)[-1]),
+                              strict=True):
+                out[key].append(float(np.asarray(v).ravel()[-1]))
+        setpoints = sps[:, 0] if n_sp == 1 else sps
+        return {"t_d": obs.t_d + self._times, "setpoint_g_m3": setpoints, **{k: np.array(v) for k, v in out.items()}}
 
     def _active_constraints(self, res: dict) -> str:
         s = self.settings
@@ -156,7 +194,7 @@ class EconomicNMPC:
             return "no iterate"
         n = self._n
         sl = res["w"][n["z"] + n["sp"]:].reshape(s.n_elements, 2)
-        sp = res["setpoints_g_m3"]
+        sp = res["setpoints_g_m3"].reshape(-1, len(self._lo))[:, :len(s.do_tanks)].ravel()
         at_min = int(np.sum(sp <= s.setpoint_min_g_m3 + 1e-6))
         at_max = int(np.sum(sp >= s.setpoint_max_g_m3 - 1e-6))
         return (f"set-point at its lower bound in {at_min} and upper bound in {at_max} of {len(sp)} moves; "
@@ -244,27 +282,38 @@ class EconomicNMPC:
             res = {"status": f"error: {str(exc).splitlines()[-1]}", "success": False, "iterations": 0,
                    "solve_time_s": float("nan"), "predicted_cost_EUR": float("nan")}
             ok = False
+        n_sp = len(self._lo)
         if ok:
             self._w = res["w"]
             self._plan = {"setpoints_g_m3": res["setpoints_g_m3"], "t_d": obs.t_d}
-            sp = float(res["setpoints_g_m3"][0])
+            values = res["setpoints_g_m3"][:n_sp]
         else:
             self.n_fallbacks += 1
             self.failures.append((obs.t_d, res["status"], self._active_constraints(res)))
             if self._plan is not None:  # the previous plan, at the current time
                 k = int((obs.t_d - self._plan["t_d"]) / s.move_d + 1e-9)
-                sp = float(self._plan["setpoints_g_m3"][min(k, len(self._plan["setpoints_g_m3"]) - 1)])
+                plan = self._plan["setpoints_g_m3"].reshape(-1, n_sp)
+                values = plan[min(k, len(plan) - 1)]
+            elif n_sp == 1:
+                values = [float(np.clip(self.base.DO_setpoints_g_m3[2] or 2.0, s.setpoint_min_g_m3,
+                                        s.setpoint_max_g_m3))]
             else:
-                sp = float(np.clip(self.base.DO_setpoints_g_m3[2] or 2.0, s.setpoint_min_g_m3, s.setpoint_max_g_m3))
-        sp = float(np.clip(sp, s.setpoint_min_g_m3, s.setpoint_max_g_m3))  # IPOPT may relax a bound by ~1e-8
-        self._applied = sp
+                values = self._start_values()
+        # IPOPT may relax a bound by ~1e-8
+        values = [float(np.clip(v, lo, hi)) for v, lo, hi in zip(values, self._lo, self._hi, strict=True)]
+        sp = values[s.do_tanks.index(5)]
+        self._applied = sp if n_sp == 1 else np.array(values)
         # numbers only (the Controller contract); a failed solve's status is in self.failures
         info = {"solver_success": bool(res["success"]), "iterations": res["iterations"], "fallback": not ok,
                 "n_fallbacks": self.n_fallbacks, "DO_setpoint_g_m3": sp, **est_info}
+        if n_sp > 1:
+            info.update({f"DO{t}_setpoint_g_m3": v for t, v in zip(s.do_tanks, values, strict=False) if t != 5})
+            if s.plans_q_a:
+                info["Q_a_m3_d"] = values[-1]
         for key in ("solve_time_s", "predicted_cost_EUR"):  # left out where the solver failed: not computed
             if math.isfinite(res[key]):
                 info[key] = res[key]
-        operation = self.base.with_do_setpoint(sp)
+        operation = self.operation_of(values) if n_sp > 1 else self.base.with_do_setpoint(sp)
         if self.estimator is not None:
             self._est_prev = (obs.t_d, operation.vector(), np.asarray(obs.influent, float))
             for name, i in self._estimated.items():

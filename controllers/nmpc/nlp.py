@@ -12,8 +12,8 @@ import numpy as np
 from plant import jit as plant_jit
 from plant.cost import CostParameters
 
-from .prediction import FROZEN_INDICES, STATE_INDICES
-from .settings import NMPCSettings
+from .prediction import FROZEN_INDICES
+from .settings import Q_A_SCALE_M3_D, NMPCSettings
 
 
 @dataclass
@@ -56,12 +56,13 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
     compiler is found; ``expand`` expands its MX graph (the mapped elements) to SX before IPOPT
     differentiates it (the same problem; ``python -m experiments.benchmark --nmpc`` times both)."""
     s = settings
-    nz, deg, N = len(STATE_INDICES) + 1, s.degree, s.n_elements
+    nz, deg, N = fn.size1_in(0), s.degree, s.n_elements
+    n_sp, n_do = fn.size1_in(1), fn.size1_out(5)  # the handles per move: DO set-points, then Q_a
     tau, D, b = _radau(deg)
     h = s.element_d
     Zc = ca.SX.sym("Zc", nz, deg)
     z0 = ca.SX.sym("z0", nz)
-    sp = ca.SX.sym("sp")
+    sp = ca.SX.sym("sp", n_sp)
     pf = ca.SX.sym("pf", len(FROZEN_INDICES))
     u = ca.SX.sym("u", 8)
     nd = fn.size1_in(4)  # the influent (14) and, under a time-varying tariff, the energy price
@@ -76,25 +77,34 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
         slope_nh = cost.fine_S_NH.db * qe / 1000.0
         slope_nt = cost.fine_N_tot.db * qe / 1000.0
         element_cost += h * b[i - 1] * s.slack_weight * (slope_nh * sl[0] + slope_nt * sl[1])
-        path += [snh - cost.fine_S_NH.limit - sl[0], ntot - cost.fine_N_tot.limit - sl[1], kla]
+        path += [snh - cost.fine_S_NH.limit - sl[0], ntot - cost.fine_N_tot.limit - sl[1], *ca.vertsplit(kla)]
     element = ca.Function("element", [z0, Zc, sp, pf, u, Dc, sl], [ca.vertcat(*g), element_cost, ca.vertcat(*path)])
     elements = element.map(N)
 
     Zall = ca.MX.sym("Z", nz, deg * N)
-    SP = ca.MX.sym("SP", s.n_moves)
+    SP = ca.MX.sym("SP", n_sp * s.n_moves)  # move-major: move j's handles at j n_sp .. (j + 1) n_sp - 1
     SL = ca.MX.sym("SL", 2, N)
     P_z0 = ca.MX.sym("p_z0", nz)
     P_f = ca.MX.sym("p_f", len(FROZEN_INDICES))
     P_u = ca.MX.sym("p_u", 8)
     P_d = ca.MX.sym("p_d", nd, deg * N)
-    P_sp_prev = ca.MX.sym("p_sp_prev")
+    P_sp_prev = ca.MX.sym("p_sp_prev", n_sp)
     starts = ca.horzcat(P_z0, Zall[:, deg - 1::deg][:, :N - 1]) if N > 1 else P_z0
     colloc = [Zall[:, k * deg:(k + 1) * deg] for k in range(N)]
-    sp_el = ca.horzcat(*[SP[k // s.elements_per_move] for k in range(N)])
+    if n_sp == 1:
+        sp_el = ca.horzcat(*[SP[k // s.elements_per_move] for k in range(N)])
+    else:
+        sp_el = ca.horzcat(*[SP[(k // s.elements_per_move) * n_sp:(k // s.elements_per_move + 1) * n_sp]
+                             for k in range(N)])
     G, C, PATH = elements(starts, ca.horzcat(*colloc), sp_el, ca.repmat(P_f, 1, N), ca.repmat(P_u, 1, N),
                           P_d, SL)
-    moves = ca.vertcat(P_sp_prev, SP)
-    J = ca.sum2(C) + s.move_penalty_EUR * ca.sumsqr(moves[1:] - moves[:-1])
+    if n_sp == 1:
+        moves = ca.vertcat(P_sp_prev, SP)
+        J = ca.sum2(C) + s.move_penalty_EUR * ca.sumsqr(moves[1:] - moves[:-1])
+    else:  # each handle's moves in its own scale: a Q_a change of Q_A_SCALE costs as 1 g/m3 of DO
+        moves = ca.horzcat(P_sp_prev, ca.reshape(SP, n_sp, s.n_moves))
+        scale = ca.DM([1.0] * n_do + [1.0 / Q_A_SCALE_M3_D] * (n_sp - n_do))
+        J = ca.sum2(C) + s.move_penalty_EUR * ca.sumsqr(ca.diag(scale) @ (moves[:, 1:] - moves[:, :-1]))
     w = ca.vertcat(ca.vec(Zall), SP, ca.vec(SL))
     p = ca.vertcat(P_z0, P_f, P_u, ca.vec(P_d), P_sp_prev)
     g_all = ca.vertcat(ca.vec(G), ca.vec(PATH))
@@ -117,12 +127,14 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
                               "ipopt.mu_strategy": "monotone"})
     warm_solver = ca.nlpsol("nmpc_warm", "ipopt", nlp, warm_opts)
     n_z = nz * deg * N
-    sizes = dict(z=n_z, sp=s.n_moves, sl=2 * N, g=nz * deg * N, path=3 * deg * N)
+    sizes = dict(z=n_z, sp=n_sp * s.n_moves, sl=2 * N, g=nz * deg * N, path=(2 + n_do) * deg * N, n_sp=n_sp)
     z_lb = np.r_[np.zeros(nz - 1), -np.inf]  # concentrations >= 0; the loop integral is free
-    lbx = np.r_[np.tile(z_lb, deg * N), np.full(s.n_moves, s.setpoint_min_g_m3), np.zeros(2 * N)]
-    ubx = np.r_[np.full(n_z, np.inf), np.full(s.n_moves, s.setpoint_max_g_m3), np.full(2 * N, np.inf)]
-    path_lb = np.tile([-np.inf, -np.inf, 0.0], deg * N)
-    path_ub = np.tile([0.0, 0.0, s.kla_max_d], deg * N)
+    sp_lb = [s.setpoint_min_g_m3] * n_do + [s.q_a_min_m3_d] * (n_sp - n_do)
+    sp_ub = [s.setpoint_max_g_m3] * n_do + [s.q_a_max_m3_d] * (n_sp - n_do)
+    lbx = np.r_[np.tile(z_lb, deg * N), np.tile(sp_lb, s.n_moves), np.zeros(2 * N)]
+    ubx = np.r_[np.full(n_z, np.inf), np.tile(sp_ub, s.n_moves), np.full(2 * N, np.inf)]
+    path_lb = np.tile([-np.inf, -np.inf] + [0.0] * n_do, deg * N)
+    path_ub = np.tile([0.0, 0.0] + [s.kla_max_d] * n_do, deg * N)
     bounds = dict(lbx=lbx, ubx=ubx, lbg=np.r_[np.zeros(sizes["g"]), path_lb],
                         ubg=np.r_[np.zeros(sizes["g"]), path_ub])
     times = np.array([k * h + h * tau[i] for k in range(N) for i in range(1, deg + 1)])

@@ -2,7 +2,7 @@
 forecast and state source, each with its unit; part of every stored run's key through the spec."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..estimator import EKFSettings
 
@@ -15,6 +15,12 @@ FORECAST_MODES = ("perfect", "diurnal", "persistence")
 STATE_SOURCES = ("oracle", "ekf")
 """Where the NMPC's start state comes from: the true plant state (an oracle) or the EKF of the
 measured signals (``controllers.estimator``)."""
+
+
+NMPC_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
+"""The handles the NMPC can plan (``NMPCSettings.handles``)."""
+Q_A_SCALE_M3_D = 18446.0
+"""The scale of a planned Q_a in the move penalty [m3/d]: the BSM1 mean dry inflow costs as 1 g/m3 of DO."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +46,13 @@ class NMPCSettings:
         state_source: 'oracle' (the true plant state) or 'ekf' (an extended Kalman filter of the plant's
             measured signals).
         ekf: The filter's tuning (``controllers.estimator.EKFSettings``; used with state_source='ekf').
+        handles: What it plans and sets (``plant.handles``): the DO set-point of tank 5, and of tanks 3 and
+            4 (each tank's S_O held at its set-point in the prediction, its KLa what holds it), and Q_a
+            (the nitrate loop then off); ``NMPC_HANDLES`` lists the allowed ones. Q_r and Q_w are never
+            planned: the prediction holds the particulates over the horizon, so it would see their
+            pumping cost but not their effect on the sludge inventory.
+        q_a_min_m3_d: Lower bound of a planned Q_a [m3/d].
+        q_a_max_m3_d: Upper bound of a planned Q_a [m3/d] (the BSM1 limit, 5 x the mean dry inflow).
     """
 
     horizon_d: float = 1.0
@@ -58,8 +71,20 @@ class NMPCSettings:
     predict_nitrate_loop: bool = False
     state_source: str = "oracle"
     ekf: EKFSettings = EKFSettings()
+    handles: tuple = field(default=("DO5",), metadata={"store_key": "unless_default"})
+    q_a_min_m3_d: float = field(default=0.0, metadata={"store_key": "unless_default"})
+    q_a_max_m3_d: float = field(default=92230.0, metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
+        handles = tuple(h for h in NMPC_HANDLES if h in tuple(self.handles)) if isinstance(
+            self.handles, (tuple, list)) else ()
+        if "DO5" not in handles or len(handles) != len(set(self.handles)):
+            raise ValueError(f"NMPCSettings.handles must be some of {', '.join(NMPC_HANDLES)} holding DO5, got "
+                             f"{self.handles!r}")
+        object.__setattr__(self, "handles", handles)
+        if not 0 <= self.q_a_min_m3_d < self.q_a_max_m3_d:
+            raise ValueError(f"NMPCSettings: need 0 <= q_a_min_m3_d < q_a_max_m3_d, got {self.q_a_min_m3_d}, "
+                             f"{self.q_a_max_m3_d}")
         if isinstance(self.ekf, dict):  # from JSON / the registry
             object.__setattr__(self, "ekf", EKFSettings(**self.ekf))
         if not isinstance(self.ekf, EKFSettings):
@@ -102,10 +127,19 @@ class NMPCSettings:
         return -(-self.n_elements // self.elements_per_move)
 
     @property
+    def do_tanks(self) -> tuple:
+        """The tanks whose DO set-points it plans."""
+        return tuple(int(h[2:]) for h in self.handles if h.startswith("DO"))
+
+    @property
+    def plans_q_a(self) -> bool:
+        return "Q_a" in self.handles
+
+    @property
     def decision_cost_plant_steps(self) -> float:
         """Rough cost of one decision in plant steps (500 for a 24-h horizon of 1-h elements of degree 2,
         growing with the elements and the degree), for a progress bar's ETA only."""
         return 500.0 * (self.n_elements / 24) * (self.degree / 2)
 
 
-__all__ = ["NMPCSettings", "FORECAST_MODES", "STATE_SOURCES", "ESTIMATED_SIGNALS"]
+__all__ = ["NMPCSettings", "NMPC_HANDLES", "Q_A_SCALE_M3_D", "FORECAST_MODES", "STATE_SOURCES", "ESTIMATED_SIGNALS"]
