@@ -87,22 +87,32 @@ class FixedSettings:
     Attributes:
         do_setpoint_g_m3: Constant DO set-point of tank 5 [g O2/m3] with the BSM1 default nitrate loop
             (1 g N/m3 in tank 2); None is the BSM1 open loop (manual KLa, Q_a).
+        tanks: The aerated tanks whose DO loops hold it: (5,) (the BSM1 default's) or (3, 4, 5).
     """
 
     do_setpoint_g_m3: float | None = 2.0
+    tanks: tuple = dataclasses.field(default=(5,), metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
         sp = self.do_setpoint_g_m3
         if sp is not None and not (isinstance(sp, (int, float)) and 0 < sp <= 8):
             raise ValueError(f"FixedSettings.do_setpoint_g_m3 must be None (open loop) or in (0, 8] g O2/m3, "
                              f"got {sp!r}")
+        tanks = tuple(sorted(set(self.tanks))) if isinstance(self.tanks, (tuple, list)) else ()
+        if tanks not in ((5,), (3, 4, 5)) or (sp is None and tanks != (5,)):
+            raise ValueError(f"FixedSettings.tanks must be (5,) or (3, 4, 5) (with a set-point), got {self.tanks!r}")
+        object.__setattr__(self, "tanks", tanks)
 
 
 def _fixed(settings: FixedSettings, context: ControllerContext):
     sp = settings.do_setpoint_g_m3
     if sp is None:
         return FixedOperation(OPEN_LOOP, name="open loop")
-    return FixedOperation(DEFAULT_CLOSED_LOOP.with_do_setpoint(sp), name=f"fixed DO {sp:.2f} g/m3")
+    op = DEFAULT_CLOSED_LOOP
+    for tank in settings.tanks:
+        op = op.with_do_setpoint(sp, tank)
+    where = "" if settings.tanks == (5,) else " in tanks 3-5"
+    return FixedOperation(op, name=f"fixed DO {sp:.2f} g/m3{where}")
 
 
 def _plant_loops(context: ControllerContext):
@@ -157,8 +167,10 @@ def _nmpc(settings: NMPCSettings, context: ControllerContext):
         elif np.shape(start) != (sim.n_states,):
             raise ValueError(f"nmpc: the context's estimator_start has {np.size(start)} entries; the plant's "
                              f"system state has {sim.n_states}")
+    # the NLP of more than one handle expanded to SX before IPOPT differentiates it: measured twice as fast
+    # per decision (python -m experiments.benchmark --nmpc); the one-handle NLP as it always was
     return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast, loops=context.loops,
-                        estimator=estimator, estimator_start=start)
+                        estimator=estimator, estimator_start=start, expand=len(settings.handles) > 1)
 
 
 @dataclass(frozen=True)
@@ -197,7 +209,8 @@ register("deep_rl", _deep_rl, DeepRLSettings, "an off-policy deep-RL agent (DQN,
          "learning online, optionally instructed by the operator (the extra 'rl')")
 register("sb3", _sb3_policy, SB3PolicySettings, "a trained Stable-Baselines3 policy, frozen, from its weights and "
          "sidecar, nothing of the file run (the extra 'rl')")
-register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) choosing the tank-5 DO set-point",
+register("nmpc", _nmpc, NMPCSettings, "the economic NMPC (IPOPT) planning the tank-5 DO set-point (handles= those of "
+         "tanks 3-5 and Q_a too)",
          version=4)
 
 

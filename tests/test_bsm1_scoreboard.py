@@ -277,3 +277,48 @@ def test_the_one_command_of_the_readme_adds_a_users_row(tmp_path, capsys):
     assert row["status"] == "ok" and row["controller"] == f"{EXAMPLE}(high_g_m3=3)"
     assert "AmmoniumStepDO" in outputs["docs_table"].read_text()
     assert "report:" in capsys.readouterr().out
+
+
+def test_a_tank5_row_s_plant_is_the_one_it_always_had_and_the_rows_on_every_handle_instrument_tanks_3_to_5():
+    from experiments.bsm1_scoreboard.settings import rows_named
+    from experiments.setups.presets import STUDY_SOLVER
+    from plant.simulator import PlantSetup
+    settings = scoreboard_settings(("default", "default_3", "operator_3"), weathers=("dry",), days=0.5)
+    one, three, op3 = rows_named(("default", "default_3", "operator_3"))
+    inst = settings.instrumentation
+    assert to_jsonable(settings.plant(one)) == to_jsonable(PlantSetup(instrumentation=inst, solver=STUDY_SOLVER))
+    for row in (three, op3):
+        plant = settings.plant(row)
+        do = [s for s in plant.instrumentation.sensors if s.signal.endswith(".S_O")]
+        assert sorted(s.signal for s in do) == ["tank3.S_O", "tank4.S_O", "tank5.S_O"]
+        assert {(s.sensor_class, s.range_min, s.range_max) for s in do} == {
+            (inst.sensor("tank5.S_O").sensor_class, inst.sensor("tank5.S_O").range_min,
+             inst.sensor("tank5.S_O").range_max)}
+        assert plant.instrumentation.kla_actuator_tanks == (3, 4, 5)
+    assert three.controller.build().operation.DO_setpoints_g_m3 == (2.0, 2.0, 2.0)
+    assert three.controller.build().handles == ("DO3", "DO4")  # where it departs from the BSM1 default
+    assert one.controller.build().operation.DO_setpoints_g_m3 == (None, None, 2.0)
+
+
+def test_the_abac_rows_on_tanks_3_to_5_need_their_own_tuned_cascade():
+    from experiments.bsm1_scoreboard.settings import ScoreboardSettings, rows_named
+    with pytest.raises(ValueError, match="cascade_3=tune_abac"):
+        ScoreboardSettings(rows_named(("abac_3",)), ("dry",), "bsm1_official", 1, ("consistent",), None, 0.5)
+
+
+def test_what_the_other_handles_are_worth_is_each_every_handle_row_against_its_tank5_row():
+    from experiments.bsm1_scoreboard.analysis import handles_worth
+
+    def row(ae, viol, status="ok"):
+        return {"status": status, "label": f"AE {ae}", "values": {
+            "AE_kWh_d": ae, "PE_kWh_d": 300.0, "EQI_kgPU_d": 6000.0, "OCI": 16000.0,
+            "violation_S_NH_percent_of_time": viol}}
+    data = {"weathers": {"dry": {"rows": {"default": row(3700.0, 17.0), "default_3": row(3515.0, 20.5),
+                                          "abac": row(3600.0, 10.0), "abac_3": row(3400.0, 9.0, "failed")}},
+                         "rain": {"rows": {"default": row(3600.0, 20.0)}}}}
+    worth = handles_worth(data)
+    assert len(worth) == 1  # a failed every-handle row and a weather without the pair give nothing
+    w = worth[0]
+    assert (w["pair"], w["weather"]) == (["default", "default_3"], "dry")
+    assert w["values"]["AE_kWh_d"] == pytest.approx((3700.0, 3515.0, -5.0))
+    assert w["values"]["violation_S_NH_percent_of_time"] == pytest.approx((17.0, 20.5, 3.5))

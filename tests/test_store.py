@@ -142,6 +142,10 @@ UNLESS_DEFAULT = {  # every field left out of a key at its default, and that def
     ("controllers.abac", "ABACSettings", "tanks"): (5,),
     ("controllers.abac", "ABACTuningSettings", "tanks"): (5,),
     ("controllers.operator", "OperatorSettings", "tanks"): (5,),
+    ("controllers.registry", "FixedSettings", "tanks"): (5,),
+    ("controllers.nmpc.settings", "NMPCSettings", "handles"): ("DO5",),
+    ("controllers.nmpc.settings", "NMPCSettings", "q_a_min_m3_d"): 0.0,
+    ("controllers.nmpc.settings", "NMPCSettings", "q_a_max_m3_d"): 92230.0,
 }
 
 

@@ -135,6 +135,31 @@ def collect(settings: ScoreboardSettings, store: Store) -> dict:
     return out
 
 
+HANDLE_PAIRS = (("default", "default_3"), ("operator", "operator_3"), ("abac", "abac_3"), ("abac_ff", "abac_ff_3"),
+                ("nmpc_oracle", "nmpc_multi_oracle"), ("nmpc_ekf", "nmpc_multi_ekf"))
+"""(one handle, every handle) pairs of rows: a controller on the tank-5 DO set-point and on tanks 3-5 (the
+NMPC also on Q_a)."""
+WORTH_FIELDS = ("AE_kWh_d", "PE_kWh_d", "EQI_kgPU_d", "OCI", "violation_S_NH_percent_of_time")
+
+
+def handles_worth(data: dict) -> list:
+    """What the other handles are worth to each controller with both rows on this scoreboard: per pair
+    and weather the every-handle row's AE, PE, EQI, OCI and S_NH violation time against its one-handle
+    row's, as {pair, labels, weather, values: {field: (one, every, change [%] or points)}}."""
+    out = []
+    for one, every in HANDLE_PAIRS:
+        for w, node in data["weathers"].items():
+            a, b = node["rows"].get(one), node["rows"].get(every)
+            if not (a and b and a["status"] == b["status"] == "ok"):
+                continue
+            values = {}
+            for k in WORTH_FIELDS:
+                x, y = a["values"][k], b["values"][k]
+                values[k] = (x, y, (y - x) if k.startswith("violation") else 100.0 * (y / x - 1.0))
+            out.append({"pair": [one, every], "labels": [a["label"], b["label"]], "weather": w, "values": values})
+    return out
+
+
 TARGET_PUBLISHED_REL = 1e-3
 """The default row against the published noisy case: EQI and OCI within this relative error."""
 TARGET_CPU_MIN = 90.0
@@ -222,5 +247,6 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
     return out
 
 
-__all__ = ["targets", "collect", "entry", "fields", "pareto", "published", "BASE_FIELDS", "MAIN_FIELDS", "LIMITED",
+__all__ = ["targets", "collect", "handles_worth", "HANDLE_PAIRS", "entry", "fields", "pareto", "published",
+           "BASE_FIELDS", "MAIN_FIELDS", "LIMITED",
            "cost_field"]

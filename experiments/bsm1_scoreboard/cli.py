@@ -86,7 +86,8 @@ def main(argv=None) -> dict:
         check_workers(args.workers)
         settings = build_settings(args)
         store = Store(args.store)
-        main_settings = None if args.out else scoreboard_settings(cascade=settings.cascade)
+        main_settings = None if args.out else scoreboard_settings(cascade=settings.cascade,
+                                                                  cascade_3=settings.cascade_3)
         out = args.out or default_out(settings, main_settings, args.store, STORE)
         check_writable(out)
         executor = None if args.plot_only else executor_from_args(args)

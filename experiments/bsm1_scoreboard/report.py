@@ -15,7 +15,7 @@ from plant.cost import COST_FORMS
 from plant.parameters import EvaluationParameters
 
 from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
-from .analysis import LIMITED, collect, cost_field, fields, targets
+from .analysis import LIMITED, collect, cost_field, fields, handles_worth, targets
 from .figures import pareto_figure, violation_figure
 from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings
 
@@ -87,10 +87,37 @@ def docs_table(data_json: Path, out_md: Path | None = None) -> Path:
         if pub:
             cells = [w, "BSM1 default, published"] + [f"{pub[k]:.{d}f}" for k, _, d in DOCS_FIELDS] + ["-"]
             lines.append("| " + " | ".join(cells) + " |")
+    if data.get("handles_worth"):
+        lines += ["", "What the other handles are worth: each controller on the DO of tanks 3-5 (the NMPC also on "
+                  "Q_a) against itself on the tank-5 DO set-point (change in %; S_NH violation time in points):", "",
+                  "| weather | controller | AE | PE | EQI | OCI | S_NH viol. [% time] |",
+                  "|---|---|---|---|---|---|---|"]
+        for h in data["handles_worth"]:
+            v = h["values"]
+            cells = [f"{v[k][2]:+.2f} %" for k in ("AE_kWh_d", "PE_kWh_d", "EQI_kgPU_d", "OCI")]
+            viol = v["violation_S_NH_percent_of_time"]
+            cells.append(f"{viol[0]:.2f} -> {viol[1]:.2f}")
+            lines.append("| " + " | ".join([h["weather"], h["labels"][1]] + cells) + " |")
     if data.get("targets"):
         lines += ["", "Targets:", ""] + [f"- {_verdict(t)}: {t['target']}. {t['measured']}." for t in data["targets"]]
     out_md.write_text("\n".join(lines) + "\n")
     return out_md
+
+
+def handles_lines(data: dict) -> list:
+    """The report's lines of ``handles_worth``: per controller and weather the change on every handle."""
+    if not data.get("handles_worth"):
+        return ["No controller here has both its tank-5 row and its row on every handle (e.g. --rows default,"
+                "default_3)."]
+    out = []
+    for h in data["handles_worth"]:
+        v = h["values"]
+        out.append(f"{h['weather']}: {h['labels'][1]} against {h['labels'][0]}: " + ", ".join(
+            f"{k.split('_')[0]} {v[k][1]:.0f} against {v[k][0]:.0f} ({v[k][2]:+.2f} %)"
+            for k in ("AE_kWh_d", "PE_kWh_d", "EQI_kgPU_d", "OCI"))
+            + f"; S_NH violation {v['violation_S_NH_percent_of_time'][0]:.2f} -> "
+              f"{v['violation_S_NH_percent_of_time'][1]:.2f} % of time.")
+    return out
 
 
 def _verdict(t: dict) -> str:
@@ -182,6 +209,7 @@ def plot(settings: ScoreboardSettings, store, out_dir: Path, command: str = "") 
     {name: path(s)}. A run neither stored nor recorded as failed raises ``MissingRunError``."""
     data = collect(settings, store)
     data["targets"] = targets(settings, data, store)
+    data["handles_worth"] = handles_worth(data)
     ddir = data_dir(out_dir)
     ddir.mkdir(parents=True, exist_ok=True)
     js = ddir / "scoreboard.json"
@@ -212,6 +240,7 @@ def plot(settings: ScoreboardSettings, store, out_dir: Path, command: str = "") 
                   width_chars=104)
         text_page(pdf, "BSM1 scoreboard: targets", [
             ("Each target, its verdict and what was measured on the stored runs", target_lines(data)),
+            ("What the other handles are worth", handles_lines(data)),
             ("What the indices weigh", ["OCI weighs energy, sludge and the carbon source but no effluent fines; the "
                                         "NMPC minimises the operation cost in EUR of the consistent cost form, fines "
                                         "included, so it may buy effluent quality with energy that OCI counts."])],

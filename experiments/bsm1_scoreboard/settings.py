@@ -66,6 +66,9 @@ class Row:
         label: How the report names it.
         cascade: Whether its plant has the ammonium cascade (the ABAC rows).
         trained: Whether it starts from the agent trained in the ``paper`` preset.
+        do_tanks: The aerated tanks with a DO loop the row's controller sets: (5,), or (3, 4, 5) for the
+            rows on every handle, whose plant then has the DO sensors and KLa actuators of tanks 3 and 4
+            that tank 5 has (``plant.sensors.Instrumentation.with_do_loops``).
     """
 
     name: str
@@ -73,6 +76,7 @@ class Row:
     label: str
     cascade: bool = False
     trained: bool = False
+    do_tanks: tuple = (5,)
 
     @property
     def estimates(self) -> bool:
@@ -80,8 +84,13 @@ class Row:
         return self.controller.name == "nmpc" and self.controller.settings_object().state_source == "ekf"
 
 
-def _nmpc(forecast: str, state_source: str) -> ControllerSpec:
-    return spec("nmpc", forecast=forecast, state_source=state_source)
+def _nmpc(forecast: str, state_source: str, **more) -> ControllerSpec:
+    return spec("nmpc", forecast=forecast, state_source=state_source, **more)
+
+
+ALL_TANKS = (3, 4, 5)
+MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
+"""The handles of the NMPC rows on every handle it plans: the DO of tanks 3-5 and the internal recycle."""
 
 
 def _itpi(learning: bool) -> ControllerSpec:
@@ -110,11 +119,25 @@ def row_table() -> dict:
         "nmpc_ekf": lambda: Row("nmpc_ekf", _nmpc("perfect", "ekf"), "NMPC perfect (EKF)"),
         "nmpc_diurnal_oracle": lambda: Row("nmpc_diurnal_oracle", _nmpc("diurnal", "oracle"), "NMPC diurnal (oracle)"),
         "nmpc_diurnal_ekf": lambda: Row("nmpc_diurnal_ekf", _nmpc("diurnal", "ekf"), "NMPC diurnal (EKF)"),
+        # every handle: the DO of tanks 3-5 (and the NMPC's Q_a)
+        "default_3": lambda: Row("default_3", spec("fixed", do_setpoint_g_m3=2.0, tanks=ALL_TANKS),
+                                 "DO 2 in tanks 3-5 (NO3 1)", do_tanks=ALL_TANKS),
+        "operator_3": lambda: Row("operator_3", spec("operator", tanks=ALL_TANKS), "weather operator, tanks 3-5",
+                                  do_tanks=ALL_TANKS),
+        "abac_3": lambda: Row("abac_3", spec("abac", tanks=ALL_TANKS), "ABAC, tanks 3-5", cascade=True,
+                              do_tanks=ALL_TANKS),
+        "abac_ff_3": lambda: Row("abac_ff_3", spec("abac_ff", tanks=ALL_TANKS), "ABAC + FF, tanks 3-5", cascade=True,
+                                 do_tanks=ALL_TANKS),
+        "nmpc_multi_oracle": lambda: Row("nmpc_multi_oracle", _nmpc("perfect", "oracle", handles=MULTI_HANDLES),
+                                         "NMPC DO 3-5 + Q_a (oracle)", do_tanks=ALL_TANKS),
+        "nmpc_multi_ekf": lambda: Row("nmpc_multi_ekf", _nmpc("perfect", "ekf", handles=MULTI_HANDLES),
+                                      "NMPC DO 3-5 + Q_a (EKF)", do_tanks=ALL_TANKS),
     }
 
 
 ROW_NAMES = tuple(row_table())
-DEFAULT_ROWS = ("open_loop", "default", "operator", "abac", "abac_ff", "itpi_frozen")
+DEFAULT_ROWS = ("open_loop", "default", "operator", "abac", "abac_ff", "itpi_frozen", "default_3", "operator_3",
+                "abac_3", "abac_ff_3")
 """The rows of ``python -m experiments.bsm1_scoreboard``, chosen for at most ~45 min on 2 cores: measured
 here, a rule-based row's 14-day run costs 20-30 s of CPU and the ITPI training of the ``paper`` preset
 (730 d, made once, borrowed from the ITPI store where held) about 20-25 min, while an NMPC decision
@@ -155,6 +178,8 @@ class ScoreboardSettings:
             down), evaluated over the second half.
         data_dir: The official files (their content hash is in each scenario's key).
         solver: How every row's plant is integrated (``experiments.setups.presets.STUDY_SOLVER``).
+        cascade_3: The cascade of the ABAC rows on tanks 3-5, tuned by stepping their DO set-points together
+            (None without such rows).
     """
 
     rows: tuple
@@ -166,6 +191,7 @@ class ScoreboardSettings:
     days: float = PROTOCOL_DAYS
     data_dir: str = field(default=str(OFFICIAL_DATA_DIR), metadata={"store_key": False})
     solver: SolverSettings = STUDY_SOLVER
+    cascade_3: object = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
         bad = [w for w in self.weathers if w not in WEATHERS]
@@ -190,9 +216,12 @@ class ScoreboardSettings:
                 if (q.controller, q.cascade, q.trained) == (r.controller, r.cascade, r.trained):
                     raise ValueError(f"rows {q.name!r} and {r.name!r} are the same controller with the same settings "
                                      f"({r.controller.describe()}); give each row once")
-        if any(r.cascade for r in self.rows) and self.cascade is None:
+        if any(r.cascade and r.do_tanks == (5,) for r in self.rows) and self.cascade is None:
             raise ValueError("ScoreboardSettings: the ABAC rows need the tuned cascade "
                              "(cascade=tune_abac(...).cascade)")
+        if any(r.cascade and r.do_tanks != (5,) for r in self.rows) and self.cascade_3 is None:
+            raise ValueError("ScoreboardSettings: the ABAC rows on tanks 3-5 need their tuned cascade "
+                             "(cascade_3=tune_abac(..., ABACTuningSettings(tanks=(3, 4, 5))).cascade)")
         if not (self.days > 0 and abs(self.days * STEPS_PER_DAY - round(self.days * STEPS_PER_DAY)) < 1e-9
                 and self.days <= PROTOCOL_DAYS):
             raise ValueError(f"--days must be a whole number of 15-min steps in (0, 14] d, got {self.days!r}")
@@ -213,14 +242,16 @@ class ScoreboardSettings:
         return SENSOR_CHOICES[self.sensors]
 
     def plant(self, row: Row) -> PlantSetup:
-        """The row's plant: the sensor set (plus the influent NH4 sensor and the cascade for ABAC)."""
-        inst = self.instrumentation
+        """The row's plant: the sensor set, instrumented for the DO loops of the row's tanks (plus the
+        influent NH4 sensor and the cascade of its tanks for ABAC)."""
+        inst = self.instrumentation.with_do_loops(row.do_tanks)
         if not row.cascade:
             return PlantSetup(instrumentation=inst, solver=self.solver)
         from controllers.abac import INFLUENT_NH4_SENSOR, abac_setup
         if not inst.ideal:
             inst = inst.with_sensor(INFLUENT_NH4_SENSOR)
-        return abac_setup(PlantSetup(instrumentation=inst, solver=self.solver), self.cascade)
+        cascade = self.cascade if row.do_tanks == (5,) else self.cascade_3
+        return abac_setup(PlantSetup(instrumentation=inst, solver=self.solver), cascade)
 
     def file(self, weather: str, start_d: float = 0.0) -> OfficialFile:
         return OfficialFile(weather, self.data_dir, start_d)
@@ -286,22 +317,31 @@ class ScoreboardSettings:
 
 def scoreboard_settings(rows=DEFAULT_ROWS, *, extra: tuple = (), weathers=WEATHERS, sensors: str = "bsm1_official",
                         noise_seeds: int = 1, cost_forms=tuple(COST_FORMS), days: float = PROTOCOL_DAYS,
-                        data_dir=OFFICIAL_DATA_DIR, cascade=None) -> ScoreboardSettings:
-    """The settings of named ``rows`` plus ``extra`` user rows; the ABAC cascade tuned where needed."""
+                        data_dir=OFFICIAL_DATA_DIR, cascade=None, cascade_3=None) -> ScoreboardSettings:
+    """The settings of named ``rows`` plus ``extra`` user rows; the ABAC cascades tuned where needed."""
     chosen = rows_named(tuple(rows)) + tuple(extra)
     ScoreboardSettings(tuple(r for r in chosen if not r.cascade) or rows_named((DEFAULT_ROW,)), tuple(weathers),
                        sensors, noise_seeds, tuple(cost_forms), None, float(days))  # names checked before tuning
-    if any(r.cascade for r in chosen) and cascade is None:
+    one = any(r.cascade and r.do_tanks == (5,) for r in chosen)
+    three = any(r.cascade and r.do_tanks != (5,) for r in chosen)
+    if one and cascade is None:
         cascade = tuned_cascade()
+    if three and cascade_3 is None:
+        cascade_3 = tuned_cascade(ALL_TANKS)
     return ScoreboardSettings(chosen, tuple(weathers), sensors, noise_seeds, tuple(cost_forms),
-                              cascade if any(r.cascade for r in chosen) else None, float(days), str(data_dir))
+                              cascade if one else None, float(days), str(data_dir),
+                              cascade_3=cascade_3 if three else None)
 
 
 @functools.cache
-def tuned_cascade():
-    """The ABAC cascade: ``tune_abac`` on the BSM1 sensors without noise plus the influent NH4 sensor."""
-    from controllers.abac import ABAC_SENSORS, tune_abac
-    return tune_abac(PlantSetup(instrumentation=ABAC_SENSORS)).cascade
+def tuned_cascade(tanks: tuple = (5,)):
+    """The ABAC cascade of ``tanks``: ``tune_abac`` on the BSM1 sensors without noise plus the influent NH4
+    sensor (instrumented for the DO loops of ``tanks``)."""
+    from controllers.abac import ABAC_SENSORS, ABACTuningSettings, tune_abac
+    if tanks == (5,):
+        return tune_abac(PlantSetup(instrumentation=ABAC_SENSORS)).cascade
+    return tune_abac(PlantSetup(instrumentation=ABAC_SENSORS.with_do_loops(tanks)),
+                     ABACTuningSettings(tanks=tanks)).cascade
 
 
 __all__ = ["ScoreboardSettings", "Row", "scoreboard_settings", "rows_named", "user_row", "ROW_NAMES", "DEFAULT_ROWS",
