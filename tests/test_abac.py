@@ -295,3 +295,42 @@ def test_a_run_with_the_cascade_saves_and_loads_with_its_integral_and_operation_
     back = SimulationResult.load(tmp_path / "run.npz")
     assert np.array_equal(back.trace(NH4_CASCADE_STATE), low.trace(NH4_CASCADE_STATE))
     assert np.all(back.trace("NH5_loop_on") == 1.0) and np.all(back.trace("NH5_setpoint_g_m3") == 0.01)
+
+
+@pytest.fixture(scope="module")
+def every_tank_run(closed_loop_ss, const_row):
+    """4 h of the cascade on tanks 3-5 (ideal sensors, interpreted) with an NH4 set-point 0.3 g N/m3
+    below the start's: the cascade raises the one DO set-point it gives the three tanks."""
+    from plant.simulator import Simulator
+    sim = Simulator(loops=LocalLoops(nh4_tank5=dataclasses.replace(CASCADE, tanks=(3, 4, 5))), jit=False)
+    n = 16
+    inf = Influent(np.arange(n + 1) / 96, np.tile(const_row, (n + 1, 1)))
+    op = abac_operation(float(closed_loop_ss[NH5]) - 0.3, tanks=(3, 4, 5))
+    return sim, simulate(sim, FixedOperation(op), inf, np.r_[closed_loop_ss, 0.0])
+
+
+def test_the_cascade_on_tanks_3_to_5_gives_its_one_setpoint_to_the_do_loops_of_each(every_tank_run):
+    sim, res = every_tank_run
+    sp = sim.do5_setpoints(res.states, res.operations, res.influent)
+    assert sp[-1] > sp[0] + 0.3                          # the cascade's output moved: the test sees it follow
+    for tank in (3, 4, 5):                              # each tank's DO loop holds its tank at it
+        do = res.trace(f"tank{tank}.S_O")
+        assert abs(do[0] - sp[-1]) > 0.4 and do[-1] == pytest.approx(sp[-1], abs=0.05)
+    assert FixedOperation(abac_operation(1.0, tanks=(3, 4, 5))).handles == ("DO3", "DO4", "DO5")
+
+
+def test_the_abac_on_tanks_3_to_5_needs_a_plant_whose_cascade_sets_them():
+    from controllers.abac import ABACSettings
+    with pytest.raises(ValueError, match=r"cascade sets the DO of tanks \(5,\).*tanks=\(3, 4, 5\)"):
+        make("abac", context=ControllerContext(loops=LocalLoops(nh4_tank5=CASCADE)), tanks=(3, 4, 5))
+    with pytest.raises(ValueError, match=r"ABACSettings.tanks must be \(5,\) \(tank 5\) or \(3, 4, 5\)"):
+        ABACSettings(tanks=(3, 5))
+
+
+def test_a_plant_whose_cascade_sets_tanks_3_to_5_refuses_an_operation_with_one_of_their_do_loops_off(every_tank_run,
+                                                                                                    closed_loop_ss,
+                                                                                                    const_row):
+    sim, _ = every_tank_run
+    op = abac_operation(1.0)                           # the cascade on, but the DO loops of tanks 3 and 4 off
+    with pytest.raises(ValueError, match=r"DO loop of tank\(s\) \[3, 4\] off"):
+        sim.step(np.r_[closed_loop_ss, 0.0], op.vector(), const_row, const_row, 1 / 96)

@@ -432,3 +432,47 @@ def test_under_a_time_of_use_tariff_the_plan_shifts_aeration_out_of_the_dear_hou
     assert res_flat["influent_forecast"].shape[1] == 14             # a flat price: the NLP as before
     kla_flat = flat.predicted(_obs(inf, xs), res_flat)["KLa5"]
     assert kla[n:].mean() < kla_flat[n:].mean()
+
+
+MULTI = dataclasses.replace(SHORT, handles=("DO3", "DO4", "DO5", "Q_a"))
+
+
+def test_the_nmpc_on_every_handle_plans_each_within_its_bounds_and_sets_only_what_it_declares(sim, scenario):
+    """The DO set-points of tanks 3-5 and Q_a planned together (expanded NLP): every move within its
+    bounds, the decision a DO loop in each tank and Q_a by hand (the nitrate loop off)."""
+    inf, xs = scenario
+    ctrl = EconomicNMPC(sim.model, MULTI, forecast=PerfectForecast(inf), expand=True)
+    assert ctrl.handles == ("DO3", "DO4", "DO5", "Q_a")
+    res = ctrl.plan(_obs(inf, xs))
+    assert res["success"], res["status"]
+    moves = res["setpoints_g_m3"].reshape(-1, 4)
+    assert moves.shape == (MULTI.n_moves, 4)
+    tol = 1e-6
+    do = moves[:, :3]
+    assert np.all(do >= MULTI.setpoint_min_g_m3 - tol) and np.all(do <= MULTI.setpoint_max_g_m3 + tol)
+    assert np.all(moves[:, 3] >= MULTI.q_a_min_m3_d - 1e-3) and np.all(moves[:, 3] <= MULTI.q_a_max_m3_d + 1e-3)
+    op = ctrl.operation_of(moves[0])
+    assert op.DO_setpoints_g_m3 == pytest.approx(tuple(moves[0, :3]))
+    assert op.NO_setpoint_g_m3 is None and op.Q_a_m3_d == pytest.approx(moves[0, 3])
+    pred = ctrl.predicted(_obs(inf, xs), res)
+    assert {"KLa3", "KLa4", "KLa5"} <= set(pred) and pred["setpoint_g_m3"].shape[1] == 4
+    assert all(np.all(pred[k] >= -1e-6) and np.all(pred[k] <= MULTI.kla_max_d + 1e-6) for k in ("KLa3", "KLa4", "KLa5"))
+
+
+def test_under_a_time_of_use_tariff_the_plan_on_every_handle_moves_aeration_into_the_cheap_hours(sim, scenario):
+    """Hours 0-6 cheap, 6-12 dear: the plan on the DO of tanks 3-5 and Q_a aerates the three tanks more in
+    the cheap hours than in the dear ones, and less in the dear hours than its flat-price plan."""
+    from plant.tariff import Band, TimeOfUse
+    inf, xs = scenario
+    tou = CostParameters(tariff=TimeOfUse((Band("night", 18, 6, 0.02), Band("day", 6, 18, 0.5))))
+    plans = {}
+    for name, cost in (("tou", tou), ("flat", CostParameters())):
+        ctrl = EconomicNMPC(sim.model, MULTI, cost=cost, forecast=PerfectForecast(inf), expand=True)
+        res = ctrl.plan(_obs(inf, xs))
+        assert res["success"], res["status"]
+        pred = ctrl.predicted(_obs(inf, xs), res)
+        plans[name] = pred["KLa3"] + pred["KLa4"] + pred["KLa5"]
+    kla = plans["tou"]
+    n = kla.size // 2                                               # collocation times of hours 0-6 and 6-12
+    assert kla[:n].mean() > 1.2 * kla[n:].mean()
+    assert kla[n:].mean() < plans["flat"][n:].mean()

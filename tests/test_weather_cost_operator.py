@@ -311,6 +311,17 @@ def test_operator_rule_on_every_weather(weather, sp):
     assert info["DO_setpoint_g_m3"] == sp
 
 
+@pytest.mark.parametrize("weather, sp", [("dry", 1.20), ("storm", 1.50)])
+def test_the_operator_on_every_tank_sets_its_weather_setpoint_in_tanks_3_to_5_and_declares_them(weather, sp):
+    from controllers.operator import OperatorSettings
+    every = Operator(OperatorSettings(tanks=(5, 4, 3)))
+    op, _ = every.act(_obs(weather))
+    assert op.DO_setpoints_g_m3 == (sp, sp, sp) and op.NO_setpoint_g_m3 == 1.0
+    assert every.handles == ("DO3", "DO4", "DO5") and Operator().handles == ("DO5",)
+    with pytest.raises(ValueError, match=r"OperatorSettings.tanks must be \(5,\) or \(3, 4, 5\)"):
+        OperatorSettings(tanks=(4, 5))
+
+
 def test_operator_rejects_missing_or_unknown_weather():
     with pytest.raises(ValueError, match="no weather"):
         Operator().act(_obs(None))

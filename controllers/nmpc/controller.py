@@ -169,7 +169,8 @@ class EconomicNMPC:
 
     def predicted(self, obs: Observation, res: dict) -> dict:
         """The plan's predicted trajectory at the collocation times: t [d], effluent S_NH and N_tot
-        [g/m3], cost rate [EUR/d], KLa5 [1/d], set-point [g/m3]."""
+        [g/m3], cost rate [EUR/d], the KLa of each planned tank (``KLa3``-``KLa5``) [1/d], the set-point
+        [g/m3] (one column per handle where it plans more than one)."""
         s = self.settings
         n = self._n
         x = self.system_state(obs)[:N_PLANT_STATES]
@@ -179,11 +180,12 @@ class EconomicNMPC:
         n_sp = len(self._lo)
         moves = res["setpoints_g_m3"].reshape(-1, n_sp)
         sps = moves[(np.arange(len(self._times)) // s.degree) // s.elements_per_move]
-        out = {k: [] for k in ("S_NH_e", "N_tot_e", "cost_rate", "KLa5")}
+        kla_keys = tuple(f"KLa{t}" for t in s.do_tanks)
+        out = {k: [] for k in ("S_NH_e", "N_tot_e", "cost_rate", *kla_keys)}
         for k in range(len(self._times)):
             _, rate, snh, ntot, _, kla = self._fn(Z[k], sps[k], pf, u, D[k])
-            for key, v in zip(("cost_rate", "S_NH_e", "N_tot_e", "KLa5"), (rate, snh, ntot, np.asarray(kla)[-1]),
-                              strict=True):
+            values = (rate, snh, ntot, *np.asarray(kla).ravel())
+            for key, v in zip(("cost_rate", "S_NH_e", "N_tot_e", *kla_keys), values, strict=True):
                 out[key].append(float(np.asarray(v).ravel()[-1]))
         setpoints = sps[:, 0] if n_sp == 1 else sps
         return {"t_d": obs.t_d + self._times, "setpoint_g_m3": setpoints, **{k: np.array(v) for k, v in out.items()}}
