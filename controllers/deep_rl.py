@@ -498,9 +498,10 @@ class SB3Policy:
         except (TypeError, ValueError) as exc:
             raise ValueError(f"sb3: {settings.path}{SIDECAR_SUFFIX}: its interface or obs_scales are invalid: "
                              f"{exc}") from None
-        if self.scales.shape != (len(self.interface.signals),):
+        if self.scales.shape != (len(self.interface.observation_names),):
             raise ValueError(f"sb3: {settings.path}{SIDECAR_SUFFIX}: obs_scales {side['obs_scales']} do not match the "
-                             f"signals {self.interface.signals}")
+                             f"observation {list(self.interface.observation_names)}")
+        self.handles = self.interface.handles
         self.model = policy_model(algo, self.interface, side["net_arch"])
         weights = read_weights(settings.path)
         try:
@@ -520,8 +521,7 @@ class SB3Policy:
         x = (self.interface.observe(obs) / self.scales).astype(np.float32)
         a, _ = self.model.predict(x, deterministic=self.settings.deterministic)
         a = int(a) if self.interface.kind == "discrete" else np.asarray(a, float).reshape(-1)
-        operation, sp = self.interface.operation(a)
-        return operation, {"DO_setpoint_g_m3": sp}
+        return self.interface.decide(a)
 
 
 __all__ = ["DeepRLAgent", "DeepRLSettings", "SB3Policy", "SB3PolicySettings", "ALGORITHMS", "build_model",

@@ -7,24 +7,48 @@ The Gymnasium environment (``experiments.gym``) and the controllers that run a G
 adapters, ``controllers.deep_rl``) build their vectors with it, so a policy sees the same numbers in
 a study as in the environment made with the same options.
 
+A box action may set more than the tank-5 DO set-point (``handles``, as the BSM1 deep-RL literature's
+agents act: the DO set-points of tanks 3-5, the internal recycle Q_a, the return and waste sludge flows
+Q_r and Q_w); the observation may add the time of day (``observe_time_of_day``).
+
 Choices made here:
 - an operation the action space cannot express (another loop changed, a set-point not among the
   discrete ones, outside the box) is an error naming it, never rounded to a near action;
-- a box action outside its bounds is clipped to them (as Gymnasium's algorithms expect of a Box).
+- a box action outside its bounds is clipped to them (as Gymnasium's algorithms expect of a Box);
+- a box over several handles keeps each in its own unit (DO set-points [g O2/m3], flows [m3/d]) with
+  its own bounds: the DO handles share ``setpoint_bounds_g_m3``, the flows go from 0 to the plant's
+  actuator limits (``plant.parameters.ActuatorLimits``); a handle not in ``handles`` keeps the BSM1
+  default loop; Q_a set directly switches the nitrate loop off;
+- the time of day is observed as its sine and cosine (a 24-h period, continuous at midnight).
 """
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
 from plant.control import Observation
+from plant.handles import DEFAULT_HANDLES
 from plant.influent import WEATHERS
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.parameters import ActuatorLimits
 from plant.sensors import measurable_signals
 
 from .itpi import ITPISettings
 from .nmpc import NMPCSettings
 
 ACTION_KINDS = ("discrete", "box")
+BOX_HANDLES = ("DO3", "DO4", "DO5", "Q_a", "Q_r", "Q_w")
+"""The handles a box action may set (``plant.handles``)."""
+_LIMITS = ActuatorLimits()
+FLOW_BOUNDS_M3_D = {"Q_a": (0.0, _LIMITS.Q_a_max_m3_d), "Q_r": (0.0, _LIMITS.Q_r_max_m3_d),
+                    "Q_w": (0.0, _LIMITS.Q_w_max_m3_d)}
+"""The box bounds of the flow handles [m3/d]: 0 to the plant's actuator limits."""
+
+
+def handle_key(handle: str) -> str:
+    """The info key (with its unit) of a handle's value: ``DO3_setpoint_g_m3``, ``Q_a_m3_d``."""
+    return f"{handle}_setpoint_g_m3" if handle.startswith("DO") else f"{handle}_m3_d"
 
 
 def agent_defaults(agent: ITPISettings | None = None) -> tuple[tuple, tuple]:
@@ -42,7 +66,7 @@ class Interface:
     def __init__(self, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
                  setpoint_bounds_g_m3=None, *, agent: ITPISettings | None = None,
                  base: Operation = DEFAULT_CLOSED_LOOP, observe_price_hours: int = 0, tariff=None,
-                 owner: str = "the observation interface"):
+                 handles=None, observe_time_of_day: bool = False, owner: str = "the observation interface"):
         self.owner = owner
         from gymnasium import spaces  # the optional extra 'gym': imported only where vectors are made
         default_signals, default_setpoints = agent_defaults(agent)
@@ -70,8 +94,13 @@ class Interface:
         if h and tariff is None:
             raise self._bad("observe_price_hours", "needs the tariff whose prices to observe")
         self.price_hours, self.tariff = int(h), tariff
+        if not isinstance(observe_time_of_day, (bool, np.bool_)):
+            raise self._bad("observe_time_of_day", f"expected True or False, got {observe_time_of_day!r}")
+        self.observe_time_of_day = bool(observe_time_of_day)
+        self.handles = self._handles(handles, action_space)
         self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHERS) if observe_weather else ())
         self.observation_names += tuple(f"price_EUR_kWh+{k}h" for k in range(self.price_hours))
+        self.observation_names += ("time_of_day_sin", "time_of_day_cos") if self.observe_time_of_day else ()
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
         self.setpoints_g_m3, self.bounds_g_m3 = (), None
         if action_space == "discrete":
@@ -102,7 +131,33 @@ class Interface:
             if not 0 < lo < hi <= 8:
                 raise self._bad("setpoint_bounds_g_m3", f"expected 0 < low < high <= 8 g O2/m3, got ({lo}, {hi})")
             self.bounds_g_m3 = (lo, hi)
-            self.action_space = spaces.Box(lo, hi, (1,), np.float64)
+            low = [FLOW_BOUNDS_M3_D[h][0] if h.startswith("Q") else lo for h in self.handles]
+            high = [FLOW_BOUNDS_M3_D[h][1] if h.startswith("Q") else hi for h in self.handles]
+            self.action_space = spaces.Box(np.array(low), np.array(high), (len(self.handles),), np.float64)
+
+    @property
+    def multi(self) -> bool:
+        """True where the action sets more than the tank-5 DO set-point."""
+        return self.handles != DEFAULT_HANDLES
+
+    def _handles(self, handles, action_space) -> tuple:
+        if handles is None:
+            return DEFAULT_HANDLES
+        names = (handles,) if isinstance(handles, str) else handles
+        try:
+            names = tuple(names)
+        except TypeError:
+            raise self._bad("handles", f"expected handle names, some of {', '.join(BOX_HANDLES)}; got "
+                            f"{handles!r}") from None
+        bad = [n for n in names if n not in BOX_HANDLES]
+        if bad or not names or len(set(names)) != len(names):
+            raise self._bad("handles", f"expected distinct handle names, some of {', '.join(BOX_HANDLES)}; got "
+                            f"{list(names)}")
+        names = tuple(h for h in BOX_HANDLES if h in names)
+        if names != DEFAULT_HANDLES and action_space != "box":
+            raise self._bad("handles", f"{list(names)} needs action_space='box' (one value per handle); the discrete "
+                            "actions set the tank-5 DO set-point only")
+        return names
 
     def _bad(self, option: str, message: str) -> ValueError:
         return ValueError(f"{self.owner} option {option}: {message}")
@@ -112,7 +167,9 @@ class Interface:
         return {"signals": list(self.signals), "observe_weather": self.observe_weather, "action_space": self.kind,
                 "setpoints_g_m3": list(self.setpoints_g_m3) if self.kind == "discrete" else None,
                 "setpoint_bounds_g_m3": list(self.bounds_g_m3) if self.kind == "box" else None,
-                "observe_price_hours": self.price_hours}
+                "observe_price_hours": self.price_hours,
+                **({"handles": list(self.handles)} if self.multi else {}),
+                **({"observe_time_of_day": True} if self.observe_time_of_day else {})}
 
     def observe(self, obs: Observation) -> np.ndarray:
         """The observation vector of a plant Observation (signals, then the weather one-hot)."""
@@ -125,10 +182,47 @@ class Interface:
         if self.price_hours:
             times = float(obs.t_d) + np.arange(self.price_hours) / 24.0
             vec = np.concatenate([vec, np.atleast_1d(self.tariff.price_at(times))])
+        if self.observe_time_of_day:
+            phase = 2.0 * np.pi * (float(obs.t_d) % 1.0)
+            vec = np.concatenate([vec, [np.sin(phase), np.cos(phase)]])
         return vec
 
+    def decide(self, action) -> tuple[Operation, dict]:
+        """(Operation, the values it sets by info key) of an action: {'DO_setpoint_g_m3': sp} where the
+        action is the tank-5 DO set-point, the value of each handle (``handle_key``) where it sets more
+        (with 'DO_setpoint_g_m3' the tank-5 one's where DO5 is among them)."""
+        if not self.multi:
+            operation, sp = self.operation(action)
+            return operation, {"DO_setpoint_g_m3": sp}
+        raw = np.asarray(action)
+        names = ", ".join(self.handles)
+        if raw.dtype.kind not in "iuf":
+            raise ValueError(f"{self.owner}: action must be {len(self.handles)} finite numbers ({names}), got "
+                             f"{action!r}")
+        a = raw.astype(float).reshape(-1)
+        if a.size != len(self.handles) or not np.all(np.isfinite(a)):
+            raise ValueError(f"{self.owner}: action must be {len(self.handles)} finite numbers ({names}), got "
+                             f"{action!r}")
+        a = np.clip(a, self.action_space.low, self.action_space.high)
+        op, info = self.base, {}
+        for h, v in zip(self.handles, a, strict=True):
+            v = float(v)
+            if h.startswith("DO"):
+                op = op.with_do_setpoint(v, int(h[2:]))
+            elif h == "Q_a":
+                op = dataclasses.replace(op, NO_setpoint_g_m3=None, Q_a_m3_d=v)
+            else:
+                op = dataclasses.replace(op, **{f"{h}_m3_d": v})
+            info[handle_key(h)] = v
+        if "DO5" in self.handles:
+            info["DO_setpoint_g_m3"] = info["DO5_setpoint_g_m3"]
+        return op, info
+
     def operation(self, action) -> tuple[Operation, float]:
-        """(Operation, DO set-point [g O2/m3]) of an action; an invalid action raises ValueError."""
+        """(Operation, DO set-point [g O2/m3]) of an action on the tank-5 DO set-point; an invalid action
+        raises ValueError (an action on several handles: ``decide``)."""
+        if self.multi:
+            raise ValueError(f"{self.owner}: the action sets {', '.join(self.handles)}; use decide(action)")
         if self.kind == "discrete":
             a = np.asarray(action)
             if a.ndim != 0 or not np.issubdtype(a.dtype, np.integer) or not 0 <= int(a) < len(self._ops):
@@ -147,6 +241,8 @@ class Interface:
 
     def action_of(self, operation: Operation, who: str = "the controller"):
         """The action that makes ``operation``; ValueError where this action space cannot express it."""
+        if self.multi:
+            return self._multi_action_of(operation, who)
         sp = operation.DO_setpoints_g_m3[2]
         if sp is None or operation != self.base.with_do_setpoint(sp):
             raise ValueError(f"{who} returned {operation}, which the action space of {self.owner} cannot express: it "
@@ -162,5 +258,30 @@ class Interface:
             raise ValueError(f"{who} chose the DO set-point {sp} g O2/m3, outside setpoint_bounds_g_m3 ({lo}, {hi})")
         return np.array([sp], np.float64)
 
+    def _multi_action_of(self, operation: Operation, who: str) -> np.ndarray:
+        values = []
+        for h in self.handles:
+            if h.startswith("DO"):
+                v = operation.DO_setpoints_g_m3[int(h[2:]) - 3]
+            elif h == "Q_a":
+                v = None if operation.NO_setpoint_g_m3 is not None else operation.Q_a_m3_d
+            else:
+                v = getattr(operation, f"{h}_m3_d")
+            if v is None:
+                why = "the nitrate loop sets it" if h == "Q_a" else f"the DO loop of tank {h[2:]} is off"
+                raise ValueError(f"{who} returned {operation}, which the action space of {self.owner} cannot "
+                                 f"express: {h} is one of its handles but {why}")
+            values.append(float(v))
+        action = np.array(values, np.float64)
+        outside = [h for h, v, lo, hi in zip(self.handles, action, self.action_space.low, self.action_space.high,
+                                             strict=True) if not lo <= v <= hi]
+        if outside:
+            raise ValueError(f"{who} set {', '.join(outside)} outside the action space's bounds "
+                             f"(low {self.action_space.low.tolist()}, high {self.action_space.high.tolist()})")
+        if self.decide(action)[0] != operation:
+            raise ValueError(f"{who} returned {operation}, which the action space of {self.owner} cannot express: it "
+                             f"sets only {', '.join(self.handles)} of {self.base}")
+        return action
 
-__all__ = ["Interface", "agent_defaults", "ACTION_KINDS"]
+
+__all__ = ["Interface", "agent_defaults", "handle_key", "ACTION_KINDS", "BOX_HANDLES", "FLOW_BOUNDS_M3_D"]

@@ -251,3 +251,87 @@ def test_the_environment_can_observe_the_current_and_next_hours_prices():
     assert obs[-8:].tolist() == [0.05] * 6 + [0.2] * 2                 # midnight: 6 night hours, then day
     with pytest.raises(ValueError, match="observe_price_hours: expected an integer from 0 to 24"):
         make(observe_price_hours=25)
+
+
+EVERY = {"action_space": "box", "handles": ["DO3", "DO4", "DO5", "Q_a"]}
+EVERY_ACTION = (1.0, 1.5, 2.0, 30000.0)
+
+
+def every_handle_constant(observation):
+    """A Gymnasium policy for the tests: one constant action on the DO of tanks 3-5 and Q_a."""
+    return np.array(EVERY_ACTION)
+
+
+@pytest.mark.parametrize("preset", [STUDY, "daily"])
+def test_gymnasium_check_env_passes_with_an_action_on_every_handle_and_the_time_of_day(preset):
+    env = make(preset=preset, observe_time_of_day=True, **EVERY)
+    assert env.action_space.shape == (4,) and env.unwrapped.observation_names[-2:] == ("time_of_day_sin",
+                                                                                       "time_of_day_cos")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env.unwrapped)
+
+
+def test_an_action_on_every_handle_sets_each_and_costs_what_the_study_run_of_that_policy_does():
+    """On the 'daily' preset's measured plant (the DO loops of tanks 3 and 4 instrumented as tank 5's):
+    the episode of a constant action and the study run of the same policy, the last digit equal."""
+    env = make(preset="daily", signals=["tank3.S_O", "tank4.S_O"], **EVERY)
+    ep = run_episode(env, every_handle_constant, seed=0)
+    info = ep["infos"][0]
+    assert [info[k] for k in ("DO3_setpoint_g_m3", "DO4_setpoint_g_m3", "DO5_setpoint_g_m3", "Q_a_m3_d")] == list(
+        EVERY_ACTION) and info["DO_setpoint_g_m3"] == 2.0
+    plant = env.unwrapped.study.plant
+    assert {"tank3.S_O", "tank4.S_O"} <= set(plant.instrumentation.signals)
+    rs = env.unwrapped.run_settings(0, spec("experiments.gym.adapters:PolicyController",
+                                            policy="tests.test_gym_env:every_handle_constant", **EVERY))
+    run = execute(rs)
+    assert np.array_equal(-ep["rewards"], run.steps["cost_EUR"])
+    assert tuple(run.meta["handles"]) == ("DO3", "DO4", "DO5", "Q_a")
+    assert np.all(run.trace("Q_a_m3_d") == 30000.0)
+    last = run_episode(env, every_handle_constant, seed=0)["infos"][-1]  # the DO sensors read each tank's set-point
+    obs = env.unwrapped.plant_observation()
+    read = (obs.measured("tank3.S_O"), obs.measured("tank4.S_O"))
+    assert last["t_d"] == pytest.approx(1.0) and read == pytest.approx((1.0, 1.5), abs=0.15)
+
+
+def test_an_action_on_every_handle_is_clipped_to_each_handles_bounds_and_a_wrong_size_is_refused():
+    env = make(days=0.25, **EVERY)
+    env.reset(seed=0)
+    info = env.step(np.array([9.0, 0.1, 2.0, 1e6]))[4]
+    assert (info["DO3_setpoint_g_m3"], info["DO4_setpoint_g_m3"], info["Q_a_m3_d"]) == (3.0, 0.5, 92230.0)
+    with pytest.raises(ValueError, match=r"action must be 4 finite numbers \(DO3, DO4, DO5, Q_a\)"):
+        env.unwrapped.step(np.array([1.0, 2.0]))
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"action_space": "box", "handles": ["DO2"]}, r"handles: expected distinct handle names, some of DO3, DO4"),
+    ({"handles": ["DO3", "DO5"]}, r"handles: \['DO3', 'DO5'\] needs action_space='box'"),
+    ({"observe_time_of_day": "yes"}, "observe_time_of_day: expected True or False"),
+])
+def test_bad_handles_and_time_of_day_options_are_named(options, message):
+    with pytest.raises(ValueError, match=message):
+        make(**options)
+
+
+def test_the_time_of_day_is_observed_as_its_sine_and_cosine():
+    env = make(days=0.5, decision_interval_min=180, observe_time_of_day=True)
+    obs, info = env.reset(seed=0)
+    for _ in range(3):
+        phase = 2 * np.pi * (info["t_d"] % 1.0)
+        assert obs[-2:] == pytest.approx([np.sin(phase), np.cos(phase)], abs=1e-12)
+        obs, _, _, _, info = env.step(0)
+    assert info["t_d"] == pytest.approx(0.375) and obs[-2] == pytest.approx(np.sin(0.75 * np.pi))
+
+
+def test_a_controller_on_every_handle_acts_through_the_env_and_one_moving_another_handle_is_refused():
+    import dataclasses
+    env = make(days=0.25, **EVERY)
+    env.reset(seed=0)
+    op = dataclasses.replace(DEFAULT_CLOSED_LOOP.with_do_setpoint(1.0, 3).with_do_setpoint(1.5, 4),
+                             NO_setpoint_g_m3=None, Q_a_m3_d=30000.0)
+    assert ControllerPolicy(FixedOperation(op), env)(None).tolist() == [1.0, 1.5, 2.0, 30000.0]
+    with pytest.raises(ValueError, match="sets only DO3, DO4, DO5, Q_a"):
+        ControllerPolicy(FixedOperation(dataclasses.replace(op, Q_r_m3_d=20000.0)), env)(None)
+    with pytest.raises(ValueError, match="Q_a is one of its handles but the nitrate loop sets it"):
+        loop_q_a = DEFAULT_CLOSED_LOOP.with_do_setpoint(1.0, 3).with_do_setpoint(1.5, 4)
+        ControllerPolicy(FixedOperation(loop_q_a), env)(None)

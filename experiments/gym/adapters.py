@@ -49,14 +49,18 @@ class PolicyController:
     """A Gymnasium policy as a Controller.
 
     policy: callable (observation vector -> action) or import path 'package.module:function';
-    signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3: the options of the
-    ``BSM1Env`` the policy was made for (same defaults); name: shown in reports.
+    signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3, handles,
+    observe_time_of_day: the options of the ``BSM1Env`` the policy was made for (same defaults); name:
+    shown in reports. It declares the handles its actions set (``plant.handles``); a plant it runs on
+    needs the DO loops of their tanks (``Instrumentation.with_do_loops``), as the environment has them.
     """
 
     def __init__(self, policy, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
-                 setpoint_bounds_g_m3=None, name: str | None = None):
+                 setpoint_bounds_g_m3=None, name: str | None = None, handles=None, observe_time_of_day=False):
         self.policy = _policy_of(policy)
-        self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3)
+        self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
+                                   handles=handles, observe_time_of_day=observe_time_of_day)
+        self.handles = self.interface.handles
         self.name = name or f"policy {getattr(self.policy, '__name__', type(self.policy).__name__)}"
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -64,9 +68,7 @@ class PolicyController:
             self.policy.reset(seed=seed)
 
     def act(self, obs: Observation) -> tuple[Operation, dict]:
-        action = self.policy(self.interface.observe(obs))
-        operation, setpoint = self.interface.operation(action)
-        return operation, {"DO_setpoint_g_m3": setpoint}
+        return self.interface.decide(self.policy(self.interface.observe(obs)))
 
 
 class ControllerPolicy:

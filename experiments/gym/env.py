@@ -26,7 +26,14 @@ ValueError naming it):
   observation (default False: like the ITPI agent, the agent does not see it);
 - ``observe_price_hours``: append the energy price [EUR/kWh] of the preset's tariff now and at the
   start of each of the next hours, this many values in all (default 0: none; a day-ahead price is
-  known a day ahead, so up to 24).
+  known a day ahead, so up to 24);
+- ``handles``: what a box action sets, one value each in its unit (default ('DO5',)): some of the DO
+  set-points of tanks 3-5 [g O2/m3] and the flows Q_a, Q_r, Q_w [m3/d]
+  (``controllers.rl_interface.BOX_HANDLES``; ``MULTI_HANDLES`` is the DO of every aerated tank and
+  Q_a); the plant then has a DO loop, sensor and KLa actuator in each of those tanks as tank 5 has
+  (``Instrumentation.with_do_loops``), and every handle not named keeps the BSM1 default loop;
+- ``observe_time_of_day``: append the sine and cosine of the time of day (default False). Flows
+  join the observation as signals where the preset's plant measures them (``influent.Q``).
 
 Choices made here:
 - observation: one flat float64 ``Box`` (names in ``observation_names``), so any algorithm takes
@@ -71,7 +78,10 @@ from . import ENV_ID
 STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
 DEFAULT_PRESET = "paper"
 OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
-           "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "render_mode")
+           "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "handles", "observe_time_of_day",
+           "render_mode")
+MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
+"""The ``handles`` of an agent on the DO of every aerated tank and the internal recycle."""
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
 
 
@@ -94,14 +104,14 @@ def study_preset(preset):
 
 
 class BSM1Env(gymnasium.Env):
-    """The BSM1 plant of a study preset, the tank-5 DO set-point as the action (see the module
-    docstring for the options, the reward and ``info``)."""
+    """The BSM1 plant of a study preset, the tank-5 DO set-point (or, with ``handles``, more) as the
+    action (see the module docstring for the options, the reward and ``info``)."""
 
     metadata = {"render_modes": []}
 
     def __init__(self, *, preset=DEFAULT_PRESET, days=None, decision_interval_min=STEP_MIN, signals=None,
                  action_space="discrete", setpoints_g_m3=None, setpoint_bounds_g_m3=None, observe_weather=False,
-                 observe_price_hours=0, render_mode=None, **unknown):
+                 observe_price_hours=0, handles=None, observe_time_of_day=False, render_mode=None, **unknown):
         if unknown:
             raise ValueError(f"{ENV_ID}: unknown option(s) {sorted(unknown)}; valid: {', '.join(OPTIONS)}")
         if render_mode is not None:
@@ -125,7 +135,13 @@ class BSM1Env(gymnasium.Env):
         self.decision_every = int(round(m / STEP_MIN))
         self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
                                    agent=self.study.agent_settings(), observe_price_hours=observe_price_hours,
-                                   tariff=self.study.cost.energy_tariff, owner=ENV_ID)
+                                   tariff=self.study.cost.energy_tariff, handles=handles,
+                                   observe_time_of_day=observe_time_of_day, owner=ENV_ID)
+        tanks = tuple(int(h[2:]) for h in self.interface.handles if h.startswith("DO"))
+        if self.interface.multi and tanks:  # the DO loops of the action's tanks, instrumented as tank 5's
+            plant = self.study.plant
+            self.study = dataclasses.replace(self.study, plant=dataclasses.replace(
+                plant, instrumentation=plant.instrumentation.with_do_loops(tanks)))
         measured = self.study.plant.instrumentation.signals
         unmeasured = [n for n in self.interface.signals if n not in measured]
         if unmeasured:
@@ -208,10 +224,10 @@ class BSM1Env(gymnasium.Env):
             raise RuntimeError(f"{ENV_ID}: call reset() before step()")
         if run.done:
             raise RuntimeError(f"{ENV_ID}: the episode is over (truncated after {run.n_steps} steps); call reset()")
-        operation, sp = self.interface.operation(action)
+        operation, values = self.interface.decide(action)
         k0 = run.k
-        interval = run.advance(operation, {"DO_setpoint_g_m3": sp})
-        info = {"DO_setpoint_g_m3": sp, **interval, **self._quality(k0, run.k, operation.vector())}
+        interval = run.advance(operation, values)
+        info = {**values, **interval, **self._quality(k0, run.k, operation.vector())}
         obs = run.observation()
         info.update(t_d=float(obs.t_d), weather=obs.weather)
         return self.interface.observe(obs), -float(interval["cost_EUR"]), False, run.done, info
@@ -233,4 +249,4 @@ class BSM1Env(gymnasium.Env):
         return out
 
 
-__all__ = ["BSM1Env", "Interface", "study_preset", "agent_defaults", "OPTIONS", "STEP_MIN"]
+__all__ = ["BSM1Env", "Interface", "study_preset", "agent_defaults", "OPTIONS", "STEP_MIN", "MULTI_HANDLES"]
