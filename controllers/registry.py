@@ -313,6 +313,18 @@ class ControllerSpec:
         """The settings dataclass of a registered controller, with this spec's values (else None)."""
         return None if ":" in self.name else _settings_object(self.name, self.kwargs)
 
+    @property
+    def do_tanks(self) -> tuple:
+        """The aerated tanks whose DO set-points this controller sets, from its settings (``tanks``,
+        ``do_tanks`` or the DO handles of ``handles``; (5,) where they say nothing): its plant needs
+        their DO loops instrumented as tank 5's (``plant.sensors.Instrumentation.with_do_loops``)."""
+        obj = self.settings_object()
+        said = dict(self.kwargs) if obj is None else {n: getattr(obj, n, None) for n in ("do_tanks", "tanks",
+                                                                                          "handles")}
+        tanks = said.get("do_tanks") or said.get("tanks") or [int(h[2:]) for h in said.get("handles") or ()
+                                                              if str(h).startswith("DO")]
+        return tuple(sorted(int(t) for t in tanks)) or (5,)
+
 
 def _is_pairs(v) -> bool:
     return isinstance(v, tuple) and bool(v) and all(isinstance(p, tuple) and len(p) == 2

@@ -28,7 +28,7 @@ import dataclasses
 import numpy as np
 
 from plant.control import Observation
-from plant.handles import DEFAULT_HANDLES
+from plant.handles import DEFAULT_HANDLES, decision_key
 from plant.influent import WEATHERS
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 from plant.parameters import ActuatorLimits
@@ -46,9 +46,6 @@ FLOW_BOUNDS_M3_D = {"Q_a": (0.0, _LIMITS.Q_a_max_m3_d), "Q_r": (0.0, _LIMITS.Q_r
 """The box bounds of the flow handles [m3/d]: 0 to the plant's actuator limits."""
 
 
-def handle_key(handle: str) -> str:
-    """The info key (with its unit) of a handle's value: ``DO3_setpoint_g_m3``, ``Q_a_m3_d``."""
-    return f"{handle}_setpoint_g_m3" if handle.startswith("DO") else f"{handle}_m3_d"
 
 
 def agent_defaults(agent: ITPISettings | None = None) -> tuple[tuple, tuple]:
@@ -189,8 +186,8 @@ class Interface:
 
     def decide(self, action) -> tuple[Operation, dict]:
         """(Operation, the values it sets by info key) of an action: {'DO_setpoint_g_m3': sp} where the
-        action is the tank-5 DO set-point, the value of each handle (``handle_key``) where it sets more
-        (with 'DO_setpoint_g_m3' the tank-5 one's where DO5 is among them)."""
+        action is the tank-5 DO set-point, the value of each handle (``plant.handles.decision_key``)
+        where it sets more (with 'DO_setpoint_g_m3' the tank-5 one's where DO5 is among them)."""
         if not self.multi:
             operation, sp = self.operation(action)
             return operation, {"DO_setpoint_g_m3": sp}
@@ -213,9 +210,9 @@ class Interface:
                 op = dataclasses.replace(op, NO_setpoint_g_m3=None, Q_a_m3_d=v)
             else:
                 op = dataclasses.replace(op, **{f"{h}_m3_d": v})
-            info[handle_key(h)] = v
+            info[decision_key(h)] = v
         if "DO5" in self.handles:
-            info["DO_setpoint_g_m3"] = info["DO5_setpoint_g_m3"]
+            info["DO_setpoint_g_m3"] = info[decision_key("DO5")]
         return op, info
 
     def operation(self, action) -> tuple[Operation, float]:
@@ -284,4 +281,4 @@ class Interface:
         return action
 
 
-__all__ = ["Interface", "agent_defaults", "handle_key", "ACTION_KINDS", "BOX_HANDLES", "FLOW_BOUNDS_M3_D"]
+__all__ = ["Interface", "agent_defaults", "ACTION_KINDS", "BOX_HANDLES", "FLOW_BOUNDS_M3_D"]

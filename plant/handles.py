@@ -53,6 +53,14 @@ def handles_of(operation: Operation, base: Operation = DEFAULT_CLOSED_LOOP) -> t
     return tuple(h for h in HANDLES if h in found)
 
 
+def decision_key(handle: str) -> str:
+    """The decision-info key (with its unit) under which a controller reports the value it chose for
+    ``handle``: ``decided_DO3_g_m3``, ``decided_Q_a_m3_d`` (not an operation slot's name: the slot holds
+    the value in effect at every step, the info the decision's own). The tank-5 DO set-point keeps its
+    older key, ``DO_setpoint_g_m3``."""
+    return f"decided_{handle}_g_m3" if handle.startswith("DO") else f"decided_{handle}_m3_d"
+
+
 def check_handles(names) -> tuple:
     """``names`` as a tuple of handles in ``HANDLES`` order; an unknown name is a ValueError listing them."""
     names = (names,) if isinstance(names, str) else tuple(names)
@@ -62,4 +70,4 @@ def check_handles(names) -> tuple:
     return tuple(h for h in HANDLES if h in names)
 
 
-__all__ = ["HANDLES", "DEFAULT_HANDLES", "handles_of", "check_handles"]
+__all__ = ["HANDLES", "DEFAULT_HANDLES", "handles_of", "check_handles", "decision_key"]

@@ -116,6 +116,16 @@ class SolverSettings:
     jit: bool | None = field(default=None, metadata={"store_key": False})
     fixed_step: FixedStep | None = field(default=None, metadata={"store_key": "unless_none"})
 
+    def describe(self) -> str:
+        """How a report names this integration: the method with its steps or tolerances, the influent
+        between its samples."""
+        between = f"{self.interpolation} influent between samples"
+        if self.fixed_step is not None:
+            fs = self.fixed_step
+            return (f"{fs.method.upper()}, {fs.steps_per_interval} fixed steps per 15-min interval, {between} "
+                    "(steady states with CVODES)")
+        return f"CVODES (rtol {self.rtol:g}, atol {self.atol:g}, {between}, linear solver {self.linear_solver})"
+
     def __post_init__(self):
         if isinstance(self.fixed_step, str):  # a method's name, as --solver fixed_step=rk4 gives it
             object.__setattr__(self, "fixed_step", FixedStep(self.fixed_step))

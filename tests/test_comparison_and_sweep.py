@@ -414,6 +414,10 @@ def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp
         assert r["bill_EUR_d"] == own["energy_EUR_d"] and r["EQI_kgPU_d"] == own["EQI_kgPU_d"]
         assert r["energy_kWh_d"] * r["mean_price_paid_EUR_kWh"] == pytest.approx(r["bill_EUR_d"], rel=1e-12)
     assert rows[("flat", "fixed_2.0")]["mean_price_paid_EUR_kWh"] == pytest.approx(0.1, rel=1e-12)
+    from experiments.setups.tariffs import TIME_OF_USE
+    from plant.tariff import mean_price
+    assert rows[("flat", "price_rule")]["time_mean_price_EUR_kWh"] == pytest.approx(0.1, rel=1e-12)
+    assert rows[("tou", "price_rule")]["time_mean_price_EUR_kWh"] == mean_price(TIME_OF_USE, 7.0, 7.25)
     # a tariff leaves the energy a fixed set-point uses as it was, and changes its bill
     assert rows[("tou", "fixed_2.0")]["energy_kWh_d"] == pytest.approx(rows[("flat", "fixed_2.0")]["energy_kWh_d"],
                                                                        rel=1e-12)
@@ -461,3 +465,50 @@ def test_the_estimator_starts_each_window_where_the_plant_s_noise_free_model_ran
     assert "model run alongside the plant over the window's pre-run" in flat   # the start that ran
     with pytest.raises(ValueError, match="estimator_start must be one of"):
         dataclasses.replace(cs, estimator_start="true")
+
+
+def test_the_nmpc_on_every_handle_runs_on_its_own_instrumented_plant_and_leaves_the_other_runs_as_they_were(
+        tmp_path):
+    from experiments.controller_comparison.figures import figure_price_week
+    from experiments.setups.tariffs import TIME_OF_USE
+    cost = dataclasses.replace(CostParameters(), tariff=TIME_OF_USE, price_energy_EUR_kWh=None)
+
+    def settings(controllers):
+        return comparison_settings(scenarios=("rain",), controllers=controllers, cost=cost, days=0.25,
+                                   nmpc=SMALL_NMPC, prediction=False, sweep=False)
+    base, both = settings(("fixed_2.0", "price_rule")), settings(("fixed_2.0", "price_rule", "nmpc_multi"))
+    for key in ("fixed_2.0", "price_rule"):                          # the same runs, the same store entries
+        assert both.run_settings("rain", key) == base.run_settings("rain", key)
+    rs = both.run_settings("rain", "nmpc_multi")
+    assert {"tank3.S_O", "tank4.S_O"} <= set(rs.plant.instrumentation.signals) - set(both.plant.instrumentation.signals)
+    assert rs.start.run.plant == rs.plant and rs.start.run != both.pre_run("rain")   # a pre-run on its own plant
+    store = Store(tmp_path / "store")
+    run(both, store, workers=1, progress=False)
+    res = store.load(rs)
+    assert tuple(res.meta["handles"]) == ("DO3", "DO4", "DO5", "Q_a")
+    for tank in (3, 4, 5):
+        sp = res.trace(f"DO{tank}_setpoint_g_m3")[:res.n_steps]
+        assert np.all((sp >= SMALL_NMPC.setpoint_min_g_m3 - 1e-6) & (sp <= SMALL_NMPC.setpoint_max_g_m3 + 1e-6))
+    results = load_results(both, store)
+    fig = figure_price_week(both, results, summary_rows(both, results))
+    labels = {line.get_label() for line in fig.axes[1].lines}
+    assert {"NMPC DO 3-5 + Q_a (oracle), tank 3", "NMPC DO 3-5 + Q_a (oracle), tank 4"} <= labels
+
+
+def test_the_every_handle_target_asks_for_less_than_the_time_mean_price_and_the_price_rule_in_every_window():
+    from experiments.controller_comparison.tariffs import multi_target
+
+    def row(tariff, scenario, key, price, mean, s_nh=10.0):
+        return {"tariff": tariff, "scenario": scenario, "scenario_title": scenario, "controller": key, "label": key,
+                "mean_price_paid_EUR_kWh": price, "time_mean_price_EUR_kWh": mean,
+                "S_NH_violation_percent": s_nh, "N_tot_violation_percent": 5.0}
+    rule = [row("tou", w, "price_rule", 0.107, 0.108) for w in ("dry", "rain")]
+    met = rule + [row("tou", "dry", "nmpc_multi", 0.100, 0.108), row("tou", "rain", "nmpc_multi", 0.105, 0.108),
+                  row("flat", "dry", "nmpc_multi", 0.1, 0.1)]
+    assert multi_target(met)["met"] is True and "flat" not in multi_target(met)["measured"]
+    above_mean = rule + [row("tou", "dry", "nmpc_multi", 0.100, 0.108), row("tou", "rain", "nmpc_multi", 0.1075, 0.107)]
+    assert multi_target(above_mean)["met"] is False
+    more_violation = rule + [row("tou", "dry", "nmpc_multi", 0.100, 0.108, s_nh=10.5)]
+    t = multi_target(more_violation)
+    assert t["met"] is False and "S_NH 10.5 / N_tot 5.0 against 10.0 / 5.0 % (missed)" in t["measured"]
+    assert multi_target(rule) is None

@@ -278,8 +278,8 @@ def test_an_action_on_every_handle_sets_each_and_costs_what_the_study_run_of_tha
     env = make(preset="daily", signals=["tank3.S_O", "tank4.S_O"], **EVERY)
     ep = run_episode(env, every_handle_constant, seed=0)
     info = ep["infos"][0]
-    assert [info[k] for k in ("DO3_setpoint_g_m3", "DO4_setpoint_g_m3", "DO5_setpoint_g_m3", "Q_a_m3_d")] == list(
-        EVERY_ACTION) and info["DO_setpoint_g_m3"] == 2.0
+    keys = ("decided_DO3_g_m3", "decided_DO4_g_m3", "decided_DO5_g_m3", "decided_Q_a_m3_d")
+    assert [info[k] for k in keys] == list(EVERY_ACTION) and info["DO_setpoint_g_m3"] == 2.0
     plant = env.unwrapped.study.plant
     assert {"tank3.S_O", "tank4.S_O"} <= set(plant.instrumentation.signals)
     rs = env.unwrapped.run_settings(0, spec("experiments.gym.adapters:PolicyController",
@@ -287,7 +287,7 @@ def test_an_action_on_every_handle_sets_each_and_costs_what_the_study_run_of_tha
     run = execute(rs)
     assert np.array_equal(-ep["rewards"], run.steps["cost_EUR"])
     assert tuple(run.meta["handles"]) == ("DO3", "DO4", "DO5", "Q_a")
-    assert np.all(run.trace("Q_a_m3_d") == 30000.0)
+    assert np.all(run.trace("decided_Q_a_m3_d") == 30000.0)
     last = run_episode(env, every_handle_constant, seed=0)["infos"][-1]  # the DO sensors read each tank's set-point
     obs = env.unwrapped.plant_observation()
     read = (obs.measured("tank3.S_O"), obs.measured("tank4.S_O"))
@@ -298,7 +298,7 @@ def test_an_action_on_every_handle_is_clipped_to_each_handles_bounds_and_a_wrong
     env = make(days=0.25, **EVERY)
     env.reset(seed=0)
     info = env.step(np.array([9.0, 0.1, 2.0, 1e6]))[4]
-    assert (info["DO3_setpoint_g_m3"], info["DO4_setpoint_g_m3"], info["Q_a_m3_d"]) == (3.0, 0.5, 92230.0)
+    assert (info["decided_DO3_g_m3"], info["decided_DO4_g_m3"], info["decided_Q_a_m3_d"]) == (3.0, 0.5, 92230.0)
     with pytest.raises(ValueError, match=r"action must be 4 finite numbers \(DO3, DO4, DO5, Q_a\)"):
         env.unwrapped.step(np.array([1.0, 2.0]))
 

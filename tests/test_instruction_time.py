@@ -273,7 +273,8 @@ def test_the_paper_preset_runs_end_to_end_and_its_report_names_the_departures(tm
                  "KLa5 limited to 360 1/d", "a 2-d warm-up (1 d constant influent, 1 d dry files)",
                  "tank5.S_O: class A (T90 1 min, 2 lags), range 0-10", "KLa actuator (T90 4 min) on tank(s) 5",
                  "The authors' sensors with the BSM1 dynamics", "without noise",
-                 "Does the agent act on NH4?", "shares"):
+                 "Does the agent act on NH4?", "shares",
+                 "integrated with RK4, 90 fixed steps per 15-min interval"):   # the method its runs used
         assert text in pages, text
     settings = dataclasses.replace(preset("paper"), days=5, seeds=1, warmup_constant_d=1, warmup_dry_d=1,
                                    arms=arm_specs(("operator", "itpi_0d", "itpi_1d")))

@@ -13,6 +13,7 @@ import numpy as np
 from plant.components import N_PLANT_STATES, reactor_index
 from plant.control import Observation
 from plant.cost import CostParameters
+from plant.handles import decision_key
 from plant.loops import LocalLoops, pi_law
 from plant.model import INPUT_NAMES
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
@@ -309,9 +310,9 @@ class EconomicNMPC:
         info = {"solver_success": bool(res["success"]), "iterations": res["iterations"], "fallback": not ok,
                 "n_fallbacks": self.n_fallbacks, "DO_setpoint_g_m3": sp, **est_info}
         if n_sp > 1:
-            info.update({f"DO{t}_setpoint_g_m3": v for t, v in zip(s.do_tanks, values, strict=False) if t != 5})
+            info.update({decision_key(f"DO{t}"): v for t, v in zip(s.do_tanks, values, strict=False) if t != 5})
             if s.plans_q_a:
-                info["Q_a_m3_d"] = values[-1]
+                info[decision_key("Q_a")] = values[-1]
         for key in ("solve_time_s", "predicted_cost_EUR"):  # left out where the solver failed: not computed
             if math.isfinite(res[key]):
                 info[key] = res[key]

@@ -55,6 +55,10 @@ def _plot_setpoint(ax, settings: ComparisonSettings, key: str, r, a: float, b: f
     t = r.t_d[:r.n_steps]
     m = (t >= a - 1e-9) & (t < b - 1e-9)
     ax.step(t[m], per_step(r, "DO5_setpoint_g_m3")[m], where="post", color=color, lw=lw, label=settings.label(key))
+    for tank, style in ((3, "--"), (4, ":")):  # the other tanks a controller on every handle sets
+        if tank in settings.controller(key).do_tanks:
+            ax.step(t[m], per_step(r, f"DO{tank}_setpoint_g_m3")[m], where="post", color=color, lw=lw, ls=style,
+                    label=f"{settings.label(key)}, tank {tank}")
     return t, m
 
 
@@ -90,8 +94,8 @@ def price_window(settings: ComparisonSettings) -> tuple:
 
 def figure_price_week(settings: ComparisonSettings, results: dict, rows: list[dict]):
     """Under a time-varying tariff: the energy price [EUR/kWh], every controller's tank-5 DO set-point
-    [g O2/m3] and its energy use [kWh/d] over one week of one scenario, on one time axis; None under a
-    flat tariff (nothing to shift against)."""
+    (and those of tanks 3 and 4 where it sets them) [g O2/m3] and its energy use [kWh/d] over one week
+    of one scenario, on one time axis; None under a flat tariff (nothing to shift against)."""
     if settings.cost.flat_price_EUR_kWh is not None:
         return None
     scenario, (a, b) = price_window(settings)
@@ -111,7 +115,9 @@ def figure_price_week(settings: ComparisonSettings, results: dict, rows: list[di
         n_h = used.size // per_hour  # each whole hour's mean, so that the curves stay legible
         hourly = used[:n_h * per_hour].reshape(n_h, per_hour).mean(axis=1)
         ax2.step(t[m][:n_h * per_hour:per_hour], hourly, where="post", color=colors[k], lw=1.0)
-    ax1.set_ylabel("DO set-point, tank 5 [g O2/m3]")
+    multi = any(settings.controller(c).do_tanks != (5,) for c in settings.controller_keys)
+    ax1.set_ylabel("DO set-point [g O2/m3]\n(tank 5; tanks 3, 4 dashed, dotted)" if multi
+                   else "DO set-point, tank 5 [g O2/m3]")
     ax2.set_ylabel("energy used (hourly mean) [kWh/d]")
     ax2.set_xlabel("time [d]")
     ax1.legend(fontsize=8, ncol=min(6, len(settings.controller_keys)), loc="lower center",

@@ -115,19 +115,28 @@ def scenario_lines(settings: ComparisonSettings, runs: dict) -> list[str]:
     return out
 
 
-def plant_lines(runs: dict) -> list[str]:
-    plant = _unique([rs.plant for rs in runs.values()], "plant set-up")
+def plant_lines(runs: dict, settings=None) -> list[str]:
+    """The plant section: the one plant of every run (``settings.plant``, where given: the controllers on
+    tanks 3-5 have those tanks' DO loops instrumented as tank 5's, said in a line of its own)."""
+    if settings is None:
+        plant = _unique([rs.plant for rs in runs.values()], "plant set-up")
+        more = []
+    else:
+        plant = settings.plant
+        more = sorted({k for (_, k), rs in runs.items() if rs.plant != plant})
     p, loops, solver = plant.params, plant.loops, plant.solver
+    multi = ([f"The controllers on the DO of tanks 3-5 ({', '.join(settings.label(k) for k in more)}) run on this "
+              "plant with the DO loops of tanks 3 and 4 instrumented as tank 5's (sensor, KLa actuator), from "
+              "pre-runs of their own on it."] if more else [])
     return [
         f"IWA BSM1: five ASM1 reactors ({', '.join(f'{v:g}' for v in p.volumes_m3)} m3), {p.settler.n_layers}-layer "
-        f"settler; CasADi model integrated with CVODES (rtol {solver.rtol:g}, atol {solver.atol:g}, influent "
-        f"{solver.interpolation} between its samples, linear solver {solver.linear_solver}). Plant parameters: "
+        f"settler; CasADi model integrated with {solver.describe()}. Plant parameters: "
         f"{_changed(p, PlantParameters())}.",
         _pi_line("DO loop of tank 5 (KLa5 from S_O,5)", loops.do_tank5, "KLa5", "(1/d)/(g O2/m3)") + ".",
         _pi_line("Nitrate loop of tank 2 (Q_a from S_NO,2)", loops.nitrate_tank2, "Q_a", "(m3/d)/(g N/m3)") + ".",
         sensor_line(plant.instrumentation, "the local loops act on theirs; the operator sees the weather label; the "
                     "ITPI agent and the EKF read them; the oracle NMPCs read the true state"),
-    ]
+    ] + multi
 
 
 def cost_lines(runs: dict) -> list[str]:
@@ -292,7 +301,7 @@ def setup_sections(settings: ComparisonSettings, runs: dict, sweep: dict | None,
     mv = sorted({r.meta.get("model_version", "?") for r in results.values()})
     return [
         ("Scenarios", scenario_lines(settings, runs)),
-        ("Plant", plant_lines(runs)),
+        ("Plant", plant_lines(runs, settings)),
         ("Operation cost", cost_lines(runs)),
         ("Controllers", controller_lines(settings, runs) + prediction_lines(settings, pred)),
         ("Set-point check", sweep_lines(settings, sweep)),

@@ -52,7 +52,12 @@ NMPC_KEYS = tuple(f"nmpc_{m}" for m in FORECAST_MODES)
 """The NMPCs planning from the true plant state (the oracle), one per forecast."""
 NMPC_EKF_KEYS = tuple(f"nmpc_{m}_ekf" for m in FORECAST_MODES)
 """The NMPCs planning from the extended Kalman filter of the measured signals, one per forecast."""
-CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi", "itpi_hour", "price_rule") + NMPC_KEYS + NMPC_EKF_KEYS
+MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
+"""The handles of the NMPC on every handle it plans: the DO set-points of tanks 3-5 and the internal recycle."""
+NMPC_MULTI_KEYS = ("nmpc_multi", "nmpc_multi_ekf")
+"""The perfect-forecast NMPC on ``MULTI_HANDLES``, from the true state and from the EKF."""
+CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi", "itpi_hour", "price_rule") + NMPC_KEYS + NMPC_EKF_KEYS \
+    + NMPC_MULTI_KEYS
 ITPI_KEYS = ("itpi", "itpi_hour")
 """The ITPI agents, each trained before the comparison freezes it: the paper's state, and ``itpi_hour``
 with the hour of day in its state (``ITPISettings.hour_of_day = 1``), the agent that can learn a tariff's
@@ -258,7 +263,9 @@ def controller_specs(keys=DEFAULT_CONTROLLER_KEYS, nmpc: NMPCSettings | None = N
            "itpi_hour": itpi_training("itpi_hour", training).frozen(),
            "price_rule": spec("price_rule"),
            **{f"nmpc_{m}": nmpc_spec(nmpc, m) for m in FORECAST_MODES},
-           **{f"nmpc_{m}_ekf": nmpc_spec(nmpc, m, "ekf") for m in FORECAST_MODES}}
+           **{f"nmpc_{m}_ekf": nmpc_spec(nmpc, m, "ekf") for m in FORECAST_MODES},
+           "nmpc_multi": nmpc_spec(dataclasses.replace(nmpc, handles=MULTI_HANDLES), "perfect"),
+           "nmpc_multi_ekf": nmpc_spec(dataclasses.replace(nmpc, handles=MULTI_HANDLES), "perfect", "ekf")}
     return tuple((k, own[k]) for k in dict.fromkeys(keys)) + tuple(extra)
 
 
@@ -315,8 +322,8 @@ class ComparisonSettings:
         for k, s in self.controllers:
             if not isinstance(s, ControllerSpec):
                 raise ValueError(f"ComparisonSettings.controllers: {k!r} must be a ControllerSpec, got {s!r}")
-            if k in NMPC_KEYS + NMPC_EKF_KEYS:  # the comparison's own NMPCs share ComparisonSettings.nmpc
-                per = ("forecast", "state_source")
+            if k in NMPC_KEYS + NMPC_EKF_KEYS + NMPC_MULTI_KEYS:  # the comparison's own NMPCs share its nmpc
+                per = ("forecast", "state_source", "handles")
                 mine = {n: v for n, v in s.kwargs.items() if n not in per}
                 want = {n: v for n, v in spec("nmpc", **_fields(self.nmpc)).kwargs.items() if n not in per}
                 if mine != want:
@@ -367,16 +374,31 @@ class ComparisonSettings:
         t = dict(self.training).get(key)
         return None if t is None else t.run_settings(self.plant, self.cost, key)
 
-    def pre_run(self, scenario: str) -> RunSettings:
-        return self.scenario(scenario).pre_run(self.plant, self.seed)
+    def plant_for(self, key: str | None = None) -> PlantSetup:
+        """The plant of controller ``key``: ``plant``, with the DO loops of the tanks it sets instrumented as
+        tank 5's where it sets more than tank 5's (``Instrumentation.with_do_loops``); its window starts
+        from a pre-run on that plant, so the controllers of tank 5 alone share the pre-runs they always had."""
+        tanks = (5,) if key is None else self.controller(key).do_tanks
+        if tanks == (5,):
+            return self.plant
+        return dataclasses.replace(self.plant, instrumentation=self.plant.instrumentation.with_do_loops(tanks))
+
+    def traces(self, key: str) -> tuple:
+        """The series the runs of controller ``key`` keep: ``TRACES``, and the DO set-point of each other
+        tank it sets."""
+        return TRACES + tuple(f"DO{t}_setpoint_g_m3" for t in self.controller(key).do_tanks if t != 5)
+
+    def pre_run(self, scenario: str, controller: str | None = None) -> RunSettings:
+        """The pre-run that starts ``scenario``'s window, on the plant of ``controller`` (``plant_for``)."""
+        return self.scenario(scenario).pre_run(self.plant_for(controller), self.seed)
 
     def run_settings(self, scenario: str, controller: str) -> RunSettings:
         """The run of ``controller`` over the evaluated window of ``scenario``."""
         sw = self.scenario(scenario)
-        return RunSettings(self.plant, sw.window(), self.controller(controller), self.cost,
-                           FromRun(self.pre_run(scenario)), seed=self.seed, days=sw.days,
+        return RunSettings(self.plant_for(controller), sw.window(), self.controller(controller), self.cost,
+                           FromRun(self.pre_run(scenario, controller)), seed=self.seed, days=sw.days,
                            decision_every=self.decision_every(controller), trained_by=self.training_run(controller),
-                           traces=TRACES, label=f"cc-{scenario}-{controller}",
+                           traces=self.traces(controller), label=f"cc-{scenario}-{controller}",
                            estimator_start=self.estimator_run(scenario, controller))
 
     def runs(self) -> dict:
@@ -391,11 +413,11 @@ class ComparisonSettings:
         """The run the estimator of ``controller`` starts ``scenario``'s window from (``estimator_start``)."""
         if not self.uses_estimator(controller) or self.estimator_start != "twin":
             return None
-        return FromRun(self.scenario(scenario).twin_pre_run(self.plant, self.seed))
+        return FromRun(self.scenario(scenario).twin_pre_run(self.plant_for(controller), self.seed))
 
     def prerequisites(self) -> list:
         """The runs the evaluated ones build on: the pre-runs, the estimators' twin pre-runs and the trainings."""
-        pre = [self.pre_run(s) for s in self.scenario_keys]
+        pre = [self.pre_run(s, c) for s in self.scenario_keys for c in self.controller_keys]
         pre += [self.estimator_run(s, c).run for s in self.scenario_keys for c in self.controller_keys
                 if self.estimator_run(s, c) is not None]
         train = [self.training_run(c) for c in self.controller_keys if self.training_run(c) is not None]
@@ -416,6 +438,8 @@ class ComparisonSettings:
             return "price rule"
         if s.name == "nmpc":
             state = "EKF" if kw.get("state_source") == "ekf" else "oracle"
+            if key in NMPC_MULTI_KEYS:
+                return f"NMPC DO 3-5 + Q_a ({state})"
             return f"NMPC {kw['forecast']} ({state})" if key in NMPC_KEYS + NMPC_EKF_KEYS else f"{key} ({state})"
         if s.name == "itpi" and key in dict(self.training):
             t = dict(self.training)[key]
@@ -470,4 +494,4 @@ __all__ = ["ComparisonSettings", "ScenarioWindow", "Training", "PredictionCheck"
            "controller_specs", "scenario_windows", "week", "random_window", "nmpc_spec", "default_out",
            "source_name", "SCENARIO_KEYS", "CONTROLLER_KEYS",
            "ITPI_KEYS", "itpi_training", "DEFAULT_CONTROLLER_KEYS", "NMPC_KEYS", "NMPC_EKF_KEYS",
-           "SENSOR_SETS", "DEFAULT_PLANT", "TRACES", "WEEKS", "RANDOM", "STORE"]
+           "SENSOR_SETS", "DEFAULT_PLANT", "TRACES", "WEEKS", "RANDOM", "STORE", "NMPC_MULTI_KEYS", "MULTI_HANDLES"]

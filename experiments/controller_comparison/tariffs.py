@@ -14,9 +14,12 @@ Choices made here:
 - the table (``reports/data/tariffs/table.md`` and ``.json``; beside another store in its ``tariffs``
   folder) gives per tariff and controller the bill
   (the energy cost) and the total operation cost [EUR/d], the energy used [kWh/d], the mean price paid
-  [EUR/kWh] (bill / energy), EQI [kg PU/d] and the S_NH and N_tot violation times [%], from each
-  tariff's stored comparison table; the verdict compares each NMPC with the price rule: a lower mean
-  price paid, and no more violation time.
+  [EUR/kWh] (bill / energy) beside the window's time-mean price [EUR/kWh] (what a controller that
+  shifts nothing pays), EQI [kg PU/d] and the S_NH and N_tot violation times [%], from each tariff's
+  stored comparison table; the verdict compares each NMPC with the price rule: a lower mean price
+  paid, and no more violation time; the target of the NMPC on every handle (``nmpc_multi``, its EKF
+  twin) asks for a mean price below both the time-mean price and the price rule's, at no more
+  violation time, in every window of every tariff that varies in time.
 """
 from __future__ import annotations
 
@@ -27,6 +30,8 @@ import sys
 import time
 from pathlib import Path
 
+from plant.tariff import mean_price
+
 from ..core.cli import check_writable, executor_from_args, run_then_report, split_names
 from ..core.pages import docs_table
 from ..core.parallel import check_workers
@@ -36,12 +41,16 @@ from ..setups.tariffs import TARIFFS
 from . import cli as comparison_cli
 from .report import plot
 from .run import MissingRunError, run
-from .settings import STORE, default_out
+from .settings import NMPC_MULTI_KEYS, STORE, default_out
 
 PROG = "python -m experiments.controller_comparison.tariffs"
 STUDY = "tariffs"
 COLUMNS = ("tariff", "window", "controller", "bill [EUR/d]", "total cost [EUR/d]", "energy [kWh/d]",
-           "mean price paid [EUR/kWh]", "EQI [kg PU/d]", "S_NH violation [%]", "N_tot violation [%]")
+           "mean price paid [EUR/kWh]", "time-mean price [EUR/kWh]", "EQI [kg PU/d]", "S_NH violation [%]",
+           "N_tot violation [%]")
+MULTI_TARGET = ("the NMPC on every handle pays a lower mean price than the window's time-mean price and than the "
+                "price rule, at no more violation time (S_NH and N_tot), in every window of every tariff that "
+                "varies in time")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -54,10 +63,22 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-def tariff_rows(tables: dict) -> list[dict]:
+def time_mean_prices(studies: dict) -> dict:
+    """{(tariff, scenario): the time-mean price [EUR/kWh] of the tariff over the scenario's evaluated
+    window} of {tariff: ComparisonSettings}."""
+    out = {}
+    for name, settings in studies.items():
+        tariff = settings.cost.energy_tariff
+        for key, sw in settings.scenarios:
+            out[(name, key)] = mean_price(tariff, sw.t0_d, sw.t1_d)
+    return out
+
+
+def tariff_rows(tables: dict, time_means: dict | None = None) -> list[dict]:
     """One row per tariff, window and controller from {tariff: the comparison's table rows}: the bill and
-    total cost [EUR/d], the energy used [kWh/d] (bill / mean price), the mean price paid [EUR/kWh], EQI
-    [kg PU/d] and the violation times [%]."""
+    total cost [EUR/d], the energy used [kWh/d] (bill / mean price), the mean price paid [EUR/kWh] and
+    the window's time-mean price (``time_means``, None where not given), EQI [kg PU/d] and the violation
+    times [%]."""
     out = []
     for name, rows in tables.items():
         for r in rows:
@@ -66,6 +87,7 @@ def tariff_rows(tables: dict) -> list[dict]:
                         "controller": r["controller"], "label": r["label"], "days": r["days"],
                         "bill_EUR_d": r["energy_EUR_d"], "cost_EUR_d": r["cost_EUR_d"],
                         "energy_kWh_d": r["energy_EUR_d"] / price, "mean_price_paid_EUR_kWh": price,
+                        "time_mean_price_EUR_kWh": (time_means or {}).get((name, r["scenario"])),
                         "EQI_kgPU_d": r["EQI_kgPU_d"], "S_NH_violation_percent": r["S_NH_violation_percent"],
                         "N_tot_violation_percent": r["N_tot_violation_percent"]})
     return out
@@ -83,33 +105,68 @@ def verdicts(rows: list[dict]) -> list[str]:
             continue
         cheaper = r["mean_price_paid_EUR_kWh"] < rule["mean_price_paid_EUR_kWh"]
         worse = [v for v in ("S_NH", "N_tot") if r[f"{v}_violation_percent"] > rule[f"{v}_violation_percent"]]
+        mean = r.get("time_mean_price_EUR_kWh")
         out.append(
             f"{tariff}, {r['scenario_title']}: {r['label']} pays {r['mean_price_paid_EUR_kWh']:.4f} EUR/kWh against "
-            f"the price rule's {rule['mean_price_paid_EUR_kWh']:.4f}, so {'a lower' if cheaper else 'not a lower'} "
-            f"mean price; its total cost is {r['cost_EUR_d']:.0f} against {rule['cost_EUR_d']:.0f} EUR/d; violation "
-            f"time S_NH {r['S_NH_violation_percent']:.1f} against {rule['S_NH_violation_percent']:.1f} %, N_tot "
+            f"the price rule's {rule['mean_price_paid_EUR_kWh']:.4f}"
+            + (f" (the window's time-mean price {mean:.4f})" if mean is not None else "")
+            + f", so {'a lower' if cheaper else 'not a lower'} mean price; its total cost is {r['cost_EUR_d']:.0f} "
+            f"against {rule['cost_EUR_d']:.0f} EUR/d; violation time S_NH {r['S_NH_violation_percent']:.1f} "
+            f"against {rule['S_NH_violation_percent']:.1f} %, N_tot "
             f"{r['N_tot_violation_percent']:.1f} against {rule['N_tot_violation_percent']:.1f} % "
             f"({'more in ' + ' and '.join(worse) if worse else 'no more'}).")
     return out
 
 
+def multi_target(rows: list[dict]) -> dict | None:
+    """The target of the NMPC on every handle (``MULTI_TARGET``): met where, in every window of every
+    tariff that varies in time, each of its rows pays less than the time-mean price and the price rule
+    with no more S_NH or N_tot violation time; {target, met, measured}; None without such rows."""
+    keyed = {(r["tariff"], r["scenario"], r["controller"]): r for r in rows}
+    cases = []
+    for (tariff, scenario, key), r in keyed.items():
+        rule = keyed.get((tariff, scenario, "price_rule"))
+        if key not in NMPC_MULTI_KEYS or tariff == "flat" or rule is None or r["time_mean_price_EUR_kWh"] is None:
+            continue
+        paid, mean, ruled = r["mean_price_paid_EUR_kWh"], r["time_mean_price_EUR_kWh"], rule["mean_price_paid_EUR_kWh"]
+        no_more = all(r[f"{v}_violation_percent"] <= rule[f"{v}_violation_percent"] for v in ("S_NH", "N_tot"))
+        ok = paid < mean and paid < ruled and no_more
+        cases.append((ok, f"{tariff}, {r['scenario_title']}, {r['label']}: {paid:.4f} against the time-mean "
+                          f"{mean:.4f} and the price rule's {ruled:.4f} EUR/kWh, violation time S_NH "
+                          f"{r['S_NH_violation_percent']:.1f} / N_tot {r['N_tot_violation_percent']:.1f} against "
+                          f"{rule['S_NH_violation_percent']:.1f} / {rule['N_tot_violation_percent']:.1f} % "
+                          f"({'met' if ok else 'missed'})"))
+    if not cases:
+        return None
+    return {"target": MULTI_TARGET, "met": all(ok for ok, _ in cases),
+            "measured": "; ".join(text for _, text in cases)}
+
+
 def table_cells(rows: list[dict]) -> list[list[str]]:
+    def price(v):
+        return "-" if v is None else f"{v:.4f}"
     return [[r["tariff"], r["scenario_title"], r["label"], f"{r['bill_EUR_d']:.0f}",
              f"{r['cost_EUR_d']:.0f}", f"{r['energy_kWh_d']:.0f}", f"{r['mean_price_paid_EUR_kWh']:.4f}",
-             f"{r['EQI_kgPU_d']:.0f}", f"{r['S_NH_violation_percent']:.1f}", f"{r['N_tot_violation_percent']:.1f}"]
+             price(r.get("time_mean_price_EUR_kWh")), f"{r['EQI_kgPU_d']:.0f}", f"{r['S_NH_violation_percent']:.1f}",
+             f"{r['N_tot_violation_percent']:.1f}"]
             for r in rows]
 
 
-def write_table(out_dir: Path, tables: dict, command: str, compute_s: dict) -> dict:
-    """The tariff table (``<out_dir>/data/tariffs/table.md`` and ``table.json``) with the verdicts and
-    each tariff's CPU time [s] (the sum over its stored runs)."""
-    rows = tariff_rows(tables)
-    notes = verdicts(rows) + [f"CPU time of the runs under {t}: {s / 60:.1f} min (summed over its stored runs, "
-                              "the trainings included)" for t, s in compute_s.items()]
+def write_table(out_dir: Path, tables: dict, command: str, compute_s: dict, time_means: dict | None = None) -> dict:
+    """The tariff table (``<out_dir>/data/tariffs/table.md`` and ``table.json``) with the verdicts, the
+    target of the NMPC on every handle and each tariff's CPU time [s] (the sum over its stored runs)."""
+    rows = tariff_rows(tables, time_means)
+    target = multi_target(rows)
+    target_lines = [] if target is None else [
+        f"Target, {'met' if target['met'] else 'missed'}: {target['target']}. {target['measured']}."]
+    notes = verdicts(rows) + target_lines + [
+        f"CPU time of the runs under {t}: {s / 60:.1f} min (summed over its stored runs, the trainings included)"
+        for t, s in compute_s.items()]
     md = docs_table(out_dir, STUDY, [("Bill, energy, mean price paid and effluent per tariff", list(COLUMNS),
                                       table_cells(rows))], command=command, notes=notes)
     js = md.with_suffix(".json")
-    js.write_text(json.dumps({"rows": rows, "verdicts": verdicts(rows), "compute_s": compute_s}, indent=1) + "\n")
+    js.write_text(json.dumps({"rows": rows, "verdicts": verdicts(rows), "target": target, "compute_s": compute_s},
+                             indent=1) + "\n")
     return {"tariff table": md, "tariff data": js}
 
 
@@ -177,7 +234,7 @@ def main(argv=None) -> dict:
             print(f"{name}: {time.perf_counter() - started:.0f} s of wall time")
     tables = {n: json.loads(Path(outputs[f"{n} table"]).read_text()) for n in studies}
     compute = {n: compute_seconds(s, store) for n, s in studies.items()}
-    written = write_table(table_dir, tables, command.strip(), compute)
+    written = write_table(table_dir, tables, command.strip(), compute, time_mean_prices(studies))
     for k, v in written.items():
         print(f"{k}: {v}")
     outputs.update(written)
@@ -198,7 +255,8 @@ def _without_tariffs(argv: list) -> list:
     return out
 
 
-__all__ = ["tariff_rows", "verdicts", "write_table", "compute_seconds", "main", "COLUMNS"]
+__all__ = ["tariff_rows", "verdicts", "multi_target", "time_mean_prices", "write_table", "compute_seconds", "main",
+           "COLUMNS", "MULTI_TARGET"]
 
 if __name__ == "__main__":
     main()

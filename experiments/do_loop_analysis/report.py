@@ -7,7 +7,6 @@ from pathlib import Path
 from experiments.core.pages import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
 from experiments.core.paths import shown
 from plant.parameters import PlantParameters
-from plant.simulator import SolverSettings
 
 from .analysis import sequence_segments
 from .figures import make_figures
@@ -55,8 +54,7 @@ def setup_lines(settings: DOLoopSettings, summary: dict, commit: str | None = No
     solver = settings.plant.solver
     params = "BSM1 parameters" if settings.plant.params == PlantParameters() else "non-default plant parameters"
     lines = [
-        f"Plant: the wwtp-bench BSM1 model ({params}; CVODES rtol {solver.rtol:g}, atol {solver.atol:g}"
-        + (", " + solver.interpolation + " influent interpolation" if solver != SolverSettings() else "")
+        f"Plant: the wwtp-bench BSM1 model ({params}; integrated with {solver.describe()}"
         + f"). Linear models from CasADi Jacobians at {len(pts)} operating points, DO set-point "
         f"{settings.operating_setpoint_g_m3:g} g/m3 in tank 5: " + "; ".join(f"{p['name']} ({p['note']})" for p in pts)
         + ".",

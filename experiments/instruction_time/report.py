@@ -111,9 +111,8 @@ def setup_sections(settings: StudySettings, seeds: list, store: Store, command: 
                                  else "") + "."),
         ("Plant", [
             f"IWA BSM1: five ASM1 reactors ({', '.join(f'{v:g}' for v in plant.params.volumes_m3)} m3), "
-            f"{plant.params.settler.n_layers}-layer Takacs settler, CasADi model integrated with CVODES "
-            f"(rtol {solver.rtol:g}, atol {solver.atol:g}, {solver.interpolation} influent between samples, "
-            f"linear solver {solver.linear_solver}). Plant parameters: "
+            f"{plant.params.settler.n_layers}-layer Takacs settler, CasADi model integrated with "
+            f"{solver.describe()}. Plant parameters: "
             f"{_changed(plant.params, PlantParameters())}.",
             _pi_line("DO loop of tank 5 (KLa5 from S_O,5)", loops.do_tank5, "KLa5", "(1/d)/(g/m3)") + ".",
             _pi_line("Nitrate loop of tank 2 (Q_a from S_NO,2)", loops.nitrate_tank2, "Q_a", "(m3/d)/(g/m3)")
