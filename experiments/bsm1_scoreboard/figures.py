@@ -3,6 +3,7 @@ weather with the Pareto front marked, and the S_NH and N_tot violation times as 
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from plant.parameters import EvaluationParameters
 
@@ -33,6 +34,8 @@ def pareto_figure(data: dict):
                        color="tab:red" if x["pareto"] else "tab:blue", marker="*" if x["pareto"] else "o")
             ax.annotate(x["label"], (v["OCI"], v["EQI_kgPU_d"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
         ax.set(xlabel=f"OCI [-] ({_days(data)})", ylabel=f"EQI [kg PU/d] ({_days(data)})", title=f"{w} weather")
+        ax.xaxis.set_major_locator(MaxNLocator(3))  # OCI has five digits: few ticks, so that they stay legible
+        ax.tick_params(axis="x", labelrotation=30)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     fig.suptitle("EQI against OCI; red stars: the rows no other row beats on both (lower is better)")
