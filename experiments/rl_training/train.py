@@ -58,6 +58,8 @@ class TrainingEnv(gymnasium.Wrapper):
         return pickle.dumps(self.env)
 
     def restore(self, blob: bytes) -> None:
+        """``blob``: a ``snapshot`` from a checkpoint this machine wrote and signed, verified before it is
+        read (``resumable_checkpoint``); never a file a user hands us."""
         self.env = pickle.loads(blob)
 
 
