@@ -421,8 +421,11 @@ def plot(settings: ComparisonSettings, store: Store, out_dir: Path, command: str
                  *table_rows(rows))]
     if est:
         sections.append(("The NMPC with the true state (oracle) and with the EKF", *estimator_table(est)))
+    who = "every controller"
+    if any(settings.controller(c).do_tanks != (5,) for c in settings.controller_keys):
+        who += "; the controllers on tanks 3-5 add DO sensors and KLa actuators in tanks 3 and 4 like tank 5's"
     outputs["docs table"] = docs_table(out_dir, "controller_comparison", sections, command,
-                                       notes=[sensor_line(settings.plant.instrumentation, "every controller")])
+                                       notes=[sensor_line(settings.plant.instrumentation, who)])
     return outputs
 
 
