@@ -76,7 +76,7 @@ class Row:
     label: str
     cascade: bool = False
     trained: bool = False
-    do_tanks: tuple = (5,)
+    do_tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
 
     @property
     def estimates(self) -> bool:
