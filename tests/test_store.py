@@ -146,7 +146,6 @@ UNLESS_DEFAULT = {  # every field left out of a key at its default, and that def
     ("controllers.nmpc.settings", "NMPCSettings", "handles"): ("DO5",),
     ("controllers.nmpc.settings", "NMPCSettings", "q_a_min_m3_d"): 0.0,
     ("controllers.nmpc.settings", "NMPCSettings", "q_a_max_m3_d"): 92230.0,
-    ("experiments.bsm1_scoreboard.settings", "Row", "do_tanks"): (5,),
 }
 
 

@@ -66,9 +66,6 @@ class Row:
         label: How the report names it.
         cascade: Whether its plant has the ammonium cascade (the ABAC rows).
         trained: Whether it starts from the agent trained in the ``paper`` preset.
-        do_tanks: The aerated tanks with a DO loop the row's controller sets: (5,), or (3, 4, 5) for the
-            rows on every handle, whose plant then has the DO sensors and KLa actuators of tanks 3 and 4
-            that tank 5 has (``plant.sensors.Instrumentation.with_do_loops``).
     """
 
     name: str
@@ -76,7 +73,12 @@ class Row:
     label: str
     cascade: bool = False
     trained: bool = False
-    do_tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
+    @property
+    def do_tanks(self) -> tuple:
+        """The aerated tanks whose DO loops the row's controller sets (``ControllerSpec.do_tanks``): (5,),
+        or (3, 4, 5) for the rows on every handle, whose plant then has the DO sensors and KLa actuators
+        of tanks 3 and 4 that tank 5 has (``plant.sensors.Instrumentation.with_do_loops``)."""
+        return self.controller.do_tanks
 
     @property
     def estimates(self) -> bool:
@@ -121,17 +123,14 @@ def row_table() -> dict:
         "nmpc_diurnal_ekf": lambda: Row("nmpc_diurnal_ekf", _nmpc("diurnal", "ekf"), "NMPC diurnal (EKF)"),
         # every handle: the DO of tanks 3-5 (and the NMPC's Q_a)
         "default_3": lambda: Row("default_3", spec("fixed", do_setpoint_g_m3=2.0, tanks=ALL_TANKS),
-                                 "DO 2 in tanks 3-5 (NO3 1)", do_tanks=ALL_TANKS),
-        "operator_3": lambda: Row("operator_3", spec("operator", tanks=ALL_TANKS), "weather operator, tanks 3-5",
-                                  do_tanks=ALL_TANKS),
-        "abac_3": lambda: Row("abac_3", spec("abac", tanks=ALL_TANKS), "ABAC, tanks 3-5", cascade=True,
-                              do_tanks=ALL_TANKS),
-        "abac_ff_3": lambda: Row("abac_ff_3", spec("abac_ff", tanks=ALL_TANKS), "ABAC + FF, tanks 3-5", cascade=True,
-                                 do_tanks=ALL_TANKS),
+                                 "DO 2 in tanks 3-5 (NO3 1)"),
+        "operator_3": lambda: Row("operator_3", spec("operator", tanks=ALL_TANKS), "weather operator, tanks 3-5"),
+        "abac_3": lambda: Row("abac_3", spec("abac", tanks=ALL_TANKS), "ABAC, tanks 3-5", cascade=True),
+        "abac_ff_3": lambda: Row("abac_ff_3", spec("abac_ff", tanks=ALL_TANKS), "ABAC + FF, tanks 3-5", cascade=True),
         "nmpc_multi_oracle": lambda: Row("nmpc_multi_oracle", _nmpc("perfect", "oracle", handles=MULTI_HANDLES),
-                                         "NMPC DO 3-5 + Q_a (oracle)", do_tanks=ALL_TANKS),
+                                         "NMPC DO 3-5 + Q_a (oracle)"),
         "nmpc_multi_ekf": lambda: Row("nmpc_multi_ekf", _nmpc("perfect", "ekf", handles=MULTI_HANDLES),
-                                      "NMPC DO 3-5 + Q_a (EKF)", do_tanks=ALL_TANKS),
+                                      "NMPC DO 3-5 + Q_a (EKF)"),
     }
 
 
