@@ -31,6 +31,7 @@ import numpy as np
 
 from plant.components import COMPONENTS
 from plant.control import FixedOperation
+from plant.handles import check_do_tanks
 from plant.influent import OFFICIAL_DATA_DIR, Influent, read_influent
 from plant.loops import DO_SETPOINT_RANGE_G_M3, AmmoniaCascade, LocalLoops, PIParameters
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
@@ -68,17 +69,11 @@ class ABACSettings:
 
     def __post_init__(self):
         check_fields(self, positive=("nh4_setpoint_g_m3", "nitrate_setpoint_g_m3"))
-        object.__setattr__(self, "tanks", _cascade_tanks(self.tanks, "ABACSettings.tanks"))
+        object.__setattr__(self, "tanks", check_do_tanks(self.tanks, "ABACSettings.tanks"))
         if self.nh4_setpoint_g_m3 > 20:
             raise ValueError(f"ABACSettings.nh4_setpoint_g_m3 must be in (0, 20] g N/m3, "
                              f"got {self.nh4_setpoint_g_m3!r}")
 
-
-def _cascade_tanks(tanks, where: str) -> tuple:
-    tanks = tuple(sorted(set(tanks))) if isinstance(tanks, (tuple, list)) else ()
-    if tanks not in ((5,), (3, 4, 5)):
-        raise ValueError(f"{where} must be (5,) (tank 5) or (3, 4, 5) (every aerated tank), got {tanks!r}")
-    return tanks
 
 
 def abac_operation(nh4_setpoint_g_m3: float, feedforward: bool = False, nitrate_setpoint_g_m3: float = 1.0,
@@ -142,7 +137,7 @@ class ABACTuningSettings:
     tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
-        object.__setattr__(self, "tanks", _cascade_tanks(self.tanks, "ABACTuningSettings.tanks"))
+        object.__setattr__(self, "tanks", check_do_tanks(self.tanks, "ABACTuningSettings.tanks"))
         check_fields(self, positive=("operating_do_g_m3", "do_step_g_m3", "step_test_d", "sample_min",
                                       "tau_c_per_theta", "ff_load_step", "ff_test_d"),
                       nonnegative=("do_min_g_m3",))

@@ -5,6 +5,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from plant.control import Observation
+from plant.handles import check_do_tanks
 from plant.influent import WEATHERS
 from plant.operation import DEFAULT_CLOSED_LOOP, Operation
 
@@ -28,10 +29,7 @@ class OperatorSettings:
     tanks: tuple = field(default=(5,), metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
-        tanks = tuple(sorted(set(self.tanks))) if isinstance(self.tanks, (tuple, list)) else ()
-        if tanks not in ((5,), (3, 4, 5)):
-            raise ValueError(f"OperatorSettings.tanks must be (5,) or (3, 4, 5), got {self.tanks!r}")
-        object.__setattr__(self, "tanks", tanks)
+        object.__setattr__(self, "tanks", check_do_tanks(self.tanks, "OperatorSettings.tanks"))
         for w in WEATHERS:
             sp = getattr(self, f"{w}_g_m3")
             if not (isinstance(sp, (int, float)) and 0 < sp <= 8):

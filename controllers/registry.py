@@ -35,6 +35,7 @@ import numpy as np
 from plant.builtin_influent import builtin_influent
 from plant.control import Controller, FixedOperation
 from plant.cost import CostParameters
+from plant.handles import check_do_tanks
 from plant.keys import left_out
 from plant.model import build_plant_model
 from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
@@ -98,9 +99,9 @@ class FixedSettings:
         if sp is not None and not (isinstance(sp, (int, float)) and 0 < sp <= 8):
             raise ValueError(f"FixedSettings.do_setpoint_g_m3 must be None (open loop) or in (0, 8] g O2/m3, "
                              f"got {sp!r}")
-        tanks = tuple(sorted(set(self.tanks))) if isinstance(self.tanks, (tuple, list)) else ()
-        if tanks not in ((5,), (3, 4, 5)) or (sp is None and tanks != (5,)):
-            raise ValueError(f"FixedSettings.tanks must be (5,) or (3, 4, 5) (with a set-point), got {self.tanks!r}")
+        tanks = check_do_tanks(self.tanks, "FixedSettings.tanks")
+        if sp is None and tanks != (5,):
+            raise ValueError(f"FixedSettings.tanks {tanks} needs a DO set-point (do_setpoint_g_m3), not the open loop")
         object.__setattr__(self, "tanks", tanks)
 
 

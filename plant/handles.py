@@ -53,6 +53,19 @@ def handles_of(operation: Operation, base: Operation = DEFAULT_CLOSED_LOOP) -> t
     return tuple(h for h in HANDLES if h in found)
 
 
+DO_TANK_SETS = ((5,), (3, 4, 5))
+"""The aerated tanks a supervisory controller may hold the DO of: tank 5 alone, or every aerated tank."""
+
+
+def check_do_tanks(tanks, where: str) -> tuple:
+    """``tanks`` as one of ``DO_TANK_SETS`` (sorted, repeats dropped); anything else a ValueError naming
+    ``where`` (the settings field)."""
+    found = tuple(sorted(set(tanks))) if isinstance(tanks, (tuple, list)) else ()
+    if found not in DO_TANK_SETS:
+        raise ValueError(f"{where} must be (5,) or (3, 4, 5): tank 5, or every aerated tank; got {tanks!r}")
+    return found
+
+
 def decision_key(handle: str) -> str:
     """The decision-info key (with its unit) under which a controller reports the value it chose for
     ``handle``: ``decided_DO3_g_m3``, ``decided_Q_a_m3_d`` (not an operation slot's name: the slot holds
@@ -70,4 +83,5 @@ def check_handles(names) -> tuple:
     return tuple(h for h in HANDLES if h in names)
 
 
-__all__ = ["HANDLES", "DEFAULT_HANDLES", "handles_of", "check_handles", "decision_key"]
+__all__ = ["HANDLES", "DEFAULT_HANDLES", "handles_of", "check_handles", "decision_key",
+           "check_do_tanks", "DO_TANK_SETS"]

@@ -323,7 +323,8 @@ def test_the_abac_on_tanks_3_to_5_needs_a_plant_whose_cascade_sets_them():
     from controllers.abac import ABACSettings
     with pytest.raises(ValueError, match=r"cascade sets the DO of tanks \(5,\).*tanks=\(3, 4, 5\)"):
         make("abac", context=ControllerContext(loops=LocalLoops(nh4_tank5=CASCADE)), tanks=(3, 4, 5))
-    with pytest.raises(ValueError, match=r"ABACSettings.tanks must be \(5,\) \(tank 5\) or \(3, 4, 5\)"):
+    with pytest.raises(ValueError, match=r"ABACSettings.tanks must be \(5,\) or \(3, 4, 5\): tank 5, or every "
+                                         r"aerated tank"):
         ABACSettings(tanks=(3, 5))
 
 
