@@ -9,7 +9,9 @@ a study as in the environment made with the same options.
 
 A box action may set more than the tank-5 DO set-point (``handles``, as the BSM1 deep-RL literature's
 agents act: the DO set-points of tanks 3-5, the internal recycle Q_a, the return and waste sludge flows
-Q_r and Q_w); the observation may add the time of day (``observe_time_of_day``).
+Q_r and Q_w); the observation may add the time of day (``observe_time_of_day``). A ``blind`` interface
+observes a constant (1,): the best policy an agent can learn on it is a constant action, the sanity
+floor of a deep-RL training (it must find the best constant set-point).
 
 Choices made here:
 - an operation the action space cannot express (another loop changed, a set-point not among the
@@ -63,7 +65,8 @@ class Interface:
     def __init__(self, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
                  setpoint_bounds_g_m3=None, *, agent: ITPISettings | None = None,
                  base: Operation = DEFAULT_CLOSED_LOOP, observe_price_hours: int = 0, tariff=None,
-                 handles=None, observe_time_of_day: bool = False, owner: str = "the observation interface"):
+                 handles=None, observe_time_of_day: bool = False, blind: bool = False,
+                 owner: str = "the observation interface"):
         self.owner = owner
         from gymnasium import spaces  # the optional extra 'gym': imported only where vectors are made
         default_signals, default_setpoints = agent_defaults(agent)
@@ -94,8 +97,15 @@ class Interface:
         if not isinstance(observe_time_of_day, (bool, np.bool_)):
             raise self._bad("observe_time_of_day", f"expected True or False, got {observe_time_of_day!r}")
         self.observe_time_of_day = bool(observe_time_of_day)
+        if not isinstance(blind, (bool, np.bool_)):
+            raise self._bad("blind", f"expected True or False, got {blind!r}")
+        if blind and (observe_weather or h or observe_time_of_day):
+            raise self._bad("blind", "observes nothing: it cannot be combined with observe_weather, "
+                            "observe_price_hours or observe_time_of_day")
+        self.blind = bool(blind)
         self.handles = self._handles(handles, action_space)
-        self.observation_names = signals + (tuple(f"weather={w}" for w in WEATHERS) if observe_weather else ())
+        self.observation_names = ("constant",) if self.blind else signals
+        self.observation_names += (tuple(f"weather={w}" for w in WEATHERS) if observe_weather else ())
         self.observation_names += tuple(f"price_EUR_kWh+{k}h" for k in range(self.price_hours))
         self.observation_names += ("time_of_day_sin", "time_of_day_cos") if self.observe_time_of_day else ()
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
@@ -166,10 +176,14 @@ class Interface:
                 "setpoint_bounds_g_m3": list(self.bounds_g_m3) if self.kind == "box" else None,
                 "observe_price_hours": self.price_hours,
                 **({"handles": list(self.handles)} if self.multi else {}),
-                **({"observe_time_of_day": True} if self.observe_time_of_day else {})}
+                **({"observe_time_of_day": True} if self.observe_time_of_day else {}),
+                **({"blind": True} if self.blind else {})}
 
     def observe(self, obs: Observation) -> np.ndarray:
-        """The observation vector of a plant Observation (signals, then the weather one-hot)."""
+        """The observation vector of a plant Observation (signals, then the weather one-hot, the prices and
+        the time of day; with ``blind`` the constant vector (1,), whatever the plant does)."""
+        if self.blind:
+            return np.ones(1)
         vec = np.array([obs.measured(s) for s in self.signals], float)
         if self.observe_weather:
             if obs.weather not in WEATHERS:

@@ -33,7 +33,9 @@ ValueError naming it):
   Q_a); the plant then has a DO loop, sensor and KLa actuator in each of those tanks as tank 5 has
   (``Instrumentation.with_do_loops``), and every handle not named keeps the BSM1 default loop;
 - ``observe_time_of_day``: append the sine and cosine of the time of day (default False). Flows
-  join the observation as signals where the preset's plant measures them (``influent.Q``).
+  join the observation as signals where the preset's plant measures them (``influent.Q``);
+- ``blind``: observe the constant (1,) instead (default False): the sanity floor of a training, whose
+  best policy is the best constant action.
 
 Choices made here:
 - observation: one flat float64 ``Box`` (names in ``observation_names``), so any algorithm takes
@@ -79,7 +81,7 @@ STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
 DEFAULT_PRESET = "paper"
 OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
            "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "handles", "observe_time_of_day",
-           "render_mode")
+           "blind", "render_mode")
 MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
 """The ``handles`` of an agent on the DO of every aerated tank and the internal recycle."""
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
@@ -111,7 +113,8 @@ class BSM1Env(gymnasium.Env):
 
     def __init__(self, *, preset=DEFAULT_PRESET, days=None, decision_interval_min=STEP_MIN, signals=None,
                  action_space="discrete", setpoints_g_m3=None, setpoint_bounds_g_m3=None, observe_weather=False,
-                 observe_price_hours=0, handles=None, observe_time_of_day=False, render_mode=None, **unknown):
+                 observe_price_hours=0, handles=None, observe_time_of_day=False, blind=False, render_mode=None,
+                 **unknown):
         if unknown:
             raise ValueError(f"{ENV_ID}: unknown option(s) {sorted(unknown)}; valid: {', '.join(OPTIONS)}")
         if render_mode is not None:
@@ -136,7 +139,7 @@ class BSM1Env(gymnasium.Env):
         self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
                                    agent=self.study.agent_settings(), observe_price_hours=observe_price_hours,
                                    tariff=self.study.cost.energy_tariff, handles=handles,
-                                   observe_time_of_day=observe_time_of_day, owner=ENV_ID)
+                                   observe_time_of_day=observe_time_of_day, blind=blind, owner=ENV_ID)
         tanks = tuple(int(h[2:]) for h in self.interface.handles if h.startswith("DO"))
         if self.interface.multi and tanks:  # the DO loops of the action's tanks, instrumented as tank 5's
             plant = self.study.plant

@@ -10,12 +10,27 @@ Choices made here:
   training seed s starts from episode seed 10000 + 100 s + k and draws the next episodes' seeds from
   its own generator, so no training episode is one of the study's seeds 0, 1, ... that evaluate it;
 - both cores: ``n_envs`` environments step in their own processes (Stable-Baselines3's
-  ``SubprocVecEnv``), the gradient steps run in the main process.
+  ``SubprocVecEnv``), the gradient steps run in the main process;
+- the observation variants (``OBSERVATIONS``) add what drives the load to the paper's state, each by
+  name: the time of day (sine and cosine), the weather label (one-hot), both; ``blind`` observes a
+  constant, so the best policy it can learn is a constant set-point: the sanity floor a training must
+  pass (it must find the best constant);
+- model selection: with ``validation_seeds`` the policy is evaluated, deterministic, after every
+  checkpoint interval on the weather seeds 5000, 5001, ... (``VALIDATION_SEED_BASE``: no training
+  episode starts from them and the study evaluates on seeds 0, 1, ...), and the best one is kept, as
+  RL Baselines3 Zoo's evaluation callback does;
+- reward centring: the reward is -(cost - ``reward_offset_EUR``) / ``reward_scale_EUR``; the offset
+  moves every return by the same amount and so changes no optimal policy, but it keeps the critic's
+  targets near zero, where the differences between set-points (a few hundredths of the scale) are not
+  lost in the value of the mean cost;
+- the fields added with the tuning (``observation``, ``handles``, ``reward_offset_EUR``, ``ent_coef``,
+  ``target_update``, ``n_epochs``, ``validation_*``) leave the store key while at their defaults, which
+  are Stable-Baselines3's own, so trainings made before them keep their keys.
 """
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, DeepRLSettings
 from controllers.itpi import ACTIONS_G_M3
@@ -23,7 +38,20 @@ from plant.influent import STEPS_PER_DAY
 
 TRAINING_ALGORITHMS = ("dqn", "sac", "td3", "ppo")
 EPISODE_SEED_BASE = 10_000
+VALIDATION_SEED_BASE = 5_000
+"""The weather seeds of the validation episodes (model selection and tuning): 5000, 5001, ..."""
 _AGENT = DeepRLSettings()
+OBSERVATIONS = {"paper": {}, "blind": {"blind": True}, "time_of_day": {"observe_time_of_day": True},
+                "weather": {"observe_weather": True},
+                "time_of_day_weather": {"observe_time_of_day": True, "observe_weather": True}}
+"""The observation variants: the environment's options each adds to the paper's state (the preset agent's
+signals); 'paper' is the default arm."""
+_NEW = {"store_key": "unless_default"}
+
+
+def _new(default):
+    """A field added with the tuning: out of the store key at its default (see the module docstring)."""
+    return field(default=default, metadata=_NEW)
 
 
 @dataclass(frozen=True)
@@ -53,6 +81,18 @@ class TrainingSettings:
         epsilon: DQN's exploration rate [-].
         action_noise_g_m3: TD3's exploration noise [g O2/m3].
         n_steps: PPO's rollout length per environment [decisions].
+        observation: The observation variant, a name of ``OBSERVATIONS``.
+        handles: What the action sets (``controllers.rl_interface.BOX_HANDLES``); more than ('DO5',)
+            needs a box action (not DQN).
+        reward_offset_EUR: The reward is -(cost - this) / ``reward_scale_EUR`` [EUR per decision interval].
+        ent_coef: SAC's entropy coefficient: 'auto' (learned from 1.0), 'auto_<start>' (learned from
+            <start>) or a fixed number as text, e.g. '0.01' [-].
+        target_update: DQN's transitions between target-network copies [-].
+        n_epochs: PPO's passes over each rollout [-].
+        ppo_ent_coef: PPO's entropy bonus [-].
+        validation_seeds: Validation episodes after every checkpoint interval, the best policy kept
+            (0: keep the last one) [-].
+        validation_days: Length of each validation episode [d].
     """
 
     algo: str = "sac"
@@ -76,19 +116,43 @@ class TrainingSettings:
     epsilon: float = _AGENT.epsilon
     action_noise_g_m3: float = _AGENT.action_noise_g_m3
     n_steps: int = 384
+    observation: str = _new("paper")
+    handles: tuple = _new(("DO5",))
+    reward_offset_EUR: float = _new(0.0)
+    ent_coef: str = _new("auto")
+    target_update: int = _new(10_000)
+    n_epochs: int = _new(10)
+    ppo_ent_coef: float = _new(0.0)
+    validation_seeds: int = _new(0)
+    validation_days: int = _new(14)
 
     def __post_init__(self):
-        for name in ("signals", "obs_scales", "net_arch"):
+        for name in ("signals", "obs_scales", "net_arch", "handles"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         bad = []
         if self.algo not in TRAINING_ALGORITHMS:
             bad.append(f"algo must be one of {list(TRAINING_ALGORITHMS)}, got {self.algo!r}")
-        for name in ("days", "n_envs", "episode_days", "checkpoint_every_d", "n_steps"):
+        for name in ("days", "n_envs", "episode_days", "checkpoint_every_d", "n_steps", "target_update", "n_epochs",
+                     "validation_days"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 bad.append(f"{name} must be an integer >= 1, got {v!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            bad.append(f"seed must be an integer >= 0, got {self.seed!r}")
+        for name in ("seed", "validation_seeds"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                bad.append(f"{name} must be an integer >= 0, got {v!r}")
+        if self.observation not in OBSERVATIONS:
+            bad.append(f"observation must be one of {list(OBSERVATIONS)}, got {self.observation!r}")
+        if self.handles != ("DO5",) and self.algo == "dqn":
+            bad.append(f"handles {list(self.handles)}: DQN picks one of the discrete tank-5 set-points; more "
+                       "handles need sac, td3 or ppo")
+        if not isinstance(self.reward_offset_EUR, (int, float)) or isinstance(self.reward_offset_EUR, bool):
+            bad.append(f"reward_offset_EUR must be a number [EUR], got {self.reward_offset_EUR!r}")
+        if not _entropy_ok(self.ent_coef):
+            bad.append(f"ent_coef must be 'auto', 'auto_<start>' or a number > 0 as text (e.g. '0.01'), "
+                       f"got {self.ent_coef!r}")
+        if not (isinstance(self.ppo_ent_coef, (int, float)) and self.ppo_ent_coef >= 0):
+            bad.append(f"ppo_ent_coef must be a number >= 0, got {self.ppo_ent_coef!r}")
         if bad:
             raise ValueError("rl_training: " + "; ".join(bad))
         if self.algo == "ppo" and self.checkpoint_every_d * STEPS_PER_DAY % self.n_steps:
@@ -111,7 +175,27 @@ class TrainingSettings:
         """The environment's action options for this algorithm."""
         if self.algo == "dqn":
             return {"action_space": "discrete", "setpoints_g_m3": ACTIONS_G_M3}
-        return {"action_space": "box", "setpoint_bounds_g_m3": CONTINUOUS_BOUNDS_G_M3}
+        more = {"handles": self.handles} if self.handles != ("DO5",) else {}
+        return {"action_space": "box", "setpoint_bounds_g_m3": CONTINUOUS_BOUNDS_G_M3, **more}
+
+    @property
+    def env_options(self) -> dict:
+        """The environment's options: the signals, the observation variant's and the action's."""
+        return {"signals": self.signals, **OBSERVATIONS[self.observation], **self.action_space}
+
+    @property
+    def observation_scales(self) -> tuple:
+        """The scale of each observation element: ``obs_scales`` for the signals [g/m3], 1 for what a
+        variant adds (a one-hot, a sine, the constant)."""
+        if self.observation == "blind":
+            return (1.0,)
+        extra = OBSERVATIONS[self.observation]
+        n = 3 * bool(extra.get("observe_weather")) + 2 * bool(extra.get("observe_time_of_day"))
+        return tuple(self.obs_scales) + (1.0,) * n
+
+    def entropy(self):
+        """SAC's ``ent_coef`` as Stable-Baselines3 takes it: 'auto...' as is, a number as a float."""
+        return self.ent_coef if self.ent_coef.startswith("auto") else float(self.ent_coef)
 
     @property
     def decisions(self) -> int:
@@ -119,7 +203,19 @@ class TrainingSettings:
         return self.days * STEPS_PER_DAY
 
     def label(self) -> str:
-        return f"{self.algo}_seed{self.seed}"
+        variant = "" if self.observation == "paper" else f"_{self.observation}"
+        multi = "" if self.handles == ("DO5",) else "_" + "-".join(self.handles)
+        return f"{self.algo}{variant}{multi}_seed{self.seed}"
 
 
-__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE"]
+def _entropy_ok(v) -> bool:
+    if not isinstance(v, str):
+        return False
+    text = v[5:] if v.startswith("auto_") else ("1" if v == "auto" else v)
+    try:
+        return float(text) > 0
+    except ValueError:
+        return False
+
+
+__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE", "VALIDATION_SEED_BASE", "OBSERVATIONS"]

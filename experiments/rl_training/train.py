@@ -21,17 +21,19 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-from controllers.deep_rl import quiet_logger, save_policy, sb3_modules
+from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, quiet_logger, save_policy, sb3_modules
 from controllers.rl_interface import Interface
 from plant.files import atomic_write, atomic_write_text
 
 from ..core import signing
 from ..core.store import canonical_json, settings_key
-from .settings import EPISODE_SEED_BASE, TrainingSettings
+from .settings import EPISODE_SEED_BASE, VALIDATION_SEED_BASE, TrainingSettings
 
 ENV = "experiments.gym:wwtp_bench/BSM1-v0"
 """The environment, by its Gymnasium id (the module before the colon registers it)."""
 POLICY = "policy.pt"
+"""The training's policy: the validation's best where it validates, else the last."""
+BEST, LAST = "best.pt", "last.pt"
 CURVE = "curve.npz"
 
 
@@ -40,10 +42,10 @@ class TrainingEnv(gymnasium.Wrapper):
     ``snapshot``/``restore`` of the whole environment mid-episode (for the checkpoints). ``info`` keeps
     the interval's cost in EUR."""
 
-    def __init__(self, env, obs_scales, reward_scale_EUR: float):
+    def __init__(self, env, obs_scales, reward_scale_EUR: float, reward_offset_EUR: float = 0.0):
         super().__init__(env)
         self.scales = np.asarray(obs_scales, float)
-        self.reward_scale = float(reward_scale_EUR)
+        self.reward_scale, self.reward_offset = float(reward_scale_EUR), float(reward_offset_EUR)
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, env.observation_space.shape, np.float32)
 
     def reset(self, **kwargs):
@@ -52,7 +54,8 @@ class TrainingEnv(gymnasium.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        return (obs / self.scales).astype(np.float32), reward / self.reward_scale, terminated, truncated, info
+        reward = (reward + self.reward_offset) / self.reward_scale  # reward = -cost [EUR]: -(cost - offset) / scale
+        return (obs / self.scales).astype(np.float32), reward, terminated, truncated, info
 
     def snapshot(self) -> bytes:
         return pickle.dumps(self.env)
@@ -63,12 +66,13 @@ class TrainingEnv(gymnasium.Wrapper):
         self.env = pickle.loads(blob)
 
 
-def make_env(ts: TrainingSettings):
-    """A factory of one training environment (picklable, for the environments' processes)."""
+def make_env(ts: TrainingSettings, days: float | None = None):
+    """A factory of one training environment (picklable, for the environments' processes); ``days``: the
+    episode length [d] (default ``ts.episode_days``)."""
     def build():  # through Gymnasium's registry, as any RL code would make it
-        env = gymnasium.make(ENV, preset=ts.preset, days=ts.episode_days, signals=ts.signals,
-                             disable_env_checker=True, **ts.action_space)
-        return TrainingEnv(env, ts.obs_scales, ts.reward_scale_EUR)
+        env = gymnasium.make(ENV, preset=ts.preset, days=days or ts.episode_days, disable_env_checker=True,
+                             **ts.env_options)
+        return TrainingEnv(env, ts.observation_scales, ts.reward_scale_EUR, ts.reward_offset_EUR)
     return build
 
 
@@ -90,16 +94,18 @@ def build(ts: TrainingSettings, env):
                train_freq=ts.train_every, gradient_steps=ts.gradient_steps)
     if ts.algo == "dqn":
         model = sb3.DQN("MlpPolicy", env, exploration_fraction=1e-9, exploration_initial_eps=ts.epsilon,
-                        exploration_final_eps=ts.epsilon, **off, **common)
+                        exploration_final_eps=ts.epsilon, target_update_interval=ts.target_update, **off, **common)
     elif ts.algo == "sac":
-        model = sb3.SAC("MlpPolicy", env, **off, **common)
+        model = sb3.SAC("MlpPolicy", env, ent_coef=ts.entropy(), **off, **common)
     elif ts.algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
-        half = (env.action_space.high - env.action_space.low) / 2  # the noise in the scaled [-1, 1] space
-        noise = NormalActionNoise(np.zeros(1), ts.action_noise_g_m3 / half)
+        half = (CONTINUOUS_BOUNDS_G_M3[1] - CONTINUOUS_BOUNDS_G_M3[0]) / 2  # the noise in the scaled [-1, 1] space,
+        n = env.action_space.shape[0]  # the same share of its range on every handle
+        noise = NormalActionNoise(np.zeros(n), np.full(n, ts.action_noise_g_m3 / half))
         model = sb3.TD3("MlpPolicy", env, action_noise=noise, **off, **common)
     else:
-        model = sb3.PPO("MlpPolicy", env, n_steps=ts.n_steps, batch_size=ts.batch_size, **common)
+        model = sb3.PPO("MlpPolicy", env, n_steps=ts.n_steps, batch_size=ts.batch_size, n_epochs=ts.n_epochs,
+                        ent_coef=ts.ppo_ent_coef, **common)
     model.set_logger(quiet_logger())
     env.seed(EPISODE_SEED_BASE + 100 * ts.seed)  # the first episodes' seeds; the next ones from each env
     return model
@@ -124,8 +130,9 @@ def _settings_match(ts, folder: Path) -> bool:
 class _Curve:
     """The cost [EUR] of every decision of every environment, collected by a callback."""
 
-    def __init__(self, n_envs: int, costs=None):
+    def __init__(self, n_envs: int, costs=None, validation=None):
         self.costs = [list(c) for c in costs] if costs is not None else [[] for _ in range(n_envs)]
+        self.validation = [tuple(v) for v in validation or ()]  # (transitions, validation cost [EUR/d])
 
     def callback(self, on_step):
         from stable_baselines3.common.callbacks import BaseCallback
@@ -162,7 +169,7 @@ def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
         names.append("replay_buffer.pkl")
     state = {"envs": env.env_method("snapshot"), "torch": torch.get_rng_state(), "numpy": np.random.get_state(),
              "action_space": model.action_space.np_random.bit_generator.state,
-             "costs": curve.costs, "num_timesteps": model.num_timesteps}
+             "costs": curve.costs, "validation": curve.validation, "num_timesteps": model.num_timesteps}
     with open(tmp / "state.pkl", "wb") as f:
         pickle.dump(state, f)
     signing.sign(tmp, names)
@@ -214,26 +221,66 @@ def _load_checkpoint(ck: Path, ts: TrainingSettings, env):
     torch.set_rng_state(state["torch"])
     np.random.set_state(state["numpy"])
     model.action_space.np_random.bit_generator.state = state["action_space"]  # DQN's exploration draws from it
-    return model, _Curve(ts.n_envs, state["costs"])
+    return model, _Curve(ts.n_envs, state["costs"], state.get("validation"))
+
+
+class Validation:
+    """The model selection's episodes: the policy, deterministic, on the validation seeds
+    (``VALIDATION_SEED_BASE`` + 0, 1, ...) over ``validation_days`` each, in this process."""
+
+    def __init__(self, ts: TrainingSettings):
+        self.env = make_env(ts, days=ts.validation_days)()
+        self.seeds = [VALIDATION_SEED_BASE + k for k in range(ts.validation_seeds)]
+        self.days = ts.validation_days
+
+    def cost_EUR_d(self, model) -> float:
+        """The mean cost of the validation episodes [EUR/d]."""
+        total = 0.0
+        for seed in self.seeds:
+            obs, _ = self.env.reset(seed=seed)
+            done = False
+            while not done:
+                action, _ = model.predict(obs, deterministic=True)
+                obs, _, terminated, truncated, info = self.env.step(action)
+                total += float(info["cost_EUR"])
+                done = terminated or truncated
+        return total / (len(self.seeds) * self.days)
+
+    def close(self):
+        self.env.close()
+
+
+def _validate(folder: Path, ts, model, validation: Validation, history: list) -> float:
+    """Evaluate the policy now, append (transitions, cost [EUR/d]) to ``history`` and keep it as
+    ``best.pt`` where it is the cheapest so far; returns the cost."""
+    cost = validation.cost_EUR_d(model)
+    if not history or cost < min(c for _, c in history):
+        _save_policy(folder, ts, model, BEST, validation_cost_EUR_d=cost, selected_at_transitions=model.num_timesteps)
+    history.append((int(model.num_timesteps), cost))
+    return cost
 
 
 def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: int | None = None,
-          processes: bool = True) -> Path:
+          processes: bool = True, on_validation=None) -> Path:
     """Train (or resume, or find stored) the agent of ``ts``; returns its folder in the store.
     ``on_step(n)``: called with the number of transitions after each environment step (progress).
-    ``stop_after_chunks``: stop after this many chunks, as an interruption would (for tests)."""
+    ``stop_after_chunks``: stop after this many chunks, as an interruption would (for tests).
+    ``on_validation(k, cost_EUR_d)``: called after the k-th validation (k = 1, 2, ...); returning False
+    stops the training there with no policy written (a pruned tuning trial)."""
     folder = folder_of(ts, store_root)
     if is_done(ts, store_root):
         return folder
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(folder / "settings.json", canonical_json(ts))
     env = vec_env(ts, processes=processes)
+    validation = Validation(ts) if ts.validation_seeds else None
     try:
         ck = resumable_checkpoint(folder)
         if ck is not None:
             model, curve = _load_checkpoint(ck, ts, env)
         else:
             model, curve = build(ts, env), _Curve(ts.n_envs)
+        history = curve.validation
         chunk = ts.checkpoint_every_d * 96 * ts.n_envs
         total = ts.decisions * ts.n_envs
         done = model.num_timesteps
@@ -246,23 +293,38 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
             model.learn(n, reset_num_timesteps=False, callback=callback)
             done = model.num_timesteps
             chunks += 1
+            if validation is not None:
+                cost = _validate(folder, ts, model, validation, history)
+                if on_validation is not None and on_validation(len(history), cost) is False:
+                    return folder
             if done < total:
                 _save_checkpoint(folder, model, env, curve)
                 if stop_after_chunks is not None and chunks >= stop_after_chunks:
                     return folder
-        _save_policy(folder, ts, model)
+        _save_policy(folder, ts, model, LAST)
+        if validation is None:
+            shutil.copyfile(folder / LAST, folder / POLICY)
+            shutil.copyfile(folder / f"{LAST}.json", folder / f"{POLICY}.json")
+        else:  # the policy is the one the validation selected
+            shutil.copyfile(folder / BEST, folder / POLICY)
+            shutil.copyfile(folder / f"{BEST}.json", folder / f"{POLICY}.json")
         costs = np.array(curve.costs, float)[:, :ts.decisions]
-        atomic_write(folder / CURVE, lambda p: np.savez_compressed(p, cost_EUR=costs))
+        val = np.array(history, float).reshape(-1, 2)
+        atomic_write(folder / CURVE, lambda p: np.savez_compressed(
+            p, cost_EUR=costs, validation_transitions=val[:, 0], validation_cost_EUR_d=val[:, 1]))
         for name in (CHECKPOINT, PREVIOUS):
             shutil.rmtree(folder / name, ignore_errors=True)
     finally:
         env.close()
+        if validation is not None:
+            validation.close()
     return folder
 
 
-def _save_policy(folder: Path, ts: TrainingSettings, model) -> None:
-    save_policy(model, folder / POLICY, ts.algo, Interface(ts.signals, **ts.action_space), ts.obs_scales,
-                net_arch=ts.net_arch, trained=json.loads(canonical_json(ts)))
+def _save_policy(folder: Path, ts: TrainingSettings, model, name: str = POLICY, **extra) -> None:
+    interface = Interface(**ts.env_options)
+    save_policy(model, folder / name, ts.algo, interface, ts.observation_scales, net_arch=ts.net_arch,
+                trained=json.loads(canonical_json(ts)), **extra)
 
 
 __all__ = ["train", "folder_of", "is_done", "TrainingEnv", "make_env", "vec_env", "POLICY", "CURVE"]
