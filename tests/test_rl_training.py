@@ -125,7 +125,7 @@ def test_the_policy_a_start_up_run_ended_with_is_exported_and_acts_as_the_agent_
 
 def test_a_trained_policy_is_exported_as_the_same_bytes_with_its_sidecar(trained, tmp_path):
     from controllers.registry import spec
-    from experiments.rl_training.cli import export_trained
+    from experiments.rl_training.report import export_trained
 
     ts = TrainingSettings(algo="dqn", **TINY)
     (path,) = export_trained([ts], trained["dqn"].parent, tmp_path / "policies")

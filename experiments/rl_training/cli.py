@@ -1,43 +1,44 @@
-"""``python -m experiments.rl_training``: train, evaluate frozen on the study's seeds, report.
+"""``python -m experiments.rl_training``: tune, train, evaluate frozen on the study's seeds, report.
 
-    python -m experiments.rl_training --algo sac,dqn --days 730 --seeds 3
+    python -m experiments.rl_training --tune --algo sac,td3      # the searches, into hyperparams/<algo>.json
+    python -m experiments.rl_training --algo sac,td3 --seeds 5   # the tuned agents, 5 training seeds
 
-Every option is checked before any work. The trainings run one after another, each on ``--n-envs``
-environment processes (both cores by default), with one progress bar and an ETA; each stores
-checkpoints, so the same command after an interruption goes on from the last one. The evaluation runs
-the frozen policies as arms of the preset's ITPI study (``--eval-days`` of its seeds 0..E-1, beside the
-operator and the constant 1.20 g/m3) through the study runner and its store. The report
-(``rl_training.pdf``, its figures and ``table.csv``/``table.md``) is written from the store only.
+Every option is checked before any work. The searches (``tune``) and the trainings run one after
+another, each on ``--n-envs`` environment processes (both cores by default), with one progress bar and
+an ETA; both resume after an interruption from what they stored. The evaluation runs the frozen
+policies as arms of the preset's ITPI study (``--eval-days`` of its seeds 0..E-1, beside the operator,
+ITPI and the constant set-points of ``analysis.CONSTANTS_G_M3``) through the study runner and its store.
+The report (``report``) is written from the stores only.
 """
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import json
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from controllers.registry import parse_settings, spec
-from plant.influent import STEPS_PER_DAY
 
 from ..core.cli import add_store_options, check_writable, command_line, split_names
 from ..core.errors import RunsFailed
-from ..core.pages import add_figure_pages, docs_table, save_figure, table_page, text_page
 from ..core.parallel import run_all
 from ..core.paths import DATA, ITPI_STORE, REPORTS, shown
 from ..core.progress import Progress
 from ..core.store import Store, StoreError
-from ..setups.itpi import arm_specs, deep_arm_of, load_study
+from ..setups.itpi import arm_specs
 from ..setups.presets import PRESETS, preset
-from .settings import TRAINING_ALGORITHMS, TrainingSettings
-from .startup import check_arms, export_policies, figure_cumulative, startup_study, startup_table
-from .train import CURVE, POLICY, folder_of, is_done, train
+from .analysis import CONSTANTS_G_M3
+from .report import export_trained, report
+from .settings import OBSERVATIONS, TRAINING_ALGORITHMS, TrainingSettings
+from .startup import check_arms, startup_study
+from .train import POLICY, folder_of, is_done, train
+from .tune import HYPERPARAMS, TuningSettings, load_hyperparams, search_folder, tune, write_hyperparams
 
 DEFAULT_STORE = DATA / "rl_training" / "store"
-REFERENCE_ARMS = ("operator", "fixed_1.20")
+REFERENCE_ARMS = ("operator", "itpi_0d") + tuple(f"fixed_{sp:.2f}" for sp in CONSTANTS_G_M3)
+"""The ITPI study's arms the policies are evaluated beside."""
 
 
 def build_trainings(args) -> list[TrainingSettings]:
@@ -50,11 +51,18 @@ def build_trainings(args) -> list[TrainingSettings]:
                          f"{', '.join(TRAINING_ALGORITHMS)}, comma-separated")
     if args.seeds < 1:
         raise ValueError(f"--seeds must be an integer >= 1, got {args.seeds}")
+    observations = split_names(args.observations)
+    bad = [o for o in observations if o not in OBSERVATIONS]
+    if bad or not observations:
+        raise ValueError(f"--observations: unknown variant(s) {bad or [args.observations]}; expected names from "
+                         f"{', '.join(OBSERVATIONS)}, comma-separated")
     study = preset(args.preset)
     agent = study.agent_settings()
     base = TrainingSettings(preset=args.preset, days=args.days, n_envs=args.n_envs,
                             episode_days=args.episode_days or min(args.days, study.days),
-                            signals=agent.signals if agent is not None else TrainingSettings().signals)
+                            signals=agent.signals if agent is not None else TrainingSettings().signals,
+                            validation_seeds=args.validation_seeds, validation_days=args.validation_days,
+                            checkpoint_every_d=args.validate_every)
     changes = parse_settings(args.set)
     fields = {f.name for f in dataclasses.fields(TrainingSettings)} - {"algo", "seed", "preset", "days", "n_envs"}
     bad = sorted(set(changes) - fields)
@@ -64,11 +72,35 @@ def build_trainings(args) -> list[TrainingSettings]:
         raise ValueError(f"--episode-days {base.episode_days} is longer than the preset's run ({study.days} d)")
     out = []
     for algo in algos:
-        for seed in range(args.seeds):
-            try:
-                out.append(dataclasses.replace(base, algo=algo, seed=seed, **changes))
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"--set: {exc}") from None
+        tuned = load_hyperparams(algo, hyperparams_dir(args)) if args.hyperparams == "tuned" else {}
+        for obs in observations:
+            for seed in range(args.seeds):
+                try:
+                    out.append(dataclasses.replace(base, algo=algo, seed=seed, observation=obs,
+                                                   **{**tuned, **changes}))
+                except (TypeError, ValueError) as exc:
+                    raise ValueError(f"--set: {exc}") from None
+    return out
+
+
+def hyperparams_dir(args) -> Path:
+    """Where the tuned settings are read and written: the package's ``hyperparams/`` for the default
+    store, beside the store otherwise (a search elsewhere never replaces the shipped settings)."""
+    return HYPERPARAMS if Path(args.store) == DEFAULT_STORE else Path(args.store).parent / "hyperparams"
+
+
+def hyperparam_sources(args) -> dict:
+    """{algo: where its settings came from} for the report."""
+    if args.algo == "none":
+        return {}
+    out = {}
+    for algo in split_names(args.algo):
+        path = hyperparams_dir(args) / f"{algo}.json"
+        out[algo] = (f"tuned ({shown(path)})" if args.hyperparams == "tuned" and path.exists()
+                     else "the defaults of TrainingSettings (no tuned file)" if args.hyperparams == "tuned"
+                     else "the defaults of TrainingSettings (--hyperparams defaults)")
+        if args.set:
+            out[algo] += f", then --set {' '.join(args.set)}"
     return out
 
 
@@ -123,185 +155,107 @@ def run_trainings(trainings, store_root: Path, progress: bool) -> dict:
     return walls
 
 
-def _daily(cost: np.ndarray) -> np.ndarray:
-    n = cost.shape[-1] // STEPS_PER_DAY
-    return cost[..., :n * STEPS_PER_DAY].reshape(*cost.shape[:-1], n, STEPS_PER_DAY).sum(axis=-1)
+@dataclass
+class Context:
+    """What the report needs of a command: its trainings, stores, studies and searches."""
+
+    args: argparse.Namespace
+    trainings: list
+    store_root: Path
+    command: str
+    startup: object = None
+    tuning_results: list = field(default_factory=list)
+
+    @property
+    def eval_store(self) -> Path:
+        return self.args.eval_store
+
+    @property
+    def preset(self) -> str:
+        return self.args.preset
+
+    reference_arms = REFERENCE_ARMS
+
+    def eval_study(self):
+        return eval_study(self.args, self.trainings, self.store_root)
+
+    @staticmethod
+    def policy_arm(ts) -> str:
+        return f"user_{ts.label()}"
+
+    @property
+    def hyperparam_sources(self) -> dict:
+        return hyperparam_sources(self.args)
 
 
-def _frozen_part(args, trainings, store_root: Path):
-    """(columns, rows, records, notes) of the frozen policies evaluated on the study's seeds."""
-    study_settings = eval_study(args, trainings, store_root)
-    study = load_study(study_settings, Store(args.eval_store))
-    days = study_settings.days
-    ref = {arm: study[arm]["cost_EUR"].sum(axis=-1) for arm in REFERENCE_ARMS}  # per eval seed [EUR]
-    rows, records = [], []
-    for algo in dict.fromkeys(ts.algo for ts in trainings):
-        mine = [ts for ts in trainings if ts.algo == algo]
-        totals = np.array([study[f"user_{ts.label()}"]["cost_EUR"].sum(axis=-1) for ts in mine])  # (train, eval)
-        saving = 100 * (ref["operator"][None, :] - totals) / ref["operator"][None, :]
-        vs_fixed = 100 * (ref["fixed_1.20"][None, :] - totals) / ref["fixed_1.20"][None, :]
-        per_policy = saving.mean(axis=1)
-        walls = []
-        for ts in mine:
-            w = folder_of(ts, store_root) / "wall.json"
-            walls.append(json.loads(w.read_text())["wall_s"] if w.exists() else float("nan"))
-        summaries = [e for ts in mine for e in study[f"user_{ts.label()}"]["summary"]]
-        eqi = float(np.mean([e["EQI_kgPU_d"] for e in summaries]))
-        nh4 = float(np.mean([e["violations_percent"]["S_NH"] for e in summaries]))
-        rec = {"algo": algo, "policies": len(mine), "eval_seeds": int(totals.shape[1]),
-               "total_cost_kEUR": float(totals.mean() / 1e3), "saving_vs_operator_percent": float(per_policy.mean()),
-               "saving_sd_percent": float(per_policy.std(ddof=1)) if len(mine) > 1 else float("nan"),
-               "saving_vs_fixed_1.20_percent": float(vs_fixed.mean()),
-               "training_wall_min": float(np.nanmean(walls) / 60), "training_days": mine[0].days,
-               "n_envs": mine[0].n_envs, "EQI_kgPU_d": eqi, "S_NH_violation_percent": nh4}
-        records.append(rec)
-        rows.append([algo.upper(), f"{rec['total_cost_kEUR']:.2f}",
-                     f"{rec['saving_vs_operator_percent']:+.2f}"
-                     + (f" ± {rec['saving_sd_percent']:.2f}" if len(mine) > 1 else " (1 seed)"),
-                     f"{rec['saving_vs_fixed_1.20_percent']:+.2f}", f"{eqi:.0f}", f"{nh4:.1f}",
-                     f"{rec['training_wall_min']:.1f}"])
-    for arm in REFERENCE_ARMS:
-        summ = study[arm]["summary"]
-        rows.append([arm.replace("_", " "), f"{ref[arm].mean() / 1e3:.2f}",
-                     f"{100 * (ref['operator'] - ref[arm]).mean() / ref['operator'].mean():+.2f}", "",
-                     f"{np.mean([e['EQI_kgPU_d'] for e in summ]):.0f}",
-                     f"{np.mean([e['violations_percent']['S_NH'] for e in summ]):.1f}", ""])
-    columns = ["policy (frozen)", f"{days}-d cost [kEUR]", "saving vs operator [%]", "vs fixed 1.20 [%]",
-               "EQI [kg PU/d]", "S_NH viol. [% time]", "training wall [min]"]
-    notes = [f"Each trained policy is evaluated frozen (deterministic) on the {args.preset} preset's study seeds "
-             f"0-{study_settings.seeds - 1} over {days} d, which no training episode uses; the saving is the mean "
-             "over the evaluation seeds, ± its sd over the training seeds.",
-             f"Training: {trainings[0].days} simulated days in each of {trainings[0].n_envs} environments, "
-             f"episodes of {trainings[0].episode_days} d of the {args.preset} preset, reward minus the interval's "
-             "cost in the preset's cost form."]
-    return columns, rows, records, notes, days
+def searches(args) -> list[TuningSettings]:
+    """The searches of ``--tune`` (one per ``--algo``), checked."""
+    if args.algo == "none":
+        return []
+    return [TuningSettings(algo=a, trials=args.tune_trials, days=args.tune_days, n_envs=args.n_envs,
+                           validate_every_d=args.tune_validate_every, validation_days=args.tune_validation_days,
+                           preset=args.preset) for a in split_names(args.algo)]
 
 
-def _learning_curves(args, trainings, store_root: Path):
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(9, 4.8))
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, algo in enumerate(dict.fromkeys(ts.algo for ts in trainings)):
-        for j, ts in enumerate(t for t in trainings if t.algo == algo):
-            with np.load(folder_of(ts, store_root) / CURVE) as z:
-                daily = _daily(z["cost_EUR"]).mean(axis=0)  # mean over the environments [EUR/d]
-            k = min(7, daily.size)
-            smooth = np.convolve(daily, np.ones(k) / k, mode="valid")
-            ax.plot(np.arange(smooth.size) + k, smooth, marker="." if smooth.size < 20 else None,
-                    color=colors[i % len(colors)], lw=1, label=algo.upper() if j == 0 else None)
-    ax.set_xlabel("training day (per environment) [d]")
-    ax.set_ylabel("operation cost, mean of the last 7 days [EUR/d]")
-    ax.set_title(f"Learning curves in the {args.preset} preset's environment (one line per training seed)")
-    ax.legend()
-    fig.tight_layout()
-    return fig
+def run_searches(todo: list[TuningSettings], store_root: Path, progress: bool, folder: Path) -> list[Path]:
+    """Run (or go on with) each search and write its best settings to ``<folder>/<algo>.json``."""
+    bar = Progress(sum(t.trials for t in todo), f"rl_training: {len(todo)} hyperparameter searches", progress)
+    written, offset = [], 0
+    for t in todo:
+        result = tune(t, store_root, on_trial=lambda done, total, offset=offset: bar.report(0, offset + done))
+        offset += t.trials
+        written.append(write_hyperparams(result, folder))
+    bar.close()
+    return written
 
 
-def _write_csv(path: Path, records: list[dict]) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(records[0]))
-        w.writeheader()
-        w.writerows(records)
-
-
-def export_trained(trainings, store_root: Path, folder: Path) -> list:
-    """Copy each finished training's policy and sidecar to ``<folder>/<algo>_trained_seed<k>.pt`` (the
-    same bytes, so ``make("sb3", path=...)`` gives the same key wherever it is read from); returns the
-    paths written."""
-    import shutil
-
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ts in trainings:
-        src = folder_of(ts, store_root) / POLICY
-        dst = folder / f"{ts.algo}_trained_seed{ts.seed}.pt"
-        for a, b in ((src, dst), (Path(f"{src}.json"), Path(f"{dst}.json"))):
-            shutil.copyfile(a, b)
-        paths.append(dst)
-    return paths
-
-
-def report(args, trainings, store_root: Path, out: Path, command: str) -> dict:
-    """The PDF, its figures and tables from the store: the start-up part (where ``--startup`` names
-    arms) and the trained policies' part (where ``--algo`` trains any)."""
-    import matplotlib.pyplot as plt
-    from matplotlib.backends.backend_pdf import PdfPages
-
-    from plant.files import atomic_write_text
-    missing = [ts.label() for ts in trainings if not is_done(ts, store_root)]
-    if missing:
-        raise FileNotFoundError(f"no stored training for {missing}; run without --plot-only first")
-    data_dir, fig_dir = out / "data" / "rl_training", out / "figures"
-    data_dir.mkdir(parents=True, exist_ok=True)
-    sections, pages, figs, outputs, notes, setup = [], [], [], {}, [], [f"Command: {command}"]
-    startup = startup_settings(args)
-    if startup is not None:
-        sstudy = load_study(startup, Store(args.eval_store))
-        scols, srows, srecs = startup_table(sstudy, startup)
-        _write_csv(data_dir / "startup.csv", srecs)
-        sections.append((f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
-                         f"{startup.preset} preset)", scols, srows))
-        fig = figure_cumulative(sstudy, startup)
-        outputs["startup"] = save_figure(fig, fig_dir, "rl_training_startup")
-        outputs["policies"] = export_policies(startup, Store(args.eval_store), data_dir / "policies")
-        pages.append((f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
-                      f"{startup.seeds} seeds)", scols, srows,
-                      ["Each deep arm learns online from its first decision, in the study's own runs (weather, "
-                       "seeds, cost, sensors of the ITPI study); with d days of instruction the operator acts first "
-                       "and its transitions fill the agent's replay buffer.",
-                       "Saving vs ITPI 0 d: against the ITPI agent without instruction on the same seeds (EUR over "
-                       "the run, mean ± sd over the seeds).",
-                       f"The policy each run ended with is in {shown(data_dir / 'policies')} (<arm>_seed<k>.pt): "
-                       "make('sb3', path=...) scores it frozen in the comparison or the scoreboard."], fig))
-        setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
-                     f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
-    if trainings:
-        columns, rows, records, notes, days = _frozen_part(args, trainings, store_root)
-        outputs["trained policies"] = export_trained(trainings, store_root, data_dir / "policies")
-        _write_csv(data_dir / "table.csv", records)
-        atomic_write_text(data_dir / "table.json", json.dumps({"command": command, "rows": records}, indent=1))
-        sections.append(("Frozen policies, evaluated on the study's seeds", columns, rows))
-        fig = _learning_curves(args, trainings, store_root)
-        outputs["learning_curves"] = save_figure(fig, fig_dir, "rl_training_learning_curves")
-        pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows,
-                      [*notes, f"Each trained policy is in {shown(data_dir / 'policies')} "
-                               "(<algo>_trained_seed<k>.pt) for the comparison and the scoreboard."], fig))
-        setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}, "
-                  f"{args.seeds} training seed(s) each.",
-                  f"Observation: {', '.join(trainings[0].signals)} over the scales {list(trainings[0].obs_scales)} "
-                  f"g/m3; reward: minus the interval's cost over {trainings[0].reward_scale_EUR:g} EUR.", *notes]
-    setup.append("Action space: DQN one of the ITPI set-points 1.20/1.50/1.85 g O2/m3; SAC, TD3, PPO a DO set-point "
-                 "in [0.5, 3] g O2/m3 (controllers.deep_rl).")
-    docs_table(out, "rl_training", sections, command=command)
-    pdf_path = out / "rl_training.pdf"
-    with PdfPages(pdf_path) as pdf:
-        text_page(pdf, "Deep RL beside ITPI", [("Set-up", setup)])
-        for title, columns, rows, page_notes, fig in pages:
-            table_page(pdf, title, columns, rows, notes=page_notes, first_col_width=0.2)
-            add_figure_pages(pdf, [fig])
-            figs.append(fig)
-    for f in figs:
-        plt.close(f)
-    outputs["report"] = pdf_path
-    outputs["table"] = data_dir / ("table.csv" if trainings else "startup.csv")
-    return outputs
+def stored_searches(args, store_root: Path) -> list[dict]:
+    """The summaries of the stored searches of ``--algo`` with the ``--tune-*`` settings."""
+    out = []
+    for t in searches(args):
+        if (search_folder(t, store_root) / "journal.log").exists():
+            from .tune import load_search
+            out.append(load_search(t, store_root))
+    return out
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m experiments.rl_training",
-                                 description="Train Stable-Baselines3 agents in a preset's environment, evaluate "
-                                             "them frozen on the study's seeds, and report.")
+                                 description="Tune and train Stable-Baselines3 agents in a preset's environment, "
+                                             "evaluate them frozen on the study's seeds, and report.")
     ap.add_argument("--algo", default="sac", help=f"comma-separated, from {', '.join(TRAINING_ALGORITHMS)} "
                     "('none': no training, only the --startup arms)")
-    ap.add_argument("--seeds", type=int, default=1, help="training seeds 0..N-1 per algorithm")
+    ap.add_argument("--seeds", type=int, default=5, help="training seeds 0..N-1 per algorithm and variant (default 5)")
     ap.add_argument("--days", type=int, default=730, help="simulated days of training per environment [d]")
     ap.add_argument("--n-envs", type=int, default=2, help="environments, each in its own process (default 2)")
     ap.add_argument("--episode-days", type=int, default=None, help="episode length [d] (default: the preset's run)")
     ap.add_argument("--preset", default="paper", choices=list(PRESETS))
+    ap.add_argument("--observations", default="paper", metavar="VARIANTS",
+                    help=f"observation variants, comma-separated, from {', '.join(OBSERVATIONS)} (default paper; "
+                         "blind: the sanity floor)")
+    ap.add_argument("--hyperparams", default="tuned", choices=("tuned", "defaults"),
+                    help="tuned: each algorithm's experiments/rl_training/hyperparams/<algo>.json where it exists "
+                         "(default); defaults: TrainingSettings' own")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                    help="training settings, e.g. learning_rate=0.001 net_arch=[32,32]")
+                    help="training settings over the tuned ones, e.g. learning_rate=0.001 net_arch=[32,32]")
+    ap.add_argument("--validation-seeds", type=int, default=2,
+                    help="validation episodes after every --validate-every days, the best policy kept (default 2; "
+                         "0: keep the last)")
+    ap.add_argument("--validation-days", type=int, default=14, help="length of each validation episode [d]")
+    ap.add_argument("--validate-every", type=int, default=28, help="days per environment between validations "
+                    "(and checkpoints) [d]")
+    ap.add_argument("--tune", action="store_true", help="first run the hyperparameter search of each --algo "
+                    "(Optuna) and write its best settings to hyperparams/<algo>.json")
+    ap.add_argument("--tune-only", action="store_true", help="with --tune: stop after the searches")
+    ap.add_argument("--tune-trials", type=int, default=TuningSettings().trials, help="trials per search")
+    ap.add_argument("--tune-days", type=int, default=TuningSettings().days,
+                    help="training days per environment of each trial [d]")
+    ap.add_argument("--tune-validate-every", type=int, default=TuningSettings().validate_every_d,
+                    help="days per environment between a trial's validations (its pruning steps) [d]")
+    ap.add_argument("--tune-validation-days", type=int, default=TuningSettings().validation_days,
+                    help="length of each of a trial's validation episodes [d]")
     ap.add_argument("--eval-days", type=int, default=None, help="evaluation length [d] (default the preset's run)")
-    ap.add_argument("--eval-seeds", type=int, default=3, help="evaluation on the study's seeds 0..E-1")
+    ap.add_argument("--eval-seeds", type=int, default=3, help="evaluation on the study's seeds 0..E-1 (default 3)")
     ap.add_argument("--startup", default=None, metavar="ARMS",
                     help="deep-RL arms that learn online from day 0 in the ITPI study's runs, e.g. sac_0d,dqn_90d "
                          "(default <algo>_0d,<algo>_90d of each off-policy --algo; 'none' for no start-up runs)")
@@ -313,13 +267,16 @@ def main(argv=None) -> None:
     add_store_options(ap, DEFAULT_STORE)
     args = ap.parse_args(argv)
     try:
+        if args.tune_only and not args.tune:
+            raise ValueError("--tune-only needs --tune")
+        tunings = searches(args) if args.tune else []
         trainings = build_trainings(args)
         if args.eval_seeds < 1:
             raise ValueError(f"--eval-seeds must be >= 1, got {args.eval_seeds}")
         if args.startup_seeds < 1:
             raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
-        startup = startup_settings(args)
-        if not trainings and startup is None:
+        startup = None if args.tune_only else startup_settings(args)
+        if not trainings and startup is None and not tunings:
             raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
         eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
         from controllers.deep_rl import sb3_modules
@@ -333,6 +290,11 @@ def main(argv=None) -> None:
     command = command_line(ap, argv)
     if not args.plot_only:
         try:
+            for path in run_searches(tunings, store.root, not args.no_progress, hyperparams_dir(args)) if tunings else []:
+                print(f"tuned settings: {shown(path)}")
+            if args.tune_only:
+                return
+            trainings = build_trainings(args)  # with the settings the searches wrote
             walls = run_trainings(trainings, store.root, not args.no_progress)
             for label, s in walls.items():
                 print(f"trained {label} in {s / 60:.1f} min")
@@ -341,12 +303,13 @@ def main(argv=None) -> None:
             run_all(eval_store, runs, workers=args.workers, progress=not args.no_progress,
                     label=f"rl_training evaluation and start-up ({len(set(runs))} runs)")
         except KeyboardInterrupt:
-            raise SystemExit(f"\ninterrupted: the trainings resume from their checkpoints in {shown(store.root)}; "
-                             "run the same command again") from None
+            raise SystemExit(f"\ninterrupted: the searches and trainings resume from what they stored in "
+                             f"{shown(store.root)}; run the same command again") from None
         except RunsFailed as exc:
             raise SystemExit(f"{ap.prog}: {exc}") from None
+    ctx = Context(args, trainings, store.root, command, startup, stored_searches(args, store.root))
     try:
-        outputs = report(args, trainings, store.root, Path(out), command)
+        outputs = report(ctx, Path(out))
     except FileNotFoundError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     for name, path in outputs.items():
@@ -354,4 +317,5 @@ def main(argv=None) -> None:
             print(f"{name}: {shown(p)}")
 
 
-__all__ = ["main", "build_trainings", "eval_study", "run_trainings", "report"]
+__all__ = ["main", "build_trainings", "eval_study", "run_trainings", "report", "export_trained", "Context",
+           "REFERENCE_ARMS"]

@@ -1,0 +1,186 @@
+"""The deep-RL report from the store only: the searches, the frozen policies with their statistics and
+verdicts, the sanity floor, the learning curves and the start-up in the ITPI paper's frame
+(``rl_training.pdf``, its figures, ``table.md``, ``table.json`` and ``table.csv``)."""
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+from ..core.pages import add_figure_pages, docs_table, save_figure, table_page, text_page
+from ..core.paths import shown
+from ..core.store import Store
+from ..setups.itpi import deep_arm_of, load_study
+from .analysis import (
+    CI_LEVEL,
+    SANITY_TOLERANCE_G_M3,
+    as_json,
+    frozen_records,
+    frozen_table,
+    reference_rows,
+    sanity_floor,
+)
+from .figures import learning_curves, tuning_figure
+from .startup import export_policies, figure_cumulative, startup_table
+from .train import POLICY, folder_of, is_done
+
+
+def write_csv(path: Path, records: list[dict]) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(records[0]))
+        w.writeheader()
+        w.writerows(records)
+
+
+def export_trained(trainings, store_root: Path, folder: Path) -> list:
+    """Copy each finished training's policy and sidecar to ``<folder>/<label>.pt`` (the same bytes, so
+    ``make("sb3", path=...)`` gives the same key wherever it is read from); returns the paths written."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ts in trainings:
+        src = folder_of(ts, store_root) / POLICY
+        dst = folder / f"{ts.label().replace('_seed', '_trained_seed')}.pt"
+        for a, b in ((src, dst), (Path(f"{src}.json"), Path(f"{dst}.json"))):
+            shutil.copyfile(a, b)
+        paths.append(dst)
+    return paths
+
+
+def _walls(trainings, store_root) -> dict:
+    out = {}
+    for ts in trainings:
+        w = folder_of(ts, store_root) / "wall.json"
+        if w.exists():
+            out[ts.label()] = json.loads(w.read_text())["wall_s"]
+    return out
+
+
+def _tuning_part(results: list[dict]):
+    columns = ["algorithm", "trials (complete / pruned)", "budget per trial", "best validation [EUR/d]",
+               "best trial's settings"]
+    rows = []
+    for r in results:
+        t, best = r["tuning"], r["best"]
+        budget = (f"{t['days']:.0f} d x {t['n_envs']:.0f} envs, validated every {t['validate_every_d']:.0f} d on "
+                  f"{t['validation_seeds']:.0f} x {t['validation_days']:.0f} d")
+        params = "" if best is None else ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
+                                                    for k, v in best["params"].items())
+        rows.append([t["algo"].upper(), f"{len(r['trials'])} ({r['complete']} / {r['pruned']})", budget,
+                     "" if best is None else f"{best['value_EUR_d']:.1f}", params])
+    return columns, rows
+
+
+def report(ctx, out: Path) -> dict:
+    """Write the report of ``ctx`` (``cli.Context``: the trainings, the studies, the searches, the
+    command) from the store; returns {name: path}."""
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from plant.files import atomic_write_text
+    trainings, store_root = ctx.trainings, ctx.store_root
+    missing = [ts.label() for ts in trainings if not is_done(ts, store_root)]
+    if missing:
+        raise FileNotFoundError(f"no stored training for {missing}; run without --plot-only first")
+    data_dir, fig_dir = out / "data" / "rl_training", out / "figures"
+    data_dir.mkdir(parents=True, exist_ok=True)
+    sections, pages, outputs, setup = [], [], {}, [f"Command: {ctx.command}"]
+    if ctx.tuning_results:
+        cols, rows = _tuning_part(ctx.tuning_results)
+        sections.append(("Hyperparameter searches (Optuna, TPE sampler, median pruner)", cols, rows))
+        fig = tuning_figure(ctx.tuning_results)
+        outputs["tuning"] = save_figure(fig, fig_dir, "rl_training_tuning")
+        atomic_write_text(data_dir / "tuning.json", json.dumps(ctx.tuning_results, indent=1))
+        pages.append(("Hyperparameter searches", cols, rows,
+                      ["Each trial trains from a tuning seed (200 + trial) that no final training uses and is "
+                       "validated on the validation weather seeds (5000, ...); the study's evaluation seeds are "
+                       "never seen in tuning. Its value is its best validation cost; trials worse than the median of "
+                       "the earlier ones at the same validation are pruned.",
+                       "The best trial's settings are stored in experiments/rl_training/hyperparams/<algo>.json "
+                       "and used by default."], fig))
+    startup = ctx.startup
+    if startup is not None:
+        sstudy = load_study(startup, Store(ctx.eval_store))
+        scols, srows, srecs = startup_table(sstudy, startup)
+        write_csv(data_dir / "startup.csv", srecs)
+        sections.append((f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
+                         f"{startup.preset} preset)", scols, srows))
+        fig = figure_cumulative(sstudy, startup)
+        outputs["startup"] = save_figure(fig, fig_dir, "rl_training_startup")
+        outputs["policies"] = export_policies(startup, Store(ctx.eval_store), data_dir / "policies")
+        pages.append((f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
+                      f"{startup.seeds} seeds)", scols, srows,
+                      ["Each deep arm learns online from its first decision, in the study's own runs (weather, "
+                       "seeds, cost, sensors of the ITPI study); with d days of instruction the operator acts first "
+                       "and its transitions fill the agent's replay buffer.",
+                       f"The policy each run ended with is in {shown(data_dir / 'policies')} (<arm>_seed<k>.pt)."],
+                      fig))
+        setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
+                     f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
+    if trainings:
+        study_settings = ctx.eval_study()
+        study = load_study(study_settings, Store(ctx.eval_store))
+        records, constant = frozen_records(study, trainings, ctx.policy_arm, walls=_walls(trainings, store_root))
+        refs = reference_rows(study, [a for a in ctx.reference_arms if a in study])
+        columns, rows = frozen_table(records, constant, refs)
+        sanity = sanity_floor(records, constant, trainings,
+                              lambda ts: float(study[ctx.policy_arm(ts)]["DO_setpoint"].mean()))
+        outputs["trained policies"] = export_trained(trainings, store_root, data_dir / "policies")
+        write_csv(data_dir / "table.csv", records)
+        atomic_write_text(data_dir / "table.json", json.dumps({"command": ctx.command, **json.loads(
+            as_json(records, constant, sanity))}, indent=1))
+        sections.append(("Frozen policies, evaluated on the study's seeds (IQM [95 % CI] over training seeds)",
+                         columns, rows))
+        fig = learning_curves(trainings, store_root, ctx.preset)
+        outputs["learning_curves"] = save_figure(fig, fig_dir, "rl_training_learning_curves")
+        days = study_settings.days
+        notes = [f"Each policy is evaluated frozen (deterministic) on the {ctx.preset} preset's study seeds "
+                 f"0-{study_settings.seeds - 1} over {days} d, which no training or validation episode uses. "
+                 f"A training seed's score is the mean over these seeds; the table gives the interquartile mean "
+                 f"over the training seeds with its {CI_LEVEL:.0%} percentile bootstrap interval.",
+                 f"Best constant: {constant['setpoint_g_m3']:.2f} g/m3 (the parabola's vertex at the cheapest of "
+                 f"the constants {', '.join(a.split('_')[1] for a in constant['grid'])} g/m3; the savings are "
+                 f"against {constant['grid_best_arm'].replace('_', ' ')}). A policy whose interval lies wholly below "
+                 "it lost to a constant it could have learned: a failed training, not a finding."
+                 + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
+                    if constant["at_grid_edge"] else ""),
+                 f"Training: {trainings[0].days} simulated days in each of {trainings[0].n_envs} environments, "
+                 f"episodes of {trainings[0].episode_days} d; the policy kept is the best of the validations "
+                 f"({trainings[0].validation_seeds} episodes of {trainings[0].validation_days} d) where the training "
+                 "validates, else the last."]
+        pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes, fig))
+        if sanity:
+            scols = ["blind row", "constants learned [g/m3]", "best constant [g/m3]", "max error [g/m3]", "passed"]
+            srows = [[s["row"], ", ".join(f"{x:.2f}" for x in s["learned_setpoints_g_m3"]),
+                      f"{s['best_constant_g_m3']:.2f}", f"{s['max_error_g_m3']:.3f}",
+                      "yes" if s["passed"] else "no"] for s in sanity]
+            sections.append(("Sanity floor: a blind policy must find the best constant", scols, srows))
+            pages.append(("Sanity floor: the blind observation", scols, srows,
+                          [f"A blind policy observes a constant, so the best it can learn is a constant set-point; "
+                           f"it passes where each seed's set-point is within {SANITY_TOLERANCE_G_M3} g/m3 of the best "
+                           "constant on the evaluation seeds."], None))
+        hyper = ", ".join(f"{a.upper()}: {src}" for a, src in ctx.hyperparam_sources.items())
+        setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}; "
+                  f"training seeds 0-{max(ts.seed for ts in trainings)}; observation variants "
+                  f"{', '.join(dict.fromkeys(ts.observation for ts in trainings))}.",
+                  f"Hyperparameters: {hyper}.",
+                  f"Observation: {', '.join(trainings[0].signals)} over the scales {list(trainings[0].obs_scales)} "
+                  f"g/m3 and the variant's additions; reward: minus (the interval's cost - the offset) over "
+                  f"{trainings[0].reward_scale_EUR:g} EUR.", *notes]
+    setup.append("Action space: DQN one of the ITPI set-points 1.20/1.50/1.85 g O2/m3; SAC, TD3, PPO a DO set-point "
+                 "in [0.5, 3] g O2/m3 (controllers.deep_rl), or a box over the handles a row names.")
+    docs_table(out, "rl_training", sections, command=ctx.command)
+    pdf_path = out / "rl_training.pdf"
+    with PdfPages(pdf_path) as pdf:
+        text_page(pdf, "Deep RL beside ITPI", [("Set-up", setup)])
+        for title, columns, rows, page_notes, fig in pages:
+            table_page(pdf, title, columns, rows, notes=page_notes, first_col_width=0.2)
+            if fig is not None:
+                add_figure_pages(pdf, [fig])
+    plt.close("all")
+    outputs["report"] = pdf_path
+    outputs["table"] = data_dir / ("table.csv" if trainings else "startup.csv")
+    return outputs
+
+
+__all__ = ["report", "export_trained", "write_csv"]

@@ -1,0 +1,296 @@
+"""The hyperparameter search: per algorithm, Optuna's TPE sampler with a median pruner over short
+trainings, as RL Baselines3 Zoo tunes, and the tuned settings stored as a data file per algorithm.
+
+A trial is one training (``train.train``) of ``TuningSettings.days`` simulated days in
+``n_envs`` environments with the trial's sampled settings, validated after every checkpoint interval
+on the validation seeds (``VALIDATION_SEED_BASE`` + 0, 1, ...); its value is its best validation cost
+[EUR/d] (the policy model selection would keep). After each validation the trial reports the cost to
+Optuna, which prunes it where it is worse than the median of the earlier trials at the same step.
+
+Choices made here:
+- seeds: trial k trains from seed ``TUNING_SEED_BASE`` + k (its episodes from 10000 + 100 (200 + k) + j),
+  so no tuning training shares a seed with the final trainings (0, 1, ...), and the study's evaluation
+  seeds (0, 1, ...) are never seen in tuning: the search and the evaluation are disjoint;
+- the space (``space``): the Zoo's ranges where they fit this problem: gamma 0.95-0.999, the learning
+  rate log-uniform 1e-5 to 3e-3, batch size, hidden layers, reward centring (the offset 0 or the mean
+  cost of a decision interval of the start set-point on the validation seeds), for the off-policy
+  agents the training frequency, gradient steps, buffer and learning start, SAC's entropy coefficient,
+  TD3's exploration noise, DQN's epsilon and target-network interval, PPO's rollout, epochs and entropy
+  bonus;
+- storage: Optuna's journal file (JSON lines, nothing is unpickled) in the store, named by the key of the
+  tuning settings, so the same command after an interruption goes on with the trials it has, and other
+  settings start another search; the trainings of the trials are stored too (a trial finished is not
+  run again);
+- the sampler is seeded (``seed``), so the same settings sample the same trials; a study with trials
+  run in parallel would not be (one trial at a time here: each uses both cores).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from plant.files import atomic_write_text
+from plant.influent import STEPS_PER_DAY
+
+from ..core.store import canonical_json, settings_key
+from .settings import TRAINING_ALGORITHMS, TrainingSettings
+from .train import Validation, train
+
+TUNING_SEED_BASE = 200
+"""Trial k trains from seed 200 + k (the final trainings use 0, 1, ...)."""
+HYPERPARAMS = Path(__file__).with_name("hyperparams")
+"""The tuned settings, one JSON file per algorithm (``<algo>.json``), used by default."""
+TUNED_FIELDS = ("gamma", "learning_rate", "batch_size", "net_arch", "reward_offset_EUR", "train_every",
+                "gradient_steps", "buffer_size", "learning_starts", "ent_coef", "action_noise_g_m3", "epsilon",
+                "target_update", "n_steps", "n_epochs", "ppo_ent_coef")
+"""The training settings a hyperparameter file may set."""
+NETS = {"tiny": (32, 32), "small": (64, 64), "medium": (256, 256)}
+
+
+@dataclass(frozen=True)
+class TuningSettings:
+    """One hyperparameter search.
+
+    Attributes:
+        algo: The algorithm searched ('sac', 'td3', 'ppo', 'dqn').
+        trials: Trials to run (finished and pruned ones count) [-].
+        days: Simulated days of each trial's training per environment [d].
+        n_envs: Environments per training [-].
+        validate_every_d: Days per environment between validations (the pruning steps) [d].
+        validation_seeds: Validation episodes per validation [-].
+        validation_days: Length of each [d].
+        preset: The study preset of the environment.
+        seed: The sampler's seed [-].
+    """
+
+    algo: str = "sac"
+    trials: int = 12
+    days: int = 56
+    n_envs: int = 2
+    validate_every_d: int = 14
+    validation_seeds: int = 2
+    validation_days: int = 7
+    preset: str = "paper"
+    seed: int = 0
+
+    def __post_init__(self):
+        bad = []
+        if self.algo not in TRAINING_ALGORITHMS:
+            bad.append(f"algo must be one of {list(TRAINING_ALGORITHMS)}, got {self.algo!r}")
+        for name in ("trials", "days", "n_envs", "validate_every_d", "validation_seeds", "validation_days"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                bad.append(f"{name} must be an integer >= 1, got {v!r}")
+        if not bad and self.days % self.validate_every_d:
+            bad.append(f"days ({self.days}) must be a whole number of validate_every_d ({self.validate_every_d})")
+        if bad:
+            raise ValueError("rl_training tuning: " + "; ".join(bad))
+
+    def search_key(self) -> str:
+        """The key of the search (all but the number of trials: more trials extend the same search)."""
+        return settings_key(dataclasses.replace(self, trials=1))
+
+    def base(self, offset_EUR: float = 0.0) -> TrainingSettings:
+        """The trials' settings before sampling: the preset's signals, the search's budget."""
+        from ..setups.presets import preset
+        agent = preset(self.preset).agent_settings()
+        signals = agent.signals if agent is not None else TrainingSettings().signals
+        return TrainingSettings(algo=self.algo, preset=self.preset, days=self.days, n_envs=self.n_envs,
+                                episode_days=self.days, checkpoint_every_d=self.validate_every_d, signals=signals,
+                                validation_seeds=self.validation_seeds, validation_days=self.validation_days,
+                                seed=TUNING_SEED_BASE, n_steps=STEPS_PER_DAY)
+
+
+PPO_ROLLOUTS = (96, 192, 384, 448, 768)
+"""PPO's rollout lengths sampled [decisions], those that divide the validation interval."""
+
+
+def space(trial, algo: str, centre_EUR: float, interval: int = 1344) -> dict:
+    """The settings trial ``trial`` samples for ``algo`` (see the module docstring); ``interval``: the
+    decisions between validations (PPO's rollout divides it)."""
+    p = {"gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995, 0.999]),
+         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
+         "net_arch": NETS[trial.suggest_categorical("net_arch", list(NETS))],
+         "reward_offset_EUR": centre_EUR if trial.suggest_categorical("centre_reward", [True, False]) else 0.0}
+    if algo == "ppo":
+        p["n_steps"] = trial.suggest_categorical("n_steps", [n for n in PPO_ROLLOUTS if interval % n == 0])
+        p["batch_size"] = trial.suggest_categorical("batch_size", [32, 64, 96])
+        p["n_epochs"] = trial.suggest_categorical("n_epochs", [5, 10, 20])
+        p["ppo_ent_coef"] = trial.suggest_categorical("ppo_ent_coef", [0.0, 1e-4, 1e-3, 1e-2])
+        return p
+    p["batch_size"] = trial.suggest_categorical("batch_size", [64, 128, 256, 512])
+    p["train_every"] = trial.suggest_categorical("train_every", [1, 4, 8, 16])
+    p["gradient_steps"] = trial.suggest_categorical("gradient_steps", [1, 2, 4])
+    p["buffer_size"] = trial.suggest_categorical("buffer_size", [10_000, 100_000, 1_000_000])
+    p["learning_starts"] = trial.suggest_categorical("learning_starts", [96, 960, 2880])
+    if algo == "sac":
+        p["ent_coef"] = trial.suggest_categorical("ent_coef", ["auto", "auto_0.1", "auto_0.01", "0.01", "0.001",
+                                                               "0.0001"])
+    elif algo == "td3":
+        p["action_noise_g_m3"] = trial.suggest_float("action_noise_g_m3", 0.02, 0.5, log=True)
+    else:
+        p["epsilon"] = trial.suggest_float("epsilon", 0.01, 0.2, log=True)
+        p["target_update"] = trial.suggest_categorical("target_update", [96, 960, 10_000])
+    return p
+
+
+def centre_cost_EUR(ts: TrainingSettings) -> float:
+    """The mean cost of a decision interval [EUR] of the environment's start set-point held on the
+    validation seeds: the reward offset that centres the reward."""
+    v = Validation(ts)
+    try:
+        class Hold:  # the start set-point, whatever is observed
+            def predict(self, obs, deterministic=True):
+                return (np.array([v.env.unwrapped.study.start_do_setpoint_g_m3]) if ts.algo != "dqn"
+                        else np.array(1)), None
+        return v.cost_EUR_d(Hold()) / STEPS_PER_DAY
+    finally:
+        v.close()
+
+
+def _optuna():
+    try:
+        import optuna
+    except ImportError:
+        raise ImportError("the hyperparameter search needs optuna (the optional extra 'rl'): "
+                          "python -m pip install -e '.[rl]'") from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def search_folder(tune: TuningSettings, store_root) -> Path:
+    return Path(store_root) / "tuning" / f"{tune.algo}-{tune.search_key()}"
+
+
+def tune(tune: TuningSettings, store_root, *, on_trial=None) -> dict:
+    """Run the search ``tune`` (or go on with it) until it has ``trials`` finished or pruned trials;
+    returns its summary (``summary``). ``on_trial(done, total)``: called after each trial."""
+    optuna = _optuna()
+    folder = search_folder(tune, store_root)
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(folder / "settings.json", canonical_json(tune))
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(folder / "journal.log")))
+    study = optuna.create_study(study_name=tune.algo, storage=storage, direction="minimize", load_if_exists=True,
+                                sampler=optuna.samplers.TPESampler(seed=tune.seed, n_startup_trials=5),
+                                pruner=optuna.pruners.MedianPruner(n_startup_trials=3, n_warmup_steps=1))
+    for t in study.trials:  # a trial an interruption left running: failed, its number not reused
+        if t.state == optuna.trial.TrialState.RUNNING:
+            study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+    base = tune.base()
+    if "centre_EUR" not in study.user_attrs:
+        study.set_user_attr("centre_EUR", centre_cost_EUR(base))
+    centre = float(study.user_attrs["centre_EUR"])
+    store_trials = folder / "trials"
+
+    def objective(trial):
+        ts = dataclasses.replace(base, seed=TUNING_SEED_BASE + trial.number, **space(trial, tune.algo, centre,
+                                                                      tune.validate_every_d * STEPS_PER_DAY))
+        trial.set_user_attr("settings", {k: list(v) if isinstance(v, tuple) else v
+                                         for k, v in ((k, getattr(ts, k)) for k in TUNED_FIELDS)})
+        costs = []
+
+        def report(step, cost):
+            costs.append(cost)
+            trial.report(cost, step)
+            return not trial.should_prune()
+
+        train(ts, store_trials, on_validation=report)
+        if len(costs) < tune.days // tune.validate_every_d:
+            raise optuna.TrialPruned()
+        return min(costs)
+
+    ended = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+
+    def finished():
+        return [t for t in study.trials if t.state in ended]
+
+    while len(finished()) < tune.trials:
+        study.optimize(objective, n_trials=1, catch=())
+        if on_trial is not None:
+            on_trial(len(finished()), tune.trials)
+    return summary(tune, study)
+
+
+def load_search(tune: TuningSettings, store_root) -> dict | None:
+    """The summary of the stored search ``tune`` (None where none is stored), read from its journal."""
+    folder = search_folder(tune, store_root)
+    if not (folder / "journal.log").exists():
+        return None
+    optuna = _optuna()
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(folder / "journal.log")))
+    return summary(tune, optuna.load_study(study_name=tune.algo, storage=storage))
+
+
+def summary(tune: TuningSettings, study) -> dict:
+    """The search as plain data: its settings, budget, every trial (state, value [EUR/d], parameters)
+    and the best trial's training settings."""
+    import optuna
+    trials = [{"number": t.number, "state": t.state.name, "value_EUR_d": t.value, "params": t.params,
+               "validations": len(t.intermediate_values),
+               "last_EUR_d": t.intermediate_values[max(t.intermediate_values)] if t.intermediate_values else None}
+              for t in study.trials]
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    best = min(done, key=lambda t: t.value) if done else None
+    return {"tuning": json.loads(canonical_json(tune)), "centre_EUR": study.user_attrs.get("centre_EUR"),
+            "trials": trials, "complete": len(done),
+            "pruned": sum(t["state"] == "PRUNED" for t in trials),
+            "best": None if best is None else {"number": best.number, "value_EUR_d": best.value,
+                                               "params": best.params,
+                                               "settings": best.user_attrs["settings"]}}
+
+
+def write_hyperparams(result: dict, folder: Path = HYPERPARAMS) -> Path:
+    """Write the best trial's settings of a search (``tune``'s result) as ``<folder>/<algo>.json``, with
+    the search's budget and its five best trials."""
+    algo = result["tuning"]["algo"]
+    if result["best"] is None:
+        raise ValueError(f"rl_training tuning: the {algo} search has no finished trial; nothing to write")
+    ranked = sorted((t for t in result["trials"] if t["state"] == "COMPLETE"), key=lambda t: t["value_EUR_d"])
+    doc = {"algo": algo, "settings": result["best"]["settings"], "search": result["tuning"],
+           "trials": len(result["trials"]), "complete": result["complete"], "pruned": result["pruned"],
+           "best_validation_cost_EUR_d": result["best"]["value_EUR_d"], "top_trials": ranked[:5]}
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{algo}.json"
+    atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+def load_hyperparams(algo: str, folder: Path = HYPERPARAMS) -> dict:
+    """The tuned settings of ``algo`` ({} where no file is there), checked: a ValueError naming the file
+    and the field where it is not JSON, names another algorithm, or sets a field that is not tuned or
+    a value the training settings refuse."""
+    path = Path(folder) / f"{algo}.json"
+    if not path.exists():
+        return {}
+    try:
+        doc = json.loads(path.read_text())
+        settings = doc["settings"]
+        named = doc["algo"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not a hyperparameter file (expected JSON with 'algo' and 'settings'): "
+                         f"{exc}") from None
+    if named != algo:
+        raise ValueError(f"{path}: names algo {named!r}, expected {algo!r}")
+    if not isinstance(settings, dict):
+        raise ValueError(f"{path}: 'settings' must be an object of training settings")
+    bad = sorted(set(settings) - set(TUNED_FIELDS))
+    if bad:
+        raise ValueError(f"{path}: field(s) {bad} are not tuned settings; expected some of {', '.join(TUNED_FIELDS)}")
+    out = {k: (tuple(v) if isinstance(v, list) else v) for k, v in settings.items()}
+    for k, v in out.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ValueError(f"{path}: settings.{k} must be finite, got {v!r}")
+    try:
+        TrainingSettings(algo=algo, **out)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return out
+
+
+__all__ = ["TuningSettings", "tune", "summary", "write_hyperparams", "load_hyperparams", "space", "HYPERPARAMS",
+           "TUNED_FIELDS", "TUNING_SEED_BASE", "centre_cost_EUR", "search_folder", "load_search"]
