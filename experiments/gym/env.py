@@ -35,7 +35,10 @@ ValueError naming it):
 - ``observe_time_of_day``: append the sine and cosine of the time of day (default False). Flows
   join the observation as signals where the preset's plant measures them (``influent.Q``);
 - ``blind``: observe the constant (1,) instead (default False): the sanity floor of a training, whose
-  best policy is the best constant action.
+  best policy is the best constant action;
+- ``skip_days``: the episode starts at this day of the preset's influent (default 0), from the steady
+  state on the mean influent of the days after it, as a run starts: past a preset's warm-up (the paper
+  preset's 112 d of constant and dry influent, the same in every seed) each episode is random weather.
 
 Choices made here:
 - observation: one flat float64 ``Box`` (names in ``observation_names``), so any algorithm takes
@@ -81,7 +84,7 @@ STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
 DEFAULT_PRESET = "paper"
 OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
            "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "handles", "observe_time_of_day",
-           "blind", "render_mode")
+           "blind", "skip_days", "render_mode")
 MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
 """The ``handles`` of an agent on the DO of every aerated tank and the internal recycle."""
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
@@ -113,8 +116,8 @@ class BSM1Env(gymnasium.Env):
 
     def __init__(self, *, preset=DEFAULT_PRESET, days=None, decision_interval_min=STEP_MIN, signals=None,
                  action_space="discrete", setpoints_g_m3=None, setpoint_bounds_g_m3=None, observe_weather=False,
-                 observe_price_hours=0, handles=None, observe_time_of_day=False, blind=False, render_mode=None,
-                 **unknown):
+                 observe_price_hours=0, handles=None, observe_time_of_day=False, blind=False, skip_days=0,
+                 render_mode=None, **unknown):
         if unknown:
             raise ValueError(f"{ENV_ID}: unknown option(s) {sorted(unknown)}; valid: {', '.join(OPTIONS)}")
         if render_mode is not None:
@@ -129,8 +132,14 @@ class BSM1Env(gymnasium.Env):
             raise _bad("days", f"expected a whole number of {STEP_MIN:g}-min steps, got {days!r} d")
         self.days, self.n_steps = float(days), int(round(n))
         longest = self.study.scenario(0).duration_d
-        if self.days > longest:
-            raise _bad("days", f"the preset's influent lasts {longest:g} d; an episode of {days!r} d does not fit")
+        if (isinstance(skip_days, bool) or not isinstance(skip_days, (int, np.integer)) or skip_days < 0
+                or skip_days >= longest):
+            raise _bad("skip_days", f"expected whole days from 0 to less than the influent's {longest:g} d, got "
+                       f"{skip_days!r}")
+        self.skip_days = int(skip_days)
+        if self.days + self.skip_days > longest:
+            raise _bad("days", f"the preset's influent lasts {longest:g} d; an episode of {days!r} d from day "
+                       f"{self.skip_days} does not fit")
         m = decision_interval_min
         ok = isinstance(m, (int, float, np.integer, np.floating)) and not isinstance(m, bool) and m > 0
         if not ok or abs(m / STEP_MIN - round(m / STEP_MIN)) > 1e-9:
@@ -214,6 +223,9 @@ class BSM1Env(gymnasium.Env):
         ep = int(seed) if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
         rs = self.run_settings(ep)
         influent = self._influent(rs.scenario)
+        if self.skip_days:  # the episode from day skip_days: its start the steady state of the days after
+            k = self.skip_days * STEPS_PER_DAY
+            influent = influent.slice(k, len(influent))
         x0 = start_state(rs, self.sim, influent)
         self._run = Stepping(self.sim, influent, x0, n_steps=rs.n_steps(influent), decision_every=rs.decision_every,
                              step_summary=self._step_cost, noise_seed=rs.seed)

@@ -142,7 +142,8 @@ def frozen_table(records, constant, reference: dict) -> tuple[list, list]:
     """(columns, rows) of ``frozen_records``, then the references' rows ({arm: (label, cost [kEUR],
     vs operator [%], EQI, S_NH violation [%])})."""
     columns = ["policy (frozen)", "cost [kEUR]", "vs operator [%]", "vs ITPI [%]",
-               f"vs best constant ({constant['grid_best_arm'].split('_')[1]} g/m3) [%]", "mean DO [g/m3]", "EQI [kg PU/d]",
+               f"vs best constant ({constant['grid_best_arm'].split('_')[1]} g/m3) [%]", "mean DO [g/m3]",
+               "EQI [kg PU/d]",
                "S_NH>4 [% time]", "verdict", "train wall [min]"]
     rows = [[r["row"] + f" ({r['training_seeds']} seeds)", _ci(r, "cost_kEUR", "{:.2f}"), _ci(r, "vs_operator_percent"),
              _ci(r, "vs_itpi_percent"), _ci(r, "vs_best_constant_percent"), f"{r['mean_DO_setpoint_g_m3']:.2f}",

@@ -34,7 +34,7 @@ from .report import export_trained, report
 from .settings import OBSERVATIONS, TRAINING_ALGORITHMS, TrainingSettings
 from .startup import check_arms, startup_study
 from .train import POLICY, folder_of, is_done, train
-from .tune import HYPERPARAMS, TuningSettings, load_hyperparams, search_folder, tune, write_hyperparams
+from .tune import HYPERPARAMS, TuningSettings, load_hyperparams, search_folder, tune, warmup_days, write_hyperparams
 
 DEFAULT_STORE = DATA / "rl_training" / "store"
 REFERENCE_ARMS = ("operator", "itpi_0d") + tuple(f"fixed_{sp:.2f}" for sp in CONSTANTS_G_M3)
@@ -58,22 +58,33 @@ def build_trainings(args) -> list[TrainingSettings]:
                          f"{', '.join(OBSERVATIONS)}, comma-separated")
     study = preset(args.preset)
     agent = study.agent_settings()
+    skip = warmup_days(args.preset) if args.skip_warmup == "yes" else 0
     base = TrainingSettings(preset=args.preset, days=args.days, n_envs=args.n_envs,
-                            episode_days=args.episode_days or min(args.days, study.days),
+                            episode_days=args.episode_days or min(args.days, study.days - skip),
                             signals=agent.signals if agent is not None else TrainingSettings().signals,
                             validation_seeds=args.validation_seeds, validation_days=args.validation_days,
-                            checkpoint_every_d=args.validate_every)
+                            checkpoint_every_d=args.validate_every,
+                            episode_skip_d=skip)
     changes = parse_settings(args.set)
     fields = {f.name for f in dataclasses.fields(TrainingSettings)} - {"algo", "seed", "preset", "days", "n_envs"}
     bad = sorted(set(changes) - fields)
     if bad:
         raise ValueError(f"--set: unknown setting(s) {bad}; valid: {', '.join(sorted(fields))}")
-    if base.episode_days > study.days:
-        raise ValueError(f"--episode-days {base.episode_days} is longer than the preset's run ({study.days} d)")
+    if base.episode_days + base.episode_skip_d > study.days:
+        raise ValueError(f"--episode-days {base.episode_days} is longer than the preset's run ({study.days} d"
+                         + (f" less its {base.episode_skip_d} d of warm-up; --skip-warmup no starts at day 0)"
+                            if base.episode_skip_d else ")"))
+    sanity = ([a for a in algos if a in ("sac", "td3")] if args.sanity is None
+              else [] if args.sanity == "none" else split_names(args.sanity))
+    unknown = [a for a in sanity if a not in algos]
+    if unknown:
+        raise ValueError(f"--sanity: {unknown} are not among --algo {algos}; the blind rows are of algorithms trained "
+                         "here ('none' for no blind rows)")
     out = []
     for algo in algos:
         tuned = load_hyperparams(algo, hyperparams_dir(args)) if args.hyperparams == "tuned" else {}
-        for obs in observations:
+        variants = list(observations) + (["blind"] if algo in sanity and "blind" not in observations else [])
+        for obs in variants:
             for seed in range(args.seeds):
                 try:
                     out.append(dataclasses.replace(base, algo=algo, seed=seed, observation=obs,
@@ -194,7 +205,7 @@ def searches(args) -> list[TuningSettings]:
         return []
     return [TuningSettings(algo=a, trials=args.tune_trials, days=args.tune_days, n_envs=args.n_envs,
                            validate_every_d=args.tune_validate_every, validation_days=args.tune_validation_days,
-                           preset=args.preset) for a in split_names(args.algo)]
+                           preset=args.preset, skip_warmup=args.skip_warmup == "yes") for a in split_names(args.algo)]
 
 
 def run_searches(todo: list[TuningSettings], store_root: Path, progress: bool, folder: Path) -> list[Path]:
@@ -229,10 +240,16 @@ def main(argv=None) -> None:
     ap.add_argument("--days", type=int, default=730, help="simulated days of training per environment [d]")
     ap.add_argument("--n-envs", type=int, default=2, help="environments, each in its own process (default 2)")
     ap.add_argument("--episode-days", type=int, default=None, help="episode length [d] (default: the preset's run)")
+    ap.add_argument("--skip-warmup", default="yes", choices=("yes", "no"),
+                    help="yes: every training and validation episode starts after the preset's warm-up, so each is "
+                         "random weather (default); no: from day 0, as the preset's run")
     ap.add_argument("--preset", default="paper", choices=list(PRESETS))
     ap.add_argument("--observations", default="paper", metavar="VARIANTS",
                     help=f"observation variants, comma-separated, from {', '.join(OBSERVATIONS)} (default paper; "
                          "blind: the sanity floor)")
+    ap.add_argument("--sanity", default=None, metavar="ALGOS",
+                    help="algorithms also trained on the blind observation, the sanity floor: each must find the best "
+                         "constant set-point (default sac,td3, those of --algo; 'none')")
     ap.add_argument("--hyperparams", default="tuned", choices=("tuned", "defaults"),
                     help="tuned: each algorithm's experiments/rl_training/hyperparams/<algo>.json where it exists "
                          "(default); defaults: TrainingSettings' own")
@@ -290,7 +307,8 @@ def main(argv=None) -> None:
     command = command_line(ap, argv)
     if not args.plot_only:
         try:
-            for path in run_searches(tunings, store.root, not args.no_progress, hyperparams_dir(args)) if tunings else []:
+            written = run_searches(tunings, store.root, not args.no_progress, hyperparams_dir(args)) if tunings else []
+            for path in written:
                 print(f"tuned settings: {shown(path)}")
             if args.tune_only:
                 return

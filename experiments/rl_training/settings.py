@@ -24,8 +24,8 @@ Choices made here:
   targets near zero, where the differences between set-points (a few hundredths of the scale) are not
   lost in the value of the mean cost;
 - the fields added with the tuning (``observation``, ``handles``, ``reward_offset_EUR``, ``ent_coef``,
-  ``target_update``, ``n_epochs``, ``validation_*``) leave the store key while at their defaults, which
-  are Stable-Baselines3's own, so trainings made before them keep their keys.
+  ``target_update``, ``n_epochs``, ``validation_*``, ``episode_skip_d``) leave the store key while at
+  their defaults, which are Stable-Baselines3's own, so trainings made before them keep their keys.
 """
 from __future__ import annotations
 
@@ -93,6 +93,8 @@ class TrainingSettings:
         validation_seeds: Validation episodes after every checkpoint interval, the best policy kept
             (0: keep the last one) [-].
         validation_days: Length of each validation episode [d].
+        episode_skip_d: Every episode (training and validation) starts at this day of the preset's run
+            [d] (``skip_days`` of the environment: past the preset's warm-up, each episode is random weather).
     """
 
     algo: str = "sac"
@@ -125,6 +127,7 @@ class TrainingSettings:
     ppo_ent_coef: float = _new(0.0)
     validation_seeds: int = _new(0)
     validation_days: int = _new(14)
+    episode_skip_d: int = _new(0)
 
     def __post_init__(self):
         for name in ("signals", "obs_scales", "net_arch", "handles"):
@@ -137,7 +140,7 @@ class TrainingSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 bad.append(f"{name} must be an integer >= 1, got {v!r}")
-        for name in ("seed", "validation_seeds"):
+        for name in ("seed", "validation_seeds", "episode_skip_d"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 bad.append(f"{name} must be an integer >= 0, got {v!r}")
@@ -179,9 +182,15 @@ class TrainingSettings:
         return {"action_space": "box", "setpoint_bounds_g_m3": CONTINUOUS_BOUNDS_G_M3, **more}
 
     @property
-    def env_options(self) -> dict:
-        """The environment's options: the signals, the observation variant's and the action's."""
+    def interface_options(self) -> dict:
+        """The observation interface's options: the signals, the observation variant's and the action's."""
         return {"signals": self.signals, **OBSERVATIONS[self.observation], **self.action_space}
+
+    @property
+    def env_options(self) -> dict:
+        """The environment's options: the interface's and where the episodes start."""
+        skip = {"skip_days": self.episode_skip_d} if self.episode_skip_d else {}
+        return {**self.interface_options, **skip}
 
     @property
     def observation_scales(self) -> tuple:

@@ -322,7 +322,7 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
 
 
 def _save_policy(folder: Path, ts: TrainingSettings, model, name: str = POLICY, **extra) -> None:
-    interface = Interface(**ts.env_options)
+    interface = Interface(**ts.interface_options)
     save_policy(model, folder / name, ts.algo, interface, ts.observation_scales, net_arch=ts.net_arch,
                 trained=json.loads(canonical_json(ts)), **extra)
 

@@ -66,6 +66,7 @@ class TuningSettings:
         validation_days: Length of each [d].
         preset: The study preset of the environment.
         seed: The sampler's seed [-].
+        skip_warmup: Episodes start after the preset's warm-up (each one random weather) [-].
     """
 
     algo: str = "sac"
@@ -77,6 +78,7 @@ class TuningSettings:
     validation_days: int = 7
     preset: str = "paper"
     seed: int = 0
+    skip_warmup: bool = True
 
     def __post_init__(self):
         bad = []
@@ -103,11 +105,18 @@ class TuningSettings:
         return TrainingSettings(algo=self.algo, preset=self.preset, days=self.days, n_envs=self.n_envs,
                                 episode_days=self.days, checkpoint_every_d=self.validate_every_d, signals=signals,
                                 validation_seeds=self.validation_seeds, validation_days=self.validation_days,
-                                seed=TUNING_SEED_BASE, n_steps=STEPS_PER_DAY)
+                                seed=TUNING_SEED_BASE, n_steps=STEPS_PER_DAY,
+                                episode_skip_d=warmup_days(self.preset) if self.skip_warmup else 0)
 
 
 PPO_ROLLOUTS = (96, 192, 384, 448, 768)
 """PPO's rollout lengths sampled [decisions], those that divide the validation interval."""
+
+
+def warmup_days(preset_name: str) -> int:
+    """The preset's warm-up [d] (its scenario's constant and dry days before the random weather; 0 if none)."""
+    from ..setups.presets import preset
+    return int(getattr(preset(preset_name).scenario(0), "warmup_d", 0))
 
 
 def space(trial, algo: str, centre_EUR: float, interval: int = 1344) -> dict:
@@ -188,10 +197,9 @@ def tune(tune: TuningSettings, store_root, *, on_trial=None) -> dict:
     store_trials = folder / "trials"
 
     def objective(trial):
-        ts = dataclasses.replace(base, seed=TUNING_SEED_BASE + trial.number, **space(trial, tune.algo, centre,
-                                                                      tune.validate_every_d * STEPS_PER_DAY))
-        trial.set_user_attr("settings", {k: list(v) if isinstance(v, tuple) else v
-                                         for k, v in ((k, getattr(ts, k)) for k in TUNED_FIELDS)})
+        sampled = space(trial, tune.algo, centre, tune.validate_every_d * STEPS_PER_DAY)
+        ts = dataclasses.replace(base, seed=TUNING_SEED_BASE + trial.number, **sampled)
+        trial.set_user_attr("settings", {k: list(v) if isinstance(v, tuple) else v for k, v in sampled.items()})
         costs = []
 
         def report(step, cost):
@@ -293,4 +301,4 @@ def load_hyperparams(algo: str, folder: Path = HYPERPARAMS) -> dict:
 
 
 __all__ = ["TuningSettings", "tune", "summary", "write_hyperparams", "load_hyperparams", "space", "HYPERPARAMS",
-           "TUNED_FIELDS", "TUNING_SEED_BASE", "centre_cost_EUR", "search_folder", "load_search"]
+           "TUNED_FIELDS", "TUNING_SEED_BASE", "warmup_days", "centre_cost_EUR", "search_folder", "load_search"]
