@@ -482,6 +482,12 @@ class SB3PolicySettings:
         object.__setattr__(self, "sha256", digest)
         object.__setattr__(self, "sidecar_sha256", side)
 
+    @property
+    def handles(self) -> tuple:
+        """What the policy sets: its sidecar's interface handles (('DO5',) where it names none), so a study
+        instruments the DO loops of the tanks it acts on (``ControllerSpec.do_tanks``)."""
+        return tuple(read_sidecar(self.path)["interface"].get("handles") or ("DO5",))
+
 
 class SB3Policy:
     """A trained policy, frozen, as a controller (see the module docstring): rebuilt from its sidecar, its

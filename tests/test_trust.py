@@ -293,6 +293,11 @@ def test_the_training_environment_s_reward_is_minus_the_interval_cost_over_its_s
     _, reward, _, _, info = env.step(env.action_space.sample())
     assert reward == pytest.approx(-info["cost_EUR"] / 7.0, rel=1e-12) and info["cost_EUR"] > 0
     env.close()
+    centred = make_env(dataclasses.replace(ts, reward_offset_EUR=5.0))()   # centring: -(cost - offset) / scale
+    centred.reset(seed=0)
+    _, reward, _, _, info = centred.step(centred.action_space.sample())
+    assert reward == pytest.approx(-(info["cost_EUR"] - 5.0) / 7.0, rel=1e-12)
+    centred.close()
 
 
 # ----------------------------------------------------------------------------- rows canonical, the ETA

@@ -31,7 +31,7 @@ from ..setups.itpi import arm_specs
 from ..setups.presets import PRESETS, preset
 from .analysis import CONSTANTS_G_M3
 from .report import export_trained, report
-from .settings import OBSERVATIONS, TRAINING_ALGORITHMS, TrainingSettings
+from .settings import MULTI_HANDLES, MULTI_OBSERVATION, OBSERVATIONS, TRAINING_ALGORITHMS, TrainingSettings
 from .startup import check_arms, startup_study
 from .train import POLICY, folder_of, is_done, train
 from .tune import HYPERPARAMS, TuningSettings, load_hyperparams, search_folder, tune, warmup_days, write_hyperparams
@@ -80,14 +80,21 @@ def build_trainings(args) -> list[TrainingSettings]:
     if unknown:
         raise ValueError(f"--sanity: {unknown} are not among --algo {algos}; the blind rows are of algorithms trained "
                          "here ('none' for no blind rows)")
+    multi = [] if args.multi == "none" else split_names(args.multi)
+    unknown = [a for a in multi if a not in algos or a == "dqn"]
+    if unknown:
+        raise ValueError(f"--multi: {unknown} are not continuous algorithms of --algo {algos}; the multi-handle rows "
+                         "are of sac, td3 or ppo trained here ('none' for none)")
     out = []
     for algo in algos:
         tuned = load_hyperparams(algo, hyperparams_dir(args)) if args.hyperparams == "tuned" else {}
-        variants = list(observations) + (["blind"] if algo in sanity and "blind" not in observations else [])
-        for obs in variants:
+        variants = [(obs, ("DO5",)) for obs in observations]
+        variants += [("blind", ("DO5",))] if algo in sanity and "blind" not in observations else []
+        variants += [(MULTI_OBSERVATION, MULTI_HANDLES)] if algo in multi else []
+        for obs, handles in variants:
             for seed in range(args.seeds):
                 try:
-                    out.append(dataclasses.replace(base, algo=algo, seed=seed, observation=obs,
+                    out.append(dataclasses.replace(base, algo=algo, seed=seed, observation=obs, handles=handles,
                                                    **{**tuned, **changes}))
                 except (TypeError, ValueError) as exc:
                     raise ValueError(f"--set: {exc}") from None
@@ -115,12 +122,19 @@ def hyperparam_sources(args) -> dict:
     return out
 
 
+def in_itpi_frame(ts: TrainingSettings) -> bool:
+    """Whether a training's policy is evaluated in the ITPI study's frame: those on the tank-5 DO alone
+    (the multi-handle policies act on handles the preset's plant leaves to its loops: the BSM1 scoreboard
+    scores them)."""
+    return ts.handles == ("DO5",)
+
+
 def eval_study(args, trainings, store_root: Path):
     """The ITPI-family study that evaluates the frozen policies: the preset over ``--eval-days``, seeds
-    0..E-1, the reference arms and one arm per trained policy (``user_<algo>_seed<k>``)."""
+    0..E-1, the reference arms and one arm per trained tank-5 policy (``user_<label>``)."""
     base = preset(args.preset)
     user = tuple((ts.label(), spec("sb3", path=str(folder_of(ts, store_root) / POLICY)))
-                 for ts in trainings if is_done(ts, store_root))
+                 for ts in trainings if is_done(ts, store_root) and in_itpi_frame(ts))
     return dataclasses.replace(base, days=args.eval_days or base.days, seeds=args.eval_seeds,
                                arms=arm_specs(REFERENCE_ARMS, base.agent_settings(), user=user))
 
@@ -190,6 +204,8 @@ class Context:
     def eval_study(self):
         return eval_study(self.args, self.trainings, self.store_root)
 
+    in_itpi_frame = staticmethod(in_itpi_frame)
+
     @staticmethod
     def policy_arm(ts) -> str:
         return f"user_{ts.label()}"
@@ -250,6 +266,9 @@ def main(argv=None) -> None:
     ap.add_argument("--sanity", default=None, metavar="ALGOS",
                     help="algorithms also trained on the blind observation, the sanity floor: each must find the best "
                          "constant set-point (default sac,td3, those of --algo; 'none')")
+    ap.add_argument("--multi", default="none", metavar="ALGOS",
+                    help="algorithms also trained on every handle of the literature's set-up (the DO of tanks 3-5 and "
+                         "Q_a, observing the time of day), scored on the BSM1 scoreboard (default none; e.g. td3)")
     ap.add_argument("--hyperparams", default="tuned", choices=("tuned", "defaults"),
                     help="tuned: each algorithm's experiments/rl_training/hyperparams/<algo>.json where it exists "
                          "(default); defaults: TrainingSettings' own")

@@ -25,6 +25,11 @@ from .figures import learning_curves, tuning_figure
 from .startup import export_policies, figure_cumulative, startup_table
 from .train import POLICY, folder_of, is_done
 
+LITERATURE_TD3_AE_PE = ("TD3 on the DO of the aerated tanks and the recycles: -14.3 % of aeration plus pumping energy "
+                        "against the BSM1 default control (Croll et al. 2023, Environ. Sci. Technol., doi "
+                        "10.1021/acs.est.3c00353).")
+"""The published number the multi-handle row stands beside."""
+
 
 def write_csv(path: Path, records: list[dict]) -> None:
     with open(path, "w", newline="") as f:
@@ -117,6 +122,23 @@ def report(ctx, out: Path) -> dict:
                       fig))
         setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
                      f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
+    multi = [ts for ts in trainings if not ctx.in_itpi_frame(ts)]
+    if multi:
+        paths = export_trained(multi, store_root, data_dir / "policies")
+        outputs["multi-handle policies"] = paths
+        mcols = ["multi-handle policy", "handles", "observation", "training", "file"]
+        mrows = [[ts.label(), "+".join(ts.handles), ts.observation.replace("_", " "),
+                  f"{ts.days} d x {ts.n_envs} envs", shown(p)] for ts, p in zip(multi, paths, strict=True)]
+        sections.append(("Multi-handle policies (scored on the BSM1 scoreboard)", mcols, mrows))
+        pages.append(("Multi-handle policies: the literature's set-up", mcols, mrows,
+                      ["Each acts on the DO set-points of tanks 3-5 and the internal recycle Q_a, observing the "
+                       "paper's state and the time of day; its reward is minus the interval's cost (energy, sludge "
+                       "and effluent fines). The preset's plant leaves these handles to its loops, so the policies "
+                       "are scored on the BSM1 scoreboard against the default, e.g. python -m "
+                       f"experiments.bsm1_scoreboard --rows default --controller td3_multi=sb3 --set "
+                       f"path={shown(paths[0])}.",
+                       f"Published: {LITERATURE_TD3_AE_PE}"], None))
+    trainings = [ts for ts in trainings if ctx.in_itpi_frame(ts)]
     if trainings:
         study_settings = ctx.eval_study()
         study = load_study(study_settings, Store(ctx.eval_store))

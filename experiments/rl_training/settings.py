@@ -36,6 +36,8 @@ from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, DeepRLSettings
 from controllers.itpi import ACTIONS_G_M3
 from plant.influent import STEPS_PER_DAY
 
+from ..gym.env import MULTI_HANDLES
+
 TRAINING_ALGORITHMS = ("dqn", "sac", "td3", "ppo")
 EPISODE_SEED_BASE = 10_000
 VALIDATION_SEED_BASE = 5_000
@@ -46,6 +48,10 @@ OBSERVATIONS = {"paper": {}, "blind": {"blind": True}, "time_of_day": {"observe_
                 "time_of_day_weather": {"observe_time_of_day": True, "observe_weather": True}}
 """The observation variants: the environment's options each adds to the paper's state (the preset agent's
 signals); 'paper' is the default arm."""
+MULTI_OBSERVATION = "time_of_day"
+"""The observation variant of the multi-handle agents (on the environment's ``MULTI_HANDLES``, the DO of
+every aerated tank and the internal recycle, as the literature's: Croll et al. 2023, 2024): the paper's
+state and the time of day."""
 _NEW = {"store_key": "unless_default"}
 
 
@@ -227,4 +233,5 @@ def _entropy_ok(v) -> bool:
         return False
 
 
-__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE", "VALIDATION_SEED_BASE", "OBSERVATIONS"]
+__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE", "VALIDATION_SEED_BASE", "OBSERVATIONS",
+           "MULTI_HANDLES", "MULTI_OBSERVATION"]
