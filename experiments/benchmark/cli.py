@@ -19,6 +19,7 @@ from .nmpc import run_nmpc
 from .noise import env_speed, loop_split, plant_speeds
 from .plant import run
 from .replay import run_replay
+from .rl import run_rl
 from .stability import protocol_stiffness
 
 
@@ -42,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="time the main job (python -m experiments.instruction_time) from an empty temporary "
                            "store instead: wall time, CPU time and peak memory (as long as the main job itself)")
     ap.add_argument("--workers", type=int, default=None, help="--main-job: worker processes (default: all cores)")
+    mode.add_argument("--rl", action="store_true",
+                      help="the Gymnasium environment's steps/s alone and a training's per algorithm (tuned settings) "
+                           "on one and on two environment processes (a few minutes)")
     mode.add_argument("--replay", action="store_true",
                       help="time an instructed ITPI arm of the main job replaying the operator's stored run over its "
                            "instruction against simulating it (three two-year runs, a few minutes)")
@@ -50,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def mode_of(args) -> str:
     """The mode the options ask for (``common.BENCHMARK_MODES``)."""
-    for mode in ("main_job", "replay", "noise", "nmpc", "stability"):
+    for mode in ("main_job", "replay", "noise", "nmpc", "stability", "rl"):
         if getattr(args, mode):
             return mode
     return "plant"
@@ -171,8 +175,20 @@ def report_plant(args) -> None:
         print(f"  {name:24s}: {r['wall_s']:.2f} s = {r['days_per_s']:.1f} simulated days/s ({r['n_states']} states)")
 
 
-REPORTS = {"main_job": report_main_job, "replay": report_replay, "noise": report_noise, "nmpc": report_nmpc,
-           "plant": report_plant, "stability": report_stability}
+def report_rl(args) -> None:
+    """The environment's and the trainings' env-steps per second."""
+    r = run_rl(args.repeat)
+    print(f"machine: {machine()}; the Gymnasium environment of the paper preset ({r['env']['method']}), random "
+          f"actions: {r['env']['steps_per_s']:.0f} env-steps/s on one core")
+    print("a training (tuned settings, 14 simulated days per environment, gradient steps from the first decision, "
+          "episode starts included), env-steps per second of all environments together:")
+    for algo, by in r["training"].items():
+        rates = ", ".join(f"{n} environment{'s' if n != '1' else ''}: {v['steps_per_s']:.0f}" for n, v in by.items())
+        print(f"  {algo.upper():4s} {rates}")
+
+
+REPORTS = {"main_job": report_main_job, "rl": report_rl, "replay": report_replay, "noise": report_noise,
+           "nmpc": report_nmpc, "plant": report_plant, "stability": report_stability}
 """Each mode's runner, which prints its table."""
 
 

@@ -246,6 +246,28 @@ def stored_searches(args, store_root: Path) -> list[dict]:
     return out
 
 
+def throughput(args) -> None:
+    """``--throughput``: the table of ``throughput.table`` for ``--algo``, printed and stored."""
+    from plant.files import atomic_write_text
+
+    from .throughput import table
+    try:
+        algos = [a for a in split_names(args.algo) if a in TRAINING_ALGORITHMS] if args.algo != "none" else []
+        if not algos:
+            raise ValueError(f"--throughput needs --algo from {', '.join(TRAINING_ALGORITHMS)}")
+    except ValueError as exc:
+        raise SystemExit(f"python -m experiments.rl_training: error: {exc}") from None
+    envs = tuple(dict.fromkeys((1, args.n_envs)))
+    res = table(algos, envs)
+    for algo, by in res.items():
+        rates = "; ".join(f"{n} env(s): {r['steps_per_s']:.0f} env-steps/s" for n, r in by.items())
+        print(f"{algo.upper():4s} {rates}")
+    path = DATA / "rl_training" / "throughput.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps({"days": 14, "results": res}, indent=1))
+    print(f"throughput: {shown(path)}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m experiments.rl_training",
                                  description="Tune and train Stable-Baselines3 agents in a preset's environment, "
@@ -300,8 +322,13 @@ def main(argv=None) -> None:
                     "(default the preset's run)")
     ap.add_argument("--eval-store", type=Path, default=ITPI_STORE,
                     help=f"store of the evaluation runs (default {shown(ITPI_STORE)}, shared with the ITPI study)")
+    ap.add_argument("--throughput", action="store_true",
+                    help="only measure each --algo's training speed (its tuned settings, 14 d on 1 and on --n-envs "
+                         "environments) and store it as reports/data/rl_training/throughput.json")
     add_store_options(ap, DEFAULT_STORE)
     args = ap.parse_args(argv)
+    if args.throughput:
+        return throughput(args)
     try:
         if args.tune_only and not args.tune:
             raise ValueError("--tune-only needs --tune")
