@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from controllers import make
-from experiments.rl_training.analysis import (best_constant, frozen_records, iqm, iqm_ci, sanity_floor,
-                                              verdict)
+from experiments.rl_training.analysis import best_constant, frozen_records, iqm, iqm_ci, sanity_floor, verdict
 from experiments.rl_training.settings import TrainingSettings
 from experiments.rl_training.train import BEST, CURVE, LAST, POLICY, train
 from experiments.rl_training.tune import TuningSettings, load_hyperparams, tune, write_hyperparams
@@ -154,6 +153,7 @@ def test_the_shipped_hyperparameter_files_are_valid_training_settings():
 
 def test_an_episode_past_the_warm_up_starts_there_in_random_weather():
     import gymnasium
+
     import experiments.gym  # noqa: F401  (registers the environment)
     env = gymnasium.make("wwtp_bench/BSM1-v0", days=1, skip_days=112, disable_env_checker=True)
     _, info = env.reset(seed=3)
@@ -162,3 +162,20 @@ def test_an_episode_past_the_warm_up_starts_there_in_random_weather():
         gymnasium.make("wwtp_bench/BSM1-v0", skip_days=-1, disable_env_checker=True)
     with pytest.raises(ValueError, match="from day 700 does not fit"):
         gymnasium.make("wwtp_bench/BSM1-v0", days=60, skip_days=700, disable_env_checker=True)
+
+
+def test_the_scoreboard_puts_a_multi_handle_policy_s_energy_beside_the_published_td3():
+    from types import SimpleNamespace
+
+    from experiments.bsm1_scoreboard.analysis import literature_targets
+    from experiments.bsm1_scoreboard.settings import DEFAULT_ROW
+    from experiments.setups.literature import CROLL_2023_TD3_AE_PE_PERCENT
+    rows = [SimpleNamespace(name="td3_multi", label="td3_multi", controller=SimpleNamespace(name="sb3"),
+                            do_tanks=(3, 4, 5)),
+            SimpleNamespace(name="sac", label="sac", controller=SimpleNamespace(name="sb3"), do_tanks=(5,))]
+    values = {DEFAULT_ROW: {"AE_kWh_d": 3700.0, "PE_kWh_d": 300.0}, "td3_multi": {"AE_kWh_d": 3100.0, "PE_kWh_d": 300.0},
+              "sac": {"AE_kWh_d": 3000.0, "PE_kWh_d": 300.0}}
+    data = {"weathers": {"dry": {"rows": {k: {"status": "ok", "values": v} for k, v in values.items()}}}}
+    (t,) = literature_targets(SimpleNamespace(rows=rows, weathers=("dry",)), data, True)   # the tank-5 policy is not one
+    assert "AE + PE 3400 against 4000 kWh/d (-15.0 %)" in t["measured"]
+    assert t["met"] is (-15.0 <= CROLL_2023_TD3_AE_PE_PERCENT)

@@ -14,6 +14,7 @@ import numpy as np
 from plant.influent import STEPS_PER_DAY
 
 from ..core.store import Store, settings_key
+from ..setups.literature import CROLL_2023, CROLL_2023_TD3_AE_PE_PERCENT
 from .run import MissingRunError, failures_path
 from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings, itpi_training_run
 
@@ -171,6 +172,26 @@ def _rows_of(settings, data, pick) -> list:
                                                          for w in settings.weathers)]
 
 
+def literature_targets(settings: ScoreboardSettings, data: dict, base_ok: bool) -> list:
+    """The deep-RL policies acting on several handles (``sb3`` rows whose policy sets more than the tank-5
+    DO): their AE + PE change against the default per weather, beside the published TD3's
+    (``CROLL_2023_TD3_AE_PE_PERCENT``); met where it is at least as large a saving in every weather."""
+    picked = [r for r in settings.rows if r.controller.name == "sb3" and r.do_tanks != (5,)] if base_ok else []
+    out = []
+    for r in _rows_of(settings, data, lambda q: q in picked):
+        parts, met = [], True
+        for w in settings.weathers:
+            v, b = data["weathers"][w]["rows"][r.name]["values"], data["weathers"][w]["rows"][DEFAULT_ROW]["values"]
+            ours, base = v["AE_kWh_d"] + v["PE_kWh_d"], b["AE_kWh_d"] + b["PE_kWh_d"]
+            change = 100.0 * (ours / base - 1.0)
+            met &= change <= CROLL_2023_TD3_AE_PE_PERCENT
+            parts.append(f"{w}: AE + PE {ours:.0f} against {base:.0f} kWh/d ({change:+.1f} %)")
+        out.append({"target": f"{r.label}: AE + PE at least {-CROLL_2023_TD3_AE_PE_PERCENT:g} % below the default "
+                              f"in every weather, as the published TD3's ({CROLL_2023})",
+                    "measured": "; ".join(parts), "met": bool(met)})
+    return out
+
+
 def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
     """The issue's targets, measured on this scoreboard: [{target, measured, met}] (met None where the
     scoreboard lacks what the target needs, e.g. no ABAC row). ``data``: ``collect``'s."""
@@ -221,6 +242,7 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
                 parts.append(f"{w}: {nums}, {'met' if ok else 'missed'}")
             out.append({"target": f"{r.label}: {wants} in every weather", "measured": "; ".join(parts),
                         "met": bool(met)})
+    out += literature_targets(settings, data, base_ok)
     cpu, chain, per_decision = {}, {}, []
     for r in settings.rows:
         dry = [g for g in (store.load(settings.dry_run(r, s)) for s in settings.seeds) if g is not None]

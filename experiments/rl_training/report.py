@@ -12,6 +12,7 @@ from ..core.pages import add_figure_pages, docs_table, save_figure, table_page, 
 from ..core.paths import shown
 from ..core.store import Store
 from ..setups.itpi import deep_arm_of, load_study
+from ..setups.literature import CROLL_2023, CROLL_2023_TD3_AE_PE_PERCENT
 from .analysis import (
     CI_LEVEL,
     SANITY_TOLERANCE_G_M3,
@@ -25,10 +26,9 @@ from .figures import learning_curves, tuning_figure
 from .startup import export_policies, figure_cumulative, startup_table
 from .train import POLICY, folder_of, is_done
 
-LITERATURE_TD3_AE_PE = ("TD3 on the DO of the aerated tanks and the recycles: -14.3 % of aeration plus pumping energy "
-                        "against the BSM1 default control (Croll et al. 2023, Environ. Sci. Technol., doi "
-                        "10.1021/acs.est.3c00353).")
-"""The published number the multi-handle row stands beside."""
+LITERATURE_TD3_AE_PE = (f"TD3 on the DO of the aerated tanks and the recycles: {CROLL_2023_TD3_AE_PE_PERCENT:+.1f} "
+                        f"% of aeration plus pumping energy against the BSM1 default control ({CROLL_2023}); the "
+                        "scoreboard's targets page puts our rows' change beside it.")
 
 
 def write_csv(path: Path, records: list[dict]) -> None:
