@@ -173,9 +173,9 @@ def test_the_scoreboard_puts_a_multi_handle_policy_s_energy_beside_the_published
     rows = [SimpleNamespace(name="td3_multi", label="td3_multi", controller=SimpleNamespace(name="sb3"),
                             do_tanks=(3, 4, 5)),
             SimpleNamespace(name="sac", label="sac", controller=SimpleNamespace(name="sb3"), do_tanks=(5,))]
-    values = {DEFAULT_ROW: {"AE_kWh_d": 3700.0, "PE_kWh_d": 300.0}, "td3_multi": {"AE_kWh_d": 3100.0, "PE_kWh_d": 300.0},
-              "sac": {"AE_kWh_d": 3000.0, "PE_kWh_d": 300.0}}
+    values = {DEFAULT_ROW: {"AE_kWh_d": 3700.0, "PE_kWh_d": 300.0},
+              "td3_multi": {"AE_kWh_d": 3100.0, "PE_kWh_d": 300.0}, "sac": {"AE_kWh_d": 3000.0, "PE_kWh_d": 300.0}}
     data = {"weathers": {"dry": {"rows": {k: {"status": "ok", "values": v} for k, v in values.items()}}}}
-    (t,) = literature_targets(SimpleNamespace(rows=rows, weathers=("dry",)), data, True)   # the tank-5 policy is not one
+    (t,) = literature_targets(SimpleNamespace(rows=rows, weathers=("dry",)), data, True)  # not the tank-5 policy
     assert "AE + PE 3400 against 4000 kWh/d (-15.0 %)" in t["measured"]
     assert t["met"] is (-15.0 <= CROLL_2023_TD3_AE_PE_PERCENT)

@@ -66,7 +66,7 @@ def test_training_settings_name_the_bad_field():
 @pytest.mark.parametrize("args, message", [
     (["--algo", "sac,a2c"], "--algo: unknown algorithm(s) ['a2c']"),
     (["--set", "learnig_rate=0.1"], "--set: unknown setting(s) ['learnig_rate']"),
-    (["--episode-days", "2000"], "--episode-days 2000 is longer than the preset's run (730 d less its 112 d of warm-up"),
+    (["--episode-days", "2000"], "--episode-days 2000 is longer than the preset's run (730 d less its 112 d"),
     (["--multi", "dqn", "--algo", "dqn"], "--multi: ['dqn'] are not continuous algorithms"),
     (["--sanity", "td3"], "--sanity: ['td3'] are not among --algo"),
     (["--observations", "paper,eyes"], "--observations: unknown variant(s) ['eyes']"),
