@@ -42,6 +42,9 @@ from .nmpc import NMPCSettings
 ACTION_KINDS = ("discrete", "box")
 BOX_HANDLES = ("DO3", "DO4", "DO5", "Q_a", "Q_r", "Q_w")
 """The handles a box action may set (``plant.handles``)."""
+MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
+"""The literature's multi-handle set: the DO of every aerated tank and the internal recycle (the
+deep-RL agents of Croll et al. 2023, 2024)."""
 _LIMITS = ActuatorLimits()
 FLOW_BOUNDS_M3_D = {"Q_a": (0.0, _LIMITS.Q_a_max_m3_d), "Q_r": (0.0, _LIMITS.Q_r_max_m3_d),
                     "Q_w": (0.0, _LIMITS.Q_w_max_m3_d)}

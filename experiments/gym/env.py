@@ -67,7 +67,7 @@ import gymnasium
 import numpy as np
 
 from controllers.registry import ControllerSpec, spec
-from controllers.rl_interface import Interface, agent_defaults
+from controllers.rl_interface import MULTI_HANDLES, Interface, agent_defaults
 from plant.components import N_COMP, N_PLANT_STATES
 from plant.control import Observation
 from plant.cost import StepCost
@@ -85,8 +85,6 @@ DEFAULT_PRESET = "paper"
 OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
            "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "handles", "observe_time_of_day",
            "blind", "skip_days", "render_mode")
-MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
-"""The ``handles`` of an agent on the DO of every aerated tank and the internal recycle."""
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
 
 
