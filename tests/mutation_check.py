@@ -221,6 +221,19 @@ MUTATIONS = (
     Mutation("RK4's third stage from the first", "plant/simulator.py",
              "k3 = f(x + h / 2 * k2, tau + h / 2, em)", "k3 = f(x + h / 2 * k1, tau + h / 2, em)",
              ("tests/test_reference.py",)),
+    # the BSM2 digester
+    Mutation("ADM1 digester: gas outflow at P_atm instead of the headspace pressure", "plant/adm1.py",
+             "q_gas_head = params.k_p_m3_d_bar * ca.fmax(P_gas - params.P_atm_bar, 0.0)",
+             "q_gas_head = params.k_p_m3_d_bar * ca.fmax(P_gas - params.P_atm_bar, 0.0) * P_gas / params.P_atm_bar",
+             ("tests/test_bsm2_digester.py",)),
+    Mutation("ADM1 digester: propionate uptake yields 0.6 acetate", "plant/adm1.py",
+             "+ (1 - p.Y_pro) * 0.57 * r[9] - r[10]),", "+ (1 - p.Y_pro) * 0.6 * r[9] - r[10]),",
+             ("tests/test_bsm2_digester.py",)),
+    Mutation("ADM1 digester: valerate ion left out of the charge balance", "plant/adm1.py",
+             "- S_bu_ion / 160.0 - S_va_ion / 208.0", "- S_bu_ion / 160.0",
+             ("tests/test_bsm2_digester.py",)),
+    Mutation("ADM1 digester: decay returns nitrogen at the biomass content", "plant/adm1.py",
+             "+ (p.N_bac - p.N_xc) * decay", "+ 0.0 * decay", ("tests/test_bsm2_digester.py",)),
 )
 
 

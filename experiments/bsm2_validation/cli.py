@@ -1,0 +1,65 @@
+"""The BSM2 validation's command line: the shipped sheets checked, each unit run, the JSON and the table."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from experiments.core.paths import shown
+
+from .reference import RINGTEST_DIR, SHEETS, check_sheet
+from .run import UNITS, run_units
+
+OUT_DIR = Path(__file__).resolve().parents[2] / "reports" / "data" / "bsm2_validation"
+
+
+def table_md(results: list) -> str:
+    """The markdown table of every compared value (the docs page shows it)."""
+    lines = ["| unit | value | ours | MATLAB | our error | tolerance | closest other platform | platforms' range |",
+             "|---|---|---|---|---|---|---|---|"]
+    for res in results:
+        for r in res["records"]:
+            if r["matlab"] is None:
+                continue
+            closest = (f"{r['closest_platform']} {r['closest_rel_err']:.1e}" if "closest_platform" in r else "")
+            mark = "" if r["within"] else " **out**"
+            lines.append(f"| {res['unit']} | {r['name']} [{r['unit']}] | {r['value']:.7g} | {r['matlab']:.7g} | "
+                         f"{r['abs_err']:.2e}{mark} | {r['tolerance']:.1e} | {closest} | {r['platform_range']:.2e} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m experiments.bsm2_validation",
+                                 description="Validate the BSM2 units against the IWA BSM2 ring test, each unit "
+                                             "alone on its ring-test input.")
+    ap.add_argument("--units", default=",".join(UNITS),
+                    help=f"comma-separated units, some of {', '.join(UNITS)} (default all)")
+    ap.add_argument("--out", default=str(OUT_DIR), help=f"folder of the JSON and table (default {shown(OUT_DIR)})")
+    args = ap.parse_args(argv)
+    units = [u.strip() for u in args.units.split(",") if u.strip()]
+    unknown = [u for u in units if u not in UNITS]
+    if unknown or not units:
+        ap.error(f"--units: unknown {', '.join(unknown) or '(none given)'}; expected some of {', '.join(UNITS)}")
+    try:  # the references, checked before any computation
+        for name in SHEETS:
+            check_sheet(RINGTEST_DIR / name)
+    except (ValueError, OSError) as exc:
+        ap.error(str(exc))
+    results = run_units(units)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "validation.json").write_text(json.dumps(results, indent=1))
+    (out / "table.md").write_text(table_md(results))
+    for res in results:
+        recs = [r for r in res["records"] if r["within"] is not None]
+        worst = max(r["abs_err"] / r["tolerance"] for r in recs)
+        n_out = sum(1 for r in recs if not r["within"])
+        closest = max((r["closest_rel_err"] for r in recs if abs(r["value"]) > 1e-9 and "closest_rel_err" in r),
+                      default=float("nan"))
+        print(f"{res['unit']:9s} {len(recs)} values against MATLAB: worst error {worst:.2f} x its tolerance, "
+              f"{n_out} outside; against the closest other platform at worst {closest:.1e} relative; "
+              f"input {res['input']}")
+    print(f"wrote {shown(out / 'validation.json')} and {shown(out / 'table.md')}")
+
+
+__all__ = ["main", "table_md"]

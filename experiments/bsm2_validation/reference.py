@@ -1,0 +1,144 @@
+"""The BSM2 ring-test sheets shipped in ``experiments/data/bsm2_ringtest/``, read into named tables.
+
+A sheet is a sequence of tables, each headed by a line ``CONCENTRATION values,...,<STREAM>`` or
+``LOAD values,...,<STREAM>`` and a line of column names; each row gives a variable (with its unit in
+brackets), one value per platform, and the platforms' average, standard deviation and range. A
+value is kept with the text it was printed as, since the MATLAB column of some tables is rounded and
+a comparison with it is bounded by that rounding (``Value.half_unit``).
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import re
+from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
+from pathlib import Path
+
+RINGTEST_DIR = Path(__file__).resolve().parents[1] / "data" / "bsm2_ringtest"
+PLATFORMS = ("GPS-X", "FORTRAN", "MATLAB", "SIMBA", "WEST")
+REFERENCE_PLATFORM = "MATLAB"
+# The recorded SHA-256 of each sheet (its README.md); a sheet that differs is refused.
+SHEETS = {
+    "bsm2_ss_modular.csv": "0d983dbbac210bc9c53b65afc41f7ead049b8559948ea33f4e50130aba08df1a",
+    "bsm2_ss_1_year.csv": "4357ebef5e42db3204bbc5355d167e059529777d6c00341ef77d39d63b07b5e7",
+    "bsm2_ol_1_year.csv": "9854755e913c55dc8e25b3d2cc4284b57888d59358a2692c2e66e4f07149c385",
+    "bsm2_cl_ideal_1_year.csv": "11cd37d79befadf086565a82055870c9710167644f8714415e77f35bdae626e9",
+    "bsm2_cl_1_year.csv": "bf902fd1c9f1edd6d9f8f9e56f6d82832c120995848a05336486b19c884f74bf",
+}
+# The sheet's ADM1 variable names, as ``plant.adm1`` names them.
+ADM1_NAMES = {
+    "Ssu": "S_su", "Saa": "S_aa", "Sfa": "S_fa", "Sva": "S_va", "Sbu": "S_bu", "Spro": "S_pro",
+    "Sac": "S_ac", "Sh2": "S_h2", "Sch4": "S_ch4", "SIC": "S_IC", "SIN": "S_IN", "SI": "S_I",
+    "Xc": "X_c", "Xch": "X_ch", "Xpr": "X_pr", "Xli": "X_li", "Xsu": "X_su", "Xaa": "X_aa",
+    "Xfa": "X_fa", "Xc4": "X_c4", "Xpro": "X_pro", "Xac": "X_ac", "Xh2": "X_h2", "XI": "X_I",
+    "Scat": "S_cat", "San": "S_an", "Q": "Q", "T": "T", "pH": "pH",
+    "Sgas,h2": "S_gas_h2", "Sgas,ch4": "S_gas_ch4", "Sgas,co2": "S_gas_co2",
+    "p_gas,h2": "p_gas_h2", "p_gas,ch4": "p_gas_ch4", "p_gas,co2": "p_gas_co2",
+    "p_gas,total": "P_gas", "Q_gas": "q_gas",
+}
+
+
+@dataclass(frozen=True)
+class Value:
+    """One platform's number as the sheet prints it.
+
+    Attributes:
+        value: The number.
+        text: The cell's text.
+        half_unit: Half a unit of its last printed digit (the rounding it may carry), same unit.
+    """
+
+    value: float
+    text: str
+
+    @property
+    def half_unit(self) -> float:
+        d = Decimal(self.text)
+        return 0.5 * float(Decimal(1).scaleb(d.as_tuple().exponent))
+
+
+@dataclass(frozen=True)
+class Row:
+    """One variable of one table.
+
+    Attributes:
+        variable: The sheet's name, e.g. ``Sac``.
+        unit: The unit in its brackets, e.g. ``kg COD/m3`` ('' if none).
+        values: {platform: ``Value``} of the platforms that report it.
+        std: The platforms' standard deviation (same unit; None if the sheet gives none).
+        where: ``file:line`` of the row.
+    """
+
+    variable: str
+    unit: str
+    values: dict
+    std: float | None
+    where: str
+
+
+def _number(text: str) -> Value | None:
+    text = text.strip()
+    try:
+        Decimal(text)
+        return Value(float(text), text)
+    except (InvalidOperation, ValueError):
+        return None
+
+
+def _split_name(cell: str) -> tuple[str, str]:
+    m = re.match(r"^\s*(.*?)\s*\((.*)\)\s*$", cell)
+    return (m.group(1), m.group(2)) if m else (cell.strip(), "")
+
+
+def check_sheet(path: Path) -> None:
+    """Refuse a shipped sheet whose content differs from its recorded SHA-256."""
+    want = SHEETS.get(path.name)
+    if want is None:
+        raise ValueError(f"{path}: not a ring-test sheet; expected one of {', '.join(SHEETS)}")
+    got = hashlib.sha256(path.read_bytes()).hexdigest()
+    if got != want:
+        raise ValueError(f"{path}: SHA-256 {got} differs from the recorded {want} "
+                         f"({RINGTEST_DIR / 'README.md'}); restore the file from the repository")
+
+
+def read_sheet(name: str, folder: Path = RINGTEST_DIR) -> dict:
+    """{table title: {variable: ``Row``}} of one sheet; titles are the stream (``DIGESTER OUTPUT``),
+    with `` (load)`` appended for the tables of loads."""
+    path = Path(folder) / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: ring-test sheet not found (shipped in {RINGTEST_DIR})")
+    check_sheet(path)
+    tables: dict = {}
+    current = None
+    with path.open(newline="") as fh:
+        for lineno, cells in enumerate(csv.reader(fh), start=1):
+            cells = cells + [""] * (11 - len(cells))
+            head = cells[0].strip()
+            if head in ("CONCENTRATION values", "LOAD values"):
+                title = cells[2].strip() + (" (load)" if head == "LOAD values" else "")
+                current = tables.setdefault(title, {})
+                continue
+            if current is None or not cells[2].strip() or cells[2].strip() == "Output variables":
+                if not cells[2].strip():
+                    current = None
+                continue
+            variable, unit = _split_name(cells[2])
+            values = {pl: v for pl, c in zip(PLATFORMS, cells[3:8], strict=True)
+                      if (v := _number(c)) is not None}
+            std = _number(cells[9])
+            current[variable] = Row(variable, unit, values, None if std is None else std.value,
+                                    f"{path}:{lineno}")
+    return tables
+
+
+def stream(tables: dict, title: str, platform: str = REFERENCE_PLATFORM) -> dict:
+    """{``plant.adm1`` name: value} of one table's rows in ``platform``'s column."""
+    if title not in tables:
+        raise KeyError(f"ring-test table {title!r} not found; the sheet has {', '.join(tables)}")
+    out = {}
+    for variable, row in tables[title].items():
+        key = ADM1_NAMES.get(variable)
+        if key is not None and platform in row.values:
+            out[key] = row.values[platform].value
+    return out
