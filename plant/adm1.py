@@ -36,6 +36,7 @@ LIQUID = ("S_su", "S_aa", "S_fa", "S_va", "S_bu", "S_pro", "S_ac", "S_h2", "S_ch
           "X_h2", "X_I", "S_cat", "S_an")
 GAS = ("S_gas_h2", "S_gas_ch4", "S_gas_co2")
 LIQ = {name: i for i, name in enumerate(LIQUID)}
+BIOMASS_ADM = ("X_su", "X_aa", "X_fa", "X_c4", "X_pro", "X_ac", "X_h2")
 N_LIQUID = len(LIQUID)
 # The differential states: every liquid state but S_h2 (algebraic), then the gas phase.
 DIFFERENTIAL = tuple(n for n in LIQUID if n != "S_h2") + GAS

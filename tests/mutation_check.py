@@ -234,6 +234,15 @@ MUTATIONS = (
              ("tests/test_bsm2_digester.py",)),
     Mutation("ADM1 digester: decay returns nitrogen at the biomass content", "plant/adm1.py",
              "+ (p.N_bac - p.N_xc) * decay", "+ 0.0 * decay", ("tests/test_bsm2_digester.py",)),
+    Mutation("ASM2ADM: biomass nitrogen not taken into proteins", "plant/interfaces.py",
+             "xpr2 = ca.if_else(enough, bio_N / f.f_N_aa + take, bio - bio_inert)",
+             "xpr2 = ca.if_else(enough, take, bio - bio_inert)", ("tests/test_bsm2_units.py",)),
+    Mutation("ADM2ASM: alkalinity from the adjusted S_IN", "plant/interfaces.py",
+             "+ y[\"S_IC\"] * a[\"co2\"] + y[\"S_IN\"] * a[\"IN\"])", "+ y[\"S_IC\"] * a[\"co2\"] + S_IN * a[\"IN\"])",
+             ("tests/test_bsm2_units.py",)),
+    Mutation("thickener: effluent solids not thinned by the flow ratio", "plant/separators.py",
+             "f_over = (1.0 - params.TSS_removal) * q_in / q_over", "f_over = 1.0 - params.TSS_removal",
+             ("tests/test_bsm2_units.py",)),
 )
 
 

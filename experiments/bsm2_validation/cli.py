@@ -22,7 +22,7 @@ def table_md(results: list) -> str:
             if r["matlab"] is None:
                 continue
             closest = (f"{r['closest_platform']} {r['closest_rel_err']:.1e}" if "closest_platform" in r else "")
-            mark = "" if r["within"] else " **out**"
+            mark = " (misprint)" if r["misprint"] else ("" if r["within"] else " **out**")
             lines.append(f"| {res['unit']} | {r['name']} [{r['unit']}] | {r['value']:.7g} | {r['matlab']:.7g} | "
                          f"{r['abs_err']:.2e}{mark} | {r['tolerance']:.1e} | {closest} | {r['platform_range']:.2e} |")
     return "\n".join(lines) + "\n"
@@ -52,13 +52,13 @@ def main(argv=None):
     (out / "table.md").write_text(table_md(results))
     for res in results:
         recs = [r for r in res["records"] if r["within"] is not None]
-        worst = max(r["abs_err"] / r["tolerance"] for r in recs)
-        n_out = sum(1 for r in recs if not r["within"])
-        closest = max((r["closest_rel_err"] for r in recs if abs(r["value"]) > 1e-9 and "closest_rel_err" in r),
-                      default=float("nan"))
+        worst = max(r["abs_err"] / r["tolerance"] for r in recs if not r["misprint"])
+        west = max((r["west_fed_rel_err"] for r in res["records"] if "west_fed_rel_err" in r), default=float("nan"))
+        n_out = sum(1 for r in recs if not r["within"] and not r["misprint"])
+        n_mis = sum(1 for r in recs if r["misprint"])
         print(f"{res['unit']:9s} {len(recs)} values against MATLAB: worst error {worst:.2f} x its tolerance, "
-              f"{n_out} outside; against the closest other platform at worst {closest:.1e} relative; "
-              f"input {res['input']}")
+              f"{n_out} outside{f' (and {n_mis} misprint of the sheet)' if n_mis else ''}; fed WEST's input, WEST's "
+              f"output to {west:.1e} relative at worst")
     print(f"wrote {shown(out / 'validation.json')} and {shown(out / 'table.md')}")
 
 

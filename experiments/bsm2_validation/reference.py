@@ -37,6 +37,12 @@ ADM1_NAMES = {
     "p_gas,h2": "p_gas_h2", "p_gas,ch4": "p_gas_ch4", "p_gas,co2": "p_gas_co2",
     "p_gas,total": "P_gas", "Q_gas": "q_gas",
 }
+# The sheet's ASM1 variable names, as ``plant.components`` names them.
+ASM1_NAMES = {
+    "SI": "S_I", "SS": "S_S", "XI": "X_I", "XS": "X_S", "XBH": "X_BH", "XBA": "X_BA", "XP": "X_P",
+    "SO": "S_O", "SNO": "S_NO", "SNH": "S_NH", "SND": "S_ND", "XND": "X_ND", "SALK": "S_ALK",
+    "TSS": "TSS", "Q": "Q", "T": "T",
+}
 
 
 @dataclass(frozen=True)
@@ -54,8 +60,13 @@ class Value:
 
     @property
     def half_unit(self) -> float:
+        """Half a unit of the last printed digit; a cell holding a whole number (``15340.0``, the
+        export's form of a typed ``15340``) was typed to the unit at best, so 0.5."""
         d = Decimal(self.text)
-        return 0.5 * float(Decimal(1).scaleb(d.as_tuple().exponent))
+        half = 0.5 * float(Decimal(1).scaleb(d.as_tuple().exponent))
+        if d == d.to_integral_value() and d != 0:
+            half = max(half, 0.5)
+        return half
 
 
 @dataclass(frozen=True)
@@ -132,13 +143,14 @@ def read_sheet(name: str, folder: Path = RINGTEST_DIR) -> dict:
     return tables
 
 
-def stream(tables: dict, title: str, platform: str = REFERENCE_PLATFORM) -> dict:
-    """{``plant.adm1`` name: value} of one table's rows in ``platform``'s column."""
+def rows(tables: dict, title: str, names: dict = ADM1_NAMES) -> dict:
+    """{our name: ``Row``} of one table (``names``: the sheet's variable names to ours)."""
     if title not in tables:
         raise KeyError(f"ring-test table {title!r} not found; the sheet has {', '.join(tables)}")
-    out = {}
-    for variable, row in tables[title].items():
-        key = ADM1_NAMES.get(variable)
-        if key is not None and platform in row.values:
-            out[key] = row.values[platform].value
-    return out
+    return {names[v]: row for v, row in tables[title].items() if v in names}
+
+
+def stream(tables: dict, title: str, platform: str = REFERENCE_PLATFORM, names: dict = ADM1_NAMES) -> dict:
+    """{our name: value} of one table's rows in ``platform``'s column."""
+    return {k: row.values[platform].value for k, row in rows(tables, title, names).items()
+            if platform in row.values}

@@ -1,19 +1,30 @@
 """Running the BSM2 validation: each unit run alone on the ring test's input, compared value by value.
 
 A unit is fed the MATLAB column of the table that is its input in the ring test's modular steady
-state and solved to its own steady state; every value of its output table is then compared with the
-MATLAB column (our error beside its tolerance: the half unit of MATLAB's last printed digit or its solver's
-relative tolerance, whichever is larger), with every other
-platform that prints it, and with the platforms' spread.
+state (the integrated plant's steady state, stream by stream) and solved to its own steady state;
+every value of its output tables is compared with the MATLAB column, with every other platform that
+prints it, and with the platforms' range.
+
+The tolerance of a value is what the sheet itself allows: MATLAB prints 4-6 significant digits, so
+a value agrees when our error is within the half unit of MATLAB's last printed digit, plus the
+printed rounding of MATLAB's input carried through our unit (one perturbed run per input value),
+plus MATLAB's solver tolerance (the sheet's set-up: ode45, reltol 1e-5) of the value. The other
+platforms print full precision; the closest of them is reported beside, and the unit is run a second
+time on WEST's input column and compared with WEST's output (``west_fed_rel_err``): the agreement of
+two implementations, free of the printed rounding.
 """
 from __future__ import annotations
 
 import statistics
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from plant.adm1 import LIQUID, build_digester_model
 from plant.digester import steady_state
+from plant.interfaces import adm_to_asm, asm_to_adm
+from plant.separators import DEWATERING, THICKENER, separate
 
-from .reference import ADM1_NAMES, REFERENCE_PLATFORM, read_sheet, stream
+from .reference import ADM1_NAMES, ASM1_NAMES, REFERENCE_PLATFORM, read_sheet, rows
 
 MODULAR = "bsm2_ss_modular.csv"
 # What of the digester's output is compared, beyond its liquid states (``plant.adm1.OUTPUTS`` names).
@@ -22,9 +33,16 @@ DIGESTER_EXTRA = ("pH", "p_gas_h2", "p_gas_ch4", "p_gas_co2", "P_gas", "q_gas")
 ABS_FLOOR = 1e-12
 # Values of every platform below this are zero printed with round-off (S_cat: 0 to 5e-12 kmol/m3).
 ZERO = 1e-9
-# The MATLAB platform's solver tolerance, written in the sheet's set-up ("ode45, reltol=1e-5"): its
-# steady state is as exact as that, so a value agrees when within this or MATLAB's printed rounding.
+# The platform printing full precision whose input column is complete in every table compared here.
+FULL_PRECISION = "WEST"
+# The MATLAB platform's solver tolerance, written in the sheet's set-up ("ode45, reltol=1e-5").
 MATLAB_RELTOL = 1e-5
+# Values the sheet misprints in its MATLAB column, found by its own consistency: (unit, value): why.
+MISPRINTS = {
+    ("dewatering", "SLUDGE FOR DISPOSAL.S_ND"):
+        "MATLAB's S_ND of the sludge (0.54232 g N/m3) differs from its S_ND of the dewatering's inflow "
+        "(ADM2ASM OUTPUT, 0.5432), which a separator passes unchanged; SIMBA 0.5432247, WEST 0.5432289",
+}
 
 
 def spread(values: dict) -> tuple[float, list]:
@@ -33,29 +51,98 @@ def spread(values: dict) -> tuple[float, list]:
     nums = {pl: v.value for pl, v in values.items()}
     if not nums:
         return float("nan"), []
-    med = statistics.median(nums.values())
     if max(abs(v) for v in nums.values()) < ZERO:
         return max(nums.values()) - min(nums.values()), []
+    med = statistics.median(nums.values())
     keep = {pl: v for pl, v in nums.items() if med != 0 and 0.5 <= v / med <= 2.0}
     out = sorted(set(nums) - set(keep))
     return (max(keep.values()) - min(keep.values())) if keep else float("nan"), out
 
 
-def compare(name: str, unit: str, ours: float, row) -> dict:
-    """One compared value: ours, MATLAB's with its rounding, the other platforms, the spread."""
+@dataclass(frozen=True)
+class UnitCheck:
+    """One unit validated alone.
+
+    Attributes:
+        name: The unit's name on the command line and in the JSON.
+        inputs: {input table: {sheet name: our name}}: the tables that make its input.
+        outputs: {output table: {sheet name: our name}}: what is compared.
+        run: {"TABLE.name": value} of the inputs -> {output table: {our name: value}}.
+    """
+
+    name: str
+    inputs: dict
+    outputs: dict
+    run: Callable
+
+
+def _inputs(check: UnitCheck, tables: dict, platform: str) -> dict:
+    """{"TABLE.name": ``Value``} of ``check``'s inputs in ``platform``'s column."""
+    out = {}
+    for table, names in check.inputs.items():
+        for name, row in rows(tables, table, names).items():
+            if platform in row.values:
+                out[f"{table}.{name}"] = row.values[platform]
+    return out
+
+
+def _propagated(check: UnitCheck, raw: dict, half_units: dict, base: dict) -> dict:
+    """{(table, name): the change of each output when each input moves by its printed half unit, summed}."""
+    tol = {(t, n): 0.0 for t, vals in base.items() for n in vals}
+    for key, h in half_units.items():
+        if h <= 0 or raw[key] == 0:
+            continue
+        moved = check.run(dict(raw, **{key: raw[key] + h}))
+        for t, vals in base.items():
+            for n, v in vals.items():
+                tol[(t, n)] += abs(moved[t][n] - v)
+    return tol
+
+
+def validate(check: UnitCheck, tables=None) -> dict:
+    """Every compared value of ``check``'s unit: ours, MATLAB's, the tolerance, the other platforms."""
+    tables = read_sheet(MODULAR) if tables is None else tables
+    ref_in = _inputs(check, tables, REFERENCE_PLATFORM)
+    raw = {k: v.value for k, v in ref_in.items()}
+    half = {k: v.half_unit for k, v in ref_in.items() if not k.endswith(".T")}  # T: a set-up value
+    base = check.run(raw)
+    carried = _propagated(check, raw, half, base)
+    # the same unit fed the full-precision column of WEST, against WEST's own output
+    west_in = {k: v.value for k, v in _inputs(check, tables, FULL_PRECISION).items()}
+    west_in = {**{k: v for k, v in raw.items() if k.endswith(".T")}, **west_in}  # T: some columns leave it blank
+    west = check.run(west_in) if set(west_in) >= set(raw) else None
+    records = []
+    for table, names in check.outputs.items():
+        out_rows = rows(tables, table, names)
+        for name, row in out_rows.items():
+            if name not in base[table]:
+                continue
+            rec = _record(check.name, table, name, base[table][name], row, carried[(table, name)])
+            w = row.values.get(FULL_PRECISION)
+            if west is not None and w is not None and abs(w.value) > ZERO:
+                rec["west_fed_rel_err"] = abs(west[table][name] - w.value) / abs(w.value)
+            records.append(rec)
+    checked = [r for r in records if r["within"] is not None and not r["misprint"]]
+    return {"unit": check.name, "input": " + ".join(check.inputs) + " (MATLAB column)",
+            "outputs": list(check.outputs), "records": records,
+            "all_within_tolerance": all(r["within"] for r in checked)}
+
+
+def _record(unit: str, table: str, name: str, ours: float, row, carried: float) -> dict:
     ref = row.values.get(REFERENCE_PLATFORM)
     rng, outliers = spread(row.values)
-    rec = {"name": name, "unit": unit, "value": float(ours), "where": row.where,
-           "platforms": {pl: v.value for pl, v in row.values.items()},
-           "platform_range": rng, "outliers": outliers}
+    key = f"{table}.{name}"
+    rec = {"name": name, "table": table, "unit": row.unit, "value": float(ours), "where": row.where,
+           "platforms": {pl: v.value for pl, v in row.values.items()}, "platform_range": rng,
+           "outliers": outliers, "misprint": MISPRINTS.get((unit, key))}
     if ref is None:
-        rec.update(matlab=None, abs_err=None, rel_err=None, matlab_half_unit=None, tolerance=None, within=None)
+        rec.update(matlab=None, abs_err=None, rel_err=None, tolerance=None, within=None)
         return rec
     err = abs(float(ours) - ref.value)
     rel = err / abs(ref.value) if abs(ref.value) > ABS_FLOOR else None
+    tol = (ref.half_unit + carried + MATLAB_RELTOL * abs(ref.value)) * (1 + 1e-9) + ABS_FLOOR
     rec.update(matlab=ref.value, abs_err=err, rel_err=rel, matlab_half_unit=ref.half_unit,
-               tolerance=max(ref.half_unit, MATLAB_RELTOL * abs(ref.value)) * (1 + 1e-9) + ABS_FLOOR)
-    rec["within"] = err <= rec["tolerance"]
+               carried_input_rounding=carried, tolerance=tol, within=err <= tol)
     others = {pl: v.value for pl, v in row.values.items() if pl != REFERENCE_PLATFORM and pl not in outliers}
     if others:
         best = min(others, key=lambda pl: abs(others[pl] - float(ours)))
@@ -65,28 +152,77 @@ def compare(name: str, unit: str, ours: float, row) -> dict:
     return rec
 
 
-def validate_digester(folder=None) -> dict:
+def _table(raw: dict, table: str) -> dict:
+    """{our name: value} of one input table from the raw inputs."""
+    prefix = table + "."
+    return {k[len(prefix):]: v for k, v in raw.items() if k.startswith(prefix)}
+
+
+def _mix(*streams: dict) -> dict:
+    """The flow-weighted mix of streams (concentrations and T by flow, flows summed)."""
+    q = sum(st["Q"] for st in streams)
+    out = {k: sum(st[k] * st["Q"] for st in streams) / q for k in streams[0] if k != "Q"}
+    out["Q"] = q
+    return out
+
+
+_DIGESTER_MODEL = []  # built on first use, once
+
+
+def _digester_run(raw: dict) -> dict:
+    if not _DIGESTER_MODEL:
+        _DIGESTER_MODEL.append(build_digester_model())
+    ss = steady_state(_DIGESTER_MODEL[0], _table(raw, "ASM2ADM OUTPUT"))
+    return {"DIGESTER OUTPUT": {**ss.liquid, **{k: ss.outputs[k] for k in DIGESTER_EXTRA}}}
+
+
+def _separator(params, in_table: str, under_table: str, over_table: str) -> Callable:
+    def run(raw: dict) -> dict:
+        under, over = separate(_table(raw, in_table), params)
+        return {under_table: under, over_table: over}
+    return run
+
+
+def _sludge_fed(raw: dict) -> dict:
+    """The sludge fed to the digester: the primary underflow and the thickened secondary sludge."""
+    return _mix(_table(raw, "PRIMARY UNDERFLOW"), _table(raw, "THICKENER UNDERFLOW"))
+
+
+def _asm2adm_run(raw: dict) -> dict:
+    return {"ASM2ADM OUTPUT": asm_to_adm(_sludge_fed(raw), raw["DIGESTER OUTPUT.pH"])}
+
+
+def _adm2asm_run(raw: dict) -> dict:
+    digested = _table(raw, "DIGESTER OUTPUT")
+    return {"ADM2ASM OUTPUT": adm_to_asm(digested, digested["pH"], _sludge_fed(raw)["T"])}
+
+
+_DIGESTER_OUT = {v: k for v, k in ADM1_NAMES.items() if k in LIQUID or k in DIGESTER_EXTRA}
+_PH = {"pH": "pH"}
+_SLUDGE = {"PRIMARY UNDERFLOW": ASM1_NAMES, "THICKENER UNDERFLOW": ASM1_NAMES}
+UNITS = {
+    "thickener": UnitCheck("thickener", {"SECONDARY WASTAGE SLUDGE": ASM1_NAMES},
+                           {"THICKENER UNDERFLOW": ASM1_NAMES, "THICKENER EFFLUENT": ASM1_NAMES},
+                           _separator(THICKENER, "SECONDARY WASTAGE SLUDGE", "THICKENER UNDERFLOW",
+                                      "THICKENER EFFLUENT")),
+    "asm2adm": UnitCheck("asm2adm", {**_SLUDGE, "DIGESTER OUTPUT": _PH}, {"ASM2ADM OUTPUT": ADM1_NAMES},
+                         _asm2adm_run),
+    "digester": UnitCheck("digester", {"ASM2ADM OUTPUT": ADM1_NAMES}, {"DIGESTER OUTPUT": _DIGESTER_OUT},
+                          _digester_run),
+    "adm2asm": UnitCheck("adm2asm", {**_SLUDGE, "DIGESTER OUTPUT": ADM1_NAMES}, {"ADM2ASM OUTPUT": ASM1_NAMES},
+                         _adm2asm_run),
+    "dewatering": UnitCheck("dewatering", {"ADM2ASM OUTPUT": ASM1_NAMES},
+                            {"SLUDGE FOR DISPOSAL": ASM1_NAMES, "DEWATERING EFFLUENT": ASM1_NAMES},
+                            _separator(DEWATERING, "ADM2ASM OUTPUT", "SLUDGE FOR DISPOSAL", "DEWATERING EFFLUENT")),
+}
+
+
+def validate_digester(tables=None) -> dict:
     """The ADM1 digester alone: fed the ASM2ADM output, its output against the ring test's."""
-    tables = read_sheet(MODULAR) if folder is None else read_sheet(MODULAR, folder)
-    inflow = stream(tables, "ASM2ADM OUTPUT")
-    model = build_digester_model()
-    ss = steady_state(model, inflow)
-    by_adm1 = {ADM1_NAMES[v]: row for v, row in tables["DIGESTER OUTPUT"].items() if v in ADM1_NAMES}
-    records = []
-    for name in LIQUID:
-        row = by_adm1[name]
-        records.append(compare(name, row.unit, ss.liquid[name], row))
-    for name in DIGESTER_EXTRA:
-        row = by_adm1[name]
-        records.append(compare(name, row.unit, ss.outputs[name], row))
-    return {"unit": "digester", "input": "ASM2ADM OUTPUT (MATLAB column)",
-            "output": "DIGESTER OUTPUT", "records": records,
-            "all_within_tolerance": all(r["within"] for r in records if r["within"] is not None)}
-
-
-UNITS = {"digester": validate_digester}
+    return validate(UNITS["digester"], tables)
 
 
 def run_units(units) -> list:
     """The validation records of each named unit (``UNITS``), in order."""
-    return [UNITS[u]() for u in units]
+    tables = read_sheet(MODULAR)
+    return [validate(UNITS[u], tables) for u in units]
