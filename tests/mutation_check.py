@@ -243,6 +243,8 @@ MUTATIONS = (
     Mutation("thickener: effluent solids not thinned by the flow ratio", "plant/separators.py",
              "f_over = (1.0 - params.TSS_removal) * q_in / q_over", "f_over = 1.0 - params.TSS_removal",
              ("tests/test_bsm2_units.py",)),
+    Mutation("primary clarifier: retention time in hours where minutes are meant", "plant/primary.py",
+             "ca.log(t_h_d * 24 * 60)", "ca.log(t_h_d * 24)", ("tests/test_bsm2_units.py",)),
 )
 
 

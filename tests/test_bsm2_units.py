@@ -10,6 +10,7 @@ from experiments.bsm2_validation.reference import ASM1_NAMES, read_sheet, stream
 from experiments.bsm2_validation.run import MISPRINTS, UNITS, validate
 from plant.adm1 import ADM1Parameters
 from plant.interfaces import InterfaceParameters, adm_to_asm, asm_to_adm
+from plant.primary import PrimaryClarifierParameters, particulate_removal, primary_steady_state
 from plant.separators import THICKENER, SeparatorParameters, separate
 
 ASM_COD = ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P")
@@ -27,7 +28,7 @@ def results(ring):
     return {name: validate(check, ring) for name, check in UNITS.items() if name != "digester"}
 
 
-@pytest.mark.parametrize("unit", ["thickener", "asm2adm", "adm2asm", "dewatering"])
+@pytest.mark.parametrize("unit", ["primary", "thickener", "asm2adm", "adm2asm", "dewatering"])
 def test_each_unit_alone_gives_matlabs_output_within_the_sheets_own_precision(results, unit):
     res = results[unit]
     compared = [r for r in res["records"] if r["matlab"] is not None]
@@ -37,10 +38,11 @@ def test_each_unit_alone_gives_matlabs_output_within_the_sheets_own_precision(re
     assert not bad
 
 
-@pytest.mark.parametrize("unit, limit", [("thickener", 1e-12), ("dewatering", 1e-12), ("adm2asm", 2e-6),
-                                         ("asm2adm", 2e-4)])
+@pytest.mark.parametrize("unit, limit", [("thickener", 1e-12), ("dewatering", 1e-12), ("primary", 1e-7),
+                                         ("adm2asm", 2e-6), ("asm2adm", 2e-4)])
 def test_fed_wests_full_precision_input_each_unit_gives_wests_output(results, unit, limit):
-    # the separators are algebra: 1e-12; the interfaces take the digester's pH, which WEST prints to 1e-6
+    # the separators are algebra: 1e-12; the primary clarifier's efficiency takes a logarithm of the
+    # retention time (WEST agrees to 1e-8); the interfaces take the digester's pH, printed to 1e-6
     errs = [r["west_fed_rel_err"] for r in results[unit]["records"] if "west_fed_rel_err" in r]
     assert len(errs) >= 8
     assert max(errs) < limit
@@ -65,6 +67,25 @@ def test_the_thickener_keeps_solids_and_water(ring):
         assert under[n] * under["Q"] + over[n] * over["Q"] == pytest.approx(feed[n] * feed["Q"], rel=1e-12)
     assert under["TSS"] == pytest.approx(THICKENER.underflow_TSS_g_m3)
     assert under["TSS"] * under["Q"] == pytest.approx(THICKENER.TSS_removal * feed["TSS"] * feed["Q"])
+
+
+def test_the_primary_clarifier_keeps_every_component_and_removes_by_its_retention_time(ring):
+    feed = stream(ring, "INPUT WASTEWATER", names=ASM1_NAMES)
+    sludge, effluent = primary_steady_state(feed)
+    p = PrimaryClarifierParameters()
+    assert sludge["Q"] == pytest.approx(p.f_PS * feed["Q"]) and sludge["Q"] + effluent["Q"] == pytest.approx(feed["Q"])
+    for n in ASM1_NAMES.values():
+        if n in ("TSS", "Q", "T"):
+            continue
+        assert sludge[n] * sludge["Q"] + effluent[n] * effluent["Q"] == pytest.approx(feed[n] * feed["Q"], rel=1e-12)
+    # 1 h of retention: the Otterpohl formula's 47.7 % of the particulates settle (the ring test's stream)
+    removal = particulate_removal(feed["Q"], p)
+    assert effluent["X_S"] == pytest.approx((1 - removal) * feed["X_S"]) and effluent["S_S"] == feed["S_S"]
+    assert float(particulate_removal(2 * feed["Q"], p)) < removal  # less time, less settles
+    with pytest.raises(ValueError, match="f_PS must be < 1"):
+        PrimaryClarifierParameters(f_PS=1.0)
+    with pytest.raises(ValueError, match="primary clarifier inflow: missing field.*T"):
+        primary_steady_state({k: v for k, v in feed.items() if k != "T"})
 
 
 def _asm_N(c, ip):
@@ -119,4 +140,4 @@ def test_the_validation_command_writes_every_compared_value(tmp_path, capsys):
     assert "1 misprint" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         validation_main(["--units", "clarifier"])
-    assert "expected some of thickener" in capsys.readouterr().err
+    assert "unknown clarifier; expected some of primary, thickener" in capsys.readouterr().err

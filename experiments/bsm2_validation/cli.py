@@ -15,15 +15,17 @@ OUT_DIR = Path(__file__).resolve().parents[2] / "reports" / "data" / "bsm2_valid
 
 def table_md(results: list) -> str:
     """The markdown table of every compared value (the docs page shows it)."""
-    lines = ["| unit | value | ours | MATLAB | our error | tolerance | closest other platform | platforms' range |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| unit | stream | value | ours | MATLAB | our error | tolerance | closest other platform "
+             "| platforms' range |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         for r in res["records"]:
             if r["matlab"] is None:
                 continue
             closest = (f"{r['closest_platform']} {r['closest_rel_err']:.1e}" if "closest_platform" in r else "")
             mark = " (misprint)" if r["misprint"] else ("" if r["within"] else " **out**")
-            lines.append(f"| {res['unit']} | {r['name']} [{r['unit']}] | {r['value']:.7g} | {r['matlab']:.7g} | "
+            lines.append(f"| {res['unit']} | {r['table'].lower()} | {r['name']} [{r['unit']}] | {r['value']:.7g} "
+                         f"| {r['matlab']:.7g} | "
                          f"{r['abs_err']:.2e}{mark} | {r['tolerance']:.1e} | {closest} | {r['platform_range']:.2e} |")
     return "\n".join(lines) + "\n"
 

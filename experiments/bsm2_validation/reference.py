@@ -52,16 +52,20 @@ class Value:
     Attributes:
         value: The number.
         text: The cell's text.
+        exact: The value of an input file (the influent), not a rounded result.
         half_unit: Half a unit of its last printed digit (the rounding it may carry), same unit.
     """
 
     value: float
     text: str
+    exact: bool = False
 
     @property
     def half_unit(self) -> float:
         """Half a unit of the last printed digit; a cell holding a whole number (``15340.0``, the
         export's form of a typed ``15340``) was typed to the unit at best, so 0.5."""
+        if self.exact:
+            return 0.0
         d = Decimal(self.text)
         half = 0.5 * float(Decimal(1).scaleb(d.as_tuple().exponent))
         if d == d.to_integral_value() and d != 0:
@@ -115,13 +119,14 @@ def check_sheet(path: Path) -> None:
 
 def read_sheet(name: str, folder: Path = RINGTEST_DIR) -> dict:
     """{table title: {variable: ``Row``}} of one sheet; titles are the stream (``DIGESTER OUTPUT``),
-    with `` (load)`` appended for the tables of loads."""
+    with `` (load)`` appended for the tables of loads; the plant's influent (``INPUT WASTEWATER``),
+    printed once beside the effluent, gives every platform the same value."""
     path = Path(folder) / name
     if not path.is_file():
         raise FileNotFoundError(f"{path}: ring-test sheet not found (shipped in {RINGTEST_DIR})")
     check_sheet(path)
     tables: dict = {}
-    current = None
+    current = influent = None
     with path.open(newline="") as fh:
         for lineno, cells in enumerate(csv.reader(fh), start=1):
             cells = cells + [""] * (11 - len(cells))
@@ -129,10 +134,17 @@ def read_sheet(name: str, folder: Path = RINGTEST_DIR) -> dict:
             if head in ("CONCENTRATION values", "LOAD values"):
                 title = cells[2].strip() + (" (load)" if head == "LOAD values" else "")
                 current = tables.setdefault(title, {})
+                # the plant's influent, in the first two columns beside the effluent (one value for all)
+                influent = (tables.setdefault(cells[1].strip(), {})
+                            if head == "CONCENTRATION values" and cells[1].strip() else None)
                 continue
+            if influent is not None and (v := _number(cells[1])) is not None:
+                name, unit = _split_name(cells[0])
+                v = Value(v.value, v.text, exact=True)  # the influent file's own values
+                influent[name] = Row(name, unit, dict.fromkeys(PLATFORMS, v), 0.0, f"{path}:{lineno}")
             if current is None or not cells[2].strip() or cells[2].strip() == "Output variables":
                 if not cells[2].strip():
-                    current = None
+                    current = influent = None
                 continue
             variable, unit = _split_name(cells[2])
             values = {pl: v for pl, c in zip(PLATFORMS, cells[3:8], strict=True)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from plant.adm1 import LIQUID, build_digester_model
 from plant.digester import steady_state
 from plant.interfaces import adm_to_asm, asm_to_adm
+from plant.primary import primary_steady_state
 from plant.separators import DEWATERING, THICKENER, separate
 
 from .reference import ADM1_NAMES, ASM1_NAMES, REFERENCE_PLATFORM, read_sheet, rows
@@ -109,8 +110,8 @@ def validate(check: UnitCheck, tables=None) -> dict:
     carried = _propagated(check, raw, half, base)
     # the same unit fed the full-precision column of WEST, against WEST's own output
     west_in = {k: v.value for k, v in _inputs(check, tables, FULL_PRECISION).items()}
-    west_in = {**{k: v for k, v in raw.items() if k.endswith(".T")}, **west_in}  # T: some columns leave it blank
-    west = check.run(west_in) if set(west_in) >= set(raw) else None
+    west_filled = sorted(set(raw) - set(west_in))  # cells WEST leaves blank (a T, a TSS): MATLAB's
+    west = check.run({**raw, **west_in})
     records = []
     for table, names in check.outputs.items():
         out_rows = rows(tables, table, names)
@@ -124,7 +125,7 @@ def validate(check: UnitCheck, tables=None) -> dict:
             records.append(rec)
     checked = [r for r in records if r["within"] is not None and not r["misprint"]]
     return {"unit": check.name, "input": " + ".join(check.inputs) + " (MATLAB column)",
-            "outputs": list(check.outputs), "records": records,
+            "outputs": list(check.outputs), "records": records, "west_inputs_from_matlab": west_filled,
             "all_within_tolerance": all(r["within"] for r in checked)}
 
 
@@ -197,10 +198,20 @@ def _adm2asm_run(raw: dict) -> dict:
     return {"ADM2ASM OUTPUT": adm_to_asm(digested, digested["pH"], _sludge_fed(raw)["T"])}
 
 
+def _primary_run(raw: dict) -> dict:
+    """The primary clarifier fed the influent and the reject water of the thickener and dewatering."""
+    fed = _mix(*(_table(raw, t) for t in ("INPUT WASTEWATER", "THICKENER EFFLUENT", "DEWATERING EFFLUENT")))
+    sludge, effluent = primary_steady_state(fed)
+    return {"PRIMARY UNDERFLOW": sludge, "PRIMARY EFFLUENT": effluent}
+
+
 _DIGESTER_OUT = {v: k for v, k in ADM1_NAMES.items() if k in LIQUID or k in DIGESTER_EXTRA}
 _PH = {"pH": "pH"}
 _SLUDGE = {"PRIMARY UNDERFLOW": ASM1_NAMES, "THICKENER UNDERFLOW": ASM1_NAMES}
 UNITS = {
+    "primary": UnitCheck("primary", dict.fromkeys(("INPUT WASTEWATER", "THICKENER EFFLUENT", "DEWATERING EFFLUENT"),
+                                                  ASM1_NAMES),
+                         {"PRIMARY EFFLUENT": ASM1_NAMES, "PRIMARY UNDERFLOW": ASM1_NAMES}, _primary_run),
     "thickener": UnitCheck("thickener", {"SECONDARY WASTAGE SLUDGE": ASM1_NAMES},
                            {"THICKENER UNDERFLOW": ASM1_NAMES, "THICKENER EFFLUENT": ASM1_NAMES},
                            _separator(THICKENER, "SECONDARY WASTAGE SLUDGE", "THICKENER UNDERFLOW",
