@@ -245,6 +245,11 @@ MUTATIONS = (
              ("tests/test_bsm2_units.py",)),
     Mutation("primary clarifier: retention time in hours where minutes are meant", "plant/primary.py",
              "ca.log(t_h_d * 24 * 60)", "ca.log(t_h_d * 24)", ("tests/test_bsm2_units.py",)),
+    Mutation("BSM2 line: KLa without its temperature correction", "plant/bsm2.py",
+             "*(k * kla_factor(T_C) for k in line.KLa_d)", "*(k for k in line.KLa_d)", ("tests/test_bsm2_units.py",)),
+    Mutation("BSM2 line: the carbon dose left out", "plant/bsm2.py",
+             "fed = with_carbon(inflow, carbon)", "fed = with_carbon(inflow, CarbonDosing(Q_m3_d=0.0))",
+             ("tests/test_bsm2_units.py",)),
 )
 
 

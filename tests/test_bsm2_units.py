@@ -9,9 +9,12 @@ from experiments.bsm2_validation.cli import main as validation_main
 from experiments.bsm2_validation.reference import ASM1_NAMES, read_sheet, stream
 from experiments.bsm2_validation.run import MISPRINTS, UNITS, validate
 from plant.adm1 import ADM1Parameters
+from plant.bsm2 import CarbonDosing, with_carbon
 from plant.interfaces import InterfaceParameters, adm_to_asm, asm_to_adm
+from plant.parameters import ASM1Parameters as ASM1
 from plant.primary import PrimaryClarifierParameters, particulate_removal, primary_steady_state
 from plant.separators import THICKENER, SeparatorParameters, separate
+from plant.temperature import S_O_sat_at, asm1_at, kla_factor
 
 ASM_COD = ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P")
 ADM_COD = ("S_su", "S_aa", "S_fa", "S_va", "S_bu", "S_pro", "S_ac", "S_I", "X_c", "X_ch", "X_pr", "X_li",
@@ -28,7 +31,7 @@ def results(ring):
     return {name: validate(check, ring) for name, check in UNITS.items() if name != "digester"}
 
 
-@pytest.mark.parametrize("unit", ["primary", "thickener", "asm2adm", "adm2asm", "dewatering"])
+@pytest.mark.parametrize("unit", ["primary", "activated_sludge", "thickener", "asm2adm", "adm2asm", "dewatering"])
 def test_each_unit_alone_gives_matlabs_output_within_the_sheets_own_precision(results, unit):
     res = results[unit]
     compared = [r for r in res["records"] if r["matlab"] is not None]
@@ -39,10 +42,12 @@ def test_each_unit_alone_gives_matlabs_output_within_the_sheets_own_precision(re
 
 
 @pytest.mark.parametrize("unit, limit", [("thickener", 1e-12), ("dewatering", 1e-12), ("primary", 1e-7),
-                                         ("adm2asm", 2e-6), ("asm2adm", 2e-4)])
+                                         ("activated_sludge", 5e-6), ("adm2asm", 2e-6), ("asm2adm", 2e-4)])
 def test_fed_wests_full_precision_input_each_unit_gives_wests_output(results, unit, limit):
     # the separators are algebra: 1e-12; the primary clarifier's efficiency takes a logarithm of the
-    # retention time (WEST agrees to 1e-8); the interfaces take the digester's pH, printed to 1e-6
+    # retention time (WEST agrees to 1e-8); the activated-sludge line is a steady state WEST reached by
+    # simulating (its tank-2 S_O, 0.0001 g/m3, agrees to 3e-6); the interfaces take the digester's
+    # pH, printed to 1e-6
     errs = [r["west_fed_rel_err"] for r in results[unit]["records"] if "west_fed_rel_err" in r]
     assert len(errs) >= 8
     assert max(errs) < limit
@@ -86,6 +91,28 @@ def test_the_primary_clarifier_keeps_every_component_and_removes_by_its_retentio
         PrimaryClarifierParameters(f_PS=1.0)
     with pytest.raises(ValueError, match="primary clarifier inflow: missing field.*T"):
         primary_steady_state({k: v for k, v in feed.items() if k != "T"})
+
+
+def test_at_15_degc_the_bsm2_temperature_laws_give_the_bsm1_values_and_move_with_temperature():
+    assert asm1_at(15.0) == ASM1()
+    assert S_O_sat_at(15.0) == pytest.approx(8.0, rel=1e-12) and kla_factor(15.0) == 1.0
+    cold = asm1_at(10.0)
+    moved = (cold.mu_H, cold.b_H, cold.mu_A, cold.b_A, cold.k_h, cold.k_a)
+    assert moved == pytest.approx((3.0, 0.2, 0.3, 0.03, 2.5, 0.04))
+    assert S_O_sat_at(20.0) < 8.0 < S_O_sat_at(10.0)  # warmer water holds less oxygen
+    assert kla_factor(20.0) == pytest.approx(1.024 ** 5)
+    with pytest.raises(ValueError, match="temperature must be within"):
+        asm1_at(80.0)
+
+
+def test_the_carbon_dose_adds_its_cod_and_flow_to_reactor_1():
+    fed = {n: 10.0 for n in ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P", "S_O", "S_NO", "S_NH", "S_ND", "X_ND",
+                             "S_ALK")}
+    fed["Q"] = 998.0
+    mixed = with_carbon(fed, CarbonDosing(Q_m3_d=2.0, COD_g_m3=400000.0))
+    assert mixed["Q"] == 1000.0
+    assert mixed["S_S"] * 1000.0 == pytest.approx(10.0 * 998.0 + 800000.0)
+    assert mixed["X_I"] * 1000.0 == pytest.approx(10.0 * 998.0)
 
 
 def _asm_N(c, ip):
@@ -140,4 +167,4 @@ def test_the_validation_command_writes_every_compared_value(tmp_path, capsys):
     assert "1 misprint" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         validation_main(["--units", "clarifier"])
-    assert "unknown clarifier; expected some of primary, thickener" in capsys.readouterr().err
+    assert "unknown clarifier; expected some of primary, activated_sludge, thickener" in capsys.readouterr().err

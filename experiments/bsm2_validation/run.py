@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from plant.adm1 import LIQUID, build_digester_model
+from plant.bsm2 import activated_sludge_steady_state
 from plant.digester import steady_state
 from plant.interfaces import adm_to_asm, asm_to_adm
 from plant.primary import primary_steady_state
@@ -205,6 +206,14 @@ def _primary_run(raw: dict) -> dict:
     return {"PRIMARY UNDERFLOW": sludge, "PRIMARY EFFLUENT": effluent}
 
 
+def _line_run(raw: dict) -> dict:
+    """The reactors and the settler at BSM2 sizes, fed the primary effluent with the carbon dose."""
+    fed = _table(raw, "PRIMARY EFFLUENT")
+    ss = activated_sludge_steady_state(fed, fed["T"])
+    return {"EFFLUENT WATER": ss.effluent, "ANOXIC REACTOR NO 2": ss.tanks[2], "AEROBIC REACTOR NO 2": ss.tanks[4],
+            "SECONDARY WASTAGE SLUDGE": ss.wastage}
+
+
 _DIGESTER_OUT = {v: k for v, k in ADM1_NAMES.items() if k in LIQUID or k in DIGESTER_EXTRA}
 _PH = {"pH": "pH"}
 _SLUDGE = {"PRIMARY UNDERFLOW": ASM1_NAMES, "THICKENER UNDERFLOW": ASM1_NAMES}
@@ -212,6 +221,9 @@ UNITS = {
     "primary": UnitCheck("primary", dict.fromkeys(("INPUT WASTEWATER", "THICKENER EFFLUENT", "DEWATERING EFFLUENT"),
                                                   ASM1_NAMES),
                          {"PRIMARY EFFLUENT": ASM1_NAMES, "PRIMARY UNDERFLOW": ASM1_NAMES}, _primary_run),
+    "activated_sludge": UnitCheck("activated_sludge", {"PRIMARY EFFLUENT": ASM1_NAMES},
+                                  dict.fromkeys(("EFFLUENT WATER", "ANOXIC REACTOR NO 2", "AEROBIC REACTOR NO 2",
+                                                 "SECONDARY WASTAGE SLUDGE"), ASM1_NAMES), _line_run),
     "thickener": UnitCheck("thickener", {"SECONDARY WASTAGE SLUDGE": ASM1_NAMES},
                            {"THICKENER UNDERFLOW": ASM1_NAMES, "THICKENER EFFLUENT": ASM1_NAMES},
                            _separator(THICKENER, "SECONDARY WASTAGE SLUDGE", "THICKENER UNDERFLOW",
