@@ -33,6 +33,7 @@ nav:
   - Home: index.md
   - User guide: guide.md
   - The plant and its validation: validation.md
+  - BSM2, unit by unit: bsm2.md
   - Studies:
       - The ITPI study (main job): studies/instruction_time.md
       - The ITPI ablation: studies/itpi_ablation.md

@@ -13,6 +13,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 MARK = re.compile(r"^<!-- stored-table: ([a-z0-9_]+) -->$", re.M)
 COMMANDS = {"bsm1_validation": "python -m experiments.bsm1_validation",
+            "bsm2_validation": "python -m experiments.bsm2_validation",
             "instruction_time": "python -m experiments.instruction_time",
             "itpi_ablation": "python -m experiments.itpi_ablation",
             "controller_comparison": "python -m experiments.controller_comparison",

@@ -55,10 +55,92 @@ T_BASE_K = 298.15  # the reference temperature of the ADM1 constants [K]
 class ADM1Parameters:
     """ADM1 stoichiometry and kinetics as the BSM2 sets them (Rosen and Jeppsson 2006, Tables).
 
-    Fractions f_* [kg COD/kg COD]; yields Y_* [kg COD biomass/kg COD substrate]; carbon contents
-    C_* [kmol C/kg COD]; nitrogen contents N_* [kmol N/kg COD]; rates k_* [1/d]; half-saturations
-    K_S_* [kg COD/m3] (K_S_IN, K_I_nh3 [kmol N/m3]); hydrogen inhibition K_I_h2_* [kg COD/m3];
-    pH limits [-]; acid constants pK_a_* [-] at 25 degC; k_L_a [1/d].
+    Attributes:
+        f_sI_xc: Share of the disintegrated composites going to soluble inerts [kg COD/kg COD].
+        f_xI_xc: Share of the disintegrated composites going to particulate inerts [kg COD/kg COD].
+        f_ch_xc: Share of the disintegrated composites going to carbohydrates [kg COD/kg COD].
+        f_pr_xc: Share of the disintegrated composites going to proteins [kg COD/kg COD].
+        f_li_xc: Share of the disintegrated composites going to lipids [kg COD/kg COD].
+        N_xc: Nitrogen content of composites [kmol N/kg COD].
+        N_I: Nitrogen content of inerts [kmol N/kg COD].
+        N_aa: Nitrogen content of amino acids [kmol N/kg COD].
+        C_xc: Carbon content of composites [kmol C/kg COD].
+        C_sI: Carbon content of soluble inerts [kmol C/kg COD].
+        C_ch: Carbon content of carbohydrates [kmol C/kg COD].
+        C_pr: Carbon content of proteins [kmol C/kg COD].
+        C_li: Carbon content of lipids [kmol C/kg COD].
+        C_xI: Carbon content of particulate inerts [kmol C/kg COD].
+        C_su: Carbon content of sugars [kmol C/kg COD].
+        C_aa: Carbon content of amino acids [kmol C/kg COD].
+        f_fa_li: Share of the lipids hydrolysed to fatty acids [kg COD/kg COD].
+        C_fa: Carbon content of fatty acids [kmol C/kg COD].
+        f_h2_su: Share of the sugar uptake going to hydrogen [kg COD/kg COD].
+        f_bu_su: Share of the sugar uptake going to butyrate [kg COD/kg COD].
+        f_pro_su: Share of the sugar uptake going to propionate [kg COD/kg COD].
+        f_ac_su: Share of the sugar uptake going to acetate [kg COD/kg COD].
+        N_bac: Nitrogen content of biomass [kmol N/kg COD].
+        C_bu: Carbon content of butyrate [kmol C/kg COD].
+        C_pro: Carbon content of propionate [kmol C/kg COD].
+        C_ac: Carbon content of acetate [kmol C/kg COD].
+        C_bac: Carbon content of biomass [kmol C/kg COD].
+        Y_su: Yield of the sugars degraders [kg COD/kg COD].
+        f_h2_aa: Share of the amino-acid uptake going to hydrogen [kg COD/kg COD].
+        f_va_aa: Share of the amino-acid uptake going to valerate [kg COD/kg COD].
+        f_bu_aa: Share of the amino-acid uptake going to butyrate [kg COD/kg COD].
+        f_pro_aa: Share of the amino-acid uptake going to propionate [kg COD/kg COD].
+        f_ac_aa: Share of the amino-acid uptake going to acetate [kg COD/kg COD].
+        C_va: Carbon content of valerate [kmol C/kg COD].
+        Y_aa: Yield of the amino acids degraders [kg COD/kg COD].
+        Y_fa: Yield of the fatty acids degraders [kg COD/kg COD].
+        Y_c4: Yield of the valerate and butyrate degraders [kg COD/kg COD].
+        Y_pro: Yield of the propionate degraders [kg COD/kg COD].
+        C_ch4: Carbon content of methane [kmol C/kg COD].
+        Y_ac: Yield of the acetate degraders [kg COD/kg COD].
+        Y_h2: Yield of the hydrogen degraders [kg COD/kg COD].
+        k_dis: Disintegration rate of composites [1/d].
+        k_hyd_ch: Hydrolysis rate of carbohydrates [1/d].
+        k_hyd_pr: Hydrolysis rate of proteins [1/d].
+        k_hyd_li: Hydrolysis rate of lipids [1/d].
+        K_S_IN: Inorganic-nitrogen half-saturation of growth [kmol N/m3].
+        k_m_su: Maximum uptake rate of the sugars degraders [kg COD/(kg COD d)].
+        K_S_su: Half-saturation of the sugars uptake [kg COD/m3].
+        pH_UL_aa: Upper pH limit of the amino acids degraders' inhibition [-].
+        pH_LL_aa: Lower pH limit of the amino acids degraders' inhibition [-].
+        k_m_aa: Maximum uptake rate of the amino acids degraders [kg COD/(kg COD d)].
+        K_S_aa: Half-saturation of the amino acids uptake [kg COD/m3].
+        k_m_fa: Maximum uptake rate of the fatty acids degraders [kg COD/(kg COD d)].
+        K_S_fa: Half-saturation of the fatty acids uptake [kg COD/m3].
+        K_I_h2_fa: Hydrogen inhibition of the fatty acids uptake [kg COD/m3].
+        k_m_c4: Maximum uptake rate of the valerate and butyrate degraders [kg COD/(kg COD d)].
+        K_S_c4: Half-saturation of the valerate and butyrate uptake [kg COD/m3].
+        K_I_h2_c4: Hydrogen inhibition of the valerate and butyrate uptake [kg COD/m3].
+        k_m_pro: Maximum uptake rate of the propionate degraders [kg COD/(kg COD d)].
+        K_S_pro: Half-saturation of the propionate uptake [kg COD/m3].
+        K_I_h2_pro: Hydrogen inhibition of the propionate uptake [kg COD/m3].
+        k_m_ac: Maximum uptake rate of the acetate degraders [kg COD/(kg COD d)].
+        K_S_ac: Half-saturation of the acetate uptake [kg COD/m3].
+        K_I_nh3: Free-ammonia inhibition of acetate uptake [kmol N/m3].
+        pH_UL_ac: Upper pH limit of the acetate degraders' inhibition [-].
+        pH_LL_ac: Lower pH limit of the acetate degraders' inhibition [-].
+        k_m_h2: Maximum uptake rate of the hydrogen degraders [kg COD/(kg COD d)].
+        K_S_h2: Half-saturation of the hydrogen uptake [kg COD/m3].
+        pH_UL_h2: Upper pH limit of the hydrogen degraders' inhibition [-].
+        pH_LL_h2: Lower pH limit of the hydrogen degraders' inhibition [-].
+        k_dec_X_su: Decay rate of the sugars degraders [1/d].
+        k_dec_X_aa: Decay rate of the amino acids degraders [1/d].
+        k_dec_X_fa: Decay rate of the fatty acids degraders [1/d].
+        k_dec_X_c4: Decay rate of the valerate and butyrate degraders [1/d].
+        k_dec_X_pro: Decay rate of the propionate degraders [1/d].
+        k_dec_X_ac: Decay rate of the acetate degraders [1/d].
+        k_dec_X_h2: Decay rate of the hydrogen degraders [1/d].
+        pK_w_base: pK of water at 25 degC [-].
+        pK_a_va_base: pK_a of valerate at 25 degC [-].
+        pK_a_bu_base: pK_a of butyrate at 25 degC [-].
+        pK_a_pro_base: pK_a of propionate at 25 degC [-].
+        pK_a_ac_base: pK_a of acetate at 25 degC [-].
+        pK_a_co2_base: pK_a of CO2 at 25 degC [-].
+        pK_a_IN_base: pK_a of inorganic nitrogen at 25 degC [-].
+        k_L_a: Gas-liquid transfer coefficient [1/d].
     """
 
     f_sI_xc: float = 0.1

@@ -17,9 +17,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .adm1 import build_digester_model
 from .components import COMPONENTS, IDX, INFLUENT_FIELDS, N_PLANT_STATES, TSS_COMPONENTS, X_TO_TSS, reactor_index
+from .digester import steady_state as digester_steady_state
+from .interfaces import adm_to_asm, asm_to_adm
 from .model import build_plant_model
 from .parameters import PlantParameters, check_fields
+from .primary import primary_steady_state
+from .separators import DEWATERING, THICKENER, separate
 from .simulator import PlantError
 from .system import initial_guess_state
 from .temperature import S_O_sat_at, asm1_at, kla_factor
@@ -79,8 +84,10 @@ def _stream(values, q=None) -> dict:
 
 
 def activated_sludge_steady_state(inflow: dict, T_C: float, *, line: PlantParameters = BSM2_LINE,
-                                  carbon: CarbonDosing = CarbonDosing(), days: float = 300.0) -> LineSteadyState:
-    """The line's steady state fed ``inflow`` ({ASM1 name: g/m3, ``Q`` m3/d}) at ``T_C`` [deg C]."""
+                                  carbon: CarbonDosing = CarbonDosing(), days: float = 300.0,
+                                  x0=None) -> LineSteadyState:
+    """The line's steady state fed ``inflow`` ({ASM1 name: g/m3, ``Q`` m3/d}) at ``T_C`` [deg C];
+    from ``x0`` (a nearby steady state) Newton alone, without the integration."""
     missing = [n for n in INFLUENT_FIELDS if n not in inflow]
     if missing:
         raise ValueError(f"activated-sludge inflow: missing field(s) {', '.join(missing)}; expected "
@@ -95,12 +102,15 @@ def activated_sludge_steady_state(inflow: dict, T_C: float, *, line: PlantParame
     rhs = model.rhs(x, p[:u.size], p[u.size:])
     integ = ca.integrator("line", "cvodes", {"x": x, "p": p, "ode": rhs}, 0.0, float(days),
                           {"abstol": 1e-8, "reltol": 1e-8, "max_num_steps": 200000})
-    x0 = initial_guess_state()[:N_PLANT_STATES]
-    try:
-        x1 = np.asarray(integ(x0=x0, p=np.r_[u, d])["xf"]).ravel()
-    except RuntimeError as err:
-        raise PlantError(f"activated-sludge line: integration over {days:g} d at {T_C:g} deg C failed: {err}",
-                         days, x0) from err
+    if x0 is not None:
+        x1 = np.asarray(x0, float)
+    else:
+        x0 = initial_guess_state()[:N_PLANT_STATES]
+        try:
+            x1 = np.asarray(integ(x0=x0, p=np.r_[u, d])["xf"]).ravel()
+        except RuntimeError as err:
+            raise PlantError(f"activated-sludge line: integration over {days:g} d at {T_C:g} deg C failed: {err}",
+                             days, x0) from err
     newton = ca.rootfinder("line_ss", "newton", ca.Function("r", [x], [model.rhs(x, u, d)]),
                            {"abstol": 1e-9, "max_iter": 50})
     try:
@@ -115,4 +125,80 @@ def activated_sludge_steady_state(inflow: dict, T_C: float, *, line: PlantParame
                            wastage=wastage, tanks=tanks)
 
 
-__all__ = ["BSM2_LINE", "CarbonDosing", "LineSteadyState", "activated_sludge_steady_state", "with_carbon", "IDX"]
+@dataclass(frozen=True)
+class PlantSteadyState:
+    """The whole BSM2 plant at steady state, stream by stream (the ring test's modular sheet).
+
+    Attributes:
+        streams: {name: {component: value}}: ``influent``, ``primary_feed``, ``primary_effluent``,
+            ``primary_underflow``, ``effluent``, ``wastage``, ``thickener_underflow``,
+            ``thickener_effluent``, ``sludge_fed``, ``digester_feed`` (ADM1), ``digester`` (ADM1 with
+            pH, pressures, q_gas), ``digested`` (ASM1), ``sludge_disposal``, ``dewatering_effluent``;
+            ASM1 streams in g/m3 with ``Q`` m3/d and ``T`` deg C.
+        line: The activated-sludge line (``LineSteadyState``).
+        digester: The digester (``plant.digester.DigesterState``).
+        iterations: Passes of the recycle loop until it closed.
+    """
+
+    streams: dict
+    line: LineSteadyState
+    digester: object
+    iterations: int
+
+
+def _mix(*streams: dict) -> dict:
+    """The flow-weighted mix of ASM1 streams (concentrations and T by flow, flows summed)."""
+    q = sum(st["Q"] for st in streams)
+    out = {k: sum(st[k] * st["Q"] for st in streams) / q for k in (*COMPONENTS, "T")}
+    out["Q"] = q
+    return out
+
+
+def plant_steady_state(influent: dict, *, line: PlantParameters = BSM2_LINE, carbon: CarbonDosing = CarbonDosing(),
+                       tol: float = 1e-11, max_iter: int = 200) -> PlantSteadyState:
+    """The BSM2 plant's steady state on a constant ``influent`` ({ASM1 name: g/m3, Q m3/d, T deg C}),
+    with the open-loop set-up of the ring test (storage tank bypassed, no influent bypass): every
+    unit at its own steady state, the reject water of the thickener and dewatering returned to the
+    primary clarifier until the loop closes (successive substitution to ``tol`` relative)."""
+    missing = [n for n in (*COMPONENTS, "Q", "T") if n not in influent]
+    if missing:
+        raise ValueError(f"BSM2 influent: missing field(s) {', '.join(missing)}")
+    model = build_digester_model()
+    zero = {**{n: 0.0 for n in COMPONENTS}, "Q": 0.0, "T": float(influent["T"])}
+    reject = [zero, zero]
+    x_line = dg = None
+    pH = 7.0
+    for it in range(1, max_iter + 1):
+        feed = _mix(influent, *(r for r in reject if r["Q"] > 0))
+        pu, pe = primary_steady_state(feed)
+        ls = activated_sludge_steady_state(pe, pe["T"], line=line, carbon=carbon, x0=x_line)
+        x_line = ls.x
+        wastage = {**ls.wastage, "T": pe["T"]}
+        tu, te = separate(wastage, THICKENER)
+        fed = _mix(pu, tu)
+        adm_in = asm_to_adm(fed, pH)
+        dg = digester_steady_state(model, adm_in, **({} if dg is None else {"x0": dg.x, "z0": dg.z, "days": 0.0}))
+        pH = dg.outputs["pH"]
+        digested = adm_to_asm({**dg.liquid, "Q": adm_in["Q"]}, pH, fed["T"])
+        du, de = separate(digested, DEWATERING)
+        new = [te, de]
+        change = max(abs(a[k] - b[k]) / max(abs(b[k]), 1e-9) for a, b in zip(new, reject, strict=True)
+                     for k in (*COMPONENTS, "Q"))
+        reject = new
+        if change < tol and it > 2:
+            break
+    else:
+        raise PlantError(f"BSM2 steady state: the recycle loop did not close in {max_iter} passes "
+                         f"(last relative change {change:.3g})", 0.0, x_line)
+    streams = {"influent": dict(influent), "primary_feed": feed, "primary_effluent": pe, "primary_underflow": pu,
+               "effluent": {**ls.effluent, "T": pe["T"]}, "wastage": wastage, "thickener_underflow": tu,
+               "thickener_effluent": te, "sludge_fed": fed, "digester_feed": adm_in,
+               "digester": {**dg.liquid, **dg.outputs, "Q": adm_in["Q"], "T": adm_in["T"]},
+               "digested": digested, "sludge_disposal": du, "dewatering_effluent": de,
+               **{f"tank{k}": {**ls.tanks[k], "T": pe["T"],
+                               "Q": pe["Q"] + carbon.Q_m3_d + line.Q_a_m3_d + line.Q_r_m3_d} for k in range(1, 6)}}
+    return PlantSteadyState(streams=streams, line=ls, digester=dg, iterations=it)
+
+
+__all__ = ["BSM2_LINE", "CarbonDosing", "LineSteadyState", "PlantSteadyState", "activated_sludge_steady_state",
+           "plant_steady_state", "with_carbon", "IDX"]

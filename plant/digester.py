@@ -72,6 +72,7 @@ def start_state(inflow: dict) -> tuple[np.ndarray, np.ndarray]:
 def _state(model: DigesterModel, x, z) -> DigesterState:
     liquid, out = model.outputs(x, z)
     liquid, out = np.asarray(liquid).ravel(), np.asarray(out).ravel()
+    liquid = np.where((liquid < 0) & (liquid > -NEGATIVE_TOL), 0.0, liquid)  # round-off below zero
     return DigesterState(x=np.asarray(x, float).ravel(), z=np.asarray(z, float).ravel(),
                          liquid=dict(zip(LIQUID, liquid.tolist(), strict=True)),
                          outputs=dict(zip(OUTPUTS, out.tolist(), strict=True)))
@@ -85,21 +86,25 @@ def _describe(x, z) -> str:
 
 def steady_state(model: DigesterModel, inflow: dict, *, days: float = 400.0,
                  x0=None, z0=None) -> DigesterState:
-    """The digester's steady state under a constant ``inflow`` ({``INFLOW`` name: value})."""
+    """The digester's steady state under a constant ``inflow`` ({``INFLOW`` name: value}), after
+    ``days`` [d] of integration from ``x0, z0`` (default ``start_state``); ``days=0``: Newton from there."""
     u = inflow_vector(inflow)
     if x0 is None or z0 is None:
         x0, z0 = start_state(inflow)
     xs, zs, us = (ca.SX.sym(n, k) for n, k in (("x", len(DIFFERENTIAL)), ("z", len(ALGEBRAIC)),
                                               ("u", len(INFLOW))))
-    ode, alg = model.dae(xs, zs, us)
-    integ = ca.integrator("digester", "idas", {"x": xs, "z": zs, "p": us, "ode": ode, "alg": alg},
-                          0.0, float(days), {"abstol": 1e-10, "reltol": 1e-8})
-    try:
-        sol = integ(x0=x0, z0=z0, p=u)
-    except RuntimeError as err:
-        raise DigesterSolverError(f"digester: integration over {days:g} d failed from the start state "
-                                  f"({_describe(x0, z0)}): {err}") from err
-    x1, z1 = np.asarray(sol["xf"]).ravel(), np.asarray(sol["zf"]).ravel()
+    if days > 0:
+        ode, alg = model.dae(xs, zs, us)
+        integ = ca.integrator("digester", "idas", {"x": xs, "z": zs, "p": us, "ode": ode, "alg": alg},
+                              0.0, float(days), {"abstol": 1e-10, "reltol": 1e-8})
+        try:
+            sol = integ(x0=x0, z0=z0, p=u)
+        except RuntimeError as err:
+            raise DigesterSolverError(f"digester: integration over {days:g} d failed from the start state "
+                                      f"({_describe(x0, z0)}): {err}") from err
+        x1, z1 = np.asarray(sol["xf"]).ravel(), np.asarray(sol["zf"]).ravel()
+    else:  # from a nearby steady state: Newton alone
+        x1, z1 = np.asarray(x0, float).ravel(), np.asarray(z0, float).ravel()
     w = ca.SX.sym("w", len(DIFFERENTIAL) + len(ALGEBRAIC))
     nx = len(DIFFERENTIAL)
     res = ca.vertcat(*model.dae(w[:nx], w[nx:], u))

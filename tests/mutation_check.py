@@ -250,6 +250,10 @@ MUTATIONS = (
     Mutation("BSM2 line: the carbon dose left out", "plant/bsm2.py",
              "fed = with_carbon(inflow, carbon)", "fed = with_carbon(inflow, CarbonDosing(Q_m3_d=0.0))",
              ("tests/test_bsm2_units.py",)),
+    Mutation("BSM2 OCI: the BSM1 sludge weight 5", "plant/bsm2_evaluation.py",
+             "    oci_sludge_weight: float = 3.0", "    oci_sludge_weight: float = 5.0", ("tests/test_bsm2_units.py",)),
+    Mutation("BSM2 plant: the dewatering's reject water not returned", "plant/bsm2.py",
+             "        new = [te, de]", "        new = [te, {**de, 'Q': 0.0}]", ("tests/test_bsm2_units.py",)),
 )
 
 

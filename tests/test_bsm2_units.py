@@ -7,7 +7,7 @@ import pytest
 
 from experiments.bsm2_validation.cli import main as validation_main
 from experiments.bsm2_validation.reference import ASM1_NAMES, read_sheet, stream
-from experiments.bsm2_validation.run import MISPRINTS, UNITS, validate
+from experiments.bsm2_validation.run import MISPRINTS, UNITS, ring_tables, validate
 from plant.adm1 import ADM1Parameters
 from plant.bsm2 import CarbonDosing, with_carbon
 from plant.interfaces import InterfaceParameters, adm_to_asm, asm_to_adm
@@ -28,7 +28,7 @@ def ring():
 
 @pytest.fixture(scope="module")
 def results(ring):
-    return {name: validate(check, ring) for name, check in UNITS.items() if name != "digester"}
+    return {name: validate(check, ring) for name, check in UNITS.items() if name not in ("digester", "plant")}
 
 
 @pytest.mark.parametrize("unit", ["primary", "activated_sludge", "thickener", "asm2adm", "adm2asm", "dewatering"])
@@ -55,7 +55,8 @@ def test_fed_wests_full_precision_input_each_unit_gives_wests_output(results, un
 
 def test_the_one_misprint_is_inconsistent_within_the_sheet_itself(ring, results):
     # a separator passes solubles unchanged: MATLAB's own S_ND in and out of the dewatering must agree
-    (unit, key), = MISPRINTS
+    assert set(MISPRINTS) == {("dewatering", "SLUDGE FOR DISPOSAL.S_ND"), ("plant", "SLUDGE FOR DISPOSAL.S_ND")}
+    unit, key = "dewatering", "SLUDGE FOR DISPOSAL.S_ND"
     table, name = key.split(".")
     s_in = stream(ring, "ADM2ASM OUTPUT", names=ASM1_NAMES)[name]
     s_out = stream(ring, table, names=ASM1_NAMES)[name]
@@ -168,3 +169,28 @@ def test_the_validation_command_writes_every_compared_value(tmp_path, capsys):
     with pytest.raises(SystemExit):
         validation_main(["--units", "clarifier"])
     assert "unknown clarifier; expected some of primary, activated_sludge, thickener" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def integrated():
+    return validate(UNITS["plant"], ring_tables())
+
+
+def test_the_whole_plant_at_steady_state_gives_the_ring_tests_indices_to_1e6(integrated):
+    # EQI, OCI and every energy and sludge term of the BSM2 SS sheet, from the influent alone
+    perf = [r for r in integrated["records"] if r["table"].startswith("PERFORMANCE")]
+    indices = {"EQI_kgPU_d", "OCI", "AE_kWh_d", "PE_kWh_d", "ME_kWh_d", "HE_kWh_d", "CH4_kg_d", "SP_disposal_kgSS_d",
+               "IQI_kgPU_d", "q_gas_m3_d", "EC_kgCOD_d"}
+    assert {r["name"] for r in perf} >= indices
+    assert all(r["within"] for r in perf)  # the effluent averages too, printed to 3-5 digits
+    assert max(r["rel_err"] for r in perf if r["name"] in indices) < 1e-6  # printed to 7-8 digits
+
+
+def test_every_stream_of_the_whole_plant_agrees_with_matlab_or_lies_inside_the_platforms_range(integrated):
+    streams = [r for r in integrated["records"] if not r["table"].startswith("PERFORMANCE") and r["matlab"] is not None]
+    assert len(streams) > 200
+    outside = [r for r in streams if not r["within"] and not r["misprint"]]
+    # MATLAB's sludge for disposal is 2e-5 off its own ADM2ASM output (its ode45 at reltol 1e-5 run to steady
+    # state); WEST and we agree to 2e-7 there, and the platforms spread wider than our error
+    assert {(r["table"], r["name"]) for r in outside} <= {("SLUDGE FOR DISPOSAL", n) for n in ("X_S", "X_P", "X_ND")}
+    assert all(r["within_platform_range"] and r["west_fed_rel_err"] < 1e-6 for r in outside)

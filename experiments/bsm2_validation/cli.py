@@ -30,6 +30,23 @@ def table_md(results: list) -> str:
     return "\n".join(lines) + "\n"
 
 
+def summary(res: dict) -> str:
+    """One line per unit: how many values are within MATLAB's tolerance, the rest, WEST's agreement."""
+    recs = [r for r in res["records"] if r["within"] is not None]
+    within = [r for r in recs if r["within"] and not r["misprint"]]
+    outside = [r for r in recs if not r["within"] and not r["misprint"]]
+    misprints = [r for r in recs if r["misprint"]]
+    worst = max(r["abs_err"] / r["tolerance"] for r in within)
+    west = max((r["west_fed_rel_err"] for r in res["records"] if "west_fed_rel_err" in r), default=float("nan"))
+    text = f"{res['unit']:16s} {len(recs)} values: {len(within)} within MATLAB's tolerance (worst {worst:.2f} x)"
+    if outside:
+        in_range = sum(1 for r in outside if r["within_platform_range"])
+        text += f", {len(outside)} outside it ({in_range} of them inside the platforms' range)"
+    if misprints:
+        text += f", {len(misprints)} misprint of the sheet"
+    return text + f"; against WEST fed WEST's input: {west:.1e} relative at worst"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m experiments.bsm2_validation",
                                  description="Validate the BSM2 units against the IWA BSM2 ring test, each unit "
@@ -53,15 +70,8 @@ def main(argv=None):
     (out / "validation.json").write_text(json.dumps(results, indent=1))
     (out / "table.md").write_text(table_md(results))
     for res in results:
-        recs = [r for r in res["records"] if r["within"] is not None]
-        worst = max(r["abs_err"] / r["tolerance"] for r in recs if not r["misprint"])
-        west = max((r["west_fed_rel_err"] for r in res["records"] if "west_fed_rel_err" in r), default=float("nan"))
-        n_out = sum(1 for r in recs if not r["within"] and not r["misprint"])
-        n_mis = sum(1 for r in recs if r["misprint"])
-        print(f"{res['unit']:9s} {len(recs)} values against MATLAB: worst error {worst:.2f} x its tolerance, "
-              f"{n_out} outside{f' (and {n_mis} misprint of the sheet)' if n_mis else ''}; fed WEST's input, WEST's "
-              f"output to {west:.1e} relative at worst")
+        print(summary(res))
     print(f"wrote {shown(out / 'validation.json')} and {shown(out / 'table.md')}")
 
 
-__all__ = ["main", "table_md"]
+__all__ = ["main", "summary", "table_md"]

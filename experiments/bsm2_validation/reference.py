@@ -166,3 +166,32 @@ def stream(tables: dict, title: str, platform: str = REFERENCE_PLATFORM, names: 
     """{our name: value} of one table's rows in ``platform``'s column."""
     return {k: row.values[platform].value for k, row in rows(tables, title, names).items()
             if platform in row.values}
+
+
+def read_indices(name: str, folder: Path = RINGTEST_DIR) -> dict:
+    """{variable: ``Row``} of a performance sheet (``bsm2_ss_1_year.csv``, ...): the rows of its
+    tables headed ``Variable,,Unit,<platforms>``; the variable is the sheet's text, stripped."""
+    path = Path(folder) / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: ring-test sheet not found (shipped in {RINGTEST_DIR})")
+    check_sheet(path)
+    out: dict = {}
+    in_table = False
+    with path.open(newline="") as fh:
+        for lineno, cells in enumerate(csv.reader(fh), start=1):
+            cells = cells + [""] * (11 - len(cells))
+            if cells[0].strip().startswith("Variable") and cells[3].strip() == "GPS-X":
+                in_table = True
+                continue
+            if not cells[0].strip():
+                in_table = False
+                continue
+            if not in_table:
+                continue
+            values = {pl: v for pl, c in zip(PLATFORMS, cells[3:8], strict=True) if (v := _number(c)) is not None}
+            if values:
+                std = _number(cells[9])
+                variable = " ".join(cells[0].split())
+                out.setdefault(variable, Row(variable, cells[2].strip(), values,
+                                             None if std is None else std.value, f"{path}:{lineno}"))
+    return out

@@ -20,15 +20,52 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from plant.adm1 import LIQUID, build_digester_model
-from plant.bsm2 import activated_sludge_steady_state
+from plant.bsm2 import BSM2_LINE, CarbonDosing, activated_sludge_steady_state, plant_steady_state
+from plant.bsm2_evaluation import steady_state_performance
 from plant.digester import steady_state
 from plant.interfaces import adm_to_asm, asm_to_adm
 from plant.primary import primary_steady_state
 from plant.separators import DEWATERING, THICKENER, separate
 
-from .reference import ADM1_NAMES, ASM1_NAMES, REFERENCE_PLATFORM, read_sheet, rows
+from .reference import ADM1_NAMES, ASM1_NAMES, REFERENCE_PLATFORM, read_indices, read_sheet, rows
 
 MODULAR = "bsm2_ss_modular.csv"
+STEADY_INDICES = "bsm2_ss_1_year.csv"
+INDICES = "PERFORMANCE (BSM2 SS 1 YEAR)"  # the title under which the performance sheet's rows are read
+# The performance sheet's variables, as ``plant.bsm2_evaluation.steady_state_performance`` names them.
+PERFORMANCE_NAMES = {
+    "Effluent average flow rate": "effluent_Q_m3_d",
+    "Effluent average Kjeldahl N concentration": "effluent_TKN_g_m3",
+    "Effluent average total N concentration (limit = 18 g N/l)": "effluent_N_tot_g_m3",
+    "Effluent average total COD concentration (limit = 100 g COD/m3)": "effluent_COD_g_m3",
+    "Effluent average BOD5 concentration (limit = 10 g/m3)": "effluent_BOD5_g_m3",
+    "Effluent average TSS concentration (limit = 30 g SS/m3)": "effluent_TSS_g_m3",
+    "Influent quality (I.Q.) index": "IQI_kgPU_d",
+    "Effluent quality (E.Q.) index": "EQI_kgPU_d",
+    "Average sludge production for disposal per day": "SP_disposal_kgSS_d",
+    "Average sludge production released into effluent per day": "SP_effluent_kgSS_d",
+    "Total average sludge production per day": "SP_total_kgSS_d",
+    "Average aeration energy": "AE_kWh_d",
+    "Average pumping energy": "PE_kWh_d",
+    "Average carbon source dosage": "EC_kgCOD_d",
+    "Average mixing energy": "ME_kWh_d",
+    "Average heating energy": "HE_kWh_d",
+    "Average methane gas production (1 kg = 13.8928 kWh)": "CH4_kg_d",
+    "Average hydrogen gas production": "H2_kg_d",
+    "Average carbon dioxide gas production": "CO2_kg_d",
+    "Average total gas flow rate from AD (normalized to P_atm)": "q_gas_m3_d",
+    "Total Operational Cost Index (OCI)": "OCI",
+}
+# The modular sheet's streams, as ``plant.bsm2.PlantSteadyState.streams`` names them, and their names.
+STREAMS = {
+    "EFFLUENT WATER": ("effluent", ASM1_NAMES), "SLUDGE FOR DISPOSAL": ("sludge_disposal", ASM1_NAMES),
+    "PRIMARY EFFLUENT": ("primary_effluent", ASM1_NAMES), "PRIMARY UNDERFLOW": ("primary_underflow", ASM1_NAMES),
+    "ANOXIC REACTOR NO 2": ("tank2", ASM1_NAMES), "AEROBIC REACTOR NO 2": ("tank4", ASM1_NAMES),
+    "SECONDARY WASTAGE SLUDGE": ("wastage", ASM1_NAMES), "THICKENER EFFLUENT": ("thickener_effluent", ASM1_NAMES),
+    "THICKENER UNDERFLOW": ("thickener_underflow", ASM1_NAMES), "ASM2ADM OUTPUT": ("digester_feed", ADM1_NAMES),
+    "DIGESTER OUTPUT": ("digester", ADM1_NAMES), "ADM2ASM OUTPUT": ("digested", ASM1_NAMES),
+    "DEWATERING EFFLUENT": ("dewatering_effluent", ASM1_NAMES),
+}
 # What of the digester's output is compared, beyond its liquid states (``plant.adm1.OUTPUTS`` names).
 DIGESTER_EXTRA = ("pH", "p_gas_h2", "p_gas_ch4", "p_gas_co2", "P_gas", "q_gas")
 # A number is compared relatively above this size, absolutely below (S_cat is 0 up to round-off).
@@ -40,11 +77,10 @@ FULL_PRECISION = "WEST"
 # The MATLAB platform's solver tolerance, written in the sheet's set-up ("ode45, reltol=1e-5").
 MATLAB_RELTOL = 1e-5
 # Values the sheet misprints in its MATLAB column, found by its own consistency: (unit, value): why.
-MISPRINTS = {
-    ("dewatering", "SLUDGE FOR DISPOSAL.S_ND"):
-        "MATLAB's S_ND of the sludge (0.54232 g N/m3) differs from its S_ND of the dewatering's inflow "
-        "(ADM2ASM OUTPUT, 0.5432), which a separator passes unchanged; SIMBA 0.5432247, WEST 0.5432289",
-}
+_SND_MISPRINT = ("MATLAB's S_ND of the sludge (0.54232 g N/m3) differs from its S_ND of the dewatering's inflow "
+                 "(ADM2ASM OUTPUT, 0.5432), which a separator passes unchanged; SIMBA 0.5432247, WEST 0.5432289")
+MISPRINTS = {("dewatering", "SLUDGE FOR DISPOSAL.S_ND"): _SND_MISPRINT,
+             ("plant", "SLUDGE FOR DISPOSAL.S_ND"): _SND_MISPRINT}
 
 
 def spread(values: dict) -> tuple[float, list]:
@@ -103,7 +139,7 @@ def _propagated(check: UnitCheck, raw: dict, half_units: dict, base: dict) -> di
 
 def validate(check: UnitCheck, tables=None) -> dict:
     """Every compared value of ``check``'s unit: ours, MATLAB's, the tolerance, the other platforms."""
-    tables = read_sheet(MODULAR) if tables is None else tables
+    tables = ring_tables() if tables is None else tables
     ref_in = _inputs(check, tables, REFERENCE_PLATFORM)
     raw = {k: v.value for k, v in ref_in.items()}
     half = {k: v.half_unit for k, v in ref_in.items() if not k.endswith(".T")}  # T: a set-up value
@@ -144,7 +180,8 @@ def _record(unit: str, table: str, name: str, ours: float, row, carried: float) 
     rel = err / abs(ref.value) if abs(ref.value) > ABS_FLOOR else None
     tol = (ref.half_unit + carried + MATLAB_RELTOL * abs(ref.value)) * (1 + 1e-9) + ABS_FLOOR
     rec.update(matlab=ref.value, abs_err=err, rel_err=rel, matlab_half_unit=ref.half_unit,
-               carried_input_rounding=carried, tolerance=tol, within=err <= tol)
+               carried_input_rounding=carried, tolerance=tol, within=err <= tol,
+               within_platform_range=bool(err <= rng) if rng == rng else None)
     others = {pl: v.value for pl, v in row.values.items() if pl != REFERENCE_PLATFORM and pl not in outliers}
     if others:
         best = min(others, key=lambda pl: abs(others[pl] - float(ours)))
@@ -214,6 +251,17 @@ def _line_run(raw: dict) -> dict:
             "SECONDARY WASTAGE SLUDGE": ss.wastage}
 
 
+def _plant_run(raw: dict) -> dict:
+    """The whole plant from the influent alone, every unit at steady state, the recycle loop closed."""
+    ss = plant_steady_state(_table(raw, "INPUT WASTEWATER"))
+    carbon = CarbonDosing()
+    perf = steady_state_performance(ss, BSM2_LINE, carbon_kgCOD_d=carbon.Q_m3_d * carbon.COD_g_m3 / 1000.0,
+                                    V_digester_m3=3400.0)
+    out = {title: ss.streams[key] for title, (key, _) in STREAMS.items()}
+    out[INDICES] = perf
+    return out
+
+
 _DIGESTER_OUT = {v: k for v, k in ADM1_NAMES.items() if k in LIQUID or k in DIGESTER_EXTRA}
 _PH = {"pH": "pH"}
 _SLUDGE = {"PRIMARY UNDERFLOW": ASM1_NAMES, "THICKENER UNDERFLOW": ASM1_NAMES}
@@ -234,6 +282,8 @@ UNITS = {
                           _digester_run),
     "adm2asm": UnitCheck("adm2asm", {**_SLUDGE, "DIGESTER OUTPUT": ADM1_NAMES}, {"ADM2ASM OUTPUT": ASM1_NAMES},
                          _adm2asm_run),
+    "plant": UnitCheck("plant", {"INPUT WASTEWATER": ASM1_NAMES},
+                       {**{t: names for t, (_, names) in STREAMS.items()}, INDICES: PERFORMANCE_NAMES}, _plant_run),
     "dewatering": UnitCheck("dewatering", {"ADM2ASM OUTPUT": ASM1_NAMES},
                             {"SLUDGE FOR DISPOSAL": ASM1_NAMES, "DEWATERING EFFLUENT": ASM1_NAMES},
                             _separator(DEWATERING, "ADM2ASM OUTPUT", "SLUDGE FOR DISPOSAL", "DEWATERING EFFLUENT")),
@@ -245,7 +295,14 @@ def validate_digester(tables=None) -> dict:
     return validate(UNITS["digester"], tables)
 
 
+def ring_tables() -> dict:
+    """The modular sheet's tables and, under ``INDICES``, the steady-state performance sheet's rows."""
+    tables = read_sheet(MODULAR)
+    tables[INDICES] = read_indices(STEADY_INDICES)
+    return tables
+
+
 def run_units(units) -> list:
     """The validation records of each named unit (``UNITS``), in order."""
-    tables = read_sheet(MODULAR)
+    tables = ring_tables()
     return [validate(UNITS[u], tables) for u in units]
