@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .components import COMPONENTS
-from .evaluation import quality_variables
+from .evaluation import quality_variables, violations
 from .parameters import ASM1Parameters, EvaluationParameters, PlantParameters, check_fields
 
 
@@ -99,3 +99,68 @@ def steady_state_performance(ss, line: PlantParameters, *, carbon_kgCOD_d: float
                   - ev2.oci_methane_weight * out["CH4_kg_d"] + he_net)
     return out
 
+
+
+def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float, V_digester_m3: float,
+                        t_start_d: float = 245.0, t_end_d: float = 609.0, asm1: ASM1Parameters | None = None,
+                        ev: EvaluationParameters | None = None, ev2: BSM2EvaluationParameters | None = None) -> dict:
+    """{index: value} of a BSM2 run (``plant.bsm2_dynamic.Samples``) over [``t_start_d``, ``t_end_d``),
+    as the ring test evaluates: 15-min samples held over their interval (zero-order hold), averages
+    of the loads, the sludge for disposal corrected by the change of the solids held in the plant, the
+    95th percentiles and the time above each effluent limit."""
+    from .bsm2_dynamic import OUTPUT_NAMES
+
+    asm1 = ASM1Parameters() if asm1 is None else asm1
+    ev = EvaluationParameters() if ev is None else ev
+    ev2 = BSM2EvaluationParameters() if ev2 is None else ev2
+    t = samples.t_d
+    dt = float(t[-1] - t[0]) / (len(t) - 1)  # the files print their times to 1e-5 d
+    win = (t >= t_start_d - 1e-9) & (t < t_end_d - 1e-9)
+    T = dt * int(win.sum())
+    n_c = len(COMPONENTS)
+    eff, q_e = samples.effluent[win, :n_c], samples.effluent[win, n_c]
+    inf, q_i = samples.influent[win, :n_c], samples.influent[win, n_c]
+    col = {n: samples.named[win, i] for i, n in enumerate(OUTPUT_NAMES)}
+    w = dict(ev.eqi_weights)
+    out = {}
+    for name, c, q, factor in (("EQI_kgPU_d", eff, q_e, ev.f_BOD_effluent),
+                               ("IQI_kgPU_d", inf, q_i, ev.f_BOD_influent)):
+        qv = quality_variables(c, asm1, factor)
+        load = sum(w[k] * qv[k] for k in ("TSS", "COD", "TKN", "S_NO", "BOD5"))
+        out[name] = float(np.sum(load * q) * dt / (1000.0 * T))
+    qv = quality_variables(eff, asm1, ev.f_BOD_effluent)
+    out["effluent_Q_m3_d"] = float(np.sum(q_e) * dt / T)
+    for k in ("TSS", "COD", "TKN", "N_tot", "BOD5", "S_NH", "S_NO"):
+        out[f"effluent_{k}_g_m3"] = float(np.sum(qv[k] * q_e) / np.sum(q_e))  # flow-weighted
+    for k, label in (("S_NH", "SNH95_g_m3"), ("N_tot", "TN95_g_m3"), ("TSS", "TSS95_g_m3")):
+        out[label] = float(np.percentile(qv[k], 95))
+    for k, limit in ev.limits_g_m3:
+        v = violations(qv[k], limit, dt)
+        out[f"{k}_violation_percent"] = v["percent_of_time"]
+    sludge_flow = samples.sludge[win, n_c] * samples.sludge[win, n_c + 1] / 1000.0  # kg SS/d
+    inv = samples.named[:, OUTPUT_NAMES.index("TSS_inventory_kg")]
+    i0, i1 = int(np.argmax(win)), int(np.argmax(win)) + int(win.sum())
+    change = (inv[min(i1, len(inv) - 1)] - inv[i0]) / T
+    out["SP_disposal_kgSS_d"] = float(np.sum(sludge_flow) * dt / T + change)
+    out["SP_effluent_kgSS_d"] = float(np.sum(qv["TSS"] * q_e) * dt / (1000.0 * T))
+    out["SP_total_kgSS_d"] = out["SP_disposal_kgSS_d"] + out["SP_effluent_kgSS_d"]
+    V = line.volumes_m3
+    out["AE_kWh_d"] = line.S_O_sat / 1800.0 * sum(V[k] * line.KLa_d[k] for k in range(len(V)))
+    pf = dict(ev2.pump_kWh_m3)
+    pumped = (pf["Q_a"] * line.Q_a_m3_d + pf["Q_r"] * line.Q_r_m3_d + pf["Q_w"] * line.Q_w_m3_d
+              + pf["Q_pu"] * col["Q_pu"] + pf["Q_tu"] * col["Q_tu"] + pf["Q_do"] * col["Q_do"])
+    out["PE_kWh_d"] = float(np.sum(pumped) * dt / T)
+    mixed = sum(V[k] for k in range(len(V)) if line.KLa_d[k] < ev.mixing_KLa_threshold_d)
+    out["ME_kWh_d"] = 24.0 * (ev.mixing_kW_m3 * mixed + ev2.digester_mixing_kW_m3 * V_digester_m3)
+    heat = ev2.water_heat_kJ_m3_K * (ev2.T_digester_C - col["T_sludge_fed"]) * col["Q_ad"] / 3600.0
+    out["HE_kWh_d"] = float(np.sum(heat) * dt / T)
+    for k in ("CH4_kg_d", "H2_kg_d", "CO2_kg_d"):
+        out[k] = float(np.sum(col[k]) * dt / T)
+    out["q_gas_m3_d"] = float(np.sum(col["q_gas"]) * dt / T)
+    out["EC_kgCOD_d"] = carbon_kgCOD_d
+    he_net = max(0.0, out["HE_kWh_d"] - ev2.methane_heat_kWh_kg * out["CH4_kg_d"])
+    out["OCI"] = (out["AE_kWh_d"] + out["PE_kWh_d"] + ev2.oci_sludge_weight * out["SP_disposal_kgSS_d"]
+                  + ev2.oci_carbon_weight * out["EC_kgCOD_d"] + out["ME_kWh_d"]
+                  - ev2.oci_methane_weight * out["CH4_kg_d"] + he_net)
+    out["evaluated_days"] = T
+    return out

@@ -254,6 +254,11 @@ MUTATIONS = (
              "    oci_sludge_weight: float = 3.0", "    oci_sludge_weight: float = 5.0", ("tests/test_bsm2_units.py",)),
     Mutation("BSM2 plant: the dewatering's reject water not returned", "plant/bsm2.py",
              "        new = [te, de]", "        new = [te, {**de, 'Q': 0.0}]", ("tests/test_bsm2_units.py",)),
+    Mutation("BSM2 dynamic: the digester fed without the primary sludge", "plant/bsm2_dynamic.py",
+             "    Q_ad = primary.f_PS * Q_p + tu[\"Q\"]", "    Q_ad = tu[\"Q\"]", ("tests/test_bsm2_dynamic.py",)),
+    Mutation("BSM2 dynamic: return sludge at the primary effluent's temperature", "plant/bsm2_dynamic.py",
+             "T_in = (q_as * T_p + (Q_a + Q_r) * T_tanks[-1]) / Q_tank", "T_in = T_p",
+             ("tests/test_bsm2_dynamic.py",)),
 )
 
 

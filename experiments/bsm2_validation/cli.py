@@ -10,6 +10,8 @@ from experiments.core.paths import shown
 from .reference import RINGTEST_DIR, SHEETS, check_sheet
 from .run import UNITS, run_units
 
+DYNAMIC_UNITS = ("open_loop",)  # opt-in: a 609-day run (about 10 min of one core)
+
 OUT_DIR = Path(__file__).resolve().parents[2] / "reports" / "data" / "bsm2_validation"
 
 
@@ -30,13 +32,29 @@ def table_md(results: list) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _open_loop(store: Path, *, progress: bool) -> dict:
+    from tqdm import tqdm
+
+    from .dynamic import OpenLoopSettings, compare_open_loop, load_or_run
+    settings = OpenLoopSettings()
+    bar = tqdm(total=None, desc="BSM2 open loop (days)", unit="d", disable=not progress)
+
+    def step(done, total):
+        bar.total = total
+        bar.update(done - bar.n)
+
+    samples = load_or_run(settings, store, progress=step)
+    bar.close()
+    return compare_open_loop(samples, settings)
+
+
 def summary(res: dict) -> str:
     """One line per unit: how many values are within MATLAB's tolerance, the rest, WEST's agreement."""
     recs = [r for r in res["records"] if r["within"] is not None]
     within = [r for r in recs if r["within"] and not r["misprint"]]
     outside = [r for r in recs if not r["within"] and not r["misprint"]]
     misprints = [r for r in recs if r["misprint"]]
-    worst = max(r["abs_err"] / r["tolerance"] for r in within)
+    worst = max((r["abs_err"] / r["tolerance"] for r in within), default=float("nan"))
     west = max((r["west_fed_rel_err"] for r in res["records"] if "west_fed_rel_err" in r), default=float("nan"))
     text = f"{res['unit']:16s} {len(recs)} values: {len(within)} within MATLAB's tolerance (worst {worst:.2f} x)"
     if outside:
@@ -52,19 +70,26 @@ def main(argv=None):
                                  description="Validate the BSM2 units against the IWA BSM2 ring test, each unit "
                                              "alone on its ring-test input.")
     ap.add_argument("--units", default=",".join(UNITS),
-                    help=f"comma-separated units, some of {', '.join(UNITS)} (default all)")
-    ap.add_argument("--out", default=str(OUT_DIR), help=f"folder of the JSON and table (default {shown(OUT_DIR)})")
+                    help=f"comma-separated units, some of {', '.join((*UNITS, *DYNAMIC_UNITS))} (default: "
+                         f"{', '.join(UNITS)}, all at steady state, seconds; open_loop runs the 609-day dynamic "
+                         "influent, about 10 min of one core, stored and reused)")
+    ap.add_argument("--out", default=str(OUT_DIR), help=f"folder of the JSON and table (default {shown(OUT_DIR)}); "
+                                                        "the open-loop run is stored in its store/")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     units = [u.strip() for u in args.units.split(",") if u.strip()]
-    unknown = [u for u in units if u not in UNITS]
+    unknown = [u for u in units if u not in UNITS and u not in DYNAMIC_UNITS]
     if unknown or not units:
-        ap.error(f"--units: unknown {', '.join(unknown) or '(none given)'}; expected some of {', '.join(UNITS)}")
+        ap.error(f"--units: unknown {', '.join(unknown) or '(none given)'}; expected some of "
+                 f"{', '.join((*UNITS, *DYNAMIC_UNITS))}")
     try:  # the references, checked before any computation
         for name in SHEETS:
             check_sheet(RINGTEST_DIR / name)
     except (ValueError, OSError) as exc:
         ap.error(str(exc))
-    results = run_units(units)
+    results = run_units([u for u in units if u in UNITS])
+    if "open_loop" in units:
+        results.append(_open_loop(Path(args.out) / "store", progress=not args.no_progress))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "validation.json").write_text(json.dumps(results, indent=1))

@@ -170,13 +170,15 @@ def stream(tables: dict, title: str, platform: str = REFERENCE_PLATFORM, names: 
 
 def read_indices(name: str, folder: Path = RINGTEST_DIR) -> dict:
     """{variable: ``Row``} of a performance sheet (``bsm2_ss_1_year.csv``, ...): the rows of its
-    tables headed ``Variable,,Unit,<platforms>``; the variable is the sheet's text, stripped."""
+    tables headed ``Variable,,Unit,<platforms>``; the variable is the sheet's text, stripped (the
+    rows under a limit's "Maximum effluent ... was violated" are named ``<what> limit violated, <row>``)."""
     path = Path(folder) / name
     if not path.is_file():
         raise FileNotFoundError(f"{path}: ring-test sheet not found (shipped in {RINGTEST_DIR})")
     check_sheet(path)
     out: dict = {}
     in_table = False
+    heading = ""
     with path.open(newline="") as fh:
         for lineno, cells in enumerate(csv.reader(fh), start=1):
             cells = cells + [""] * (11 - len(cells))
@@ -188,10 +190,14 @@ def read_indices(name: str, folder: Path = RINGTEST_DIR) -> dict:
                 continue
             if not in_table:
                 continue
+            variable = " ".join(cells[0].split())
+            if variable.startswith("Maximum effluent"):
+                heading = variable.split(" limit")[0].replace("Maximum effluent ", "")
+            elif variable in ("during:", "% of total evaluation time:", "number of violations:"):
+                variable = f"{heading} limit violated, {variable.rstrip(':')}"  # one block per limit
             values = {pl: v for pl, c in zip(PLATFORMS, cells[3:8], strict=True) if (v := _number(c)) is not None}
             if values:
                 std = _number(cells[9])
-                variable = " ".join(cells[0].split())
                 out.setdefault(variable, Row(variable, cells[2].strip(), values,
                                              None if std is None else std.value, f"{path}:{lineno}"))
     return out

@@ -1,0 +1,83 @@
+"""The BSM2 plant in time (plant/bsm2_dynamic.py): one DAE of the validated units, its evaluation, and
+the stored open-loop run (experiments/bsm2_validation/dynamic.py)."""
+import numpy as np
+import pytest
+
+import experiments.bsm2_validation.dynamic as dyn
+from plant.bsm2 import BSM2_LINE, plant_steady_state
+from plant.bsm2_dynamic import (
+    INFLUENT_ROW,
+    OFFSETS,
+    OUTPUT_NAMES,
+    STATE_LAYOUT,
+    build_bsm2_model,
+    simulate,
+    state_of,
+)
+from plant.bsm2_evaluation import dynamic_performance, steady_state_performance
+from plant.bsm2_influent import CONSTANT, read_bsm2_influent
+
+
+@pytest.fixture(scope="module")
+def steady():
+    row = read_bsm2_influent(CONSTANT).row(0)
+    ss = plant_steady_state(row)
+    return row, ss, build_bsm2_model()
+
+
+def test_the_plants_dae_is_at_rest_at_the_validated_steady_state_of_its_units(steady):
+    # the dynamic plant is assembled from the units validated alone: at their joint steady state every
+    # derivative vanishes (a wrong connection, flow or temperature would move some state)
+    row, ss, model = steady
+    x, z = state_of(ss)
+    ode, alg = (np.asarray(v).ravel() for v in model.dae(x, z, np.array([row[n] for n in INFLUENT_ROW])))
+    scale = np.maximum(np.abs(x), 1e-3)
+    for name, n in STATE_LAYOUT:
+        o = OFFSETS[name]
+        assert np.max(np.abs(ode[o:o + n]) / scale[o:o + n]) < 1e-9, name
+    assert np.max(np.abs(alg)) < 1e-12
+
+
+def test_a_day_on_the_constant_influent_keeps_the_steady_states_indices(steady):
+    row, ss, model = steady
+    x, z = state_of(ss)
+    rows = np.tile([row[n] for n in INFLUENT_ROW], (97, 1))
+    samples = simulate(model, rows, np.arange(97) / 96, x, z)
+    dyn_perf = dynamic_performance(samples, BSM2_LINE, carbon_kgCOD_d=800.0, V_digester_m3=3400.0,
+                                   t_start_d=0.0, t_end_d=1.0)
+    ss_perf = steady_state_performance(ss, BSM2_LINE, carbon_kgCOD_d=800.0, V_digester_m3=3400.0)
+    for k in ("EQI_kgPU_d", "OCI", "PE_kWh_d", "HE_kWh_d", "CH4_kg_d", "SP_disposal_kgSS_d", "IQI_kgPU_d"):
+        assert dyn_perf[k] == pytest.approx(ss_perf[k], rel=1e-6), k
+    assert dyn_perf["evaluated_days"] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_the_open_loop_run_is_stored_and_reused_only_for_its_exact_settings(tmp_path, monkeypatch):
+    short = dyn.OpenLoopSettings(days=0.25, t_start_d=0.0)
+    first = dyn.load_or_run(short, tmp_path)
+    assert first.t_d.size == 25
+
+    def refuse(*a, **k):
+        raise AssertionError("simulated again")
+    monkeypatch.setattr(dyn, "simulate", refuse)
+    again = dyn.load_or_run(short, tmp_path)
+    assert np.array_equal(again.effluent, first.effluent) and np.array_equal(again.x_end, first.x_end)
+    with pytest.raises(AssertionError, match="simulated again"):
+        dyn.load_or_run(dyn.OpenLoopSettings(days=0.25, t_start_d=0.0, reltol=1e-7), tmp_path)
+    with pytest.raises(ValueError, match="OpenLoopSettings.days must be within"):
+        dyn.OpenLoopSettings(days=700.0)
+
+
+def test_the_reactors_temperatures_conserve_the_heat_the_primary_effluent_brings(steady):
+    # a warm primary tank and cold reactors: the reactors' heat changes by the heat the water through
+    # them brings minus what leaves to the settler (the recycles stay inside): sum V_k dT_k/dt = q (T_p - T_5)
+    row, ss, model = steady
+    x, z = state_of(ss)
+    x[OFFSETS["primary_T"]] = 20.0
+    x[OFFSETS["tank_T"]:OFFSETS["tank_T"] + 5] = [14.0, 14.5, 15.0, 15.5, 16.0]
+    d = np.array([row[n] for n in INFLUENT_ROW])
+    ode = np.asarray(model.dae(x, z, d)[0]).ravel()
+    eff, _, named = (np.asarray(v).ravel() for v in model.outputs(x, z, d))
+    q_through = eff[13] + BSM2_LINE.Q_w_m3_d - named[OUTPUT_NAMES.index("Q_bypass")]
+    heat = sum(V * dT for V, dT in zip(BSM2_LINE.volumes_m3, ode[OFFSETS["tank_T"]:OFFSETS["tank_T"] + 5],
+                                        strict=True))
+    assert heat == pytest.approx(q_through * (20.0 - 16.0), rel=1e-9)
