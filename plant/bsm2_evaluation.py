@@ -106,8 +106,10 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
                         ev: EvaluationParameters | None = None, ev2: BSM2EvaluationParameters | None = None) -> dict:
     """{index: value} of a BSM2 run (``plant.bsm2_dynamic.Samples``) over [``t_start_d``, ``t_end_d``),
     as the ring test evaluates: 15-min samples held over their interval (zero-order hold), averages
-    of the loads, the sludge for disposal corrected by the change of the solids held in the plant, the
-    95th percentiles and the time above each effluent limit."""
+    of the loads, the sludge for disposal corrected by the change of the solids held in the plant (the
+    primary clarifier, reactors, settler and digester, the digester's as the TSS of its ADM2ASM
+    output; the flow alone and the change are given too), the 95th percentiles and the time above
+    each effluent limit. The bypassed raw wastewater's BOD5 counts with the influent's factor."""
     from .bsm2_dynamic import OUTPUT_NAMES
 
     asm1 = ASM1Parameters() if asm1 is None else asm1
@@ -123,12 +125,17 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
     col = {n: samples.named[win, i] for i, n in enumerate(OUTPUT_NAMES)}
     w = dict(ev.eqi_weights)
     out = {}
-    for name, c, q, factor in (("EQI_kgPU_d", eff, q_e, ev.f_BOD_effluent),
-                               ("IQI_kgPU_d", inf, q_i, ev.f_BOD_influent)):
-        qv = quality_variables(c, asm1, factor)
-        load = sum(w[k] * qv[k] for k in ("TSS", "COD", "TKN", "S_NO", "BOD5"))
-        out[name] = float(np.sum(load * q) * dt / (1000.0 * T))
     qv = quality_variables(eff, asm1, ev.f_BOD_effluent)
+    # the bypassed raw wastewater's BOD5 counts with the influent factor ("bypassed BOD5 adjusted")
+    q_bp = col["Q_bypass"]
+    bod_bypassed = quality_variables(inf, asm1, ev.f_BOD_influent)["BOD5"]
+    bod_treated = ((qv["BOD5"] * q_e - quality_variables(inf, asm1, ev.f_BOD_effluent)["BOD5"] * q_bp)
+                   / np.maximum(q_e - q_bp, 1e-9))
+    qv["BOD5"] = (bod_treated * (q_e - q_bp) + bod_bypassed * q_bp) / q_e
+    qi = quality_variables(inf, asm1, ev.f_BOD_influent)
+    for name, v, q in (("EQI_kgPU_d", qv, q_e), ("IQI_kgPU_d", qi, q_i)):
+        load = sum(w[k] * v[k] for k in ("TSS", "COD", "TKN", "S_NO", "BOD5"))
+        out[name] = float(np.sum(load * q) * dt / (1000.0 * T))
     out["effluent_Q_m3_d"] = float(np.sum(q_e) * dt / T)
     for k in ("TSS", "COD", "TKN", "N_tot", "BOD5", "S_NH", "S_NO"):
         out[f"effluent_{k}_g_m3"] = float(np.sum(qv[k] * q_e) / np.sum(q_e))  # flow-weighted
@@ -141,7 +148,9 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
     inv = samples.named[:, OUTPUT_NAMES.index("TSS_inventory_kg")]
     i0, i1 = int(np.argmax(win)), int(np.argmax(win)) + int(win.sum())
     change = (inv[min(i1, len(inv) - 1)] - inv[i0]) / T
-    out["SP_disposal_kgSS_d"] = float(np.sum(sludge_flow) * dt / T + change)
+    out["SP_disposal_flow_kgSS_d"] = float(np.sum(sludge_flow) * dt / T)
+    out["SP_inventory_change_kgSS_d"] = float(change)
+    out["SP_disposal_kgSS_d"] = out["SP_disposal_flow_kgSS_d"] + out["SP_inventory_change_kgSS_d"]
     out["SP_effluent_kgSS_d"] = float(np.sum(qv["TSS"] * q_e) * dt / (1000.0 * T))
     out["SP_total_kgSS_d"] = out["SP_disposal_kgSS_d"] + out["SP_effluent_kgSS_d"]
     V = line.volumes_m3
@@ -162,5 +171,6 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
     out["OCI"] = (out["AE_kWh_d"] + out["PE_kWh_d"] + ev2.oci_sludge_weight * out["SP_disposal_kgSS_d"]
                   + ev2.oci_carbon_weight * out["EC_kgCOD_d"] + out["ME_kWh_d"]
                   - ev2.oci_methane_weight * out["CH4_kg_d"] + he_net)
+    out["OCI_SP_flow_only"] = out["OCI"] - ev2.oci_sludge_weight * out["SP_inventory_change_kgSS_d"]
     out["evaluated_days"] = T
     return out

@@ -81,3 +81,16 @@ def test_the_reactors_temperatures_conserve_the_heat_the_primary_effluent_brings
     heat = sum(V * dT for V, dT in zip(BSM2_LINE.volumes_m3, ode[OFFSETS["tank_T"]:OFFSETS["tank_T"] + 5],
                                         strict=True))
     assert heat == pytest.approx(q_through * (20.0 - 16.0), rel=1e-9)
+
+
+@pytest.mark.slow
+def test_the_609_day_open_loop_gives_the_ring_tests_indices_within_1e3(tmp_path):
+    # about 8 min of one core: the whole dynamic influent from the steady state, evaluated over days 245-609
+    res = dyn.compare_open_loop(dyn.load_or_run(dyn.OpenLoopSettings(), tmp_path), dyn.OpenLoopSettings())
+    by = {r["name"]: r for r in res["records"]}
+    for name in ("EQI_kgPU_d", "IQI_kgPU_d", "AE_kWh_d", "PE_kWh_d", "ME_kWh_d", "HE_kWh_d", "CH4_kg_d",
+                 "q_gas_m3_d", "SP_disposal_flow_kgSS_d", "OCI_SP_flow_only", "effluent_N_tot_g_m3", "SNH95_g_m3"):
+        assert by[name]["rel_err"] < 1e-3, name
+    # what is outside 1e-3 of MATLAB (the sludge production with the plant's solids inventory, two
+    # violation times) is inside the platforms' range
+    assert all(r["within_platform_range"] for r in res["records"] if not r["within"])

@@ -62,7 +62,9 @@ def summary(res: dict) -> str:
         text += f", {len(outside)} outside it ({in_range} of them inside the platforms' range)"
     if misprints:
         text += f", {len(misprints)} misprint of the sheet"
-    return text + f"; against WEST fed WEST's input: {west:.1e} relative at worst"
+    if west == west:  # the units fed the WEST column
+        text += f"; against WEST fed WEST's input: {west:.1e} relative at worst"
+    return text
 
 
 def main(argv=None):

@@ -42,6 +42,12 @@ EXTRA_NAMES = {
 }
 
 
+# The sludge production counted as its disposal flow alone (without the change of the solids held in
+# the plant), compared with the same rows: the ring test's platforms count that inventory otherwise.
+FLOW_ONLY = {"Average sludge production for disposal per day": "SP_disposal_flow_kgSS_d",
+             "Total Operational Cost Index (OCI)": "OCI_SP_flow_only"}
+
+
 @dataclass(frozen=True)
 class OpenLoopSettings:
     """The open-loop run.
@@ -105,7 +111,8 @@ def compare_open_loop(samples: Samples, settings: OpenLoopSettings) -> dict:
                                V_digester_m3=3400.0, t_start_d=settings.t_start_d, t_end_d=settings.days)
     sheet = read_indices(OPEN_LOOP_SHEET)
     records = []
-    for variable, name in {**PERFORMANCE_NAMES, **EXTRA_NAMES}.items():
+    pairs = list({**PERFORMANCE_NAMES, **EXTRA_NAMES}.items()) + list(FLOW_ONLY.items())
+    for variable, name in pairs:
         row = sheet.get(variable)
         if row is None or name not in perf or REFERENCE_PLATFORM not in row.values:
             continue
