@@ -13,6 +13,7 @@ from plant.influent import STEPS_PER_DAY, read_influent
 from plant.simulator import FixedStep
 from plant.stiffness import RK4_REAL_LIMIT
 
+from .bsm2 import run_bsm2
 from .common import Tee, machine, pin_one_core, write_docs
 from .main_job import run_main_job
 from .nmpc import run_nmpc
@@ -46,6 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--rl", action="store_true",
                       help="the Gymnasium environment's steps/s alone and a training's per algorithm (tuned settings) "
                            "on one and on two environment processes (a few minutes)")
+    mode.add_argument("--bsm2", action="store_true",
+                      help="time the BSM2 open loop over its 609-day dynamic influent from the steady state, on one "
+                           "core from an empty store (about 8 min; --bsm2-days for fewer)")
+    ap.add_argument("--bsm2-days", type=float, default=609.0, help="--bsm2: simulated days [d] (default 609)")
     mode.add_argument("--replay", action="store_true",
                       help="time an instructed ITPI arm of the main job replaying the operator's stored run over its "
                            "instruction against simulating it (three two-year runs, a few minutes)")
@@ -54,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def mode_of(args) -> str:
     """The mode the options ask for (``common.BENCHMARK_MODES``)."""
-    for mode in ("main_job", "replay", "noise", "nmpc", "stability", "rl"):
+    for mode in ("main_job", "replay", "noise", "nmpc", "stability", "rl", "bsm2"):
         if getattr(args, mode):
             return mode
     return "plant"
@@ -187,7 +192,17 @@ def report_rl(args) -> None:
         print(f"  {algo.upper():4s} {rates}")
 
 
-REPORTS = {"main_job": report_main_job, "rl": report_rl, "replay": report_replay, "noise": report_noise,
+def report_bsm2(args) -> None:
+    """The BSM2 open loop's wall and CPU time on one core."""
+    pinned = pin_one_core()
+    r = run_bsm2(args.bsm2_days)
+    print(f"machine: {machine()}, {pinned}; the BSM2 open loop (IDAS, one call per simulated day) over "
+          f"{r['days']:g} d of the dynamic influent from the steady state of the constant one: "
+          f"{r['wall_s'] / 60:.1f} min wall, {r['cpu_s'] / 60:.1f} min CPU, {r['days_per_s']:.2f} simulated days/s")
+
+
+REPORTS = {"main_job": report_main_job, "bsm2": report_bsm2, "rl": report_rl, "replay": report_replay,
+           "noise": report_noise,
            "nmpc": report_nmpc, "plant": report_plant, "stability": report_stability}
 """Each mode's runner, which prints its table."""
 

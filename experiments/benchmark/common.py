@@ -49,7 +49,7 @@ def write_docs(mode: str, command: str, text: str, out_dir: Path = DATA / "bench
     return part
 
 
-BENCHMARK_MODES = ("plant", "noise", "stability", "nmpc", "main_job", "replay", "rl")
+BENCHMARK_MODES = ("plant", "noise", "stability", "nmpc", "main_job", "replay", "rl", "bsm2")
 """The modes, one table each (``<mode>.md``), in the order of the speed page."""
 
 
