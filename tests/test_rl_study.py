@@ -164,7 +164,7 @@ def test_an_episode_past_the_warm_up_starts_there_in_random_weather():
         gymnasium.make("wwtp_bench/BSM1-v0", days=60, skip_days=700, disable_env_checker=True)
 
 
-def test_the_scoreboard_puts_a_multi_handle_policy_s_energy_beside_the_published_td3():
+def test_the_scoreboard_puts_a_multi_handle_policy_s_energy_and_effluent_beside_the_published_td3():
     from types import SimpleNamespace
 
     from experiments.bsm1_scoreboard.analysis import literature_targets
@@ -173,9 +173,15 @@ def test_the_scoreboard_puts_a_multi_handle_policy_s_energy_beside_the_published
     rows = [SimpleNamespace(name="td3_multi", label="td3_multi", controller=SimpleNamespace(name="sb3"),
                             do_tanks=(3, 4, 5)),
             SimpleNamespace(name="sac", label="sac", controller=SimpleNamespace(name="sb3"), do_tanks=(5,))]
-    values = {DEFAULT_ROW: {"AE_kWh_d": 3700.0, "PE_kWh_d": 300.0},
-              "td3_multi": {"AE_kWh_d": 3100.0, "PE_kWh_d": 300.0}, "sac": {"AE_kWh_d": 3000.0, "PE_kWh_d": 300.0}}
+    def row(ae, nh):
+        return {"AE_kWh_d": ae, "PE_kWh_d": 300.0, "violation_S_NH_percent_of_time": nh, "EQI_kgPU_d": 6000.0}
+    values = {DEFAULT_ROW: row(3700.0, 17.0), "td3_multi": row(3100.0, 17.0), "sac": row(3000.0, 17.0)}
     data = {"weathers": {"dry": {"rows": {k: {"status": "ok", "values": v} for k, v in values.items()}}}}
     (t,) = literature_targets(SimpleNamespace(rows=rows, weathers=("dry",)), data, True)  # not the tank-5 policy
     assert "AE + PE 3400 against 4000 kWh/d (-15.0 %)" in t["measured"]
     assert t["met"] is (-15.0 <= CROLL_2023_TD3_AE_PE_PERCENT)
+    # the saving made by not nitrifying is not the published one
+    values["td3_multi"] = row(2500.0, 95.0)
+    data = {"weathers": {"dry": {"rows": {k: {"status": "ok", "values": v} for k, v in values.items()}}}}
+    (t,) = literature_targets(SimpleNamespace(rows=rows, weathers=("dry",)), data, True)
+    assert t["met"] is False and "S_NH violated 95.0 against 17.0 % of the time" in t["measured"]

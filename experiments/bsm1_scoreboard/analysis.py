@@ -175,7 +175,9 @@ def _rows_of(settings, data, pick) -> list:
 def literature_targets(settings: ScoreboardSettings, data: dict, base_ok: bool) -> list:
     """The deep-RL policies acting on several handles (``sb3`` rows whose policy sets more than the tank-5
     DO): their AE + PE change against the default per weather, beside the published TD3's
-    (``CROLL_2023_TD3_AE_PE_PERCENT``); met where it is at least as large a saving in every weather."""
+    (``CROLL_2023_TD3_AE_PE_PERCENT``); met where it is at least as large a saving in every weather at no
+    more S_NH violation time than the default's (the published agent saved energy while treating the
+    water: a policy that saves it by not nitrifying has not reproduced it). EQI is shown beside."""
     picked = [r for r in settings.rows if r.controller.name == "sb3" and r.do_tanks != (5,)] if base_ok else []
     out = []
     for r in _rows_of(settings, data, lambda q: q in picked):
@@ -184,10 +186,14 @@ def literature_targets(settings: ScoreboardSettings, data: dict, base_ok: bool) 
             v, b = data["weathers"][w]["rows"][r.name]["values"], data["weathers"][w]["rows"][DEFAULT_ROW]["values"]
             ours, base = v["AE_kWh_d"] + v["PE_kWh_d"], b["AE_kWh_d"] + b["PE_kWh_d"]
             change = 100.0 * (ours / base - 1.0)
-            met &= change <= CROLL_2023_TD3_AE_PE_PERCENT
-            parts.append(f"{w}: AE + PE {ours:.0f} against {base:.0f} kWh/d ({change:+.1f} %)")
+            nh, nh_b = v["violation_S_NH_percent_of_time"], b["violation_S_NH_percent_of_time"]
+            met &= change <= CROLL_2023_TD3_AE_PE_PERCENT and nh <= nh_b
+            parts.append(f"{w}: AE + PE {ours:.0f} against {base:.0f} kWh/d ({change:+.1f} %), S_NH violated "
+                         f"{nh:.1f} against {nh_b:.1f} % of the time, EQI {v['EQI_kgPU_d']:.0f} against "
+                         f"{b['EQI_kgPU_d']:.0f} kg PU/d")
         out.append({"target": f"{r.label}: AE + PE at least {-CROLL_2023_TD3_AE_PE_PERCENT:g} % below the default "
-                              f"in every weather, as the published TD3's ({CROLL_2023})",
+                              f"in every weather at no more S_NH violation time, as the published TD3's "
+                              f"({CROLL_2023})",
                     "measured": "; ".join(parts), "met": bool(met)})
     return out
 
