@@ -25,9 +25,11 @@ from .settings import OBSERVATIONS
 
 CI_LEVEL = 0.95
 BOOTSTRAP_RESAMPLES = 5000
-CONSTANTS_G_M3 = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6)
+CONSTANTS_G_M3 = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6)
 """The constant DO set-points evaluated beside the policies [g O2/m3]: the best one is what a trained
-policy must match (the two-year optimum of the paper preset lies inside)."""
+policy must match. The grid reaches down to 0.4: with the paper preset's cost (the authors' fines
+divided by 10) the two-year cost still falls at 0.8, the lower end of a grid around the 1.2 of the
+ITPI study."""
 
 
 def iqm(x) -> float:

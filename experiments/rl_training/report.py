@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import textwrap
 from pathlib import Path
 
 from ..core.pages import add_figure_pages, docs_table, save_figure, table_page, text_page
@@ -50,6 +51,23 @@ def export_trained(trainings, store_root: Path, folder: Path) -> list:
             shutil.copyfile(a, b)
         paths.append(dst)
     return paths
+
+
+HEADER_WRAP = 16  # characters per line of a column header
+ROWS_PER_PAGE = 11
+"""Table rows per PDF page: more run into the notes under the table."""
+
+
+def _col_widths(columns, rows) -> list[float]:
+    """Column widths (fractions of the page) in proportion to each column's longest text (a header
+    counted by its longest line once wrapped at ``HEADER_WRAP``)."""
+    need = []
+    for j, head in enumerate(columns):
+        header = max((len(line) for line in textwrap.fill(str(head), HEADER_WRAP).splitlines()), default=1)
+        cells = [len(str(r[j])) for r in rows if j < len(r)]
+        need.append(max([header, *cells]) + 2)
+    total = float(sum(need))
+    return [n / total for n in need]
 
 
 def _walls(trainings, store_root) -> dict:
@@ -196,7 +214,12 @@ def report(ctx, out: Path) -> dict:
     with PdfPages(pdf_path) as pdf:
         text_page(pdf, "Deep RL beside ITPI", [("Set-up", setup)])
         for title, columns, rows, page_notes, fig in pages:
-            table_page(pdf, title, columns, rows, notes=page_notes, first_col_width=0.2)
+            for k in range(0, max(len(rows), 1), ROWS_PER_PAGE):  # long tables over several pages
+                chunk = rows[k:k + ROWS_PER_PAGE]
+                table_page(pdf, title if k == 0 else f"{title} (continued)",
+                           [textwrap.fill(c, HEADER_WRAP) for c in columns], chunk,
+                           notes=page_notes if k + ROWS_PER_PAGE >= len(rows) else (),
+                           fontsize=6.5 if len(columns) > 6 else 8.0, col_widths=_col_widths(columns, rows))
             if fig is not None:
                 add_figure_pages(pdf, [fig])
     plt.close("all")
