@@ -256,7 +256,8 @@ class Samples:
         effluent: The effluent (13 components g/m3, Q m3/d, T deg C), the bypass included.
         sludge: The sludge for disposal (13 components, Q m3/d, TSS g/m3).
         named: ``OUTPUT_NAMES`` columns.
-        x_end, z_end: The final state.
+        x_end: The final differential state (``STATE_LAYOUT``).
+        z_end: The final algebraic state (the digester's pH and ln S_h2).
     """
 
     t_d: np.ndarray
