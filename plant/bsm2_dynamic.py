@@ -37,7 +37,6 @@ from .components import (
     N_PLANT_STATES,
     N_REACTOR_STATES,
     N_TANKS,
-    PARTICULATES,
     SOLUBLE_IDX,
     SOLUBLES,
     TSS_COMPONENTS,
@@ -47,7 +46,7 @@ from .interfaces import InterfaceParameters, adm_to_asm_expressions, asm_to_adm_
 from .model import _settler_outflow, asm1_process_rates, asm1_stoichiometry, settler_rhs, tss_of
 from .parameters import PlantParameters
 from .primary import PrimaryClarifierParameters, primary_outflows
-from .separators import DEWATERING, THICKENER, SeparatorParameters
+from .separators import DEWATERING, THICKENER, split
 from .temperature import AT_10_C, KLA_THETA, SO_SAT_FACTOR
 
 Q_BYPASS_M3_D = 60000.0  # influent above this flow goes straight to the effluent [m3/d]
@@ -75,16 +74,6 @@ def _asm1_at_symbolic(T, base):
 def _so_sat(T):
     Tk = (T + 273.15) / 100.0
     return SO_SAT_FACTOR * 56.12 * 6791.5 * ca.exp(-66.7354 + 87.4755 / Tk + 24.4526 * ca.log(Tk))
-
-
-def _separate(stream: dict, tss_in, q_in, p: SeparatorParameters):
-    q_under = p.TSS_removal * q_in * tss_in / p.underflow_TSS_g_m3
-    q_over = q_in - q_under
-    f_under, f_over = p.underflow_TSS_g_m3 / tss_in, (1.0 - p.TSS_removal) * q_in / q_over
-    under = {n: (f_under if n in PARTICULATES else 1.0) * stream[n] for n in COMPONENTS}
-    over = {n: (f_over if n in PARTICULATES else 1.0) * stream[n] for n in COMPONENTS}
-    under["Q"], over["Q"] = q_under, q_over
-    return under, over
 
 
 def _mix(*streams):
@@ -144,7 +133,7 @@ def build_bsm2_model(line: PlantParameters = BSM2_LINE, carbon: CarbonDosing | N
     underflow = _settler_outflow(c5, TSS_f, X[-1], Z[-1])
     effluent = _settler_outflow(c5, TSS_f, X[0], Z[0])
     wastage = {n: underflow[i] for i, n in enumerate(COMPONENTS)}
-    tu, te = _separate(wastage, X[-1], line.Q_w_m3_d, THICKENER)
+    tu, te = split(wastage, X[-1], line.Q_w_m3_d, THICKENER)
 
     # the digester and the sludge line
     tank_p = {n: seg["primary"][i] for i, n in enumerate(COMPONENTS)}
@@ -164,7 +153,7 @@ def build_bsm2_model(line: PlantParameters = BSM2_LINE, carbon: CarbonDosing | N
     share_over = 1.0 - DEWATERING.TSS_removal * tss_d / DEWATERING.underflow_TSS_g_m3
     Q_p = (q_plant + te["Q"] + share_over * tu["Q"]) / (1.0 - share_over * primary.f_PS)
     Q_ad = primary.f_PS * Q_p + tu["Q"]
-    du, de = _separate({n: digested_c[n] for n in COMPONENTS}, tss_d, Q_ad, DEWATERING)
+    du, de = split({n: digested_c[n] for n in COMPONENTS}, tss_d, Q_ad, DEWATERING)
     feed = _mix({**{n: influent[n] for n in COMPONENTS}, "Q": q_plant}, te, de)
     pu, pe = primary_outflows({**tank_p, "T": T_p}, Q_p, seg["primary_Q_m"][0], primary)
     # temperatures: the thickener's reject water leaves at tank 5's, the dewatering's at the fed

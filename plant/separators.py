@@ -46,6 +46,24 @@ def stream_tss(stream: dict) -> float:
     return X_TO_TSS * sum(float(stream[n]) for n in TSS_COMPONENTS)
 
 
+def split(stream: dict, tss_in, q_in, params: SeparatorParameters) -> tuple[dict, dict]:
+    """(underflow, overflow) of the ASM1 ``stream`` with TSS ``tss_in`` [g SS/m3] at ``q_in`` [m3/d]:
+    the separator's arithmetic alone, on numbers or CasADi expressions (``separate`` checks first)."""
+    q_under = params.TSS_removal * q_in * tss_in / params.underflow_TSS_g_m3
+    q_over = q_in - q_under
+    f_under = params.underflow_TSS_g_m3 / tss_in
+    f_over = (1.0 - params.TSS_removal) * q_in / q_over
+    under, over = {}, {}
+    for n in SOLUBLES:
+        under[n] = over[n] = stream[n]
+    for n in PARTICULATES:
+        under[n] = f_under * stream[n]
+        over[n] = f_over * stream[n]
+    under["TSS"], over["TSS"] = f_under * tss_in, f_over * tss_in
+    under["Q"], over["Q"] = q_under, q_over
+    return under, over
+
+
 def separate(stream: dict, params: SeparatorParameters) -> tuple[dict, dict]:
     """(underflow, overflow) of ``stream`` through the separator ``params``."""
     missing = [n for n in (*COMPONENTS, "Q") if n not in stream]
@@ -61,18 +79,7 @@ def separate(stream: dict, params: SeparatorParameters) -> tuple[dict, dict]:
     if tss_in * params.TSS_removal >= params.underflow_TSS_g_m3:
         raise ValueError(f"separator inflow: TSS {tss_in:g} g/m3 is too thick for an underflow of "
                          f"{params.underflow_TSS_g_m3:g} g/m3 at a removal of {params.TSS_removal:g}")
-    q_under = params.TSS_removal * q_in * tss_in / params.underflow_TSS_g_m3
-    q_over = q_in - q_under
-    f_under = params.underflow_TSS_g_m3 / tss_in
-    f_over = (1.0 - params.TSS_removal) * q_in / q_over
-    under, over = {}, {}
-    for n in SOLUBLES:
-        under[n] = over[n] = float(stream[n])
-    for n in PARTICULATES:
-        under[n] = f_under * float(stream[n])
-        over[n] = f_over * float(stream[n])
-    under["TSS"], over["TSS"] = f_under * tss_in, f_over * tss_in
-    under["Q"], over["Q"] = q_under, q_over
+    under, over = split({n: float(stream[n]) for n in COMPONENTS}, tss_in, q_in, params)
     if "T" in stream:
         under["T"] = over["T"] = float(stream["T"])
     return under, over
