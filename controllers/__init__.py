@@ -1,4 +1,4 @@
-"""Controllers of wwtp-bench, all behind the ``Controller`` interface of ``plant.control``.
+"""Controllers of wwtp-bench, all behind the ``Controller`` interface of ``plant.simulation.contract``.
 
 ``controllers.make("itpi", instruction_time_d=90)`` builds one by name (or import path),
 ``controllers.spec(...)`` gives the same as data for a study's settings, ``controllers.available()``

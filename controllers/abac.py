@@ -1,5 +1,5 @@
 """Ammonia-based aeration control (ABAC) of tank 5: the controllers that switch the plant's ammonium
-cascade on (``plant.loops.AmmoniaCascade``, a local loop of the integrated system), and its tuning
+cascade on (``plant.instrumentation.loops.AmmoniaCascade``, a local loop of the integrated system), and its tuning
 with the DO-loop study's tools (FOPDT fit, SIMC, margins with python-control).
 
 The cascade: a PI on the tank-5 NH4 sensor sets the tank-5 DO set-point within [0.5, 3] g O2/m3
@@ -29,17 +29,17 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from plant.components import COMPONENTS
-from plant.control import FixedOperation
-from plant.handles import check_do_tanks
-from plant.influent import OFFICIAL_DATA_DIR, Influent, read_influent
-from plant.loops import DO_SETPOINT_RANGE_G_M3, AmmoniaCascade, LocalLoops, PIParameters
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-from plant.parameters import check_fields
-from plant.sensors import BSM1_NOISE_FREE, Sensor
-from plant.simulate import simulate
-from plant.simulator import PlantSetup
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import PlantSetup
+from plant.bsm1.steady_state import steady_state
+from plant.infrastructure.checks import check_fields
+from plant.inputs.influent import OFFICIAL_DATA_DIR, Influent, read_influent
+from plant.instrumentation.handles import check_do_tanks
+from plant.instrumentation.loops import DO_SETPOINT_RANGE_G_M3, AmmoniaCascade, LocalLoops, PIParameters
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.instrumentation.sensors import BSM1_NOISE_FREE, Sensor
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
+from plant.units.components import COMPONENTS
 
 from .tuning import FOPDT, fit_fopdt, loop_metrics, pi_tf, simc_pi
 

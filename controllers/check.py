@@ -4,17 +4,17 @@ Gymnasium's ``check_env``.
 The checks, each failure one line of the ``ContractError``:
 - a non-empty ``name`` (str), ``reset(*, seed)`` and ``act(obs)``;
 - every decision of a short run is a pair (``Operation``, dict of numbers) within the plant's
-  actuator limits (``plant.control.checked_decision``): the run is the one simulation loop's, on the
+  actuator limits (``plant.simulation.contract.checked_decision``): the run is the one simulation loop's, on the
   plant's sensors (the true state only for a controller that declares ``reads_true_state``);
 - the same seed gives the same decisions (a learning controller is put back to its state before the
   first run with ``set_state``, so that what it learned does not count as randomness);
 - ``get_state()`` (where offered) is plain JSON data, and ``set_state(get_state())`` gives it back;
-- the optional members (``plant.control.OPTIONAL_MEMBERS``) have their declared types.
+- the optional members (``plant.simulation.contract.OPTIONAL_MEMBERS``) have their declared types.
 
 It takes a controller object, or a registered name or import path (built by ``controllers.make`` with
 the run's context). The run: the built-in rain day on the BSM1 plant (or ``setup``), ``steps`` 15-min
 decisions from the steady state of the BSM1 default control, with the
-operation cost as each decision's ``last_step`` (``plant.cost.StepCost``), as in every study.
+operation cost as each decision's ``last_step`` (``plant.economics.cost.StepCost``), as in every study.
 """
 from __future__ import annotations
 
@@ -22,13 +22,13 @@ import json
 
 import numpy as np
 
-from plant.builtin_influent import builtin_influent
-from plant.control import OPTIONAL_MEMBERS, ControllerError, optional
-from plant.cost import StepCost
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.simulate import simulate
-from plant.simulator import PlantSetup
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import PlantSetup
+from plant.bsm1.steady_state import steady_state
+from plant.economics.cost import StepCost
+from plant.inputs.builtin_influent import builtin_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.simulation.contract import OPTIONAL_MEMBERS, ControllerError, optional
+from plant.simulation.loop import simulate
 
 
 class ContractError(TypeError):

@@ -49,9 +49,9 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.control import Observation
-from plant.files import atomic_write, atomic_write_text
-from plant.operation import Operation
+from plant.infrastructure.files import atomic_write, atomic_write_text
+from plant.instrumentation.operation import Operation
+from plant.simulation.contract import Observation
 
 from .itpi import ACTIONS_G_M3, ITPISettings
 from .operator import Operator, OperatorSettings
@@ -294,7 +294,7 @@ class DeepRLAgent:
         if self._prev is not None and s.learning:
             if obs.last_step is None or "cost_EUR" not in obs.last_step:
                 raise ValueError(f"{self.name}: the observation has no last_step['cost_EUR']; run "
-                                 "simulate(..., step_summary=plant.cost.StepCost())")
+                                 "simulate(..., step_summary=plant.economics.cost.StepCost())")
             self._learn(*self._prev, float(obs.last_step["cost_EUR"]), x)
         instructed = obs.t_d < s.instruction_time_d
         if instructed:

@@ -1,6 +1,6 @@
 """An extended Kalman filter of the whole integrated system from the measured signals only.
 
-Built from the plant's own CasADi system (``plant.simulator.Simulator``: the same model, loops, sensors
+Built from the plant's own CasADi system (``plant.bsm1.simulator.Simulator``: the same model, loops, sensors
 and actuators the plant runs), so the NMPC can plan from an estimate instead of the true state.
 
 Every decision it
@@ -38,9 +38,9 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from plant.components import N_PLANT_STATES
-from plant.parameters import check_fields
-from plant.simulator import Simulator
+from plant.bsm1.layout import N_PLANT_STATES
+from plant.bsm1.simulator import Simulator
+from plant.infrastructure.checks import check_fields
 
 
 @dataclass(frozen=True)

@@ -42,8 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from plant.control import Observation
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.simulation.contract import Observation
 
 from .operator import Operator, OperatorSettings
 
@@ -289,7 +289,7 @@ class ITPIAgent:
         if self._prev is not None and self.learning:
             if obs.last_step is None or "cost_EUR" not in obs.last_step:
                 raise ValueError(f"{self.name}: the observation has no last_step['cost_EUR']; run "
-                                 "simulate(..., step_summary=plant.cost.StepCost())")
+                                 "simulate(..., step_summary=plant.economics.cost.StepCost())")
             info["td_error_EUR"] = self.update(*self._prev[:2], obs.last_step["cost_EUR"], phi, obs.t_d)
         instructed = obs.t_d < s.instruction_time_d
         if instructed:

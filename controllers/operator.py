@@ -4,10 +4,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from plant.control import Observation
-from plant.handles import check_do_tanks
-from plant.influent import WEATHERS
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.inputs.influent import WEATHERS
+from plant.instrumentation.handles import check_do_tanks
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.simulation.contract import Observation
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ class Operator:
     def act(self, obs: Observation) -> tuple[Operation, dict]:
         if obs.weather is None:
             raise ValueError("Operator: the observation carries no weather; give simulate() an "
-                             "influent with weather labels (e.g. plant.weather.weather_influent)")
+                             "influent with weather labels (e.g. plant.inputs.weather.weather_influent)")
         sp = self.setpoint_for(obs.weather)
         return self._ops[obs.weather], {"DO_setpoint_g_m3": sp}
 

@@ -3,7 +3,7 @@ cheapest, from the run's electricity tariff; nothing else is read.
 
 Choices made here:
 - a day is [n, n + 1) d of the run's time (t = 0 d at midnight, as the tariffs' time axis,
-  ``plant.tariff``), its hours [n + h/24, n + (h + 1)/24) d; an hour's price is the tariff's time-mean
+  ``plant.economics.tariff``), its hours [n + h/24, n + (h + 1)/24) d; an hour's price is the tariff's time-mean
   price over it (for the hourly day-ahead series, the hour's price), rounded to 1e-12 EUR/kWh so that
   equal prices are tied (``PRICE_DECIMALS``). The whole current day's prices are
   read at once: a day-ahead price is known the day before;
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.control import Observation
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-from plant.tariff import mean_price
+from plant.economics.tariff import mean_price
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.simulation.contract import Observation
 
 HOURS = 24
 PRICE_DECIMALS = 12
@@ -95,8 +95,8 @@ class PriceRule:
     def __init__(self, settings: PriceRuleSettings | None = None, tariff=None, base: Operation = DEFAULT_CLOSED_LOOP,
                  name: str = "price rule"):
         if tariff is None or not callable(getattr(tariff, "pieces", None)):
-            raise ValueError(f"PriceRule: needs the run's tariff (plant.tariff: Flat, TimeOfUse, PriceSeries), "
-                             f"got {tariff!r}")
+            raise ValueError("PriceRule: needs the run's tariff (plant.economics.tariff: Flat, TimeOfUse, "
+                             f"PriceSeries), got {tariff!r}")
         self.settings = settings or PriceRuleSettings()
         self.tariff = tariff
         self.name = name

@@ -10,7 +10,7 @@ A ``ControllerSpec`` is the data that names a controller (registry name or impor
 settings); studies store it in their settings, so it is part of every stored run's key. A user's own
 controller joins any study by import path, ``make("mypkg.mine:MyController", gain=2)``: the object at
 that path is called with the settings as keyword arguments (and ``context=`` if it accepts one) and
-must follow ``plant.control.Controller``. The key of such a spec includes a hash of the source file
+must follow ``plant.simulation.contract.Controller``. The key of such a spec includes a hash of the source file
 that defines it, so editing the controller recomputes the runs that used it.
 
 Choices made here:
@@ -32,14 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from plant.builtin_influent import builtin_influent
-from plant.control import Controller, FixedOperation
-from plant.cost import CostParameters
-from plant.handles import check_do_tanks
-from plant.keys import left_out
-from plant.model import build_plant_model
-from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
-from plant.steady_state import steady_state
+from plant.bsm1.model import build_plant_model
+from plant.bsm1.steady_state import steady_state
+from plant.economics.cost import CostParameters
+from plant.infrastructure.keys import left_out
+from plant.inputs.builtin_influent import builtin_influent
+from plant.instrumentation.handles import check_do_tanks
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+from plant.simulation.contract import Controller, FixedOperation
 
 from .abac import ABACSettings, abac_controller
 from .deep_rl import DeepRLSettings, SB3PolicySettings
@@ -52,10 +52,10 @@ from .price_rule import PriceRule, PriceRuleSettings
 
 @dataclass(frozen=True)
 class ControllerContext:
-    """What a controller may need of the run it joins: the plant model (``plant.model.PlantModel``),
+    """What a controller may need of the run it joins: the plant model (``plant.bsm1.model.PlantModel``),
     the influent the plant will see (for a perfect forecast), the operation-cost parameters and the
-    tunings of the plant's local loops (``plant.loops.LocalLoops``) and the whole plant set-up
-    (``plant.simulator.PlantSetup``, for a state estimator); ``estimator_start``: where a state estimator
+    tunings of the plant's local loops (``plant.instrumentation.loops.LocalLoops``) and the whole plant set-up
+    (``plant.bsm1.simulator.PlantSetup``, for a state estimator); ``estimator_start``: where a state estimator
     starts (a system state), e.g. the plant's model run alongside the plant since the run's history
     began, or None for the nominal state."""
 
@@ -68,7 +68,7 @@ class ControllerContext:
 
     @classmethod
     def of_run(cls, sim, influent=None, cost=None, plant=None, estimator_start=None) -> ControllerContext:
-        """The context of a run on simulator ``sim`` (``plant.simulator.Simulator``): its model and local
+        """The context of a run on simulator ``sim`` (``plant.bsm1.simulator.Simulator``): its model and local
         loops, the ``influent`` the plant will see, the operation ``cost``, the ``plant`` set-up
         (``PlantSetup``) and where an estimator starts -- the one way the studies, the benchmark and the
         tests build one."""
@@ -227,7 +227,8 @@ def _normalise(value):
         return tuple(sorted((str(k), _normalise(v)) for k, v in value.items()))
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):  # its fields by the key's rule (plant.keys)
+    # a dataclass: its fields by the key's rule (plant.infrastructure.keys)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return tuple(sorted((f.name, _normalise(getattr(value, f.name))) for f in dataclasses.fields(value)
                             if not left_out(f, getattr(value, f.name))))
     if hasattr(value, "item") and callable(value.item):  # numpy scalar
@@ -318,7 +319,7 @@ class ControllerSpec:
     def do_tanks(self) -> tuple:
         """The aerated tanks whose DO set-points this controller sets, from its settings (``tanks``,
         ``do_tanks`` or the DO handles of ``handles``; (5,) where they say nothing): its plant needs
-        their DO loops instrumented as tank 5's (``plant.sensors.Instrumentation.with_do_loops``)."""
+        their DO loops instrumented as tank 5's (``plant.instrumentation.sensors.Instrumentation.with_do_loops``)."""
         obj = self.settings_object()
         said = dict(self.kwargs) if obj is None else {n: getattr(obj, n, None) for n in ("do_tanks", "tanks",
                                                                                           "handles")}
@@ -341,7 +342,7 @@ def spec(name: str, **settings) -> ControllerSpec:
         return ControllerSpec(name, tuple(sorted(settings.items())), _source_hash(name))
     obj = _settings_object(name, {k: (dict(v) if _is_pairs(v) else v) for k, v in settings.items()})
     # canonical: every field, defaults included, so make("itpi") and make("itpi", gamma=<default>) match
-    # (a field added later is left out at its None or default, plant.keys: the keys made before it stay)
+    # (a field added later is left out at its None or default, plant.infrastructure.keys: the keys made before it stay)
     full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)
             if not left_out(f, getattr(obj, f.name))}
     version = _entry(name).version

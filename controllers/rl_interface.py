@@ -1,6 +1,6 @@
 """The observation and action vectors of a plant ``Observation``: what a Gymnasium agent sees and does.
 
-``Interface`` maps what ``simulate`` hands a controller (``plant.control.Observation``) to one flat
+``Interface`` maps what ``simulate`` hands a controller (``plant.simulation.contract.Observation``) to one flat
 float64 observation vector (measured signals, optionally the weather one-hot and the coming hours'
 prices) and an action (an index into DO set-points, or the DO set-point itself) to an ``Operation``.
 The Gymnasium environment (``experiments.gym``) and the controllers that run a Gymnasium policy (the
@@ -19,7 +19,7 @@ Choices made here:
 - a box action outside its bounds is clipped to them (as Gymnasium's algorithms expect of a Box);
 - a box over several handles keeps each in its own unit (DO set-points [g O2/m3], flows [m3/d]) with
   its own bounds: the DO handles share ``setpoint_bounds_g_m3``, the flows go from 0 to the plant's
-  actuator limits (``plant.parameters.ActuatorLimits``); a handle not in ``handles`` keeps the BSM1
+  actuator limits (``plant.bsm1.parameters.ActuatorLimits``); a handle not in ``handles`` keeps the BSM1
   default loop; Q_a set directly switches the nitrate loop off;
 - the time of day is observed as its sine and cosine (a 24-h period, continuous at midnight).
 """
@@ -29,19 +29,19 @@ import dataclasses
 
 import numpy as np
 
-from plant.control import Observation
-from plant.handles import DEFAULT_HANDLES, decision_key
-from plant.influent import WEATHERS
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-from plant.parameters import ActuatorLimits
-from plant.sensors import measurable_signals
+from plant.bsm1.parameters import ActuatorLimits
+from plant.inputs.influent import WEATHERS
+from plant.instrumentation.handles import DEFAULT_HANDLES, decision_key
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.instrumentation.sensors import measurable_signals
+from plant.simulation.contract import Observation
 
 from .itpi import ITPISettings
 from .nmpc import NMPCSettings
 
 ACTION_KINDS = ("discrete", "box")
 BOX_HANDLES = ("DO3", "DO4", "DO5", "Q_a", "Q_r", "Q_w")
-"""The handles a box action may set (``plant.handles``)."""
+"""The handles a box action may set (``plant.instrumentation.handles``)."""
 MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
 """The literature's multi-handle set: the DO of every aerated tank and the internal recycle (the
 deep-RL agents of Croll et al. 2023, 2024)."""
@@ -203,7 +203,7 @@ class Interface:
 
     def decide(self, action) -> tuple[Operation, dict]:
         """(Operation, the values it sets by info key) of an action: {'DO_setpoint_g_m3': sp} where the
-        action is the tank-5 DO set-point, the value of each handle (``plant.handles.decision_key``)
+        action is the tank-5 DO set-point, the value of each handle (``plant.instrumentation.handles.decision_key``)
         where it sets more (with 'DO_setpoint_g_m3' the tank-5 one's where DO5 is among them)."""
         if not self.multi:
             operation, sp = self.operation(action)

@@ -19,9 +19,9 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.special import gammaincinv
 
-from plant.loops import PIParameters, bsm1_do_pi
-from plant.sensors import KLA_ACTUATOR as PLANT_KLA_ACTUATOR
-from plant.sensors import SENSOR_CLASSES
+from plant.instrumentation.loops import PIParameters, bsm1_do_pi
+from plant.instrumentation.sensors import KLA_ACTUATOR as PLANT_KLA_ACTUATOR
+from plant.instrumentation.sensors import SENSOR_CLASSES
 
 MINUTE_D = 1.0 / 1440.0
 
@@ -48,9 +48,9 @@ class LagChain:
 
 
 DO_SENSOR = LagChain(t90_d=SENSOR_CLASSES["A"].T90_min * MINUTE_D, n=SENSOR_CLASSES["A"].order)
-"""The BSM1 class-A DO sensor of ``plant.sensors`` (T90 1 min, 2 lags) as a lag chain; no noise."""
+"""The BSM1 class-A DO sensor of ``plant.instrumentation.sensors`` (T90 1 min, 2 lags) as a lag chain; no noise."""
 KLA_ACTUATOR = LagChain(t90_d=PLANT_KLA_ACTUATOR.T90_min * MINUTE_D, n=PLANT_KLA_ACTUATOR.order)
-"""The BSM1 KLa actuator of ``plant.sensors`` (T90 4 min, 2 lags) as a lag chain."""
+"""The BSM1 KLa actuator of ``plant.instrumentation.sensors`` (T90 4 min, 2 lags) as a lag chain."""
 
 
 def pi_tf(p: PIParameters) -> control.TransferFunction:

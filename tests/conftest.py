@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from plant import jit
-from plant.influent import OFFICIAL_DATA_DIR
+from plant.infrastructure import jit
+from plant.inputs.influent import OFFICIAL_DATA_DIR
 
 # The suite's many short simulations run interpreted: compiling each simulator's functions with a C
 # compiler costs seconds, more than it saves over a few simulated days; the numbers are the same to
@@ -40,21 +40,21 @@ def reference() -> dict:
 
 @pytest.fixture(scope="session")
 def sim():
-    from plant.simulator import Simulator
+    from plant.bsm1.simulator import Simulator
     return Simulator()
 
 
 @pytest.fixture(scope="session")
 def closed_loop_ss(sim, bsm1_data):
-    from plant.influent import read_influent
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.steady_state import steady_state
+    from plant.bsm1.steady_state import steady_state
+    from plant.inputs.influent import read_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
     const = read_influent(bsm1_data / "constinfluent.ascii")
     return steady_state(sim, DEFAULT_CLOSED_LOOP, const.data[0])
 
 
 VALIDATION_METHODS = ("cvodes", "rk4")
-"""The integration methods the validation is asserted with (``plant.simulator.SolverSettings.fixed_step``)."""
+"""The integration methods the validation is asserted with (``plant.simulation.solver.SolverSettings.fixed_step``)."""
 
 
 @pytest.fixture(scope="session")
@@ -63,7 +63,7 @@ def validation_of(tmp_path_factory, bsm1_data):
     method: 12 runs of 14 d with ideal sensors, 8 with the BSM1 sensors (4 of them with the official
     noise); about 2 min with CVODES, 30 s with RK4."""
     from experiments import bsm1_validation
-    from plant.simulator import FixedStep, SolverSettings
+    from plant.simulation.solver import FixedStep, SolverSettings
     from tests.jit import jit_compiled
     made = {}
 
@@ -99,8 +99,8 @@ def cascade_sim():
     """A plant with an ammonium cascade (a plain tuning of about SIMC's size for the BSM1 tank 5, not a
     tuned one) on ideal sensors, interpreted: building it is 0.2 s against 10 s with JIT, and the tests
     that use it run a few dozen steps."""
-    from plant.loops import AmmoniaCascade, LocalLoops, PIParameters
-    from plant.simulator import Simulator
+    from plant.bsm1.simulator import Simulator
+    from plant.instrumentation.loops import AmmoniaCascade, LocalLoops, PIParameters
     pi = PIParameters(K=5.0, Ti_d=0.0166, Tt_d=0.0083, offset=1.0, u_min=0.5, u_max=3.0)
     return Simulator(loops=LocalLoops(nh4_tank5=AmmoniaCascade(pi, ff_gain_g_m3=2.0, ff_reference_load_kg_d=580.0)),
                      jit=False)

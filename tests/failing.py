@@ -1,6 +1,6 @@
 """A controller for the tests of what a failing run does to a study (imported by worker processes and
 Dask workers by its path, ``tests.failing:FailsLater``)."""
-from plant.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
 
 
 class FailsLater:

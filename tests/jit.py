@@ -2,7 +2,7 @@
 ``tests/conftest.py``)."""
 import contextlib
 
-from plant import jit
+from plant.infrastructure import jit
 
 
 @contextlib.contextmanager

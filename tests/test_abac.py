@@ -14,14 +14,15 @@ from controllers.abac import (
 )
 from controllers.registry import ControllerContext, make
 from controllers.tuning import FOPDT
-from plant.components import COMPONENTS, reactor_index
-from plant.control import FixedOperation
-from plant.influent import Influent, read_influent
-from plant.loops import AmmoniaCascade, LocalLoops, PIParameters
-from plant.operation import DEFAULT_CLOSED_LOOP, OP, Operation
-from plant.simulate import simulate
-from plant.simulator import PlantSetup
-from plant.system import NH4_CASCADE_STATE, build_system_functions, true_signal
+from plant.bsm1.layout import reactor_index
+from plant.bsm1.simulator import PlantSetup
+from plant.bsm1.system import NH4_CASCADE_STATE, build_system_functions, true_signal
+from plant.inputs.influent import Influent, read_influent
+from plant.instrumentation.loops import AmmoniaCascade, LocalLoops, PIParameters
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OP, Operation
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
+from plant.units.components import COMPONENTS
 
 PI = PIParameters(K=5.0, Ti_d=0.0166, Tt_d=0.0083, offset=1.0, u_min=0.5, u_max=3.0)
 CASCADE = AmmoniaCascade(PI, ff_gain_g_m3=2.0, ff_reference_load_kg_d=580.0)  # that of conftest's cascade_sim
@@ -289,7 +290,7 @@ def test_the_cascade_and_its_tuning_are_part_of_the_store_key():
 
 
 def test_a_run_with_the_cascade_saves_and_loads_with_its_integral_and_operation_slots(windup_run, tmp_path):
-    from plant.simulate import SimulationResult
+    from plant.simulation.result import SimulationResult
     _, low, _ = windup_run
     low.save(tmp_path / "run.npz")
     back = SimulationResult.load(tmp_path / "run.npz")
@@ -301,7 +302,7 @@ def test_a_run_with_the_cascade_saves_and_loads_with_its_integral_and_operation_
 def every_tank_run(closed_loop_ss, const_row):
     """4 h of the cascade on tanks 3-5 (ideal sensors, interpreted) with an NH4 set-point 0.3 g N/m3
     below the start's: the cascade raises the one DO set-point it gives the three tanks."""
-    from plant.simulator import Simulator
+    from plant.bsm1.simulator import Simulator
     sim = Simulator(loops=LocalLoops(nh4_tank5=dataclasses.replace(CASCADE, tanks=(3, 4, 5))), jit=False)
     n = 16
     inf = Influent(np.arange(n + 1) / 96, np.tile(const_row, (n + 1, 1)))

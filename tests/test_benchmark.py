@@ -8,7 +8,7 @@ import pytest
 
 from experiments.benchmark.main_job import tree_rss_bytes
 from experiments.benchmark.plant import loop_overhead
-from plant.builtin_influent import builtin_influent
+from plant.inputs.builtin_influent import builtin_influent
 
 
 def test_the_loop_time_is_split_into_the_plant_steps_and_the_rest():

@@ -282,7 +282,7 @@ def test_the_one_command_of_the_readme_adds_a_users_row(tmp_path, capsys):
 def test_a_tank5_row_s_plant_is_the_one_it_always_had_and_the_rows_on_every_handle_instrument_tanks_3_to_5():
     from experiments.bsm1_scoreboard.settings import rows_named
     from experiments.setups.presets import STUDY_SOLVER
-    from plant.simulator import PlantSetup
+    from plant.bsm1.simulator import PlantSetup
     settings = scoreboard_settings(("default", "default_3", "operator_3"), weathers=("dry",), days=0.5)
     one, three, op3 = rows_named(("default", "default_3", "operator_3"))
     inst = settings.instrumentation

@@ -1,4 +1,4 @@
-"""The BSM2 digester (ADM1, plant/adm1.py) against the ring test's modular steady state, and its balances."""
+"""The BSM2 digester (ADM1, plant/units/adm1.py) against the ring test's modular steady state, and its balances."""
 import dataclasses
 import shutil
 
@@ -7,15 +7,8 @@ import pytest
 
 from experiments.bsm2_validation.reference import RINGTEST_DIR, read_sheet, stream
 from experiments.bsm2_validation.run import validate_digester
-from plant.adm1 import (
-    ALGEBRAIC,
-    DIFFERENTIAL,
-    LIQUID,
-    ADM1Parameters,
-    DigesterParameters,
-    build_digester_model,
-)
-from plant.digester import inflow_vector, steady_state
+from plant.units.adm1 import ALGEBRAIC, DIFFERENTIAL, LIQUID, ADM1Parameters, DigesterParameters, build_digester_model
+from plant.units.digester import digester_steady_state, inflow_vector
 
 COD = ("S_su", "S_aa", "S_fa", "S_va", "S_bu", "S_pro", "S_ac", "S_h2", "S_ch4", "S_I", "X_c", "X_ch", "X_pr",
        "X_li", "X_su", "X_aa", "X_fa", "X_c4", "X_pro", "X_ac", "X_h2", "X_I")
@@ -36,7 +29,7 @@ def validation():
 def solved(ring):
     model = build_digester_model()
     inflow = stream(ring, "ASM2ADM OUTPUT")
-    return model, inflow, steady_state(model, inflow)
+    return model, inflow, digester_steady_state(model, inflow)
 
 
 def test_every_digester_output_agrees_with_matlab_to_its_printed_digits_or_its_solver_tolerance(validation):
@@ -98,8 +91,8 @@ def test_the_algebraic_equations_hold_at_the_steady_state(solved):
 def test_a_warmer_digester_is_another_steady_state(ring):
     # the temperature enters the physico-chemical constants: 55 degC must move pH and the gas
     inflow = stream(ring, "ASM2ADM OUTPUT")
-    base = steady_state(build_digester_model(), inflow)
-    warm = steady_state(build_digester_model(DigesterParameters(T_op_K=328.15)), inflow)
+    base = digester_steady_state(build_digester_model(), inflow)
+    warm = digester_steady_state(build_digester_model(DigesterParameters(T_op_K=328.15)), inflow)
     assert abs(warm.outputs["pH"] - base.outputs["pH"]) > 0.01
     assert warm.outputs["p_gas_h2o"] > 2 * base.outputs["p_gas_h2o"]
 

@@ -1,21 +1,20 @@
-"""The BSM2 plant in time (plant/bsm2_dynamic.py): one DAE of the validated units, its evaluation, and
+"""The BSM2 plant in time (plant/bsm2/system.py): one DAE of the validated units, its evaluation, and
 the stored open-loop run (experiments/bsm2_validation/dynamic.py)."""
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import experiments.bsm2_validation.dynamic as dyn
-from plant.bsm2 import BSM2_LINE, plant_steady_state
-from plant.bsm2_dynamic import (
-    INFLUENT_ROW,
-    OFFSETS,
-    OUTPUT_NAMES,
-    STATE_LAYOUT,
-    build_bsm2_model,
-    simulate,
-    state_of,
-)
-from plant.bsm2_evaluation import dynamic_performance, steady_state_performance
-from plant.bsm2_influent import CONSTANT, read_bsm2_influent
+from experiments.core.store import Store
+from plant.bsm2.evaluation import dynamic_performance, steady_state_performance
+from plant.bsm2.influent import CONSTANT, read_bsm2_influent
+from plant.bsm2.layout import INFLUENT_ROW, OFFSETS, OUTPUT_NAMES, STATE_LAYOUT
+from plant.bsm2.parameters import BSM2_LINE
+from plant.bsm2.simulation import integrate
+from plant.bsm2.steady_state import plant_steady_state, state_of
+from plant.bsm2.system import build_bsm2_model
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +41,7 @@ def test_a_day_on_the_constant_influent_keeps_the_steady_states_indices(steady):
     row, ss, model = steady
     x, z = state_of(ss)
     rows = np.tile([row[n] for n in INFLUENT_ROW], (97, 1))
-    samples = simulate(model, rows, np.arange(97) / 96, x, z)
+    samples = integrate(model, rows, np.arange(97) / 96, x, z)
     dyn_perf = dynamic_performance(samples, BSM2_LINE, carbon_kgCOD_d=800.0, V_digester_m3=3400.0,
                                    t_start_d=0.0, t_end_d=1.0)
     ss_perf = steady_state_performance(ss, BSM2_LINE, carbon_kgCOD_d=800.0, V_digester_m3=3400.0)
@@ -52,19 +51,55 @@ def test_a_day_on_the_constant_influent_keeps_the_steady_states_indices(steady):
 
 
 def test_the_open_loop_run_is_stored_and_reused_only_for_its_exact_settings(tmp_path, monkeypatch):
+    store = Store(tmp_path)
     short = dyn.OpenLoopSettings(days=0.25, t_start_d=0.0)
-    first = dyn.load_or_run(short, tmp_path)
+    first = dyn.load_or_run(short, store)
     assert first.t_d.size == 25
 
     def refuse(*a, **k):
         raise AssertionError("simulated again")
-    monkeypatch.setattr(dyn, "simulate", refuse)
-    again = dyn.load_or_run(short, tmp_path)
+    monkeypatch.setattr(dyn, "integrate", refuse)
+    again = dyn.load_or_run(short, store)
     assert np.array_equal(again.effluent, first.effluent) and np.array_equal(again.x_end, first.x_end)
+    other = dataclasses.replace(short.solver, rtol=1e-7)
     with pytest.raises(AssertionError, match="simulated again"):
-        dyn.load_or_run(dyn.OpenLoopSettings(days=0.25, t_start_d=0.0, reltol=1e-7), tmp_path)
+        dyn.load_or_run(dyn.OpenLoopSettings(days=0.25, t_start_d=0.0, solver=other), store)
+    with pytest.raises(AssertionError, match="simulated again"):  # another influent file
+        dyn.load_or_run(dataclasses.replace(short, influent=(("dyninfluent_bsm2.csv.gz", "0" * 64),)), store)
     with pytest.raises(ValueError, match="OpenLoopSettings.days must be within"):
         dyn.OpenLoopSettings(days=700.0)
+    with pytest.raises(ValueError, match="SolverSettings.fixed_step"):
+        dyn.OpenLoopSettings(solver=dataclasses.replace(short.solver, fixed_step="rk4"))
+
+
+def test_the_open_loop_run_is_made_again_when_any_source_of_the_plant_changes(tmp_path, monkeypatch):
+    """The store key holds the plant's code, found by walking the package: a changed constant in a unit
+    model (here the ASM1 kinetics, which no hand-kept list of BSM2 sources named) makes the run again; a
+    changed docstring does not."""
+    from experiments.core import store as store_module
+    store = Store(tmp_path)
+    short = dyn.OpenLoopSettings(days=1 / 96, t_start_d=0.0)
+    dyn.load_or_run(short, store)
+    real = store_module.package_sources
+
+    def sources_with(text):
+        path = tmp_path / "asm1_edited.py"
+        path.write_text(text)
+
+        def patched(package):
+            out = dict(real(package))
+            if package == "plant":
+                out["plant.units.asm1"] = path
+            return out
+        return patched
+    original = Path(real("plant")["plant.units.asm1"]).read_text()
+    monkeypatch.setattr(store_module, "package_sources", sources_with(original.replace('"""', '"""Edited. ', 1)))
+    monkeypatch.setattr(dyn, "integrate", lambda *a, **k: (_ for _ in ()).throw(AssertionError("simulated again")))
+    dyn.load_or_run(short, store)  # a docstring edited: the stored run
+    monkeypatch.setattr(store_module, "package_sources", sources_with(original.replace("K_S: float = 10.0",
+                                                                                       "K_S: float = 10.5")))
+    with pytest.raises(AssertionError, match="simulated again"):
+        dyn.load_or_run(short, store)
 
 
 def test_the_reactors_temperatures_conserve_the_heat_the_primary_effluent_brings(steady):
@@ -86,7 +121,7 @@ def test_the_reactors_temperatures_conserve_the_heat_the_primary_effluent_brings
 @pytest.mark.slow
 def test_the_609_day_open_loop_gives_the_ring_tests_indices_within_1e3(tmp_path):
     # about 8 min of one core: the whole dynamic influent from the steady state, evaluated over days 245-609
-    res = dyn.compare_open_loop(dyn.load_or_run(dyn.OpenLoopSettings(), tmp_path), dyn.OpenLoopSettings())
+    res = dyn.compare_open_loop(dyn.load_or_run(dyn.OpenLoopSettings(), Store(tmp_path)), dyn.OpenLoopSettings())
     by = {r["name"]: r for r in res["records"]}
     for name in ("EQI_kgPU_d", "IQI_kgPU_d", "AE_kWh_d", "PE_kWh_d", "ME_kWh_d", "HE_kWh_d", "CH4_kg_d",
                  "q_gas_m3_d", "SP_disposal_flow_kgSS_d", "OCI_SP_flow_only", "effluent_N_tot_g_m3", "SNH95_g_m3"):

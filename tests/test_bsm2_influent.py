@@ -1,4 +1,4 @@
-"""The shipped BSM2 influent files and their reader (plant/bsm2_influent.py)."""
+"""The shipped BSM2 influent files and their reader (plant/bsm2/influent.py)."""
 import gzip
 import warnings
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from experiments.bsm2_validation.reference import ASM1_NAMES, read_sheet, stream
-from plant.bsm2_influent import CONSTANT, DYNAMIC, read_bsm2_influent
-from plant.influent import InfluentFileError
-from plant.shipped import ShippedDataWarning
+from plant.bsm2.influent import CONSTANT, DYNAMIC, read_bsm2_influent
+from plant.infrastructure.shipped import ShippedDataWarning
+from plant.inputs.influent import InfluentFileError
 
 
 def test_the_constant_influent_is_the_ring_tests_input_wastewater():
@@ -39,7 +39,7 @@ def test_a_bad_or_edited_bsm2_influent_is_refused_or_flagged_naming_the_file(tmp
     with pytest.raises(InfluentFileError, match="cannot read"):
         read_bsm2_influent(tmp_path / "missing.csv.gz")
     # a shipped file whose content is not the recorded one warns (checked on a copy of the data folder)
-    import plant.shipped as shipped
+    import plant.infrastructure.shipped as shipped
     data = tmp_path / "data"
     (data / "bsm2").mkdir(parents=True)
     edited = data / "bsm2" / CONSTANT.name

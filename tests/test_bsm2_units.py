@@ -1,6 +1,6 @@
 """The BSM2 units other than the digester, each alone against the ring test's modular steady state:
-the thickener and dewatering (plant/separators.py) and the ASM2ADM / ADM2ASM interfaces
-(plant/interfaces.py); their balances; the validation command."""
+the thickener and dewatering (plant/units/separators.py) and the ASM2ADM / ADM2ASM interfaces
+(plant/units/interfaces.py); their balances; the validation command."""
 import json
 
 import pytest
@@ -8,13 +8,13 @@ import pytest
 from experiments.bsm2_validation.cli import main as validation_main
 from experiments.bsm2_validation.reference import ASM1_NAMES, read_sheet, stream
 from experiments.bsm2_validation.run import MISPRINTS, UNITS, ring_tables, validate
-from plant.adm1 import ADM1Parameters
-from plant.bsm2 import CarbonDosing, with_carbon
-from plant.interfaces import InterfaceParameters, adm_to_asm, asm_to_adm
-from plant.parameters import ASM1Parameters as ASM1
-from plant.primary import PrimaryClarifierParameters, particulate_removal, primary_steady_state
-from plant.separators import THICKENER, SeparatorParameters, separate
-from plant.temperature import S_O_sat_at, asm1_at, kla_factor
+from plant.bsm2.parameters import CarbonDosing, with_carbon
+from plant.units.adm1 import ADM1Parameters
+from plant.units.asm1 import ASM1Parameters as ASM1
+from plant.units.interfaces import InterfaceParameters, adm_to_asm, asm_to_adm
+from plant.units.primary import PrimaryClarifierParameters, particulate_removal, primary_steady_state
+from plant.units.separators import THICKENER, SeparatorParameters, separate
+from plant.units.temperature import S_O_sat_at, asm1_at, kla_factor
 
 ASM_COD = ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P")
 ADM_COD = ("S_su", "S_aa", "S_fa", "S_va", "S_bu", "S_pro", "S_ac", "S_I", "X_c", "X_ch", "X_pr", "X_li",

@@ -30,11 +30,11 @@ from experiments.controller_comparison.settings import STORE, default_out, scena
 from experiments.core.paths import REPORTS
 from experiments.core.store import Store
 from experiments.setups import sweep as sw
-from plant.control import Observation
-from plant.cost import COST_FORMS, CostParameters, Fine, fine_rate
-from plant.influent import STEPS_PER_DAY
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-from plant.sensors import BSM1, IDEAL
+from plant.economics.cost import COST_FORMS, CostParameters, Fine, fine_rate
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.instrumentation.sensors import BSM1, IDEAL
+from plant.simulation.contract import Observation
 
 
 class Toy:
@@ -415,7 +415,7 @@ def test_the_tariff_study_tables_what_each_controller_pays_under_each_tariff(tmp
         assert r["energy_kWh_d"] * r["mean_price_paid_EUR_kWh"] == pytest.approx(r["bill_EUR_d"], rel=1e-12)
     assert rows[("flat", "fixed_2.0")]["mean_price_paid_EUR_kWh"] == pytest.approx(0.1, rel=1e-12)
     from experiments.setups.tariffs import TIME_OF_USE
-    from plant.tariff import mean_price
+    from plant.economics.tariff import mean_price
     assert rows[("flat", "price_rule")]["time_mean_price_EUR_kWh"] == pytest.approx(0.1, rel=1e-12)
     assert rows[("tou", "price_rule")]["time_mean_price_EUR_kWh"] == mean_price(TIME_OF_USE, 7.0, 7.25)
     # a tariff leaves the energy a fixed set-point uses as it was, and changes its bill

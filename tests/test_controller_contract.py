@@ -5,11 +5,11 @@ import pytest
 
 from controllers import ContractError, check_controller, registry
 from controllers.registry import ControllerContext, make, parse_settings, spec
-from plant.builtin_influent import builtin_influent
-from plant.control import Observation, optional
-from plant.cost import StepCost
-from plant.operation import Operation
-from plant.simulate import simulate
+from plant.economics.cost import StepCost
+from plant.inputs.builtin_influent import builtin_influent
+from plant.instrumentation.operation import Operation
+from plant.simulation.contract import Observation, optional
+from plant.simulation.loop import simulate
 
 N_STEPS = 8  # two hours: enough decisions to see a learning or exploring controller act
 SETTINGS = {"fixed": {}, "operator": {}, "price_rule": {}, "itpi": {"instruction_time_d": 0.0, "epsilon": 0.5},
@@ -26,8 +26,8 @@ def day(sim):
 
 @pytest.fixture(scope="module")
 def start(sim, day):
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.steady_state import steady_state
+    from plant.bsm1.steady_state import steady_state
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
     return steady_state(sim, DEFAULT_CLOSED_LOOP, day.data.mean(axis=0))
 
 
@@ -122,8 +122,8 @@ def test_parse_settings_takes_key_value_and_json():
 
 
 USER_CONTROLLER = '''
-from plant.control import FixedOperation
-from plant.operation import DEFAULT_CLOSED_LOOP
+from plant.simulation.contract import FixedOperation
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
 
 class Bang:
     """Switches the DO set-point between low and high with the tank-5 ammonium."""
@@ -179,7 +179,7 @@ class _Unseeded:
         self.rng = random.Random()  # ignores the seed
 
     def act(self, obs):
-        from plant.operation import DEFAULT_CLOSED_LOOP
+        from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
         return DEFAULT_CLOSED_LOOP.with_do_setpoint(1.0 + self.rng.random()), {}
 
 
@@ -235,16 +235,16 @@ def test_every_controllers_declared_set_point_limits_are_pinned():
 @pytest.mark.parametrize("value", [float("nan"), float("inf"), "high", None])
 def test_an_info_value_that_is_not_a_finite_number_is_refused_naming_its_key(value):
     """NaN included: a key left out is what 'not computed' is (the run records NaN there itself)."""
-    from plant.control import ControllerError, checked_decision
-    from plant.operation import DEFAULT_CLOSED_LOOP
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import ControllerError, checked_decision
     with pytest.raises(ControllerError, match=r"info\['solve_time_s'\] = .*finite numbers"):
         checked_decision((DEFAULT_CLOSED_LOOP, {"solve_time_s": value}), _Unseeded(), 1.0)
 
 
 def test_an_operation_found_within_the_limits_is_not_checked_again_but_another_is():
-    from plant.control import ControllerError, checked_decision
-    from plant.operation import Operation
-    from plant.parameters import ActuatorLimits
+    from plant.bsm1.parameters import ActuatorLimits
+    from plant.instrumentation.operation import Operation
+    from plant.simulation.contract import ControllerError, checked_decision
     wild = Operation(Q_w_m3_d=1e6)
     waste = _Unseeded()
     waste.handles = ("DO5", "KLa5", "Q_a", "Q_w")
@@ -254,9 +254,9 @@ def test_an_operation_found_within_the_limits_is_not_checked_again_but_another_i
 
 
 def test_a_decision_that_moves_a_handle_its_controller_does_not_declare_is_refused_naming_it():
-    from plant.control import ControllerError, FixedOperation, checked_decision
-    from plant.handles import handles_of
-    from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+    from plant.instrumentation.handles import handles_of
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+    from plant.simulation.contract import ControllerError, FixedOperation, checked_decision
     tank3 = DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5, tank=3)
     with pytest.raises(ControllerError, match=r"sets DO3, which the controller does not declare among its handles "
                                               r"\(DO5\)"):

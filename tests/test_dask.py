@@ -17,8 +17,8 @@ from experiments.core.runs import RunSettings, SteadyStart
 from experiments.core.store import Store
 from experiments.instruction_time.run import run as run_study
 from experiments.setups.itpi import StudySettings, arm_specs
-from plant.scenarios import RandomWeather
-from plant.simulator import PlantSetup
+from plant.bsm1.simulator import PlantSetup
+from plant.inputs.scenarios import RandomWeather
 
 UNREACHABLE = "tcp://127.0.0.1:9"  # the discard port: nothing listens there
 

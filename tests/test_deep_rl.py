@@ -11,10 +11,10 @@ from controllers import make, spec
 from controllers.deep_rl import DeepRLAgent, DeepRLSettings, SB3PolicySettings
 from controllers.itpi import ACTIONS_G_M3
 from controllers.operator import Operator
-from plant.builtin_influent import builtin_influent
-from plant.control import Observation
-from plant.cost import StepCost
-from plant.simulate import simulate
+from plant.economics.cost import StepCost
+from plant.inputs.builtin_influent import builtin_influent
+from plant.simulation.contract import Observation
+from plant.simulation.loop import simulate
 
 TINY = dict(learning_starts=24, batch_size=16, train_every=2)  # a few gradient steps within a day
 
@@ -26,8 +26,8 @@ def days():
 
 @pytest.fixture(scope="module")
 def x0(sim, days):
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.steady_state import steady_state
+    from plant.bsm1.steady_state import steady_state
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
     return steady_state(sim, DEFAULT_CLOSED_LOOP, days.data.mean(axis=0))
 
 

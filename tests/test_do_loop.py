@@ -29,10 +29,10 @@ from experiments.do_loop_analysis.models import DOLoopSimulator
 from experiments.do_loop_analysis.report import findings, metrics_rows, setup_lines, table_notes
 from experiments.do_loop_analysis.run import cache_paths, load_cached
 from experiments.do_loop_analysis.settings import add_arguments, settings_from_args
-from plant.linearize import frozen_steady_state, linearize, operating_points
-from plant.loops import bsm1_do_pi, pi_law
-from plant.model import INPUT_NAMES
-from plant.system import SYSTEM_STATE_INDEX
+from plant.bsm1.linearize import frozen_steady_state, linearize, operating_points
+from plant.bsm1.model import INPUT_NAMES
+from plant.bsm1.system import SYSTEM_STATE_INDEX
+from plant.instrumentation.loops import bsm1_do_pi, pi_law
 
 KLA5 = INPUT_NAMES.index("KLa5")
 

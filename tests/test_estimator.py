@@ -9,12 +9,12 @@ import pytest
 
 from controllers.estimator import EKFSettings, ExtendedKalmanFilter
 from controllers.registry import ControllerContext, spec
-from plant.influent import read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.sensors import BSM1
-from plant.simulate import Stepping
-from plant.simulator import PlantSetup
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import PlantSetup
+from plant.bsm1.steady_state import steady_state
+from plant.inputs.influent import read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.sensors import BSM1
+from plant.simulation.loop import Stepping
 
 SETUP = PlantSetup(instrumentation=BSM1)
 OP = DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5)
@@ -115,7 +115,7 @@ def test_an_estimating_nmpc_carried_on_from_a_run_s_end_estimates_as_one_run_ove
     unbroken run makes there, whatever its own ``estimator_start`` (here 2 g N/m3 of NH4 off)."""
     import json
 
-    from plant.sensors import BSM1_NOISE_FREE
+    from plant.instrumentation.sensors import BSM1_NOISE_FREE
 
     _, inf, x_true, guess = case
     setup = PlantSetup(instrumentation=BSM1_NOISE_FREE)  # no noise: the split run sees the same readings

@@ -18,9 +18,9 @@ from experiments.gym import ENV_ID
 from experiments.gym.adapters import ControllerPolicy, PolicyController, run_episode
 from experiments.gym.env import BSM1Env
 from experiments.setups.itpi import StudySettings, arm_specs
-from plant.control import FixedOperation
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.sensors import measurable_signals
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.sensors import measurable_signals
+from plant.simulation.contract import FixedOperation
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = StudySettings(days=2, seeds=1, arms=arm_specs(("operator", "itpi_0d")))
@@ -239,8 +239,8 @@ def test_a_box_action_that_is_not_a_number_is_refused(action):
 def test_the_environment_can_observe_the_current_and_next_hours_prices():
     import dataclasses
 
-    from plant.cost import CostParameters
-    from plant.tariff import Band, TimeOfUse
+    from plant.economics.cost import CostParameters
+    from plant.economics.tariff import Band, TimeOfUse
     tou = TimeOfUse((Band("night", 22, 6, 0.05), Band("day", 6, 22, 0.2)))
     study = dataclasses.replace(STUDY, cost=dataclasses.replace(CostParameters(), tariff=tou,
                                                                 price_energy_EUR_kWh=None))

@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plant.builtin_influent import WeatherEvents, builtin_influent
-from plant.components import IDX, N_COMP
-from plant.evaluation import influent_statistics
-from plant.influent import InfluentFileError, read_influent
+from plant.bsm1.evaluation import influent_statistics
+from plant.inputs.builtin_influent import WeatherEvents, builtin_influent
+from plant.inputs.influent import InfluentFileError, read_influent
+from plant.units.components import IDX, N_COMP
 
 GOOD = "0\t63.6\t31.4\t224.3\t58.4\t30.2\t30\t6.3\t11.8\t21477\n" \
        "0.0104166\t61.6\t31.4\t224.3\t58.4\t30.2\t30\t6.1\t11.8\t21474\n"
@@ -128,7 +128,7 @@ def test_builtin_rejects_bad_settings():
 def test_shipped_data_are_the_official_files(bsm1_data):
     """The shipped data files and reference numbers are byte for byte the ones whose provenance their
     README.md records (the hashes of plant/data/SHA256SUMS, which the README tables repeat)."""
-    from plant import shipped
+    from plant.infrastructure import shipped
     names = shipped.recorded()
     assert {"bsm1/constinfluent.ascii", "bsm1/dryinfluent.ascii", "bsm1/raininfluent.ascii",
             "bsm1/storminfluent.ascii", "bsm1/sensornoise_bsm1.mat", "prices/electricity_prices_2023.csv"} <= set(names)
@@ -143,7 +143,7 @@ def test_shipped_data_are_the_official_files(bsm1_data):
 
 
 def test_an_edited_shipped_file_is_named_in_a_warning_when_read(tmp_path, monkeypatch):
-    from plant import shipped
+    from plant.infrastructure import shipped
     data = tmp_path / "data"
     (data / "bsm1").mkdir(parents=True)
     original = (shipped.DATA_DIR / "bsm1" / "constinfluent.ascii").read_text()
@@ -220,9 +220,9 @@ def test_a_flow_below_the_waste_flow_is_warned_with_file_and_line(tmp_path, bsm1
 
 
 def test_a_run_longer_than_its_influent_says_how_long_each_is(sim, bsm1_data):
-    from plant.control import FixedOperation
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.simulate import simulate
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import simulate
     short = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 96)
     with pytest.raises(ValueError, match=r"influent 'dryinfluent\.ascii' has 96 samples \(0\.989583 d from t = 0 d\); "
                                          r"the run needs 192 steps \(2 d\)"):

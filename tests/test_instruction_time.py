@@ -14,8 +14,8 @@ from experiments.instruction_time.report import plot, setup_sections, table_rows
 from experiments.instruction_time.run import MissingRunError, load_study, run
 from experiments.setups.itpi import StudySettings, arm_specs
 from experiments.setups.presets import AUTHORS_SENSORS, PRESETS, preset
-from plant.influent import STEPS_PER_DAY
-from plant.sensors import IDEAL
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.instrumentation.sensors import IDEAL
 
 
 def _settings(days=2, arms=("itpi_1d", "operator"), **kw) -> StudySettings:
@@ -243,7 +243,7 @@ def test_presets_are_settings_data_and_the_store_keeps_them_apart(tmp_path):
 
 
 def test_the_paper_preset_weather_is_whole_official_files_after_the_warm_up():
-    from plant.influent import OFFICIAL_DATA_DIR, read_influent
+    from plant.inputs.influent import OFFICIAL_DATA_DIR, read_influent
     paper = preset("paper")
     inf = paper.scenario(3).influent()
     assert len(inf) == 730 * STEPS_PER_DAY

@@ -5,20 +5,21 @@ import numpy as np
 import pytest
 
 from experiments.core.store import to_jsonable
-from plant.control import FixedOperation
-from plant.influent import read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
-from plant.simulate import simulate
-from plant.simulator import FixedStep, PlantSetup, Simulator, SolverSettings
-from plant.steady_state import steady_state
-from plant.stiffness import RK4_REAL_LIMIT, rk4_stability, step_stability
+from plant.bsm1.simulator import PlantSetup, Simulator
+from plant.bsm1.steady_state import steady_state
+from plant.bsm1.stiffness import RK4_REAL_LIMIT, rk4_stability, step_stability
+from plant.inputs.influent import read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
+from plant.simulation.solver import FixedStep, SolverSettings
 
 
 @pytest.fixture(scope="module")
 def storm_open_loop():
     """The open-loop storm run of the protocol (steady state, 14 d dry, 14 d storm) with RK4: the stiffest
     states the validation meets (the first flush's substrate in the anoxic tanks)."""
-    from plant.influent import OFFICIAL_DATA_DIR
+    from plant.inputs.influent import OFFICIAL_DATA_DIR
     from tests.jit import jit_compiled
     with jit_compiled():
         sim = Simulator(solver=SolverSettings(fixed_step=FixedStep()))
@@ -48,7 +49,7 @@ def test_rk4_s_stability_function_reaches_one_where_its_limit_says():
 
 
 def test_compiled_and_interpreted_rk4_give_the_same_numbers_to_the_last_bit():
-    from plant.weather import weather_influent
+    from plant.inputs.weather import weather_influent
     inf = weather_influent(1, seed=3).slice(0, 49)
     compiled = Simulator(solver=SolverSettings(fixed_step=FixedStep(), jit=True))
     interpreted = Simulator(solver=SolverSettings(fixed_step=FixedStep(), jit=False))

@@ -3,30 +3,34 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from plant.components import (
+from plant.bsm1.layout import (
+    N_LAYERS,
+    N_PLANT_STATES,
+    N_TANKS,
+    reactor_index,
+    settler_soluble_index,
+    settler_tss_index,
+)
+from plant.bsm1.model import INPUT_NAMES
+from plant.bsm1.simulator import Simulator
+from plant.bsm1.system import N_SYSTEM_STATES
+from plant.errors import PlantError
+from plant.inputs.influent import Influent, read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, N_OPERATION
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
+from plant.units.asm1 import asm1_stoichiometry
+from plant.units.components import (
     COMPONENTS,
     IDX,
     INFLUENT_FIELDS,
     N_COMP,
     N_INFLUENT,
-    N_LAYERS,
-    N_PLANT_STATES,
-    N_TANKS,
     SOLUBLE_IDX,
     SOLUBLES,
     TSS_COMPONENTS,
     X_TO_TSS,
-    reactor_index,
-    settler_soluble_index,
-    settler_tss_index,
 )
-from plant.control import FixedOperation
-from plant.influent import Influent, read_influent
-from plant.model import INPUT_NAMES, asm1_stoichiometry
-from plant.operation import DEFAULT_CLOSED_LOOP, N_OPERATION
-from plant.simulate import simulate
-from plant.simulator import PlantError, Simulator
-from plant.system import N_SYSTEM_STATES
 
 COD_COMPONENTS = ("S_I", "S_S", "X_I", "X_S", "X_BH", "X_BA", "X_P")
 

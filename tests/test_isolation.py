@@ -3,12 +3,12 @@ each error names the controller and the simulated time, and a failing run keeps 
 import numpy as np
 import pytest
 
-from plant.control import ControllerError, FixedOperation, ObservationWriteError
-from plant.handles import HANDLES
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-from plant.parameters import ActuatorLimits
-from plant.simulate import simulate
-from plant.weather import weather_influent
+from plant.bsm1.parameters import ActuatorLimits
+from plant.inputs.weather import weather_influent
+from plant.instrumentation.handles import HANDLES
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.simulation.contract import ControllerError, FixedOperation, ObservationWriteError
+from plant.simulation.loop import simulate
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_writing_to_any_part_of_an_observation_is_refused_and_the_run_is_unchang
 
 
 def test_a_write_names_the_field_written():
-    from plant.control import Observation
+    from plant.simulation.contract import Observation
     obs = Observation(0.0, np.ones(149), np.ones(14), measurements={"tank5.S_O": 2.0})
     with pytest.raises(ObservationWriteError, match=r"Observation\.influent is read-only"):
         obs.influent[9] += 20
@@ -170,7 +170,7 @@ def test_a_study_with_a_failing_controller_stores_the_rest_names_the_failure_and
 
 
 def test_an_influent_is_read_only_once_checked_and_leaves_the_callers_array_its_own():
-    from plant.influent import Influent
+    from plant.inputs.influent import Influent
     inf = weather_influent(1, seed=3).slice(0, 9)
     with pytest.raises(ValueError, match="read-only"):
         inf.data[3, 9] = np.nan  # past the check: refused
@@ -212,7 +212,7 @@ def test_a_full_disk_ends_the_command_in_one_line_naming_the_runs_and_where_they
 
 
 def test_an_operation_applied_from_outside_the_loop_is_checked_against_the_actuator_limits(sim, closed_loop_ss, inf):
-    from plant.simulate import Stepping
+    from plant.simulation.loop import Stepping
     run = Stepping(sim, inf, closed_loop_ss)
     with pytest.raises(ValueError, match=r"at t = 0\.0000 d is outside the plant's actuator limits.*Q_a_m3_d = 1e\+09"):
         run.advance(Operation(Q_a_m3_d=1e9))

@@ -8,8 +8,8 @@ import pytest
 
 from controllers.itpi import ITPIAgent, ITPISettings, QDivergenceError, features, features_many
 from controllers.registry import make
-from plant.components import reactor_index
-from plant.control import Observation
+from plant.bsm1.layout import reactor_index
+from plant.simulation.contract import Observation
 
 
 def _obs(t, nh4, o2, weather="dry", cost=None, tank=5, others=None):
@@ -229,9 +229,9 @@ def test_bad_settings_and_missing_cost_are_rejected():
 
 
 def test_agent_learns_on_a_short_plant_run(sim, closed_loop_ss):
-    from plant.cost import StepCost
-    from plant.simulate import simulate
-    from plant.weather import weather_influent
+    from plant.economics.cost import StepCost
+    from plant.inputs.weather import weather_influent
+    from plant.simulation.loop import simulate
     inf = weather_influent(2, seed=1)
     agent = ITPIAgent(ITPISettings(instruction_time_d=1.0))
     res = simulate(sim, agent, inf, closed_loop_ss, step_summary=StepCost(), seed=3)
@@ -259,7 +259,7 @@ def test_a_frozen_agent_keeps_its_q_and_acts_greedily():
 
 
 def test_the_authors_wiring_reads_tank2_nitrate_through_their_limiter_and_tank5_o2():
-    from plant.system import SYSTEM_STATE_INDEX
+    from plant.bsm1.system import SYSTEM_STATE_INDEX
     agent = make("itpi", state="authors_wiring", epsilon=0.0)
     x = np.zeros(149)
     x[SYSTEM_STATE_INDEX["tank2.S_NO"]], x[SYSTEM_STATE_INDEX["tank5.S_O"]] = 7.5, 1.3
@@ -272,7 +272,7 @@ def test_the_authors_wiring_reads_tank2_nitrate_through_their_limiter_and_tank5_
 
 
 def test_the_effluent_state_reads_the_settler_top_layer_nh4():
-    from plant.system import SYSTEM_STATE_INDEX
+    from plant.bsm1.system import SYSTEM_STATE_INDEX
     agent = make("itpi", state="effluent")
     assert agent.settings.signals == ("settler.layer1.S_NH", "tank5.S_O")
     x = np.zeros(149)

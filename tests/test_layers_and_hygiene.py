@@ -41,7 +41,7 @@ def test_ruff_finds_nothing():
 
 
 def test_jit_builds_leave_no_file_in_the_current_folder(tmp_path, monkeypatch):
-    from plant.simulator import Simulator
+    from plant.bsm1.simulator import Simulator
     monkeypatch.chdir(tmp_path)
     sim = Simulator(jit=True)
     assert os.getcwd() == str(tmp_path)
@@ -167,12 +167,12 @@ def test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit(mon
     plant's functions JIT-compiled and interpreted gives identical states."""
     import numpy as np
 
-    from plant.control import FixedOperation
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.simulate import simulate
-    from plant.simulator import Simulator
-    from plant.steady_state import steady_state
-    from plant.weather import weather_influent
+    from plant.bsm1.simulator import Simulator
+    from plant.bsm1.steady_state import steady_state
+    from plant.inputs.weather import weather_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import simulate
     if shutil.which("gcc") is None and shutil.which("cc") is None:
         pytest.skip("no C compiler: nothing is JIT-compiled here")
     inf = weather_influent(1, seed=3).slice(0, 49)

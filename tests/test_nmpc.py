@@ -15,13 +15,14 @@ from controllers.nmpc import (
     reduced_model,
 )
 from controllers.registry import ControllerContext, make
-from plant.builtin_influent import builtin_influent
-from plant.components import N_COMP, N_LAYERS, N_TANKS, reactor_index, settler_soluble_index
-from plant.control import FixedOperation, Observation
-from plant.cost import CostParameters, Fine, StepCost
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.simulate import simulate
-from plant.steady_state import steady_state
+from plant.bsm1.layout import N_LAYERS, N_TANKS, reactor_index, settler_soluble_index
+from plant.bsm1.steady_state import steady_state
+from plant.economics.cost import CostParameters, Fine, StepCost
+from plant.inputs.builtin_influent import builtin_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.simulation.contract import FixedOperation, Observation
+from plant.simulation.loop import simulate
+from plant.units.components import N_COMP
 
 SHORT = NMPCSettings(horizon_d=0.5, forecast="perfect")  # 12 h, 1-h moves: quick to solve
 
@@ -42,7 +43,7 @@ def test_reduced_model_is_at_rest_at_a_steady_state_of_the_full_plant(sim, scena
     inf, xs = scenario
     d = inf.data.mean(axis=0)
     u = sim.applied_inputs(xs, DEFAULT_CLOSED_LOOP.with_do_setpoint(1.5).vector(), d)[0]
-    from plant.loops import bsm1_nitrate_pi
+    from plant.instrumentation.loops import bsm1_nitrate_pi
     fn = reduced_model(sim.model, CostParameters(), 0.1, (bsm1_nitrate_pi(), 1.0))
     z = np.r_[xs[list(STATE_INDICES)], xs[145 + 3]]          # with the nitrate loop's integral
     dz, rate, snh, ntot, qe, kla = fn(z, 1.5, xs[list(FROZEN_INDICES)], u, d)
@@ -416,7 +417,7 @@ def test_the_default_24h_nmpc_makes_a_feasible_decision_within_bounds(sim, scena
 def test_under_a_time_of_use_tariff_the_plan_shifts_aeration_out_of_the_dear_hours(sim, scenario):
     """Hours 0-6 cheap, 6-12 dear: with the price over its horizon, the plan aerates more in the
     cheap hours than in the dear ones, and more than the flat-price plan does there."""
-    from plant.tariff import Band, TimeOfUse
+    from plant.economics.tariff import Band, TimeOfUse
     inf, xs = scenario
     tou = CostParameters(tariff=TimeOfUse((Band("night", 18, 6, 0.02), Band("day", 6, 18, 0.5))))
     priced = EconomicNMPC(sim.model, SHORT, cost=tou, forecast=PerfectForecast(inf))
@@ -462,7 +463,7 @@ def test_the_nmpc_on_every_handle_plans_each_within_its_bounds_and_sets_only_wha
 def test_under_a_time_of_use_tariff_the_plan_on_every_handle_moves_aeration_into_the_cheap_hours(sim, scenario):
     """Hours 0-6 cheap, 6-12 dear: the plan on the DO of tanks 3-5 and Q_a aerates the three tanks more in
     the cheap hours than in the dear ones, and less in the dear hours than its flat-price plan."""
-    from plant.tariff import Band, TimeOfUse
+    from plant.economics.tariff import Band, TimeOfUse
     inf, xs = scenario
     tou = CostParameters(tariff=TimeOfUse((Band("night", 18, 6, 0.02), Band("day", 6, 18, 0.5))))
     plans = {}

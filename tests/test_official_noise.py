@@ -12,18 +12,15 @@ import numpy as np
 import pytest
 import scipy.io
 
-from plant.sensors import (
-    BSM1,
-    BSM1_OFFICIAL_NOISE,
+from plant.instrumentation.noise import (
     OFFICIAL_NOISE_FILE,
-    Instrumentation,
     NoiseSequence,
     OfficialNoise,
-    Sensor,
     noise_for_run,
     official_noise_table,
     read_noise_file,
 )
+from plant.instrumentation.sensors import BSM1, BSM1_OFFICIAL_NOISE, Instrumentation, Sensor
 
 
 @pytest.fixture(scope="module")
@@ -156,17 +153,17 @@ def test_a_noise_file_with_a_non_finite_value_is_named_with_row_and_column(tmp_p
 
 @pytest.fixture(scope="module")
 def official_sim():
-    from plant.simulator import Simulator
+    from plant.bsm1.simulator import Simulator
     return Simulator(instrumentation=BSM1_OFFICIAL_NOISE)
 
 
 def test_a_simulation_reads_the_official_noise_from_its_own_start(official_sim, table, bsm1_data):
     """What the controller reads at sample k of a run starting at t0 = 5 d is the noise-free reading plus
     sd x the file's row 15 k (the 15-min samples are every 15th row), each sensor its class's column."""
-    from plant.control import FixedOperation
-    from plant.influent import Influent, read_influent
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.simulate import Stepping
+    from plant.inputs.influent import Influent, read_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import Stepping
     dry = read_influent(bsm1_data / "dryinfluent.ascii").slice(0, 8)
     later = Influent(dry.t_d + 5.0, dry.data, dry.weather, dry.source, dry.meta)
     run = Stepping(official_sim, later, official_sim.initial_guess(), n_steps=4)
@@ -185,10 +182,10 @@ def test_a_simulation_reads_the_official_noise_from_its_own_start(official_sim, 
 
 
 def test_a_simulation_longer_than_the_noise_file_is_refused_before_any_step(official_sim, bsm1_data):
-    from plant.control import FixedOperation
-    from plant.influent import Influent, read_influent
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.simulate import simulate
+    from plant.inputs.influent import Influent, read_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import simulate
     dry = read_influent(bsm1_data / "dryinfluent.ascii")
     long = Influent.concatenate([dry, dry])
     with pytest.raises(ValueError, match="the run lasts 14.0104 d but the official BSM1 noise file covers 14 d"):

@@ -15,8 +15,8 @@ from experiments.core.parallel import available_cores, check_workers, run_all
 from experiments.core.progress import Progress
 from experiments.core.runs import RunSettings, SteadyStart
 from experiments.core.store import Store
-from plant.scenarios import RandomWeather
-from plant.simulator import PlantSetup
+from plant.bsm1.simulator import PlantSetup
+from plant.inputs.scenarios import RandomWeather
 
 
 def _runs(n, days, controller=None):

@@ -4,14 +4,17 @@ import dataclasses
 import numpy as np
 import pytest
 
-from plant.components import IDX, reactor_index
-from plant.evaluation import EvaluationInput, assess, violations
-from plant.influent import read_influent
-from plant.loops import PIParameters, bsm1_do_pi, pi_law
-from plant.model import INPUT_NAMES
-from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
-from plant.parameters import ASM1Parameters, PlantParameters, SettlerParameters
-from plant.steady_state import steady_state
+from plant.bsm1.evaluation import EvaluationInput, assess, violations
+from plant.bsm1.layout import reactor_index
+from plant.bsm1.model import INPUT_NAMES
+from plant.bsm1.parameters import PlantParameters
+from plant.bsm1.steady_state import steady_state
+from plant.inputs.influent import read_influent
+from plant.instrumentation.loops import PIParameters, bsm1_do_pi, pi_law
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
+from plant.units.asm1 import ASM1Parameters
+from plant.units.components import IDX
+from plant.units.settler import SettlerParameters
 
 
 @pytest.mark.parametrize("factory, field, value", [

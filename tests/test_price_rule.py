@@ -4,9 +4,9 @@ import pytest
 
 from controllers.price_rule import PriceRule, PriceRuleSettings, hour_classes
 from controllers.registry import ControllerContext, make
-from plant.control import Observation
-from plant.cost import CostParameters, StepCost, mean_price_paid_EUR_kWh
-from plant.tariff import Band, Flat, TimeOfUse, day_ahead_2023
+from plant.economics.cost import CostParameters, StepCost, mean_price_paid_EUR_kWh
+from plant.economics.tariff import Band, Flat, TimeOfUse, day_ahead_2023
+from plant.simulation.contract import Observation
 
 TOU = TimeOfUse((Band("off-peak", 22, 6, 0.06), Band("shoulder", 6, 17, 0.12), Band("peak", 17, 22, 0.30)))
 
@@ -44,10 +44,10 @@ def test_the_rule_reads_the_runs_tariff_from_the_registry_context():
 def two_days(sim):
     """Two built-in dry days on the 2023 day-ahead prices (1-2 January): the price rule and a fixed
     DO set-point at the rule's normal one."""
-    from plant.builtin_influent import builtin_influent
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.simulate import simulate
-    from plant.steady_state import steady_state
+    from plant.bsm1.steady_state import steady_state
+    from plant.inputs.builtin_influent import builtin_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.loop import simulate
     inf = builtin_influent(["dry", "dry"])
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
     cost = CostParameters(tariff=day_ahead_2023())

@@ -9,7 +9,7 @@ import pytest
 
 from experiments import bsm1_validation
 from experiments.bsm1_validation import leaves as _leaves
-from plant.influent import WEATHERS
+from plant.inputs.influent import WEATHERS
 
 STEADY_STATE_RTOL = 1e-4       # measured worst 3.6e-5 over every tank state, outflow and TSS layer
 DYNAMIC_RTOL = {               # measured worst over dry, rain, storm, open and closed loop
@@ -78,7 +78,7 @@ def test_validation_json_is_keyed_like_the_reference(validation, reference):
 
 def test_the_plants_pi_loops_are_the_published_ones(reference):
     """K, Ti, Tt and the offsets of the BSM1 default loops, against the reference file, not our code."""
-    from plant.loops import LocalLoops
+    from plant.instrumentation.loops import LocalLoops
     ref = reference["parameters"]["default_controllers"]
     loops = LocalLoops()
     do, no = ref["DO_tank5"], ref["NO3_tank2"]
@@ -92,7 +92,7 @@ def test_the_plants_pi_loops_are_the_published_ones(reference):
 def test_zero_order_hold_influent_fails_the_checks(tmp_path, bsm1_data):
     """The checks can fail: reading the influent as a zero-order hold instead of linearly (as Simulink
     does) moves SP and OCI beyond the claimed accuracy (a whole validation run, 45 s: a slow test)."""
-    from plant.simulator import Simulator
+    from plant.bsm1.simulator import Simulator
     from tests.jit import jit_compiled
     with jit_compiled():
         zoh = bsm1_validation.run(bsm1_validation.DEFAULT_REFS, bsm1_data, tmp_path / "zoh.json",
@@ -147,9 +147,9 @@ def test_the_noisy_closed_loop_with_the_official_noise_file_matches_the_publishe
 def test_class_b0_sensors_reading_the_class_a_column_fail_the_noisy_checks(monkeypatch, bsm1_data, reference):
     """The noisy checks can fail: the nitrate sensor (class B0) reading the file's column 2 instead of 3
     moves rain's EQI by -3.9e-4 (about 2 min)."""
-    from plant import sensors
-    from plant.simulator import Simulator
-    monkeypatch.setitem(sensors.OFFICIAL_NOISE_COLUMN, "B0", 2)
+    from plant.bsm1.simulator import Simulator
+    from plant.instrumentation import noise, sensors
+    monkeypatch.setitem(noise.OFFICIAL_NOISE_COLUMN, "B0", 2)
     section = bsm1_validation.sensor_section(Simulator(instrumentation=sensors.BSM1_OFFICIAL_NOISE),
                                              Simulator(instrumentation=sensors.BSM1_NOISE_FREE), bsm1_data, reference)
     bad = noisy_failures({w: section[w]["default_with_sensor_noise"] for w in WEATHERS}, reference)

@@ -18,7 +18,7 @@ TINY = dict(preset="daily", days=2, episode_days=1, n_envs=1, checkpoint_every_d
 
 def test_a_blind_interface_observes_the_same_constant_whatever_the_plant_does():
     from controllers.rl_interface import Interface
-    from plant.control import Observation
+    from plant.simulation.contract import Observation
     blind = Interface(blind=True, action_space="box")
     assert blind.observation_names == ("constant",) and blind.options()["blind"] is True
     obs = [Observation(t, None, np.zeros(14), "dry", None, {"tank5.S_NH": t, "tank5.S_O": 2 * t}) for t in (0.1, 3.0)]
@@ -108,7 +108,7 @@ def test_an_interrupted_validated_training_resumes_to_the_same_numbers(tmp_path)
 def test_a_blind_policy_acts_as_a_constant_in_a_study(tmp_path):
     ts = TrainingSettings(algo="td3", observation="blind", **TINY)
     policy = make("sb3", path=str(train(ts, tmp_path, processes=False) / POLICY))
-    from plant.control import Observation
+    from plant.simulation.contract import Observation
     acts = {policy.act(Observation(t, None, np.zeros(14), "dry", None, {"tank5.S_NH": t, "tank5.S_O": t}))[1][
         "DO_setpoint_g_m3"] for t in (0.1, 1.0, 7.0)}
     assert len(acts) == 1

@@ -102,11 +102,11 @@ def test_the_policy_a_start_up_run_ended_with_is_exported_and_acts_as_the_agent_
 
     from controllers import spec
     from experiments.rl_training.startup import export_policies
-    from plant.builtin_influent import builtin_influent
-    from plant.cost import StepCost
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.simulate import simulate
-    from plant.steady_state import steady_state
+    from plant.bsm1.steady_state import steady_state
+    from plant.economics.cost import StepCost
+    from plant.inputs.builtin_influent import builtin_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.loop import simulate
     day = builtin_influent(["dry"])
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, day.data.mean(axis=0))
     s = spec("deep_rl", algo="sac", learning_starts=24, batch_size=16)

@@ -10,13 +10,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from plant.control import FixedOperation, Observation
-from plant.influent import read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
-from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, NoiseSequence, Sensor
-from plant.simulate import simulate
-from plant.simulator import Simulator
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import Simulator
+from plant.bsm1.steady_state import steady_state
+from plant.inputs.influent import read_influent
+from plant.instrumentation.noise import NoiseSequence
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP, Operation
+from plant.instrumentation.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
+from plant.simulation.contract import FixedOperation, Observation
+from plant.simulation.loop import simulate
 
 
 @pytest.fixture(scope="module")

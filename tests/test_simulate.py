@@ -5,13 +5,14 @@ import numpy as np
 import pytest
 
 from controllers.operator import Operator
-from plant.components import reactor_index
-from plant.cost import StepCost
-from plant.influent import Influent
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.simulate import SimulationResult, simulate
-from plant.simulator import PlantError
-from plant.weather import weather_influent
+from plant.bsm1.layout import reactor_index
+from plant.economics.cost import StepCost
+from plant.errors import PlantError
+from plant.inputs.influent import Influent
+from plant.inputs.weather import weather_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.simulation.loop import simulate
+from plant.simulation.result import SimulationResult
 
 SETPOINTS = {"dry": 1.20, "rain": 1.85, "storm": 1.50}  # the operator's rule, written out
 
@@ -237,14 +238,14 @@ class _SwitchAt:
 
 
 def _noisy_sim():
-    from plant.sensors import BSM1
-    from plant.simulator import PlantSetup
+    from plant.bsm1.simulator import PlantSetup
+    from plant.instrumentation.sensors import BSM1
     return PlantSetup(instrumentation=BSM1).simulator()
 
 
 def test_a_replayed_tape_gives_the_numbers_of_simulating_it_and_stops_where_the_run_departs(inf):
-    from plant.simulate import Tape
-    from plant.steady_state import steady_state
+    from plant.bsm1.steady_state import steady_state
+    from plant.simulation.loop import Tape
 
     sim = _noisy_sim()
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))

@@ -9,13 +9,15 @@ import pytest
 from controllers.registry import spec
 from experiments.core.runs import RunSettings, SteadyStart
 from experiments.core.store import Store, StoreError, settings_key
-from plant.cost import CostParameters
-from plant.loops import LocalLoops
-from plant.parameters import ASM1Parameters, PlantParameters
-from plant.scenarios import RandomWeather, WeatherWeek
-from plant.simulate import SimulationResult
-from plant.simulator import PlantSetup, SolverSettings
-from plant.weather import WeatherSettings
+from plant.bsm1.parameters import PlantParameters
+from plant.bsm1.simulator import PlantSetup
+from plant.economics.cost import CostParameters
+from plant.inputs.scenarios import RandomWeather, WeatherWeek
+from plant.inputs.weather import WeatherSettings
+from plant.instrumentation.loops import LocalLoops
+from plant.simulation.result import SimulationResult
+from plant.simulation.solver import SolverSettings
+from plant.units.asm1 import ASM1Parameters
 
 BASE = RunSettings(PlantSetup(), RandomWeather(2, 0), spec("itpi", instruction_time_d=1.0), CostParameters(),
                    SteadyStart(1.2), seed=0)
@@ -138,7 +140,7 @@ def test_an_unusable_store_folder_fails_at_once(tmp_path):
 
 
 UNLESS_DEFAULT = {  # every field left out of a key at its default, and that default: part of the keys' meaning
-    ("plant.loops", "AmmoniaCascade", "tanks"): (5,),
+    ("plant.instrumentation.loops", "AmmoniaCascade", "tanks"): (5,),
     ("controllers.abac", "ABACSettings", "tanks"): (5,),
     ("controllers.abac", "ABACTuningSettings", "tanks"): (5,),
     ("controllers.operator", "OperatorSettings", "tanks"): (5,),
@@ -151,7 +153,7 @@ UNLESS_DEFAULT = {  # every field left out of a key at its default, and that def
 
 def test_a_field_left_out_of_the_key_at_its_default_keeps_that_default():
     """A key made while such a field was at its default means that default: changing the default would
-    make old keys mean new settings (plant.keys). Every such field of the project is listed here."""
+    make old keys mean new settings (plant.infrastructure.keys). Every such field of the project is listed here."""
     import ast
     import dataclasses
     import importlib

@@ -8,8 +8,9 @@ import warnings
 import numpy as np
 import pytest
 
-from plant.components import N_COMP, N_PLANT_STATES
-from plant.cost import (
+from plant.bsm1.layout import N_PLANT_STATES
+from plant.bsm1.system import SYSTEM_STATE_INDEX
+from plant.economics.cost import (
     CostParameters,
     StepCost,
     cost_rate_function,
@@ -18,10 +19,7 @@ from plant.cost import (
     mean_price_paid_EUR_kWh,
     step_cost_function,
 )
-from plant.influent import read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.system import SYSTEM_STATE_INDEX
-from plant.tariff import (
+from plant.economics.tariff import (
     PRICES_DIR,
     SHIPPED_PRICE_FILES,
     Band,
@@ -34,6 +32,9 @@ from plant.tariff import (
     read_prices,
     step_weights,
 )
+from plant.inputs.influent import read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.units.components import N_COMP
 
 DT = 1 / 96
 
@@ -167,8 +168,8 @@ def test_the_shipped_price_file_is_the_recorded_one_and_another_content_warns_na
     assert (tab.prices_EUR_kWh.size, tab.dt_d, tab.end_d, tab.whole_days) == (35028, 1 / 96, 364.875, 364)
     assert tab.prices_EUR_kWh.min() == -0.5 and tab.prices_EUR_kWh.max() == pytest.approx(0.52427, rel=1e-15)
     assert tab.prices_EUR_kWh.mean() == pytest.approx(0.0952, abs=5e-5)           # the README's 95.2 EUR/MWh
-    import plant.tariff
-    monkeypatch.setattr(plant.tariff, "PRICES_DIR", tmp_path)
+    import plant.economics.tariff
+    monkeypatch.setattr(plant.economics.tariff, "PRICES_DIR", tmp_path)
     edited = tmp_path / shipped.name
     edited.write_bytes(shipped.read_bytes().replace(b"0,-5.17\r\n", b"0,-5.18\r\n", 1))
     with pytest.warns(RuntimeWarning, match=f"price file {edited} differs from the file shipped"):
@@ -232,8 +233,8 @@ def test_a_price_file_with_bom_and_crlf_is_read_on_its_grid_and_a_run_past_its_e
 
 
 def test_a_run_longer_than_its_price_series_is_refused_before_the_first_step(sim, closed_loop_ss, tmp_path):
-    from plant.control import FixedOperation
-    from plant.simulate import simulate
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import simulate
     path = _write(tmp_path / "half_day.csv", _hourly_rows(days=0.5))
     inf = read_influent(PRICES_DIR.parent / "bsm1" / "dryinfluent.ascii")
     steps = []
@@ -248,9 +249,9 @@ def test_a_run_longer_than_its_price_series_is_refused_before_the_first_step(sim
 @pytest.fixture(scope="module")
 def tou_day(sim, closed_loop_ss):
     """One dry day under the fixed default control with the night/day tariff, and under the flat price."""
-    from plant.builtin_influent import builtin_influent
-    from plant.control import FixedOperation
-    from plant.simulate import simulate
+    from plant.inputs.builtin_influent import builtin_influent
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import simulate
     inf = builtin_influent(["dry"])
     return {name: simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), inf, closed_loop_ss, n_steps=96,
                            step_summary=StepCost(cost))
@@ -272,9 +273,9 @@ def test_the_mean_price_paid_is_the_bill_over_the_energy_and_weighs_the_dear_hou
 
 
 def test_a_step_summary_without_t_d_still_runs(sim, closed_loop_ss):
-    from plant.builtin_influent import builtin_influent
-    from plant.control import FixedOperation
-    from plant.simulate import simulate
+    from plant.inputs.builtin_influent import builtin_influent
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import simulate
     calls = []
 
     def summary(sim, x0, x1, op, d0, d1, dt):
@@ -291,8 +292,8 @@ def test_a_step_summary_without_t_d_still_runs(sim, closed_loop_ss):
 def test_a_run_past_the_end_of_its_price_series_is_refused_before_any_work(tmp_path, monkeypatch):
     from controllers.registry import spec
     from experiments.core import runs
-    from plant.scenarios import WeatherWeek
-    from plant.simulator import PlantSetup
+    from plant.bsm1.simulator import PlantSetup
+    from plant.inputs.scenarios import WeatherWeek
     path = _write(tmp_path / "day.csv", _hourly_rows(days=1))
     rs = runs.RunSettings(PlantSetup(), WeatherWeek("dry"), spec("fixed"),
                           CostParameters(tariff=PriceSeries(str(path))), days=2.0)
@@ -304,11 +305,11 @@ def test_a_run_past_the_end_of_its_price_series_is_refused_before_any_work(tmp_p
 def test_tariffs_survive_pickling_to_a_worker_with_their_key_and_prices(tmp_path):
     import pickle
 
-    import plant.tariff
+    import plant.economics.tariff
     from experiments.core.store import settings_key
     for cost in (CostParameters(tariff=NIGHT_DAY), CostParameters(tariff=day_ahead_2023(beyond_end="wrap"))):
         back = pickle.loads(pickle.dumps(cost))
-        plant.tariff._TABLES.clear()                                      # a fresh process reads the file again
+        plant.economics.tariff._TABLES.clear()  # a fresh process reads the file again
         assert back == cost and settings_key(back) == settings_key(cost)
         t = np.array([0.1, 0.77, 364.95])
         assert back.energy_tariff.price_at(t).tolist() == cost.energy_tariff.price_at(t).tolist()

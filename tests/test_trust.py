@@ -141,8 +141,8 @@ def _stored_run(tmp_path):
     from controllers.registry import spec as cspec
     from experiments.core.runs import RunSettings, SteadyStart, execute
     from experiments.core.store import Store
-    from plant.scenarios import WeatherWeek
-    from plant.simulator import PlantSetup
+    from plant.bsm1.simulator import PlantSetup
+    from plant.inputs.scenarios import WeatherWeek
     store = Store(tmp_path / "store")
     rs = RunSettings(PlantSetup(), WeatherWeek("dry"), cspec("fixed", do_setpoint_g_m3=1.5), start=SteadyStart(1.5),
                      days=0.5, label="probe")
@@ -152,7 +152,7 @@ def _stored_run(tmp_path):
 
 def _rewrite(path, edit):
     """The stored file with ``edit(result)`` applied, written back as an editor would (its meta unchanged)."""
-    from plant.simulate import SimulationResult
+    from plant.simulation.result import SimulationResult
     res = SimulationResult.load(path)
     edit(res)
     res.save(path)
@@ -201,7 +201,7 @@ def _price_file(path, per_kWh: float = 0.0952, rows: int = 96 * 2):
 
 
 def test_a_price_file_in_eur_per_kwh_read_as_eur_per_mwh_is_refused_naming_the_file(tmp_path):
-    from plant.tariff import PriceFileError, PriceSeries
+    from plant.economics.tariff import PriceFileError, PriceSeries
     path = _price_file(tmp_path / "kwh.csv")
     with pytest.raises(PriceFileError, match=r"kwh\.csv \(read in EUR/MWh\) averages 9\.52e-05 EUR/kWh, not a "
                                              r"plausible electricity price.*Give unit='EUR/kWh'"):
@@ -211,7 +211,7 @@ def test_a_price_file_in_eur_per_kwh_read_as_eur_per_mwh_is_refused_naming_the_f
 
 
 def test_a_flat_price_in_eur_per_mwh_is_refused_with_the_likely_meaning():
-    from plant.cost import CostParameters
+    from plant.economics.cost import CostParameters
     with pytest.raises(ValueError, match=r"averages 95\.2 EUR/kWh.*did you mean 0\.0952 EUR/kWh"):
         CostParameters(price_energy_EUR_kWh=95.2)
     assert CostParameters(price_energy_EUR_kWh=0.0).price_energy_EUR_kWh == 0.0   # free energy is a study
@@ -220,7 +220,7 @@ def test_a_flat_price_in_eur_per_mwh_is_refused_with_the_likely_meaning():
 
 def test_a_price_file_edited_after_its_settings_were_made_is_refused_where_it_is_read_again(tmp_path):
     """As a Dask worker receives it: the pickled settings read the file afresh, hashing its bytes."""
-    from plant import tariff
+    from plant.economics import tariff
     path = _price_file(tmp_path / "p.csv", per_kWh=95.2)
     series = tariff.PriceSeries(str(path))
     _price_file(path, per_kWh=190.4)
@@ -237,12 +237,13 @@ def test_a_run_is_evaluated_over_exactly_its_evaluation_window():
     """``evaluate_from_d``: the BSM1 evaluation of the stored run is that of the samples from that time to
     the end (computed here independently), not of the whole run: the scoreboard's days 7-14."""
     from experiments.core.runs import RunSettings, SteadyStart, execute
-    from plant.control import FixedOperation
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.scenarios import WeatherWeek
-    from plant.simulate import evaluate, simulate
-    from plant.simulator import PlantSetup
-    from plant.steady_state import steady_state
+    from plant.bsm1.evaluation import evaluate
+    from plant.bsm1.simulator import PlantSetup
+    from plant.bsm1.steady_state import steady_state
+    from plant.inputs.scenarios import WeatherWeek
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import simulate
     rs = RunSettings(PlantSetup(), WeatherWeek("storm"), spec("fixed", do_setpoint_g_m3=2.0), start=SteadyStart(2.0),
                      days=1.0, evaluate_from_d=0.5, label="window")
     windowed = execute(rs).meta["evaluation"]
@@ -266,12 +267,12 @@ def test_the_scoreboard_evaluates_the_second_half_of_each_weather_run():
 
 def test_a_replay_ends_at_an_operation_that_differs_from_the_taped_one_by_a_bit():
     """Bitwise: an operation 1e-12 away from the taped one is another operation, simulated, not replayed."""
-    from plant.control import FixedOperation
-    from plant.operation import DEFAULT_CLOSED_LOOP
-    from plant.simulate import Tape, simulate
-    from plant.simulator import Simulator
-    from plant.steady_state import steady_state
-    from plant.weather import weather_influent
+    from plant.bsm1.simulator import Simulator
+    from plant.bsm1.steady_state import steady_state
+    from plant.inputs.weather import weather_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import FixedOperation
+    from plant.simulation.loop import Tape, simulate
     sim = Simulator()
     inf = weather_influent(1, seed=1).slice(0, 13)
     x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))

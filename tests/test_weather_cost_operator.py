@@ -3,13 +3,14 @@ import numpy as np
 import pytest
 
 from controllers.operator import Operator, with_setpoints
-from plant.builtin_influent import builtin_influent
-from plant.components import IDX, N_COMP, N_PLANT_STATES
-from plant.control import Observation
-from plant.cost import COST_FORMS, CostParameters, Fine, StepCost, cost_rates, cost_shares, fine_rate
-from plant.influent import OFFICIAL_DATA_DIR, read_influent
-from plant.system import SYSTEM_STATE_INDEX
-from plant.weather import WeatherSettings, daily_weather, weather_blocks, weather_influent
+from plant.bsm1.layout import N_PLANT_STATES
+from plant.bsm1.system import SYSTEM_STATE_INDEX
+from plant.economics.cost import COST_FORMS, CostParameters, Fine, StepCost, cost_rates, cost_shares, fine_rate
+from plant.inputs.builtin_influent import builtin_influent
+from plant.inputs.influent import OFFICIAL_DATA_DIR, read_influent
+from plant.inputs.weather import WeatherSettings, daily_weather, weather_blocks, weather_influent
+from plant.simulation.contract import Observation
+from plant.units.components import IDX, N_COMP
 
 WEATHERS = ("dry", "rain", "storm")
 
@@ -277,7 +278,7 @@ def _numpy_rates(sim, x, op, d, cost):
 
 @pytest.mark.parametrize("cost", [CostParameters.of_form(f) for f in COST_FORMS], ids=list(COST_FORMS))
 def test_step_cost_is_the_trapezoid_of_the_rates_at_start_and_end(sim, closed_loop_ss, bsm1_data, cost):
-    from plant.operation import DEFAULT_CLOSED_LOOP
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
     d0 = read_influent(bsm1_data / "constinfluent.ascii").data[0]
     d1 = d0.copy()
     d1[N_COMP] *= 1.5                                        # more flow at the end of the step
@@ -333,7 +334,7 @@ def test_operator_rejects_missing_or_unknown_weather():
 
 
 def test_operator_switches_as_the_weather_changes(sim, closed_loop_ss):
-    from plant.simulate import simulate
+    from plant.simulation.loop import simulate
     inf = weather_influent(3, seed=1)  # dry, storm, dry
     assert len(set(inf.weather)) == 2
     res = simulate(sim, Operator(), inf, closed_loop_ss)

@@ -4,7 +4,7 @@
 
 writes ``plant/data/builtin_dry_week.json``: for Q and each load (Q * C), its weekly mean, a
 factor per day of the week and the Fourier coefficients of its normalised daily cycle. This is
-a developer tool: the project itself only reads the JSON (``plant.builtin_influent``).
+a developer tool: the project itself only reads the JSON (``plant.inputs.builtin_influent``).
 """
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.builtin_influent import DRY_COLUMNS, MODEL_FILE, N_HARMONICS
-from plant.influent import STEPS_PER_DAY, read_influent
+from plant.inputs.builtin_influent import DRY_COLUMNS, MODEL_FILE, N_HARMONICS
+from plant.inputs.influent import STEPS_PER_DAY, read_influent
 
 
 def fit_column(t_d: np.ndarray, y: np.ndarray, n_harmonics: int) -> dict:

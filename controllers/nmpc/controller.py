@@ -10,15 +10,15 @@ import time
 
 import numpy as np
 
-from plant.components import N_PLANT_STATES, reactor_index
-from plant.control import Observation
-from plant.cost import CostParameters
-from plant.handles import decision_key
-from plant.loops import LocalLoops, pi_law
-from plant.model import INPUT_NAMES
-from plant.operation import DEFAULT_CLOSED_LOOP, Operation
-from plant.parameters import SettlerParameters
-from plant.system import SYSTEM_STATE_INDEX
+from plant.bsm1.layout import N_PLANT_STATES, reactor_index
+from plant.bsm1.model import INPUT_NAMES
+from plant.bsm1.system import SYSTEM_STATE_INDEX
+from plant.economics.cost import CostParameters
+from plant.instrumentation.handles import decision_key
+from plant.instrumentation.loops import LocalLoops, pi_law
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.simulation.contract import Observation
+from plant.units.settler import SettlerParameters
 
 from .forecasts import Forecast, make_forecast
 from .nlp import transcribe

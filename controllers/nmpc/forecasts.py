@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant.builtin_influent import builtin_influent
-from plant.influent import Influent
+from plant.inputs.builtin_influent import builtin_influent
+from plant.inputs.influent import Influent
 
 from .settings import FORECAST_MODES
 

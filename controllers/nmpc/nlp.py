@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from plant import jit as plant_jit
-from plant.cost import CostParameters
+from plant.economics.cost import CostParameters
+from plant.infrastructure import jit as plant_jit
 
 from .prediction import FROZEN_INDICES
 from .settings import Q_A_SCALE_M3_D, NMPCSettings

@@ -5,23 +5,20 @@ from __future__ import annotations
 
 import casadi as ca
 
-from plant.components import (
-    IDX,
-    N_COMP,
+from plant.bsm1.evaluation import tkn
+from plant.bsm1.layout import (
     N_LAYERS,
     N_PLANT_STATES,
     N_TANKS,
-    PARTICULATES,
-    SOLUBLES,
     reactor_index,
     settler_soluble_index,
     settler_tss_index,
 )
-from plant.cost import CostParameters, plant_cost_rates
-from plant.evaluation import tkn
-from plant.loops import pi_law
-from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
-from plant.parameters import SettlerParameters
+from plant.bsm1.model import INPUT_NAMES, N_INPUTS
+from plant.economics.cost import CostParameters, plant_cost_rates
+from plant.instrumentation.loops import pi_law
+from plant.units.components import IDX, N_COMP, N_INFLUENT, PARTICULATES, SOLUBLES
+from plant.units.settler import SettlerParameters
 
 _DO5 = reactor_index(5, "S_O")
 _U = {name: i for i, name in enumerate(INPUT_NAMES)}

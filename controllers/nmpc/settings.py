@@ -46,8 +46,8 @@ class NMPCSettings:
         state_source: 'oracle' (the true plant state) or 'ekf' (an extended Kalman filter of the plant's
             measured signals).
         ekf: The filter's tuning (``controllers.estimator.EKFSettings``; used with state_source='ekf').
-        handles: What it plans and sets (``plant.handles``): the DO set-point of tank 5, and of tanks 3 and
-            4 (each tank's S_O held at its set-point in the prediction, its KLa what holds it), and Q_a
+        handles: What it plans and sets (``plant.instrumentation.handles``): the DO set-point of tank 5, and of
+            tanks 3 and 4 (each tank's S_O held at its set-point in the prediction, its KLa what holds it), and Q_a
             (the nitrate loop then off); ``NMPC_HANDLES`` lists the allowed ones. Q_r and Q_w are never
             planned: the prediction holds the particulates over the horizon, so it would see their
             pumping cost but not their effect on the sludge inventory.

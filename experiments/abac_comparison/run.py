@@ -5,11 +5,11 @@ import numpy as np
 
 from controllers.abac import ABAC_SENSORS, abac_operation, abac_setup, tune_abac
 from experiments.setups.protocol import run_dynamic
-from plant.influent import OFFICIAL_DATA_DIR, WEATHERS, read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.sensors import IDEAL
-from plant.simulator import PlantSetup
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import PlantSetup
+from plant.bsm1.steady_state import steady_state
+from plant.inputs.influent import OFFICIAL_DATA_DIR, WEATHERS, read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.sensors import IDEAL
 
 CONTROLLERS = ("default", "abac", "abac_ff")
 METRICS = ("EQI_kgPU_d", "OCI", "AE_kWh_d")

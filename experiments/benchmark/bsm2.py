@@ -7,9 +7,10 @@ import time
 
 import numpy as np
 
-from plant.bsm2 import plant_steady_state
-from plant.bsm2_dynamic import build_bsm2_model, simulate, state_of
-from plant.bsm2_influent import CONSTANT, DYNAMIC, read_bsm2_influent
+from plant.bsm2.influent import CONSTANT, DYNAMIC, read_bsm2_influent
+from plant.bsm2.simulation import integrate
+from plant.bsm2.steady_state import plant_steady_state, state_of
+from plant.bsm2.system import build_bsm2_model
 
 
 def run_bsm2(days: float = 609.0) -> dict:
@@ -19,7 +20,7 @@ def run_bsm2(days: float = 609.0) -> dict:
     dyn = read_bsm2_influent(DYNAMIC)
     n = int(round(days * 96)) + 1
     rows = np.column_stack([dyn.influent.data[:n, :13], dyn.influent.data[:n, 13], dyn.T_C[:n]])
-    simulate(build_bsm2_model(), rows, dyn.influent.t_d[:n], x0, z0)
+    integrate(build_bsm2_model(), rows, dyn.influent.t_d[:n], x0, z0)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     return {"days": days, "wall_s": wall, "cpu_s": cpu, "days_per_s": days / wall}
 

@@ -8,10 +8,10 @@ import platform
 import sys
 
 from experiments.core.runs import one_blas_thread
-from plant.builtin_influent import builtin_influent
-from plant.influent import STEPS_PER_DAY, read_influent
-from plant.simulator import FixedStep
-from plant.stiffness import RK4_REAL_LIMIT
+from plant.bsm1.stiffness import RK4_REAL_LIMIT
+from plant.inputs.builtin_influent import builtin_influent
+from plant.inputs.influent import STEPS_PER_DAY, read_influent
+from plant.simulation.solver import FixedStep
 
 from .bsm2 import run_bsm2
 from .common import Tee, machine, pin_one_core, write_docs

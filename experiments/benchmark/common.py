@@ -41,7 +41,7 @@ class Tee(io.StringIO):
 def write_docs(mode: str, command: str, text: str, out_dir: Path = DATA / "benchmark") -> Path:
     """``<out_dir>/<mode>.md``: this machine's output of ``command``, then ``table.md``, every mode's
     latest output, which the speed page of the documentation shows."""
-    from plant.files import atomic_write_text
+    from plant.infrastructure.files import atomic_write_text
     part = atomic_write_text(out_dir / f"{mode}.md", f"`{command}` at commit {git_commit()}:\n\n```\n"
                              + text.rstrip() + "\n```\n")
     parts = [(out_dir / f"{m}.md") for m in BENCHMARK_MODES if (out_dir / f"{m}.md").is_file()]

@@ -10,14 +10,14 @@ import numpy as np
 from controllers.nmpc import EconomicNMPC, NMPCSettings, PerfectForecast
 from controllers.registry import ControllerContext, spec
 from experiments.core.runs import one_blas_thread
-from plant.builtin_influent import builtin_influent
-from plant.cost import StepCost
-from plant.influent import STEPS_PER_DAY
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.sensors import BSM1
-from plant.simulate import simulate
-from plant.simulator import PlantSetup, Simulator
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import PlantSetup, Simulator
+from plant.bsm1.steady_state import steady_state
+from plant.economics.cost import StepCost
+from plant.inputs.builtin_influent import builtin_influent
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.sensors import BSM1
+from plant.simulation.loop import simulate
 
 from .common import pin_one_core
 

@@ -4,7 +4,7 @@ second.
 
 CVODES resolves every 1-min knot of the sensors' noise with its own steps (about nine times the
 noise-free ones); a fixed-step method takes the same steps whatever the noise
-(``plant.simulator.FixedStep``). The measurements behind the choice of RK4 for the studies
+(``plant.simulation.solver.FixedStep``). The measurements behind the choice of RK4 for the studies
 (``experiments.setups.presets.STUDY_SOLVER``) are these.
 """
 from __future__ import annotations
@@ -15,14 +15,15 @@ import numpy as np
 
 from controllers.registry import make
 from experiments.setups.presets import AUTHORS_SENSORS, STUDY_SOLVER
-from plant.control import FixedOperation
-from plant.cost import StepCost
-from plant.influent import STEPS_PER_DAY, Influent
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
-from plant.simulate import simulate
-from plant.simulator import Simulator, SolverSettings
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import Simulator
+from plant.bsm1.steady_state import steady_state
+from plant.economics.cost import StepCost
+from plant.inputs.influent import STEPS_PER_DAY, Influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
+from plant.simulation.solver import SolverSettings
 
 from .plant import timed_steps
 

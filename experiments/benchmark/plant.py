@@ -11,15 +11,15 @@ import numpy as np
 
 from controllers.registry import make
 from experiments.core.runs import one_blas_thread
-from plant.builtin_influent import builtin_influent
-from plant.control import FixedOperation
-from plant.cost import StepCost
-from plant.influent import STEPS_PER_DAY, Influent, read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
-from plant.simulate import simulate
-from plant.simulator import Simulator
-from plant.steady_state import steady_state
+from plant.bsm1.simulator import Simulator
+from plant.bsm1.steady_state import steady_state
+from plant.economics.cost import StepCost
+from plant.inputs.builtin_influent import builtin_influent
+from plant.inputs.influent import STEPS_PER_DAY, Influent, read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.sensors import BSM1, BSM1_NOISE_FREE, IDEAL
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
 
 from .common import pin_one_core
 

@@ -1,21 +1,22 @@
 """The stability mode: how stiff the plant is over the BSM1 protocol's runs, and where RK4's steps leave
-its stability region (``plant.stiffness``): the measurement behind ``FixedStep``'s default step count."""
+its stability region (``plant.bsm1.stiffness``): the measurement behind ``FixedStep``'s default step count."""
 from __future__ import annotations
 
 from experiments.setups.protocol import dry_run, run_dynamic
-from plant.influent import OFFICIAL_DATA_DIR, WEATHERS, read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
-from plant.sensors import BSM1, IDEAL
-from plant.simulator import FixedStep, Simulator, SolverSettings
-from plant.steady_state import steady_state
-from plant.stiffness import step_stability
+from plant.bsm1.simulator import Simulator
+from plant.bsm1.steady_state import steady_state
+from plant.bsm1.stiffness import step_stability
+from plant.inputs.influent import OFFICIAL_DATA_DIR, WEATHERS, read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+from plant.instrumentation.sensors import BSM1, IDEAL
+from plant.simulation.solver import FixedStep, SolverSettings
 
 STEP_COUNTS = (45, 48, 60, 75, 90)
 """The steps per 15-min interval measured."""
 
 
 def protocol_stiffness(every: int = 8, steps=STEP_COUNTS) -> dict:
-    """{(plant, loop, weather): ``plant.stiffness.step_stability``} over the states of the protocol's
+    """{(plant, loop, weather): ``plant.bsm1.stiffness.step_stability``} over the states of the protocol's
     weather runs (open and closed loop, ideal sensors and the BSM1 sensors with seeded noise, every
     ``every``-th 15-min sample), each run integrated with RK4 at the default step count."""
     solver = SolverSettings(fixed_step=FixedStep())

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.influent import STEPS_PER_DAY
+from plant.inputs.influent import STEPS_PER_DAY
 
 from ..core.store import Store, settings_key
 from ..setups.literature import CROLL_2023, CROLL_2023_TD3_AE_PE_PERCENT
@@ -20,7 +20,7 @@ from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSett
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "bsm1_reference.json"
 LIMITED = ("S_NH", "N_tot", "COD_tot", "TSS", "BOD5")
-"""The effluent limits of BSM1 (``plant.evaluation``: violations of each)."""
+"""The effluent limits of BSM1 (``plant.bsm1.evaluation``: violations of each)."""
 BASE_FIELDS = {
     "EQI_kgPU_d": "kg PU/d", "OCI": "- (BSM1 operational cost index)", "AE_kWh_d": "kWh/d", "PE_kWh_d": "kWh/d",
     "ME_kWh_d": "kWh/d", "SP_kgSS_d": "kg SS/d",

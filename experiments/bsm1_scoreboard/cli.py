@@ -12,7 +12,7 @@ import shlex
 import sys
 
 from controllers.registry import ControllerContext
-from plant.cost import COST_FORMS
+from plant.economics.cost import COST_FORMS
 
 from ..core.cli import (
     ControllerOption,

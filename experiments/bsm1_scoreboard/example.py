@@ -3,7 +3,7 @@
     python -m experiments.bsm1_scoreboard --rows default \\
         --controller experiments.bsm1_scoreboard.example:AmmoniumStepDO --set high_g_m3=2.5
 """
-from plant.operation import DEFAULT_CLOSED_LOOP
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
 
 
 class AmmoniumStepDO:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from plant.parameters import EvaluationParameters
+from plant.bsm1.parameters import EvaluationParameters
 
 from ..core.pages import A4_LANDSCAPE_IN, plt
 

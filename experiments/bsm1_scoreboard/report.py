@@ -11,8 +11,8 @@ import csv
 import json
 from pathlib import Path
 
-from plant.cost import COST_FORMS
-from plant.parameters import EvaluationParameters
+from plant.bsm1.parameters import EvaluationParameters
+from plant.economics.cost import COST_FORMS
 
 from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
 from .analysis import LIMITED, collect, cost_field, fields, handles_worth, targets
@@ -143,7 +143,7 @@ def setup_sections(settings: ScoreboardSettings, data: dict, command: str) -> li
         f"Then {settings.days:g} d of the official dry file under the row's controller (one stored run per row and "
         "seed), then each weather file from that run's end state.",
         f"Evaluated over days {ev_from:g}-{settings.days:g} of the weather file (BSM1 2008 criteria, "
-        "plant/evaluation.py; 15-min samples): EQI, OCI with AE, PE, ME, SP, the violations of every effluent "
+        "plant/bsm1/evaluation.py; 15-min samples): EQI, OCI with AE, PE, ME, SP, the violations of every effluent "
         "limit, 95th percentiles.",
         "Operation cost [EUR/d] over the same days in each cost form: " + "; ".join(
             f"{f}: {COST_FORMS[f]}" for f in settings.cost_forms) + ".",

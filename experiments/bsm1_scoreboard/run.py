@@ -9,8 +9,8 @@ import math
 import shutil
 from pathlib import Path
 
-from plant.files import atomic_write_text
-from plant.influent import STEPS_PER_DAY
+from plant.infrastructure.files import atomic_write_text
+from plant.inputs.influent import STEPS_PER_DAY
 
 from ..core.errors import MissingRunError, RunsFailed
 from ..core.parallel import run_all

@@ -12,7 +12,7 @@ Choices made here:
   for the default; a departure for the others, and the report says so); the ammonium cascade of the
   ABAC rows starts with its integral at zero;
 - with the official noise each 14-day run reads the noise file from its own start, as the official
-  Simulink runs do (``plant.sensors``); with seeded noise the weather file follows the dry one in time
+  Simulink runs do (``plant.instrumentation.sensors``); with seeded noise the weather file follows the dry one in time
   (days 14-28 of one seeded sequence, as ``experiments/bsm1_validation.py`` runs it);
 - the ABAC cascade is tuned once (``controllers.abac.tune_abac``) on the BSM1 sensors without noise
   plus the influent NH4 sensor, whatever ``--sensors`` is (the tuning a plant would get); the ABAC rows'
@@ -34,11 +34,12 @@ import functools
 from dataclasses import dataclass, field
 
 from controllers.registry import ControllerSpec, spec
-from plant.cost import COST_FORMS, CostParameters
-from plant.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, WEATHERS
-from plant.scenarios import OfficialFile
-from plant.sensors import BSM1, BSM1_OFFICIAL_NOISE, IDEAL
-from plant.simulator import PlantSetup, SolverSettings
+from plant.bsm1.simulator import PlantSetup
+from plant.economics.cost import COST_FORMS, CostParameters
+from plant.inputs.influent import OFFICIAL_DATA_DIR, STEPS_PER_DAY, WEATHERS
+from plant.inputs.scenarios import OfficialFile
+from plant.instrumentation.sensors import BSM1, BSM1_OFFICIAL_NOISE, IDEAL
+from plant.simulation.solver import SolverSettings
 
 from ..core.paths import DATA
 from ..core.runs import BenchmarkStart, FromRun, RunSettings
@@ -77,7 +78,7 @@ class Row:
     def do_tanks(self) -> tuple:
         """The aerated tanks whose DO loops the row's controller sets (``ControllerSpec.do_tanks``): (5,),
         or (3, 4, 5) for the rows on every handle, whose plant then has the DO sensors and KLa actuators
-        of tanks 3 and 4 that tank 5 has (``plant.sensors.Instrumentation.with_do_loops``)."""
+        of tanks 3 and 4 that tank 5 has (``plant.instrumentation.sensors.Instrumentation.with_do_loops``)."""
         return self.controller.do_tanks
 
     @property
@@ -167,12 +168,12 @@ class ScoreboardSettings:
 
     Attributes:
         rows: The ``Row`` s.
-        weathers: Some of ``plant.influent.WEATHERS``.
+        weathers: Some of ``plant.inputs.influent.WEATHERS``.
         sensors: A name of ``SENSOR_CHOICES``.
         noise_seeds: Seeded noise realisations (``sensors='bsm1'`` only; else 1).
-        cost_forms: The forms of ``plant.cost.COST_FORMS`` whose cost [EUR/d] is reported.
-        cascade: The tuned ammonium cascade of the ABAC rows (``plant.loops.AmmoniaCascade``, None without
-            ABAC rows).
+        cost_forms: The forms of ``plant.economics.cost.COST_FORMS`` whose cost [EUR/d] is reported.
+        cascade: The tuned ammonium cascade of the ABAC rows (``plant.instrumentation.loops.AmmoniaCascade``,
+            None without ABAC rows).
         days: Length of the dry and of each weather run [d] (14: the protocol; less only to scale it
             down), evaluated over the second half.
         data_dir: The official files (their content hash is in each scenario's key).

@@ -6,7 +6,7 @@
 2. open-loop dynamic dry, rain, storm (Q_a = 55338 m3/d, KLa5 = 84 1/d);
 3. closed-loop dynamic dry, rain, storm with the default PI loops and ideal sensors;
 4. the same with the BSM1 sensors and actuator (DO class A, nitrate class B0, KLa5 actuator) and the
-   measurement noise of the official BSM1 noise file (``plant.sensors.BSM1_OFFICIAL_NOISE``), against
+   measurement noise of the official BSM1 noise file (``plant.instrumentation.sensors.BSM1_OFFICIAL_NOISE``), against
    the published ``default_with_sensor_noise``; and with the noise off (the noise-free sensor dynamics).
 The benchmark protocol: steady state on the constant influent, 14 days of the dry file, then the
 14-day weather file, evaluated over its days 7-14. Each of the two 14-day simulations starts at its

@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 from experiments.core.paths import shown
-from plant.influent import WEATHERS, read_influent
-from plant.simulator import FixedStep, SolverSettings
+from plant.inputs.influent import WEATHERS, read_influent
+from plant.simulation.solver import FixedStep, SolverSettings
 
 from .figures import leaves, plot
 from .run import method_of, run

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.core.pages import docs_table, plt
-from plant.influent import WEATHERS
+from plant.inputs.influent import WEATHERS
 
 from .report import validation_tables
 from .settings import DATA_JSON, FIGURE

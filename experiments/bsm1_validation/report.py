@@ -1,7 +1,7 @@
 """The validation's tables for the documentation, from the JSON only."""
 from __future__ import annotations
 
-from plant.influent import WEATHERS
+from plant.inputs.influent import WEATHERS
 
 
 def validation_tables(data: dict) -> list:

@@ -7,14 +7,16 @@ from pathlib import Path
 import numpy as np
 
 from experiments.setups.protocol import dry_run, run_dynamic
-from plant.builtin_influent import builtin_influent
-from plant.components import COMPONENTS, INFLUENT_FIELDS, N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.influent import STEPS_PER_DAY, WEATHERS, read_influent
-from plant.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
-from plant.sensors import BSM1_NOISE_FREE, BSM1_OFFICIAL_NOISE
-from plant.simulate import stream_samples
-from plant.simulator import Simulator, SolverSettings
-from plant.steady_state import steady_state
+from plant.bsm1.evaluation import stream_samples
+from plant.bsm1.layout import N_PLANT_STATES, reactor_index, settler_tss_index
+from plant.bsm1.simulator import Simulator
+from plant.bsm1.steady_state import steady_state
+from plant.inputs.builtin_influent import builtin_influent
+from plant.inputs.influent import STEPS_PER_DAY, WEATHERS, read_influent
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
+from plant.instrumentation.sensors import BSM1_NOISE_FREE, BSM1_OFFICIAL_NOISE
+from plant.simulation.solver import SolverSettings
+from plant.units.components import COMPONENTS, INFLUENT_FIELDS
 
 from .settings import DATA_JSON, DEFAULT_DATA, DEFAULT_REFS, EFFLUENT_KEYS, METRICS, NOISY_METRICS
 

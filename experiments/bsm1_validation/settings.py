@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiments.core.paths import DATA, FIGURES
-from plant.influent import OFFICIAL_DATA_DIR
+from plant.inputs.influent import OFFICIAL_DATA_DIR
 
 DATA_JSON = DATA / "bsm1_validation.json"
 FIGURE = FIGURES / "bsm1_validation.png"

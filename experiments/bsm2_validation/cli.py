@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from experiments.core.paths import shown
+from experiments.core.store import Store
 
 from .reference import RINGTEST_DIR, SHEETS, check_sheet
 from .run import UNITS, run_units
@@ -43,7 +44,7 @@ def _open_loop(store: Path, *, progress: bool) -> dict:
         bar.total = total
         bar.update(done - bar.n)
 
-    samples = load_or_run(settings, store, progress=step)
+    samples = load_or_run(settings, Store(store), progress=step)
     bar.close()
     return compare_open_loop(samples, settings)
 

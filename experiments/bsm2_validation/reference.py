@@ -26,7 +26,7 @@ SHEETS = {
     "bsm2_cl_ideal_1_year.csv": "11cd37d79befadf086565a82055870c9710167644f8714415e77f35bdae626e9",
     "bsm2_cl_1_year.csv": "bf902fd1c9f1edd6d9f8f9e56f6d82832c120995848a05336486b19c884f74bf",
 }
-# The sheet's ADM1 variable names, as ``plant.adm1`` names them.
+# The sheet's ADM1 variable names, as ``plant.units.adm1`` names them.
 ADM1_NAMES = {
     "Ssu": "S_su", "Saa": "S_aa", "Sfa": "S_fa", "Sva": "S_va", "Sbu": "S_bu", "Spro": "S_pro",
     "Sac": "S_ac", "Sh2": "S_h2", "Sch4": "S_ch4", "SIC": "S_IC", "SIN": "S_IN", "SI": "S_I",
@@ -37,7 +37,7 @@ ADM1_NAMES = {
     "p_gas,h2": "p_gas_h2", "p_gas,ch4": "p_gas_ch4", "p_gas,co2": "p_gas_co2",
     "p_gas,total": "P_gas", "Q_gas": "q_gas",
 }
-# The sheet's ASM1 variable names, as ``plant.components`` names them.
+# The sheet's ASM1 variable names, as ``plant.units.components`` names them.
 ASM1_NAMES = {
     "SI": "S_I", "SS": "S_S", "XI": "X_I", "XS": "X_S", "XBH": "X_BH", "XBA": "X_BA", "XP": "X_P",
     "SO": "S_O", "SNO": "S_NO", "SNH": "S_NH", "SND": "S_ND", "XND": "X_ND", "SALK": "S_ALK",

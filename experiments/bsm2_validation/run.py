@@ -19,20 +19,22 @@ import statistics
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from plant.adm1 import LIQUID, build_digester_model
-from plant.bsm2 import BSM2_LINE, CarbonDosing, activated_sludge_steady_state, plant_steady_state
-from plant.bsm2_evaluation import steady_state_performance
-from plant.digester import steady_state
-from plant.interfaces import adm_to_asm, asm_to_adm
-from plant.primary import primary_steady_state
-from plant.separators import DEWATERING, THICKENER, separate
+from plant.bsm2.evaluation import steady_state_performance
+from plant.bsm2.parameters import BSM2_LINE, CarbonDosing
+from plant.bsm2.steady_state import activated_sludge_steady_state, plant_steady_state
+from plant.units.adm1 import LIQUID, build_digester_model
+from plant.units.digester import digester_steady_state
+from plant.units.interfaces import adm_to_asm, asm_to_adm
+from plant.units.primary import primary_steady_state
+from plant.units.separators import DEWATERING, THICKENER, separate
+from plant.units.streams import mix
 
 from .reference import ADM1_NAMES, ASM1_NAMES, REFERENCE_PLATFORM, read_indices, read_sheet, rows
 
 MODULAR = "bsm2_ss_modular.csv"
 STEADY_INDICES = "bsm2_ss_1_year.csv"
 INDICES = "PERFORMANCE (BSM2 SS 1 YEAR)"  # the title under which the performance sheet's rows are read
-# The performance sheet's variables, as ``plant.bsm2_evaluation.steady_state_performance`` names them.
+# The performance sheet's variables, as ``plant.bsm2.evaluation.steady_state_performance`` names them.
 PERFORMANCE_NAMES = {
     "Effluent average flow rate": "effluent_Q_m3_d",
     "Effluent average Kjeldahl N concentration": "effluent_TKN_g_m3",
@@ -56,7 +58,7 @@ PERFORMANCE_NAMES = {
     "Average total gas flow rate from AD (normalized to P_atm)": "q_gas_m3_d",
     "Total Operational Cost Index (OCI)": "OCI",
 }
-# The modular sheet's streams, as ``plant.bsm2.PlantSteadyState.streams`` names them, and their names.
+# The modular sheet's streams, as ``plant.bsm2.steady_state.PlantSteadyState.streams`` names them, and their names.
 STREAMS = {
     "EFFLUENT WATER": ("effluent", ASM1_NAMES), "SLUDGE FOR DISPOSAL": ("sludge_disposal", ASM1_NAMES),
     "PRIMARY EFFLUENT": ("primary_effluent", ASM1_NAMES), "PRIMARY UNDERFLOW": ("primary_underflow", ASM1_NAMES),
@@ -66,7 +68,7 @@ STREAMS = {
     "DIGESTER OUTPUT": ("digester", ADM1_NAMES), "ADM2ASM OUTPUT": ("digested", ASM1_NAMES),
     "DEWATERING EFFLUENT": ("dewatering_effluent", ASM1_NAMES),
 }
-# What of the digester's output is compared, beyond its liquid states (``plant.adm1.OUTPUTS`` names).
+# What of the digester's output is compared, beyond its liquid states (``plant.units.adm1.OUTPUTS`` names).
 DIGESTER_EXTRA = ("pH", "p_gas_h2", "p_gas_ch4", "p_gas_co2", "P_gas", "q_gas")
 # A number is compared relatively above this size, absolutely below (S_cat is 0 up to round-off).
 ABS_FLOOR = 1e-12
@@ -197,12 +199,12 @@ def _table(raw: dict, table: str) -> dict:
     return {k[len(prefix):]: v for k, v in raw.items() if k.startswith(prefix)}
 
 
-def _mix(*streams: dict) -> dict:
-    """The flow-weighted mix of streams (concentrations and T by flow, flows summed)."""
-    q = sum(st["Q"] for st in streams)
-    out = {k: sum(st[k] * st["Q"] for st in streams) / q for k in streams[0] if k != "Q"}
-    out["Q"] = q
-    return out
+
+
+def _mix_tables(raw: dict, *tables: str) -> dict:
+    """The flow-weighted mix of input tables (every quantity of the first table but Q, by flow)."""
+    streams = [_table(raw, t) for t in tables]
+    return mix(streams, [k for k in streams[0] if k != "Q"])
 
 
 _DIGESTER_MODEL = []  # built on first use, once
@@ -211,7 +213,7 @@ _DIGESTER_MODEL = []  # built on first use, once
 def _digester_run(raw: dict) -> dict:
     if not _DIGESTER_MODEL:
         _DIGESTER_MODEL.append(build_digester_model())
-    ss = steady_state(_DIGESTER_MODEL[0], _table(raw, "ASM2ADM OUTPUT"))
+    ss = digester_steady_state(_DIGESTER_MODEL[0], _table(raw, "ASM2ADM OUTPUT"))
     return {"DIGESTER OUTPUT": {**ss.liquid, **{k: ss.outputs[k] for k in DIGESTER_EXTRA}}}
 
 
@@ -224,7 +226,7 @@ def _separator(params, in_table: str, under_table: str, over_table: str) -> Call
 
 def _sludge_fed(raw: dict) -> dict:
     """The sludge fed to the digester: the primary underflow and the thickened secondary sludge."""
-    return _mix(_table(raw, "PRIMARY UNDERFLOW"), _table(raw, "THICKENER UNDERFLOW"))
+    return _mix_tables(raw, "PRIMARY UNDERFLOW", "THICKENER UNDERFLOW")
 
 
 def _asm2adm_run(raw: dict) -> dict:
@@ -238,7 +240,7 @@ def _adm2asm_run(raw: dict) -> dict:
 
 def _primary_run(raw: dict) -> dict:
     """The primary clarifier fed the influent and the reject water of the thickener and dewatering."""
-    fed = _mix(*(_table(raw, t) for t in ("INPUT WASTEWATER", "THICKENER EFFLUENT", "DEWATERING EFFLUENT")))
+    fed = _mix_tables(raw, "INPUT WASTEWATER", "THICKENER EFFLUENT", "DEWATERING EFFLUENT")
     sludge, effluent = primary_steady_state(fed)
     return {"PRIMARY UNDERFLOW": sludge, "PRIMARY EFFLUENT": effluent}
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.nmpc import ESTIMATED_SIGNALS
-from plant.cost import mean_price_paid_EUR_kWh
-from plant.influent import STEPS_PER_DAY
-from plant.scenarios import WeatherWeek
+from plant.economics.cost import mean_price_paid_EUR_kWh
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.inputs.scenarios import WeatherWeek
 
 from .settings import ComparisonSettings, ScenarioWindow
 

@@ -14,8 +14,8 @@ from pathlib import Path
 
 from controllers.nmpc import NMPCSettings
 from controllers.registry import ControllerContext
-from plant.cost import CostParameters
-from plant.scenarios import OFFICIAL_FILES
+from plant.economics.cost import CostParameters
+from plant.inputs.scenarios import OFFICIAL_FILES
 
 from ..core.cli import (
     ControllerOption,
@@ -71,7 +71,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--nmpc", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                     help="settings of the NMPC (controllers.nmpc.NMPCSettings), e.g. horizon_d=0.5 decision_d=1/48")
     ap.add_argument("--cost", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
-                    help="cost parameters (plant.cost.CostParameters), e.g. price_energy_EUR_kWh=0.2 "
+                    help="cost parameters (plant.economics.cost.CostParameters), e.g. price_energy_EUR_kWh=0.2 "
                          "fine_N_tot.limit=12 form=authors_fines_div10")
     ap.add_argument("--tariff", default="flat", metavar="NAME",
                     help=f"the energy price in time, one of {', '.join(TARIFFS)} (default flat: the cost's one price; "

@@ -13,10 +13,10 @@ from pathlib import Path
 
 from controllers.operator import PAPER_SETPOINTS
 from controllers.registry import spec
-from plant.cost import COST_FORMS, cost_shares
-from plant.influent import STEPS_PER_DAY
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.parameters import PlantParameters
+from plant.bsm1.parameters import PlantParameters
+from plant.economics.cost import COST_FORMS, cost_shares
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
 
 from ..core.pages import (
     PdfPages,

@@ -8,13 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.registry import ControllerContext, ControllerSpec
-from plant.components import IDX
-from plant.control import Observation
-from plant.cost import CostParameters, StepCost
-from plant.evaluation import tkn
-from plant.influent import STEPS_PER_DAY
-from plant.simulate import simulate, stream_samples
-from plant.simulator import PlantSetup
+from plant.bsm1.evaluation import stream_samples, tkn
+from plant.bsm1.simulator import PlantSetup
+from plant.economics.cost import CostParameters, StepCost
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.simulation.contract import Observation
+from plant.simulation.loop import simulate
+from plant.units.components import IDX
 
 from ..core.errors import MissingRunError
 from ..core.parallel import run_all

@@ -31,11 +31,11 @@ from pathlib import Path
 
 from controllers.nmpc import ESTIMATED_SIGNALS, FORECAST_MODES, NMPCSettings
 from controllers.registry import ControllerSpec, spec
-from plant.cost import CostParameters
-from plant.influent import STEPS_PER_DAY, WEATHERS
-from plant.scenarios import RandomWeather, WeatherWeek, Window
-from plant.sensors import BSM1
-from plant.simulator import PlantSetup
+from plant.bsm1.simulator import PlantSetup
+from plant.economics.cost import CostParameters
+from plant.inputs.influent import STEPS_PER_DAY, WEATHERS
+from plant.inputs.scenarios import RandomWeather, WeatherWeek, Window
+from plant.instrumentation.sensors import BSM1
 
 from ..core.cli import default_out as study_default_out
 from ..core.paths import DATA
@@ -45,7 +45,7 @@ from ..setups.presets import SENSOR_SETS as ALL_SENSOR_SETS
 from ..setups.sweep import SweepSettings, sweep_settings
 
 WEEKS = WEATHERS
-"""The BSM1 weeks of the comparison, one per weather (``plant.influent.WEATHERS``)."""
+"""The BSM1 weeks of the comparison, one per weather (``plant.inputs.influent.WEATHERS``)."""
 RANDOM = "random"
 SCENARIO_KEYS = WEEKS + (RANDOM,)
 NMPC_KEYS = tuple(f"nmpc_{m}" for m in FORECAST_MODES)

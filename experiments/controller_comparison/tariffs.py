@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from plant.tariff import mean_price
+from plant.economics.tariff import mean_price
 
 from ..core.cli import check_writable, executor_from_args, run_then_report, split_names
 from ..core.pages import docs_table

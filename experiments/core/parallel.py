@@ -50,7 +50,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, w
 from pathlib import Path
 from queue import Empty
 
-from plant.influent import STEPS_PER_DAY
+from plant.inputs.influent import STEPS_PER_DAY
 
 from .errors import RunFailed, RunsFailed
 from .progress import Progress, Reporter, step_weight

@@ -7,7 +7,7 @@ import time
 
 from tqdm import tqdm
 
-from plant.influent import STEPS_PER_DAY
+from plant.inputs.influent import STEPS_PER_DAY
 
 
 def step_weight(rs) -> float:

@@ -19,14 +19,16 @@ import numpy as np
 import threadpoolctl
 
 from controllers.registry import ControllerContext, ControllerSpec
-from plant.control import optional
-from plant.cost import CostParameters, StepCost
-from plant.influent import STEPS_PER_DAY
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.scenarios import RandomWeather, WeatherWeek, Window
-from plant.simulate import SimulationResult, Tape, evaluate, simulate
-from plant.simulator import PlantSetup
-from plant.steady_state import steady_state
+from plant.bsm1.evaluation import evaluate
+from plant.bsm1.simulator import PlantSetup
+from plant.bsm1.steady_state import steady_state
+from plant.economics.cost import CostParameters, StepCost
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.inputs.scenarios import RandomWeather, WeatherWeek, Window
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.simulation.contract import optional
+from plant.simulation.loop import Tape, simulate
+from plant.simulation.result import SimulationResult
 
 DEFAULT_TRACES = ("DO5_setpoint_g_m3", "tank5.S_NH", "tank5.S_O", "KLa5")
 
@@ -78,7 +80,7 @@ class RunSettings:
     ``tape_days`` and ``replay_from``.
 
     Attributes:
-        plant: The plant (``plant.simulator.PlantSetup``).
+        plant: The plant (``plant.bsm1.simulator.PlantSetup``).
         scenario: The influent (``RandomWeather``, ``WeatherWeek``, ``Window``, ...).
         controller: The controller (``controllers.registry.ControllerSpec``).
         cost: ``CostParameters`` of the per-step cost (the reward of a learning controller).
@@ -98,7 +100,7 @@ class RunSettings:
         estimator_start: Where a state estimator of the controller starts, a start as ``start`` is (a
             ``FromRun``: that run's final state; a ``BenchmarkStart`` or ``SteadyStart``: the state it
             names; None: the estimator's own nominal start; ``ControllerContext.estimator_start``).
-        tape_days: Where > 0, the run's first tape_days [d] are stored as a ``plant.simulate.Tape`` beside
+        tape_days: Where > 0, the run's first tape_days [d] are stored as a ``plant.simulation.loop.Tape`` beside
             it (``tape_of``).
         replay_from: A run whose stored tape this run replays for as long as its controller applies the same
             operations (an agent instructed by the operator, replaying the operator's run: ``replayable``),

@@ -22,7 +22,7 @@ import os
 import secrets
 from pathlib import Path
 
-from plant.files import atomic_write_text
+from plant.infrastructure.files import atomic_write_text
 
 MANIFEST = "manifest.json"
 """The manifest's file name in a signed folder."""

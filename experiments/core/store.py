@@ -1,11 +1,13 @@
 """One store for the runs of every study: each run under a key that hashes its whole settings.
 
 A run's settings are a frozen dataclass (nested dataclasses, tuples, numbers, strings). The key is
-the SHA-256 of their canonical JSON together with ``FORMAT_VERSION`` (of the stored files) and
-``MODEL_VERSION`` (of the plant and controllers: bump it when a change to the code changes numbers),
-so that:
+the SHA-256 of their canonical JSON together with ``FORMAT_VERSION`` (of the stored files), the
+digest of the plant's and the controllers' code (``code_version``: every module of ``plant`` and
+``controllers``, found by walking them, ``plant.infrastructure.sources``) and ``MODEL_VERSION`` (of the
+studies' own code that makes runs: bump it when such a change changes numbers), so that:
 - changing any setting, at any depth, gives another key and the run is recomputed;
 - changing it back finds the stored run again;
+- changing the code of the plant or of a controller (not its docstrings or comments) recomputes every run;
 - a stored run is only reused for exactly the settings that made it (the settings are stored in
   plain JSON inside the file, ``meta['settings']``, and compared on loading, not only the hash).
 
@@ -29,9 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.files import FileWriteError, arrays_sha256, atomic_write, atomic_write_text, remove_stale_temporaries
-from plant.keys import in_key
-from plant.simulate import SimulationResult
+from plant.infrastructure.files import (
+    FileWriteError,
+    arrays_sha256,
+    atomic_write,
+    atomic_write_text,
+    remove_stale_temporaries,
+)
+from plant.infrastructure.keys import in_key
+from plant.infrastructure.sources import code_digest, package_sources
+from plant.simulation.result import SimulationResult
 
 FORMAT_VERSION = 2
 ARTIFACT_FORMAT = 1
@@ -45,13 +54,13 @@ class StoreError(RuntimeError):
 
 def to_jsonable(obj):
     """Canonical plain-JSON form of settings: dataclasses become {"__type__": name, field: ...}, numbers
-    floats (90 and 90.0 are one setting); the fields ``plant.keys.in_key`` leaves out are left out (never,
-    while None, while at their default)."""
+    floats (90 and 90.0 are one setting); the fields ``plant.infrastructure.keys.in_key`` leaves out are left
+    out (never, while None, while at their default)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {"__type__": type(obj).__name__}
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
-            if in_key(f, value):  # plant.keys: the one rule of which fields a key holds
+            if in_key(f, value):  # plant.infrastructure.keys: the one rule of which fields a key holds
                 out[f.name] = to_jsonable(value)
         return out
     if isinstance(obj, dict):
@@ -70,13 +79,33 @@ def to_jsonable(obj):
                     "(use numbers, strings, tuples or frozen dataclasses)")
 
 
+CODE_PACKAGES = ("plant", "controllers")
+"""The packages whose code is part of every key (``code_version``)."""
+
+
+_CODE_VERSION: dict = {}
+
+
+def code_version() -> str:
+    """The digest (20 hex digits) of the code of ``CODE_PACKAGES``: every module, its docstrings left out
+    (computed again only where a file's size or time stamp changed)."""
+    sources = {}
+    for package in CODE_PACKAGES:
+        sources.update(package_sources(package))
+    stamp = tuple((name, (st := Path(path).stat()).st_mtime_ns, st.st_size) for name, path in sorted(sources.items()))
+    if stamp not in _CODE_VERSION:
+        _CODE_VERSION.clear()
+        _CODE_VERSION[stamp] = code_digest(sources)[:20]
+    return _CODE_VERSION[stamp]
+
+
 def canonical_json(settings) -> str:
     return json.dumps(to_jsonable(settings), sort_keys=True, separators=(",", ":"))
 
 
 def settings_key(settings) -> str:
     """The store key of ``settings`` (20 hex digits of a SHA-256)."""
-    payload = json.dumps({"format": FORMAT_VERSION, "model": MODEL_VERSION,
+    payload = json.dumps({"format": FORMAT_VERSION, "model": MODEL_VERSION, "code": code_version(),
                           "settings": to_jsonable(settings)}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
@@ -144,7 +173,7 @@ class Store:
         """Store ``result`` under the key of ``settings`` (the settings go into ``result.meta``)."""
         path = self.path(settings)
         result.meta.update(settings=json.loads(canonical_json(settings)), key=settings_key(settings),
-                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION,
+                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION, code_version=code_version(),
                            content_sha256=result.content_sha256())
         try:
             result.save(path)
@@ -265,5 +294,5 @@ def _plain_number(v):
     raise TypeError(f"not JSON serialisable: {type(v).__name__}")
 
 
-__all__ = ["FORMAT_VERSION", "ARTIFACT_FORMAT", "MODEL_VERSION", "Store", "StoreError", "canonical_json",
-           "settings_key", "to_jsonable", "unverified"]
+__all__ = ["FORMAT_VERSION", "ARTIFACT_FORMAT", "MODEL_VERSION", "CODE_PACKAGES", "code_version", "Store",
+           "StoreError", "canonical_json", "settings_key", "to_jsonable", "unverified"]

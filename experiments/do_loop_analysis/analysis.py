@@ -21,16 +21,16 @@ from controllers.tuning import (
     simc_pi,
     step_metrics,
 )
-from plant.builtin_influent import builtin_influent
-from plant.components import N_PLANT_STATES
-from plant.control import FixedOperation
-from plant.influent import STEPS_PER_DAY
-from plant.linearize import linearize, operating_points
-from plant.model import INPUT_NAMES
-from plant.operation import DEFAULT_CLOSED_LOOP
-from plant.simulate import simulate
-from plant.steady_state import steady_state
-from plant.system import SYSTEM_STATE_INDEX
+from plant.bsm1.layout import N_PLANT_STATES
+from plant.bsm1.linearize import linearize, operating_points
+from plant.bsm1.model import INPUT_NAMES
+from plant.bsm1.steady_state import steady_state
+from plant.bsm1.system import SYSTEM_STATE_INDEX
+from plant.inputs.builtin_influent import builtin_influent
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
 
 from .models import DOLoopSimulator
 from .settings import DEFAULT_SETTINGS, DOLoopSettings

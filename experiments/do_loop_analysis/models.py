@@ -9,10 +9,11 @@ import casadi as ca
 import numpy as np
 
 from controllers.tuning import DO_SENSOR, KLA_ACTUATOR, LagChain
-from plant.components import N_PLANT_STATES, reactor_index
-from plant.loops import PIParameters, bsm1_do_pi, pi_law
-from plant.model import INPUT_NAMES, N_INFLUENT, N_INPUTS
-from plant.simulator import PlantError
+from plant.bsm1.layout import N_PLANT_STATES, reactor_index
+from plant.bsm1.model import INPUT_NAMES, N_INPUTS
+from plant.errors import PlantError
+from plant.instrumentation.loops import PIParameters, bsm1_do_pi, pi_law
+from plant.units.components import N_INFLUENT
 
 KLA5_INPUT = INPUT_NAMES.index("KLa5")  # where KLa5 sits in the plant inputs u
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from experiments.core.pages import PdfPages, add_figure_pages, git_commit, save_figure, table_page, text_page
 from experiments.core.paths import shown
-from plant.parameters import PlantParameters
+from plant.bsm1.parameters import PlantParameters
 
 from .analysis import sequence_segments
 from .figures import make_figures

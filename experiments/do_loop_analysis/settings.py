@@ -16,8 +16,8 @@ import numpy as np
 
 from controllers.tuning import MINUTE_D, LagChain
 from experiments.core.paths import DATA, REPORTS
-from plant.loops import PIParameters, bsm1_do_pi
-from plant.simulator import PlantSetup
+from plant.bsm1.simulator import PlantSetup
+from plant.instrumentation.loops import PIParameters, bsm1_do_pi
 
 DEFAULT_STORE = DATA / "do_loop_analysis"
 """Folder of the cached results (one JSON and one NPZ per settings key)."""

@@ -1,7 +1,7 @@
 """Adapters both ways between Gymnasium policies and our controllers.
 
 - ``PolicyController``: a Gymnasium policy (a function of the observation vector returning an
-  action) as a ``plant.control.Controller``, so it runs in ``simulate`` and in every study; given
+  action) as a ``plant.simulation.contract.Controller``, so it runs in ``simulate`` and in every study; given
   by import path it is plain data, so it can be a study arm:
   ``spec("experiments.gym.adapters:PolicyController", policy="mypkg.mod:policy")``;
 - ``ControllerPolicy``: one of our controllers acting in a ``BSM1Env``: it sees the plant's full
@@ -24,8 +24,8 @@ import importlib
 import numpy as np
 
 from controllers.rl_interface import Interface
-from plant.control import Observation
-from plant.operation import Operation
+from plant.instrumentation.operation import Operation
+from plant.simulation.contract import Observation
 
 
 def _policy_of(policy):
@@ -51,7 +51,7 @@ class PolicyController:
     policy: callable (observation vector -> action) or import path 'package.module:function';
     signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3, handles,
     observe_time_of_day: the options of the ``BSM1Env`` the policy was made for (same defaults); name:
-    shown in reports. It declares the handles its actions set (``plant.handles``); a plant it runs on
+    shown in reports. It declares the handles its actions set (``plant.instrumentation.handles``); a plant it runs on
     needs the DO loops of their tanks (``Instrumentation.with_do_loops``), as the environment has them.
     """
 

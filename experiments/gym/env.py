@@ -4,7 +4,7 @@ An episode with seed s is the study's run with seed s (``BSM1Env.run_settings``:
 ``run_settings(arm, s)`` with the agent as the controller): its plant, cost, start state and random
 weather drawn with s, over its first ``days``; the agent decides the tank-5 DO set-point every
 ``decision_interval_min``, the BSM1 default nitrate loop and the local PI loops doing the rest. It is
-stepped by the same loop as every study run (``plant.simulate.Stepping``, which ``simulate``
+stepped by the same loop as every study run (``plant.simulation.loop.Stepping``, which ``simulate``
 drives), so an agent acting through the environment and the same agent run by ``simulate`` give the
 same numbers to the last digit.
 
@@ -68,14 +68,15 @@ import numpy as np
 
 from controllers.registry import ControllerSpec, spec
 from controllers.rl_interface import MULTI_HANDLES, Interface, agent_defaults
-from plant.components import N_COMP, N_PLANT_STATES
-from plant.control import Observation
-from plant.cost import StepCost
-from plant.evaluation import quality_variables
-from plant.influent import STEPS_PER_DAY
-from plant.parameters import EvaluationParameters
-from plant.simulate import Stepping
-from plant.simulator import map_rows
+from plant.bsm1.evaluation import quality_variables
+from plant.bsm1.layout import N_PLANT_STATES
+from plant.bsm1.parameters import EvaluationParameters
+from plant.economics.cost import StepCost
+from plant.infrastructure.casadi_calls import map_rows
+from plant.inputs.influent import STEPS_PER_DAY
+from plant.simulation.contract import Observation
+from plant.simulation.loop import Stepping
+from plant.units.components import N_COMP
 
 from ..core.runs import RunSettings, start_state
 from . import ENV_ID

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.itpi import features_many
-from plant.influent import STEPS_PER_DAY
+from plant.inputs.influent import STEPS_PER_DAY
 
 from ..setups.itpi import PAPER_ARMS, instruction_days_of, label_of, shares_of
 

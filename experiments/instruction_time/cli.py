@@ -9,7 +9,7 @@ from pathlib import Path
 from controllers.itpi import ITPISettings
 from controllers.operator import OperatorSettings
 from controllers.registry import parse_settings, spec
-from plant.cost import COST_FORMS
+from plant.economics.cost import COST_FORMS
 
 from ..core.cli import (
     add_store_options,

@@ -8,10 +8,10 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from plant.cost import COST_FORMS
-from plant.model import INPUT_NAMES
-from plant.parameters import EvaluationParameters, PlantParameters
-from plant.weather import WeatherSettings
+from plant.bsm1.model import INPUT_NAMES
+from plant.bsm1.parameters import EvaluationParameters, PlantParameters
+from plant.economics.cost import COST_FORMS
+from plant.inputs.weather import WeatherSettings
 
 from ..core.pages import (
     PdfPages,

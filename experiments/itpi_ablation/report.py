@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from controllers.itpi import STATE_LOCATIONS
-from plant.cost import COST_FORMS
+from plant.economics.cost import COST_FORMS
 
 from ..core.pages import PdfPages, add_figure_pages, docs_table, git_commit, save_figure, table_page, text_page
 from ..core.paths import shown

@@ -3,7 +3,7 @@ beats the operator.
 
 A *cell* is one environment: the weather (``daily``: one label per day on the built-in influent, as
 the ``daily`` preset; ``blocks``: 14-day blocks of whole official files after the 112-day warm-up,
-as the ``paper`` preset), the cost form (``plant.cost.COST_FORMS``) and where the agent reads its
+as the ``paper`` preset), the cost form (``plant.economics.cost.COST_FORMS``) and where the agent reads its
 state (``controllers.itpi.STATE_LOCATIONS``). The grid is weather x cost with the agent at tank 5,
 and, in the ``paper`` cell only (blocks, authors_fines_div10), the two other state locations. Each
 cell is an ``instruction_time.StudySettings``, so a cell's runs are exactly the study's runs of the
@@ -16,7 +16,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from controllers.itpi import STATE_LOCATIONS
-from plant.cost import COST_FORMS, CostParameters
+from plant.economics.cost import COST_FORMS, CostParameters
 
 from ..setups.itpi import StudySettings, arm_specs
 from ..setups.presets import preset
@@ -34,7 +34,7 @@ class Cell:
 
     Attributes:
         weather: A name of ``WEATHERS``.
-        cost: A name of ``plant.cost.COST_FORMS``.
+        cost: A name of ``plant.economics.cost.COST_FORMS``.
         state: A name of ``controllers.itpi.STATE_LOCATIONS``.
     """
 

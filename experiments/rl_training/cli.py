@@ -248,7 +248,7 @@ def stored_searches(args, store_root: Path) -> list[dict]:
 
 def throughput(args) -> None:
     """``--throughput``: the table of ``throughput.table`` for ``--algo``, printed and stored."""
-    from plant.files import atomic_write_text
+    from plant.infrastructure.files import atomic_write_text
 
     from .throughput import table
     try:

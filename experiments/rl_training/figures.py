@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant.influent import STEPS_PER_DAY
+from plant.inputs.influent import STEPS_PER_DAY
 
 from .analysis import group_label, group_of
 from .train import CURVE, folder_of

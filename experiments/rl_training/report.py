@@ -100,7 +100,7 @@ def report(ctx, out: Path) -> dict:
     import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
 
-    from plant.files import atomic_write_text
+    from plant.infrastructure.files import atomic_write_text
     trainings, store_root = ctx.trainings, ctx.store_root
     missing = [ts.label() for ts in trainings if not is_done(ts, store_root)]
     if missing:

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, DeepRLSettings
 from controllers.itpi import ACTIONS_G_M3
 from controllers.rl_interface import MULTI_HANDLES
-from plant.influent import STEPS_PER_DAY
+from plant.inputs.influent import STEPS_PER_DAY
 
 TRAINING_ALGORITHMS = ("dqn", "sac", "td3", "ppo")
 EPISODE_SEED_BASE = 10_000

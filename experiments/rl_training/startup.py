@@ -14,7 +14,7 @@ import dataclasses
 
 import numpy as np
 
-from plant.influent import STEPS_PER_DAY
+from plant.inputs.influent import STEPS_PER_DAY
 
 from ..setups.itpi import arm_specs, deep_arm_of, instruction_days_of
 from ..setups.itpi import label_of as study_label

@@ -23,7 +23,7 @@ import numpy as np
 
 from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, quiet_logger, save_policy, sb3_modules
 from controllers.rl_interface import Interface
-from plant.files import atomic_write, atomic_write_text
+from plant.infrastructure.files import atomic_write, atomic_write_text
 
 from ..core import signing
 from ..core.store import canonical_json, settings_key

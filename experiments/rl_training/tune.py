@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.files import atomic_write_text
-from plant.influent import STEPS_PER_DAY
+from plant.infrastructure.files import atomic_write_text
+from plant.inputs.influent import STEPS_PER_DAY
 
 from ..core.store import canonical_json, settings_key
 from .settings import TRAINING_ALGORITHMS, TrainingSettings

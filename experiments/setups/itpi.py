@@ -21,11 +21,11 @@ from controllers.deep_rl import DeepRLSettings
 from controllers.itpi import ITPISettings
 from controllers.operator import OperatorSettings
 from controllers.registry import ControllerSpec, spec
-from plant.cost import COST_FORMS, CostParameters, cost_shares
-from plant.influent import OFFICIAL_DATA_DIR, WEATHERS
-from plant.scenarios import RandomWeather
-from plant.simulator import PlantSetup
-from plant.weather import WeatherSettings
+from plant.bsm1.simulator import PlantSetup
+from plant.economics.cost import COST_FORMS, CostParameters, cost_shares
+from plant.inputs.influent import OFFICIAL_DATA_DIR, WEATHERS
+from plant.inputs.scenarios import RandomWeather
+from plant.inputs.weather import WeatherSettings
 
 from ..core.errors import MissingRunError
 from ..core.runs import DEFAULT_TRACES, RunSettings, SteadyStart
@@ -119,7 +119,7 @@ class StudySettings:
             the mean influent of the first ``start_mean_days``.
         start_mean_days: The days of influent that steady state averages [d].
         official_influent: The weather blocks are the official BSM1 files shipped with the package
-            (``plant.influent.OFFICIAL_DATA_DIR``; 14-day blocks), else the built-in influent.
+            (``plant.inputs.influent.OFFICIAL_DATA_DIR``; 14-day blocks), else the built-in influent.
         warmup_constant_d: The warm-up on the official constant influent that ``days`` start with [d].
         warmup_dry_d: Then the warm-up on the dry file [d] (the random weather follows it).
         snapshot_every_d: A learning agent's state is kept every this many days [d] (0: never).
@@ -162,7 +162,7 @@ class StudySettings:
                 raise ValueError(
                     f"instruction_time: arm {name!r} reads {missing}, which no sensor of the plant measures "
                     f"(measured: {', '.join(measured)}); choose a state the sensors cover or add a sensor "
-                    "(plant.sensors.Instrumentation.with_sensor)")
+                    "(plant.instrumentation.sensors.Instrumentation.with_sensor)")
             if agent and obj.instruction_time_d > self.days:
                 raise ValueError(
                     f"instruction_time: arm {name!r} instructs for {obj.instruction_time_d:g} d, longer than the "

@@ -35,10 +35,11 @@ from __future__ import annotations
 
 import dataclasses
 
-from plant.cost import CostParameters
-from plant.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
-from plant.simulator import FixedStep, PlantSetup, SolverSettings
-from plant.weather import WeatherSettings
+from plant.bsm1.simulator import PlantSetup
+from plant.economics.cost import CostParameters
+from plant.inputs.weather import WeatherSettings
+from plant.instrumentation.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
+from plant.simulation.solver import FixedStep, SolverSettings
 
 from .itpi import StudySettings
 

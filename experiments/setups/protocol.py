@@ -8,9 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.control import FixedOperation
-from plant.influent import read_influent
-from plant.simulate import evaluate, simulate
+from plant.bsm1.evaluation import evaluate
+from plant.inputs.influent import read_influent
+from plant.simulation.contract import FixedOperation
+from plant.simulation.loop import simulate
 
 
 def dry_run(sim, operation, x_ss, data_dir: Path) -> np.ndarray:

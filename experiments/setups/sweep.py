@@ -4,7 +4,7 @@ controller comparison): is 1.20 / 1.85 / 1.50 g/m3 (dry / rain / storm) the chea
 For each weather, a constant DO set-point of tank 5 from 0.5 to 3.0 g/m3 on the BSM1 week of that
 weather (7 dry days, then days 7-14 of the weather; built in, or the official files with
 ``--data``), from the steady state at that set-point; operation cost over days 7-14 in each cost
-form (``plant.cost.COST_FORMS``: consistent and the ITPI authors' two). Every (weather, set-point,
+form (``plant.economics.cost.COST_FORMS``: consistent and the ITPI authors' two). Every (weather, set-point,
 cost form) is one ``RunSettings``
 in the store of the study that shows it (``experiments.core.store``), made by ``run()``; ``load()`` reads them
 back, ``figure()`` draws them. ``optimal_setpoints(form, data)`` returns the optimum per weather, for
@@ -20,10 +20,10 @@ import numpy as np
 
 from controllers.operator import PAPER_SETPOINTS
 from controllers.registry import spec
-from plant.cost import COST_FORMS, CostParameters
-from plant.influent import STEPS_PER_DAY, WEATHERS
-from plant.scenarios import WeatherWeek
-from plant.simulator import PlantSetup
+from plant.bsm1.simulator import PlantSetup
+from plant.economics.cost import COST_FORMS, CostParameters
+from plant.inputs.influent import STEPS_PER_DAY, WEATHERS
+from plant.inputs.scenarios import WeatherWeek
 
 from ..core.pages import plt
 from ..core.parallel import run_all

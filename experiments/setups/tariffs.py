@@ -2,7 +2,7 @@
 form's flat price."""
 from __future__ import annotations
 
-from plant.tariff import Band, TimeOfUse, day_ahead_2023
+from plant.economics.tariff import Band, TimeOfUse, day_ahead_2023
 
 TIME_OF_USE = TimeOfUse((Band("off-peak", 22, 6, 0.06), Band("shoulder", 6, 17, 0.10), Band("peak", 17, 22, 0.20)))
 """A time-of-use tariff of three bands [EUR/kWh]: off-peak 22-6 h 0.06, shoulder 6-17 h 0.10, peak

@@ -1,0 +1,119 @@
+"""The BSM2 plant in time: its DAE (``plant.bsm2.system``) integrated with IDAS over an influent, one
+call per day, the outputs at every 15-min sample.
+
+The integration is set by the ``SolverSettings`` both plants take (``plant.simulation.solver``):
+its ``rtol``, ``atol`` and ``linear_solver`` are IDAS's; ``BSM2_REFERENCE_SOLVER`` is the ring
+test's set-up. The influent is linear between its samples (``interpolation='linear'``, the only one
+offered); the fixed-step methods of BSM1 are not offered for the BSM2 DAE, whose algebraic states
+(the digester's pH and S_h2) a fixed explicit step cannot carry.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from plant.bsm2.layout import INFLUENT_ROW, N_ALGEBRAIC, N_STATES, OUTPUT_NAMES
+from plant.bsm2.system import BSM2Model
+from plant.errors import PlantError
+from plant.simulation.solver import SolverSettings
+from plant.units.components import COMPONENTS
+
+
+@dataclass(frozen=True)
+class Samples:
+    """A BSM2 run sampled every 15 min (one row per sample time ``t_d``).
+
+    Attributes:
+        t_d: Sample times [d].
+        influent: The influent rows (``INFLUENT_ROW``: g/m3, m3/d, deg C).
+        effluent: The effluent (13 components g/m3, Q m3/d, T deg C), the bypass included.
+        sludge: The sludge for disposal (13 components, Q m3/d, TSS g/m3).
+        named: ``OUTPUT_NAMES`` columns.
+        x_end: The final differential state (``STATE_LAYOUT``).
+        z_end: The final algebraic state (the digester's pH and ln S_h2).
+    """
+
+    t_d: np.ndarray
+    influent: np.ndarray
+    effluent: np.ndarray
+    sludge: np.ndarray
+    named: np.ndarray
+    x_end: np.ndarray
+    z_end: np.ndarray
+
+    def column(self, name: str) -> np.ndarray:
+        return self.named[:, OUTPUT_NAMES.index(name)]
+
+
+BSM2_REFERENCE_SOLVER = SolverSettings(rtol=1e-6, atol=1e-8)
+"""IDAS as the BSM2 open loop is validated with (``experiments.bsm2_validation``)."""
+IDAS_MAX_STEPS = 100000
+"""IDAS's internal steps per call (one day of influent) before it gives up."""
+
+
+def check_solver(solver: SolverSettings) -> None:
+    """Refuse, naming the field, what of ``solver`` the BSM2 integration does not offer."""
+    if solver.fixed_step is not None:
+        raise ValueError(f"SolverSettings.fixed_step = {solver.fixed_step!r}: the BSM2 plant is integrated with IDAS "
+                         "only (its DAE has algebraic states); leave fixed_step None")
+    if solver.interpolation != "linear":
+        raise ValueError(f"SolverSettings.interpolation = {solver.interpolation!r}: the BSM2 influent is read linearly "
+                         "between its samples; use 'linear'")
+
+
+def integrate(model: BSM2Model, rows: np.ndarray, t_d: np.ndarray, x0, z0, *,
+              solver: SolverSettings = BSM2_REFERENCE_SOLVER, steps_per_call: int = 96, progress=None) -> Samples:
+    """Integrate the plant over the influent ``rows`` (``INFLUENT_ROW`` columns at times ``t_d``, a
+    uniform grid), linear between samples, from ``x0, z0``; one IDAS call per ``steps_per_call``
+    samples, the outputs at every sample. ``progress(done, total)`` is called after each call.
+    Raises ``PlantError`` with the time and state where IDAS fails."""
+    check_solver(solver)
+    rows, t_d = np.asarray(rows, float), np.asarray(t_d, float)
+    dt = float(t_d[1] - t_d[0])
+    if not np.allclose(np.diff(t_d), dt, atol=2e-5):
+        raise ValueError("BSM2 influent: the samples must be on a uniform grid")
+    K = steps_per_call
+    xs, zs, tau = ca.SX.sym("x", N_STATES), ca.SX.sym("z", N_ALGEBRAIC), ca.SX.sym("t")
+    p = ca.SX.sym("p", (K + 1) * len(INFLUENT_ROW))
+    P = ca.reshape(p, len(INFLUENT_ROW), K + 1)
+    knots = ca.DM(np.arange(K + 1) / K)
+    d = ca.vertcat(*[ca.pw_lin(tau, knots, P[i, :].T) for i in range(len(INFLUENT_ROW))])
+    ode, alg = model.dae(xs, zs, d)
+    grid = list(np.arange(1, K + 1) / K)
+    F = ca.integrator("bsm2", "idas", {"x": xs, "z": zs, "p": p, "t": tau, "ode": K * dt * ode, "alg": alg},
+                      0.0, grid, {"abstol": solver.atol, "reltol": solver.rtol, "max_num_steps": IDAS_MAX_STEPS,
+                                  "linear_solver": solver.linear_solver})
+    n = len(t_d)
+    eff, sl, nm = (np.zeros((n, k)) for k in (len(COMPONENTS) + 2, len(COMPONENTS) + 2, len(OUTPUT_NAMES)))
+    x, z = np.asarray(x0, float), np.asarray(z0, float)
+
+    def record(k, xk, zk):
+        e, s_, m = model.outputs(xk, zk, rows[k])
+        eff[k], sl[k], nm[k] = (np.asarray(v).ravel() for v in (e, s_, m))
+
+    record(0, x, z)
+    k = 0
+    calls = (n - 1 + K - 1) // K
+    for c in range(calls):
+        m = min(K, n - 1 - k)
+        block = rows[k:k + m + 1]
+        if m < K:  # the last call: pad with the last sample (only the first m outputs are used)
+            block = np.vstack([block, np.repeat(block[-1:], K - m, axis=0)])
+        try:
+            sol = F(x0=x, z0=z, p=block.ravel())
+        except RuntimeError as err:
+            raise PlantError(f"BSM2: IDAS failed between t = {t_d[k]:g} and {t_d[k + m]:g} d: {err}",
+                             float(t_d[k]), x) from err
+        xf, zf = np.asarray(sol["xf"]), np.asarray(sol["zf"])
+        for j in range(m):
+            record(k + j + 1, xf[:, j], zf[:, j])
+        x, z = xf[:, m - 1], zf[:, m - 1]
+        k += m
+        if progress is not None:
+            progress(c + 1, calls)
+    return Samples(t_d=t_d, influent=rows, effluent=eff, sludge=sl, named=nm, x_end=x, z_end=z)
+
+
+__all__ = ["Samples", "BSM2_REFERENCE_SOLVER", "check_solver", "integrate"]
