@@ -34,8 +34,8 @@ from plant.bsm1.steady_state import steady_state
 from plant.infrastructure.checks import check_fields
 from plant.inputs.influent import OFFICIAL_DATA_DIR, Influent, read_influent
 from plant.instrumentation.handles import check_do_tanks
-from plant.instrumentation.loops import DO_SETPOINT_RANGE_G_M3, AmmoniaCascade, LocalLoops, PIParameters
-from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.instrumentation.loops import AmmoniaCascade, LocalLoops, PIParameters
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, DO_SETPOINT_RANGE_G_M3, Operation
 from plant.instrumentation.sensors import BSM1_NOISE_FREE, Sensor
 from plant.simulation.contract import FixedOperation
 from plant.simulation.loop import simulate

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from plant.infrastructure.files import atomic_write, atomic_write_text
-from plant.instrumentation.operation import Operation
+from plant.instrumentation.operation import DO_SETPOINT_RANGE_G_M3, Operation
 from plant.simulation.contract import Observation
 
 from .itpi import ACTIONS_G_M3, ITPISettings
@@ -59,7 +59,7 @@ from .rl_interface import Interface
 
 ALGORITHMS = ("dqn", "sac", "td3")
 """The off-policy algorithms an online agent can use (their replay buffer takes the instruction)."""
-CONTINUOUS_BOUNDS_G_M3 = (0.5, 3.0)
+CONTINUOUS_BOUNDS_G_M3 = DO_SETPOINT_RANGE_G_M3
 SIDECAR_SUFFIX = ".json"
 
 
@@ -158,8 +158,9 @@ class DeepRLSettings:
 
     def interface(self) -> Interface:
         if self.algo == "dqn":
-            return Interface(self.signals, action_space="discrete", setpoints_g_m3=ACTIONS_G_M3, owner="deep_rl")
-        return Interface(self.signals, action_space="box", setpoint_bounds_g_m3=CONTINUOUS_BOUNDS_G_M3,
+            return Interface(signals=self.signals, action_space="discrete", setpoints_g_m3=ACTIONS_G_M3,
+                             owner="deep_rl")
+        return Interface(signals=self.signals, action_space="box", setpoint_bounds_g_m3=CONTINUOUS_BOUNDS_G_M3,
                          owner="deep_rl")
 
 

@@ -26,18 +26,18 @@ Choices made here:
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
 from plant.bsm1.parameters import ActuatorLimits
 from plant.inputs.influent import WEATHERS
 from plant.instrumentation.handles import DEFAULT_HANDLES, decision_key
-from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, Operation
+from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, DO_SETPOINT_RANGE_G_M3, Operation
 from plant.instrumentation.sensors import measurable_signals
 from plant.simulation.contract import Observation
 
 from .itpi import ITPISettings
-from .nmpc import NMPCSettings
 
 ACTION_KINDS = ("discrete", "box")
 BOX_HANDLES = ("DO3", "DO4", "DO5", "Q_a", "Q_r", "Q_w")
@@ -60,87 +60,198 @@ def agent_defaults(agent: ITPISettings | None = None) -> tuple[tuple, tuple]:
     return tuple(signals), tuple(float(a) for a in agent.actions_g_m3)
 
 
-class Interface:
-    """How the plant's observations and operations map to an environment's observation and action
-    vectors; no simulator needed (the adapters use it alone). Arguments are the environment's options
-    of the same names; ``base``: the operation whose tank-5 DO set-point the action sets."""
+class OptionError(ValueError):
+    """An option of ``InterfaceOptions`` (or of the environment) is invalid; ``option`` names it. Its
+    message reads "option NAME: what was expected"; the owner of the options is put in front."""
 
-    def __init__(self, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
-                 setpoint_bounds_g_m3=None, *, agent: ITPISettings | None = None,
-                 base: Operation = DEFAULT_CLOSED_LOOP, observe_price_hours: int = 0, tariff=None,
-                 handles=None, observe_time_of_day: bool = False, blind: bool = False,
-                 owner: str = "the observation interface"):
-        self.owner = owner
-        from gymnasium import spaces  # the optional extra 'gym': imported only where vectors are made
-        default_signals, default_setpoints = agent_defaults(agent)
-        signals = default_signals if signals is None else ((signals,) if isinstance(signals, str) else signals)
+    def __init__(self, option: str, message: str):
+        self.option = option
+        super().__init__(f"option {option}: {message}")
+
+
+def _flag(option: str, v) -> bool:
+    if not isinstance(v, (bool, np.bool_)):
+        raise OptionError(option, f"expected True or False, got {v!r}")
+    return bool(v)
+
+
+def _numbers(option: str, v, what: str) -> tuple:
+    try:
+        return tuple(float(x) for x in v)
+    except (TypeError, ValueError):
+        raise OptionError(option, f"expected {what}, got {v!r}") from None
+
+
+@dataclass(frozen=True)
+class InterfaceOptions:
+    """What an agent observes and how its action acts on the plant: the options of the Gymnasium
+    environment and of the policy adapters that shape their vectors (``Interface``). Every field is
+    checked on construction; an invalid one raises ``OptionError`` naming it.
+
+    Attributes:
+        signals: The measured signals that form the observation (None: the ITPI agent's, NH4 and O2 of
+            its tank), each a name of ``plant.instrumentation.sensors.measurable_signals`` that the
+            plant has a sensor on.
+        observe_weather: Append the weather label one-hot (dry, rain, storm) [-].
+        action_space: 'discrete' (an index into ``setpoints_g_m3``) or 'box' (the values themselves,
+            clipped to their bounds).
+        setpoints_g_m3: The discrete DO set-points [g O2/m3] (None: the ITPI agent's); discrete only.
+        setpoint_bounds_g_m3: The box's DO set-point range (low, high) [g O2/m3] (None:
+            ``plant.instrumentation.operation.DO_SETPOINT_RANGE_G_M3``); box only.
+        observe_price_hours: Append the tariff's energy price [EUR/kWh] now and at the start of each of
+            the next hours, this many values (0-24; a day-ahead price is known a day ahead).
+        handles: What a box action sets, one value each in its unit (None: ('DO5',)): some of
+            ``BOX_HANDLES``, the DO set-points of tanks 3-5 [g O2/m3] and the flows Q_a, Q_r, Q_w [m3/d].
+        observe_time_of_day: Append the sine and cosine of the time of day [-].
+        blind: Observe the constant (1,) instead: the sanity floor of a training, whose best policy is
+            the best constant action.
+    """
+
+    signals: tuple | None = None
+    observe_weather: bool = False
+    action_space: str = "discrete"
+    setpoints_g_m3: tuple | None = None
+    setpoint_bounds_g_m3: tuple | None = None
+    observe_price_hours: int = 0
+    handles: tuple | None = None
+    observe_time_of_day: bool = False
+    blind: bool = False
+
+    def __post_init__(self):
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen: normalised values)
+        if self.signals is not None:
+            put("signals", self._signals(self.signals))
+        for name in ("observe_weather", "observe_time_of_day", "blind"):
+            put(name, _flag(name, getattr(self, name)))
+        if self.action_space not in ACTION_KINDS:
+            raise OptionError("action_space", f"expected one of {list(ACTION_KINDS)}, got {self.action_space!r}")
+        h = self.observe_price_hours
+        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or not 0 <= h <= 24:
+            raise OptionError("observe_price_hours", f"expected an integer from 0 to 24 (hours of prices), got {h!r}")
+        put("observe_price_hours", int(h))
+        if self.blind and (self.observe_weather or h or self.observe_time_of_day):
+            raise OptionError("blind", "observes nothing: it cannot be combined with observe_weather, "
+                              "observe_price_hours or observe_time_of_day")
+        put("handles", None if self.handles is None else self._handles(self.handles))
+        self._check_actions()
+
+    @staticmethod
+    def _signals(signals) -> tuple:
+        signals = (signals,) if isinstance(signals, str) else signals
         try:
             signals = tuple(signals)
         except TypeError:
-            raise self._bad("signals", f"expected state names, got {signals!r}") from None
+            raise OptionError("signals", f"expected state names, got {signals!r}") from None
         if not signals:
-            raise self._bad("signals", "give at least one state name")
+            raise OptionError("signals", "give at least one state name")
         unknown = [s for s in signals if not (isinstance(s, str) and s in measurable_signals())]
         if unknown:
-            raise self._bad("signals", f"unknown signal name(s) {unknown}; a signal is measured by a plant sensor: "
-                       f"available names: {', '.join(measurable_signals())}")
+            raise OptionError("signals", f"unknown signal name(s) {unknown}; a signal is measured by a plant sensor: "
+                              f"available names: {', '.join(measurable_signals())}")
         if len(set(signals)) != len(signals):
-            raise self._bad("signals", f"names repeat in {list(signals)}")
-        if not isinstance(observe_weather, (bool, np.bool_)):
-            raise self._bad("observe_weather", f"expected True or False, got {observe_weather!r}")
-        if action_space not in ACTION_KINDS:
-            raise self._bad("action_space", f"expected one of {list(ACTION_KINDS)}, got {action_space!r}")
-        self.signals, self.observe_weather, self.kind, self.base = signals, bool(observe_weather), action_space, base
-        h = observe_price_hours
-        if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or not 0 <= h <= 24:
-            raise self._bad("observe_price_hours", f"expected an integer from 0 to 24 (hours of prices), got {h!r}")
-        if h and tariff is None:
+            raise OptionError("signals", f"names repeat in {list(signals)}")
+        return signals
+
+    def _handles(self, handles) -> tuple:
+        names = (handles,) if isinstance(handles, str) else handles
+        try:
+            names = tuple(names)
+        except TypeError:
+            raise OptionError("handles", f"expected handle names, some of {', '.join(BOX_HANDLES)}; got "
+                              f"{handles!r}") from None
+        bad = [n for n in names if n not in BOX_HANDLES]
+        if bad or not names or len(set(names)) != len(names):
+            raise OptionError("handles", f"expected distinct handle names, some of {', '.join(BOX_HANDLES)}; got "
+                              f"{list(names)}")
+        names = tuple(h for h in BOX_HANDLES if h in names)
+        if names != DEFAULT_HANDLES and self.action_space != "box":
+            raise OptionError("handles", f"{list(names)} needs action_space='box' (one value per handle); the "
+                              "discrete actions set the tank-5 DO set-point only")
+        return names
+
+    def _check_actions(self) -> None:
+        if self.action_space == "discrete":
+            if self.setpoint_bounds_g_m3 is not None:
+                raise OptionError("setpoint_bounds_g_m3", "is for action_space='box'; the discrete actions are "
+                                  "setpoints_g_m3")
+            if self.setpoints_g_m3 is not None:
+                sps = _numbers("setpoints_g_m3", self.setpoints_g_m3, "DO set-points in g O2/m3")
+                if len(sps) < 1 or len(set(sps)) != len(sps) or not all(0 < x <= 8 for x in sps):
+                    raise OptionError("setpoints_g_m3", f"expected distinct DO set-points in (0, 8] g O2/m3, got "
+                                      f"{list(sps)}")
+                object.__setattr__(self, "setpoints_g_m3", sps)
+            return
+        if self.setpoints_g_m3 is not None:
+            raise OptionError("setpoints_g_m3", "is for action_space='discrete'; the box's range is "
+                              "setpoint_bounds_g_m3")
+        if self.setpoint_bounds_g_m3 is not None:
+            bounds = _numbers("setpoint_bounds_g_m3", self.setpoint_bounds_g_m3, "(low, high) in g O2/m3")
+            if len(bounds) != 2:
+                raise OptionError("setpoint_bounds_g_m3", f"expected (low, high) in g O2/m3, got {bounds!r}")
+            if not 0 < bounds[0] < bounds[1] <= 8:
+                raise OptionError("setpoint_bounds_g_m3", f"expected 0 < low < high <= 8 g O2/m3, got {bounds}")
+            object.__setattr__(self, "setpoint_bounds_g_m3", bounds)
+
+    @classmethod
+    def of(cls, owner: str, **options) -> InterfaceOptions:
+        """The options given by name, each checked; an unknown name or an invalid value raises ValueError
+        naming ``owner`` and the option."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(options) - set(names))
+        if unknown:
+            raise ValueError(f"{owner}: unknown option(s) {unknown}; valid: {', '.join(names)}")
+        try:
+            return cls(**options)
+        except OptionError as exc:
+            raise ValueError(f"{owner} {exc}") from None
+
+    def plain(self) -> dict:
+        """The options as plain data (JSON: saved beside a trained policy), the defaults left out."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v != f.default:
+                out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+
+class Interface:
+    """How the plant's observations and operations map to an environment's observation and action
+    vectors; no simulator needed (the adapters use it alone). ``options``: an ``InterfaceOptions`` (or its
+    fields by name); ``agent``: the ITPI agent whose signals and set-points are the defaults; ``base``: the
+    operation whose handles the action sets; ``tariff``: the prices ``observe_price_hours`` reads;
+    ``owner``: who the options belong to, in every error."""
+
+    def __init__(self, options: InterfaceOptions | None = None, *, agent: ITPISettings | None = None,
+                 base: Operation = DEFAULT_CLOSED_LOOP, tariff=None, owner: str = "the observation interface",
+                 **fields):
+        from gymnasium import spaces  # the optional extra 'gym': imported only where vectors are made
+        if options is not None and fields:
+            raise TypeError("Interface: give the InterfaceOptions or its fields, not both")
+        self.owner = owner
+        opts = options if options is not None else InterfaceOptions.of(owner, **fields)
+        self.options_given = opts
+        default_signals, default_setpoints = agent_defaults(agent)
+        self.signals = default_signals if opts.signals is None else opts.signals
+        self.observe_weather, self.kind, self.base = opts.observe_weather, opts.action_space, base
+        if opts.observe_price_hours and tariff is None:
             raise self._bad("observe_price_hours", "needs the tariff whose prices to observe")
-        self.price_hours, self.tariff = int(h), tariff
-        if not isinstance(observe_time_of_day, (bool, np.bool_)):
-            raise self._bad("observe_time_of_day", f"expected True or False, got {observe_time_of_day!r}")
-        self.observe_time_of_day = bool(observe_time_of_day)
-        if not isinstance(blind, (bool, np.bool_)):
-            raise self._bad("blind", f"expected True or False, got {blind!r}")
-        if blind and (observe_weather or h or observe_time_of_day):
-            raise self._bad("blind", "observes nothing: it cannot be combined with observe_weather, "
-                            "observe_price_hours or observe_time_of_day")
-        self.blind = bool(blind)
-        self.handles = self._handles(handles, action_space)
-        self.observation_names = ("constant",) if self.blind else signals
-        self.observation_names += (tuple(f"weather={w}" for w in WEATHERS) if observe_weather else ())
-        self.observation_names += tuple(f"price_EUR_kWh+{k}h" for k in range(self.price_hours))
-        self.observation_names += ("time_of_day_sin", "time_of_day_cos") if self.observe_time_of_day else ()
+        self.price_hours, self.tariff = opts.observe_price_hours, tariff
+        self.observe_time_of_day, self.blind = opts.observe_time_of_day, opts.blind
+        self.handles = DEFAULT_HANDLES if opts.handles is None else opts.handles
+        self.observation_names = (("constant",) if self.blind else self.signals) + (
+            tuple(f"weather={w}" for w in WEATHERS) if self.observe_weather else ()) + tuple(
+            f"price_EUR_kWh+{k}h" for k in range(self.price_hours)) + (
+            ("time_of_day_sin", "time_of_day_cos") if self.observe_time_of_day else ())
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
         self.setpoints_g_m3, self.bounds_g_m3 = (), None
-        if action_space == "discrete":
-            if setpoint_bounds_g_m3 is not None:
-                raise self._bad("setpoint_bounds_g_m3", "is for action_space='box'; the discrete actions are "
-                           "setpoints_g_m3")
-            sps = default_setpoints if setpoints_g_m3 is None else setpoints_g_m3
-            try:
-                sps = tuple(float(x) for x in sps)
-            except (TypeError, ValueError):
-                raise self._bad("setpoints_g_m3", f"expected DO set-points in g O2/m3, got {sps!r}") from None
-            if len(sps) < 1 or len(set(sps)) != len(sps) or not all(0 < x <= 8 for x in sps):
-                raise self._bad("setpoints_g_m3", f"expected distinct DO set-points in (0, 8] g O2/m3, got {list(sps)}")
-            self.setpoints_g_m3 = sps
-            self.action_space = spaces.Discrete(len(sps))
-            self._ops = [base.with_do_setpoint(x) for x in sps]
+        if self.kind == "discrete":
+            self.setpoints_g_m3 = default_setpoints if opts.setpoints_g_m3 is None else opts.setpoints_g_m3
+            self.action_space = spaces.Discrete(len(self.setpoints_g_m3))
+            self._ops = [base.with_do_setpoint(x) for x in self.setpoints_g_m3]
         else:
-            if setpoints_g_m3 is not None:
-                raise self._bad("setpoints_g_m3",
-                                "is for action_space='discrete'; the box's range is setpoint_bounds_g_m3")
-            nmpc = NMPCSettings()
-            bounds = ((nmpc.setpoint_min_g_m3, nmpc.setpoint_max_g_m3) if setpoint_bounds_g_m3 is None
-                      else setpoint_bounds_g_m3)
-            try:
-                lo, hi = (float(x) for x in bounds)
-            except (TypeError, ValueError):
-                raise self._bad("setpoint_bounds_g_m3", f"expected (low, high) in g O2/m3, got {bounds!r}") from None
-            if not 0 < lo < hi <= 8:
-                raise self._bad("setpoint_bounds_g_m3", f"expected 0 < low < high <= 8 g O2/m3, got ({lo}, {hi})")
-            self.bounds_g_m3 = (lo, hi)
+            lo, hi = self.bounds_g_m3 = (DO_SETPOINT_RANGE_G_M3 if opts.setpoint_bounds_g_m3 is None
+                                          else opts.setpoint_bounds_g_m3)
             low = [FLOW_BOUNDS_M3_D[h][0] if h.startswith("Q") else lo for h in self.handles]
             high = [FLOW_BOUNDS_M3_D[h][1] if h.startswith("Q") else hi for h in self.handles]
             self.action_space = spaces.Box(np.array(low), np.array(high), (len(self.handles),), np.float64)
@@ -150,30 +261,12 @@ class Interface:
         """True where the action sets more than the tank-5 DO set-point."""
         return self.handles != DEFAULT_HANDLES
 
-    def _handles(self, handles, action_space) -> tuple:
-        if handles is None:
-            return DEFAULT_HANDLES
-        names = (handles,) if isinstance(handles, str) else handles
-        try:
-            names = tuple(names)
-        except TypeError:
-            raise self._bad("handles", f"expected handle names, some of {', '.join(BOX_HANDLES)}; got "
-                            f"{handles!r}") from None
-        bad = [n for n in names if n not in BOX_HANDLES]
-        if bad or not names or len(set(names)) != len(names):
-            raise self._bad("handles", f"expected distinct handle names, some of {', '.join(BOX_HANDLES)}; got "
-                            f"{list(names)}")
-        names = tuple(h for h in BOX_HANDLES if h in names)
-        if names != DEFAULT_HANDLES and action_space != "box":
-            raise self._bad("handles", f"{list(names)} needs action_space='box' (one value per handle); the discrete "
-                            "actions set the tank-5 DO set-point only")
-        return names
-
     def _bad(self, option: str, message: str) -> ValueError:
         return ValueError(f"{self.owner} option {option}: {message}")
 
     def options(self) -> dict:
-        """The options that rebuild this interface (plain data: saved beside a trained policy)."""
+        """The options that rebuild this interface (plain data: saved beside a trained policy), with the
+        defaults it resolved (the signals, the set-points or the bounds) written out."""
         return {"signals": list(self.signals), "observe_weather": self.observe_weather, "action_space": self.kind,
                 "setpoints_g_m3": list(self.setpoints_g_m3) if self.kind == "discrete" else None,
                 "setpoint_bounds_g_m3": list(self.bounds_g_m3) if self.kind == "box" else None,
@@ -298,4 +391,5 @@ class Interface:
         return action
 
 
-__all__ = ["Interface", "agent_defaults", "ACTION_KINDS", "BOX_HANDLES", "FLOW_BOUNDS_M3_D"]
+__all__ = ["Interface", "InterfaceOptions", "OptionError", "agent_defaults", "ACTION_KINDS", "BOX_HANDLES",
+           "FLOW_BOUNDS_M3_D"]

@@ -16,7 +16,7 @@ from experiments.core.parallel import run_all
 from experiments.core.runs import RunSettings, SteadyStart
 from experiments.core.store import Store
 from experiments.instruction_time.run import run as run_study
-from experiments.setups.itpi import StudySettings, arm_specs
+from experiments.setups.itpi import ITPIStudySettings, arm_specs
 from plant.bsm1.simulator import PlantSetup
 from plant.inputs.scenarios import RandomWeather
 
@@ -47,7 +47,7 @@ def _same(a, b) -> None:
 
 
 def test_a_study_on_a_dask_cluster_stores_the_same_numbers_as_the_process_pool(tmp_path, dask):
-    settings = StudySettings(days=2, seeds=1, arms=arm_specs(("operator", "fixed_1.20", "itpi_0d")))
+    settings = ITPIStudySettings(days=2, seeds=1, arms=arm_specs(("operator", "fixed_1.20", "itpi_0d")))
     pool, cluster = Store(tmp_path / "pool"), Store(tmp_path / "dask")
     run_study(settings, pool, workers=2, progress=False)
     run_study(settings, cluster, executor=dask, progress=False)

@@ -17,13 +17,13 @@ from experiments.core.runs import RunSettings, SteadyStart, execute
 from experiments.gym import ENV_ID
 from experiments.gym.adapters import ControllerPolicy, PolicyController, run_episode
 from experiments.gym.env import BSM1Env
-from experiments.setups.itpi import StudySettings, arm_specs
+from experiments.setups.itpi import ITPIStudySettings, arm_specs
 from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
 from plant.instrumentation.sensors import measurable_signals
 from plant.simulation.contract import FixedOperation
 
 ROOT = Path(__file__).resolve().parents[1]
-STUDY = StudySettings(days=2, seeds=1, arms=arm_specs(("operator", "itpi_0d")))
+STUDY = ITPIStudySettings(days=2, seeds=1, arms=arm_specs(("operator", "itpi_0d")))
 
 
 def make(**options):

@@ -12,14 +12,14 @@ from experiments.instruction_time import cli
 from experiments.instruction_time.figures import FIGURES, weather_change_day
 from experiments.instruction_time.report import plot, setup_sections, table_rows
 from experiments.instruction_time.run import MissingRunError, load_study, run
-from experiments.setups.itpi import StudySettings, arm_specs
+from experiments.setups.itpi import ITPIStudySettings, arm_specs
 from experiments.setups.presets import AUTHORS_SENSORS, PRESETS, preset
 from plant.inputs.influent import STEPS_PER_DAY
 from plant.instrumentation.sensors import IDEAL
 
 
-def _settings(days=2, arms=("itpi_1d", "operator"), **kw) -> StudySettings:
-    return StudySettings(days=days, seeds=1, arms=arm_specs(arms, **kw))
+def _settings(days=2, arms=("itpi_1d", "operator"), **kw) -> ITPIStudySettings:
+    return ITPIStudySettings(days=days, seeds=1, arms=arm_specs(arms, **kw))
 
 
 def test_runs_store_resume_and_recompute_corrupted(tmp_path):
@@ -53,10 +53,10 @@ def test_runs_store_resume_and_recompute_corrupted(tmp_path):
 @pytest.mark.parametrize("make, message", [
     (lambda: _settings(days=10, arms=("itpi_30d", "operator")), "longer than the run"),
     (lambda: _settings(days=10, arms=("itpi_-1d", "operator")), "instruction_time_d must be"),
-    (lambda: StudySettings(days=0), "days must be"),
-    (lambda: StudySettings(days=10, seeds=0), "seeds must be"),
+    (lambda: ITPIStudySettings(days=0), "days must be"),
+    (lambda: ITPIStudySettings(days=10, seeds=0), "seeds must be"),
     (lambda: _settings(arms=("pid",)), "unknown arm 'pid'"),
-    (lambda: StudySettings(arms=arm_specs(("itpi_0d",))), "must include 'operator'"),
+    (lambda: ITPIStudySettings(arms=arm_specs(("itpi_0d",))), "must include 'operator'"),
 ])
 def test_invalid_settings_are_rejected(make, message):
     with pytest.raises(ValueError, match=message):
@@ -184,7 +184,7 @@ def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_pat
     """A scaled-down study end to end with a non-default agent and price: the report says so."""
     agent = dataclasses.replace(ITPISettings(), step=0.07)
     settings = dataclasses.replace(_settings(days=4, arms=("itpi_0d", "itpi_2d", "operator", "fixed_1.85"),
-                                             agent=agent), cost=dataclasses.replace(StudySettings().cost,
+                                             agent=agent), cost=dataclasses.replace(ITPIStudySettings().cost,
                                                                                     price_energy_EUR_kWh=0.13))
     store = Store(tmp_path / "store")
     run(settings, store, workers=1, progress=False)

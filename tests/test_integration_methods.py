@@ -12,7 +12,7 @@ from plant.inputs.influent import read_influent
 from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 from plant.simulation.contract import FixedOperation
 from plant.simulation.loop import simulate
-from plant.simulation.solver import FixedStep, SolverSettings
+from plant.simulation.solver import FIXED_STEP_METHODS, FixedStep, SolverSettings
 
 
 @pytest.fixture(scope="module")
@@ -41,6 +41,28 @@ def test_the_default_steps_keep_rk4_at_about_half_its_stability_limit(storm_open
     assert st["max_abs_lambda_dt"] / FixedStep().steps_per_interval < 0.55 * RK4_REAL_LIMIT
     growth = st["max_rk4_growth"]
     assert growth[90] <= 1 + 1e-12 and growth[48] <= 1 + 1e-12 and growth[45] > 1.05
+
+
+@pytest.mark.parametrize("through", ["time", "input"])
+def test_the_fixed_step_method_is_fourth_order_its_error_falling_16_times_per_halved_step(through):
+    """The step the simulator chains (``FIXED_STEP_METHODS['rk4']``) on x' = -2 x + t, x(0) = 1, whose
+    solution is (x0 + 1/4) exp(-2 t) + t / 2 - 1/4: at t = 1 the error falls by 2^4 = 16 per halved
+    step (a second-order method's by 4), whether t reaches the right-hand side as time or as the
+    piecewise-linear input the in-loop noise uses."""
+    step = FIXED_STEP_METHODS["rk4"]
+
+    def f(x, t, e):
+        return -2.0 * x + (t if through == "time" else e)
+
+    exact = 1.25 * np.exp(-2.0) + 0.25
+    errors = []
+    for n in (16, 32, 64, 128):
+        h, x = 1.0 / n, 1.0
+        for k in range(n):
+            x = step(f, x, k * h, h, k * h, (k + 1) * h)
+        errors.append(abs(x - exact))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 15.0) & (ratios < 18.0)), ratios
 
 
 def test_rk4_s_stability_function_reaches_one_where_its_limit_says():

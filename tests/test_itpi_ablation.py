@@ -96,7 +96,8 @@ def test_the_ablation_runs_scaled_down_and_its_report_says_what_ran(tmp_path, pd
     (["--warmup", "2,2"], "--days 4 must be longer than the blocks weather's warm-up (4 d)"),
     ([], "--days 4 must be longer than the blocks weather's warm-up (112 d)"),
     (["--warmup", "1,1", "--settings", "operator,fixed_1.20"], "no ITPI agent among"),
-    (["--warmup", "1,1", "--days", "100000000000"], "--days / StudySettings.days must be an integer from 1 to 36500"),
+    (["--warmup", "1,1", "--days", "100000000000"],
+     "--days / ITPIStudySettings.days must be an integer from 1 to 36500"),
 ])
 def test_the_ablation_cli_rejects_bad_input_before_any_work(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit):

@@ -115,51 +115,91 @@ def test_the_shared_setups_import_only_the_floor():
     assert {k: v for k, v in bad.items() if v} == {}
 
 
-def _package_of(path: Path) -> tuple:
-    """The package a module belongs to, as parts below the root: ('plant',), ('experiments', 'core'), ...:
-    the top package, and below experiments/ the floor, the shared setups or the study."""
+def _module_of(path: Path) -> tuple:
+    """The module a file is, as parts below the root: ('plant', 'units', 'asm1'), ('tests', 'test_store'), ..."""
     parts = path.relative_to(ROOT).with_suffix("").parts
-    return parts[:2] if parts[0] == "experiments" and len(parts) > 2 else parts[:1]
+    return parts[:-1] if parts[-1] == "__init__" else parts
 
 
 def _private_imports(path: Path) -> list:
-    """(line, module, name) of every ``from X import _name`` in ``path`` whose X is another package
-    (``_package_of``) of the project."""
+    """(line, module, name) of every ``from X import _name`` in ``path`` whose X is another module of the
+    project: a private name is its module's own."""
     tree = ast.parse(path.read_text(), filename=str(path))
-    here = _package_of(path)
-    rel = path.relative_to(ROOT).parts
+    here = _module_of(path)
+    package = here if path.name == "__init__.py" else here[:-1]
     out = []
     for node in ast.walk(tree):
         if not isinstance(node, ast.ImportFrom):
             continue
         if node.level:
-            base = list(rel[:-1])[:len(rel) - node.level]
+            base = list(package)[:len(package) - (node.level - 1)]
             target = tuple(base + (node.module.split(".") if node.module else []))
         else:
             target = tuple((node.module or "").split("."))
-        if target[0] not in ALLOWED:
+        if target[0] not in ALLOWED and target[0] not in ("tests", "tools"):
             continue
-        there = target[:2] if target[0] == "experiments" and len(target) > 2 else target[:1]
         for a in node.names:
-            if a.name.startswith("_") and not a.name.startswith("__") and there != here:
+            if a.name.startswith("_") and not a.name.startswith("__") and target != here:
                 out.append((node.lineno, ".".join(target), a.name))
     return out
 
 
-def test_no_private_name_is_imported_from_another_package():
-    files = [p for layer in ALLOWED for p in (ROOT / layer).rglob("*.py")] + sorted((ROOT / "tests").glob("*.py"))
+def test_no_private_name_is_imported_from_another_module():
+    files = ([p for layer in ALLOWED for p in (ROOT / layer).rglob("*.py")] + sorted((ROOT / "tests").glob("*.py"))
+             + sorted((ROOT / "tools").glob("*.py")))
     bad = {str(p.relative_to(ROOT)): _private_imports(p) for p in files}
     assert {k: v for k, v in bad.items() if v} == {}
 
 
 def test_the_private_name_check_sees_a_private_import(tmp_path):
-    """The check above can fail: a study importing a private name of the floor is caught."""
+    """The check above can fail: a study importing a private name of the floor, or of a module beside it
+    in its own package, is caught."""
     fake = ROOT / "experiments" / "instruction_time" / "_probe_private_import.py"
     try:
         fake.write_text("from ..core.parallel import _Job\nfrom .run import _private_of_the_same_study\n")
-        assert _private_imports(fake) == [(1, "experiments.core.parallel", "_Job")]
+        assert _private_imports(fake) == [(1, "experiments.core.parallel", "_Job"),
+                                          (2, "experiments.instruction_time.run", "_private_of_the_same_study")]
     finally:
         fake.unlink()
+
+
+UNIT_MODULES = sorted((ROOT / "plant" / "units").glob("*.py"))
+ASSEMBLIES = ("plant.bsm1", "plant.bsm2")
+
+
+def _assembly_imports(path: Path) -> list:
+    """The plant assemblies (and layers above the plant) a module of plant/units/ imports."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            prefix = {0: "", 1: "plant.units.", 2: "plant."}[node.level]
+            found.add(prefix + (node.module or ""))
+    return sorted(m for m in found if m.startswith(ASSEMBLIES) or m.split(".")[0] in ("controllers", "experiments"))
+
+
+@pytest.mark.parametrize("path", UNIT_MODULES, ids=[p.stem for p in UNIT_MODULES])
+def test_a_unit_model_imports_no_plant_assembly(path):
+    """The units both plants use sit apart from the plants that join them: nothing in plant/units/ imports
+    plant.bsm1 or plant.bsm2 (nor anything above the plant)."""
+    assert _assembly_imports(path) == []
+
+
+def test_the_unit_check_sees_a_unit_that_imports_a_plant(tmp_path):
+    fake = tmp_path / "probe.py"
+    fake.write_text("from plant.bsm1.layout import N_TANKS\nfrom ..bsm2 import layout\n")
+    assert _assembly_imports(fake) == ["plant.bsm1.layout", "plant.bsm2"]
+
+
+def test_the_rooms_of_plant_are_these_and_each_says_what_it_holds():
+    rooms = sorted(p.name for p in (ROOT / "plant").iterdir() if p.is_dir() and (p / "__init__.py").exists())
+    assert rooms == ["bsm1", "bsm2", "economics", "infrastructure", "inputs", "instrumentation", "simulation", "units"]
+    loose = sorted(p.name for p in (ROOT / "plant").glob("*.py") if p.name not in ("__init__.py", "errors.py"))
+    assert loose == []
+    for room in rooms:
+        assert len(ast.get_docstring(ast.parse((ROOT / "plant" / room / "__init__.py").read_text())) or "") > 40, room
 
 
 def test_jit_and_interpreted_functions_give_the_same_numbers_to_the_last_bit(monkeypatch):

@@ -22,7 +22,7 @@ from plant.units.settler import SettlerParameters
 
 from .forecasts import Forecast, make_forecast
 from .nlp import transcribe
-from .prediction import _DO5, FROZEN_INDICES, reduced_model, state_indices
+from .prediction import DO5_INDEX, FROZEN_INDICES, reduced_model, state_indices
 from .settings import ESTIMATED_SIGNALS, NMPCSettings
 
 
@@ -124,7 +124,7 @@ class EconomicNMPC:
         # moves are penalised from the set-point the plant has now (after a fallback: the replayed one)
         if len(self._lo) == 1:
             prev = self._applied if self._applied is not None else float(
-                np.clip(x[_DO5], s.setpoint_min_g_m3, s.setpoint_max_g_m3))
+                np.clip(x[DO5_INDEX], s.setpoint_min_g_m3, s.setpoint_max_g_m3))
         else:
             prev = self._applied if self._applied is not None else self._start_values()
         p = np.r_[z0, pf, u, D.ravel(), prev]  # D rows are times: row-major = CasADi's column-major vec

@@ -20,7 +20,8 @@ from plant.instrumentation.loops import pi_law
 from plant.units.components import IDX, N_COMP, N_INFLUENT, PARTICULATES, SOLUBLES
 from plant.units.settler import SettlerParameters
 
-_DO5 = reactor_index(5, "S_O")
+DO5_INDEX = reactor_index(5, "S_O")
+"""The index of the tank-5 DO [g O2/m3] in the plant state."""
 _U = {name: i for i, name in enumerate(INPUT_NAMES)}
 SETTLER_KEPT = ("S_NO", "S_NH", "S_ND")
 """Settler solubles kept dynamic: the ones the effluent fines see (N_tot = S_NO + TKN)."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from plant.instrumentation.operation import DO_SETPOINT_RANGE_G_M3
+
 from ..estimator import EKFSettings
 
 ESTIMATED_SIGNALS = ("tank5.S_NH", "tank5.S_NO", "tank5.S_O", "settler.layer1.S_NH", "settler.layer1.S_NO",
@@ -60,8 +62,8 @@ class NMPCSettings:
     decision_d: float = 1 / 96
     element_d: float = 1 / 24
     degree: int = 2
-    setpoint_min_g_m3: float = 0.5
-    setpoint_max_g_m3: float = 3.0
+    setpoint_min_g_m3: float = DO_SETPOINT_RANGE_G_M3[0]
+    setpoint_max_g_m3: float = DO_SETPOINT_RANGE_G_M3[1]
     kla_max_d: float = 360.0
     fine_smoothing_g_m3: float = 0.1
     slack_weight: float = 2.0

@@ -188,7 +188,7 @@ def parse_arms(text: str | None, default: tuple) -> tuple:
 
 
 def parse_warmup(text: str | None) -> dict:
-    """``--warmup CONSTANT_DAYS,DRY_DAYS`` as StudySettings fields ({} without it)."""
+    """``--warmup CONSTANT_DAYS,DRY_DAYS`` as ITPIStudySettings fields ({} without it)."""
     if text is None:
         return {}
     try:

@@ -58,8 +58,9 @@ class PolicyController:
     def __init__(self, policy, signals=None, observe_weather=False, action_space="discrete", setpoints_g_m3=None,
                  setpoint_bounds_g_m3=None, name: str | None = None, handles=None, observe_time_of_day=False):
         self.policy = _policy_of(policy)
-        self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
-                                   handles=handles, observe_time_of_day=observe_time_of_day)
+        self.interface = Interface(signals=signals, observe_weather=observe_weather, action_space=action_space,
+                                   setpoints_g_m3=setpoints_g_m3, setpoint_bounds_g_m3=setpoint_bounds_g_m3,
+                                   handles=handles, observe_time_of_day=observe_time_of_day, owner="PolicyController")
         self.handles = self.interface.handles
         self.name = name or f"policy {getattr(self.policy, '__name__', type(self.policy).__name__)}"
 

@@ -8,37 +8,12 @@ stepped by the same loop as every study run (``plant.simulation.loop.Stepping``,
 drives), so an agent acting through the environment and the same agent run by ``simulate`` give the
 same numbers to the last digit.
 
-Options (keyword arguments of ``gymnasium.make``; any other name, or an invalid value, raises
-ValueError naming it):
-- ``preset``: a study preset name ('paper', ...; ``experiments.setups.presets``) or a
-  ``StudySettings``: plant, weather, influent and cost form (default 'paper');
-- ``days``: episode length [d], whole 15-min steps: the episode is the first ``days`` of the preset's
-  run (default: all of it); note that a preset's warm-up (the 'paper' preset: 112 d of constant and
-  dry influent) is part of it, so short episodes on the weather need a preset without one ('daily');
-- ``decision_interval_min``: time between decisions [min], a multiple of the 15-min step;
-- ``signals``: the measured signals that form the observation (default the ITPI agent's, NH4 and O2
-  of its tank), read from the plant's sensors (``Observation.measured``; the preset's
-  ``plant.instrumentation`` says which exist and how they measure);
-- ``action_space``: 'discrete' (index into ``setpoints_g_m3``, default the ITPI agent's DO
-  set-points) or 'box' (the DO set-point [g O2/m3] itself, clipped to ``setpoint_bounds_g_m3``,
-  default the NMPC's range);
-- ``observe_weather``: append the current weather label, one-hot (dry, rain, storm), to the
-  observation (default False: like the ITPI agent, the agent does not see it);
-- ``observe_price_hours``: append the energy price [EUR/kWh] of the preset's tariff now and at the
-  start of each of the next hours, this many values in all (default 0: none; a day-ahead price is
-  known a day ahead, so up to 24);
-- ``handles``: what a box action sets, one value each in its unit (default ('DO5',)): some of the DO
-  set-points of tanks 3-5 [g O2/m3] and the flows Q_a, Q_r, Q_w [m3/d]
-  (``controllers.rl_interface.BOX_HANDLES``; ``MULTI_HANDLES`` is the DO of every aerated tank and
-  Q_a); the plant then has a DO loop, sensor and KLa actuator in each of those tanks as tank 5 has
-  (``Instrumentation.with_do_loops``), and every handle not named keeps the BSM1 default loop;
-- ``observe_time_of_day``: append the sine and cosine of the time of day (default False). Flows
-  join the observation as signals where the preset's plant measures them (``influent.Q``);
-- ``blind``: observe the constant (1,) instead (default False): the sanity floor of a training, whose
-  best policy is the best constant action;
-- ``skip_days``: the episode starts at this day of the preset's influent (default 0), from the steady
-  state on the mean influent of the days after it, as a run starts: past a preset's warm-up (the paper
-  preset's 112 d of constant and dry influent, the same in every seed) each episode is random weather.
+Options: the keyword arguments of ``gymnasium.make``, the fields of ``EnvOptions`` (where the episode
+comes from and how long it is) and of ``controllers.rl_interface.InterfaceOptions`` (what the agent
+observes and how its action acts); any other name, or an invalid value, raises ValueError naming it.
+Where a box action sets the DO of more tanks than tank 5 (``handles``), the plant has a DO loop, sensor
+and KLa actuator in each of those tanks as tank 5 has (``Instrumentation.with_do_loops``), and every
+handle not named keeps the BSM1 default loop.
 
 Choices made here:
 - observation: one flat float64 ``Box`` (names in ``observation_names``), so any algorithm takes
@@ -62,12 +37,13 @@ Choices made here:
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import gymnasium
 import numpy as np
 
 from controllers.registry import ControllerSpec, spec
-from controllers.rl_interface import MULTI_HANDLES, Interface, agent_defaults
+from controllers.rl_interface import MULTI_HANDLES, Interface, InterfaceOptions, agent_defaults
 from plant.bsm1.evaluation import quality_variables
 from plant.bsm1.layout import N_PLANT_STATES
 from plant.bsm1.parameters import EvaluationParameters
@@ -83,9 +59,6 @@ from . import ENV_ID
 
 STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
 DEFAULT_PRESET = "paper"
-OPTIONS = ("preset", "days", "decision_interval_min", "signals", "action_space", "setpoints_g_m3",
-           "setpoint_bounds_g_m3", "observe_weather", "observe_price_hours", "handles", "observe_time_of_day",
-           "blind", "skip_days", "render_mode")
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
 
 
@@ -94,17 +67,76 @@ def _bad(option: str, message: str) -> ValueError:
 
 
 def study_preset(preset):
-    """The ``StudySettings`` of a preset name (or a ``StudySettings`` as it is)."""
-    from ..setups.itpi import StudySettings
-    if isinstance(preset, StudySettings):
+    """The ``ITPIStudySettings`` of a preset name (or a ``ITPIStudySettings`` as it is)."""
+    from ..setups.itpi import ITPIStudySettings
+    if isinstance(preset, ITPIStudySettings):
         return preset
     if not isinstance(preset, str):
-        raise _bad("preset", f"expected a preset name or a StudySettings, got {preset!r}")
+        raise _bad("preset", f"expected a preset name or a ITPIStudySettings, got {preset!r}")
     from ..setups.presets import preset as find
     try:
         return find(preset)
     except ValueError as exc:
         raise _bad("preset", str(exc)) from None
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """The options of ``BSM1Env``: its episode's origin and length here, what the agent observes and does in
+    ``interface``. ``EnvOptions.of(**kwargs)`` takes them all by name, as ``gymnasium.make`` passes them.
+
+    Attributes:
+        preset: A study preset name ('paper', ...; ``experiments.setups.presets``) or an
+            ``ITPIStudySettings``: plant, weather, influent and cost form.
+        days: Episode length [d] in whole 15-min steps: the first ``days`` of the preset's run (None: all
+            of it). A preset's warm-up (the 'paper' preset's 112 d of constant and dry influent) is part
+            of the run, so short episodes on the weather need ``skip_days`` or a preset without one.
+        decision_interval_min: Time between decisions [min], a multiple of the 15-min step.
+        skip_days: The episode starts at this day of the preset's influent [d], from the steady state on
+            the mean influent of the days after it, as a run starts: past a preset's warm-up each
+            episode is random weather.
+        interface: What the agent observes and how its action acts (``InterfaceOptions``; its fields
+            are options of the environment too).
+    """
+
+    preset: object = DEFAULT_PRESET
+    days: float | None = None
+    decision_interval_min: float = STEP_MIN
+    skip_days: int = 0
+    interface: InterfaceOptions = InterfaceOptions()
+
+    def __post_init__(self):
+        d = self.days
+        if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float, np.integer, np.floating))
+                              or not d > 0 or not np.isfinite(d)):
+            raise _bad("days", f"expected a finite episode length > 0 d, got {d!r}")
+        if d is not None:
+            n = d * STEPS_PER_DAY
+            if abs(n - round(n)) > 1e-6 or round(n) < 1:
+                raise _bad("days", f"expected a whole number of {STEP_MIN:g}-min steps, got {d!r} d")
+        m = self.decision_interval_min
+        ok = isinstance(m, (int, float, np.integer, np.floating)) and not isinstance(m, bool) and m > 0
+        if not ok or abs(m / STEP_MIN - round(m / STEP_MIN)) > 1e-9:
+            raise _bad("decision_interval_min", f"expected a positive multiple of {STEP_MIN:g} min, got {m!r}")
+        s = self.skip_days
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
+            raise _bad("skip_days", f"expected whole days >= 0, got {s!r}")
+
+    @classmethod
+    def names(cls) -> tuple:
+        """Every option's name: these fields but ``interface``, then the interface's."""
+        own = tuple(f.name for f in dataclasses.fields(cls) if f.name != "interface")
+        return own + tuple(f.name for f in dataclasses.fields(InterfaceOptions))
+
+    @classmethod
+    def of(cls, **options) -> EnvOptions:
+        """The options by name (the environment's and the interface's); an unknown name or an invalid value
+        raises ValueError naming it."""
+        unknown = sorted(set(options) - set(cls.names()))
+        if unknown:
+            raise ValueError(f"{ENV_ID}: unknown option(s) {unknown}; valid: {', '.join(cls.names())}")
+        own = {k: options.pop(k) for k in list(options) if k in {f.name for f in dataclasses.fields(cls)}}
+        return cls(**own, interface=InterfaceOptions.of(ENV_ID, **options))
 
 
 class BSM1Env(gymnasium.Env):
@@ -113,41 +145,24 @@ class BSM1Env(gymnasium.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, *, preset=DEFAULT_PRESET, days=None, decision_interval_min=STEP_MIN, signals=None,
-                 action_space="discrete", setpoints_g_m3=None, setpoint_bounds_g_m3=None, observe_weather=False,
-                 observe_price_hours=0, handles=None, observe_time_of_day=False, blind=False, skip_days=0,
-                 render_mode=None, **unknown):
-        if unknown:
-            raise ValueError(f"{ENV_ID}: unknown option(s) {sorted(unknown)}; valid: {', '.join(OPTIONS)}")
+    def __init__(self, *, render_mode=None, **options):
         if render_mode is not None:
             raise _bad("render_mode", f"this environment does not render; give None, got {render_mode!r}")
-        self.study = study_preset(preset)
-        days = self.study.days if days is None else days
-        if (isinstance(days, bool) or not isinstance(days, (int, float, np.integer, np.floating)) or not days > 0
-                or not np.isfinite(days)):
-            raise _bad("days", f"expected a finite episode length > 0 d, got {days!r}")
-        n = days * STEPS_PER_DAY
-        if abs(n - round(n)) > 1e-6 or round(n) < 1:
-            raise _bad("days", f"expected a whole number of {STEP_MIN:g}-min steps, got {days!r} d")
-        self.days, self.n_steps = float(days), int(round(n))
+        self.options = opts = EnvOptions.of(**options)
+        self.study = study_preset(opts.preset)
+        self.days = float(self.study.days if opts.days is None else opts.days)
+        self.n_steps = int(round(self.days * STEPS_PER_DAY))
         longest = self.study.scenario(0).duration_d
-        if (isinstance(skip_days, bool) or not isinstance(skip_days, (int, np.integer)) or skip_days < 0
-                or skip_days >= longest):
+        if opts.skip_days >= longest:
             raise _bad("skip_days", f"expected whole days from 0 to less than the influent's {longest:g} d, got "
-                       f"{skip_days!r}")
-        self.skip_days = int(skip_days)
+                       f"{opts.skip_days!r}")
+        self.skip_days = int(opts.skip_days)
         if self.days + self.skip_days > longest:
-            raise _bad("days", f"the preset's influent lasts {longest:g} d; an episode of {days!r} d from day "
+            raise _bad("days", f"the preset's influent lasts {longest:g} d; an episode of {opts.days!r} d from day "
                        f"{self.skip_days} does not fit")
-        m = decision_interval_min
-        ok = isinstance(m, (int, float, np.integer, np.floating)) and not isinstance(m, bool) and m > 0
-        if not ok or abs(m / STEP_MIN - round(m / STEP_MIN)) > 1e-9:
-            raise _bad("decision_interval_min", f"expected a positive multiple of {STEP_MIN:g} min, got {m!r}")
-        self.decision_every = int(round(m / STEP_MIN))
-        self.interface = Interface(signals, observe_weather, action_space, setpoints_g_m3, setpoint_bounds_g_m3,
-                                   agent=self.study.agent_settings(), observe_price_hours=observe_price_hours,
-                                   tariff=self.study.cost.energy_tariff, handles=handles,
-                                   observe_time_of_day=observe_time_of_day, blind=blind, owner=ENV_ID)
+        self.decision_every = int(round(opts.decision_interval_min / STEP_MIN))
+        self.interface = Interface(opts.interface, agent=self.study.agent_settings(),
+                                   tariff=self.study.cost.energy_tariff, owner=ENV_ID)
         tanks = tuple(int(h[2:]) for h in self.interface.handles if h.startswith("DO"))
         if self.interface.multi and tanks:  # the DO loops of the action's tanks, instrumented as tank 5's
             plant = self.study.plant
@@ -157,7 +172,7 @@ class BSM1Env(gymnasium.Env):
         unmeasured = [n for n in self.interface.signals if n not in measured]
         if unmeasured:
             raise _bad("signals", f"{unmeasured} has no sensor in the preset's plant (it measures "
-                       f"{', '.join(measured)}); choose measured signals or give a preset (StudySettings) whose "
+                       f"{', '.join(measured)}); choose measured signals or give a preset (ITPIStudySettings) whose "
                        "plant.instrumentation has a sensor on it")
         self.observation_space, self.action_space = self.interface.observation_space, self.interface.action_space
         self.observation_names = self.interface.observation_names
@@ -263,4 +278,4 @@ class BSM1Env(gymnasium.Env):
         return out
 
 
-__all__ = ["BSM1Env", "Interface", "study_preset", "agent_defaults", "OPTIONS", "STEP_MIN", "MULTI_HANDLES"]
+__all__ = ["BSM1Env", "Interface", "study_preset", "agent_defaults", "EnvOptions", "STEP_MIN", "MULTI_HANDLES"]

@@ -7,14 +7,14 @@ two constant set-points, over two simulated years and several seeds.
         [--operator key=value ...] [--cost-set key=value ...] [--solver key=value ...]
         [--controller PATH --set key=value] [--store DIR] [--out DIR] [--plot-only]
 
-Files by role: ``settings`` (``StudySettings``: everything that changes a number), ``presets`` (the
+Files by role: ``settings`` (``ITPIStudySettings``: everything that changes a number), ``presets`` (the
 named environments: ``paper``, the authors' set-up, and ``daily``), ``run`` (makes the
 runs into the store, reads them back), ``analysis`` (pure functions: totals, findings), ``figures``,
 ``report`` (figures, table and PDF from the store only), ``cli`` (the command line).
 """
-from ..setups.itpi import DEFAULT_ARMS, StudySettings, arm_specs
+from ..setups.itpi import DEFAULT_ARMS, ITPIStudySettings, arm_specs
 from .analysis import findings, summary_table
 from .report import plot
 from .run import load_study, run
 
-__all__ = ["StudySettings", "arm_specs", "DEFAULT_ARMS", "run", "load_study", "plot", "findings", "summary_table"]
+__all__ = ["ITPIStudySettings", "arm_specs", "DEFAULT_ARMS", "run", "load_study", "plot", "findings", "summary_table"]

@@ -1,4 +1,4 @@
-"""The study's command line: builds the ``StudySettings``, checks everything before any work, runs
+"""The study's command line: builds the ``ITPIStudySettings``, checks everything before any work, runs
 what the store lacks, then writes the outputs from the store."""
 from __future__ import annotations
 
@@ -23,13 +23,13 @@ from ..core.cli import (
 )
 from ..core.cli import default_out as study_default_out
 from ..core.paths import ITPI_STORE as DEFAULT_STORE
-from ..setups.itpi import DEFAULT_ARMS, StudySettings, arm_specs, cost_of_form
+from ..setups.itpi import DEFAULT_ARMS, ITPIStudySettings, arm_specs, cost_of_form
 from ..setups.presets import ITPI_SENSOR_SETS, PRESETS, SENSOR_SETS, preset
 from .report import plot
 from .run import MissingRunError, run
 
 
-def build_settings(args) -> StudySettings:
+def build_settings(args) -> ITPIStudySettings:
     base = preset(args.preset)
     agent = replaced(base.agent_settings() or ITPISettings(), args.itpi, "--itpi")
     operator = replaced(OperatorSettings(), args.operator, "--operator")
@@ -64,7 +64,7 @@ def build_settings(args) -> StudySettings:
                                plant=dataclasses.replace(base.plant, solver=solver, instrumentation=inst), cost=cost)
 
 
-def default_out(settings: StudySettings, store_dir: Path) -> Path:
+def default_out(settings: ITPIStudySettings, store_dir: Path) -> Path:
     """Where the outputs go by default: ``reports/`` for the main job (default settings and store);
     for anything else a folder beside the store named by the study's key, so that a scaled-down or
     varied study never overwrites the main report."""

@@ -25,7 +25,7 @@ from ..core.pages import (
 )
 from ..core.paths import shown
 from ..core.store import Store, settings_key
-from ..setups.itpi import StudySettings
+from ..setups.itpi import ITPIStudySettings
 from ..setups.presets import paper_departures
 from .analysis import behaviour, findings, instruction_days_of, policy_summary, summary_table, write_table_csv
 from .figures import FIGURES
@@ -34,7 +34,7 @@ from .run import load_study, stored_seeds
 _LIMITS = dict(EvaluationParameters().limits_g_m3)  # the limits the BSM1 evaluation of every run used
 
 
-def plot(settings: StudySettings, store: Store, out_dir: Path, seeds=None, command: str = "") -> dict:
+def plot(settings: ITPIStudySettings, store: Store, out_dir: Path, seeds=None, command: str = "") -> dict:
     """Figures, table and report of the study from the store only; returns {name: path(s)}."""
     if seeds is None:
         seeds = stored_seeds(settings, store) or [0]  # [0]: load_study names what is missing
@@ -60,7 +60,7 @@ def plot(settings: StudySettings, store: Store, out_dir: Path, seeds=None, comma
     return outputs
 
 
-def _finding_lines(study: dict, settings: StudySettings) -> list[str]:
+def _finding_lines(study: dict, settings: ITPIStudySettings) -> list[str]:
     """One line per finding of the paper checked on these runs (``analysis.findings``)."""
     return [f"{f['paper']} **{f['status']}**: {f['ours']}" for f in findings(study, settings.days)]
 
@@ -83,7 +83,7 @@ def _changed(obj, default) -> str:
     return "; ".join(diffs) if diffs else "the BSM1 defaults"
 
 
-def setup_sections(settings: StudySettings, seeds: list, store: Store, command: str = "") -> list:
+def setup_sections(settings: ITPIStudySettings, seeds: list, store: Store, command: str = "") -> list:
     """The report's first page, from the settings that ran."""
     plant = settings.plant
     loops, solver = plant.loops, plant.solver
@@ -200,7 +200,7 @@ def policy_lines(summary: list[dict]) -> list[str]:
     return lines
 
 
-def write_report(pdf, study: dict, rows: list[dict], figs: dict, settings: StudySettings, seeds: list,
+def write_report(pdf, study: dict, rows: list[dict], figs: dict, settings: ITPIStudySettings, seeds: list,
                  store: Store, table_path: Path, command: str = "") -> None:
     days = settings.days
     text_page(pdf, "ITPI study: instruction time of an RL aeration agent",

@@ -4,10 +4,10 @@ from __future__ import annotations
 from ..core.errors import MissingRunError
 from ..core.parallel import run_all
 from ..core.store import Store
-from ..setups.itpi import StudySettings, load_study, stored_seeds
+from ..setups.itpi import ITPIStudySettings, load_study, stored_seeds
 
 
-def run(settings: StudySettings, store: Store, *, workers: int | None = None, progress: bool = True,
+def run(settings: ITPIStudySettings, store: Store, *, workers: int | None = None, progress: bool = True,
         executor=None) -> dict:
     """Make every (arm, seed) run the store does not hold yet; returns {RunSettings: stored path}."""
     runs = settings.all_runs()

@@ -6,7 +6,7 @@ the ``daily`` preset; ``blocks``: 14-day blocks of whole official files after th
 as the ``paper`` preset), the cost form (``plant.economics.cost.COST_FORMS``) and where the agent reads its
 state (``controllers.itpi.STATE_LOCATIONS``). The grid is weather x cost with the agent at tank 5,
 and, in the ``paper`` cell only (blocks, authors_fines_div10), the two other state locations. Each
-cell is an ``instruction_time.StudySettings``, so a cell's runs are exactly the study's runs of the
+cell is an ``instruction_time.ITPIStudySettings``, so a cell's runs are exactly the study's runs of the
 same settings: in the study's store the ``paper`` cell reuses the main job's runs, and the baselines
 (operator, constant set-points) of the three state cells are the same runs.
 """
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from controllers.itpi import STATE_LOCATIONS
 from plant.economics.cost import COST_FORMS, CostParameters
 
-from ..setups.itpi import StudySettings, arm_specs
+from ..setups.itpi import ITPIStudySettings, arm_specs
 from ..setups.presets import preset
 
 WEATHERS = {"daily": "daily", "blocks": "paper"}
@@ -104,7 +104,7 @@ class AblationSettings:
         for c in self.cells:
             self.study(c)  # every cell's settings are checked here, before any work
 
-    def study(self, cell: Cell) -> StudySettings:
+    def study(self, cell: Cell) -> ITPIStudySettings:
         """The study settings of one cell."""
         base = preset(WEATHERS[cell.weather])
         agent = dataclasses.replace(preset("paper").agent_settings(), state=cell.state)

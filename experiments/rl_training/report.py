@@ -9,6 +9,9 @@ import shutil
 import textwrap
 from pathlib import Path
 
+from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3
+from controllers.itpi import ACTIONS_G_M3
+
 from ..core.pages import add_figure_pages, docs_table, save_figure, table_page, text_page
 from ..core.paths import shown
 from ..core.store import Store
@@ -207,8 +210,10 @@ def report(ctx, out: Path) -> dict:
                   f"Observation: {', '.join(trainings[0].signals)} over the scales {list(trainings[0].obs_scales)} "
                   f"g/m3 and the variant's additions; reward: minus (the interval's cost - the offset) over "
                   f"{trainings[0].reward_scale_EUR:g} EUR.", *notes]
-    setup.append("Action space: DQN one of the ITPI set-points 1.20/1.50/1.85 g O2/m3; SAC, TD3, PPO a DO set-point "
-                 "in [0.5, 3] g O2/m3 (controllers.deep_rl), or a box over the handles a row names.")
+    lo, hi = CONTINUOUS_BOUNDS_G_M3
+    setup.append(f"Action space: DQN one of the ITPI set-points {'/'.join(f'{a:.2f}' for a in ACTIONS_G_M3)} g O2/m3; "
+                 f"SAC, TD3, PPO a DO set-point in [{lo:g}, {hi:g}] g O2/m3 (controllers.deep_rl), or a box over the "
+                 "handles a row names.")
     docs_table(out, "rl_training", sections, command=ctx.command)
     pdf_path = out / "rl_training.pdf"
     with PdfPages(pdf_path) as pdf:

@@ -1,4 +1,4 @@
-"""The settings of one training (``TrainingSettings``) and of the study of trainings (``StudySettings``).
+"""The settings of one training (``TrainingSettings``).
 
 Choices made here:
 - the action space follows the algorithm (``controllers.deep_rl``): DQN picks one of the ITPI agent's

@@ -105,7 +105,7 @@ def arm_specs(arms=DEFAULT_ARMS, agent: ITPISettings | None = None, operator: Op
 
 
 @dataclass(frozen=True)
-class StudySettings:
+class ITPIStudySettings:
     """The ITPI family's environment and arms.
 
     Attributes:
@@ -142,18 +142,19 @@ class StudySettings:
 
     def __post_init__(self):
         if not (isinstance(self.days, int) and 1 <= self.days <= MAX_DAYS):
-            raise ValueError(f"--days / StudySettings.days must be an integer from 1 to {MAX_DAYS} (100 years), "
+            raise ValueError(f"--days / ITPIStudySettings.days must be an integer from 1 to {MAX_DAYS} (100 years), "
                              f"got {self.days!r}")
         if not (isinstance(self.seeds, int) and self.seeds >= 1):
-            raise ValueError(f"--seeds / StudySettings.seeds must be an integer >= 1, got {self.seeds!r}")
+            raise ValueError(f"--seeds / ITPIStudySettings.seeds must be an integer >= 1, got {self.seeds!r}")
         names = [a for a, _ in self.arms]
         if len(set(names)) != len(names):
-            raise ValueError(f"StudySettings.arms: arm names must be unique, got {names}")
+            raise ValueError(f"ITPIStudySettings.arms: arm names must be unique, got {names}")
         if "operator" not in names:
-            raise ValueError("StudySettings.arms must include 'operator' (every saving is measured against it)")
+            raise ValueError("ITPIStudySettings.arms must include 'operator' (every saving is measured against it)")
         for name, s in self.arms:
             if not isinstance(s, ControllerSpec):
-                raise ValueError(f"StudySettings.arms: {name!r} must map to a ControllerSpec, got {type(s).__name__}")
+                raise ValueError(f"ITPIStudySettings.arms: {name!r} must map to a ControllerSpec, got "
+                                 f"{type(s).__name__}")
             obj = s.settings_object()
             measured = self.plant.instrumentation.signals
             agent = isinstance(obj, (ITPISettings, DeepRLSettings))
@@ -169,10 +170,10 @@ class StudySettings:
                     f"run ({self.days} d); choose --days >= {obj.instruction_time_d:g} or leave that arm out "
                     "with --settings")
         if self.official_influent and self.weather.block_days != 14:
-            raise ValueError("StudySettings: with official_influent each weather block is one whole 14-day BSM1 file; "
-                             f"set weather.block_days = 14 (got {self.weather.block_days})")
+            raise ValueError("ITPIStudySettings: with official_influent each weather block is one whole 14-day BSM1 "
+                             f"file; set weather.block_days = 14 (got {self.weather.block_days})")
         if not (isinstance(self.snapshot_every_d, int) and self.snapshot_every_d >= 0):
-            raise ValueError(f"StudySettings.snapshot_every_d must be an integer >= 0 days, "
+            raise ValueError(f"ITPIStudySettings.snapshot_every_d must be an integer >= 0 days, "
                              f"got {self.snapshot_every_d!r}")
         self.scenario(0)  # the weather and its warm-up are checked here, before any work
 
@@ -248,7 +249,7 @@ class StudySettings:
 WEATHER_CODE = {w: i for i, w in enumerate(WEATHERS)}  # dry 0, rain 1, storm 2 in the arrays
 
 
-def load_study(settings: StudySettings, store: Store, seeds=None) -> dict:
+def load_study(settings: ITPIStudySettings, store: Store, seeds=None) -> dict:
     """{arm: {series: array (n_seeds, n_steps), 'summary': [per-seed evaluation], 'run_settings': [...],
     'compute_s': [per-seed compute time [s], NaN where not recorded]}} read from the store (only runs made
     with exactly these settings)."""
@@ -281,7 +282,7 @@ def load_study(settings: StudySettings, store: Store, seeds=None) -> dict:
     return study
 
 
-def stored_seeds(settings: StudySettings, store: Store) -> list[int]:
+def stored_seeds(settings: ITPIStudySettings, store: Store) -> list[int]:
     """Seeds 0, 1, ... for which every arm is stored (stops at the first gap)."""
     seeds = []
     while len(seeds) < settings.seeds and all(store.has(settings.run_settings(a, len(seeds)))
@@ -318,7 +319,7 @@ def shares_of(d: dict) -> dict:
     return cost_shares(*(float(d[f"{k}_EUR"].sum()) for k in ("energy", "sludge", "fines")))
 
 
-__all__ = ["StudySettings", "load_study", "stored_seeds", "WEATHER_CODE", "label_of",
+__all__ = ["ITPIStudySettings", "load_study", "stored_seeds", "WEATHER_CODE", "label_of",
            "instruction_days_of", "shares_of",
            "arm_specs", "cost_of_form", "itpi_arm", "deep_arm_of", "INSTRUCTION_DAYS", "PAPER_ARMS",
            "BASELINE_ARMS", "DEFAULT_ARMS", "COST_FORMS"]

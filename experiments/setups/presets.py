@@ -41,7 +41,7 @@ from plant.inputs.weather import WeatherSettings
 from plant.instrumentation.sensors import BSM1, BSM1_NOISE_FREE, IDEAL, Instrumentation, Sensor
 from plant.simulation.solver import FixedStep, SolverSettings
 
-from .itpi import StudySettings
+from .itpi import ITPIStudySettings
 
 PAPER_WARMUP_CONSTANT_D = 84  # 6 blocks of 14 d on the constant influent (the public Python port)
 PAPER_WARMUP_DRY_D = 28       # then 2 blocks of dry weather: random weather from day 112
@@ -73,15 +73,15 @@ with the BSM1 noise about 9 times, the indices within 3e-5 of CVODES' on every c
 SENSORS_PLANT = PlantSetup(instrumentation=AUTHORS_SENSORS, solver=STUDY_SOLVER)
 
 PRESETS = {
-    "paper": StudySettings(weather=WeatherSettings(block_days=14), official_influent=True,
+    "paper": ITPIStudySettings(weather=WeatherSettings(block_days=14), official_influent=True,
                            warmup_constant_d=PAPER_WARMUP_CONSTANT_D, warmup_dry_d=PAPER_WARMUP_DRY_D,
                            cost=CostParameters.of_form("authors_fines_div10"), plant=SENSORS_PLANT, preset="paper"),
-    "daily": StudySettings(plant=SENSORS_PLANT, preset="daily"),
+    "daily": ITPIStudySettings(plant=SENSORS_PLANT, preset="daily"),
 }
 """The presets by name."""
 
 
-def paper_departures(settings: StudySettings) -> list[str]:
+def paper_departures(settings: ITPIStudySettings) -> list[str]:
     """What of ``settings`` remains different from the authors' public model, one sentence each."""
     do = settings.plant.loops.do_tank5
     inst = settings.plant.instrumentation
@@ -129,8 +129,8 @@ PAPER_DEPARTURES = (
 )
 
 
-def preset(name: str) -> StudySettings:
-    """The ``StudySettings`` of preset ``name``; an unknown name lists the valid ones."""
+def preset(name: str) -> ITPIStudySettings:
+    """The ``ITPIStudySettings`` of preset ``name``; an unknown name lists the valid ones."""
     try:
         return PRESETS[name]
     except KeyError:

@@ -23,7 +23,7 @@ from plant.instrumentation.loops import LocalLoops
 from plant.instrumentation.noise import NOISE_KNOTS
 from plant.instrumentation.operation import N_OPERATION, OP
 from plant.instrumentation.sensors import IDEAL, Instrumentation
-from plant.simulation.solver import REFERENCE_INTERVAL_D, SolverSettings
+from plant.simulation.solver import FIXED_STEP_METHODS, REFERENCE_INTERVAL_D, SolverSettings
 from plant.units.components import N_INFLUENT
 
 NEGATIVE_STATE_TOLERANCE = 1e-3
@@ -121,7 +121,7 @@ class Simulator:
             if integ is None:
                 integ = self._integrators[(kind, steps)] = (
                     self._build_integrator(self._jit) if kind == "cvodes"
-                    else self._build_fixed_step(steps, self.solver.jit is not False))
+                    else self._build_fixed_step(kind, steps, self.solver.jit is not False))
             return integ
 
     def _active(self, dt_d: float) -> tuple:
@@ -175,8 +175,8 @@ class Simulator:
                               "using the interpreted right-hand side", RuntimeWarning, stacklevel=2)
         return ca.integrator("bsm1_step", "cvodes", dae, 0.0, 1.0, opts)
 
-    def _build_fixed_step(self, n: int, jit: bool) -> ca.Function:
-        """``n`` steps of the classical fourth-order Runge-Kutta method over one interval, as one CasADi
+    def _build_fixed_step(self, method: str, n: int, jit: bool) -> ca.Function:
+        """``n`` steps of the fixed-step ``method`` (``FIXED_STEP_METHODS``) over one interval, as one CasADi
         Function (x0, p) -> xf with the CVODES integrator's inputs: the step itself an SX function of the
         state, the operation, the influent's ends, dt, the step's start tau and the noise at its two
         edges; ``mapaccum`` chains the ``n`` steps. The noise at the step edges is the knots' linear
@@ -192,13 +192,9 @@ class Simulator:
             d = d0 + t * (d1 - d0) if linear else d0
             return dt * (self.functions.fe(xx, op, d, e) if ne else self.f(xx, op, d))
 
-        em = (ea + eb) / 2
-        k1 = f(x, tau, ea)
-        k2 = f(x + h / 2 * k1, tau + h / 2, em)
-        k3 = f(x + h / 2 * k2, tau + h / 2, em)
-        k4 = f(x + h * k3, tau + h, eb)
-        step = ca.Function("bsm1_rk4_step", [x, op, d0, d1, dt, tau, ea, eb], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-        chain = step.mapaccum("bsm1_rk4_steps", n)
+        advance = FIXED_STEP_METHODS[method]
+        step = ca.Function(f"bsm1_{method}_step", [x, op, d0, d1, dt, tau, ea, eb], [advance(f, x, tau, h, ea, eb)])
+        chain = step.mapaccum(f"bsm1_{method}_steps", n)
         x0 = ca.MX.sym("x0", self.n_states)
         p = ca.MX.sym("p", N_OPERATION + 2 * N_INFLUENT + 1 + ne * (K + 1))
         a = N_OPERATION + 2 * N_INFLUENT
@@ -210,7 +206,7 @@ class Simulator:
             e_start = e_end = ca.MX(0, n)
         xf = chain(x0, p[:N_OPERATION], p[N_OPERATION:N_OPERATION + N_INFLUENT], p[N_OPERATION + N_INFLUENT:a], p[a],
                    ca.DM(np.arange(n) / n).T, e_start, e_end)[:, -1]
-        fn = ca.Function("bsm1_rk4", [x0, p], [xf], ["x0", "p"], ["xf"])
+        fn = ca.Function(f"bsm1_{method}", [x0, p], [xf], ["x0", "p"], ["xf"])
         if jit:
             lib = jit_build.compiled(fn)
             if lib is not None:

@@ -67,10 +67,6 @@ def bsm1_nitrate_pi() -> PIParameters:
     return PIParameters(K=10000.0, Ti_d=0.025, Tt_d=0.015, offset=18500.0, u_min=0.0, u_max=92230.0)
 
 
-DO_SETPOINT_RANGE_G_M3 = (0.5, 3.0)
-"""The ABAC's default DO set-point range [g O2/m3]."""
-
-
 @dataclass(frozen=True)
 class AmmoniaCascade:
     """The tank-5 ammonium loop (ABAC): a PI from the NH4 error [g N/m3] of tank 5 to the DO set-point

@@ -13,6 +13,9 @@ import numpy as np
 
 DO_TANKS = (3, 4, 5)
 """The aerated tanks with a DO loop."""
+DO_SETPOINT_RANGE_G_M3 = (0.5, 3.0)
+"""The range [g O2/m3] within which the supervisory controllers move a DO set-point (ABAC, the economic
+NMPC, the continuous deep-RL agents): low enough to save aeration, high enough to nitrify."""
 
 OPERATION_SLOTS = (
     *(f"KLa{k}_manual_d" for k in range(1, 6)),           # manual KLa [1/d] where a DO loop is off

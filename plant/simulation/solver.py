@@ -23,8 +23,21 @@ LINEAR_SOLVERS = ("qr", "csparse", "lapacklu", "lapackqr", "mumps", "symbolicqr"
 """CasADi linear-solver plugins that take CVODES' Newton systems (nonsymmetric, sparse)."""
 
 
-FIXED_STEP_METHODS = ("rk4",)
-"""The fixed-step methods: 'rk4', the classical fourth-order Runge-Kutta method."""
+def rk4_step(f, x, t, h, e_start, e_end):
+    """One step of the classical fourth-order Runge-Kutta method: ``x`` at ``t`` advanced by ``h``, for the
+    right-hand side ``f(x, t, e)`` whose piecewise-linear input ``e`` is ``e_start`` at the step's start
+    and ``e_end`` at its end (their mean at its middle). Numbers or CasADi expressions."""
+    e_mid = (e_start + e_end) / 2
+    k1 = f(x, t, e_start)
+    k2 = f(x + h / 2 * k1, t + h / 2, e_mid)
+    k3 = f(x + h / 2 * k2, t + h / 2, e_mid)
+    k4 = f(x + h * k3, t + h, e_end)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+FIXED_STEP_METHODS = {"rk4": rk4_step}
+"""The fixed-step methods by name, each a step function as ``rk4_step``: 'rk4', the classical
+fourth-order Runge-Kutta method."""
 
 
 REFERENCE_INTERVAL_D = SAMPLE_INTERVAL_D
@@ -139,5 +152,5 @@ class SolverSettings:
                 "linear_solver": self.linear_solver, "newton_scheme": "direct"}
 
 
-__all__ = ["SOLVER_RTOL_RANGE", "SOLVER_ATOL_RANGE", "LINEAR_SOLVERS", "FIXED_STEP_METHODS", "REFERENCE_INTERVAL_D",
-           "FixedStep", "SolverSettings"]
+__all__ = ["SOLVER_RTOL_RANGE", "SOLVER_ATOL_RANGE", "LINEAR_SOLVERS", "FIXED_STEP_METHODS", "rk4_step",
+           "REFERENCE_INTERVAL_D", "FixedStep", "SolverSettings"]
