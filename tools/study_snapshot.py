@@ -42,7 +42,8 @@ STUDIES = {
 JSON_OUTPUTS = ("reports/data/bsm1_validation.json", "reports/data/abac_comparison.json")
 """Studies without a store option: run as they are, their JSON copied."""
 IGNORED_META = {"key", "content_sha256", "elapsed_s", "wall_s", "cpu_s", "started", "finished", "host", "jit_used",
-                "model_version", "code_sha256", "source_sha256", "signature"}
+                "model_version", "code_version", "code_sha256", "source_sha256", "signature", "command", "where",
+                "settings_key"}
 """Metadata fields that record time, place or the code's version, not a number of the run."""
 
 
@@ -92,7 +93,7 @@ def _identity(path: Path) -> str:
             settings = meta.get("settings")
         else:
             settings = None
-    if settings is None:
+    if settings is None and path.name.endswith(".result.npz"):
         side = Path(str(path).replace(".result.npz", ".result.json"))
         settings = json.loads(side.read_text()).get("settings") if side.exists() else None
     label = path.name.rsplit("-", 1)[0]
@@ -107,7 +108,7 @@ def _arrays(path: Path) -> dict:
 def _equal_json(a, b, where: str, problems: list) -> None:
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
-            if k in IGNORED_META or k.endswith("_s") or "time" in k:
+            if k in IGNORED_META or k.endswith(("_s", "_ms")) or "time" in k or "wall" in k:
                 continue
             if k not in a or k not in b:
                 problems.append(f"{where}.{k}: only in {'A' if k in a else 'B'}")
@@ -118,6 +119,8 @@ def _equal_json(a, b, where: str, problems: list) -> None:
             problems.append(f"{where}: {len(a)} against {len(b)} items")
         for i, (x, y) in enumerate(zip(a, b, strict=False)):
             _equal_json(x, y, f"{where}[{i}]", problems)
+    elif isinstance(a, str) and isinstance(b, str) and ("of CPU" in a or "wall time" in a):
+        return  # a text of timings
     elif a != b and not (a != a and b != b):  # NaN equals NaN here
         problems.append(f"{where}: {a!r} against {b!r}")
 
@@ -145,7 +148,7 @@ def compare(a: Path, b: Path) -> int:
             elif k in ("meta", "__key__"):
                 if k == "meta":
                     _equal_json(json.loads(str(xa[k])), json.loads(str(xb[k])), f"{p.relative_to(a)}:meta", problems)
-            elif k.startswith(("info__solve_time", "info__time", "step__time")) or "wall" in k:
+            elif "time_s" in k or "wall" in k:
                 continue
             elif xa[k].dtype != xb[k].dtype or xa[k].shape != xb[k].shape or xa[k].tobytes() != xb[k].tobytes():
                 problems.append(f"{p.relative_to(a)}: array {k} differs")
