@@ -6,7 +6,10 @@ import json
 from pathlib import Path
 
 from controllers.abac import ABACSettings
+from experiments.core.cli import add_plant_options, check_writable, solver_from
 from experiments.core.paths import DATA, shown
+from experiments.core.store import StoreError
+from plant.simulation.solver import SolverSettings
 
 from .report import table
 from .run import compare
@@ -20,10 +23,16 @@ def main(argv=None) -> int:
                     help=f"the ABAC's tank-5 NH4 set-point [g N/m3] (default {default:g})")
     ap.add_argument("--out", default=str(DATA / "abac_comparison.json"),
                     help=f"the JSON written (default {shown(DATA / 'abac_comparison.json')})")
+    add_plant_options(ap, solver_default=SolverSettings().describe())
     args = ap.parse_args(argv)
     if not 0 < args.nh4 <= 20:
         ap.error(f"--nh4 must be in (0, 20] g N/m3, got {args.nh4}")
-    res = compare(args.nh4)
+    try:
+        solver = solver_from(args, SolverSettings())
+        check_writable(Path(args.out).parent)
+    except (ValueError, StoreError) as exc:
+        ap.error(str(exc).splitlines()[0])
+    res = compare(args.nh4, solver=solver)
     print(table(res))
     print(json.dumps(res["tuning"], indent=1))
     out = Path(args.out)

@@ -10,6 +10,7 @@ from plant.bsm1.steady_state import steady_state
 from plant.inputs.influent import OFFICIAL_DATA_DIR, WEATHERS, read_influent
 from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
 from plant.instrumentation.sensors import IDEAL
+from plant.simulation.solver import SolverSettings
 
 CONTROLLERS = ("default", "abac", "abac_ff")
 METRICS = ("EQI_kgPU_d", "OCI", "AE_kWh_d")
@@ -22,18 +23,20 @@ def summary(ev: dict) -> dict:
 
 
 def compare(nh4_setpoint_g_m3: float, *, weathers=WEATHERS, plants=(("ideal", IDEAL), ("sensors", ABAC_SENSORS)),
-            tuning=None) -> dict:
+            tuning=None, solver: SolverSettings | None = None) -> dict:
     """{plant: {weather: {controller: summary}}} and the tuning used, under ``"tuning"``.
 
-    ``tuning``: an ``ABACTuning`` (default: ``tune_abac`` on the plant with sensors)."""
+    ``tuning``: an ``ABACTuning`` (default: ``tune_abac`` on the plant with sensors); ``solver``: how the
+    plants are integrated (default ``SolverSettings()``, CVODES)."""
+    solver = solver or SolverSettings()
     tuning = tuning or tune_abac(PlantSetup(instrumentation=ABAC_SENSORS))
     const = read_influent(OFFICIAL_DATA_DIR / "constinfluent.ascii").data[0]
     ops = {"default": DEFAULT_CLOSED_LOOP, "abac": abac_operation(nh4_setpoint_g_m3),
            "abac_ff": abac_operation(nh4_setpoint_g_m3, feedforward=True)}
     out: dict = {}
     for label, inst in plants:
-        plain = PlantSetup(instrumentation=inst).simulator()
-        sim = abac_setup(PlantSetup(instrumentation=inst), tuning.cascade).simulator()
+        plain = PlantSetup(instrumentation=inst, solver=solver).simulator()
+        sim = abac_setup(PlantSetup(instrumentation=inst, solver=solver), tuning.cascade).simulator()
         x_default = steady_state(plain, DEFAULT_CLOSED_LOOP, const)
         out[label] = {w: {} for w in weathers}
         for name in CONTROLLERS:

@@ -17,16 +17,16 @@ from plant.economics.cost import COST_FORMS
 from ..core.cli import (
     ControllerOption,
     SetOption,
+    add_plant_options,
     add_store_options,
-    check_writable,
     default_out,
-    executor_from_args,
     named_controllers,
+    prepare,
+    solver_from,
     split_names,
 )
-from ..core.parallel import check_workers
 from ..core.paths import shown
-from ..core.store import Store, StoreError
+from ..setups.presets import STUDY_SOLVER
 from .report import plot
 from .run import MissingRunError, run
 from .settings import DEFAULT_ROWS, ROW_NAMES, SENSOR_CHOICES, STORE, WEATHERS, scoreboard_settings, user_row
@@ -45,9 +45,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--set", action=SetOption, nargs="+", metavar="KEY=VALUE",
                     help="settings of the preceding --controller")
     ap.add_argument("--weathers", default=",".join(WEATHERS), help=f"some of {','.join(WEATHERS)} (default all)")
-    ap.add_argument("--sensors", default="bsm1_official",
-                    help=f"one of {', '.join(SENSOR_CHOICES)} (default bsm1_official: the BSM1 sensors with the "
-                         "official noise file; ideal: true values; bsm1: seeded noise, see --noise-seeds)")
+    add_plant_options(ap, solver_default=STUDY_SOLVER.describe(), sensors=dict.fromkeys(SENSOR_CHOICES),
+                      sensors_default="bsm1_official",
+                      sensors_help="default bsm1_official: the BSM1 sensors with the official noise file; ideal: true "
+                                   "values; bsm1: seeded noise, see --noise-seeds")
     ap.add_argument("--noise-seeds", type=int, default=1, help="seeded noise realisations (with --sensors bsm1)")
     ap.add_argument("--cost-forms", default=",".join(COST_FORMS), help=f"cost forms reported, some of "
                     f"{','.join(COST_FORMS)} (default all)")
@@ -66,7 +67,7 @@ def build_settings(args):
     extra = user_rows(args, set(rows))
     settings = scoreboard_settings(rows, extra=extra, weathers=split_names(args.weathers), sensors=args.sensors,
                                    noise_seeds=args.noise_seeds, cost_forms=split_names(args.cost_forms),
-                                   days=args.days)
+                                   days=args.days, solver=solver_from(args, STUDY_SOLVER))
     for r in extra:  # a user's constructor that refuses its settings fails now, not in a worker
         try:
             first = settings.file("dry").influent()
@@ -82,17 +83,12 @@ def main(argv=None) -> dict:
     ap = parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
-    try:
-        check_workers(args.workers)
-        settings = build_settings(args)
-        store = Store(args.store)
-        main_settings = None if args.out else scoreboard_settings(cascade=settings.cascade,
-                                                                  cascade_3=settings.cascade_3)
-        out = args.out or default_out(settings, main_settings, args.store, STORE)
-        check_writable(out)
-        executor = None if args.plot_only else executor_from_args(args)
-    except (ValueError, TypeError, StoreError) as exc:
-        ap.error(str(exc).splitlines()[0])
+
+    def main_out(settings, store_dir):
+        main = scoreboard_settings(cascade=settings.cascade, cascade_3=settings.cascade_3)
+        return default_out(settings, main, store_dir, STORE)
+
+    settings, store, out, executor = prepare(ap, args, build_settings, main_out)
     command = f"{PROG} " + shlex.join(a for a in argv if a != "--plot-only")
     failures = {}
     if not args.plot_only:

@@ -317,7 +317,8 @@ class ScoreboardSettings:
 
 def scoreboard_settings(rows=DEFAULT_ROWS, *, extra: tuple = (), weathers=WEATHERS, sensors: str = "bsm1_official",
                         noise_seeds: int = 1, cost_forms=tuple(COST_FORMS), days: float = PROTOCOL_DAYS,
-                        data_dir=OFFICIAL_DATA_DIR, cascade=None, cascade_3=None) -> ScoreboardSettings:
+                        data_dir=OFFICIAL_DATA_DIR, cascade=None, cascade_3=None,
+                        solver: SolverSettings = STUDY_SOLVER) -> ScoreboardSettings:
     """The settings of named ``rows`` plus ``extra`` user rows; the ABAC cascades tuned where needed."""
     chosen = rows_named(tuple(rows)) + tuple(extra)
     ScoreboardSettings(tuple(r for r in chosen if not r.cascade) or rows_named((DEFAULT_ROW,)), tuple(weathers),
@@ -330,7 +331,7 @@ def scoreboard_settings(rows=DEFAULT_ROWS, *, extra: tuple = (), weathers=WEATHE
         cascade_3 = tuned_cascade(ALL_TANKS)
     return ScoreboardSettings(chosen, tuple(weathers), sensors, noise_seeds, tuple(cost_forms),
                               cascade if one else None, float(days), str(data_dir),
-                              cascade_3=cascade_3 if three else None)
+                              cascade_3=cascade_3 if three else None, solver=solver)
 
 
 @functools.cache

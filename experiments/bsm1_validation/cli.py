@@ -5,12 +5,13 @@ import argparse
 import json
 from pathlib import Path
 
+from experiments.core.cli import add_plant_options, solver_from
 from experiments.core.paths import shown
 from plant.inputs.influent import WEATHERS, read_influent
-from plant.simulation.solver import FixedStep, SolverSettings
+from plant.simulation.solver import SolverSettings
 
 from .figures import leaves, plot
-from .run import method_of, run
+from .run import run
 from .settings import DATA_JSON, DEFAULT_DATA, DEFAULT_REFS, FIGURE, NOISY_METRICS
 
 
@@ -19,15 +20,13 @@ def main(argv=None):
                                  description="Validate the plant against the published BSM1 results.")
     ap.add_argument("--refs", default=str(DEFAULT_REFS), help="folder with bsm1_reference.json")
     ap.add_argument("--data", default=str(DEFAULT_DATA), help="folder with the BSM1 influent files")
-    ap.add_argument("--fixed-step", default=None, metavar="METHOD[:STEPS]",
-                    help="integrate with a fixed-step method instead of CVODES, e.g. rk4 or rk4:90 (steps per "
-                         f"15-min interval); its JSON is {shown(json_path('rk4'))} (default: CVODES, "
-                         f"{shown(DATA_JSON)})")
+    add_plant_options(ap, solver_default=f"{SolverSettings().describe()}, the reference; any other method writes "
+                                         f"its own JSON beside {shown(DATA_JSON)}")
     args = ap.parse_args(argv)
     try:
-        solver = solver_of(args.fixed_step)
+        solver = solver_from(args, SolverSettings())
     except ValueError as exc:
-        ap.error(f"--fixed-step: {exc}")
+        ap.error(str(exc))
     needed = [Path(args.refs) / "bsm1_reference.json"] + [Path(args.data) / f"{w}influent.ascii"
                                                           for w in ("const", *WEATHERS)]
     missing = [str(f) for f in needed if not f.is_file()]
@@ -40,10 +39,10 @@ def main(argv=None):
             read_influent(f)
     except (ValueError, OSError) as exc:
         ap.error(str(exc))
-    out = json_path(method_of(solver))
+    out = json_path(solver.method_name)
     data = run(args.refs, args.data, out, solver=solver)
     fig = plot(out, FIGURE if solver.fixed_step is None else FIGURE.with_name(f"{out.stem}.png"))
-    print(f"integration: {method_of(solver)}")
+    print(f"integration: {solver.method_name}")
     ss = max(n["rel_err"] for _, n in leaves(data["steady_state_open_loop"]))
     print(f"open-loop steady state: worst relative error {ss:.2e}")
     for key in ("open_loop_performance", "closed_loop_performance"):
@@ -60,16 +59,6 @@ def main(argv=None):
     print(f"wrote {shown(out)}, {shown(fig)} and {shown(fig.with_name('builtin_influent.png'))}")
 
 
-def solver_of(text: str | None) -> SolverSettings:
-    """The ``SolverSettings`` of ``--fixed-step METHOD[:STEPS]`` (None: CVODES)."""
-    if text is None:
-        return SolverSettings()
-    method, _, steps = text.partition(":")
-    try:
-        fixed = FixedStep(method.strip(), int(steps)) if steps else FixedStep(method.strip())
-    except ValueError as exc:
-        raise ValueError(f"{exc} (given {text!r})") from None
-    return SolverSettings(fixed_step=fixed)
 
 
 def json_path(method: str):
@@ -77,4 +66,4 @@ def json_path(method: str):
     return DATA_JSON if method == "cvodes" else DATA_JSON.with_name(f"{DATA_JSON.stem}_{method.split()[0]}.json")
 
 
-__all__ = ["main", "solver_of", "json_path"]
+__all__ = ["main", "json_path"]

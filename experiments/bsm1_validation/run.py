@@ -9,7 +9,7 @@ import numpy as np
 from experiments.setups.protocol import dry_run, run_dynamic
 from plant.bsm1.evaluation import stream_samples
 from plant.bsm1.layout import N_PLANT_STATES, reactor_index, settler_tss_index
-from plant.bsm1.simulator import Simulator
+from plant.bsm1.simulator import PlantSetup
 from plant.bsm1.steady_state import steady_state
 from plant.inputs.builtin_influent import builtin_influent
 from plant.inputs.influent import STEPS_PER_DAY, WEATHERS, read_influent
@@ -19,12 +19,6 @@ from plant.simulation.solver import SolverSettings
 from plant.units.components import COMPONENTS, INFLUENT_FIELDS
 
 from .settings import DATA_JSON, DEFAULT_DATA, DEFAULT_REFS, EFFLUENT_KEYS, METRICS, NOISY_METRICS
-
-
-def method_of(solver: SolverSettings) -> str:
-    """How ``solver`` integrates, as the JSON and the tables name it: 'cvodes' or '<method> x <steps>'."""
-    fs = solver.fixed_step
-    return "cvodes" if fs is None else f"{fs.method} x {fs.steps_per_interval}"
 
 
 def leaf(value, reference):
@@ -118,17 +112,18 @@ def influent_overlay(data_dir: Path) -> dict:
 def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=None, sensors: bool = True,
         solver: SolverSettings | None = None) -> dict:
     """Compute every validation case and write the JSON; returns its content. ``sim``: the plant with ideal
-    sensors (default: ``Simulator(solver=solver)``); the plants with the BSM1 sensors integrate as it does.
+    sensors (default: ``PlantSetup(solver=solver).simulator()``, built once per process); the plants with the
+    BSM1 sensors integrate as it does.
     ``sensors=False`` leaves out the cases with the BSM1 sensors (item 4), whose 8 runs take most of the
     time."""
     refs_dir, data_dir = Path(refs_dir), Path(data_dir)
     ref = json.loads((refs_dir / "bsm1_reference.json").read_text())
-    sim = sim or Simulator(solver=solver)
+    sim = sim or PlantSetup(solver=solver or SolverSettings()).simulator()
     const = read_influent(data_dir / "constinfluent.ascii")
     x_ol = steady_state(sim, OPEN_LOOP, const.data[0])
     x_cl = steady_state(sim, DEFAULT_CLOSED_LOOP, const.data[0])
     out = {"meta": {"interpolation": sim.interpolation, "rtol": sim.rtol, "atol": sim.atol,
-                    "method": method_of(sim.solver),
+                    "method": sim.solver.method_name,
                     "protocol": "steady state on the constant influent, 14 d dry, then the 14-d "
                                 "weather file, evaluated over its days 7-14 (15-min samples)"},
            "steady_state_open_loop": steady_state_section(sim, x_ol, const.data[0], ref),
@@ -154,8 +149,9 @@ def run(refs_dir=DEFAULT_REFS, data_dir=DEFAULT_DATA, out_path=DATA_JSON, sim=No
                                     "KLa5": res.trace("KLa5")[:-1].tolist(),
                                     "Q_in": res.influent[:-1, INFLUENT_FIELDS.index("Q")].tolist()}
     if sensors:
-        section = sensor_section(Simulator(instrumentation=BSM1_OFFICIAL_NOISE, solver=sim.solver),
-                                 Simulator(instrumentation=BSM1_NOISE_FREE, solver=sim.solver), data_dir, ref)
+        section = sensor_section(PlantSetup(instrumentation=BSM1_OFFICIAL_NOISE, solver=sim.solver).simulator(),
+                                 PlantSetup(instrumentation=BSM1_NOISE_FREE, solver=sim.solver).simulator(),
+                                 data_dir, ref)
         for w in WEATHERS:
             out["closed_loop_performance"][w].update(section[w])
         out["meta"]["sensors"] = {"noisy": BSM1_OFFICIAL_NOISE.describe(), "noise_free": BSM1_NOISE_FREE.describe()}

@@ -5,8 +5,10 @@ import argparse
 import json
 from pathlib import Path
 
+from experiments.core.cli import add_plant_options, check_writable, solver_from
 from experiments.core.paths import shown
-from experiments.core.store import Store
+from experiments.core.store import Store, StoreError
+from plant.bsm2.simulation import BSM2_REFERENCE_SOLVER, check_solver
 
 from .reference import RINGTEST_DIR, SHEETS, check_sheet
 from .run import UNITS, run_units
@@ -33,11 +35,11 @@ def table_md(results: list) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _open_loop(store: Path, *, progress: bool) -> dict:
+def _open_loop(store: Path, solver, *, progress: bool) -> dict:
     from tqdm import tqdm
 
     from .dynamic import OpenLoopSettings, compare_open_loop, load_or_run
-    settings = OpenLoopSettings()
+    settings = OpenLoopSettings(solver=solver)
     bar = tqdm(total=None, desc="BSM2 open loop (days)", unit="d", disable=not progress)
 
     def step(done, total):
@@ -79,20 +81,26 @@ def main(argv=None):
     ap.add_argument("--out", default=str(OUT_DIR), help=f"folder of the JSON and table (default {shown(OUT_DIR)}); "
                                                         "the open-loop run is stored in its store/")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s = BSM2_REFERENCE_SOLVER
+    add_plant_options(ap, solver_default=f"IDAS at rtol {s.rtol:g}, atol {s.atol:g}, linear solver {s.linear_solver}, "
+                                         "the ring test's set-up; for the open loop")
     args = ap.parse_args(argv)
     units = [u.strip() for u in args.units.split(",") if u.strip()]
     unknown = [u for u in units if u not in UNITS and u not in DYNAMIC_UNITS]
     if unknown or not units:
         ap.error(f"--units: unknown {', '.join(unknown) or '(none given)'}; expected some of "
                  f"{', '.join((*UNITS, *DYNAMIC_UNITS))}")
-    try:  # the references, checked before any computation
+    try:  # the references and the settings, checked before any computation
         for name in SHEETS:
             check_sheet(RINGTEST_DIR / name)
-    except (ValueError, OSError) as exc:
-        ap.error(str(exc))
+        solver = solver_from(args, BSM2_REFERENCE_SOLVER)
+        check_solver(solver)
+        check_writable(Path(args.out))
+    except (ValueError, OSError, StoreError) as exc:
+        ap.error(str(exc).splitlines()[0])
     results = run_units([u for u in units if u in UNITS])
     if "open_loop" in units:
-        results.append(_open_loop(Path(args.out) / "store", progress=not args.no_progress))
+        results.append(_open_loop(Path(args.out) / "store", solver, progress=not args.no_progress))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "validation.json").write_text(json.dumps(results, indent=1))

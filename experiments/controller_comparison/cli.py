@@ -20,17 +20,16 @@ from plant.inputs.scenarios import OFFICIAL_FILES
 from ..core.cli import (
     ControllerOption,
     SetOption,
+    add_plant_options,
     add_store_options,
-    check_writable,
-    choice,
-    executor_from_args,
     named_controllers,
+    prepare,
     replaced,
     run_then_report,
+    sensors_from,
+    solver_from,
     split_names,
 )
-from ..core.parallel import check_workers
-from ..core.store import Store, StoreError
 from ..setups.tariffs import TARIFFS, tariff
 from .report import plot
 from .run import MissingRunError, run
@@ -77,9 +76,9 @@ def parser() -> argparse.ArgumentParser:
                     help=f"the energy price in time, one of {', '.join(TARIFFS)} (default flat: the cost's one price; "
                          "tou: off-peak / shoulder / peak bands; day_ahead: the 2023 day-ahead prices); add "
                          "--controllers ...,price_rule for the price-rule baseline")
-    ap.add_argument("--sensors", default="bsm1", metavar="NAME",
-                    help=f"the plant's sensors and actuators, one of {', '.join(SENSOR_SETS)} (default bsm1: the "
-                         "BSM1 sensors, KLa5 actuator and noise; ideal: every controller reads true values)")
+    add_plant_options(ap, solver_default=DEFAULT_PLANT.solver.describe(), sensors=SENSOR_SETS, sensors_default="bsm1",
+                      sensors_help="default bsm1: the BSM1 sensors, KLa5 actuator and noise; ideal: every controller "
+                                   "reads true values")
     ap.add_argument("--days", type=float, default=None,
                     help="evaluate only the first DAYS of each window (a scaled-down comparison)")
     ap.add_argument("--estimator-start", default="twin", choices=ESTIMATOR_STARTS,
@@ -117,8 +116,8 @@ def build_settings(args):
         if cost.price_energy_EUR_kWh != CostParameters().price_energy_EUR_kWh:
             raise ValueError("--cost price_energy_EUR_kWh and --tariff both set the energy price; give one")
         cost = dataclasses.replace(cost, tariff=energy_tariff, price_energy_EUR_kWh=None)
-    plant = dataclasses.replace(DEFAULT_PLANT, instrumentation=choice("--sensors", args.sensors, SENSOR_SETS,
-                                                                      "sensor set"))
+    plant = dataclasses.replace(DEFAULT_PLANT, instrumentation=sensors_from(args, SENSOR_SETS),
+                                solver=solver_from(args, DEFAULT_PLANT.solver))
     controllers = split_names(args.controllers)
     extra = user_controllers(args, set(controllers))
     try:
@@ -150,19 +149,7 @@ def main(argv=None) -> dict:
     ap = parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
-    try:
-        check_workers(args.workers)
-    except ValueError as exc:
-        ap.error(f"--workers: {exc}")
-    try:
-        settings = build_settings(args)
-        check_user_controllers(settings)
-        store = Store(args.store)
-        out = args.out or default_out(settings, args.store)
-        check_writable(out)  # the output folder too, before any work (made when the outputs are written)
-        executor = None if args.plot_only else executor_from_args(args)  # --dask: connected (or refused) now
-    except (ValueError, TypeError, StoreError) as exc:
-        ap.error(str(exc).splitlines()[0])
+    settings, store, out, executor = prepare(ap, args, build_settings, default_out, check=check_user_controllers)
     command = f"{PROG} " + shlex.join(a for a in argv if a != "--plot-only")
     outputs = run_then_report(
         ap, run=lambda: run(settings, store, workers=args.workers, progress=not args.no_progress, executor=executor),

@@ -32,11 +32,10 @@ from pathlib import Path
 
 from plant.economics.tariff import mean_price
 
-from ..core.cli import check_writable, executor_from_args, run_then_report, split_names
+from ..core.cli import prepare, run_then_report, split_names
 from ..core.pages import docs_table
-from ..core.parallel import check_workers
 from ..core.paths import REPORTS
-from ..core.store import Store, StoreError
+from ..core.store import Store
 from ..setups.tariffs import TARIFFS
 from . import cli as comparison_cli
 from .report import plot
@@ -190,34 +189,38 @@ def compute_seconds(settings, store: Store) -> float:
     return total
 
 
+TABLE = "the tariff table"
+
+
+def build_studies(args) -> dict:
+    """{tariff: the comparison's settings under it} of ``--tariffs`` (ValueError naming the option)."""
+    names = split_names(args.tariffs)
+    bad = [n for n in names if n not in TARIFFS]
+    if bad or not names:
+        raise ValueError(f"--tariffs: unknown tariff(s) {bad or names}; expected some of {', '.join(TARIFFS)}")
+    studies = {}
+    for name in dict.fromkeys(names):
+        args.tariff = name
+        studies[name] = comparison_cli.build_settings(args)
+    return studies
+
+
 def main(argv=None) -> dict:
     ap = parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
-    try:
-        check_workers(args.workers)
-    except ValueError as exc:
-        ap.error(f"--workers: {exc}")
     if "--tariff" in argv:
         ap.error("--tariff: give the tariffs with --tariffs NAMES (this command runs each)")
-    names = split_names(args.tariffs)
-    bad = [n for n in names if n not in TARIFFS]
-    if bad or not names:
-        ap.error(f"--tariffs: unknown tariff(s) {bad or names}; expected some of {', '.join(TARIFFS)}")
-    try:
-        studies = {}
-        for name in dict.fromkeys(names):
-            args.tariff = name
-            studies[name] = comparison_cli.build_settings(args)
-        comparison_cli.check_user_controllers(next(iter(studies.values())))
-        store = Store(args.store)
-        outs = {n: args.out / n if args.out else default_out(s, args.store) for n, s in studies.items()}
-        table_dir = args.out or table_folder(Path(args.store))
-        for path in (*outs.values(), table_dir):
-            check_writable(path)
-        executor = None if args.plot_only else executor_from_args(args)
-    except (ValueError, TypeError, StoreError) as exc:
-        ap.error(str(exc).splitlines()[0])
+    out_given, args.out = args.out, None  # the folders are per tariff (default_outs)
+
+    def default_outs(studies, store_dir) -> dict:
+        outs = {n: out_given / n if out_given else default_out(s, store_dir) for n, s in studies.items()}
+        return {**outs, TABLE: out_given or table_folder(Path(store_dir))}
+
+    studies, store, outs, executor = prepare(ap, args, build_studies, default_outs,
+                                             check=lambda s: comparison_cli.check_user_controllers(
+                                                 next(iter(s.values()))))
+    table_dir = outs.pop(TABLE)
     base = [a for a in argv if a != "--plot-only"]
     command = f"{PROG} " + shlex.join(base)
     outputs: dict = {}

@@ -42,6 +42,34 @@ def add_store_options(ap, default_store: Path) -> None:
                          "the results come back here and are stored in --store")
 
 
+SOLVER_HELP = ("how the plant is integrated (plant.simulation.solver.SolverSettings; default: {default}), e.g. "
+               "fixed_step=rk4, fixed_step.steps_per_interval=180, fixed_step=null rtol=1e-6 (CVODES)")
+
+
+def add_plant_options(ap, *, solver_default: str, sensors: dict | None = None, sensors_default: str | None = None,
+                      sensors_help: str = "") -> None:
+    """``--solver KEY=VALUE ...`` (every study that runs the plant) and, where a study offers a choice of
+    sensor sets, ``--sensors NAME`` (one of ``sensors``): the one definition of both options.
+    ``solver_default`` says how the study integrates without ``--solver``."""
+    ap.add_argument("--solver", nargs="+", metavar="KEY=VALUE", default=[],
+                    help=SOLVER_HELP.format(default=solver_default))
+    if sensors is not None:
+        ap.add_argument("--sensors", default=sensors_default, metavar="NAME",
+                        help=f"the plant's sensors and actuators, one of {', '.join(sensors)}"
+                             + (f" ({sensors_help})" if sensors_help else ""))
+
+
+def solver_from(args, base):
+    """The study's ``SolverSettings`` ``base`` with ``--solver``'s items set (ValueError naming the option)."""
+    return replaced(base, getattr(args, "solver", None) or [], "--solver")
+
+
+def sensors_from(args, choices: dict, base=None):
+    """The ``Instrumentation`` ``--sensors`` names (``base`` without the option), or ValueError naming it."""
+    name = getattr(args, "sensors", None)
+    return base if name is None else choice("--sensors", name, choices, "sensor set")
+
+
 def executor_from_args(args, *, connect_timeout_s: float | None = None):
     """The executor of ``--dask`` (a ``experiments.core.parallel.DaskExecutor``), or None without it (the
     local process pool). Refuses at once, as ValueError naming the option: an unreachable address
@@ -159,6 +187,8 @@ def _apply(obj, changes: dict, option: str):
         old = getattr(obj, k)
         if dataclasses.is_dataclass(old) and v is None:  # an optional group switched off, e.g. fixed_step=null
             values[k] = None
+        elif isinstance(v, str) and fields[k].metadata.get("from_text"):  # a group named by text, fixed_step=rk4
+            values[k] = v
         elif dataclasses.is_dataclass(old) and isinstance(v, dict):
             values[k] = _apply(old, {a.partition(".")[0]: b for a, b in v.items()}, f"{option} {k}")
         elif dataclasses.is_dataclass(old):
@@ -222,22 +252,29 @@ def check_writable(folder: Path) -> None:
         raise StoreError(f"--out: {folder} cannot be written ({exc}); choose another output folder") from None
 
 
-def prepare(ap, args, build_settings, default_out):
+def prepare(ap, args, build_settings, default_out, *, check=None):
     """Everything a study's command checks before any work, each bad input one ``ap.error`` line:
-    the settings (``build_settings(args)``), the worker count, the store, the output folder
-    (``args.out`` or ``default_out(settings, store_dir)``) and, unless ``--plot-only``, the executor
-    (``--dask`` connects here). Returns (settings, store, out, executor)."""
+    the worker count, the settings (``build_settings(args)``, then ``check(settings)`` where given: a
+    user's controller built once, say), the store, the output folder(s) (``args.out`` or
+    ``default_out(settings, store_dir)``: a folder, or a dict of folders) and, unless ``--plot-only``,
+    the executor (``--dask`` connects here). Returns (settings, store, out, executor)."""
     from .parallel import check_workers
     from .store import Store
     try:
+        try:
+            check_workers(args.workers)
+        except ValueError as exc:
+            raise ValueError(f"--workers: {exc}") from None
         settings = build_settings(args)
-        check_workers(args.workers)
+        if check is not None:
+            check(settings)
         store = Store(args.store)
         out = args.out or default_out(settings, args.store)
-        check_writable(out)  # the output folder too (made when the outputs are written)
+        for folder in (out.values() if isinstance(out, dict) else (out,)):
+            check_writable(folder)  # the output folder too (made when the outputs are written)
         executor = None if args.plot_only else executor_from_args(args)
-    except (ValueError, TypeError, StoreError) as exc:
-        ap.error(str(exc))
+    except (ValueError, TypeError, ImportError, StoreError) as exc:
+        ap.error(str(exc).splitlines()[0])
     return settings, store, out, executor
 
 
@@ -278,7 +315,7 @@ def run_then_report(ap, *, run, plot, store, plot_only: bool, missing: tuple) ->
     return outputs
 
 
-__all__ = ["add_store_options", "check_writable", "cli_value", "default_out", "executor_from_args", "replaced",
-           "prepare", "command_line", "choice",
+__all__ = ["add_store_options", "add_plant_options", "solver_from", "sensors_from", "SOLVER_HELP", "check_writable",
+           "cli_value", "default_out", "executor_from_args", "replaced", "prepare", "command_line", "choice",
            "run_then_report", "parse_arms", "parse_warmup", "ControllerOption", "SetOption",
            "split_names", "named_controllers"]

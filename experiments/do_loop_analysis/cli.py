@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from experiments.core.paths import shown
+from experiments.core.cli import check_writable, run_then_report
+from experiments.core.store import Store, StoreError
 
 from .report import plot
 from .run import run
@@ -20,15 +21,12 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     try:  # every option checked before any work, each bad one a single line naming it
         settings = settings_from_args(args)
-    except ValueError as exc:
-        ap.error(str(exc))
-    if not args.plot_only:
-        run(settings, args.store)
-    outputs = plot(settings, args.out, args.store)
-    for name, path in outputs.items():
-        for p in (path if isinstance(path, list) else [path]):
-            print(f"{name}: {shown(p)}")
-    return outputs
+        store = Store(args.store)
+        check_writable(args.out)
+    except (ValueError, StoreError) as exc:
+        ap.error(str(exc).splitlines()[0])
+    return run_then_report(ap, run=lambda: run(settings, args.store), plot=lambda: plot(settings, args.out, args.store),
+                           store=store, plot_only=args.plot_only, missing=(FileNotFoundError,))
 
 
 __all__ = ["main"]

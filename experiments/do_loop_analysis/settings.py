@@ -19,6 +19,8 @@ from experiments.core.paths import DATA, REPORTS
 from plant.bsm1.simulator import PlantSetup
 from plant.instrumentation.loops import PIParameters, bsm1_do_pi
 
+from ..core.cli import add_plant_options, solver_from
+
 DEFAULT_STORE = DATA / "do_loop_analysis"
 """Folder of the cached results (one JSON and one NPZ per settings key)."""
 DEFAULT_OUT = REPORTS
@@ -211,6 +213,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
                    help="target: settling time at every point [min]")
     g.add_argument("--aw-kla-max", type=float, default=d.anti_windup.u_max_1_d,
                    help="KLa5 limit of the anti-windup case [1/d]")
+    add_plant_options(g, solver_default=d.plant.solver.describe())
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
                     help="folder of the report (do_loop_analysis.pdf) and its figures/ (default reports/)")
     ap.add_argument("--store", type=Path, default=DEFAULT_STORE,
@@ -227,7 +230,8 @@ def settings_from_args(args: argparse.Namespace) -> DOLoopSettings:
     d = DEFAULT_SETTINGS
     s = dataclasses.replace(d, sensor_t90_min=args.sensor_t90_min, actuator_t90_min=args.actuator_t90_min,
                             target_ms=args.target_ms, target_settling_min=args.target_settling_min,
-                            anti_windup=dataclasses.replace(d.anti_windup, u_max_1_d=args.aw_kla_max))
+                            anti_windup=dataclasses.replace(d.anti_windup, u_max_1_d=args.aw_kla_max),
+                            plant=dataclasses.replace(d.plant, solver=solver_from(args, d.plant.solver)))
     return s.with_reference_pi(K=args.K, Ti_min=args.Ti_min, Tt_min=args.Tt_min)
 
 

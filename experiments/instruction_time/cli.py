@@ -12,21 +12,26 @@ from controllers.registry import parse_settings, spec
 from plant.economics.cost import COST_FORMS
 
 from ..core.cli import (
+    add_plant_options,
     add_store_options,
-    choice,
     command_line,
     parse_arms,
     parse_warmup,
     prepare,
     replaced,
     run_then_report,
+    sensors_from,
+    solver_from,
 )
 from ..core.cli import default_out as study_default_out
 from ..core.paths import ITPI_STORE as DEFAULT_STORE
 from ..setups.itpi import DEFAULT_ARMS, ITPIStudySettings, arm_specs, cost_of_form
-from ..setups.presets import ITPI_SENSOR_SETS, PRESETS, SENSOR_SETS, preset
+from ..setups.presets import ITPI_SENSOR_SETS, PRESETS, SENSOR_SETS, STUDY_SOLVER, preset
 from .report import plot
 from .run import MissingRunError, run
+
+ITPI_SENSORS = {k: SENSOR_SETS[k] for k in ITPI_SENSOR_SETS}
+"""The sensor sets the ITPI studies take (``--sensors``)."""
 
 
 def build_settings(args) -> ITPIStudySettings:
@@ -51,14 +56,13 @@ def build_settings(args) -> ITPIStudySettings:
     if "operator" not in arms:
         arms = arms + ("operator",)  # every saving is measured against the operator
     cost = replaced(cost_of_form(args.cost) if args.cost is not None else base.cost, args.cost_set, "--cost-set")
-    solver = replaced(base.plant.solver, args.solver, "--solver")
+    solver = solver_from(args, base.plant.solver)
     warm = parse_warmup(args.warmup)
     warmup_d = warm.get("warmup_constant_d", base.warmup_constant_d) + warm.get("warmup_dry_d", base.warmup_dry_d)
     if args.days <= warmup_d:
         raise ValueError(f"--days {args.days} must be longer than the warm-up ({warmup_d} d); give more days or a "
                          "shorter warm-up with --warmup CONSTANT_DAYS,DRY_DAYS")
-    inst = (base.plant.instrumentation if args.sensors is None
-            else choice("--sensors", args.sensors, {k: SENSOR_SETS[k] for k in ITPI_SENSOR_SETS}, "sensor set"))
+    inst = sensors_from(args, ITPI_SENSORS, base.plant.instrumentation)
     return dataclasses.replace(base, days=args.days, seeds=args.seeds, **warm,
                                arms=arm_specs(arms, agent, operator, tuple(user)),
                                plant=dataclasses.replace(base.plant, solver=solver, instrumentation=inst), cost=cost)
@@ -76,7 +80,7 @@ def parser() -> argparse.ArgumentParser:
                                  description="The ITPI instruction-time study and its PDF report.")
     ap.add_argument("--preset", default="paper", metavar="NAME",
                     help=f"the study's environment: {', '.join(PRESETS)} (default paper: the authors' set-up, "
-                         "see experiments/instruction_time/presets.py)")
+                         "see experiments/setups/presets.py)")
     ap.add_argument("--days", type=int, default=730,
                     help="simulated days per run, counting the preset's warm-up (default 730)")
     ap.add_argument("--warmup", default=None, metavar="CONSTANT_DAYS,DRY_DAYS",
@@ -92,12 +96,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--itpi", nargs="+", metavar="KEY=VALUE", default=[], help="ITPI agent settings, e.g. step=0.1")
     ap.add_argument("--operator", nargs="+", metavar="KEY=VALUE", default=[],
                     help="operator set-points, e.g. rain_g_m3=2.0")
-    ap.add_argument("--sensors", default=None, metavar="NAME",
-                    help=f"the plant's sensors, one of {', '.join(ITPI_SENSOR_SETS)} (default: the preset's, "
-                         "authors: the "
-                         "authors' class-A DO and class-B nitrate/NH4 sensors and the KLa5 actuator, no noise; "
-                         "authors_noisy: with the BSM1 noise, about 5 times slower; ideal: true values)")
-    ap.add_argument("--solver", nargs="+", metavar="KEY=VALUE", default=[], help="integrator settings, e.g. rtol=1e-6")
+    add_plant_options(ap, solver_default=f"the preset's, {STUDY_SOLVER.describe()}", sensors=ITPI_SENSORS,
+                      sensors_help="default: the preset's; authors: the authors' class-A DO and class-B nitrate/NH4 "
+                                   "sensors and the KLa5 actuator, no noise; authors_noisy: with the BSM1 noise, about "
+                                   "5 times slower; ideal: true values")
     ap.add_argument("--controller", action="append", metavar="MODULE:OBJECT",
                     help="add a user controller as an arm (import path); repeatable")
     ap.add_argument("--set", action="append", nargs="+", metavar="KEY=VALUE",

@@ -5,10 +5,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.cli import add_store_options, command_line, parse_arms, parse_warmup, prepare, run_then_report
+from ..core.cli import (
+    add_plant_options,
+    add_store_options,
+    command_line,
+    parse_arms,
+    parse_warmup,
+    prepare,
+    run_then_report,
+    solver_from,
+)
 from ..core.cli import default_out as study_default_out
 from ..core.errors import MissingRunError
 from ..core.paths import ITPI_STORE as DEFAULT_STORE
+from ..setups.presets import STUDY_SOLVER
 from .report import plot
 from .run import run, write_timing
 from .settings import ARMS, AblationSettings, Cell, default_cells
@@ -32,7 +42,9 @@ def build_settings(args) -> AblationSettings:
     arms = parse_arms(args.settings, ARMS)
     if "operator" not in arms:
         arms = ("operator",) + arms
-    return AblationSettings(days=args.days, seeds=args.seeds, arms=arms, cells=tuple(cells), **warm)
+    solver = solver_from(args, STUDY_SOLVER)
+    return AblationSettings(days=args.days, seeds=args.seeds, arms=arms, cells=tuple(cells), **warm,
+                            solver=None if solver == STUDY_SOLVER else solver)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -47,12 +59,14 @@ def parser() -> argparse.ArgumentParser:
                     help="a subset of cells, e.g. blocks/consistent,daily/authors_fines_div10/tank5 (default: all)")
     ap.add_argument("--warmup", default=None, metavar="CONSTANT_DAYS,DRY_DAYS",
                     help="the warm-up of the blocks weather (default 84,28)")
+    add_plant_options(ap, solver_default=STUDY_SOLVER.describe())
     add_store_options(ap, DEFAULT_STORE)
     return ap
 
 
 def default_out(settings: AblationSettings, store_dir: Path) -> Path:
-    """Where the outputs go by default (``study_cli.default_out``; the main ablation's into ``reports/``)."""
+    """Where the outputs go by default (``experiments.core.cli.default_out``; the main ablation's into
+    ``reports/``)."""
     return study_default_out(settings, AblationSettings(), store_dir, DEFAULT_STORE)
 
 

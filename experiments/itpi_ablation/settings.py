@@ -13,10 +13,11 @@ same settings: in the study's store the ``paper`` cell reuses the main job's run
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from controllers.itpi import STATE_LOCATIONS
 from plant.economics.cost import COST_FORMS, CostParameters
+from plant.simulation.solver import SolverSettings
 
 from ..setups.itpi import ITPIStudySettings, arm_specs
 from ..setups.presets import preset
@@ -43,9 +44,9 @@ class Cell:
     state: str = "tank5"
 
     def __post_init__(self):
-        for field, valid in (("weather", WEATHERS), ("cost", COST_FORMS), ("state", STATE_LOCATIONS)):
-            if getattr(self, field) not in valid:
-                raise ValueError(f"itpi_ablation: unknown {field} {getattr(self, field)!r}; expected one of "
+        for name, valid in (("weather", WEATHERS), ("cost", COST_FORMS), ("state", STATE_LOCATIONS)):
+            if getattr(self, name) not in valid:
+                raise ValueError(f"itpi_ablation: unknown {name} {getattr(self, name)!r}; expected one of "
                                  f"{list(valid)}")
 
     @property
@@ -74,6 +75,8 @@ class AblationSettings:
         warmup_constant_d: The warm-up of the blocks weather on the constant influent [d] (None: the paper
             preset's 84).
         warmup_dry_d: Then on the dry file [d] (None: the paper preset's 28).
+        solver: How every cell's plant is integrated (None: each preset's own,
+            ``experiments.setups.presets.STUDY_SOLVER``).
     """
 
     days: int = 730
@@ -82,6 +85,7 @@ class AblationSettings:
     cells: tuple = default_cells()
     warmup_constant_d: int | None = None
     warmup_dry_d: int | None = None
+    solver: SolverSettings | None = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
         if not self.cells:
@@ -112,8 +116,9 @@ class AblationSettings:
         if cell.weather == "blocks":
             warm = {k: v for k, v in (("warmup_constant_d", self.warmup_constant_d),
                                       ("warmup_dry_d", self.warmup_dry_d)) if v is not None}
+        plant = base.plant if self.solver is None else dataclasses.replace(base.plant, solver=self.solver)
         return dataclasses.replace(base, days=self.days, seeds=self.seeds, arms=arm_specs(self.arms, agent),
-                                   cost=CostParameters.of_form(cell.cost), **warm,
+                                   cost=CostParameters.of_form(cell.cost), **warm, plant=plant,
                                    preset=f"ablation cell {cell.name}")
 
     def all_runs(self) -> list:

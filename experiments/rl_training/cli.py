@@ -21,14 +21,14 @@ from pathlib import Path
 
 from controllers.registry import parse_settings, spec
 
-from ..core.cli import add_store_options, check_writable, command_line, split_names
+from ..core.cli import add_plant_options, add_store_options, command_line, prepare, solver_from, split_names
 from ..core.errors import RunsFailed
 from ..core.parallel import run_all
 from ..core.paths import DATA, ITPI_STORE, REPORTS, shown
 from ..core.progress import Progress
-from ..core.store import Store, StoreError
+from ..core.store import Store
 from ..setups.itpi import arm_specs
-from ..setups.presets import PRESETS, preset
+from ..setups.presets import PRESETS, STUDY_SOLVER, preset
 from .analysis import CONSTANTS_G_M3
 from .report import export_trained, report
 from .settings import MULTI_HANDLES, MULTI_OBSERVATION, OBSERVATIONS, TRAINING_ALGORITHMS, TrainingSettings
@@ -39,6 +39,12 @@ from .tune import HYPERPARAMS, TuningSettings, load_hyperparams, search_folder, 
 DEFAULT_STORE = DATA / "rl_training" / "store"
 REFERENCE_ARMS = ("operator", "itpi_0d") + tuple(f"fixed_{sp:.2f}" for sp in CONSTANTS_G_M3)
 """The ITPI study's arms the policies are evaluated beside."""
+
+
+def solver_of(args):
+    """The ``--solver`` settings, None where they are the preset's own (so the keys stay the preset's)."""
+    solver = solver_from(args, preset(args.preset).plant.solver)
+    return None if solver == preset(args.preset).plant.solver else solver
 
 
 def build_trainings(args) -> list[TrainingSettings]:
@@ -59,7 +65,7 @@ def build_trainings(args) -> list[TrainingSettings]:
     study = preset(args.preset)
     agent = study.agent_settings()
     skip = warmup_days(args.preset) if args.skip_warmup == "yes" else 0
-    base = TrainingSettings(preset=args.preset, days=args.days, n_envs=args.n_envs,
+    base = TrainingSettings(preset=args.preset, days=args.days, n_envs=args.n_envs, solver=solver_of(args),
                             episode_days=args.episode_days or min(args.days, study.days - skip),
                             signals=agent.signals if agent is not None else TrainingSettings().signals,
                             validation_seeds=args.validation_seeds, validation_days=args.validation_days,
@@ -132,7 +138,7 @@ def in_itpi_frame(ts: TrainingSettings) -> bool:
 def eval_study(args, trainings, store_root: Path):
     """The ITPI-family study that evaluates the frozen policies: the preset over ``--eval-days``, seeds
     0..E-1, the reference arms and one arm per trained tank-5 policy (``user_<label>``)."""
-    base = preset(args.preset)
+    base = preset(args.preset, solver_of(args))
     user = tuple((ts.label(), spec("sb3", path=str(folder_of(ts, store_root) / POLICY)))
                  for ts in trainings if is_done(ts, store_root) and in_itpi_frame(ts))
     return dataclasses.replace(base, days=args.eval_days or base.days, seeds=args.eval_seeds,
@@ -152,7 +158,7 @@ def startup_arms(args) -> tuple:
 
 def startup_settings(args):
     arms = startup_arms(args)
-    return startup_study(args.preset, arms, args.startup_seeds, args.startup_days) if arms else None
+    return startup_study(args.preset, arms, args.startup_seeds, args.startup_days, solver_of(args)) if arms else None
 
 
 def run_trainings(trainings, store_root: Path, progress: bool) -> dict:
@@ -221,7 +227,8 @@ def searches(args) -> list[TuningSettings]:
         return []
     return [TuningSettings(algo=a, trials=args.tune_trials, days=args.tune_days, n_envs=args.n_envs,
                            validate_every_d=args.tune_validate_every, validation_days=args.tune_validation_days,
-                           preset=args.preset, skip_warmup=args.skip_warmup == "yes") for a in split_names(args.algo)]
+                           preset=args.preset, skip_warmup=args.skip_warmup == "yes", solver=solver_of(args))
+            for a in split_names(args.algo)]
 
 
 def run_searches(todo: list[TuningSettings], store_root: Path, progress: bool, folder: Path) -> list[Path]:
@@ -268,7 +275,7 @@ def throughput(args) -> None:
     print(f"throughput: {shown(path)}")
 
 
-def main(argv=None) -> None:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m experiments.rl_training",
                                  description="Tune and train Stable-Baselines3 agents in a preset's environment, "
                                              "evaluate them frozen on the study's seeds, and report.")
@@ -296,12 +303,24 @@ def main(argv=None) -> None:
                          "(default); defaults: TrainingSettings' own")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                     help="training settings over the tuned ones, e.g. learning_rate=0.001 net_arch=[32,32]")
+    _validation_options(ap)
+    _tuning_options(ap)
+    _evaluation_options(ap)
+    add_plant_options(ap, solver_default=f"the preset's, {STUDY_SOLVER.describe()}")
+    add_store_options(ap, DEFAULT_STORE)
+    return ap
+
+
+def _validation_options(ap) -> None:
     ap.add_argument("--validation-seeds", type=int, default=2,
                     help="validation episodes after every --validate-every days, the best policy kept (default 2; "
                          "0: keep the last)")
     ap.add_argument("--validation-days", type=int, default=14, help="length of each validation episode [d]")
     ap.add_argument("--validate-every", type=int, default=28, help="days per environment between validations "
                     "(and checkpoints) [d]")
+
+
+def _tuning_options(ap) -> None:
     ap.add_argument("--tune", action="store_true", help="first run the hyperparameter search of each --algo "
                     "(Optuna) and write its best settings to hyperparams/<algo>.json")
     ap.add_argument("--tune-only", action="store_true", help="with --tune: stop after the searches")
@@ -312,6 +331,9 @@ def main(argv=None) -> None:
                     help="days per environment between a trial's validations (its pruning steps) [d]")
     ap.add_argument("--tune-validation-days", type=int, default=TuningSettings().validation_days,
                     help="length of each of a trial's validation episodes [d]")
+
+
+def _evaluation_options(ap) -> None:
     ap.add_argument("--eval-days", type=int, default=None, help="evaluation length [d] (default the preset's run)")
     ap.add_argument("--eval-seeds", type=int, default=3, help="evaluation on the study's seeds 0..E-1 (default 3)")
     ap.add_argument("--startup", default=None, metavar="ARMS",
@@ -325,53 +347,80 @@ def main(argv=None) -> None:
     ap.add_argument("--throughput", action="store_true",
                     help="only measure each --algo's training speed (its tuned settings, 14 d on 1 and on --n-envs "
                          "environments) and store it as reports/data/rl_training/throughput.json")
-    add_store_options(ap, DEFAULT_STORE)
+
+
+@dataclass
+class Plan:
+    """What a command runs, checked before any work: its searches, trainings and start-up study."""
+
+    tunings: list
+    trainings: list
+    startup: object
+    eval_store: Store
+
+
+def build_plan(args) -> Plan:
+    """Every option checked (ValueError naming it), the searches, trainings and start-up study built."""
+    if args.tune_only and not args.tune:
+        raise ValueError("--tune-only needs --tune")
+    tunings = searches(args) if args.tune else []
+    trainings = build_trainings(args)
+    if args.eval_seeds < 1:
+        raise ValueError(f"--eval-seeds must be >= 1, got {args.eval_seeds}")
+    if args.startup_seeds < 1:
+        raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
+    startup = None if args.tune_only else startup_settings(args)
+    if not trainings and startup is None and not tunings:
+        raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
+    eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
+    from controllers.deep_rl import sb3_modules
+    sb3_modules()
+    return Plan(tunings, trainings, startup, Store(args.eval_store))
+
+
+def default_report_out(plan: Plan, store_dir: Path) -> Path:
+    return REPORTS if Path(store_dir) == DEFAULT_STORE else Path(store_dir).parent / "report"
+
+
+def execute(args, ap, plan: Plan, store: Store) -> list | None:
+    """Run the searches, the trainings and the evaluation the stores lack; returns the trainings (None
+    after ``--tune-only``)."""
+    try:
+        written = run_searches(plan.tunings, store.root, not args.no_progress, hyperparams_dir(args)) \
+            if plan.tunings else []
+        for path in written:
+            print(f"tuned settings: {shown(path)}")
+        if args.tune_only:
+            return None
+        trainings = build_trainings(args)  # with the settings the searches wrote
+        walls = run_trainings(trainings, store.root, not args.no_progress)
+        for label, s in walls.items():
+            print(f"trained {label} in {s / 60:.1f} min")
+        runs = ((eval_study(args, trainings, store.root).all_runs() if trainings else [])
+                + (plan.startup.all_runs() if plan.startup else []))
+        run_all(plan.eval_store, runs, workers=args.workers, progress=not args.no_progress,
+                label=f"rl_training evaluation and start-up ({len(set(runs))} runs)")
+    except KeyboardInterrupt:
+        raise SystemExit(f"\ninterrupted: the searches and trainings resume from what they stored in "
+                         f"{shown(store.root)}; run the same command again") from None
+    except RunsFailed as exc:
+        raise SystemExit(f"{ap.prog}: {exc}") from None
+    return trainings
+
+
+def main(argv=None) -> None:
+    ap = parser()
     args = ap.parse_args(argv)
     if args.throughput:
         return throughput(args)
-    try:
-        if args.tune_only and not args.tune:
-            raise ValueError("--tune-only needs --tune")
-        tunings = searches(args) if args.tune else []
-        trainings = build_trainings(args)
-        if args.eval_seeds < 1:
-            raise ValueError(f"--eval-seeds must be >= 1, got {args.eval_seeds}")
-        if args.startup_seeds < 1:
-            raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
-        startup = None if args.tune_only else startup_settings(args)
-        if not trainings and startup is None and not tunings:
-            raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
-        eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
-        from controllers.deep_rl import sb3_modules
-        sb3_modules()
-        out = args.out or (REPORTS if args.store == DEFAULT_STORE else Path(args.store).parent / "report")
-        check_writable(out)
-        store = Store(args.store)
-        eval_store = Store(args.eval_store)
-    except (ValueError, TypeError, ImportError, StoreError) as exc:
-        ap.error(str(exc))
+    plan, store, out, _ = prepare(ap, args, build_plan, default_report_out)
     command = command_line(ap, argv)
+    trainings = plan.trainings
     if not args.plot_only:
-        try:
-            written = run_searches(tunings, store.root, not args.no_progress, hyperparams_dir(args)) if tunings else []
-            for path in written:
-                print(f"tuned settings: {shown(path)}")
-            if args.tune_only:
-                return
-            trainings = build_trainings(args)  # with the settings the searches wrote
-            walls = run_trainings(trainings, store.root, not args.no_progress)
-            for label, s in walls.items():
-                print(f"trained {label} in {s / 60:.1f} min")
-            runs = ((eval_study(args, trainings, store.root).all_runs() if trainings else [])
-                    + (startup.all_runs() if startup else []))
-            run_all(eval_store, runs, workers=args.workers, progress=not args.no_progress,
-                    label=f"rl_training evaluation and start-up ({len(set(runs))} runs)")
-        except KeyboardInterrupt:
-            raise SystemExit(f"\ninterrupted: the searches and trainings resume from what they stored in "
-                             f"{shown(store.root)}; run the same command again") from None
-        except RunsFailed as exc:
-            raise SystemExit(f"{ap.prog}: {exc}") from None
-    ctx = Context(args, trainings, store.root, command, startup, stored_searches(args, store.root))
+        trainings = execute(args, ap, plan, store)
+        if trainings is None:
+            return None
+    ctx = Context(args, trainings, store.root, command, plan.startup, stored_searches(args, store.root))
     try:
         outputs = report(ctx, Path(out))
     except FileNotFoundError as exc:
@@ -379,6 +428,7 @@ def main(argv=None) -> None:
     for name, path in outputs.items():
         for p in (path if isinstance(path, list) else [path]):
             print(f"{name}: {shown(p)}")
+    return None
 
 
 __all__ = ["main", "build_trainings", "eval_study", "run_trainings", "report", "export_trained", "Context",

@@ -36,6 +36,7 @@ from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, DeepRLSettings
 from controllers.itpi import ACTIONS_G_M3
 from controllers.rl_interface import MULTI_HANDLES
 from plant.inputs.influent import STEPS_PER_DAY
+from plant.simulation.solver import SolverSettings
 
 TRAINING_ALGORITHMS = ("dqn", "sac", "td3", "ppo")
 EPISODE_SEED_BASE = 10_000
@@ -100,6 +101,7 @@ class TrainingSettings:
         validation_days: Length of each validation episode [d].
         episode_skip_d: Every episode (training and validation) starts at this day of the preset's run
             [d] (``skip_days`` of the environment: past the preset's warm-up, each episode is random weather).
+        solver: How the plant is integrated (None: the preset's, ``experiments.setups.presets.STUDY_SOLVER``).
     """
 
     algo: str = "sac"
@@ -133,6 +135,7 @@ class TrainingSettings:
     validation_seeds: int = _new(0)
     validation_days: int = _new(14)
     episode_skip_d: int = _new(0)
+    solver: SolverSettings | None = _new(None)
 
     def __post_init__(self):
         for name in ("signals", "obs_scales", "net_arch", "handles"):
@@ -171,6 +174,11 @@ class TrainingSettings:
             raise ValueError(f"rl_training: checkpoint_every_d must be a whole number of training intervals "
                              f"(train_every {self.train_every} decisions)")
         self.agent()  # the shared fields are checked by the online agent's settings
+
+    def study(self):
+        """The preset's study settings, its plant integrated by ``solver`` where given."""
+        from ..setups.presets import preset
+        return preset(self.preset, self.solver)
 
     def agent(self) -> DeepRLSettings:
         """The online agent's settings with these values (its checks apply; PPO is checked as SAC)."""

@@ -32,9 +32,10 @@ def check_arms(arms: tuple) -> tuple:
     return tuple(arms)
 
 
-def startup_study(preset_name: str, arms: tuple, seeds: int, days: int | None = None):
-    """The ITPI-family study of the deep arms beside ``REFERENCES``: the preset's run over ``days``."""
-    base = preset(preset_name)
+def startup_study(preset_name: str, arms: tuple, seeds: int, days: int | None = None, solver=None):
+    """The ITPI-family study of the deep arms beside ``REFERENCES``: the preset's run over ``days`` (its
+    plant integrated by ``solver`` where given)."""
+    base = preset(preset_name, solver)
     itpi = tuple(dict.fromkeys(f"itpi_{deep_arm_of(a)[1]:g}d" for a in arms if deep_arm_of(a)[1] > 0))
     arms = arm_specs(REFERENCES + itpi + tuple(arms), base.agent_settings(), base.operator_settings())
     return dataclasses.replace(base, seeds=seeds, days=days or base.days, arms=arms)

@@ -70,7 +70,7 @@ def make_env(ts: TrainingSettings, days: float | None = None):
     """A factory of one training environment (picklable, for the environments' processes); ``days``: the
     episode length [d] (default ``ts.episode_days``)."""
     def build():  # through Gymnasium's registry, as any RL code would make it
-        env = gymnasium.make(ENV, preset=ts.preset, days=days or ts.episode_days, disable_env_checker=True,
+        env = gymnasium.make(ENV, preset=ts.study(), days=days or ts.episode_days, disable_env_checker=True,
                              **ts.env_options)
         return TrainingEnv(env, ts.observation_scales, ts.reward_scale_EUR, ts.reward_offset_EUR)
     return build

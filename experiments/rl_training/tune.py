@@ -29,13 +29,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from plant.infrastructure.files import atomic_write_text
 from plant.inputs.influent import STEPS_PER_DAY
+from plant.simulation.solver import SolverSettings
 
 from ..core.store import canonical_json, settings_key
 from .settings import TRAINING_ALGORITHMS, TrainingSettings
@@ -67,6 +68,7 @@ class TuningSettings:
         preset: The study preset of the environment.
         seed: The sampler's seed [-].
         skip_warmup: Episodes start after the preset's warm-up (each one random weather) [-].
+        solver: How the plant is integrated (None: the preset's).
     """
 
     algo: str = "sac"
@@ -79,6 +81,7 @@ class TuningSettings:
     preset: str = "paper"
     seed: int = 0
     skip_warmup: bool = True
+    solver: SolverSettings | None = field(default=None, metadata={"store_key": "unless_none"})
 
     def __post_init__(self):
         bad = []
@@ -106,7 +109,8 @@ class TuningSettings:
                                 episode_days=self.days, checkpoint_every_d=self.validate_every_d, signals=signals,
                                 validation_seeds=self.validation_seeds, validation_days=self.validation_days,
                                 seed=TUNING_SEED_BASE, n_steps=STEPS_PER_DAY,
-                                episode_skip_d=warmup_days(self.preset) if self.skip_warmup else 0)
+                                episode_skip_d=warmup_days(self.preset) if self.skip_warmup else 0,
+                                solver=self.solver)
 
 
 PPO_ROLLOUTS = (96, 192, 384, 448, 768)

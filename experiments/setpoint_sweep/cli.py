@@ -5,7 +5,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..core.cli import add_store_options, command_line, prepare, run_then_report, split_names
+from plant.bsm1.simulator import PlantSetup
+
+from ..core.cli import (
+    add_plant_options,
+    add_store_options,
+    command_line,
+    prepare,
+    run_then_report,
+    solver_from,
+    split_names,
+)
 from ..setups.sweep import WEATHERS, sweep_settings
 from .report import plot
 from .run import run
@@ -18,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
                                              "the cheapest DO set-point?")
     ap.add_argument("--data", default=None, help="folder with the official BSM1 weeks (default: built-in influent)")
     ap.add_argument("--weathers", default=",".join(WEATHERS), help=f"comma-separated (default {','.join(WEATHERS)})")
+    add_plant_options(ap, solver_default=PlantSetup().solver.describe())
     add_store_options(ap, STORE)
     return ap
 
@@ -25,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _settings(args):
     if args.data is not None and not Path(args.data).is_dir():
         raise ValueError(f"--data: {args.data} is not a folder (expected the official BSM1 influent files)")
-    return sweep_settings(args.data, split_names(args.weathers))
+    plant = PlantSetup(solver=solver_from(args, PlantSetup().solver))
+    return sweep_settings(args.data, split_names(args.weathers), plant=plant)
 
 
 def main(argv=None) -> dict:

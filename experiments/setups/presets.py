@@ -129,12 +129,16 @@ PAPER_DEPARTURES = (
 )
 
 
-def preset(name: str) -> ITPIStudySettings:
-    """The ``ITPIStudySettings`` of preset ``name``; an unknown name lists the valid ones."""
+def preset(name: str, solver: SolverSettings | None = None) -> ITPIStudySettings:
+    """The ``ITPIStudySettings`` of preset ``name``, its plant integrated by ``solver`` where given; an
+    unknown name lists the valid ones."""
     try:
-        return PRESETS[name]
+        found = PRESETS[name]
     except KeyError:
         raise ValueError(f"unknown preset {name!r}; expected one of {list(PRESETS)}") from None
+    if solver is None:
+        return found
+    return dataclasses.replace(found, plant=dataclasses.replace(found.plant, solver=solver))
 
 
 __all__ = ["PRESETS", "preset", "STUDY_SOLVER", "paper_departures", "PAPER_DEPARTURES", "AUTHORS_SENSORS",

@@ -105,7 +105,13 @@ class SolverSettings:
     atol: float = 1e-6
     linear_solver: str = "qr"
     jit: bool | None = field(default=None, metadata={"store_key": False})
-    fixed_step: FixedStep | None = field(default=None, metadata={"store_key": "unless_none"})
+    fixed_step: FixedStep | None = field(default=None, metadata={"store_key": "unless_none", "from_text": True})
+
+    @property
+    def method_name(self) -> str:
+        """How it integrates, in short, as tables and file names name it: 'cvodes' or '<method> x <steps>'."""
+        fs = self.fixed_step
+        return "cvodes" if fs is None else f"{fs.method} x {fs.steps_per_interval}"
 
     def describe(self) -> str:
         """How a report names this integration: the method with its steps or tolerances, the influent
