@@ -1,19 +1,12 @@
-"""Deep reinforcement-learning agents of Stable-Baselines3 as controllers (the optional extra ``rl``).
-
-Two controllers, both reading the measured signals through ``controllers.rl_interface.Interface``
-(as the Gymnasium environment does, so a policy sees the same numbers in a study as in the
-environment):
+"""A deep reinforcement-learning agent of Stable-Baselines3 that learns online as a controller (the
+optional extra ``rl``), reading the measured signals through ``controllers.rl_interface.Interface`` (as
+the Gymnasium environment does, so a policy sees the same numbers in a study as in the environment):
 
 - ``DeepRLAgent`` (``make("deep_rl", algo="sac", instruction_time_d=90)``): an off-policy agent
   (DQN, SAC or TD3) that learns online from the plant it controls, from its first decision, as the
   ITPI agent does; for the first ``instruction_time_d`` days the operator acts and its transitions
   go into the agent's replay buffer (the deep-RL analogue of ITPI's instruction), and the agent
-  trains on them;
-- ``SB3Policy`` (``make("sb3", path="policy.pt", deterministic=True)``): a trained policy, frozen,
-  rebuilt from the sidecar ``<path>.json`` (the algorithm, the observation interface and normalisation
-  it was trained with, its hidden layers) with the weights of ``<path>`` loaded as tensors, never
-  unpickling anything from the file (``save_policy`` writes both; the weights of a Stable-Baselines3
-  zip are read the same way).
+  trains on them. The policy it ends with is saved and run frozen by ``controllers.policy_files``.
 
 The observation is the interface's vector divided by ``obs_scales`` (fixed scales, saved beside the
 policy: a running normalisation would make the policy depend on the order it saw the data); the
@@ -40,38 +33,23 @@ Choices made here:
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import io
-import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from plant.infrastructure.files import atomic_write, atomic_write_text
 from plant.instrumentation.operation import DO_SETPOINT_RANGE_G_M3, Operation
 from plant.simulation.contract import Observation
 
 from .itpi import ACTIONS_G_M3, ITPISettings
 from .operator import Operator, OperatorSettings
+from .policy_files import save_policy
 from .rl_interface import Interface
+from .sb3 import OFF_POLICY, quiet_logger, sb3_modules, spaces_env
 
-ALGORITHMS = ("dqn", "sac", "td3")
+ALGORITHMS = OFF_POLICY
 """The off-policy algorithms an online agent can use (their replay buffer takes the instruction)."""
 CONTINUOUS_BOUNDS_G_M3 = DO_SETPOINT_RANGE_G_M3
-SIDECAR_SUFFIX = ".json"
-
-
-def sb3_modules():
-    """The stable_baselines3 and torch modules, or an ImportError that says how to install them."""
-    try:
-        import stable_baselines3
-        import torch
-    except ImportError as exc:
-        raise ImportError(f"the deep-RL controllers need the optional extra 'rl' ({exc.name} is missing): "
-                          "python -m pip install -e '.[rl]'") from None
-    return stable_baselines3, torch
 
 
 @dataclass(frozen=True)
@@ -164,34 +142,11 @@ class DeepRLSettings:
                          owner="deep_rl")
 
 
-def _spaces_env(interface: Interface):
-    """A Gymnasium env that only carries the spaces (Stable-Baselines3 builds its networks from an env;
-    the plant is stepped by the study's loop, never by this)."""
-    import gymnasium
-
-    class _Spaces(gymnasium.Env):
-        observation_space, action_space = interface.observation_space, interface.action_space
-
-        def reset(self, *, seed=None, options=None):
-            return np.zeros(self.observation_space.shape), {}
-
-        def step(self, action):
-            raise RuntimeError("the deep-RL agent's spaces env is not stepped: the study's loop drives the plant")
-
-    return _Spaces()
-
-
-def quiet_logger():
-    """A Stable-Baselines3 logger that writes nothing (a training here records its own learning curve)."""
-    from stable_baselines3.common.logger import Logger
-    return Logger(folder=None, output_formats=[])
-
-
 def build_model(settings: DeepRLSettings, seed: int):
     """A new Stable-Baselines3 model of ``settings.algo`` for the agent's spaces, seeded with ``seed``."""
     sb3, torch = sb3_modules()
     torch.set_num_threads(settings.torch_threads)
-    env = _spaces_env(settings.interface())
+    env = spaces_env(settings.interface())
     common = dict(learning_rate=settings.learning_rate, buffer_size=settings.buffer_size,
                   batch_size=settings.batch_size, gamma=settings.gamma, learning_starts=0, seed=seed, device="cpu",
                   policy_kwargs={"net_arch": list(settings.net_arch)}, verbose=0)
@@ -363,173 +318,4 @@ class DeepRLAgent:
                            net_arch=self.settings.net_arch, n_transitions=self.n_transitions)
 
 
-POLICY_FORMAT = 1
-"""The version of the policy file and its sidecar that ``save_policy`` writes."""
-POLICY_CLASSES = ("dqn", "sac", "td3", "ppo", "a2c")
-"""The algorithms whose policies ``SB3Policy`` rebuilds from a sidecar."""
-
-
-def save_policy(model, path, algo: str, interface: Interface, obs_scales, *, net_arch, **extra) -> Path:
-    """Write the policy network's weights of ``model`` at ``path`` (a torch file of tensors only, which
-    ``torch.load(weights_only=True)`` reads without running code) and the sidecar ``<path>.json`` that
-    ``SB3Policy`` rebuilds the policy from: the format, the algorithm, the interface's options, the
-    observation scales [g/m3], the hidden layers ``net_arch``, ``extra`` (plain data) and the weights
-    file's SHA-256. Both writes are atomic; the same weights give the same bytes."""
-    _, torch = sb3_modules()
-    path = Path(path)
-    buffer = io.BytesIO()
-    torch.save({k: v.detach().cpu() for k, v in model.policy.state_dict().items()}, buffer)
-    data = buffer.getvalue()
-    atomic_write(path, lambda tmp: tmp.write_bytes(data))
-    sidecar = {"format": POLICY_FORMAT, "algo": algo, "interface": interface.options(), "obs_scales": list(obs_scales),
-               "net_arch": [int(n) for n in net_arch], **extra, "sha256": hashlib.sha256(data).hexdigest()}
-    atomic_write_text(Path(str(path) + SIDECAR_SUFFIX), json.dumps(sidecar, indent=1))
-    return path
-
-
-def read_weights(path) -> dict:
-    """The policy network's weights {name: tensor} of a policy file, read without running any code from
-    it: ``save_policy``'s torch file, or a Stable-Baselines3 zip, of which only ``policy.pth`` (its weights,
-    the same kind of file) is read, never the pickled Python objects of its ``data`` entry. Both through
-    ``torch.load(weights_only=True)``, which refuses anything but tensors and plain containers. An
-    unreadable file is a one-line ValueError naming it."""
-    _, torch = sb3_modules()
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-        if zipfile.is_zipfile(io.BytesIO(raw)):
-            with zipfile.ZipFile(io.BytesIO(raw)) as zf:
-                if "policy.pth" in zf.namelist():  # a Stable-Baselines3 zip: its weights entry only
-                    raw = zf.read("policy.pth")
-        weights = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
-    except Exception as exc:  # zipfile, torch's refusal of what is not tensors, a truncated file, OSError
-        raise ValueError(f"sb3: {path} is not a readable policy file (expected the policy's weights as tensors; "
-                         f"{type(exc).__name__}: {str(exc).splitlines()[0][:160]})") from None
-    if not (isinstance(weights, dict) and weights and all(isinstance(v, torch.Tensor) for v in weights.values())):
-        raise ValueError(f"sb3: {path} holds no policy weights (expected a dict of tensors)")
-    return weights
-
-
-def read_sidecar(path) -> dict:
-    """The sidecar ``<path>.json`` of a policy file (plain JSON), checked: a one-line ValueError naming the
-    file and what is expected where it is missing, not JSON, or lacks a field."""
-    side = Path(str(path) + SIDECAR_SUFFIX)
-    if not side.is_file():
-        raise ValueError(f"sb3: {side} is missing: the sidecar with the policy's algorithm, interface, obs_scales "
-                         "and net_arch (save_policy writes it)")
-    try:
-        doc = json.loads(side.read_text())
-        missing = [k for k in ("algo", "obs_scales", "interface", "net_arch", "sha256") if k not in doc]
-    except (OSError, ValueError, TypeError) as exc:
-        raise ValueError(f"sb3: {side} is not a policy sidecar (expected JSON with algo, obs_scales, interface, "
-                         f"net_arch, sha256): {exc}") from None
-    if missing:
-        raise ValueError(f"sb3: {side} is not a policy sidecar: it lacks {', '.join(missing)} (a policy from "
-                         "elsewhere: export its weights with save_policy, whose sidecar names them)")
-    if doc["algo"] not in POLICY_CLASSES:
-        raise ValueError(f"sb3: {side}: algo {doc['algo']!r} is not one of {', '.join(POLICY_CLASSES)}")
-    return doc
-
-
-def policy_model(algo: str, interface: Interface, net_arch):
-    """An untrained Stable-Baselines3 model of ``algo`` with ``interface``'s spaces and hidden layers
-    ``net_arch``: the networks a sidecar's weights are loaded into."""
-    sb3, torch = sb3_modules()
-    torch.set_num_threads(1)
-    classes = {"dqn": sb3.DQN, "sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "a2c": sb3.A2C}
-    kwargs = {"buffer_size": 1} if algo in ALGORITHMS else {}
-    model = classes[algo]("MlpPolicy", _spaces_env(interface), policy_kwargs={"net_arch": list(net_arch)},
-                          device="cpu", verbose=0, seed=0, **kwargs)
-    model.set_logger(quiet_logger())
-    return model
-
-
-@dataclass(frozen=True)
-class SB3PolicySettings:
-    """A trained policy (``save_policy``'s file, or a Stable-Baselines3 zip's weights) as a controller.
-    Nothing of the file runs: its weights are read as tensors and the policy rebuilt from the sidecar.
-
-    Attributes:
-        path: The policy file with its sidecar ``<path>.json`` (algorithm, interface, obs_scales, net_arch).
-        deterministic: Act on the policy's mean or greedy action (False: sample it, seeded).
-        sha256: The policy file's SHA-256 (filled from the file when empty, so a stored run's key changes
-            when the file does; a given one that differs is refused, and so is a file whose sidecar
-            records another).
-        sidecar_sha256: The sidecar's SHA-256 (filled from it when empty: its obs_scales and interface
-            shape the numbers, so they are in the key).
-    """
-
-    path: str = ""
-    deterministic: bool = True
-    sha256: str = ""
-    sidecar_sha256: str = ""
-
-    def __post_init__(self):
-        p = Path(self.path)
-        if not self.path or not p.is_file():
-            raise ValueError(f"sb3: path {self.path!r} is not a policy file")
-        doc = read_sidecar(p)
-        digest = hashlib.sha256(p.read_bytes()).hexdigest()
-        if doc["sha256"] != digest:
-            raise ValueError(f"sb3: {p} has SHA-256 {digest[:16]}..., not the {str(doc['sha256'])[:16]}... its sidecar "
-                             "records: the file was replaced or edited after it was saved; refused")
-        if self.sha256 and self.sha256 != digest:
-            raise ValueError(f"sb3: {p} has SHA-256 {digest[:16]}..., not the given {self.sha256[:16]}...: the file "
-                             "changed since these settings were made")
-        side = hashlib.sha256(Path(str(p) + SIDECAR_SUFFIX).read_bytes()).hexdigest()
-        if self.sidecar_sha256 and self.sidecar_sha256 != side:
-            raise ValueError(f"sb3: {p}{SIDECAR_SUFFIX} changed since these settings were made (SHA-256 "
-                             f"{side[:16]}..., not {self.sidecar_sha256[:16]}...)")
-        object.__setattr__(self, "sha256", digest)
-        object.__setattr__(self, "sidecar_sha256", side)
-
-    @property
-    def handles(self) -> tuple:
-        """What the policy sets: its sidecar's interface handles (('DO5',) where it names none), so a study
-        instruments the DO loops of the tanks it acts on (``ControllerSpec.do_tanks``)."""
-        return tuple(read_sidecar(self.path)["interface"].get("handles") or ("DO5",))
-
-
-class SB3Policy:
-    """A trained policy, frozen, as a controller (see the module docstring): rebuilt from its sidecar, its
-    weights loaded as tensors (``read_weights``)."""
-
-    def __init__(self, settings: SB3PolicySettings):
-        sb3_modules()
-        self.settings = settings
-        side = read_sidecar(settings.path)
-        algo = side["algo"]
-        try:
-            self.interface = Interface(owner="sb3", **side["interface"])
-            self.scales = np.asarray(side["obs_scales"], float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"sb3: {settings.path}{SIDECAR_SUFFIX}: its interface or obs_scales are invalid: "
-                             f"{exc}") from None
-        if self.scales.shape != (len(self.interface.observation_names),):
-            raise ValueError(f"sb3: {settings.path}{SIDECAR_SUFFIX}: obs_scales {side['obs_scales']} do not match the "
-                             f"observation {list(self.interface.observation_names)}")
-        self.handles = self.interface.handles
-        self.model = policy_model(algo, self.interface, side["net_arch"])
-        weights = read_weights(settings.path)
-        try:
-            self.model.policy.load_state_dict(weights)
-        except RuntimeError as exc:
-            raise ValueError(f"sb3: {settings.path}: its weights do not fit a {algo.upper()} policy of net_arch "
-                             f"{side['net_arch']} on {len(self.interface.signals)} signals (does the sidecar belong "
-                             f"to this file?): {str(exc).splitlines()[0][:160]}") from None
-        self.model.policy.set_training_mode(False)
-        self.name = f"{algo.upper()} policy {Path(settings.path).stem}"
-
-    def reset(self, *, seed: int | None = None) -> None:
-        _, torch = sb3_modules()
-        torch.manual_seed(0 if seed is None else int(seed))
-
-    def act(self, obs: Observation) -> tuple[Operation, dict]:
-        x = (self.interface.observe(obs) / self.scales).astype(np.float32)
-        a, _ = self.model.predict(x, deterministic=self.settings.deterministic)
-        a = int(a) if self.interface.kind == "discrete" else np.asarray(a, float).reshape(-1)
-        return self.interface.decide(a)
-
-
-__all__ = ["DeepRLAgent", "DeepRLSettings", "SB3Policy", "SB3PolicySettings", "ALGORITHMS", "build_model",
-           "save_policy", "read_weights", "read_sidecar", "policy_model", "POLICY_FORMAT", "POLICY_CLASSES"]
+__all__ = ["DeepRLAgent", "DeepRLSettings", "ALGORITHMS", "CONTINUOUS_BOUNDS_G_M3", "build_model"]

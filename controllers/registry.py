@@ -42,11 +42,12 @@ from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
 from plant.simulation.contract import Controller, FixedOperation
 
 from .abac import ABACSettings, abac_controller
-from .deep_rl import DeepRLSettings, SB3PolicySettings
+from .deep_rl import DeepRLSettings
 from .estimator import ExtendedKalmanFilter
 from .itpi import ITPIAgent, ITPISettings
 from .nmpc import EconomicNMPC, NMPCSettings, make_forecast
 from .operator import Operator, OperatorSettings
+from .policy_files import SB3PolicySettings
 from .price_rule import PriceRule, PriceRuleSettings
 
 
@@ -146,7 +147,7 @@ def _deep_rl(settings: DeepRLSettings, context: ControllerContext):
 
 
 def _sb3_policy(settings: SB3PolicySettings, context: ControllerContext):
-    from .deep_rl import SB3Policy
+    from .policy_files import SB3Policy
     return SB3Policy(settings)
 
 
@@ -342,7 +343,7 @@ def spec(name: str, **settings) -> ControllerSpec:
         return ControllerSpec(name, tuple(sorted(settings.items())), _source_hash(name))
     obj = _settings_object(name, {k: (dict(v) if _is_pairs(v) else v) for k, v in settings.items()})
     # canonical: every field, defaults included, so make("itpi") and make("itpi", gamma=<default>) match
-    # (a field added later is left out at its None or default, plant.infrastructure.keys: the keys made before it stay)
+    # (a field marked so is left out at its None or default: plant.infrastructure.keys)
     full = {f.name: _normalise(getattr(obj, f.name)) for f in dataclasses.fields(obj)
             if not left_out(f, getattr(obj, f.name))}
     version = _entry(name).version

@@ -64,7 +64,7 @@ def validation_of(tmp_path_factory, bsm1_data):
     noise); about 2 min with CVODES, 30 s with RK4."""
     from experiments import bsm1_validation
     from plant.simulation.solver import FixedStep, SolverSettings
-    from tests.jit import jit_compiled
+    from tests.compiled_plant import jit_compiled
     made = {}
 
     def of(method: str) -> dict:

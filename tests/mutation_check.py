@@ -170,9 +170,9 @@ MUTATIONS = (
              'cheaper = r["mean_price_paid_EUR_kWh"] < rule', 'cheaper = r["mean_price_paid_EUR_kWh"] > rule',
              ("tests/test_comparison_and_sweep.py",)),
     # what is loaded runs nothing, every input that shapes a number is checked (issue 34)
-    Mutation("a policy's weights unpickled without torch's restriction", "controllers/deep_rl.py",
+    Mutation("a policy's weights unpickled without torch's restriction", "controllers/policy_files.py",
              "weights_only=True, map_location", "weights_only=False, map_location", ("tests/test_trust.py",)),
-    Mutation("a policy file no longer compared with its sidecar's hash", "controllers/deep_rl.py",
+    Mutation("a policy file no longer compared with its sidecar's hash", "controllers/policy_files.py",
              'if doc["sha256"] != digest:', "if False:", ("tests/test_trust.py",)),
     Mutation("an edited stored run trusted", "experiments/core/store.py",
              "        why = unverified(res)\n", "        why = None\n", ("tests/test_trust.py",)),

@@ -222,7 +222,7 @@ def test_the_default_row_reproduces_the_published_noisy_case_with_the_official_n
     """EQI and OCI of the BSM1 default with the official noise within 1e-3 of the published
     ``default_with_sensor_noise`` (measured: 7.2e-5 and 4.6e-5). The storm, since its events lie in the
     evaluated days 7-14 (the dry file's two weeks are alike: a wrong window would pass in dry weather)."""
-    from tests.jit import jit_compiled
+    from tests.compiled_plant import jit_compiled
     with jit_compiled():  # two 14-day runs with the official noise: the compile pays
         rel = _published_check(("storm",), "bsm1_official", tmp_path)
     assert max(rel["storm"].values()) < 1e-3, rel

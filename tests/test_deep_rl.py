@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from controllers import make, spec
-from controllers.deep_rl import DeepRLAgent, DeepRLSettings, SB3PolicySettings
+from controllers.deep_rl import DeepRLAgent, DeepRLSettings
 from controllers.itpi import ACTIONS_G_M3
 from controllers.operator import Operator
+from controllers.policy_files import SB3PolicySettings
 from plant.economics.cost import StepCost
 from plant.inputs.builtin_influent import builtin_influent
 from plant.simulation.contract import Observation

@@ -20,7 +20,7 @@ def storm_open_loop():
     """The open-loop storm run of the protocol (steady state, 14 d dry, 14 d storm) with RK4: the stiffest
     states the validation meets (the first flush's substrate in the anoxic tanks)."""
     from plant.inputs.influent import OFFICIAL_DATA_DIR
-    from tests.jit import jit_compiled
+    from tests.compiled_plant import jit_compiled
     with jit_compiled():
         sim = Simulator(solver=SolverSettings(fixed_step=FixedStep()))
         x = steady_state(sim, OPEN_LOOP, read_influent(OFFICIAL_DATA_DIR / "constinfluent.ascii").data[0])

@@ -8,19 +8,15 @@ import pytest
 
 from controllers.itpi import ITPIAgent, ITPISettings, QDivergenceError, features, features_many
 from controllers.registry import make
-from plant.bsm1.layout import reactor_index
 from plant.simulation.contract import Observation
+from tests.helpers import observation
 
 
 def _obs(t, nh4, o2, weather="dry", cost=None, tank=5, others=None):
     """An observation with NH4 and O2 in ``tank``; ``others``: (nh4, o2) in every other tank."""
-    x = np.zeros(149)
-    if others is not None:
-        for k in range(1, 6):
-            x[reactor_index(k, "S_NH")], x[reactor_index(k, "S_O")] = others
-    x[reactor_index(tank, "S_NH")] = nh4
-    x[reactor_index(tank, "S_O")] = o2
-    return Observation.from_state(t, x, np.zeros(14), weather, None if cost is None else {"cost_EUR": cost})
+    tanks = {} if others is None else {k: {"S_NH": others[0], "S_O": others[1]} for k in range(1, 6)}
+    tanks[tank] = {"S_NH": nh4, "S_O": o2}
+    return observation(t, weather=weather, cost_EUR=cost, tanks=tanks)
 
 
 def test_one_decisions_features_are_exactly_the_batch_features():

@@ -163,6 +163,23 @@ def test_the_private_name_check_sees_a_private_import(tmp_path):
         fake.unlink()
 
 
+MAX_FUNCTION_LINES = 80
+
+
+def _long_functions(path: Path) -> list:
+    """(name, lines) of the functions of ``path`` longer than ``MAX_FUNCTION_LINES``."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    functions = [n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
+    lengths = [(n.name, n.end_lineno - n.lineno + 1) for n in functions]
+    return [(name, lines) for name, lines in lengths if lines > MAX_FUNCTION_LINES]
+
+
+def test_no_function_is_longer_than_80_lines():
+    files = [p for d in ("plant", "controllers", "experiments", "tools") for p in (ROOT / d).rglob("*.py")]
+    bad = {str(p.relative_to(ROOT)): _long_functions(p) for p in files}
+    assert {k: v for k, v in bad.items() if v} == {}
+
+
 UNIT_MODULES = sorted((ROOT / "plant" / "units").glob("*.py"))
 ASSEMBLIES = ("plant.bsm1", "plant.bsm2")
 

@@ -23,6 +23,7 @@ from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
 from plant.simulation.contract import FixedOperation, Observation
 from plant.simulation.loop import simulate
 from plant.units.components import N_COMP
+from tests.helpers import observation
 
 SHORT = NMPCSettings(horizon_d=0.5, forecast="perfect")  # 12 h, 1-h moves: quick to solve
 
@@ -35,7 +36,7 @@ def scenario(sim):
 
 
 def _obs(inf, xs, k=0):
-    return Observation.from_state(inf.t_d[k], xs, inf.data[k], "dry", None)
+    return observation(inf.t_d[k], state=xs, influent=inf.data[k])
 
 
 def test_reduced_model_is_at_rest_at_a_steady_state_of_the_full_plant(sim, scenario):

@@ -93,7 +93,7 @@ def test_zero_order_hold_influent_fails_the_checks(tmp_path, bsm1_data):
     """The checks can fail: reading the influent as a zero-order hold instead of linearly (as Simulink
     does) moves SP and OCI beyond the claimed accuracy (a whole validation run, 45 s: a slow test)."""
     from plant.bsm1.simulator import Simulator
-    from tests.jit import jit_compiled
+    from tests.compiled_plant import jit_compiled
     with jit_compiled():
         zoh = bsm1_validation.run(bsm1_validation.DEFAULT_REFS, bsm1_data, tmp_path / "zoh.json",
                                   sim=Simulator(interpolation="zoh"), sensors=False)

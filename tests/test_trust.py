@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controllers.deep_rl import DeepRLAgent, DeepRLSettings, SB3PolicySettings, read_weights
+from controllers.deep_rl import DeepRLAgent, DeepRLSettings
+from controllers.policy_files import SB3PolicySettings, read_weights
 from controllers.registry import make, spec
 
 

@@ -9,8 +9,8 @@ from plant.economics.cost import COST_FORMS, CostParameters, Fine, StepCost, cos
 from plant.inputs.builtin_influent import builtin_influent
 from plant.inputs.influent import OFFICIAL_DATA_DIR, read_influent
 from plant.inputs.weather import WeatherSettings, daily_weather, weather_blocks, weather_influent
-from plant.simulation.contract import Observation
 from plant.units.components import IDX, N_COMP
+from tests.helpers import observation
 
 WEATHERS = ("dry", "rain", "storm")
 
@@ -301,7 +301,7 @@ def test_step_cost_is_the_trapezoid_of_the_rates_at_start_and_end(sim, closed_lo
 
 
 def _obs(weather):
-    return Observation.from_state(0.0, np.zeros(149), np.zeros(14), weather)
+    return observation(weather=weather)
 
 
 @pytest.mark.parametrize("weather, sp", [("dry", 1.20), ("rain", 1.85), ("storm", 1.50)])

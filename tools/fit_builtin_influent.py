@@ -35,7 +35,7 @@ def fit_column(t_d: np.ndarray, y: np.ndarray, n_harmonics: int) -> dict:
 def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
-        raise SystemExit("usage: python -m experiments.fit_builtin_influent PATH/TO/dryinfluent.ascii")
+        raise SystemExit("usage: python tools/fit_builtin_influent.py PATH/TO/dryinfluent.ascii")
     dry = read_influent(argv[0])
     week = slice(0, 7 * STEPS_PER_DAY)
     t = dry.t_d[week]

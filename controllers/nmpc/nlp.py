@@ -59,14 +59,36 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
     nz, deg, N = fn.size1_in(0), s.degree, s.n_elements
     n_sp, n_do = fn.size1_in(1), fn.size1_out(5)  # the handles per move: DO set-points, then Q_a
     tau, D, b = _radau(deg)
+    elements = _element_function(fn, s, cost, D, b).map(N)
+    nlp = _horizon_nlp(elements, s, nz, n_sp, n_do, fn.size1_in(4))
+    solver, warm_solver, jit_used = _solvers(nlp, s, ipopt_options, jit, expand)
+    n_z = nz * deg * N
+    sizes = dict(z=n_z, sp=n_sp * s.n_moves, sl=2 * N, g=nz * deg * N, path=(2 + n_do) * deg * N, n_sp=n_sp)
+    z_lb = np.r_[np.zeros(nz - 1), -np.inf]  # concentrations >= 0; the loop integral is free
+    sp_lb = [s.setpoint_min_g_m3] * n_do + [s.q_a_min_m3_d] * (n_sp - n_do)
+    sp_ub = [s.setpoint_max_g_m3] * n_do + [s.q_a_max_m3_d] * (n_sp - n_do)
+    lbx = np.r_[np.tile(z_lb, deg * N), np.tile(sp_lb, s.n_moves), np.zeros(2 * N)]
+    ubx = np.r_[np.full(n_z, np.inf), np.tile(sp_ub, s.n_moves), np.full(2 * N, np.inf)]
+    path_lb = np.tile([-np.inf, -np.inf] + [0.0] * n_do, deg * N)
+    path_ub = np.tile([0.0, 0.0] + [s.kla_max_d] * n_do, deg * N)
+    bounds = dict(lbx=lbx, ubx=ubx, lbg=np.r_[np.zeros(sizes["g"]), path_lb],
+                  ubg=np.r_[np.zeros(sizes["g"]), path_ub])
+    h = s.element_d
+    times = np.array([k * h + h * tau[i] for k in range(N) for i in range(1, deg + 1)])
+    return TranscribedNLP(solver, warm_solver, sizes, bounds, times, jit_used)
+
+
+def _element_function(fn: ca.Function, s: NMPCSettings, cost: CostParameters, D, b) -> ca.Function:
+    """One collocation element: its collocation equations, its cost (the economic rate and the slacks'
+    fines at their slopes) and its path constraints (the effluent limits, KLa)."""
+    nz, deg, n_sp = fn.size1_in(0), s.degree, fn.size1_in(1)
     h = s.element_d
     Zc = ca.SX.sym("Zc", nz, deg)
     z0 = ca.SX.sym("z0", nz)
     sp = ca.SX.sym("sp", n_sp)
     pf = ca.SX.sym("pf", len(FROZEN_INDICES))
     u = ca.SX.sym("u", 8)
-    nd = fn.size1_in(4)  # the influent (14) and, under a time-varying tariff, the energy price
-    Dc = ca.SX.sym("Dc", nd, deg)
+    Dc = ca.SX.sym("Dc", fn.size1_in(4), deg)  # the influent (14) and, under a time-varying tariff, the price
     sl = ca.SX.sym("sl", 2)
     Z = ca.horzcat(z0, Zc)
     g, element_cost, path = [], 0, []
@@ -78,9 +100,12 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
         slope_nt = cost.fine_N_tot.db * qe / 1000.0
         element_cost += h * b[i - 1] * s.slack_weight * (slope_nh * sl[0] + slope_nt * sl[1])
         path += [snh - cost.fine_S_NH.limit - sl[0], ntot - cost.fine_N_tot.limit - sl[1], *ca.vertsplit(kla)]
-    element = ca.Function("element", [z0, Zc, sp, pf, u, Dc, sl], [ca.vertcat(*g), element_cost, ca.vertcat(*path)])
-    elements = element.map(N)
+    return ca.Function("element", [z0, Zc, sp, pf, u, Dc, sl], [ca.vertcat(*g), element_cost, ca.vertcat(*path)])
 
+
+def _horizon_nlp(elements: ca.Function, s: NMPCSettings, nz: int, n_sp: int, n_do: int, nd: int) -> dict:
+    """The NLP over the horizon: the mapped elements chained, the set-point moves and their penalty."""
+    deg, N = s.degree, s.n_elements
     Zall = ca.MX.sym("Z", nz, deg * N)
     SP = ca.MX.sym("SP", n_sp * s.n_moves)  # move-major: move j's handles at j n_sp .. (j + 1) n_sp - 1
     SL = ca.MX.sym("SL", 2, N)
@@ -107,7 +132,12 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
         J = ca.sum2(C) + s.move_penalty_EUR * ca.sumsqr(ca.diag(scale) @ (moves[:, 1:] - moves[:, :-1]))
     w = ca.vertcat(ca.vec(Zall), SP, ca.vec(SL))
     p = ca.vertcat(P_z0, P_f, P_u, ca.vec(P_d), P_sp_prev)
-    g_all = ca.vertcat(ca.vec(G), ca.vec(PATH))
+    return {"x": w, "p": p, "f": J, "g": ca.vertcat(ca.vec(G), ca.vec(PATH))}
+
+
+def _solvers(nlp: dict, s: NMPCSettings, ipopt_options: dict, jit: bool, expand: bool) -> tuple:
+    """(the cold solver, the warm-started one, whether JIT compiled them): IPOPT on ``nlp``; the warm
+    one starts from the previous multipliers with a small barrier parameter."""
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": 200, "ipopt.tol": 1e-6,
             "ipopt.acceptable_tol": 1e-4, "ipopt.max_cpu_time": s.max_cpu_s,
             "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes", "expand": bool(expand)}
@@ -118,27 +148,12 @@ def transcribe(fn: ca.Function, settings: NMPCSettings, cost: CostParameters, ip
         if jo is not None:
             opts.update(jo)
             jit_used = True
-    nlp = {"x": w, "p": p, "f": J, "g": g_all}
     with plant_jit.oracle_build():
         solver = ca.nlpsol("nmpc", "ipopt", nlp, opts)
-    # warm start with the previous multipliers and a small barrier parameter
     warm_opts = dict(opts, **{"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,
                               "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                               "ipopt.mu_strategy": "monotone"})
-    warm_solver = ca.nlpsol("nmpc_warm", "ipopt", nlp, warm_opts)
-    n_z = nz * deg * N
-    sizes = dict(z=n_z, sp=n_sp * s.n_moves, sl=2 * N, g=nz * deg * N, path=(2 + n_do) * deg * N, n_sp=n_sp)
-    z_lb = np.r_[np.zeros(nz - 1), -np.inf]  # concentrations >= 0; the loop integral is free
-    sp_lb = [s.setpoint_min_g_m3] * n_do + [s.q_a_min_m3_d] * (n_sp - n_do)
-    sp_ub = [s.setpoint_max_g_m3] * n_do + [s.q_a_max_m3_d] * (n_sp - n_do)
-    lbx = np.r_[np.tile(z_lb, deg * N), np.tile(sp_lb, s.n_moves), np.zeros(2 * N)]
-    ubx = np.r_[np.full(n_z, np.inf), np.tile(sp_ub, s.n_moves), np.full(2 * N, np.inf)]
-    path_lb = np.tile([-np.inf, -np.inf] + [0.0] * n_do, deg * N)
-    path_ub = np.tile([0.0, 0.0] + [s.kla_max_d] * n_do, deg * N)
-    bounds = dict(lbx=lbx, ubx=ubx, lbg=np.r_[np.zeros(sizes["g"]), path_lb],
-                        ubg=np.r_[np.zeros(sizes["g"]), path_ub])
-    times = np.array([k * h + h * tau[i] for k in range(N) for i in range(1, deg + 1)])
-    return TranscribedNLP(solver, warm_solver, sizes, bounds, times, jit_used)
+    return solver, ca.nlpsol("nmpc_warm", "ipopt", nlp, warm_opts), jit_used
 
 
 __all__ = ["TranscribedNLP", "transcribe"]

@@ -13,7 +13,7 @@ Choices made here:
   ABAC rows starts with its integral at zero;
 - with the official noise each 14-day run reads the noise file from its own start, as the official
   Simulink runs do (``plant.instrumentation.sensors``); with seeded noise the weather file follows the dry one in time
-  (days 14-28 of one seeded sequence, as ``experiments/bsm1_validation.py`` runs it);
+  (days 14-28 of one seeded sequence, as ``experiments/bsm1_validation/`` runs it);
 - the ABAC cascade is tuned once (``controllers.abac.tune_abac``) on the BSM1 sensors without noise
   plus the influent NH4 sensor, whatever ``--sensors`` is (the tuning a plant would get); the ABAC rows'
   plant is the row's sensors plus the influent NH4 sensor;

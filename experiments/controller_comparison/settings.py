@@ -486,7 +486,8 @@ def comparison_settings(*, data: str | Path | None = None, scenarios=SCENARIO_KE
 
 
 def default_out(settings: ComparisonSettings, store_dir: Path) -> Path:
-    """Where the outputs of ``settings`` stored in ``store_dir`` go by default (``study_cli.default_out``)."""
+    """Where the outputs of ``settings`` stored in ``store_dir`` go by default
+    (``experiments.core.cli.default_out``)."""
     return study_default_out(settings, ComparisonSettings(), store_dir, STORE)
 
 

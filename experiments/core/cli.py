@@ -71,7 +71,7 @@ def sensors_from(args, choices: dict, base=None):
 
 
 def executor_from_args(args, *, connect_timeout_s: float | None = None):
-    """The executor of ``--dask`` (a ``experiments.core.parallel.DaskExecutor``), or None without it (the
+    """The executor of ``--dask`` (an ``experiments.core.dask_backend.DaskExecutor``), or None without it (the
     local process pool). Refuses at once, as ValueError naming the option: an unreachable address
     (within ``connect_timeout_s`` [s], default ``DASK_CONNECT_TIMEOUT_S``), Dask not installed,
     ``--workers`` with an address (a cluster's size is set by its workers). Notes on stderr: no worker

@@ -11,7 +11,7 @@ from the file. Choices made here:
 - a folder that does not verify is named in a warning with what failed, and the caller falls back (a
   training resumes from its previous checkpoint or restarts), losing that work but running nothing;
 - everything that can be plain data (policies, stored runs, settings) is written as plain data instead
-  and needs no key (``controllers.deep_rl.save_policy``, ``experiments.core.store``).
+  and needs no key (``controllers.policy_files.save_policy``, ``experiments.core.store``).
 """
 from __future__ import annotations
 

@@ -67,7 +67,7 @@ class DOLoopSettings:
     """The DO loop of tank 5 as analysed: plant, loop elements, experiments and the targets a user sets.
 
     Attributes:
-        plant: The simulated plant; its tank-5 DO loop (``plant.loops.do_tank5``) is the reference tuning
+        plant: The simulated plant; its tank-5 DO loop (its ``loops.do_tank5``) is the reference tuning
             analysed here, the other loops run as set (operating points, anti-windup case).
         operating_setpoint_g_m3: DO set-point of the three operating points [g O2/m3].
         sensor_t90_min: The DO sensor's T90 [min], as a chain of equal first-order lags.

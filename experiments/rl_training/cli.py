@@ -373,7 +373,7 @@ def build_plan(args) -> Plan:
     if not trainings and startup is None and not tunings:
         raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
     eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
-    from controllers.deep_rl import sb3_modules
+    from controllers.sb3 import sb3_modules
     sb3_modules()
     return Plan(tunings, trainings, startup, Store(args.eval_store))
 

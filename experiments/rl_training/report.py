@@ -7,6 +7,7 @@ import csv
 import json
 import shutil
 import textwrap
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3
@@ -97,128 +98,165 @@ def _tuning_part(results: list[dict]):
     return columns, rows
 
 
+@dataclass
+class _Parts:
+    """What the report's sections add up to: the docs tables, the PDF pages, the outputs, the set-up page."""
+
+    data_dir: Path
+    fig_dir: Path
+    sections: list = field(default_factory=list)
+    pages: list = field(default_factory=list)
+    outputs: dict = field(default_factory=dict)
+    setup: list = field(default_factory=list)
+
+
 def report(ctx, out: Path) -> dict:
     """Write the report of ``ctx`` (``cli.Context``: the trainings, the studies, the searches, the
     command) from the store; returns {name: path}."""
     import matplotlib.pyplot as plt
-    from matplotlib.backends.backend_pdf import PdfPages
 
-    from plant.infrastructure.files import atomic_write_text
     trainings, store_root = ctx.trainings, ctx.store_root
     missing = [ts.label() for ts in trainings if not is_done(ts, store_root)]
     if missing:
         raise FileNotFoundError(f"no stored training for {missing}; run without --plot-only first")
-    data_dir, fig_dir = out / "data" / "rl_training", out / "figures"
-    data_dir.mkdir(parents=True, exist_ok=True)
-    sections, pages, outputs, setup = [], [], {}, [f"Command: {ctx.command}"]
+    parts = _Parts(out / "data" / "rl_training", out / "figures", setup=[f"Command: {ctx.command}"])
+    parts.data_dir.mkdir(parents=True, exist_ok=True)
     if ctx.tuning_results:
-        cols, rows = _tuning_part(ctx.tuning_results)
-        sections.append(("Hyperparameter searches (Optuna, TPE sampler, median pruner)", cols, rows))
-        fig = tuning_figure(ctx.tuning_results)
-        outputs["tuning"] = save_figure(fig, fig_dir, "rl_training_tuning")
-        atomic_write_text(data_dir / "tuning.json", json.dumps(ctx.tuning_results, indent=1))
-        pages.append(("Hyperparameter searches", cols, rows,
-                      ["Each trial trains from a tuning seed (200 + trial) that no final training uses and is "
-                       "validated on the validation weather seeds (5000, ...); the study's evaluation seeds are "
-                       "never seen in tuning. Its value is its best validation cost; trials worse than the median of "
-                       "the earlier ones at the same validation are pruned.",
-                       "The best trial's settings are stored in experiments/rl_training/hyperparams/<algo>.json "
-                       "and used by default."], fig))
-    startup = ctx.startup
-    if startup is not None:
-        sstudy = load_study(startup, Store(ctx.eval_store))
-        scols, srows, srecs = startup_table(sstudy, startup)
-        write_csv(data_dir / "startup.csv", srecs)
-        sections.append((f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
-                         f"{startup.preset} preset)", scols, srows))
-        fig = figure_cumulative(sstudy, startup)
-        outputs["startup"] = save_figure(fig, fig_dir, "rl_training_startup")
-        outputs["policies"] = export_policies(startup, Store(ctx.eval_store), data_dir / "policies")
-        pages.append((f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
-                      f"{startup.seeds} seeds)", scols, srows,
-                      ["Each deep arm learns online from its first decision, in the study's own runs (weather, "
-                       "seeds, cost, sensors of the ITPI study); with d days of instruction the operator acts first "
-                       "and its transitions fill the agent's replay buffer.",
-                       f"The policy each run ended with is in {shown(data_dir / 'policies')} (<arm>_seed<k>.pt)."],
-                      fig))
-        setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
-                     f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
+        _tuning_section(ctx, parts)
+    if ctx.startup is not None:
+        _startup_section(ctx, parts)
     multi = [ts for ts in trainings if not ctx.in_itpi_frame(ts)]
     if multi:
-        paths = export_trained(multi, store_root, data_dir / "policies")
-        outputs["multi-handle policies"] = paths
-        mcols = ["multi-handle policy", "handles", "observation", "training", "file"]
-        mrows = [[ts.label(), "+".join(ts.handles), ts.observation.replace("_", " "),
-                  f"{ts.days} d x {ts.n_envs} envs", shown(p)] for ts, p in zip(multi, paths, strict=True)]
-        sections.append(("Multi-handle policies (scored on the BSM1 scoreboard)", mcols, mrows))
-        pages.append(("Multi-handle policies: the literature's set-up", mcols, mrows,
-                      ["Each acts on the DO set-points of tanks 3-5 and the internal recycle Q_a, observing the "
-                       "paper's state and the time of day; its reward is minus the interval's cost (energy, sludge "
-                       "and effluent fines). The preset's plant leaves these handles to its loops, so the policies "
-                       "are scored on the BSM1 scoreboard against the default, e.g. python -m "
-                       f"experiments.bsm1_scoreboard --rows default --controller td3_multi=sb3 --set "
-                       f"path={shown(paths[0])}.",
-                       f"Published: {LITERATURE_TD3_AE_PE}"], None))
-    trainings = [ts for ts in trainings if ctx.in_itpi_frame(ts)]
-    if trainings:
-        study_settings = ctx.eval_study()
-        study = load_study(study_settings, Store(ctx.eval_store))
-        records, constant = frozen_records(study, trainings, ctx.policy_arm, walls=_walls(trainings, store_root))
-        refs = reference_rows(study, [a for a in ctx.reference_arms if a in study])
-        columns, rows = frozen_table(records, constant, refs)
-        sanity = sanity_floor(records, constant, trainings,
-                              lambda ts: float(study[ctx.policy_arm(ts)]["DO_setpoint"].mean()))
-        outputs["trained policies"] = export_trained(trainings, store_root, data_dir / "policies")
-        write_csv(data_dir / "table.csv", records)
-        atomic_write_text(data_dir / "table.json", json.dumps({"command": ctx.command, **json.loads(
-            as_json(records, constant, sanity))}, indent=1))
-        sections.append(("Frozen policies, evaluated on the study's seeds (IQM [95 % CI] over training seeds)",
-                         columns, rows))
-        fig = learning_curves(trainings, store_root, ctx.preset)
-        outputs["learning_curves"] = save_figure(fig, fig_dir, "rl_training_learning_curves")
-        days = study_settings.days
-        notes = [f"Each policy is evaluated frozen (deterministic) on the {ctx.preset} preset's study seeds "
-                 f"0-{study_settings.seeds - 1} over {days} d, which no training or validation episode uses. "
-                 f"A training seed's score is the mean over these seeds; the table gives the interquartile mean "
-                 f"over the training seeds with its {CI_LEVEL:.0%} percentile bootstrap interval.",
-                 f"Best constant: {constant['setpoint_g_m3']:.2f} g/m3 (the parabola's vertex at the cheapest of "
-                 f"the constants {', '.join(a.split('_')[1] for a in constant['grid'])} g/m3; the savings are "
-                 f"against {constant['grid_best_arm'].replace('_', ' ')}). A policy whose interval lies wholly below "
-                 "it lost to a constant it could have learned: a failed training, not a finding."
-                 + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
-                    if constant["at_grid_edge"] else ""),
-                 f"Training: {trainings[0].days} simulated days in each of {trainings[0].n_envs} environments, "
-                 f"episodes of {trainings[0].episode_days} d; the policy kept is the best of the validations "
-                 f"({trainings[0].validation_seeds} episodes of {trainings[0].validation_days} d) where the training "
-                 "validates, else the last."]
-        pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes, fig))
-        if sanity:
-            scols = ["blind row", "constants learned [g/m3]", "best constant [g/m3]", "max error [g/m3]", "passed"]
-            srows = [[s["row"], ", ".join(f"{x:.2f}" for x in s["learned_setpoints_g_m3"]),
-                      f"{s['best_constant_g_m3']:.2f}", f"{s['max_error_g_m3']:.3f}",
-                      "yes" if s["passed"] else "no"] for s in sanity]
-            sections.append(("Sanity floor: a blind policy must find the best constant", scols, srows))
-            pages.append(("Sanity floor: the blind observation", scols, srows,
-                          [f"A blind policy observes a constant, so the best it can learn is a constant set-point; "
-                           f"it passes where each seed's set-point is within {SANITY_TOLERANCE_G_M3} g/m3 of the best "
-                           "constant on the evaluation seeds."], None))
-        hyper = ", ".join(f"{a.upper()}: {src}" for a, src in ctx.hyperparam_sources.items())
-        setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}; "
-                  f"training seeds 0-{max(ts.seed for ts in trainings)}; observation variants "
-                  f"{', '.join(dict.fromkeys(ts.observation for ts in trainings))}.",
-                  f"Hyperparameters: {hyper}.",
-                  f"Observation: {', '.join(trainings[0].signals)} over the scales {list(trainings[0].obs_scales)} "
-                  f"g/m3 and the variant's additions; reward: minus (the interval's cost - the offset) over "
-                  f"{trainings[0].reward_scale_EUR:g} EUR.", *notes]
+        _multi_section(multi, store_root, parts)
+    frozen = [ts for ts in trainings if ctx.in_itpi_frame(ts)]
+    if frozen:
+        _frozen_section(ctx, frozen, parts)
     lo, hi = CONTINUOUS_BOUNDS_G_M3
-    setup.append(f"Action space: DQN one of the ITPI set-points {'/'.join(f'{a:.2f}' for a in ACTIONS_G_M3)} g O2/m3; "
-                 f"SAC, TD3, PPO a DO set-point in [{lo:g}, {hi:g}] g O2/m3 (controllers.deep_rl), or a box over the "
-                 "handles a row names.")
-    docs_table(out, "rl_training", sections, command=ctx.command)
+    parts.setup.append(f"Action space: DQN one of the ITPI set-points {'/'.join(f'{a:.2f}' for a in ACTIONS_G_M3)} "
+                       f"g O2/m3; SAC, TD3, PPO a DO set-point in [{lo:g}, {hi:g}] g O2/m3 (controllers.deep_rl), or "
+                       "a box over the handles a row names.")
+    docs_table(out, "rl_training", parts.sections, command=ctx.command)
     pdf_path = out / "rl_training.pdf"
+    _write_pdf(pdf_path, parts)
+    plt.close("all")
+    parts.outputs["report"] = pdf_path
+    parts.outputs["table"] = parts.data_dir / ("table.csv" if frozen else "startup.csv")
+    return parts.outputs
+
+
+def _tuning_section(ctx, parts: _Parts) -> None:
+    from plant.infrastructure.files import atomic_write_text
+    cols, rows = _tuning_part(ctx.tuning_results)
+    parts.sections.append(("Hyperparameter searches (Optuna, TPE sampler, median pruner)", cols, rows))
+    fig = tuning_figure(ctx.tuning_results)
+    parts.outputs["tuning"] = save_figure(fig, parts.fig_dir, "rl_training_tuning")
+    atomic_write_text(parts.data_dir / "tuning.json", json.dumps(ctx.tuning_results, indent=1))
+    parts.pages.append(("Hyperparameter searches", cols, rows,
+                        ["Each trial trains from a tuning seed (200 + trial) that no final training uses and is "
+                         "validated on the validation weather seeds (5000, ...); the study's evaluation seeds are "
+                         "never seen in tuning. Its value is its best validation cost; trials worse than the median "
+                         "of the earlier ones at the same validation are pruned.",
+                         "The best trial's settings are stored in experiments/rl_training/hyperparams/<algo>.json "
+                         "and used by default."], fig))
+
+
+def _startup_section(ctx, parts: _Parts) -> None:
+    startup, data_dir = ctx.startup, parts.data_dir
+    sstudy = load_study(startup, Store(ctx.eval_store))
+    scols, srows, srecs = startup_table(sstudy, startup)
+    write_csv(data_dir / "startup.csv", srecs)
+    parts.sections.append((f"Start-up: learning online from day 0 ({startup.days} d, {startup.seeds} seeds, "
+                           f"{startup.preset} preset)", scols, srows))
+    fig = figure_cumulative(sstudy, startup)
+    parts.outputs["startup"] = save_figure(fig, parts.fig_dir, "rl_training_startup")
+    parts.outputs["policies"] = export_policies(startup, Store(ctx.eval_store), data_dir / "policies")
+    parts.pages.append((f"Start-up in the ITPI paper's frame: learning online from day 0 ({startup.days} d, "
+                        f"{startup.seeds} seeds)", scols, srows,
+                        ["Each deep arm learns online from its first decision, in the study's own runs (weather, "
+                         "seeds, cost, sensors of the ITPI study); with d days of instruction the operator acts "
+                         "first and its transitions fill the agent's replay buffer.",
+                         f"The policy each run ended with is in {shown(data_dir / 'policies')} (<arm>_seed<k>.pt)."],
+                        fig))
+    parts.setup.append(f"Start-up arms: {', '.join(a for a in startup.arm_names if deep_arm_of(a))}; seeds "
+                       f"0-{startup.seeds - 1}; {startup.days} d of the {startup.preset} preset from day 0.")
+
+
+def _multi_section(multi: list, store_root: Path, parts: _Parts) -> None:
+    paths = export_trained(multi, store_root, parts.data_dir / "policies")
+    parts.outputs["multi-handle policies"] = paths
+    mcols = ["multi-handle policy", "handles", "observation", "training", "file"]
+    mrows = [[ts.label(), "+".join(ts.handles), ts.observation.replace("_", " "),
+              f"{ts.days} d x {ts.n_envs} envs", shown(p)] for ts, p in zip(multi, paths, strict=True)]
+    parts.sections.append(("Multi-handle policies (scored on the BSM1 scoreboard)", mcols, mrows))
+    parts.pages.append(("Multi-handle policies: the literature's set-up", mcols, mrows,
+                        ["Each acts on the DO set-points of tanks 3-5 and the internal recycle Q_a, observing the "
+                         "paper's state and the time of day; its reward is minus the interval's cost (energy, sludge "
+                         "and effluent fines). The preset's plant leaves these handles to its loops, so the policies "
+                         "are scored on the BSM1 scoreboard against the default, e.g. python -m "
+                         f"experiments.bsm1_scoreboard --rows default --controller td3_multi=sb3 --set "
+                         f"path={shown(paths[0])}.",
+                         f"Published: {LITERATURE_TD3_AE_PE}"], None))
+
+
+def _frozen_section(ctx, trainings: list, parts: _Parts) -> None:
+    from plant.infrastructure.files import atomic_write_text
+    store_root, data_dir = ctx.store_root, parts.data_dir
+    study_settings = ctx.eval_study()
+    study = load_study(study_settings, Store(ctx.eval_store))
+    records, constant = frozen_records(study, trainings, ctx.policy_arm, walls=_walls(trainings, store_root))
+    refs = reference_rows(study, [a for a in ctx.reference_arms if a in study])
+    columns, rows = frozen_table(records, constant, refs)
+    sanity = sanity_floor(records, constant, trainings,
+                          lambda ts: float(study[ctx.policy_arm(ts)]["DO_setpoint"].mean()))
+    parts.outputs["trained policies"] = export_trained(trainings, store_root, data_dir / "policies")
+    write_csv(data_dir / "table.csv", records)
+    atomic_write_text(data_dir / "table.json", json.dumps({"command": ctx.command, **json.loads(
+        as_json(records, constant, sanity))}, indent=1))
+    parts.sections.append(("Frozen policies, evaluated on the study's seeds (IQM [95 % CI] over training seeds)",
+                           columns, rows))
+    fig = learning_curves(trainings, store_root, ctx.preset)
+    parts.outputs["learning_curves"] = save_figure(fig, parts.fig_dir, "rl_training_learning_curves")
+    days = study_settings.days
+    notes = [f"Each policy is evaluated frozen (deterministic) on the {ctx.preset} preset's study seeds "
+             f"0-{study_settings.seeds - 1} over {days} d, which no training or validation episode uses. "
+             f"A training seed's score is the mean over these seeds; the table gives the interquartile mean "
+             f"over the training seeds with its {CI_LEVEL:.0%} percentile bootstrap interval.",
+             f"Best constant: {constant['setpoint_g_m3']:.2f} g/m3 (the parabola's vertex at the cheapest of "
+             f"the constants {', '.join(a.split('_')[1] for a in constant['grid'])} g/m3; the savings are "
+             f"against {constant['grid_best_arm'].replace('_', ' ')}). A policy whose interval lies wholly below "
+             "it lost to a constant it could have learned: a failed training, not a finding."
+             + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
+                if constant["at_grid_edge"] else ""),
+             f"Training: {trainings[0].days} simulated days in each of {trainings[0].n_envs} environments, "
+             f"episodes of {trainings[0].episode_days} d; the policy kept is the best of the validations "
+             f"({trainings[0].validation_seeds} episodes of {trainings[0].validation_days} d) where the training "
+             "validates, else the last."]
+    parts.pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes, fig))
+    if sanity:
+        scols = ["blind row", "constants learned [g/m3]", "best constant [g/m3]", "max error [g/m3]", "passed"]
+        srows = [[s["row"], ", ".join(f"{x:.2f}" for x in s["learned_setpoints_g_m3"]),
+                  f"{s['best_constant_g_m3']:.2f}", f"{s['max_error_g_m3']:.3f}",
+                  "yes" if s["passed"] else "no"] for s in sanity]
+        parts.sections.append(("Sanity floor: a blind policy must find the best constant", scols, srows))
+        parts.pages.append(("Sanity floor: the blind observation", scols, srows,
+                            [f"A blind policy observes a constant, so the best it can learn is a constant set-point; "
+                             f"it passes where each seed's set-point is within {SANITY_TOLERANCE_G_M3} g/m3 of the "
+                             "best constant on the evaluation seeds."], None))
+    hyper = ", ".join(f"{a.upper()}: {src}" for a, src in ctx.hyperparam_sources.items())
+    parts.setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}; "
+                    f"training seeds 0-{max(ts.seed for ts in trainings)}; observation variants "
+                    f"{', '.join(dict.fromkeys(ts.observation for ts in trainings))}.",
+                    f"Hyperparameters: {hyper}.",
+                    f"Observation: {', '.join(trainings[0].signals)} over the scales "
+                    f"{list(trainings[0].obs_scales)} g/m3 and the variant's additions; reward: minus (the "
+                    f"interval's cost - the offset) over {trainings[0].reward_scale_EUR:g} EUR.", *notes]
+
+
+def _write_pdf(pdf_path: Path, parts: _Parts) -> None:
+    from matplotlib.backends.backend_pdf import PdfPages
     with PdfPages(pdf_path) as pdf:
-        text_page(pdf, "Deep RL beside ITPI", [("Set-up", setup)])
-        for title, columns, rows, page_notes, fig in pages:
+        text_page(pdf, "Deep RL beside ITPI", [("Set-up", parts.setup)])
+        for title, columns, rows, page_notes, fig in parts.pages:
             for k in range(0, max(len(rows), 1), ROWS_PER_PAGE):  # long tables over several pages
                 chunk = rows[k:k + ROWS_PER_PAGE]
                 table_page(pdf, title if k == 0 else f"{title} (continued)",
@@ -227,10 +265,6 @@ def report(ctx, out: Path) -> dict:
                            fontsize=6.5 if len(columns) > 6 else 8.0, col_widths=_col_widths(columns, rows))
             if fig is not None:
                 add_figure_pages(pdf, [fig])
-    plt.close("all")
-    outputs["report"] = pdf_path
-    outputs["table"] = data_dir / ("table.csv" if trainings else "startup.csv")
-    return outputs
 
 
 __all__ = ["report", "export_trained", "write_csv"]

@@ -21,8 +21,10 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 
-from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, quiet_logger, save_policy, sb3_modules
+from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3
+from controllers.policy_files import save_policy
 from controllers.rl_interface import Interface
+from controllers.sb3 import quiet_logger, sb3_modules
 from plant.infrastructure.files import atomic_write, atomic_write_text
 
 from ..core import signing

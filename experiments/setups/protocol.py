@@ -1,5 +1,5 @@
 """The BSM1 protocol as the validation runs it, shared by the studies that run it outside the store
-(``experiments/bsm1_validation.py``, ``experiments/abac_comparison.py``): from a steady state, 14 d of
+(``experiments/bsm1_validation/``, ``experiments/abac_comparison/``): from a steady state, 14 d of
 the official dry file, then the 14-day weather file, evaluated over its days 7-14; each 14-day
 simulation starts at t = 0 d (so an official-noise run reads the noise file from its start)."""
 from __future__ import annotations

@@ -6,8 +6,8 @@ State of the integrated system: the 145 plant states, the integral states of the
 then the filter states of each non-ideal sensor (``sensor.<signal>.<i>``, signal units) and the two
 states of each KLa actuator (``actuator.KLa<t>.<i>``, 1/d) of the plant's ``Instrumentation``, then,
 where the plant has the ammonium cascade (``LocalLoops.nh4_tank5``), its integral ``loop.I_NH5``
-(g O2/m3). The cascade's state comes last and only where it exists, so a plant without it is the
-plant as it was before the cascade existed, to the last bit.
+(g O2/m3). The cascade's state comes last and only where it exists, so a plant without it has the
+state and the numbers of the plain BSM1 system, to the last bit.
 A local loop whose signal has a non-ideal sensor acts on that sensor's measured signal (filter output
 plus noise, saturated to the range); the noise enters the integrator as a piecewise-linear input
 (``noise_inputs``). An ``Operation`` (``plant.instrumentation.operation``) says, for one decision interval, which loops

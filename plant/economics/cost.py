@@ -16,8 +16,8 @@ AE, PE, ME are the BSM1 energy rates [kWh/d] (KLa formula for aeration). Three n
 A 15-min step's cost (``StepCost``) is the trapezoid of the cost rates at its start and end.
 
 The energy price is a tariff (``plant.economics.tariff``): without one (``CostParameters.tariff`` None, the
-default) it is the flat ``price_energy_EUR_kWh``, and every number is what it was before tariffs existed
-(a ``Flat`` tariff gives the same numbers, to the last bit). Under a time-varying tariff
+default) it is the flat ``price_energy_EUR_kWh`` (a ``Flat`` tariff of that price gives the same numbers,
+to the last bit). Under a time-varying tariff
 (``TimeOfUse``, ``PriceSeries``) a step's energy cost is the exact integral of the price times the
 trapezoid's power, linear in time between its values at the step's ends (``plant.economics.tariff.step_weights``);
 sludge and fines stay the trapezoid of their rates. Every step also records the energy used

@@ -37,7 +37,7 @@ Choices the description leaves open, made here:
   A, B0, C0 are.
 
 An ``ideal`` sensor has no state, no noise and no range: it reads the true value. The ideal
-instrumentation (``IDEAL``) is the plant as it was before sensors existed, to the last bit.
+instrumentation (``IDEAL``) is the plain BSM1 system, its state and numbers to the last bit.
 """
 from __future__ import annotations
 

@@ -95,8 +95,8 @@ class SolverSettings:
             process's default. It changes the time a run takes, never its numbers, so it is not part of
             the store key.
         fixed_step: None integrates with CVODES at ``rtol`` and ``atol``; a ``FixedStep`` (or its method's
-            name, e.g. 'rk4') with that method. Left out of the store key while None, so that the runs made
-            before the setting existed keep their keys. The steady state is found with CVODES and Newton
+            name, e.g. 'rk4') with that method; left out of the store key while None
+            (``plant.infrastructure.keys``). The steady state is found with CVODES and Newton
             either way (``Simulator.settle``): it is the root of the right-hand side, not a trajectory.
     """
 

@@ -343,8 +343,38 @@ def build_digester_model(params: DigesterParameters = DigesterParameters()) -> D
     inflow = {name: u[i] for i, name in enumerate(LIQUID)}
     q_in = u[len(LIQUID)]
     L = liq
+    ions = _ions(L, S_H, k)
+    rho = _rates(L, S_H, S_h2, ions["S_nh3"], p)
+    decay = sum(rho[12:19])
+    gp = _gas_phase(gas, L, S_h2, ions["S_co2"], T, k, params)
+    s = _carbon_per_process(p)
+    carbon = sum(s[i] * rho[i] for i in range(12)) + s[12] * decay
+    prod = _production(rho, decay, carbon, gp, p)
+    D = q_in / params.V_liq_m3
+    d_liq = {n: D * (inflow[n] - L[n]) + prod[n] for n in LIQUID}
+    gas_factor = params.V_liq_m3 / params.V_gas_m3
+    d_gas = {
+        "S_gas_h2": -gas["S_gas_h2"] * gp["q_gas_head"] / params.V_gas_m3 + gp["rho_T_h2"] * gas_factor,
+        "S_gas_ch4": -gas["S_gas_ch4"] * gp["q_gas_head"] / params.V_gas_m3 + gp["rho_T_ch4"] * gas_factor,
+        "S_gas_co2": -gas["S_gas_co2"] * gp["q_gas_head"] / params.V_gas_m3 + gp["rho_T_co2"] * gas_factor,
+    }
+    ode = ca.vertcat(*[d_liq[n] for n in DIFFERENTIAL if n in LIQ], *[d_gas[n] for n in GAS])
+    alg = ca.vertcat(ions["charge"], d_liq["S_h2"])
+    dae = ca.Function("adm1_dae", [x, z, u], [ode, alg], ["x", "z", "u"], ["ode", "alg"])
+    out_vals = {"pH": pH, "S_H": S_H, "S_va_ion": ions["S_va_ion"], "S_bu_ion": ions["S_bu_ion"],
+                "S_pro_ion": ions["S_pro_ion"], "S_ac_ion": ions["S_ac_ion"], "S_hco3_ion": ions["S_hco3"],
+                "S_co2": ions["S_co2"], "S_nh3": ions["S_nh3"], "S_nh4_ion": ions["S_nh4"], "p_gas_h2": gp["p_h2"],
+                "p_gas_ch4": gp["p_ch4"], "p_gas_co2": gp["p_co2"], "p_gas_h2o": k["p_gas_h2o"] + 0 * pH,
+                "P_gas": gp["P_gas"], "q_gas": gp["q_gas"]}
+    outputs = ca.Function("adm1_outputs", [x, z],
+                          [ca.vertcat(*[L[n] for n in LIQUID]), ca.vertcat(*[out_vals[n] for n in OUTPUTS])],
+                          ["x", "z"], ["liquid", "outputs"])
+    return DigesterModel(dae=dae, outputs=outputs, params=params)
 
-    # Acid-base equilibria (kmol/m3; the acids in kg COD/m3 over their COD per kmol).
+
+def _ions(L: dict, S_H, k: dict) -> dict:
+    """The acid-base equilibria [kmol/m3; the acids in kg COD/m3 over their COD per kmol] and the charge
+    balance, at the proton concentration ``S_H``."""
     S_va_ion = k["K_a_va"] * L["S_va"] / (k["K_a_va"] + S_H)
     S_bu_ion = k["K_a_bu"] * L["S_bu"] / (k["K_a_bu"] + S_H)
     S_pro_ion = k["K_a_pro"] * L["S_pro"] / (k["K_a_pro"] + S_H)
@@ -355,8 +385,13 @@ def build_digester_model(params: DigesterParameters = DigesterParameters()) -> D
     S_nh4 = L["S_IN"] - S_nh3
     charge = (L["S_cat"] + S_nh4 + S_H - S_hco3 - S_ac_ion / 64.0 - S_pro_ion / 112.0
               - S_bu_ion / 160.0 - S_va_ion / 208.0 - k["K_w"] / S_H - L["S_an"])
+    return {"S_va_ion": S_va_ion, "S_bu_ion": S_bu_ion, "S_pro_ion": S_pro_ion, "S_ac_ion": S_ac_ion,
+            "S_hco3": S_hco3, "S_nh3": S_nh3, "S_co2": S_co2, "S_nh4": S_nh4, "charge": charge}
 
-    # Inhibition.
+
+def _rates(L: dict, S_H, S_h2, S_nh3, p: ADM1Parameters) -> list:
+    """The 19 process rates [kg COD/(m3 d)] with their inhibitions (pH, free ammonia, hydrogen, nitrogen
+    limitation)."""
     I_pH_aa = _hill_ph(S_H, p.pH_LL_aa, p.pH_UL_aa)
     I_pH_ac = _hill_ph(S_H, p.pH_LL_ac, p.pH_UL_ac)
     I_pH_h2 = _hill_ph(S_H, p.pH_LL_h2, p.pH_UL_h2)
@@ -372,11 +407,10 @@ def build_digester_model(params: DigesterParameters = DigesterParameters()) -> D
     I_11 = I_pH_ac * I_IN_lim * I_nh3
     I_12 = I_pH_h2 * I_IN_lim
 
-    # The 19 process rates [kg COD/(m3 d)].
     def monod(S, K):
         return S / (K + S)
 
-    rho = [
+    return [
         p.k_dis * L["X_c"],
         p.k_hyd_ch * L["X_ch"],
         p.k_hyd_pr * L["X_pr"],
@@ -397,23 +431,28 @@ def build_digester_model(params: DigesterParameters = DigesterParameters()) -> D
         p.k_dec_X_ac * L["X_ac"],
         p.k_dec_X_h2 * L["X_h2"],
     ]
-    decay = sum(rho[12:19])
 
-    # Gas phase.
+
+def _gas_phase(gas: dict, L: dict, S_h2, S_co2, T: float, k: dict, params: DigesterParameters) -> dict:
+    """The headspace: partial pressures [bar], the gas outflow at the headspace's pressure and normalised to
+    P_atm [m3/d] (none below atmospheric), and the liquid-gas transfer rates [kg COD/(m3 d); CO2 kmol]."""
+    p = params.adm1
     p_h2 = gas["S_gas_h2"] * R_BAR * T / 16.0
     p_ch4 = gas["S_gas_ch4"] * R_BAR * T / 64.0
     p_co2 = gas["S_gas_co2"] * R_BAR * T
     P_gas = p_h2 + p_ch4 + p_co2 + k["p_gas_h2o"]
-    # The headspace outflow at its own pressure (none below atmospheric); reported normalised to P_atm.
     q_gas_head = params.k_p_m3_d_bar * ca.fmax(P_gas - params.P_atm_bar, 0.0)
-    q_gas = q_gas_head * P_gas / params.P_atm_bar
-    rho_T_h2 = p.k_L_a * (S_h2 - 16.0 * k["K_H_h2"] * p_h2)
-    rho_T_ch4 = p.k_L_a * (L["S_ch4"] - 64.0 * k["K_H_ch4"] * p_ch4)
-    rho_T_co2 = p.k_L_a * (S_co2 - k["K_H_co2"] * p_co2)
+    return {"p_h2": p_h2, "p_ch4": p_ch4, "p_co2": p_co2, "P_gas": P_gas, "q_gas_head": q_gas_head,
+            "q_gas": q_gas_head * P_gas / params.P_atm_bar,
+            "rho_T_h2": p.k_L_a * (S_h2 - 16.0 * k["K_H_h2"] * p_h2),
+            "rho_T_ch4": p.k_L_a * (L["S_ch4"] - 64.0 * k["K_H_ch4"] * p_ch4),
+            "rho_T_co2": p.k_L_a * (S_co2 - k["K_H_co2"] * p_co2)}
 
-    # Carbon released (+) or taken up (-) per unit of each rate [kmol C/kg COD] (BSM2 closes the
-    # carbon balance of every process through S_IC).
-    s = [
+
+def _carbon_per_process(p: ADM1Parameters) -> list:
+    """Carbon released (+) or taken up (-) per unit of each of the first 12 rates and of the decays
+    [kmol C/kg COD] (BSM2 closes the carbon balance of every process through S_IC)."""
+    return [
         -p.C_xc + p.f_sI_xc * p.C_sI + p.f_ch_xc * p.C_ch + p.f_pr_xc * p.C_pr + p.f_li_xc * p.C_li
         + p.f_xI_xc * p.C_xI,
         -p.C_ch + p.C_su,
@@ -431,11 +470,12 @@ def build_digester_model(params: DigesterParameters = DigesterParameters()) -> D
         (1 - p.Y_h2) * p.C_ch4 + p.Y_h2 * p.C_bac,
         -p.C_bac + p.C_xc,
     ]
-    carbon = sum(s[i] * rho[i] for i in range(12)) + s[12] * decay
 
-    D = q_in / params.V_liq_m3
-    r = rho
-    prod = {  # biochemical production [per day] of each liquid state
+
+def _production(r: list, decay, carbon, gp: dict, p: ADM1Parameters) -> dict:
+    """The biochemical production [per day] of each liquid state from the rates ``r``, the decays, the
+    carbon they release and the gas transfer ``gp``."""
+    return {
         "S_su": r[1] + (1 - p.f_fa_li) * r[3] - r[4],
         "S_aa": r[2] - r[5],
         "S_fa": p.f_fa_li * r[3] - r[6],
@@ -448,9 +488,9 @@ def build_digester_model(params: DigesterParameters = DigesterParameters()) -> D
                  + (1 - p.Y_pro) * 0.57 * r[9] - r[10]),
         "S_h2": ((1 - p.Y_su) * p.f_h2_su * r[4] + (1 - p.Y_aa) * p.f_h2_aa * r[5]
                  + (1 - p.Y_fa) * 0.3 * r[6] + (1 - p.Y_c4) * 0.15 * r[7] + (1 - p.Y_c4) * 0.2 * r[8]
-                 + (1 - p.Y_pro) * 0.43 * r[9] - r[11] - rho_T_h2),
-        "S_ch4": (1 - p.Y_ac) * r[10] + (1 - p.Y_h2) * r[11] - rho_T_ch4,
-        "S_IC": -carbon - rho_T_co2,
+                 + (1 - p.Y_pro) * 0.43 * r[9] - r[11] - gp["rho_T_h2"]),
+        "S_ch4": (1 - p.Y_ac) * r[10] + (1 - p.Y_h2) * r[11] - gp["rho_T_ch4"],
+        "S_IC": -carbon - gp["rho_T_co2"],
         "S_IN": (-p.Y_su * p.N_bac * r[4] + (p.N_aa - p.Y_aa * p.N_bac) * r[5] - p.Y_fa * p.N_bac * r[6]
                  - p.Y_c4 * p.N_bac * (r[7] + r[8]) - p.Y_pro * p.N_bac * r[9]
                  - p.Y_ac * p.N_bac * r[10] - p.Y_h2 * p.N_bac * r[11] + (p.N_bac - p.N_xc) * decay
@@ -471,21 +511,3 @@ def build_digester_model(params: DigesterParameters = DigesterParameters()) -> D
         "S_cat": 0.0,
         "S_an": 0.0,
     }
-    d_liq = {n: D * (inflow[n] - L[n]) + prod[n] for n in LIQUID}
-    gas_factor = params.V_liq_m3 / params.V_gas_m3
-    d_gas = {
-        "S_gas_h2": -gas["S_gas_h2"] * q_gas_head / params.V_gas_m3 + rho_T_h2 * gas_factor,
-        "S_gas_ch4": -gas["S_gas_ch4"] * q_gas_head / params.V_gas_m3 + rho_T_ch4 * gas_factor,
-        "S_gas_co2": -gas["S_gas_co2"] * q_gas_head / params.V_gas_m3 + rho_T_co2 * gas_factor,
-    }
-    ode = ca.vertcat(*[d_liq[n] for n in DIFFERENTIAL if n in LIQ], *[d_gas[n] for n in GAS])
-    alg = ca.vertcat(charge, d_liq["S_h2"])
-    dae = ca.Function("adm1_dae", [x, z, u], [ode, alg], ["x", "z", "u"], ["ode", "alg"])
-    out_vals = {"pH": pH, "S_H": S_H, "S_va_ion": S_va_ion, "S_bu_ion": S_bu_ion,
-                "S_pro_ion": S_pro_ion, "S_ac_ion": S_ac_ion, "S_hco3_ion": S_hco3, "S_co2": S_co2,
-                "S_nh3": S_nh3, "S_nh4_ion": S_nh4, "p_gas_h2": p_h2, "p_gas_ch4": p_ch4,
-                "p_gas_co2": p_co2, "p_gas_h2o": k["p_gas_h2o"] + 0 * pH, "P_gas": P_gas, "q_gas": q_gas}
-    outputs = ca.Function("adm1_outputs", [x, z],
-                          [ca.vertcat(*[L[n] for n in LIQUID]), ca.vertcat(*[out_vals[n] for n in OUTPUTS])],
-                          ["x", "z"], ["liquid", "outputs"])
-    return DigesterModel(dae=dae, outputs=outputs, params=params)
