@@ -165,8 +165,8 @@ def _nmpc_line(labels: list[str], rs: RunSettings, forecasts: list[str]) -> str:
             f"({rs.decision_every} plant step(s)); reduced prediction model (controllers/nmpc/prediction.py), "
             f"Radau collocation of degree {s.degree} on {_h(s.element_d)} elements, IPOPT warm-started, at most "
             f"{s.max_cpu_s:g} s per decision (else the previous plan); KLa5 at most {s.kla_max_d:g} 1/d; fines "
-            f"smoothed over {s.fine_smoothing_g_m3:g} g/m3, soft effluent limits weighted {s.slack_weight:g} x the fine "
-            f"slope, move penalty {s.move_penalty_EUR:g} EUR/(g/m3)^2; Q_a "
+            f"smoothed over {s.fine_smoothing_g_m3:g} g/m3, soft effluent limits weighted {s.slack_weight:g} x the "
+            f"fine slope, move penalty {s.move_penalty_EUR:g} EUR/(g/m3)^2; Q_a "
             f"{'by the nitrate PI law' if s.predict_nitrate_loop else 'held at its current value'}; "
             f"{_state_text(s, rs)}. Forecasts: " + ", ".join(FORECAST_TEXT.get(f, f) for f in forecasts) + ".")
 
