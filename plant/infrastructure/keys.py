@@ -1,5 +1,5 @@
-"""How a settings field enters a store key: the one rule every key (``experiments.core.store``) and every
-controller spec (``controllers.registry.spec``) applies.
+"""How a settings field enters a store key: the one rule every store key and every controller spec
+applies (they live in the layers above the plant; the plant's settings carry the rule's metadata).
 
 A field's ``metadata={"store_key": ...}`` says:
 - absent or True: always part of the key;
