@@ -211,8 +211,29 @@ def test_plot_writes_figures_table_and_report_from_the_settings_that_ran(tmp_pat
 
 
 def test_plot_names_the_missing_runs(tmp_path):
-    with pytest.raises(MissingRunError, match="no run of arm 'itpi_0d', seed 0"):
+    with pytest.raises(MissingRunError, match=r"lacks 2 of the 2 runs .*\(itpi_0d seed 0, operator seed 0\)"):
         plot(_settings(days=4, arms=("itpi_0d", "operator")), Store(tmp_path), tmp_path)
+
+
+def test_plot_only_with_a_damaged_seed_names_it_writes_no_table_and_exits_non_zero(tmp_path, capsys):
+    """Before: the seeds stopped at the first damaged file, the table said "over 3 seed(s)" over the main
+    report, exit 0, and the warning promised a recomputation --plot-only does not make. Now every run the
+    settings ask for is read; the damaged one is named and nothing is written."""
+    store_dir, out = tmp_path / "store", tmp_path / "out"
+    argv = ["--preset", "daily", "--days", "2", "--seeds", "2", "--settings", "operator", "--store", str(store_dir),
+            "--out", str(out), "--no-progress", "--workers", "1"]
+    cli.main(argv)
+    table = out / "data" / "instruction_time" / "table.md"
+    before = table.read_text()
+    settings = cli.build_settings(cli.parser().parse_args(argv))
+    damaged = Store(store_dir).path(settings.run_settings("operator", 1))
+    damaged.write_bytes(damaged.read_bytes()[:300])
+    with pytest.warns(RuntimeWarning, match=r"it is not used \(the study's run, without --plot-only, makes it again"):
+        with pytest.raises(SystemExit) as exc:
+            cli.main([*argv, "--plot-only"])
+    assert exc.value.code == 2
+    assert "operator seed 1" in capsys.readouterr().err
+    assert table.read_text() == before
 
 
 # ---------------------------------------------------------------- presets

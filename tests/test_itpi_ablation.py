@@ -112,7 +112,7 @@ def test_plot_only_on_an_empty_store_names_the_ablation_command(tmp_path, capsys
                   "operator,fixed_1.20,fixed_1.85,itpi_0d,itpi_1d",
                   "--store", str(tmp_path / "s"), "--out", str(tmp_path / "o"), "--plot-only"])
     err = capsys.readouterr().err
-    assert "itpi_ablation: the store" in err and "lacks 5 of the 5 runs" in err
+    assert "itpi_ablation, cell daily/consistent/tank5: the store" in err and "lacks 5 of the 5 runs" in err
     assert "make them with python -m experiments.itpi_ablation" in err
 
 

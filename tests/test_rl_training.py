@@ -161,6 +161,66 @@ def test_a_crafted_checkpoint_runs_nothing_and_the_training_restarts_from_zero_s
     assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
+class _Payload:
+    """A pickle that makes a folder when it is unpickled: proof that a file's code ran."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        import os
+        return (os.makedirs, (self.marker,))
+
+
+def _plant(folder, name, marker):
+    import pickle
+    (folder / name).write_bytes(pickle.dumps(_Payload(marker)))
+
+
+@pytest.mark.parametrize("algo, name", [("dqn", "model.zip"), ("dqn", "state.pkl"), ("dqn", "replay_buffer.pkl"),
+                                        ("dqn", "manifest.json"), ("dqn", "extra.pkl"), ("ppo", "replay_buffer.pkl")])
+def test_a_checkpoint_with_any_of_its_files_planted_runs_nothing_on_resume(tmp_path, algo, name):
+    """Each file of a checkpoint folder replaced (or one added: an extra pickle, a replay buffer where the
+    algorithm has none) by a pickle payload: the folder does not verify, nothing is unpickled, the
+    training restarts from zero, saying so."""
+    ts = TrainingSettings(algo=algo, **TINY)
+    folder = train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    marker = tmp_path / "ran"
+    _plant(folder / "checkpoint", name, marker)
+    with pytest.warns(RuntimeWarning, match="nothing was unpickled, the training restarts from zero"):
+        train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    assert not marker.exists()
+
+
+def test_a_replay_buffer_struck_from_the_manifest_and_planted_runs_nothing(tmp_path):
+    """The attack that ran code before: the replay buffer's entry deleted from the manifest and a pickle
+    planted in its place. The manifest is signed, so its edited list does not verify."""
+    import json
+    ts = TrainingSettings(algo="sac", **TINY)
+    folder = train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    manifest = folder / "checkpoint" / "manifest.json"
+    doc = json.loads(manifest.read_text())
+    del doc["files"]["replay_buffer.pkl"]
+    manifest.write_text(json.dumps(doc))
+    _plant(folder / "checkpoint", "replay_buffer.pkl", tmp_path / "ran")
+    with pytest.warns(RuntimeWarning, match=r"manifest\.json does not match its signature"):
+        train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    assert not (tmp_path / "ran").exists()
+
+
+def test_an_off_policy_checkpoint_without_its_replay_buffer_is_not_resumed(tmp_path):
+    """A checkpoint signed without the replay buffer its algorithm has (a foreign or older writer): the buffer
+    is required, so the checkpoint is passed over rather than resumed with an empty buffer."""
+    from experiments.core import signing
+    ts = TrainingSettings(algo="dqn", **TINY)
+    folder = train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    ck = folder / "checkpoint"
+    (ck / "replay_buffer.pkl").unlink()
+    signing.sign(ck, ["model.zip", "state.pkl"])
+    with pytest.warns(RuntimeWarning, match=r"replay_buffer\.pkl is not in the manifest"):
+        train(ts, tmp_path, processes=False, stop_after_chunks=1)
+
+
 def test_a_checkpoint_interrupted_while_moved_into_place_is_not_lost(trained, tmp_path):
     """Killed after the old checkpoint was moved aside, before the new one took its place: the previous one
     is resumed from (said so), the partial write discarded, and the numbers are the uninterrupted ones."""

@@ -14,6 +14,8 @@ import pytest
 from controllers.deep_rl import DeepRLAgent, DeepRLSettings
 from controllers.policy_files import SB3PolicySettings, read_weights
 from controllers.registry import make, spec
+from experiments.core import signing
+from experiments.core.store import SIGNATURE, signed_content
 
 
 class _Payload:
@@ -168,6 +170,39 @@ def test_an_edited_stored_run_is_not_trusted_but_named_and_recomputed(tmp_path):
         assert store.load(rs) is None
 
 
+@pytest.mark.parametrize("edit", ["evaluation", "controller_state", "array_with_its_plain_hash", "settings_label"])
+def test_any_stored_number_edited_is_refused_even_with_a_plain_hash_recomputed(tmp_path, edit):
+    """The defect: meta['evaluation'] (EQI, OCI, the violations of the tables) and meta['controller_state'] were
+    outside the hash, and a plain SHA-256 stored beside the data could be recomputed. Everything is now under
+    the machine's keyed signature."""
+    import hashlib
+    store, rs, path = _stored_run(tmp_path)
+
+    def change(r):
+        if edit == "evaluation":
+            r.meta["evaluation"] = {"EQI_kgPU_d": 5089.0}
+        elif edit == "controller_state":
+            r.meta["controller_state"] = {"q": [0.0, 1.0]}
+        elif edit == "array_with_its_plain_hash":
+            r.steps["energy_EUR"] = r.steps["energy_EUR"] * 0.9
+            r.steps["cost_EUR"] = r.steps["energy_EUR"] + r.steps["sludge_EUR"] + r.steps["fines_EUR"]
+            r.meta["content_sha256"] = r.content_sha256()
+            r.meta[SIGNATURE] = hashlib.sha256(signed_content(r)).hexdigest()
+        else:
+            r.meta["label"] = "another"
+
+    _rewrite(path, change)
+    with pytest.warns(RuntimeWarning, match=r"do not give its signature"):
+        assert store.load(rs) is None
+
+
+def test_a_run_signed_under_another_machine_s_key_is_refused(tmp_path, monkeypatch):
+    store, rs, path = _stored_run(tmp_path)
+    monkeypatch.setenv(signing.KEY_ENV, str(tmp_path / "another.key"))
+    with pytest.warns(RuntimeWarning, match=r"stored under another machine's key"):
+        assert store.load(rs) is None
+
+
 def test_a_step_cost_that_is_not_the_sum_of_its_terms_is_not_trusted(tmp_path):
     """Even with a content hash that matches (a bug that stored inconsistent numbers), the accounting
     identity cost = energy + sludge + fines is checked on loading."""
@@ -175,7 +210,7 @@ def test_a_step_cost_that_is_not_the_sum_of_its_terms_is_not_trusted(tmp_path):
 
     def edit(r):
         r.steps["cost_EUR"] = r.steps["cost_EUR"] * 1.1
-        r.meta["content_sha256"] = r.content_sha256()
+        r.meta[SIGNATURE] = signing.mac_of(signed_content(r))
 
     _rewrite(path, edit)
     with pytest.warns(RuntimeWarning, match=r"step cost that is not the sum of its terms"):
@@ -329,3 +364,33 @@ def test_the_eta_counts_a_slow_run_at_its_own_pace():
     clock[0] = 50.0
     bar.report(1, 50.0)
     assert bar.eta_s() == pytest.approx(50.0)
+
+
+def _key_in_a_fresh_process(args):
+    path, start = args
+    import os
+    import time
+
+    from experiments.core import signing
+    os.environ[signing.KEY_ENV] = path
+    while time.time() < start:  # every process asks at the same moment
+        pass
+    try:
+        return signing.mac_of(b"x")
+    except Exception as exc:  # noqa: BLE001 -- what a race makes a process raise is the finding
+        return f"error: {type(exc).__name__}: {exc}"
+
+
+def test_processes_that_make_the_signing_key_at_once_all_read_the_same_whole_key(tmp_path):
+    """Before: one process read the key file before another had written it (114 failures in 200 races).
+    The key is now linked into place whole: in 10 races of 8 processes each, every process gets the same
+    key."""
+    import multiprocessing
+    import time
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(8) as pool:
+        for race in range(10):
+            path = str(tmp_path / f"race{race}" / "signing.key")
+            start = time.time() + 0.2
+            macs = pool.map(_key_in_a_fresh_process, [(path, start)] * 8)
+            assert len(set(macs)) == 1 and not macs[0].startswith("error"), macs

@@ -318,8 +318,10 @@ def _pool_run(store, todo, w, steps, bar, executor, n_workers, keeper) -> list:
                     failures.append(exc)
                 elif exc is not None:  # the pool itself broke (a worker died, a store error): stop
                     raise exc
-                elif not own:  # the worker returned the result: stored here, now
-                    keeper.keep(todo[i], f.result()[1], "")
+                elif not own:  # the worker returned the result: stored (and signed) here, now
+                    result = f.result()[1]
+                    result.meta["made_on"] = f"a worker of {pool!r} (signed here on arrival)"
+                    keeper.keep(todo[i], result, "")
                 elif isinstance(f.result(), _Unsaved):
                     keeper.keep(todo[i], f.result().result, f.result().reason)
                 bar.report(i, steps[i] * w[i])

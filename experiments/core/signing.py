@@ -6,8 +6,13 @@ buffer and the environments mid-episode, which only pickle writes and reads, and
 from the file. Choices made here:
 - such files are written with a manifest of their HMACs under a key that lives outside every store and
   report folder (``key_path``: the user's configuration folder, created on first use, readable by its
-  owner only); a file someone else crafted, edited, truncated or copied from another machine does not
-  verify, so it is never unpickled;
+  owner only); the manifest is itself signed, so an entry removed from it, added to it or changed is
+  seen; a file someone else crafted, edited, truncated or copied from another machine does not
+  verify, so it is never unpickled; a file in a signed folder that its manifest does not list (one
+  planted there) makes the folder fail too, and a reader reads only the files the manifest lists
+  (``verified``);
+- the key is made once, atomically (written whole to a temporary file, then linked into place), so
+  processes that start at the same moment all read the same complete key;
 - a folder that does not verify is named in a warning with what failed, and the caller falls back (a
   training resumes from its previous checkpoint or restarts), losing that work but running nothing;
 - everything that can be plain data (policies, stored runs, settings) is written as plain data instead
@@ -20,6 +25,7 @@ import hmac
 import json
 import os
 import secrets
+import tempfile
 from pathlib import Path
 
 from plant.infrastructure.files import atomic_write_text
@@ -41,17 +47,23 @@ def key_path() -> Path:
 
 
 def _key() -> bytes:
-    """This machine's key, made (readable by its owner only) where there is none yet."""
+    """This machine's key, made (readable by its owner only) where there is none yet: written whole to a
+    temporary file, then hard-linked into place, which fails where another process linked its key first
+    (that one is read): nobody ever reads a key half written."""
     path = key_path()
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".signing-", dir=path.parent)
         try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        except FileExistsError:  # another process made it meanwhile
-            pass
-        else:
+            os.fchmod(fd, 0o600)
             with os.fdopen(fd, "w") as fh:
                 fh.write(secrets.token_hex(32))
+            try:
+                os.link(tmp, path)
+            except FileExistsError:  # another process made it meanwhile: its key is the key
+                pass
+        finally:
+            os.unlink(tmp)
     key = path.read_text().strip()
     try:
         raw = bytes.fromhex(key)
@@ -66,30 +78,61 @@ def _mac(key: bytes, path: Path) -> str:
     return hmac.new(key, path.read_bytes(), hashlib.sha256).hexdigest()
 
 
+def mac_of(data: bytes) -> str:
+    """The HMAC-SHA256 (hex) of ``data`` under this machine's key."""
+    return hmac.new(_key(), data, hashlib.sha256).hexdigest()
+
+
+def matches(data: bytes, mac: str) -> bool:
+    """Whether ``mac`` is the HMAC of ``data`` under this machine's key (in constant time)."""
+    return isinstance(mac, str) and hmac.compare_digest(mac_of(data), mac)
+
+
+def _manifest_mac(key: bytes, files: dict) -> str:
+    return hmac.new(key, json.dumps(files, sort_keys=True).encode(), hashlib.sha256).hexdigest()
+
+
 def sign(folder: Path, names) -> Path:
-    """Write the manifest of ``folder``: the HMAC of each file of ``names`` (its files must be complete)."""
+    """Write the manifest of ``folder``: the HMAC of each file of ``names`` (its files must be complete),
+    and the HMAC of that list itself."""
     key = _key()
-    doc = {"files": {n: _mac(key, Path(folder) / n) for n in sorted(names)}}
+    files = {n: _mac(key, Path(folder) / n) for n in sorted(names)}
+    doc = {"files": files, "manifest_hmac": _manifest_mac(key, files)}
     return atomic_write_text(Path(folder) / MANIFEST, json.dumps(doc, indent=1) + "\n")
 
 
 def problems(folder: Path, required=()) -> list[str]:
-    """What keeps ``folder`` from verifying (empty: every file of its manifest is there and has the HMAC
-    recorded, and every file of ``required`` is in the manifest), one phrase each, naming the file."""
+    """What keeps ``folder`` from verifying (empty: the manifest is signed by this machine's key, every
+    file it lists is there with the HMAC recorded, every file of ``required`` is listed, and the folder
+    holds no file it does not list), one phrase each, naming the file."""
     folder = Path(folder)
     try:
-        files = json.loads((folder / MANIFEST).read_text())["files"]
+        doc = json.loads((folder / MANIFEST).read_text())
+        files, mac = doc["files"], doc["manifest_hmac"]
+        if not isinstance(files, dict):
+            raise TypeError("files is not a mapping")
     except (OSError, ValueError, KeyError, TypeError):
         return [f"{folder / MANIFEST} is missing or unreadable (a partial or foreign folder)"]
-    out = [f"{folder / n} is not in the manifest" for n in required if n not in files]
     key = _key()
-    for name, mac in files.items():
+    if not (isinstance(mac, str) and hmac.compare_digest(_manifest_mac(key, files), mac)):
+        return [f"{folder / MANIFEST} does not match its signature (its list of files was edited, or it was "
+                "written on another machine)"]
+    out = [f"{folder / n} is not in the manifest" for n in required if n not in files]
+    listed = set(files) | {MANIFEST}
+    out += [f"{p} is not in the manifest (a file planted in a signed folder)" for p in sorted(folder.iterdir())
+            if p.name not in listed]
+    for name, file_mac in files.items():
         path = folder / name
         if not path.is_file():
             out.append(f"{path} is missing")
-        elif not hmac.compare_digest(_mac(key, path), str(mac)):
+        elif not hmac.compare_digest(_mac(key, path), str(file_mac)):
             out.append(f"{path} does not match its signature (edited, truncated, or written on another machine)")
     return out
 
 
-__all__ = ["sign", "problems", "key_path", "MANIFEST", "KEY_ENV"]
+def listed(folder: Path) -> tuple:
+    """The files the manifest of a verified ``folder`` lists (``problems`` empty): the only ones to read."""
+    return tuple(sorted(json.loads((Path(folder) / MANIFEST).read_text())["files"]))
+
+
+__all__ = ["sign", "problems", "listed", "mac_of", "matches", "key_path", "MANIFEST", "KEY_ENV"]

@@ -14,9 +14,16 @@ studies' own code that makes runs: bump it when such a change changes numbers), 
 Files are ``SimulationResult.save`` archives (one format, written atomically) named
 ``<prefix>-<key>.npz``, with the settings also written beside them as ``<prefix>-<key>.json`` for a
 reader (the archive's copy is the one that counts). An unreadable, truncated or mismatching file is
-named in a warning and recomputed, never trusted; so is a run whose numbers are not those its file's
-content hash was made of (``unverified``: edited or damaged after it was stored) or whose step costs are
-not the sums of their terms.
+named in a warning and recomputed, never trusted; so is a run whose numbers or metadata are not those
+its signature was made of (``unverified``: edited or damaged after it was stored, or stored under
+another machine's key) or whose step costs are not the sums of their terms.
+
+The signature (``meta['content_hmac']``) is the HMAC, under this machine's signing key
+(``experiments.core.signing``), of everything a stored run holds: its arrays and weather labels and
+its whole metadata (the settings, the evaluation, a controller's trained state, the timings), so that
+an edited number, even with a plain hash recomputed beside it, does not verify. A run is signed where
+it is stored: by this machine for the runs of its own process pool, and on arrival for a run a Dask
+worker returns (``meta['made_on']`` says which). An artifact (``save_artifact``) is signed the same way.
 """
 from __future__ import annotations
 
@@ -42,9 +49,15 @@ from plant.infrastructure.keys import in_key
 from plant.infrastructure.sources import code_digest, package_sources
 from plant.simulation.result import SimulationResult
 
-FORMAT_VERSION = 2
+from . import signing
+
+FORMAT_VERSION = 3
 ARTIFACT_FORMAT = 1
 MODEL_VERSION = "2026.12-2"
+
+
+NOT_USED = "it is not used (the study's run, without --plot-only, makes it again)"
+"""What becomes of a stored file that cannot be trusted."""
 
 
 class StoreError(RuntimeError):
@@ -153,16 +166,16 @@ class Store:
         try:
             res = SimulationResult.load(path)
         except ValueError as exc:
-            warnings.warn(f"store: {exc}; it will be recomputed", RuntimeWarning, stacklevel=2)
+            warnings.warn(f"store: {exc}; {NOT_USED}", RuntimeWarning, stacklevel=2)
             return None
         want = json.loads(canonical_json(settings))
         if res.meta.get("settings") != want or res.meta.get("key") != settings_key(settings):
-            warnings.warn(f"store: {path} was made with other settings than its name says; it will be recomputed",
+            warnings.warn(f"store: {path} was made with other settings than its name says; {NOT_USED}",
                           RuntimeWarning, stacklevel=2)
             return None
         why = unverified(res)
         if why:
-            warnings.warn(f"store: {path} {why}; it will be recomputed", RuntimeWarning, stacklevel=2)
+            warnings.warn(f"store: {path} {why}; {NOT_USED}", RuntimeWarning, stacklevel=2)
             return None
         return res
 
@@ -173,8 +186,9 @@ class Store:
         """Store ``result`` under the key of ``settings`` (the settings go into ``result.meta``)."""
         path = self.path(settings)
         result.meta.update(settings=json.loads(canonical_json(settings)), key=settings_key(settings),
-                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION, code_version=code_version(),
-                           content_sha256=result.content_sha256())
+                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION, code_version=code_version())
+        result.meta.setdefault("made_on", "this machine")
+        result.meta[SIGNATURE] = signing.mac_of(signed_content(result))
         try:
             result.save(path)
             atomic_write_text(path.with_suffix(".json"), json.dumps(result.meta["settings"], indent=1,
@@ -198,6 +212,7 @@ class Store:
         doc = {"format": ARTIFACT_FORMAT, "key": key, "settings": json.loads(canonical_json(settings)),
                "data": data, "arrays": bool(arrays), "data_sha256": _json_sha256(data),
                "arrays_sha256": arrays_sha256(arrays or {})}
+        doc[SIGNATURE] = signing.mac_of(_artifact_content(doc))
         text = json.dumps(doc, indent=1, default=_plain_number)
         try:
             if arrays:
@@ -223,8 +238,10 @@ class Store:
             return _distrust(jpath, f"is unreadable ({type(exc).__name__}: {exc})")
         if stored_key != key or stored != json.loads(canonical_json(settings)):
             return _distrust(jpath, "was made with other settings than its name says")
-        if doc.get("data_sha256") != _json_sha256(data):
-            return _distrust(jpath, "was edited after it was stored (its data do not give its content hash)")
+        if doc.get("data_sha256") != _json_sha256(data) or not signing.matches(_artifact_content(doc),
+                                                                                 doc.get(SIGNATURE)):
+            return _distrust(jpath, "was edited after it was stored, or stored under another machine's key (its "
+                                    "data do not give its signature)")
         arrays = {}
         if has_arrays:
             if not npath.exists():
@@ -257,15 +274,32 @@ IDENTITY_RTOL = 1e-12
 """How far [-] a step's cost may be from the sum of its terms (their sum's rounding)."""
 
 
+SIGNATURE = "content_hmac"
+"""The field of a stored run's metadata (and of an artifact's JSON) that holds its signature."""
+
+
+def signed_content(res: SimulationResult) -> bytes:
+    """What a stored run's signature is the HMAC of: the digest of its arrays and weather labels, and its
+    whole metadata but the signature itself, as canonical JSON."""
+    meta = {k: v for k, v in res.meta.items() if k != SIGNATURE}
+    return (res.content_sha256() + "\n" + json.dumps(meta, sort_keys=True, default=_plain_number)).encode()
+
+
+def _artifact_content(doc: dict) -> bytes:
+    return json.dumps({k: v for k, v in doc.items() if k not in (SIGNATURE, "data")}, sort_keys=True,
+                      default=_plain_number).encode()
+
+
 def unverified(res: SimulationResult) -> str | None:
-    """Why a loaded run cannot be trusted, or None: its numbers are not those its file's content hash
-    was made of (edited or damaged after it was stored, or stored before files carried the hash), or a
-    step's cost is not the sum of its terms (energy + sludge + fines)."""
-    recorded = res.meta.get("content_sha256")
+    """Why a loaded run cannot be trusted, or None: its numbers or metadata are not those its signature
+    was made of (edited or damaged after it was stored, stored under another machine's key, or stored
+    before runs were signed), or a step's cost is not the sum of its terms (energy + sludge + fines)."""
+    recorded = res.meta.get(SIGNATURE)
     if recorded is None:
-        return "carries no content hash (stored before runs were verified)"
-    if recorded != res.content_sha256():
-        return "was edited or damaged after it was stored (its numbers do not give its content hash)"
+        return "carries no signature (stored before runs were signed)"
+    if not signing.matches(signed_content(res), recorded):
+        return ("was edited or damaged after it was stored, or stored under another machine's key (its numbers "
+                "and metadata do not give its signature)")
     for prefix in ("", *sorted({k.split(".", 1)[0] + "." for k in res.steps if "." in k})):
         names = [prefix + t for t in ("cost_EUR", *COST_TERMS)]
         if not all(n in res.steps for n in names):
@@ -280,7 +314,7 @@ def unverified(res: SimulationResult) -> str | None:
 
 
 def _distrust(path: Path, why: str) -> None:
-    warnings.warn(f"store: {path} {why}; it will be recomputed", RuntimeWarning, stacklevel=3)
+    warnings.warn(f"store: {path} {why}; {NOT_USED}", RuntimeWarning, stacklevel=3)
     return None
 
 
@@ -295,4 +329,4 @@ def _plain_number(v):
 
 
 __all__ = ["FORMAT_VERSION", "ARTIFACT_FORMAT", "MODEL_VERSION", "CODE_PACKAGES", "code_version", "Store",
-           "StoreError", "canonical_json", "settings_key", "to_jsonable", "unverified"]
+           "StoreError", "canonical_json", "settings_key", "to_jsonable", "unverified", "signed_content", "SIGNATURE"]

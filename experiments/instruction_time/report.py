@@ -29,16 +29,15 @@ from ..setups.itpi import ITPIStudySettings
 from ..setups.presets import paper_departures
 from .analysis import behaviour, findings, instruction_days_of, policy_summary, summary_table, write_table_csv
 from .figures import FIGURES
-from .run import load_study, stored_seeds
+from .run import load_study
 
 _LIMITS = dict(EvaluationParameters().limits_g_m3)  # the limits the BSM1 evaluation of every run used
 
 
 def plot(settings: ITPIStudySettings, store: Store, out_dir: Path, seeds=None, command: str = "") -> dict:
     """Figures, table and report of the study from the store only; returns {name: path(s)}."""
-    if seeds is None:
-        seeds = stored_seeds(settings, store) or [0]  # [0]: load_study names what is missing
-    study = load_study(settings, store, seeds)
+    seeds = list(range(settings.seeds)) if seeds is None else list(seeds)
+    study = load_study(settings, store, seeds)  # every run of those seeds, or an error naming each one missing
     out_dir = Path(out_dir)
     rows = summary_table(study)
     table_path = out_dir / "data" / "instruction_time" / "table.csv"

@@ -4,7 +4,7 @@ from __future__ import annotations
 from ..core.errors import MissingRunError
 from ..core.parallel import run_all
 from ..core.store import Store
-from ..setups.itpi import ITPIStudySettings, load_study, stored_seeds
+from ..setups.itpi import ITPIStudySettings, load_study
 
 
 def run(settings: ITPIStudySettings, store: Store, *, workers: int | None = None, progress: bool = True,
@@ -15,4 +15,4 @@ def run(settings: ITPIStudySettings, store: Store, *, workers: int | None = None
                    label=f"instruction_time ({len(runs)} runs)")
 
 
-__all__ = ["run", "load_study", "stored_seeds", "MissingRunError"]
+__all__ = ["run", "load_study", "MissingRunError"]

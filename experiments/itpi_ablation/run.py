@@ -8,7 +8,7 @@ from pathlib import Path
 from ..core.errors import MissingRunError
 from ..core.parallel import run_all
 from ..core.store import Store
-from ..setups.itpi import load_study, stored_seeds
+from ..setups.itpi import load_study
 from .settings import AblationSettings
 
 
@@ -23,16 +23,15 @@ def run(settings: AblationSettings, store: Store, *, workers: int | None = None,
 
 
 def load_cells(settings: AblationSettings, store: Store) -> dict:
-    """{cell name: the cell's loaded study (``instruction_time.run.load_study``)} for the seeds every
-    cell holds."""
-    seeds = min(len(stored_seeds(settings.study(c), store)) for c in settings.cells)
-    missing = [c.name for c in settings.cells if not stored_seeds(settings.study(c), store)]
-    if missing:
-        n = sum(not store.has(rs) for rs in settings.all_runs())
-        raise MissingRunError(f"itpi_ablation: the store {store.root} lacks {n} of the {len(settings.all_runs())} runs "
-                              f"of these settings (no complete seed in cells {', '.join(missing)}); make them with "
-                              "python -m experiments.itpi_ablation (same options, without --plot-only)")
-    return {c.name: load_study(settings.study(c), store, list(range(max(seeds, 1)))) for c in settings.cells}
+    """{cell name: the cell's loaded study (``experiments.setups.itpi.load_study``)}, every seed of the
+    settings; a run missing or not trusted is a ``MissingRunError`` naming the cell and the runs."""
+    out = {}
+    for c in settings.cells:
+        try:
+            out[c.name] = load_study(settings.study(c), store, command="python -m experiments.itpi_ablation")
+        except MissingRunError as exc:
+            raise MissingRunError(f"itpi_ablation, cell {c.name}: {exc}") from None
+    return out
 
 
 def compute_time_s(settings: AblationSettings, store: Store) -> dict:

@@ -24,7 +24,7 @@ import numpy as np
 from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3
 from controllers.policy_files import save_policy
 from controllers.rl_interface import Interface
-from controllers.sb3 import quiet_logger, sb3_modules
+from controllers.sb3 import OFF_POLICY, quiet_logger, sb3_modules
 from plant.infrastructure.files import atomic_write, atomic_write_text
 
 from ..core import signing
@@ -153,8 +153,15 @@ class _Curve:
 CHECKPOINT, PREVIOUS, PARTIAL = "checkpoint", "checkpoint.previous", "checkpoint.partial"
 """The checkpoint, the one before it while the new one is moved into place, and one being written."""
 CHECKPOINT_FILES = ("model.zip", "state.pkl")
-"""What every checkpoint holds (an off-policy agent's also ``replay_buffer.pkl``): pickles of
-Stable-Baselines3 and of the environments, read back only where they verify (``experiments.core.signing``)."""
+"""What every checkpoint holds: pickles of Stable-Baselines3 and of the environments, read back only where
+they verify (``experiments.core.signing``)."""
+REPLAY_BUFFER = "replay_buffer.pkl"
+"""What an off-policy agent's checkpoint holds besides (its replay buffer): required where it has one."""
+
+
+def checkpoint_files(algo: str) -> tuple:
+    """The files a checkpoint of ``algo`` must hold and its manifest list."""
+    return CHECKPOINT_FILES + ((REPLAY_BUFFER,) if algo in OFF_POLICY else ())
 
 
 def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
@@ -167,8 +174,8 @@ def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
     model.save(tmp / "model.zip")
     names = list(CHECKPOINT_FILES)
     if hasattr(model, "replay_buffer"):
-        model.save_replay_buffer(tmp / "replay_buffer.pkl")
-        names.append("replay_buffer.pkl")
+        model.save_replay_buffer(tmp / REPLAY_BUFFER)
+        names.append(REPLAY_BUFFER)
     state = {"envs": env.env_method("snapshot"), "torch": torch.get_rng_state(), "numpy": np.random.get_state(),
              "action_space": model.action_space.np_random.bit_generator.state,
              "costs": curve.costs, "validation": curve.validation, "num_timesteps": model.num_timesteps}
@@ -183,10 +190,12 @@ def _save_checkpoint(folder: Path, model, env, curve: _Curve) -> None:
     shutil.rmtree(prev, ignore_errors=True)
 
 
-def resumable_checkpoint(folder: Path) -> Path | None:
+def resumable_checkpoint(folder: Path, algo: str) -> Path | None:
     """The checkpoint a training resumes from: ``checkpoint``, or where it is missing or does not verify,
     ``checkpoint.previous``; each one passed over, and a partial write left behind, named in a warning
-    with what it held back. None: restart from zero (said so where something was there)."""
+    with what it held back. A checkpoint verifies where its signed manifest lists exactly its files, each
+    as written here, and every file ``algo``'s checkpoint needs (``checkpoint_files``). None: restart from
+    zero (said so where something was there)."""
     folder = Path(folder)
     found = []
     if (folder / PARTIAL).exists():
@@ -196,7 +205,7 @@ def resumable_checkpoint(folder: Path) -> Path | None:
         ck = folder / name
         if not ck.exists():
             continue
-        bad = signing.problems(ck, required=CHECKPOINT_FILES)
+        bad = signing.problems(ck, required=checkpoint_files(algo))
         if not bad:
             if found:
                 warnings.warn(f"rl_training: {'; '.join(found)}; resuming from {ck}", RuntimeWarning, stacklevel=2)
@@ -209,13 +218,18 @@ def resumable_checkpoint(folder: Path) -> Path | None:
 
 
 def _load_checkpoint(ck: Path, ts: TrainingSettings, env):
-    """The model, environments and random states of the verified checkpoint ``ck``."""
+    """The model, environments and random states of the verified checkpoint ``ck`` (``resumable_checkpoint``),
+    read from the files its manifest lists and from no other."""
+    files = signing.listed(ck)
+    missing = [n for n in checkpoint_files(ts.algo) if n not in files]
+    if missing:
+        raise ValueError(f"{ck}: its manifest does not list {missing}; it is not a checkpoint to resume from")
     sb3, torch = sb3_modules()
     classes = {"dqn": sb3.DQN, "sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
     model = classes[ts.algo].load(ck / "model.zip", env=env, device="cpu", force_reset=False)
     model.set_logger(quiet_logger())
-    if (ck / "replay_buffer.pkl").exists():
-        model.load_replay_buffer(ck / "replay_buffer.pkl")
+    if REPLAY_BUFFER in files:
+        model.load_replay_buffer(ck / REPLAY_BUFFER)
     with open(ck / "state.pkl", "rb") as f:
         state = pickle.load(f)  # verified above: written and signed by this machine (resumable_checkpoint)
     for k, blob in enumerate(state["envs"]):
@@ -277,7 +291,7 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
     env = vec_env(ts, processes=processes)
     validation = Validation(ts) if ts.validation_seeds else None
     try:
-        ck = resumable_checkpoint(folder)
+        ck = resumable_checkpoint(folder, ts.algo)
         if ck is not None:
             model, curve = _load_checkpoint(ck, ts, env)
         else:

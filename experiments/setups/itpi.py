@@ -249,22 +249,29 @@ class ITPIStudySettings:
 WEATHER_CODE = {w: i for i, w in enumerate(WEATHERS)}  # dry 0, rain 1, storm 2 in the arrays
 
 
-def load_study(settings: ITPIStudySettings, store: Store, seeds=None) -> dict:
+def load_study(settings: ITPIStudySettings, store: Store, seeds=None, command: str = "python -m "
+               "experiments.instruction_time") -> dict:
     """{arm: {series: array (n_seeds, n_steps), 'summary': [per-seed evaluation], 'run_settings': [...],
     'compute_s': [per-seed compute time [s], NaN where not recorded]}} read from the store (only runs made
-    with exactly these settings)."""
+    with exactly these settings), of every seed of the settings (``seeds``: these only). A run missing or
+    not trusted (damaged, edited: the store's warning says which) is a ``MissingRunError`` naming every
+    one of them: no table is made over fewer seeds than the settings ask."""
     seeds = list(range(settings.seeds)) if seeds is None else list(seeds)
+    loaded, missing = {}, []
+    for arm in settings.arm_names:
+        for seed in seeds:
+            res = store.load(settings.run_settings(arm, seed))
+            if res is None:
+                missing.append(f"{arm} seed {seed}")
+            loaded[arm, seed] = res
+    if missing:
+        shown = ", ".join(missing[:12]) + (f" and {len(missing) - 12} more" if len(missing) > 12 else "")
+        raise MissingRunError(
+            f"the store {store.root} lacks {len(missing)} of the {len(loaded)} runs of these settings, missing or not "
+            f"trusted ({shown}); make them with {command} (the same options, without --plot-only)")
     study = {}
     for arm in settings.arm_names:
-        runs = []
-        for seed in seeds:
-            rs = settings.run_settings(arm, seed)
-            res = store.load(rs)
-            if res is None:
-                raise MissingRunError(
-                    f"instruction_time: the store {store.root} holds no run of arm {arm!r}, seed {seed} with these "
-                    "settings; make it with python -m experiments.instruction_time (same options, without --plot-only)")
-            runs.append(res)
+        runs = [loaded[arm, seed] for seed in seeds]
         d = {k: np.stack([r.steps[k] for r in runs]) for k in ("cost_EUR", "energy_EUR", "sludge_EUR", "fines_EUR")}
         d["DO_setpoint"] = np.stack([r.trace("DO5_setpoint_g_m3")[:-1] for r in runs])
         d["S_NH5"] = np.stack([r.trace("tank5.S_NH")[:-1] for r in runs])
@@ -280,15 +287,6 @@ def load_study(settings: ITPIStudySettings, store: Store, seeds=None) -> dict:
         d["controller_name"] = runs[0].meta.get("controller_name", arm)
         study[arm] = d
     return study
-
-
-def stored_seeds(settings: ITPIStudySettings, store: Store) -> list[int]:
-    """Seeds 0, 1, ... for which every arm is stored (stops at the first gap)."""
-    seeds = []
-    while len(seeds) < settings.seeds and all(store.has(settings.run_settings(a, len(seeds)))
-                                              for a in settings.arm_names):
-        seeds.append(len(seeds))
-    return seeds
 
 
 def _summary(ev: dict) -> dict:
@@ -319,7 +317,7 @@ def shares_of(d: dict) -> dict:
     return cost_shares(*(float(d[f"{k}_EUR"].sum()) for k in ("energy", "sludge", "fines")))
 
 
-__all__ = ["ITPIStudySettings", "load_study", "stored_seeds", "WEATHER_CODE", "label_of",
+__all__ = ["ITPIStudySettings", "load_study", "WEATHER_CODE", "label_of",
            "instruction_days_of", "shares_of",
            "arm_specs", "cost_of_form", "itpi_arm", "deep_arm_of", "INSTRUCTION_DAYS", "PAPER_ARMS",
            "BASELINE_ARMS", "DEFAULT_ARMS", "COST_FORMS"]
