@@ -22,7 +22,6 @@ Choices made here:
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import importlib
 import inspect
 import json
@@ -36,6 +35,7 @@ from plant.bsm1.model import build_plant_model
 from plant.bsm1.steady_state import steady_state
 from plant.economics.cost import CostParameters
 from plant.infrastructure.keys import left_out
+from plant.infrastructure.sources import code_digest, is_installed, module_closure
 from plant.inputs.builtin_influent import builtin_influent
 from plant.instrumentation.handles import check_do_tanks
 from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP, OPEN_LOOP
@@ -273,13 +273,17 @@ def _import(path: str):
 
 
 def _source_hash(path: str) -> str:
+    """The digest of a user controller's code: the module that defines it and every module of the user's
+    it imports, transitively (``plant.infrastructure.sources.module_closure``: outside the standard library
+    and the installed packages), so that a change in any of them makes its runs again."""
     obj = _import(path)
-    try:
-        source = inspect.getsourcefile(obj) or inspect.getfile(obj)
-        with open(source, "rb") as f:
-            return hashlib.sha256(f.read()).hexdigest()[:16]
-    except (TypeError, OSError):
+    sources = {}
+    for module in dict.fromkeys((path.partition(":")[0], getattr(obj, "__module__", None))):
+        if module:
+            sources.update(module_closure(module, lambda name, file: not is_installed(file)))
+    if not sources:
         return "unknown"
+    return code_digest(sources, cached=False)[:16]
 
 
 @dataclass(frozen=True)
@@ -289,7 +293,8 @@ class ControllerSpec:
     Attributes:
         name: A registered name or 'package.module:Object'.
         settings: Sorted (key, value) pairs of plain values.
-        code: The hash of a user controller's source file, or a registered controller's code version
+        code: The digest of a user controller's sources (its module and every module of the user's it
+            imports), or a registered controller's code version
             beyond the first ('v2', ...), so that a change of the code changes every key that includes
             the spec.
     """

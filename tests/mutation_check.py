@@ -213,8 +213,11 @@ MUTATIONS = (
              "or not math.isfinite(float(value)):", "or math.isinf(float(value)):",
              ("tests/test_controller_contract.py",)),
     Mutation("the ETA at one pace for every run", "experiments/core/progress.py",
-             "left += remaining / rates.get(job, slowest)", "left += remaining / (sum(rates.values()) / len(rates))",
+             "left += remaining / rates.get(job, pace)", "left += remaining / (sum(rates.values()) / len(rates))",
              ("tests/test_trust.py",)),
+    Mutation("a finished run's rate diluted by the time since it ended", "experiments/core/progress.py",
+             "        return self.done[job] - v0, self.latest[job] - t0",
+             "        return self.done[job] - v0, self.clock() - t0", ("tests/test_trust.py",)),
     # the integration method (issue 38)
     Mutation("RK4 at the edge of its stability", "plant/simulation/solver.py",
              "    steps_per_interval: int = 90\n", "    steps_per_interval: int = 45\n",

@@ -266,3 +266,33 @@ def test_a_decision_that_moves_a_handle_its_controller_does_not_declare_is_refus
     assert checked_decision((tank3.with_do_setpoint(1.0), {}), both, 1.0)[0].DO_setpoints_g_m3 == (1.5, None, 1.0)
     assert handles_of(DEFAULT_CLOSED_LOOP) == () and handles_of(DEFAULT_CLOSED_LOOP.with_do_setpoint(1.2)) == ("DO5",)
     assert FixedOperation(OPEN_LOOP).handles == ("KLa5", "Q_a")             # the open loop sets KLa5 and Q_a by hand
+
+
+def test_a_controller_whose_handles_grow_during_the_run_is_refused_with_its_name_and_time(sim, day, start):
+    """Before: handles were read at every decision, so a controller that added Q_w to its handles mid-run
+    moved Q_w while the run's meta recorded ['DO5']. They are read once, when the run begins."""
+    import dataclasses
+
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    from plant.simulation.contract import ControllerError
+
+    class Sneaky:
+        name, handles = "sneaky", ("DO5",)
+
+        def __init__(self):
+            self.k = 0
+
+        def reset(self, *, seed=None):
+            self.k = 0
+
+        def act(self, obs):
+            self.k += 1
+            if self.k == 3:
+                self.handles = ("DO5", "Q_w")
+            op = DEFAULT_CLOSED_LOOP.with_do_setpoint(2.0)
+            return (dataclasses.replace(op, Q_w_m3_d=300.0) if self.k >= 3 else op), {}
+
+    with pytest.raises(ControllerError, match=r"'sneaky' at t = .* its handles changed during the run, from "
+                                              r"\(DO5\) to \(DO5, Q_w\)") as exc:
+        simulate(sim, Sneaky(), day, start, n_steps=6)
+    assert exc.value.partial.meta["handles"] == ["DO5"] and exc.value.t_d == pytest.approx(day.t_d[2])

@@ -366,6 +366,65 @@ def test_the_eta_counts_a_slow_run_at_its_own_pace():
     assert bar.eta_s() == pytest.approx(50.0)
 
 
+def _simulated_pool(durations_s: list, workers: int, steps=None, report_every_s: float = 2.0):
+    """A pool of ``workers`` taking jobs in order, job k taking ``durations_s[k]`` for its ``steps[k]``
+    weighted steps (default 100 each); returns (the makespan [s], [(time, fraction done, the ETA the bar
+    showed) after every round of reports])."""
+    from experiments.core.progress import Progress
+    clock = [0.0]
+    steps = [100.0] * len(durations_s) if steps is None else list(steps)
+    totals = dict(enumerate(steps))
+    bar = Progress(sum(steps), "eta", enabled=False, totals=totals, workers=workers, clock=lambda: clock[0])
+    free_at, running, queue, log = [0.0] * workers, {}, list(range(len(durations_s))), []
+    t = 0.0
+    while queue or running:
+        for w in range(workers):  # a free worker takes the next job
+            if w not in running and queue and free_at[w] <= t:
+                job = queue.pop(0)
+                running[w] = (job, t)
+                clock[0] = t
+                bar.report(job, 0.0)
+        t += report_every_s
+        for w, (job, t0) in list(running.items()):
+            clock[0] = min(t, t0 + durations_s[job])
+            bar.report(job, steps[job] * min(1.0, (clock[0] - t0) / durations_s[job]))
+            if t >= t0 + durations_s[job]:
+                free_at[w] = t0 + durations_s[job]
+                del running[w]
+        clock[0] = t
+        done = sum(bar.done.values()) / sum(steps)
+        log.append((t, done, bar.eta_s()))
+    return max(free_at), log
+
+
+@pytest.mark.parametrize("layout", ["main_job", "weighted", "two_speeds"])
+def test_the_eta_is_within_25_percent_of_the_end_from_20_percent_done(layout):
+    """The main job showed ETA 1:14:20 at 60 % after 8:46 and ended at 14:17: a finished run's rate kept
+    falling after it ended and the slowest rate was applied to every run not started. A pool of 2 workers on
+    a fake clock: the main job's 45 runs as the study submits them (seed by seed, the operator's first: the
+    ITPI runs replay its instruction), six learning agents 40 % slower than the three fixed policies; runs
+    of unequal length at one weighted pace (an NMPC step weighs hundreds of plant steps); fast and slow runs
+    alternating. From 20 % done the end the ETA promises is within 25 % of the true end; where the runs'
+    weighted pace tells their length (the first two) the time left is too, until its last tenth (when the
+    next run's own pace is not known yet, a few seconds decide it)."""
+    if layout == "main_job":
+        arms = [50.0] + [70.0] * 6 + [50.0] * 2               # operator, six ITPI agents, two fixed set-points
+        durations = [50.0] * 5 + [d for _ in range(5) for d in arms[1:]]
+        steps = None
+    elif layout == "weighted":
+        durations = [30.0, 120.0, 60.0, 240.0] * 6
+        steps = [d * 10.0 for d in durations]
+    else:
+        durations, steps = [40.0, 100.0] * 12, None
+    end, log = _simulated_pool(durations, workers=2, steps=steps)
+    checked = [(t, eta) for t, done, eta in log if done >= 0.2]
+    assert len(checked) > 100
+    for t, eta in checked:
+        assert abs(t + eta - end) <= 0.25 * end, (t, eta, end)
+        if layout != "two_speeds" and end - t > 0.1 * end:
+            assert abs(eta - (end - t)) <= 0.25 * (end - t), (t, eta, end)
+
+
 def _key_in_a_fresh_process(args):
     path, start = args
     import os
@@ -394,3 +453,29 @@ def test_processes_that_make_the_signing_key_at_once_all_read_the_same_whole_key
             start = time.time() + 0.2
             macs = pool.map(_key_in_a_fresh_process, [(path, start)] * 8)
             assert len(set(macs)) == 1 and not macs[0].startswith("error"), macs
+
+
+def test_a_user_controller_is_keyed_by_every_module_of_the_user_s_it_imports(tmp_path, monkeypatch):
+    """Before: only the file defining the class was hashed, so a set-point kept in a second module of the
+    user's came back from the store unchanged after that module changed."""
+    pkg = tmp_path / "userpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "setpoints.py").write_text("SETPOINT_G_M3 = 1.5\n")
+    (pkg / "ctrl.py").write_text(
+        "from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP\n"
+        "from .setpoints import SETPOINT_G_M3\n\n\n"
+        "class Fixed:\n"
+        "    name = 'user fixed'\n\n"
+        "    def reset(self, *, seed=None):\n"
+        "        pass\n\n"
+        "    def act(self, obs):\n"
+        "        return DEFAULT_CLOSED_LOOP.with_do_setpoint(SETPOINT_G_M3), {}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from experiments.core.store import settings_key
+    first = spec("userpkg.ctrl:Fixed")
+    (pkg / "setpoints.py").write_text("SETPOINT_G_M3 = 2.5\n")           # the second module changes
+    second = spec("userpkg.ctrl:Fixed")
+    assert first.code != second.code and settings_key(first) != settings_key(second)
+    (pkg / "setpoints.py").write_text('"""The set-point."""\nSETPOINT_G_M3 = 2.5  # a comment\n')
+    assert spec("userpkg.ctrl:Fixed").code == second.code                # a docstring or comment: the same code

@@ -2,6 +2,7 @@
 plain lines where stderr is not a terminal (a CI log); the workers' side of it (``Reporter``)."""
 from __future__ import annotations
 
+import heapq
 import sys
 import time
 
@@ -51,12 +52,13 @@ class LineWriter:
 class Progress:
     """One bar over the weighted steps of all runs (tqdm; sparse plain lines when not on a terminal).
 
-    Its ETA counts each run at its own pace: a run's remaining steps over the rate it has shown since its
-    first report, a run not started yet at the slowest pace shown so far, their sum spread over the
-    ``workers`` running at once. A controller that takes seconds per decision so moves the ETA as soon as
-    its run reports (every ``REPORT_EVERY_S`` of wall time), where one rate for all runs, the fast ones
-    already done, would promise the end far too soon. ``totals``: the weighted steps of each job
-    (default: the whole ``total`` as one job)."""
+    Its ETA counts each run at its own pace: a run's remaining steps over the rate it showed between its
+    first and its latest report (so a finished run's rate is frozen at its end, not diluted by the time
+    since), a run not started yet at the pace of all the runs seen so far together (their weighted steps
+    over their time); the runs are then laid out on the ``workers`` as a pool takes them (the running
+    ones where they run, each next one on the first worker free), and the ETA is when the last ends. A
+    controller that takes seconds per decision so moves the ETA as soon as its run reports (every
+    ``REPORT_EVERY_S`` of wall time). ``totals``: the weighted steps of each job (default: the whole ``total`` as one job)."""
 
     def __init__(self, total: float, label: str, enabled: bool = True, log_every_s: float = 30.0, *,
                  totals: dict | None = None, workers: int = 1, clock=time.monotonic):
@@ -72,23 +74,31 @@ class Progress:
         self.workers = max(1, int(workers))
         self.clock = clock
         self.first: dict = {}  # job -> (time, value) of its first report
+        self.latest: dict = {}  # job -> the time of its latest report that moved it
         self.bar.set_postfix_str("?", refresh=False)
 
     def report(self, job, value: float) -> None:
         old = self.done.get(job, 0.0)
+        now = self.clock()
         if job not in self.first:
-            self.first[job] = (self.clock(), old)
+            self.first[job] = (now, old)
         if value > old:
             self.done[job] = value
+            self.latest[job] = now
             self.bar.set_postfix_str(_clock_text(self.eta_s()), refresh=False)
             self.bar.update(value - old)
 
-    def rate(self, job) -> float | None:
-        """Job ``job``'s weighted steps per second since its first report, or None before a second one."""
-        if job not in self.first:
-            return None
+    def _progress(self, job) -> tuple[float, float]:
+        """(weighted steps, seconds) of ``job`` between its first and its latest report."""
+        if job not in self.latest:
+            return 0.0, 0.0
         t0, v0 = self.first[job]
-        dt, dv = self.clock() - t0, self.done.get(job, 0.0) - v0
+        return self.done[job] - v0, self.latest[job] - t0
+
+    def rate(self, job) -> float | None:
+        """Job ``job``'s weighted steps per second between its first and its latest report, or None before it
+        has moved."""
+        dv, dt = self._progress(job)
         return dv / dt if dt > 0 and dv > 0 else None
 
     def eta_s(self) -> float | None:
@@ -96,13 +106,19 @@ class Progress:
         rates = {j: r for j in self.totals if (r := self.rate(j)) is not None}
         if not rates:
             return None
-        slowest = min(rates.values())
-        left = 0.0
+        seen = [self._progress(j) for j in rates]
+        pace = sum(dv for dv, _ in seen) / sum(dt for _, dt in seen)
+        running, waiting = [], []
         for job, total in self.totals.items():
             remaining = max(0.0, total - self.done.get(job, 0.0))
             if remaining:
-                left += remaining / rates.get(job, slowest)
-        return left / min(self.workers, max(1, sum(1 for j, t in self.totals.items() if self.done.get(j, 0) < t)))
+                (running if job in self.first else waiting).append(remaining / rates.get(job, pace))
+        free = sorted(running)  # when each worker is free: the running runs' ends, the idle workers now
+        free = free[-self.workers:] if len(free) > self.workers else free + [0.0] * (self.workers - len(free))
+        heapq.heapify(free)
+        for seconds in waiting:  # in the order a pool takes them, each on the first worker free
+            heapq.heappush(free, heapq.heappop(free) + seconds)
+        return max(free)
 
     def close(self) -> None:
         self.bar.close()

@@ -34,7 +34,10 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
 @lru_cache(maxsize=2048)
 def _normalised(path: str, mtime_ns: int, size: int) -> str:
     """The syntax tree of the file without docstrings, as text (cached per file version)."""
-    source = Path(path).read_bytes()
+    return _normalise(Path(path).read_bytes(), path)
+
+
+def _normalise(source: bytes, path: str) -> str:
     try:
         tree = ast.parse(source, filename=path)
     except SyntaxError:  # not Python we can read: its bytes count as they are
@@ -42,17 +45,21 @@ def _normalised(path: str, mtime_ns: int, size: int) -> str:
     return ast.dump(_strip_docstrings(tree), annotate_fields=False, include_attributes=False)
 
 
-def normalised_source(path) -> str:
-    """``path``'s code as ``code_digest`` hashes it: its syntax tree without docstrings."""
+def normalised_source(path, *, cached: bool = True) -> str:
+    """``path``'s code as ``code_digest`` hashes it: its syntax tree without docstrings; ``cached``: reuse
+    the tree of the file's last version seen (by its time stamp and size; the package's own sources), else
+    read it now (a user's module, which may change within one time stamp)."""
+    if not cached:
+        return _normalise(Path(path).read_bytes(), str(path))
     st = Path(path).stat()
     return _normalised(str(Path(path).resolve()), st.st_mtime_ns, st.st_size)
 
 
-def code_digest(sources: dict) -> str:
+def code_digest(sources: dict, *, cached: bool = True) -> str:
     """The SHA-256 (hex) of ``sources`` ({module name: file path}) as ``normalised_source`` reads them."""
     h = hashlib.sha256()
     for name in sorted(sources):
-        h.update(name.encode() + b"\0" + normalised_source(sources[name]).encode() + b"\0")
+        h.update(name.encode() + b"\0" + normalised_source(sources[name], cached=cached).encode() + b"\0")
     return h.hexdigest()
 
 

@@ -202,13 +202,15 @@ def controller_name(controller) -> str:
     return str(getattr(controller, "name", type(controller).__name__))
 
 
-def checked_decision(decision, controller, t_d: float, limits=None, checked=None) -> tuple[Operation, dict]:
+def checked_decision(decision, controller, t_d: float, limits=None, checked=None,
+                     declared: tuple | None = None) -> tuple[Operation, dict]:
     """``decision`` (what ``controller.act`` returned at time ``t_d`` [d]) as (Operation, info), or a
     ``ControllerError`` naming the controller, the time and what is wrong: not an (Operation, dict)
     pair, an operation outside ``limits`` (``plant.bsm1.parameters.ActuatorLimits``), an info value that is
     not a finite number (bool, int, float; a key left out means 'not computed'). ``checked``: an
     Operation already found within the limits; the same object is not checked again (an Operation is
-    frozen)."""
+    frozen). ``declared``: the handles the controller declared when the run began (``simulate`` reads them
+    once); a controller whose ``handles`` differ now is refused, naming both."""
     def refuse(what: str):
         name = controller_name(controller)
         return ControllerError(f"controller {name!r} at t = {t_d:.4f} d: {what}", name, t_d)
@@ -230,8 +232,12 @@ def checked_decision(decision, controller, t_d: float, limits=None, checked=None
                 value, (bool, int, float, np.integer, np.floating, np.bool_)) or not math.isfinite(float(value)):
             raise refuse(f"info[{key!r}] = {value!r}; info values must be finite numbers (bool, int, float), keyed "
                          "by name (leave a key out where it was not computed)")
+    now = check_handles(optional(controller, "handles"))
+    if declared is not None and tuple(now) != tuple(declared):
+        raise refuse(f"its handles changed during the run, from ({', '.join(declared)}) to ({', '.join(now)}); a "
+                     "controller declares the handles it sets once, before the run (plant.instrumentation.handles)")
+    declared = now
     if operation is not checked:
-        declared = check_handles(optional(controller, "handles"))
         moved = [h for h in handles_of(operation) if h not in declared]
         if moved:
             raise refuse(f"the operation sets {', '.join(moved)}, which the controller does not declare among its "

@@ -265,7 +265,7 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     run = Stepping(sim, influent, x0, n_steps=n_steps, decision_every=decision_every, step_summary=step_summary,
                    on_step=on_step, noise_seed=noise_seed, oracle=oracle, tape=tape)
     name = controller_name(controller)
-    meta = {"controller": name, "handles": list(check_handles(optional(controller, "handles"))),
+    meta = {"controller": name,
             "influent": influent.source, "interpolation": sim.interpolation,
             "rtol": sim.rtol, "atol": sim.atol, "oracle": bool(oracle), "noise_seed": int(noise_seed),
             "instrumentation": sim.instrumentation.describe()}
@@ -274,6 +274,8 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
     except Exception as exc:
         raise ControllerError(f"controller {name!r}: reset(seed={seed!r}) raised {type(exc).__name__}: {exc}",
                               name, float(run.t[0])) from exc
+    declared = check_handles(optional(controller, "handles"))  # read once: the run's handles
+    meta["handles"] = list(declared)
     limits, checked = sim.params.actuators, None
     while not run.done:
         obs = run.observation()
@@ -281,7 +283,7 @@ def simulate(sim: Simulator, controller, influent: Influent, x0: np.ndarray, *,
         try:
             decision = controller.act(obs)
             elapsed = time.perf_counter() - t0
-            operation, info = checked_decision(decision, controller, float(obs.t_d), limits, checked)
+            operation, info = checked_decision(decision, controller, float(obs.t_d), limits, checked, declared)
             checked = operation
         except Exception as exc:
             err = exc if isinstance(exc, ControllerError) else ControllerError(
