@@ -58,7 +58,8 @@ class Progress:
     over their time); the runs are then laid out on the ``workers`` as a pool takes them (the running
     ones where they run, each next one on the first worker free), and the ETA is when the last ends. A
     controller that takes seconds per decision so moves the ETA as soon as its run reports (every
-    ``REPORT_EVERY_S`` of wall time). ``totals``: the weighted steps of each job (default: the whole ``total`` as one job)."""
+    ``REPORT_EVERY_S`` of wall time). ``totals``: the weighted steps of each job (default: the whole
+    ``total`` as one job)."""
 
     def __init__(self, total: float, label: str, enabled: bool = True, log_every_s: float = 30.0, *,
                  totals: dict | None = None, workers: int = 1, clock=time.monotonic):
