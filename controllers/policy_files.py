@@ -9,6 +9,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import pickle
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +33,8 @@ POLICY_FORMAT = 1
 
 POLICY_CLASSES = ("dqn", "sac", "td3", "ppo", "a2c")
 """The algorithms whose policies ``SB3Policy`` rebuilds from a sidecar."""
+ACTION_KINDS_OF = {"dqn": ("discrete",), "sac": ("box",), "td3": ("box",)}
+"""The action spaces an algorithm's policy acts on (the others take either)."""
 
 
 def save_policy(model, path, algo: str, interface: Interface, obs_scales, *, net_arch, **extra) -> Path:
@@ -65,8 +69,16 @@ def read_weights(path) -> dict:
             with zipfile.ZipFile(io.BytesIO(raw)) as zf:
                 if "policy.pth" in zf.namelist():  # a Stable-Baselines3 zip: its weights entry only
                     raw = zf.read("policy.pth")
-        weights = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
-    except Exception as exc:  # zipfile, torch's refusal of what is not tensors, a truncated file, OSError
+        with warnings.catch_warnings():  # torch's note on the pickle protocol of a file it then refuses
+            warnings.simplefilter("ignore", UserWarning)
+            weights = torch.load(io.BytesIO(raw), weights_only=True, map_location="cpu")
+    except pickle.UnpicklingError as exc:  # torch's weights-only loader refused a Python object
+        detail = str(exc).split("WeightsUnpickler error:", 1)[-1].split("Check the documentation", 1)[0]
+        detail = " ".join(detail.split())[:200]
+        raise ValueError(f"sb3: {path} is not a readable policy file: torch's weights-only loader, which takes tensors "
+                         f"alone, refused it ({detail}); it is never loaded another way, since unpickling a file runs "
+                         "its code") from None
+    except Exception as exc:  # zipfile, a truncated file, OSError
         raise ValueError(f"sb3: {path} is not a readable policy file (expected the policy's weights as tensors; "
                          f"{type(exc).__name__}: {str(exc).splitlines()[0][:160]})") from None
     if not (isinstance(weights, dict) and weights and all(isinstance(v, torch.Tensor) for v in weights.values())):
@@ -92,6 +104,18 @@ def read_sidecar(path) -> dict:
                          "elsewhere: export its weights with save_policy, whose sidecar names them)")
     if doc["algo"] not in POLICY_CLASSES:
         raise ValueError(f"sb3: {side}: algo {doc['algo']!r} is not one of {', '.join(POLICY_CLASSES)}")
+    try:
+        scales = np.asarray(doc["obs_scales"], float)
+    except (TypeError, ValueError):
+        scales = np.array([np.nan])
+    if scales.ndim != 1 or not scales.size or not (np.all(np.isfinite(scales)) and np.all(scales > 0)):
+        raise ValueError(f"sb3: {side}: obs_scales {doc['obs_scales']!r} must be finite numbers > 0 (the observation "
+                         "is divided by them)")
+    kind = doc["interface"].get("action_space", "discrete") if isinstance(doc["interface"], dict) else None
+    kinds = ACTION_KINDS_OF.get(doc["algo"], ("discrete", "box"))
+    if kind not in kinds:
+        raise ValueError(f"sb3: {side}: algo {doc['algo']!r} acts on a {' or '.join(kinds)} action space, but its "
+                         f"interface's is {kind!r}: the sidecar does not describe this policy")
     return doc
 
 

@@ -203,6 +203,18 @@ def test_the_estimating_nmpc_meets_its_target_only_if_it_beats_the_default_on_eq
                                       "(+0.50 %), missed" in missed["measured"]
 
 
+def test_a_verdict_names_the_weathers_it_saw_and_says_not_measured_for_the_others(tmp_path):
+    """Before: "met ... in every weather" after --weathers dry alone."""
+    from experiments.bsm1_scoreboard.analysis import targets
+    settings = scoreboard_settings(("default", "nmpc_ekf"), weathers=("dry",))
+    d = {"weathers": {"dry": {"rows": {"default": {"status": "ok", "values": {"EQI_kgPU_d": 7000.0, "OCI": 16000.0}},
+                                       "nmpc_ekf": {"status": "ok", "values": {"EQI_kgPU_d": 6500.0, "OCI": 15000.0}}},
+                              "published_default": None}}}
+    verdict = next(t for t in targets(settings, d, Store(tmp_path)) if t["target"].startswith("NMPC"))
+    assert verdict["target"].endswith("beats the default on both EQI and OCI in dry weather (rain, storm not measured)")
+    assert "every weather" not in verdict["target"]
+
+
 def _published_check(weathers, sensors, tmp_path):
     settings = scoreboard_settings(("default",), weathers=weathers, sensors=sensors)
     store = Store(tmp_path / "store")

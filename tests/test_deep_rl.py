@@ -83,6 +83,19 @@ def test_an_instructed_agent_lets_the_operator_act_and_fills_its_buffer_with_the
     assert not np.array_equal(sp[~inst], expected[~inst])       # and then acted itself
 
 
+@pytest.mark.parametrize("scale", [5.0, 2.0])
+def test_the_online_agent_learns_from_minus_each_interval_s_cost_over_its_scale(sim, days, x0, scale):
+    """The transitions the start-up study's agent learns from: reward k is minus the cost [EUR] of the
+    interval after decision k, over ``reward_scale_EUR`` (dropping the scale, or taking another interval's
+    cost, fails here)."""
+    agent = DeepRLAgent(DeepRLSettings(algo="sac", reward_scale_EUR=scale, **TINY))
+    res = _run(sim, agent, days, x0, seed=1, n_steps=24)
+    rewards = agent.model.replay_buffer.rewards[:agent.n_transitions, 0]
+    costs = res.steps["cost_EUR"][:agent.n_transitions]                 # one step per decision here
+    assert agent.n_transitions == 23
+    assert np.allclose(rewards, -costs / scale, rtol=1e-6)
+
+
 @pytest.mark.parametrize("algo", ["sac", "dqn"])
 def test_a_saved_policy_reloads_and_acts_as_the_frozen_agent(sim, days, x0, tmp_path, algo):
     agent = DeepRLAgent(DeepRLSettings(algo=algo, **TINY))

@@ -41,6 +41,8 @@ def test_reads_sixteen_column_file(bsm1_data, reference):
     (GOOD.replace("21474", "-5"), ":2: negative flow Q [m3/d]"),
     (GOOD.replace("0.0104166", "0"), ":2: time 0.0 d does not increase"),
     (GOOD.replace("58.4", "-1", 1), ":1: negative concentration X_I"),
+    (GOOD.replace("21474", "1e12"), ":2: flow Q [m3/d] = 1e+12 is above 1e+07, not a plausible influent"),
+    (GOOD.replace("58.4", "5e7", 1), ":1: concentration X_I [g/m3] = 5e+07 is above 1e+06"),
 ])
 def test_malformed_file_names_file_line_and_expectation(tmp_path, text, expected):
     path = tmp_path / "bad.ascii"

@@ -115,3 +115,15 @@ def test_the_steady_state_is_the_same_root_whatever_the_method(sim, closed_loop_
     rk4 = Simulator(solver=SolverSettings(fixed_step=FixedStep()))
     x = steady_state(rk4, DEFAULT_CLOSED_LOOP, read_influent(bsm1_data / "constinfluent.ascii").data[0])
     assert np.allclose(x, closed_loop_ss, rtol=1e-9, atol=1e-9)
+
+
+def test_too_few_fixed_steps_fail_saying_to_raise_the_steps_per_interval():
+    """Before: RK4 at too few steps stopped with "left its physical bounds" and no word of the cause."""
+    from plant.errors import PlantError
+    from plant.inputs.weather import weather_influent
+    inf = weather_influent(1, seed=3)
+    sim = Simulator(solver=SolverSettings(fixed_step=FixedStep(steps_per_interval=15)), jit=False)
+    x0 = steady_state(sim, DEFAULT_CLOSED_LOOP, inf.data.mean(axis=0))
+    with pytest.raises(PlantError, match=r"integrated with 15 RK4 steps per interval, a step too long for the plant's "
+                                         r"stiffest mode does this: raise FixedStep.steps_per_interval"):
+        simulate(sim, FixedOperation(DEFAULT_CLOSED_LOOP), inf, x0)

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 
@@ -219,3 +220,48 @@ def test_a_slow_controller_moves_the_bar_by_wall_time_so_its_eta_counts_its_deci
     for k in range(11, 21):                          # fast steps: only when due
         report(k, n)
     assert sent == []
+
+
+def test_pool_workers_end_when_the_main_process_is_killed(tmp_path):
+    """Before: killing a study's main process with SIGKILL (no handler runs) left its pool workers alive,
+    still writing into the store. A worker now ends itself once its parent is gone."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    script = tmp_path / "main.py"
+    pids = tmp_path / "pids.txt"
+    script.write_text(
+        "import os, sys, time\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from experiments.core.parallel import _init_worker\n"
+        "def job(path):\n"
+        "    with open(path, 'a') as f:\n"
+        "        f.write(f'{os.getpid()}\\n')\n"
+        "    time.sleep(60)\n"
+        "if __name__ == '__main__':\n"
+        "    pool = ProcessPoolExecutor(2, initializer=_init_worker, initargs=(None,))\n"
+        "    [pool.submit(job, sys.argv[1]) for _ in range(2)]\n"
+        "    time.sleep(60)\n")
+    main = subprocess.Popen([sys.executable, str(script), str(pids)], cwd=str(tmp_path),
+                            env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])))
+    deadline = time.time() + 30
+    while time.time() < deadline and (not pids.exists() or len(pids.read_text().split()) < 2):
+        time.sleep(0.1)
+    workers = [int(p) for p in pids.read_text().split()]
+    assert len(workers) == 2
+    main.send_signal(signal.SIGKILL)
+    main.wait()
+
+    def alive(pid):  # a process that exited and waits to be reaped (a zombie) counts as ended
+        try:
+            state = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            return False
+        return "State:\tZ" not in state
+
+    deadline = time.time() + 5
+    while time.time() < deadline and any(alive(p) for p in workers):
+        time.sleep(0.1)
+    assert not any(alive(p) for p in workers)

@@ -64,9 +64,33 @@ def test_weights_that_are_a_pickle_payload_are_refused_and_run_nothing(tmp_path,
         with zipfile.ZipFile(path, "w") as zf:
             zf.writestr("policy.pth", blob)
     _sidecar_for(path, saved)
-    with pytest.raises(ValueError, match=r"is not a readable policy file \(expected the policy's weights as tensors"):
+    with pytest.raises(ValueError, match=r"is not a readable policy file: torch's weights-only loader, which takes "
+                                         r"tensors alone, refused it \(Unsupported .*\); it is never loaded "
+                                         r"another way, since unpickling a file runs its code") as exc:
         make("sb3", path=str(path))
     assert not marker.exists()
+    assert "weights_only" not in str(exc.value) and "will likely succeed" not in str(exc.value)  # no advice to load it
+
+
+@pytest.mark.parametrize("scales, message", [([0.0, 1.0], "obs_scales"), ([float("nan"), 1.0], "obs_scales"),
+                                             (["a", 1.0], "obs_scales")])
+def test_a_sidecar_with_bad_obs_scales_is_refused_when_the_policy_is_named(saved, scales, message):
+    """Before: obs_scales of 0 or NaN loaded and failed at the first decision with torch's message."""
+    side = json.loads(Path(f"{saved}.json").read_text())
+    side["obs_scales"] = scales
+    Path(f"{saved}.json").write_text(json.dumps(side))
+    with pytest.raises(ValueError, match=rf"good\.pt\.json: {message} .* must be finite numbers > 0"):
+        spec("sb3", path=str(saved))
+
+
+def test_a_sidecar_that_names_an_algorithm_of_another_action_space_is_refused_naming_both(saved):
+    """Before: 'sac' for a discrete interface gave Stable-Baselines3's bare AssertionError."""
+    side = json.loads(Path(f"{saved}.json").read_text())
+    side["interface"]["action_space"], side["interface"]["setpoints_g_m3"] = "discrete", [1.2, 1.5]
+    side["interface"]["setpoint_bounds_g_m3"] = None
+    Path(f"{saved}.json").write_text(json.dumps(side))
+    with pytest.raises(ValueError, match=r"algo 'sac' acts on a box action space, but its interface's is 'discrete'"):
+        spec("sb3", path=str(saved))
 
 
 def test_a_file_that_no_longer_matches_its_sidecar_is_refused_before_any_work(saved):
@@ -479,3 +503,27 @@ def test_a_user_controller_is_keyed_by_every_module_of_the_user_s_it_imports(tmp
     assert first.code != second.code and settings_key(first) != settings_key(second)
     (pkg / "setpoints.py").write_text('"""The set-point."""\nSETPOINT_G_M3 = 2.5  # a comment\n')
     assert spec("userpkg.ctrl:Fixed").code == second.code                # a docstring or comment: the same code
+
+
+def test_a_price_file_whose_time_column_is_in_hours_is_refused_naming_the_likely_unit(tmp_path):
+    """Before: times 0, 1, 2, ... (hours) were read as a daily grid, a year of hourly prices as 8760 days."""
+    from plant.economics.tariff import PriceFileError, PriceSeries
+    path = tmp_path / "hours.csv"
+    path.write_text("".join(f"{h},{80 + h % 24}\n" for h in range(72)))
+    with pytest.raises(PriceFileError, match=r"hours\.csv:2: time step 1 d: the prices must change within a day .* "
+                                             r"look like hours: give the time column in days \(hours / 24\)"):
+        PriceSeries(str(path))
+    path.write_text("".join(f"{h / 24:.9f},{80 + h % 24}\n" for h in range(72)))
+    assert PriceSeries(str(path)).price_at(1.5 / 24) == pytest.approx(0.081)
+
+
+def test_an_influent_of_an_implausible_flow_is_refused_naming_it_not_as_a_missing_steady_state():
+    """Before: Q = 1e12 m3/d failed as "steady state not found" without naming the input."""
+    from plant.bsm1.simulator import PlantSetup
+    from plant.bsm1.steady_state import steady_state
+    from plant.inputs.influent import OFFICIAL_DATA_DIR, read_influent
+    from plant.instrumentation.operation import DEFAULT_CLOSED_LOOP
+    row = read_influent(OFFICIAL_DATA_DIR / "constinfluent.ascii").data[0].copy()
+    row[-1] = 1e12
+    with pytest.raises(ValueError, match=r"the influent: Q = 1e\+12 m3/d is not a plausible influent .*a unit error"):
+        steady_state(PlantSetup().simulator(), DEFAULT_CLOSED_LOOP, row)

@@ -16,7 +16,7 @@ from plant.inputs.influent import STEPS_PER_DAY
 from ..core.store import Store, settings_key
 from ..setups.literature import CROLL_2023, CROLL_2023_TD3_AE_PE_PERCENT
 from .run import MissingRunError, failures_path
-from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings, itpi_training_run
+from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, WEATHERS, ScoreboardSettings, itpi_training_run
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "bsm1_reference.json"
 LIMITED = ("S_NH", "N_tot", "COD_tot", "TSS", "BOD5")
@@ -167,6 +167,15 @@ TARGET_CPU_MIN = 90.0
 """The whole scoreboard in at most 45 min on 2 cores: at most 90 min of CPU over its runs."""
 
 
+def in_weathers(weathers) -> str:
+    """Where a verdict holds, naming the weathers it saw: 'in every weather' where the scoreboard ran all
+    of ``WEATHERS``, else e.g. 'in dry weather (rain, storm not measured)'."""
+    missing = [w for w in WEATHERS if w not in weathers]
+    if not missing:
+        return "in every weather"
+    return f"in {', '.join(weathers)} weather ({', '.join(missing)} not measured)"
+
+
 def _rows_of(settings, data, pick) -> list:
     return [r for r in settings.rows if pick(r) and all(data["weathers"][w]["rows"][r.name]["status"] == "ok"
                                                          for w in settings.weathers)]
@@ -192,7 +201,8 @@ def literature_targets(settings: ScoreboardSettings, data: dict, base_ok: bool) 
                          f"{nh:.1f} against {nh_b:.1f} % of the time, EQI {v['EQI_kgPU_d']:.0f} against "
                          f"{b['EQI_kgPU_d']:.0f} kg PU/d")
         out.append({"target": f"{r.label}: AE + PE at least {-CROLL_2023_TD3_AE_PE_PERCENT:g} % below the default "
-                              f"in every weather at no more S_NH violation time, as the published TD3's "
+                              f"{in_weathers(settings.weathers)} at no more S_NH violation time, as the published "
+                              "TD3's "
                               f"({CROLL_2023})",
                     "measured": "; ".join(parts), "met": bool(met)})
     return out
@@ -233,7 +243,7 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
              "beats the default on both EQI and OCI")):
         picked = _rows_of(settings, data, pick) if base_ok else []
         if not picked:
-            out.append({"target": f"{what} {wants} in every weather", "met": None,
+            out.append({"target": f"{what} {wants} {in_weathers(ws)}", "met": None,
                         "measured": "no such row (with a default row) in this scoreboard"})
             continue
         for r in picked:
@@ -246,7 +256,7 @@ def targets(settings: ScoreboardSettings, data: dict, store: Store) -> list:
                                  f"{' ' + shown[k][1] if shown[k][1] else ''} ({100 * (v[k] / b[k] - 1):+.2f} %)"
                                  for k in keys if k in v and k in b)
                 parts.append(f"{w}: {nums}, {'met' if ok else 'missed'}")
-            out.append({"target": f"{r.label}: {wants} in every weather", "measured": "; ".join(parts),
+            out.append({"target": f"{r.label}: {wants} {in_weathers(ws)}", "measured": "; ".join(parts),
                         "met": bool(met)})
     out += literature_targets(settings, data, base_ok)
     cpu, chain, per_decision = {}, {}, []

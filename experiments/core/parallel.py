@@ -76,12 +76,34 @@ def check_workers(workers: int | None) -> int:
 _QUEUE = None  # in a worker of our own pool: where progress goes
 
 
+PARENT_WATCH_S = 0.5
+"""How often a pool worker looks whether the process that started it is still there [s]."""
+
+
 def _init_worker(queue) -> None:
     """Worker start: progress goes to ``queue``; SIGINT is left to the main process, which stops the
-    workers itself (so a Ctrl-C to the process group cannot leave a half-dead pool)."""
+    workers itself (so a Ctrl-C to the process group cannot leave a half-dead pool); and the worker ends
+    itself when the main process is gone (killed with SIGKILL, say, which no handler sees), rather than
+    go on writing into the store (``watch_parent``)."""
     global _QUEUE
     _QUEUE = queue
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent()
+
+
+def watch_parent(every_s: float = PARENT_WATCH_S) -> threading.Thread:
+    """A daemon thread that ends this process (exit status 70) once its parent process is gone: its
+    parent id then changes (to the process that adopts orphans)."""
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(every_s)
+        os._exit(70)
+
+    thread = threading.Thread(target=watch, name="watch-parent", daemon=True)
+    thread.start()
+    return thread
 
 
 def failed_run(rs, exc: BaseException) -> RunFailed:

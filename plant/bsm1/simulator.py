@@ -266,15 +266,26 @@ class Simulator:
                                                    t_d, xs), t_d, np.array(xs)) from None
         xf = x_out.copy()
         if not np.isfinite(xf).all():
-            raise PlantError(self._failure_message("integrator returned non-finite states", t_d, xs),
-                             t_d, np.array(xs))
+            raise PlantError(self._failure_message("integrator returned non-finite states", t_d, xs)
+                             + self._step_hint(which), t_d, np.array(xs))
         if xf[:N_PLANT_STATES].min() < -NEGATIVE_STATE_TOLERANCE:
             low = np.flatnonzero(xf[:N_PLANT_STATES] < -NEGATIVE_STATE_TOLERANCE)
             worst = ", ".join(f"{self.state_names[i]} = {xf[i]:.4g}" for i in low[np.argsort(xf[low])][:3])
+            hint = self._step_hint(which)
             raise PlantError(f"the plant left its physical bounds in the interval from t = {t_d:.6f} d: {low.size} "
-                             f"state(s) below -{NEGATIVE_STATE_TOLERANCE:g} (state units), e.g. {worst}",
+                             f"state(s) below -{NEGATIVE_STATE_TOLERANCE:g} (state units), e.g. {worst}{hint}",
                              t_d + dt_d, xf)
         return xf
+
+    @staticmethod
+    def _step_hint(which: tuple) -> str:
+        """What to do where a fixed-step integration left the plant's bounds: its steps were too long."""
+        if which[0] == "cvodes":
+            return ""
+        return (f"; integrated with {which[1]} {which[0].upper()} steps per interval, a step too long for the "
+                "plant's stiffest mode does this: raise FixedStep.steps_per_interval (--solver "
+                "fixed_step.steps_per_interval=N; python -m experiments.benchmark --stability measures the least "
+                "that is stable)")
 
     def _failure_message(self, what: str, t_d: float, xs) -> str:
         xs = np.asarray(xs, float).ravel()

@@ -8,7 +8,23 @@ from plant.bsm1.layout import N_PLANT_STATES
 from plant.bsm1.simulator import Simulator
 from plant.bsm1.system import N_SYSTEM_STATES
 from plant.errors import PlantError
+from plant.inputs.influent import MAX_CONCENTRATION_G_M3, MAX_FLOW_M3_D
 from plant.instrumentation.operation import DO_TANKS, OP, Operation
+from plant.units.components import INFLUENT_FIELDS, N_INFLUENT
+
+
+def check_influent_row(d: np.ndarray, what: str) -> None:
+    """Refuse, naming ``what``, an influent row (13 concentrations [g/m3], Q [m3/d]) outside what a plant can
+    take: not finite, negative, a flow of zero or above ``MAX_FLOW_M3_D``, a concentration above
+    ``MAX_CONCENTRATION_G_M3`` (a unit error, most likely); the steady state of such an input does not exist."""
+    if d.size != N_INFLUENT:
+        raise ValueError(f"{what} has {d.size} values; expected {N_INFLUENT} ({', '.join(INFLUENT_FIELDS)})")
+    for name, v in zip(INFLUENT_FIELDS, d, strict=True):
+        top = MAX_FLOW_M3_D if name == "Q" else MAX_CONCENTRATION_G_M3
+        if not (np.isfinite(v) and 0 <= v <= top) or (name == "Q" and v == 0):
+            unit = "m3/d" if name == "Q" else "g/m3"
+            raise ValueError(f"{what}: {name} = {v:g} {unit} is not a plausible influent (expected "
+                             f"{'> 0' if name == 'Q' else '>= 0'} and at most {top:g} {unit}; a unit error?)")
 
 
 def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
@@ -21,6 +37,7 @@ def steady_state(sim: Simulator, operation: Operation, influent_row, *, x0=None,
     value (the ammonium cascade's too). Raises PlantError if Newton does not reach ``tol`` (max |dx/dt|, units/d).
     """
     d = np.asarray(influent_row, float).ravel()
+    check_influent_row(d, "steady_state: the influent")
     op = operation.vector()
     x = sim.initial_guess() if x0 is None else np.asarray(x0, float).copy()
     n_chunks = max(1, int(np.ceil(t_integrate_d / 50.0)))

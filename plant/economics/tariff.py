@@ -266,7 +266,8 @@ def read_prices(path, unit: str = "EUR/MWh", sha256: str | None = None) -> Price
 
     Raises PriceFileError naming the file and line for: a line without two fields, a non-numeric or
     non-finite field, a time that does not increase, a row off the file's uniform grid (a gap or a
-    misplaced time), a grid step that does not divide a day, fewer than two rows. The prices are
+    misplaced time), a grid step that does not divide a day or is a day or longer (a tariff's prices
+    change within a day; a time column in hours reads as a step of 1 d), fewer than two rows. The prices are
     returned in EUR/kWh (``PRICE_UNITS``). ``sha256``: the first 16 hex digits of the SHA-256 the file must
     have (its bytes are hashed as they are read: a file edited since is a PriceFileError, in any process).
     """
@@ -321,6 +322,10 @@ def read_prices(path, unit: str = "EUR/MWh", sha256: str | None = None) -> Price
     if per_day < 1 or abs(1.0 / step - per_day) > 1e-4 * per_day:
         raise PriceFileError(f"{path}:{linenos[k_min + 1]}: time step {step:.9g} d does not divide a day; expected "
                              "a uniform grid of e.g. 1/96 d (15 min) or 1/24 d (1 h)")
+    if per_day <= 1:
+        raise PriceFileError(f"{path}:{linenos[k_min + 1]}: time step {step:.9g} d: the prices must change within a "
+                             f"day (a grid of e.g. 1/24 d); times spanning {t[-1] - t[0]:.9g} d at a step of 1 look "
+                             "like hours: give the time column in days (hours / 24)")
     dt = 1.0 / per_day
     grid = t[0] + dt * np.arange(t.size)
     off = np.flatnonzero(np.abs(t - grid) > GRID_TOLERANCE_D)

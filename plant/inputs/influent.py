@@ -157,6 +157,12 @@ MAX_LINE_CHARS = 1000
 influent file, and reading it whole could take any amount of memory."""
 BSM1_WASTE_FLOW_M3_D = 385.0
 """The BSM1 waste-sludge flow [m3/d]: an influent below it would give a negative effluent flow."""
+MAX_FLOW_M3_D = 1.0e7
+"""The largest influent flow [m3/d] the reader takes: 500 times the BSM1's mean dry flow (18446 m3/d), a
+plant for a city of tens of millions; a larger one is a unit error (m3/s read as m3/d: x 86400 is
+about 1.6e9 for BSM1) and would leave the plant nothing a steady state could settle on."""
+MAX_CONCENTRATION_G_M3 = 1.0e6
+"""The largest concentration [g/m3] the reader takes (1000 kg/m3: denser than water)."""
 GRID_TOLERANCE_D = 1e-6
 """How far a time step may differ from the file's step [d] (the official files round their times)."""
 
@@ -193,7 +199,8 @@ def read_influent(path, weather: str | None = None) -> Influent:
 
     Raises InfluentFileError naming the file and line for: binary content, an over-long line, an
     empty file, a wrong or changing column count, a non-numeric field, a negative concentration or
-    flow, non-increasing time, a time grid that is not uniform. Warns (file and line) where the flow
+    flow, a flow above ``MAX_FLOW_M3_D`` or a concentration above ``MAX_CONCENTRATION_G_M3``,
+    non-increasing time, a time grid that is not uniform. Warns (file and line) where the flow
     drops below the BSM1 waste flow, and (``plant.infrastructure.shipped``) where a shipped official file is not the
     one its provenance records.
     """
@@ -212,9 +219,13 @@ def read_influent(path, weather: str | None = None) -> Influent:
         names = ("t",) + (_TEN_COLUMN_ORDER + ("Q",) if ncols == 10 else
                           COMPONENTS + ("TSS", "Q"))
         for name, v in zip(names[1:], values[1:], strict=True):
+            what = "flow Q [m3/d]" if name == "Q" else f"concentration {name} [g/m3]"
             if v < 0:
-                what = "flow Q [m3/d]" if name == "Q" else f"concentration {name}"
                 raise InfluentFileError(f"{path}:{lineno}: negative {what}: {v!r}; expected >= 0")
+            top = MAX_FLOW_M3_D if name == "Q" else MAX_CONCENTRATION_G_M3
+            if v > top:
+                raise InfluentFileError(f"{path}:{lineno}: {what} = {v:g} is above {top:g}, not a plausible influent "
+                                        "(a unit error? flows in m3/d, concentrations in g/m3)")
         prev_t = t
         rows.append((names, values))
         linenos.append(lineno)
