@@ -72,34 +72,43 @@ def test_the_open_loop_run_is_stored_and_reused_only_for_its_exact_settings(tmp_
         dyn.OpenLoopSettings(solver=dataclasses.replace(short.solver, fixed_step="rk4"))
 
 
-def test_the_open_loop_run_is_made_again_when_any_source_of_the_plant_changes(tmp_path, monkeypatch):
-    """The store key holds the plant's code, found by walking the package: a changed constant in a unit
-    model (here the ASM1 kinetics, which no hand-kept list of BSM2 sources named) makes the run again; a
-    changed docstring does not."""
+def test_the_open_loop_run_is_made_again_when_any_source_of_the_plant_it_runs_changes(tmp_path, monkeypatch):
+    """The store key holds the plant's code the run runs, found by following the imports: a changed
+    constant in a unit model (here the ASM1 kinetics, which no hand-kept list of BSM2 sources named) makes
+    the run again in a new process; a changed docstring does not, nor a change in a module the run does not
+    import (the BSM1 simulator)."""
     from experiments.core import store as store_module
     store = Store(tmp_path)
     short = dyn.OpenLoopSettings(days=1 / 96, t_start_d=0.0)
     dyn.load_or_run(short, store)
-    real = store_module.package_sources
+    real = store_module.plant_sources_of
 
-    def sources_with(text):
-        path = tmp_path / "asm1_edited.py"
+    def sources_with(module, text):
+        path = tmp_path / f"{module}.py"
         path.write_text(text)
 
-        def patched(package):
-            out = dict(real(package))
-            if package == "plant":
-                out["plant.units.asm1"] = path
+        def patched(roots):
+            out = dict(real(roots))
+            if module in out:
+                out[module] = path
             return out
         return patched
-    original = Path(real("plant")["plant.units.asm1"]).read_text()
-    monkeypatch.setattr(store_module, "package_sources", sources_with(original.replace('"""', '"""Edited. ', 1)))
+
+    def new_process(module, text):  # the digest is the code a process imported, taken once
+        monkeypatch.setattr(store_module, "plant_sources_of", sources_with(module, text))
+        store_module._CODE_VERSION.clear()
+
+    asm1 = Path(real({"plant.units.asm1"})["plant.units.asm1"]).read_text()
+    assert "plant.bsm1.simulator" not in real({"experiments.bsm2_validation.dynamic"})
     monkeypatch.setattr(dyn, "integrate", lambda *a, **k: (_ for _ in ()).throw(AssertionError("simulated again")))
+    new_process("plant.units.asm1", asm1.replace('"""', '"""Edited. ', 1))
     dyn.load_or_run(short, store)  # a docstring edited: the stored run
-    monkeypatch.setattr(store_module, "package_sources", sources_with(original.replace("K_S: float = 10.0",
-                                                                                       "K_S: float = 10.5")))
+    new_process("plant.bsm1.simulator", "X = 1\n")
+    dyn.load_or_run(short, store)  # a module it does not run: the stored run
+    new_process("plant.units.asm1", asm1.replace("K_S: float = 10.0", "K_S: float = 10.5"))
     with pytest.raises(AssertionError, match="simulated again"):
         dyn.load_or_run(short, store)
+    store_module._CODE_VERSION.clear()
 
 
 def test_the_reactors_temperatures_conserve_the_heat_the_primary_effluent_brings(steady):

@@ -2,12 +2,17 @@
 
 A run's settings are a frozen dataclass (nested dataclasses, tuples, numbers, strings). The key is
 the SHA-256 of their canonical JSON together with ``FORMAT_VERSION`` (of the stored files), the
-digest of the plant's and the controllers' code (``code_version``: every module of ``plant`` and
-``controllers``, found by walking them, ``plant.infrastructure.sources``) and ``MODEL_VERSION`` (of the
-studies' own code that makes runs: bump it when such a change changes numbers), so that:
+digest of the plant's code the run runs (``code_version``: every module of ``plant`` that the modules
+of the settings' types import, transitively, found by following the imports,
+``plant.infrastructure.sources``) and ``MODEL_VERSION`` (of the studies' and controllers' own code
+that makes runs: bump it when such a change changes numbers; a user's controller is keyed by its own
+sources), so that:
 - changing any setting, at any depth, gives another key and the run is recomputed;
 - changing it back finds the stored run again;
-- changing the code of the plant or of a controller (not its docstrings or comments) recomputes every run;
+- changing the code of the plant that a run runs (not its docstrings or comments) recomputes the run,
+  and a change elsewhere in the plant (another plant's modules) keeps its key; the digest is the code
+  this process imported, taken at its first use: a run is keyed by the code that made it, even where
+  the files change while it runs;
 - a stored run is only reused for exactly the settings that made it (the settings are stored in
   plain JSON inside the file, ``meta['settings']``, and compared on loading, not only the hash).
 
@@ -46,7 +51,7 @@ from plant.infrastructure.files import (
     remove_stale_temporaries,
 )
 from plant.infrastructure.keys import in_key
-from plant.infrastructure.sources import code_digest, package_sources
+from plant.infrastructure.sources import code_digest, module_closure, package_sources
 from plant.simulation.result import SimulationResult
 
 from . import signing
@@ -92,24 +97,46 @@ def to_jsonable(obj):
                     "(use numbers, strings, tuples or frozen dataclasses)")
 
 
-CODE_PACKAGES = ("plant", "controllers")
-"""The packages whose code is part of every key (``code_version``)."""
-
-
+CODE_PACKAGES = ("plant",)
+"""The packages whose code the key holds (``code_version``)."""
+WALKED_PACKAGES = ("plant", "controllers", "experiments")
+"""The packages whose imports are followed to find it."""
 _CODE_VERSION: dict = {}
 
 
-def code_version() -> str:
-    """The digest (20 hex digits) of the code of ``CODE_PACKAGES``: every module, its docstrings left out
-    (computed again only where a file's size or time stamp changed)."""
+def _setting_modules(obj, out: set) -> set:
+    """The modules that define the dataclasses of a settings tree."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out.add(type(obj).__module__)
+        for f in dataclasses.fields(obj):
+            _setting_modules(getattr(obj, f.name), out)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            _setting_modules(v, out)
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            _setting_modules(v, out)
+    return out
+
+
+def plant_sources_of(roots) -> dict:
+    """{module: path} of the ``CODE_PACKAGES`` modules that the modules ``roots`` import, transitively."""
     sources = {}
-    for package in CODE_PACKAGES:
-        sources.update(package_sources(package))
-    stamp = tuple((name, (st := Path(path).stat()).st_mtime_ns, st.st_size) for name, path in sorted(sources.items()))
-    if stamp not in _CODE_VERSION:
-        _CODE_VERSION.clear()
-        _CODE_VERSION[stamp] = code_digest(sources)[:20]
-    return _CODE_VERSION[stamp]
+    for root in sorted(roots):
+        sources.update(module_closure(root, lambda name, path: name.partition(".")[0] in WALKED_PACKAGES))
+    return {name: path for name, path in sources.items() if name.partition(".")[0] in CODE_PACKAGES}
+
+
+def code_version(settings=None) -> str:
+    """The digest (20 hex digits) of the plant's code that runs of ``settings`` run: the ``CODE_PACKAGES``
+    modules that the modules defining the settings' types import, transitively, their docstrings left out
+    (None: every module of the plant). Taken once per process and set of modules: the code this process
+    runs."""
+    roots = frozenset(_setting_modules(settings, set())) if settings is not None else None
+    if roots not in _CODE_VERSION:
+        sources = package_sources("plant") if roots is None else plant_sources_of(roots)
+        _CODE_VERSION[roots] = code_digest(sources)[:20]
+    return _CODE_VERSION[roots]
 
 
 def canonical_json(settings) -> str:
@@ -118,7 +145,7 @@ def canonical_json(settings) -> str:
 
 def settings_key(settings) -> str:
     """The store key of ``settings`` (20 hex digits of a SHA-256)."""
-    payload = json.dumps({"format": FORMAT_VERSION, "model": MODEL_VERSION, "code": code_version(),
+    payload = json.dumps({"format": FORMAT_VERSION, "model": MODEL_VERSION, "code": code_version(settings),
                           "settings": to_jsonable(settings)}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
@@ -186,7 +213,8 @@ class Store:
         """Store ``result`` under the key of ``settings`` (the settings go into ``result.meta``)."""
         path = self.path(settings)
         result.meta.update(settings=json.loads(canonical_json(settings)), key=settings_key(settings),
-                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION, code_version=code_version())
+                           format_version=FORMAT_VERSION, model_version=MODEL_VERSION,
+                           code_version=code_version(settings))
         result.meta.setdefault("made_on", "this machine")
         result.meta[SIGNATURE] = signing.mac_of(signed_content(result))
         try:

@@ -8,17 +8,20 @@ sludge kg SS/d.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from plant.bsm1.layout import N_PLANT_STATES
 from plant.bsm1.model import INPUT_NAMES
 from plant.bsm1.parameters import EvaluationParameters, PlantParameters
-from plant.bsm1.simulator import Simulator
 from plant.infrastructure.casadi_calls import map_rows
-from plant.simulation.result import SimulationResult
 from plant.units.components import IDX, N_COMP
 from plant.units.streams import component, tss
+
+if TYPE_CHECKING:
+    from plant.bsm1.simulator import Simulator
+    from plant.simulation.result import SimulationResult
 
 
 def cod(c):

@@ -102,7 +102,7 @@ def _imports(path: Path, module: str, is_package: bool) -> set:
         return set()
     package = module if is_package else module.rpartition(".")[0]
     found = set()
-    for node in ast.walk(tree):
+    for node in _runtime_nodes(tree):
         if isinstance(node, ast.Import):
             for a in node.names:
                 parts = a.name.split(".")
@@ -118,6 +118,20 @@ def _imports(path: Path, module: str, is_package: bool) -> set:
                 found.add(target)
                 found |= {f"{target}.{a.name}" for a in node.names if a.name != "*"}
     return found
+
+
+def _runtime_nodes(tree: ast.AST):
+    """Every node of ``tree`` but those under ``if TYPE_CHECKING:`` (imports for type hints only, which
+    never run)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and ast.unparse(child.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+                todo.extend(child.orelse)
+                continue
+            todo.append(child)
 
 
 def module_closure(module: str, accept) -> dict:
