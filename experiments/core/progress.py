@@ -69,14 +69,14 @@ class Progress:
                         disable=not enabled, mininterval=0.5 if tty else log_every_s,
                         file=sys.stderr if tty else LineWriter(sys.stderr),
                         maxinterval=1e9 if not tty else 10.0, ascii=not tty,
-                        bar_format="{desc}: {percentage:5.1f}% |{bar:30}| elapsed {elapsed}, ETA {postfix}")
+                        bar_format="{desc}: {percentage:5.1f}% |{bar:30}| elapsed {elapsed}{postfix}")
         self.done: dict = {}
         self.totals = dict(totals) if totals is not None else {None: float(total)}
         self.workers = max(1, int(workers))
         self.clock = clock
         self.first: dict = {}  # job -> (time, value) of its first report
         self.latest: dict = {}  # job -> the time of its latest report that moved it
-        self.bar.set_postfix_str("?", refresh=False)
+        self.bar.set_postfix_str("ETA ?", refresh=False)  # tqdm puts ", " before it
 
     def report(self, job, value: float) -> None:
         old = self.done.get(job, 0.0)
@@ -86,7 +86,7 @@ class Progress:
         if value > old:
             self.done[job] = value
             self.latest[job] = now
-            self.bar.set_postfix_str(_clock_text(self.eta_s()), refresh=False)
+            self.bar.set_postfix_str(f"ETA {_clock_text(self.eta_s())}", refresh=False)
             self.bar.update(value - old)
 
     def _progress(self, job) -> tuple[float, float]:
