@@ -34,6 +34,7 @@ import numpy as np
 from plant.bsm1.model import build_plant_model
 from plant.bsm1.steady_state import steady_state
 from plant.economics.cost import CostParameters
+from plant.economics.tariff import Flat, mean_price
 from plant.infrastructure.keys import left_out
 from plant.infrastructure.sources import code_digest, is_installed, module_closure
 from plant.inputs.builtin_influent import builtin_influent
@@ -171,8 +172,22 @@ def _nmpc(settings: NMPCSettings, context: ControllerContext):
                              f"system state has {sim.n_states}")
     # the NLP of more than one handle expanded to SX before IPOPT differentiates it: measured twice as fast
     # per decision (python -m experiments.benchmark --nmpc); the one-handle NLP as it always was
-    return EconomicNMPC(context.plant_model(), settings, cost=context.cost, forecast=forecast, loops=context.loops,
-                        estimator=estimator, estimator_start=start, expand=len(settings.handles) > 1)
+    return EconomicNMPC(context.plant_model(), settings, cost=planning_cost(settings, context), forecast=forecast,
+                        loops=context.loops, estimator=estimator, estimator_start=start,
+                        expand=len(settings.handles) > 1)
+
+
+def planning_cost(settings: NMPCSettings, context: ControllerContext) -> CostParameters | None:
+    """The cost an NMPC plans with: the run's, or with ``plan_price='flat'`` the run's with its tariff
+    replaced by one flat price, the tariff's time-mean over the run's influent (its energy costs the same on
+    average; only when it is dear is unknown to the plan). The run is evaluated on its own tariff either way."""
+    if settings.plan_price == "tariff" or context.cost is None:
+        return context.cost
+    if context.influent is None:
+        raise ValueError("nmpc with plan_price='flat' needs the run's influent (the time-mean price is over it)")
+    t = context.influent.t_d
+    flat = mean_price(context.cost.energy_tariff, float(t[0]), float(t[-1]))
+    return dataclasses.replace(context.cost, tariff=Flat(flat), price_energy_EUR_kWh=None)
 
 
 @dataclass(frozen=True)

@@ -105,6 +105,9 @@ class InterfaceOptions:
         observe_time_of_day: Append the sine and cosine of the time of day [-].
         blind: Observe the constant (1,) instead: the sanity floor of a training, whose best policy is
             the best constant action.
+        normalized_actions: A box action in [-1, 1] per handle, mapped linearly onto the handle's bounds
+            (for an algorithm that samples an unsquashed Gaussian, PPO: its initial mean 0 is then the
+            middle of the range, not a bound it clips to); box only.
     """
 
     signals: tuple | None = None
@@ -116,12 +119,13 @@ class InterfaceOptions:
     handles: tuple | None = None
     observe_time_of_day: bool = False
     blind: bool = False
+    normalized_actions: bool = False
 
     def __post_init__(self):
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen: normalised values)
         if self.signals is not None:
             put("signals", self._signals(self.signals))
-        for name in ("observe_weather", "observe_time_of_day", "blind"):
+        for name in ("observe_weather", "observe_time_of_day", "blind", "normalized_actions"):
             put(name, _flag(name, getattr(self, name)))
         if self.action_space not in ACTION_KINDS:
             raise OptionError("action_space", f"expected one of {list(ACTION_KINDS)}, got {self.action_space!r}")
@@ -171,6 +175,8 @@ class InterfaceOptions:
 
     def _check_actions(self) -> None:
         if self.action_space == "discrete":
+            if self.normalized_actions:
+                raise OptionError("normalized_actions", "is for action_space='box'")
             if self.setpoint_bounds_g_m3 is not None:
                 raise OptionError("setpoint_bounds_g_m3", "is for action_space='box'; the discrete actions are "
                                   "setpoints_g_m3")
@@ -244,7 +250,7 @@ class Interface:
             f"price_EUR_kWh+{k}h" for k in range(self.price_hours)) + (
             ("time_of_day_sin", "time_of_day_cos") if self.observe_time_of_day else ())
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.observation_names),), np.float64)
-        self.setpoints_g_m3, self.bounds_g_m3 = (), None
+        self.setpoints_g_m3, self.bounds_g_m3, self.normalized = (), None, False
         if self.kind == "discrete":
             self.setpoints_g_m3 = default_setpoints if opts.setpoints_g_m3 is None else opts.setpoints_g_m3
             self.action_space = spaces.Discrete(len(self.setpoints_g_m3))
@@ -254,7 +260,11 @@ class Interface:
                                           else opts.setpoint_bounds_g_m3)
             low = [FLOW_BOUNDS_M3_D[h][0] if h.startswith("Q") else lo for h in self.handles]
             high = [FLOW_BOUNDS_M3_D[h][1] if h.startswith("Q") else hi for h in self.handles]
-            self.action_space = spaces.Box(np.array(low), np.array(high), (len(self.handles),), np.float64)
+            self.normalized = opts.normalized_actions
+            self.low, self.high = np.array(low, float), np.array(high, float)  # the handles' own bounds
+            n = len(self.handles)
+            self.action_space = (spaces.Box(-np.ones(n), np.ones(n), (n,), np.float64) if self.normalized
+                                 else spaces.Box(self.low, self.high, (n,), np.float64))
 
     @property
     def multi(self) -> bool:
@@ -273,7 +283,22 @@ class Interface:
                 "observe_price_hours": self.price_hours,
                 **({"handles": list(self.handles)} if self.multi else {}),
                 **({"observe_time_of_day": True} if self.observe_time_of_day else {}),
-                **({"blind": True} if self.blind else {})}
+                **({"blind": True} if self.blind else {}),
+                **({"normalized_actions": True} if self.normalized else {})}
+
+    def physical(self, action: np.ndarray) -> np.ndarray:
+        """A box action in the handles' units: itself, clipped to the bounds, or a normalised one in [-1, 1]
+        (clipped) mapped linearly onto them."""
+        if self.normalized:
+            a = np.clip(action, -1.0, 1.0)
+            return self.low + (a + 1.0) / 2.0 * (self.high - self.low)
+        return np.clip(action, self.low, self.high)
+
+    def normalized_of(self, values: np.ndarray) -> np.ndarray:
+        """The action of the handles' values (``physical``'s inverse where the action is normalised)."""
+        if not self.normalized:
+            return np.asarray(values, np.float64)
+        return np.asarray(2.0 * (values - self.low) / (self.high - self.low) - 1.0, np.float64)
 
     def observe(self, obs: Observation) -> np.ndarray:
         """The observation vector of a plant Observation (signals, then the weather one-hot, the prices and
@@ -310,7 +335,7 @@ class Interface:
         if a.size != len(self.handles) or not np.all(np.isfinite(a)):
             raise ValueError(f"{self.owner}: action must be {len(self.handles)} finite numbers ({names}), got "
                              f"{action!r}")
-        a = np.clip(a, self.action_space.low, self.action_space.high)
+        a = self.physical(a)
         op, info = self.base, {}
         for h, v in zip(self.handles, a, strict=True):
             v = float(v)
@@ -343,7 +368,7 @@ class Interface:
         a = raw.astype(float).reshape(-1)
         if a.size != 1 or not np.isfinite(a[0]):
             raise ValueError(f"{self.owner}: action must be one finite DO set-point [g O2/m3], got {action!r}")
-        sp = float(min(max(a[0], self.bounds_g_m3[0]), self.bounds_g_m3[1]))
+        sp = float(self.physical(a[:1])[0])
         return self.base.with_do_setpoint(sp), sp
 
     def action_of(self, operation: Operation, who: str = "the controller"):
@@ -363,7 +388,7 @@ class Interface:
         lo, hi = self.bounds_g_m3
         if not lo <= sp <= hi:
             raise ValueError(f"{who} chose the DO set-point {sp} g O2/m3, outside setpoint_bounds_g_m3 ({lo}, {hi})")
-        return np.array([sp], np.float64)
+        return self.normalized_of(np.array([sp], np.float64))
 
     def _multi_action_of(self, operation: Operation, who: str) -> np.ndarray:
         values = []
@@ -379,12 +404,13 @@ class Interface:
                 raise ValueError(f"{who} returned {operation}, which the action space of {self.owner} cannot "
                                  f"express: {h} is one of its handles but {why}")
             values.append(float(v))
-        action = np.array(values, np.float64)
-        outside = [h for h, v, lo, hi in zip(self.handles, action, self.action_space.low, self.action_space.high,
-                                             strict=True) if not lo <= v <= hi]
+        values = np.array(values, np.float64)
+        outside = [h for h, v, lo, hi in zip(self.handles, values, self.low, self.high, strict=True)
+                   if not lo <= v <= hi]
         if outside:
             raise ValueError(f"{who} set {', '.join(outside)} outside the action space's bounds "
-                             f"(low {self.action_space.low.tolist()}, high {self.action_space.high.tolist()})")
+                             f"(low {self.low.tolist()}, high {self.high.tolist()})")
+        action = self.normalized_of(values)
         if self.decide(action)[0] != operation:
             raise ValueError(f"{who} returned {operation}, which the action space of {self.owner} cannot express: it "
                              f"sets only {', '.join(self.handles)} of {self.base}")

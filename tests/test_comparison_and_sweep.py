@@ -495,20 +495,43 @@ def test_the_nmpc_on_every_handle_runs_on_its_own_instrumented_plant_and_leaves_
     assert {"NMPC DO 3-5 + Q_a (oracle), tank 3", "NMPC DO 3-5 + Q_a (oracle), tank 4"} <= labels
 
 
-def test_the_every_handle_target_asks_for_less_than_the_time_mean_price_and_the_price_rule_in_every_window():
-    from experiments.controller_comparison.tariffs import multi_target
+def test_the_price_information_is_the_same_nmpc_planning_flat_and_the_target_asks_it_cheaper_in_every_window():
+    """What the prices are worth is measured against the same NMPC planning with the time-mean price, both
+    evaluated on the tariff (the time-mean price paid is no baseline: an NMPC whose energy follows the load
+    pays above it where the load peaks in dear hours)."""
+    from experiments.controller_comparison.tariffs import price_information, price_target
 
-    def row(tariff, scenario, key, price, mean, s_nh=10.0):
+    def row(tariff, scenario, key, cost, s_nh=10.0, price=0.10):
         return {"tariff": tariff, "scenario": scenario, "scenario_title": scenario, "controller": key, "label": key,
-                "mean_price_paid_EUR_kWh": price, "time_mean_price_EUR_kWh": mean,
-                "S_NH_violation_percent": s_nh, "N_tot_violation_percent": 5.0}
-    rule = [row("tou", w, "price_rule", 0.107, 0.108) for w in ("dry", "rain")]
-    met = rule + [row("tou", "dry", "nmpc_multi", 0.100, 0.108), row("tou", "rain", "nmpc_multi", 0.105, 0.108),
-                  row("flat", "dry", "nmpc_multi", 0.1, 0.1)]
-    assert multi_target(met)["met"] is True and "flat" not in multi_target(met)["measured"]
-    above_mean = rule + [row("tou", "dry", "nmpc_multi", 0.100, 0.108), row("tou", "rain", "nmpc_multi", 0.1075, 0.107)]
-    assert multi_target(above_mean)["met"] is False
-    more_violation = rule + [row("tou", "dry", "nmpc_multi", 0.100, 0.108, s_nh=10.5)]
-    t = multi_target(more_violation)
+                "cost_EUR_d": cost, "mean_price_paid_EUR_kWh": price, "S_NH_violation_percent": s_nh,
+                "N_tot_violation_percent": 5.0}
+    rows = [row("tou", w, k, c) for w, k, c in (("dry", "nmpc_multi", 2690.0), ("dry", "nmpc_multi_flatplan", 2700.0),
+                                                 ("rain", "nmpc_multi", 4270.0),
+                                                 ("rain", "nmpc_multi_flatplan", 4275.5))]
+    rows += [row("flat", "dry", "nmpc_multi", 2600.0), row("flat", "dry", "nmpc_multi_flatplan", 2600.0)]
+    info = price_information(rows)
+    assert [(r["scenario"], r["worth_EUR_d"]) for r in info] == [("dry", 10.0), ("rain", 5.5)]  # no flat tariff
+    assert price_target(info)["met"] is True
+    cheaper_flat = [dict(r, cost_EUR_d=4280.0) if r["scenario"] == "rain" and r["controller"] == "nmpc_multi" else r
+                    for r in rows]
+    assert price_target(price_information(cheaper_flat))["met"] is False
+    more_violation = [dict(r, S_NH_violation_percent=10.5) if r["controller"] == "nmpc_multi" else r for r in rows]
+    t = price_target(price_information(more_violation))
     assert t["met"] is False and "S_NH 10.5 / N_tot 5.0 against 10.0 / 5.0 % (missed)" in t["measured"]
-    assert multi_target(rule) is None
+    assert price_target(price_information([r for r in rows if "flatplan" not in r["controller"]])) is None
+
+
+def test_the_flat_price_plan_is_the_tariff_s_time_mean_over_the_run_and_the_run_is_priced_on_the_tariff():
+    from controllers.nmpc import NMPCSettings
+    from controllers.registry import ControllerContext, planning_cost
+    from experiments.setups.tariffs import tariff
+    from plant.economics.cost import CostParameters
+    from plant.economics.tariff import mean_price
+    from plant.inputs.builtin_influent import builtin_influent
+    tou = tariff("tou")
+    cost = CostParameters(tariff=tou, price_energy_EUR_kWh=None)
+    inf = builtin_influent(["dry", "dry"])
+    ctx = ControllerContext(model=None, influent=inf, cost=cost)
+    flat = planning_cost(NMPCSettings(plan_price="flat"), ctx)
+    assert flat.flat_price_EUR_kWh == pytest.approx(mean_price(tou, inf.t_d[0], inf.t_d[-1]))
+    assert planning_cost(NMPCSettings(), ctx) is cost

@@ -47,8 +47,10 @@ def test_the_best_constant_is_the_vertex_between_the_cheapest_grid_points():
 
 def test_a_policy_worse_than_the_best_constant_beyond_its_interval_is_a_failed_training():
     assert verdict(-2.0, -0.1) == "failed training"
-    assert verdict(-0.5, 0.3) == "as good as the best constant"
+    assert verdict(-0.05, 0.08) == "as good as the best constant (within +-0.1 %)"
+    assert verdict(-0.5, 0.3).startswith("neither better nor within")      # an interval too wide to say
     assert verdict(0.1, 0.4) == "better than the best constant"
+    assert verdict(-0.3, 0.05, margin=0.5) == "as good as the best constant (within +-0.5 %)"
 
 
 def _study(costs: dict, sp: dict):
@@ -74,7 +76,9 @@ def test_the_records_compare_each_training_seed_with_the_best_constant_on_the_sa
     assert rec["training_seeds"] == 3 and rec["eval_seeds"] == 2
     assert rec["vs_best_constant_percent"] < 0 and rec["vs_operator_percent"] > 0
     floor = sanity_floor(records, constant, tss, lambda ts: sps[f"user_{ts.label()}"])
-    assert floor[0]["max_error_g_m3"] == pytest.approx(abs(1.30 - constant["setpoint_g_m3"]))
+    assert floor[0]["learned_setpoints_g_m3"] == pytest.approx([1.10, 1.20, 1.30])
+    assert floor[0]["gap_percent"] == pytest.approx([0.0, 100 * 2 / 105, 100 * 4 / 105])   # same seeds, cost gap
+    assert floor[0]["max_gap_percent"] == pytest.approx(100 * 4 / 105)
     assert floor[0]["passed"] is False
 
 

@@ -70,7 +70,7 @@ def test_training_settings_name_the_bad_field():
     (["--multi", "dqn", "--algo", "dqn"], "--multi: ['dqn'] are not continuous algorithms"),
     (["--sanity", "td3"], "--sanity: ['td3'] are not among --algo"),
     (["--observations", "paper,eyes"], "--observations: unknown variant(s) ['eyes']"),
-    (["--eval-seeds", "0"], "--eval-seeds must be >= 1"),
+    (["--eval-seeds", "0"], "--eval-seeds must be 1..5000"),
     (["--algo", "none"], "--algo none needs --startup ARMS"),
     (["--startup", "sac_0d,fixed_1.20"], "['fixed_1.20'] are not deep-RL arms"),
 ])

@@ -148,6 +148,7 @@ UNLESS_DEFAULT = {  # every field left out of a key at its default, and that def
     ("controllers.nmpc.settings", "NMPCSettings", "handles"): ("DO5",),
     ("controllers.nmpc.settings", "NMPCSettings", "q_a_min_m3_d"): 0.0,
     ("controllers.nmpc.settings", "NMPCSettings", "q_a_max_m3_d"): 92230.0,
+    ("controllers.nmpc.settings", "NMPCSettings", "plan_price"): "tariff",
 }
 
 

@@ -19,6 +19,8 @@ STATE_SOURCES = ("oracle", "ekf")
 measured signals (``controllers.estimator``)."""
 
 
+PLAN_PRICES = ("tariff", "flat")
+"""What energy price an NMPC plans with (``NMPCSettings.plan_price``)."""
 NMPC_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
 """The handles the NMPC can plan (``NMPCSettings.handles``)."""
 Q_A_SCALE_M3_D = 18446.0
@@ -55,6 +57,10 @@ class NMPCSettings:
             pumping cost but not their effect on the sludge inventory.
         q_a_min_m3_d: Lower bound of a planned Q_a [m3/d].
         q_a_max_m3_d: Upper bound of a planned Q_a [m3/d] (the BSM1 limit, 5 x the mean dry inflow).
+        plan_price: What energy price it plans with: 'tariff' (the run's tariff, hour by hour, as a
+            day-ahead price is known) or 'flat' (one price, the tariff's time-mean over the run: the same
+            NMPC without the price information, evaluated on the same tariff; what the prices are worth to
+            it is the difference).
     """
 
     horizon_d: float = 1.0
@@ -76,6 +82,7 @@ class NMPCSettings:
     handles: tuple = field(default=("DO5",), metadata={"store_key": "unless_default"})
     q_a_min_m3_d: float = field(default=0.0, metadata={"store_key": "unless_default"})
     q_a_max_m3_d: float = field(default=92230.0, metadata={"store_key": "unless_default"})
+    plan_price: str = field(default="tariff", metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
         handles = tuple(h for h in NMPC_HANDLES if h in tuple(self.handles)) if isinstance(
@@ -106,6 +113,7 @@ class NMPCSettings:
             ("max_cpu_s", self.max_cpu_s > 0, "> 0 s"),
             ("forecast", self.forecast in FORECAST_MODES, f"one of {FORECAST_MODES}"),
             ("state_source", self.state_source in STATE_SOURCES, f"one of {STATE_SOURCES}"),
+            ("plan_price", self.plan_price in PLAN_PRICES, f"one of {PLAN_PRICES}"),
         ]
         for name, ok, expected in checks:
             if not ok:

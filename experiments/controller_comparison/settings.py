@@ -55,9 +55,12 @@ NMPC_EKF_KEYS = tuple(f"nmpc_{m}_ekf" for m in FORECAST_MODES)
 MULTI_HANDLES = ("DO3", "DO4", "DO5", "Q_a")
 """The handles of the NMPC on every handle it plans: the DO set-points of tanks 3-5 and the internal recycle."""
 NMPC_MULTI_KEYS = ("nmpc_multi", "nmpc_multi_ekf")
+FLAT_PLAN_KEYS = {"nmpc_perfect_flatplan": "nmpc_perfect", "nmpc_multi_flatplan": "nmpc_multi"}
+"""The NMPCs planning with a flat price (the tariff's time-mean over the run), each beside the same NMPC
+planning with the tariff: what the price information is worth to it."""
 """The perfect-forecast NMPC on ``MULTI_HANDLES``, from the true state and from the EKF."""
 CONTROLLER_KEYS = ("fixed_2.0", "operator", "itpi", "itpi_hour", "price_rule") + NMPC_KEYS + NMPC_EKF_KEYS \
-    + NMPC_MULTI_KEYS
+    + NMPC_MULTI_KEYS + tuple(FLAT_PLAN_KEYS)
 ITPI_KEYS = ("itpi", "itpi_hour")
 """The ITPI agents, each trained before the comparison freezes it: the paper's state, and ``itpi_hour``
 with the hour of day in its state (``ITPISettings.hour_of_day = 1``), the agent that can learn a tariff's
@@ -265,7 +268,10 @@ def controller_specs(keys=DEFAULT_CONTROLLER_KEYS, nmpc: NMPCSettings | None = N
            **{f"nmpc_{m}": nmpc_spec(nmpc, m) for m in FORECAST_MODES},
            **{f"nmpc_{m}_ekf": nmpc_spec(nmpc, m, "ekf") for m in FORECAST_MODES},
            "nmpc_multi": nmpc_spec(dataclasses.replace(nmpc, handles=MULTI_HANDLES), "perfect"),
-           "nmpc_multi_ekf": nmpc_spec(dataclasses.replace(nmpc, handles=MULTI_HANDLES), "perfect", "ekf")}
+           "nmpc_multi_ekf": nmpc_spec(dataclasses.replace(nmpc, handles=MULTI_HANDLES), "perfect", "ekf"),
+           "nmpc_perfect_flatplan": nmpc_spec(dataclasses.replace(nmpc, plan_price="flat"), "perfect"),
+           "nmpc_multi_flatplan": nmpc_spec(dataclasses.replace(nmpc, handles=MULTI_HANDLES, plan_price="flat"),
+                                            "perfect")}
     return tuple((k, own[k]) for k in dict.fromkeys(keys)) + tuple(extra)
 
 
@@ -322,8 +328,8 @@ class ComparisonSettings:
         for k, s in self.controllers:
             if not isinstance(s, ControllerSpec):
                 raise ValueError(f"ComparisonSettings.controllers: {k!r} must be a ControllerSpec, got {s!r}")
-            if k in NMPC_KEYS + NMPC_EKF_KEYS + NMPC_MULTI_KEYS:  # the comparison's own NMPCs share its nmpc
-                per = ("forecast", "state_source", "handles")
+            if k in NMPC_KEYS + NMPC_EKF_KEYS + NMPC_MULTI_KEYS + tuple(FLAT_PLAN_KEYS):  # they share its nmpc
+                per = ("forecast", "state_source", "handles", "plan_price")
                 mine = {n: v for n, v in s.kwargs.items() if n not in per}
                 want = {n: v for n, v in spec("nmpc", **_fields(self.nmpc)).kwargs.items() if n not in per}
                 if mine != want:
@@ -438,8 +444,11 @@ class ComparisonSettings:
             return "price rule"
         if s.name == "nmpc":
             state = "EKF" if kw.get("state_source") == "ekf" else "oracle"
-            if key in NMPC_MULTI_KEYS:
-                return f"NMPC DO 3-5 + Q_a ({state})"
+            flat = ", flat-price plan" if kw.get("plan_price") == "flat" else ""
+            if key in NMPC_MULTI_KEYS or key == "nmpc_multi_flatplan":
+                return f"NMPC DO 3-5 + Q_a ({state}{flat})"
+            if key in FLAT_PLAN_KEYS:
+                return f"NMPC {kw['forecast']} ({state}{flat})"
             return f"NMPC {kw['forecast']} ({state})" if key in NMPC_KEYS + NMPC_EKF_KEYS else f"{key} ({state})"
         if s.name == "itpi" and key in dict(self.training):
             t = dict(self.training)[key]
@@ -495,4 +504,5 @@ __all__ = ["ComparisonSettings", "ScenarioWindow", "Training", "PredictionCheck"
            "controller_specs", "scenario_windows", "week", "random_window", "nmpc_spec", "default_out",
            "source_name", "SCENARIO_KEYS", "CONTROLLER_KEYS",
            "ITPI_KEYS", "itpi_training", "DEFAULT_CONTROLLER_KEYS", "NMPC_KEYS", "NMPC_EKF_KEYS",
-           "SENSOR_SETS", "DEFAULT_PLANT", "TRACES", "WEEKS", "RANDOM", "STORE", "NMPC_MULTI_KEYS", "MULTI_HANDLES"]
+           "SENSOR_SETS", "DEFAULT_PLANT", "TRACES", "WEEKS", "RANDOM", "STORE", "NMPC_MULTI_KEYS", "MULTI_HANDLES",
+           "FLAT_PLAN_KEYS"]

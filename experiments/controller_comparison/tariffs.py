@@ -17,9 +17,14 @@ Choices made here:
   [EUR/kWh] (bill / energy) beside the window's time-mean price [EUR/kWh] (what a controller that
   shifts nothing pays), EQI [kg PU/d] and the S_NH and N_tot violation times [%], from each tariff's
   stored comparison table; the verdict compares each NMPC with the price rule: a lower mean price
-  paid, and no more violation time; the target of the NMPC on every handle (``nmpc_multi``, its EKF
-  twin) asks for a mean price below both the time-mean price and the price rule's, at no more
-  violation time, in every window of every tariff that varies in time.
+  paid, and no more violation time;
+- what the price information is worth (``price_information``) is measured against the same NMPC
+  planning with one flat price, the tariff's time-mean over the run (``nmpc_perfect_flatplan``,
+  ``nmpc_multi_flatplan``), both evaluated on the tariff: the EUR/d it saves, beside both violation
+  times. A controller whose energy follows the load pays above the time-mean price whenever the load
+  peaks in dear hours, so the time-mean price is no baseline for what it does with the prices; the
+  table's target (``PRICE_TARGET``) asks the NMPC with the prices to cost less than without them, at no
+  more violation time, in every window of every tariff that varies in time.
 """
 from __future__ import annotations
 
@@ -40,16 +45,19 @@ from ..setups.tariffs import TARIFFS
 from . import cli as comparison_cli
 from .report import plot
 from .run import MissingRunError, run
-from .settings import NMPC_MULTI_KEYS, STORE, default_out
+from .settings import FLAT_PLAN_KEYS, STORE, default_out
 
 PROG = "python -m experiments.controller_comparison.tariffs"
 STUDY = "tariffs"
 COLUMNS = ("tariff", "window", "controller", "bill [EUR/d]", "total cost [EUR/d]", "energy [kWh/d]",
            "mean price paid [EUR/kWh]", "time-mean price [EUR/kWh]", "EQI [kg PU/d]", "S_NH violation [%]",
            "N_tot violation [%]")
-MULTI_TARGET = ("the NMPC on every handle pays a lower mean price than the window's time-mean price and than the "
-                "price rule, at no more violation time (S_NH and N_tot), in every window of every tariff that "
-                "varies in time")
+PRICE_TARGET = ("each NMPC planning with the tariff costs less than the same NMPC planning with a flat price (the "
+                "tariff's time-mean), both evaluated on the tariff, at no more violation time (S_NH and N_tot), in "
+                "every window of every tariff that varies in time")
+PRICE_COLUMNS = ("tariff", "window", "NMPC", "cost with prices [EUR/d]", "cost, flat plan [EUR/d]",
+                 "price information worth [EUR/d]", "mean price paid / flat plan [EUR/kWh]",
+                 "S_NH violation / flat plan [%]", "N_tot violation / flat plan [%]")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -117,28 +125,52 @@ def verdicts(rows: list[dict]) -> list[str]:
     return out
 
 
-def multi_target(rows: list[dict]) -> dict | None:
-    """The target of the NMPC on every handle (``MULTI_TARGET``): met where, in every window of every
-    tariff that varies in time, each of its rows pays less than the time-mean price and the price rule
-    with no more S_NH or N_tot violation time; {target, met, measured}; None without such rows."""
+def price_information(rows: list[dict]) -> list[dict]:
+    """Per time-varying tariff, window and NMPC: the NMPC planning with the tariff against the same NMPC
+    planning with a flat price (``FLAT_PLAN_KEYS``), both evaluated on the tariff: their costs [EUR/d], what
+    the price information is worth (the flat plan's cost less the tariff plan's), their mean prices paid and
+    their violation times."""
     keyed = {(r["tariff"], r["scenario"], r["controller"]): r for r in rows}
-    cases = []
-    for (tariff, scenario, key), r in keyed.items():
-        rule = keyed.get((tariff, scenario, "price_rule"))
-        if key not in NMPC_MULTI_KEYS or tariff == "flat" or rule is None or r["time_mean_price_EUR_kWh"] is None:
+    out = []
+    for (tariff, scenario, key), flat in keyed.items():
+        base = FLAT_PLAN_KEYS.get(key)
+        priced = keyed.get((tariff, scenario, base))
+        if base is None or priced is None or tariff == "flat":
             continue
-        paid, mean, ruled = r["mean_price_paid_EUR_kWh"], r["time_mean_price_EUR_kWh"], rule["mean_price_paid_EUR_kWh"]
-        no_more = all(r[f"{v}_violation_percent"] <= rule[f"{v}_violation_percent"] for v in ("S_NH", "N_tot"))
-        ok = paid < mean and paid < ruled and no_more
-        cases.append((ok, f"{tariff}, {r['scenario_title']}, {r['label']}: {paid:.4f} against the time-mean "
-                          f"{mean:.4f} and the price rule's {ruled:.4f} EUR/kWh, violation time S_NH "
-                          f"{r['S_NH_violation_percent']:.1f} / N_tot {r['N_tot_violation_percent']:.1f} against "
-                          f"{rule['S_NH_violation_percent']:.1f} / {rule['N_tot_violation_percent']:.1f} % "
-                          f"({'met' if ok else 'missed'})"))
-    if not cases:
+        out.append({"tariff": tariff, "scenario": scenario, "scenario_title": priced["scenario_title"],
+                    "controller": base, "label": priced["label"], "cost_EUR_d": priced["cost_EUR_d"],
+                    "flat_plan_cost_EUR_d": flat["cost_EUR_d"],
+                    "worth_EUR_d": flat["cost_EUR_d"] - priced["cost_EUR_d"],
+                    "mean_price_paid_EUR_kWh": priced["mean_price_paid_EUR_kWh"],
+                    "flat_plan_mean_price_paid_EUR_kWh": flat["mean_price_paid_EUR_kWh"],
+                    **{f"{v}_violation_percent": priced[f"{v}_violation_percent"] for v in ("S_NH", "N_tot")},
+                    **{f"flat_plan_{v}_violation_percent": flat[f"{v}_violation_percent"] for v in ("S_NH", "N_tot")}})
+    return out
+
+
+def price_target(info: list[dict]) -> dict | None:
+    """``PRICE_TARGET`` on ``price_information``'s rows: {target, met, measured}; None without such rows."""
+    if not info:
         return None
-    return {"target": MULTI_TARGET, "met": all(ok for ok, _ in cases),
+    cases = []
+    for r in info:
+        no_more = all(r[f"{v}_violation_percent"] <= r[f"flat_plan_{v}_violation_percent"] for v in ("S_NH", "N_tot"))
+        ok = r["worth_EUR_d"] > 0 and no_more
+        cases.append((ok, f"{r['tariff']}, {r['scenario_title']}, {r['label']}: {r['worth_EUR_d']:+.1f} EUR/d "
+                          f"({r['cost_EUR_d']:.0f} against {r['flat_plan_cost_EUR_d']:.0f}), violation time S_NH "
+                          f"{r['S_NH_violation_percent']:.1f} / N_tot {r['N_tot_violation_percent']:.1f} against "
+                          f"{r['flat_plan_S_NH_violation_percent']:.1f} / "
+                          f"{r['flat_plan_N_tot_violation_percent']:.1f} % ({'met' if ok else 'missed'})"))
+    return {"target": PRICE_TARGET, "met": all(ok for ok, _ in cases),
             "measured": "; ".join(text for _, text in cases)}
+
+
+def price_cells(info: list[dict]) -> list[list[str]]:
+    return [[r["tariff"], r["scenario_title"], r["label"], f"{r['cost_EUR_d']:.0f}", f"{r['flat_plan_cost_EUR_d']:.0f}",
+             f"{r['worth_EUR_d']:+.1f}",
+             f"{r['mean_price_paid_EUR_kWh']:.4f} / {r['flat_plan_mean_price_paid_EUR_kWh']:.4f}",
+             f"{r['S_NH_violation_percent']:.1f} / {r['flat_plan_S_NH_violation_percent']:.1f}",
+             f"{r['N_tot_violation_percent']:.1f} / {r['flat_plan_N_tot_violation_percent']:.1f}"] for r in info]
 
 
 def table_cells(rows: list[dict]) -> list[list[str]]:
@@ -155,17 +187,22 @@ def write_table(out_dir: Path, tables: dict, command: str, compute_s: dict, time
     """The tariff table (``<out_dir>/data/tariffs/table.md`` and ``table.json``) with the verdicts, the
     target of the NMPC on every handle and each tariff's CPU time [s] (the sum over its stored runs)."""
     rows = tariff_rows(tables, time_means)
-    target = multi_target(rows)
+    info = price_information(rows)
+    target = price_target(info)
     target_lines = [] if target is None else [
         f"Target, {'met' if target['met'] else 'missed'}: {target['target']}. {target['measured']}."]
     notes = verdicts(rows) + target_lines + [
         f"CPU time of the runs under {t}: {s / 60:.1f} min (summed over its stored runs, the trainings included)"
         for t, s in compute_s.items()]
-    md = docs_table(out_dir, STUDY, [("Bill, energy, mean price paid and effluent per tariff", list(COLUMNS),
-                                      table_cells(rows))], command=command, notes=notes)
+    sections = [("Bill, energy, mean price paid and effluent per tariff", list(COLUMNS), table_cells(rows))]
+    if info:
+        sections.insert(0, ("What the price information is worth to the NMPC: planning with the tariff against "
+                            "planning with its time-mean, both evaluated on the tariff", list(PRICE_COLUMNS),
+                            price_cells(info)))
+    md = docs_table(out_dir, STUDY, sections, command=command, notes=notes)
     js = md.with_suffix(".json")
-    js.write_text(json.dumps({"rows": rows, "verdicts": verdicts(rows), "target": target, "compute_s": compute_s},
-                             indent=1) + "\n")
+    js.write_text(json.dumps({"rows": rows, "price_information": info, "verdicts": verdicts(rows), "target": target,
+                              "compute_s": compute_s}, indent=1) + "\n")
     return {"tariff table": md, "tariff data": js}
 
 
@@ -258,8 +295,8 @@ def _without_tariffs(argv: list) -> list:
     return out
 
 
-__all__ = ["tariff_rows", "verdicts", "multi_target", "time_mean_prices", "write_table", "compute_seconds", "main",
-           "COLUMNS", "MULTI_TARGET"]
+__all__ = ["tariff_rows", "verdicts", "price_information", "price_target", "time_mean_prices", "write_table",
+           "compute_seconds", "main", "COLUMNS", "PRICE_COLUMNS", "PRICE_TARGET"]
 
 if __name__ == "__main__":
     main()

@@ -60,6 +60,10 @@ from . import ENV_ID
 STEP_MIN = 24 * 60 / STEPS_PER_DAY  # one influent sample interval [min]
 DEFAULT_PRESET = "paper"
 EFFLUENT_VARIABLES = ("S_NH", "S_NO", "N_tot", "TSS", "COD", "BOD5")
+REWARDS = ("cost", "energy_violations")
+"""What an environment's reward is minus (``EnvOptions.reward``)."""
+LIMITED = ("S_NH", "N_tot")
+"""The effluent variables whose excess over the BSM1 limits the 'energy_violations' reward weighs."""
 
 
 def _bad(option: str, message: str) -> ValueError:
@@ -95,6 +99,16 @@ class EnvOptions:
         skip_days: The episode starts at this day of the preset's influent [d], from the steady state on
             the mean influent of the days after it, as a run starts: past a preset's warm-up each
             episode is random weather.
+        reward: What the reward is minus: 'cost' (the interval's operation cost of the preset's cost
+            form [EUR]) or 'energy_violations' (its energy cost plus ``violation_weight_EUR_per_g_m3_d`` times
+            the S_NH and N_tot concentrations above their BSM1 limits integrated over the interval [g/m3 d]:
+            the constrained problem of an agent on every handle, its multiplier the weight).
+        violation_weight_EUR_per_g_m3_d: The weight of the effluent's excess over its limits [EUR per
+            g/m3 d] (reward 'energy_violations').
+        reward_baseline_g_m3: Subtract from the reward's objective that of a shadow plant run alongside
+            over the same episode (the same weather, start and sensor noise) under a constant DO set-point of
+            this [g O2/m3] on the action's tanks: it does not depend on the agent's actions, so the optimal
+            policy is the same, and what is left of the reward is what the actions change (None: none).
         interface: What the agent observes and how its action acts (``InterfaceOptions``; its fields
             are options of the environment too).
     """
@@ -103,6 +117,9 @@ class EnvOptions:
     days: float | None = None
     decision_interval_min: float = STEP_MIN
     skip_days: int = 0
+    reward: str = "cost"
+    violation_weight_EUR_per_g_m3_d: float = 0.0
+    reward_baseline_g_m3: float | None = None
     interface: InterfaceOptions = InterfaceOptions()
 
     def __post_init__(self):
@@ -121,6 +138,14 @@ class EnvOptions:
         s = self.skip_days
         if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
             raise _bad("skip_days", f"expected whole days >= 0, got {s!r}")
+        if self.reward not in REWARDS:
+            raise _bad("reward", f"expected one of {list(REWARDS)}, got {self.reward!r}")
+        w = self.violation_weight_EUR_per_g_m3_d
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (np.isfinite(w) and w >= 0):
+            raise _bad("violation_weight_EUR_per_g_m3_d", f"expected a number >= 0 EUR per g/m3 d, got {w!r}")
+        b = self.reward_baseline_g_m3
+        if b is not None and (isinstance(b, bool) or not isinstance(b, (int, float)) or not 0 < b <= 8):
+            raise _bad("reward_baseline_g_m3", f"expected None or a DO set-point in (0, 8] g O2/m3, got {b!r}")
 
     @classmethod
     def names(cls) -> tuple:
@@ -179,7 +204,15 @@ class BSM1Env(gymnasium.Env):
         self.sim = self.study.plant.simulator()
         self._step_cost = StepCost(self.study.cost)
         self._ev = EvaluationParameters()
+        self._limits = dict(self._ev.limits_g_m3)
         self._run: Stepping | None = None
+        self._shadow: Stepping | None = None
+        self._shadow_op = None
+        if opts.reward_baseline_g_m3 is not None:
+            op = self.interface.base
+            for tank in tanks or (5,):
+                op = op.with_do_setpoint(float(opts.reward_baseline_g_m3), tank)
+            self._shadow_op = op
         self._influents: dict = {}
         self.episode_seed: int | None = None
 
@@ -187,18 +220,21 @@ class BSM1Env(gymnasium.Env):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["sim"] = None
-        if self._run is not None:
-            state["_run"] = {k: v for k, v in self._run.__dict__.items() if k != "sim"}
+        for name in ("_run", "_shadow"):
+            if getattr(self, name) is not None:
+                state[name] = {k: v for k, v in getattr(self, name).__dict__.items() if k != "sim"}
         return state
 
     def __setstate__(self, state):
-        run = state.pop("_run")
+        runs = {name: state.pop(name) for name in ("_run", "_shadow")}
         self.__dict__.update(state)
         self.sim = self.study.plant.simulator()
-        self._run = None
-        if run is not None:
-            self._run = Stepping.__new__(Stepping)
-            self._run.__dict__.update(run, sim=self.sim)
+        for name, run in runs.items():
+            restored = None
+            if run is not None:
+                restored = Stepping.__new__(Stepping)
+                restored.__dict__.update(run, sim=self.sim)
+            setattr(self, name, restored)
 
     # -- the episode as a study run -------------------------------------------------------------
     def scenario(self, seed: int):
@@ -243,6 +279,9 @@ class BSM1Env(gymnasium.Env):
         x0 = start_state(rs, self.sim, influent)
         self._run = Stepping(self.sim, influent, x0, n_steps=rs.n_steps(influent), decision_every=rs.decision_every,
                              step_summary=self._step_cost, noise_seed=rs.seed)
+        if self._shadow_op is not None:  # the same episode under the baseline's constant set-point
+            self._shadow = Stepping(self.sim, influent, x0, n_steps=rs.n_steps(influent),
+                                    decision_every=rs.decision_every, step_summary=self._step_cost, noise_seed=rs.seed)
         self.episode_seed = ep
         obs = self._run.observation()
         return self.interface.observe(obs), {"t_d": float(obs.t_d), "weather": obs.weather, "seed": ep}
@@ -256,15 +295,31 @@ class BSM1Env(gymnasium.Env):
         operation, values = self.interface.decide(action)
         k0 = run.k
         interval = run.advance(operation, values)
-        info = {**values, **interval, **self._quality(k0, run.k, operation.vector())}
+        info = {**values, **interval, **self._quality(run, k0, run.k, operation.vector())}
+        objective = info["objective_EUR"] = self._objective(info)
+        if self._shadow is not None:
+            shadow = self._shadow.advance(self._shadow_op)
+            base = self._objective({**shadow, **self._quality(self._shadow, k0, self._shadow.k,
+                                                              self._shadow_op.vector())})
+            info["baseline_objective_EUR"] = base
+            objective -= base
         obs = run.observation()
         info.update(t_d=float(obs.t_d), weather=obs.weather)
-        return self.interface.observe(obs), -float(interval["cost_EUR"]), False, run.done, info
+        return self.interface.observe(obs), -float(objective), False, run.done, info
 
-    def _quality(self, k0: int, k1: int, op_vec: np.ndarray) -> dict:
-        """Effluent quality of the steps k0..k1: EQ [kg PU] and its rate [kg PU/d] (trapezoid of the
-        BSM1 EQI load), the effluent concentrations at the end [g/m3] and flow [m3/d]."""
-        run, ev = self._run, self._ev
+    def _objective(self, interval: dict) -> float:
+        """What the reward is minus over an interval [EUR]: its cost, or its energy cost and the weighted
+        excess of the effluent over its limits (``EnvOptions.reward``)."""
+        if self.options.reward == "cost":
+            return float(interval["cost_EUR"])
+        excess = sum(interval[f"excess_{v}_g_m3_d"] for v in LIMITED)
+        return float(interval["energy_EUR"]) + self.options.violation_weight_EUR_per_g_m3_d * excess
+
+    def _quality(self, run: Stepping, k0: int, k1: int, op_vec: np.ndarray) -> dict:
+        """Effluent quality of the steps k0..k1 of ``run``: EQ [kg PU] and its rate [kg PU/d] (trapezoid of
+        the BSM1 EQI load), the effluent concentrations at the end [g/m3] and flow [m3/d], and the
+        concentrations of ``LIMITED`` above their limits integrated over the steps [g/m3 d] (trapezoid)."""
+        ev = self._ev
         X, D = run.X[k0:k1 + 1], run.D[k0:k1 + 1]
         U = self.sim.applied_inputs(X, op_vec[None, :], D)
         eff = map_rows(self.sim.model.streams, X[:, :N_PLANT_STATES], U, D, outputs=(0,))[0]
@@ -275,6 +330,9 @@ class BSM1Env(gymnasium.Env):
         eq = float(np.sum(0.5 * (load[1:] + load[:-1])) * run.dt_d)
         out = {"EQ_kgPU": eq, "EQ_kgPU_d": eq / (run.dt_d * (k1 - k0)), "effluent_Q_m3_d": float(q[-1])}
         out.update({f"effluent_{k}_g_m3": float(qv[k][-1]) for k in EFFLUENT_VARIABLES})
+        for v in LIMITED:
+            over = np.maximum(qv[v] - self._limits[v], 0.0)
+            out[f"excess_{v}_g_m3_d"] = float(np.sum(0.5 * (over[1:] + over[:-1])) * run.dt_d)
         return out
 
 

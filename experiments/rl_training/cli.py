@@ -30,6 +30,7 @@ from ..core.store import Store
 from ..setups.itpi import arm_specs
 from ..setups.presets import PRESETS, STUDY_SOLVER, preset
 from .analysis import CONSTANTS_G_M3
+from .episodes import EVALUATION_SEEDS
 from .report import export_trained, report
 from .settings import MULTI_HANDLES, MULTI_OBSERVATION, OBSERVATIONS, TRAINING_ALGORITHMS, TrainingSettings
 from .startup import check_arms, startup_study
@@ -145,6 +146,20 @@ def eval_study(args, trainings, store_root: Path):
                                arms=arm_specs(REFERENCE_ARMS, base.agent_settings(), user=user))
 
 
+def ood_study(args, trainings, store_root: Path):
+    """The evaluation out of distribution: the same arms on an influent no policy trained on, the built-in
+    generator's days of random dry, rain and storm weather (the ``daily`` preset's weather) with the
+    preset's cost and sensors, from the plant's steady state, over ``--eval-days`` less the preset's
+    warm-up; None where ``--ood no``."""
+    if getattr(args, "ood", "yes") == "no":
+        return None
+    study = eval_study(args, trainings, store_root)
+    daily = preset("daily")
+    days = study.days - (study.warmup_constant_d + study.warmup_dry_d)
+    return dataclasses.replace(study, weather=daily.weather, official_influent=False, warmup_constant_d=0,
+                               warmup_dry_d=0, days=max(days, 1), preset=f"{study.preset}, out of distribution")
+
+
 def startup_arms(args) -> tuple:
     """The deep-RL start-up arms: ``--startup``, by default ``<algo>_0d`` and ``<algo>_90d`` of each
     off-policy ``--algo`` (PPO learns on-policy: it has no online agent with the operator's transitions)."""
@@ -209,6 +224,9 @@ class Context:
 
     def eval_study(self):
         return eval_study(self.args, self.trainings, self.store_root)
+
+    def ood_study(self):
+        return ood_study(self.args, self.trainings, self.store_root)
 
     in_itpi_frame = staticmethod(in_itpi_frame)
 
@@ -336,6 +354,9 @@ def _tuning_options(ap) -> None:
 def _evaluation_options(ap) -> None:
     ap.add_argument("--eval-days", type=int, default=None, help="evaluation length [d] (default the preset's run)")
     ap.add_argument("--eval-seeds", type=int, default=3, help="evaluation on the study's seeds 0..E-1 (default 3)")
+    ap.add_argument("--ood", default="yes", choices=("yes", "no"),
+                    help="yes: also evaluate every policy out of distribution, on the built-in influent generator's "
+                         "weather (default); no: not")
     ap.add_argument("--startup", default=None, metavar="ARMS",
                     help="deep-RL arms that learn online from day 0 in the ITPI study's runs, e.g. sac_0d,dqn_90d "
                          "(default <algo>_0d,<algo>_90d of each off-policy --algo; 'none' for no start-up runs)")
@@ -365,14 +386,16 @@ def build_plan(args) -> Plan:
         raise ValueError("--tune-only needs --tune")
     tunings = searches(args) if args.tune else []
     trainings = build_trainings(args)
-    if args.eval_seeds < 1:
-        raise ValueError(f"--eval-seeds must be >= 1, got {args.eval_seeds}")
+    if not 1 <= args.eval_seeds <= len(EVALUATION_SEEDS):
+        raise ValueError(f"--eval-seeds must be 1..{len(EVALUATION_SEEDS)} (the evaluation seeds, apart from the "
+                         f"validation and training episodes' seeds), got {args.eval_seeds}")
     if args.startup_seeds < 1:
         raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
     startup = None if args.tune_only else startup_settings(args)
     if not trainings and startup is None and not tunings:
         raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
     eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
+    ood_study(args, trainings, Path(args.store))
     from controllers.sb3 import sb3_modules
     sb3_modules()
     return Plan(tunings, trainings, startup, Store(args.eval_store))
@@ -396,8 +419,9 @@ def execute(args, ap, plan: Plan, store: Store) -> list | None:
         walls = run_trainings(trainings, store.root, not args.no_progress)
         for label, s in walls.items():
             print(f"trained {label} in {s / 60:.1f} min")
+        ood = ood_study(args, trainings, store.root) if trainings else None
         runs = ((eval_study(args, trainings, store.root).all_runs() if trainings else [])
-                + (plan.startup.all_runs() if plan.startup else []))
+                + (ood.all_runs() if ood is not None else []) + (plan.startup.all_runs() if plan.startup else []))
         run_all(plan.eval_store, runs, workers=args.workers, progress=not args.no_progress,
                 label=f"rl_training evaluation and start-up ({len(set(runs))} runs)")
     except KeyboardInterrupt:

@@ -6,15 +6,16 @@ import numpy as np
 
 from plant.inputs.influent import STEPS_PER_DAY
 
-from .analysis import group_label, group_of
+from .analysis import EQUIVALENCE_MARGIN_PERCENT, PROFILE_TAUS_PERCENT, group_label, group_of, performance_profile
 from .train import CURVE, folder_of
 
 SMOOTH_DAYS = 7
 
 
-def _daily(cost: np.ndarray) -> np.ndarray:
-    n = cost.shape[-1] // STEPS_PER_DAY
-    return cost[..., :n * STEPS_PER_DAY].reshape(*cost.shape[:-1], n, STEPS_PER_DAY).sum(axis=-1)
+def _daily(cost: np.ndarray, per_day: int = STEPS_PER_DAY) -> np.ndarray:
+    """Daily sums of a series of ``per_day`` values a day."""
+    n = cost.shape[-1] // per_day
+    return cost[..., :n * per_day].reshape(*cost.shape[:-1], n, per_day).sum(axis=-1)
 
 
 def learning_curves(trainings, store_root, preset: str, constant_cost_EUR_d: float | None = None):
@@ -30,10 +31,10 @@ def learning_curves(trainings, store_root, preset: str, constant_cost_EUR_d: flo
         curves, vals, at = [], [], None
         for ts in (t for t in trainings if group_of(t) == group):
             with np.load(folder_of(ts, store_root) / CURVE) as z:
-                daily = _daily(z["cost_EUR"]).mean(axis=0)
+                daily = _daily(z["cost_EUR"], ts.decisions // ts.days).mean(axis=0)
                 if "validation_cost_EUR_d" in z and z["validation_cost_EUR_d"].size:
                     vals.append(z["validation_cost_EUR_d"])
-                    at = z["validation_transitions"] / (ts.n_envs * STEPS_PER_DAY)
+                    at = z["validation_transitions"] / (ts.n_envs * (ts.decisions // ts.days))
             k = min(SMOOTH_DAYS, daily.size)
             curves.append(np.convolve(daily, np.ones(k) / k, mode="valid"))
         n = min(c.size for c in curves)
@@ -59,6 +60,28 @@ def learning_curves(trainings, store_root, preset: str, constant_cost_EUR_d: flo
     ax.legend(fontsize=7)
     if av.lines:
         av.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def performance_profiles(records: list):
+    """Per row, the share of its runs (training seed x evaluation seed) that save at least tau [%] against
+    the best constant, tau from -1 to 1 % (Agarwal et al. 2021's performance profile); the equivalence
+    margin shaded."""
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    taus = np.array(PROFILE_TAUS_PERCENT)
+    for r in records:
+        ax.plot(taus, performance_profile(r["savings_vs_best_constant_percent"], taus), lw=1.3,
+                label=f"{r['row']} ({r['training_seeds']} x {r['eval_seeds']} runs)")
+    m = EQUIVALENCE_MARGIN_PERCENT
+    ax.axvspan(-m, m, color="0.85", zorder=0, label=f"equivalence margin +-{m:g} %")
+    ax.axvline(0.0, color="black", lw=0.7)
+    ax.set_xlabel("saving against the best constant, tau [%]")
+    ax.set_ylabel("share of runs saving at least tau [-]")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title("Performance profiles (frozen policies on the evaluation seeds)", fontsize=9.5)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
 

@@ -10,8 +10,9 @@ import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3
-from controllers.itpi import ACTIONS_G_M3
 
 from ..core.pages import add_figure_pages, docs_table, save_figure, table_page, text_page
 from ..core.paths import shown
@@ -20,14 +21,18 @@ from ..setups.itpi import deep_arm_of, load_study
 from ..setups.literature import CROLL_2023, CROLL_2023_TD3_AE_PE_PERCENT
 from .analysis import (
     CI_LEVEL,
-    SANITY_TOLERANCE_G_M3,
+    EQUIVALENCE_MARGIN_PERCENT,
+    SANITY_TOLERANCE_PERCENT,
     as_json,
     frozen_records,
     frozen_table,
+    improvement_table,
     reference_rows,
+    reward_signal_to_noise,
     sanity_floor,
 )
-from .figures import learning_curves, tuning_figure
+from .figures import learning_curves, performance_profiles, tuning_figure
+from .settings import DQN_SETPOINTS_G_M3
 from .startup import export_policies, figure_cumulative, startup_table
 from .train import POLICY, folder_of, is_done
 
@@ -132,9 +137,11 @@ def report(ctx, out: Path) -> dict:
     if frozen:
         _frozen_section(ctx, frozen, parts)
     lo, hi = CONTINUOUS_BOUNDS_G_M3
-    parts.setup.append(f"Action space: DQN one of the ITPI set-points {'/'.join(f'{a:.2f}' for a in ACTIONS_G_M3)} "
-                       f"g O2/m3; SAC, TD3, PPO a DO set-point in [{lo:g}, {hi:g}] g O2/m3 (controllers.deep_rl), or "
-                       "a box over the handles a row names.")
+    grid = DQN_SETPOINTS_G_M3
+    parts.setup.append(f"Action space: DQN one of {len(grid)} set-points, {grid[0]:g} to {grid[-1]:g} g O2/m3 every "
+                       f"{grid[1] - grid[0]:.1f}; SAC and TD3 a DO set-point in [{lo:g}, {hi:g}] g O2/m3 (their "
+                       "policies squash into it), PPO a normalised action in [-1, 1] mapped onto it; or a box over "
+                       "the handles a row names.")
     docs_table(out, "rl_training", parts.sections, command=ctx.command)
     pdf_path = out / "rl_training.pdf"
     _write_pdf(pdf_path, parts)
@@ -201,55 +208,122 @@ def _multi_section(multi: list, store_root: Path, parts: _Parts) -> None:
 def _frozen_section(ctx, trainings: list, parts: _Parts) -> None:
     from plant.infrastructure.files import atomic_write_text
     store_root, data_dir = ctx.store_root, parts.data_dir
-    study_settings = ctx.eval_study()
-    study = load_study(study_settings, Store(ctx.eval_store))
-    records, constant = frozen_records(study, trainings, ctx.policy_arm, walls=_walls(trainings, store_root))
-    refs = reference_rows(study, [a for a in ctx.reference_arms if a in study])
-    columns, rows = frozen_table(records, constant, refs)
-    sanity = sanity_floor(records, constant, trainings,
-                          lambda ts: float(study[ctx.policy_arm(ts)]["DO_setpoint"].mean()))
     parts.outputs["trained policies"] = export_trained(trainings, store_root, data_dir / "policies")
-    write_csv(data_dir / "table.csv", records)
-    atomic_write_text(data_dir / "table.json", json.dumps({"command": ctx.command, **json.loads(
-        as_json(records, constant, sanity))}, indent=1))
-    parts.sections.append(("Frozen policies, evaluated on the study's seeds (IQM [95 % CI] over training seeds)",
-                           columns, rows))
-    fig = learning_curves(trainings, store_root, ctx.preset)
-    parts.outputs["learning_curves"] = save_figure(fig, parts.fig_dir, "rl_training_learning_curves")
-    days = study_settings.days
-    notes = [f"Each policy is evaluated frozen (deterministic) on the {ctx.preset} preset's study seeds "
-             f"0-{study_settings.seeds - 1} over {days} d, which no training or validation episode uses. "
-             f"A training seed's score is the mean over these seeds; the table gives the interquartile mean "
-             f"over the training seeds with its {CI_LEVEL:.0%} percentile bootstrap interval.",
-             f"Best constant: {constant['setpoint_g_m3']:.2f} g/m3 (the parabola's vertex at the cheapest of "
-             f"the constants {', '.join(a.split('_')[1] for a in constant['grid'])} g/m3; the savings are "
-             f"against {constant['grid_best_arm'].replace('_', ' ')}). A policy whose interval lies wholly below "
-             "it lost to a constant it could have learned: a failed training, not a finding."
-             + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
-                if constant["at_grid_edge"] else ""),
-             f"Training: {trainings[0].days} simulated days in each of {trainings[0].n_envs} environments, "
-             f"episodes of {trainings[0].episode_days} d; the policy kept is the best of the validations "
-             f"({trainings[0].validation_seeds} episodes of {trainings[0].validation_days} d) where the training "
-             "validates, else the last."]
-    parts.pages.append((f"Frozen policies on the study's seeds ({days} d)", columns, rows, notes, fig))
-    if sanity:
-        scols = ["blind row", "constants learned [g/m3]", "best constant [g/m3]", "max error [g/m3]", "passed"]
-        srows = [[s["row"], ", ".join(f"{x:.2f}" for x in s["learned_setpoints_g_m3"]),
-                  f"{s['best_constant_g_m3']:.2f}", f"{s['max_error_g_m3']:.3f}",
-                  "yes" if s["passed"] else "no"] for s in sanity]
-        parts.sections.append(("Sanity floor: a blind policy must find the best constant", scols, srows))
-        parts.pages.append(("Sanity floor: the blind observation", scols, srows,
-                            [f"A blind policy observes a constant, so the best it can learn is a constant set-point; "
-                             f"it passes where each seed's set-point is within {SANITY_TOLERANCE_G_M3} g/m3 of the "
-                             "best constant on the evaluation seeds."], None))
+    out_json = {"command": ctx.command}
+    for kind, study_settings in (("in distribution", ctx.eval_study()), ("out of distribution", ctx.ood_study())):
+        if study_settings is None:
+            continue
+        study = load_study(study_settings, Store(ctx.eval_store))
+        records, constant = frozen_records(study, trainings, ctx.policy_arm, walls=_walls(trainings, store_root))
+        refs = reference_rows(study, [a for a in ctx.reference_arms if a in study])
+        columns, rows = frozen_table(records, constant, refs)
+        sanity = sanity_floor(records, constant, trainings,
+                              lambda ts, study=study: float(study[ctx.policy_arm(ts)]["DO_setpoint"].mean()))
+        snr = _signal_to_noise(study, constant, trainings)
+        key = "ood" if kind.startswith("out") else "eval"
+        out_json[key] = {**json.loads(as_json(records, constant, sanity)), "signal_to_noise": snr}
+        if key == "eval":
+            write_csv(data_dir / "table.csv", records)
+        title = (f"Frozen policies, {kind} (seeds 0-{study_settings.seeds - 1}, {study_settings.days} d; IQM [95 % CI] "
+                 "over training x evaluation seeds)")
+        parts.sections.append((title, columns, rows))
+        notes = _frozen_notes(ctx, trainings, study_settings, constant, kind)
+        fig = learning_curves(trainings, store_root, ctx.preset) if key == "eval" else None
+        if fig is not None:
+            parts.outputs["learning_curves"] = save_figure(fig, parts.fig_dir, "rl_training_learning_curves")
+        parts.pages.append((title, columns, rows, notes, fig))
+        prof = performance_profiles(records)
+        parts.outputs[f"profiles_{key}"] = save_figure(prof, parts.fig_dir, f"rl_training_profiles_{key}")
+        pcols, prows = improvement_table(records)
+        parts.sections.append((f"Probability of improvement, {kind} (row over column; P [95 % CI])", pcols, prows))
+        parts.pages.append((f"Probability of improvement, {kind}", pcols, prows,
+                            ["P(X > Y): the probability that a run of X (a training seed on an evaluation seed) "
+                             "costs less than a run of Y on the same evaluation seed, ties counted half, with the "
+                             "interval of the bootstrap over training and evaluation seeds (rliable's measure)."],
+                            prof))
+        if sanity:
+            _sanity_part(sanity, snr, parts, kind)
+    atomic_write_text(data_dir / "table.json", json.dumps(out_json, indent=1))
     hyper = ", ".join(f"{a.upper()}: {src}" for a, src in ctx.hyperparam_sources.items())
-    parts.setup += [f"Algorithms trained: {', '.join(dict.fromkeys(ts.algo.upper() for ts in trainings))}; "
-                    f"training seeds 0-{max(ts.seed for ts in trainings)}; observation variants "
-                    f"{', '.join(dict.fromkeys(ts.observation for ts in trainings))}.",
+    ts = trainings[0]
+    parts.setup += [f"Algorithms trained: {', '.join(dict.fromkeys(t.algo.upper() for t in trainings))}; "
+                    f"training seeds 0-{max(t.seed for t in trainings)}; observation variants "
+                    f"{', '.join(dict.fromkeys(t.observation for t in trainings))}.",
                     f"Hyperparameters: {hyper}.",
-                    f"Observation: {', '.join(trainings[0].signals)} over the scales "
-                    f"{list(trainings[0].obs_scales)} g/m3 and the variant's additions; reward: minus (the "
-                    f"interval's cost - the offset) over {trainings[0].reward_scale_EUR:g} EUR.", *notes]
+                    f"Observation: {', '.join(ts.signals)} over the scales {list(ts.obs_scales)} g/m3 and the "
+                    f"variant's additions; reward: minus (the interval's {ts.reward.replace('_', ' and ')}"
+                    + (f" less the same episode's under a constant {ts.reward_baseline_g_m3:g} g/m3 (a shadow "
+                       "plant)" if ts.reward_baseline_g_m3 is not None else "")
+                    + f") over {ts.reward_scale_EUR:g} EUR; a decision every {ts.decision_interval_min:g} min.",
+                    f"Budget: {ts.decisions * ts.n_envs:,} transitions per training ({ts.days} d in each of "
+                    f"{ts.n_envs} environments), {ts.gradient_steps if ts.gradient_steps > 0 else ts.n_envs} "
+                    f"gradient step(s) every {ts.train_every} decision(s) of the environments."]
+
+
+def _signal_to_noise(study: dict, constant: dict, trainings: list) -> dict | None:
+    """The reward's signal-to-noise ratio between the grid's best constant and its nearest neighbour
+    (``reward_signal_to_noise``), per decision of the first training's settings."""
+    ts = trainings[0]
+    best = constant["grid_best_arm"]
+    grid = sorted(constant["grid"], key=lambda a: float(a.split("_")[1]))
+    k = grid.index(best)
+    near = grid[k + 1] if k + 1 < len(grid) else grid[k - 1]
+    base = None if ts.reward_baseline_g_m3 is None else f"fixed_{ts.reward_baseline_g_m3:.2f}"
+    if base is not None and base not in study:
+        return None
+    per = ts.steps_per_decision
+
+    def decisions(arm):
+        c = np.asarray(study[arm]["cost_EUR"], float)
+        n = c.shape[1] // per * per
+        return c[:, :n].reshape(c.shape[0], -1, per).sum(axis=2)
+
+    arms = {a: decisions(a) for a in {best, near} | ({base} if base else set())}
+    return reward_signal_to_noise(arms, best, near, base, ts.reward_scale_EUR)
+
+
+def _frozen_notes(ctx, trainings, study_settings, constant, kind: str) -> list:
+    days = study_settings.days
+    ts = trainings[0]
+    return [f"Each policy is evaluated frozen (deterministic) {kind}: {study_settings.scenario(0).describe()}, seeds "
+            f"0-{study_settings.seeds - 1} over {days} d, which no training or validation episode uses. A row gives "
+            f"the interquartile mean over the training seeds of each one's mean over the evaluation seeds, with "
+            f"the {CI_LEVEL:.0%} percentile interval of a bootstrap over training and evaluation seeds.",
+            f"Best constant: {constant['setpoint_g_m3']:.2f} g/m3 (the parabola's vertex at the cheapest of the "
+            f"constants {', '.join(a.split('_')[1] for a in constant['grid'])} g/m3; the savings are against "
+            f"{constant['grid_best_arm'].replace('_', ' ')}). Within +-{EQUIVALENCE_MARGIN_PERCENT:g} % a policy is as "
+            "good as it; an interval wholly below zero is a failed training (it lost to a constant it could have "
+            "learned), not a finding; a non-significant difference is no equivalence."
+            + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
+               if constant["at_grid_edge"] else ""),
+            f"Training: {ts.days} simulated days in each of {ts.n_envs} environments, episodes of {ts.episode_days} "
+            f"d; the policy kept is the best of the validations ({ts.validation_seeds} episodes of "
+            f"{ts.validation_days} d, storm, rain and dry weather) where the training validates, else the last."]
+
+
+def _sanity_part(sanity: list, snr: dict | None, parts: _Parts, kind: str) -> None:
+    scols = ["blind row", "constants learned [g/m3]", "best constant [g/m3]", "cost over the best constant [%]",
+             "[EUR/d]", "passed"]
+    srows = [[s["row"], ", ".join(f"{x:.2f}" for x in s["learned_setpoints_g_m3"]), f"{s['best_constant_g_m3']:.2f}",
+              ", ".join(f"{g:+.3f}" for g in s["gap_percent"]),
+              ", ".join(f"{g:+.1f}" for g in s["gap_EUR_d"]) if s["gap_EUR_d"] else "",
+              "yes" if s["passed"] else "no"] for s in sanity]
+    passed = all(s["passed"] for s in sanity)
+    gate = (f"The gate is passed: every blind policy is within {SANITY_TOLERANCE_PERCENT:g} % of the best constant."
+            if passed else
+            f"The gate is not passed: the protocol has not shown that it can find a constant (a blind policy costs "
+            f"more than {SANITY_TOLERANCE_PERCENT:g} % above the best constant), so the verdicts of the other rows "
+            "say what the trainings found, not what the algorithms can do.")
+    if snr is not None:
+        gate += (f" The reward's signal between the best constant ({snr['best_arm'].split('_')[1]} g/m3) and its "
+                 f"neighbour ({snr['neighbour_arm'].split('_')[1]} g/m3) is {snr['signal_per_decision']:.3g} per "
+                 f"decision against a noise (standard deviation) of {snr['noise_per_decision']:.3g}: a ratio of "
+                 f"{snr['ratio']:.3g}.")
+    parts.sections.append((f"Sanity floor, {kind}: a blind policy must find the best constant", scols, srows))
+    parts.pages.append((f"Sanity floor, {kind}: the blind observation", scols, srows,
+                        ["A blind policy observes a constant, so the best it can learn is a constant set-point; it "
+                         f"passes where each training seed costs at most {SANITY_TOLERANCE_PERCENT:g} % more than "
+                         "the grid's best constant on the same evaluation seeds.", gate], None))
 
 
 def _write_pdf(pdf_path: Path, parts: _Parts) -> None:

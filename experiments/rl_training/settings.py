@@ -1,14 +1,23 @@
 """The settings of one training (``TrainingSettings``).
 
 Choices made here:
-- the action space follows the algorithm (``controllers.deep_rl``): DQN picks one of the ITPI agent's
-  three DO set-points, SAC, TD3 and PPO a continuous tank-5 DO set-point in [0.5, 3] g O2/m3;
+- the action space follows the algorithm and each can express every set-point of the range (``DO_SETPOINT_
+  RANGE_G_M3``, 0.5-3 g O2/m3): DQN picks one of a 0.1 g/m3 grid over it (``DQN_SETPOINTS_G_M3``), SAC
+  and TD3 a set-point in it (their policies squash their actions into the box), PPO a normalised action
+  in [-1, 1] mapped onto it (its Gaussian policy starts at the middle of the range, not clipped at a bound);
+- the reward can have a baseline (``reward_baseline_g_m3``): the same episode's cost under a constant
+  set-point, from a shadow plant run alongside, is subtracted: it does not depend on the actions, so the
+  optimal policy is the same, and the reward is what the actions change, no longer a weather-driven
+  swing of +- 0.2 around -1.2 on which the difference between two set-points is 1e-3;
+- the episodes: training, validation and evaluation are disjoint sets of weather seeds
+  (``experiments.rl_training.episodes``); the validation episodes are chosen by their weather so that
+  the policy kept is the best on dry, rain and storm weeks alike;
 - the observation is the preset agent's measured signals divided by fixed scales and the reward minus
   the interval's operation cost (the preset's cost form) over a fixed scale, as for the online agent,
   so that a policy trained here and one learned online read the same numbers;
 - an episode is the preset's run (its warm-up and weather) over ``episode_days``; environment k of
-  training seed s starts from episode seed 10000 + 100 s + k and draws the next episodes' seeds from
-  its own generator, so no training episode is one of the study's seeds 0, 1, ... that evaluate it;
+  training seed s draws every episode's seed from the training seeds with its own generator (seeded
+  10000 + 100 s + k), so no training episode is a validation or an evaluation episode;
 - both cores: ``n_envs`` environments step in their own processes (Stable-Baselines3's
   ``SubprocVecEnv``), the gradient steps run in the main process;
 - the observation variants (``OBSERVATIONS``) add what drives the load to the paper's state, each by
@@ -16,16 +25,13 @@ Choices made here:
   constant, so the best policy it can learn is a constant set-point: the sanity floor a training must
   pass (it must find the best constant);
 - model selection: with ``validation_seeds`` the policy is evaluated, deterministic, after every
-  checkpoint interval on the weather seeds 5000, 5001, ... (``VALIDATION_SEED_BASE``: no training
-  episode starts from them and the study evaluates on seeds 0, 1, ...), and the best one is kept, as
-  RL Baselines3 Zoo's evaluation callback does;
-- reward centring: the reward is -(cost - ``reward_offset_EUR``) / ``reward_scale_EUR``; the offset
-  moves every return by the same amount and so changes no optimal policy, but it keeps the critic's
-  targets near zero, where the differences between set-points (a few hundredths of the scale) are not
-  lost in the value of the mean cost;
-- the fields added with the tuning (``observation``, ``handles``, ``reward_offset_EUR``, ``ent_coef``,
-  ``target_update``, ``n_epochs``, ``validation_*``, ``episode_skip_d``) leave the store key while at
-  their defaults, which are Stable-Baselines3's own, so trainings made before them keep their keys.
+  checkpoint interval on that many validation episodes of ``validation_days`` (storm, rain, dry
+  weather, ``episodes.validation_episodes``), and the best one is kept, as RL Baselines3 Zoo's
+  evaluation callback does;
+- the reward is -(cost - baseline - ``reward_offset_EUR``) / ``reward_scale_EUR``; an offset moves every
+  return by the same amount and changes no optimal policy;
+- the fields added after the first trainings leave the store key while at their defaults (which are
+  Stable-Baselines3's own where it has one).
 """
 from __future__ import annotations
 
@@ -33,15 +39,18 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from controllers.deep_rl import CONTINUOUS_BOUNDS_G_M3, DeepRLSettings
-from controllers.itpi import ACTIONS_G_M3
 from controllers.rl_interface import MULTI_HANDLES
 from plant.inputs.influent import STEPS_PER_DAY
+from plant.instrumentation.operation import DO_SETPOINT_RANGE_G_M3
 from plant.simulation.solver import SolverSettings
 
 TRAINING_ALGORITHMS = ("dqn", "sac", "td3", "ppo")
+DQN_SETPOINTS_G_M3 = tuple(round(DO_SETPOINT_RANGE_G_M3[0] + 0.1 * k, 2) for k in range(
+    int(round((DO_SETPOINT_RANGE_G_M3[1] - DO_SETPOINT_RANGE_G_M3[0]) / 0.1)) + 1))
+"""DQN's actions: the DO set-points of the range on a 0.1 g/m3 grid [g O2/m3]."""
+DECISION_INTERVALS_MIN = (15.0, 60.0)
+"""The decision intervals a training may take [min]."""
 EPISODE_SEED_BASE = 10_000
-VALIDATION_SEED_BASE = 5_000
-"""The weather seeds of the validation episodes (model selection and tuning): 5000, 5001, ..."""
 _AGENT = DeepRLSettings()
 OBSERVATIONS = {"paper": {}, "blind": {"blind": True}, "time_of_day": {"observe_time_of_day": True},
                 "weather": {"observe_weather": True},
@@ -102,6 +111,13 @@ class TrainingSettings:
         episode_skip_d: Every episode (training and validation) starts at this day of the preset's run
             [d] (``skip_days`` of the environment: past the preset's warm-up, each episode is random weather).
         solver: How the plant is integrated (None: the preset's, ``experiments.setups.presets.STUDY_SOLVER``).
+        reward_baseline_g_m3: The constant DO set-point of the reward's shadow plant [g O2/m3] (None: no
+            baseline; ``experiments.gym.env.EnvOptions``).
+        decision_interval_min: Time between decisions [min], one of ``DECISION_INTERVALS_MIN``.
+        target_entropy: SAC's entropy target [-] (None: Stable-Baselines3's, -1 per action dimension).
+        reward: What the reward is minus: 'cost' or 'energy_violations' (``EnvOptions.reward``).
+        violation_weight_EUR_per_g_m3_d: The weight of the effluent's excess over its limits (reward
+            'energy_violations') [EUR per g/m3 d].
     """
 
     algo: str = "sac"
@@ -136,6 +152,11 @@ class TrainingSettings:
     validation_days: int = _new(14)
     episode_skip_d: int = _new(0)
     solver: SolverSettings | None = _new(None)
+    reward_baseline_g_m3: float | None = _new(None)
+    decision_interval_min: float = _new(15.0)
+    target_entropy: float | None = _new(None)
+    reward: str = _new("cost")
+    violation_weight_EUR_per_g_m3_d: float = _new(0.0)
 
     def __post_init__(self):
         for name in ("signals", "obs_scales", "net_arch", "handles"):
@@ -164,13 +185,22 @@ class TrainingSettings:
                        f"got {self.ent_coef!r}")
         if not (isinstance(self.ppo_ent_coef, (int, float)) and self.ppo_ent_coef >= 0):
             bad.append(f"ppo_ent_coef must be a number >= 0, got {self.ppo_ent_coef!r}")
+        if self.decision_interval_min not in DECISION_INTERVALS_MIN:
+            bad.append(f"decision_interval_min must be one of {list(DECISION_INTERVALS_MIN)} min, got "
+                       f"{self.decision_interval_min!r}")
+        if self.reward_baseline_g_m3 is not None and not (isinstance(self.reward_baseline_g_m3, (int, float))
+                                                          and 0 < self.reward_baseline_g_m3 <= 8):
+            bad.append(f"reward_baseline_g_m3 must be None or a DO set-point in (0, 8] g O2/m3, got "
+                       f"{self.reward_baseline_g_m3!r}")
+        if self.target_entropy is not None and not isinstance(self.target_entropy, (int, float)):
+            bad.append(f"target_entropy must be None or a number, got {self.target_entropy!r}")
         if bad:
             raise ValueError("rl_training: " + "; ".join(bad))
-        if self.algo == "ppo" and self.checkpoint_every_d * STEPS_PER_DAY % self.n_steps:
+        if self.algo == "ppo" and self.checkpoint_decisions % self.n_steps:
             raise ValueError(f"rl_training: checkpoint_every_d ({self.checkpoint_every_d} d = "
-                             f"{self.checkpoint_every_d * STEPS_PER_DAY} decisions) must be a whole number of PPO "
+                             f"{self.checkpoint_decisions} decisions) must be a whole number of PPO "
                              f"rollouts (n_steps {self.n_steps})")
-        if self.checkpoint_every_d * STEPS_PER_DAY % self.train_every:
+        if self.checkpoint_decisions % self.train_every:
             raise ValueError(f"rl_training: checkpoint_every_d must be a whole number of training intervals "
                              f"(train_every {self.train_every} decisions)")
         self.agent()  # the shared fields are checked by the online agent's settings
@@ -188,11 +218,13 @@ class TrainingSettings:
 
     @property
     def action_space(self) -> dict:
-        """The environment's action options for this algorithm."""
+        """The environment's action options for this algorithm: DQN a 0.1 g/m3 grid over the set-point
+        range, the others a box over it (PPO's normalised to [-1, 1])."""
         if self.algo == "dqn":
-            return {"action_space": "discrete", "setpoints_g_m3": ACTIONS_G_M3}
+            return {"action_space": "discrete", "setpoints_g_m3": DQN_SETPOINTS_G_M3}
         more = {"handles": self.handles} if self.handles != ("DO5",) else {}
-        return {"action_space": "box", "setpoint_bounds_g_m3": CONTINUOUS_BOUNDS_G_M3, **more}
+        norm = {"normalized_actions": True} if self.algo == "ppo" else {}
+        return {"action_space": "box", "setpoint_bounds_g_m3": CONTINUOUS_BOUNDS_G_M3, **more, **norm}
 
     @property
     def interface_options(self) -> dict:
@@ -201,9 +233,12 @@ class TrainingSettings:
 
     @property
     def env_options(self) -> dict:
-        """The environment's options: the interface's and where the episodes start."""
+        """The environment's options: the interface's, where the episodes start, the decision interval and
+        the reward."""
         skip = {"skip_days": self.episode_skip_d} if self.episode_skip_d else {}
-        return {**self.interface_options, **skip}
+        reward = {"reward": self.reward, "violation_weight_EUR_per_g_m3_d": self.violation_weight_EUR_per_g_m3_d,
+                  "reward_baseline_g_m3": self.reward_baseline_g_m3}
+        return {**self.interface_options, **skip, **reward, "decision_interval_min": self.decision_interval_min}
 
     @property
     def observation_scales(self) -> tuple:
@@ -220,9 +255,19 @@ class TrainingSettings:
         return self.ent_coef if self.ent_coef.startswith("auto") else float(self.ent_coef)
 
     @property
+    def steps_per_decision(self) -> int:
+        """Plant steps (15 min) per decision."""
+        return int(round(self.decision_interval_min / (24 * 60 / STEPS_PER_DAY)))
+
+    @property
+    def checkpoint_decisions(self) -> int:
+        """Decisions per environment between checkpoints (and validations)."""
+        return self.checkpoint_every_d * STEPS_PER_DAY // self.steps_per_decision
+
+    @property
     def decisions(self) -> int:
         """Decisions per environment over the training."""
-        return self.days * STEPS_PER_DAY
+        return self.days * STEPS_PER_DAY // self.steps_per_decision
 
     def label(self) -> str:
         variant = "" if self.observation == "paper" else f"_{self.observation}"
@@ -240,5 +285,5 @@ def _entropy_ok(v) -> bool:
         return False
 
 
-__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE", "VALIDATION_SEED_BASE", "OBSERVATIONS",
+__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE", "OBSERVATIONS",
            "MULTI_HANDLES", "MULTI_OBSERVATION"]

@@ -29,7 +29,8 @@ from plant.infrastructure.files import atomic_write, atomic_write_text
 
 from ..core import signing
 from ..core.store import canonical_json, settings_key
-from .settings import EPISODE_SEED_BASE, VALIDATION_SEED_BASE, TrainingSettings
+from .episodes import EVALUATION_SEEDS, TRAINING_SEEDS, check_disjoint, training_seed, validation_episodes
+from .settings import EPISODE_SEED_BASE, TrainingSettings
 
 ENV = "experiments.gym:wwtp_bench/BSM1-v0"
 """The environment, by its Gymnasium id (the module before the colon registers it)."""
@@ -40,18 +41,32 @@ CURVE = "curve.npz"
 
 
 class TrainingEnv(gymnasium.Wrapper):
-    """``BSM1Env`` with the observation over its scales and the reward over its scale, and a
-    ``snapshot``/``restore`` of the whole environment mid-episode (for the checkpoints). ``info`` keeps
-    the interval's cost in EUR."""
+    """``BSM1Env`` with the observation over its scales and the reward over its scale, its episodes drawn
+    from the training seeds (``episodes.TRAINING_SEEDS``) by its own generator, and a ``snapshot``/
+    ``restore`` of the whole environment mid-episode (for the checkpoints). ``info`` keeps the interval's
+    cost in EUR. ``episode_seeds``: the seeds to run in turn instead (the validation's)."""
 
     def __init__(self, env, obs_scales, reward_scale_EUR: float, reward_offset_EUR: float = 0.0):
         super().__init__(env)
         self.scales = np.asarray(obs_scales, float)
         self.reward_scale, self.reward_offset = float(reward_scale_EUR), float(reward_offset_EUR)
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, env.observation_space.shape, np.float32)
+        self.rng = np.random.default_rng(EPISODE_SEED_BASE)
+        self.seeds_run: list = []
 
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
+    def reset(self, *, seed: int | None = None, options=None):
+        """A training episode: ``seed`` (the first, from the vectorised environment's seed) restarts this
+        environment's generator of training seeds, and every episode's seed is drawn from it."""
+        if seed is not None:
+            self.rng = np.random.default_rng(int(seed))
+        episode = training_seed(self.rng)
+        self.seeds_run.append(episode)
+        obs, info = self.env.reset(seed=episode, options=options)
+        return (obs / self.scales).astype(np.float32), info
+
+    def episode(self, seed: int):
+        """Start the episode of ``seed`` itself (a validation episode), outside the training seeds."""
+        obs, info = self.env.reset(seed=int(seed))
         return (obs / self.scales).astype(np.float32), info
 
     def step(self, action):
@@ -60,12 +75,12 @@ class TrainingEnv(gymnasium.Wrapper):
         return (obs / self.scales).astype(np.float32), reward, terminated, truncated, info
 
     def snapshot(self) -> bytes:
-        return pickle.dumps(self.env)
+        return pickle.dumps((self.env, self.rng, self.seeds_run))
 
     def restore(self, blob: bytes) -> None:
         """``blob``: a ``snapshot`` from a checkpoint this machine wrote and signed, verified before it is
         read (``resumable_checkpoint``); never a file a user hands us."""
-        self.env = pickle.loads(blob)
+        self.env, self.rng, self.seeds_run = pickle.loads(blob)
 
 
 def make_env(ts: TrainingSettings, days: float | None = None):
@@ -98,7 +113,8 @@ def build(ts: TrainingSettings, env):
         model = sb3.DQN("MlpPolicy", env, exploration_fraction=1e-9, exploration_initial_eps=ts.epsilon,
                         exploration_final_eps=ts.epsilon, target_update_interval=ts.target_update, **off, **common)
     elif ts.algo == "sac":
-        model = sb3.SAC("MlpPolicy", env, ent_coef=ts.entropy(), **off, **common)
+        target = "auto" if ts.target_entropy is None else ts.target_entropy
+        model = sb3.SAC("MlpPolicy", env, ent_coef=ts.entropy(), target_entropy=target, **off, **common)
     elif ts.algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
         half = (CONTINUOUS_BOUNDS_G_M3[1] - CONTINUOUS_BOUNDS_G_M3[0]) / 2  # the noise in the scaled [-1, 1] space,
@@ -241,24 +257,26 @@ def _load_checkpoint(ck: Path, ts: TrainingSettings, env):
 
 
 class Validation:
-    """The model selection's episodes: the policy, deterministic, on the validation seeds
-    (``VALIDATION_SEED_BASE`` + 0, 1, ...) over ``validation_days`` each, in this process."""
+    """The model selection's episodes: the policy, deterministic, on the validation episodes
+    (``episodes.validation_episodes``: seeds chosen so that their windows hold storm, rain and dry
+    weather) over ``validation_days`` each, in this process; scored by the reward's objective without its
+    baseline (the cost, or the energy and the weighted excess)."""
 
     def __init__(self, ts: TrainingSettings):
         self.env = make_env(ts, days=ts.validation_days)()
-        self.seeds = [VALIDATION_SEED_BASE + k for k in range(ts.validation_seeds)]
+        self.seeds = list(validation_episodes(ts.preset, ts.episode_skip_d, ts.validation_days, ts.validation_seeds))
         self.days = ts.validation_days
 
     def cost_EUR_d(self, model) -> float:
-        """The mean cost of the validation episodes [EUR/d]."""
+        """The mean objective of the validation episodes [EUR/d]."""
         total = 0.0
         for seed in self.seeds:
-            obs, _ = self.env.reset(seed=seed)
+            obs, _ = self.env.episode(seed)
             done = False
             while not done:
                 action, _ = model.predict(obs, deterministic=True)
                 obs, _, terminated, truncated, info = self.env.step(action)
-                total += float(info["cost_EUR"])
+                total += float(info["objective_EUR"])
                 done = terminated or truncated
         return total / (len(self.seeds) * self.days)
 
@@ -286,6 +304,9 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
     folder = folder_of(ts, store_root)
     if is_done(ts, store_root):
         return folder
+    if ts.validation_seeds:  # before any work: the validation's seeds apart from training and evaluation
+        check_disjoint(TRAINING_SEEDS, validation_episodes(ts.preset, ts.episode_skip_d, ts.validation_days,
+                                                           ts.validation_seeds), EVALUATION_SEEDS)
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(folder / "settings.json", canonical_json(ts))
     env = vec_env(ts, processes=processes)
@@ -297,7 +318,7 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
         else:
             model, curve = build(ts, env), _Curve(ts.n_envs)
         history = curve.validation
-        chunk = ts.checkpoint_every_d * 96 * ts.n_envs
+        chunk = ts.checkpoint_decisions * ts.n_envs
         total = ts.decisions * ts.n_envs
         done = model.num_timesteps
         if done and on_step is not None:
@@ -326,8 +347,12 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
             shutil.copyfile(folder / f"{BEST}.json", folder / f"{POLICY}.json")
         costs = np.array(curve.costs, float)[:, :ts.decisions]
         val = np.array(history, float).reshape(-1, 2)
+        seeds = np.array([s for run in env.get_attr("seeds_run") for s in run], np.int64)
+        vseeds = np.array(validation.seeds if validation is not None else [], np.int64)
+        check_disjoint(seeds.tolist(), vseeds.tolist(), EVALUATION_SEEDS)
         atomic_write(folder / CURVE, lambda p: np.savez_compressed(
-            p, cost_EUR=costs, validation_transitions=val[:, 0], validation_cost_EUR_d=val[:, 1]))
+            p, cost_EUR=costs, validation_transitions=val[:, 0], validation_cost_EUR_d=val[:, 1],
+            training_episode_seeds=seeds, validation_episode_seeds=vseeds))
         for name in (CHECKPOINT, PREVIOUS):
             shutil.rmtree(folder / name, ignore_errors=True)
     finally:

@@ -3,7 +3,7 @@ trainings, as RL Baselines3 Zoo tunes, and the tuned settings stored as a data f
 
 A trial is one training (``train.train``) of ``TuningSettings.days`` simulated days in
 ``n_envs`` environments with the trial's sampled settings, validated after every checkpoint interval
-on the validation seeds (``VALIDATION_SEED_BASE`` + 0, 1, ...); its value is its best validation cost
+on the validation episodes (``experiments.rl_training.episodes``); its value is its best validation cost
 [EUR/d] (the policy model selection would keep). After each validation the trial reports the cost to
 Optuna, which prunes it where it is worse than the median of the earlier trials at the same step.
 
