@@ -3,6 +3,8 @@ and evaluation episodes that differ and never share a seed, validation weather t
 and dry, actions every algorithm can express with an initial policy inside its range, a reward baseline
 that leaves only what the actions change, the constrained reward of an agent on every handle, and the
 statistics of the report (a bootstrap over both seed axes, the probability of improvement)."""
+import dataclasses
+
 import gymnasium
 import numpy as np
 import pytest
@@ -188,3 +190,22 @@ def test_the_probability_of_improvement_is_one_for_a_cheaper_policy_and_a_half_f
 def test_the_performance_profile_is_the_share_of_runs_at_least_each_saving():
     prof = performance_profile([[-1.0, 0.0], [0.5, 2.0]], taus=(-2.0, 0.0, 0.5, 3.0))
     assert prof.tolist() == [1.0, 0.75, 0.5, 0.0]
+
+
+# -- the search -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo", "dqn"])
+def test_every_sampled_trial_is_a_valid_training_and_the_off_policy_ones_make_a_gradient_step_per_transition(algo):
+    optuna = pytest.importorskip("optuna")
+    from experiments.rl_training.tune import TuningSettings, space
+    search = TuningSettings(algo=algo)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    intervals = set()
+    for _ in range(30):
+        sampled = space(study.ask(), algo, search.n_envs, search.validate_every_d)
+        ts = dataclasses.replace(search.base(), **sampled)                 # refused if invalid
+        intervals.add(ts.decision_interval_min)
+        if algo in ("sac", "td3"):
+            assert ts.gradient_steps == ts.train_every * ts.n_envs
+        # the reward's scale follows the decision interval: the same scale per 15 min
+        assert ts.reward_scale_EUR / ts.steps_per_decision in (0.02, 0.05, 0.2, 1.0)
+    assert intervals == {15.0, 60.0}

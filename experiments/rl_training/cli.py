@@ -32,12 +32,22 @@ from ..setups.presets import PRESETS, STUDY_SOLVER, preset
 from .analysis import CONSTANTS_G_M3
 from .episodes import EVALUATION_SEEDS
 from .report import export_trained, report
-from .settings import MULTI_HANDLES, MULTI_OBSERVATION, OBSERVATIONS, TRAINING_ALGORITHMS, TrainingSettings
+from .settings import (
+    EPISODE_DAYS,
+    MULTI_HANDLES,
+    MULTI_OBSERVATION,
+    OBSERVATIONS,
+    REWARD_BASELINE_G_M3,
+    TRAINING_ALGORITHMS,
+    TrainingSettings,
+)
 from .startup import check_arms, startup_study
 from .train import POLICY, folder_of, is_done, train
 from .tune import HYPERPARAMS, TuningSettings, load_hyperparams, search_folder, tune, warmup_days, write_hyperparams
 
 DEFAULT_STORE = DATA / "rl_training" / "store"
+TRANSITIONS = 100_000
+"""The default budget of a training [transitions, over all its environments]."""
 REFERENCE_ARMS = ("operator", "itpi_0d") + tuple(f"fixed_{sp:.2f}" for sp in CONSTANTS_G_M3)
 """The ITPI study's arms the policies are evaluated beside."""
 
@@ -66,11 +76,13 @@ def build_trainings(args) -> list[TrainingSettings]:
     study = preset(args.preset)
     agent = study.agent_settings()
     skip = warmup_days(args.preset) if args.skip_warmup == "yes" else 0
-    base = TrainingSettings(preset=args.preset, days=args.days, n_envs=args.n_envs, solver=solver_of(args),
-                            episode_days=args.episode_days or min(args.days, study.days - skip),
+    if args.transitions < 1:
+        raise ValueError(f"--transitions must be an integer >= 1, got {args.transitions}")
+    base = TrainingSettings(preset=args.preset, days=args.days or args.validate_every, n_envs=args.n_envs,
+                            solver=solver_of(args), episode_days=args.episode_days,
                             signals=agent.signals if agent is not None else TrainingSettings().signals,
                             validation_seeds=args.validation_seeds, validation_days=args.validation_days,
-                            checkpoint_every_d=args.validate_every,
+                            checkpoint_every_d=args.validate_every, reward_baseline_g_m3=REWARD_BASELINE_G_M3,
                             episode_skip_d=skip)
     changes = parse_settings(args.set)
     fields = {f.name for f in dataclasses.fields(TrainingSettings)} - {"algo", "seed", "preset", "days", "n_envs"}
@@ -101,11 +113,19 @@ def build_trainings(args) -> list[TrainingSettings]:
         for obs, handles in variants:
             for seed in range(args.seeds):
                 try:
-                    out.append(dataclasses.replace(base, algo=algo, seed=seed, observation=obs, handles=handles,
-                                                   **{**tuned, **changes}))
+                    ts = dataclasses.replace(base, algo=algo, seed=seed, observation=obs, handles=handles,
+                                             **{**tuned, **changes})
+                    out.append(ts if args.days else dataclasses.replace(ts, days=days_for(ts, args.transitions)))
                 except (TypeError, ValueError) as exc:
                     raise ValueError(f"--set: {exc}") from None
     return out
+
+
+def days_for(ts: TrainingSettings, transitions: int) -> int:
+    """The training days per environment [d] that give at least ``transitions`` transitions over the
+    ``n_envs`` environments at the training's decision interval, in whole validation intervals."""
+    per_interval = ts.checkpoint_decisions * ts.n_envs
+    return -(-transitions // per_interval) * ts.checkpoint_every_d
 
 
 def hyperparams_dir(args) -> Path:
@@ -300,9 +320,14 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--algo", default="sac", help=f"comma-separated, from {', '.join(TRAINING_ALGORITHMS)} "
                     "('none': no training, only the --startup arms)")
     ap.add_argument("--seeds", type=int, default=5, help="training seeds 0..N-1 per algorithm and variant (default 5)")
-    ap.add_argument("--days", type=int, default=730, help="simulated days of training per environment [d]")
+    ap.add_argument("--transitions", type=int, default=TRANSITIONS,
+                    help=f"transitions per training over all its environments (default {TRANSITIONS}): the days "
+                         "they take at each training's decision interval, in whole --validate-every intervals")
+    ap.add_argument("--days", type=int, default=None, help="simulated days of training per environment [d] "
+                    "(instead of --transitions)")
     ap.add_argument("--n-envs", type=int, default=2, help="environments, each in its own process (default 2)")
-    ap.add_argument("--episode-days", type=int, default=None, help="episode length [d] (default: the preset's run)")
+    ap.add_argument("--episode-days", type=int, default=EPISODE_DAYS,
+                    help=f"training episode length [d] (default {EPISODE_DAYS}; at most the preset's run)")
     ap.add_argument("--skip-warmup", default="yes", choices=("yes", "no"),
                     help="yes: every training and validation episode starts after the preset's warm-up, so each is "
                          "random weather (default); no: from day 0, as the preset's run")
@@ -330,12 +355,13 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _validation_options(ap) -> None:
-    ap.add_argument("--validation-seeds", type=int, default=2,
-                    help="validation episodes after every --validate-every days, the best policy kept (default 2; "
-                         "0: keep the last)")
-    ap.add_argument("--validation-days", type=int, default=14, help="length of each validation episode [d]")
-    ap.add_argument("--validate-every", type=int, default=28, help="days per environment between validations "
-                    "(and checkpoints) [d]")
+    ap.add_argument("--validation-seeds", type=int, default=3,
+                    help="validation episodes (storm, rain, dry weather in turn) after every --validate-every days, "
+                         "the best policy kept (default 3; 0: keep the last)")
+    ap.add_argument("--validation-days", type=int, default=28, help="length of each validation episode [d] "
+                    "(default 28)")
+    ap.add_argument("--validate-every", type=int, default=56, help="days per environment between validations "
+                    "(and checkpoints) [d] (default 56)")
 
 
 def _tuning_options(ap) -> None:

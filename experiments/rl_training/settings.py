@@ -50,6 +50,14 @@ DQN_SETPOINTS_G_M3 = tuple(round(DO_SETPOINT_RANGE_G_M3[0] + 0.1 * k, 2) for k i
 """DQN's actions: the DO set-points of the range on a 0.1 g/m3 grid [g O2/m3]."""
 DECISION_INTERVALS_MIN = (15.0, 60.0)
 """The decision intervals a training may take [min]."""
+STEP_MIN = 24 * 60 / STEPS_PER_DAY
+"""The plant's step, one influent sample [min]."""
+REWARD_BASELINE_G_M3 = 1.0
+"""The study's reward baseline: the constant DO set-point of the shadow plant [g O2/m3] (a round value
+near the two-year best constant; any constant leaves the optimal policy unchanged, one near it leaves
+the least weather in the reward)."""
+EPISODE_DAYS = 56
+"""The study's training episodes [d]: four 14-day weather blocks of the paper preset."""
 EPISODE_SEED_BASE = 10_000
 _AGENT = DeepRLSettings()
 OBSERVATIONS = {"paper": {}, "blind": {"blind": True}, "time_of_day": {"observe_time_of_day": True},
@@ -257,7 +265,7 @@ class TrainingSettings:
     @property
     def steps_per_decision(self) -> int:
         """Plant steps (15 min) per decision."""
-        return int(round(self.decision_interval_min / (24 * 60 / STEPS_PER_DAY)))
+        return int(round(self.decision_interval_min / STEP_MIN))
 
     @property
     def checkpoint_decisions(self) -> int:
@@ -285,5 +293,6 @@ def _entropy_ok(v) -> bool:
         return False
 
 
-__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE", "OBSERVATIONS",
+__all__ = ["TrainingSettings", "TRAINING_ALGORITHMS", "EPISODE_SEED_BASE", "OBSERVATIONS", "DQN_SETPOINTS_G_M3",
+           "DECISION_INTERVALS_MIN", "STEP_MIN", "REWARD_BASELINE_G_M3", "EPISODE_DAYS",
            "MULTI_HANDLES", "MULTI_OBSERVATION"]

@@ -8,15 +8,20 @@ on the validation episodes (``experiments.rl_training.episodes``); its value is 
 Optuna, which prunes it where it is worse than the median of the earlier trials at the same step.
 
 Choices made here:
-- seeds: trial k trains from seed ``TUNING_SEED_BASE`` + k (its episodes from 10000 + 100 (200 + k) + j),
-  so no tuning training shares a seed with the final trainings (0, 1, ...), and the study's evaluation
-  seeds (0, 1, ...) are never seen in tuning: the search and the evaluation are disjoint;
-- the space (``space``): the Zoo's ranges where they fit this problem: gamma 0.95-0.999, the learning
-  rate log-uniform 1e-5 to 3e-3, batch size, hidden layers, reward centring (the offset 0 or the mean
-  cost of a decision interval of the start set-point on the validation seeds), for the off-policy
-  agents the training frequency, gradient steps, buffer and learning start, SAC's entropy coefficient,
-  TD3's exploration noise, DQN's epsilon and target-network interval, PPO's rollout, epochs and entropy
-  bonus;
+- seeds: trial k trains from seed ``TUNING_SEED_BASE`` + k, its episodes drawn from the training seeds
+  (``episodes.TRAINING_SEEDS``), validated on the validation episodes: the search never sees the study's
+  evaluation seeds;
+- the protocol of the final trainings (``protocol``): the reward baseline (``REWARD_BASELINE_G_M3``),
+  56-day episodes past the warm-up, three validation episodes of 28 days (storm, rain and dry weather);
+  a trial is ``days`` per environment of that (112 d on 2 environments: about 2e4 transitions at 15 min);
+- the space (``space``): the Zoo's ranges where they fit this problem, and what this problem adds: the
+  decision interval (15 min or 1 h) with gamma 0.98-0.999 (at 1 h and 0.995 a horizon of about 8 days,
+  near the sludge age), the reward scale per 15 min (0.02-1 EUR: the difference between neighbouring
+  set-points is near 0.1 of it at the low end), the learning rate log-uniform 1e-5 to 3e-3, batch
+  size, hidden layers; for the off-policy agents about one gradient step per transition (each call
+  after ``train_every`` decisions of the ``n_envs`` environments makes that many steps), the buffer and
+  learning start; SAC's entropy coefficient and target; TD3's exploration noise (0.05-0.5 g/m3); DQN's
+  epsilon and target-network interval; PPO's rollout, epochs and entropy bonus;
 - storage: Optuna's journal file (JSON lines, nothing is unpickled) in the store, named by the key of the
   tuning settings, so the same command after an interruption goes on with the trials it has, and other
   settings start another search; the trainings of the trials are stored too (a trial finished is not
@@ -32,15 +37,20 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from plant.infrastructure.files import atomic_write_text
 from plant.inputs.influent import STEPS_PER_DAY
 from plant.simulation.solver import SolverSettings
 
 from ..core.store import canonical_json, settings_key
-from .settings import TRAINING_ALGORITHMS, TrainingSettings
-from .train import Validation, train
+from .settings import (
+    DECISION_INTERVALS_MIN,
+    EPISODE_DAYS,
+    REWARD_BASELINE_G_M3,
+    STEP_MIN,
+    TRAINING_ALGORITHMS,
+    TrainingSettings,
+)
+from .train import train
 
 TUNING_SEED_BASE = 200
 """Trial k trains from seed 200 + k (the final trainings use 0, 1, ...)."""
@@ -48,7 +58,8 @@ HYPERPARAMS = Path(__file__).with_name("hyperparams")
 """The tuned settings, one JSON file per algorithm (``<algo>.json``), used by default."""
 TUNED_FIELDS = ("gamma", "learning_rate", "batch_size", "net_arch", "reward_offset_EUR", "train_every",
                 "gradient_steps", "buffer_size", "learning_starts", "ent_coef", "action_noise_g_m3", "epsilon",
-                "target_update", "n_steps", "n_epochs", "ppo_ent_coef")
+                "target_update", "n_steps", "n_epochs", "ppo_ent_coef", "decision_interval_min", "reward_scale_EUR",
+                "target_entropy")
 """The training settings a hyperparameter file may set."""
 NETS = {"tiny": (32, 32), "small": (64, 64), "medium": (256, 256)}
 
@@ -72,12 +83,12 @@ class TuningSettings:
     """
 
     algo: str = "sac"
-    trials: int = 12
-    days: int = 56
+    trials: int = 20
+    days: int = 112
     n_envs: int = 2
-    validate_every_d: int = 14
-    validation_seeds: int = 2
-    validation_days: int = 7
+    validate_every_d: int = 28
+    validation_seeds: int = 3
+    validation_days: int = 28
     preset: str = "paper"
     seed: int = 0
     skip_warmup: bool = True
@@ -106,7 +117,8 @@ class TuningSettings:
         agent = preset(self.preset).agent_settings()
         signals = agent.signals if agent is not None else TrainingSettings().signals
         return TrainingSettings(algo=self.algo, preset=self.preset, days=self.days, n_envs=self.n_envs,
-                                episode_days=self.days, checkpoint_every_d=self.validate_every_d, signals=signals,
+                                episode_days=min(self.days, EPISODE_DAYS), checkpoint_every_d=self.validate_every_d,
+                                signals=signals, reward_baseline_g_m3=REWARD_BASELINE_G_M3,
                                 validation_seeds=self.validation_seeds, validation_days=self.validation_days,
                                 seed=TUNING_SEED_BASE, n_steps=STEPS_PER_DAY,
                                 episode_skip_d=warmup_days(self.preset) if self.skip_warmup else 0,
@@ -123,47 +135,40 @@ def warmup_days(preset_name: str) -> int:
     return int(getattr(preset(preset_name).scenario(0), "warmup_d", 0))
 
 
-def space(trial, algo: str, centre_EUR: float, interval: int = 1344) -> dict:
-    """The settings trial ``trial`` samples for ``algo`` (see the module docstring); ``interval``: the
-    decisions between validations (PPO's rollout divides it)."""
-    p = {"gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995, 0.999]),
+def space(trial, algo: str, n_envs: int, validate_every_d: int) -> dict:
+    """The settings trial ``trial`` samples for ``algo`` (see the module docstring) for ``n_envs``
+    environments validated every ``validate_every_d`` days (PPO's rollout divides the decisions between)."""
+    interval = trial.suggest_categorical("decision_interval_min", list(DECISION_INTERVALS_MIN))
+    steps = int(round(interval / STEP_MIN))
+    p = {"decision_interval_min": interval,
+         "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995, 0.999]),
          "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
          "net_arch": NETS[trial.suggest_categorical("net_arch", list(NETS))],
-         "reward_offset_EUR": centre_EUR if trial.suggest_categorical("centre_reward", [True, False]) else 0.0}
+         "reward_scale_EUR": steps * trial.suggest_categorical("reward_scale_per_15min_EUR", [0.02, 0.05, 0.2, 1.0])}
     if algo == "ppo":
-        p["n_steps"] = trial.suggest_categorical("n_steps", [n for n in PPO_ROLLOUTS if interval % n == 0])
+        decisions = validate_every_d * STEPS_PER_DAY // steps
+        p["n_steps"] = trial.suggest_categorical(f"n_steps_{interval:g}min",
+                                                 [n for n in PPO_ROLLOUTS if decisions % n == 0])
         p["batch_size"] = trial.suggest_categorical("batch_size", [32, 64, 96])
         p["n_epochs"] = trial.suggest_categorical("n_epochs", [5, 10, 20])
         p["ppo_ent_coef"] = trial.suggest_categorical("ppo_ent_coef", [0.0, 1e-4, 1e-3, 1e-2])
         return p
-    p["batch_size"] = trial.suggest_categorical("batch_size", [64, 128, 256, 512])
-    p["train_every"] = trial.suggest_categorical("train_every", [1, 4, 8, 16])
-    p["gradient_steps"] = trial.suggest_categorical("gradient_steps", [1, 2, 4])
-    p["buffer_size"] = trial.suggest_categorical("buffer_size", [10_000, 100_000, 1_000_000])
-    p["learning_starts"] = trial.suggest_categorical("learning_starts", [96, 960, 2880])
+    p["batch_size"] = trial.suggest_categorical("batch_size", [128, 256, 512])
+    p["buffer_size"] = trial.suggest_categorical("buffer_size", [100_000, 1_000_000])
+    p["learning_starts"] = trial.suggest_categorical("learning_starts", [960, 2880])
+    p["train_every"] = trial.suggest_categorical("train_every", [1, 4, 16])
+    if algo == "dqn":
+        p["gradient_steps"] = trial.suggest_categorical("gradient_steps", [1, 2, 4])
+        p["epsilon"] = trial.suggest_float("epsilon", 0.02, 0.3, log=True)
+        p["target_update"] = trial.suggest_categorical("target_update", [960, 4000, 10_000])
+        return p
+    p["gradient_steps"] = p["train_every"] * n_envs  # about one gradient step per transition
     if algo == "sac":
-        p["ent_coef"] = trial.suggest_categorical("ent_coef", ["auto", "auto_0.1", "auto_0.01", "0.01", "0.001",
-                                                               "0.0001"])
-    elif algo == "td3":
-        p["action_noise_g_m3"] = trial.suggest_float("action_noise_g_m3", 0.02, 0.5, log=True)
+        p["ent_coef"] = trial.suggest_categorical("ent_coef", ["auto", "auto_0.1", "0.001", "0.0001"])
+        p["target_entropy"] = trial.suggest_categorical("target_entropy", [-1.0, -3.0, -6.0])
     else:
-        p["epsilon"] = trial.suggest_float("epsilon", 0.01, 0.2, log=True)
-        p["target_update"] = trial.suggest_categorical("target_update", [96, 960, 10_000])
+        p["action_noise_g_m3"] = trial.suggest_float("action_noise_g_m3", 0.05, 0.5, log=True)
     return p
-
-
-def centre_cost_EUR(ts: TrainingSettings) -> float:
-    """The mean cost of a decision interval [EUR] of the environment's start set-point held on the
-    validation seeds: the reward offset that centres the reward."""
-    v = Validation(ts)
-    try:
-        class Hold:  # the start set-point, whatever is observed
-            def predict(self, obs, deterministic=True):
-                return (np.array([v.env.unwrapped.study.start_do_setpoint_g_m3]) if ts.algo != "dqn"
-                        else np.array(1)), None
-        return v.cost_EUR_d(Hold()) / STEPS_PER_DAY
-    finally:
-        v.close()
 
 
 def _optuna():
@@ -195,13 +200,10 @@ def tune(tune: TuningSettings, store_root, *, on_trial=None) -> dict:
         if t.state == optuna.trial.TrialState.RUNNING:
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
     base = tune.base()
-    if "centre_EUR" not in study.user_attrs:
-        study.set_user_attr("centre_EUR", centre_cost_EUR(base))
-    centre = float(study.user_attrs["centre_EUR"])
     store_trials = folder / "trials"
 
     def objective(trial):
-        sampled = space(trial, tune.algo, centre, tune.validate_every_d * STEPS_PER_DAY)
+        sampled = space(trial, tune.algo, tune.n_envs, tune.validate_every_d)
         ts = dataclasses.replace(base, seed=TUNING_SEED_BASE + trial.number, **sampled)
         trial.set_user_attr("settings", {k: list(v) if isinstance(v, tuple) else v for k, v in sampled.items()})
         costs = []
@@ -248,8 +250,7 @@ def summary(tune: TuningSettings, study) -> dict:
               for t in study.trials]
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     best = min(done, key=lambda t: t.value) if done else None
-    return {"tuning": json.loads(canonical_json(tune)), "centre_EUR": study.user_attrs.get("centre_EUR"),
-            "trials": trials, "complete": len(done),
+    return {"tuning": json.loads(canonical_json(tune)), "trials": trials, "complete": len(done),
             "pruned": sum(t["state"] == "PRUNED" for t in trials),
             "best": None if best is None else {"number": best.number, "value_EUR_d": best.value,
                                                "params": best.params,
@@ -305,4 +306,4 @@ def load_hyperparams(algo: str, folder: Path = HYPERPARAMS) -> dict:
 
 
 __all__ = ["TuningSettings", "tune", "summary", "write_hyperparams", "load_hyperparams", "space", "HYPERPARAMS",
-           "TUNED_FIELDS", "TUNING_SEED_BASE", "warmup_days", "centre_cost_EUR", "search_folder", "load_search"]
+           "TUNED_FIELDS", "TUNING_SEED_BASE", "warmup_days", "search_folder", "load_search"]
