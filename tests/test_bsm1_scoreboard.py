@@ -334,3 +334,36 @@ def test_what_the_other_handles_are_worth_is_each_every_handle_row_against_its_t
     assert (w["pair"], w["weather"]) == (["default", "default_3"], "dry")
     assert w["values"]["AE_kWh_d"] == pytest.approx((3700.0, 3515.0, -5.0))
     assert w["values"]["violation_S_NH_percent_of_time"] == pytest.approx((17.0, 20.5, 3.5))
+
+
+def test_a_folder_of_trained_multi_handle_policies_adds_a_row_each_on_the_plant_of_its_handles(tmp_path, capsys):
+    """``--policies DIR``: one row per exported policy, named by its file, on a plant whose DO loops of
+    tanks 3-5 are instrumented (its sidecar's handles); the energy-violation figure is written."""
+    pytest.importorskip("stable_baselines3")
+    import shutil
+
+    from experiments.rl_training.settings import MULTI_HANDLES, TrainingSettings
+    from experiments.rl_training.train import POLICY, train
+    ts = TrainingSettings(algo="td3", preset="scoreboard", handles=MULTI_HANDLES, observation="time_of_day",
+                          days=1, episode_days=1, n_envs=1, checkpoint_every_d=1, learning_starts=24, batch_size=16,
+                          reward="energy_violations", violation_weight_EUR_per_g_m3_d=100.0)
+    folder = train(ts, tmp_path / "train", processes=False)
+    policies = tmp_path / "policies"
+    policies.mkdir()
+    for suffix in ("", ".json"):
+        shutil.copyfile(folder / f"{POLICY}{suffix}", policies / f"td3_w100{'.pt' if not suffix else '.pt.json'}")
+    outputs = cli.main(["--rows", "default", "--policies", str(policies), "--weathers", "dry", "--days", "0.25",
+                        "--store", str(tmp_path / "store"), "--out", str(tmp_path / "out"), "--workers", "1",
+                        "--no-progress"])
+    row = json.loads(outputs["json"].read_text())["weathers"]["dry"]["rows"]["td3_w100"]
+    assert row["status"] == "ok"
+    assert outputs["bsm1_scoreboard_energy_violations"]
+    settings = cli.build_settings(cli.parser().parse_args(["--rows", "default", "--policies", str(policies)]))
+    (r,) = [r for r in settings.rows if r.name == "td3_w100"]
+    assert r.do_tanks == (3, 4, 5)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        cli.main(["--rows", "default", "--policies", str(empty), "--store", str(tmp_path / "s2")])
+    assert f"--policies {empty}: no policy file (*.pt) there" in capsys.readouterr().err

@@ -10,8 +10,9 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+from pathlib import Path
 
-from controllers.registry import ControllerContext
+from controllers.registry import ControllerContext, spec
 from plant.economics.cost import COST_FORMS
 
 from ..core.cli import (
@@ -44,6 +45,9 @@ def parser() -> argparse.ArgumentParser:
                          "repeatable")
     ap.add_argument("--set", action=SetOption, nargs="+", metavar="KEY=VALUE",
                     help="settings of the preceding --controller")
+    ap.add_argument("--policies", type=Path, default=None, metavar="DIR",
+                    help="add a row per trained policy file DIR/*.pt (each with its .pt.json sidecar, as "
+                         "python -m experiments.rl_training exports them), named by the file")
     ap.add_argument("--weathers", default=",".join(WEATHERS), help=f"some of {','.join(WEATHERS)} (default all)")
     add_plant_options(ap, solver_default=STUDY_SOLVER.describe(), sensors=dict.fromkeys(SENSOR_CHOICES),
                       sensors_default="bsm1_official",
@@ -59,7 +63,28 @@ def parser() -> argparse.ArgumentParser:
 
 
 def user_rows(args, taken: set) -> tuple:
-    return tuple(user_row(name, s) for name, s in named_controllers(args, taken))
+    rows = tuple(user_row(name, s) for name, s in named_controllers(args, taken))
+    return rows + policy_rows(args.policies, taken | {r.name for r in rows})
+
+
+def policy_rows(folder: Path | None, taken: set) -> tuple:
+    """A row per ``folder/*.pt`` (a frozen ``sb3`` policy, named by its file), sorted by name; a folder
+    without one, or a name taken, is a ValueError naming it."""
+    if folder is None:
+        return ()
+    files = sorted(Path(folder).glob("*.pt"))
+    if not files:
+        raise ValueError(f"--policies {folder}: no policy file (*.pt) there")
+    rows = []
+    for f in files:
+        name = f.stem
+        if name in taken:
+            raise ValueError(f"--policies {f}: the row name {name!r} is taken")
+        try:
+            rows.append(user_row(name, spec("sb3", path=str(f))))
+        except (ValueError, OSError) as exc:
+            raise ValueError(f"--policies {f}: {exc}") from None
+    return tuple(rows)
 
 
 def build_settings(args):

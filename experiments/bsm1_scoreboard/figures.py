@@ -69,4 +69,34 @@ def violation_figure(data: dict):
     return fig
 
 
-__all__ = ["pareto_figure", "violation_figure"]
+def energy_violation_figure(data: dict, default_row: str, published_percent: float, published_label: str):
+    """AE + PE [kWh/d] against the S_NH and N_tot violation time [% of time] per weather: every row, and
+    the published agent's saving (``published_percent`` of the default's AE + PE [%]) read at the
+    default's violation time, where it kept the effluent as the default did."""
+    weathers = list(data["weathers"])
+    fig, axes = plt.subplots(1, len(weathers), figsize=A4_LANDSCAPE_IN, squeeze=False)
+    for ax, w in zip(axes[0], weathers, strict=True):
+        rows = _ok(data, w)
+        for name, x in rows.items():
+            v = x["values"]
+            t = v["violation_S_NH_percent_of_time"] + v["violation_N_tot_percent_of_time"]
+            e = v["AE_kWh_d"] + v["PE_kWh_d"]
+            ax.scatter(t, e, s=40 if name == default_row else 22, zorder=2,
+                       color="black" if name == default_row else "tab:blue")
+            ax.annotate(x["label"], (t, e), fontsize=6.5, xytext=(3, 3), textcoords="offset points")
+        if default_row in rows:
+            v = rows[default_row]["values"]
+            t = v["violation_S_NH_percent_of_time"] + v["violation_N_tot_percent_of_time"]
+            e = (v["AE_kWh_d"] + v["PE_kWh_d"]) * (1 + published_percent / 100)
+            ax.scatter(t, e, marker="*", s=120, color="tab:red", zorder=3,
+                       label=f"{published_label}: {published_percent:+.1f} % at the default's violation time")
+            ax.legend(fontsize=6.5, loc="upper right")
+        ax.set(xlabel=f"S_NH + N_tot violation time [% of time] ({_days(data)})",
+               ylabel=f"AE + PE [kWh/d] ({_days(data)})", title=f"{w} weather")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Aeration and pumping energy against effluent violation time (lower left is better)")
+    fig.tight_layout()
+    return fig
+
+
+__all__ = ["pareto_figure", "violation_figure", "energy_violation_figure"]

@@ -15,8 +15,9 @@ from plant.bsm1.parameters import EvaluationParameters
 from plant.economics.cost import COST_FORMS
 
 from ..core.pages import PdfPages, add_figure_pages, git_commit, save_figure, sensor_line, table_page, text_page
+from ..setups.literature import CROLL_2023_TD3_AE_PE_PERCENT
 from .analysis import LIMITED, collect, cost_field, fields, handles_worth, targets
-from .figures import pareto_figure, violation_figure
+from .figures import energy_violation_figure, pareto_figure, violation_figure
 from .settings import DEFAULT_ROW, PROTOCOL_DAYS, PUBLISHED_CASE, ScoreboardSettings
 
 DOCS_FIELDS = (("EQI_kgPU_d", "EQI [kg PU/d]", 0), ("OCI", "OCI [-]", 0), ("AE_kWh_d", "AE [kWh/d]", 0),
@@ -231,7 +232,9 @@ def plot(settings: ScoreboardSettings, store, out_dir: Path, command: str = "") 
              "p95_TSS_gSS_m3": "TSS p95\ng SS/m3"}
     assert set(index_keys + viol_keys) <= set(units)
     limits = dict(EvaluationParameters().limits_g_m3)
-    figs = {"bsm1_scoreboard_pareto": pareto_figure(data), "bsm1_scoreboard_violations": violation_figure(data)}
+    figs = {"bsm1_scoreboard_pareto": pareto_figure(data), "bsm1_scoreboard_violations": violation_figure(data),
+            "bsm1_scoreboard_energy_violations": energy_violation_figure(
+                data, DEFAULT_ROW, CROLL_2023_TD3_AE_PE_PERCENT, "Croll et al. 2023, TD3")}
     for n, f in figs.items():
         outputs[n] = save_figure(f, Path(out_dir) / "figures", n)
     pdf_path = Path(out_dir) / "bsm1_scoreboard.pdf"

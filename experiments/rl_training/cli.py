@@ -38,6 +38,7 @@ from .settings import (
     MULTI_OBSERVATION,
     OBSERVATIONS,
     REWARD_BASELINE_G_M3,
+    STEP_MIN,
     TRAINING_ALGORITHMS,
     TrainingSettings,
 )
@@ -46,6 +47,10 @@ from .train import POLICY, folder_of, is_done, train
 from .tune import HYPERPARAMS, TuningSettings, load_hyperparams, search_folder, tune, warmup_days, write_hyperparams
 
 DEFAULT_STORE = DATA / "rl_training" / "store"
+MULTI_REWARD_SCALE_EUR = 1.0
+"""The reward scale of the multi-handle trainings per 15 min [EUR]: their energy moves by about 1 EUR per
+15 min between the handles' ends (a tank-5 set-point moves the cost by a few hundredths: the tuned scale
+is for that)."""
 TRANSITIONS = 100_000
 """The default budget of a training [transitions, over all its environments]."""
 REFERENCE_ARMS = ("operator", "itpi_0d") + tuple(f"fixed_{sp:.2f}" for sp in CONSTANTS_G_M3)
@@ -104,21 +109,46 @@ def build_trainings(args) -> list[TrainingSettings]:
     if unknown:
         raise ValueError(f"--multi: {unknown} are not continuous algorithms of --algo {algos}; the multi-handle rows "
                          "are of sac, td3 or ppo trained here ('none' for none)")
+    weights = multi_weights(args) if multi else []
     out = []
     for algo in algos:
         tuned = load_hyperparams(algo, hyperparams_dir(args)) if args.hyperparams == "tuned" else {}
-        variants = [(obs, ("DO5",)) for obs in observations]
-        variants += [("blind", ("DO5",))] if algo in sanity and "blind" not in observations else []
-        variants += [(MULTI_OBSERVATION, MULTI_HANDLES)] if algo in multi else []
-        for obs, handles in variants:
-            for seed in range(args.seeds):
+        variants = [(obs, ("DO5",), {}, args.seeds) for obs in observations]
+        variants += [("blind", ("DO5",), {}, args.seeds)] if algo in sanity and "blind" not in observations else []
+        variants += [(MULTI_OBSERVATION, MULTI_HANDLES, multi_settings(args, w, tuned), args.multi_seeds)
+                     for w in weights] if algo in multi else []
+        for obs, handles, more, seeds in variants:
+            for seed in range(seeds):
                 try:
                     ts = dataclasses.replace(base, algo=algo, seed=seed, observation=obs, handles=handles,
-                                             **{**tuned, **changes})
+                                             **{**tuned, **changes, **more})
                     out.append(ts if args.days else dataclasses.replace(ts, days=days_for(ts, args.transitions)))
                 except (TypeError, ValueError) as exc:
                     raise ValueError(f"--set: {exc}") from None
     return out
+
+
+def multi_weights(args) -> list[float]:
+    """``--multi-weights``, checked: numbers >= 0 [EUR per g/m3 d]."""
+    try:
+        weights = [float(w) for w in split_names(args.multi_weights)]
+    except ValueError:
+        weights = []
+    if not weights or any(not (w >= 0 and w < float("inf")) for w in weights):
+        raise ValueError(f"--multi-weights: expected comma-separated numbers >= 0 [EUR per g/m3 d], got "
+                         f"{args.multi_weights!r}")
+    return weights
+
+
+def multi_settings(args, weight: float, tuned: dict) -> dict:
+    """The settings of a multi-handle training with violation weight ``weight``: the constrained problem on
+    ``--multi-preset``'s plant (energy and the weighted excess over the limits), the reward scale
+    ``MULTI_REWARD_SCALE_EUR`` per 15 min at the training's decision interval."""
+    interval = tuned.get("decision_interval_min", TrainingSettings().decision_interval_min)
+    steps = int(round(interval / STEP_MIN))
+    return {"preset": args.multi_preset, "reward": "energy_violations", "violation_weight_EUR_per_g_m3_d": weight,
+            "reward_scale_EUR": MULTI_REWARD_SCALE_EUR * steps,
+            "episode_skip_d": warmup_days(args.multi_preset) if args.skip_warmup == "yes" else 0}
 
 
 def days_for(ts: TrainingSettings, transitions: int) -> int:
@@ -340,7 +370,15 @@ def parser() -> argparse.ArgumentParser:
                          "constant set-point (default sac,td3, those of --algo; 'none')")
     ap.add_argument("--multi", default="none", metavar="ALGOS",
                     help="algorithms also trained on every handle of the literature's set-up (the DO of tanks 3-5 and "
-                         "Q_a, observing the time of day), scored on the BSM1 scoreboard (default none; e.g. td3)")
+                         "Q_a, observing the time of day) as a constrained problem: energy plus a weight times the "
+                         "effluent's S_NH and N_tot excess over the BSM1 limits, one training per --multi-weights, on "
+                         "--multi-preset's plant; scored on the BSM1 scoreboard (default none; e.g. td3)")
+    ap.add_argument("--multi-weights", default="30,100,300", metavar="EUR",
+                    help="the violation weights of the multi-handle trainings [EUR per g/m3 d] (default 30,100,300: "
+                         "a Pareto curve of energy against violation time)")
+    ap.add_argument("--multi-preset", default="scoreboard", choices=list(PRESETS),
+                    help="the preset the multi-handle agents train in (default scoreboard: the BSM1 sensors, noise)")
+    ap.add_argument("--multi-seeds", type=int, default=2, help="training seeds per multi-handle weight (default 2)")
     ap.add_argument("--hyperparams", default="tuned", choices=("tuned", "defaults"),
                     help="tuned: each algorithm's experiments/rl_training/hyperparams/<algo>.json where it exists "
                          "(default); defaults: TrainingSettings' own")

@@ -189,19 +189,24 @@ def _startup_section(ctx, parts: _Parts) -> None:
 
 
 def _multi_section(multi: list, store_root: Path, parts: _Parts) -> None:
-    paths = export_trained(multi, store_root, parts.data_dir / "policies")
+    folder = parts.data_dir / "multi_policies"
+    paths = export_trained(multi, store_root, folder)
     parts.outputs["multi-handle policies"] = paths
-    mcols = ["multi-handle policy", "handles", "observation", "training", "file"]
-    mrows = [[ts.label(), "+".join(ts.handles), ts.observation.replace("_", " "),
-              f"{ts.days} d x {ts.n_envs} envs", shown(p)] for ts, p in zip(multi, paths, strict=True)]
+    mcols = ["multi-handle policy", "violation weight [EUR per g/m3 d]", "plant (preset)", "training", "file"]
+    mrows = [[ts.label(), f"{ts.violation_weight_EUR_per_g_m3_d:g}", ts.preset,
+              f"{ts.decisions * ts.n_envs} transitions ({ts.days} d x {ts.n_envs} envs)", shown(p)]
+             for ts, p in zip(multi, paths, strict=True)]
     parts.sections.append(("Multi-handle policies (scored on the BSM1 scoreboard)", mcols, mrows))
-    parts.pages.append(("Multi-handle policies: the literature's set-up", mcols, mrows,
+    presets = sorted({ts.preset for ts in multi})
+    parts.pages.append(("Multi-handle policies: the constrained problem", mcols, mrows,
                         ["Each acts on the DO set-points of tanks 3-5 and the internal recycle Q_a, observing the "
-                         "paper's state and the time of day; its reward is minus the interval's cost (energy, sludge "
-                         "and effluent fines). The preset's plant leaves these handles to its loops, so the policies "
-                         "are scored on the BSM1 scoreboard against the default, e.g. python -m "
-                         f"experiments.bsm1_scoreboard --rows default --controller td3_multi=sb3 --set "
-                         f"path={shown(paths[0])}.",
+                         "paper's state and the time of day, in the " + ", ".join(presets) + " preset; its reward is "
+                         "minus the interval's energy cost and the violation weight times the S_NH and N_tot "
+                         "concentrations above their BSM1 limits integrated over the interval (less the same of a "
+                         "shadow plant at a constant DO set-point). One weight per training: the weights trace "
+                         "energy against violation time. The scoreboard scores them beside the default, ABAC + FF "
+                         "on tanks 3-5 and the NMPC on every handle: python -m experiments.bsm1_scoreboard --rows "
+                         f"default,abac_ff_3,nmpc_multi_ekf --policies {shown(folder)}.",
                          f"Published: {LITERATURE_TD3_AE_PE}"], None))
 
 

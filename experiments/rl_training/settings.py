@@ -280,7 +280,8 @@ class TrainingSettings:
     def label(self) -> str:
         variant = "" if self.observation == "paper" else f"_{self.observation}"
         multi = "" if self.handles == ("DO5",) else "_" + "-".join(self.handles)
-        return f"{self.algo}{variant}{multi}_seed{self.seed}"
+        weight = f"_w{self.violation_weight_EUR_per_g_m3_d:g}" if self.reward == "energy_violations" else ""
+        return f"{self.algo}{variant}{multi}{weight}_seed{self.seed}"
 
 
 def _entropy_ok(v) -> bool:

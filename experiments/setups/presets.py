@@ -12,6 +12,11 @@
   NH4 on a class-B sensor in tank 5.
 - ``daily``: a simpler set-up: one weather label per day on the built-in
   BSM1-calibrated influent, no warm-up, the consistent cost form; the same sensors.
+- ``scoreboard``: the BSM1 scoreboard's plant in the ``paper`` preset's weather: the BSM1 sensors and
+  KLa5 actuator with seeded noise (``plant.instrumentation.sensors.BSM1``; the scoreboard scores with the
+  official noise file), the 14-day blocks of the official files after the same warm-up, the consistent
+  cost form: where an agent on every handle trains for the scoreboard (its episodes are the scoreboard's
+  three files in random order, as every BSM1 controller is tuned on them; the noise differs).
 
 Choices the authors' material leaves open, made here:
 - the time axis counts the warm-up: the 730 days of a run start with it, as the paper's "day 406"
@@ -77,6 +82,9 @@ PRESETS = {
                            warmup_constant_d=PAPER_WARMUP_CONSTANT_D, warmup_dry_d=PAPER_WARMUP_DRY_D,
                            cost=CostParameters.of_form("authors_fines_div10"), plant=SENSORS_PLANT, preset="paper"),
     "daily": ITPIStudySettings(plant=SENSORS_PLANT, preset="daily"),
+    "scoreboard": ITPIStudySettings(weather=WeatherSettings(block_days=14), official_influent=True,
+                                    warmup_constant_d=PAPER_WARMUP_CONSTANT_D, warmup_dry_d=PAPER_WARMUP_DRY_D,
+                                    plant=PlantSetup(instrumentation=BSM1, solver=STUDY_SOLVER), preset="scoreboard"),
 }
 """The presets by name."""
 
