@@ -132,7 +132,7 @@ def test_ctrl_c_stops_a_study_within_seconds_and_keeps_finished_runs(tmp_path):
 
 
 def test_progress_bar_counts_weighted_steps(capsys):
-    bar = Progress(100.0, "label", enabled=True)
+    bar = Progress(100.0, "label", enabled=True, totals={"a": 50.0, "b": 50.0})
     bar.report("a", 30.0)
     bar.report("a", 20.0)                                                    # never goes back
     bar.report("b", 50.0)

@@ -390,6 +390,23 @@ def test_the_eta_counts_a_slow_run_at_its_own_pace():
     assert bar.eta_s() == pytest.approx(50.0)
 
 
+def test_a_single_job_bar_shows_an_eta_from_its_start_and_an_unknown_job_is_refused():
+    """The trainings and searches report one job (None) in coarse steps (a trial's end): its pace counts
+    from the bar's start, so the ETA shows after the first report; a job the bar does not have (the
+    trainings reported job 0 to a bar of one job None, and it showed 'ETA ?' throughout) is refused."""
+    from experiments.core.progress import Progress
+    clock = [100.0]
+    bar = Progress(20.0, "trials", enabled=False, clock=lambda: clock[0])
+    clock[0] = 160.0
+    bar.report(None, 1.0)
+    assert bar.eta_s() == pytest.approx(19 * 60.0)
+    clock[0] = 280.0
+    bar.report(None, 3.0)
+    assert bar.eta_s() == pytest.approx(17 * 60.0)
+    with pytest.raises(KeyError, match="job 0 is not one of its jobs"):
+        bar.report(0, 4.0)
+
+
 def _simulated_pool(durations_s: list, workers: int, steps=None, report_every_s: float = 2.0):
     """A pool of ``workers`` taking jobs in order, job k taking ``durations_s[k]`` for its ``steps[k]``
     weighted steps (default 100 each); returns (the makespan [s], [(time, fraction done, the ETA the bar

@@ -76,9 +76,14 @@ class Progress:
         self.clock = clock
         self.first: dict = {}  # job -> (time, value) of its first report
         self.latest: dict = {}  # job -> the time of its latest report that moved it
+        if totals is None:  # one job, the whole of ``total``, started now (a loop reports it as it goes)
+            self.first[None] = (clock(), 0.0)
         self.bar.set_postfix_str("ETA ?", refresh=False)  # tqdm puts ", " before it
 
     def report(self, job, value: float) -> None:
+        """Job ``job`` (a key of ``totals``; None without them) has done ``value`` weighted steps."""
+        if job not in self.totals:
+            raise KeyError(f"Progress: job {job!r} is not one of its jobs {list(self.totals)[:5]}")
         old = self.done.get(job, 0.0)
         now = self.clock()
         if job not in self.first:

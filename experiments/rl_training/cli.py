@@ -240,7 +240,7 @@ def run_trainings(trainings, store_root: Path, progress: bool) -> dict:
 
         def on_step(n, ts=ts, seen=seen, i=i, offset=offset):
             seen["n"] += n
-            bar.report(0, offset + seen["n"])
+            bar.report(None, offset + seen["n"])
 
         train(ts, store_root, on_step=on_step)
         walls[ts.label()] = time.perf_counter() - started
@@ -304,7 +304,7 @@ def run_searches(todo: list[TuningSettings], store_root: Path, progress: bool, f
     bar = Progress(sum(t.trials for t in todo), f"rl_training: {len(todo)} hyperparameter searches", progress)
     written, offset = [], 0
     for t in todo:
-        result = tune(t, store_root, on_trial=lambda done, total, offset=offset: bar.report(0, offset + done))
+        result = tune(t, store_root, on_trial=lambda done, total, offset=offset: bar.report(None, offset + done))
         offset += t.trials
         written.append(write_hyperparams(result, folder))
     bar.close()
