@@ -406,6 +406,8 @@ def _tuning_options(ap) -> None:
     ap.add_argument("--tune", action="store_true", help="first run the hyperparameter search of each --algo "
                     "(Optuna) and write its best settings to hyperparams/<algo>.json")
     ap.add_argument("--tune-only", action="store_true", help="with --tune: stop after the searches")
+    ap.add_argument("--train-only", action="store_true", help="stop after the trainings (e.g. to train in several "
+                    "processes at once; the same command without it evaluates and reports)")
     ap.add_argument("--tune-trials", type=int, default=TuningSettings().trials, help="trials per search")
     ap.add_argument("--tune-days", type=int, default=TuningSettings().days,
                     help="training days per environment of each trial [d]")
@@ -448,6 +450,8 @@ def build_plan(args) -> Plan:
     """Every option checked (ValueError naming it), the searches, trainings and start-up study built."""
     if args.tune_only and not args.tune:
         raise ValueError("--tune-only needs --tune")
+    if args.train_only and args.tune_only:
+        raise ValueError("--train-only and --tune-only: give one")
     tunings = searches(args) if args.tune else []
     trainings = build_trainings(args)
     if not 1 <= args.eval_seeds <= len(EVALUATION_SEEDS):
@@ -455,7 +459,7 @@ def build_plan(args) -> Plan:
                          f"validation and training episodes' seeds), got {args.eval_seeds}")
     if args.startup_seeds < 1:
         raise ValueError(f"--startup-seeds must be >= 1, got {args.startup_seeds}")
-    startup = None if args.tune_only else startup_settings(args)
+    startup = None if args.tune_only or args.train_only else startup_settings(args)
     if not trainings and startup is None and not tunings:
         raise ValueError("--algo none needs --startup ARMS: there is nothing to run")
     eval_study(args, trainings, Path(args.store))  # the evaluation's settings are checked now too
@@ -483,6 +487,8 @@ def execute(args, ap, plan: Plan, store: Store) -> list | None:
         walls = run_trainings(trainings, store.root, not args.no_progress)
         for label, s in walls.items():
             print(f"trained {label} in {s / 60:.1f} min")
+        if args.train_only:
+            return None
         ood = ood_study(args, trainings, store.root) if trainings else None
         runs = ((eval_study(args, trainings, store.root).all_runs() if trainings else [])
                 + (ood.all_runs() if ood is not None else []) + (plan.startup.all_runs() if plan.startup else []))
