@@ -13,7 +13,7 @@ from plant.bsm2.simulation import BSM2_REFERENCE_SOLVER, check_solver
 from .reference import RINGTEST_DIR, SHEETS, check_sheet
 from .run import UNITS, run_units
 
-DYNAMIC_UNITS = ("open_loop",)  # opt-in: a 609-day run (about 10 min of one core)
+DYNAMIC_UNITS = ("open_loop", "closed_loop_ideal")  # opt-in: 609-day runs (a few minutes of one core each)
 
 OUT_DIR = Path(__file__).resolve().parents[2] / "reports" / "data" / "bsm2_validation"
 
@@ -35,12 +35,16 @@ def table_md(results: list) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _open_loop(store: Path, solver, *, progress: bool) -> dict:
+def _in_time(unit: str, store: Path, solver, *, progress: bool) -> dict:
+    """The 609-day run of ``unit`` (``DYNAMIC_UNITS``), stored, against its sheet."""
     from tqdm import tqdm
 
-    from .dynamic import OpenLoopSettings, compare_open_loop, load_or_run
-    settings = OpenLoopSettings(solver=solver)
-    bar = tqdm(total=None, desc="BSM2 open loop (days)", unit="d", disable=not progress)
+    from .dynamic import ClosedLoopSettings, OpenLoopSettings, compare_closed_loop, compare_open_loop, load_or_run
+    if unit == "open_loop":
+        settings, compare = OpenLoopSettings(solver=solver), compare_open_loop
+    else:
+        settings, compare = ClosedLoopSettings(solver=solver), compare_closed_loop
+    bar = tqdm(total=None, desc=f"BSM2 {unit.replace('_', ' ')} (days)", unit="d", disable=not progress)
 
     def step(done, total):
         bar.total = total
@@ -48,7 +52,7 @@ def _open_loop(store: Path, solver, *, progress: bool) -> dict:
 
     samples = load_or_run(settings, Store(store), progress=step)
     bar.close()
-    return compare_open_loop(samples, settings)
+    return compare(samples, settings)
 
 
 def summary(res: dict) -> str:
@@ -76,8 +80,9 @@ def main(argv=None):
                                              "alone on its ring-test input.")
     ap.add_argument("--units", default=",".join(UNITS),
                     help=f"comma-separated units, some of {', '.join((*UNITS, *DYNAMIC_UNITS))} (default: "
-                         f"{', '.join(UNITS)}, all at steady state, seconds; open_loop runs the 609-day dynamic "
-                         "influent, about 10 min of one core, stored and reused)")
+                         f"{', '.join(UNITS)}, all at steady state, seconds; open_loop and closed_loop_ideal (the "
+                         "CL-IDEAL sheet's loop) run the 609-day dynamic influent, a few minutes of one core each, "
+                         "stored and reused)")
     ap.add_argument("--out", default=str(OUT_DIR), help=f"folder of the JSON and table (default {shown(OUT_DIR)}); "
                                                         "the open-loop run is stored in its store/")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -99,8 +104,9 @@ def main(argv=None):
     except (ValueError, OSError, StoreError) as exc:
         ap.error(str(exc).splitlines()[0])
     results = run_units([u for u in units if u in UNITS])
-    if "open_loop" in units:
-        results.append(_open_loop(Path(args.out) / "store", solver, progress=not args.no_progress))
+    for unit in DYNAMIC_UNITS:
+        if unit in units:
+            results.append(_in_time(unit, Path(args.out) / "store", solver, progress=not args.no_progress))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "validation.json").write_text(json.dumps(results, indent=1))

@@ -1,5 +1,7 @@
-"""The BSM2 open loop in time against the ring test's OL sheet: 609 days of the dynamic influent from
-the steady state of the constant influent, evaluated over days 245-609.
+"""The BSM2 in time against the ring test's OL, CL-IDEAL and CL sheets: 609 days of the dynamic influent
+from the steady state of the constant influent, evaluated over days 245-609, in open loop
+(``OpenLoopSettings``) and in the closed loop of ``plant.bsm2.control`` (``ClosedLoopSettings``: its
+steady state with the loop closed, ``plant.bsm2.control``'s choices).
 
 The run is stored in the store every study uses (``experiments.core.store``), under the key of its
 settings (the days, the integration, the influent files' hashes) and of the plant's code, and is
@@ -19,11 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from experiments.core.store import Store
-from plant.bsm2.evaluation import dynamic_performance
+from plant.bsm2.control import CL_IDEAL, BSM2Control
+from plant.bsm2.evaluation import controller_performance, dynamic_performance
 from plant.bsm2.influent import CONSTANT, DYNAMIC, read_bsm2_influent
+from plant.bsm2.layout import OUTPUT_NAMES
 from plant.bsm2.parameters import BSM2_CARBON, BSM2_LINE
 from plant.bsm2.simulation import BSM2_REFERENCE_SOLVER, Samples, check_solver, integrate
-from plant.bsm2.steady_state import plant_steady_state, state_of
+from plant.bsm2.steady_state import closed_loop_steady_state, plant_steady_state, state_of
 from plant.bsm2.system import build_bsm2_model
 from plant.simulation.solver import SolverSettings
 
@@ -46,6 +50,22 @@ EXTRA_NAMES = {
 
 # The sludge production counted as its disposal flow alone (without the change of the solids held in
 # the plant), compared with the same rows: the ring test's platforms count that inventory otherwise.
+CONTROLLER_NAMES = {
+    "DO controller: Average of eSO4": "DO_error_mean_g_m3",
+    "DO controller: Average of |eSO4|": "DO_error_abs_mean_g_m3",
+    "DO controller: IAE eSO4": "DO_IAE_g_m3_d",
+    "DO controller: ISE eSO4": "DO_ISE_g2_m6_d",
+    "DO controller: Max eSO4": "DO_error_max_g_m3",
+    "DO controller: Standard deviation of eSO4": "DO_error_std_g_m3",
+    "DO controller: Max deviation of KLa4": "KLa4_range_d",
+    "DO controller: Max deviation of KLa4 in 1 sample": "KLa4_max_step_d",
+    "DO controller: Average value of KLa4": "KLa4_mean_d",
+    "DO controller: Standard deviation of KLa4": "KLa4_step_std_d",
+    "Qw controller: Max deviation of Qw": "Q_w_range_m3_d",
+    "Qw controller: Average value of Qw": "Q_w_mean_m3_d",
+}
+"""The controller-performance rows of the closed-loop sheets, as ``plant.bsm2.evaluation.controller_performance``
+names them (the sheet's 'Standard deviation of KLa4' is that of its change from sample to sample)."""
 FLOW_ONLY = {"Average sludge production for disposal per day": "SP_disposal_flow_kgSS_d",
              "Total Operational Cost Index (OCI)": "OCI_SP_flow_only"}
 
@@ -84,38 +104,108 @@ class OpenLoopSettings:
         return "bsm2_open_loop"
 
 
-SAMPLE_FIELDS = tuple(f.name for f in dataclasses.fields(Samples))
+@dataclass(frozen=True)
+class ClosedLoopSettings:
+    """A closed-loop run.
+
+    Attributes:
+        control: The loop (``plant.bsm2.control.CL_IDEAL``: the CL-IDEAL sheet's; ``CL``: the CL sheet's).
+        days: Simulated days of the dynamic influent [d] (609: the whole file).
+        t_start_d: Start of the evaluation [d].
+        solver: How the plant is integrated (IDAS; ``plant.bsm2.simulation.BSM2_REFERENCE_SOLVER``).
+        influent: The influent files' names and SHA-256 (``influent_files``).
+    """
+
+    control: BSM2Control = CL_IDEAL
+    days: float = 609.0
+    t_start_d: float = 245.0
+    solver: SolverSettings = BSM2_REFERENCE_SOLVER
+    influent: tuple = field(default_factory=influent_files)
+
+    def __post_init__(self):
+        OpenLoopSettings(days=self.days, t_start_d=self.t_start_d, solver=self.solver)  # the same checks
+        if self.control.noise:
+            raise ValueError("ClosedLoopSettings.control: the noisy loop (CL) is not offered yet; use CL_IDEAL")
+
+    def label(self) -> str:
+        return "bsm2_closed_loop"
+
+    @property
+    def sheet(self) -> str:
+        return CLOSED_LOOP_SHEETS[self.control.do_sensor]
+
+
+CLOSED_LOOP_SHEETS = {"ideal": "bsm2_cl_ideal_1_year.csv", "A": "bsm2_cl_1_year.csv"}
+"""The sheet of a closed loop, by its DO sensor."""
+SAMPLE_FIELDS = tuple(f.name for f in dataclasses.fields(Samples) if f.name != "output_names")
+
+
+def _rows(days: float, control: BSM2Control | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(inputs, times) of the first ``days`` of the dynamic influent, with the loop's timer where closed."""
+    dyn = read_bsm2_influent(DYNAMIC)
+    n = int(round(days * 96)) + 1
+    t = dyn.influent.t_d[:n]
+    cols = [dyn.influent.data[:n, :13], dyn.influent.data[:n, 13], dyn.T_C[:n]]
+    if control is not None:
+        cols.append(control.q_w_at(t))
+    return np.column_stack(cols), t
 
 
 def run_open_loop(settings: OpenLoopSettings, progress=None) -> Samples:
     """The 609-day (``settings.days``) open loop from the steady state of the constant influent."""
     ss = plant_steady_state(read_bsm2_influent(CONSTANT).row(0))
     x0, z0 = state_of(ss)
-    dyn = read_bsm2_influent(DYNAMIC)
-    n = int(round(settings.days * 96)) + 1
-    rows = np.column_stack([dyn.influent.data[:n, :13], dyn.influent.data[:n, 13], dyn.T_C[:n]])
-    return integrate(build_bsm2_model(), rows, dyn.influent.t_d[:n], x0, z0, solver=settings.solver,
+    rows, t = _rows(settings.days)
+    return integrate(build_bsm2_model(), rows, t, x0, z0, solver=settings.solver, progress=progress)
+
+
+def run_closed_loop(settings: ClosedLoopSettings, progress=None) -> Samples:
+    """The 609-day (``settings.days``) closed loop from its steady state on the constant influent."""
+    x0, z0, _ = closed_loop_steady_state(read_bsm2_influent(CONSTANT).row(0), settings.control)
+    rows, t = _rows(settings.days, settings.control)
+    return integrate(build_bsm2_model(control=settings.control), rows, t, x0, z0, solver=settings.solver,
                      progress=progress)
 
 
-def load_or_run(settings: OpenLoopSettings, store: Store, progress=None) -> Samples:
-    """The stored run of exactly ``settings`` (and this plant code), or a new one, stored."""
+def load_or_run(settings, store: Store, progress=None) -> Samples:
+    """The stored run of exactly ``settings`` (``OpenLoopSettings`` or ``ClosedLoopSettings``; and this
+    plant code), or a new one, stored."""
+    closed = isinstance(settings, ClosedLoopSettings)
+    names = build_bsm2_model(control=settings.control).output_names if closed else OUTPUT_NAMES
     found = store.load_artifact(settings)
     if found is not None and set(found[1]) == set(SAMPLE_FIELDS):
-        return Samples(**found[1])
-    samples = run_open_loop(settings, progress)
+        return Samples(**found[1], output_names=names)
+    samples = (run_closed_loop if closed else run_open_loop)(settings, progress)
     store.save_artifact(settings, {"days": settings.days}, {k: getattr(samples, k) for k in SAMPLE_FIELDS})
     return samples
 
 
 def compare_open_loop(samples: Samples, settings: OpenLoopSettings) -> dict:
     """Every index of the OL sheet that the run gives, against MATLAB, with the platforms beside."""
+    return compare_run(samples, settings, OPEN_LOOP_SHEET, "open_loop", "PERFORMANCE (BSM2 OL 1 YEAR)")
+
+
+def compare_closed_loop(samples: Samples, settings: ClosedLoopSettings) -> dict:
+    """Every index and controller-performance figure of the closed loop's sheet that the run gives, against
+    MATLAB, with the platforms beside."""
+    unit = "closed_loop_ideal" if settings.control.do_sensor == "ideal" else "closed_loop"
+    perf = controller_performance(samples, t_start_d=settings.t_start_d, t_end_d=settings.days)
+    return compare_run(samples, settings, settings.sheet, unit, f"PERFORMANCE ({settings.sheet})",
+                       extra=(perf, CONTROLLER_NAMES))
+
+
+def compare_run(samples: Samples, settings, sheet_name: str, unit: str, table: str, extra=None) -> dict:
+    """The run's indices against the sheet ``sheet_name``: one record per value the run gives."""
     carbon = BSM2_CARBON
     perf = dynamic_performance(samples, BSM2_LINE, carbon_kgCOD_d=carbon.Q_m3_d * carbon.COD_g_m3 / 1000.0,
                                V_digester_m3=3400.0, t_start_d=settings.t_start_d, t_end_d=settings.days)
-    sheet = read_indices(OPEN_LOOP_SHEET)
+    names = {**PERFORMANCE_NAMES, **EXTRA_NAMES}
+    if extra is not None:
+        perf = {**perf, **extra[0]}
+        names.update(extra[1])
+    sheet = read_indices(sheet_name)
     records = []
-    pairs = list({**PERFORMANCE_NAMES, **EXTRA_NAMES}.items()) + list(FLOW_ONLY.items())
+    pairs = list(names.items()) + list(FLOW_ONLY.items())
     for variable, name in pairs:
         row = sheet.get(variable)
         if row is None or name not in perf or REFERENCE_PLATFORM not in row.values:
@@ -125,12 +215,16 @@ def compare_open_loop(samples: Samples, settings: OpenLoopSettings) -> dict:
         err = abs(ours - ref.value)
         tol = max(ref.half_unit, DYNAMIC_RELTOL * abs(ref.value)) * (1 + 1e-9) + 1e-12
         rng, outliers = spread(row.values)
-        records.append({"name": name, "table": "PERFORMANCE (BSM2 OL 1 YEAR)", "unit": row.unit, "value": ours,
+        others = {pl: v.value for pl, v in row.values.items() if pl != REFERENCE_PLATFORM and v.value}
+        closest = min(others, key=lambda pl: abs(ours / others[pl] - 1)) if others else None
+        records.append({"name": name, "table": table, "unit": row.unit, "value": ours,
+                        **({"closest_platform": closest, "closest_rel_err": abs(ours / others[closest] - 1)}
+                           if closest else {}),
                         "matlab": ref.value, "abs_err": err,
                         "rel_err": err / abs(ref.value) if ref.value else None, "tolerance": tol,
                         "within": err <= tol, "platforms": {pl: v.value for pl, v in row.values.items()},
                         "platform_range": rng, "outliers": outliers, "misprint": None,
                         "within_platform_range": bool(err <= rng) if rng == rng else None, "where": row.where})
-    return {"unit": "open_loop", "input": f"the 609-day influent from the steady state, days {settings.t_start_d:g}-"
-                                         f"{settings.days:g}", "outputs": [OPEN_LOOP_SHEET], "records": records,
+    return {"unit": unit, "input": f"the 609-day influent from the steady state, days {settings.t_start_d:g}-"
+                                   f"{settings.days:g}", "outputs": [sheet_name], "records": records,
             "all_within_tolerance": all(r["within"] for r in records), "west_inputs_from_matlab": []}

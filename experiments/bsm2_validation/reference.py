@@ -171,19 +171,25 @@ def stream(tables: dict, title: str, platform: str = REFERENCE_PLATFORM, names: 
 def read_indices(name: str, folder: Path = RINGTEST_DIR) -> dict:
     """{variable: ``Row``} of a performance sheet (``bsm2_ss_1_year.csv``, ...): the rows of its
     tables headed ``Variable,,Unit,<platforms>``; the variable is the sheet's text, stripped (the
-    rows under a limit's "Maximum effluent ... was violated" are named ``<what> limit violated, <row>``)."""
+    rows under a limit's "Maximum effluent ... was violated" are named ``<what> limit violated, <row>``);
+    the closed-loop sheets' controller tables, headed ``<X> controller,,Unit,<platforms>``, give rows
+    named ``<X> controller: <row>`` (their columns after the platforms: average, range, standard
+    deviation)."""
     path = Path(folder) / name
     if not path.is_file():
         raise FileNotFoundError(f"{path}: ring-test sheet not found (shipped in {RINGTEST_DIR})")
     check_sheet(path)
     out: dict = {}
     in_table = False
-    heading = ""
+    heading = prefix = ""
+    std_col = 9
     with path.open(newline="") as fh:
         for lineno, cells in enumerate(csv.reader(fh), start=1):
             cells = cells + [""] * (11 - len(cells))
-            if cells[0].strip().startswith("Variable") and cells[3].strip() == "GPS-X":
+            head = cells[0].strip()
+            if cells[3].strip() == "GPS-X" and (head.startswith("Variable") or head.endswith(" controller")):
                 in_table = True
+                prefix, std_col = (f"{head}: ", 10) if head.endswith(" controller") else ("", 9)
                 continue
             if not cells[0].strip():
                 in_table = False
@@ -195,9 +201,10 @@ def read_indices(name: str, folder: Path = RINGTEST_DIR) -> dict:
                 heading = variable.split(" limit")[0].replace("Maximum effluent ", "")
             elif variable in ("during:", "% of total evaluation time:", "number of violations:"):
                 variable = f"{heading} limit violated, {variable.rstrip(':')}"  # one block per limit
+            variable = prefix + variable
             values = {pl: v for pl, c in zip(PLATFORMS, cells[3:8], strict=True) if (v := _number(c)) is not None}
             if values:
-                std = _number(cells[9])
+                std = _number(cells[std_col])
                 out.setdefault(variable, Row(variable, cells[2].strip(), values,
                                              None if std is None else std.value, f"{path}:{lineno}"))
     return out

@@ -111,9 +111,9 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
     of the loads, the sludge for disposal corrected by the change of the solids held in the plant (the
     primary clarifier, reactors, settler and digester, the digester's as the TSS of its ADM2ASM
     output; the flow alone and the change are given too), the 95th percentiles and the time above
-    each effluent limit. The bypassed raw wastewater's BOD5 counts with the influent's factor."""
-    from plant.bsm2.layout import OUTPUT_NAMES
-
+    each effluent limit. The bypassed raw wastewater's BOD5 counts with the influent's factor. The
+    aeration, pumping and mixing energy read the KLa and Q_w of each sample where the run has them (a
+    closed loop's), else ``line``'s."""
     asm1 = ASM1Parameters() if asm1 is None else asm1
     ev = EvaluationParameters() if ev is None else ev
     ev2 = BSM2EvaluationParameters() if ev2 is None else ev2
@@ -124,7 +124,7 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
     n_c = len(COMPONENTS)
     eff, q_e = samples.effluent[win, :n_c], samples.effluent[win, n_c]
     inf, q_i = samples.influent[win, :n_c], samples.influent[win, n_c]
-    col = {n: samples.named[win, i] for i, n in enumerate(OUTPUT_NAMES)}
+    col = {n: samples.named[win, i] for i, n in enumerate(samples.output_names)}
     w = dict(ev.eqi_weights)
     out = {}
     qv = quality_variables(eff, asm1, ev.f_BOD_effluent)
@@ -147,7 +147,7 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
         v = violations(qv[k], limit, dt)
         out[f"{k}_violation_percent"] = v["percent_of_time"]
     sludge_flow = samples.sludge[win, n_c] * samples.sludge[win, n_c + 1] / 1000.0  # kg SS/d
-    inv = samples.named[:, OUTPUT_NAMES.index("TSS_inventory_kg")]
+    inv = samples.column("TSS_inventory_kg")
     i0, i1 = int(np.argmax(win)), int(np.argmax(win)) + int(win.sum())
     change = (inv[min(i1, len(inv) - 1)] - inv[i0]) / T
     out["SP_disposal_flow_kgSS_d"] = float(np.sum(sludge_flow) * dt / T)
@@ -156,13 +156,18 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
     out["SP_effluent_kgSS_d"] = float(np.sum(qv["TSS"] * q_e) * dt / (1000.0 * T))
     out["SP_total_kgSS_d"] = out["SP_disposal_kgSS_d"] + out["SP_effluent_kgSS_d"]
     V = line.volumes_m3
-    out["AE_kWh_d"] = line.S_O_sat / 1800.0 * sum(V[k] * line.KLa_d[k] for k in range(len(V)))
+    n = int(win.sum())
+    kla = np.column_stack([samples.column(f"KLa{k + 1}_d")[win] if f"KLa{k + 1}_d" in samples.output_names
+                           else np.full(n, line.KLa_d[k]) for k in range(len(V))])  # [1/d] per sample
+    q_w = samples.column("Q_w_m3_d")[win] if "Q_w_m3_d" in samples.output_names else np.full(n, line.Q_w_m3_d)
+    out["AE_kWh_d"] = float(np.sum(line.S_O_sat / 1800.0 * kla @ np.asarray(V)) * dt / T)
     pf = dict(ev2.pump_kWh_m3)
-    pumped = (pf["Q_a"] * line.Q_a_m3_d + pf["Q_r"] * line.Q_r_m3_d + pf["Q_w"] * line.Q_w_m3_d
+    pumped = (pf["Q_a"] * line.Q_a_m3_d + pf["Q_r"] * line.Q_r_m3_d + pf["Q_w"] * q_w
               + pf["Q_pu"] * col["Q_pu"] + pf["Q_tu"] * col["Q_tu"] + pf["Q_do"] * col["Q_do"])
     out["PE_kWh_d"] = float(np.sum(pumped) * dt / T)
-    mixed = sum(V[k] for k in range(len(V)) if line.KLa_d[k] < ev.mixing_KLa_threshold_d)
-    out["ME_kWh_d"] = 24.0 * (ev.mixing_kW_m3 * mixed + ev2.digester_mixing_kW_m3 * V_digester_m3)
+    mixed = (kla < ev.mixing_KLa_threshold_d) @ np.asarray(V)  # [m3] per sample
+    out["ME_kWh_d"] = float(np.sum(24.0 * (ev.mixing_kW_m3 * mixed + ev2.digester_mixing_kW_m3 * V_digester_m3))
+                            * dt / T)
     heat = ev2.water_heat_kJ_m3_K * (ev2.T_digester_C - col["T_sludge_fed"]) * col["Q_ad"] / 3600.0
     out["HE_kWh_d"] = float(np.sum(heat) * dt / T)
     for k in ("CH4_kg_d", "H2_kg_d", "CO2_kg_d"):
@@ -176,3 +181,25 @@ def dynamic_performance(samples, line: PlantParameters, *, carbon_kgCOD_d: float
     out["OCI_SP_flow_only"] = out["OCI"] - ev2.oci_sludge_weight * out["SP_inventory_change_kgSS_d"]
     out["evaluated_days"] = T
     return out
+
+
+def controller_performance(samples, *, t_start_d: float = 245.0, t_end_d: float = 609.0) -> dict:
+    """The closed loop's controller-performance figures over [``t_start_d``, ``t_end_d``) as the ring
+    test's sheets define them, from the 15-min samples (zero-order hold): of the DO error e = set-point
+    - reading [g O2/m3] its mean, mean absolute value, IAE [g/m3 d], ISE [(g/m3)2 d], largest absolute
+    value and standard deviation; of KLa4 [1/d] its range, its largest change in one sample, its mean and
+    the standard deviation of its change from sample to sample; of Q_w [m3/d] its range and mean (a
+    closed loop's run: its columns ``plant.bsm2.control.CONTROL_OUTPUT_NAMES``)."""
+    t = samples.t_d
+    dt = float(t[-1] - t[0]) / (len(t) - 1)
+    win = (t >= t_start_d - 1e-9) & (t < t_end_d - 1e-9)
+    e = samples.column("S_O4_error_g_m3")[win]
+    kla4 = samples.column("KLa4_d")[win]
+    q_w = samples.column("Q_w_m3_d")[win]
+    step = np.diff(kla4)
+    return {"DO_error_mean_g_m3": float(np.mean(e)), "DO_error_abs_mean_g_m3": float(np.mean(np.abs(e))),
+            "DO_IAE_g_m3_d": float(np.sum(np.abs(e)) * dt), "DO_ISE_g2_m6_d": float(np.sum(e ** 2) * dt),
+            "DO_error_max_g_m3": float(np.max(np.abs(e))), "DO_error_std_g_m3": float(np.std(e)),
+            "KLa4_range_d": float(np.ptp(kla4)), "KLa4_max_step_d": float(np.max(np.abs(step))),
+            "KLa4_mean_d": float(np.mean(kla4)), "KLa4_step_std_d": float(np.std(step)),
+            "Q_w_range_m3_d": float(np.ptp(q_w)), "Q_w_mean_m3_d": float(np.mean(q_w))}

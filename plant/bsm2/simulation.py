@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from plant.bsm2.layout import INFLUENT_ROW, N_ALGEBRAIC, N_STATES, OUTPUT_NAMES
+from plant.bsm2.layout import INFLUENT_ROW, N_ALGEBRAIC, OUTPUT_NAMES
 from plant.bsm2.system import BSM2Model
 from plant.errors import PlantError
 from plant.simulation.solver import SolverSettings
@@ -30,9 +30,11 @@ class Samples:
         influent: The influent rows (``INFLUENT_ROW``: g/m3, m3/d, deg C).
         effluent: The effluent (13 components g/m3, Q m3/d, T deg C), the bypass included.
         sludge: The sludge for disposal (13 components, Q m3/d, TSS g/m3).
-        named: ``OUTPUT_NAMES`` columns.
+        named: The ``output_names`` columns.
         x_end: The final differential state (``STATE_LAYOUT``).
         z_end: The final algebraic state (the digester's pH and ln S_h2).
+        output_names: The names of ``named``'s columns (``plant.bsm2.layout.OUTPUT_NAMES``, then the
+            closed loop's).
     """
 
     t_d: np.ndarray
@@ -42,9 +44,10 @@ class Samples:
     named: np.ndarray
     x_end: np.ndarray
     z_end: np.ndarray
+    output_names: tuple = OUTPUT_NAMES
 
     def column(self, name: str) -> np.ndarray:
-        return self.named[:, OUTPUT_NAMES.index(name)]
+        return self.named[:, self.output_names.index(name)]
 
 
 BSM2_REFERENCE_SOLVER = SolverSettings(rtol=1e-6, atol=1e-8)
@@ -65,28 +68,36 @@ def check_solver(solver: SolverSettings) -> None:
 
 def integrate(model: BSM2Model, rows: np.ndarray, t_d: np.ndarray, x0, z0, *,
               solver: SolverSettings = BSM2_REFERENCE_SOLVER, steps_per_call: int = 96, progress=None) -> Samples:
-    """Integrate the plant over the influent ``rows`` (``INFLUENT_ROW`` columns at times ``t_d``, a
-    uniform grid), linear between samples, from ``x0, z0``; one IDAS call per ``steps_per_call``
-    samples, the outputs at every sample. ``progress(done, total)`` is called after each call.
-    Raises ``PlantError`` with the time and state where IDAS fails."""
+    """Integrate the plant over the input ``rows`` (``model.input_names`` columns at times ``t_d``, a
+    uniform grid: the influent, then the closed loop's inputs), linear between samples but for
+    ``model.held_inputs`` (held at each call's first value: they may change only where a call starts),
+    from ``x0, z0``; one IDAS call per ``steps_per_call`` samples, the outputs at every sample.
+    ``progress(done, total)`` is called after each call. Raises ``PlantError`` with the time and state
+    where IDAS fails."""
     check_solver(solver)
     rows, t_d = np.asarray(rows, float), np.asarray(t_d, float)
+    n_in = len(model.input_names)
+    if rows.ndim != 2 or rows.shape[1] != n_in:
+        raise ValueError(f"BSM2 inputs: expected {n_in} columns ({', '.join(model.input_names)}), got array of "
+                         f"shape {rows.shape}")
     dt = float(t_d[1] - t_d[0])
     if not np.allclose(np.diff(t_d), dt, atol=2e-5):
         raise ValueError("BSM2 influent: the samples must be on a uniform grid")
     K = steps_per_call
-    xs, zs, tau = ca.SX.sym("x", N_STATES), ca.SX.sym("z", N_ALGEBRAIC), ca.SX.sym("t")
-    p = ca.SX.sym("p", (K + 1) * len(INFLUENT_ROW))
-    P = ca.reshape(p, len(INFLUENT_ROW), K + 1)
+    held = [model.input_names.index(n) for n in model.held_inputs]
+    _check_held(rows, t_d, held, K, model.input_names)
+    xs, zs, tau = ca.SX.sym("x", model.n_states), ca.SX.sym("z", N_ALGEBRAIC), ca.SX.sym("t")
+    p = ca.SX.sym("p", (K + 1) * n_in)
+    P = ca.reshape(p, n_in, K + 1)
     knots = ca.DM(np.arange(K + 1) / K)
-    d = ca.vertcat(*[ca.pw_lin(tau, knots, P[i, :].T) for i in range(len(INFLUENT_ROW))])
+    d = ca.vertcat(*[P[i, 0] if i in held else ca.pw_lin(tau, knots, P[i, :].T) for i in range(n_in)])
     ode, alg = model.dae(xs, zs, d)
     grid = list(np.arange(1, K + 1) / K)
     F = ca.integrator("bsm2", "idas", {"x": xs, "z": zs, "p": p, "t": tau, "ode": K * dt * ode, "alg": alg},
                       0.0, grid, {"abstol": solver.atol, "reltol": solver.rtol, "max_num_steps": IDAS_MAX_STEPS,
                                   "linear_solver": solver.linear_solver})
     n = len(t_d)
-    eff, sl, nm = (np.zeros((n, k)) for k in (len(COMPONENTS) + 2, len(COMPONENTS) + 2, len(OUTPUT_NAMES)))
+    eff, sl, nm = (np.zeros((n, k)) for k in (len(COMPONENTS) + 2, len(COMPONENTS) + 2, len(model.output_names)))
     x, z = np.asarray(x0, float), np.asarray(z0, float)
 
     def record(k, xk, zk):
@@ -113,7 +124,20 @@ def integrate(model: BSM2Model, rows: np.ndarray, t_d: np.ndarray, x0, z0, *,
         k += m
         if progress is not None:
             progress(c + 1, calls)
-    return Samples(t_d=t_d, influent=rows, effluent=eff, sludge=sl, named=nm, x_end=x, z_end=z)
+    return Samples(t_d=t_d, influent=rows[:, :len(INFLUENT_ROW)], effluent=eff, sludge=sl, named=nm, x_end=x, z_end=z,
+                   output_names=model.output_names)
+
+
+def _check_held(rows: np.ndarray, t_d: np.ndarray, held: list, K: int, names: tuple) -> None:
+    """Refuse a held input that changes inside an integration call (naming it and the time)."""
+    for i in held:
+        for k0 in range(0, len(t_d) - 1, K):
+            block = rows[k0:min(k0 + K, len(t_d) - 1), i]
+            if np.any(block != block[0]):
+                j = k0 + int(np.argmax(block != block[0]))
+                raise ValueError(f"BSM2 inputs: {names[i]} changes at t = {t_d[j]:g} d, inside the integration "
+                                 f"call from {t_d[k0]:g} d; it may change only where a call starts (every "
+                                 f"{K} samples from the run's start)")
 
 
 __all__ = ["Samples", "BSM2_REFERENCE_SOLVER", "check_solver", "integrate"]

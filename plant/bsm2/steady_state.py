@@ -21,6 +21,7 @@ from plant.bsm1.layout import N_PLANT_STATES, N_TANKS, reactor_index
 from plant.bsm1.model import build_plant_model
 from plant.bsm1.parameters import PlantParameters
 from plant.bsm1.system import initial_guess_state
+from plant.bsm2.control import BSM2Control, loop_steady_state, open_loop_line
 from plant.bsm2.layout import N_STATES, OFFSETS
 from plant.bsm2.parameters import BSM2_CARBON, BSM2_LINE, CarbonDosing, with_carbon
 from plant.errors import PlantError
@@ -170,7 +171,40 @@ def plant_steady_state(influent: dict, *, line: PlantParameters = BSM2_LINE, car
     return PlantSteadyState(streams=streams, line=ls, digester=dg, iterations=it)
 
 
-__all__ = ["LineSteadyState", "PlantSteadyState", "activated_sludge_steady_state", "plant_steady_state", "state_of"]
+def closed_loop_steady_state(influent: dict, control: BSM2Control, *, line: PlantParameters = BSM2_LINE,
+                             carbon: CarbonDosing = BSM2_CARBON, tol_g_m3: float = 1e-9,
+                             max_iter: int = 30) -> tuple[np.ndarray, np.ndarray, PlantSteadyState]:
+    """(x, z, the plant's steady state) of the closed loop ``control`` on a constant ``influent``: the
+    open-loop steady state at the KLa whose command puts tank 4's DO at its set-point (a secant search on
+    the command [1/d], to ``tol_g_m3``), the timer's first Q_w, the loop's states at rest."""
+    def error(kla4: float):
+        ss = plant_steady_state(influent, line=open_loop_line(line, control, kla4), carbon=carbon)
+        return ss, ss.streams["tank4"]["S_O"] - control.do_setpoint_g_m3
+
+    k0, k1 = 0.8 * control.do_pi.offset, 1.2 * control.do_pi.offset
+    _, e0 = error(k0)
+    ss, e1 = error(k1)
+    for _ in range(max_iter):
+        if abs(e1) < tol_g_m3:
+            break
+        if e1 == e0:
+            raise PlantError(f"BSM2 closed-loop steady state: the DO of tank 4 does not move with KLa4 near {k1:g} 1/d",
+                             0.0, ss.line.x)
+        k0, k1, e0 = k1, k1 - e1 * (k1 - k0) / (e1 - e0), e1
+        if not control.do_pi.u_min <= k1 <= control.do_pi.u_max:
+            raise PlantError(f"BSM2 closed-loop steady state: KLa4 {k1:g} 1/d leaves the loop's range "
+                             f"[{control.do_pi.u_min:g}, {control.do_pi.u_max:g}]: the set-point "
+                             f"{control.do_setpoint_g_m3:g} g O2/m3 is out of reach", 0.0, ss.line.x)
+        ss, e1 = error(k1)
+    else:
+        raise PlantError(f"BSM2 closed-loop steady state: no KLa4 within {max_iter} secant steps (DO error "
+                         f"{e1:.3g} g O2/m3)", 0.0, ss.line.x)
+    x, z = state_of(ss)
+    return np.r_[x, loop_steady_state(control, k1)], z, ss
+
+
+__all__ = ["LineSteadyState", "PlantSteadyState", "activated_sludge_steady_state", "plant_steady_state", "state_of",
+           "closed_loop_steady_state"]
 
 
 def state_of(ss: PlantSteadyState) -> tuple[np.ndarray, np.ndarray]:

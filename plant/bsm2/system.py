@@ -23,8 +23,9 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from plant.bsm1.layout import N_LAYERS, N_TANKS
+from plant.bsm1.layout import N_LAYERS, N_TANKS, reactor_index
 from plant.bsm1.parameters import PlantParameters
+from plant.bsm2.control import CONTROL_OUTPUT_NAMES, BSM2Control, loop_expressions
 from plant.bsm2.layout import INFLUENT_ROW, N_ALGEBRAIC, N_STATES, OFFSETS, OUTPUT_NAMES, STATE_LAYOUT
 from plant.bsm2.parameters import BSM2_CARBON, BSM2_LINE, Q_BYPASS_M3_D, CarbonDosing
 from plant.units.activated_sludge import LineState, line_flows, line_rhs, unpack_line
@@ -42,45 +43,73 @@ class BSM2Model:
     """The BSM2 plant's CasADi Functions.
 
     Attributes:
-        dae: ``(x[N_STATES], z[2], d[15]) -> (ode, alg)``: per day; ``d`` the influent row ``INFLUENT_ROW``.
+        dae: ``(x[n_states], z[2], d[len(input_names)]) -> (ode, alg)``: per day.
         outputs: ``(x, z, d) -> (effluent[15], sludge[15], named[...])``: the effluent (with the
-            bypass; 13 components, Q, T) and the sludge for disposal (13, Q, TSS), and ``OUTPUT_NAMES``.
+            bypass; 13 components, Q, T) and the sludge for disposal (13, Q, TSS), and ``output_names``.
+        n_states: Differential states: the plant's (``STATE_LAYOUT``), then the closed loop's
+            (``plant.bsm2.control.BSM2Control.state_names``).
+        input_names: ``d``'s entries: the influent row ``INFLUENT_ROW``, then the loop's inputs.
+        output_names: ``named``'s entries: ``OUTPUT_NAMES``, then the loop's ``CONTROL_OUTPUT_NAMES``.
+        held_inputs: The inputs held over an integration call (the Q_w timer), not linear between samples.
+        control: The closed loop (None: the open loop).
     """
 
     dae: ca.Function
     outputs: ca.Function
+    n_states: int = N_STATES
+    input_names: tuple = INFLUENT_ROW
+    output_names: tuple = OUTPUT_NAMES
+    held_inputs: tuple = ()
+    control: BSM2Control | None = None
 
 
 def build_bsm2_model(line: PlantParameters = BSM2_LINE, carbon: CarbonDosing | None = None,
                      primary: PrimaryClarifierParameters | None = None,
-                     interfaces: InterfaceParameters | None = None) -> BSM2Model:
-    """Build the open-loop BSM2 plant (the ring test's set-up: constant flows and KLa; defaults: BSM2's)."""
+                     interfaces: InterfaceParameters | None = None, control: BSM2Control | None = None) -> BSM2Model:
+    """Build the BSM2 plant: the open loop of the ring test (constant flows and KLa of ``line``; defaults:
+    BSM2's), or with ``control`` its closed loop (``plant.bsm2.control``: the DO loop sets KLa3-5, the
+    timer Q_w)."""
     carbon = BSM2_CARBON if carbon is None else carbon
     primary = PrimaryClarifierParameters() if primary is None else primary
     interfaces = InterfaceParameters() if interfaces is None else interfaces
     digester = build_digester_model()
-    x, z, d = ca.SX.sym("x", N_STATES), ca.SX.sym("z", N_ALGEBRAIC), ca.SX.sym("d", len(INFLUENT_ROW))
+    n_loop = len(control.state_names) if control is not None else 0
+    input_names = INFLUENT_ROW + (control.input_names if control is not None else ())
+    x, z = ca.SX.sym("x", N_STATES + n_loop), ca.SX.sym("z", N_ALGEBRAIC)
+    d = ca.SX.sym("d", len(input_names))
     seg = {name: x[OFFSETS[name]:OFFSETS[name] + n] for name, n in STATE_LAYOUT}
     influent = {n: d[i] for i, n in enumerate(INFLUENT_ROW)}
     q_plant = ca.fmin(influent["Q"], Q_BYPASS_M3_D)
     ls = unpack_line(seg["line"], N_TANKS, N_LAYERS)
-    sl = _sludge_line(seg, z, influent, q_plant, ls, line, primary, interfaces, digester)
-    d_line, dT, Q_e = _reactors(seg, ls, sl.pe, carbon, line)
-    ode = ca.vertcat(sl.d_primary, sl.d_Qm, sl.d_Tp, d_line, *dT, sl.ode_d)
+    kla, q_w, loop = list(line.KLa_d), line.Q_w_m3_d, None
+    if control is not None:
+        loop = loop_expressions(control, x[N_STATES:], {n: d[len(INFLUENT_ROW) + i] for i, n in
+                                                        enumerate(control.input_names)},
+                                seg["line"][reactor_index(4, "S_O")])
+        for tank, value in loop.KLa_d.items():
+            kla[tank - 1] = value
+        q_w = loop.Q_w_m3_d
+    sl = _sludge_line(seg, z, influent, q_plant, ls, q_w, line, primary, interfaces, digester)
+    d_line, dT, Q_e = _reactors(seg, ls, sl.pe, carbon, line, kla, q_w)
+    ode = ca.vertcat(sl.d_primary, sl.d_Qm, sl.d_Tp, d_line, *dT, sl.ode_d, *(loop.ode if loop else []))
     dae = ca.Function("bsm2_dae", [x, z, d], [ode, sl.alg_d], ["x", "z", "d"], ["ode", "alg"])
     effluent, sludge, named = _outputs(seg, z, influent, q_plant, ls, Q_e, sl, line, primary, digester)
+    if loop is not None:
+        named = ca.vertcat(named, *loop.outputs)
     outputs = ca.Function("bsm2_outputs", [x, z, d], [effluent, sludge, named], ["x", "z", "d"],
                           ["effluent", "sludge", "named"])
-    return BSM2Model(dae=dae, outputs=outputs)
+    return BSM2Model(dae=dae, outputs=outputs, n_states=N_STATES + n_loop, input_names=input_names,
+                     output_names=OUTPUT_NAMES + (CONTROL_OUTPUT_NAMES if control is not None else ()),
+                     held_inputs=("Q_w_timer",) if control is not None else (), control=control)
 
 
-def _sludge_line(seg: dict, z, influent: dict, q_plant, ls: LineState, line: PlantParameters,
+def _sludge_line(seg: dict, z, influent: dict, q_plant, ls: LineState, q_w, line: PlantParameters,
                  primary: PrimaryClarifierParameters, interfaces: InterfaceParameters,
                  digester: DigesterModel) -> types.SimpleNamespace:
     """The primary clarifier, the thickener, the digester and the dewatering: their streams, the
     primary clarifier's derivatives and the digester's DAE."""
     wastage = {n: ls.underflow[i] for i, n in enumerate(COMPONENTS)}
-    tu, te = split(wastage, ls.X[-1], line.Q_w_m3_d, THICKENER)
+    tu, te = split(wastage, ls.X[-1], q_w, THICKENER)
     tank_p = {n: seg["primary"][i] for i, n in enumerate(COMPONENTS)}
     T_p = seg["primary_T"][0]
     xd = seg["digester"]
@@ -116,17 +145,19 @@ def _sludge_line(seg: dict, z, influent: dict, q_plant, ls: LineState, line: Pla
         ode_d=ode_d, alg_d=alg_d)
 
 
-def _reactors(seg: dict, ls: LineState, pe: dict, carbon: CarbonDosing, line: PlantParameters) -> tuple:
+def _reactors(seg: dict, ls: LineState, pe: dict, carbon: CarbonDosing, line: PlantParameters, kla: list,
+              Q_w) -> tuple:
     """(the line's derivatives, the reactors' temperature derivatives, the settler's effluent flow
-    [m3/d]): the primary effluent and the carbon dose through the reactors at their temperatures."""
+    [m3/d]): the primary effluent and the carbon dose through the reactors at their temperatures, each
+    reactor at its KLa ``kla`` [1/d, at 15 deg C], the waste flow ``Q_w`` [m3/d]."""
     T_p, T_tanks = seg["primary_T"][0], seg["tank_T"]
     q_as = pe["Q"] + carbon.Q_m3_d
     c_in = (ca.vertcat(*[pe[n] for n in COMPONENTS]) * pe["Q"]) / q_as
     c_in[IDX["S_S"]] += carbon.COD_g_m3 * carbon.Q_m3_d / q_as
-    Q_a, Q_r, Q_w = line.Q_a_m3_d, line.Q_r_m3_d, line.Q_w_m3_d
+    Q_a, Q_r = line.Q_a_m3_d, line.Q_r_m3_d
     temps = [T_tanks[k] for k in range(N_TANKS)]
     d_line, _ = line_rhs(ls, c_in, q_as, Q_a, Q_r, Q_w, line.volumes_m3, [asm1_at(T, line.asm1) for T in temps],
-                         [line.KLa_d[k] * kla_factor(T) for k, T in enumerate(temps)],
+                         [kla[k] * kla_factor(T) for k, T in enumerate(temps)],
                          [S_O_sat_at(T) for T in temps], line.settler)
     Q_tank = q_as + Q_a + Q_r
     T_in = (q_as * T_p + (Q_a + Q_r) * T_tanks[-1]) / Q_tank
