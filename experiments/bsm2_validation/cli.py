@@ -13,7 +13,7 @@ from plant.bsm2.simulation import BSM2_REFERENCE_SOLVER, check_solver
 from .reference import RINGTEST_DIR, SHEETS, check_sheet
 from .run import UNITS, run_units
 
-DYNAMIC_UNITS = ("open_loop", "closed_loop_ideal")  # opt-in: 609-day runs (a few minutes of one core each)
+DYNAMIC_UNITS = ("open_loop", "closed_loop_ideal", "closed_loop")  # opt-in: 609-day runs (minutes to an hour each)
 
 OUT_DIR = Path(__file__).resolve().parents[2] / "reports" / "data" / "bsm2_validation"
 
@@ -43,7 +43,9 @@ def _in_time(unit: str, store: Path, solver, *, progress: bool) -> dict:
     if unit == "open_loop":
         settings, compare = OpenLoopSettings(solver=solver), compare_open_loop
     else:
-        settings, compare = ClosedLoopSettings(solver=solver), compare_closed_loop
+        from plant.bsm2.control import CL, CL_IDEAL
+        control = CL_IDEAL if unit == "closed_loop_ideal" else CL
+        settings, compare = ClosedLoopSettings(control=control, solver=solver), compare_closed_loop
     bar = tqdm(total=None, desc=f"BSM2 {unit.replace('_', ' ')} (days)", unit="d", disable=not progress)
 
     def step(done, total):
@@ -80,9 +82,9 @@ def main(argv=None):
                                              "alone on its ring-test input.")
     ap.add_argument("--units", default=",".join(UNITS),
                     help=f"comma-separated units, some of {', '.join((*UNITS, *DYNAMIC_UNITS))} (default: "
-                         f"{', '.join(UNITS)}, all at steady state, seconds; open_loop and closed_loop_ideal (the "
-                         "CL-IDEAL sheet's loop) run the 609-day dynamic influent, a few minutes of one core each, "
-                         "stored and reused)")
+                         f"{', '.join(UNITS)}, all at steady state, seconds; open_loop, closed_loop_ideal (the "
+                         "CL-IDEAL sheet's loop) and closed_loop (the CL sheet's: sensor, actuators, noise) run the "
+                         "609-day dynamic influent, minutes of one core each, stored and reused)")
     ap.add_argument("--out", default=str(OUT_DIR), help=f"folder of the JSON and table (default {shown(OUT_DIR)}); "
                                                         "the open-loop run is stored in its store/")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from experiments.core.store import Store
-from plant.bsm2.control import CL_IDEAL, BSM2Control
+from plant.bsm2.control import CL_IDEAL, BSM2Control, bsm2_noise
 from plant.bsm2.evaluation import controller_performance, dynamic_performance
 from plant.bsm2.influent import CONSTANT, DYNAMIC, read_bsm2_influent
 from plant.bsm2.layout import OUTPUT_NAMES
@@ -109,7 +109,8 @@ class ClosedLoopSettings:
     """A closed-loop run.
 
     Attributes:
-        control: The loop (``plant.bsm2.control.CL_IDEAL``: the CL-IDEAL sheet's; ``CL``: the CL sheet's).
+        control: The loop (``plant.bsm2.control.CL_IDEAL``: the CL-IDEAL sheet's; ``CL``: the CL sheet's, its
+            DO sensor's noise the official BSM1 table repeated, ``plant.bsm2.control.bsm2_noise``).
         days: Simulated days of the dynamic influent [d] (609: the whole file).
         t_start_d: Start of the evaluation [d].
         solver: How the plant is integrated (IDAS; ``plant.bsm2.simulation.BSM2_REFERENCE_SOLVER``).
@@ -124,8 +125,6 @@ class ClosedLoopSettings:
 
     def __post_init__(self):
         OpenLoopSettings(days=self.days, t_start_d=self.t_start_d, solver=self.solver)  # the same checks
-        if self.control.noise:
-            raise ValueError("ClosedLoopSettings.control: the noisy loop (CL) is not offered yet; use CL_IDEAL")
 
     def label(self) -> str:
         return "bsm2_closed_loop"
@@ -163,8 +162,9 @@ def run_closed_loop(settings: ClosedLoopSettings, progress=None) -> Samples:
     """The 609-day (``settings.days``) closed loop from its steady state on the constant influent."""
     x0, z0, _ = closed_loop_steady_state(read_bsm2_influent(CONSTANT).row(0), settings.control)
     rows, t = _rows(settings.days, settings.control)
+    fine = bsm2_noise(settings.days)[:, None] if settings.control.noise else None
     return integrate(build_bsm2_model(control=settings.control), rows, t, x0, z0, solver=settings.solver,
-                     progress=progress)
+                     progress=progress, fine=fine)
 
 
 def load_or_run(settings, store: Store, progress=None) -> Samples:

@@ -33,6 +33,7 @@ import numpy as np
 
 from plant.infrastructure.checks import check_fields
 from plant.instrumentation.loops import PIParameters, pi_law
+from plant.instrumentation.noise import NOISE_SAMPLE_MIN, OFFICIAL_NOISE_COLUMN, official_noise_table
 from plant.instrumentation.sensors import KLA_ACTUATOR, SENSOR_CLASSES
 
 BSM2_DO_PI = PIParameters(K=25.0, Ti_d=0.002, Tt_d=0.001, offset=120.0, u_min=0.0, u_max=360.0)
@@ -111,8 +112,13 @@ class BSM2Control:
     @property
     def input_names(self) -> tuple:
         """The loop's inputs appended to the influent row: the timer's Q_w (held over a call) and, with
-        noise, the DO sensor's standard-normal noise (linear between its samples)."""
-        return ("Q_w_timer",) + (("do_sensor_noise",) if self.noise else ())
+        noise, the DO sensor's standard-normal noise (``fine_inputs``: sampled once a minute)."""
+        return ("Q_w_timer",) + self.fine_inputs
+
+    @property
+    def fine_inputs(self) -> tuple:
+        """The inputs sampled once a minute (``NOISE_SAMPLE_MIN``), linear between their samples."""
+        return ("do_sensor_noise",) if self.noise else ()
 
 
 CL_IDEAL = BSM2Control()
@@ -176,6 +182,17 @@ def loop_expressions(control: BSM2Control, states, inputs: dict, S_O4) -> LoopEx
     return LoopExpressions(KLa_d=kla, Q_w_m3_d=q_w, ode=[ode[n] for n in names], outputs=outputs)
 
 
+def bsm2_noise(days: float, sensor_class: str = "A") -> np.ndarray:
+    """The BSM2 noise of a sensor of ``sensor_class`` over [0, ``days``] in 1-min samples: the official
+    BSM1 table's column of that class, repeated every 14 d (each repetition without its last row, as the
+    official BSM2 set-up extends it, ``../shared/data/bsm2/README.md``) [-, standard normal]."""
+    table = official_noise_table()
+    col = table[:-1, OFFICIAL_NOISE_COLUMN[sensor_class] - 1]
+    per_day = int(round(24 * 60 / NOISE_SAMPLE_MIN))
+    n = int(round(days * per_day)) + 1
+    return np.tile(col, n // col.size + 1)[:n]
+
+
 def loop_steady_state(control: BSM2Control, KLa4_d: float) -> np.ndarray:
     """The loop's states at a steady state where the command is ``KLa4_d`` [1/d] and the DO sits at its
     set-point: the PI's integral, the sensor at the set-point, the actuators at their KLa, the filter at
@@ -204,4 +221,4 @@ def open_loop_line(line, control: BSM2Control, KLa4_d: float):
 
 
 __all__ = ["BSM2Control", "BSM2_DO_PI", "Q_W_SCHEDULE", "KLA_GAINS", "CL_IDEAL", "CL", "CONTROL_OUTPUT_NAMES",
-           "LoopExpressions", "loop_expressions", "loop_steady_state", "open_loop_line"]
+           "LoopExpressions", "loop_expressions", "loop_steady_state", "open_loop_line", "bsm2_noise"]

@@ -17,6 +17,7 @@ import numpy as np
 from plant.bsm2.layout import INFLUENT_ROW, N_ALGEBRAIC, OUTPUT_NAMES
 from plant.bsm2.system import BSM2Model
 from plant.errors import PlantError
+from plant.instrumentation.noise import NOISE_SAMPLE_MIN
 from plant.simulation.solver import SolverSettings
 from plant.units.components import COMPONENTS
 
@@ -67,31 +68,41 @@ def check_solver(solver: SolverSettings) -> None:
 
 
 def integrate(model: BSM2Model, rows: np.ndarray, t_d: np.ndarray, x0, z0, *,
-              solver: SolverSettings = BSM2_REFERENCE_SOLVER, steps_per_call: int = 96, progress=None) -> Samples:
-    """Integrate the plant over the input ``rows`` (``model.input_names`` columns at times ``t_d``, a
-    uniform grid: the influent, then the closed loop's inputs), linear between samples but for
-    ``model.held_inputs`` (held at each call's first value: they may change only where a call starts),
-    from ``x0, z0``; one IDAS call per ``steps_per_call`` samples, the outputs at every sample.
+              solver: SolverSettings = BSM2_REFERENCE_SOLVER, steps_per_call: int = 96, progress=None,
+              fine: np.ndarray | None = None) -> Samples:
+    """Integrate the plant over the input ``rows`` (the ``model.input_names`` but its ``fine_inputs``, as
+    columns at times ``t_d``, a uniform grid: the influent, then the closed loop's inputs), linear between
+    samples but for ``model.held_inputs`` (held at each call's first value: they may change only where a
+    call starts), and ``fine`` (the ``fine_inputs`` as columns once a minute from ``t_d[0]``, linear between
+    them), from ``x0, z0``; one IDAS call per ``steps_per_call`` samples, the outputs at every sample.
     ``progress(done, total)`` is called after each call. Raises ``PlantError`` with the time and state
     where IDAS fails."""
     check_solver(solver)
     rows, t_d = np.asarray(rows, float), np.asarray(t_d, float)
-    n_in = len(model.input_names)
+    n_fine = len(model.fine_inputs)
+    n_in = len(model.input_names) - n_fine
     if rows.ndim != 2 or rows.shape[1] != n_in:
-        raise ValueError(f"BSM2 inputs: expected {n_in} columns ({', '.join(model.input_names)}), got array of "
-                         f"shape {rows.shape}")
+        raise ValueError(f"BSM2 inputs: expected {n_in} columns ({', '.join(model.input_names[:n_in])}), got array "
+                         f"of shape {rows.shape}")
     dt = float(t_d[1] - t_d[0])
     if not np.allclose(np.diff(t_d), dt, atol=2e-5):
         raise ValueError("BSM2 influent: the samples must be on a uniform grid")
     K = steps_per_call
     held = [model.input_names.index(n) for n in model.held_inputs]
     _check_held(rows, t_d, held, K, model.input_names)
+    per_sample = int(round(dt * 24 * 60 / NOISE_SAMPLE_MIN))  # fine samples per influent sample
+    Kf = K * per_sample if n_fine else 0
+    fine = _check_fine(fine, n_fine, (len(t_d) - 1) * per_sample + 1, model.fine_inputs)
     xs, zs, tau = ca.SX.sym("x", model.n_states), ca.SX.sym("z", N_ALGEBRAIC), ca.SX.sym("t")
-    p = ca.SX.sym("p", (K + 1) * n_in)
-    P = ca.reshape(p, n_in, K + 1)
+    p = ca.SX.sym("p", (K + 1) * n_in + (Kf + 1) * n_fine)
+    P = ca.reshape(p[:(K + 1) * n_in], n_in, K + 1)
     knots = ca.DM(np.arange(K + 1) / K)
-    d = ca.vertcat(*[P[i, 0] if i in held else ca.pw_lin(tau, knots, P[i, :].T) for i in range(n_in)])
-    ode, alg = model.dae(xs, zs, d)
+    d = [P[i, 0] if i in held else ca.pw_lin(tau, knots, P[i, :].T) for i in range(n_in)]
+    if n_fine:
+        PF = ca.reshape(p[(K + 1) * n_in:], n_fine, Kf + 1)
+        fine_knots = ca.DM(np.arange(Kf + 1) / Kf)
+        d += [ca.pw_lin(tau, fine_knots, PF[i, :].T) for i in range(n_fine)]
+    ode, alg = model.dae(xs, zs, ca.vertcat(*d))
     grid = list(np.arange(1, K + 1) / K)
     F = ca.integrator("bsm2", "idas", {"x": xs, "z": zs, "p": p, "t": tau, "ode": K * dt * ode, "alg": alg},
                       0.0, grid, {"abstol": solver.atol, "reltol": solver.rtol, "max_num_steps": IDAS_MAX_STEPS,
@@ -101,7 +112,8 @@ def integrate(model: BSM2Model, rows: np.ndarray, t_d: np.ndarray, x0, z0, *,
     x, z = np.asarray(x0, float), np.asarray(z0, float)
 
     def record(k, xk, zk):
-        e, s_, m = model.outputs(xk, zk, rows[k])
+        d_k = rows[k] if not n_fine else np.r_[rows[k], fine[k * per_sample]]
+        e, s_, m = model.outputs(xk, zk, d_k)
         eff[k], sl[k], nm[k] = (np.asarray(v).ravel() for v in (e, s_, m))
 
     record(0, x, z)
@@ -112,8 +124,13 @@ def integrate(model: BSM2Model, rows: np.ndarray, t_d: np.ndarray, x0, z0, *,
         block = rows[k:k + m + 1]
         if m < K:  # the last call: pad with the last sample (only the first m outputs are used)
             block = np.vstack([block, np.repeat(block[-1:], K - m, axis=0)])
+        p_call = block.ravel()
+        if n_fine:
+            fb = fine[k * per_sample:(k + m) * per_sample + 1]
+            fb = np.vstack([fb, np.repeat(fb[-1:], Kf + 1 - len(fb), axis=0)])
+            p_call = np.r_[p_call, fb.ravel()]
         try:
-            sol = F(x0=x, z0=z, p=block.ravel())
+            sol = F(x0=x, z0=z, p=p_call)
         except RuntimeError as err:
             raise PlantError(f"BSM2: IDAS failed between t = {t_d[k]:g} and {t_d[k + m]:g} d: {err}",
                              float(t_d[k]), x) from err
@@ -126,6 +143,21 @@ def integrate(model: BSM2Model, rows: np.ndarray, t_d: np.ndarray, x0, z0, *,
             progress(c + 1, calls)
     return Samples(t_d=t_d, influent=rows[:, :len(INFLUENT_ROW)], effluent=eff, sludge=sl, named=nm, x_end=x, z_end=z,
                    output_names=model.output_names)
+
+
+def _check_fine(fine, n_fine: int, n_samples: int, names: tuple):
+    """The fine inputs as an (n_samples, n_fine) array, or a ValueError naming what is wrong."""
+    if not n_fine:
+        if fine is not None:
+            raise ValueError("BSM2 inputs: fine= given, but the model has no input sampled once a minute")
+        return None
+    if fine is None:
+        raise ValueError(f"BSM2 inputs: the model reads {', '.join(names)} once a minute; give fine=")
+    fine = np.asarray(fine, float).reshape(len(fine), -1)
+    if fine.shape[0] < n_samples or fine.shape[1] != n_fine or not np.all(np.isfinite(fine[:n_samples])):
+        raise ValueError(f"BSM2 inputs: fine= must be {n_samples} finite rows (once a minute over the run) of "
+                         f"{n_fine} column(s) ({', '.join(names)}), got shape {fine.shape}")
+    return fine[:n_samples]
 
 
 def _check_held(rows: np.ndarray, t_d: np.ndarray, held: list, K: int, names: tuple) -> None:

@@ -51,6 +51,8 @@ class BSM2Model:
         input_names: ``d``'s entries: the influent row ``INFLUENT_ROW``, then the loop's inputs.
         output_names: ``named``'s entries: ``OUTPUT_NAMES``, then the loop's ``CONTROL_OUTPUT_NAMES``.
         held_inputs: The inputs held over an integration call (the Q_w timer), not linear between samples.
+        fine_inputs: The inputs sampled once a minute, not with the influent (the DO sensor's noise), the
+            last of ``input_names``.
         control: The closed loop (None: the open loop).
     """
 
@@ -60,6 +62,7 @@ class BSM2Model:
     input_names: tuple = INFLUENT_ROW
     output_names: tuple = OUTPUT_NAMES
     held_inputs: tuple = ()
+    fine_inputs: tuple = ()
     control: BSM2Control | None = None
 
 
@@ -100,7 +103,8 @@ def build_bsm2_model(line: PlantParameters = BSM2_LINE, carbon: CarbonDosing | N
                           ["effluent", "sludge", "named"])
     return BSM2Model(dae=dae, outputs=outputs, n_states=N_STATES + n_loop, input_names=input_names,
                      output_names=OUTPUT_NAMES + (CONTROL_OUTPUT_NAMES if control is not None else ()),
-                     held_inputs=("Q_w_timer",) if control is not None else (), control=control)
+                     held_inputs=("Q_w_timer",) if control is not None else (),
+                     fine_inputs=control.fine_inputs if control is not None else (), control=control)
 
 
 def _sludge_line(seg: dict, z, influent: dict, q_plant, ls: LineState, q_w, line: PlantParameters,
