@@ -140,3 +140,26 @@ def test_the_609_day_closed_loop_gives_the_cl_ideal_sheets_indices_within_1e3(tm
     step = by["KLa4_step_std_d"]
     assert step["closest_platform"] in ("SIMBA", "WEST") and step["closest_rel_err"] < 1e-3
     assert all(r["within_platform_range"] for r in res["records"] if not r["within"] and r is not step)
+
+
+def test_the_bsm2_noise_is_the_bsm1_table_repeated_every_14_days_without_its_last_row():
+    from plant.bsm2.control import bsm2_noise
+    from plant.instrumentation.noise import official_noise_table
+    table = official_noise_table()
+    noise = bsm2_noise(30.0)
+    assert noise.size == 30 * 1440 + 1
+    assert np.array_equal(noise[:20160], table[:-1, 1])                   # class A: the file's column 2
+    assert np.array_equal(noise[20160:2 * 20160], table[:-1, 1])          # day 14 reads the file's day 0
+
+
+def test_the_noisy_loop_reads_the_do_through_its_sensor_and_noise_and_still_holds_it():
+    from plant.bsm2.control import CL, bsm2_noise
+    row = read_bsm2_influent(CONSTANT).row(0)
+    x, z, _ = closed_loop_steady_state(row, CL)
+    rows, t = _rows(0.0, 0.25, CL)
+    s = integrate(build_bsm2_model(control=CL), rows, t, x, z, fine=bsm2_noise(0.25)[:, None])
+    read = s.column("S_O4_measured_g_m3")
+    assert 0.15 < np.std(read[1:] - 2.0) < 0.4                            # the BSM1 noise: sd 0.25 g/m3
+    assert np.all((read >= 0.0) & (read <= 10.0))
+    with pytest.raises(ValueError, match="reads do_sensor_noise once a minute; give fine="):
+        integrate(build_bsm2_model(control=CL), rows, t, x, z)
