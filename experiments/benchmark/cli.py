@@ -13,7 +13,7 @@ from plant.inputs.builtin_influent import builtin_influent
 from plant.inputs.influent import STEPS_PER_DAY, read_influent
 from plant.simulation.solver import FixedStep
 
-from .bsm2 import run_bsm2
+from .bsm2 import run_bsm2, run_bsm2_python
 from .common import Tee, machine, pin_one_core, write_docs
 from .main_job import run_main_job
 from .nmpc import run_nmpc
@@ -48,9 +48,13 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the Gymnasium environment's steps/s alone and a training's per algorithm (tuned settings) "
                            "on one and on two environment processes (a few minutes)")
     mode.add_argument("--bsm2", action="store_true",
-                      help="time the BSM2 open loop over its 609-day dynamic influent from the steady state, on one "
-                           "core from an empty store (about 8 min; --bsm2-days for fewer)")
+                      help="time the BSM2 over its 609-day dynamic influent from the steady state, on one core from "
+                           "an empty store (minutes; --bsm2-days for fewer), and bsm2-python's closed loop over the "
+                           "same days where it is installed (pip install bsm2-python; hours for 609 d)")
     ap.add_argument("--bsm2-days", type=float, default=609.0, help="--bsm2: simulated days [d] (default 609)")
+    ap.add_argument("--bsm2-loop", default="closed", choices=("open", "closed"),
+                    help="--bsm2: the ring test's open loop or its CL-IDEAL closed loop (default closed)")
+    ap.add_argument("--bsm2-python", action="store_true", help="--bsm2: also time bsm2-python's closed loop")
     mode.add_argument("--replay", action="store_true",
                       help="time an instructed ITPI arm of the main job replaying the operator's stored run over its "
                            "instruction against simulating it (three two-year runs, a few minutes)")
@@ -193,12 +197,21 @@ def report_rl(args) -> None:
 
 
 def report_bsm2(args) -> None:
-    """The BSM2 open loop's wall and CPU time on one core."""
+    """The BSM2's wall and CPU time on one core (and bsm2-python's closed loop's, with --bsm2-python)."""
     pinned = pin_one_core()
-    r = run_bsm2(args.bsm2_days)
-    print(f"machine: {machine()}, {pinned}; the BSM2 open loop (IDAS, one call per simulated day) over "
-          f"{r['days']:g} d of the dynamic influent from the steady state of the constant one: "
+    r = run_bsm2(args.bsm2_days, args.bsm2_loop)
+    what = "open loop" if args.bsm2_loop == "open" else "closed loop of the CL-IDEAL sheet"
+    print(f"machine: {machine()}, {pinned}; the BSM2 {what} (IDAS, one call per simulated day) over "
+          f"{r['days']:g} d of the dynamic influent from its steady state on the constant one: "
           f"{r['wall_s'] / 60:.1f} min wall, {r['cpu_s'] / 60:.1f} min CPU, {r['days_per_s']:.2f} simulated days/s")
+    if args.bsm2_python:
+        other = run_bsm2_python(args.bsm2_days)
+        if other is None:
+            print("bsm2-python is not installed (pip install bsm2-python): not timed")
+        else:
+            print(f"bsm2-python's closed loop (BSM2CL, no noise, its numba compilation included) over the same "
+                  f"{other['days']:g} d: {other['wall_s'] / 60:.1f} min wall, {other['cpu_s'] / 60:.1f} min CPU, "
+                  f"{other['days_per_s']:.3f} simulated days/s ({other['wall_s'] / r['wall_s']:.0f} times ours)")
 
 
 REPORTS = {"main_job": report_main_job, "bsm2": report_bsm2, "rl": report_rl, "replay": report_replay,
