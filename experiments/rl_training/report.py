@@ -31,6 +31,7 @@ from .analysis import (
     reward_signal_to_noise,
     sanity_floor,
 )
+from .episodes import validation_episodes, window_weather
 from .figures import learning_curves, performance_profiles, tuning_figure
 from .settings import DQN_SETPOINTS_G_M3
 from .startup import export_policies, figure_cumulative, startup_table
@@ -301,14 +302,34 @@ def _frozen_notes(ctx, trainings, study_settings, constant, kind: str) -> list:
             "learned), not a finding; a non-significant difference is no equivalence."
             + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
                if constant["at_grid_edge"] else ""),
-            f"Training: {ts.days} simulated days in each of {ts.n_envs} environments, episodes of {ts.episode_days} "
-            f"d; the policy kept is the best of the validations ({ts.validation_seeds} episodes of "
-            f"{ts.validation_days} d, storm, rain and dry weather) where the training validates, else the last."]
+            _training_note(ts)]
+
+
+def _training_note(ts) -> str:
+    """What one training of the row ran: its budget, decisions, reward and validation, from its settings."""
+    text = (f"Training: {ts.decisions * ts.n_envs} transitions ({ts.days} simulated days in each of {ts.n_envs} "
+            f"environments, a decision every {ts.decision_interval_min:g} min), episodes of {ts.episode_days} d")
+    if ts.algo != "ppo":
+        per = ts.gradient_steps / (ts.train_every * ts.n_envs)
+        text += f", {per:.2g} gradient step(s) per transition"
+    text += (f"; reward minus the cost over {ts.reward_scale_EUR:g} EUR" + (
+        f", less the same episode's cost at a constant {ts.reward_baseline_g_m3:g} g/m3 (a shadow plant)"
+        if ts.reward_baseline_g_m3 is not None else ""))
+    if ts.validation_seeds:
+        seeds = validation_episodes(ts.preset, ts.episode_skip_d, ts.validation_days, ts.validation_seeds)
+        weathers = ["+".join(sorted(window_weather(ts.preset, s, ts.episode_skip_d, ts.validation_days)))
+                    for s in seeds]
+        text += (f"; the policy kept is the best of the validations every {ts.checkpoint_every_d} d on "
+                 f"{len(seeds)} episode(s) of {ts.validation_days} d (seeds {', '.join(map(str, seeds))}: "
+                 f"{'; '.join(weathers)} weather), no training or evaluation episode.")
+    else:
+        text += "; the last policy is kept (no validation)."
+    return text
 
 
 def _sanity_part(sanity: list, snr: dict | None, parts: _Parts, kind: str) -> None:
     scols = ["blind row", "constants learned [g/m3]", "best constant [g/m3]", "cost over the best constant [%]",
-             "[EUR/d]", "passed"]
+             "cost over the best constant [EUR/d]", "passed"]
     srows = [[s["row"], ", ".join(f"{x:.2f}" for x in s["learned_setpoints_g_m3"]), f"{s['best_constant_g_m3']:.2f}",
               ", ".join(f"{g:+.3f}" for g in s["gap_percent"]),
               ", ".join(f"{g:+.1f}" for g in s["gap_EUR_d"]) if s["gap_EUR_d"] else "",
@@ -341,7 +362,8 @@ def _write_pdf(pdf_path: Path, parts: _Parts) -> None:
                 table_page(pdf, title if k == 0 else f"{title} (continued)",
                            [textwrap.fill(c, HEADER_WRAP) for c in columns], chunk,
                            notes=page_notes if k + ROWS_PER_PAGE >= len(rows) else (),
-                           fontsize=6.5 if len(columns) > 6 else 8.0, col_widths=_col_widths(columns, rows))
+                           fontsize=5.6 if len(columns) > 9 else 6.5 if len(columns) > 6 else 8.0,
+                           col_widths=_col_widths(columns, rows))
             if fig is not None:
                 add_figure_pages(pdf, [fig])
 
