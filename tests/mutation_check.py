@@ -266,8 +266,29 @@ MUTATIONS = (
     Mutation("BSM2 dynamic: return sludge at the primary effluent's temperature", "plant/bsm2/system.py",
              "T_in = (q_as * T_p + (Q_a + Q_r) * T_tanks[-1]) / Q_tank", "T_in = T_p",
              ("tests/test_bsm2_dynamic.py",)),
+    Mutation("BSM2 bypass threshold moved to 65000 m3/d", "plant/bsm2/parameters.py",
+             "Q_BYPASS_M3_D = 60000.0", "Q_BYPASS_M3_D = 65000.0", ("tests/test_bsm2_closed_loop.py",)),
+    Mutation("BSM2 closed loop: KLa5 at the full command", "plant/bsm2/control.py",
+             "KLA_GAINS = ((3, 1.0), (4, 1.0), (5, 0.5))", "KLA_GAINS = ((3, 1.0), (4, 1.0), (5, 1.0))",
+             ("tests/test_bsm2_closed_loop.py",)),
+    Mutation("BSM2 timer: Q_w switches a day late", "plant/bsm2/control.py",
+             "(182.0, 450.0)", "(183.0, 450.0)", ("tests/test_bsm2_closed_loop.py",)),
+    Mutation("BSM2 energy: aeration from the line's constant KLa in closed loop", "plant/bsm2/evaluation.py",
+             'if f"KLa{k + 1}_d" in samples.output_names', 'if False', ("tests/test_bsm2_closed_loop.py",)),
+    Mutation("deep RL: episode sets never compared", "experiments/rl_training/episodes.py",
+             "            shared = _shared(sets[a], sets[b])", "            shared = []",
+             ("tests/test_rl_protocol.py",)),
+    Mutation("deep RL: the reward baseline's shadow plant follows the agent", "experiments/gym/env.py",
+             "shadow = self._shadow.advance(self._shadow_op)", "shadow = self._shadow.advance(operation)",
+             ("tests/test_rl_protocol.py",)),
+    Mutation("deep RL: PPO on the raw box", "experiments/rl_training/settings.py",
+             'norm = {"normalized_actions": True} if self.algo == "ppo" else {}', "norm = {}",
+             ("tests/test_rl_protocol.py",)),
+    Mutation("deep RL: the crossed bootstrap resamples the training seeds only", "experiments/rl_training/analysis.py",
+             "rows, cols = rng.integers(0, n, n), rng.integers(0, m, m)",
+             "rows, cols = rng.integers(0, n, n), np.arange(m)",
+             ("tests/test_rl_protocol.py",)),
 )
-
 
 def _copy(dst: Path) -> None:
     ignore = shutil.ignore_patterns(".git", "reports", "__pycache__", "*.egg-info", ".pytest_cache", ".ruff_cache")
