@@ -128,10 +128,11 @@ def test_the_609_day_closed_loop_gives_the_cl_ideal_sheets_indices_within_1e3(tm
     state, evaluated over days 245-609: the indices within 1e-3 of MATLAB, the controller figures within
     MATLAB's tolerance or the platforms' range, but the change of KLa4 from sample to sample, where our
     standard deviation is SIMBA's and WEST's (4.30 1/d, within 1e-3 of both) and MATLAB's 2.82 is alone."""
-    import experiments.bsm2_validation.dynamic as dyn
+    from experiments.bsm2_validation.dynamic import compare_closed_loop
     from experiments.core.store import Store
-    settings = dyn.ClosedLoopSettings()
-    res = dyn.compare_closed_loop(dyn.load_or_run(settings, Store(tmp_path)), settings)
+    from experiments.setups.bsm2 import ClosedLoopSettings, load_or_run
+    settings = ClosedLoopSettings()
+    res = compare_closed_loop(load_or_run(settings, Store(tmp_path)), settings)
     by = {r["name"]: r for r in res["records"]}
     for name in ("EQI_kgPU_d", "IQI_kgPU_d", "AE_kWh_d", "PE_kWh_d", "ME_kWh_d", "HE_kWh_d", "CH4_kg_d",
                  "q_gas_m3_d", "SP_disposal_flow_kgSS_d", "OCI_SP_flow_only", "effluent_N_tot_g_m3", "SNH95_g_m3",

@@ -1,12 +1,13 @@
 """The BSM2 plant in time (plant/bsm2/system.py): one DAE of the validated units, its evaluation, and
-the stored open-loop run (experiments/bsm2_validation/dynamic.py)."""
+the stored open-loop run (experiments/setups/bsm2.py) against the OL sheet (experiments/bsm2_validation/dynamic.py)."""
 import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-import experiments.bsm2_validation.dynamic as dyn
+import experiments.bsm2_validation.dynamic as validation
+import experiments.setups.bsm2 as dyn
 from experiments.core.store import Store
 from plant.bsm2.evaluation import dynamic_performance, steady_state_performance
 from plant.bsm2.influent import CONSTANT, read_bsm2_influent
@@ -99,7 +100,7 @@ def test_the_open_loop_run_is_made_again_when_any_source_of_the_plant_it_runs_ch
         store_module._CODE_VERSION.clear()
 
     asm1 = Path(real({"plant.units.asm1"})["plant.units.asm1"]).read_text()
-    assert "plant.bsm1.simulator" not in real({"experiments.bsm2_validation.dynamic"})
+    assert "plant.bsm1.simulator" not in real({"experiments.setups.bsm2"})
     monkeypatch.setattr(dyn, "integrate", lambda *a, **k: (_ for _ in ()).throw(AssertionError("simulated again")))
     new_process("plant.units.asm1", asm1.replace('"""', '"""Edited. ', 1))
     dyn.load_or_run(short, store)  # a docstring edited: the stored run
@@ -130,7 +131,7 @@ def test_the_reactors_temperatures_conserve_the_heat_the_primary_effluent_brings
 @pytest.mark.slow
 def test_the_609_day_open_loop_gives_the_ring_tests_indices_within_1e3(tmp_path):
     # about 8 min of one core: the whole dynamic influent from the steady state, evaluated over days 245-609
-    res = dyn.compare_open_loop(dyn.load_or_run(dyn.OpenLoopSettings(), Store(tmp_path)), dyn.OpenLoopSettings())
+    res = validation.compare_open_loop(dyn.load_or_run(dyn.OpenLoopSettings(), Store(tmp_path)), dyn.OpenLoopSettings())
     by = {r["name"]: r for r in res["records"]}
     for name in ("EQI_kgPU_d", "IQI_kgPU_d", "AE_kWh_d", "PE_kWh_d", "ME_kWh_d", "HE_kWh_d", "CH4_kg_d",
                  "q_gas_m3_d", "SP_disposal_flow_kgSS_d", "OCI_SP_flow_only", "effluent_N_tot_g_m3", "SNH95_g_m3"):

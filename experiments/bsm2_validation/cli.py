@@ -39,7 +39,8 @@ def _in_time(unit: str, store: Path, solver, *, progress: bool) -> dict:
     """The 609-day run of ``unit`` (``DYNAMIC_UNITS``), stored, against its sheet."""
     from tqdm import tqdm
 
-    from .dynamic import ClosedLoopSettings, OpenLoopSettings, compare_closed_loop, compare_open_loop, load_or_run
+    from ..setups.bsm2 import ClosedLoopSettings, OpenLoopSettings, load_or_run
+    from .dynamic import compare_closed_loop, compare_open_loop
     if unit == "open_loop":
         settings, compare = OpenLoopSettings(solver=solver), compare_open_loop
     else:

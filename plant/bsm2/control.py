@@ -21,18 +21,22 @@ Choices the sheets leave open, made here:
   (T 0.001 d);
 - the steady state the runs start from has the loop closed on the constant influent: KLa4 such that
   tank 4's DO is at its set-point, the timer's first flow (``closed_loop_steady_state`` finds it by a
-  secant search on the open-loop steady state).
+  secant search on the open-loop steady state);
+- the ammonium cascade (``cascade``, ammonia-based aeration control on BSM2): a PI on tank 5's NH4
+  (true values, as the CL-IDEAL loop reads) sets tank 4's DO set-point, so the whole aeration grid
+  follows it through the KLa couplings; its feedforward reads the raw influent's flow and NH4 before
+  the bypass; its law and anti-windup are BSM1's (``plant.instrumentation.loops.AmmoniaCascade``).
 """
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from plant.infrastructure.checks import check_fields
-from plant.instrumentation.loops import PIParameters, pi_law
+from plant.instrumentation.loops import AmmoniaCascade, PIParameters, pi_law
 from plant.instrumentation.noise import NOISE_SAMPLE_MIN, OFFICIAL_NOISE_COLUMN, official_noise_table
 from plant.instrumentation.sensors import KLA_ACTUATOR, SENSOR_CLASSES
 
@@ -59,6 +63,9 @@ class BSM2Control:
         noise: The DO sensor's BSM1 noise (sd 0.25 g O2/m3), do_sensor 'A' only.
         q_w_schedule: The Q_w timer: ((from day [d], Q_w [m3/d]), ...), the first from day 0.
         q_w_filter_d: Time constant of the Q_w actuator's first-order filter [d] (None: none).
+        cascade: The ammonium cascade that sets the DO set-point from tank 5's NH4 (None: the DO set-point
+            is ``do_setpoint_g_m3``); its ``ff_gain_g_m3`` 0 for none.
+        nh4_setpoint_g_m3: The cascade's tank-5 NH4 set-point [g N/m3].
     """
 
     do_setpoint_g_m3: float = 2.0
@@ -69,6 +76,8 @@ class BSM2Control:
     noise: bool = False
     q_w_schedule: tuple = Q_W_SCHEDULE
     q_w_filter_d: float | None = None
+    cascade: AmmoniaCascade | None = field(default=None, metadata={"store_key": "unless_none"})
+    nh4_setpoint_g_m3: float = field(default=2.5, metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
         check_fields(self, positive=("do_setpoint_g_m3",))
@@ -85,6 +94,11 @@ class BSM2Control:
         if self.q_w_filter_d is not None and not self.q_w_filter_d > 0:
             raise ValueError(f"BSM2Control.q_w_filter_d: expected None or a time constant > 0 d, got "
                              f"{self.q_w_filter_d!r}")
+        if self.cascade is not None and not isinstance(self.cascade, AmmoniaCascade):
+            raise ValueError(f"BSM2Control.cascade: expected None or an AmmoniaCascade, got "
+                             f"{type(self.cascade).__name__}")
+        if not 0 < self.nh4_setpoint_g_m3 <= 20:
+            raise ValueError(f"BSM2Control.nh4_setpoint_g_m3: expected (0, 20] g N/m3, got {self.nh4_setpoint_g_m3!r}")
         if sorted(t for t, _ in self.kla_gains) != [3, 4, 5]:
             raise ValueError(f"BSM2Control.kla_gains: expected a gain for each of tanks 3, 4, 5, got "
                              f"{self.kla_gains!r}")
@@ -100,7 +114,7 @@ class BSM2Control:
     @property
     def state_names(self) -> tuple:
         """The loop's states appended to the plant's, in order."""
-        names = ["do_pi_integral"]
+        names = ["do_pi_integral"] + (["nh4_pi_integral"] if self.cascade is not None else [])
         if self.do_sensor != "ideal":
             names += [f"do_sensor_lag{i + 1}" for i in range(SENSOR_CLASSES[self.do_sensor].order)]
         if self.kla_actuators:
@@ -126,9 +140,10 @@ CL_IDEAL = BSM2Control()
 CL = BSM2Control(do_sensor="A", noise=True, q_w_filter_d=0.001)
 """The CL sheet's loop: the class-A DO sensor with the BSM1 noise, the KLa actuators, Q_w's filter."""
 CONTROL_OUTPUT_NAMES = ("KLa3_d", "KLa4_d", "KLa5_d", "Q_w_m3_d", "S_O4_measured_g_m3", "S_O4_error_g_m3",
-                        "KLa4_command_d")
+                        "KLa4_command_d", "DO_setpoint_g_m3")
 """The closed loop's named outputs: the KLa applied [1/d], Q_w [m3/d], tank 4's DO as the loop reads it
-and its error [g O2/m3], the PI's command [1/d]."""
+and its error [g O2/m3], the PI's command [1/d], the DO set-point (the cascade's where it has one)
+[g O2/m3]."""
 
 
 @dataclass(frozen=True)
@@ -148,12 +163,19 @@ class LoopExpressions:
     outputs: list
 
 
-def loop_expressions(control: BSM2Control, states, inputs: dict, S_O4) -> LoopExpressions:
+def loop_expressions(control: BSM2Control, states, inputs: dict, signals: dict) -> LoopExpressions:
     """The loop's expressions from its ``states`` (``control.state_names``), its ``inputs``
-    ({name: expression} of ``control.input_names``) and tank 4's true DO ``S_O4`` [g O2/m3]."""
+    ({name: expression} of ``control.input_names``) and the plant's true ``signals``: ``S_O4`` [g O2/m3],
+    ``S_NH5`` [g N/m3], the raw influent's ``Q_in`` [m3/d] and ``S_NH_in`` [g N/m3]."""
     names = control.state_names
     s = {n: states[i] for i, n in enumerate(names)}
     ode = {}
+    S_O4 = signals["S_O4"]
+    setpoint = control.do_setpoint_g_m3
+    if control.cascade is not None:  # reverse acting: e = NH4 - set-point (plant.instrumentation.loops)
+        setpoint, ode["nh4_pi_integral"] = pi_law(
+            signals["S_NH5"], control.nh4_setpoint_g_m3, s["nh4_pi_integral"], control.cascade.pi,
+            feedforward=control.cascade.feedforward(signals["Q_in"], signals["S_NH_in"]))
     reading = S_O4
     if control.do_sensor != "ideal":
         cls = SENSOR_CLASSES[control.do_sensor]
@@ -164,7 +186,7 @@ def loop_expressions(control: BSM2Control, states, inputs: dict, S_O4) -> LoopEx
         if control.noise:
             reading = reading + cls.noise_fraction * DO_SENSOR_RANGE_G_M3[1] * inputs["do_sensor_noise"]
         reading = ca.fmin(DO_SENSOR_RANGE_G_M3[1], ca.fmax(DO_SENSOR_RANGE_G_M3[0], reading))
-    command, ode["do_pi_integral"] = pi_law(control.do_setpoint_g_m3, reading, s["do_pi_integral"], control.do_pi)
+    command, ode["do_pi_integral"] = pi_law(setpoint, reading, s["do_pi_integral"], control.do_pi)
     kla = {}
     for tank, gain in control.kla_gains:
         target = gain * command
@@ -178,7 +200,7 @@ def loop_expressions(control: BSM2Control, states, inputs: dict, S_O4) -> LoopEx
     if control.q_w_filter_d is not None:
         ode["Q_w_filter"] = (q_w - s["Q_w_filter"]) / control.q_w_filter_d
         q_w = s["Q_w_filter"]
-    outputs = [kla[3], kla[4], kla[5], q_w, reading, control.do_setpoint_g_m3 - reading, command]
+    outputs = [kla[3], kla[4], kla[5], q_w, reading, setpoint - reading, command, setpoint]
     return LoopExpressions(KLa_d=kla, Q_w_m3_d=q_w, ode=[ode[n] for n in names], outputs=outputs)
 
 
@@ -193,14 +215,16 @@ def bsm2_noise(days: float, sensor_class: str = "A") -> np.ndarray:
     return np.tile(col, n // col.size + 1)[:n]
 
 
-def loop_steady_state(control: BSM2Control, KLa4_d: float) -> np.ndarray:
+def loop_steady_state(control: BSM2Control, KLa4_d: float, nh4_integral: float = 0.0) -> np.ndarray:
     """The loop's states at a steady state where the command is ``KLa4_d`` [1/d] and the DO sits at its
     set-point: the PI's integral, the sensor at the set-point, the actuators at their KLa, the filter at
-    the timer's first flow."""
+    the timer's first flow, the cascade's integral ``nh4_integral`` [g O2/m3]."""
     out = []
     for n in control.state_names:
         if n == "do_pi_integral":
             out.append(KLa4_d - control.do_pi.offset)
+        elif n == "nh4_pi_integral":
+            out.append(nh4_integral)
         elif n.startswith("do_sensor"):
             out.append(control.do_setpoint_g_m3)
         elif n.startswith("KLa"):

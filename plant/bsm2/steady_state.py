@@ -176,7 +176,19 @@ def closed_loop_steady_state(influent: dict, control: BSM2Control, *, line: Plan
                              max_iter: int = 30) -> tuple[np.ndarray, np.ndarray, PlantSteadyState]:
     """(x, z, the plant's steady state) of the closed loop ``control`` on a constant ``influent``: the
     open-loop steady state at the KLa whose command puts tank 4's DO at its set-point (a secant search on
-    the command [1/d], to ``tol_g_m3``), the timer's first Q_w, the loop's states at rest."""
+    the command [1/d], to ``tol_g_m3``), the timer's first Q_w, the loop's states at rest. With an
+    ammonium cascade: the steady state at ``do_setpoint_g_m3`` and the cascade's integral that gives that
+    set-point there (a bumpless start; the cascade then moves the plant to its own NH4 set-point)."""
+    if control.cascade is not None:
+        x, z, ss = closed_loop_steady_state(influent, dataclasses.replace(control, cascade=None), line=line,
+                                            carbon=carbon, tol_g_m3=tol_g_m3, max_iter=max_iter)
+        c = control.cascade
+        nh5 = ss.streams["tank5"]["S_NH"]
+        integral = (control.do_setpoint_g_m3 - c.pi.offset - c.pi.K * (nh5 - control.nh4_setpoint_g_m3)
+                    - c.feedforward(influent["Q"], influent["S_NH"]))
+        kla4 = x[N_STATES] + control.do_pi.offset
+        return np.r_[x[:N_STATES], loop_steady_state(control, kla4, integral)], z, ss
+
     def error(kla4: float):
         ss = plant_steady_state(influent, line=open_loop_line(line, control, kla4), carbon=carbon)
         return ss, ss.streams["tank4"]["S_O"] - control.do_setpoint_g_m3

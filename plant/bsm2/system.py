@@ -86,9 +86,10 @@ def build_bsm2_model(line: PlantParameters = BSM2_LINE, carbon: CarbonDosing | N
     ls = unpack_line(seg["line"], N_TANKS, N_LAYERS)
     kla, q_w, loop = list(line.KLa_d), line.Q_w_m3_d, None
     if control is not None:
+        signals = {"S_O4": seg["line"][reactor_index(4, "S_O")], "S_NH5": seg["line"][reactor_index(5, "S_NH")],
+                   "Q_in": influent["Q"], "S_NH_in": influent["S_NH"]}
         loop = loop_expressions(control, x[N_STATES:], {n: d[len(INFLUENT_ROW) + i] for i, n in
-                                                        enumerate(control.input_names)},
-                                seg["line"][reactor_index(4, "S_O")])
+                                                        enumerate(control.input_names)}, signals)
         for tank, value in loop.KLa_d.items():
             kla[tank - 1] = value
         q_w = loop.Q_w_m3_d
