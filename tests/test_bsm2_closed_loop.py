@@ -89,7 +89,7 @@ def _sheet_bypass_m3_d() -> float:
     60000 m3/d directly to effluent"), read from the shipped sheet: a source apart from our constant."""
     import re
 
-    from experiments.bsm2_validation.reference import RINGTEST_DIR
+    from experiments.setups.bsm2_ringtest import RINGTEST_DIR
     text = (RINGTEST_DIR / "bsm2_cl_ideal_1_year.csv").read_text()
     return float(re.search(r"Bypassing of all influent wastewater > (\d+) m3/d", text).group(1))
 

@@ -5,8 +5,8 @@ import shutil
 import numpy as np
 import pytest
 
-from experiments.bsm2_validation.reference import RINGTEST_DIR, read_sheet, stream
 from experiments.bsm2_validation.run import validate_digester
+from experiments.setups.bsm2_ringtest import RINGTEST_DIR, read_sheet, stream
 from plant.units.adm1 import ALGEBRAIC, DIFFERENTIAL, LIQUID, ADM1Parameters, DigesterParameters, build_digester_model
 from plant.units.digester import digester_steady_state, inflow_vector
 

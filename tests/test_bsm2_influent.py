@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from experiments.bsm2_validation.reference import ASM1_NAMES, read_sheet, stream
+from experiments.setups.bsm2_ringtest import ASM1_NAMES, read_sheet, stream
 from plant.bsm2.influent import CONSTANT, DYNAMIC, read_bsm2_influent
 from plant.infrastructure.shipped import ShippedDataWarning
 from plant.inputs.influent import InfluentFileError

@@ -6,8 +6,8 @@ import json
 import pytest
 
 from experiments.bsm2_validation.cli import main as validation_main
-from experiments.bsm2_validation.reference import ASM1_NAMES, read_sheet, stream
 from experiments.bsm2_validation.run import MISPRINTS, UNITS, ring_tables, validate
+from experiments.setups.bsm2_ringtest import ASM1_NAMES, read_sheet, stream
 from plant.bsm2.parameters import CarbonDosing, with_carbon
 from plant.units.adm1 import ADM1Parameters
 from plant.units.asm1 import ASM1Parameters as ASM1

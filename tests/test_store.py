@@ -149,6 +149,7 @@ UNLESS_DEFAULT = {  # every field left out of a key at its default, and that def
     ("controllers.nmpc.settings", "NMPCSettings", "q_a_min_m3_d"): 0.0,
     ("controllers.nmpc.settings", "NMPCSettings", "q_a_max_m3_d"): 92230.0,
     ("controllers.nmpc.settings", "NMPCSettings", "plan_price"): "tariff",
+    ("plant.bsm2.control", "BSM2Control", "nh4_setpoint_g_m3"): 1.0,
 }
 
 

@@ -10,7 +10,7 @@ from experiments.core.paths import shown
 from experiments.core.store import Store, StoreError
 from plant.bsm2.simulation import BSM2_REFERENCE_SOLVER, check_solver
 
-from .reference import RINGTEST_DIR, SHEETS, check_sheet
+from ..setups.bsm2_ringtest import RINGTEST_DIR, SHEETS, check_sheet
 from .run import UNITS, run_units
 
 DYNAMIC_UNITS = ("open_loop", "closed_loop_ideal", "closed_loop")  # opt-in: 609-day runs (minutes to an hour each)

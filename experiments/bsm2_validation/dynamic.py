@@ -14,7 +14,7 @@ from plant.bsm2.parameters import BSM2_CARBON, BSM2_LINE
 from plant.bsm2.simulation import Samples
 
 from ..setups.bsm2 import ClosedLoopSettings, OpenLoopSettings
-from .reference import REFERENCE_PLATFORM, read_indices
+from ..setups.bsm2_ringtest import REFERENCE_PLATFORM, read_indices
 from .run import PERFORMANCE_NAMES, spread
 
 OPEN_LOOP_SHEET = "bsm2_ol_1_year.csv"

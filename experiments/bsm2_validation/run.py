@@ -29,7 +29,7 @@ from plant.units.primary import primary_steady_state
 from plant.units.separators import DEWATERING, THICKENER, separate
 from plant.units.streams import mix
 
-from .reference import ADM1_NAMES, ASM1_NAMES, REFERENCE_PLATFORM, read_indices, read_sheet, rows
+from ..setups.bsm2_ringtest import ADM1_NAMES, ASM1_NAMES, REFERENCE_PLATFORM, read_indices, read_sheet, rows
 
 MODULAR = "bsm2_ss_modular.csv"
 STEADY_INDICES = "bsm2_ss_1_year.csv"

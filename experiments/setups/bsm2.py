@@ -112,18 +112,27 @@ def run_closed_loop(settings: ClosedLoopSettings, progress=None) -> Samples:
                      progress=progress, fine=fine)
 
 
-def load_or_run(settings, store: Store, progress=None) -> Samples:
+def load_stored(settings, store: Store) -> Samples | None:
     """The stored run of exactly ``settings`` (``OpenLoopSettings`` or ``ClosedLoopSettings``; and this
-    plant code), or a new one, stored."""
+    plant code), or None."""
     closed = isinstance(settings, ClosedLoopSettings)
-    names = build_bsm2_model(control=settings.control).output_names if closed else OUTPUT_NAMES
     found = store.load_artifact(settings)
-    if found is not None and set(found[1]) == set(SAMPLE_FIELDS):
-        return Samples(**found[1], output_names=names)
+    if found is None or set(found[1]) != set(SAMPLE_FIELDS):
+        return None
+    names = build_bsm2_model(control=settings.control).output_names if closed else OUTPUT_NAMES
+    return Samples(**found[1], output_names=names)
+
+
+def load_or_run(settings, store: Store, progress=None) -> Samples:
+    """The stored run of exactly ``settings`` (and this plant code), or a new one, stored."""
+    found = load_stored(settings, store)
+    if found is not None:
+        return found
+    closed = isinstance(settings, ClosedLoopSettings)
     samples = (run_closed_loop if closed else run_open_loop)(settings, progress)
     store.save_artifact(settings, {"days": settings.days}, {k: getattr(samples, k) for k in SAMPLE_FIELDS})
     return samples
 
 
 __all__ = ["OpenLoopSettings", "ClosedLoopSettings", "influent_files", "influent_rows", "run_open_loop",
-           "run_closed_loop", "load_or_run", "SAMPLE_FIELDS"]
+           "run_closed_loop", "load_or_run", "load_stored", "SAMPLE_FIELDS"]

@@ -65,7 +65,8 @@ class BSM2Control:
         q_w_filter_d: Time constant of the Q_w actuator's first-order filter [d] (None: none).
         cascade: The ammonium cascade that sets the DO set-point from tank 5's NH4 (None: the DO set-point
             is ``do_setpoint_g_m3``); its ``ff_gain_g_m3`` 0 for none.
-        nh4_setpoint_g_m3: The cascade's tank-5 NH4 set-point [g N/m3].
+        nh4_setpoint_g_m3: The cascade's tank-5 NH4 set-point [g N/m3] (1.0: between the default's tank-5 NH4,
+            about 0.2 g N/m3 at a DO of 1-2 g/m3, and the effluent limit of 4, leaving the peaks room).
     """
 
     do_setpoint_g_m3: float = 2.0
@@ -77,7 +78,7 @@ class BSM2Control:
     q_w_schedule: tuple = Q_W_SCHEDULE
     q_w_filter_d: float | None = None
     cascade: AmmoniaCascade | None = field(default=None, metadata={"store_key": "unless_none"})
-    nh4_setpoint_g_m3: float = field(default=2.5, metadata={"store_key": "unless_default"})
+    nh4_setpoint_g_m3: float = field(default=1.0, metadata={"store_key": "unless_default"})
 
     def __post_init__(self):
         check_fields(self, positive=("do_setpoint_g_m3",))
@@ -140,10 +141,10 @@ CL_IDEAL = BSM2Control()
 CL = BSM2Control(do_sensor="A", noise=True, q_w_filter_d=0.001)
 """The CL sheet's loop: the class-A DO sensor with the BSM1 noise, the KLa actuators, Q_w's filter."""
 CONTROL_OUTPUT_NAMES = ("KLa3_d", "KLa4_d", "KLa5_d", "Q_w_m3_d", "S_O4_measured_g_m3", "S_O4_error_g_m3",
-                        "KLa4_command_d", "DO_setpoint_g_m3")
+                        "KLa4_command_d", "DO_setpoint_g_m3", "S_NH5_g_m3")
 """The closed loop's named outputs: the KLa applied [1/d], Q_w [m3/d], tank 4's DO as the loop reads it
 and its error [g O2/m3], the PI's command [1/d], the DO set-point (the cascade's where it has one)
-[g O2/m3]."""
+[g O2/m3], tank 5's NH4 [g N/m3]."""
 
 
 @dataclass(frozen=True)
@@ -200,7 +201,7 @@ def loop_expressions(control: BSM2Control, states, inputs: dict, signals: dict) 
     if control.q_w_filter_d is not None:
         ode["Q_w_filter"] = (q_w - s["Q_w_filter"]) / control.q_w_filter_d
         q_w = s["Q_w_filter"]
-    outputs = [kla[3], kla[4], kla[5], q_w, reading, setpoint - reading, command, setpoint]
+    outputs = [kla[3], kla[4], kla[5], q_w, reading, setpoint - reading, command, setpoint, signals["S_NH5"]]
     return LoopExpressions(KLa_d=kla, Q_w_m3_d=q_w, ode=[ode[n] for n in names], outputs=outputs)
 
 
