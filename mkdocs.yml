@@ -39,6 +39,7 @@ nav:
       - The ITPI ablation: studies/itpi_ablation.md
       - Controller comparison: studies/controller_comparison.md
       - BSM1 scoreboard: studies/bsm1_scoreboard.md
+      - BSM2 scoreboard: studies/bsm2_scoreboard.md
       - The DO loop: studies/do_loop_analysis.md
       - Set-point sweep: studies/setpoint_sweep.md
       - Ammonia-based aeration control: studies/abac.md
