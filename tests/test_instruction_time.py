@@ -15,7 +15,7 @@ from experiments.instruction_time.run import MissingRunError, load_study, run
 from experiments.setups.itpi import ITPIStudySettings, arm_specs
 from experiments.setups.presets import AUTHORS_SENSORS, PRESETS, preset
 from plant.inputs.influent import STEPS_PER_DAY
-from plant.instrumentation.sensors import IDEAL
+from plant.instrumentation.sensors import BSM1, IDEAL
 
 
 def _settings(days=2, arms=("itpi_1d", "operator"), **kw) -> ITPIStudySettings:
@@ -68,7 +68,7 @@ def test_invalid_settings_are_rejected(make, message):
     (["--settings", "operator", "--workers", "1000"], "workers must be an integer from 1 to"),
     (["--settings", "operator", "--itpi", "stepsize=0.1"], "unknown setting"),
     (["--settings", "operator,pid"], "unknown arm"),
-    (["--preset", "authors"], "unknown preset 'authors'; expected one of ['paper', 'daily']"),
+    (["--preset", "authors"], "unknown preset 'authors'; expected one of ['paper', 'daily', 'scoreboard']"),
     (["--settings", "operator", "--cost", "authors"],
      "cost form 'authors' unknown; expected one of ['consistent', 'authors_fines_div10'"),
     (["--settings", "operator", "--itpi", "state=tank7"], "ITPISettings.state must be one of ['tank1'"),
@@ -258,7 +258,12 @@ def test_presets_are_settings_data_and_the_store_keeps_them_apart(tmp_path):
     assert ideal.plant.instrumentation == IDEAL and noisy.plant.instrumentation.noisy
     assert len({store.path(x.run_settings("operator", 0)) for x in (paper, ideal, noisy)}) == 3
     assert rp.decision_every == 1                                         # every 15 min
-    assert set(PRESETS) == {"paper", "daily"}
+    assert set(PRESETS) == {"paper", "daily", "scoreboard"}
+    board = preset("scoreboard")  # the BSM1 scoreboard's plant in the paper preset's weather
+    assert board.weather == paper.weather and board.warmup_d == paper.warmup_d and board.official_influent
+    assert board.plant.instrumentation == BSM1 and board.plant.instrumentation.noise
+    assert board.cost.form == "consistent"
+    assert store.path(board.run_settings("operator", 0)) != store.path(rp)
     with pytest.raises(ValueError, match="unknown preset 'x'; expected one of"):
         preset("x")
 
