@@ -88,7 +88,8 @@ def performance_profiles(records: list):
 
 def tuning_figure(results: list[dict]):
     """Each search's trials: the trial's best validation cost [EUR/d] against its number, pruned trials
-    marked at their last reported value; one panel per algorithm."""
+    marked at their last reported value, the cheapest constant on the same episodes dashed; one panel
+    per algorithm."""
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(results), figsize=(3.2 * len(results) + 1, 3.8), squeeze=False)
     for ax, res in zip(axes[0], results, strict=True):
@@ -98,6 +99,10 @@ def tuning_figure(results: list[dict]):
         if pruned:
             ax.plot([t["number"] for t in pruned], [t["last_EUR_d"] for t in pruned], "x", ms=4, color="grey",
                     label="pruned (last validation)")
+        consts = res.get("constants_EUR_d") or {}
+        if consts:
+            best = min(consts, key=consts.get)
+            ax.axhline(consts[best], color="black", lw=0.8, ls="--", label=f"best constant ({best} g/m3)")
         ax.set_title(f"{res['tuning']['algo'].upper()}: {len(res['trials'])} trials", fontsize=9.5)
         ax.set_xlabel("trial")
         ax.legend(fontsize=7)

@@ -91,7 +91,7 @@ def _walls(trainings, store_root) -> dict:
 
 def _tuning_part(results: list[dict]):
     columns = ["algorithm", "trials (complete / pruned)", "budget per trial", "best validation [EUR/d]",
-               "best trial's settings"]
+               "best constant on the validation [g/m3: EUR/d]", "best trial's settings"]
     rows = []
     for r in results:
         t, best = r["tuning"], r["best"]
@@ -99,8 +99,11 @@ def _tuning_part(results: list[dict]):
                   f"{t['validation_seeds']:.0f} x {t['validation_days']:.0f} d")
         params = "" if best is None else ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
                                                     for k, v in best["params"].items())
+        consts = r.get("constants_EUR_d") or {}
+        cheapest = min(consts, key=consts.get) if consts else None
         rows.append([t["algo"].upper(), f"{len(r['trials'])} ({r['complete']} / {r['pruned']})", budget,
-                     "" if best is None else f"{best['value_EUR_d']:.1f}", params])
+                     "" if best is None else f"{best['value_EUR_d']:.1f}",
+                     f"{cheapest}: {consts[cheapest]:.1f}" if cheapest else "not run", params])
     return columns, rows
 
 
@@ -160,10 +163,12 @@ def _tuning_section(ctx, parts: _Parts) -> None:
     parts.outputs["tuning"] = save_figure(fig, parts.fig_dir, "rl_training_tuning")
     atomic_write_text(parts.data_dir / "tuning.json", json.dumps(ctx.tuning_results, indent=1))
     parts.pages.append(("Hyperparameter searches", cols, rows,
-                        ["Each trial trains from a tuning seed (200 + trial) that no final training uses and is "
-                         "validated on the validation weather seeds (5000, ...); the study's evaluation seeds are "
-                         "never seen in tuning. Its value is its best validation cost; trials worse than the median "
-                         "of the earlier ones at the same validation are pruned.",
+                        ["Each trial trains from a tuning seed (200 + trial) that no final training uses, on training "
+                         "episodes, and is validated on the validation episodes (storm, rain and dry weather, seeds "
+                         "5000 and up); the study's evaluation seeds are never seen in tuning. Its value is its best "
+                         "validation cost; trials worse than the median of the earlier ones at the same validation "
+                         "are pruned. Beside it, the cheapest of the constant set-points 0.5-1.5 g/m3 held on the "
+                         "same episodes: what a trial must beat.",
                          "The best trial's settings are stored in experiments/rl_training/hyperparams/<algo>.json "
                          "and used by default."], fig))
 

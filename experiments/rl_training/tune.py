@@ -14,6 +14,8 @@ Choices made here:
 - the protocol of the final trainings (``protocol``): the reward baseline (``REWARD_BASELINE_G_M3``),
   56-day episodes past the warm-up, three validation episodes of 28 days (storm, rain and dry weather);
   a trial is ``days`` per environment of that (112 d on 2 environments: about 2e4 transitions at 15 min);
+- what a trial must beat: the constant set-points 0.5-1.5 g/m3 held on the same validation episodes,
+  run once per search (``constants_on_validation``, in its journal) and reported beside the trials;
 - the space (``space``): the Zoo's ranges where they fit this problem, and what this problem adds: the
   decision interval (15 min or 1 h) with gamma 0.98-0.999 (at 1 h and 0.995 a horizon of about 8 days,
   near the sludge age), the reward scale per 15 min (0.02-1 EUR: the difference between neighbouring
@@ -37,6 +39,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from plant.infrastructure.files import atomic_write_text
 from plant.inputs.influent import STEPS_PER_DAY
 from plant.simulation.solver import SolverSettings
@@ -50,7 +54,7 @@ from .settings import (
     TRAINING_ALGORITHMS,
     TrainingSettings,
 )
-from .train import train
+from .train import Validation, train
 
 TUNING_SEED_BASE = 200
 """Trial k trains from seed 200 + k (the final trainings use 0, 1, ...)."""
@@ -171,6 +175,27 @@ def space(trial, algo: str, n_envs: int, validate_every_d: int) -> dict:
     return p
 
 
+VALIDATION_CONSTANTS_G_M3 = tuple(round(0.5 + 0.1 * k, 2) for k in range(11))
+"""The constant DO set-points run on a search's validation episodes [g O2/m3]: what a trial must beat."""
+
+
+def constants_on_validation(ts: TrainingSettings) -> dict:
+    """{set-point [g O2/m3] as text: the validation cost [EUR/d]} of each of ``VALIDATION_CONSTANTS_G_M3``
+    held on the validation episodes of ``ts`` (the objective a trial's value is)."""
+    v = Validation(dataclasses.replace(ts, algo="sac"))  # a box action: the set-point itself
+
+    class Hold:
+        def __init__(self, sp):
+            self.sp = sp
+
+        def predict(self, obs, deterministic=True):
+            return np.array([self.sp]), None
+    try:
+        return {f"{sp:.2f}": float(v.cost_EUR_d(Hold(sp))) for sp in VALIDATION_CONSTANTS_G_M3}
+    finally:
+        v.close()
+
+
 def _optuna():
     try:
         import optuna
@@ -200,6 +225,8 @@ def tune(tune: TuningSettings, store_root, *, on_trial=None) -> dict:
         if t.state == optuna.trial.TrialState.RUNNING:
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
     base = tune.base()
+    if "constants_EUR_d" not in study.user_attrs:
+        study.set_user_attr("constants_EUR_d", constants_on_validation(base))
     store_trials = folder / "trials"
 
     def objective(trial):
@@ -250,7 +277,8 @@ def summary(tune: TuningSettings, study) -> dict:
               for t in study.trials]
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     best = min(done, key=lambda t: t.value) if done else None
-    return {"tuning": json.loads(canonical_json(tune)), "trials": trials, "complete": len(done),
+    return {"tuning": json.loads(canonical_json(tune)), "constants_EUR_d": study.user_attrs.get("constants_EUR_d"),
+            "trials": trials, "complete": len(done),
             "pruned": sum(t["state"] == "PRUNED" for t in trials),
             "best": None if best is None else {"number": best.number, "value_EUR_d": best.value,
                                                "params": best.params,
