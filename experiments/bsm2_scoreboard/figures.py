@@ -10,11 +10,11 @@ TRACE_DAYS = (300.0, 314.0)
 
 def index_figure(data: dict):
     fig, ax = plt.subplots(figsize=A4_LANDSCAPE_IN)
-    for name, row in data["rows"].items():
+    for k, (name, row) in enumerate(data["rows"].items()):
         v = row["values"]
         ax.scatter(v["OCI_SP_flow_only"], v["EQI_kgPU_d"], s=50, color="black" if name == "default" else "tab:blue")
-        ax.annotate(row["label"], (v["OCI_SP_flow_only"], v["EQI_kgPU_d"]), fontsize=8, xytext=(4, 4),
-                    textcoords="offset points")
+        ax.annotate(row["label"], (v["OCI_SP_flow_only"], v["EQI_kgPU_d"]), fontsize=8,
+                    xytext=(4, 4 + 10 * (k % 2)), textcoords="offset points")  # rows that nearly coincide stay legible
         pub = row.get("published")
         if pub:
             ax.scatter(pub["OCI_SP_flow_only"], pub["EQI_kgPU_d"], marker="x", s=60, color="tab:red")

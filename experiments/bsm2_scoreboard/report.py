@@ -46,7 +46,7 @@ def _cells(data: dict, keys: tuple, with_change: bool) -> tuple[list, list]:
         rows.append(cells)
         pub = row.get("published")
         if pub:
-            rows.append([f"  MATLAB ({row['label']})"] + [f"{pub[k]:.0f}" if k in pub else "" for k in keys])
+            rows.append(["  MATLAB, its sheet"] + [f"{pub[k]:.0f}" if k in pub else "" for k in keys])
     return cols, rows
 
 
