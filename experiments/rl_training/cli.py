@@ -122,6 +122,8 @@ def build_trainings(args) -> list[TrainingSettings]:
                 try:
                     ts = dataclasses.replace(base, algo=algo, seed=seed, observation=obs, handles=handles,
                                              **{**tuned, **changes, **more})
+                    # every training validates as often: the interval in days scales with the decision interval
+                    ts = dataclasses.replace(ts, checkpoint_every_d=args.validate_every * ts.steps_per_decision)
                     out.append(ts if args.days else dataclasses.replace(ts, days=days_for(ts, args.transitions)))
                 except (TypeError, ValueError) as exc:
                     raise ValueError(f"--set: {exc}") from None
@@ -378,7 +380,7 @@ def parser() -> argparse.ArgumentParser:
                          "a Pareto curve of energy against violation time)")
     ap.add_argument("--multi-preset", default="scoreboard", choices=list(PRESETS),
                     help="the preset the multi-handle agents train in (default scoreboard: the BSM1 sensors, noise)")
-    ap.add_argument("--multi-seeds", type=int, default=2, help="training seeds per multi-handle weight (default 2)")
+    ap.add_argument("--multi-seeds", type=int, default=1, help="training seeds per multi-handle weight (default 1)")
     ap.add_argument("--hyperparams", default="tuned", choices=("tuned", "defaults"),
                     help="tuned: each algorithm's experiments/rl_training/hyperparams/<algo>.json where it exists "
                          "(default); defaults: TrainingSettings' own")
@@ -399,7 +401,8 @@ def _validation_options(ap) -> None:
     ap.add_argument("--validation-days", type=int, default=28, help="length of each validation episode [d] "
                     "(default 28)")
     ap.add_argument("--validate-every", type=int, default=56, help="days per environment between validations "
-                    "(and checkpoints) [d] (default 56)")
+                    "(and checkpoints) at 15-min decisions [d] (default 56), times 4 at 1-h decisions: every "
+                    "training validates after as many transitions")
 
 
 def _tuning_options(ap) -> None:
