@@ -188,12 +188,14 @@ def in_itpi_frame(ts: TrainingSettings) -> bool:
     return ts.handles == ("DO5",)
 
 
-def eval_study(args, trainings, store_root: Path):
+def eval_study(args, trainings, store_root: Path, *, blind: bool = True):
     """The ITPI-family study that evaluates the frozen policies: the preset over ``--eval-days``, seeds
-    0..E-1, the reference arms and one arm per trained tank-5 policy (``user_<label>``)."""
+    0..E-1, the reference arms and one arm per trained tank-5 policy (``user_<label>``; the blind ones,
+    the sanity floor, where ``blind``)."""
     base = preset(args.preset, solver_of(args))
     user = tuple((ts.label(), spec("sb3", path=str(folder_of(ts, store_root) / POLICY)))
-                 for ts in trainings if is_done(ts, store_root) and in_itpi_frame(ts))
+                 for ts in trainings if is_done(ts, store_root) and in_itpi_frame(ts)
+                 and (blind or ts.observation != "blind"))
     return dataclasses.replace(base, days=args.eval_days or base.days, seeds=args.eval_seeds,
                                arms=arm_specs(REFERENCE_ARMS, base.agent_settings(), user=user))
 
@@ -202,10 +204,11 @@ def ood_study(args, trainings, store_root: Path):
     """The evaluation out of distribution: the same arms on an influent no policy trained on, the built-in
     generator's days of random dry, rain and storm weather (the ``daily`` preset's weather) with the
     preset's cost and sensors, from the plant's steady state, over ``--eval-days`` less the preset's
-    warm-up; None where ``--ood no``."""
+    warm-up, the blind policies left out (their question, the sanity floor, is asked in distribution);
+    None where ``--ood no``."""
     if getattr(args, "ood", "yes") == "no":
         return None
-    study = eval_study(args, trainings, store_root)
+    study = eval_study(args, trainings, store_root, blind=False)  # the sanity floor is in distribution
     daily = preset("daily")
     days = study.days - (study.warmup_constant_d + study.warmup_dry_d)
     return dataclasses.replace(study, weather=daily.weather, official_influent=False, warmup_constant_d=0,

@@ -225,12 +225,13 @@ def _frozen_section(ctx, trainings: list, parts: _Parts) -> None:
         if study_settings is None:
             continue
         study = load_study(study_settings, Store(ctx.eval_store))
-        records, constant = frozen_records(study, trainings, ctx.policy_arm, walls=_walls(trainings, store_root))
+        present = [ts for ts in trainings if ctx.policy_arm(ts) in study]  # out of distribution: no blind rows
+        records, constant = frozen_records(study, present, ctx.policy_arm, walls=_walls(present, store_root))
         refs = reference_rows(study, [a for a in ctx.reference_arms if a in study])
         columns, rows = frozen_table(records, constant, refs)
-        sanity = sanity_floor(records, constant, trainings,
+        sanity = sanity_floor(records, constant, present,
                               lambda ts, study=study: float(study[ctx.policy_arm(ts)]["DO_setpoint"].mean()))
-        snr = _signal_to_noise(study, constant, trainings)
+        snr = _signal_to_noise(study, constant, present)
         key = "ood" if kind.startswith("out") else "eval"
         out_json[key] = {**json.loads(as_json(records, constant, sanity)), "signal_to_noise": snr}
         if key == "eval":
@@ -238,8 +239,8 @@ def _frozen_section(ctx, trainings: list, parts: _Parts) -> None:
         title = (f"Frozen policies, {kind} (seeds 0-{study_settings.seeds - 1}, {study_settings.days} d; IQM [95 % CI] "
                  "over training x evaluation seeds)")
         parts.sections.append((title, columns, rows))
-        notes = _frozen_notes(ctx, trainings, study_settings, constant, kind)
-        fig = learning_curves(trainings, store_root, ctx.preset) if key == "eval" else None
+        notes = _frozen_notes(ctx, present, study_settings, constant, kind)
+        fig = learning_curves(present, store_root, ctx.preset) if key == "eval" else None
         if fig is not None:
             parts.outputs["learning_curves"] = save_figure(fig, parts.fig_dir, "rl_training_learning_curves")
         parts.pages.append((title, columns, rows, notes, fig))
