@@ -73,6 +73,9 @@ def test_training_settings_name_the_bad_field():
     (["--eval-seeds", "0"], "--eval-seeds must be 1..5000"),
     (["--algo", "none"], "--algo none needs --startup ARMS"),
     (["--startup", "sac_0d,fixed_1.20"], "['fixed_1.20'] are not deep-RL arms"),
+    (["--seeds", "0"], "--seeds: '0' is not a count"),
+    (["--seeds", "sac=3,td3=5"], "--seeds: 'td3' is not among --algo ('sac',)"),
+    (["--algo", "sac,td3", "--seeds", "sac=3"], "--seeds: no count for ['td3']"),
 ])
 def test_bad_options_are_one_line_before_any_work(tmp_path, capsys, args, message):
     from experiments.rl_training.cli import main
@@ -80,6 +83,19 @@ def test_bad_options_are_one_line_before_any_work(tmp_path, capsys, args, messag
         main([*args, "--store", str(tmp_path / "s"), "--eval-store", str(tmp_path / "e")])
     assert exc.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "s").exists()  # refused before the store is made
+
+
+def test_each_algorithm_trains_its_own_number_of_seeds_on_every_variant():
+    from experiments.rl_training.cli import build_trainings, parser
+    args = parser().parse_args(["--algo", "sac,td3", "--seeds", "sac=2,td3=3", "--multi", "td3",
+                                "--multi-weights", "30,100"])
+    count = {}
+    for ts in build_trainings(args):
+        count[ts.algo, ts.observation, ts.handles] = count.get((ts.algo, ts.observation, ts.handles), 0) + 1
+    assert {k: v for k, v in count.items() if k[2] == ("DO5",)} == {
+        ("sac", "paper", ("DO5",)): 2, ("sac", "blind", ("DO5",)): 2,
+        ("td3", "paper", ("DO5",)): 3, ("td3", "blind", ("DO5",)): 3}
+    assert sum(v for k, v in count.items() if k[2] != ("DO5",)) == 2  # one seed per multi-handle weight
 
 
 def test_the_start_up_arms_share_the_itpi_studys_runs_and_stand_beside_itpi_of_their_instruction():

@@ -71,8 +71,7 @@ def build_trainings(args) -> list[TrainingSettings]:
     if unknown or not algos:
         raise ValueError(f"--algo: unknown algorithm(s) {unknown or [args.algo]}; expected names from "
                          f"{', '.join(TRAINING_ALGORITHMS)}, comma-separated")
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be an integer >= 1, got {args.seeds}")
+    counts = seeds_per_algorithm(args.seeds, algos)
     observations = split_names(args.observations)
     bad = [o for o in observations if o not in OBSERVATIONS]
     if bad or not observations:
@@ -113,8 +112,8 @@ def build_trainings(args) -> list[TrainingSettings]:
     out = []
     for algo in algos:
         tuned = load_hyperparams(algo, hyperparams_dir(args)) if args.hyperparams == "tuned" else {}
-        variants = [(obs, ("DO5",), {}, args.seeds) for obs in observations]
-        variants += [("blind", ("DO5",), {}, args.seeds)] if algo in sanity and "blind" not in observations else []
+        variants = [(obs, ("DO5",), {}, counts[algo]) for obs in observations]
+        variants += [("blind", ("DO5",), {}, counts[algo])] if algo in sanity and "blind" not in observations else []
         variants += [(MULTI_OBSERVATION, MULTI_HANDLES, multi_settings(args, w, tuned), args.multi_seeds)
                      for w in weights] if algo in multi else []
         for obs, handles, more, seeds in variants:
@@ -128,6 +127,35 @@ def build_trainings(args) -> list[TrainingSettings]:
                 except (TypeError, ValueError) as exc:
                     raise ValueError(f"--set: {exc}") from None
     return out
+
+
+def seeds_per_algorithm(text: str, algos: list[str]) -> dict[str, int]:
+    """``--seeds``: one count for every algorithm (``5``) or one per algorithm (``sac=3,td3=5``)."""
+    expected = "an integer >= 1 or ALGO=N pairs, e.g. 5 or sac=3,td3=5"
+    text = str(text).strip()
+    if "=" not in text:
+        counts = dict.fromkeys(algos, _seed_count(text, expected))
+    else:
+        counts = {}
+        for part in split_names(text):
+            name, _, n = part.partition("=")
+            if name not in algos:
+                raise ValueError(f"--seeds: {name!r} is not among --algo {algos}; expected {expected}")
+            counts[name] = _seed_count(n, expected)
+        missing = [a for a in algos if a not in counts]
+        if missing:
+            raise ValueError(f"--seeds: no count for {missing}; expected one per --algo, {expected}")
+    return counts
+
+
+def _seed_count(text: str, expected: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"--seeds: {text!r} is not a count; expected {expected}")
+    return n
 
 
 def multi_weights(args) -> list[float]:
@@ -354,7 +382,8 @@ def parser() -> argparse.ArgumentParser:
                                              "evaluate them frozen on the study's seeds, and report.")
     ap.add_argument("--algo", default="sac", help=f"comma-separated, from {', '.join(TRAINING_ALGORITHMS)} "
                     "('none': no training, only the --startup arms)")
-    ap.add_argument("--seeds", type=int, default=5, help="training seeds 0..N-1 per algorithm and variant (default 5)")
+    ap.add_argument("--seeds", default="5", help="training seeds 0..N-1 per algorithm and variant (default 5), or "
+                    "one count per algorithm, e.g. sac=3,td3=5")
     ap.add_argument("--transitions", type=int, default=TRANSITIONS,
                     help=f"transitions per training over all its environments (default {TRANSITIONS}): the days "
                          "they take at each training's decision interval, in whole --validate-every intervals")
