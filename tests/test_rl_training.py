@@ -37,6 +37,19 @@ def test_an_interrupted_training_resumes_to_the_same_numbers(trained, tmp_path, 
         assert x["cost_EUR"].shape == (1, 192) and np.array_equal(x["cost_EUR"], y["cost_EUR"])
 
 
+def test_a_resumed_training_runs_torch_on_one_thread_as_a_fresh_one_does(tmp_path):
+    import torch
+    ts = TrainingSettings(algo="td3", **TINY)
+    train(ts, tmp_path, processes=False, stop_after_chunks=1)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)  # as a new process starts, on a machine of two cores
+        train(ts, tmp_path, processes=False)  # resumed from the checkpoint
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_a_training_learns_and_another_seed_trains_another_policy(trained, tmp_path):
     other = train(TrainingSettings(algo="sac", seed=1, **TINY), tmp_path, processes=False)
     a, b = _params(trained["sac"]), _params(other)

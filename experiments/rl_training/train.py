@@ -102,9 +102,16 @@ def vec_env(ts: TrainingSettings, *, processes: bool = True):
     return DummyVecEnv(factories)
 
 
+def one_thread():
+    """Torch on one thread, in a fresh training and a resumed one alike: the environments' processes take
+    the other cores, and a second OpenMP thread waiting at every small layer's barrier on a busy machine
+    slows a step many times over (and a thread count is part of a run's arithmetic)."""
+    _, torch = sb3_modules()
+    torch.set_num_threads(1)
+
+
 def build(ts: TrainingSettings, env):
     sb3, torch = sb3_modules()
-    torch.set_num_threads(1)
     common = dict(learning_rate=ts.learning_rate, gamma=ts.gamma, seed=ts.seed, device="cpu", verbose=0,
                   policy_kwargs={"net_arch": list(ts.net_arch)})
     off = dict(buffer_size=ts.buffer_size, batch_size=ts.batch_size, learning_starts=ts.learning_starts,
@@ -309,6 +316,7 @@ def train(ts: TrainingSettings, store_root, *, on_step=None, stop_after_chunks: 
                                                            ts.validation_seeds), EVALUATION_SEEDS)
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(folder / "settings.json", canonical_json(ts))
+    one_thread()
     env = vec_env(ts, processes=processes)
     validation = Validation(ts) if ts.validation_seeds else None
     try:
