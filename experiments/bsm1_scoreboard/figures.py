@@ -75,27 +75,35 @@ def energy_violation_figure(data: dict, default_row: str, published_percent: flo
     default's violation time, where it kept the effluent as the default did."""
     weathers = list(data["weathers"])
     fig, axes = plt.subplots(1, len(weathers), figsize=A4_LANDSCAPE_IN, squeeze=False)
+    star = None
     for ax, w in zip(axes[0], weathers, strict=True):
         rows = _ok(data, w)
+        points = []
         for name, x in rows.items():
             v = x["values"]
             t = v["violation_S_NH_percent_of_time"] + v["violation_N_tot_percent_of_time"]
             e = v["AE_kWh_d"] + v["PE_kWh_d"]
             ax.scatter(t, e, s=40 if name == default_row else 22, zorder=2,
                        color="black" if name == default_row else "tab:blue")
-            ax.annotate(x["label"], (t, e), fontsize=6.5, xytext=(3, 3), textcoords="offset points")
+            points.append((e, t, x["label"]))
+        right = max((t for _e, t, _l in points), default=0.0)
+        for k, (e, t, label) in enumerate(sorted(points)):  # neighbours' labels above and below, inside the box
+            ax.annotate(label, (t, e), fontsize=6.5, xytext=(-4 if t == right else 4, 3 if k % 2 else -9),
+                        ha="right" if t == right else "left", textcoords="offset points")
         if default_row in rows:
             v = rows[default_row]["values"]
             t = v["violation_S_NH_percent_of_time"] + v["violation_N_tot_percent_of_time"]
             e = (v["AE_kWh_d"] + v["PE_kWh_d"]) * (1 + published_percent / 100)
-            ax.scatter(t, e, marker="*", s=120, color="tab:red", zorder=3,
-                       label=f"{published_label}: {published_percent:+.1f} % at the default's violation time")
-            ax.legend(fontsize=6.5, loc="upper right")
-        ax.set(xlabel=f"S_NH + N_tot violation time [% of time] ({_days(data)})",
-               ylabel=f"AE + PE [kWh/d] ({_days(data)})", title=f"{w} weather")
+            star = ax.scatter(t, e, marker="*", s=120, color="tab:red", zorder=3)
+        ax.margins(x=0.35, y=0.08)
+        ax.set(xlabel="S_NH + N_tot violation [% of time]", ylabel="AE + PE [kWh/d]", title=f"{w} weather")
         ax.grid(alpha=0.3)
-    fig.suptitle("Aeration and pumping energy against effluent violation time (lower left is better)")
-    fig.tight_layout()
+    fig.suptitle(f"Aeration and pumping energy against effluent violation time, {_days(data)} of each weather "
+                 "file (lower left is better)")
+    if star is not None:
+        fig.legend([star], [f"{published_label}: {published_percent:+.1f} % of the default's AE + PE, read at the "
+                            "default's violation time"], loc="upper center", bbox_to_anchor=(0.5, 0.94), fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
     return fig
 
 
