@@ -53,6 +53,12 @@ def test_a_policy_worse_than_the_best_constant_beyond_its_interval_is_a_failed_t
     assert verdict(-0.3, 0.05, margin=0.5) == "as good as the best constant (within +-0.5 %)"
 
 
+def test_out_of_distribution_losing_to_that_influents_best_constant_is_no_transfer_not_a_failed_training():
+    no_transfer = "worse than this influent's best constant: does not transfer"
+    assert verdict(-2.0, -0.1, out_of_distribution=True) == no_transfer
+    assert verdict(0.1, 0.4, out_of_distribution=True) == "better than this influent's best constant"
+
+
 def _study(costs: dict, sp: dict):
     """A stand-in of load_study's dict: per arm, cost per (seed, step) [EUR] and the DO set-point."""
     out = {}

@@ -140,17 +140,21 @@ def performance_profile(savings, taus=PROFILE_TAUS_PERCENT) -> np.ndarray:
     return np.array([(s >= t).mean() for t in taus])
 
 
-def verdict(low: float, high: float, margin: float = EQUIVALENCE_MARGIN_PERCENT) -> str:
-    """The verdict of a training from the CI [low, high] of its saving against the best constant [%]."""
+def verdict(low: float, high: float, margin: float = EQUIVALENCE_MARGIN_PERCENT, *,
+            out_of_distribution: bool = False) -> str:
+    """The verdict of a training from the CI [low, high] of its saving against the best constant [%].
+    Out of distribution the best constant is that influent's, which no policy trained on: losing to it
+    says the policy does not transfer, not that its training failed."""
+    best = "this influent's best constant" if out_of_distribution else "the best constant"
     if not np.isfinite(high):
         return "one seed: no verdict"
     if -margin <= low and high <= margin:
-        return f"as good as the best constant (within +-{margin:g} %)"
+        return f"as good as {best} (within +-{margin:g} %)"
     if high < 0:
-        return "failed training"
+        return f"worse than {best}: does not transfer" if out_of_distribution else "failed training"
     if low > 0:
-        return "better than the best constant"
-    return f"neither better nor within +-{margin:g} % of the best constant"
+        return f"better than {best}"
+    return f"neither better nor within +-{margin:g} % of {best}"
 
 
 def group_of(ts) -> tuple:
@@ -164,7 +168,8 @@ def group_label(group) -> str:
     return out + ("" if handles == ("DO5",) else f", on {'+'.join(handles)}")
 
 
-def frozen_records(study: dict, trainings, policy_arm, constants=CONSTANTS_G_M3, walls=None) -> tuple[list, dict]:
+def frozen_records(study: dict, trainings, policy_arm, constants=CONSTANTS_G_M3, walls=None,
+                   out_of_distribution: bool = False) -> tuple[list, dict]:
     """(records, constant) of the frozen policies evaluated in ``study`` (``load_study``'s dict):
     one record per row (``group_of``) with the IQM and CI over its training seeds of the cost [kEUR],
     the savings [%] against the operator, ITPI without instruction and the best constant, the mean DO
@@ -204,7 +209,8 @@ def frozen_records(study: dict, trainings, policy_arm, constants=CONSTANTS_G_M3,
         rec["mean_DO_setpoint_g_m3"] = float(np.mean([study[policy_arm(ts)]["DO_setpoint"].mean() for ts in mine]))
         rec["EQI_kgPU_d"] = float(np.mean([e["EQI_kgPU_d"] for e in summaries]))
         rec["S_NH_violation_percent"] = float(np.mean([e["violations_percent"]["S_NH"] for e in summaries]))
-        rec["verdict"] = verdict(rec["vs_best_constant_percent_low"], rec["vs_best_constant_percent_high"])
+        rec["verdict"] = verdict(rec["vs_best_constant_percent_low"], rec["vs_best_constant_percent_high"],
+                                 out_of_distribution=out_of_distribution)
         w = [walls.get(ts.label(), np.nan) for ts in mine] if walls else [np.nan]
         rec["training_wall_min"] = float(np.nanmean(w) / 60) if np.isfinite(w).any() else float("nan")
         rec["training_days"], rec["n_envs"] = mine[0].days, mine[0].n_envs

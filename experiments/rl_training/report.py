@@ -226,7 +226,8 @@ def _frozen_section(ctx, trainings: list, parts: _Parts) -> None:
             continue
         study = load_study(study_settings, Store(ctx.eval_store))
         present = [ts for ts in trainings if ctx.policy_arm(ts) in study]  # out of distribution: no blind rows
-        records, constant = frozen_records(study, present, ctx.policy_arm, walls=_walls(present, store_root))
+        records, constant = frozen_records(study, present, ctx.policy_arm, walls=_walls(present, store_root),
+                                           out_of_distribution=kind.startswith("out"))
         refs = reference_rows(study, [a for a in ctx.reference_arms if a in study])
         columns, rows = frozen_table(records, constant, refs)
         sanity = sanity_floor(records, constant, present,
