@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -367,3 +368,13 @@ def test_a_folder_of_trained_multi_handle_policies_adds_a_row_each_on_the_plant_
     with pytest.raises(SystemExit):
         cli.main(["--rows", "default", "--policies", str(empty), "--store", str(tmp_path / "s2")])
     assert f"--policies {empty}: no policy file (*.pt) there" in capsys.readouterr().err
+
+
+def test_a_policy_row_is_labelled_from_its_sidecar_as_the_nmpc_rows_are(tmp_path):
+    from experiments.bsm1_scoreboard.cli import policy_label
+    f = tmp_path / "td3_long_file_name_trained_seed0.pt"
+    Path(f"{f}.json").write_text(json.dumps({"algo": "td3", "interface": {"handles": ["DO3", "DO4", "DO5", "Q_a"]},
+                                             "trained": {"violation_weight_EUR_per_g_m3_d": 100.0, "seed": 2.0}}))
+    assert policy_label(f) == "TD3 DO 3-5 + Q_a, w 100, seed 2"
+    Path(f"{f}.json").write_text("not json")
+    assert policy_label(f) == f.stem  # a sidecar that says nothing: the file's name

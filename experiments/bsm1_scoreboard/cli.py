@@ -8,6 +8,8 @@ outputs from the store only.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -81,10 +83,35 @@ def policy_rows(folder: Path | None, taken: set) -> tuple:
         if name in taken:
             raise ValueError(f"--policies {f}: the row name {name!r} is taken")
         try:
-            rows.append(user_row(name, spec("sb3", path=str(f))))
+            row = user_row(name, spec("sb3", path=str(f)))
         except (ValueError, OSError) as exc:
             raise ValueError(f"--policies {f}: {exc}") from None
+        rows.append(dataclasses.replace(row, label=policy_label(f)))
     return tuple(rows)
+
+
+def policy_label(path: Path) -> str:
+    """A policy row's label from its sidecar (which the ``sb3`` row has checked): the algorithm, its handles,
+    the violation weight it trained with [EUR per g/m3 d] and its seed; the file's name where it says less."""
+    try:
+        side = json.loads(Path(f"{path}.json").read_text())
+        trained, handles = side.get("trained") or {}, side["interface"]["handles"]
+        label = f"{side['algo'].upper()} {_handles_text(handles)}"
+        if trained.get("violation_weight_EUR_per_g_m3_d") is not None:
+            label += f", w {trained['violation_weight_EUR_per_g_m3_d']:g}"
+        return label + (f", seed {trained['seed']:g}" if trained.get("seed") is not None else "")
+    except (OSError, ValueError, KeyError, TypeError):
+        return path.stem
+
+
+def _handles_text(handles) -> str:
+    """('DO3', 'DO4', 'DO5', 'Q_a') as 'DO 3-5 + Q_a', as the NMPC's rows name them."""
+    tanks = [int(h[2:]) for h in handles if h.startswith("DO")]
+    parts = []
+    if tanks:
+        consecutive = len(tanks) > 2 and tanks == list(range(tanks[0], tanks[-1] + 1))
+        parts.append("DO " + (f"{tanks[0]}-{tanks[-1]}" if consecutive else ",".join(map(str, tanks))))
+    return " + ".join(parts + [h for h in handles if not h.startswith("DO")])
 
 
 def build_settings(args):

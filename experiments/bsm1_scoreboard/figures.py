@@ -86,10 +86,11 @@ def energy_violation_figure(data: dict, default_row: str, published_percent: flo
             ax.scatter(t, e, s=40 if name == default_row else 22, zorder=2,
                        color="black" if name == default_row else "tab:blue")
             points.append((e, t, x["label"]))
-        right = max((t for _e, t, _l in points), default=0.0)
+        ts_ = [t for _e, t, _l in points]
+        mid = (min(ts_) + max(ts_)) / 2 if ts_ else 0.0  # labels of the right half to the left of their point
         for k, (e, t, label) in enumerate(sorted(points)):  # neighbours' labels above and below, inside the box
-            ax.annotate(label, (t, e), fontsize=6.5, xytext=(-4 if t == right else 4, 3 if k % 2 else -9),
-                        ha="right" if t == right else "left", textcoords="offset points")
+            ax.annotate(label, (t, e), fontsize=6.5, xytext=(-4 if t > mid else 4, 3 if k % 2 else -9),
+                        ha="right" if t > mid else "left", textcoords="offset points").set_in_layout(False)
         if default_row in rows:
             v = rows[default_row]["values"]
             t = v["violation_S_NH_percent_of_time"] + v["violation_N_tot_percent_of_time"]

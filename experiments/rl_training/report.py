@@ -259,18 +259,32 @@ def _frozen_section(ctx, trainings: list, parts: _Parts) -> None:
     atomic_write_text(data_dir / "table.json", json.dumps(out_json, indent=1))
     hyper = ", ".join(f"{a.upper()}: {src}" for a, src in ctx.hyperparam_sources.items())
     ts = trainings[0]
-    parts.setup += [f"Algorithms trained: {', '.join(dict.fromkeys(t.algo.upper() for t in trainings))}; "
-                    f"training seeds 0-{max(t.seed for t in trainings)}; observation variants "
+    parts.setup += [f"Algorithms trained: {_seeds_per_algorithm(trainings)}; observation variants "
                     f"{', '.join(dict.fromkeys(t.observation for t in trainings))}.",
                     f"Hyperparameters: {hyper}.",
                     f"Observation: {', '.join(ts.signals)} over the scales {list(ts.obs_scales)} g/m3 and the "
                     f"variant's additions; reward: minus (the interval's {ts.reward.replace('_', ' and ')}"
                     + (f" less the same episode's under a constant {ts.reward_baseline_g_m3:g} g/m3 (a shadow "
                        "plant)" if ts.reward_baseline_g_m3 is not None else "")
-                    + f") over {ts.reward_scale_EUR:g} EUR; a decision every {ts.decision_interval_min:g} min.",
-                    f"Budget: {ts.decisions * ts.n_envs:,} transitions per training ({ts.days} d in each of "
-                    f"{ts.n_envs} environments), {ts.gradient_steps if ts.gradient_steps > 0 else ts.n_envs} "
-                    f"gradient step(s) every {ts.train_every} decision(s) of the environments."]
+                    + ") over the reward scale."]
+    for algo in dict.fromkeys(t.algo for t in trainings):
+        a = next(t for t in trainings if t.algo == algo)
+        parts.setup.append(f"{algo.upper()}: {a.decisions * a.n_envs:,} transitions per training ({a.days} d in "
+                           f"each of {a.n_envs} environments), a decision every {a.decision_interval_min:g} min, "
+                           f"reward scale {a.reward_scale_EUR:g} EUR, "
+                           f"{a.gradient_steps if a.gradient_steps > 0 else a.n_envs} gradient step(s) every "
+                           f"{a.train_every} decision(s) of the environments.")
+
+
+def _seeds_per_algorithm(trainings) -> str:
+    """'SAC seeds 0-1, TD3 seeds 0-4' of the tank-5 trainings (the multi-handle ones counted apart)."""
+    out = []
+    for algo in dict.fromkeys(t.algo for t in trainings):
+        seeds = sorted({t.seed for t in trainings if t.algo == algo and t.handles == ("DO5",)})
+        multi = sum(1 for t in trainings if t.algo == algo and t.handles != ("DO5",))
+        out.append(f"{algo.upper()} " + (f"seeds {seeds[0]}-{seeds[-1]}" if seeds else "")
+                   + (f"{', ' if seeds else ''}{multi} multi-handle training(s)" if multi else ""))
+    return ", ".join(out)
 
 
 def _signal_to_noise(study: dict, constant: dict, trainings: list) -> dict | None:
@@ -297,7 +311,6 @@ def _signal_to_noise(study: dict, constant: dict, trainings: list) -> dict | Non
 
 def _frozen_notes(ctx, trainings, study_settings, constant, kind: str) -> list:
     days = study_settings.days
-    ts = trainings[0]
     return [f"Each policy is evaluated frozen (deterministic) {kind}: {study_settings.scenario(0).describe()}, seeds "
             f"0-{study_settings.seeds - 1} over {days} d, which no training or validation episode uses. A row gives "
             f"the interquartile mean over the training seeds of each one's mean over the evaluation seeds, with "
@@ -309,13 +322,15 @@ def _frozen_notes(ctx, trainings, study_settings, constant, kind: str) -> list:
             "learned), not a finding; a non-significant difference is no equivalence."
             + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
                if constant["at_grid_edge"] else ""),
-            _training_note(ts)]
+            *[_training_note(next(t for t in trainings if t.algo == a))
+              for a in dict.fromkeys(t.algo for t in trainings)]]
 
 
 def _training_note(ts) -> str:
     """What one training of the row ran: its budget, decisions, reward and validation, from its settings."""
-    text = (f"Training: {ts.decisions * ts.n_envs} transitions ({ts.days} simulated days in each of {ts.n_envs} "
-            f"environments, a decision every {ts.decision_interval_min:g} min), episodes of {ts.episode_days} d")
+    text = (f"Training ({ts.algo.upper()}): {ts.decisions * ts.n_envs} transitions ({ts.days} simulated days in "
+            f"each of {ts.n_envs} environments, a decision every {ts.decision_interval_min:g} min), episodes of "
+            f"{ts.episode_days} d")
     if ts.algo != "ppo":
         per = ts.gradient_steps / (ts.train_every * ts.n_envs)
         text += f", {per:.2g} gradient step(s) per transition"
