@@ -198,9 +198,10 @@ def _multi_section(multi: list, store_root: Path, parts: _Parts) -> None:
     folder = parts.data_dir / "multi_policies"
     paths = export_trained(multi, store_root, folder)
     parts.outputs["multi-handle policies"] = paths
-    mcols = ["multi-handle policy", "violation weight [EUR per g/m3 d]", "plant (preset)", "training", "file"]
-    mrows = [[ts.label(), f"{ts.violation_weight_EUR_per_g_m3_d:g}", ts.preset,
-              f"{ts.decisions * ts.n_envs} transitions ({ts.days} d x {ts.n_envs} envs)", shown(p)]
+    mcols = ["multi-handle policy", "violation weight [EUR per g/m3 d]", "plant (preset)", "training",
+             "file (in the folder the note names)"]
+    mrows = [[f"{ts.algo.upper()} on {'+'.join(ts.handles)}, seed {ts.seed}", f"{ts.violation_weight_EUR_per_g_m3_d:g}",
+              ts.preset, f"{ts.decisions * ts.n_envs:,} transitions ({ts.days} d x {ts.n_envs} envs)", p.name]
              for ts, p in zip(multi, paths, strict=True)]
     parts.sections.append(("Multi-handle policies (scored on the BSM1 scoreboard)", mcols, mrows))
     presets = sorted({ts.preset for ts in multi})
