@@ -162,8 +162,10 @@ def _tuning_section(ctx, parts: _Parts) -> None:
     fig = tuning_figure(ctx.tuning_results)
     parts.outputs["tuning"] = save_figure(fig, parts.fig_dir, "rl_training_tuning")
     atomic_write_text(parts.data_dir / "tuning.json", json.dumps(ctx.tuning_results, indent=1))
-    parts.pages.append(("Hyperparameter searches", cols, rows,
-                        ["Each trial trains from a tuning seed (200 + trial) that no final training uses, on training "
+    settings_notes = [f"{r[0]}'s best trial: {r[-1]}." for r in rows if r[-1]]  # too long for a table cell
+    parts.pages.append(("Hyperparameter searches", cols[:-1], [r[:-1] for r in rows],
+                        [*settings_notes,
+                         "Each trial trains from a tuning seed (200 + trial) that no final training uses, on training "
                          "episodes, and is validated on the validation episodes (storm, rain and dry weather, seeds "
                          "5000 and up); the study's evaluation seeds are never seen in tuning. Its value is its best "
                          "validation cost; trials worse than the median of the earlier ones at the same validation "
