@@ -373,8 +373,10 @@ def test_a_folder_of_trained_multi_handle_policies_adds_a_row_each_on_the_plant_
 def test_a_policy_row_is_labelled_from_its_sidecar_as_the_nmpc_rows_are(tmp_path):
     from experiments.bsm1_scoreboard.cli import policy_label
     f = tmp_path / "td3_long_file_name_trained_seed0.pt"
-    Path(f"{f}.json").write_text(json.dumps({"algo": "td3", "interface": {"handles": ["DO3", "DO4", "DO5", "Q_a"]},
-                                             "trained": {"violation_weight_EUR_per_g_m3_d": 100.0, "seed": 2.0}}))
+    Path(f"{f}.json").write_text(json.dumps({
+        "algo": "td3", "obs_scales": [10.0, 2.0, 1.0, 1.0], "net_arch": [64, 64], "sha256": "0" * 64,
+        "interface": {"handles": ["DO3", "DO4", "DO5", "Q_a"], "action_space": "box"},
+        "trained": {"violation_weight_EUR_per_g_m3_d": 100.0, "seed": 2.0}}))
     assert policy_label(f) == "TD3 DO 3-5 + Q_a, w 100, seed 2"
     Path(f"{f}.json").write_text("not json")
     assert policy_label(f) == f.stem  # a sidecar that says nothing: the file's name

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
+from experiments.setups.bsm2 import influent_rows
 from plant.bsm2.control import CL_IDEAL
-from plant.bsm2.influent import CONSTANT, DYNAMIC, read_bsm2_influent
+from plant.bsm2.influent import CONSTANT, read_bsm2_influent
 from plant.bsm2.simulation import integrate
 from plant.bsm2.steady_state import closed_loop_steady_state, plant_steady_state, state_of
 from plant.bsm2.system import build_bsm2_model
@@ -40,13 +39,8 @@ def run_bsm2(days: float = 609.0, loop: str = "open") -> dict:
             x0, z0 = state_of(plant_steady_state(const))
         else:
             x0, z0, _ = closed_loop_steady_state(const, control)
-        dyn = read_bsm2_influent(DYNAMIC)
-        n = int(round(days * 96)) + 1
-        t = dyn.influent.t_d[:n]
-        cols = [dyn.influent.data[:n, :13], dyn.influent.data[:n, 13], dyn.T_C[:n]]
-        if control is not None:
-            cols.append(control.q_w_at(t))
-        integrate(build_bsm2_model(control=control), np.column_stack(cols), t, x0, z0)
+        inputs, t = influent_rows(days, control)
+        integrate(build_bsm2_model(control=control), inputs, t, x0, z0)
         return days
     return _timed(run)
 

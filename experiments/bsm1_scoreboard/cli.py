@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import shlex
 import sys
 from pathlib import Path
 
+from controllers.policy_files import read_sidecar
 from controllers.registry import ControllerContext, spec
 from plant.economics.cost import COST_FORMS
 
@@ -94,7 +94,7 @@ def policy_label(path: Path) -> str:
     """A policy row's label from its sidecar (which the ``sb3`` row has checked): the algorithm, its handles,
     the violation weight it trained with [EUR per g/m3 d] and its seed; the file's name where it says less."""
     try:
-        side = json.loads(Path(f"{path}.json").read_text())
+        side = read_sidecar(path)
         trained, handles = side.get("trained") or {}, side["interface"]["handles"]
         label = f"{side['algo'].upper()} {_handles_text(handles)}"
         if trained.get("violation_weight_EUR_per_g_m3_d") is not None:

@@ -26,6 +26,8 @@ from .analysis import (
     as_json,
     frozen_records,
     frozen_table,
+    group_label,
+    group_of,
     improvement_table,
     reference_rows,
     reward_signal_to_noise,
@@ -202,7 +204,7 @@ def _multi_section(multi: list, store_root: Path, parts: _Parts) -> None:
     parts.outputs["multi-handle policies"] = paths
     mcols = ["multi-handle policy", "violation weight [EUR per g/m3 d]", "plant (preset)", "training",
              "file (in the folder the note names)"]
-    mrows = [[f"{ts.algo.upper()} on {'+'.join(ts.handles)}, seed {ts.seed}", f"{ts.violation_weight_EUR_per_g_m3_d:g}",
+    mrows = [[f"{group_label(group_of(ts))}, seed {ts.seed}", f"{ts.violation_weight_EUR_per_g_m3_d:g}",
               ts.preset, f"{ts.decisions * ts.n_envs:,} transitions ({ts.days} d x {ts.n_envs} envs)", p.name]
              for ts, p in zip(multi, paths, strict=True)]
     parts.sections.append(("Multi-handle policies (scored on the BSM1 scoreboard)", mcols, mrows))
@@ -270,13 +272,24 @@ def _frozen_section(ctx, trainings: list, parts: _Parts) -> None:
                     + (f" less the same episode's under a constant {ts.reward_baseline_g_m3:g} g/m3 (a shadow "
                        "plant)" if ts.reward_baseline_g_m3 is not None else "")
                     + ") over the reward scale."]
-    for algo in dict.fromkeys(t.algo for t in trainings):
-        a = next(t for t in trainings if t.algo == algo)
-        parts.setup.append(f"{algo.upper()}: {a.decisions * a.n_envs:,} transitions per training ({a.days} d in "
-                           f"each of {a.n_envs} environments), a decision every {a.decision_interval_min:g} min, "
-                           f"reward scale {a.reward_scale_EUR:g} EUR, "
+    for a in _first_of_each_algorithm(trainings):
+        parts.setup.append(f"{a.algo.upper()}: {_budget(a)} per training, reward scale {a.reward_scale_EUR:g} EUR, "
                            f"{a.gradient_steps if a.gradient_steps > 0 else a.n_envs} gradient step(s) every "
                            f"{a.train_every} decision(s) of the environments.")
+
+
+def _first_of_each_algorithm(trainings) -> list:
+    """The first training of each algorithm, in the order the algorithms come."""
+    first = {}
+    for t in trainings:
+        first.setdefault(t.algo, t)
+    return list(first.values())
+
+
+def _budget(ts) -> str:
+    """A training's transitions, days per environment and decision interval, from its settings."""
+    return (f"{ts.decisions * ts.n_envs:,} transitions ({ts.days} simulated days in each of {ts.n_envs} "
+            f"environments, a decision every {ts.decision_interval_min:g} min)")
 
 
 def _seeds_per_algorithm(trainings) -> str:
@@ -325,15 +338,12 @@ def _frozen_notes(ctx, trainings, study_settings, constant, kind: str) -> list:
             "learned), not a finding; a non-significant difference is no equivalence."
             + (" The cheapest constant is at the edge of the grid: the best constant may lie beyond it."
                if constant["at_grid_edge"] else ""),
-            *[_training_note(next(t for t in trainings if t.algo == a))
-              for a in dict.fromkeys(t.algo for t in trainings)]]
+            *[_training_note(a) for a in _first_of_each_algorithm(trainings)]]
 
 
 def _training_note(ts) -> str:
     """What one training of the row ran: its budget, decisions, reward and validation, from its settings."""
-    text = (f"Training ({ts.algo.upper()}): {ts.decisions * ts.n_envs} transitions ({ts.days} simulated days in "
-            f"each of {ts.n_envs} environments, a decision every {ts.decision_interval_min:g} min), episodes of "
-            f"{ts.episode_days} d")
+    text = f"Training ({ts.algo.upper()}): {_budget(ts)}, episodes of {ts.episode_days} d"
     if ts.algo != "ppo":
         per = ts.gradient_steps / (ts.train_every * ts.n_envs)
         text += f", {per:.2g} gradient step(s) per transition"
